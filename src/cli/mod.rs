@@ -1,0 +1,29 @@
+//! Command-line glue: one file per subcommand, argument parsing and file plumbing
+//! only. Anything that computes lives in the library.
+
+pub mod info;
+
+use std::path::PathBuf;
+
+/// Options every command that reads a tangle accepts.
+#[derive(Debug, Clone, clap::Args)]
+pub struct TangleInput {
+    /// Tangle file: .json (tanglekit), .csv (worm,x,y,z) or .mat (the authors' W0 / W)
+    pub file: PathBuf,
+    /// Worm radius h in the file's units (overrides the file; required for .mat and .csv)
+    #[arg(long)]
+    pub worm_radius: Option<f64>,
+    /// Frame of a trajectory file (.mat with W, 3N x n x T), 0-based; default the last
+    #[arg(long)]
+    pub frame: Option<usize>,
+}
+
+impl TangleInput {
+    pub fn load(&self) -> anyhow::Result<tanglekit::Tangle> {
+        let opts = tanglekit::io::LoadOptions {
+            worm_radius: self.worm_radius,
+            frame: self.frame,
+        };
+        Ok(tanglekit::io::load_tangle(&self.file, &opts)?)
+    }
+}

@@ -1,0 +1,1 @@
+//! Worm-head tracks to gait parameters (supplement "Estimation of model parameters").

@@ -1,0 +1,1 @@
+//! Geometry of single centrelines and of fields over a tangle (supplement "Chirality").

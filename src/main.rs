@@ -1,0 +1,33 @@
+//! The `tanglekit` command: argument parsing over the library.
+
+mod cli;
+
+use clap::{Parser, Subcommand};
+
+#[derive(Parser)]
+#[command(
+    name = "tanglekit",
+    version,
+    about = "Geometry, topology and dynamics of tangled active filaments"
+)]
+struct Cli {
+    #[command(subcommand)]
+    command: Command,
+}
+
+#[derive(Subcommand)]
+enum Command {
+    /// Summarise a tangle file (worms, points, lengths, provenance)
+    Info(cli::info::Args),
+}
+
+fn main() {
+    let cli = Cli::parse();
+    let result: anyhow::Result<()> = match cli.command {
+        Command::Info(a) => cli::info::run(&a),
+    };
+    if let Err(e) = result {
+        eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+}

@@ -1,0 +1,1 @@
+//! Segmented volumes to centrelines (supplement "Worm Ultrasound methods").

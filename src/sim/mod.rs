@@ -1,0 +1,1 @@
+//! Active Kirchhoff filaments (supplement "Elastic model", "Tangling and untangling simulations").
