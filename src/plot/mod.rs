@@ -5,6 +5,8 @@
 //! uses the bundled DejaVu Sans (Bitstream Vera licence, `assets/fonts/`), registered
 //! once with plotters' `ab_glyph` backend: no system font library is needed.
 
+pub mod figures;
+
 use crate::error::{Error, Result};
 use plotters::prelude::*;
 use std::path::Path;
