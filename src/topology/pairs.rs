@@ -1,0 +1,273 @@
+//! The pair table: linking number and exact minimum distance of every worm pair that can be in
+//! contact, computed once and shared by every contact radius of a sweep.
+//!
+//! Candidate pairs come from a uniform cell grid over segment midpoints. With cutoff
+//! `D = 2 r_max` and longest segment `L`, two segments closer than `D` have midpoints closer
+//! than `D + L`, so with cells of side `D + L` every such segment pair sits in the same or an
+//! adjacent cell (27 cells). Each worm looks only at segments of higher-numbered worms in its
+//! cells, rejects by bounding spheres, and takes exact segment-segment distances for the rest.
+//! The work is proportional to the number of close segment pairs, not to N^2; the linking
+//! number (all segment pairs of a worm pair, closed form) is then computed only for worm pairs
+//! whose exact minimum distance is below `D`.
+//!
+//! Worms are processed in parallel with rayon; every item writes its own output slot and the
+//! results are concatenated in worm order, so the table is identical for any thread count.
+
+use crate::error::{Error, Result};
+use crate::tangle::{Tangle, P3};
+use crate::topology::distance::{min_distance, segment_segment_distance};
+use crate::topology::linking::linking_number;
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// Worm count above which [`pair_table`] shows progress bars (when enabled).
+pub const PROGRESS_MIN_WORMS: usize = 500;
+
+/// How [`pair_table`] chooses its pairs.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct PairTableOptions {
+    /// Compute every pair i < j exactly (linking and minimum distance), not only the close
+    /// ones. Costs N^2 / 2 linking numbers: meant for small tangles (a few hundred worms),
+    /// where the dense linking and distance matrices are wanted.
+    pub all_pairs: bool,
+    /// Show progress bars on stderr for tangles of more than [`PROGRESS_MIN_WORMS`] worms.
+    pub progress: bool,
+}
+
+impl Default for PairTableOptions {
+    fn default() -> Self {
+        PairTableOptions {
+            all_pairs: false,
+            progress: true,
+        }
+    }
+}
+
+impl PairTableOptions {
+    /// All pairs for tangles of at most `dense_limit` worms, contact candidates above.
+    pub fn auto(n_worms: usize, dense_limit: usize) -> Self {
+        PairTableOptions {
+            all_pairs: n_worms <= dense_limit,
+            progress: true,
+        }
+    }
+}
+
+/// Linking number and minimum centreline distance of worms `i < j` (indices into
+/// `tangle.worms`).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct PairRecord {
+    pub i: usize,
+    pub j: usize,
+    /// Gauss linking integral Lk(gamma_i, gamma_j) of the two open centrelines, signed, in the
+    /// worms' point order.
+    pub linking: f64,
+    /// Exact minimum distance between the two centreline polylines.
+    pub min_distance: f64,
+}
+
+/// All worm pairs that can touch at any contact radius up to `max_contact_radius`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct PairTable {
+    pub n_worms: usize,
+    /// Largest contact radius r the table is complete for: every pair with minimum distance
+    /// below `2 * max_contact_radius` is present (all pairs when `all_pairs`).
+    pub max_contact_radius: f64,
+    /// Whether `records` holds every pair i < j.
+    pub all_pairs: bool,
+    /// Sorted by (i, j).
+    pub records: Vec<PairRecord>,
+}
+
+impl PairTable {
+    /// The record of pair (i, j) in either order, if the table holds it.
+    pub fn get(&self, i: usize, j: usize) -> Option<&PairRecord> {
+        let (i, j) = if i < j { (i, j) } else { (j, i) };
+        self.records
+            .binary_search_by(|r| (r.i, r.j).cmp(&(i, j)))
+            .ok()
+            .map(|k| &self.records[k])
+    }
+
+    /// Whether contact at radius `r` can be decided from this table.
+    pub fn covers(&self, r: f64) -> bool {
+        self.all_pairs || r <= self.max_contact_radius
+    }
+}
+
+/// Build the pair table of `tangle` for contact radii up to `max_contact_radius`.
+///
+/// With `opts.all_pairs` every pair i < j is computed; otherwise only pairs whose exact minimum
+/// distance is below `2 * max_contact_radius`, found through the cell grid. Errors when the
+/// radius is not a finite non-negative number.
+pub fn pair_table(
+    tangle: &Tangle,
+    max_contact_radius: f64,
+    opts: PairTableOptions,
+) -> Result<PairTable> {
+    if !(max_contact_radius.is_finite() && max_contact_radius >= 0.0) {
+        return Err(Error::Invalid(format!(
+            "contact radius {max_contact_radius} is not a finite non-negative number"
+        )));
+    }
+    let n = tangle.n_worms();
+    let show = opts.progress && n > PROGRESS_MIN_WORMS;
+    let cutoff = 2.0 * max_contact_radius;
+    let curves: Vec<&[P3]> = tangle.worms.iter().map(|w| w.points.as_slice()).collect();
+
+    let pairs: Vec<(usize, usize, f64)> = if opts.all_pairs {
+        let bar = show.then(|| crate::util::progress(n as u64, "distances"));
+        let rows: Vec<Vec<(usize, usize, f64)>> = (0..n)
+            .into_par_iter()
+            .map(|i| {
+                let row = (i + 1..n)
+                    .map(|j| (i, j, min_distance(curves[i], curves[j])))
+                    .collect();
+                if let Some(b) = &bar {
+                    b.inc(1);
+                }
+                row
+            })
+            .collect();
+        if let Some(b) = bar {
+            b.finish_and_clear();
+        }
+        rows.into_iter().flatten().collect()
+    } else {
+        close_pairs(&curves, cutoff, show)
+    };
+
+    let bar = show.then(|| crate::util::progress(pairs.len() as u64, "linking"));
+    let records: Vec<PairRecord> = pairs
+        .par_iter()
+        .map(|&(i, j, d)| {
+            let lk = linking_number(curves[i], curves[j]);
+            if let Some(b) = &bar {
+                b.inc(1);
+            }
+            PairRecord {
+                i,
+                j,
+                linking: lk,
+                min_distance: d,
+            }
+        })
+        .collect();
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    Ok(PairTable {
+        n_worms: n,
+        max_contact_radius,
+        all_pairs: opts.all_pairs,
+        records,
+    })
+}
+
+/// One segment in the grid.
+struct Seg {
+    worm: u32,
+    p0: P3,
+    p1: P3,
+    mid: P3,
+    half: f64,
+}
+
+type Cell = (i64, i64, i64);
+
+/// Worm pairs (i < j, sorted) whose exact minimum distance is below `cutoff`, with that
+/// distance.
+fn close_pairs(curves: &[&[P3]], cutoff: f64, show: bool) -> Vec<(usize, usize, f64)> {
+    let mut segs: Vec<Seg> = Vec::new();
+    let mut first_seg = Vec::with_capacity(curves.len() + 1);
+    for (w, c) in curves.iter().enumerate() {
+        first_seg.push(segs.len());
+        let mut push = |p0: P3, p1: P3| {
+            segs.push(Seg {
+                worm: w as u32,
+                p0,
+                p1,
+                mid: 0.5 * (p0 + p1),
+                half: 0.5 * (p1 - p0).norm(),
+            })
+        };
+        if c.len() == 1 {
+            push(c[0], c[0]);
+        }
+        for s in c.windows(2) {
+            push(s[0], s[1]);
+        }
+    }
+    first_seg.push(segs.len());
+    if segs.is_empty() {
+        return Vec::new();
+    }
+    let longest = segs.iter().map(|s| 2.0 * s.half).fold(0.0, f64::max);
+    // The 1e-9 margin keeps pairs at exactly the cell width within adjacent cells despite
+    // rounding in the cell coordinates.
+    let mut cell = (cutoff + longest) * (1.0 + 1e-9);
+    if cell <= 0.0 {
+        // All segments are points and the cutoff is 0: nothing is strictly closer than 0.
+        return Vec::new();
+    }
+    // Keep the cell count sane for very sparse tangles (cells only bound the work, they never
+    // change which pairs are found as long as cells are at least `cutoff + longest` wide).
+    let (lo, hi) = segs.iter().fold(
+        (P3::repeat(f64::INFINITY), P3::repeat(f64::NEG_INFINITY)),
+        |(lo, hi), s| (lo.inf(&s.mid), hi.sup(&s.mid)),
+    );
+    let extent = (hi - lo).max();
+    cell = cell.max(extent / 1e6);
+    let key = |x: &P3| -> Cell {
+        let q = (x - lo) / cell;
+        (q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64)
+    };
+    let mut grid: HashMap<Cell, Vec<u32>> = HashMap::new();
+    for (k, s) in segs.iter().enumerate() {
+        grid.entry(key(&s.mid)).or_default().push(k as u32);
+    }
+
+    let bar = show.then(|| crate::util::progress(curves.len() as u64, "contacts"));
+    let rows: Vec<Vec<(usize, usize, f64)>> = (0..curves.len())
+        .into_par_iter()
+        .map(|i| {
+            let mut hits: Vec<(u32, f64)> = Vec::new();
+            for s in &segs[first_seg[i]..first_seg[i + 1]] {
+                let (cx, cy, cz) = key(&s.mid);
+                for dx in -1..=1 {
+                    for dy in -1..=1 {
+                        for dz in -1..=1 {
+                            let Some(list) = grid.get(&(cx + dx, cy + dy, cz + dz)) else {
+                                continue;
+                            };
+                            for &k in list {
+                                let t = &segs[k as usize];
+                                if t.worm as usize <= i {
+                                    continue;
+                                }
+                                let reach = cutoff + s.half + t.half;
+                                if (s.mid - t.mid).norm_squared() >= reach * reach {
+                                    continue;
+                                }
+                                let d = segment_segment_distance(&s.p0, &s.p1, &t.p0, &t.p1);
+                                if d < cutoff {
+                                    hits.push((t.worm, d));
+                                }
+                            }
+                        }
+                    }
+                }
+            }
+            hits.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
+            hits.dedup_by_key(|h| h.0);
+            if let Some(b) = &bar {
+                b.inc(1);
+            }
+            hits.into_iter().map(|(j, d)| (i, j as usize, d)).collect()
+        })
+        .collect();
+    if let Some(b) = bar {
+        b.finish_and_clear();
+    }
+    rows.into_iter().flatten().collect()
+}
