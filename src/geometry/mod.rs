@@ -1,1 +1,2 @@
 //! Geometry of single centrelines and of fields over a tangle (supplement "Chirality").
+pub mod curve;
