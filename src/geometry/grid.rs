@@ -178,7 +178,7 @@ impl CellGrid {
             return None;
         }
         let mut best: Option<(usize, f64)> = None; // (index, squared distance)
-        let mut consider = |i: usize, best: &mut Option<(usize, f64)>| {
+        let consider = |i: usize, best: &mut Option<(usize, f64)>| {
             if !accept(i) {
                 return;
             }
