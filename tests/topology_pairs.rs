@@ -213,6 +213,14 @@ fn dense_matrices_and_radius_limits() {
     assert!(topology::radius_sweep(&sparse, &[0.3, 0.4]).is_err());
     assert!(topology::contact_summary(&sparse, f64::NAN).is_err());
     assert!(topology::pair_table(&t, -1.0, PairTableOptions::default()).is_err());
+    let mut bad = t.clone();
+    bad.worms[3].points[2].y = f64::NAN;
+    let e = topology::pair_table(&bad, 0.3, PairTableOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("worm 3") && e.contains("point 2"), "{e}");
+    bad.worms[3].points.truncate(1);
+    assert!(topology::pair_table(&bad, 0.3, PairTableOptions::default()).is_err());
     // An all-pairs table answers any radius, and its matrices are symmetric with zero diagonal.
     let lk = topology::linking_matrix(&dense).unwrap();
     let md = topology::min_distance_matrix(&dense).unwrap();

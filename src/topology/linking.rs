@@ -356,9 +356,9 @@ mod tests {
                 assert_eq!(v, w, "{p0:?} {p1:?} {q0:?} {q1:?}");
             }
         }
-        // A crossing at distance 1e-9 of unit segments: solid angle close to the full
-        // quarter-plane fraction of each... the four quadrants of two length-2 crosses make the
-        // image nearly a hemisphere's worth of the parallelogram: |Lk| close to 1/2 * (1 - O(eps)).
+        // Two length-2 segments crossing at their midpoints with a gap of 1e-9: the difference
+        // vectors sweep a 2 x 2 square 1e-9 from the origin, which subtends almost a hemisphere
+        // (2 pi), so |Lk| is just below 1/2, with the sign of the same crossing seen from afar.
         let near = segment_pair_linking(&p(-1., 0., 0.), &x, &p(0., -1., 1e-9), &p(0., 1., 1e-9));
         let exact_far = quadrature(&p(-1., 0., 0.), &x, &p(0., -1., 1.0), &p(0., 1., 1.0), 60);
         assert!(near.abs() > 0.49 && near.abs() < 0.5, "{near}");

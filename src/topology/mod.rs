@@ -21,14 +21,17 @@
 //! use tanglekit::topology::{self, PairTableOptions};
 //! # use tanglekit::{Tangle, Worm, P3};
 //! # let [a, b] = topology::curves::hopf_link(64);
-//! # let tangle = Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(0.3), "sim");
+//! # let tangle = Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(1.0), "sim");
 //! let h = tangle.worm_radius.unwrap();
 //! let r = topology::DEFAULT_CONTACT_FACTOR * h;
 //! let radii = topology::radius_range(h, 2.0 * h, 11);
 //! let table = topology::pair_table(&tangle, 2.0 * h, PairTableOptions::default())?;
 //! let summary = topology::contact_summary(&table, r)?;
 //! let sweep = topology::radius_sweep(&table, &radii)?;
+//! // Two worms forming a Hopf link: T_c = (1/N) (C_01 + C_10) = 1.
 //! assert!((summary.total_contact_link_per_worm - 1.0).abs() < 1e-9);
+//! assert_eq!(summary.edges.len(), 1);
+//! assert_eq!(sweep.len(), 11);
 //! # Ok::<(), tanglekit::Error>(())
 //! ```
 

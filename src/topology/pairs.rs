@@ -99,7 +99,8 @@ impl PairTable {
 ///
 /// With `opts.all_pairs` every pair i < j is computed; otherwise only pairs whose exact minimum
 /// distance is below `2 * max_contact_radius`, found through the cell grid. Errors when the
-/// radius is not a finite non-negative number.
+/// radius is not a finite non-negative number, or a worm has fewer than 2 points or a
+/// non-finite coordinate (tangles from [`crate::io::load_tangle`] are already validated).
 pub fn pair_table(
     tangle: &Tangle,
     max_contact_radius: f64,
@@ -109,6 +110,25 @@ pub fn pair_table(
         return Err(Error::Invalid(format!(
             "contact radius {max_contact_radius} is not a finite non-negative number"
         )));
+    }
+    for (k, w) in tangle.worms.iter().enumerate() {
+        if w.points.len() < 2 {
+            return Err(Error::Invalid(format!(
+                "worm {} (index {k}) has {} point(s); a centreline needs at least 2",
+                w.id,
+                w.points.len()
+            )));
+        }
+        if let Some(p) = w
+            .points
+            .iter()
+            .position(|p| !p.iter().all(|c| c.is_finite()))
+        {
+            return Err(Error::Invalid(format!(
+                "worm {} (index {k}), point {p}: coordinate is not finite",
+                w.id
+            )));
+        }
     }
     let n = tangle.n_worms();
     let show = opts.progress && n > PROGRESS_MIN_WORMS;
