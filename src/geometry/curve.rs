@@ -514,7 +514,6 @@ mod tests {
                 max_interior_err(&g.chirality, chi, 0),
             ]);
         }
-        eprintln!("non-uniform helix errors (kappa, tau, chi) at n = 40..320: {errs:?}");
         for q in 0..3 {
             // Second order even with +-30 % jitter in the spacing (the naive
             // dihedral / l and a b (a+b) / 2 forms stall at O(1) errors here).

@@ -120,7 +120,7 @@ impl CellGrid {
     /// Call `visit(index, squared_distance)` for every point with
     /// `|p - q|^2 <= r^2` (the squared distance as computed, `(p - q).norm_squared()`).
     pub fn for_each_within(&self, q: &P3, r: f64, mut visit: impl FnMut(usize, f64)) {
-        if self.points.is_empty() || !(r >= 0.0) {
+        if self.points.is_empty() || r.is_nan() || r < 0.0 {
             return;
         }
         let r2 = r * r;
