@@ -7,6 +7,7 @@
 
 pub mod json;
 pub mod mat;
+pub mod vtk;
 
 use crate::error::{Error, Result};
 use crate::tangle::Tangle;
@@ -58,7 +59,8 @@ pub fn load_tangle(path: &Path, opts: &LoadOptions) -> Result<Tangle> {
     let mut tangle = match Format::from_path(path)? {
         Format::TangleJson => json::read_tangle(path)?,
         Format::Mat => mat::read_tangle(path, opts.frame)?,
-        Format::Csv | Format::Vtk => {
+        Format::Vtk => vtk::read_vtk(path)?,
+        Format::Csv => {
             return Err(Error::bad_input(
                 path,
                 "file name",
@@ -82,11 +84,12 @@ pub fn load_tangle(path: &Path, opts: &LoadOptions) -> Result<Tangle> {
 pub fn save_tangle(tangle: &Tangle, path: &Path) -> Result<()> {
     match Format::from_path(path)? {
         Format::TangleJson => json::write_tangle(tangle, path),
+        Format::Vtk => vtk::write_vtk(path, tangle, &[]),
         _ => Err(Error::bad_input(
             path,
             "file name",
-            "tangles can only be written as .json here",
-            "choose an output name ending in .json",
+            "tangles can only be written as .json or .vtk here",
+            "choose an output name ending in .json or .vtk",
         )),
     }
 }
