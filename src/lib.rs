@@ -13,6 +13,7 @@
 
 pub mod error;
 pub mod gait;
+pub mod generate;
 pub mod geometry;
 pub mod io;
 pub mod meanfield;

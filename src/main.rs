@@ -19,12 +19,15 @@ struct Cli {
 enum Command {
     /// Summarise a tangle file (worms, points, lengths, provenance)
     Info(cli::info::Args),
+    /// Random tangle of persistent-walk worms packed in a box without overlap
+    Generate(cli::generate::Args),
 }
 
 fn main() {
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match cli.command {
         Command::Info(a) => cli::info::run(&a),
+        Command::Generate(a) => cli::generate::run(&a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");
