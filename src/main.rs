@@ -21,6 +21,8 @@ enum Command {
     Info(cli::info::Args),
     /// Random tangle of persistent-walk worms packed in a box without overlap
     Generate(cli::generate::Args),
+    /// Convert a tangle between formats (.json, .csv, .mat, .vtk in; .json, .csv, .vtk out)
+    Convert(cli::convert::Args),
 }
 
 fn main() {
@@ -28,6 +30,7 @@ fn main() {
     let result: anyhow::Result<()> = match cli.command {
         Command::Info(a) => cli::info::run(&a),
         Command::Generate(a) => cli::generate::run(&a),
+        Command::Convert(a) => cli::convert::run(&a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

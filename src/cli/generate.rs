@@ -51,7 +51,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         progress: true,
     };
     // Check the output name before spending time on the packing.
-    tanglekit::io::Format::from_path(&a.out)?;
+    tanglekit::io::check_writable_format(&a.out)?;
     let t = random_tangle(&params)?;
     tanglekit::io::save_tangle(&t, &a.out)?;
     println!(

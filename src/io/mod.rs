@@ -5,6 +5,7 @@
 //! name only once it is complete, so an interrupted run never leaves a file that
 //! looks finished.
 
+pub mod csv;
 pub mod json;
 pub mod mat;
 pub mod vtk;
@@ -48,7 +49,7 @@ impl Format {
                 path,
                 "file name",
                 format!("unknown tangle format '.{ext}'"),
-                "use .json (tanglekit tangle), .csv (worm,x,y,z) or .mat (W0 = 3N x n)",
+                "use .json (tanglekit tangle), .csv (worm,x,y,z), .mat (W0 = 3N x n) or .vtk (polydata)",
             )),
         }
     }
@@ -60,14 +61,7 @@ pub fn load_tangle(path: &Path, opts: &LoadOptions) -> Result<Tangle> {
         Format::TangleJson => json::read_tangle(path)?,
         Format::Mat => mat::read_tangle(path, opts.frame)?,
         Format::Vtk => vtk::read_vtk(path)?,
-        Format::Csv => {
-            return Err(Error::bad_input(
-                path,
-                "file name",
-                "this format cannot be read as a tangle yet",
-                "convert it to tangle JSON",
-            ))
-        }
+        Format::Csv => csv::read_tangle(path)?,
     };
     if let Some(h) = opts.worm_radius {
         tangle.worm_radius = Some(h);
@@ -80,17 +74,27 @@ pub fn load_tangle(path: &Path, opts: &LoadOptions) -> Result<Tangle> {
     Ok(tangle)
 }
 
-/// Save a tangle in the format its extension names.
-pub fn save_tangle(tangle: &Tangle, path: &Path) -> Result<()> {
-    match Format::from_path(path)? {
-        Format::TangleJson => json::write_tangle(tangle, path),
-        Format::Vtk => vtk::write_vtk(path, tangle, &[]),
-        _ => Err(Error::bad_input(
+/// Fail early, before any work, when `path` does not name a format tangles can be saved in.
+pub fn check_writable_format(path: &Path) -> Result<Format> {
+    let f = Format::from_path(path)?;
+    if f == Format::Mat {
+        return Err(Error::bad_input(
             path,
             "file name",
-            "tangles can only be written as .json or .vtk here",
-            "choose an output name ending in .json or .vtk",
-        )),
+            "tangles cannot be written as .mat",
+            "choose an output name ending in .json, .csv or .vtk",
+        ));
+    }
+    Ok(f)
+}
+
+/// Save a tangle in the format its extension names.
+pub fn save_tangle(tangle: &Tangle, path: &Path) -> Result<()> {
+    match check_writable_format(path)? {
+        Format::TangleJson => json::write_tangle(tangle, path),
+        Format::Vtk => vtk::write_vtk(path, tangle, &[]),
+        Format::Csv => csv::write_tangle(tangle, path),
+        Format::Mat => unreachable!("refused by check_writable_format"),
     }
 }
 
