@@ -21,7 +21,7 @@ enum Command {
     Info(cli::info::Args),
     /// Random tangle of persistent-walk worms packed in a box without overlap
     Generate(cli::generate::Args),
-    /// Convert a tangle between formats (.json, .csv, .mat, .vtk in; .json, .csv, .vtk out)
+    /// Convert a tangle between formats (.json, .csv, .mat, .vtk)
     Convert(cli::convert::Args),
 }
 

@@ -32,7 +32,7 @@ pub struct Args {
     /// Length unit of all lengths given here
     #[arg(long, default_value = "mm")]
     pub units: String,
-    /// Output tangle: .json, .csv or .vtk (by extension)
+    /// Output tangle: .json, .csv, .vtk or .mat (W0, equal point counts), by extension
     #[arg(long)]
     pub out: PathBuf,
 }

@@ -6,6 +6,11 @@
 //!  "provenance": {...}}
 //! ```
 //! `worm_radius`, `label` and `provenance` may be absent (or null).
+//!
+//! Files written by other tools are read leniently where that is safe and strictly where
+//! it matters: bare `NaN` / `Infinity` (as Python's `json` writes them) and `null`
+//! coordinates are parsed so the error can name the worm and point instead of a byte
+//! offset; points must have exactly three coordinates; worm ids must be distinct.
 
 use crate::error::{Error, Result};
 use crate::tangle::{Tangle, Worm, P3};
@@ -21,6 +26,71 @@ struct WormDoc {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     label: Option<i64>,
     points: Vec<[f64; 3]>,
+}
+
+/// What the reader accepts for a worm: any-length points with nullable coordinates,
+/// checked afterwards so errors can name worm and point.
+#[derive(Deserialize)]
+struct WormIn {
+    id: usize,
+    #[serde(default)]
+    label: Option<i64>,
+    points: Vec<Vec<Option<f64>>>,
+}
+
+#[derive(Deserialize)]
+struct TangleIn {
+    format: String,
+    version: u32,
+    #[serde(default = "default_units")]
+    units: String,
+    #[serde(default)]
+    worm_radius: Option<f64>,
+    worms: Vec<WormIn>,
+    #[serde(default)]
+    provenance: serde_json::Map<String, serde_json::Value>,
+}
+
+/// Replace bare `NaN`, `Infinity` and `-Infinity` tokens outside strings by `null`, so
+/// that files from writers that emit them parse and the bad point can be named.
+fn null_out_nonfinite(text: &str) -> std::borrow::Cow<'_, str> {
+    if !(text.contains("NaN") || text.contains("Infinity")) {
+        return std::borrow::Cow::Borrowed(text);
+    }
+    let mut out = String::with_capacity(text.len());
+    let mut in_str = false;
+    let mut escaped = false;
+    let mut rest = text;
+    while let Some(c) = rest.chars().next() {
+        if in_str {
+            out.push(c);
+            if escaped {
+                escaped = false;
+            } else if c == '\\' {
+                escaped = true;
+            } else if c == '"' {
+                in_str = false;
+            }
+            rest = &rest[c.len_utf8()..];
+            continue;
+        }
+        if c == '"' {
+            in_str = true;
+        }
+        let tok = ["-Infinity", "Infinity", "NaN"]
+            .into_iter()
+            .find(|t| rest.starts_with(t));
+        if let Some(t) = tok {
+            // keep the same length so line/column positions stay meaningful
+            out.push_str("null");
+            out.push_str(&" ".repeat(t.len().saturating_sub(4)));
+            rest = &rest[t.len()..];
+        } else {
+            out.push(c);
+            rest = &rest[c.len_utf8()..];
+        }
+    }
+    std::borrow::Cow::Owned(out)
 }
 
 #[derive(Serialize, Deserialize)]
@@ -42,7 +112,8 @@ fn default_units() -> String {
 
 /// Parse tangle JSON from text; `path` only names the source in errors.
 pub fn parse_tangle(text: &str, path: &Path) -> Result<Tangle> {
-    let doc: TangleDoc = serde_json::from_str(text).map_err(|e| {
+    let cleaned = null_out_nonfinite(text);
+    let doc: TangleIn = serde_json::from_str(&cleaned).map_err(|e| {
         Error::bad_input(
             path,
             format!("line {}, column {}", e.line(), e.column()),
@@ -66,15 +137,46 @@ pub fn parse_tangle(text: &str, path: &Path) -> Result<Tangle> {
             format!("this tanglekit reads version {FORMAT_VERSION}"),
         ));
     }
-    let worms = doc
-        .worms
-        .into_iter()
-        .map(|w| Worm {
+    let mut worms = Vec::with_capacity(doc.worms.len());
+    let mut seen = std::collections::HashMap::new();
+    for (wi, w) in doc.worms.into_iter().enumerate() {
+        if let Some(first) = seen.insert(w.id, wi) {
+            return Err(Error::bad_input(
+                path,
+                format!("worms[{wi}]"),
+                format!("worm id {} is used again (first by worms[{first}])", w.id),
+                "give every worm its own id",
+            ));
+        }
+        let mut points = Vec::with_capacity(w.points.len());
+        for (pi, p) in w.points.iter().enumerate() {
+            let place = format!("worm {} (worms[{wi}]), point {pi}", w.id);
+            if p.len() != 3 {
+                return Err(Error::bad_input(
+                    path,
+                    place,
+                    format!("point has {} coordinates, expected 3", p.len()),
+                    "write every point as [x, y, z]",
+                ));
+            }
+            match (p[0], p[1], p[2]) {
+                (Some(x), Some(y), Some(z)) => points.push(P3::new(x, y, z)),
+                _ => {
+                    return Err(Error::bad_input(
+                        path,
+                        place,
+                        "coordinate is NaN, infinite or null",
+                        "remove or interpolate the missing point",
+                    ))
+                }
+            }
+        }
+        worms.push(Worm {
             id: w.id,
             label: w.label,
-            points: w.points.iter().map(|p| P3::new(p[0], p[1], p[2])).collect(),
-        })
-        .collect();
+            points,
+        });
+    }
     Ok(Tangle {
         worms,
         worm_radius: doc.worm_radius,
@@ -158,6 +260,38 @@ mod tests {
         let text = to_json_string(&t).unwrap();
         let back = parse_tangle(&text, Path::new("x.json")).unwrap();
         assert_eq!(back, t);
+    }
+
+    #[test]
+    fn bad_points_are_named_by_worm_and_point() {
+        let head = r#"{"format": "tanglekit-tangle", "version": 1, "worms": ["#;
+        let e = |worms: &str| {
+            parse_tangle(&format!("{head}{worms}]}}"), Path::new("b.json"))
+                .unwrap_err()
+                .to_string()
+        };
+        let msg = e(r#"{"id": 0, "points": [[0,0,0],[1,0,0],[2,0,0]]},
+                      {"id": 5, "points": [[0,1,0],[1,NaN,0],[2,1,0]]}"#);
+        assert!(
+            msg.contains("b.json") && msg.contains("worm 5") && msg.contains("point 1"),
+            "{msg}"
+        );
+        let msg = e(r#"{"id": 2, "points": [[0,0,0],[1,0,-Infinity],[2,0,0]]}"#);
+        assert!(msg.contains("worm 2") && msg.contains("point 1"), "{msg}");
+        let msg = e(r#"{"id": 3, "points": [[0,0,0],[1,0],[2,0,0]]}"#);
+        assert!(
+            msg.contains("worm 3") && msg.contains("2 coordinates"),
+            "{msg}"
+        );
+        let msg = e(r#"{"id": 1, "points": [[0,0,0],[1,0,0]]}, {"id": 1, "points": []}"#);
+        assert!(msg.contains("worms[1]") && msg.contains("id 1"), "{msg}");
+        // a NaN inside a string is not a number and is left alone
+        let ok = parse_tangle(
+            &format!(r#"{{"format": "tanglekit-tangle", "version": 1, "provenance": {{"note": "NaN \" Infinity"}}, "worms": [{{"id": 0, "points": [[0,0,0]]}}]}}"#),
+            Path::new("ok.json"),
+        )
+        .unwrap();
+        assert_eq!(ok.provenance["note"], "NaN \" Infinity");
     }
 
     #[test]

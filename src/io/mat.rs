@@ -5,6 +5,10 @@
 //! `diskR`, the radius of the authors' cylindrical container, goes into provenance.
 //! Lengths are the authors' simulation units, where the worm radius is h = 0.3; the
 //! file does not store h, so the reader leaves it unset unless the caller supplies it.
+//!
+//! Writing ([`write_tangle`], [`write_arrays`]) produces uncompressed level-5 files of
+//! real double arrays in the same layout, so generated or converted tangles (and
+//! simulated trajectories `W`) can go back to the authors' MATLAB code.
 
 use crate::error::{Error, Result};
 use crate::tangle::{Tangle, Worm, P3};
@@ -114,4 +118,209 @@ pub fn read_tangle(path: &Path, frame: Option<usize>) -> Result<Tangle> {
 /// The authors' container radius, if the tangle came from one of their files.
 pub fn disk_radius(tangle: &Tangle) -> Option<f64> {
     tangle.provenance.get("diskR").and_then(|v| v.as_f64())
+}
+
+/// One real double array for [`write_arrays`]: `dims` in MATLAB order, `data` in
+/// column-major (first index fastest) order, as MATLAB stores it.
+#[derive(Debug, Clone)]
+pub struct MatArray<'a> {
+    pub name: &'a str,
+    pub dims: Vec<usize>,
+    pub data: &'a [f64],
+}
+
+fn push_tag(out: &mut Vec<u8>, ty: u32, n: usize) {
+    out.extend_from_slice(&ty.to_le_bytes());
+    out.extend_from_slice(&(n as u32).to_le_bytes());
+}
+
+fn pad8(out: &mut Vec<u8>) {
+    while out.len() % 8 != 0 {
+        out.push(0);
+    }
+}
+
+/// The bytes of a level-5 MAT-file (uncompressed, little-endian) holding real double
+/// arrays: what MATLAB's `load` and the authors' scripts read.
+pub fn mat_bytes(arrays: &[MatArray]) -> Result<Vec<u8>> {
+    const MI_INT8: u32 = 1;
+    const MI_INT32: u32 = 5;
+    const MI_UINT32: u32 = 6;
+    const MI_DOUBLE: u32 = 9;
+    const MI_MATRIX: u32 = 14;
+    const MX_DOUBLE_CLASS: u32 = 6;
+    let mut out = Vec::new();
+    let mut text = format!(
+        "MATLAB 5.0 MAT-file, written by tanglekit {}",
+        env!("CARGO_PKG_VERSION")
+    )
+    .into_bytes();
+    text.resize(116, b' ');
+    out.extend_from_slice(&text);
+    out.extend_from_slice(&[0u8; 8]); // no subsystem data
+    out.extend_from_slice(&0x0100u16.to_le_bytes());
+    out.extend_from_slice(b"IM");
+    for a in arrays {
+        let n: usize = a.dims.iter().product();
+        let ok_name = !a.name.is_empty()
+            && a.name
+                .chars()
+                .next()
+                .is_some_and(|c| c.is_ascii_alphabetic())
+            && a.name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !ok_name || a.dims.len() < 2 || n != a.data.len() {
+            return Err(Error::Invalid(format!(
+                "MAT array '{}': dims {:?} hold {n} values but {} were given (names: letter then letters, digits, _; at least 2 dims)",
+                a.name,
+                a.dims,
+                a.data.len()
+            )));
+        }
+        let mut body = Vec::new();
+        push_tag(&mut body, MI_UINT32, 8);
+        body.extend_from_slice(&MX_DOUBLE_CLASS.to_le_bytes());
+        body.extend_from_slice(&0u32.to_le_bytes());
+        push_tag(&mut body, MI_INT32, 4 * a.dims.len());
+        for &d in &a.dims {
+            body.extend_from_slice(&(d as i32).to_le_bytes());
+        }
+        pad8(&mut body);
+        push_tag(&mut body, MI_INT8, a.name.len());
+        body.extend_from_slice(a.name.as_bytes());
+        pad8(&mut body);
+        push_tag(&mut body, MI_DOUBLE, 8 * n);
+        for &v in a.data {
+            body.extend_from_slice(&v.to_le_bytes());
+        }
+        pad8(&mut body);
+        push_tag(&mut out, MI_MATRIX, body.len());
+        out.extend_from_slice(&body);
+    }
+    Ok(out)
+}
+
+/// Write real double arrays as a MAT-file, atomically.
+pub fn write_arrays(path: &Path, arrays: &[MatArray]) -> Result<()> {
+    let bytes = mat_bytes(arrays)?;
+    crate::io::write_bytes_atomic(path, &bytes)
+}
+
+/// Write a tangle in the authors' layout: `W0` (3N x n) and, when the provenance has it,
+/// `diskR`. Every worm must have the same number of points (resample first otherwise).
+/// The worm radius and units are not stored, as in the authors' files.
+pub fn write_tangle(tangle: &Tangle, path: &Path) -> Result<()> {
+    tangle.validate(path)?;
+    let n = tangle.worms[0].points.len();
+    if let Some((k, w)) = tangle
+        .worms
+        .iter()
+        .enumerate()
+        .find(|(_, w)| w.points.len() != n)
+    {
+        return Err(Error::bad_input(
+            path,
+            format!("worm {} (index {k})", w.id),
+            format!(
+                "has {} points but worm {} has {n}; W0 needs the same count for every worm",
+                w.points.len(),
+                tangle.worms[0].id
+            ),
+            "resample the worms to a common number of points, or write .json",
+        ));
+    }
+    let rows = 3 * tangle.n_worms();
+    let mut data = vec![0.0; rows * n];
+    for (k, w) in tangle.worms.iter().enumerate() {
+        for (c, p) in w.points.iter().enumerate() {
+            data[3 * k + rows * c] = p.x;
+            data[3 * k + 1 + rows * c] = p.y;
+            data[3 * k + 2 + rows * c] = p.z;
+        }
+    }
+    let mut arrays = vec![MatArray {
+        name: "W0",
+        dims: vec![rows, n],
+        data: &data,
+    }];
+    let disk = disk_radius(tangle).map(|r| [r]);
+    if let Some(d) = &disk {
+        arrays.push(MatArray {
+            name: "diskR",
+            dims: vec![1, 1],
+            data: d,
+        });
+    }
+    write_arrays(path, &arrays)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn dir(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("tk-mat-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    #[test]
+    fn written_files_read_back_exactly() {
+        let worms: Vec<Worm> = (0..3)
+            .map(|k| {
+                Worm::new(
+                    k,
+                    (0..5)
+                        .map(|i| P3::new(i as f64 * 0.6, k as f64 + 1.0 / 3.0, -(i as f64)))
+                        .collect(),
+                )
+            })
+            .collect();
+        let mut t = Tangle::new(worms, None, "sim");
+        t.provenance.insert("diskR".into(), 21.5.into());
+        let d = dir("rt");
+        let p = d.join("t.mat");
+        write_tangle(&t, &p).unwrap();
+        let back = read_tangle(&p, None).unwrap();
+        assert_eq!(back.worms, t.worms);
+        assert_eq!(disk_radius(&back), Some(21.5));
+        // a trajectory W (3N x n x T) and frame selection
+        let (rows, n, frames) = (3, 4, 3);
+        let data: Vec<f64> = (0..rows * n * frames).map(|i| i as f64).collect();
+        let p = d.join("w.mat");
+        write_arrays(
+            &p,
+            &[MatArray {
+                name: "W",
+                dims: vec![rows, n, frames],
+                data: &data,
+            }],
+        )
+        .unwrap();
+        let f1 = read_tangle(&p, Some(1)).unwrap();
+        // element (r, c, f) sits at r + rows c + rows n f
+        assert_eq!(f1.worms[0].points[2], P3::new(18.0, 19.0, 20.0));
+        let last = read_tangle(&p, None).unwrap();
+        assert_eq!(last.worms[0].points[0], P3::new(24.0, 25.0, 26.0));
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn unequal_worms_cannot_be_w0() {
+        let t = Tangle::new(
+            vec![
+                Worm::new(0, (0..4).map(|i| P3::new(i as f64, 0.0, 0.0)).collect()),
+                Worm::new(7, (0..5).map(|i| P3::new(i as f64, 1.0, 0.0)).collect()),
+            ],
+            None,
+            "sim",
+        );
+        let d = dir("uneq");
+        let e = write_tangle(&t, &d.join("x.mat")).unwrap_err().to_string();
+        assert!(e.contains("worm 7") && e.contains("5 points"), "{e}");
+        assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
 }

@@ -76,16 +76,7 @@ pub fn load_tangle(path: &Path, opts: &LoadOptions) -> Result<Tangle> {
 
 /// Fail early, before any work, when `path` does not name a format tangles can be saved in.
 pub fn check_writable_format(path: &Path) -> Result<Format> {
-    let f = Format::from_path(path)?;
-    if f == Format::Mat {
-        return Err(Error::bad_input(
-            path,
-            "file name",
-            "tangles cannot be written as .mat",
-            "choose an output name ending in .json, .csv or .vtk",
-        ));
-    }
-    Ok(f)
+    Format::from_path(path)
 }
 
 /// Save a tangle in the format its extension names.
@@ -94,7 +85,7 @@ pub fn save_tangle(tangle: &Tangle, path: &Path) -> Result<()> {
         Format::TangleJson => json::write_tangle(tangle, path),
         Format::Vtk => vtk::write_vtk(path, tangle, &[]),
         Format::Csv => csv::write_tangle(tangle, path),
-        Format::Mat => unreachable!("refused by check_writable_format"),
+        Format::Mat => mat::write_tangle(tangle, path),
     }
 }
 
