@@ -287,7 +287,7 @@ mod tests {
         assert!(msg.contains("worms[1]") && msg.contains("id 1"), "{msg}");
         // a NaN inside a string is not a number and is left alone
         let ok = parse_tangle(
-            &format!(r#"{{"format": "tanglekit-tangle", "version": 1, "provenance": {{"note": "NaN \" Infinity"}}, "worms": [{{"id": 0, "points": [[0,0,0]]}}]}}"#),
+            r#"{"format": "tanglekit-tangle", "version": 1, "provenance": {"note": "NaN \" Infinity"}, "worms": [{"id": 0, "points": [[0,0,0]]}]}"#,
             Path::new("ok.json"),
         )
         .unwrap();
