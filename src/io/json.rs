@@ -263,6 +263,27 @@ mod tests {
     }
 
     #[test]
+    fn arbitrary_doubles_round_trip_exactly() {
+        // needs serde_json's float_roundtrip parsing; the default parser can be 1 ulp off
+        use rand::Rng;
+        let mut rng = crate::util::rng_for(3, 0);
+        let pts: Vec<P3> = (0..2000)
+            .map(|i| {
+                let s = 10f64.powi(i % 9 - 4);
+                P3::new(
+                    rng.gen::<f64>() * s,
+                    -rng.gen::<f64>() * s,
+                    rng.gen::<f64>(),
+                )
+            })
+            .collect();
+        let t = Tangle::new(vec![Worm::new(0, pts)], Some(0.1 + 0.2), "mm");
+        let back = parse_tangle(&to_json_string(&t).unwrap(), Path::new("r.json")).unwrap();
+        assert!(back.worms[0].points == t.worms[0].points);
+        assert_eq!(back.worm_radius, Some(0.1 + 0.2));
+    }
+
+    #[test]
     fn bad_points_are_named_by_worm_and_point() {
         let head = r#"{"format": "tanglekit-tangle", "version": 1, "worms": ["#;
         let e = |worms: &str| {
