@@ -5,8 +5,10 @@
 //! name only once it is complete, so an interrupted run never leaves a file that
 //! looks finished.
 
+pub mod csv;
 pub mod json;
 pub mod mat;
+pub mod vtk;
 
 use crate::error::{Error, Result};
 use crate::tangle::Tangle;
@@ -47,7 +49,7 @@ impl Format {
                 path,
                 "file name",
                 format!("unknown tangle format '.{ext}'"),
-                "use .json (tanglekit tangle), .csv (worm,x,y,z) or .mat (W0 = 3N x n)",
+                "use .json (tanglekit tangle), .csv (worm,x,y,z), .mat (W0 = 3N x n) or .vtk (polydata)",
             )),
         }
     }
@@ -58,14 +60,8 @@ pub fn load_tangle(path: &Path, opts: &LoadOptions) -> Result<Tangle> {
     let mut tangle = match Format::from_path(path)? {
         Format::TangleJson => json::read_tangle(path)?,
         Format::Mat => mat::read_tangle(path, opts.frame)?,
-        Format::Csv | Format::Vtk => {
-            return Err(Error::bad_input(
-                path,
-                "file name",
-                "this format cannot be read as a tangle yet",
-                "convert it to tangle JSON",
-            ))
-        }
+        Format::Vtk => vtk::read_vtk(path)?,
+        Format::Csv => csv::read_tangle(path)?,
     };
     if let Some(h) = opts.worm_radius {
         tangle.worm_radius = Some(h);
@@ -78,16 +74,18 @@ pub fn load_tangle(path: &Path, opts: &LoadOptions) -> Result<Tangle> {
     Ok(tangle)
 }
 
+/// Fail early, before any work, when `path` does not name a format tangles can be saved in.
+pub fn check_writable_format(path: &Path) -> Result<Format> {
+    Format::from_path(path)
+}
+
 /// Save a tangle in the format its extension names.
 pub fn save_tangle(tangle: &Tangle, path: &Path) -> Result<()> {
-    match Format::from_path(path)? {
+    match check_writable_format(path)? {
         Format::TangleJson => json::write_tangle(tangle, path),
-        _ => Err(Error::bad_input(
-            path,
-            "file name",
-            "tangles can only be written as .json here",
-            "choose an output name ending in .json",
-        )),
+        Format::Vtk => vtk::write_vtk(path, tangle, &[]),
+        Format::Csv => csv::write_tangle(tangle, path),
+        Format::Mat => mat::write_tangle(tangle, path),
     }
 }
 
