@@ -11,6 +11,7 @@
 //! takes and returns plain data, reads and writes through [`io`] and draws through
 //! [`plot`]; the `tanglekit` binary is a thin layer of argument parsing over these.
 
+pub mod analysis;
 pub mod error;
 pub mod gait;
 pub mod generate;

@@ -23,6 +23,8 @@ enum Command {
     Generate(cli::generate::Args),
     /// Convert a tangle between formats (.json, .csv, .mat, .vtk)
     Convert(cli::convert::Args),
+    /// Strain, chirality, linking, contact link, tangle graph, T_c(r) and spacing of a tangle
+    Analyze(cli::analyze::Args),
 }
 
 fn main() {
@@ -31,6 +33,7 @@ fn main() {
         Command::Info(a) => cli::info::run(&a),
         Command::Generate(a) => cli::generate::run(&a),
         Command::Convert(a) => cli::convert::run(&a),
+        Command::Analyze(a) => cli::analyze::run(&a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

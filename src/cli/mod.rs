@@ -1,6 +1,7 @@
 //! Command-line glue: one file per subcommand, argument parsing and file plumbing
 //! only. Anything that computes lives in the library.
 
+pub mod analyze;
 pub mod convert;
 pub mod generate;
 pub mod info;

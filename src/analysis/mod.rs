@@ -1,0 +1,211 @@
+//! The full analysis of one tangle (main text Figs. 1-2): fields, their correlation,
+//! topology at one contact radius and over a sweep, and the tangle spacing.
+//!
+//! [`analyze`] computes, [`output::write_outputs`] writes; both are library functions
+//! so that `reconstruct` and `simulate` produce the same report as `analyze` without
+//! going through the CLI. One [`PairTable`] (built for the largest radius asked for)
+//! serves the chosen radius and every radius of the sweep, so a sweep costs no extra
+//! linking numbers.
+
+pub mod output;
+
+use crate::error::{Error, Result};
+use crate::geometry::correlation::{self, CorrelationOptions, DEFAULT_DECORRELATION_THRESHOLD};
+use crate::geometry::fields::{tangle_fields, FieldCorrelations, FieldSummary, TangleFields};
+use crate::geometry::spacing::{tangle_spacing, TangleSpacing};
+use crate::topology::{self, ContactSummary, PairTable, PairTableOptions, SweepPoint};
+use crate::Tangle;
+
+/// Tangles up to this many worms get dense N x N matrices (all pairs computed); above
+/// it only pairs within the largest contact radius are kept, as sparse lists.
+pub const DEFAULT_DENSE_LIMIT: usize = 300;
+
+/// A range of contact radii `START:STOP:COUNT` (inclusive ends).
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct RadiusRange {
+    pub start: f64,
+    pub stop: f64,
+    pub count: usize,
+}
+
+impl RadiusRange {
+    /// The default sweep, 0.5 h to 2.5 h in steps of h/20: wide enough to show the
+    /// sharp rise of T_c between r = h and 1.25 h that the reference tangles have.
+    pub fn default_for(h: f64) -> Self {
+        RadiusRange {
+            start: 0.5 * h,
+            stop: 2.5 * h,
+            count: 41,
+        }
+    }
+
+    /// Parse `START:STOP:COUNT`.
+    pub fn parse(s: &str) -> std::result::Result<Self, String> {
+        let parts: Vec<&str> = s.split(':').collect();
+        let bad = || format!("'{s}' is not START:STOP:COUNT (e.g. 0.15:0.75:41)");
+        if parts.len() != 3 {
+            return Err(bad());
+        }
+        let start: f64 = parts[0].trim().parse().map_err(|_| bad())?;
+        let stop: f64 = parts[1].trim().parse().map_err(|_| bad())?;
+        let count: usize = parts[2].trim().parse().map_err(|_| bad())?;
+        let r = RadiusRange { start, stop, count };
+        r.check().map_err(|e| format!("'{s}': {e}"))?;
+        Ok(r)
+    }
+
+    fn check(&self) -> std::result::Result<(), String> {
+        if !(self.start.is_finite()
+            && self.stop.is_finite()
+            && self.start >= 0.0
+            && self.stop >= self.start)
+        {
+            return Err("radii must be finite with 0 <= START <= STOP".into());
+        }
+        if self.count == 0 || self.count > 100_000 {
+            return Err("COUNT must be between 1 and 100000".into());
+        }
+        Ok(())
+    }
+
+    pub fn radii(&self) -> Vec<f64> {
+        topology::radius_range(self.start, self.stop, self.count)
+    }
+}
+
+/// Settings of [`analyze`]; `Default` gives the paper's conventions.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AnalyzeOptions {
+    /// Tube radius r for contact; default h_eff = 1.25 h.
+    pub contact_radius: Option<f64>,
+    /// Radii for T_c(r) and <d>(r); default [`RadiusRange::default_for`].
+    pub sweep: Option<RadiusRange>,
+    /// Dense matrices up to this many worms.
+    pub dense_limit: usize,
+    /// Correlation binning; default [`CorrelationOptions::for_worm_radius`].
+    pub correlation: Option<CorrelationOptions>,
+    /// Resample centrelines at this arc-length spacing before computing fields.
+    pub resample_spacing: Option<f64>,
+    /// Threshold for the decorrelation distance of the strain field.
+    pub decorrelation_threshold: f64,
+}
+
+impl Default for AnalyzeOptions {
+    fn default() -> Self {
+        AnalyzeOptions {
+            contact_radius: None,
+            sweep: None,
+            dense_limit: DEFAULT_DENSE_LIMIT,
+            correlation: None,
+            resample_spacing: None,
+            decorrelation_threshold: DEFAULT_DECORRELATION_THRESHOLD,
+        }
+    }
+}
+
+/// Everything [`analyze`] found, in memory.
+#[derive(Debug, Clone)]
+pub struct Analysis {
+    pub worm_radius: f64,
+    pub contact_radius: f64,
+    pub sweep_range: RadiusRange,
+    pub table: PairTable,
+    pub contact: ContactSummary,
+    pub sweep: Vec<SweepPoint>,
+    pub fields: TangleFields,
+    pub field_summary: FieldSummary,
+    pub correlations: FieldCorrelations,
+    pub correlation_options: CorrelationOptions,
+    /// Distance at which the strain correlation first drops below the threshold.
+    pub strain_decorrelation_distance: Option<f64>,
+    pub chirality_decorrelation_distance: Option<f64>,
+    pub spacing: Option<TangleSpacing>,
+    pub decorrelation_threshold: f64,
+}
+
+impl Analysis {
+    /// Whether N x N matrices were computed (all pairs) or only contact candidates.
+    pub fn dense(&self) -> bool {
+        self.table.all_pairs
+    }
+}
+
+/// Analyse `tangle`, whose worm radius must be set (see [`Tangle::require_radius`]).
+pub fn analyze(tangle: &Tangle, opts: &AnalyzeOptions) -> Result<Analysis> {
+    let h = tangle
+        .worm_radius
+        .filter(|h| h.is_finite() && *h > 0.0)
+        .ok_or_else(|| {
+            Error::Invalid("the tangle has no worm radius: pass --worm-radius H".into())
+        })?;
+    let r = opts
+        .contact_radius
+        .unwrap_or(topology::DEFAULT_CONTACT_FACTOR * h);
+    if !(r.is_finite() && r > 0.0) {
+        return Err(Error::Invalid(format!(
+            "contact radius {r} must be a positive number"
+        )));
+    }
+    let sweep_range = opts.sweep.unwrap_or_else(|| RadiusRange::default_for(h));
+    sweep_range.check().map_err(Error::Invalid)?;
+    let r_max = r.max(sweep_range.stop);
+    let table = topology::pair_table(
+        tangle,
+        r_max,
+        PairTableOptions::auto(tangle.n_worms(), opts.dense_limit),
+    )?;
+    let contact = topology::contact_summary(&table, r)?;
+    let sweep = topology::radius_sweep(&table, &sweep_range.radii())?;
+
+    let fields = tangle_fields(tangle, h, opts.resample_spacing)?;
+    let correlation_options = opts
+        .correlation
+        .unwrap_or_else(|| CorrelationOptions::for_worm_radius(h));
+    let correlations = fields.correlations(&correlation_options)?;
+    let threshold = opts.decorrelation_threshold;
+    let strain_decorrelation_distance =
+        correlation::decorrelation_distance(&correlations.strain, threshold);
+    let chirality_decorrelation_distance =
+        correlation::decorrelation_distance(&correlations.chirality, threshold);
+    // The spacing needs another worm to measure to; a single worm simply has none.
+    let spacing = if tangle.n_worms() >= 2 {
+        Some(tangle_spacing(tangle)?)
+    } else {
+        None
+    };
+    Ok(Analysis {
+        worm_radius: h,
+        contact_radius: r,
+        sweep_range,
+        field_summary: fields.summary(),
+        table,
+        contact,
+        sweep,
+        fields,
+        correlations,
+        correlation_options,
+        strain_decorrelation_distance,
+        chirality_decorrelation_distance,
+        spacing,
+        decorrelation_threshold: threshold,
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn radius_range_parses_and_rejects() {
+        let r = RadiusRange::parse("0.1:0.5:5").unwrap();
+        let radii = r.radii();
+        assert_eq!(radii.len(), 5);
+        for (got, want) in radii.iter().zip([0.1, 0.2, 0.3, 0.4, 0.5]) {
+            assert!((got - want).abs() < 1e-12, "{got} vs {want}");
+        }
+        assert!(RadiusRange::parse("0.5:0.1:5").is_err());
+        assert!(RadiusRange::parse("0.1:0.5").is_err());
+        assert!(RadiusRange::parse("a:0.5:3").is_err());
+        assert!(RadiusRange::parse("0.1:0.5:0").is_err());
+    }
+}

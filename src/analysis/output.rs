@@ -1,0 +1,460 @@
+//! Writing an [`Analysis`]: `analysis.json`, CSV copies of every matrix and curve, and
+//! the report figures. Large tangles get sparse pair lists instead of N x N matrices,
+//! and the JSON says so, so that 10 000 worms do not produce a gigabyte of zeros.
+
+use super::Analysis;
+use crate::error::{Error, Result};
+use crate::geometry::correlation::CorrelationBin;
+use crate::io::{write_atomic, write_json};
+use crate::plot::figures::{self, Coloring, Scale};
+use crate::plot::line_chart;
+use crate::topology;
+use crate::Tangle;
+use ndarray::Array2;
+use serde_json::{json, Value};
+use std::path::{Path, PathBuf};
+
+/// Write every output of `a` into `dir` (created if needed); returns the files written.
+pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<PathBuf>> {
+    crate::io::ensure_dir(dir)?;
+    let mut written = Vec::new();
+    let mut out = |name: &str| {
+        let p = dir.join(name);
+        written.push(p.clone());
+        p
+    };
+    let r = a.contact_radius;
+
+    // Matrices: dense when every pair was computed, else a sparse pair list.
+    let matrices: Value = if a.dense() {
+        let lk = topology::linking_matrix(&a.table)?;
+        let dist = topology::min_distance_matrix(&a.table)?;
+        let clk = topology::contact_link_matrix(&a.table, r)?;
+        let contact = topology::contact_matrix(&a.table, r)?;
+        write_matrix_csv(&out("linking_matrix.csv"), &lk)?;
+        write_matrix_csv(&out("min_distance_matrix.csv"), &dist)?;
+        write_matrix_csv(&out("contact_link_matrix.csv"), &clk)?;
+        write_matrix_csv(&out("contact_matrix.csv"), &contact)?;
+        figures::matrix_heatmap(
+            &out("contact_matrix.png"),
+            &format!("Contact (min distance < 2r, r = {r:.3})"),
+            &rows(&contact),
+            "contact",
+            false,
+        )?;
+        figures::matrix_heatmap(
+            &out("contact_link_matrix.png"),
+            &format!("Contact link cLk (r = {r:.3})"),
+            &rows(&clk),
+            "cLk",
+            false,
+        )?;
+        json!({
+            "matrix_format": "dense",
+            "linking_matrix": rows(&lk),
+            "min_distance_matrix": rows(&dist),
+            "contact_link_matrix": rows(&clk),
+        })
+    } else {
+        let pairs = out("pairs.csv");
+        write_pairs_csv(&pairs, a)?;
+        let sparse = json!({
+            "format": "sparse",
+            "file": "pairs.csv",
+            "columns": ["i", "j", "linking", "min_distance", "contact_link"],
+            "pairs": a.table.records.len(),
+            "note": format!("only pairs with minimum distance < 2 x {:.4} (the largest contact radius) are listed; all other pairs have no contact", a.table.max_contact_radius),
+        });
+        json!({
+            "matrix_format": "sparse",
+            "linking_matrix": sparse,
+            "min_distance_matrix": sparse,
+            "contact_link_matrix": sparse,
+        })
+    };
+
+    write_sweep_csv(&out("radius_sweep.csv"), a)?;
+    write_correlation_csv(&out("strain_correlation.csv"), &a.correlations.strain)?;
+    write_correlation_csv(&out("chirality_correlation.csv"), &a.correlations.chirality)?;
+    write_edges_csv(&out("tangle_graph_edges.csv"), &a.contact.edges)?;
+    write_per_worm_csv(&out("per_worm.csv"), a, tangle)?;
+
+    // Figures.
+    let sweep_tc: Vec<(f64, f64)> = a
+        .sweep
+        .iter()
+        .map(|s| {
+            (
+                s.contact_radius / a.worm_radius,
+                s.total_contact_link_per_worm,
+            )
+        })
+        .collect();
+    let sweep_d: Vec<(f64, f64)> = a
+        .sweep
+        .iter()
+        .map(|s| (s.contact_radius / a.worm_radius, s.mean_degree))
+        .collect();
+    line_chart(
+        &out("contact_link_vs_radius.png"),
+        "Total contact link per worm against tube radius",
+        "tube radius r / h",
+        "T_c, <d>",
+        &[("T_c".into(), sweep_tc), ("<d>".into(), sweep_d)],
+    )?;
+    figures::histogram(
+        &out("contact_link_histogram.png"),
+        &format!("Pair contact link (pairs in contact, r = {r:.3})"),
+        "cLk",
+        &a.contact.pair_contact_links,
+        0.1,
+    )?;
+    figures::tangle_graph(
+        &out("tangle_graph.png"),
+        &format!(
+            "Tangle graph (cLk >= 1/2): {} edges, <d> = {:.2}",
+            a.contact.edges.len(),
+            a.contact.mean_degree
+        ),
+        tangle,
+        &a.contact.edges,
+    )?;
+    let h = a.worm_radius;
+    for (name, bins, title) in [
+        (
+            "strain_correlation.png",
+            &a.correlations.strain,
+            "Bending strain correlation",
+        ),
+        (
+            "chirality_correlation.png",
+            &a.correlations.chirality,
+            "Chirality correlation",
+        ),
+    ] {
+        let series = |f: fn(&CorrelationBin) -> Option<f64>| -> Vec<(f64, f64)> {
+            bins.iter()
+                .filter_map(|b| f(b).map(|c| (b.distance / h, c)))
+                .collect()
+        };
+        line_chart(
+            &out(name),
+            title,
+            "distance |x - y| / h",
+            "Pearson correlation",
+            &[
+                ("all pairs".into(), series(|b| b.correlation)),
+                ("same worm".into(), series(|b| b.intra_correlation)),
+                ("different worms".into(), series(|b| b.inter_correlation)),
+            ],
+        )?;
+    }
+    let field_tangle = fields_tangle(a, tangle);
+    let strain_scale = Scale::robust(a.fields.strain.iter().flatten().copied(), false);
+    figures::tangle_views(
+        &out("tangle_strain.png"),
+        "Bending strain kappa h",
+        &field_tangle,
+        &Coloring::Field {
+            values: &a.fields.strain,
+            scale: strain_scale,
+            label: "strain",
+        },
+    )?;
+    let chi_scale = Scale::robust(a.fields.chirality.iter().flatten().copied(), true);
+    let chi_label = format!("chi (1/{}^3)", tangle.units);
+    figures::tangle_views(
+        &out("tangle_chirality.png"),
+        "Chirality chi = kappa^2 tau",
+        &field_tangle,
+        &Coloring::Field {
+            values: &a.fields.chirality,
+            scale: chi_scale,
+            label: &chi_label,
+        },
+    )?;
+
+    let mut report = report_json(a, tangle);
+    if let (Value::Object(m), Value::Object(extra)) = (&mut report, matrices) {
+        m.extend(extra);
+    }
+    write_json(&out("analysis.json"), &report)?;
+    Ok(written)
+}
+
+/// The fields may have been computed on resampled centrelines; figures must pair
+/// each value with the point it belongs to.
+fn fields_tangle(a: &Analysis, tangle: &Tangle) -> Tangle {
+    let mut t = tangle.clone();
+    for (w, pts) in t.worms.iter_mut().zip(&a.fields.points) {
+        w.points = pts.clone();
+    }
+    t
+}
+
+/// The machine-readable report (everything but the matrices).
+pub fn report_json(a: &Analysis, tangle: &Tangle) -> Value {
+    let mut v = json!({
+        "n_worms": tangle.n_worms(),
+        "n_points": tangle.n_points(),
+        "units": tangle.units,
+        "worm_radius": a.worm_radius,
+        "contact_radius": a.contact_radius,
+        "contact_radius_over_h": a.contact_radius / a.worm_radius,
+        "total_contact_link_per_worm": a.contact.total_contact_link_per_worm,
+        "mean_degree": a.contact.mean_degree,
+        "contact_link_per_worm": a.contact.contact_link_per_worm,
+        "degree": a.contact.degree,
+        "n_contacts": a.contact.contacts.len(),
+        "tangle_graph_edges": a.contact.edges.iter().map(|&(i, j, c)| json!([i, j, c])).collect::<Vec<_>>(),
+        "pair_contact_links": a.contact.pair_contact_links,
+        "radius_sweep": a.sweep,
+        "radius_sweep_range": a.sweep_range,
+        "strain_correlation": a.correlations.strain,
+        "chirality_correlation": a.correlations.chirality,
+        "correlation_options": a.correlation_options,
+        "decorrelation_threshold": a.decorrelation_threshold,
+        "field_summary": a.field_summary,
+        "provenance": tangle.provenance,
+    });
+    let m = v.as_object_mut().expect("object");
+    if let Some(s) = &a.spacing {
+        m.insert("tangle_spacing".into(), json!(s.spacing));
+        m.insert("tangle_spacing_last_end".into(), json!(s.spacing_last_end));
+        m.insert(
+            "tangle_spacing_over_h".into(),
+            json!(s.spacing / a.worm_radius),
+        );
+    }
+    if let Some(d) = a.strain_decorrelation_distance {
+        m.insert("strain_decorrelation_distance".into(), json!(d));
+        // h_eff is half the distance at which two tubes' strains decorrelate.
+        m.insert("effective_radius_from_strain".into(), json!(d / 2.0));
+        m.insert(
+            "effective_radius_from_strain_over_h".into(),
+            json!(d / 2.0 / a.worm_radius),
+        );
+    }
+    if let Some(d) = a.chirality_decorrelation_distance {
+        m.insert("chirality_decorrelation_distance".into(), json!(d));
+    }
+    if let Some(s) = a.fields.resample_spacing {
+        m.insert("resample_spacing".into(), json!(s));
+    }
+    v
+}
+
+/// A short human summary for the terminal.
+pub fn summary_text(a: &Analysis, tangle: &Tangle) -> String {
+    let u = &tangle.units;
+    let mut s = format!(
+        "{} worms, {} points, h = {} {u}\ncontact radius r = {:.4} {u} ({:.2} h): T_c = {:.3}, <d> = {:.3}, {} pairs in contact, {} tangle-graph edges\n",
+        tangle.n_worms(),
+        tangle.n_points(),
+        a.worm_radius,
+        a.contact_radius,
+        a.contact_radius / a.worm_radius,
+        a.contact.total_contact_link_per_worm,
+        a.contact.mean_degree,
+        a.contact.contacts.len(),
+        a.contact.edges.len(),
+    );
+    if let Some(sp) = &a.spacing {
+        s += &format!(
+            "tangle spacing l = {:.4} {u} ({:.2} h)\n",
+            sp.spacing,
+            sp.spacing / a.worm_radius
+        );
+    }
+    match a.strain_decorrelation_distance {
+        Some(d) => {
+            s += &format!(
+                "strain decorrelates (rho < {}) at {:.4} {u}: h_eff ~ {:.2} h\n",
+                a.decorrelation_threshold,
+                d,
+                d / 2.0 / a.worm_radius
+            )
+        }
+        None => s += "strain does not decorrelate within the correlation range\n",
+    }
+    s
+}
+
+fn rows(m: &Array2<f64>) -> Vec<Vec<f64>> {
+    m.rows().into_iter().map(|r| r.to_vec()).collect()
+}
+
+fn csv_err(path: &Path, e: csv::Error) -> Error {
+    Error::io(path, std::io::Error::other(e.to_string()))
+}
+
+/// Write rows through the csv crate, atomically.
+fn write_csv(path: &Path, header: &[&str], rows: impl Iterator<Item = Vec<String>>) -> Result<()> {
+    let mut buf = Vec::new();
+    {
+        let mut w = csv::Writer::from_writer(&mut buf);
+        w.write_record(header).map_err(|e| csv_err(path, e))?;
+        for r in rows {
+            w.write_record(&r).map_err(|e| csv_err(path, e))?;
+        }
+        w.flush().map_err(|e| Error::io(path, e))?;
+    }
+    write_atomic(path, |f| f.write_all(&buf))
+}
+
+fn num(x: f64) -> String {
+    format!("{x}")
+}
+
+fn write_matrix_csv(path: &Path, m: &Array2<f64>) -> Result<()> {
+    let n = m.ncols();
+    let header: Vec<String> = std::iter::once("worm".to_string())
+        .chain((0..n).map(|j| j.to_string()))
+        .collect();
+    let header_ref: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
+    write_csv(
+        path,
+        &header_ref,
+        m.rows().into_iter().enumerate().map(|(i, r)| {
+            std::iter::once(i.to_string())
+                .chain(r.iter().map(|&x| num(x)))
+                .collect()
+        }),
+    )
+}
+
+fn write_pairs_csv(path: &Path, a: &Analysis) -> Result<()> {
+    write_csv(
+        path,
+        &["i", "j", "linking", "min_distance", "contact_link"],
+        a.table.records.iter().map(|p| {
+            vec![
+                p.i.to_string(),
+                p.j.to_string(),
+                num(p.linking),
+                num(p.min_distance),
+                num(topology::contact_link(
+                    p.linking,
+                    p.min_distance,
+                    a.contact_radius,
+                )),
+            ]
+        }),
+    )
+}
+
+fn write_sweep_csv(path: &Path, a: &Analysis) -> Result<()> {
+    write_csv(
+        path,
+        &[
+            "contact_radius",
+            "contact_radius_over_h",
+            "total_contact_link_per_worm",
+            "mean_degree",
+        ],
+        a.sweep.iter().map(|s| {
+            vec![
+                num(s.contact_radius),
+                num(s.contact_radius / a.worm_radius),
+                num(s.total_contact_link_per_worm),
+                num(s.mean_degree),
+            ]
+        }),
+    )
+}
+
+fn opt(x: Option<f64>) -> String {
+    x.map(num).unwrap_or_default()
+}
+
+fn write_correlation_csv(path: &Path, bins: &[CorrelationBin]) -> Result<()> {
+    write_csv(
+        path,
+        &[
+            "distance",
+            "lo",
+            "hi",
+            "correlation",
+            "pairs",
+            "intra_correlation",
+            "intra_pairs",
+            "inter_correlation",
+            "inter_pairs",
+        ],
+        bins.iter().map(|b| {
+            vec![
+                num(b.distance),
+                num(b.lo),
+                num(b.hi),
+                opt(b.correlation),
+                b.pairs.to_string(),
+                opt(b.intra_correlation),
+                b.intra_pairs.to_string(),
+                opt(b.inter_correlation),
+                b.inter_pairs.to_string(),
+            ]
+        }),
+    )
+}
+
+fn write_edges_csv(path: &Path, edges: &[(usize, usize, f64)]) -> Result<()> {
+    write_csv(
+        path,
+        &["i", "j", "contact_link"],
+        edges
+            .iter()
+            .map(|&(i, j, c)| vec![i.to_string(), j.to_string(), num(c)]),
+    )
+}
+
+fn write_per_worm_csv(path: &Path, a: &Analysis, tangle: &Tangle) -> Result<()> {
+    let ends = |wi: usize| -> (String, String) {
+        match &a.spacing {
+            Some(s) => {
+                let mut first = String::new();
+                let mut last = String::new();
+                for e in s.ends.iter().filter(|e| e.worm == wi) {
+                    match e.end {
+                        crate::geometry::spacing::End::First => first = num(e.distance),
+                        crate::geometry::spacing::End::Last => last = num(e.distance),
+                    }
+                }
+                (first, last)
+            }
+            None => (String::new(), String::new()),
+        }
+    };
+    write_csv(
+        path,
+        &[
+            "index",
+            "id",
+            "label",
+            "points",
+            "length",
+            "contact_link",
+            "degree",
+            "first_end_distance",
+            "last_end_distance",
+            "mean_strain",
+            "mean_chirality",
+        ],
+        tangle.worms.iter().enumerate().map(|(wi, w)| {
+            let (f, l) = ends(wi);
+            let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
+            vec![
+                wi.to_string(),
+                w.id.to_string(),
+                w.label.map(|x| x.to_string()).unwrap_or_default(),
+                w.points.len().to_string(),
+                num(w.length()),
+                num(a.contact.contact_link_per_worm[wi]),
+                a.contact.degree[wi].to_string(),
+                f,
+                l,
+                num(mean(&a.fields.strain[wi])),
+                num(mean(&a.fields.chirality[wi])),
+            ]
+        }),
+    )
+}
