@@ -88,6 +88,7 @@ fn analyze_reports_the_reference_figures_dense_and_sparse() {
         "tangle_chirality.png",
         "radius_sweep.csv",
         "linking_matrix.csv",
+        "tangle_fields.vtk",
     ] {
         assert!(dense_dir.join(f).exists(), "{f} missing");
     }

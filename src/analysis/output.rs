@@ -174,6 +174,17 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         },
     )?;
 
+    crate::io::vtk::write_vtk(
+        &out("tangle_fields.vtk"),
+        &field_tangle,
+        &[
+            ("strain", &a.fields.strain),
+            ("chirality", &a.fields.chirality),
+            ("curvature", &a.fields.curvature),
+            ("torsion", &a.fields.torsion),
+        ],
+    )?;
+
     let mut report = report_json(a, tangle);
     if let (Value::Object(m), Value::Object(extra)) = (&mut report, matrices) {
         m.extend(extra);
