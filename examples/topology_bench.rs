@@ -271,6 +271,31 @@ fn main() {
         );
     }
 
+    // 2b. All pairs for a small tangle (dense matrices).
+    println!("\n## pair_table with all_pairs (dense linking and distance matrices)");
+    println!("| worms | pairs | wall (s) | CPU (s, both threads) |");
+    println!("|---|---|---|---|");
+    for n in [100, 300] {
+        let t = dense_tangle(7, n, 40, phi);
+        let t0 = Instant::now();
+        let c0 = process_cpu();
+        let table = topology::pair_table(
+            &t,
+            0.375,
+            PairTableOptions {
+                all_pairs: true,
+                progress: false,
+            },
+        )
+        .unwrap();
+        let lk = topology::linking_matrix(&table).unwrap();
+        let md = topology::min_distance_matrix(&table).unwrap();
+        let wall = t0.elapsed().as_secs_f64();
+        let cpu = process_cpu() - c0;
+        assert_eq!(lk.nrows(), md.nrows());
+        println!("| {n} | {} | {wall:.2} | {cpu:.2} |", table.records.len());
+    }
+
     // 3. Speed against error.
     println!("\n## Linking-number error against polyline resolution (smooth open curves)");
     println!("helix R = 1, pitch 2 pi 0.3, theta in [-1, 7.8], against the axis segment z in [-0.5, 1.5] (exact value analytic);");

@@ -74,12 +74,50 @@ pub fn segment_segment_distance(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> f64 {
     segment_segment_closest(p0, p1, q0, q1).2
 }
 
-/// Exact minimum distance between two polylines (all segment pairs; a single point counts as
-/// a degenerate polyline). Returns `f64::INFINITY` when either polyline is empty.
+/// Exact minimum distance between two polylines (a single point counts as a degenerate
+/// polyline). Returns `f64::INFINITY` when either polyline is empty.
 ///
-/// This is the all-pairs version, used for small tangles and as the brute-force reference;
-/// [`crate::topology::pairs::pair_table`] finds close segment pairs through a cell grid instead.
+/// Every segment pair is considered, but most are dismissed by a bounding-sphere test against
+/// the best distance so far (seeded with the closest vertex pair), so only the few pairs near
+/// the closest approach get the exact segment-segment computation. Used for all-pairs tables
+/// of small tangles; [`crate::topology::pairs::pair_table`] finds close segment pairs of large
+/// tangles through a cell grid instead.
 pub fn min_distance(a: &[P3], b: &[P3]) -> f64 {
+    if a.is_empty() || b.is_empty() {
+        return f64::INFINITY;
+    }
+    let segs = |c: &[P3]| -> Vec<(P3, P3, P3, f64)> {
+        let one = |p0: P3, p1: P3| (p0, p1, 0.5 * (p0 + p1), 0.5 * (p1 - p0).norm());
+        if c.len() == 1 {
+            vec![one(c[0], c[0])]
+        } else {
+            c.windows(2).map(|w| one(w[0], w[1])).collect()
+        }
+    };
+    let sa = segs(a);
+    let sb = segs(b);
+    let mut best2 = f64::INFINITY;
+    for p in a {
+        for q in b {
+            best2 = best2.min((p - q).norm_squared());
+        }
+    }
+    let mut best = best2.sqrt();
+    for (p0, p1, mp, hp) in &sa {
+        for (q0, q1, mq, hq) in &sb {
+            // The segments lie within their bounding spheres: skip pairs that cannot improve.
+            let reach = best + hp + hq;
+            if (mp - mq).norm_squared() >= reach * reach {
+                continue;
+            }
+            best = best.min(segment_segment_distance(p0, p1, q0, q1));
+        }
+    }
+    best
+}
+
+/// All segment pairs, no pruning: the reference for [`min_distance`].
+pub fn min_distance_naive(a: &[P3], b: &[P3]) -> f64 {
     if a.is_empty() || b.is_empty() {
         return f64::INFINITY;
     }
@@ -90,11 +128,9 @@ pub fn min_distance(a: &[P3], b: &[P3]) -> f64 {
             c.windows(2).map(|w| (w[0], w[1])).collect()
         }
     };
-    let sa = segs(a);
-    let sb = segs(b);
     let mut best = f64::INFINITY;
-    for (p0, p1) in &sa {
-        for (q0, q1) in &sb {
+    for (p0, p1) in &segs(a) {
+        for (q0, q1) in &segs(b) {
             best = best.min(segment_segment_distance(p0, p1, q0, q1));
         }
     }
@@ -215,5 +251,39 @@ mod tests {
         assert!((min_distance(&a, &b) - 0.5f64.sqrt()).abs() < 1e-15);
         assert!((min_distance(&a, &[p(0., 0., 2.)]) - 2.0).abs() < 1e-15);
         assert_eq!(min_distance(&a, &[]), f64::INFINITY);
+    }
+
+    #[test]
+    fn pruned_polyline_distance_equals_all_segment_pairs() {
+        let mut rng = crate::util::rng_for(6, 0);
+        for k in 0..200 {
+            let n = rng.gen_range(1..25);
+            let m = rng.gen_range(1..25);
+            let spread = if k % 2 == 0 { 1.0 } else { 5.0 };
+            let mut walk = |n: usize| -> Vec<P3> {
+                let mut x = p(
+                    rng.gen_range(-spread..spread),
+                    rng.gen_range(-spread..spread),
+                    0.0,
+                );
+                (0..n)
+                    .map(|_| {
+                        x += p(
+                            rng.gen_range(-0.5..0.5),
+                            rng.gen_range(-0.5..0.5),
+                            rng.gen_range(-0.5..0.5),
+                        );
+                        x
+                    })
+                    .collect()
+            };
+            let (a, b) = (walk(n), walk(m));
+            // Equal up to rounding (a vertex pair's distance may be computed either way).
+            let (fast, slow) = (min_distance(&a, &b), min_distance_naive(&a, &b));
+            assert!(
+                (fast - slow).abs() <= 4.0 * f64::EPSILON * slow.max(1e-300),
+                "{fast} {slow}"
+            );
+        }
     }
 }
