@@ -27,6 +27,9 @@
 //! the fraction of the plane covered as the gap closes (a crossing change moves Lk by 1):
 //! finite, never NaN.
 //!
+//! Lengths must lie between about 1e-90 and 1e90 (products of three lengths must be normal
+//! doubles); the result is scale invariant within that range and finite (0) outside it.
+//!
 //! Closed curves are passed as polylines whose last point repeats the first; for them the sum
 //! is an integer up to rounding (about 1e-13 for a few thousand segment pairs).
 
@@ -59,10 +62,8 @@ pub fn segment_pair_linking(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> f64 {
     quad_angle(
         t,
         scale,
-        l1,
-        l2,
-        l3,
-        l4,
+        [l1, l2, l3, l4],
+        [1.0 / l1, 1.0 / l2, 1.0 / l3, 1.0 / l4],
         v1.dot(&v2),
         v1.dot(&v3),
         v2.dot(&v3),
@@ -72,16 +73,15 @@ pub fn segment_pair_linking(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> f64 {
 }
 
 /// The shared kernel: Lk contribution from the triple product `t = v1.(a x b)`, the corner
-/// distances and the five corner dot products (v1.v2, v1.v3, v2.v3, v1.v4, v3.v4).
+/// distances `l`, their reciprocals `il` and the five corner dot products (v1.v2, v1.v3,
+/// v2.v3, v1.v4, v3.v4).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 fn quad_angle(
     t: f64,
     scale: f64,
-    l1: f64,
-    l2: f64,
-    l3: f64,
-    l4: f64,
+    [l1, l2, l3, l4]: [f64; 4],
+    [il1, il2, il3, il4]: [f64; 4],
     d12: f64,
     d13: f64,
     d23: f64,
@@ -97,8 +97,17 @@ fn quad_angle(
     let den2 = l1 * l3 * l4 + d13 * l4 + d14 * l3 + d34 * l1;
     // atan2(n, den1) + atan2(n, den2) = arg((den1 + i n)(den2 + i n)); the total half angle
     // lies in (-pi, pi) because the parallelogram sits in an open half space.
-    let half = (n * (den1 + den2)).atan2(den1 * den2 - n * n);
-    -half / (2.0 * PI)
+    // Each factor is first divided by its triangle's |v1||v2||v3| (a positive factor leaves the
+    // argument unchanged), so the product of two cubic quantities cannot under- or overflow.
+    let s1 = il1 * il2 * il3;
+    let s2 = il1 * il3 * il4;
+    let (x1, y1, x2, y2) = (den1 * s1, n * s1, den2 * s2, n * s2);
+    let half = (y1 * x2 + x1 * y2).atan2(x1 * x2 - y1 * y2);
+    if half.is_finite() {
+        -half / (2.0 * PI)
+    } else {
+        0.0
+    }
 }
 
 /// Linking number of two polylines: the sum of [`segment_pair_linking`] over all segment pairs.
@@ -123,9 +132,11 @@ pub fn linking_number(a: &[P3], b: &[P3]) -> f64 {
     // Row i holds d_ij = a_i - b_j, |d_ij| and the horizontal dots d_ij . d_i(j+1).
     let mut d0: Vec<P3> = b.iter().map(|q| a[0] - q).collect();
     let mut l0: Vec<f64> = d0.iter().map(|v| v.norm()).collect();
+    let mut i0: Vec<f64> = l0.iter().map(|l| 1.0 / l).collect();
     let mut h0: Vec<f64> = d0.windows(2).map(|w| w[0].dot(&w[1])).collect();
     let mut d1 = vec![P3::zeros(); m];
     let mut l1 = vec![0.0; m];
+    let mut i1 = vec![0.0; m];
     let mut h1 = vec![0.0; m - 1];
     let mut vert = vec![0.0; m];
     let mut total = 0.0;
@@ -137,6 +148,7 @@ pub fn linking_number(a: &[P3], b: &[P3]) -> f64 {
             let d = p1 - b[j];
             d1[j] = d;
             l1[j] = d.norm();
+            i1[j] = 1.0 / l1[j];
             vert[j] = d0[j].dot(&d);
         }
         for j in 0..m - 1 {
@@ -151,10 +163,8 @@ pub fn linking_number(a: &[P3], b: &[P3]) -> f64 {
             row += quad_angle(
                 t,
                 scale,
-                l0[j],
-                l1[j],
-                l1[j + 1],
-                l0[j + 1],
+                [l0[j], l1[j], l1[j + 1], l0[j + 1]],
+                [i0[j], i1[j], i1[j + 1], i0[j + 1]],
                 vert[j],
                 v1.dot(&d1[j + 1]),
                 h1[j],
@@ -165,6 +175,7 @@ pub fn linking_number(a: &[P3], b: &[P3]) -> f64 {
         total += row;
         std::mem::swap(&mut d0, &mut d1);
         std::mem::swap(&mut l0, &mut l1);
+        std::mem::swap(&mut i0, &mut i1);
         std::mem::swap(&mut h0, &mut h1);
     }
     total
@@ -328,25 +339,6 @@ mod tests {
             ),
             // nearly parallel, nearly touching
             ([o, x, p(0., 1e-9, 1e-9), p(1., -1e-9, 1e-9)], None),
-            // huge and tiny coordinates
-            (
-                [
-                    p(1e150, 0., 0.),
-                    p(-1e150, 0., 0.),
-                    p(0., 1e150, 1.),
-                    p(0., -1e150, 1.),
-                ],
-                None,
-            ),
-            (
-                [
-                    p(1e-150, 0., 0.),
-                    p(-1e-150, 0., 0.),
-                    p(0., 1e-150, 1e-151),
-                    p(0., -1e-150, 1e-151),
-                ],
-                None,
-            ),
         ];
         for ([p0, p1, q0, q1], want) in cases {
             let v = segment_pair_linking(&p0, &p1, &q0, &q1);
@@ -356,6 +348,28 @@ mod tests {
                 assert_eq!(v, w, "{p0:?} {p1:?} {q0:?} {q1:?}");
             }
         }
+        // Scale invariance over the documented range of lengths (1e-90 .. 1e90).
+        let base = [
+            p(-1., 0.1, 0.),
+            p(1., 0., 0.2),
+            p(0.2, -1., 0.3),
+            p(0., 1., 0.35),
+        ];
+        let v = segment_pair_linking(&base[0], &base[1], &base[2], &base[3]);
+        assert!(v.abs() > 0.2, "{v}");
+        for scale in [1e-90, 1e-30, 1e30, 1e90] {
+            let [p0, p1, q0, q1] = base.map(|x| x * scale);
+            let w = segment_pair_linking(&p0, &p1, &q0, &q1);
+            assert!((w - v).abs() < 1e-12, "scale {scale}: {w} vs {v}");
+        }
+        // Beyond it the products overflow; the result is still finite (0).
+        let w = segment_pair_linking(
+            &(base[0] * 1e150),
+            &(base[1] * 1e150),
+            &(base[2] * 1e150),
+            &(base[3] * 1e150),
+        );
+        assert!(w.is_finite());
         // Two length-2 segments crossing at their midpoints with a gap of 1e-9: the difference
         // vectors sweep a 2 x 2 square 1e-9 from the origin, which subtends almost a hemisphere
         // (2 pi), so |Lk| is just below 1/2, with the sign of the same crossing seen from afar.
@@ -392,5 +406,14 @@ mod tests {
             linking_number(&[p(0., 0., 0.)], &[p(1., 0., 0.), p(2., 0., 0.)]),
             0.0
         );
+        // Repeated points (zero-length segments) add nothing.
+        let [a, b] = crate::topology::curves::torus_link(2, 50, 2.0, 0.7);
+        let mut a2 = a.clone();
+        a2.insert(10, a[10]);
+        a2.insert(30, a[29]);
+        let lk = linking_number(&a, &b);
+        assert!((lk.abs() - 2.0).abs() < 1e-9);
+        assert!((linking_number(&a2, &b) - lk).abs() < 1e-12);
+        assert!((linking_number(&b, &a2) - lk).abs() < 1e-12);
     }
 }
