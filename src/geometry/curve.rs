@@ -37,7 +37,10 @@
 //!   needs); and binormals are compared as lines, `phi` wrapped into `[-pi/2, pi/2]`, so
 //!   the binormal flip at an inflection of a planar curve gives tau = 0, not pi / l.
 //!   A true dihedral turn above pi/2 per edge means the curve is under-sampled for
-//!   torsion anyway.
+//!   torsion anyway. The sine of the dihedral angle is computed as the same triple
+//!   product of three tangents that chirality uses, and triple products below
+//!   [`TRIPLE_ROUNDING`] count as 0, so a planar curve has tau = chi = 0 exactly rather
+//!   than rounding noise (which a correlation coefficient would happily normalise).
 //!
 //! Edge quantities (tau, chi) are carried to the vertices by linear interpolation in arc
 //! length between the two adjacent edge midpoints; vertices next to an end, where only
@@ -53,6 +56,11 @@ use crate::P3;
 /// Below this sine of the turning angle a vertex counts as straight: its binormal is
 /// undefined and the torsion on the adjacent edges is 0.
 pub const STRAIGHT_SIN: f64 = 1e-9;
+
+/// Triple products of unit tangents below this (64 machine epsilons) are rounding
+/// noise and count as 0. A real chirality reaches it only at about 1e5 points per
+/// radian of turning, far finer than any centreline is sampled.
+pub const TRIPLE_ROUNDING: f64 = 64.0 * f64::EPSILON;
 
 /// Curvature, torsion and chirality at every vertex of one centreline, plus its arc
 /// length. All vectors have one entry per input point.
@@ -237,23 +245,26 @@ pub fn curve_geometry(points: &[P3]) -> Result<CurveGeometry> {
     let edges: Vec<P3> = points.windows(2).map(|w| w[1] - w[0]).collect();
     let lengths: Vec<f64> = edges.iter().map(|e| e.norm()).collect();
     let tangents: Vec<P3> = edges.iter().zip(&lengths).map(|(e, l)| e / *l).collect();
-    // Unit binormal at interior vertex i (between edges i-1 and i), None where straight.
-    let binormal: Vec<Option<P3>> = (0..n)
-        .map(|i| {
-            if i == 0 || i == n - 1 {
-                return None;
-            }
-            let c = tangents[i - 1].cross(&tangents[i]);
-            let s = c.norm();
-            (s > STRAIGHT_SIN).then(|| c / s)
-        })
+    // Unnormalised binormals c_i = t_{i-1} x t_i (|c_i| = sin of the turning angle).
+    let cross: Vec<P3> = (1..n - 1)
+        .map(|i| tangents[i - 1].cross(&tangents[i]))
         .collect();
     let n_edges = n - 1;
     let mut tau_e = vec![0.0; n_edges];
     let mut chi_e = vec![0.0; n_edges];
     for k in 1..=n - 3 {
-        if let (Some(b0), Some(b1)) = (binormal[k], binormal[k + 1]) {
-            let mut phi = b0.cross(&b1).dot(&tangents[k]).atan2(b0.dot(&b1));
+        // t_{k-1} . (t_k x t_{k+1}); below rounding level for unit vectors it is
+        // taken as exactly 0, so planar curves give tau = chi = 0, not 1e-16 noise
+        // that a correlation would treat as signal.
+        let mut triple = tangents[k - 1].dot(&tangents[k].cross(&tangents[k + 1]));
+        if triple.abs() < TRIPLE_ROUNDING {
+            triple = 0.0;
+        }
+        let (c0, c1) = (cross[k - 1], cross[k]);
+        if c0.norm() > STRAIGHT_SIN && c1.norm() > STRAIGHT_SIN {
+            // (c0 x c1) . t_k = triple, so this is the signed dihedral angle from
+            // b_k to b_{k+1} about t_k.
+            let mut phi = triple.atan2(c0.dot(&c1));
             if phi > std::f64::consts::FRAC_PI_2 {
                 phi -= std::f64::consts::PI;
             } else if phi < -std::f64::consts::FRAC_PI_2 {
@@ -272,7 +283,7 @@ pub fn curve_geometry(points: &[P3]) -> Result<CurveGeometry> {
         // are added to the supplement's a b (a+b) / 2 (they cancel on uniform edges).
         let c = |l: f64| l * l / 24.0;
         let denom = a * b * (a + b) / 2.0 + b * c(lp) + a * c(lm) - (a + b) * c(l0);
-        let triple = tangents[k].dot(&tangents[k + 1].cross(&tangents[k - 1]));
+        // t_k . (t_{k+1} x t_{k-1}) is the same cyclic triple product as above.
         chi_e[k] = triple / denom;
     }
     Ok(CurveGeometry {
@@ -417,8 +428,8 @@ mod tests {
             })
             .collect();
         let g = curve_geometry(&pts).unwrap();
-        assert!(g.torsion.iter().all(|t| t.abs() < 1e-9));
-        assert!(g.chirality.iter().all(|t| t.abs() < 1e-9));
+        assert!(g.torsion.iter().all(|t| *t == 0.0));
+        assert!(g.chirality.iter().all(|t| *t == 0.0));
         // Signed planar curvature |y''| / (1 + y'^2)^{3/2} at x = pi / 2.6 (crest).
         let i = (PI / 2.6 / 0.05).round() as usize;
         let x = i as f64 * 0.05;
@@ -429,6 +440,21 @@ mod tests {
             "{} {want}",
             g.curvature[i]
         );
+        // The same curve in a tilted, shifted plane: rounding in the coordinates must
+        // not turn into torsion or chirality.
+        let (u, v) = (
+            P3::new(0.6, 0.0, 0.8),
+            P3::new(0.0, 1.0, 0.0).cross(&P3::new(0.6, 0.0, 0.8)),
+        );
+        let tilted: Vec<P3> = pts
+            .iter()
+            .map(|p| P3::new(3.1, -7.2, 11.0) + u * p.x + v * p.y)
+            .collect();
+        let t = curve_geometry(&tilted).unwrap();
+        assert!(t.torsion.iter().chain(&t.chirality).all(|x| *x == 0.0));
+        for (a, b) in t.curvature.iter().zip(&g.curvature) {
+            assert!((a - b).abs() < 1e-9);
+        }
     }
 
     #[test]
