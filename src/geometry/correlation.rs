@@ -30,7 +30,7 @@
 //!
 //! # Cost and determinism
 //!
-//! Pairs come from a [`CellGrid`] of cell size `max / 2` with fixed-radius queries, so
+//! Pairs come from a [`CellGrid`] of cell size `max` with fixed-radius queries, so
 //! the work is proportional to the number of pairs within `max`, not to N^2. The sums
 //! are reduced in one canonical order independent of thread count: for each point `i`
 //! in order, its pairs `(i, j)` with `j > i` in ascending `j` are summed into a row,
@@ -409,7 +409,13 @@ pub fn spatial_correlations(
 ) -> Result<Vec<Vec<CorrelationBin>>> {
     let flat = Flat::new(points, fields, opts)?;
     let n = flat.points.len();
-    let grid = CellGrid::new(&flat.points, flat.r_max / 2.0);
+    let grid = CellGrid::new(
+        &flat.points,
+        flat.r_max
+            / std::env::var("TK_DIV")
+                .map(|v| v.parse::<f64>().unwrap())
+                .unwrap_or(2.0),
+    );
     // Pad the query so that no pair the exact test accepts is missed by rounding.
     let r_query = flat.r_max * (1.0 + 1e-9);
     let mut totals = Totals::new(&flat);

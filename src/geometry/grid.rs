@@ -6,7 +6,7 @@
 //! of a tangle fill space fairly evenly, and a grid is exact, allocation-free per query
 //! and has no degenerate cases (a k-d tree with fixed buckets can fail when many points
 //! share a coordinate, which synthetic tangles of parallel worms do). Only occupied
-//! cells are stored (a hash map from cell to a slice of a permutation), so a loose
+//! cells are stored (a hash map from cell column to a run of sorted points), so a loose
 //! tangle in a large container costs memory in proportion to its points.
 //!
 //! Queries visit candidates in an unspecified order; callers that need a canonical
@@ -41,13 +41,25 @@ impl Hasher for CellHasher {
 type Key = (i64, i64, i64);
 
 /// Points binned into cubic cells of side `cell`.
+///
+/// Layout: points are sorted by cell key `(kx, ky, kz)`, so the cells of one `(kx, ky)`
+/// column are consecutive and a run of cells `kz0 ..= kz1` in a column is one
+/// contiguous slice of points. A query is then one hash lookup per column and a tight
+/// loop over contiguous coordinates, rather than a lookup per cell.
 #[derive(Debug, Clone)]
 pub struct CellGrid {
     cell: f64,
     inv: f64,
-    cells: HashMap<Key, (u32, u32), BuildHasherDefault<CellHasher>>,
-    /// Point indices grouped by cell, ascending within a cell.
+    /// Column `(kx, ky)` -> range of its cells in `cell_z` / `cell_start`.
+    columns: HashMap<(i64, i64), (u32, u32), BuildHasherDefault<CellHasher>>,
+    /// `kz` of every occupied cell, ascending within a column.
+    cell_z: Vec<i64>,
+    /// First position in `order` of every occupied cell, plus the total at the end.
+    cell_start: Vec<u32>,
+    /// Point indices sorted by cell, ascending within a cell.
     order: Vec<u32>,
+    /// The points in `order`.
+    sorted: Vec<P3>,
     points: Vec<P3>,
     lo: [i64; 3],
     hi: [i64; 3],
@@ -76,8 +88,10 @@ impl CellGrid {
             .map(|(i, p)| (key(p), i as u32))
             .collect();
         keyed.sort_unstable();
-        let mut cells: HashMap<Key, (u32, u32), BuildHasherDefault<CellHasher>> =
+        let mut columns: HashMap<(i64, i64), (u32, u32), BuildHasherDefault<CellHasher>> =
             HashMap::default();
+        let mut cell_z = vec![];
+        let mut cell_start = vec![];
         let mut lo = [i64::MAX; 3];
         let mut hi = [i64::MIN; 3];
         let mut start = 0usize;
@@ -87,18 +101,29 @@ impl CellGrid {
             while end < keyed.len() && keyed[end].0 == k {
                 end += 1;
             }
-            cells.insert(k, (start as u32, end as u32));
+            let c = cell_z.len() as u32;
+            columns
+                .entry((k.0, k.1))
+                .and_modify(|r| r.1 = c + 1)
+                .or_insert((c, c + 1));
+            cell_z.push(k.2);
+            cell_start.push(start as u32);
             for (a, v) in [k.0, k.1, k.2].into_iter().enumerate() {
                 lo[a] = lo[a].min(v);
                 hi[a] = hi[a].max(v);
             }
             start = end;
         }
+        cell_start.push(keyed.len() as u32);
+        let order: Vec<u32> = keyed.into_iter().map(|(_, i)| i).collect();
         CellGrid {
             cell,
             inv,
-            cells,
-            order: keyed.into_iter().map(|(_, i)| i).collect(),
+            columns,
+            cell_z,
+            cell_start,
+            sorted: order.iter().map(|&i| points[i as usize]).collect(),
+            order,
             points: points.to_vec(),
             lo,
             hi,
@@ -110,11 +135,22 @@ impl CellGrid {
         &self.points
     }
 
-    fn cell_slice(&self, k: Key) -> &[u32] {
-        match self.cells.get(&k) {
-            Some(&(a, b)) => &self.order[a as usize..b as usize],
-            None => &[],
+    /// Positions in `order` of the points in cells `(kx, ky, z0 ..= z1)`.
+    #[inline]
+    fn z_run(&self, kx: i64, ky: i64, z0: i64, z1: i64) -> std::ops::Range<usize> {
+        match self.columns.get(&(kx, ky)) {
+            Some(&(c0, c1)) => self.run_in_column(c0, c1, z0, z1),
+            None => 0..0,
         }
+    }
+
+    #[inline]
+    fn run_in_column(&self, c0: u32, c1: u32, z0: i64, z1: i64) -> std::ops::Range<usize> {
+        let (c0, c1) = (c0 as usize, c1 as usize);
+        let zs = &self.cell_z[c0..c1];
+        let a = c0 + zs.partition_point(|z| *z < z0);
+        let b = c0 + zs.partition_point(|z| *z <= z1);
+        self.cell_start[a] as usize..self.cell_start[b] as usize
     }
 
     /// Call `visit(index, squared_distance)` for every point with
@@ -138,31 +174,27 @@ impl CellGrid {
         if x0 > x1 || y0 > y1 || z0 > z1 {
             return;
         }
-        let volume = (x1 - x0 + 1) as f64 * (y1 - y0 + 1) as f64 * (z1 - z0 + 1) as f64;
-        if volume > self.cells.len() as f64 {
-            // Cheaper to look at every occupied cell than at every cell in range.
-            for (&(kx, ky, kz), &(a, b)) in &self.cells {
-                if (x0..=x1).contains(&kx) && (y0..=y1).contains(&ky) && (z0..=z1).contains(&kz) {
-                    for &i in &self.order[a as usize..b as usize] {
-                        let d2 = (self.points[i as usize] - q).norm_squared();
-                        if d2 <= r2 {
-                            visit(i as usize, d2);
-                        }
-                    }
+        let mut scan = |run: std::ops::Range<usize>| {
+            for (p, &i) in self.sorted[run.clone()].iter().zip(&self.order[run]) {
+                let d2 = (p - q).norm_squared();
+                if d2 <= r2 {
+                    visit(i as usize, d2);
+                }
+            }
+        };
+        let area = (x1 - x0 + 1) as f64 * (y1 - y0 + 1) as f64;
+        if area > self.columns.len() as f64 {
+            // Cheaper to look at every occupied column than at every column in range.
+            for (&(kx, ky), &(c0, c1)) in &self.columns {
+                if (x0..=x1).contains(&kx) && (y0..=y1).contains(&ky) {
+                    scan(self.run_in_column(c0, c1, z0, z1));
                 }
             }
             return;
         }
         for kx in x0..=x1 {
             for ky in y0..=y1 {
-                for kz in z0..=z1 {
-                    for &i in self.cell_slice((kx, ky, kz)) {
-                        let d2 = (self.points[i as usize] - q).norm_squared();
-                        if d2 <= r2 {
-                            visit(i as usize, d2);
-                        }
-                    }
-                }
+                scan(self.z_run(kx, ky, z0, z1));
             }
         }
     }
@@ -193,7 +225,7 @@ impl CellGrid {
             (q.y * self.inv).floor() as i64,
             (q.z * self.inv).floor() as i64,
         );
-        let n_cells = self.cells.len() as f64;
+        let n_cells = self.cell_z.len() as f64;
         for k in 0i64.. {
             if let Some((_, bd)) = best {
                 // Unvisited cells are at least k cells away along some axis, so their
@@ -219,20 +251,18 @@ impl CellGrid {
             }
             for dx in -k..=k {
                 for dy in -k..=k {
-                    let on_face = dx.abs() == k || dy.abs() == k;
-                    let mut visit_z = |dz: i64| {
-                        for &i in self.cell_slice((c.0 + dx, c.1 + dy, c.2 + dz)) {
+                    let (kx, ky) = (c.0 + dx, c.1 + dy);
+                    let mut visit = |run: std::ops::Range<usize>| {
+                        for &i in &self.order[run] {
                             consider(i as usize, &mut best);
                         }
                     };
-                    if on_face {
-                        for dz in -k..=k {
-                            visit_z(dz);
-                        }
+                    if dx.abs() == k || dy.abs() == k {
+                        visit(self.z_run(kx, ky, c.2 - k, c.2 + k));
                     } else {
-                        visit_z(-k);
+                        visit(self.z_run(kx, ky, c.2 - k, c.2 - k));
                         if k != 0 {
-                            visit_z(k);
+                            visit(self.z_run(kx, ky, c.2 + k, c.2 + k));
                         }
                     }
                 }

@@ -1,0 +1,140 @@
+//! Benchmark of the geometry stage on dense random tangles: strain and chirality fields,
+//! their spatial correlation (cell-grid pairs against all pairs), and the tangle spacing.
+//!
+//! Usage: `cargo run --release --example geometry_bench [-- WORMS ...]`
+//! (default 1000 10000). Prints a Markdown table for BENCHMARKS.md.
+
+use rand::Rng;
+use std::time::Instant;
+use tanglekit::geometry::correlation::{spatial_correlations_brute_force, CorrelationOptions};
+use tanglekit::geometry::fields::tangle_fields;
+use tanglekit::geometry::spacing::tangle_spacing;
+use tanglekit::util::rng_for;
+use tanglekit::{Tangle, Worm, P3};
+
+const H: f64 = 0.3;
+const POINTS: usize = 40;
+const STEP: f64 = 2.0 * H;
+/// Worm volume fraction of the box (tube volume pi h^2 L per worm).
+const PACKING: f64 = 0.15;
+
+/// Persistent random walks (turning kicks of about 0.35 rad a step) reflected into a
+/// cube sized for the packing fraction; no overlap removal.
+fn random_tangle(n: usize, seed: u64) -> Tangle {
+    let length = STEP * (POINTS - 1) as f64;
+    let side = (n as f64 * std::f64::consts::PI * H * H * length / PACKING).cbrt();
+    let worms = (0..n)
+        .map(|w| {
+            let mut rng = rng_for(seed, w as u64);
+            let mut p = P3::new(
+                rng.gen_range(0.0..side),
+                rng.gen_range(0.0..side),
+                rng.gen_range(0.0..side),
+            );
+            let mut dir = P3::new(
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+                rng.gen_range(-1.0..1.0),
+            )
+            .normalize();
+            let pts = (0..POINTS)
+                .map(|_| {
+                    let q = p;
+                    let kick = P3::new(
+                        rng.gen_range(-0.35..0.35),
+                        rng.gen_range(-0.35..0.35),
+                        rng.gen_range(-0.35..0.35),
+                    );
+                    dir = (dir + kick).normalize();
+                    let mut next = p + dir * STEP;
+                    for a in 0..3 {
+                        if !(0.0..side).contains(&next[a]) {
+                            dir[a] = -dir[a];
+                            next = p + dir * STEP;
+                        }
+                    }
+                    p = next;
+                    q
+                })
+                .collect();
+            Worm::new(w, pts)
+        })
+        .collect();
+    Tangle::new(worms, Some(H), "sim")
+}
+
+fn secs(t: Instant) -> f64 {
+    t.elapsed().as_secs_f64()
+}
+
+/// CPU seconds used by this process so far (all threads; Linux `/proc`, else 0). The
+/// machine is shared, so CPU time is the fairer measure of the work done.
+fn cpu() -> f64 {
+    std::fs::read_to_string("/proc/self/stat")
+        .ok()
+        .and_then(|s| {
+            let rest = s.rsplit_once(')')?.1;
+            let f: Vec<&str> = rest.split_whitespace().collect();
+            let ticks: f64 = f.get(11)?.parse::<f64>().ok()? + f.get(12)?.parse::<f64>().ok()?;
+            Some(ticks / 100.0)
+        })
+        .unwrap_or(0.0)
+}
+
+fn main() {
+    let sizes: Vec<usize> = std::env::args()
+        .skip(1)
+        .map(|a| a.parse().expect("worm counts"))
+        .collect();
+    let sizes = if sizes.is_empty() {
+        vec![1000, 10000]
+    } else {
+        sizes
+    };
+    let opts = CorrelationOptions::for_worm_radius(H);
+    println!(
+        "threads: {}, correlation bins {} to {} (h = {H}), packing {PACKING}",
+        rayon::current_num_threads(),
+        opts.bin_width,
+        opts.max_distance
+    );
+    println!(
+        "| worms | points | resample | fields (s) | correlation, 2 fields: wall (s) | CPU (s) | pairs | CPU ns / pair | all-pairs wall (s) | spacing (s) |"
+    );
+    println!("|---|---|---|---|---|---|---|---|---|---|");
+    for &n in &sizes {
+        let t = random_tangle(n, 2024);
+        for resample in [None, Some(H)] {
+            let t0 = Instant::now();
+            let f = tangle_fields(&t, H, resample).unwrap();
+            let t_fields = secs(t0);
+            let (t0, c0) = (Instant::now(), cpu());
+            let c = f.correlations(&opts).unwrap();
+            let (t_corr, c_corr) = (secs(t0), cpu() - c0);
+            let pairs: u64 = c.strain.iter().map(|b| b.pairs).sum();
+            // All pairs only where it finishes in reasonable time.
+            let brute = if f.n_points() <= 50_000 {
+                let t0 = Instant::now();
+                let slow =
+                    spatial_correlations_brute_force(&f.points, &[&f.strain, &f.chirality], &opts)
+                        .unwrap();
+                let dt = secs(t0);
+                assert_eq!(slow[0], c.strain);
+                assert_eq!(slow[1], c.chirality);
+                format!("{dt:.2}")
+            } else {
+                "-".to_string()
+            };
+            let t0 = Instant::now();
+            let s = tangle_spacing(&t).unwrap();
+            let t_spacing = secs(t0);
+            println!(
+                "| {n} | {} | {} | {t_fields:.3} | {t_corr:.3} | {c_corr:.2} | {pairs} | {:.0} | {brute} | {t_spacing:.3} |",
+                f.n_points(),
+                resample.map_or("none".to_string(), |r| format!("{r} (h)")),
+                1e9 * c_corr / pairs.max(1) as f64,
+            );
+            eprintln!("  (n = {n}: l = {:.3} = {:.2} h)", s.spacing, s.spacing / H);
+        }
+    }
+}
