@@ -81,7 +81,68 @@ fn cpu() -> f64 {
         .unwrap_or(0.0)
 }
 
+/// Estimator error on a helix (a = 1, c = 0.4) against points per turn, uniform and
+/// with +-30 % jitter in the spacing, and after spline resampling of coarse input at
+/// half the input spacing: the speed-against-error side of the geometry stage.
+fn accuracy_table() {
+    let (a, c) = (1.0f64, 0.4f64);
+    let kappa = a / (a * a + c * c);
+    let tau = c / (a * a + c * c);
+    let chi = kappa * kappa * tau;
+    let helix = |n: usize, jitter: f64, seed: u64| -> Vec<P3> {
+        let mut rng = rng_for(seed, n as u64);
+        let dt = 2.0 * std::f64::consts::PI / n as f64;
+        (0..=3 * n)
+            .map(|k| {
+                let j = if k == 0 || k == 3 * n {
+                    0.0
+                } else {
+                    rng.gen_range(-jitter..=jitter)
+                };
+                let t = (k as f64 + j) * dt;
+                P3::new(a * t.cos(), a * t.sin(), c * t)
+            })
+            .collect()
+    };
+    let rel = |v: &[f64], want: f64| {
+        v[4..v.len() - 4]
+            .iter()
+            .map(|x| (x - want).abs() / want)
+            .fold(0.0, f64::max)
+    };
+    println!("| points / turn | kappa ds | input | max rel. error kappa | tau | chi |");
+    println!("|---|---|---|---|---|---|");
+    for n in [6usize, 12, 24, 48, 96] {
+        let ds = 2.0 * std::f64::consts::PI * (a * a + c * c).sqrt() / n as f64;
+        for (label, pts) in [
+            ("uniform", helix(n, 0.0, 1)),
+            ("+-30 % jitter", helix(n, 0.3, 1)),
+        ] {
+            let g = tanglekit::geometry::curve::curve_geometry(&pts).unwrap();
+            println!(
+                "| {n} | {:.2} | {label} | {:.1e} | {:.1e} | {:.1e} |",
+                kappa * ds,
+                rel(&g.curvature, kappa),
+                rel(&g.torsion, tau),
+                rel(&g.chirality, chi)
+            );
+        }
+        let pts = helix(n, 0.0, 1);
+        let r = tanglekit::geometry::spline::resample_spline_uniform(&pts, ds / 2.0).unwrap();
+        let g = tanglekit::geometry::curve::curve_geometry(&r).unwrap();
+        println!(
+            "| {n} | {:.2} | uniform, spline-resampled at ds/2 | {:.1e} | {:.1e} | {:.1e} |",
+            kappa * ds,
+            rel(&g.curvature, kappa),
+            rel(&g.torsion, tau),
+            rel(&g.chirality, chi)
+        );
+    }
+}
+
 fn main() {
+    accuracy_table();
+    println!();
     let sizes: Vec<usize> = std::env::args()
         .skip(1)
         .map(|a| a.parse().expect("worm counts"))
