@@ -11,6 +11,9 @@
 //!   `point_data[k].1[w][i]` for point `i` of worm `w`. They are checked before anything
 //!   is written: one value per point, finite (NaN never reaches a file, the error names
 //!   array, worm and point), names without whitespace.
+//! - In legacy files `worm_id` is the active `SCALARS` array and every other array sits
+//!   in a `FIELD` block: VTK's legacy reader keeps only the first `SCALARS` of a section
+//!   unless told otherwise, but always reads every `FIELD` array.
 //! - Files are ASCII with shortest round-trip number formatting: exact values, readable
 //!   by eye and by any tool, and at 10 000 worms x 40 points still only ~20 MB.
 //! - ParaView's `.pvd` reader only opens XML VTK files, never legacy `.vtk`, so time
@@ -174,7 +177,8 @@ fn legacy_text(tangle: &Tangle, point_data: &PointData) -> String {
         let _ = writeln!(s, "{}", w.id);
     }
     if let Some(labels) = labels_i32(tangle) {
-        s.push_str("SCALARS worm_label int 1\nLOOKUP_TABLE default\n");
+        s.push_str("FIELD FieldData 1\n");
+        let _ = writeln!(s, "worm_label 1 {nw} int");
         for l in labels {
             let _ = writeln!(s, "{l}");
         }
@@ -186,8 +190,11 @@ fn legacy_text(tangle: &Tangle, point_data: &PointData) -> String {
             let _ = writeln!(s, "{}", w.id);
         }
     }
+    if !point_data.is_empty() {
+        let _ = writeln!(s, "FIELD FieldData {}", point_data.len());
+    }
     for (name, per_worm) in point_data {
-        let _ = writeln!(s, "SCALARS {name} double 1\nLOOKUP_TABLE default");
+        let _ = writeln!(s, "{name} 1 {np} double");
         for vals in per_worm.iter() {
             for &v in vals {
                 num(&mut s, v);
@@ -374,9 +381,9 @@ pub struct VtkPolyData {
     pub title: String,
     pub points: Vec<P3>,
     pub lines: Vec<Vec<usize>>,
-    /// `(name, values)` for each `SCALARS` block under `POINT_DATA`, in file order.
+    /// `(name, values)` for each `SCALARS` or scalar `FIELD` array under `POINT_DATA`.
     pub point_arrays: Vec<(String, Vec<f64>)>,
-    /// `(name, values)` for each `SCALARS` block under `CELL_DATA`, in file order.
+    /// `(name, values)` for each `SCALARS` or scalar `FIELD` array under `CELL_DATA`.
     pub cell_arrays: Vec<(String, Vec<f64>)>,
 }
 
@@ -443,7 +450,7 @@ impl<'a> Tokens<'a> {
     }
 }
 
-/// Parse legacy ASCII polydata with `POINTS`, `LINES` and `SCALARS` point/cell data
+/// Parse legacy ASCII polydata with `POINTS`, `LINES` and `SCALARS`/`FIELD` point/cell data
 /// (the subset [`write_vtk`] writes; also what most tools export for curves).
 pub fn parse_vtk(text: &str, path: &Path) -> Result<VtkPolyData> {
     let mut lines = text.lines();
@@ -571,12 +578,34 @@ pub fn parse_vtk(text: &str, path: &Path) -> Result<VtkPolyData> {
                     out.cell_arrays.push((name.to_string(), vals));
                 }
             }
+            "FIELD" => {
+                tk.next("field name")?;
+                let k: usize = tk.number("field array count")?;
+                for _ in 0..k {
+                    let (_, name) = tk.next("array name")?;
+                    let c: usize = tk.number("component count")?;
+                    let n: usize = tk.number("tuple count")?;
+                    tk.next("array type")?;
+                    let mut vals = Vec::with_capacity(n * c);
+                    for _ in 0..n * c {
+                        vals.push(tk.number::<f64>("field value")?);
+                    }
+                    if c != 1 {
+                        continue; // only scalar arrays are kept
+                    }
+                    match section {
+                        1 => out.point_arrays.push((name.to_string(), vals)),
+                        2 => out.cell_arrays.push((name.to_string(), vals)),
+                        _ => {}
+                    }
+                }
+            }
             other => {
                 return Err(Error::bad_input(
                     path,
                     format!("line {line}"),
                     format!("unsupported VTK section '{other}'"),
-                    "only POINTS, LINES and SCALARS point/cell data are read",
+                    "only POINTS, LINES, SCALARS and FIELD point/cell data are read",
                 ))
             }
         }
