@@ -515,6 +515,10 @@ pub fn random_tangle(params: &GenerateParams) -> Result<Tangle> {
     }
     pb.finish_and_clear();
     let mut t = Tangle::new(worms, Some(params.worm_radius), params.units.clone());
+    let h = params.worm_radius;
+    let closest = closest_approach(&t, 2.5 * h);
+    let in_contact = closest.iter().filter(|d| d.is_some()).count();
+    debug_assert!(closest.iter().flatten().all(|&d| d >= dmin * (1.0 - 1e-12)));
     let num = |x: f64| {
         if x.is_finite() {
             serde_json::json!(x)
@@ -539,9 +543,291 @@ pub fn random_tangle(params: &GenerateParams) -> Result<Tangle> {
             "box": [[0.0, 0.0, 0.0], [side, side, side]],
             "seed": params.seed,
             "abandoned_starts": restarts,
+            "worms_within_2.5h_of_another": in_contact,
         }),
     );
     Ok(t)
+}
+
+/// Segments of a tangle in a hash grid keyed by midpoint cell, for neighbour queries
+/// whose cost follows the number of near pairs rather than N^2.
+struct SegmentHash<'a> {
+    tangle: &'a Tangle,
+    cell: f64,
+    reach2: f64,
+    map: std::collections::HashMap<(i64, i64, i64), Vec<(u32, u32)>>,
+}
+
+impl<'a> SegmentHash<'a> {
+    /// Grid that finds every segment within `cutoff` of a query segment.
+    fn new(tangle: &'a Tangle, cutoff: f64) -> Self {
+        let longest = tangle
+            .worms
+            .iter()
+            .flat_map(|w| w.points.windows(2).map(|s| (s[1] - s[0]).norm()))
+            .fold(0.0, f64::max);
+        let cell = (cutoff + longest).max(f64::MIN_POSITIVE);
+        let mut g = SegmentHash {
+            tangle,
+            cell,
+            reach2: cell * cell,
+            map: Default::default(),
+        };
+        for (wi, w) in tangle.worms.iter().enumerate() {
+            for (si, s) in w.points.windows(2).enumerate() {
+                let k = g.key(&((s[0] + s[1]) * 0.5));
+                g.map.entry(k).or_default().push((wi as u32, si as u32));
+            }
+        }
+        g
+    }
+    fn key(&self, p: &P3) -> (i64, i64, i64) {
+        (
+            (p.x / self.cell).floor() as i64,
+            (p.y / self.cell).floor() as i64,
+            (p.z / self.cell).floor() as i64,
+        )
+    }
+    /// Squared distance from segment [a, b] to the nearest segment of a worm other than
+    /// `skip`, if below `best2`.
+    fn nearest_other(&self, a: &P3, b: &P3, skip: usize, mut best2: f64) -> Option<f64> {
+        let mid = (a + b) * 0.5;
+        let (cx, cy, cz) = self.key(&mid);
+        let mut found = None;
+        for dz in -1..=1 {
+            for dy in -1..=1 {
+                for dx in -1..=1 {
+                    let Some(list) = self.map.get(&(cx + dx, cy + dy, cz + dz)) else {
+                        continue;
+                    };
+                    for &(wj, sj) in list {
+                        if wj as usize == skip {
+                            continue;
+                        }
+                        let o = &self.tangle.worms[wj as usize].points;
+                        let (p, q) = (&o[sj as usize], &o[sj as usize + 1]);
+                        if (((p + q) * 0.5) - mid).norm_squared() > self.reach2 {
+                            continue;
+                        }
+                        let d = segment_distance_sq(a, b, p, q);
+                        if d <= best2 {
+                            best2 = d;
+                            found = Some(d);
+                        }
+                    }
+                }
+            }
+        }
+        found
+    }
+}
+
+/// For each worm, the exact minimum centreline distance to any other worm, when some
+/// other worm comes within `cutoff` (`None` otherwise).
+pub fn closest_approach(tangle: &Tangle, cutoff: f64) -> Vec<Option<f64>> {
+    let g = SegmentHash::new(tangle, cutoff);
+    tangle
+        .worms
+        .iter()
+        .enumerate()
+        .map(|(wi, w)| {
+            let mut best: Option<f64> = None;
+            for s in w.points.windows(2) {
+                let b2 = best.unwrap_or(cutoff * cutoff);
+                if let Some(d) = g.nearest_other(&s[0], &s[1], wi, b2) {
+                    best = Some(d);
+                }
+            }
+            best.map(f64::sqrt)
+        })
+        .collect()
+}
+
+/// For every centreline point, its exact distance to the nearest other worm's
+/// centreline, when below `cutoff` (`None` otherwise); flattened in worm order.
+pub fn point_clearance(tangle: &Tangle, cutoff: f64) -> Vec<Option<f64>> {
+    let g = SegmentHash::new(tangle, cutoff);
+    tangle
+        .worms
+        .iter()
+        .enumerate()
+        .flat_map(|(wi, w)| {
+            let g = &g;
+            w.points
+                .iter()
+                .map(move |p| g.nearest_other(p, p, wi, cutoff * cutoff).map(f64::sqrt))
+        })
+        .collect()
+}
+
+/// Two projections of a tangle (top: x-y, side: x-z; worms drawn as tubes of radius h,
+/// far worms first) and the distribution over centreline points of the distance to the
+/// nearest other worm, in units of h, with the no-overlap bound and the contact distance
+/// 2 h_eff = 2.5 h marked: the picture to check that a tangle is packed as intended.
+pub fn plot_tangle_views(
+    path: &std::path::Path,
+    tangle: &Tangle,
+    title: &str,
+    min_distance: f64,
+) -> Result<()> {
+    use crate::plot::{padded_range, plot_err, render_png, worm_color, FONT};
+    use plotters::prelude::*;
+    let h = tangle.worm_radius.unwrap_or(1.0);
+    let clearance = point_clearance(tangle, 6.0 * h);
+    let all = || tangle.worms.iter().flat_map(|w| w.points.iter());
+    let (x0, x1) = padded_range(all().map(|p| p.x));
+    let (y0, y1) = padded_range(all().map(|p| p.y));
+    let (z0, z1) = padded_range(all().map(|p| p.z));
+    let span = (x1 - x0).max(y1 - y0).max(z1 - z0);
+    let (xc, yc, zc) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0, (z0 + z1) / 2.0);
+    let units = tangle.units.clone();
+    render_png(path, (1500, 560), |root| {
+        let root = root.titled(title, (FONT, 22)).map_err(plot_err)?;
+        let panels = root.split_evenly((1, 3));
+        // (axis a, axis b, depth) for the two views
+        let views: [(&str, &str, usize, usize, usize); 2] =
+            [("top view", "y", 0, 1, 2), ("side view", "z", 0, 2, 1)];
+        let centre = [xc, yc, zc];
+        for (panel, (name, ylab, ia, ib, id)) in panels.iter().zip(views) {
+            let (a0, a1) = (centre[ia] - span / 2.0, centre[ia] + span / 2.0);
+            let (b0, b1) = (centre[ib] - span / 2.0, centre[ib] + span / 2.0);
+            let mut chart = ChartBuilder::on(panel)
+                .caption(name, (FONT, 18))
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(50)
+                .build_cartesian_2d(a0..a1, b0..b1)
+                .map_err(plot_err)?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .x_desc(format!("x ({units})"))
+                .y_desc(format!("{ylab} ({units})"))
+                .label_style((FONT, 14))
+                .axis_desc_style((FONT, 16))
+                .draw()
+                .map_err(plot_err)?;
+            let px = chart.plotting_area().dim_in_pixel().0 as f64 / span;
+            let radius_px = h * px;
+            let mut order: Vec<usize> = (0..tangle.n_worms()).collect();
+            let depth =
+                |w: &Worm| w.points.iter().map(|p| p[id]).sum::<f64>() / w.points.len() as f64;
+            // far first: small depth is far for the top view (looking down -z) and the
+            // side view (looking along +y from y = -inf means large y is far)
+            order.sort_by(|&a, &b| {
+                let (da, db) = (depth(&tangle.worms[a]), depth(&tangle.worms[b]));
+                if id == 1 {
+                    db.total_cmp(&da)
+                } else {
+                    da.total_cmp(&db)
+                }
+            });
+            for k in order {
+                let w = &tangle.worms[k];
+                let c = worm_color(k);
+                if radius_px >= 1.5 {
+                    // a tube of radius h: discs every h/2 along the centreline, with
+                    // a darker rim so crossing worms stay apart
+                    let mut discs = Vec::new();
+                    for s in w.points.windows(2) {
+                        let steps = (((s[1] - s[0]).norm() / (0.5 * h)).ceil() as usize).max(1);
+                        for i in 0..steps {
+                            let q = s[0] + (s[1] - s[0]) * (i as f64 / steps as f64);
+                            discs.push((q[ia], q[ib]));
+                        }
+                    }
+                    discs.push((
+                        w.points[w.points.len() - 1][ia],
+                        w.points[w.points.len() - 1][ib],
+                    ));
+                    let r = radius_px.round() as i32;
+                    let rim = RGBColor(c.0 / 2, c.1 / 2, c.2 / 2);
+                    chart
+                        .draw_series(discs.iter().map(|&q| Circle::new(q, r + 1, rim.filled())))
+                        .map_err(plot_err)?;
+                    chart
+                        .draw_series(discs.iter().map(|&q| Circle::new(q, r, c.filled())))
+                        .map_err(plot_err)?;
+                } else {
+                    chart
+                        .draw_series(LineSeries::new(
+                            w.points.iter().map(|p| (p[ia], p[ib])),
+                            c.stroke_width(1),
+                        ))
+                        .map_err(plot_err)?;
+                }
+            }
+        }
+        // clearance histogram in units of h
+        let vals: Vec<f64> = clearance.iter().flatten().map(|d| d / h).collect();
+        let far = clearance.iter().filter(|d| d.is_none()).count();
+        let lo = 0.0;
+        let hi = 6.0;
+        let bins = 48usize;
+        let mut counts = vec![0usize; bins];
+        for v in &vals {
+            let b = (((v - lo) / (hi - lo)) * bins as f64).floor();
+            counts[(b.max(0.0) as usize).min(bins - 1)] += 1;
+        }
+        let total = clearance.len().max(1) as f64;
+        let ymax = counts.iter().copied().max().unwrap_or(1).max(1) as f64 / total * 1.2;
+        let mut chart = ChartBuilder::on(&panels[2])
+            .caption(
+                format!(
+                    "points: distance to nearest other worm ({:.0} % beyond 6h)",
+                    100.0 * far as f64 / clearance.len().max(1) as f64
+                ),
+                (FONT, 16),
+            )
+            .margin(10)
+            .x_label_area_size(40)
+            .y_label_area_size(50)
+            .build_cartesian_2d(lo..hi, 0.0..ymax)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .disable_mesh()
+            .x_desc("distance to the nearest other worm's centreline / h")
+            .y_desc("fraction of points")
+            .label_style((FONT, 14))
+            .axis_desc_style((FONT, 16))
+            .draw()
+            .map_err(plot_err)?;
+        let bw = (hi - lo) / bins as f64;
+        chart
+            .draw_series(counts.iter().enumerate().map(|(i, &c)| {
+                let xa = lo + i as f64 * bw;
+                Rectangle::new(
+                    [(xa, 0.0), (xa + bw * 0.9, c as f64 / total)],
+                    worm_color(0).filled(),
+                )
+            }))
+            .map_err(plot_err)?;
+        for (x, label, color) in [
+            (min_distance / h, "no-overlap bound 2h(1-tol)", RED),
+            (2.5, "contact at 2 h_eff = 2.5h", BLACK),
+        ] {
+            chart
+                .draw_series(LineSeries::new(
+                    vec![(x, 0.0), (x, ymax)],
+                    color.stroke_width(2),
+                ))
+                .map_err(plot_err)?
+                .label(label)
+                .legend(move |(a, b)| {
+                    PathElement::new(vec![(a, b), (a + 20, b)], color.stroke_width(2))
+                });
+        }
+        chart
+            .configure_series_labels()
+            .label_font((FONT, 14))
+            .background_style(WHITE.mix(0.85))
+            .border_style(BLACK)
+            .position(SeriesLabelPosition::UpperRight)
+            .draw()
+            .map_err(plot_err)?;
+        Ok(())
+    })
 }
 
 /// The first violation of the no-interpenetration rule of the module docs, found by
@@ -802,6 +1088,54 @@ mod tests {
         )
         .unwrap();
         assert!(v.contains("worm 0 segment 0 and worm 0 segment 3"), "{v}");
+    }
+
+    #[test]
+    fn closest_approach_matches_brute_force() {
+        let t = random_tangle(&params(30, 0.2, 4)).unwrap();
+        let fast = closest_approach(&t, 1.5);
+        let mut touching = 0;
+        for (i, a) in t.worms.iter().enumerate() {
+            let mut best = f64::INFINITY;
+            for (j, b) in t.worms.iter().enumerate() {
+                if i == j {
+                    continue;
+                }
+                for s in a.points.windows(2) {
+                    for u in b.points.windows(2) {
+                        best = best.min(segment_distance_sq(&s[0], &s[1], &u[0], &u[1]).sqrt());
+                    }
+                }
+            }
+            match fast[i] {
+                Some(d) => {
+                    assert!((d - best).abs() < 1e-12, "worm {i}: {d} vs {best}");
+                    touching += 1;
+                }
+                None => assert!(best > 1.5, "worm {i}: missed {best}"),
+            }
+        }
+        assert!(touching > 20);
+        // per-point clearance against brute force point-to-segment distances
+        let clear = point_clearance(&t, 1.0);
+        let mut k = 0;
+        for (i, a) in t.worms.iter().enumerate() {
+            for p in &a.points {
+                let best = t
+                    .worms
+                    .iter()
+                    .enumerate()
+                    .filter(|(j, _)| *j != i)
+                    .flat_map(|(_, b)| b.points.windows(2))
+                    .map(|u| segment_distance_sq(p, p, &u[0], &u[1]).sqrt())
+                    .fold(f64::INFINITY, f64::min);
+                match clear[k] {
+                    Some(d) => assert!((d - best).abs() < 1e-12),
+                    None => assert!(best > 1.0),
+                }
+                k += 1;
+            }
+        }
     }
 
     #[test]

@@ -100,6 +100,15 @@ fn generate_then_convert_round_trips() {
     assert_eq!(t.worm_radius, Some(0.25));
     assert!(t.worms.iter().all(|w| w.points.len() == 17));
     assert_eq!(tanglekit::generate::check_no_overlap(&t, 0.5 * 0.95), None);
+    let png = image::open(d.join("g.png"))
+        .expect("generate draws g.png")
+        .to_rgb8();
+    assert_eq!(png.dimensions(), (1500, 560));
+    let coloured = png
+        .pixels()
+        .filter(|p| p.0.iter().max() != p.0.iter().min())
+        .count();
+    assert!(coloured > 10_000, "only {coloured} coloured pixels");
     // same seed, same bytes
     let j2 = d.join("g2.json");
     let o = tk(&[

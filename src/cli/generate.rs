@@ -32,6 +32,12 @@ pub struct Args {
     /// Length unit of all lengths given here
     #[arg(long, default_value = "mm")]
     pub units: String,
+    /// PNG of the tangle (top and side views, closest-approach histogram); default OUT with .png
+    #[arg(long)]
+    pub plot: Option<PathBuf>,
+    /// Do not draw the PNG
+    #[arg(long)]
+    pub no_plot: bool,
     /// Output tangle: .json, .csv, .vtk or .mat (W0, equal point counts), by extension
     #[arg(long)]
     pub out: PathBuf,
@@ -54,8 +60,9 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     tanglekit::io::check_writable_format(&a.out)?;
     let t = random_tangle(&params)?;
     tanglekit::io::save_tangle(&t, &a.out)?;
+    let touching = t.provenance["generator"]["worms_within_2.5h_of_another"].clone();
     println!(
-        "wrote {}: {} worms x {} points (spacing {:.4} {u}), box side {:.4} {u}, volume fraction {}",
+        "wrote {}: {} worms x {} points (spacing {:.4} {u}), box side {:.4} {u}, volume fraction {}, {touching} worms within 2.5h of another",
         a.out.display(),
         t.n_worms(),
         params.points_per_worm(),
@@ -64,5 +71,23 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         params.volume_fraction,
         u = params.units,
     );
+    if !a.no_plot {
+        let png = a
+            .plot
+            .clone()
+            .unwrap_or_else(|| a.out.with_extension("png"));
+        let title = format!(
+            "{} worms, L = {} {u}, h = {} {u}, volume fraction {}, P = {} {u}, seed {}",
+            params.n_worms,
+            params.length,
+            params.worm_radius,
+            params.volume_fraction,
+            params.persistence_length,
+            params.seed,
+            u = params.units
+        );
+        tanglekit::generate::plot_tangle_views(&png, &t, &title, params.min_distance())?;
+        println!("wrote {}", png.display());
+    }
     Ok(())
 }
