@@ -57,7 +57,16 @@ impl Format {
 
 /// Load a tangle from any supported format, apply the options and validate it.
 pub fn load_tangle(path: &Path, opts: &LoadOptions) -> Result<Tangle> {
-    let mut tangle = match Format::from_path(path)? {
+    let format = Format::from_path(path)?;
+    if opts.frame.is_some() && format != Format::Mat {
+        return Err(Error::bad_input(
+            path,
+            "--frame",
+            "only trajectory files (.mat with W, 3N x n x T) have frames",
+            "drop --frame",
+        ));
+    }
+    let mut tangle = match format {
         Format::TangleJson => json::read_tangle(path)?,
         Format::Mat => mat::read_tangle(path, opts.frame)?,
         Format::Vtk => vtk::read_vtk(path)?,
@@ -188,6 +197,20 @@ mod tests {
         write_bytes_atomic(&target, b"whole").unwrap();
         assert_eq!(std::fs::read(&target).unwrap(), b"whole");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn frame_is_refused_for_single_frame_formats() {
+        let e = load_tangle(
+            Path::new("t.json"),
+            &LoadOptions {
+                worm_radius: None,
+                frame: Some(1),
+            },
+        )
+        .unwrap_err()
+        .to_string();
+        assert!(e.contains("t.json") && e.contains("--frame"), "{e}");
     }
 
     #[test]
