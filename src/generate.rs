@@ -279,9 +279,11 @@ struct Grid {
 }
 
 impl Grid {
-    fn new(side: f64, cell: f64) -> Grid {
-        let n = ((side / cell).floor() as usize).max(1);
-        // Cells at least `cell` wide: n cells over the side.
+    /// Cells at least `cell` wide, but no more than about 8 per segment to be placed, so
+    /// a dilute request (a huge box) does not allocate a huge empty grid.
+    fn new(side: f64, cell: f64, segments: usize) -> Grid {
+        let cap = ((8 * segments).max(1000) as f64).cbrt().floor() as usize;
+        let n = ((side / cell).floor() as usize).clamp(1, cap.max(1));
         let cell = side / n as f64;
         Grid {
             cell,
@@ -493,7 +495,7 @@ pub fn random_tangle(params: &GenerateParams) -> Result<Tangle> {
         b,
         dmin2: dmin * dmin,
         reach2: (dmin + b).powi(2),
-        grid: Grid::new(side, dmin + b),
+        grid: Grid::new(side, dmin + b, params.n_worms * (n - 1)),
         segs: Segments {
             ends: Vec::with_capacity(params.n_worms * (n - 1)),
             worm: Vec::with_capacity(params.n_worms * (n - 1)),
