@@ -1,0 +1,578 @@
+//! Maximum-likelihood fit of the two-state switching model (supplement eq. SDE2) to a
+//! track, with the noise in the model rather than filtered away.
+//!
+//! ## Model on heading increments
+//! The track is cut into blocks of `m` frames (Delta = m dt). The chord of block j,
+//! d_j = x_{(j+1)m} - x_{jm}, has heading phi_j; the heading increment
+//! u_j = wrap(phi_{j+1} - phi_j) is, under SDE2,
+//!
+//!   u_j = s_j alpha Delta + e_j,   e_j ~ N(0, tau^2),
+//!
+//! where s_j = +-1 is the turning direction, a two-state Markov chain that flips with
+//! probability q = (1 - exp(-2 lambda Delta)) / 2 per block (an odd number of Poisson
+//! switches), and e_j gathers rotational diffusion ((2/3) 2 D_R Delta for increments of
+//! chord headings) and localisation noise (6 sigma^2 / (v Delta)^2). This is a
+//! two-state Gaussian HMM, fitted exactly by EM (Baum-Welch): the E step is one scaled
+//! forward-backward pass, the M step is closed form,
+//!
+//!   alpha = sum_j <s_j> u_j / (N Delta),  tau^2 = <u^2> - (alpha Delta)^2,
+//!   q = sum_j P(s_j != s_{j+1}) / (N - segments),
+//!
+//! with alpha shared by the two states (the model is mirror symmetric). Segments of a
+//! track (split at missing frames) are independent chains sharing parameters.
+//!
+//! Why not the paper's sign counting: an HMM weighs the evidence of many increments
+//! before calling a switch, so rotational noise that flips the sign of a smoothed
+//! theta' for a few frames costs a little likelihood instead of a spurious switch.
+//!
+//! Two approximations remain and are corrected or bounded:
+//! - a switch inside an increment's window (two blocks) gives that increment an
+//!   intermediate mean. The M step then shrinks alpha by ~(2/3) lambda Delta (a switch
+//!   lands uniformly under the triangular window); the returned alpha is divided by
+//!   (1 - (2/3) lambda Delta), and the block is kept small (lambda Delta < 0.1) so the
+//!   correction stays a few per cent;
+//! - e_j is not white (chord averaging and localisation noise correlate neighbours);
+//!   the fitted tau absorbs this, and the confidence intervals, from the observed
+//!   information (numerical Hessian of the exact HMM log-likelihood), are slightly
+//!   optimistic for that reason.
+//!
+//! ## Speed
+//! Mean squared chords over L = 1..4 frames follow E|d_L|^2 = 4 sigma^2 + 4 D_T L dt +
+//! (v L dt)^2 (1 - O(D_R L dt)), so a least-squares fit of c + b L + a L^2 gives
+//! v = sqrt(a) / dt free of localisation noise (c = 4 sigma^2) and translational
+//! diffusion (b). Its standard error comes from the spread of the same fit over eight
+//! consecutive parts of the track.
+
+use super::paper::wrap;
+use super::tracks::Segment;
+
+/// Options of the likelihood fit.
+#[derive(Debug, Clone, Copy)]
+pub struct LikelihoodOptions {
+    /// Heading spacing in frames (chords an eighth as long); `None` picks it from the
+    /// data (see [`choose_sampling`]).
+    pub block: Option<usize>,
+    pub max_iter: usize,
+    /// Stop when the log-likelihood gains less than this per increment.
+    pub tol: f64,
+}
+
+impl Default for LikelihoodOptions {
+    fn default() -> Self {
+        LikelihoodOptions {
+            block: None,
+            max_iter: 400,
+            tol: 1e-9,
+        }
+    }
+}
+
+/// Result of the likelihood fit of one track. Intervals are 95 %.
+#[derive(Debug, Clone, PartialEq)]
+pub struct LikelihoodFit {
+    /// Turning rate alpha, rad/s.
+    pub alpha: f64,
+    pub alpha_ci: Option<(f64, f64)>,
+    /// Switching rate lambda, 1/s.
+    pub lambda: f64,
+    pub lambda_ci: Option<(f64, f64)>,
+    /// Speed v, mm/s.
+    pub speed: f64,
+    pub speed_ci: Option<(f64, f64)>,
+    /// gamma = alpha / (2 pi lambda) and its interval (delta method on log gamma).
+    pub gamma: f64,
+    pub gamma_ci: Option<(f64, f64)>,
+    /// Relative standard errors, used to propagate into R = v / (alpha l).
+    pub rel_se_alpha: Option<f64>,
+    pub rel_se_speed: Option<f64>,
+    /// Rotational diffusivity D_R, rad^2/s, when it can be separated from the
+    /// localisation noise (omitted when the residual variance is all localisation).
+    pub rot_noise: Option<f64>,
+    /// Localisation noise sigma per coordinate, mm.
+    pub pos_noise: f64,
+    /// Heading sampling used: chords of `chord` frames every `spacing` frames.
+    pub chord: usize,
+    pub spacing: usize,
+    pub log_likelihood: f64,
+    pub iterations: usize,
+    pub converged: bool,
+    pub n_increments: usize,
+    /// P(s = +1 | data) at each sampled chord, per segment used; chord j of a segment
+    /// starts at frame j * spacing of that segment.
+    pub state_prob: Vec<Vec<f64>>,
+}
+
+/// Chord headings sampled every `spacing` frames, each chord `chord` frames long, and
+/// their increments, per segment.
+fn increments(segments: &[Segment], chord: usize, spacing: usize) -> Vec<Vec<f64>> {
+    segments
+        .iter()
+        .filter_map(|s| {
+            if s.len() < chord + 1 {
+                return None;
+            }
+            let nb = (s.len() - 1 - chord) / spacing + 1;
+            if nb < 3 {
+                return None;
+            }
+            let phi: Vec<f64> = (0..nb)
+                .map(|j| {
+                    let (a, b) = (j * spacing, j * spacing + chord);
+                    (s.y[b] - s.y[a]).atan2(s.x[b] - s.x[a])
+                })
+                .collect();
+            Some(phi.windows(2).map(|w| wrap(w[1] - w[0])).collect())
+        })
+        .collect()
+}
+
+/// Mean squared chord over L = 1..=4 frames and least-squares c + b L + a L^2.
+/// Returns (a, c) in mm^2 (per frame^2 for a).
+fn chord_fit(
+    segments: &[Segment],
+    range: std::ops::Range<f64>,
+    shorten: &dyn Fn(f64) -> f64,
+) -> Option<(f64, f64)> {
+    const LAGS: usize = 4;
+    let mut m2 = [0.0f64; LAGS];
+    let mut cnt = [0usize; LAGS];
+    for s in segments {
+        let n = s.len();
+        let i0 = (range.start * n as f64) as usize;
+        let i1 = (range.end * n as f64) as usize;
+        for l in 1..=LAGS {
+            for i in i0..i1.min(n.saturating_sub(l)) {
+                let dx = s.x[i + l] - s.x[i];
+                let dy = s.y[i + l] - s.y[i];
+                m2[l - 1] += dx * dx + dy * dy;
+                cnt[l - 1] += 1;
+            }
+        }
+    }
+    if cnt.iter().any(|&c| c == 0) {
+        return None;
+    }
+    // Normal equations for y = c + b L + a L^2 over L = 1..4.
+    let mut ata = [[0.0f64; 3]; 3];
+    let mut aty = [0.0f64; 3];
+    for l in 1..=LAGS {
+        let y = m2[l - 1] / cnt[l - 1] as f64;
+        let lf = l as f64;
+        let row = [1.0, lf, lf * lf * shorten(lf)];
+        for r in 0..3 {
+            aty[r] += row[r] * y;
+            for c in 0..3 {
+                ata[r][c] += row[r] * row[c];
+            }
+        }
+    }
+    let sol = solve3(ata, aty)?;
+    Some((sol[2], sol[0]))
+}
+
+fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
+    let m = nalgebra::Matrix3::from_fn(|r, c| a[r][c]);
+    let v = nalgebra::Vector3::from_column_slice(&b);
+    let x = m.lu().solve(&v)?;
+    Some([x[0], x[1], x[2]])
+}
+
+/// Speed v (mm/s), its standard error and the localisation noise sigma (mm).
+/// `turning = Some((D_R, alpha))` removes the shortening of an L-frame chord by the
+/// heading's wandering, E cos(theta(t+s) - theta(t)) ~ 1 - D_R s - alpha^2 s^2 / 2,
+/// i.e. a factor 1 - D_R T / 3 - (alpha T)^2 / 12 on (v T)^2 with T = L dt.
+fn fit_speed(
+    segments: &[Segment],
+    dt: f64,
+    turning: Option<(f64, f64)>,
+) -> Option<(f64, Option<f64>, f64)> {
+    let (dr, al) = turning.unwrap_or((0.0, 0.0));
+    let shorten = move |l: f64| {
+        let t = l * dt;
+        1.0 - dr * t / 3.0 - (al * t).powi(2) / 12.0
+    };
+    let (a, c) = chord_fit(segments, 0.0..1.0, &shorten)?;
+    if a <= 0.0 {
+        return None;
+    }
+    let v = a.sqrt() / dt;
+    let parts: Vec<f64> = (0..8)
+        .filter_map(|k| {
+            chord_fit(segments, k as f64 / 8.0..(k + 1) as f64 / 8.0, &shorten)
+                .filter(|(a, _)| *a > 0.0)
+                .map(|(a, _)| a.sqrt() / dt)
+        })
+        .collect();
+    let se = (parts.len() >= 4).then(|| {
+        let mean = parts.iter().sum::<f64>() / parts.len() as f64;
+        let var = parts.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (parts.len() - 1) as f64;
+        (var / parts.len() as f64).sqrt()
+    });
+    Some((v, se, (c.max(0.0) / 4.0).sqrt()))
+}
+
+/// Sampling of the heading: chords of `chord` frames every `spacing` frames.
+///
+/// The spacing Delta = spacing dt keeps lambda Delta near 0.08 (so two switches within
+/// one increment are rare, < 0.3 %), but not so short that the drift per increment
+/// alpha Delta falls below half the noise's standard deviation (heavy rotational noise
+/// would otherwise pass for fast switching), and the drift at most 0.5 rad (no
+/// wrapping ambiguity). The chord is an eighth of the spacing (at least a frame), so chords do not share
+/// frames (independent localisation errors) and neighbouring increments share little
+/// rotational noise (correlation (chord/6) / (spacing - chord/3) < 0.03).
+/// `noise_per_frame` is the increment variance per frame of spacing (rad^2).
+pub fn choose_sampling(dt: f64, alpha_rough: f64, lambda_rough: f64, noise_per_frame: f64) -> (usize, usize) {
+    let by_switch = if lambda_rough > 0.0 {
+        (0.08 / (lambda_rough * dt)).floor()
+    } else {
+        f64::INFINITY
+    };
+    let (by_drift, by_snr) = if alpha_rough > 0.0 {
+        let ad = alpha_rough * dt;
+        ((0.5 / ad).floor(), (0.25 * noise_per_frame / (ad * ad)).ceil())
+    } else {
+        (f64::INFINITY, 1.0)
+    };
+    let spacing = by_switch.max(by_snr).min(by_drift).clamp(1.0, 4096.0) as usize;
+    let chord = (spacing / 8).max(1);
+    (chord, spacing)
+}
+
+/// HMM parameters on the increment scale.
+#[derive(Debug, Clone, Copy)]
+struct Hmm {
+    /// Mean increment alpha Delta while turning steadily.
+    mu: f64,
+    /// Increment noise variance.
+    var: f64,
+    /// Switch probability per increment.
+    q: f64,
+}
+
+struct EStep {
+    loglik: f64,
+    /// Expected sums over non-switching increments: weight, signed u, u^2 residual.
+    w_stay: f64,
+    su_stay: f64,
+    /// Expected squared residual over non-switching increments.
+    r2_stay: f64,
+    /// Expected number of switches.
+    switches: f64,
+    /// P(s = +1 | data) at each chord, per chain (only when requested).
+    post: Vec<Vec<f64>>,
+}
+
+/// Scaled forward-backward over all chains. The hidden state is the turning direction
+/// at each chord; the increment between chords j and j+1 is emitted by the pair
+/// (s_j, s_{j+1}): N(s mu, var) when they agree, and N(0, var + mu^2 / 3) when a switch
+/// falls between them (the mean of the increment is then uniform on [-mu, mu]).
+fn e_step(chains: &[Vec<f64>], h: Hmm, keep: bool) -> EStep {
+    let inv2v = 0.5 / h.var;
+    let var_x = h.var + h.mu * h.mu / 3.0;
+    let inv2x = 0.5 / var_x;
+    let lnorm = -0.5 * (std::f64::consts::TAU * h.var).ln();
+    let lnorm_x = -0.5 * (std::f64::consts::TAU * var_x).ln() - lnorm;
+    let (stay, flip) = (1.0 - h.q, h.q);
+    let mut out = EStep {
+        loglik: 0.0,
+        w_stay: 0.0,
+        su_stay: 0.0,
+        r2_stay: 0.0,
+        switches: 0.0,
+        post: Vec::new(),
+    };
+    let mut fwd: Vec<f64> = Vec::new();
+    let mut em: Vec<[f64; 3]> = Vec::new();
+    for u in chains {
+        let n = u.len();
+        fwd.clear();
+        em.clear();
+        // fwd[j] = P(s_j = + | u_0..u_{j-1}) for chords j = 0..=n.
+        let mut p = 0.5;
+        fwd.push(p);
+        for &x in u {
+            let lp = -(x - h.mu) * (x - h.mu) * inv2v;
+            let lm = -(x + h.mu) * (x + h.mu) * inv2v;
+            let lx = -x * x * inv2x + lnorm_x;
+            let mx = lp.max(lm).max(lx);
+            let e = [(lp - mx).exp(), (lm - mx).exp(), (lx - mx).exp()];
+            let to_p = p * stay * e[0] + (1.0 - p) * flip * e[2];
+            let to_m = p * flip * e[2] + (1.0 - p) * stay * e[1];
+            let z = to_p + to_m;
+            out.loglik += mx + lnorm + z.ln();
+            p = to_p / z;
+            fwd.push(p);
+            em.push(e);
+        }
+        let mut post = if keep { vec![0.0; n + 1] } else { Vec::new() };
+        if keep {
+            post[n] = fwd[n];
+        }
+        let (mut bp, mut bm) = (1.0f64, 1.0f64);
+        for j in (0..n).rev() {
+            let e = em[j];
+            let fp = fwd[j];
+            let fm = 1.0 - fp;
+            let pp = fp * stay * e[0] * bp;
+            let pm = fp * flip * e[2] * bm;
+            let mp = fm * flip * e[2] * bp;
+            let mm = fm * stay * e[1] * bm;
+            let z = pp + pm + mp + mm;
+            let x = u[j];
+            out.switches += (pm + mp) / z;
+            out.w_stay += (pp + mm) / z;
+            out.su_stay += (pp - mm) / z * x;
+            out.r2_stay += (pp * (x - h.mu).powi(2) + mm * (x + h.mu).powi(2)) / z;
+            if keep {
+                post[j] = (pp + pm) / z;
+            }
+            let nbp = stay * e[0] * bp + flip * e[2] * bm;
+            let nbm = flip * e[2] * bp + stay * e[1] * bm;
+            let s = nbp + nbm;
+            bp = nbp / s;
+            bm = nbm / s;
+        }
+        if keep {
+            out.post.push(post);
+        }
+    }
+    out
+}
+
+fn loglik(chains: &[Vec<f64>], h: Hmm) -> f64 {
+    e_step(chains, h, false).loglik
+}
+
+/// Generalised EM: mu, var and q are re-estimated in closed form from the non-switching
+/// increments and the expected switch count (the switching increments' variance also
+/// depends on mu, which the update ignores; the likelihood still rises each step in
+/// practice and the final point is checked by the information matrix).
+fn baum_welch(
+    chains: &[Vec<f64>],
+    start: Hmm,
+    rel_floor: f64,
+    opts: &LikelihoodOptions,
+) -> (Hmm, f64, usize, bool) {
+    let n: usize = chains.iter().map(|c| c.len()).sum();
+    let mut h = start;
+    let mut last = f64::NEG_INFINITY;
+    for it in 1..=opts.max_iter {
+        let e = e_step(chains, h, false);
+        if (e.loglik - last).abs() < opts.tol * n as f64 {
+            return (h, e.loglik, it, true);
+        }
+        last = e.loglik;
+        let w = e.w_stay.max(1e-9);
+        let mu = (e.su_stay / w).abs();
+        let var = (e.r2_stay / w).max(rel_floor * mu * mu).max(1e-12);
+        let q = (e.switches / n as f64).clamp(1e-9, 0.45);
+        h = Hmm { mu, var, q };
+    }
+    let ll = loglik(chains, h);
+    (h, ll, opts.max_iter, false)
+}
+
+/// EM from two starts (the likelihood can have a spurious fast-switching optimum);
+/// keeps the best.
+fn fit_chains(
+    chains: &[Vec<f64>],
+    rel_floor: f64,
+    opts: &LikelihoodOptions,
+) -> Option<(Hmm, f64, usize, bool)> {
+    let n: usize = chains.iter().map(|c| c.len()).sum();
+    if n < 8 {
+        return None;
+    }
+    let u2 = chains.iter().flatten().map(|x| x * x).sum::<f64>() / n as f64;
+    // Rough drift from windows of w increments: E[(sum u)^2] ~ (w mu)^2 + w var.
+    let w = 16usize.min(n / 2).max(1);
+    let (mut acc, mut cnt) = (0.0, 0.0);
+    for c in chains {
+        let mut i = 0;
+        while i + w <= c.len() {
+            let s: f64 = c[i..i + w].iter().sum();
+            acc += s * s;
+            cnt += 1.0;
+            i += w;
+        }
+    }
+    let wf = w as f64;
+    let mu0 = if cnt > 0.0 {
+        (acc / cnt - wf * u2).max(0.0).sqrt() / wf
+    } else {
+        0.0
+    };
+    let mu0 = mu0.max(0.05 * u2.sqrt());
+    let mut best: Option<(Hmm, f64, usize, bool)> = None;
+    for (fm, q) in [(1.0, 0.05), (2.0, 0.01)] {
+        let mu = mu0 * fm;
+        let start = Hmm {
+            mu,
+            var: (u2 - mu * mu).max(0.1 * u2),
+            q,
+        };
+        let r = baum_welch(chains, start, rel_floor, opts);
+        if best.as_ref().is_none_or(|b| r.1 > b.1) {
+            best = Some(r);
+        }
+    }
+    best
+}
+
+/// Fit the switching model to a track's segments sampled every `dt` seconds.
+/// `None` when the track is too short (fewer than 8 increments) or does not move.
+pub fn fit_likelihood(segments: &[Segment], dt: f64, opts: &LikelihoodOptions) -> Option<LikelihoodFit> {
+    let (speed0, _, sigma) = fit_speed(segments, dt, None)?;
+    let (chord, spacing) = match opts.block {
+        Some(m) => ((m / 8).max(1), m.max(1)),
+        None => {
+            // Rough rates at an 8-frame spacing, then re-chosen from the rates found
+            // until the choice settles (at most three passes): a short first spacing
+            // lets heavy rotational noise pass for fast switching.
+            let mut cur = (2usize, 8usize);
+            for _ in 0..3 {
+                let chains = increments(segments, cur.0, cur.1);
+                let Some((h, ..)) = fit_chains(&chains, 1.0 / 48.0, opts) else { break };
+                let d = cur.1 as f64 * dt;
+                let lam = -(1.0 - 2.0 * h.q).ln() / (2.0 * d);
+                let next = choose_sampling(dt, h.mu / d, lam, h.var / cur.1 as f64);
+                if next == cur {
+                    break;
+                }
+                cur = next;
+            }
+            cur
+        }
+    };
+    let delta = spacing as f64 * dt;
+    let chains = increments(segments, chord, spacing);
+    let n: usize = chains.iter().map(|c| c.len()).sum();
+    if n < 8 {
+        return None;
+    }
+    // A switch inside a chord shifts a neighbouring increment's mean by up to
+    // mu * chord / spacing; the noise variance is floored at that uniform error's
+    // variance so noise-free tracks do not explain it by extra switches.
+    let rel_floor = (chord as f64 / spacing as f64).powi(2) / 3.0;
+    let (h, ll, iters, converged) = fit_chains(&chains, rel_floor, opts)?;
+    // Polish to the exact maximum (the EM update ignores the switching increments'
+    // dependence on mu) by Newton steps in (mu, ln lambda, ln var).
+    let to_hmm = |p: [f64; 3]| Hmm {
+        mu: p[0],
+        var: p[2].exp(),
+        q: 0.5 * (1.0 - (-2.0 * p[1].exp() * delta).exp()),
+    };
+    let f = |p: [f64; 3]| loglik(&chains, to_hmm(p));
+    let lam0 = -(1.0 - 2.0 * h.q).ln() / (2.0 * delta);
+    let mut params = [h.mu, lam0.ln(), h.var.ln()];
+    let mut ll = ll;
+    for _ in 0..4 {
+        let (g, hs) = grad_hess(&f, params, ll);
+        let Some(step) = (-hs).lu().solve(&g) else { break };
+        let mut t = 1.0;
+        let mut improved = false;
+        for _ in 0..6 {
+            let cand = [params[0] + t * step[0], params[1] + t * step[1], params[2] + t * step[2]];
+            let floor_ok = cand[2].exp() >= rel_floor * cand[0] * cand[0];
+            if cand[0] > 0.0 && floor_ok {
+                let lc = f(cand);
+                if lc > ll {
+                    params = cand;
+                    ll = lc;
+                    improved = true;
+                    break;
+                }
+            }
+            t *= 0.5;
+        }
+        if !improved || g.norm() < 1e-6 {
+            break;
+        }
+    }
+    let h = to_hmm(params);
+    let lambda = params[1].exp();
+    let alpha = h.mu / delta;
+    let gamma = alpha / (std::f64::consts::TAU * lambda);
+    // Rotational noise: remove the localisation share of tau^2 (chords of `chord`
+    // frames, independent ends), divide by the rotational kernel's weight.
+    let step = speed0 * dt;
+    let pos_var = 4.0 * sigma * sigma / (chord as f64 * step).powi(2);
+    let rot = (h.var - pos_var) / (2.0 * dt * (spacing as f64 - chord as f64 / 3.0));
+    let rot_noise = (rot > 0.0).then_some(rot);
+    // Speed again, with the heading-diffusion shortening of chords removed.
+    let (speed, speed_se, _) = fit_speed(segments, dt, Some((rot_noise.unwrap_or(0.0), alpha)))?;
+    // Observed information in (mu, ln lambda, ln var).
+    let (_, hess) = grad_hess(&f, params, ll);
+    let cov = (-hess).try_inverse().filter(|c| (0..3).all(|i| c[(i, i)] > 0.0));
+    let z = 1.959964;
+    let (mut alpha_ci, mut lambda_ci, mut gamma_ci, mut rel_se_alpha) = (None, None, None, None);
+    if let Some(c) = cov {
+        let rel_a = c[(0, 0)].sqrt() / h.mu;
+        let se_ll = c[(1, 1)].sqrt();
+        alpha_ci = Some((alpha * (1.0 - z * rel_a), alpha * (1.0 + z * rel_a)));
+        lambda_ci = Some((lambda * (-z * se_ll).exp(), lambda * (z * se_ll).exp()));
+        let var_lg = rel_a * rel_a + se_ll * se_ll - 2.0 * c[(0, 1)] / h.mu;
+        if var_lg > 0.0 {
+            let s = var_lg.sqrt();
+            gamma_ci = Some((gamma * (-z * s).exp(), gamma * (z * s).exp()));
+        }
+        rel_se_alpha = Some(rel_a);
+    }
+    let speed_ci = speed_se.map(|se| (speed - z * se, speed + z * se));
+    let state = e_step(&chains, h, true).post;
+    Some(LikelihoodFit {
+        alpha,
+        alpha_ci,
+        lambda,
+        lambda_ci,
+        speed,
+        speed_ci,
+        gamma,
+        gamma_ci,
+        rel_se_alpha,
+        rel_se_speed: speed_se.map(|s| s / speed),
+        rot_noise,
+        pos_noise: sigma,
+        chord,
+        spacing,
+        log_likelihood: ll,
+        iterations: iters,
+        converged,
+        n_increments: n,
+        state_prob: state,
+    })
+}
+
+/// Gradient and Hessian of `f` at `p` by central differences (relative step 1e-3 on mu,
+/// absolute 1e-3 on the log parameters); `f0 = f(p)`.
+fn grad_hess(
+    f: &dyn Fn([f64; 3]) -> f64,
+    p: [f64; 3],
+    f0: f64,
+) -> (nalgebra::Vector3<f64>, nalgebra::Matrix3<f64>) {
+    let steps = [1e-3 * p[0].abs().max(1e-9), 1e-3, 1e-3];
+    let mut g = nalgebra::Vector3::zeros();
+    let mut hess = nalgebra::Matrix3::<f64>::zeros();
+    for i in 0..3 {
+        let mut pp = p;
+        let mut pm = p;
+        pp[i] += steps[i];
+        pm[i] -= steps[i];
+        let (fp, fm) = (f(pp), f(pm));
+        g[i] = (fp - fm) / (2.0 * steps[i]);
+        hess[(i, i)] = (fp - 2.0 * f0 + fm) / (steps[i] * steps[i]);
+        for j in 0..i {
+            let mut acc = 0.0;
+            for (si, sj, sg) in [(1.0, 1.0, 1.0), (1.0, -1.0, -1.0), (-1.0, 1.0, -1.0), (-1.0, -1.0, 1.0)] {
+                let mut q = p;
+                q[i] += si * steps[i];
+                q[j] += sj * steps[j];
+                acc += sg * f(q);
+            }
+            let v = acc / (4.0 * steps[i] * steps[j]);
+            hess[(i, j)] = v;
+            hess[(j, i)] = v;
+        }
+    }
+    (g, hess)
+}

@@ -1,0 +1,1 @@
+//! gait.json, gait.csv and figures (filled in below).

@@ -1,0 +1,838 @@
+//! Reading worm-head tracks: TrackMate spot CSV (one header row, or TrackMate 7's four
+//! header rows of names, long names, short names and units), a plain `track,t,x,y` CSV
+//! and TrackMate's "simple" XML export (`Tracks` / `particle` / `detection`).
+//!
+//! Everything is converted on the way in to millimetres and seconds on a uniform frame
+//! grid of spacing `dt`, because both estimators work on evenly sampled positions.
+//!
+//! Conventions, chosen so a user can predict what happens to imperfect data:
+//! - Columns are found by name (case-insensitive), never by position.
+//! - Rows may come in any order; spots are sorted by frame within each track. Spots
+//!   without a track (empty or `None` TRACK_ID) are ignored and counted.
+//! - Missing frames are **not interpolated** (interpolation would invent straight,
+//!   non-turning steps and bias the turning rate down): a track is split at every gap
+//!   into contiguous segments, and the estimators fit all segments of a track jointly
+//!   (pooled statistics, summed log-likelihood).
+//! - Two spots on the same frame of one track make that track unusable (a warning,
+//!   the track is reported but not fitted); the other tracks are unaffected.
+//! - A row with a missing or non-numeric coordinate is dropped with a warning on its
+//!   track (which usually leaves a gap, see above).
+//! - A file from which no track can be built is an error naming the file.
+
+use crate::error::{Error, Result};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+/// How to interpret units the file does not state (or states as pixels / frames).
+#[derive(Debug, Clone, Default)]
+pub struct ReadOptions {
+    /// Millimetres per pixel; needed when positions are in pixels.
+    pub pixel_size: Option<f64>,
+    /// Seconds per frame; needed when times are in frames, otherwise it overrides the
+    /// interval inferred from the time column.
+    pub frame_interval: Option<f64>,
+}
+
+/// A run of consecutive frames of one track, positions in mm.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Segment {
+    /// Frame number of the first position.
+    pub start_frame: i64,
+    pub x: Vec<f64>,
+    pub y: Vec<f64>,
+}
+
+impl Segment {
+    pub fn len(&self) -> usize {
+        self.x.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.x.is_empty()
+    }
+}
+
+/// One worm-head track, split into contiguous segments.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Track {
+    pub id: i64,
+    /// Spots read for this track (including any later found unusable).
+    pub n_spots: usize,
+    /// Time from the first to the last spot, s.
+    pub duration: f64,
+    pub segments: Vec<Segment>,
+    /// Problems found while reading, in words a user can act on.
+    pub warnings: Vec<String>,
+    /// False when the track cannot be fitted at all (duplicate frames, ...).
+    pub usable: bool,
+}
+
+/// All tracks of one file on a common frame grid.
+#[derive(Debug, Clone)]
+pub struct TrackSet {
+    pub source: PathBuf,
+    /// Frame interval, s.
+    pub dt: f64,
+    pub tracks: Vec<Track>,
+    /// File-level remarks (units assumed, rows without a track, ...).
+    pub warnings: Vec<String>,
+}
+
+impl TrackSet {
+    pub fn n_spots(&self) -> usize {
+        self.tracks.iter().map(|t| t.n_spots).sum()
+    }
+}
+
+/// Read tracks from `path`: `.xml` as TrackMate XML, anything else as CSV (TrackMate
+/// spots or plain `track,t,x,y`, told apart by the header).
+pub fn read_tracks(path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
+    let bytes = crate::io::read_bytes(path)?;
+    let is_xml = path
+        .extension()
+        .and_then(|e| e.to_str())
+        .is_some_and(|e| e.eq_ignore_ascii_case("xml"));
+    if is_xml {
+        let text = std::str::from_utf8(&bytes).map_err(|_| {
+            Error::bad_input(
+                path,
+                "file",
+                "not UTF-8 text",
+                "export TrackMate XML again",
+            )
+        })?;
+        parse_trackmate_xml(text, path, opts)
+    } else {
+        parse_tracks_csv(&bytes, path, opts)
+    }
+}
+
+/// One spot as read, before the track is assembled.
+#[derive(Debug, Clone, Copy)]
+struct RawSpot {
+    frame: Option<i64>,
+    t: Option<f64>,
+    x: f64,
+    y: f64,
+}
+
+#[derive(Default)]
+struct RawTrack {
+    spots: Vec<RawSpot>,
+    warnings: Vec<String>,
+    bad_rows: usize,
+}
+
+fn length_scale(unit: &str, pixel_size: Option<f64>, path: &Path) -> Result<Option<f64>> {
+    let u = unit
+        .trim()
+        .trim_matches(|c| c == '(' || c == ')')
+        .trim()
+        .to_ascii_lowercase();
+    Ok(Some(match u.as_str() {
+        "" => return Ok(None),
+        "mm" | "millimeter" | "millimetre" | "millimeters" | "millimetres" => 1.0,
+        "micron" | "microns" | "um" | "µm" | "μm" | "micrometer" | "micrometre" => 1e-3,
+        "nm" | "nanometer" => 1e-6,
+        "cm" => 10.0,
+        "m" | "meter" | "metre" => 1e3,
+        "pixel" | "pixels" | "px" => match pixel_size {
+            Some(p) => p,
+            None => {
+                return Err(Error::bad_input(
+                    path,
+                    "units row",
+                    "positions are in pixels",
+                    "pass --pixel-size MM_PER_PIXEL",
+                ))
+            }
+        },
+        other => {
+            return Err(Error::bad_input(
+                path,
+                "units row",
+                format!("unknown length unit '{other}'"),
+                "use micron, mm or pixel (with --pixel-size)",
+            ))
+        }
+    }))
+}
+
+/// Seconds per time unit; `Ok(None)` for frames (times are then frame numbers).
+fn time_scale(unit: &str, path: &Path) -> Result<Option<Option<f64>>> {
+    let u = unit
+        .trim()
+        .trim_matches(|c| c == '(' || c == ')')
+        .trim()
+        .to_ascii_lowercase();
+    Ok(Some(match u.as_str() {
+        "" => return Ok(None),
+        "s" | "sec" | "secs" | "second" | "seconds" => Some(1.0),
+        "ms" | "msec" | "millisecond" | "milliseconds" => Some(1e-3),
+        "min" | "minute" | "minutes" => Some(60.0),
+        "frame" | "frames" => None,
+        other => {
+            return Err(Error::bad_input(
+                path,
+                "units row",
+                format!("unknown time unit '{other}'"),
+                "use sec, ms or frame (with --frame-interval)",
+            ))
+        }
+    }))
+}
+
+fn parse_num(field: &[u8]) -> Option<f64> {
+    let s = std::str::from_utf8(field).ok()?.trim();
+    let v: f64 = s.parse().ok()?;
+    v.is_finite().then_some(v)
+}
+
+/// Parse a CSV of spots. TrackMate exports are recognised by a `TRACK_ID` column;
+/// otherwise the columns `track`, `t`, `x`, `y` (optionally `frame`) are required.
+pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .trim(csv::Trim::All)
+        .from_reader(bytes);
+    let mut rec = csv::ByteRecord::new();
+    let read_err = |e: csv::Error| {
+        let line = e.position().map(|p| p.line()).unwrap_or(0);
+        Error::bad_input(
+            path,
+            format!("line {line}"),
+            format!("unreadable CSV: {e}"),
+            "check the file is a comma-separated export",
+        )
+    };
+    if !rdr.read_byte_record(&mut rec).map_err(read_err)? {
+        return Err(Error::bad_input(
+            path,
+            "line 1",
+            "the file is empty",
+            "export the spots table again",
+        ));
+    }
+    let header: Vec<String> = rec
+        .iter()
+        .map(|f| {
+            String::from_utf8_lossy(f)
+                .trim()
+                .trim_start_matches('\u{feff}')
+                .to_ascii_lowercase()
+        })
+        .collect();
+    let col = |names: &[&str]| names.iter().find_map(|n| header.iter().position(|h| h == n));
+    let trackmate = col(&["track_id"]).is_some();
+    let (c_track, c_x, c_y, c_t, c_frame) = if trackmate {
+        (
+            col(&["track_id"]),
+            col(&["position_x"]),
+            col(&["position_y"]),
+            col(&["position_t"]),
+            col(&["frame"]),
+        )
+    } else {
+        (
+            col(&["track", "track_id", "id"]),
+            col(&["x"]),
+            col(&["y"]),
+            col(&["t", "time"]),
+            col(&["frame"]),
+        )
+    };
+    let need = |c: Option<usize>, name: &str| {
+        c.ok_or_else(|| {
+            Error::bad_input(
+                path,
+                "header (line 1)",
+                format!("no column '{name}'"),
+                if trackmate {
+                    "export the TrackMate spots table with TRACK_ID, POSITION_X, POSITION_Y and POSITION_T or FRAME"
+                } else {
+                    "give a header 'track,t,x,y' (or a TrackMate spots export with TRACK_ID)"
+                },
+            )
+        })
+    };
+    let c_track = need(c_track, if trackmate { "TRACK_ID" } else { "track" })?;
+    let c_x = need(c_x, if trackmate { "POSITION_X" } else { "x" })?;
+    let c_y = need(c_y, if trackmate { "POSITION_Y" } else { "y" })?;
+    if c_t.is_none() && c_frame.is_none() {
+        return Err(need(None, if trackmate { "POSITION_T" } else { "t" }).unwrap_err());
+    }
+
+    let mut warnings = Vec::new();
+    // Units: TrackMate 7 writes three more header rows; the last holds "(micron)",
+    // "(sec)" ... Header rows are recognised by a non-numeric X field.
+    let mut len_unit: Option<String> = None;
+    let mut time_unit: Option<String> = None;
+    let mut first_data: Option<csv::ByteRecord> = None;
+    let mut line = 1usize;
+    for _ in 0..3 {
+        if !rdr.read_byte_record(&mut rec).map_err(read_err)? {
+            break;
+        }
+        line += 1;
+        if rec.get(c_x).and_then(parse_num).is_some() || rec.get(c_track).and_then(parse_num).is_some() {
+            first_data = Some(rec.clone());
+            break;
+        }
+        let get = |c: usize| String::from_utf8_lossy(rec.get(c).unwrap_or_default()).into_owned();
+        let xu = get(c_x);
+        if xu.trim().starts_with('(') || line == 4 {
+            len_unit = Some(xu);
+            if let Some(ct) = c_t {
+                time_unit = Some(get(ct));
+            }
+        }
+    }
+    // Length scale to mm.
+    let lscale = match &len_unit {
+        Some(u) => length_scale(u, opts.pixel_size, path)?,
+        None => None,
+    };
+    let lscale = match (lscale, opts.pixel_size) {
+        (Some(s), Some(_)) if len_unit.as_deref().is_some_and(|u| !u.contains("pix")) => {
+            warnings.push(format!(
+                "--pixel-size ignored: the file states positions in {}",
+                len_unit.as_deref().unwrap_or("").trim()
+            ));
+            s
+        }
+        (Some(s), _) => s,
+        (None, Some(p)) => p,
+        (None, None) => {
+            warnings.push("no length unit in the file: positions taken as mm (pass --pixel-size if they are pixels)".into());
+            1.0
+        }
+    };
+    // Time scale to s; None means the time column counts frames.
+    let tscale: Option<f64> = match &time_unit {
+        Some(u) => match time_scale(u, path)? {
+            Some(s) => s,
+            None => Some(1.0),
+        },
+        None => Some(1.0),
+    };
+    if time_unit.is_none() && c_t.is_some() {
+        warnings.push("no time unit in the file: times taken as seconds".into());
+    }
+    let t_in_frames = tscale.is_none();
+    if t_in_frames && opts.frame_interval.is_none() {
+        return Err(Error::bad_input(
+            path,
+            "units row",
+            "times are in frames",
+            "pass --frame-interval SECONDS",
+        ));
+    }
+
+    let mut raw: BTreeMap<i64, RawTrack> = BTreeMap::new();
+    let mut no_track = 0usize;
+    let mut bad_untracked = 0usize;
+    let mut handle = |rec: &csv::ByteRecord, line: usize, raw: &mut BTreeMap<i64, RawTrack>| {
+        let tid_field = rec.get(c_track).unwrap_or_default();
+        let tid_s = std::str::from_utf8(tid_field).unwrap_or("").trim();
+        if tid_s.is_empty() || tid_s.eq_ignore_ascii_case("none") || tid_s.eq_ignore_ascii_case("nan") {
+            no_track += 1;
+            return;
+        }
+        let tid: i64 = match tid_s.parse::<i64>() {
+            Ok(v) => v,
+            Err(_) => match tid_s.parse::<f64>() {
+                Ok(v) if v.fract() == 0.0 && v.is_finite() => v as i64,
+                _ => {
+                    bad_untracked += 1;
+                    return;
+                }
+            },
+        };
+        let entry = raw.entry(tid).or_default();
+        let x = rec.get(c_x).and_then(parse_num);
+        let y = rec.get(c_y).and_then(parse_num);
+        let t = c_t.and_then(|c| rec.get(c)).and_then(parse_num);
+        let frame = c_frame.and_then(|c| rec.get(c)).and_then(parse_num);
+        let frame_ok = c_frame.is_none() || frame.is_some_and(|f| f.fract() == 0.0);
+        let t_ok = c_t.is_none() || t.is_some() || (frame.is_some() && c_frame.is_some());
+        match (x, y) {
+            (Some(x), Some(y)) if frame_ok && t_ok => entry.spots.push(RawSpot {
+                frame: frame.map(|f| f as i64),
+                t: t.map(|t| if t_in_frames { t } else { t * tscale.unwrap_or(1.0) }),
+                x: x * lscale,
+                y: y * lscale,
+            }),
+            _ => {
+                entry.bad_rows += 1;
+                if entry.bad_rows <= 3 {
+                    entry.warnings.push(format!(
+                        "line {line}: missing or non-numeric position/time, row dropped"
+                    ));
+                }
+            }
+        }
+    };
+    if let Some(r) = first_data {
+        handle(&r, line, &mut raw);
+    }
+    loop {
+        match rdr.read_byte_record(&mut rec) {
+            Ok(true) => {
+                line += 1;
+                handle(&rec, line, &mut raw);
+            }
+            Ok(false) => break,
+            Err(e) => return Err(read_err(e)),
+        }
+    }
+    if no_track > 0 {
+        warnings.push(format!("{no_track} spots without a track ignored"));
+    }
+    if bad_untracked > 0 {
+        warnings.push(format!(
+            "{bad_untracked} rows with an unreadable track id ignored"
+        ));
+    }
+    // Times in frames become frame numbers.
+    if t_in_frames {
+        for rt in raw.values_mut() {
+            for s in &mut rt.spots {
+                if s.frame.is_none() {
+                    s.frame = s.t.map(|t| t.round() as i64);
+                }
+                s.t = None;
+            }
+        }
+    }
+    assemble(raw, path, opts.frame_interval, warnings)
+}
+
+/// Turn raw spots into tracks on one frame grid: infer dt, sort, check, split at gaps.
+fn assemble(
+    mut raw: BTreeMap<i64, RawTrack>,
+    path: &Path,
+    frame_interval: Option<f64>,
+    mut warnings: Vec<String>,
+) -> Result<TrackSet> {
+    if raw.is_empty() {
+        return Err(Error::bad_input(
+            path,
+            "data rows",
+            "no spot belongs to a track",
+            "export spots of tracked objects (TRACK_ID filled) or give track,t,x,y rows",
+        ));
+    }
+    for rt in raw.values_mut() {
+        rt.spots.sort_by(|a, b| {
+            let ka = (a.frame, a.t.unwrap_or(0.0));
+            let kb = (b.frame, b.t.unwrap_or(0.0));
+            ka.partial_cmp(&kb).unwrap_or(std::cmp::Ordering::Equal)
+        });
+    }
+    // Frame interval: given, or the median of (t - t') / (frame - frame') per track,
+    // or the median time step when there is no frame column.
+    let dt = match frame_interval {
+        Some(d) => d,
+        None => {
+            let mut est: Vec<f64> = Vec::new();
+            for rt in raw.values() {
+                let s = &rt.spots;
+                if s.iter().all(|p| p.frame.is_some() && p.t.is_some()) && s.len() >= 2 {
+                    let (a, b) = (s[0], s[s.len() - 1]);
+                    let df = (b.frame.unwrap_or(0) - a.frame.unwrap_or(0)) as f64;
+                    if df > 0.0 {
+                        est.push((b.t.unwrap_or(0.0) - a.t.unwrap_or(0.0)) / df);
+                    }
+                } else {
+                    let mut ts: Vec<f64> = s.iter().filter_map(|p| p.t).collect();
+                    ts.sort_by(|a, b| a.total_cmp(b));
+                    est.extend(ts.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0));
+                }
+            }
+            if est.is_empty() {
+                return Err(Error::bad_input(
+                    path,
+                    "time column",
+                    "cannot infer the frame interval (no track has two distinct times)",
+                    "pass --frame-interval SECONDS",
+                ));
+            }
+            est.sort_by(|a, b| a.total_cmp(b));
+            est[est.len() / 2]
+        }
+    };
+    if !(dt.is_finite() && dt > 0.0) {
+        return Err(Error::bad_input(
+            path,
+            "time column",
+            format!("frame interval {dt} is not positive"),
+            "pass --frame-interval SECONDS",
+        ));
+    }
+    let mut tracks = Vec::with_capacity(raw.len());
+    for (id, rt) in raw {
+        let mut w = rt.warnings;
+        if rt.bad_rows > 3 {
+            w.push(format!("{} rows dropped in total", rt.bad_rows));
+        }
+        let n_spots = rt.spots.len();
+        let mut usable = n_spots > 0;
+        if n_spots == 0 {
+            w.push("no usable spot".into());
+        }
+        // Frame numbers: given, or time on the dt grid (must sit on it).
+        let mut frames = Vec::with_capacity(n_spots);
+        let t0 = rt.spots.iter().find_map(|s| s.t).unwrap_or(0.0);
+        let mut off_grid = 0usize;
+        for s in &rt.spots {
+            let f = match (s.frame, s.t) {
+                (Some(f), _) => f,
+                (None, Some(t)) => {
+                    let q = t / dt;
+                    if (q - q.round()).abs() > 0.1 {
+                        off_grid += 1;
+                    }
+                    q.round() as i64
+                }
+                (None, None) => unreachable_frame(),
+            };
+            frames.push(f);
+        }
+        let _ = t0;
+        if off_grid > 0 {
+            w.push(format!(
+                "{off_grid} spots off the frame grid (dt = {dt} s): irregular sampling, track not fitted"
+            ));
+            usable = false;
+        }
+        // Re-sort by frame (times may have been the only key).
+        let mut idx: Vec<usize> = (0..n_spots).collect();
+        idx.sort_by_key(|&i| frames[i]);
+        let mut dups = Vec::new();
+        for k in 1..idx.len() {
+            if frames[idx[k]] == frames[idx[k - 1]] {
+                dups.push(frames[idx[k]]);
+            }
+        }
+        if !dups.is_empty() {
+            dups.dedup();
+            let shown: Vec<String> = dups.iter().take(5).map(|f| f.to_string()).collect();
+            w.push(format!(
+                "duplicate frames ({}{}): two spots on one frame, track not fitted (fix the tracking or split the track)",
+                shown.join(", "),
+                if dups.len() > 5 { ", ..." } else { "" }
+            ));
+            usable = false;
+        }
+        // Time must increase with frame when both are given.
+        let mut backwards = 0usize;
+        for k in 1..idx.len() {
+            let (a, b) = (rt.spots[idx[k - 1]], rt.spots[idx[k]]);
+            if let (Some(ta), Some(tb)) = (a.t, b.t) {
+                if a.frame.is_some() && tb < ta {
+                    backwards += 1;
+                }
+            }
+        }
+        if backwards > 0 {
+            w.push(format!(
+                "time goes backwards {backwards} times while the frame number increases: track not fitted"
+            ));
+            usable = false;
+        }
+        let mut segments = Vec::new();
+        let mut gaps = 0usize;
+        let mut missing = 0i64;
+        if usable {
+            let mut cur: Option<Segment> = None;
+            let mut last = i64::MIN;
+            for &i in &idx {
+                let f = frames[i];
+                let s = rt.spots[i];
+                match cur.as_mut() {
+                    Some(seg) if f == last + 1 => {
+                        seg.x.push(s.x);
+                        seg.y.push(s.y);
+                    }
+                    _ => {
+                        if let Some(seg) = cur.take() {
+                            gaps += 1;
+                            missing += f - last - 1;
+                            segments.push(seg);
+                        }
+                        cur = Some(Segment {
+                            start_frame: f,
+                            x: vec![s.x],
+                            y: vec![s.y],
+                        });
+                    }
+                }
+                last = f;
+            }
+            segments.extend(cur);
+            if gaps > 0 {
+                w.push(format!(
+                    "{gaps} gaps ({missing} missing frames): fitted as {} separate segments",
+                    segments.len()
+                ));
+            }
+        }
+        let duration = if idx.len() >= 2 {
+            (frames[idx[idx.len() - 1]] - frames[idx[0]]) as f64 * dt
+        } else {
+            0.0
+        };
+        tracks.push(Track {
+            id,
+            n_spots,
+            duration,
+            segments,
+            warnings: w,
+            usable,
+        });
+    }
+    if let Some(fi) = frame_interval {
+        let _ = fi;
+    } else {
+        warnings.push(format!("frame interval inferred from the times: {dt} s"));
+    }
+    Ok(TrackSet {
+        source: path.to_path_buf(),
+        dt,
+        tracks,
+        warnings,
+    })
+}
+
+fn unreachable_frame() -> i64 {
+    // The parser only keeps spots with a frame or a time; see `handle` in parse_tracks_csv.
+    0
+}
+
+/// Value of attribute `name` in the text of one XML start tag.
+fn xml_attr<'a>(tag: &'a str, name: &str) -> Option<&'a str> {
+    let mut rest = tag;
+    while let Some(p) = rest.find(name) {
+        let before_ok = p == 0 || rest.as_bytes()[p - 1].is_ascii_whitespace();
+        let after = rest[p + name.len()..].trim_start();
+        if before_ok && after.starts_with('=') {
+            let v = after[1..].trim_start();
+            let q = v.chars().next()?;
+            if q == '"' || q == '\'' {
+                let end = v[1..].find(q)?;
+                return Some(&v[1..1 + end]);
+            }
+        }
+        rest = &rest[p + name.len()..];
+    }
+    None
+}
+
+/// Parse TrackMate's "simple" XML export: `<Tracks spaceUnits=".." frameInterval=".."
+/// timeUnits="..">` holding `<particle>` elements of `<detection t= x= y= />`, where
+/// `t` is the frame number. Particles are numbered from 0 in file order.
+pub fn parse_trackmate_xml(text: &str, path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
+    let tracks_at = text.find("<Tracks").ok_or_else(|| {
+        Error::bad_input(
+            path,
+            "root element",
+            "no <Tracks> element",
+            "use TrackMate's 'Export tracks to XML file' action",
+        )
+    })?;
+    let tag_end = text[tracks_at..].find('>').map(|e| tracks_at + e).unwrap_or(text.len());
+    let tag = &text[tracks_at..tag_end];
+    let mut warnings = Vec::new();
+    let lscale = match xml_attr(tag, "spaceUnits") {
+        Some(u) => match length_scale(u, opts.pixel_size, path)? {
+            Some(s) => s,
+            None => 1.0,
+        },
+        None => {
+            warnings.push("no spaceUnits: positions taken as mm".into());
+            opts.pixel_size.unwrap_or(1.0)
+        }
+    };
+    let file_dt = xml_attr(tag, "frameInterval").and_then(|v| v.trim().parse::<f64>().ok());
+    let tunit = xml_attr(tag, "timeUnits").unwrap_or("sec");
+    let tscale = time_scale(tunit, path)?.flatten().unwrap_or(1.0);
+    let frame_interval = match (opts.frame_interval, file_dt) {
+        (Some(d), _) => Some(d),
+        (None, Some(d)) if d > 0.0 && tunit != "frame" => Some(d * tscale),
+        _ => {
+            return Err(Error::bad_input(
+                path,
+                "<Tracks frameInterval>",
+                "no usable frame interval",
+                "pass --frame-interval SECONDS",
+            ))
+        }
+    };
+    let mut raw: BTreeMap<i64, RawTrack> = BTreeMap::new();
+    let mut pid: i64 = -1;
+    let mut pos = tag_end;
+    while let Some(lt) = text[pos..].find('<') {
+        let start = pos + lt;
+        let end = text[start..].find('>').map(|e| start + e).unwrap_or(text.len());
+        let el = &text[start..end];
+        if el.starts_with("<particle") {
+            pid += 1;
+            raw.entry(pid).or_default();
+        } else if el.starts_with("<detection") && pid >= 0 {
+            let line = text[..start].bytes().filter(|&b| b == b'\n').count() + 1;
+            let num = |n: &str| xml_attr(el, n).and_then(|v| v.trim().parse::<f64>().ok()).filter(|v| v.is_finite());
+            let entry = raw.entry(pid).or_default();
+            match (num("t"), num("x"), num("y")) {
+                (Some(t), Some(x), Some(y)) => entry.spots.push(RawSpot {
+                    frame: Some(t.round() as i64),
+                    t: None,
+                    x: x * lscale,
+                    y: y * lscale,
+                }),
+                _ => {
+                    entry.bad_rows += 1;
+                    if entry.bad_rows <= 3 {
+                        entry
+                            .warnings
+                            .push(format!("line {line}: detection without numeric t, x, y dropped"));
+                    }
+                }
+            }
+        }
+        pos = end.max(start + 1);
+    }
+    raw.retain(|_, r| !r.spots.is_empty() || r.bad_rows > 0);
+    assemble(raw, path, frame_interval, warnings)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn p() -> PathBuf {
+        PathBuf::from("test.csv")
+    }
+
+    #[test]
+    fn trackmate7_four_header_rows_with_units() {
+        let csv = "LABEL,ID,TRACK_ID,QUALITY,POSITION_X,POSITION_Y,POSITION_Z,POSITION_T,FRAME\n\
+Label,Spot ID,Track ID,Quality,X,Y,Z,T,Frame\n\
+Label,Spot ID,Track ID,Quality,X,Y,Z,T,Frame\n\
+,,,(quality),(micron),(micron),(micron),(sec),\n\
+ID2,2,0,1,2000,0,0,0.5,2\n\
+ID0,0,0,1,0,0,0,0.0,0\n\
+ID1,1,0,1,1000,500,0,0.25,1\n\
+ID3,3,,1,5,5,0,0.25,1\n";
+        let ts = parse_tracks_csv(csv.as_bytes(), &p(), &ReadOptions::default()).unwrap();
+        assert!((ts.dt - 0.25).abs() < 1e-12);
+        assert_eq!(ts.tracks.len(), 1);
+        let t = &ts.tracks[0];
+        assert_eq!(t.n_spots, 3);
+        assert_eq!(t.segments.len(), 1);
+        // microns -> mm, rows sorted by frame
+        assert_eq!(t.segments[0].x, vec![0.0, 1.0, 2.0]);
+        assert_eq!(t.segments[0].y, vec![0.0, 0.5, 0.0]);
+        assert!((t.duration - 0.5).abs() < 1e-12);
+        assert!(ts.warnings.iter().any(|w| w.contains("1 spots without a track")));
+    }
+
+    #[test]
+    fn single_header_pixels_and_frames_need_options() {
+        let csv = "TRACK_ID,POSITION_X,POSITION_Y,FRAME\n3,10,0,0\n3,20,0,1\n3,30,0,2\n";
+        let opts = ReadOptions {
+            pixel_size: Some(0.05),
+            frame_interval: Some(1.0 / 30.0),
+        };
+        let ts = parse_tracks_csv(csv.as_bytes(), &p(), &opts).unwrap();
+        let seg = &ts.tracks[0].segments[0];
+        assert!((seg.x[2] - 1.5).abs() < 1e-12);
+        assert!((ts.dt - 1.0 / 30.0).abs() < 1e-15);
+        // Pixel units in the units row without --pixel-size is an error naming the fix.
+        let csv4 = "TRACK_ID,POSITION_X,POSITION_Y,POSITION_T,FRAME\nTrack ID,X,Y,T,Frame\nTrack ID,X,Y,T,Frame\n,(pixel),(pixel),(frame),\n0,1,1,0,0\n";
+        let err = parse_tracks_csv(csv4.as_bytes(), &p(), &ReadOptions::default()).unwrap_err();
+        assert!(err.to_string().contains("--pixel-size"), "{err}");
+        let err = parse_tracks_csv(
+            csv4.as_bytes(),
+            &p(),
+            &ReadOptions {
+                pixel_size: Some(0.1),
+                frame_interval: None,
+            },
+        )
+        .unwrap_err();
+        assert!(err.to_string().contains("--frame-interval"), "{err}");
+    }
+
+    #[test]
+    fn duplicate_frames_spoil_only_their_track_and_gaps_split() {
+        let csv = "track,t,x,y\n1,0.0,0,0\n1,0.1,1,0\n1,0.1,1.1,0\n1,0.2,2,0\n\
+2,0.0,0,0\n2,0.1,0,1\n2,0.4,0,4\n2,0.5,0,5\n2,0.3,0,3\n";
+        let ts = parse_tracks_csv(csv.as_bytes(), &p(), &ReadOptions::default()).unwrap();
+        assert!((ts.dt - 0.1).abs() < 1e-12);
+        let t1 = &ts.tracks[0];
+        assert!(!t1.usable);
+        assert!(t1.warnings.iter().any(|w| w.contains("duplicate frames (1)")), "{:?}", t1.warnings);
+        let t2 = &ts.tracks[1];
+        assert!(t2.usable);
+        assert_eq!(t2.segments.len(), 2);
+        assert_eq!(t2.segments[0].y, vec![0.0, 1.0]);
+        assert_eq!(t2.segments[1].start_frame, 3);
+        assert_eq!(t2.segments[1].y, vec![3.0, 4.0, 5.0]);
+        assert!(t2.warnings.iter().any(|w| w.contains("1 gaps (1 missing frames)")));
+    }
+
+    #[test]
+    fn bad_rows_are_dropped_with_a_warning_on_their_track() {
+        let csv = "track,t,x,y\n5,0,0,0\n5,1,abc,0\n5,2,2,NaN\n5,3,3,0\n7,0,0,0\n7,1,1,1\n";
+        let ts = parse_tracks_csv(csv.as_bytes(), &p(), &ReadOptions::default()).unwrap();
+        let t5 = ts.tracks.iter().find(|t| t.id == 5).unwrap();
+        assert_eq!(t5.n_spots, 2);
+        assert_eq!(
+            t5.warnings.iter().filter(|w| w.contains("row dropped")).count(),
+            2
+        );
+        assert!(t5.warnings.iter().any(|w| w.contains("line 3")));
+        let t7 = ts.tracks.iter().find(|t| t.id == 7).unwrap();
+        assert!(t7.warnings.is_empty());
+    }
+
+    #[test]
+    fn nothing_usable_is_an_error_naming_the_file() {
+        let err = parse_tracks_csv(b"track,t,x,y\n", &p(), &ReadOptions::default()).unwrap_err();
+        assert!(err.to_string().contains("test.csv"), "{err}");
+        let err = parse_tracks_csv(b"a,b\n1,2\n", &p(), &ReadOptions::default()).unwrap_err();
+        assert!(err.to_string().contains("no column 'track'"), "{err}");
+        let err = parse_tracks_csv(b"", &p(), &ReadOptions::default()).unwrap_err();
+        assert!(err.to_string().contains("empty"), "{err}");
+    }
+
+    #[test]
+    fn trackmate_xml() {
+        let xml = r#"<?xml version="1.0" encoding="UTF-8"?>
+<Tracks nTracks="2" spaceUnits="micron" frameInterval="0.5" timeUnits="sec" generationDateTime="x" from="TrackMate v7">
+  <particle nSpots="3">
+    <detection t="1" x="1000.0" y="0.0" z="0.0" />
+    <detection t="0" x="0.0" y="0.0" z="0.0" />
+    <detection t="2" x="2000.0" y="0.0" z="0.0" />
+  </particle>
+  <particle nSpots="1">
+    <detection t="0" x="bad" y="0.0" z="0.0" />
+    <detection t="1" x="3.0" y="0.0" z="0.0" />
+  </particle>
+</Tracks>"#;
+        let ts = parse_trackmate_xml(xml, Path::new("t.xml"), &ReadOptions::default()).unwrap();
+        assert_eq!(ts.tracks.len(), 2);
+        assert!((ts.dt - 0.5).abs() < 1e-12);
+        assert_eq!(ts.tracks[0].segments[0].x, vec![0.0, 1.0, 2.0]);
+        assert!(ts.tracks[1].warnings[0].contains("line 9"), "{:?}", ts.tracks[1].warnings);
+    }
+
+    #[test]
+    fn time_going_backwards_is_a_track_warning() {
+        let csv = "TRACK_ID,POSITION_X,POSITION_Y,POSITION_T,FRAME\n0,0,0,0.0,0\n0,1,0,0.2,1\n0,2,0,0.1,2\n1,0,0,0,0\n1,1,0,0.1,1\n";
+        let ts = parse_tracks_csv(csv.as_bytes(), &p(), &ReadOptions{pixel_size: None, frame_interval: Some(0.1)}).unwrap();
+        assert!(!ts.tracks[0].usable);
+        assert!(ts.tracks[0].warnings.iter().any(|w| w.contains("backwards")));
+        assert!(ts.tracks[1].usable);
+    }
+}
