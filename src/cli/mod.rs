@@ -1,7 +1,9 @@
 //! Command-line glue: one file per subcommand, argument parsing and file plumbing
 //! only. Anything that computes lives in the library.
 
+pub mod fit_gait;
 pub mod info;
+pub mod synth_tracks;
 
 use std::path::PathBuf;
 

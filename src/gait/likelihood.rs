@@ -105,15 +105,16 @@ pub struct LikelihoodFit {
 /// Chord headings sampled every `spacing` frames, each chord `chord` frames long, and
 /// their increments, per segment.
 fn increments(segments: &[Segment], chord: usize, spacing: usize) -> Vec<Vec<f64>> {
+    // One (possibly empty) chain per segment, so posteriors line up with segments.
     segments
         .iter()
-        .filter_map(|s| {
+        .map(|s| {
             if s.len() < chord + 1 {
-                return None;
+                return Vec::new();
             }
             let nb = (s.len() - 1 - chord) / spacing + 1;
             if nb < 3 {
-                return None;
+                return Vec::new();
             }
             let phi: Vec<f64> = (0..nb)
                 .map(|j| {
@@ -121,7 +122,7 @@ fn increments(segments: &[Segment], chord: usize, spacing: usize) -> Vec<Vec<f64
                     (s.y[b] - s.y[a]).atan2(s.x[b] - s.x[a])
                 })
                 .collect();
-            Some(phi.windows(2).map(|w| wrap(w[1] - w[0])).collect())
+            phi.windows(2).map(|w| wrap(w[1] - w[0])).collect()
         })
         .collect()
 }

@@ -72,6 +72,8 @@ pub struct TrackSet {
     pub source: PathBuf,
     /// Frame interval, s.
     pub dt: f64,
+    /// True when `dt` was inferred from the time column rather than given.
+    pub dt_inferred: bool,
     pub tracks: Vec<Track>,
     /// File-level remarks (units assumed, rows without a track, ...).
     pub warnings: Vec<String>,
@@ -412,7 +414,7 @@ fn assemble(
     mut raw: BTreeMap<i64, RawTrack>,
     path: &Path,
     frame_interval: Option<f64>,
-    mut warnings: Vec<String>,
+    warnings: Vec<String>,
 ) -> Result<TrackSet> {
     if raw.is_empty() {
         return Err(Error::bad_input(
@@ -591,14 +593,10 @@ fn assemble(
             usable,
         });
     }
-    if let Some(fi) = frame_interval {
-        let _ = fi;
-    } else {
-        warnings.push(format!("frame interval inferred from the times: {dt} s"));
-    }
     Ok(TrackSet {
         source: path.to_path_buf(),
         dt,
+        dt_inferred: frame_interval.is_none(),
         tracks,
         warnings,
     })

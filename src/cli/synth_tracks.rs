@@ -1,0 +1,82 @@
+//! `tanglekit synth-tracks`: TrackMate-format tracks drawn from the 2D head model.
+
+use std::path::PathBuf;
+use tanglekit::gait::synth::{self, SynthParams};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Turning rate alpha (rad/s)
+    #[arg(long)]
+    pub alpha: f64,
+    /// Switching rate lambda (1/s)
+    #[arg(long)]
+    pub lambda: f64,
+    /// Speed v (mm/s)
+    #[arg(long)]
+    pub speed: f64,
+    /// Rotational diffusivity D_R (rad^2/s)
+    #[arg(long, default_value_t = 0.0)]
+    pub rot_noise: f64,
+    /// Localisation noise: standard deviation per coordinate of each recorded position (mm)
+    #[arg(long, default_value_t = 0.0)]
+    pub pos_noise: f64,
+    /// Translational diffusivity D_T (mm^2/s)
+    #[arg(long, default_value_t = 0.0)]
+    pub trans_noise: f64,
+    /// Frames per second
+    #[arg(long)]
+    pub fps: f64,
+    /// Duration of each track (s)
+    #[arg(long)]
+    pub duration: f64,
+    /// Number of tracks
+    #[arg(long, default_value_t = 1)]
+    pub count: usize,
+    /// Random seed (track k uses stream k)
+    #[arg(long, default_value_t = 0)]
+    pub seed: u64,
+    /// Output CSV (TrackMate 7 spots layout, mm and s)
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+pub fn run(a: &Args) -> anyhow::Result<()> {
+    for (name, v, strict) in [
+        ("--alpha", a.alpha, false),
+        ("--lambda", a.lambda, false),
+        ("--speed", a.speed, false),
+        ("--rot-noise", a.rot_noise, false),
+        ("--pos-noise", a.pos_noise, false),
+        ("--trans-noise", a.trans_noise, false),
+        ("--fps", a.fps, true),
+        ("--duration", a.duration, true),
+    ] {
+        anyhow::ensure!(
+            v.is_finite() && (v > 0.0 || (!strict && v == 0.0)),
+            "{name} {v}: must be {}",
+            if strict { "positive" } else { "zero or positive" }
+        );
+    }
+    anyhow::ensure!(a.count >= 1, "--count must be at least 1");
+    let p = SynthParams {
+        alpha: a.alpha,
+        lambda: a.lambda,
+        speed: a.speed,
+        rot_noise: a.rot_noise,
+        trans_noise: a.trans_noise,
+        pos_noise: a.pos_noise,
+        fps: a.fps,
+        duration: a.duration,
+    };
+    let tracks = synth::simulate_tracks(&p, a.count, a.seed);
+    tanglekit::io::write_atomic(&a.out, |w| synth::write_trackmate_csv(w, &tracks, a.fps))?;
+    let switches: usize = tracks.iter().map(|t| t.n_switches).sum();
+    let gamma = if a.lambda > 0.0 { a.alpha / (std::f64::consts::TAU * a.lambda) } else { f64::INFINITY };
+    eprintln!(
+        "wrote {} tracks x {} frames to {} (gamma = {gamma:.3}, {switches} switches drawn)",
+        a.count,
+        tracks[0].x.len(),
+        a.out.display()
+    );
+    Ok(())
+}
