@@ -1,0 +1,257 @@
+//! Gait fitting on tracks drawn from the model with known parameters, the cut-off
+//! robustness of the paper's recipe, and the fit-gait / synth-tracks commands.
+
+mod common;
+
+use std::f64::consts::TAU;
+use tanglekit::gait::{self, likelihood, paper, synth, tracks::Segment, FitOptions};
+
+struct Recovery {
+    alpha: f64,
+    lambda: f64,
+    speed: f64,
+    gamma: f64,
+    paper_gamma: f64,
+}
+
+/// Median relative errors (estimate / truth - 1) over `count` tracks of `loops`
+/// radians of turning each.
+fn recovery(fps: f64, alpha: f64, gamma: f64, dr_over_alpha: f64, pos_frac: f64, count: usize, loops: f64, cutoff: f64) -> Recovery {
+    let lambda = alpha / (TAU * gamma);
+    let speed = 2.0;
+    let p = synth::SynthParams {
+        alpha,
+        lambda,
+        speed,
+        rot_noise: dr_over_alpha * alpha,
+        trans_noise: 0.0,
+        pos_noise: pos_frac * speed / fps,
+        fps,
+        duration: loops / alpha,
+    };
+    let tracks = synth::simulate_tracks(&p, count, 2024);
+    let dt = 1.0 / fps;
+    let mut r = [vec![], vec![], vec![], vec![], vec![]];
+    for tr in &tracks {
+        let seg = [Segment { start_frame: 0, x: tr.x.clone(), y: tr.y.clone() }];
+        let f = likelihood::fit_likelihood(&seg, dt, &Default::default()).unwrap();
+        r[0].push(f.alpha / alpha - 1.0);
+        r[1].push(f.lambda / lambda - 1.0);
+        r[2].push(f.speed / speed - 1.0);
+        r[3].push(f.gamma / gamma - 1.0);
+        let q = paper::fit_paper(&seg, dt, cutoff).unwrap();
+        r[4].push(q.alpha / (TAU * q.lambda) / gamma - 1.0);
+    }
+    let m = |v: &Vec<f64>| gait::median(v).unwrap();
+    Recovery { alpha: m(&r[0]), lambda: m(&r[1]), speed: m(&r[2]), gamma: m(&r[3]), paper_gamma: m(&r[4]) }
+}
+
+fn check(name: &str, r: &Recovery) {
+    eprintln!(
+        "{name}: alpha {:+.3} lambda {:+.3} v {:+.3} gamma {:+.3} | paper gamma {:+.3}",
+        r.alpha, r.lambda, r.speed, r.gamma, r.paper_gamma
+    );
+    assert!(r.alpha.abs() < 0.05, "{name}: alpha off by {:.3}", r.alpha);
+    assert!(r.speed.abs() < 0.05, "{name}: speed off by {:.3}", r.speed);
+    assert!(r.gamma.abs() < 0.15, "{name}: gamma off by {:.3}", r.gamma);
+}
+
+/// Untangling regime: 1067 frames/s, alpha = 30 /s, 15 ms cut-off.
+#[test]
+fn likelihood_recovers_the_untangling_gait() {
+    for (gamma, dr, pn, count, loops) in [
+        (0.36, 0.0, 0.03, 8, 150.0),
+        (0.68, 0.1, 0.03, 8, 150.0),
+        (0.36, 0.4, 0.03, 10, 400.0),
+        (0.68, 0.4, 0.03, 10, 400.0),
+    ] {
+        let r = recovery(1067.0, 30.0, gamma, dr, pn, count, loops, 0.015);
+        check(&format!("untangling gamma={gamma} D_R/alpha={dr}"), &r);
+        if dr >= 0.4 {
+            // The recipe's spurious sign changes: gamma far too low.
+            assert!(r.paper_gamma < -0.4, "paper gamma off by only {:.3}", r.paper_gamma);
+        }
+    }
+}
+
+/// Tangling regime: 30 frames/s, alpha = 0.8 /s, 1.5 s cut-off.
+#[test]
+fn likelihood_recovers_the_tangling_gait() {
+    for (gamma, dr, pn, count, loops) in [
+        (0.68, 0.0, 0.03, 8, 150.0),
+        (0.36, 0.1, 0.03, 8, 150.0),
+        (0.36, 0.4, 0.03, 10, 400.0),
+        (0.68, 0.4, 0.03, 10, 400.0),
+    ] {
+        let r = recovery(30.0, 0.8, gamma, dr, pn, count, loops, 1.5);
+        check(&format!("tangling gamma={gamma} D_R/alpha={dr}"), &r);
+    }
+}
+
+#[test]
+fn likelihood_intervals_cover_the_truth_most_of_the_time() {
+    let (alpha, gamma) = (30.0, 0.5);
+    let p = synth::SynthParams {
+        alpha,
+        lambda: alpha / (TAU * gamma),
+        speed: 2.0,
+        rot_noise: 0.1 * alpha,
+        trans_noise: 0.0,
+        pos_noise: 0.02 * 2.0 / 1067.0,
+        fps: 1067.0,
+        duration: 150.0 / alpha,
+    };
+    let tracks = synth::simulate_tracks(&p, 20, 77);
+    let mut covered = 0;
+    for tr in &tracks {
+        let seg = [Segment { start_frame: 0, x: tr.x.clone(), y: tr.y.clone() }];
+        let f = likelihood::fit_likelihood(&seg, 1.0 / 1067.0, &Default::default()).unwrap();
+        let (lo, hi) = f.gamma_ci.expect("interval");
+        assert!(lo < f.gamma && f.gamma < hi);
+        if lo <= gamma && gamma <= hi {
+            covered += 1;
+        }
+    }
+    // Nominal 95 %: 19 of 20; allow for the slightly optimistic intervals.
+    assert!(covered >= 15, "only {covered} of 20 intervals cover gamma");
+}
+
+/// The paper's robustness claim: the recipe's gamma and R barely move over a 3x
+/// range of cut-off when the tracks carry little rotational noise, and drift with the
+/// cut-off when they carry a lot (spurious sign changes below the cut-off), which is
+/// what the cut-off figure shows.
+#[test]
+fn cutoff_robustness_of_the_paper_recipe() {
+    let scan = |dr: f64| {
+        let (alpha, gamma, fps) = (30.0, 0.68, 1067.0);
+        let p = synth::SynthParams {
+            alpha,
+            lambda: alpha / (TAU * gamma),
+            speed: 50.0,
+            rot_noise: dr * alpha,
+            trans_noise: 0.0,
+            pos_noise: 0.01 * 50.0 / fps,
+            fps,
+            duration: 100.0 / alpha,
+        };
+        let tracks = synth::simulate_tracks(&p, 8, 5);
+        let set = gait::tracks::TrackSet {
+            source: "synthetic".into(),
+            dt: 1.0 / fps,
+            dt_inferred: false,
+            warnings: vec![],
+            tracks: tracks
+                .iter()
+                .enumerate()
+                .map(|(k, t)| gait::tracks::Track {
+                    id: k as i64,
+                    n_spots: t.x.len(),
+                    duration: (t.x.len() - 1) as f64 / fps,
+                    segments: vec![Segment { start_frame: 0, x: t.x.clone(), y: t.y.clone() }],
+                    warnings: vec![],
+                    usable: true,
+                })
+                .collect(),
+        };
+        let opts = FitOptions { cutoff: Some(0.015), ell: Some(1.5), ..Default::default() };
+        let fits = gait::fit_trackset(&set, &opts);
+        let rows = gait::report::cutoff_scan(&fits, 0.015, &opts.cutoff_scan);
+        (
+            gait::report::max_rel_change(&rows, |r| r.median_gamma).unwrap(),
+            gait::report::max_rel_change(&rows, |r| r.median_loop_number).unwrap(),
+        )
+    };
+    let (g0, r0) = scan(0.0);
+    eprintln!("D_R = 0: gamma varies {g0:.3}, R {r0:.3} over the 3x range");
+    assert!(g0 < 0.10 && r0 < 0.10, "noise-free recipe not robust: {g0} {r0}");
+    let (g4, r4) = scan(0.4);
+    eprintln!("D_R = 0.4 alpha: gamma varies {g4:.3}, R {r4:.3} over the 3x range");
+    assert!(g4 > 0.3, "noisy recipe unexpectedly robust: {g4}");
+}
+
+#[test]
+fn fit_gait_command_writes_the_report() {
+    let dir = common::scratch("fit-gait");
+    let csv = dir.join("tracks.csv");
+    let exe = env!("CARGO_BIN_EXE_tanglekit");
+    let st = std::process::Command::new(exe)
+        .args(["synth-tracks", "--alpha", "0.8", "--lambda", "0.19", "--speed", "3", "--rot-noise", "0.08"])
+        .args(["--pos-noise", "0.003", "--fps", "30", "--duration", "120", "--count", "4", "--seed", "3"])
+        .arg("--out")
+        .arg(&csv)
+        .status()
+        .unwrap();
+    assert!(st.success());
+    let out = dir.join("out");
+    let o = std::process::Command::new(exe)
+        .arg("fit-gait")
+        .arg(&csv)
+        .arg("--out")
+        .arg(&out)
+        .args(["--cutoff", "1.5s", "--ell", "1.5"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("gait.json")).unwrap()).unwrap();
+    let tracks = v["tracks"].as_array().unwrap();
+    assert_eq!(tracks.len(), 4);
+    for t in tracks {
+        for k in ["track_id", "n_spots", "duration", "warnings"] {
+            assert!(!t[k].is_null(), "missing {k}");
+        }
+        for m in ["paper", "likelihood"] {
+            for k in ["alpha", "lambda", "speed", "gamma", "loop_number"] {
+                assert!(t[m][k].as_f64().is_some_and(|x| x > 0.0), "{m}.{k}");
+            }
+        }
+        let g = t["likelihood"]["gamma"].as_f64().unwrap();
+        let r = t["likelihood"]["loop_number"].as_f64().unwrap();
+        let (a, v_) = (t["likelihood"]["alpha"].as_f64().unwrap(), t["likelihood"]["speed"].as_f64().unwrap());
+        assert!((r - v_ / (a * 1.5)).abs() < 1e-9 * r);
+        assert!((g - a / (TAU * t["likelihood"]["lambda"].as_f64().unwrap())).abs() < 1e-9 * g);
+    }
+    let s = &v["summary"]["likelihood"];
+    assert_eq!(s["n_tracks"], 4);
+    for k in ["mean_gamma", "median_gamma", "mean_loop_number", "median_loop_number", "sd_gamma"] {
+        assert!(s[k].as_f64().is_some(), "summary {k}");
+    }
+    // True gamma 0.8 / (2 pi 0.19) = 0.67; 4 short tracks: a loose check.
+    let mg = s["median_gamma"].as_f64().unwrap();
+    assert!((mg / 0.67 - 1.0).abs() < 0.35, "median gamma {mg}");
+    for png in ["tracks.png", "theta.png", "cutoff.png", "scatter.png"] {
+        let img = image::open(out.join(png)).unwrap();
+        assert!(img.width() > 500);
+    }
+    let csv_out = std::fs::read_to_string(out.join("gait.csv")).unwrap();
+    assert_eq!(csv_out.lines().count(), 1 + 8);
+    // Without --ell no loop number is written (and no null).
+    let out2 = dir.join("out2");
+    let o = std::process::Command::new(exe)
+        .arg("fit-gait").arg(&csv).arg("--out").arg(&out2).args(["--method", "likelihood"])
+        .output().unwrap();
+    assert!(o.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(out2.join("gait.json")).unwrap()).unwrap();
+    assert!(v["tracks"][0]["likelihood"].get("loop_number").is_none());
+    assert!(v["tracks"][0].get("paper").is_none());
+}
+
+#[test]
+fn fit_gait_fails_cleanly_on_unusable_files() {
+    let dir = common::scratch("fit-gait-bad");
+    let exe = env!("CARGO_BIN_EXE_tanglekit");
+    let bad = dir.join("short.csv");
+    std::fs::write(&bad, "track,t,x,y\n1,0,0,0\n1,1,1,0\n1,1,2,0\n2,0,0,0\n2,1,1,1\n").unwrap();
+    let o = std::process::Command::new(exe)
+        .arg("fit-gait").arg(&bad).arg("--out").arg(dir.join("o"))
+        .output().unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("short.csv") && err.contains("no track could be fitted"), "{err}");
+    assert!(err.contains("duplicate frames"), "{err}");
+    assert!(!dir.join("o").join("gait.json").exists());
+    let o = std::process::Command::new(exe)
+        .arg("fit-gait").arg(dir.join("missing.csv")).arg("--out").arg(dir.join("o"))
+        .output().unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("missing.csv"));
+}
