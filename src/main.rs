@@ -25,6 +25,10 @@ enum Command {
     Convert(cli::convert::Args),
     /// Strain, chirality, linking, contact link, tangle graph, T_c(r) and spacing of a tangle
     Analyze(cli::analyze::Args),
+    /// Gait parameters (alpha, lambda, v, gamma, R) from worm-head tracks
+    FitGait(cli::fit_gait::Args),
+    /// Synthetic worm-head tracks from the 2D head model, as TrackMate CSV
+    SynthTracks(cli::synth_tracks::Args),
 }
 
 fn main() {
@@ -34,6 +38,8 @@ fn main() {
         Command::Generate(a) => cli::generate::run(&a),
         Command::Convert(a) => cli::convert::run(&a),
         Command::Analyze(a) => cli::analyze::run(&a),
+        Command::FitGait(a) => cli::fit_gait::run(&a),
+        Command::SynthTracks(a) => cli::synth_tracks::run(&a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

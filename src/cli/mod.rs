@@ -4,7 +4,9 @@
 pub mod analyze;
 pub mod convert;
 pub mod generate;
+pub mod fit_gait;
 pub mod info;
+pub mod synth_tracks;
 
 use std::path::PathBuf;
 
