@@ -25,7 +25,9 @@ pub mod tangling;
 pub mod winding;
 
 pub use obstacles::{Lattice, Obstacles, PointSet, Spacing};
-pub use sde::{rotation_index_sq, rotation_index_sq_mc, Gait, DEFAULT_STEP};
+pub use sde::{
+    rotation_index_sq, rotation_index_sq_mc, rotation_index_sq_windows, Gait, DEFAULT_STEP,
+};
 pub use tangling::{
     tangling_index, tangling_index_parallel, trajectory, Estimate, Settings, Trajectory,
 };

@@ -67,22 +67,40 @@ impl PointSet {
     /// Index `points` (at least one, all finite) in buckets of side `cell`.
     pub fn new(points: Vec<[f64; 2]>, cell: f64) -> Result<PointSet> {
         if points.is_empty() {
-            return Err(Error::Invalid("an obstacle set needs at least one point".into()));
+            return Err(Error::Invalid(
+                "an obstacle set needs at least one point".into(),
+            ));
         }
-        if points.iter().any(|p| !p[0].is_finite() || !p[1].is_finite()) {
-            return Err(Error::Numerical("obstacle coordinates must be finite".into()));
+        if points
+            .iter()
+            .any(|p| !p[0].is_finite() || !p[1].is_finite())
+        {
+            return Err(Error::Numerical(
+                "obstacle coordinates must be finite".into(),
+            ));
         }
-        let mut bbox = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+        let mut bbox = [
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        ];
         for p in &points {
             bbox[0] = bbox[0].min(p[0]);
             bbox[1] = bbox[1].max(p[0]);
             bbox[2] = bbox[2].min(p[1]);
             bbox[3] = bbox[3].max(p[1]);
         }
-        let cell = if cell > 0.0 && cell.is_finite() { cell } else { 1.0 };
+        let cell = if cell > 0.0 && cell.is_finite() {
+            cell
+        } else {
+            1.0
+        };
         let nx = (((bbox[1] - bbox[0]) / cell) as usize + 1).min(1 << 14);
         let ny = (((bbox[3] - bbox[2]) / cell) as usize + 1).min(1 << 14);
-        let cell = cell.max((bbox[1] - bbox[0]) / nx as f64).max((bbox[3] - bbox[2]) / ny as f64);
+        let cell = cell
+            .max((bbox[1] - bbox[0]) / nx as f64)
+            .max((bbox[3] - bbox[2]) / ny as f64);
         let origin = [bbox[0], bbox[2]];
         let bucket = |p: &[f64; 2]| {
             let ix = (((p[0] - origin[0]) / cell) as usize).min(nx - 1);
@@ -126,7 +144,8 @@ impl PointSet {
     }
 
     fn for_each_in_box<F: FnMut(u64, [f64; 2])>(&self, b: [f64; 4], mut f: F) {
-        if b[1] < self.bbox[0] || b[0] > self.bbox[1] || b[3] < self.bbox[2] || b[2] > self.bbox[3] {
+        if b[1] < self.bbox[0] || b[0] > self.bbox[1] || b[3] < self.bbox[2] || b[2] > self.bbox[3]
+        {
             return;
         }
         let ix = |x: f64| (((x - self.origin[0]) / self.cell).max(0.0) as usize).min(self.nx - 1);
@@ -171,7 +190,9 @@ impl PointSet {
         if self.points.len() < 2 {
             return None;
         }
-        let s: f64 = (0..self.points.len()).map(|k| self.nearest_distance(k)).sum();
+        let s: f64 = (0..self.points.len())
+            .map(|k| self.nearest_distance(k))
+            .sum();
         Some(s / self.points.len() as f64)
     }
 }
@@ -200,7 +221,10 @@ impl Obstacles {
                 }
             }
             Obstacles::Lattice(Lattice::Triangular) => {
-                let (j0, j1) = ((b[2] / TRI_ROW).ceil() as i64, (b[3] / TRI_ROW).floor() as i64);
+                let (j0, j1) = (
+                    (b[2] / TRI_ROW).ceil() as i64,
+                    (b[3] / TRI_ROW).floor() as i64,
+                );
                 for j in j0..=j1 {
                     let shift = 0.5 * j as f64;
                     let (i0, i1) = ((b[0] - shift).ceil() as i64, (b[1] - shift).floor() as i64);
@@ -285,7 +309,9 @@ pub fn section_obstacles(
         .worms
         .iter()
         .flat_map(|w| w.points.iter().map(|p| p.z))
-        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| (a.min(v), b.max(v)));
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+            (a.min(v), b.max(v))
+        });
     if pts.len() < 2 {
         return Err(Error::bad_input(
             path,
@@ -364,7 +390,12 @@ mod tests {
         for _ in 0..100 {
             let x = rng.gen_range(-9.0..10.0);
             let y = rng.gen_range(-1.0..5.0);
-            let b = [x, x + rng.gen_range(0.0..3.0), y, y + rng.gen_range(0.0..2.0)];
+            let b = [
+                x,
+                x + rng.gen_range(0.0..3.0),
+                y,
+                y + rng.gen_range(0.0..2.0),
+            ];
             let mut got = 0;
             ps.for_each_in_box(b, |_, _| got += 1);
             let want = pts

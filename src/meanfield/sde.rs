@@ -195,6 +195,75 @@ pub fn rotation_index_sq_mc(
         .collect()
 }
 
+/// E[I_R^2] at each of `times` from `runs` runs, each averaged over `origins` windows
+/// starting at t0 = 0, d, 2d, ... (d = `spacing`): I_R = (theta(t0 + t) - theta(t0)) / 2 pi.
+///
+/// The turning direction starts from its stationary (fair-coin) law and the noise
+/// has stationary increments, so every window is an unbiased sample of E[I_R^2]; the
+/// average over windows of one run has a smaller variance than a single window,
+/// which lets 10 000 runs pin the mean down to well under 1 %. Run `i` draws from
+/// `rng_for(seed, i)`. Returns (mean, standard error over runs) per time.
+pub fn rotation_index_sq_windows(
+    gamma: f64,
+    noise: f64,
+    times: &[f64],
+    runs: usize,
+    origins: usize,
+    spacing: f64,
+    step: f64,
+    seed: u64,
+) -> Vec<(f64, f64)> {
+    use rayon::prelude::*;
+    let origins = origins.max(1);
+    // Every time at which theta is needed, sorted, with each (origin, time) pair's slot.
+    let mut need: Vec<f64> = Vec::new();
+    for k in 0..origins {
+        let o = k as f64 * spacing;
+        need.push(o);
+        need.extend(times.iter().map(|t| o + t));
+    }
+    need.sort_by(|a, b| a.total_cmp(b));
+    need.dedup();
+    let slot = |t: f64| need.partition_point(|&x| x < t);
+    let slots: Vec<(usize, Vec<usize>)> = (0..origins)
+        .map(|k| {
+            let o = k as f64 * spacing;
+            (slot(o), times.iter().map(|t| slot(o + t)).collect())
+        })
+        .collect();
+    let per_run: Vec<Vec<f64>> = (0..runs)
+        .into_par_iter()
+        .map(|i| {
+            let mut rng = crate::util::rng_for(seed, i as u64);
+            let mut head = Heading::new(gamma, noise, 0.0, &mut rng);
+            let theta: Vec<f64> = need
+                .iter()
+                .map(|&t| {
+                    while head.t < t {
+                        head.advance(step, t, &mut rng);
+                    }
+                    head.theta
+                })
+                .collect();
+            (0..times.len())
+                .map(|j| {
+                    slots
+                        .iter()
+                        .map(|(o, ts)| ((theta[ts[j]] - theta[*o]) / (2.0 * PI)).powi(2))
+                        .sum::<f64>()
+                        / origins as f64
+                })
+                .collect()
+        })
+        .collect();
+    (0..times.len())
+        .map(|j| {
+            let v: Vec<f64> = per_run.iter().map(|s| s[j]).collect();
+            mean_stderr(&v)
+        })
+        .collect()
+}
+
 /// Sample mean and its standard error (sample standard deviation / sqrt(n)).
 pub fn mean_stderr(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
@@ -227,7 +296,10 @@ mod tests {
                     * PI
                     * PI;
                 let want = 2.0 * d + (1.0 - (-2.0 * lam * t).exp()) / lam;
-                assert!((deriv - want).abs() < 1e-6 * want.max(1.0), "{deriv} {want}");
+                assert!(
+                    (deriv - want).abs() < 1e-6 * want.max(1.0),
+                    "{deriv} {want}"
+                );
             }
             assert!(rotation_index_sq(g, d, 0.0).abs() < 1e-15);
         }
@@ -251,7 +323,11 @@ mod tests {
         let last = path.last().unwrap();
         assert!(last[0].abs() < 1e-12 && last[1].abs() < 1e-12, "{last:?}");
         // All points lie on the circle of radius R about (0, +-R).
-        let cy = if path[path.len() / 4][1] > 0.0 { 0.7 } else { -0.7 };
+        let cy = if path[path.len() / 4][1] > 0.0 {
+            0.7
+        } else {
+            -0.7
+        };
         for p in &path {
             let r = (p[0].powi(2) + (p[1] - cy).powi(2)).sqrt();
             assert!((r - 0.7).abs() < 1e-12, "{r}");

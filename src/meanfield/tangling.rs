@@ -72,17 +72,29 @@ impl Settings {
             }
         };
         let pos = |v: f64| v.is_finite() && v > 0.0;
-        check(pos(self.gamma), &format!("--gamma must be a positive number, got {}", self.gamma))?;
+        check(
+            pos(self.gamma),
+            &format!("--gamma must be a positive number, got {}", self.gamma),
+        )?;
         check(
             pos(self.loop_number),
-            &format!("--loop-number must be a positive number, got {}", self.loop_number),
+            &format!(
+                "--loop-number must be a positive number, got {}",
+                self.loop_number
+            ),
         )?;
         check(
             self.noise.is_finite() && self.noise >= 0.0,
             &format!("--noise must be zero or positive, got {}", self.noise),
         )?;
-        check(pos(self.contact), &format!("--contact must be positive, got {}", self.contact))?;
-        check(pos(self.length), &format!("--length must be positive, got {}", self.length))?;
+        check(
+            pos(self.contact),
+            &format!("--contact must be positive, got {}", self.contact),
+        )?;
+        check(
+            pos(self.length),
+            &format!("--length must be positive, got {}", self.length),
+        )?;
         check(
             pos(self.step) && self.step <= 1.0,
             &format!("--step must be in (0, 1] turns, got {}", self.step),
@@ -215,7 +227,12 @@ pub const BLOCK: usize = 64;
 
 /// T from `samples` trajectories in parallel: block b of [`BLOCK`] trajectories draws
 /// from `rng_for(seed, b)`, so the result does not depend on the thread count.
-pub fn tangling_index_parallel(s: &Settings, obs: &Obstacles, samples: usize, seed: u64) -> Estimate {
+pub fn tangling_index_parallel(
+    s: &Settings,
+    obs: &Obstacles,
+    samples: usize,
+    seed: u64,
+) -> Estimate {
     use rayon::prelude::*;
     let blocks = samples.div_ceil(BLOCK);
     let scores: Vec<f64> = (0..blocks)
@@ -261,9 +278,19 @@ mod tests {
             let mut rng = rng_for(9, 0);
             for _ in 0..20 {
                 let t = trajectory(&s, &obs, &mut rng);
-                let mut b = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+                let mut b = [
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                    f64::INFINITY,
+                    f64::NEG_INFINITY,
+                ];
                 for q in &t.path {
-                    b = [b[0].min(q[0]), b[1].max(q[0]), b[2].min(q[1]), b[3].max(q[1])];
+                    b = [
+                        b[0].min(q[0]),
+                        b[1].max(q[0]),
+                        b[2].min(q[1]),
+                        b[3].max(q[1]),
+                    ];
                 }
                 let mut want = Vec::new();
                 obs.for_each_in_box([b[0] - 1.0, b[1] + 1.0, b[2] - 1.0, b[3] + 1.0], |_, p| {

@@ -111,7 +111,12 @@ impl ChunkedPath {
         let mut s = 0;
         while s < n - 1 {
             let e = (s + self.chunk).min(n - 1);
-            let mut b = [f64::INFINITY, f64::NEG_INFINITY, f64::INFINITY, f64::NEG_INFINITY];
+            let mut b = [
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+            ];
             for q in &path[s..=e] {
                 b[0] = b[0].min(q[0]);
                 b[1] = b[1].max(q[0]);
