@@ -2,6 +2,8 @@
 //! only. Anything that computes lives in the library.
 
 pub mod info;
+pub mod phase_diagram;
+pub mod tangling_index;
 
 use std::path::PathBuf;
 

@@ -1,1 +1,954 @@
-//! placeholder
+//! The tangling phase diagram T(gamma, R) (main text Fig. 4C; supplement Figs. S4, S5).
+//!
+//! Cells of a (gamma, R) grid are independent Monte Carlo estimates, computed in
+//! parallel with rayon; cell k (row-major, R slowest) draws every trajectory from
+//! `rng_for(seed, k)`, so a diagram is the same on any number of threads and any
+//! cell can be recomputed alone. The figure is a heat map coloured blue below and red
+//! above the critical index T* = 2 with the T* contour traced by marching squares
+//! over the cell centres (in log coordinates on log axes), optional overlays of
+//! measured gaits and labelled points, and a second figure of sample trajectories with
+//! obstacles coloured by their contact winding (Fig. S5D-F).
+
+use super::obstacles::Obstacles;
+use super::tangling::{tangling_index, trajectory, Estimate, Settings, Workspace};
+use crate::error::{Error, Result};
+use crate::plot::{plot_err, render_png, FONT};
+use plotters::prelude::*;
+use std::path::Path;
+
+/// The critical tangling index separating tangling from untangling gaits.
+pub const T_STAR: f64 = 2.0;
+
+/// One axis of the grid: `count` values from `start` to `stop`, geometric when `log`.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Axis {
+    pub start: f64,
+    pub stop: f64,
+    pub count: usize,
+    pub log: bool,
+}
+
+impl Axis {
+    /// Parse `START:STOP:COUNT`; `what` names the option in errors.
+    pub fn parse(text: &str, log: bool, what: &str) -> Result<Axis> {
+        let bad = |problem: String| {
+            Error::Invalid(format!(
+                "{what} '{text}': {problem}; write START:STOP:COUNT, e.g. 0.1:10:41"
+            ))
+        };
+        let parts: Vec<&str> = text.split(':').collect();
+        if parts.len() != 3 {
+            return Err(bad("expected three fields separated by ':'".into()));
+        }
+        let num = |s: &str| {
+            s.trim()
+                .parse::<f64>()
+                .map_err(|_| bad(format!("'{s}' is not a number")))
+        };
+        let (start, stop) = (num(parts[0])?, num(parts[1])?);
+        let count: usize = parts[2]
+            .trim()
+            .parse()
+            .map_err(|_| bad(format!("'{}' is not a whole number", parts[2])))?;
+        if !(start.is_finite() && stop.is_finite() && start > 0.0 && stop > 0.0) {
+            return Err(bad("START and STOP must be positive numbers".into()));
+        }
+        if count == 0 || count > 10_000 {
+            return Err(bad("COUNT must be between 1 and 10000".into()));
+        }
+        if count > 1 && start >= stop {
+            return Err(bad("START must be below STOP".into()));
+        }
+        Ok(Axis {
+            start,
+            stop,
+            count,
+            log,
+        })
+    }
+
+    pub fn values(&self) -> Vec<f64> {
+        if self.count == 1 {
+            return vec![self.start];
+        }
+        let n = (self.count - 1) as f64;
+        (0..self.count)
+            .map(|i| {
+                let s = i as f64 / n;
+                if self.log {
+                    (self.start.ln() + s * (self.stop.ln() - self.start.ln())).exp()
+                } else {
+                    self.start + s * (self.stop - self.start)
+                }
+            })
+            .collect()
+    }
+
+    /// Coordinate in which the grid is uniform (ln on log axes).
+    fn coord(&self, v: f64) -> f64 {
+        if self.log {
+            v.ln()
+        } else {
+            v
+        }
+    }
+
+    fn uncoord(&self, c: f64) -> f64 {
+        if self.log {
+            c.exp()
+        } else {
+            c
+        }
+    }
+
+    /// Cell edges: midpoints between values (in the uniform coordinate), half a cell
+    /// beyond the ends.
+    fn edges(&self) -> Vec<f64> {
+        let v: Vec<f64> = self.values().iter().map(|&x| self.coord(x)).collect();
+        let h = if v.len() > 1 {
+            v[1] - v[0]
+        } else if self.log {
+            0.2
+        } else {
+            0.1 * v[0].abs().max(1e-3)
+        };
+        let mut e = vec![v[0] - 0.5 * h];
+        e.extend(v.windows(2).map(|w| 0.5 * (w[0] + w[1])));
+        e.push(v[v.len() - 1] + 0.5 * h);
+        e.into_iter().map(|c| self.uncoord(c)).collect()
+    }
+}
+
+/// A computed diagram: `cells[j * gamma.len() + i]` is T at (gamma[i], loop_number[j]).
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct PhaseDiagram {
+    pub gamma_axis: Axis,
+    pub loop_axis: Axis,
+    pub gamma: Vec<f64>,
+    pub loop_number: Vec<f64>,
+    pub cells: Vec<Estimate>,
+}
+
+/// Compute T over the grid with `samples` trajectories a cell; `base` supplies the
+/// noise, contact, length and step (its gamma and R are replaced per cell).
+pub fn compute(
+    gamma_axis: Axis,
+    loop_axis: Axis,
+    base: &Settings,
+    obstacles: &Obstacles,
+    samples: usize,
+    seed: u64,
+) -> Result<PhaseDiagram> {
+    use rayon::prelude::*;
+    if samples < 2 {
+        return Err(Error::Invalid(
+            "--samples must be at least 2 to give a standard error".into(),
+        ));
+    }
+    let gamma = gamma_axis.values();
+    let loop_number = loop_axis.values();
+    let ng = gamma.len();
+    let n = ng * loop_number.len();
+    for &r in [loop_number[0], loop_number[loop_number.len() - 1]].iter() {
+        for &g in [gamma[0], gamma[ng - 1]].iter() {
+            Settings {
+                gamma: g,
+                loop_number: r,
+                ..*base
+            }
+            .validate()?;
+        }
+    }
+    let pb = crate::util::progress(n as u64, "phase cells");
+    let cells: Vec<Estimate> = (0..n)
+        .into_par_iter()
+        .map_init(Workspace::default, |ws, k| {
+            let s = Settings {
+                gamma: gamma[k % ng],
+                loop_number: loop_number[k / ng],
+                ..*base
+            };
+            let mut rng = crate::util::rng_for(seed, k as u64);
+            let e = tangling_index(&s, obstacles, samples, &mut rng, ws);
+            pb.inc(1);
+            e
+        })
+        .collect();
+    pb.finish_and_clear();
+    Ok(PhaseDiagram {
+        gamma_axis,
+        loop_axis,
+        gamma,
+        loop_number,
+        cells,
+    })
+}
+
+/// The largest |T_a - T_b| over two diagrams on the same grid.
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+pub struct Difference {
+    pub max_abs: f64,
+    pub gamma: f64,
+    pub loop_number: f64,
+    /// Combined standard error of the difference at that cell.
+    pub stderr: f64,
+    /// Mean |T_a - T_b| over all cells.
+    pub mean_abs: f64,
+    /// Cells on opposite sides of T* in the two diagrams.
+    pub side_changes: usize,
+}
+
+impl PhaseDiagram {
+    pub fn at(&self, i_gamma: usize, j_loop: usize) -> Estimate {
+        self.cells[j_loop * self.gamma.len() + i_gamma]
+    }
+
+    /// Compare with another diagram on the same grid.
+    pub fn difference(&self, other: &PhaseDiagram) -> Result<Difference> {
+        if self.gamma != other.gamma || self.loop_number != other.loop_number {
+            return Err(Error::Invalid("diagrams are on different grids".into()));
+        }
+        let mut best = Difference {
+            max_abs: -1.0,
+            gamma: 0.0,
+            loop_number: 0.0,
+            stderr: 0.0,
+            mean_abs: 0.0,
+            side_changes: 0,
+        };
+        let mut sum = 0.0;
+        for (k, (a, b)) in self.cells.iter().zip(&other.cells).enumerate() {
+            let d = (a.mean - b.mean).abs();
+            sum += d;
+            if (a.mean > T_STAR) != (b.mean > T_STAR) {
+                best.side_changes += 1;
+            }
+            if d > best.max_abs {
+                best.max_abs = d;
+                best.gamma = self.gamma[k % self.gamma.len()];
+                best.loop_number = self.loop_number[k / self.gamma.len()];
+                best.stderr = (a.stderr.powi(2) + b.stderr.powi(2)).sqrt();
+            }
+        }
+        best.mean_abs = sum / self.cells.len() as f64;
+        Ok(best)
+    }
+
+    /// `gamma,loop_number,tangling_index,stderr`, one row a cell, R slowest.
+    pub fn write_csv(&self, path: &Path) -> Result<()> {
+        if let Some(c) = self
+            .cells
+            .iter()
+            .find(|c| !(c.mean.is_finite() && c.stderr.is_finite()))
+        {
+            return Err(Error::Numerical(format!(
+                "refusing to write {}: a cell has T = {} +- {}",
+                path.display(),
+                c.mean,
+                c.stderr
+            )));
+        }
+        crate::io::write_atomic(path, |w| {
+            writeln!(w, "gamma,loop_number,tangling_index,stderr")?;
+            for (k, c) in self.cells.iter().enumerate() {
+                let g = self.gamma[k % self.gamma.len()];
+                let r = self.loop_number[k / self.gamma.len()];
+                writeln!(w, "{g},{r},{},{}", c.mean, c.stderr)?;
+            }
+            Ok(())
+        })
+    }
+
+    /// Segments of the level-`level` contour (marching squares over cell centres,
+    /// linear interpolation in the axes' uniform coordinates), in (gamma, R).
+    pub fn contour(&self, level: f64) -> Vec<[(f64, f64); 2]> {
+        let (ng, nr) = (self.gamma.len(), self.loop_number.len());
+        let gx: Vec<f64> = self
+            .gamma
+            .iter()
+            .map(|&g| self.gamma_axis.coord(g))
+            .collect();
+        let ry: Vec<f64> = self
+            .loop_number
+            .iter()
+            .map(|&r| self.loop_axis.coord(r))
+            .collect();
+        let v = |i: usize, j: usize| self.cells[j * ng + i].mean - level;
+        let mut out = Vec::new();
+        for j in 0..nr.saturating_sub(1) {
+            for i in 0..ng.saturating_sub(1) {
+                let corners = [
+                    (gx[i], ry[j], v(i, j)),
+                    (gx[i + 1], ry[j], v(i + 1, j)),
+                    (gx[i + 1], ry[j + 1], v(i + 1, j + 1)),
+                    (gx[i], ry[j + 1], v(i, j + 1)),
+                ];
+                let mut pts = Vec::with_capacity(4);
+                for e in 0..4 {
+                    let (a, b) = (corners[e], corners[(e + 1) % 4]);
+                    if (a.2 >= 0.0) != (b.2 >= 0.0) {
+                        let s = a.2 / (a.2 - b.2);
+                        pts.push((a.0 + s * (b.0 - a.0), a.1 + s * (b.1 - a.1)));
+                    }
+                }
+                let to_data =
+                    |p: (f64, f64)| (self.gamma_axis.uncoord(p.0), self.loop_axis.uncoord(p.1));
+                match pts.len() {
+                    2 => out.push([to_data(pts[0]), to_data(pts[1])]),
+                    4 => {
+                        // Saddle: pair edges by the sign of the centre value.
+                        let centre: f64 = corners.iter().map(|c| c.2).sum::<f64>() / 4.0;
+                        if (centre >= 0.0) == (corners[0].2 >= 0.0) {
+                            out.push([to_data(pts[0]), to_data(pts[3])]);
+                            out.push([to_data(pts[1]), to_data(pts[2])]);
+                        } else {
+                            out.push([to_data(pts[0]), to_data(pts[1])]);
+                            out.push([to_data(pts[2]), to_data(pts[3])]);
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+        out
+    }
+}
+
+/// A labelled point drawn over the diagram.
+#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+pub struct Overlay {
+    pub label: String,
+    pub gamma: f64,
+    pub loop_number: f64,
+    /// "tangled", "untangled", or anything else (drawn neutral); `None` for gaits.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub outcome: Option<String>,
+    /// True for fitted gaits (drawn as triangles), false for listed points.
+    pub gait: bool,
+}
+
+/// Gait points from a fit-gait result: `tracks[].likelihood.{gamma, loop_number}`
+/// when present, else `tracks[].paper.{...}`; tracks with neither are skipped.
+/// Returns the overlays and the number of tracks skipped.
+pub fn read_gait_overlays(path: &Path) -> Result<(Vec<Overlay>, usize)> {
+    let bytes = crate::io::read_bytes(path)?;
+    let v: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| {
+        Error::bad_input(
+            path,
+            format!("line {}", e.line()),
+            format!("not valid JSON: {e}"),
+            "pass the gait JSON written by tanglekit fit-gait",
+        )
+    })?;
+    let tracks = v.get("tracks").and_then(|t| t.as_array()).ok_or_else(|| {
+        Error::bad_input(
+            path,
+            "top level",
+            "no 'tracks' array",
+            "pass the gait JSON written by tanglekit fit-gait",
+        )
+    })?;
+    let mut out = Vec::new();
+    let mut skipped = 0;
+    for (k, t) in tracks.iter().enumerate() {
+        let pick = |sect: &str| -> Option<(f64, f64)> {
+            let s = t.get(sect)?;
+            let g = s.get("gamma")?.as_f64()?;
+            let r = s.get("loop_number")?.as_f64()?;
+            (g.is_finite() && r.is_finite() && g > 0.0 && r > 0.0).then_some((g, r))
+        };
+        let Some((gamma, loop_number)) = pick("likelihood").or_else(|| pick("paper")) else {
+            skipped += 1;
+            continue;
+        };
+        let label = ["label", "name", "track", "id", "file"]
+            .iter()
+            .find_map(|key| match t.get(*key)? {
+                serde_json::Value::String(s) => Some(s.clone()),
+                serde_json::Value::Number(n) => Some(n.to_string()),
+                _ => None,
+            })
+            .unwrap_or_else(|| format!("track {k}"));
+        out.push(Overlay {
+            label,
+            gamma,
+            loop_number,
+            outcome: None,
+            gait: true,
+        });
+    }
+    Ok((out, skipped))
+}
+
+/// Labelled points from CSV `label,gamma,loop_number[,outcome]` (header optional,
+/// `#` comments and blank lines ignored).
+pub fn read_point_overlays(path: &Path) -> Result<Vec<Overlay>> {
+    let bytes = crate::io::read_bytes(path)?;
+    let text = String::from_utf8_lossy(&bytes);
+    let mut out = Vec::new();
+    let mut first = true;
+    for (n, line) in text.lines().enumerate() {
+        let line = line.trim();
+        if line.is_empty() || line.starts_with('#') {
+            continue;
+        }
+        let f: Vec<&str> = line.split(',').map(|s| s.trim()).collect();
+        let place = format!("line {}", n + 1);
+        if first && f.len() >= 3 && f[1].parse::<f64>().is_err() {
+            first = false;
+            continue; // header
+        }
+        first = false;
+        if f.len() < 3 || f.len() > 4 {
+            return Err(Error::bad_input(
+                path,
+                place,
+                format!("{} fields", f.len()),
+                "write label,gamma,loop_number[,outcome]",
+            ));
+        }
+        let num = |s: &str, what: &str| -> Result<f64> {
+            match s.parse::<f64>() {
+                Ok(v) if v.is_finite() && v > 0.0 => Ok(v),
+                _ => Err(Error::bad_input(
+                    path,
+                    place.clone(),
+                    format!("{what} '{s}' is not a positive number"),
+                    "write label,gamma,loop_number[,outcome]",
+                )),
+            }
+        };
+        out.push(Overlay {
+            label: f[0].to_string(),
+            gamma: num(f[1], "gamma")?,
+            loop_number: num(f[2], "loop_number")?,
+            outcome: f.get(3).filter(|s| !s.is_empty()).map(|s| s.to_string()),
+            gait: false,
+        });
+    }
+    if out.is_empty() {
+        return Err(Error::bad_input(
+            path,
+            "whole file",
+            "no points",
+            "write one label,gamma,loop_number[,outcome] row per point",
+        ));
+    }
+    Ok(out)
+}
+
+/// Colour of T on the diverging map: blue below T*, white at T*, red above, saturating
+/// at T* -+ 2.
+pub fn t_color(t: f64) -> RGBColor {
+    crate::plot::diverging((t - T_STAR) / 2.0)
+}
+
+fn overlay_color(o: &Overlay) -> RGBColor {
+    match o.outcome.as_deref().map(|s| s.to_ascii_lowercase()) {
+        Some(s) if s.starts_with("tangl") => RGBColor(118, 42, 131),
+        Some(s) if s.starts_with("untangl") => RGBColor(27, 120, 55),
+        _ if o.gait => RGBColor(255, 200, 0),
+        _ => RGBColor(40, 40, 40),
+    }
+}
+
+/// A logarithmic axis whose ticks fall on 1-2-5 multiples of powers of ten: plotters'
+/// own log axis labels only whole powers of ten, which leaves most of a
+/// 0.2-to-10 axis unlabelled.
+#[derive(Debug, Clone)]
+struct LogAxis {
+    lo: f64,
+    hi: f64,
+}
+
+impl plotters::coord::ranged1d::Ranged for LogAxis {
+    type FormatOption = plotters::coord::ranged1d::NoDefaultFormatting;
+    type ValueType = f64;
+
+    fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
+        let s = (v.ln() - self.lo.ln()) / (self.hi.ln() - self.lo.ln());
+        let s = if s.is_finite() {
+            s.clamp(-10.0, 10.0)
+        } else {
+            0.0
+        };
+        limit.0 + ((limit.1 - limit.0) as f64 * s + 1e-3).floor() as i32
+    }
+
+    fn key_points<H: plotters::coord::ranged1d::KeyPointHint>(&self, hint: H) -> Vec<f64> {
+        let max = hint.max_num_points();
+        let ticks = |mult: &[f64]| -> Vec<f64> {
+            let mut out = Vec::new();
+            let mut e = self.lo.log10().floor() as i32 - 1;
+            while 10f64.powi(e) <= self.hi * 1.0001 {
+                for m in mult {
+                    let v = m * 10f64.powi(e);
+                    if v >= self.lo * 0.9999 && v <= self.hi * 1.0001 {
+                        out.push(v);
+                    }
+                }
+                e += 1;
+            }
+            out
+        };
+        for mult in [
+            &[1.0, 2.0, 3.0, 5.0][..],
+            &[1.0, 2.0, 5.0],
+            &[1.0, 3.0],
+            &[1.0],
+        ] {
+            let t = ticks(mult);
+            if t.len() <= max && t.len() >= 2 {
+                return t;
+            }
+        }
+        let t = ticks(&[1.0]);
+        t.into_iter().take(max).collect()
+    }
+
+    fn range(&self) -> std::ops::Range<f64> {
+        self.lo..self.hi
+    }
+}
+
+impl plotters::coord::ranged1d::ValueFormatter<f64> for LogAxis {
+    fn format(v: &f64) -> String {
+        tick_label(*v)
+    }
+}
+
+/// A tick label with at most three significant digits and no trailing zeros.
+fn tick_label(v: f64) -> String {
+    let s = format!("{:.3}", v);
+    let s = s.trim_end_matches('0').trim_end_matches('.');
+    if s.is_empty() {
+        "0".into()
+    } else {
+        s.to_string()
+    }
+}
+
+/// Draw the heat map with the T* contour and overlays.
+pub fn plot_diagram(
+    path: &Path,
+    d: &PhaseDiagram,
+    overlays: &[Overlay],
+    title: &str,
+) -> Result<()> {
+    let ge = d.gamma_axis.edges();
+    let re = d.loop_axis.edges();
+    let (g0, g1) = (ge[0], ge[ge.len() - 1]);
+    let (r0, r1) = (re[0], re[re.len() - 1]);
+    let contour = d.contour(T_STAR);
+    render_png(path, (1000, 800), |root| {
+        let (main, bar) = root.split_horizontally(880);
+        let draw = |chart_area: &DrawingArea<_, _>| -> Result<()> {
+            macro_rules! body {
+                ($chart:expr) => {{
+                    let mut chart = $chart;
+                    chart
+                        .configure_mesh()
+                        .disable_mesh()
+                        .x_labels(12)
+                        .y_labels(12)
+                        .x_desc("chirality number gamma")
+                        .y_desc("loop number R")
+                        .label_style((FONT, 16))
+                        .axis_desc_style((FONT, 20))
+                        .draw()
+                        .map_err(plot_err)?;
+                    let ng = d.gamma.len();
+                    chart
+                        .draw_series(d.cells.iter().enumerate().map(|(k, c)| {
+                            let (i, j) = (k % ng, k / ng);
+                            Rectangle::new(
+                                [(ge[i], re[j]), (ge[i + 1], re[j + 1])],
+                                t_color(c.mean).filled(),
+                            )
+                        }))
+                        .map_err(plot_err)?;
+                    chart
+                        .draw_series(
+                            contour
+                                .iter()
+                                .map(|s| PathElement::new(vec![s[0], s[1]], BLACK.stroke_width(3))),
+                        )
+                        .map_err(plot_err)?;
+                    for o in overlays {
+                        let c = overlay_color(o);
+                        let p = (o.gamma, o.loop_number);
+                        if o.gait {
+                            chart
+                                .draw_series([TriangleMarker::new(p, 9, c.filled())])
+                                .map_err(plot_err)?;
+                            chart
+                                .draw_series([TriangleMarker::new(p, 9, BLACK.stroke_width(1))])
+                                .map_err(plot_err)?;
+                        } else {
+                            chart
+                                .draw_series([Circle::new(p, 7, c.filled())])
+                                .map_err(plot_err)?;
+                            chart
+                                .draw_series([Circle::new(p, 7, BLACK.stroke_width(1))])
+                                .map_err(plot_err)?;
+                        }
+                        chart
+                            .draw_series([EmptyElement::at(p)
+                                + Text::new(
+                                    o.label.clone(),
+                                    (10, -6),
+                                    (FONT, 14).into_font().color(&BLACK),
+                                )])
+                            .map_err(plot_err)?;
+                    }
+                    Ok::<(), Error>(())
+                }};
+            }
+            let mut b = ChartBuilder::on(chart_area);
+            b.caption(title, (FONT, 22))
+                .margin(15)
+                .x_label_area_size(55)
+                .y_label_area_size(70);
+            match (d.gamma_axis.log, d.loop_axis.log) {
+                (true, true) => body!(b
+                    .build_cartesian_2d(LogAxis { lo: g0, hi: g1 }, LogAxis { lo: r0, hi: r1 })
+                    .map_err(plot_err)?),
+                (true, false) => body!(b
+                    .build_cartesian_2d(LogAxis { lo: g0, hi: g1 }, r0..r1)
+                    .map_err(plot_err)?),
+                (false, true) => body!(b
+                    .build_cartesian_2d(g0..g1, LogAxis { lo: r0, hi: r1 })
+                    .map_err(plot_err)?),
+                (false, false) => {
+                    body!(b.build_cartesian_2d(g0..g1, r0..r1).map_err(plot_err)?)
+                }
+            }
+        };
+        draw(&main)?;
+        // Colour bar for T in [0, 4].
+        let mut cb = ChartBuilder::on(&bar)
+            .margin_top(60)
+            .margin_bottom(70)
+            .margin_right(50)
+            .y_label_area_size(40)
+            .caption("T", (FONT, 20))
+            .build_cartesian_2d(0.0..1.0, 0.0..4.0)
+            .map_err(plot_err)?;
+        cb.configure_mesh()
+            .disable_mesh()
+            .disable_x_axis()
+            .y_labels(5)
+            .label_style((FONT, 14))
+            .draw()
+            .map_err(plot_err)?;
+        cb.draw_series((0..200).map(|k| {
+            let t0 = 4.0 * k as f64 / 200.0;
+            let t1 = 4.0 * (k + 1) as f64 / 200.0;
+            Rectangle::new([(0.0, t0), (1.0, t1)], t_color(0.5 * (t0 + t1)).filled())
+        }))
+        .map_err(plot_err)?;
+        cb.draw_series([PathElement::new(
+            vec![(0.0, T_STAR), (1.0, T_STAR)],
+            BLACK.stroke_width(3),
+        )])
+        .map_err(plot_err)?;
+        Ok(())
+    })
+}
+
+/// One panel of the trajectory figure.
+#[derive(Debug, Clone)]
+pub struct TrajectoryPanel {
+    pub label: String,
+    pub settings: Settings,
+}
+
+/// Sample trajectories (one a panel, stream `rng_for(seed, panel)`), obstacles in view
+/// drawn as disks of the contact radius coloured by cW_p (grey for 0), as in
+/// Fig. S5D-F. Returns each panel's score.
+pub fn plot_trajectories(
+    path: &Path,
+    panels: &[TrajectoryPanel],
+    obstacles: &Obstacles,
+    seed: u64,
+) -> Result<Vec<usize>> {
+    if panels.is_empty() {
+        return Err(Error::Invalid("no trajectory panels to draw".into()));
+    }
+    let trajs: Vec<_> = panels
+        .iter()
+        .enumerate()
+        .map(|(k, p)| {
+            let mut rng = crate::util::rng_for(seed, k as u64);
+            trajectory(&p.settings, obstacles, &mut rng)
+        })
+        .collect();
+    let cols = panels.len().min(3);
+    let rows = panels.len().div_ceil(cols);
+    let (pw, ph) = (440u32, 470u32);
+    const CW_MAX: f64 = 3.0;
+    let cw_color = |cw: f64| {
+        if cw == 0.0 {
+            RGBColor(215, 215, 215)
+        } else {
+            crate::plot::sequential(cw / CW_MAX)
+        }
+    };
+    render_png(path, (pw * cols as u32, ph * rows as u32 + 60), |root| {
+        let (grid, legend) = root.split_vertically(ph * rows as u32);
+        let areas = grid.split_evenly((rows, cols));
+        for ((area, panel), t) in areas.iter().zip(panels).zip(&trajs) {
+            let caption = format!(
+                "{}: gamma {:.2}, R {:.2}: {} with cW > 1",
+                panel.label, panel.settings.gamma, panel.settings.loop_number, t.score
+            );
+            let area = area.titled(&caption, (FONT, 15)).map_err(plot_err)?;
+            let (aw, ah) = area.dim_in_pixel();
+            let (w, h) = (
+                (aw as f64 - 16.0 - 35.0).max(10.0),
+                (ah as f64 - 16.0 - 25.0).max(10.0),
+            );
+            let mut b = [
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+                f64::INFINITY,
+                f64::NEG_INFINITY,
+            ];
+            for q in &t.path {
+                b = [
+                    b[0].min(q[0]),
+                    b[1].max(q[0]),
+                    b[2].min(q[1]),
+                    b[3].max(q[1]),
+                ];
+            }
+            // Equal scales on both axes: widen the shorter side of the view.
+            let half = 0.5 * (b[1] - b[0]).max(b[3] - b[2]) + 1.0;
+            let (hx, hy) = if w > h {
+                (half * w / h, half)
+            } else {
+                (half, half * h / w)
+            };
+            let (cx, cy) = (0.5 * (b[0] + b[1]), 0.5 * (b[2] + b[3]));
+            let view = [cx - hx, cx + hx, cy - hy, cy + hy];
+            let mut chart = ChartBuilder::on(&area)
+                .margin(8)
+                .x_label_area_size(25)
+                .y_label_area_size(35)
+                .build_cartesian_2d(view[0]..view[1], view[2]..view[3])
+                .map_err(plot_err)?;
+            chart
+                .configure_mesh()
+                .disable_mesh()
+                .label_style((FONT, 11))
+                .draw()
+                .map_err(plot_err)?;
+            let per_unit = w / (view[1] - view[0]);
+            let radius = ((panel.settings.contact * per_unit).round() as i32).max(2);
+            let mut disks = Vec::new();
+            obstacles.for_each_in_box(view, |_, p| {
+                let cw = t
+                    .contacts
+                    .iter()
+                    .find(|c| c.position == p)
+                    .map(|c| c.winding.abs())
+                    .unwrap_or(0.0);
+                disks.push((p, cw));
+            });
+            chart
+                .draw_series(
+                    disks
+                        .iter()
+                        .map(|&(p, cw)| Circle::new((p[0], p[1]), radius, cw_color(cw).filled())),
+                )
+                .map_err(plot_err)?;
+            chart
+                .draw_series(
+                    disks
+                        .iter()
+                        .filter(|d| d.1 > 1.0)
+                        .map(|&(p, _)| Circle::new((p[0], p[1]), radius, BLACK.stroke_width(2))),
+                )
+                .map_err(plot_err)?;
+            chart
+                .draw_series([PathElement::new(
+                    t.path.iter().map(|q| (q[0], q[1])).collect::<Vec<_>>(),
+                    RGBColor(200, 30, 30).stroke_width(2),
+                )])
+                .map_err(plot_err)?;
+            let s = t.path[0];
+            chart
+                .draw_series([Circle::new((s[0], s[1]), 5, BLACK.filled())])
+                .map_err(plot_err)?;
+        }
+        // Legend: colour of the contact winding cW_p.
+        let (lw, _) = legend.dim_in_pixel();
+        let mut cb = ChartBuilder::on(&legend)
+            .margin_left(lw as i32 / 4)
+            .margin_right(lw as i32 / 4)
+            .margin_bottom(5)
+            .x_label_area_size(36)
+            .build_cartesian_2d(0.0..CW_MAX, 0.0..1.0)
+            .map_err(plot_err)?;
+        cb.configure_mesh()
+            .disable_mesh()
+            .disable_y_axis()
+            .x_labels(7)
+            .x_desc("contact winding cW_p (grey: no contact; ringed: cW_p > 1; dot: start)")
+            .label_style((FONT, 12))
+            .axis_desc_style((FONT, 13))
+            .draw()
+            .map_err(plot_err)?;
+        cb.draw_series((0..150).map(|k| {
+            let a = CW_MAX * k as f64 / 150.0;
+            let b = CW_MAX * (k + 1) as f64 / 150.0;
+            Rectangle::new([(a, 0.0), (b, 1.0)], cw_color(0.5 * (a + b)).filled())
+        }))
+        .map_err(plot_err)?;
+        Ok(())
+    })?;
+    Ok(trajs.iter().map(|t| t.score).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::meanfield::obstacles::Lattice;
+
+    #[test]
+    fn axis_parsing_and_values() {
+        let a = Axis::parse("0.1:10:3", true, "--gamma").unwrap();
+        let v = a.values();
+        assert!(
+            (v[0] - 0.1).abs() < 1e-12 && (v[1] - 1.0).abs() < 1e-12 && (v[2] - 10.0).abs() < 1e-9
+        );
+        let l = Axis::parse("1:3:5", false, "--gamma").unwrap().values();
+        assert_eq!(l, vec![1.0, 1.5, 2.0, 2.5, 3.0]);
+        let e = Axis::parse("1:100:3", true, "x").unwrap().edges();
+        assert!((e[1] - 10f64.sqrt()).abs() < 1e-9);
+        for bad in ["1:2", "a:2:3", "0:2:3", "2:1:3", "1:2:0", "1:2:x"] {
+            let err = Axis::parse(bad, true, "--gamma").unwrap_err().to_string();
+            assert!(
+                err.contains("--gamma") && err.contains("START:STOP:COUNT"),
+                "{err}"
+            );
+        }
+    }
+
+    fn synthetic(values: impl Fn(f64, f64) -> f64, log: bool) -> PhaseDiagram {
+        let ga = Axis::parse("0.1:10:21", log, "g").unwrap();
+        let ra = Axis::parse("0.1:10:21", log, "r").unwrap();
+        let gamma = ga.values();
+        let loop_number = ra.values();
+        let cells = loop_number
+            .iter()
+            .flat_map(|&r| gamma.iter().map(move |&g| (g, r)))
+            .map(|(g, r)| Estimate {
+                mean: values(g, r),
+                stderr: 0.1,
+                samples: 10,
+            })
+            .collect();
+        PhaseDiagram {
+            gamma_axis: ga,
+            loop_axis: ra,
+            gamma,
+            loop_number,
+            cells,
+        }
+    }
+
+    #[test]
+    fn contour_of_a_planar_field_is_the_exact_line() {
+        // T = 2 + ln(gamma) - ln(R): the T* contour is gamma = R, exact under linear
+        // interpolation in log coordinates.
+        let d = synthetic(|g, r| 2.0 + g.ln() - r.ln(), true);
+        let segs = d.contour(T_STAR);
+        assert!(segs.len() >= 20, "{}", segs.len());
+        for s in &segs {
+            for p in s {
+                assert!((p.0.ln() - p.1.ln()).abs() < 1e-9, "{p:?}");
+            }
+        }
+        // A field that never crosses has no contour.
+        assert!(synthetic(|_, _| 5.0, true).contour(T_STAR).is_empty());
+    }
+
+    #[test]
+    fn compute_is_reproducible_and_differences_are_measured() {
+        let ga = Axis::parse("0.2:2:3", true, "g").unwrap();
+        let ra = Axis::parse("1:3:2", true, "r").unwrap();
+        let base = Settings {
+            step: 0.1,
+            ..Settings::paper(1.0, 1.0)
+        };
+        let sq = Obstacles::Lattice(Lattice::Square);
+        let a = compute(ga, ra, &base, &sq, 40, 3).unwrap();
+        let b = compute(ga, ra, &base, &sq, 40, 3).unwrap();
+        assert_eq!(a.cells, b.cells);
+        let d = a.difference(&b).unwrap();
+        assert_eq!(d.max_abs, 0.0);
+        // Cell k is the same estimate as a sequential run on stream k.
+        let mut rng = crate::util::rng_for(3, 4);
+        let s = Settings {
+            gamma: a.gamma[1],
+            loop_number: a.loop_number[1],
+            ..base
+        };
+        let e = tangling_index(&s, &sq, 40, &mut rng, &mut Workspace::default());
+        assert_eq!(a.at(1, 1), e);
+        let tri = compute(
+            ga,
+            ra,
+            &base,
+            &Obstacles::Lattice(Lattice::Triangular),
+            40,
+            3,
+        )
+        .unwrap();
+        let d = a.difference(&tri).unwrap();
+        assert!(d.max_abs > 0.0 && d.mean_abs <= d.max_abs);
+    }
+
+    #[test]
+    fn overlay_files_are_read_and_bad_ones_explained() {
+        let dir = std::env::temp_dir().join(format!("tk-phase-{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let g = dir.join("gait.json");
+        std::fs::write(
+            &g,
+            r#"{"tracks": [
+                {"name": "w1", "likelihood": {"gamma": 0.7, "loop_number": 1.2}, "paper": {"gamma": 9, "loop_number": 9}},
+                {"name": "w2", "paper": {"gamma": 0.3, "loop_number": 2.0}},
+                {"name": "w3"}]}"#,
+        )
+        .unwrap();
+        let (o, skipped) = read_gait_overlays(&g).unwrap();
+        assert_eq!(skipped, 1);
+        assert_eq!(o.len(), 2);
+        assert_eq!((o[0].gamma, o[0].loop_number), (0.7, 1.2));
+        assert_eq!((o[1].label.as_str(), o[1].gamma), ("w2", 0.3));
+        std::fs::write(&g, r#"{"nothing": 1}"#).unwrap();
+        assert!(read_gait_overlays(&g)
+            .unwrap_err()
+            .to_string()
+            .contains("tracks"));
+        let p = dir.join("points.csv");
+        std::fs::write(
+            &p,
+            "label,gamma,loop_number,outcome\nA,1.9,2.6,tangled\nB,0.2,1.1\n",
+        )
+        .unwrap();
+        let pts = read_point_overlays(&p).unwrap();
+        assert_eq!(pts.len(), 2);
+        assert_eq!(pts[0].outcome.as_deref(), Some("tangled"));
+        assert_eq!(pts[1].outcome, None);
+        std::fs::write(&p, "A,1.9,-2\n").unwrap();
+        let err = read_point_overlays(&p).unwrap_err().to_string();
+        assert!(
+            err.contains("line 1") && err.contains("loop_number"),
+            "{err}"
+        );
+        std::fs::remove_dir_all(&dir).unwrap();
+    }
+}

@@ -1,0 +1,160 @@
+//! `tanglekit tangling-index`: T at one gait, printed as JSON.
+
+use std::path::PathBuf;
+use tanglekit::meanfield::{self, Lattice, Obstacles, Settings, Spacing};
+
+/// Model options shared by `tangling-index` and `phase-diagram`.
+#[derive(Debug, Clone, clap::Args)]
+pub struct ModelArgs {
+    /// Rotational noise D_R / alpha
+    #[arg(long, default_value_t = 0.4)]
+    pub noise: f64,
+    /// Contact threshold r / l
+    #[arg(long, default_value_t = 1.0 / 3.0)]
+    pub contact: f64,
+    /// Worm length L / l (the run lasts (L/l) / R turns)
+    #[arg(long, default_value_t = 25.0)]
+    pub length: f64,
+    /// Obstacle lattice (ignored with --obstacles)
+    #[arg(long, default_value = "square")]
+    pub lattice: Lattice,
+    /// Integration step in turns (dimensionless time alpha dt); smaller is more accurate
+    #[arg(long, default_value_t = meanfield::DEFAULT_STEP)]
+    pub step: f64,
+    /// Random seed
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Amorphous obstacles: the crossings of a tangle's worms with a plane (needs --plane)
+    #[arg(long)]
+    pub obstacles: Option<PathBuf>,
+    /// Plane for --obstacles, as z=VALUE in the tangle's units
+    #[arg(long)]
+    pub plane: Option<String>,
+    /// Spacing l for --obstacles in the tangle's units; default the mean
+    /// nearest-neighbour distance of the crossing points
+    #[arg(long)]
+    pub spacing: Option<f64>,
+    /// Frame of a trajectory .mat given to --obstacles (0-based; default the last)
+    #[arg(long)]
+    pub frame: Option<usize>,
+}
+
+/// The obstacle set and a JSON description of where it came from.
+pub struct ObstacleSet {
+    pub obstacles: Obstacles,
+    pub describe: serde_json::Map<String, serde_json::Value>,
+}
+
+impl ModelArgs {
+    pub fn settings(&self, gamma: f64, loop_number: f64) -> Settings {
+        Settings {
+            gamma,
+            loop_number,
+            noise: self.noise,
+            contact: self.contact,
+            length: self.length,
+            step: self.step,
+        }
+    }
+
+    pub fn obstacle_set(&self) -> anyhow::Result<ObstacleSet> {
+        let mut d = serde_json::Map::new();
+        let Some(file) = &self.obstacles else {
+            if self.plane.is_some() {
+                anyhow::bail!("--plane needs --obstacles TANGLE (a tangle file to cut)");
+            }
+            d.insert("lattice".into(), self.lattice.name().into());
+            return Ok(ObstacleSet {
+                obstacles: Obstacles::Lattice(self.lattice),
+                describe: d,
+            });
+        };
+        let plane = self.plane.as_deref().ok_or_else(|| {
+            anyhow::anyhow!("--obstacles needs --plane z=VALUE (the cross-section height)")
+        })?;
+        let z: f64 = plane
+            .strip_prefix("z=")
+            .and_then(|v| v.trim().parse().ok())
+            .filter(|v: &f64| v.is_finite())
+            .ok_or_else(|| {
+                anyhow::anyhow!("--plane '{plane}': write z=VALUE, e.g. --plane z=2.5")
+            })?;
+        let spacing = match self.spacing {
+            None => Spacing::MeanNearest,
+            Some(l) if l.is_finite() && l > 0.0 => Spacing::Fixed(l),
+            Some(l) => anyhow::bail!("--spacing must be a positive length, got {l}"),
+        };
+        let tangle = tanglekit::io::load_tangle(
+            file,
+            &tanglekit::io::LoadOptions {
+                worm_radius: None,
+                frame: self.frame,
+            },
+        )?;
+        let (ps, l) = meanfield::obstacles::section_obstacles(&tangle, file, z, spacing)?;
+        d.insert("lattice".into(), "amorphous".into());
+        d.insert("obstacles_file".into(), file.display().to_string().into());
+        d.insert("plane_z".into(), z.into());
+        d.insert("spacing".into(), l.into());
+        d.insert(
+            "spacing_from".into(),
+            if self.spacing.is_some() {
+                "given"
+            } else {
+                "mean nearest neighbour"
+            }
+            .into(),
+        );
+        d.insert("n_obstacles".into(), ps.points().len().into());
+        Ok(ObstacleSet {
+            obstacles: Obstacles::Points(ps),
+            describe: d,
+        })
+    }
+}
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Chirality number gamma = alpha / (2 pi lambda)
+    #[arg(long)]
+    pub gamma: f64,
+    /// Loop number R = v / (alpha l)
+    #[arg(long)]
+    pub loop_number: f64,
+    /// Trajectories to average
+    #[arg(long, default_value_t = 2000)]
+    pub samples: usize,
+    #[command(flatten)]
+    pub model: ModelArgs,
+}
+
+pub fn run(args: &Args) -> anyhow::Result<()> {
+    let s = args.model.settings(args.gamma, args.loop_number);
+    s.validate()?;
+    if args.samples < 2 {
+        anyhow::bail!("--samples must be at least 2 to give a standard error");
+    }
+    let set = args.model.obstacle_set()?;
+    let e = meanfield::tangling_index_parallel(&s, &set.obstacles, args.samples, args.model.seed);
+    if !(e.mean.is_finite() && e.stderr.is_finite()) {
+        anyhow::bail!("numerical failure: T = {} +- {}", e.mean, e.stderr);
+    }
+    let mut out = serde_json::json!({
+        "gamma": s.gamma,
+        "loop_number": s.loop_number,
+        "noise": s.noise,
+        "contact": s.contact,
+        "length": s.length,
+        "samples": e.samples,
+        "tangling_index": e.mean,
+        "stderr": e.stderr,
+        "tangled": e.mean > meanfield::phase::T_STAR,
+        "step": s.step,
+        "seed": args.model.seed,
+    });
+    if let Some(m) = out.as_object_mut() {
+        m.extend(set.describe);
+    }
+    println!("{}", serde_json::to_string_pretty(&out)?);
+    Ok(())
+}
