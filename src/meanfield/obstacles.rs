@@ -19,6 +19,20 @@ use std::f64::consts::PI;
 /// Height of a triangular-lattice row, sqrt(3) / 2.
 const TRI_ROW: f64 = 0.866_025_403_784_438_6;
 
+/// floor(x) as an integer without a libm call (x well inside the i64 range).
+#[inline]
+fn ifloor(x: f64) -> i64 {
+    let i = x as i64;
+    i - ((x < i as f64) as i64)
+}
+
+/// ceil(x) as an integer without a libm call.
+#[inline]
+fn iceil(x: f64) -> i64 {
+    let i = x as i64;
+    i + ((x > i as f64) as i64)
+}
+
 /// Lattice types of the paper's phase diagrams (supplement Fig. S5A, B).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "lowercase")]
@@ -212,8 +226,8 @@ impl Obstacles {
         let key = |i: i64, j: i64| ((i as i32 as u32 as u64) << 32) | (j as i32 as u32 as u64);
         match self {
             Obstacles::Lattice(Lattice::Square) => {
-                let (i0, i1) = (b[0].ceil() as i64, b[1].floor() as i64);
-                let (j0, j1) = (b[2].ceil() as i64, b[3].floor() as i64);
+                let (i0, i1) = (iceil(b[0]), ifloor(b[1]));
+                let (j0, j1) = (iceil(b[2]), ifloor(b[3]));
                 for j in j0..=j1 {
                     for i in i0..=i1 {
                         f(key(i, j), [i as f64, j as f64]);
@@ -221,13 +235,10 @@ impl Obstacles {
                 }
             }
             Obstacles::Lattice(Lattice::Triangular) => {
-                let (j0, j1) = (
-                    (b[2] / TRI_ROW).ceil() as i64,
-                    (b[3] / TRI_ROW).floor() as i64,
-                );
+                let (j0, j1) = (iceil(b[2] / TRI_ROW), ifloor(b[3] / TRI_ROW));
                 for j in j0..=j1 {
                     let shift = 0.5 * j as f64;
-                    let (i0, i1) = ((b[0] - shift).ceil() as i64, (b[1] - shift).floor() as i64);
+                    let (i0, i1) = (iceil(b[0] - shift), ifloor(b[1] - shift));
                     for i in i0..=i1 {
                         f(key(i, j), [i as f64 + shift, j as f64 * TRI_ROW]);
                     }
@@ -346,6 +357,14 @@ pub fn section_obstacles(
 mod tests {
     use super::*;
     use crate::tangle::{Worm, P3};
+
+    #[test]
+    fn integer_floor_and_ceil() {
+        for &x in &[-2.5, -2.0, -0.1, 0.0, 0.3, 1.0, 7.9, -1e9 - 0.5] {
+            assert_eq!(ifloor(x), x.floor() as i64, "{x}");
+            assert_eq!(iceil(x), x.ceil() as i64, "{x}");
+        }
+    }
 
     #[test]
     fn lattice_box_queries_match_brute_force() {

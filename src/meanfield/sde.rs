@@ -98,14 +98,23 @@ impl Heading {
     }
 }
 
-/// sin(u) / u, accurate near 0.
+/// (cos u, sin u, sin(u) / u): Taylor polynomials for |u| <= 1/2 (truncation error
+/// below 1e-12), libm beyond. Most steps turn by far less than a radian, and the
+/// polynomials are several times faster than `sin_cos`.
 #[inline]
-fn sinc(u: f64) -> f64 {
-    if u.abs() < 0.05 {
+fn small_rotation(u: f64) -> (f64, f64, f64) {
+    if u.abs() <= 0.5 {
         let u2 = u * u;
-        1.0 - u2 / 6.0 * (1.0 - u2 / 20.0 * (1.0 - u2 / 42.0))
+        let c = 1.0
+            - u2 / 2.0
+                * (1.0 - u2 / 12.0 * (1.0 - u2 / 30.0 * (1.0 - u2 / 56.0 * (1.0 - u2 / 90.0))));
+        let sinc = 1.0
+            - u2 / 6.0
+                * (1.0 - u2 / 20.0 * (1.0 - u2 / 42.0 * (1.0 - u2 / 72.0 * (1.0 - u2 / 110.0))));
+        (c, u * sinc, sinc)
     } else {
-        u.sin() / u
+        let (s, c) = u.sin_cos();
+        (c, s, s / u)
     }
 }
 
@@ -130,15 +139,23 @@ pub fn simulate_path<R: Rng + ?Sized>(
     let mut x = x0;
     out.push(x);
     let r = gait.loop_number;
+    // The heading as a unit complex number, advanced by exact rotations; it equals
+    // e^{i theta} to rounding, and one Newton step a step keeps its modulus at 1.
+    let (mut hs, mut hc) = theta0.sin_cos();
     while head.t < duration {
         let (dt, th0) = head.advance(step, duration, rng);
-        let dth = head.theta - th0;
-        let mid = th0 + 0.5 * dth;
-        let len = r * dt * sinc(0.5 * dth);
-        let (s, c) = mid.sin_cos();
-        x[0] += len * c;
-        x[1] += len * s;
+        let half = 0.5 * (head.theta - th0);
+        let (c, s, sinc) = small_rotation(half);
+        // Midpoint heading e^{i theta_mid}, then the end heading.
+        let (mc, ms) = (hc * c - hs * s, hc * s + hs * c);
+        let len = r * dt * sinc;
+        x[0] += len * mc;
+        x[1] += len * ms;
         out.push(x);
+        let (ec, es) = (mc * c - ms * s, mc * s + ms * c);
+        let k = 0.5 * (3.0 - (ec * ec + es * es));
+        hc = ec * k;
+        hs = es * k;
     }
 }
 
@@ -282,6 +299,18 @@ pub fn mean_stderr(v: &[f64]) -> (f64, f64) {
 mod tests {
     use super::*;
     use crate::util::rng_for;
+
+    #[test]
+    fn small_rotation_matches_libm() {
+        for k in -200..=200 {
+            let u = k as f64 * 0.005;
+            let (c, s, sinc) = small_rotation(u);
+            assert!((c - u.cos()).abs() < 1e-12, "{u}");
+            assert!((s - u.sin()).abs() < 1e-12, "{u}");
+            let want = if u == 0.0 { 1.0 } else { u.sin() / u };
+            assert!((sinc - want).abs() < 1e-12, "{u}");
+        }
+    }
 
     #[test]
     fn closed_form_matches_its_derivation() {
