@@ -1,5 +1,7 @@
 //! Mean-field tangling model against the paper's closed form and reference gaits.
 
+mod common;
+
 use tanglekit::meanfield::{
     rotation_index_sq, rotation_index_sq_mc, rotation_index_sq_windows, tangling_index_parallel,
     Lattice, Obstacles, Settings, DEFAULT_STEP,
@@ -81,4 +83,86 @@ fn reference_gaits_fall_on_the_right_side_of_t_star() {
             assert!(z < -3.0, "{label}: T = {} +- {}", e.mean, e.stderr);
         }
     }
+}
+
+/// A tangle of straight vertical worms on a square grid of spacing 1.5, cut at a
+/// plane, is the unit square lattice after rescaling by the mean nearest-neighbour
+/// distance: every path then has exactly the lattice's contact windings.
+#[test]
+fn tangle_cross_section_reproduces_the_lattice() {
+    use tanglekit::meanfield::obstacles::{section_obstacles, Spacing};
+    use tanglekit::meanfield::path_contacts;
+    use tanglekit::{Tangle, Worm, P3};
+    let mut worms = Vec::new();
+    for i in -30..=30 {
+        for j in -30..=30 {
+            let (x, y) = (1.5 * i as f64, 1.5 * j as f64);
+            // Slightly tilted so the crossing is interpolated, not a vertex.
+            worms.push(Worm::new(
+                worms.len(),
+                vec![
+                    P3::new(x - 0.2, y + 0.1, 0.0),
+                    P3::new(x + 0.2, y - 0.1, 4.0),
+                ],
+            ));
+        }
+    }
+    let tangle = Tangle::new(worms, Some(0.3), "mm");
+    let path = std::path::Path::new("synthetic");
+    let (ps, l) = section_obstacles(&tangle, path, 2.0, Spacing::MeanNearest).unwrap();
+    assert!((l - 1.5).abs() < 1e-12, "spacing {l}");
+    assert_eq!(ps.points().len(), 61 * 61);
+    let amorphous = Obstacles::Points(ps);
+    let lattice = Obstacles::Lattice(Lattice::Square);
+    let s = Settings::paper(1.0, 1.5);
+    let mut rng = tanglekit::util::rng_for(3, 0);
+    let mut scored = 0;
+    for _ in 0..50 {
+        let t = tanglekit::meanfield::trajectory(&s, &lattice, &mut rng);
+        let mut a = path_contacts(&t.path, &amorphous, s.contact);
+        let mut b = path_contacts(&t.path, &lattice, s.contact);
+        let key = |c: &tanglekit::meanfield::ContactWinding| {
+            (c.position[0] * 1e6) as i64 * 100_000 + (c.position[1] * 1e6) as i64
+        };
+        a.sort_by_key(key);
+        b.sort_by_key(key);
+        assert_eq!(a.len(), b.len());
+        for (x, y) in a.iter().zip(&b) {
+            assert!((x.position[0] - y.position[0]).abs() < 1e-9);
+            assert!((x.winding - y.winding).abs() < 1e-9);
+        }
+        scored += t.score;
+    }
+    assert!(scored > 0);
+    // The explicit spacing option gives the same set.
+    let (ps2, l2) = section_obstacles(&tangle, path, 2.0, Spacing::Fixed(1.5)).unwrap();
+    assert_eq!(l2, 1.5);
+    assert_eq!(ps2.points().len(), 61 * 61);
+}
+
+/// The authors' tangled cluster: the section has one point per centreline segment
+/// crossing the plane (counted independently here), and T over it is finite.
+#[test]
+fn reference_tangle_section() {
+    use tanglekit::meanfield::obstacles::{plane_section, section_obstacles, Spacing};
+    let file = common::reference("21_worms_tangled_IC.mat");
+    let tangle = tanglekit::io::load_tangle(&file, &Default::default()).unwrap();
+    let z = 5.0;
+    let mut want = 0;
+    for w in &tangle.worms {
+        for k in 1..w.points.len() {
+            let (a, b) = (w.points[k - 1].z, w.points[k].z);
+            if a.min(b) < z && a.max(b) >= z {
+                want += 1;
+            }
+        }
+    }
+    assert_eq!(plane_section(&tangle, z).len(), want);
+    let (ps, l) = section_obstacles(&tangle, &file, z, Spacing::MeanNearest).unwrap();
+    assert!(l > 0.3 && l < 3.0, "spacing {l}");
+    let e = tangling_index_parallel(&Settings::paper(1.9, 2.6), &Obstacles::Points(ps), 200, 1);
+    assert!(e.mean.is_finite() && e.stderr.is_finite() && e.mean >= 0.0);
+    // A plane outside the tangle is refused with the tangle's z range in the message.
+    let err = section_obstacles(&tangle, &file, 500.0, Spacing::MeanNearest).unwrap_err();
+    assert!(err.to_string().contains("z between"), "{err}");
 }

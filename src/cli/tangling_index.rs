@@ -116,10 +116,10 @@ impl ModelArgs {
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Chirality number gamma = alpha / (2 pi lambda)
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub gamma: f64,
     /// Loop number R = v / (alpha l)
-    #[arg(long)]
+    #[arg(long, allow_negative_numbers = true)]
     pub loop_number: f64,
     /// Trajectories to average
     #[arg(long, default_value_t = 2000)]

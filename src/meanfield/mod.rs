@@ -29,6 +29,7 @@ pub use sde::{
     rotation_index_sq, rotation_index_sq_mc, rotation_index_sq_windows, Gait, DEFAULT_STEP,
 };
 pub use tangling::{
-    tangling_index, tangling_index_parallel, trajectory, Estimate, Settings, Trajectory,
+    path_contacts, tangling_index, tangling_index_parallel, trajectory, ContactWinding, Estimate,
+    Settings, Trajectory,
 };
 pub use winding::{winding_number, ChunkedPath};

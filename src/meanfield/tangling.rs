@@ -143,16 +143,11 @@ pub struct Trajectory {
     pub score: usize,
 }
 
-/// Simulate one trajectory into `ws` and find its contacts; returns nothing, the
-/// path and contacts are left in `ws`.
-fn run_into<R: Rng + ?Sized>(s: &Settings, obs: &Obstacles, rng: &mut R, ws: &mut Workspace) {
-    let x0 = obs.sample_start(rng);
-    let th0 = sample_heading(rng);
-    simulate_path(&s.gait(), x0, th0, s.duration(), s.step, rng, &mut ws.path);
-    ws.contacts.clear();
-    let r = s.contact;
-    let contacts = &mut ws.contacts;
-    for w in ws.path.windows(2) {
+/// Obstacles within `r` of the polyline `path` (exact point-segment distance), each
+/// once, found by one box query per segment.
+fn find_contacts(path: &[[f64; 2]], obs: &Obstacles, r: f64, contacts: &mut Vec<(u64, [f64; 2])>) {
+    contacts.clear();
+    for w in path.windows(2) {
         let (a, b) = (w[0], w[1]);
         let bx = [
             a[0].min(b[0]) - r,
@@ -166,7 +161,31 @@ fn run_into<R: Rng + ?Sized>(s: &Settings, obs: &Obstacles, rng: &mut R, ws: &mu
             }
         });
     }
+}
+
+/// Simulate one trajectory into `ws` and find its contacts; the path, contacts and
+/// chunk index are left in `ws`.
+fn run_into<R: Rng + ?Sized>(s: &Settings, obs: &Obstacles, rng: &mut R, ws: &mut Workspace) {
+    let x0 = obs.sample_start(rng);
+    let th0 = sample_heading(rng);
+    simulate_path(&s.gait(), x0, th0, s.duration(), s.step, rng, &mut ws.path);
+    find_contacts(&ws.path, obs, s.contact, &mut ws.contacts);
     ws.chunks.rebuild(&ws.path);
+}
+
+/// The contact windings of a given path: every obstacle within `contact` of it with
+/// its W_p (cW_p = |W_p|; all other obstacles have cW_p = 0).
+pub fn path_contacts(path: &[[f64; 2]], obs: &Obstacles, contact: f64) -> Vec<ContactWinding> {
+    let mut contacts = Vec::new();
+    find_contacts(path, obs, contact, &mut contacts);
+    let chunks = ChunkedPath::new(path);
+    contacts
+        .iter()
+        .map(|c| ContactWinding {
+            position: c.1,
+            winding: chunks.winding_number(path, c.1),
+        })
+        .collect()
 }
 
 /// The score of one random trajectory: the number of obstacles with cW_p > 1.

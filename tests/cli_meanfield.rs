@@ -1,0 +1,185 @@
+//! The tangling-index and phase-diagram commands end to end.
+
+mod common;
+
+use std::process::Command;
+
+fn tanglekit(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_tanglekit"))
+        .args(args)
+        .output()
+        .expect("run tanglekit")
+}
+
+#[test]
+fn tangling_index_prints_the_listed_keys() {
+    let out = tanglekit(&[
+        "tangling-index",
+        "--gamma",
+        "1.91",
+        "--loop-number",
+        "2.62",
+        "--samples",
+        "300",
+        "--seed",
+        "4",
+        "--lattice",
+        "triangular",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    for key in [
+        "gamma",
+        "loop_number",
+        "noise",
+        "contact",
+        "length",
+        "lattice",
+        "samples",
+        "tangling_index",
+        "stderr",
+    ] {
+        assert!(v.get(key).is_some(), "missing {key}: {v}");
+    }
+    assert_eq!(v["lattice"], "triangular");
+    assert_eq!(v["samples"], 300);
+    let t = v["tangling_index"].as_f64().unwrap();
+    let se = v["stderr"].as_f64().unwrap();
+    assert!(t > 2.0 && se > 0.0 && se < 0.3, "{v}");
+    // Same seed, same answer.
+    let again = tanglekit(&[
+        "tangling-index",
+        "--gamma",
+        "1.91",
+        "--loop-number",
+        "2.62",
+        "--samples",
+        "300",
+        "--seed",
+        "4",
+        "--lattice",
+        "triangular",
+    ]);
+    assert_eq!(out.stdout, again.stdout);
+    // Invalid parameters fail cleanly.
+    let bad = tanglekit(&["tangling-index", "--gamma", "-1", "--loop-number", "1"]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("--gamma"));
+}
+
+#[test]
+fn phase_diagram_writes_csv_json_and_figures() {
+    let dir = common::scratch("phase");
+    let points = dir.join("points.csv");
+    std::fs::write(
+        &points,
+        "label,gamma,loop_number,outcome\nA,1.9,2.6,tangled\nB,0.2,1.1,untangled\n",
+    )
+    .unwrap();
+    let gaits = dir.join("gait.json");
+    std::fs::write(
+        &gaits,
+        r#"{"tracks": [{"name": "w1", "likelihood": {"gamma": 0.7, "loop_number": 1.2}}, {"name": "w2"}]}"#,
+    )
+    .unwrap();
+    let out_dir = dir.join("out");
+    let o = out_dir.to_str().unwrap();
+    let out = tanglekit(&[
+        "phase-diagram",
+        "--gamma",
+        "0.1:3:5",
+        "--loop-number",
+        "0.5:5:4",
+        "--samples",
+        "30",
+        "--step",
+        "0.1",
+        "--points",
+        points.to_str().unwrap(),
+        "--gaits",
+        gaits.to_str().unwrap(),
+        "--trajectories",
+        "--out",
+        o,
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let csv = std::fs::read_to_string(out_dir.join("phase.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines[0], "gamma,loop_number,tangling_index,stderr");
+    assert_eq!(lines.len(), 1 + 20);
+    for l in &lines[1..] {
+        let f: Vec<f64> = l.split(',').map(|x| x.parse().unwrap()).collect();
+        assert!(f.len() == 4 && f[2] >= 0.0 && f[3] >= 0.0);
+    }
+    let j: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out_dir.join("phase.json")).unwrap()).unwrap();
+    assert_eq!(j["settings"]["samples"], 30);
+    assert_eq!(j["cells"], 20);
+    assert_eq!(j["tracks_skipped"], 1);
+    assert_eq!(j["overlays"].as_array().unwrap().len(), 3);
+    for png in ["phase.png", "trajectories.png"] {
+        let img = image::open(out_dir.join(png)).unwrap().to_rgb8();
+        let coloured = img
+            .pixels()
+            .filter(|p| p.0.iter().max().unwrap() - p.0.iter().min().unwrap() > 60)
+            .count();
+        assert!(coloured > 5000, "{png}: {coloured} coloured pixels");
+    }
+    // Same run, same CSV (cells have their own random streams).
+    let out2 = dir.join("out2");
+    let again = tanglekit(&[
+        "phase-diagram",
+        "--gamma",
+        "0.1:3:5",
+        "--loop-number",
+        "0.5:5:4",
+        "--samples",
+        "30",
+        "--step",
+        "0.1",
+        "--linear",
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert!(again.status.success());
+    assert!(out2.join("phase.png").exists());
+
+    // A bad points file fails with file and line named, and writes nothing.
+    std::fs::write(&points, "A,1.9,abc\n").unwrap();
+    let out3 = dir.join("out3");
+    let bad = tanglekit(&[
+        "phase-diagram",
+        "--gamma",
+        "0.1:3:5",
+        "--loop-number",
+        "0.5:5:4",
+        "--points",
+        points.to_str().unwrap(),
+        "--out",
+        out3.to_str().unwrap(),
+    ]);
+    assert!(!bad.status.success());
+    let msg = String::from_utf8_lossy(&bad.stderr);
+    assert!(
+        msg.contains("points.csv") && msg.contains("line 1"),
+        "{msg}"
+    );
+    assert!(!out3.join("phase.csv").exists());
+    let bad = tanglekit(&[
+        "phase-diagram",
+        "--gamma",
+        "3:1:5",
+        "--out",
+        out3.to_str().unwrap(),
+    ]);
+    assert!(!bad.status.success());
+    assert!(String::from_utf8_lossy(&bad.stderr).contains("START:STOP:COUNT"));
+}
