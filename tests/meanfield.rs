@@ -21,8 +21,15 @@ fn rotation_index_matches_closed_form() {
     let times = [1.0, 5.0, 25.0];
     for &gamma in &[0.1, 0.5, 2.0] {
         for &noise in &[0.0, 0.4] {
-            let mc =
-                rotation_index_sq_windows(gamma, noise, &times, 10_000, 32, 2.5, DEFAULT_STEP, 17);
+            let mc = rotation_index_sq_windows(
+                gamma,
+                noise,
+                &times,
+                10_000,
+                (32, 2.5),
+                DEFAULT_STEP,
+                17,
+            );
             for (&t, &(m, se)) in times.iter().zip(&mc) {
                 let exact = rotation_index_sq(gamma, noise, t);
                 let rel = (m - exact) / exact;

@@ -212,8 +212,8 @@ pub fn rotation_index_sq_mc(
         .collect()
 }
 
-/// E[I_R^2] at each of `times` from `runs` runs, each averaged over `origins` windows
-/// starting at t0 = 0, d, 2d, ... (d = `spacing`): I_R = (theta(t0 + t) - theta(t0)) / 2 pi.
+/// E[I_R^2] at each of `times` from `runs` runs, each averaged over the windows
+/// `(origins, spacing)`: `origins` windows starting at t0 = 0, d, 2d, ... (d = `spacing`): I_R = (theta(t0 + t) - theta(t0)) / 2 pi.
 ///
 /// The turning direction starts from its stationary (fair-coin) law and the noise
 /// has stationary increments, so every window is an unbiased sample of E[I_R^2]; the
@@ -225,8 +225,7 @@ pub fn rotation_index_sq_windows(
     noise: f64,
     times: &[f64],
     runs: usize,
-    origins: usize,
-    spacing: f64,
+    (origins, spacing): (usize, f64),
     step: f64,
     seed: u64,
 ) -> Vec<(f64, f64)> {
