@@ -110,6 +110,10 @@ impl PointSet {
         } else {
             1.0
         };
+        // At most a few buckets per point, however far apart outliers lie.
+        let (w, h) = (bbox[1] - bbox[0], bbox[3] - bbox[2]);
+        let cap = 4.0 * points.len() as f64 + 16.0;
+        let cell = cell.max((w * h / cap).sqrt()).max(w.max(h) / cap);
         let nx = (((bbox[1] - bbox[0]) / cell) as usize + 1).min(1 << 14);
         let ny = (((bbox[3] - bbox[2]) / cell) as usize + 1).min(1 << 14);
         let cell = cell
@@ -396,6 +400,13 @@ mod tests {
                 assert!((ps.nearest_distance(k) - 1.0).abs() < 1e-12);
             }
         }
+    }
+
+    #[test]
+    fn far_outliers_do_not_blow_up_the_grid() {
+        let ps = PointSet::new(vec![[0.0, 0.0], [0.5, 0.0], [1e7, 1e7]], 1.0).unwrap();
+        assert!(ps.start.len() < 100, "{} buckets", ps.start.len());
+        assert!((ps.nearest_distance(0) - 0.5).abs() < 1e-12);
     }
 
     #[test]

@@ -884,7 +884,11 @@ mod tests {
         };
         let sq = Obstacles::Lattice(Lattice::Square);
         let a = compute(ga, ra, &base, &sq, 40, 3).unwrap();
-        let b = compute(ga, ra, &base, &sq, 40, 3).unwrap();
+        let b = rayon::ThreadPoolBuilder::new()
+            .num_threads(1)
+            .build()
+            .unwrap()
+            .install(|| compute(ga, ra, &base, &sq, 40, 3).unwrap());
         assert_eq!(a.cells, b.cells);
         let d = a.difference(&b).unwrap();
         assert_eq!(d.max_abs, 0.0);
