@@ -29,6 +29,10 @@ enum Command {
     FitGait(cli::fit_gait::Args),
     /// Synthetic worm-head tracks from the 2D head model, as TrackMate CSV
     SynthTracks(cli::synth_tracks::Args),
+    /// Mean-field tangling index T at one gait (gamma, R), as JSON
+    TanglingIndex(cli::tangling_index::Args),
+    /// Mean-field tangling phase diagram T(gamma, R): CSV, JSON and heat map
+    PhaseDiagram(cli::phase_diagram::Args),
 }
 
 fn main() {
@@ -40,6 +44,8 @@ fn main() {
         Command::Analyze(a) => cli::analyze::run(&a),
         Command::FitGait(a) => cli::fit_gait::run(&a),
         Command::SynthTracks(a) => cli::synth_tracks::run(&a),
+        Command::TanglingIndex(a) => cli::tangling_index::run(&a),
+        Command::PhaseDiagram(a) => cli::phase_diagram::run(&a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

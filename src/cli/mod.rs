@@ -7,6 +7,8 @@ pub mod generate;
 pub mod fit_gait;
 pub mod info;
 pub mod synth_tracks;
+pub mod phase_diagram;
+pub mod tangling_index;
 
 use std::path::PathBuf;
 
