@@ -117,3 +117,68 @@ fn two_open_arcs_converge_under_refinement() {
         "{reference}"
     );
 }
+
+#[test]
+fn closed_links_stay_integer_under_rigid_motions_and_far_translations() {
+    use nalgebra::{Rotation3, Vector3};
+    let [a, b] = torus_link(4, 320, 2.0, 0.7);
+    let lk0 = linking_number(&a, &b);
+    assert!((lk0.abs() - 4.0).abs() < 1e-9);
+    let mut rng = tanglekit::util::rng_for(17, 0);
+    use rand::Rng;
+    for _ in 0..10 {
+        let axis = Vector3::new(
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+            rng.gen_range(-1.0..1.0),
+        );
+        let rot = Rotation3::from_axis_angle(
+            &nalgebra::Unit::new_normalize(axis),
+            rng.gen_range(0.0..6.3),
+        );
+        let shift = P3::new(
+            rng.gen_range(-1e3..1e3),
+            rng.gen_range(-1e3..1e3),
+            rng.gen_range(-1e3..1e3),
+        );
+        let m = |c: &[P3]| -> Vec<P3> { c.iter().map(|p| rot * p + shift).collect() };
+        let lk = linking_number(&m(&a), &m(&b));
+        assert!((lk - lk0).abs() < 1e-9, "{lk} vs {lk0}");
+    }
+    // A mirror image flips the sign.
+    let mirror = |c: &[P3]| -> Vec<P3> { c.iter().map(|p| P3::new(p.x, p.y, -p.z)).collect() };
+    assert!((linking_number(&mirror(&a), &mirror(&b)) + lk0).abs() < 1e-9);
+}
+
+#[test]
+fn touching_and_overlapping_polylines_give_finite_values() {
+    // Two polylines that intersect at a vertex, one that runs along another, and one that
+    // crosses another through an interior point: the Gauss integral is singular there, the
+    // coplanar pairs contribute 0 and the result stays finite and bounded.
+    let a = vec![
+        P3::new(-1.0, 0.0, 0.0),
+        P3::new(0.0, 0.0, 0.0),
+        P3::new(1.0, 0.0, 0.0),
+        P3::new(1.0, 1.0, 0.5),
+    ];
+    let through_vertex = vec![
+        P3::new(0.0, -1.0, 0.3),
+        P3::new(0.0, 0.0, 0.0),
+        P3::new(0.0, 1.0, -0.3),
+    ];
+    let along = vec![
+        P3::new(-0.5, 0.0, 0.0),
+        P3::new(0.5, 0.0, 0.0),
+        P3::new(0.5, 1.0, 1.0),
+    ];
+    let crossing = vec![
+        P3::new(0.5, -1.0, 0.0),
+        P3::new(0.5, 1.0, 0.0),
+        P3::new(0.0, 1.0, 1.0),
+    ];
+    for b in [&through_vertex, &along, &crossing, &a] {
+        let lk = linking_number(&a, b);
+        assert!(lk.is_finite() && lk.abs() < 1.0, "{lk}");
+        assert_eq!(min_distance(&a, b), 0.0);
+    }
+}

@@ -68,3 +68,24 @@ fn loose_8_worms_have_no_contact_link() {
     assert_eq!(round2(s.total_contact_link_per_worm), 0.0);
     assert_eq!(s.mean_degree, 0.0);
 }
+
+#[test]
+fn contact_link_grows_with_the_tube_radius() {
+    // Contacts only appear as r grows, so T_c(r) and <d>(r) are non-decreasing (Fig. 2F).
+    let t = load("21_worms_tangled_IC.mat");
+    let table = topology::pair_table(&t, 0.45, PairTableOptions::default()).unwrap();
+    let radii = topology::radius_range(0.25, 0.45, 41);
+    let sweep = topology::radius_sweep(&table, &radii).unwrap();
+    for w in sweep.windows(2) {
+        assert!(w[1].total_contact_link_per_worm >= w[0].total_contact_link_per_worm);
+        assert!(w[1].mean_degree >= w[0].mean_degree);
+    }
+    assert!(sweep[0].total_contact_link_per_worm < 0.1);
+    assert!(sweep[40].total_contact_link_per_worm > 5.81);
+    // The sweep agrees with single summaries.
+    for p in &sweep {
+        let s = topology::contact_summary(&table, p.contact_radius).unwrap();
+        assert_eq!(s.total_contact_link_per_worm, p.total_contact_link_per_worm);
+        assert_eq!(s.mean_degree, p.mean_degree);
+    }
+}
