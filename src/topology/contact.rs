@@ -1,6 +1,6 @@
 //! Contact link, tangle graph and their summaries (supplement "Contact link", Fig. 2E,F).
 //!
-//! Conventions (supplement eqs. for cLk, A, T_c and <d>):
+//! Conventions (supplement eqs. for cLk, A, T_c and `<d>`):
 //! - two worms are in contact at tube radius r when their centrelines come closer than 2r
 //!   (strictly: `min_distance < 2 r`);
 //! - contact link `C_ij = cLk_ij = |Lk_ij|` for worms in contact, 0 otherwise; `C_ii = 0`;
@@ -22,11 +22,11 @@ pub struct ContactSummary {
     pub n_worms: usize,
     /// T_c = (1/N) sum_{i,j} C_ij.
     pub total_contact_link_per_worm: f64,
-    /// <d> = (1/N) sum_{i,j} A_ij.
+    /// `<d>` = (1/N) sum_{i,j} A_ij.
     pub mean_degree: f64,
     /// Row sums sum_j C_ij (their mean is T_c).
     pub contact_link_per_worm: Vec<f64>,
-    /// Tangle-graph degree of each worm (their mean is <d>).
+    /// Tangle-graph degree of each worm (their mean is `<d>`).
     pub degree: Vec<usize>,
     /// Number of other worms each worm touches, whatever the link.
     pub contact_degree: Vec<usize>,
@@ -38,7 +38,7 @@ pub struct ContactSummary {
     pub pair_contact_links: Vec<f64>,
 }
 
-/// One point of T_c and <d> against the contact radius (Fig. 2F).
+/// One point of T_c and `<d>` against the contact radius (Fig. 2F).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SweepPoint {
     pub contact_radius: f64,
@@ -120,7 +120,7 @@ pub fn contact_summary(table: &PairTable, r: f64) -> Result<ContactSummary> {
     })
 }
 
-/// T_c and <d> at each radius, all from the same pair table (Fig. 2F).
+/// T_c and `<d>` at each radius, all from the same pair table (Fig. 2F).
 pub fn radius_sweep(table: &PairTable, radii: &[f64]) -> Result<Vec<SweepPoint>> {
     for &r in radii {
         check_radius(table, r)?;

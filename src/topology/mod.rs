@@ -10,7 +10,7 @@
 //!    interest. A cell grid over segments finds the worm pairs closer than `2 r_max`, with
 //!    work proportional to the number of close segment pairs; only those pairs get a linking
 //!    number. Optionally every pair is computed, for dense matrices of small tangles.
-//! 4. [`contact`]: contact link cLk, tangle graph, T_c and <d> at any radius up to `r_max`, a
+//! 4. [`contact`]: contact link cLk, tangle graph, T_c and `<d>` at any radius up to `r_max`, a
 //!    radius sweep (Fig. 2F) and dense matrices, all read from the one pair table.
 //!
 //! 5. [`output`]: CSV forms (sparse pair list, dense matrices, sweep), written atomically.
