@@ -246,6 +246,34 @@ fn dense_matrices_and_radius_limits() {
     let a = topology::adjacency_matrix(&dense, 0.375).unwrap();
     let s = topology::contact_summary(&dense, 0.375).unwrap();
     assert_eq!(a.sum() / n as f64, s.mean_degree);
+    // Components against a breadth-first search over the adjacency matrix.
+    for r in [0.3, 0.375, 100.0] {
+        let s = topology::contact_summary(&dense, r).unwrap();
+        let a = topology::adjacency_matrix(&dense, r).unwrap();
+        let mut seen = vec![false; n];
+        let mut sizes = Vec::new();
+        for start in 0..n {
+            if seen[start] {
+                continue;
+            }
+            let mut stack = vec![start];
+            seen[start] = true;
+            let mut size = 0;
+            while let Some(w) = stack.pop() {
+                size += 1;
+                assert_eq!(s.component[w], sizes.len(), "r={r} worm {w}");
+                for v in 0..n {
+                    if a[[w, v]] > 0.0 && !seen[v] {
+                        seen[v] = true;
+                        stack.push(v);
+                    }
+                }
+            }
+            sizes.push(size);
+        }
+        assert_eq!(s.n_components, sizes.len());
+        assert_eq!(s.largest_component, *sizes.iter().max().unwrap());
+    }
     let cm = topology::contact_matrix(&dense, 0.375).unwrap();
     assert_eq!(cm.sum() as usize, 2 * s.contacts.len());
     assert_eq!(s.contact_degree.iter().sum::<usize>(), 2 * s.contacts.len());

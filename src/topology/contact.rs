@@ -36,6 +36,14 @@ pub struct ContactSummary {
     pub edges: Vec<(usize, usize, f64)>,
     /// cLk of every pair with cLk > 0, one value per unordered pair (histogram of Fig. 2E).
     pub pair_contact_links: Vec<f64>,
+    /// Connected component of each worm in the tangle graph, numbered 0.. in order of each
+    /// component's lowest worm index (isolated worms are components of their own). The
+    /// supplement reads T_c > 2 as a connected, percolating tangle; this says whether it is.
+    pub component: Vec<usize>,
+    /// Number of connected components of the tangle graph.
+    pub n_components: usize,
+    /// Worm count of the largest component.
+    pub largest_component: usize,
 }
 
 /// One point of T_c and `<d>` against the contact radius (Fig. 2F).
@@ -105,6 +113,7 @@ pub fn contact_summary(table: &PairTable, r: f64) -> Result<ContactSummary> {
             sum_a += 1;
         }
     }
+    let (component, n_components, largest_component) = components(n, &edges);
     let nf = n.max(1) as f64;
     Ok(ContactSummary {
         contact_radius: r,
@@ -117,7 +126,43 @@ pub fn contact_summary(table: &PairTable, r: f64) -> Result<ContactSummary> {
         contacts,
         edges,
         pair_contact_links,
+        component,
+        n_components,
+        largest_component,
     })
+}
+
+/// Connected components by union-find over the edge list: (labels, count, largest size).
+fn components(n: usize, edges: &[(usize, usize, f64)]) -> (Vec<usize>, usize, usize) {
+    fn find(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    let mut parent: Vec<usize> = (0..n).collect();
+    for &(i, j, _) in edges {
+        let (a, b) = (find(&mut parent, i), find(&mut parent, j));
+        if a != b {
+            // Keep the lower index as root so labels follow the lowest worm index.
+            parent[a.max(b)] = a.min(b);
+        }
+    }
+    let mut label = vec![usize::MAX; n];
+    let mut sizes = Vec::new();
+    let mut component = vec![0; n];
+    for w in 0..n {
+        let root = find(&mut parent, w);
+        if label[root] == usize::MAX {
+            label[root] = sizes.len();
+            sizes.push(0);
+        }
+        component[w] = label[root];
+        sizes[label[root]] += 1;
+    }
+    let largest = sizes.iter().copied().max().unwrap_or(0);
+    (component, sizes.len(), largest)
 }
 
 /// T_c and `<d>` at each radius, all from the same pair table (Fig. 2F).
