@@ -151,16 +151,17 @@ fn components(n: usize, edges: &[(usize, usize, f64)]) -> (Vec<usize>, usize, us
     }
     let mut label = vec![usize::MAX; n];
     let mut sizes = Vec::new();
-    let mut component = vec![0; n];
-    for w in 0..n {
-        let root = find(&mut parent, w);
-        if label[root] == usize::MAX {
-            label[root] = sizes.len();
-            sizes.push(0);
-        }
-        component[w] = label[root];
-        sizes[label[root]] += 1;
-    }
+    let component: Vec<usize> = (0..n)
+        .map(|w| {
+            let root = find(&mut parent, w);
+            if label[root] == usize::MAX {
+                label[root] = sizes.len();
+                sizes.push(0);
+            }
+            sizes[label[root]] += 1;
+            label[root]
+        })
+        .collect();
     let largest = sizes.iter().copied().max().unwrap_or(0);
     (component, sizes.len(), largest)
 }
