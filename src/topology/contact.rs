@@ -1,6 +1,6 @@
 //! Contact link, tangle graph and their summaries (supplement "Contact link", Fig. 2E,F).
 //!
-//! Conventions (supplement eqs. for cLk, A, T_c and <d>):
+//! Conventions (supplement eqs. for cLk, A, T_c and `<d>`):
 //! - two worms are in contact at tube radius r when their centrelines come closer than 2r
 //!   (strictly: `min_distance < 2 r`);
 //! - contact link `C_ij = cLk_ij = |Lk_ij|` for worms in contact, 0 otherwise; `C_ii = 0`;
@@ -22,11 +22,11 @@ pub struct ContactSummary {
     pub n_worms: usize,
     /// T_c = (1/N) sum_{i,j} C_ij.
     pub total_contact_link_per_worm: f64,
-    /// <d> = (1/N) sum_{i,j} A_ij.
+    /// `<d>` = (1/N) sum_{i,j} A_ij.
     pub mean_degree: f64,
     /// Row sums sum_j C_ij (their mean is T_c).
     pub contact_link_per_worm: Vec<f64>,
-    /// Tangle-graph degree of each worm (their mean is <d>).
+    /// Tangle-graph degree of each worm (their mean is `<d>`).
     pub degree: Vec<usize>,
     /// Number of other worms each worm touches, whatever the link.
     pub contact_degree: Vec<usize>,
@@ -36,9 +36,17 @@ pub struct ContactSummary {
     pub edges: Vec<(usize, usize, f64)>,
     /// cLk of every pair with cLk > 0, one value per unordered pair (histogram of Fig. 2E).
     pub pair_contact_links: Vec<f64>,
+    /// Connected component of each worm in the tangle graph, numbered 0.. in order of each
+    /// component's lowest worm index (isolated worms are components of their own). The
+    /// supplement reads T_c > 2 as a connected, percolating tangle; this says whether it is.
+    pub component: Vec<usize>,
+    /// Number of connected components of the tangle graph.
+    pub n_components: usize,
+    /// Worm count of the largest component.
+    pub largest_component: usize,
 }
 
-/// One point of T_c and <d> against the contact radius (Fig. 2F).
+/// One point of T_c and `<d>` against the contact radius (Fig. 2F).
 #[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
 pub struct SweepPoint {
     pub contact_radius: f64,
@@ -105,6 +113,7 @@ pub fn contact_summary(table: &PairTable, r: f64) -> Result<ContactSummary> {
             sum_a += 1;
         }
     }
+    let (component, n_components, largest_component) = components(n, &edges);
     let nf = n.max(1) as f64;
     Ok(ContactSummary {
         contact_radius: r,
@@ -117,10 +126,47 @@ pub fn contact_summary(table: &PairTable, r: f64) -> Result<ContactSummary> {
         contacts,
         edges,
         pair_contact_links,
+        component,
+        n_components,
+        largest_component,
     })
 }
 
-/// T_c and <d> at each radius, all from the same pair table (Fig. 2F).
+/// Connected components by union-find over the edge list: (labels, count, largest size).
+fn components(n: usize, edges: &[(usize, usize, f64)]) -> (Vec<usize>, usize, usize) {
+    fn find(parent: &mut [usize], mut x: usize) -> usize {
+        while parent[x] != x {
+            parent[x] = parent[parent[x]];
+            x = parent[x];
+        }
+        x
+    }
+    let mut parent: Vec<usize> = (0..n).collect();
+    for &(i, j, _) in edges {
+        let (a, b) = (find(&mut parent, i), find(&mut parent, j));
+        if a != b {
+            // Keep the lower index as root so labels follow the lowest worm index.
+            parent[a.max(b)] = a.min(b);
+        }
+    }
+    let mut label = vec![usize::MAX; n];
+    let mut sizes = Vec::new();
+    let component: Vec<usize> = (0..n)
+        .map(|w| {
+            let root = find(&mut parent, w);
+            if label[root] == usize::MAX {
+                label[root] = sizes.len();
+                sizes.push(0);
+            }
+            sizes[label[root]] += 1;
+            label[root]
+        })
+        .collect();
+    let largest = sizes.iter().copied().max().unwrap_or(0);
+    (component, sizes.len(), largest)
+}
+
+/// T_c and `<d>` at each radius, all from the same pair table (Fig. 2F).
 pub fn radius_sweep(table: &PairTable, radii: &[f64]) -> Result<Vec<SweepPoint>> {
     for &r in radii {
         check_radius(table, r)?;
