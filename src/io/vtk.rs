@@ -623,6 +623,7 @@ pub fn read_vtk(path: &Path) -> Result<Tangle> {
     let ids = pd.cell_array("worm_id");
     let labels = pd.cell_array("worm_label");
     let mut worms = Vec::with_capacity(pd.lines.len());
+    let mut first_line = std::collections::HashMap::new();
     for (k, line) in pd.lines.iter().enumerate() {
         let id = ids.map(|v| v[k]).unwrap_or(k as f64);
         if !(id >= 0.0 && id.fract() == 0.0) {
@@ -631,6 +632,14 @@ pub fn read_vtk(path: &Path) -> Result<Tangle> {
                 format!("CELL_DATA worm_id, line {k}"),
                 format!("worm id {id} is not a non-negative integer"),
                 "fix the worm_id array or remove it",
+            ));
+        }
+        if let Some(j) = first_line.insert(id as usize, k) {
+            return Err(Error::bad_input(
+                path,
+                format!("CELL_DATA worm_id, line {k}"),
+                format!("worm id {id} is used again (first by line {j})"),
+                "give every polyline its own worm_id",
             ));
         }
         worms.push(Worm {
@@ -813,6 +822,15 @@ mod tests {
             e.contains("x.vtk") && e.contains("line 7") && e.contains("zz"),
             "{e}"
         );
+        let d = dir("dup");
+        let f = d.join("dup.vtk");
+        std::fs::write(&f, "# vtk DataFile Version 4.2\nt\nASCII\nDATASET POLYDATA\nPOINTS 6 double\n0 0 0 1 0 0 2 0 1 0 1 0 1 1 0 2 1 1\nLINES 2 8\n3 0 1 2\n3 3 4 5\nCELL_DATA 2\nSCALARS worm_id int 1\nLOOKUP_TABLE default\n4 4\n").unwrap();
+        let e = read_vtk(&f).unwrap_err().to_string();
+        assert!(
+            e.contains("dup.vtk") && e.contains("worm id 4") && e.contains("line 1"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&d).unwrap();
         let e = parse_vtk("# vtk DataFile Version 4.2\nt\nBINARY\n", p)
             .unwrap_err()
             .to_string();
