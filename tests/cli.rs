@@ -149,4 +149,13 @@ fn generate_then_convert_round_trips() {
     let pts = |t: &tanglekit::Tangle| t.worms.iter().map(|w| w.points.clone()).collect::<Vec<_>>();
     assert_eq!(pts(&b), pts(&t));
     assert_eq!(b.worm_radius, Some(0.25));
+    // .vtp is an output format only
+    let vtp = d.join("g.vtp");
+    let o = tk(&["convert", j.to_str().unwrap(), vtp.to_str().unwrap()]);
+    assert!(o.status.success());
+    let text = std::fs::read_to_string(&vtp).unwrap();
+    assert!(text.contains("NumberOfPoints=\"204\"") && text.contains("NumberOfLines=\"12\""));
+    let o = tk(&["info", vtp.to_str().unwrap()]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("not read back"));
 }

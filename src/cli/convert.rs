@@ -7,7 +7,7 @@ use std::path::PathBuf;
 pub struct Args {
     #[command(flatten)]
     pub input: TangleInput,
-    /// Output tangle: .json, .csv, .vtk or .mat (W0, equal point counts), by extension
+    /// Output tangle: .json, .csv, .vtk, .vtp or .mat (W0, equal point counts), by extension
     pub out: PathBuf,
 }
 

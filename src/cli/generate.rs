@@ -38,7 +38,7 @@ pub struct Args {
     /// Do not draw the PNG
     #[arg(long)]
     pub no_plot: bool,
-    /// Output tangle: .json, .csv, .vtk or .mat (W0, equal point counts), by extension
+    /// Output tangle: .json, .csv, .vtk, .vtp or .mat (W0, equal point counts), by extension
     #[arg(long)]
     pub out: PathBuf,
 }

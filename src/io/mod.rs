@@ -31,6 +31,8 @@ pub enum Format {
     Csv,
     Mat,
     Vtk,
+    /// XML VTK polydata: written (for `.pvd` time series), not read.
+    Vtp,
 }
 
 impl Format {
@@ -45,11 +47,12 @@ impl Format {
             "csv" => Ok(Format::Csv),
             "mat" => Ok(Format::Mat),
             "vtk" => Ok(Format::Vtk),
+            "vtp" => Ok(Format::Vtp),
             _ => Err(Error::bad_input(
                 path,
                 "file name",
                 format!("unknown tangle format '.{ext}'"),
-                "use .json (tanglekit tangle), .csv (worm,x,y,z), .mat (W0 = 3N x n) or .vtk (polydata)",
+                "use .json (tanglekit tangle), .csv (worm,x,y,z), .mat (W0 = 3N x n) .vtk (polydata) or .vtp (XML polydata, output only)",
             )),
         }
     }
@@ -70,6 +73,14 @@ pub fn load_tangle(path: &Path, opts: &LoadOptions) -> Result<Tangle> {
         Format::TangleJson => json::read_tangle(path)?,
         Format::Mat => mat::read_tangle(path, opts.frame)?,
         Format::Vtk => vtk::read_vtk(path)?,
+        Format::Vtp => {
+            return Err(Error::bad_input(
+                path,
+                "file name",
+                ".vtp files are written for ParaView but not read back",
+                "read the tangle from .json, .csv, .mat or legacy .vtk",
+            ))
+        }
         Format::Csv => csv::read_tangle(path)?,
     };
     if let Some(h) = opts.worm_radius {
@@ -93,6 +104,7 @@ pub fn save_tangle(tangle: &Tangle, path: &Path) -> Result<()> {
     match check_writable_format(path)? {
         Format::TangleJson => json::write_tangle(tangle, path),
         Format::Vtk => vtk::write_vtk(path, tangle, &[]),
+        Format::Vtp => vtk::write_vtp(path, tangle, &[]),
         Format::Csv => csv::write_tangle(tangle, path),
         Format::Mat => mat::write_tangle(tangle, path),
     }
