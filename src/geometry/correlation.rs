@@ -30,14 +30,19 @@
 //!
 //! # Cost and determinism
 //!
-//! Pairs come from a [`CellGrid`] of cell size `max` with fixed-radius queries, so
-//! the work is proportional to the number of pairs within `max`, not to N^2. The sums
-//! are reduced in one canonical order independent of thread count: for each point `i`
-//! in order, its pairs `(i, j)` with `j > i` in ascending `j` are summed into a row,
-//! and rows are added to the totals in ascending `i`. Rows are computed in parallel in
-//! fixed blocks and merged in order, so the result is bitwise identical for any number
-//! of threads and to [`spatial_correlations_brute_force`], which visits all pairs.
-//! Field values are centred on their global mean before summing to avoid cancellation.
+//! Pairs come from a [`CellGrid`] with cells slightly wider than the largest distance:
+//! every counted pair lies in one cell or in two adjacent cells, and each unordered
+//! pair of adjacent cells is visited once (the cell itself plus 13 "forward"
+//! neighbours), so the work is proportional to the number of pairs within the largest
+//! distance, not to N^2, and no pair is looked at twice.
+//!
+//! To make the result independent of traversal order and thread count, each field is
+//! centred on its mean and quantised to 31-bit integers of its largest |centred value|
+//! before summing, and the Pearson sums are accumulated exactly in 128-bit integers
+//! (integer addition is associative). The quantisation changes a value by at most
+//! 2^-31 of the field's range, about 1e-9 in a coefficient, far below the sampling
+//! noise of any bin; in exchange the cell-grid result is bitwise equal to
+//! [`spatial_correlations_brute_force`] and to itself on any number of threads.
 //!
 //! # Decorrelation distance and h_eff
 //!
@@ -147,28 +152,27 @@ impl CorrelationBin {
     }
 }
 
+/// Values are quantised to this many bits of the field's largest |centred value|.
+const QUANT_BITS: i32 = 30;
+
 /// Flattened input shared by the indexed and the brute-force versions.
-struct Flat<'a> {
+struct Prepared {
     points: Vec<P3>,
     worm: Vec<u32>,
     arc: Vec<f64>,
-    /// `values[f][i]`, centred on the field's mean.
-    values: Vec<Vec<f64>>,
-    opts: &'a CorrelationOptions,
+    /// `q[f][i]`: field `f` at point `i`, centred and quantised (`|q| <= 2^30`).
+    q: Vec<Vec<i64>>,
     n_bins: usize,
     r_max: f64,
+    bin_width: f64,
+    min_arc: f64,
 }
 
-/// Per-(bin, class) slot: pair count and, per field, sum over both orders of x, x^2
-/// and sum of x y.
+/// Per field and slot: sum over both orders of x and of x^2, and sum of x y.
 const SUMS: usize = 3;
 
-impl<'a> Flat<'a> {
-    fn new(
-        points: &[Vec<P3>],
-        fields: &[&[Vec<f64>]],
-        opts: &'a CorrelationOptions,
-    ) -> Result<Self> {
+impl Prepared {
+    fn new(points: &[Vec<P3>], fields: &[&[Vec<f64>]], opts: &CorrelationOptions) -> Result<Self> {
         opts.validate()?;
         if fields.is_empty() {
             return Err(Error::Invalid("no field to correlate".into()));
@@ -179,14 +183,15 @@ impl<'a> Flat<'a> {
                 "{n} points are too many to correlate"
             )));
         }
-        let mut flat = Flat {
+        let mut prep = Prepared {
             points: Vec::with_capacity(n),
             worm: Vec::with_capacity(n),
             arc: Vec::with_capacity(n),
-            values: vec![Vec::with_capacity(n); fields.len()],
-            opts,
+            q: Vec::with_capacity(fields.len()),
             n_bins: opts.n_bins(),
             r_max: opts.n_bins() as f64 * opts.bin_width,
+            bin_width: opts.bin_width,
+            min_arc: opts.min_arc_separation,
         };
         for (wi, w) in points.iter().enumerate() {
             for (pi, p) in w.iter().enumerate() {
@@ -196,9 +201,9 @@ impl<'a> Flat<'a> {
                     )));
                 }
             }
-            flat.points.extend_from_slice(w);
-            flat.worm.extend(std::iter::repeat(wi as u32).take(w.len()));
-            flat.arc.extend(cumulative_arc_length(w));
+            prep.points.extend_from_slice(w);
+            prep.worm.extend(std::iter::repeat(wi as u32).take(w.len()));
+            prep.arc.extend(cumulative_arc_length(w));
         }
         for (f, field) in fields.iter().enumerate() {
             if field.len() != points.len() {
@@ -208,6 +213,7 @@ impl<'a> Flat<'a> {
                     points.len()
                 )));
             }
+            let mut values = Vec::with_capacity(n);
             for (wi, (vals, pts)) in field.iter().zip(points).enumerate() {
                 if vals.len() != pts.len() {
                     return Err(Error::Invalid(format!(
@@ -221,132 +227,112 @@ impl<'a> Flat<'a> {
                         "field {f}, worm index {wi}, point {pi}: value is not finite"
                     )));
                 }
-                flat.values[f].extend_from_slice(vals);
+                values.extend_from_slice(vals);
             }
-            let mean = flat.values[f].iter().sum::<f64>() / n.max(1) as f64;
-            for v in &mut flat.values[f] {
-                *v -= mean;
-            }
+            let mean = values.iter().sum::<f64>() / n.max(1) as f64;
+            let max = values.iter().map(|v| (v - mean).abs()).fold(0.0, f64::max);
+            let unit = 2f64.powi(QUANT_BITS);
+            let scale = if max > 0.0 { max / unit } else { 1.0 };
+            prep.q.push(
+                values
+                    .iter()
+                    .map(|v| ((v - mean) / scale).round() as i64)
+                    .collect(),
+            );
         }
-        Ok(flat)
+        Ok(prep)
     }
 
     fn n_fields(&self) -> usize {
-        self.values.len()
+        self.q.len()
     }
 
-    /// Slot of pair (i, j), i < j, or None if it does not count.
+    /// Slot `2 bin + (0 intra | 1 inter)` of the pair (i, j), or None if it does not
+    /// count. Symmetric in i and j, so every traversal classifies a pair the same way.
     #[inline]
     fn slot(&self, i: usize, j: usize) -> Option<usize> {
         let d = (self.points[i] - self.points[j]).norm_squared().sqrt();
         if d >= self.r_max || d.is_nan() {
             return None;
         }
-        let k = (d / self.opts.bin_width) as usize;
+        let k = (d / self.bin_width) as usize;
         if k >= self.n_bins {
             return None;
         }
         let intra = self.worm[i] == self.worm[j];
-        if intra
-            && self.opts.min_arc_separation > 0.0
-            && (self.arc[j] - self.arc[i]).abs() < self.opts.min_arc_separation
-        {
+        if intra && self.min_arc > 0.0 && (self.arc[j] - self.arc[i]).abs() < self.min_arc {
             return None;
         }
         Some(2 * k + usize::from(!intra))
     }
 
-    /// Row of point i over candidate partners `js` (ascending, all > i): the touched
-    /// slots in ascending order with their count and sums, summed in `js` order.
-    fn row(&self, i: usize, js: impl Iterator<Item = usize>, scratch: &mut RowScratch) -> Row {
-        let nf = self.n_fields();
-        scratch.touched.clear();
-        for j in js {
-            let Some(s) = self.slot(i, j) else { continue };
-            if scratch.counts[s] == 0 {
-                scratch.touched.push(s);
-            }
-            scratch.counts[s] += 1;
-            let base = s * nf * SUMS;
-            for f in 0..nf {
-                let (x, y) = (self.values[f][i], self.values[f][j]);
-                let acc = &mut scratch.sums[base + f * SUMS..base + (f + 1) * SUMS];
-                acc[0] += x + y;
-                acc[1] += x * x + y * y;
-                acc[2] += x * y;
-            }
-        }
-        scratch.touched.sort_unstable();
-        let mut row = Row {
-            slots: Vec::with_capacity(scratch.touched.len()),
-            sums: Vec::with_capacity(scratch.touched.len() * nf * SUMS),
-        };
-        for &s in &scratch.touched {
-            row.slots.push((s as u32, scratch.counts[s]));
-            let base = s * nf * SUMS;
-            row.sums
-                .extend_from_slice(&scratch.sums[base..base + nf * SUMS]);
-            scratch.counts[s] = 0;
-            scratch.sums[base..base + nf * SUMS].fill(0.0);
-        }
-        row
-    }
-
-    fn scratch(&self) -> RowScratch {
-        let slots = 2 * self.n_bins;
-        RowScratch {
-            counts: vec![0; slots],
-            sums: vec![0.0; slots * self.n_fields() * SUMS],
-            touched: vec![],
+    /// Put the per-point arrays in the order of `perm` (new position -> old index).
+    fn permuted(&self, perm: &[u32]) -> Prepared {
+        let pick_f = |v: &[f64]| perm.iter().map(|&i| v[i as usize]).collect::<Vec<_>>();
+        Prepared {
+            points: perm.iter().map(|&i| self.points[i as usize]).collect(),
+            worm: perm.iter().map(|&i| self.worm[i as usize]).collect(),
+            arc: pick_f(&self.arc),
+            q: self
+                .q
+                .iter()
+                .map(|v| perm.iter().map(|&i| v[i as usize]).collect())
+                .collect(),
+            n_bins: self.n_bins,
+            r_max: self.r_max,
+            bin_width: self.bin_width,
+            min_arc: self.min_arc,
         }
     }
 }
 
-struct RowScratch {
-    counts: Vec<u64>,
-    sums: Vec<f64>,
-    touched: Vec<usize>,
-}
-
-struct Row {
-    slots: Vec<(u32, u64)>,
-    sums: Vec<f64>,
-}
-
+/// Exact integer sums per slot. Integer addition is associative, so any traversal and
+/// any split over threads gives the same totals.
+#[derive(Clone)]
 struct Totals {
     counts: Vec<u64>,
-    sums: Vec<f64>,
+    sums: Vec<i128>,
     nf: usize,
 }
 
 impl Totals {
-    fn new(flat: &Flat) -> Self {
-        let slots = 2 * flat.n_bins;
+    fn new(prep: &Prepared) -> Self {
+        let slots = 2 * prep.n_bins;
         Totals {
             counts: vec![0; slots],
-            sums: vec![0.0; slots * flat.n_fields() * SUMS],
-            nf: flat.n_fields(),
+            sums: vec![0; slots * prep.n_fields() * SUMS],
+            nf: prep.n_fields(),
         }
     }
 
-    fn add(&mut self, row: &Row) {
-        let w = self.nf * SUMS;
-        for (r, &(s, c)) in row.slots.iter().enumerate() {
-            let s = s as usize;
-            self.counts[s] += c;
-            for (t, v) in self.sums[s * w..(s + 1) * w]
-                .iter_mut()
-                .zip(&row.sums[r * w..(r + 1) * w])
-            {
-                *t += v;
-            }
+    #[inline]
+    fn add_pair(&mut self, prep: &Prepared, i: usize, j: usize) {
+        let Some(s) = prep.slot(i, j) else { return };
+        self.counts[s] += 1;
+        let base = s * self.nf * SUMS;
+        for f in 0..self.nf {
+            let (x, y) = (prep.q[f][i] as i128, prep.q[f][j] as i128);
+            let acc = &mut self.sums[base + f * SUMS..base + (f + 1) * SUMS];
+            acc[0] += x + y;
+            acc[1] += x * x + y * y;
+            acc[2] += x * y;
         }
+    }
+
+    fn merge(mut self, other: Totals) -> Totals {
+        for (a, b) in self.counts.iter_mut().zip(&other.counts) {
+            *a += b;
+        }
+        for (a, b) in self.sums.iter_mut().zip(&other.sums) {
+            *a += b;
+        }
+        self
     }
 
     fn pearson(&self, slots: &[usize], f: usize) -> (u64, Option<f64>) {
         let w = self.nf * SUMS;
         let mut pairs = 0u64;
-        let mut acc = [0.0f64; SUMS];
+        let mut acc = [0i128; SUMS];
         for &s in slots {
             pairs += self.counts[s];
             let base = s * w + f * SUMS;
@@ -357,22 +343,23 @@ impl Totals {
         if pairs < 2 {
             return (pairs, None);
         }
+        // In quantum units: the coefficient does not depend on the scale.
         let n = 2.0 * pairs as f64;
-        let mean = acc[0] / n;
-        let second = acc[1] / n;
+        let mean = acc[0] as f64 / n;
+        let second = acc[1] as f64 / n;
         let var = second - mean * mean;
-        let cov = 2.0 * acc[2] / n - mean * mean;
+        let cov = 2.0 * acc[2] as f64 / n - mean * mean;
         if var <= 1e-12 * second || !var.is_finite() {
             return (pairs, None);
         }
         (pairs, Some((cov / var).clamp(-1.0, 1.0)))
     }
 
-    fn bins(&self, flat: &Flat) -> Vec<Vec<CorrelationBin>> {
-        let width = flat.opts.bin_width;
-        (0..flat.n_fields())
+    fn bins(&self, prep: &Prepared) -> Vec<Vec<CorrelationBin>> {
+        let width = prep.bin_width;
+        (0..prep.n_fields())
             .map(|f| {
-                (0..flat.n_bins)
+                (0..prep.n_bins)
                     .map(|k| {
                         let (intra_pairs, intra) = self.pearson(&[2 * k], f);
                         let (inter_pairs, inter) = self.pearson(&[2 * k + 1], f);
@@ -395,8 +382,21 @@ impl Totals {
     }
 }
 
-/// Rows are computed in parallel this many points at a time and merged in order.
-const BLOCK: usize = 2048;
+/// The 13 neighbour offsets after (0, 0, 0) in lexicographic order: with the cell
+/// itself they visit every unordered pair of neighbouring cells exactly once.
+fn half_shell() -> Vec<(i64, i64, i64)> {
+    let mut v = vec![];
+    for dx in -1..=1 {
+        for dy in -1..=1 {
+            for dz in -1..=1 {
+                if (dx, dy, dz) > (0, 0, 0) {
+                    v.push((dx, dy, dz));
+                }
+            }
+        }
+    }
+    v
+}
 
 /// Correlation curves of several fields over the same points, from one neighbour
 /// search. `points[w]` are worm `w`'s points; `fields[f][w][i]` is field `f` at point
@@ -407,44 +407,42 @@ pub fn spatial_correlations(
     fields: &[&[Vec<f64>]],
     opts: &CorrelationOptions,
 ) -> Result<Vec<Vec<CorrelationBin>>> {
-    let flat = Flat::new(points, fields, opts)?;
-    let n = flat.points.len();
-    let grid = CellGrid::new(
-        &flat.points,
-        flat.r_max
-            / std::env::var("TK_DIV")
-                .map(|v| v.parse::<f64>().unwrap())
-                .unwrap_or(2.0),
-    );
-    // Pad the query so that no pair the exact test accepts is missed by rounding.
-    let r_query = flat.r_max * (1.0 + 1e-9);
-    let mut totals = Totals::new(&flat);
-    let progress = crate::util::progress(n as u64, "correlation");
-    for block in (0..n).step_by(BLOCK) {
-        let end = (block + BLOCK).min(n);
-        let rows: Vec<Row> = (block..end)
-            .into_par_iter()
-            .map_init(
-                || (flat.scratch(), Vec::<usize>::new()),
-                |(scratch, js), i| {
-                    js.clear();
-                    grid.for_each_within(&flat.points[i], r_query, |j, _| {
-                        if j > i {
-                            js.push(j);
+    let prep = Prepared::new(points, fields, opts)?;
+    // Cells a little wider than r_max: every pair closer than r_max is then in the same
+    // or an adjacent cell, with a margin far above rounding in the cell keys.
+    let grid = CellGrid::new(&prep.points, prep.r_max * (1.0 + 1e-9));
+    let sorted = prep.permuted(grid.sorted_indices());
+    let shell = half_shell();
+    let progress = crate::util::progress(grid.n_cells() as u64, "correlation");
+    let totals = (0..grid.n_cells())
+        .into_par_iter()
+        .fold(
+            || Totals::new(&sorted),
+            |mut acc, c| {
+                let own = grid.cell_positions(c);
+                for a in own.clone() {
+                    for b in a + 1..own.end {
+                        acc.add_pair(&sorted, a, b);
+                    }
+                }
+                let k = grid.cell_key(c);
+                for &(dx, dy, dz) in &shell {
+                    if let Some(nb) = grid.find_cell((k.0 + dx, k.1 + dy, k.2 + dz)) {
+                        let other = grid.cell_positions(nb);
+                        for a in own.clone() {
+                            for b in other.clone() {
+                                acc.add_pair(&sorted, a, b);
+                            }
                         }
-                    });
-                    js.sort_unstable();
-                    flat.row(i, js.iter().copied(), scratch)
-                },
-            )
-            .collect();
-        for r in &rows {
-            totals.add(r);
-        }
-        progress.inc((end - block) as u64);
-    }
+                    }
+                }
+                progress.inc(1);
+                acc
+            },
+        )
+        .reduce(|| Totals::new(&sorted), Totals::merge);
     progress.finish_and_clear();
-    Ok(totals.bins(&flat))
+    Ok(totals.bins(&sorted))
 }
 
 /// One field's correlation curve; see [`spatial_correlations`].
@@ -459,21 +457,21 @@ pub fn spatial_correlation(
 }
 
 /// All-pairs reference for [`spatial_correlations`] (O(N^2), single thread), for tests
-/// and benchmarks. Same pair rule and summation order, so results are bitwise equal.
+/// and benchmarks. Same pair rule and exact integer sums, so results are bitwise equal.
 pub fn spatial_correlations_brute_force(
     points: &[Vec<P3>],
     fields: &[&[Vec<f64>]],
     opts: &CorrelationOptions,
 ) -> Result<Vec<Vec<CorrelationBin>>> {
-    let flat = Flat::new(points, fields, opts)?;
-    let n = flat.points.len();
-    let mut totals = Totals::new(&flat);
-    let mut scratch = flat.scratch();
+    let prep = Prepared::new(points, fields, opts)?;
+    let n = prep.points.len();
+    let mut totals = Totals::new(&prep);
     for i in 0..n {
-        let row = flat.row(i, i + 1..n, &mut scratch);
-        totals.add(&row);
+        for j in i + 1..n {
+            totals.add_pair(&prep, i, j);
+        }
     }
-    Ok(totals.bins(&flat))
+    Ok(totals.bins(&prep))
 }
 
 /// First distance at which the chosen series falls below `threshold`, interpolated

@@ -54,6 +54,8 @@ pub struct CellGrid {
     columns: HashMap<(i64, i64), (u32, u32), BuildHasherDefault<CellHasher>>,
     /// `kz` of every occupied cell, ascending within a column.
     cell_z: Vec<i64>,
+    /// Key of every occupied cell, ascending (the order of `cell_z`).
+    cell_keys: Vec<Key>,
     /// First position in `order` of every occupied cell, plus the total at the end.
     cell_start: Vec<u32>,
     /// Point indices sorted by cell, ascending within a cell.
@@ -91,6 +93,7 @@ impl CellGrid {
         let mut columns: HashMap<(i64, i64), (u32, u32), BuildHasherDefault<CellHasher>> =
             HashMap::default();
         let mut cell_z = vec![];
+        let mut cell_keys = vec![];
         let mut cell_start = vec![];
         let mut lo = [i64::MAX; 3];
         let mut hi = [i64::MIN; 3];
@@ -107,6 +110,7 @@ impl CellGrid {
                 .and_modify(|r| r.1 = c + 1)
                 .or_insert((c, c + 1));
             cell_z.push(k.2);
+            cell_keys.push(k);
             cell_start.push(start as u32);
             for (a, v) in [k.0, k.1, k.2].into_iter().enumerate() {
                 lo[a] = lo[a].min(v);
@@ -121,6 +125,7 @@ impl CellGrid {
             inv,
             columns,
             cell_z,
+            cell_keys,
             cell_start,
             sorted: order.iter().map(|&i| points[i as usize]).collect(),
             order,
@@ -133,6 +138,33 @@ impl CellGrid {
     /// The indexed points, in their original order.
     pub fn points(&self) -> &[P3] {
         &self.points
+    }
+
+    /// Number of occupied cells.
+    pub fn n_cells(&self) -> usize {
+        self.cell_keys.len()
+    }
+
+    /// Integer key `(kx, ky, kz)` of occupied cell `c` (`floor(coordinate / cell)`).
+    pub fn cell_key(&self, c: usize) -> (i64, i64, i64) {
+        self.cell_keys[c]
+    }
+
+    /// The occupied cell with key `k`, if any.
+    pub fn find_cell(&self, k: (i64, i64, i64)) -> Option<usize> {
+        let &(c0, c1) = self.columns.get(&(k.0, k.1))?;
+        let zs = &self.cell_z[c0 as usize..c1 as usize];
+        zs.binary_search(&k.2).ok().map(|i| c0 as usize + i)
+    }
+
+    /// Positions of cell `c`'s points in [`Self::sorted_indices`].
+    pub fn cell_positions(&self, c: usize) -> std::ops::Range<usize> {
+        self.cell_start[c] as usize..self.cell_start[c + 1] as usize
+    }
+
+    /// Original indices of the points in cell order (ascending within a cell).
+    pub fn sorted_indices(&self) -> &[u32] {
+        &self.order
     }
 
     /// Positions in `order` of the points in cells `(kx, ky, z0 ..= z1)`.
