@@ -605,6 +605,42 @@ mod tests {
         }
     }
 
+    /// Textbook two-column Pearson in f64 over an explicit pair list, both orders.
+    #[test]
+    fn quantised_sums_match_a_floating_point_pearson() {
+        let pts = random_worms(30, 20, 5.0, 0.6, 9);
+        let f = random_field(&pts, 10);
+        let opts = CorrelationOptions {
+            bin_width: 0.5,
+            max_distance: 2.0,
+            min_arc_separation: 0.0,
+        };
+        let bins = spatial_correlation(&pts, &f, &opts).unwrap();
+        let flat_p: Vec<P3> = pts.iter().flatten().copied().collect();
+        let flat_f: Vec<f64> = f.iter().flatten().copied().collect();
+        for b in &bins {
+            let (mut xs, mut ys) = (vec![], vec![]);
+            for i in 0..flat_p.len() {
+                for j in i + 1..flat_p.len() {
+                    let d = (flat_p[i] - flat_p[j]).norm();
+                    if d >= b.lo && d < b.hi {
+                        xs.extend([flat_f[i], flat_f[j]]);
+                        ys.extend([flat_f[j], flat_f[i]]);
+                    }
+                }
+            }
+            let n = xs.len() as f64;
+            let (mx, my) = (xs.iter().sum::<f64>() / n, ys.iter().sum::<f64>() / n);
+            let cov: f64 = xs.iter().zip(&ys).map(|(x, y)| (x - mx) * (y - my)).sum();
+            let vx: f64 = xs.iter().map(|x| (x - mx).powi(2)).sum();
+            let vy: f64 = ys.iter().map(|y| (y - my).powi(2)).sum();
+            let want = cov / (vx * vy).sqrt();
+            assert_eq!(b.pairs as usize, xs.len() / 2);
+            let got = b.correlation.unwrap();
+            assert!((got - want).abs() < 1e-8, "{got} vs {want}");
+        }
+    }
+
     #[test]
     fn thread_count_does_not_change_the_result() {
         let pts = random_worms(120, 30, 8.0, 0.6, 7);
