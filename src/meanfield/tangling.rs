@@ -254,17 +254,21 @@ pub fn tangling_index_parallel(
 ) -> Estimate {
     use rayon::prelude::*;
     let blocks = samples.div_ceil(BLOCK);
+    let pb = crate::util::progress(samples as u64, "trajectories");
     let scores: Vec<f64> = (0..blocks)
         .into_par_iter()
         .flat_map_iter(|b| {
             let mut rng = crate::util::rng_for(seed, b as u64);
             let mut ws = Workspace::default();
             let n = BLOCK.min(samples - b * BLOCK);
-            (0..n)
+            let v: Vec<f64> = (0..n)
                 .map(|_| trajectory_score(s, obs, &mut rng, &mut ws) as f64)
-                .collect::<Vec<_>>()
+                .collect();
+            pb.inc(n as u64);
+            v
         })
         .collect();
+    pb.finish_and_clear();
     let (mean, stderr) = mean_stderr(&scores);
     Estimate {
         mean,
