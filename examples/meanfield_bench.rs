@@ -32,26 +32,37 @@ fn main() -> anyhow::Result<()> {
         base.step
     );
     let mut diagrams = Vec::new();
-    for lat in [Lattice::Square, Lattice::Triangular] {
+    // Triangular at spacing 1, and at the square lattice's density (spacing
+    // sqrt(2 / sqrt 3) = 1.0746, one obstacle per unit area).
+    let dense = (2.0 / 3f64.sqrt()).sqrt();
+    for (name, obs) in [
+        ("square", Obstacles::Lattice(Lattice::Square)),
+        ("triangular", Obstacles::Lattice(Lattice::Triangular)),
+        (
+            "tri, equal density",
+            Obstacles::Scaled(Lattice::Triangular, dense),
+        ),
+    ] {
         let t0 = Instant::now();
         let c0 = cpu_seconds().unwrap_or(f64::NAN);
-        let d = compute(ga, ra, &base, &Obstacles::Lattice(lat), samples, 1)?;
+        let d = compute(ga, ra, &base, &obs, samples, 1)?;
         let secs = t0.elapsed().as_secs_f64();
         let cpu = cpu_seconds().unwrap_or(f64::NAN) - c0;
         let above = d.cells.iter().filter(|c| c.mean > 2.0).count();
         let semax = d.cells.iter().map(|c| c.stderr).fold(0.0, f64::max);
         let tmax = d.cells.iter().map(|c| c.mean).fold(0.0, f64::max);
         println!(
-            "{:>10}: {secs:.1} s wall, {cpu:.1} s CPU, {above} of {} cells above T* = 2, T max {tmax:.2}, stderr max {semax:.3}",
-            lat.name(),
+            "{name:>18}: {secs:.1} s wall, {cpu:.1} s CPU, {above} of {} cells above T* = 2, T max {tmax:.2}, stderr max {semax:.3}",
             d.cells.len()
         );
         diagrams.push(d);
     }
-    let diff = diagrams[0].difference(&diagrams[1])?;
-    println!(
-        "square vs triangular: max |dT| = {:.3} at gamma {:.3}, R {:.3} (combined stderr {:.3}); mean |dT| {:.3}; {} cells change side of T*",
+    for (k, label) in [(1, "triangular"), (2, "triangular at equal density")] {
+        let diff = diagrams[0].difference(&diagrams[k])?;
+        println!(
+        "square vs {label}: max |dT| = {:.3} at gamma {:.3}, R {:.3} (combined stderr {:.3}); mean |dT| {:.3}; {} cells change side of T*",
         diff.max_abs, diff.gamma, diff.loop_number, diff.stderr, diff.mean_abs, diff.side_changes
     );
+    }
     Ok(())
 }

@@ -63,6 +63,34 @@ impl Lattice {
     }
 }
 
+/// The points of a unit-spacing lattice in the closed box b, enumerated from their
+/// indices.
+#[inline]
+fn lattice_in_box<F: FnMut(u64, [f64; 2])>(lat: Lattice, b: [f64; 4], mut f: F) {
+    let key = |i: i64, j: i64| ((i as i32 as u32 as u64) << 32) | (j as i32 as u32 as u64);
+    match lat {
+        Lattice::Square => {
+            let (i0, i1) = (iceil(b[0]), ifloor(b[1]));
+            let (j0, j1) = (iceil(b[2]), ifloor(b[3]));
+            for j in j0..=j1 {
+                for i in i0..=i1 {
+                    f(key(i, j), [i as f64, j as f64]);
+                }
+            }
+        }
+        Lattice::Triangular => {
+            let (j0, j1) = (iceil(b[2] / TRI_ROW), ifloor(b[3] / TRI_ROW));
+            for j in j0..=j1 {
+                let shift = 0.5 * j as f64;
+                let (i0, i1) = (iceil(b[0] - shift), ifloor(b[1] - shift));
+                for i in i0..=i1 {
+                    f(key(i, j), [i as f64 + shift, j as f64 * TRI_ROW]);
+                }
+            }
+        }
+    }
+}
+
 /// An amorphous obstacle set with a bucket grid for box queries.
 #[derive(Debug, Clone)]
 pub struct PointSet {
@@ -218,7 +246,11 @@ impl PointSet {
 /// The obstacle set a trajectory winds around.
 #[derive(Debug, Clone)]
 pub enum Obstacles {
+    /// A lattice of spacing 1.
     Lattice(Lattice),
+    /// A lattice of another spacing (e.g. a triangular lattice with the square
+    /// lattice's density, spacing sqrt(2 / sqrt 3)).
+    Scaled(Lattice, f64),
     Points(PointSet),
 }
 
@@ -227,26 +259,15 @@ impl Obstacles {
     /// [xmin, xmax] x [ymin, ymax]; `key` identifies the obstacle uniquely.
     #[inline]
     pub fn for_each_in_box<F: FnMut(u64, [f64; 2])>(&self, b: [f64; 4], mut f: F) {
-        let key = |i: i64, j: i64| ((i as i32 as u32 as u64) << 32) | (j as i32 as u32 as u64);
         match self {
-            Obstacles::Lattice(Lattice::Square) => {
-                let (i0, i1) = (iceil(b[0]), ifloor(b[1]));
-                let (j0, j1) = (iceil(b[2]), ifloor(b[3]));
-                for j in j0..=j1 {
-                    for i in i0..=i1 {
-                        f(key(i, j), [i as f64, j as f64]);
-                    }
-                }
-            }
-            Obstacles::Lattice(Lattice::Triangular) => {
-                let (j0, j1) = (iceil(b[2] / TRI_ROW), ifloor(b[3] / TRI_ROW));
-                for j in j0..=j1 {
-                    let shift = 0.5 * j as f64;
-                    let (i0, i1) = (iceil(b[0] - shift), ifloor(b[1] - shift));
-                    for i in i0..=i1 {
-                        f(key(i, j), [i as f64 + shift, j as f64 * TRI_ROW]);
-                    }
-                }
+            Obstacles::Lattice(lat) => lattice_in_box(*lat, b, f),
+            Obstacles::Scaled(lat, a) => {
+                let inv = 1.0 / a;
+                lattice_in_box(
+                    *lat,
+                    [b[0] * inv, b[1] * inv, b[2] * inv, b[3] * inv],
+                    |k, p| f(k, [p[0] * a, p[1] * a]),
+                )
             }
             Obstacles::Points(ps) => ps.for_each_in_box(b, f),
         }
@@ -262,6 +283,10 @@ impl Obstacles {
                 let (u, v) = (rng.gen::<f64>(), rng.gen::<f64>());
                 [u + 0.5 * v, v * TRI_ROW]
             }
+            Obstacles::Scaled(lat, a) => {
+                let p = Obstacles::Lattice(*lat).sample_start(rng);
+                [p[0] * a, p[1] * a]
+            }
             Obstacles::Points(ps) => {
                 let b = ps.bbox;
                 [rng.gen_range(b[0]..=b[1]), rng.gen_range(b[2]..=b[3])]
@@ -273,6 +298,7 @@ impl Obstacles {
     pub fn describe(&self) -> String {
         match self {
             Obstacles::Lattice(l) => l.name().to_string(),
+            Obstacles::Scaled(l, a) => format!("{} (spacing {a})", l.name()),
             Obstacles::Points(ps) => format!("points ({})", ps.points.len()),
         }
     }
@@ -391,6 +417,17 @@ mod tests {
             keys.sort();
             keys.dedup();
             assert_eq!(keys.len(), got.len());
+            // A scaled lattice is the unit lattice with every coordinate scaled.
+            let scaled = Obstacles::Scaled(lat, 1.7);
+            let mut sc = Vec::new();
+            scaled.for_each_in_box([-1.3 * 1.7, 2.7 * 1.7, 0.2 * 1.7, 3.9 * 1.7], |k, p| {
+                sc.push((k, p))
+            });
+            assert_eq!(sc.len(), got.len());
+            for ((k1, p1), (k2, p2)) in sc.iter().zip(&got) {
+                assert_eq!(k1, k2);
+                assert!((p1[0] - 1.7 * p2[0]).abs() < 1e-12 && (p1[1] - 1.7 * p2[1]).abs() < 1e-12);
+            }
             // Every lattice point has its nearest neighbours at distance exactly 1.
             let ps = PointSet::new(all.clone(), 1.0).unwrap();
             let interior: Vec<usize> = (0..all.len())
