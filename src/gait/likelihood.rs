@@ -53,7 +53,8 @@ pub struct LikelihoodOptions {
     /// data (see [`choose_sampling`]).
     pub block: Option<usize>,
     pub max_iter: usize,
-    /// Stop when the log-likelihood gains less than this per increment.
+    /// Stop EM when the log-likelihood gains less than this per increment; Newton
+    /// steps on the exact likelihood then finish the maximisation.
     pub tol: f64,
 }
 
@@ -61,8 +62,8 @@ impl Default for LikelihoodOptions {
     fn default() -> Self {
         LikelihoodOptions {
             block: None,
-            max_iter: 400,
-            tol: 1e-9,
+            max_iter: 60,
+            tol: 1e-5,
         }
     }
 }
@@ -378,6 +379,7 @@ fn baum_welch(
 fn fit_chains(
     chains: &[Vec<f64>],
     rel_floor: f64,
+    starts: usize,
     opts: &LikelihoodOptions,
 ) -> Option<(Hmm, f64, usize, bool)> {
     let n: usize = chains.iter().map(|c| c.len()).sum();
@@ -405,7 +407,7 @@ fn fit_chains(
     };
     let mu0 = mu0.max(0.05 * u2.sqrt());
     let mut best: Option<(Hmm, f64, usize, bool)> = None;
-    for (fm, q) in [(1.0, 0.05), (2.0, 0.01)] {
+    for &(fm, q) in [(1.0, 0.05), (2.0, 0.01)].iter().take(starts.max(1)) {
         let mu = mu0 * fm;
         let start = Hmm {
             mu,
@@ -433,7 +435,12 @@ pub fn fit_likelihood(segments: &[Segment], dt: f64, opts: &LikelihoodOptions) -
             let mut cur = (2usize, 8usize);
             for _ in 0..3 {
                 let chains = increments(segments, cur.0, cur.1);
-                let Some((h, ..)) = fit_chains(&chains, 1.0 / 48.0, opts) else { break };
+                let rough = LikelihoodOptions {
+                    max_iter: 30,
+                    tol: 1e-4,
+                    ..*opts
+                };
+                let Some((h, ..)) = fit_chains(&chains, 1.0 / 48.0, 1, &rough) else { break };
                 let d = cur.1 as f64 * dt;
                 let lam = -(1.0 - 2.0 * h.q).ln() / (2.0 * d);
                 let next = choose_sampling(dt, h.mu / d, lam, h.var / cur.1 as f64);
@@ -455,7 +462,7 @@ pub fn fit_likelihood(segments: &[Segment], dt: f64, opts: &LikelihoodOptions) -
     // mu * chord / spacing; the noise variance is floored at that uniform error's
     // variance so noise-free tracks do not explain it by extra switches.
     let rel_floor = (chord as f64 / spacing as f64).powi(2) / 3.0;
-    let (h, ll, iters, converged) = fit_chains(&chains, rel_floor, opts)?;
+    let (h, ll, iters, _) = fit_chains(&chains, rel_floor, 2, opts)?;
     // Polish to the exact maximum (the EM update ignores the switching increments'
     // dependence on mu) by Newton steps in (mu, ln lambda, ln var).
     let to_hmm = |p: [f64; 3]| Hmm {
@@ -467,7 +474,8 @@ pub fn fit_likelihood(segments: &[Segment], dt: f64, opts: &LikelihoodOptions) -
     let lam0 = -(1.0 - 2.0 * h.q).ln() / (2.0 * delta);
     let mut params = [h.mu, lam0.ln(), h.var.ln()];
     let mut ll = ll;
-    for _ in 0..4 {
+    for _ in 0..6 {
+        let ll_before = ll;
         let (g, hs) = grad_hess(&f, params, ll);
         let Some(step) = (-hs).lu().solve(&g) else { break };
         let mut t = 1.0;
@@ -486,7 +494,7 @@ pub fn fit_likelihood(segments: &[Segment], dt: f64, opts: &LikelihoodOptions) -
             }
             t *= 0.5;
         }
-        if !improved || g.norm() < 1e-6 {
+        if !improved || ll - ll_before < 1e-8 * n as f64 {
             break;
         }
     }
@@ -502,8 +510,13 @@ pub fn fit_likelihood(segments: &[Segment], dt: f64, opts: &LikelihoodOptions) -
     let rot_noise = (rot > 0.0).then_some(rot);
     // Speed again, with the heading-diffusion shortening of chords removed.
     let (speed, speed_se, _) = fit_speed(segments, dt, Some((rot_noise.unwrap_or(0.0), alpha)))?;
-    // Observed information in (mu, ln lambda, ln var).
-    let (_, hess) = grad_hess(&f, params, ll);
+    // Observed information in (mu, ln lambda, ln var); converged when the Newton
+    // decrement g' (-H)^-1 g / 2 is below 1e-3 (log-likelihood units).
+    let (grad, hess) = grad_hess(&f, params, ll);
+    let converged = (-hess)
+        .lu()
+        .solve(&grad)
+        .is_some_and(|d| 0.5 * grad.dot(&d) < 1e-3);
     let cov = (-hess).try_inverse().filter(|c| (0..3).all(|i| c[(i, i)] > 0.0));
     let z = 1.959964;
     let (mut alpha_ci, mut lambda_ci, mut gamma_ci, mut rel_se_alpha) = (None, None, None, None);

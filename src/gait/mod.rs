@@ -223,7 +223,7 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
                 Some(l) => {
                     if !l.converged {
                         warnings.push(format!(
-                            "likelihood: EM stopped after {} iterations without converging",
+                            "likelihood: no stationary maximum found after {} EM iterations and Newton steps; estimates are approximate",
                             l.iterations
                         ));
                     }

@@ -151,9 +151,10 @@ mod tests {
             y: (0..n).map(|i| r * (alpha * i as f64 * dt).sin()).collect(),
         };
         let f = fit_paper(&[seg], dt, 0.3).unwrap();
-        assert!((f.alpha - alpha).abs() < 1e-3 * alpha, "{f:?}");
-        assert!((f.alpha_mean_abs - alpha).abs() < 1e-3 * alpha);
-        assert!((f.speed - v).abs() < 2e-3 * v, "{f:?}");
+        // The filter's edges (odd reflection of a circle is not a circle) cost ~0.1 %.
+        assert!((f.alpha - alpha).abs() < 3e-3 * alpha, "{f:?}");
+        assert!((f.alpha_mean_abs - alpha).abs() < 3e-3 * alpha);
+        assert!((f.speed - v).abs() < 3e-3 * v, "{f:?}");
         assert_eq!(f.n_sign_changes, 0);
     }
 

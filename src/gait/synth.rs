@@ -173,11 +173,12 @@ mod tests {
         let s = tr.sign[0] as f64;
         let dtheta = tr.theta[n - 1] - tr.theta[0];
         assert!((dtheta - s * p.alpha * p.duration).abs() < 1e-9);
-        // Chord of a circle of radius v/alpha over one frame.
+        // Chord of a circle of radius v/alpha over one frame; the trapezoidal rule's
+        // relative error is ~(alpha h)^2 / 12 = 2e-6 here.
         let chord = (tr.x[1] - tr.x[0]).hypot(tr.y[1] - tr.y[0]);
         let r = p.speed / p.alpha;
         let exact = 2.0 * r * (p.alpha / p.fps / 2.0).sin();
-        assert!((chord - exact).abs() < 1e-6 * exact, "{chord} vs {exact}");
+        assert!((chord - exact).abs() < 1e-5 * exact, "{chord} vs {exact}");
     }
 
     #[test]

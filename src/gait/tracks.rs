@@ -195,7 +195,6 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
-        .trim(csv::Trim::All)
         .from_reader(bytes);
     let mut rec = csv::ByteRecord::new();
     let read_err = |e: csv::Error| {
@@ -330,61 +329,60 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
         ));
     }
 
-    let mut raw: BTreeMap<i64, RawTrack> = BTreeMap::new();
-    let mut no_track = 0usize;
-    let mut bad_untracked = 0usize;
-    let mut handle = |rec: &csv::ByteRecord, line: usize, raw: &mut BTreeMap<i64, RawTrack>| {
-        let tid_field = rec.get(c_track).unwrap_or_default();
-        let tid_s = std::str::from_utf8(tid_field).unwrap_or("").trim();
-        if tid_s.is_empty() || tid_s.eq_ignore_ascii_case("none") || tid_s.eq_ignore_ascii_case("nan") {
-            no_track += 1;
-            return;
-        }
-        let tid: i64 = match tid_s.parse::<i64>() {
-            Ok(v) => v,
-            Err(_) => match tid_s.parse::<f64>() {
-                Ok(v) if v.fract() == 0.0 && v.is_finite() => v as i64,
-                _ => {
-                    bad_untracked += 1;
-                    return;
-                }
-            },
-        };
-        let entry = raw.entry(tid).or_default();
-        let x = rec.get(c_x).and_then(parse_num);
-        let y = rec.get(c_y).and_then(parse_num);
-        let t = c_t.and_then(|c| rec.get(c)).and_then(parse_num);
-        let frame = c_frame.and_then(|c| rec.get(c)).and_then(parse_num);
-        let frame_ok = c_frame.is_none() || frame.is_some_and(|f| f.fract() == 0.0);
-        let t_ok = c_t.is_none() || t.is_some() || (frame.is_some() && c_frame.is_some());
-        match (x, y) {
-            (Some(x), Some(y)) if frame_ok && t_ok => entry.spots.push(RawSpot {
-                frame: frame.map(|f| f as i64),
-                t: t.map(|t| if t_in_frames { t } else { t * tscale.unwrap_or(1.0) }),
-                x: x * lscale,
-                y: y * lscale,
-            }),
-            _ => {
-                entry.bad_rows += 1;
-                if entry.bad_rows <= 3 {
-                    entry.warnings.push(format!(
-                        "line {line}: missing or non-numeric position/time, row dropped"
-                    ));
-                }
-            }
-        }
+    // Data rows: split at line boundaries into chunks parsed in parallel (TrackMate
+    // never quotes a line break inside a field), merged in file order.
+    let (start, line0) = match &first_data {
+        Some(r) => (r.position().map(|p| p.byte() as usize).unwrap_or(0), line),
+        None => (rdr.position().byte() as usize, line + 1),
     };
-    if let Some(r) = first_data {
-        handle(&r, line, &mut raw);
+    let cols = Cols {
+        track: c_track,
+        x: c_x,
+        y: c_y,
+        t: c_t,
+        frame: c_frame,
+        t_scale: if t_in_frames { 1.0 } else { tscale.unwrap_or(1.0) },
+        l_scale: lscale,
+    };
+    let data = &bytes[start.min(bytes.len())..];
+    let mut bounds = vec![0usize];
+    const CHUNK: usize = 1 << 20;
+    while *bounds.last().unwrap_or(&0) < data.len() {
+        let b = *bounds.last().unwrap_or(&0);
+        let mut e = (b + CHUNK).min(data.len());
+        while e < data.len() && data[e - 1] != b'\n' {
+            e += 1;
+        }
+        bounds.push(e);
     }
-    loop {
-        match rdr.read_byte_record(&mut rec) {
-            Ok(true) => {
-                line += 1;
-                handle(&rec, line, &mut raw);
+    let chunks: Vec<(usize, usize)> = bounds.windows(2).map(|w| (w[0], w[1])).collect();
+    let mut first_lines = Vec::with_capacity(chunks.len());
+    let mut l = line0;
+    for &(a, b) in &chunks {
+        first_lines.push(l);
+        l += data[a..b].iter().filter(|&&c| c == b'\n').count();
+    }
+    use rayon::prelude::*;
+    let parts: Vec<Result<ChunkOut>> = chunks
+        .par_iter()
+        .zip(first_lines.par_iter())
+        .map(|(&(a, b), &fl)| parse_chunk(&data[a..b], fl, &cols, path))
+        .collect();
+    let mut raw: BTreeMap<i64, RawTrack> = BTreeMap::new();
+    let (mut no_track, mut bad_untracked) = (0usize, 0usize);
+    for part in parts {
+        let part = part?;
+        no_track += part.no_track;
+        bad_untracked += part.bad_untracked;
+        for (id, rt) in part.raw {
+            let e = raw.entry(id).or_default();
+            e.spots.extend(rt.spots);
+            for w in rt.warnings {
+                if e.warnings.len() < 3 {
+                    e.warnings.push(w);
+                }
             }
-            Ok(false) => break,
-            Err(e) => return Err(read_err(e)),
+            e.bad_rows += rt.bad_rows;
         }
     }
     if no_track > 0 {
@@ -407,6 +405,93 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
         }
     }
     assemble(raw, path, opts.frame_interval, warnings)
+}
+
+/// Column positions and unit scales of a spot table.
+struct Cols {
+    track: usize,
+    x: usize,
+    y: usize,
+    t: Option<usize>,
+    frame: Option<usize>,
+    t_scale: f64,
+    l_scale: f64,
+}
+
+#[derive(Default)]
+struct ChunkOut {
+    raw: BTreeMap<i64, RawTrack>,
+    no_track: usize,
+    bad_untracked: usize,
+}
+
+/// Parse the data rows in `bytes`, whose first row is on line `first_line`.
+fn parse_chunk(bytes: &[u8], first_line: usize, c: &Cols, path: &Path) -> Result<ChunkOut> {
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .from_reader(bytes);
+    let mut rec = csv::ByteRecord::new();
+    let mut out = ChunkOut::default();
+    let mut line = first_line;
+    loop {
+        match rdr.read_byte_record(&mut rec) {
+            Ok(true) => {}
+            Ok(false) => break,
+            Err(e) => {
+                let l = first_line + e.position().map(|p| p.line() as usize).unwrap_or(1) - 1;
+                return Err(Error::bad_input(
+                    path,
+                    format!("line {l}"),
+                    format!("unreadable CSV: {e}"),
+                    "check the file is a comma-separated export",
+                ));
+            }
+        }
+        let this_line = line;
+        line += 1;
+        let tid_s = std::str::from_utf8(rec.get(c.track).unwrap_or_default())
+            .unwrap_or("")
+            .trim();
+        if tid_s.is_empty() || tid_s.eq_ignore_ascii_case("none") || tid_s.eq_ignore_ascii_case("nan") {
+            out.no_track += 1;
+            continue;
+        }
+        let tid: i64 = match tid_s.parse::<i64>() {
+            Ok(v) => v,
+            Err(_) => match tid_s.parse::<f64>() {
+                Ok(v) if v.fract() == 0.0 && v.is_finite() => v as i64,
+                _ => {
+                    out.bad_untracked += 1;
+                    continue;
+                }
+            },
+        };
+        let entry = out.raw.entry(tid).or_default();
+        let x = rec.get(c.x).and_then(parse_num);
+        let y = rec.get(c.y).and_then(parse_num);
+        let t = c.t.and_then(|i| rec.get(i)).and_then(parse_num);
+        let frame = c.frame.and_then(|i| rec.get(i)).and_then(parse_num);
+        let frame_ok = c.frame.is_none() || frame.is_some_and(|f| f.fract() == 0.0);
+        let t_ok = c.t.is_none() || t.is_some() || frame.is_some();
+        match (x, y) {
+            (Some(x), Some(y)) if frame_ok && t_ok => entry.spots.push(RawSpot {
+                frame: frame.map(|f| f as i64),
+                t: t.map(|t| t * c.t_scale),
+                x: x * c.l_scale,
+                y: y * c.l_scale,
+            }),
+            _ => {
+                entry.bad_rows += 1;
+                if entry.bad_rows <= 3 {
+                    entry.warnings.push(format!(
+                        "line {this_line}: missing or non-numeric position/time, row dropped"
+                    ));
+                }
+            }
+        }
+    }
+    Ok(out)
 }
 
 /// Turn raw spots into tracks on one frame grid: infer dt, sort, check, split at gaps.
@@ -432,7 +517,7 @@ fn assemble(
         });
     }
     // Frame interval: given, or the median of (t - t') / (frame - frame') per track,
-    // or the median time step when there is no frame column.
+    // or, with no frame column, the shortest time step not far below the median.
     let dt = match frame_interval {
         Some(d) => d,
         None => {
@@ -460,7 +545,10 @@ fn assemble(
                 ));
             }
             est.sort_by(|a, b| a.total_cmp(b));
-            est[est.len() / 2]
+            // Gaps make some steps whole multiples of dt: take the smallest step that
+            // is not much below the median (tiny steps would be timing jitter).
+            let med = est[(est.len() - 1) / 2];
+            est.iter().copied().find(|&d| d >= 0.5 * med).unwrap_or(med)
         }
     };
     if !(dt.is_finite() && dt > 0.0) {
@@ -791,7 +879,7 @@ ID3,3,,1,5,5,0,0.25,1\n";
         );
         assert!(t5.warnings.iter().any(|w| w.contains("line 3")));
         let t7 = ts.tracks.iter().find(|t| t.id == 7).unwrap();
-        assert!(t7.warnings.is_empty());
+        assert!(t7.warnings.is_empty(), "{:?}", t7.warnings);
     }
 
     #[test]
