@@ -31,7 +31,11 @@ fn main() {
         let opts = FitOptions {
             methods,
             cutoff: Some(0.015),
-            cutoff_scan: if scan { FitOptions::default().cutoff_scan } else { vec![] },
+            cutoff_scan: if scan {
+                FitOptions::default().cutoff_scan
+            } else {
+                vec![]
+            },
             ..Default::default()
         };
         let mut times = Vec::new();

@@ -1,39 +1,77 @@
-//! Recovery of alpha, lambda, v and gamma by both estimators on synthetic tracks.
+//! Recovery of alpha, lambda, v and gamma by both estimators on synthetic tracks in the
+//! paper's two regimes: median relative error (estimate / truth - 1) over COUNT tracks of
+//! LOOPS radians of turning each, as a markdown table.
+//!
+//! cargo run --release --example gait_recovery -- [COUNT=20] [LOOPS=400]
+use std::f64::consts::TAU;
+use std::io::Write;
 use tanglekit::gait::{self, synth::*, tracks::Segment};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let count: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20);
-    let loops: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(100.0);
-    let block: Option<usize> = args.get(3).and_then(|s| s.parse().ok());
-    for (name, fps, alpha, cutoff) in [("untangling", 1067.0, 30.0, 0.015), ("tangling", 30.0, 0.8, 1.5)] {
+    let loops: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(400.0);
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{count} tracks of {loops} rad (alpha t) each; localisation noise as a fraction of a frame's step v dt; median error over tracks\n");
+    let _ = writeln!(out, "| regime | gamma | D_R/alpha | pos. noise | ML alpha | ML lambda | ML v | ML gamma | paper alpha | paper lambda | paper v | paper gamma |");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let t0 = std::time::Instant::now();
+    let mut n_tracks = 0usize;
+    for (name, fps, alpha, cutoff, speed) in [
+        ("untangling 1067 fps, 15 ms", 1067.0, 30.0, 0.015, 100.0),
+        ("tangling 30 fps, 1.5 s", 30.0, 0.8, 1.5, 3.0),
+    ] {
         for gamma in [0.68, 0.36] {
-            for dr in [0.0, 0.1, 0.4] {
+            for dr in [0.0, 0.1, 0.2, 0.4] {
                 for pn in [0.0, 0.03] {
-                    let lambda = alpha / (std::f64::consts::TAU * gamma);
-                    let speed = if fps > 100.0 { 100.0 } else { 3.0 };
-                    let p = SynthParams { alpha, lambda, speed, rot_noise: dr * alpha, trans_noise: 0.0,
-                        pos_noise: pn * speed / fps, fps, duration: loops / alpha };
+                    let lambda = alpha / (TAU * gamma);
+                    let p = SynthParams {
+                        alpha,
+                        lambda,
+                        speed,
+                        rot_noise: dr * alpha,
+                        trans_noise: 0.0,
+                        pos_noise: pn * speed / fps,
+                        fps,
+                        duration: loops / alpha,
+                    };
                     let trs = simulate_tracks(&p, count, 1);
                     let dt = 1.0 / fps;
-                    let mut ra = vec![]; let mut rl = vec![]; let mut rv = vec![]; let mut rg = vec![];
-                    let mut pa = vec![]; let mut pg = vec![];
-                    let mut blocks = vec![];
+                    let mut r: [Vec<f64>; 8] = Default::default();
                     for tr in &trs {
-                        let seg = Segment { start_frame: 0, x: tr.x.clone(), y: tr.y.clone() };
-                        let o = gait::likelihood::LikelihoodOptions { block, ..Default::default() };
-                        let f = gait::likelihood::fit_likelihood(std::slice::from_ref(&seg), dt, &o).unwrap();
-                        ra.push(f.alpha / alpha - 1.0); rl.push(f.lambda / lambda - 1.0);
-                        rv.push(f.speed / speed - 1.0); rg.push(f.gamma / gamma - 1.0);
-                        blocks.push(f.spacing as f64 / 100.0);
-                        let q = gait::paper::fit_paper(&[seg], dt, cutoff).unwrap();
-                        pa.push(q.alpha / alpha - 1.0); pg.push(q.alpha / (std::f64::consts::TAU * q.lambda) / gamma - 1.0);
+                        let seg = [Segment {
+                            start_frame: 0,
+                            x: tr.x.clone(),
+                            y: tr.y.clone(),
+                        }];
+                        let f = gait::likelihood::fit_likelihood(&seg, dt, &Default::default())
+                            .unwrap();
+                        let q = gait::paper::fit_paper(&seg, dt, cutoff).unwrap();
+                        let vals = [
+                            f.alpha / alpha,
+                            f.lambda / lambda,
+                            f.speed / speed,
+                            f.gamma / gamma,
+                            q.alpha / alpha,
+                            q.lambda / lambda,
+                            q.speed / speed,
+                            q.alpha / (TAU * q.lambda) / gamma,
+                        ];
+                        for (k, v) in vals.iter().enumerate() {
+                            r[k].push(v - 1.0);
+                        }
+                        n_tracks += 1;
                     }
-                    let m = |v: &Vec<f64>| gait::median(v).unwrap() * 100.0;
-                    println!("{name:10} g={gamma} DR/a={dr} pn={pn}: ML a {:+5.1}% l {:+5.1}% v {:+5.1}% g {:+5.1}% (m={}) | paper a {:+6.1}% g {:+6.1}%",
-                        m(&ra), m(&rl), m(&rv), m(&rg), m(&blocks), m(&pa), m(&pg));
+                    let m = |v: &Vec<f64>| format!("{:+.1} %", gait::median(v).unwrap() * 100.0);
+                    let _ = writeln!(out, "| {name} | {gamma} | {dr} | {pn} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                        m(&r[0]), m(&r[1]), m(&r[2]), m(&r[3]), m(&r[4]), m(&r[5]), m(&r[6]), m(&r[7]));
                 }
             }
         }
     }
+    let _ = writeln!(
+        out,
+        "\n{n_tracks} tracks simulated and fitted by both methods in {:.1} s (1 thread)",
+        t0.elapsed().as_secs_f64()
+    );
 }

@@ -14,9 +14,19 @@ struct Recovery {
     paper_gamma: f64,
 }
 
+#[allow(clippy::too_many_arguments)]
 /// Median relative errors (estimate / truth - 1) over `count` tracks of `loops`
 /// radians of turning each.
-fn recovery(fps: f64, alpha: f64, gamma: f64, dr_over_alpha: f64, pos_frac: f64, count: usize, loops: f64, cutoff: f64) -> Recovery {
+fn recovery(
+    fps: f64,
+    alpha: f64,
+    gamma: f64,
+    dr_over_alpha: f64,
+    pos_frac: f64,
+    count: usize,
+    loops: f64,
+    cutoff: f64,
+) -> Recovery {
     let lambda = alpha / (TAU * gamma);
     let speed = 2.0;
     let p = synth::SynthParams {
@@ -33,7 +43,11 @@ fn recovery(fps: f64, alpha: f64, gamma: f64, dr_over_alpha: f64, pos_frac: f64,
     let dt = 1.0 / fps;
     let mut r = [vec![], vec![], vec![], vec![], vec![]];
     for tr in &tracks {
-        let seg = [Segment { start_frame: 0, x: tr.x.clone(), y: tr.y.clone() }];
+        let seg = [Segment {
+            start_frame: 0,
+            x: tr.x.clone(),
+            y: tr.y.clone(),
+        }];
         let f = likelihood::fit_likelihood(&seg, dt, &Default::default()).unwrap();
         r[0].push(f.alpha / alpha - 1.0);
         r[1].push(f.lambda / lambda - 1.0);
@@ -43,7 +57,13 @@ fn recovery(fps: f64, alpha: f64, gamma: f64, dr_over_alpha: f64, pos_frac: f64,
         r[4].push(q.alpha / (TAU * q.lambda) / gamma - 1.0);
     }
     let m = |v: &Vec<f64>| gait::median(v).unwrap();
-    Recovery { alpha: m(&r[0]), lambda: m(&r[1]), speed: m(&r[2]), gamma: m(&r[3]), paper_gamma: m(&r[4]) }
+    Recovery {
+        alpha: m(&r[0]),
+        lambda: m(&r[1]),
+        speed: m(&r[2]),
+        gamma: m(&r[3]),
+        paper_gamma: m(&r[4]),
+    }
 }
 
 fn check(name: &str, r: &Recovery) {
@@ -69,7 +89,11 @@ fn likelihood_recovers_the_untangling_gait() {
         check(&format!("untangling gamma={gamma} D_R/alpha={dr}"), &r);
         if dr >= 0.4 {
             // The recipe's spurious sign changes: gamma far too low.
-            assert!(r.paper_gamma < -0.4, "paper gamma off by only {:.3}", r.paper_gamma);
+            assert!(
+                r.paper_gamma < -0.4,
+                "paper gamma off by only {:.3}",
+                r.paper_gamma
+            );
         }
     }
 }
@@ -104,7 +128,11 @@ fn likelihood_intervals_cover_the_truth_most_of_the_time() {
     let tracks = synth::simulate_tracks(&p, 20, 77);
     let mut covered = 0;
     for tr in &tracks {
-        let seg = [Segment { start_frame: 0, x: tr.x.clone(), y: tr.y.clone() }];
+        let seg = [Segment {
+            start_frame: 0,
+            x: tr.x.clone(),
+            y: tr.y.clone(),
+        }];
         let f = likelihood::fit_likelihood(&seg, 1.0 / 1067.0, &Default::default()).unwrap();
         let (lo, hi) = f.gamma_ci.expect("interval");
         assert!(lo < f.gamma && f.gamma < hi);
@@ -147,13 +175,21 @@ fn cutoff_robustness_of_the_paper_recipe() {
                     id: k as i64,
                     n_spots: t.x.len(),
                     duration: (t.x.len() - 1) as f64 / fps,
-                    segments: vec![Segment { start_frame: 0, x: t.x.clone(), y: t.y.clone() }],
+                    segments: vec![Segment {
+                        start_frame: 0,
+                        x: t.x.clone(),
+                        y: t.y.clone(),
+                    }],
                     warnings: vec![],
                     usable: true,
                 })
                 .collect(),
         };
-        let opts = FitOptions { cutoff: Some(0.015), ell: Some(1.5), ..Default::default() };
+        let opts = FitOptions {
+            cutoff: Some(0.015),
+            ell: Some(1.5),
+            ..Default::default()
+        };
         let fits = gait::fit_trackset(&set, &opts);
         let rows = gait::report::cutoff_scan(&fits, 0.015, &opts.cutoff_scan);
         (
@@ -163,7 +199,10 @@ fn cutoff_robustness_of_the_paper_recipe() {
     };
     let (g0, r0) = scan(0.0);
     eprintln!("D_R = 0: gamma varies {g0:.3}, R {r0:.3} over the 3x range");
-    assert!(g0 < 0.10 && r0 < 0.10, "noise-free recipe not robust: {g0} {r0}");
+    assert!(
+        g0 < 0.10 && r0 < 0.10,
+        "noise-free recipe not robust: {g0} {r0}"
+    );
     let (g4, r4) = scan(0.4);
     eprintln!("D_R = 0.4 alpha: gamma varies {g4:.3}, R {r4:.3} over the 3x range");
     assert!(g4 > 0.3, "noisy recipe unexpectedly robust: {g4}");
@@ -175,8 +214,29 @@ fn fit_gait_command_writes_the_report() {
     let csv = dir.join("tracks.csv");
     let exe = env!("CARGO_BIN_EXE_tanglekit");
     let st = std::process::Command::new(exe)
-        .args(["synth-tracks", "--alpha", "0.8", "--lambda", "0.19", "--speed", "3", "--rot-noise", "0.08"])
-        .args(["--pos-noise", "0.003", "--fps", "30", "--duration", "120", "--count", "4", "--seed", "3"])
+        .args([
+            "synth-tracks",
+            "--alpha",
+            "0.8",
+            "--lambda",
+            "0.19",
+            "--speed",
+            "3",
+            "--rot-noise",
+            "0.08",
+        ])
+        .args([
+            "--pos-noise",
+            "0.003",
+            "--fps",
+            "30",
+            "--duration",
+            "120",
+            "--count",
+            "4",
+            "--seed",
+            "3",
+        ])
         .arg("--out")
         .arg(&csv)
         .status()
@@ -192,7 +252,8 @@ fn fit_gait_command_writes_the_report() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(out.join("gait.json")).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("gait.json")).unwrap()).unwrap();
     let tracks = v["tracks"].as_array().unwrap();
     assert_eq!(tracks.len(), 4);
     for t in tracks {
@@ -206,13 +267,22 @@ fn fit_gait_command_writes_the_report() {
         }
         let g = t["likelihood"]["gamma"].as_f64().unwrap();
         let r = t["likelihood"]["loop_number"].as_f64().unwrap();
-        let (a, v_) = (t["likelihood"]["alpha"].as_f64().unwrap(), t["likelihood"]["speed"].as_f64().unwrap());
+        let (a, v_) = (
+            t["likelihood"]["alpha"].as_f64().unwrap(),
+            t["likelihood"]["speed"].as_f64().unwrap(),
+        );
         assert!((r - v_ / (a * 1.5)).abs() < 1e-9 * r);
         assert!((g - a / (TAU * t["likelihood"]["lambda"].as_f64().unwrap())).abs() < 1e-9 * g);
     }
     let s = &v["summary"]["likelihood"];
     assert_eq!(s["n_tracks"], 4);
-    for k in ["mean_gamma", "median_gamma", "mean_loop_number", "median_loop_number", "sd_gamma"] {
+    for k in [
+        "mean_gamma",
+        "median_gamma",
+        "mean_loop_number",
+        "median_loop_number",
+        "sd_gamma",
+    ] {
         assert!(s[k].as_f64().is_some(), "summary {k}");
     }
     // True gamma 0.8 / (2 pi 0.19) = 0.67; 4 short tracks: a loose check.
@@ -227,10 +297,16 @@ fn fit_gait_command_writes_the_report() {
     // Without --ell no loop number is written (and no null).
     let out2 = dir.join("out2");
     let o = std::process::Command::new(exe)
-        .arg("fit-gait").arg(&csv).arg("--out").arg(&out2).args(["--method", "likelihood"])
-        .output().unwrap();
+        .arg("fit-gait")
+        .arg(&csv)
+        .arg("--out")
+        .arg(&out2)
+        .args(["--method", "likelihood"])
+        .output()
+        .unwrap();
     assert!(o.status.success());
-    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(out2.join("gait.json")).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out2.join("gait.json")).unwrap()).unwrap();
     assert!(v["tracks"][0]["likelihood"].get("loop_number").is_none());
     assert!(v["tracks"][0].get("paper").is_none());
 }
@@ -240,18 +316,33 @@ fn fit_gait_fails_cleanly_on_unusable_files() {
     let dir = common::scratch("fit-gait-bad");
     let exe = env!("CARGO_BIN_EXE_tanglekit");
     let bad = dir.join("short.csv");
-    std::fs::write(&bad, "track,t,x,y\n1,0,0,0\n1,1,1,0\n1,1,2,0\n2,0,0,0\n2,1,1,1\n").unwrap();
+    std::fs::write(
+        &bad,
+        "track,t,x,y\n1,0,0,0\n1,1,1,0\n1,1,2,0\n2,0,0,0\n2,1,1,1\n",
+    )
+    .unwrap();
     let o = std::process::Command::new(exe)
-        .arg("fit-gait").arg(&bad).arg("--out").arg(dir.join("o"))
-        .output().unwrap();
+        .arg("fit-gait")
+        .arg(&bad)
+        .arg("--out")
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     let err = String::from_utf8_lossy(&o.stderr);
-    assert!(err.contains("short.csv") && err.contains("no track could be fitted"), "{err}");
+    assert!(
+        err.contains("short.csv") && err.contains("no track could be fitted"),
+        "{err}"
+    );
     assert!(err.contains("duplicate frames"), "{err}");
     assert!(!dir.join("o").join("gait.json").exists());
     let o = std::process::Command::new(exe)
-        .arg("fit-gait").arg(dir.join("missing.csv")).arg("--out").arg(dir.join("o"))
-        .output().unwrap();
+        .arg("fit-gait")
+        .arg(dir.join("missing.csv"))
+        .arg("--out")
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("missing.csv"));
 }

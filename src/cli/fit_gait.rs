@@ -40,9 +40,15 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         None => None,
     };
     if let Some(l) = a.ell {
-        anyhow::ensure!(l.is_finite() && l > 0.0, "--ell {l}: give the tangle spacing in mm (> 0)");
+        anyhow::ensure!(
+            l.is_finite() && l > 0.0,
+            "--ell {l}: give the tangle spacing in mm (> 0)"
+        );
     }
-    for (name, v) in [("--pixel-size", a.pixel_size), ("--frame-interval", a.frame_interval)] {
+    for (name, v) in [
+        ("--pixel-size", a.pixel_size),
+        ("--frame-interval", a.frame_interval),
+    ] {
         if let Some(v) = v {
             anyhow::ensure!(v.is_finite() && v > 0.0, "{name} {v}: must be positive");
         }
@@ -70,7 +76,10 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             eprintln!("warning: {}: track {}: {w}", a.file.display(), f.track_id);
         }
     }
-    let fitted = fits.iter().filter(|f| f.paper.is_some() || f.likelihood.is_some()).count();
+    let fitted = fits
+        .iter()
+        .filter(|f| f.paper.is_some() || f.likelihood.is_some())
+        .count();
     if fitted == 0 {
         anyhow::bail!(
             "{}: no track could be fitted ({} read; see the warnings above): give tracks of at least {} consecutive frames",
@@ -85,11 +94,22 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     for m in ["paper", "likelihood"] {
         let s = &v["summary"][m];
         if let Some(g) = s["median_gamma"].as_f64() {
-            let r = s["median_loop_number"].as_f64().map(|r| format!(", median R = {r:.3}")).unwrap_or_default();
+            let r = s["median_loop_number"]
+                .as_f64()
+                .map(|r| format!(", median R = {r:.3}"))
+                .unwrap_or_default();
             // A closed stdout (piped into head) is not an error worth a panic.
-            let _ = writeln!(out, "{m}: {} tracks, median gamma = {g:.3}{r}", s["n_tracks"]);
+            let _ = writeln!(
+                out,
+                "{m}: {} tracks, median gamma = {g:.3}{r}",
+                s["n_tracks"]
+            );
         }
     }
-    eprintln!("fitted {fitted} of {} tracks; wrote {}", set.tracks.len(), a.out.display());
+    eprintln!(
+        "fitted {fitted} of {} tracks; wrote {}",
+        set.tracks.len(),
+        a.out.display()
+    );
     Ok(())
 }

@@ -54,7 +54,11 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         anyhow::ensure!(
             v.is_finite() && (v > 0.0 || (!strict && v == 0.0)),
             "{name} {v}: must be {}",
-            if strict { "positive" } else { "zero or positive" }
+            if strict {
+                "positive"
+            } else {
+                "zero or positive"
+            }
         );
     }
     anyhow::ensure!(a.count >= 1, "--count must be at least 1");
@@ -71,7 +75,11 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let tracks = synth::simulate_tracks(&p, a.count, a.seed);
     tanglekit::io::write_atomic(&a.out, |w| synth::write_trackmate_csv(w, &tracks, a.fps))?;
     let switches: usize = tracks.iter().map(|t| t.n_switches).sum();
-    let gamma = if a.lambda > 0.0 { a.alpha / (std::f64::consts::TAU * a.lambda) } else { f64::INFINITY };
+    let gamma = if a.lambda > 0.0 {
+        a.alpha / (std::f64::consts::TAU * a.lambda)
+    } else {
+        f64::INFINITY
+    };
     eprintln!(
         "wrote {} tracks x {} frames to {} (gamma = {gamma:.3}, {switches} switches drawn)",
         a.count,

@@ -1,47 +1,57 @@
 //! Maximum-likelihood fit of the two-state switching model (supplement eq. SDE2) to a
 //! track, with the noise in the model rather than filtered away.
 //!
-//! ## Model on heading increments
-//! The track is cut into blocks of `m` frames (Delta = m dt). The chord of block j,
-//! d_j = x_{(j+1)m} - x_{jm}, has heading phi_j; the heading increment
-//! u_j = wrap(phi_{j+1} - phi_j) is, under SDE2,
+//! ## Observations
+//! The heading is sampled by short chords: chord j runs from frame j M to j M + c
+//! (c = M / 8, at least one frame), its direction phi_j; the increments
+//! u_j = wrap(phi_{j+1} - phi_j) are spaced Delta = M dt apart. Under SDE2 plus
+//! localisation noise sigma,
 //!
-//!   u_j = s_j alpha Delta + e_j,   e_j ~ N(0, tau^2),
+//!   u_j = alpha * (integral of the turning sign over the increment) + e_j,
+//!   var e_j = 2 D_R dt (M - c/3) + 4 sigma^2 / (c v dt)^2,
 //!
-//! where s_j = +-1 is the turning direction, a two-state Markov chain that flips with
-//! probability q = (1 - exp(-2 lambda Delta)) / 2 per block (an odd number of Poisson
-//! switches), and e_j gathers rotational diffusion ((2/3) 2 D_R Delta for increments of
-//! chord headings) and localisation noise (6 sigma^2 / (v Delta)^2). This is a
-//! two-state Gaussian HMM, fitted exactly by EM (Baum-Welch): the E step is one scaled
-//! forward-backward pass, the M step is closed form,
+//! where the first noise term is rotational diffusion seen through chord averages and
+//! the second the localisation error of two independent chords (no shared frames).
+//! Chords are short against the spacing so neighbouring increments share almost no
+//! rotational noise (correlation (c/6)/(M - c/3) < 0.03): a white-noise model of e_j is
+//! then nearly exact, which matters because correlated noise is what an HMM mistakes
+//! for switching. [`choose_sampling`] picks M from rough rates (lambda Delta ~ 0.08,
+//! drift per increment at least half the noise's sd, at most 0.5 rad).
 //!
-//!   alpha = sum_j <s_j> u_j / (N Delta),  tau^2 = <u^2> - (alpha Delta)^2,
-//!   q = sum_j P(s_j != s_{j+1}) / (N - segments),
+//! ## Model and fit
+//! The turning direction s_j = +-1 at each chord is a two-state Markov chain flipping
+//! with probability q = (1 - exp(-2 lambda Delta)) / 2 between chords (an odd number of
+//! Poisson switches). The increment between chords j and j+1 is emitted by the pair
+//! (s_j, s_{j+1}): N(s alpha Delta, tau^2) when they agree, N(0, tau^2 + (alpha
+//! Delta)^2 / 3) when a switch falls between them (its mean is then uniform on
+//! [-alpha Delta, alpha Delta]). Emitting from pairs is what keeps alpha unbiased: a
+//! per-chord emission would average the part-turned increments into alpha and shrink it.
+//! The parameters (alpha Delta, lambda, tau^2) are fitted by generalised EM
+//! (Baum-Welch with closed-form updates from the non-switching increments, two starts),
+//! then Newton steps on the exact log-likelihood finish the maximisation; segments of a
+//! track (split at missing frames) are independent chains with shared parameters.
+//! Noise-free tracks get a variance floor of (alpha Delta c / M)^2 / 3, the error a
+//! switch inside a chord causes, so exactness does not turn into extra switches.
 //!
-//! with alpha shared by the two states (the model is mirror symmetric). Segments of a
-//! track (split at missing frames) are independent chains sharing parameters.
-//!
-//! Why not the paper's sign counting: an HMM weighs the evidence of many increments
-//! before calling a switch, so rotational noise that flips the sign of a smoothed
-//! theta' for a few frames costs a little likelihood instead of a spurious switch.
-//!
-//! Two approximations remain and are corrected or bounded:
-//! - a switch inside an increment's window (two blocks) gives that increment an
-//!   intermediate mean. The M step then shrinks alpha by ~(2/3) lambda Delta (a switch
-//!   lands uniformly under the triangular window); the returned alpha is divided by
-//!   (1 - (2/3) lambda Delta), and the block is kept small (lambda Delta < 0.1) so the
-//!   correction stays a few per cent;
-//! - e_j is not white (chord averaging and localisation noise correlate neighbours);
-//!   the fitted tau absorbs this, and the confidence intervals, from the observed
-//!   information (numerical Hessian of the exact HMM log-likelihood), are slightly
-//!   optimistic for that reason.
+//! Intervals (95 %) come from the observed information (numerical Hessian of the exact
+//! HMM log-likelihood) by the delta method; gamma's uses the alpha-lambda covariance.
+//! They ignore the small residual noise correlation and are slightly optimistic.
+//! D_R is reported from tau^2 after removing the localisation share.
 //!
 //! ## Speed
 //! Mean squared chords over L = 1..4 frames follow E|d_L|^2 = 4 sigma^2 + 4 D_T L dt +
-//! (v L dt)^2 (1 - O(D_R L dt)), so a least-squares fit of c + b L + a L^2 gives
-//! v = sqrt(a) / dt free of localisation noise (c = 4 sigma^2) and translational
-//! diffusion (b). Its standard error comes from the spread of the same fit over eight
-//! consecutive parts of the track.
+//! (v L dt)^2 (1 - D_R L dt / 3 - (alpha L dt)^2 / 12), so a least-squares fit of
+//! c + b L + a L^2 (1 - ...) gives v = sqrt(a) / dt free of localisation noise (c =
+//! 4 sigma^2, which also yields sigma) and of translational diffusion (b). Its standard
+//! error comes from the spread of the same fit over eight consecutive parts of a track.
+//!
+//! ## Accuracy (tests and BENCHMARKS.md)
+//! Over the paper's two regimes, D_R / alpha = 0 .. 0.4 and localisation noise of 3 %
+//! of a frame's step, median errors over tracks are a few per cent in alpha and v and
+//! within 15 % in gamma, provided tracks are long enough for the noise level: ~150 rad
+//! of turning at D_R / alpha <= 0.1, ~400 rad at 0.4 (with 100 rad the medians of 20
+//! tracks can be 20-30 % off in gamma at D_R / alpha = 0.4: switches then hide in the
+//! noise and each track's lambda is uncertain by ~50 %).
 
 use super::paper::wrap;
 use super::tracks::Segment;
@@ -151,7 +161,7 @@ fn chord_fit(
             }
         }
     }
-    if cnt.iter().any(|&c| c == 0) {
+    if cnt.contains(&0) {
         return None;
     }
     // Normal equations for y = c + b L + a L^2 over L = 1..4.
@@ -223,7 +233,12 @@ fn fit_speed(
 /// frames (independent localisation errors) and neighbouring increments share little
 /// rotational noise (correlation (chord/6) / (spacing - chord/3) < 0.03).
 /// `noise_per_frame` is the increment variance per frame of spacing (rad^2).
-pub fn choose_sampling(dt: f64, alpha_rough: f64, lambda_rough: f64, noise_per_frame: f64) -> (usize, usize) {
+pub fn choose_sampling(
+    dt: f64,
+    alpha_rough: f64,
+    lambda_rough: f64,
+    noise_per_frame: f64,
+) -> (usize, usize) {
     let by_switch = if lambda_rough > 0.0 {
         (0.08 / (lambda_rough * dt)).floor()
     } else {
@@ -231,7 +246,10 @@ pub fn choose_sampling(dt: f64, alpha_rough: f64, lambda_rough: f64, noise_per_f
     };
     let (by_drift, by_snr) = if alpha_rough > 0.0 {
         let ad = alpha_rough * dt;
-        ((0.5 / ad).floor(), (0.25 * noise_per_frame / (ad * ad)).ceil())
+        (
+            (0.5 / ad).floor(),
+            (0.25 * noise_per_frame / (ad * ad)).ceil(),
+        )
     } else {
         (f64::INFINITY, 1.0)
     };
@@ -415,7 +433,7 @@ fn fit_chains(
             q,
         };
         let r = baum_welch(chains, start, rel_floor, opts);
-        if best.as_ref().is_none_or(|b| r.1 > b.1) {
+        if best.as_ref().map_or(true, |b| r.1 > b.1) {
             best = Some(r);
         }
     }
@@ -424,7 +442,11 @@ fn fit_chains(
 
 /// Fit the switching model to a track's segments sampled every `dt` seconds.
 /// `None` when the track is too short (fewer than 8 increments) or does not move.
-pub fn fit_likelihood(segments: &[Segment], dt: f64, opts: &LikelihoodOptions) -> Option<LikelihoodFit> {
+pub fn fit_likelihood(
+    segments: &[Segment],
+    dt: f64,
+    opts: &LikelihoodOptions,
+) -> Option<LikelihoodFit> {
     let (speed0, _, sigma) = fit_speed(segments, dt, None)?;
     let (chord, spacing) = match opts.block {
         Some(m) => ((m / 8).max(1), m.max(1)),
@@ -440,7 +462,9 @@ pub fn fit_likelihood(segments: &[Segment], dt: f64, opts: &LikelihoodOptions) -
                     tol: 1e-4,
                     ..*opts
                 };
-                let Some((h, ..)) = fit_chains(&chains, 1.0 / 48.0, 1, &rough) else { break };
+                let Some((h, ..)) = fit_chains(&chains, 1.0 / 48.0, 1, &rough) else {
+                    break;
+                };
                 let d = cur.1 as f64 * dt;
                 let lam = -(1.0 - 2.0 * h.q).ln() / (2.0 * d);
                 let next = choose_sampling(dt, h.mu / d, lam, h.var / cur.1 as f64);
@@ -477,11 +501,17 @@ pub fn fit_likelihood(segments: &[Segment], dt: f64, opts: &LikelihoodOptions) -
     for _ in 0..6 {
         let ll_before = ll;
         let (g, hs) = grad_hess(&f, params, ll);
-        let Some(step) = (-hs).lu().solve(&g) else { break };
+        let Some(step) = (-hs).lu().solve(&g) else {
+            break;
+        };
         let mut t = 1.0;
         let mut improved = false;
         for _ in 0..6 {
-            let cand = [params[0] + t * step[0], params[1] + t * step[1], params[2] + t * step[2]];
+            let cand = [
+                params[0] + t * step[0],
+                params[1] + t * step[1],
+                params[2] + t * step[2],
+            ];
             let floor_ok = cand[2].exp() >= rel_floor * cand[0] * cand[0];
             if cand[0] > 0.0 && floor_ok {
                 let lc = f(cand);
@@ -517,7 +547,9 @@ pub fn fit_likelihood(segments: &[Segment], dt: f64, opts: &LikelihoodOptions) -
         .lu()
         .solve(&grad)
         .is_some_and(|d| 0.5 * grad.dot(&d) < 1e-3);
-    let cov = (-hess).try_inverse().filter(|c| (0..3).all(|i| c[(i, i)] > 0.0));
+    let cov = (-hess)
+        .try_inverse()
+        .filter(|c| (0..3).all(|i| c[(i, i)] > 0.0));
     let z = 1.959964;
     let (mut alpha_ci, mut lambda_ci, mut gamma_ci, mut rel_se_alpha) = (None, None, None, None);
     if let Some(c) = cov {
@@ -577,7 +609,12 @@ fn grad_hess(
         hess[(i, i)] = (fp - 2.0 * f0 + fm) / (steps[i] * steps[i]);
         for j in 0..i {
             let mut acc = 0.0;
-            for (si, sj, sg) in [(1.0, 1.0, 1.0), (1.0, -1.0, -1.0), (-1.0, 1.0, -1.0), (-1.0, -1.0, 1.0)] {
+            for (si, sj, sg) in [
+                (1.0, 1.0, 1.0),
+                (1.0, -1.0, -1.0),
+                (-1.0, 1.0, -1.0),
+                (-1.0, -1.0, 1.0),
+            ] {
                 let mut q = p;
                 q[i] += si * steps[i];
                 q[j] += sj * steps[j];

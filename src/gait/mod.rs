@@ -131,7 +131,9 @@ pub struct Estimate {
 impl Estimate {
     fn new(alpha: f64, lambda: f64, speed: f64, ell: Option<f64>) -> Estimate {
         let gamma = (lambda > 0.0).then(|| alpha / (TAU * lambda));
-        let loop_number = ell.filter(|l| *l > 0.0 && alpha > 0.0).map(|l| speed / (alpha * l));
+        let loop_number = ell
+            .filter(|l| *l > 0.0 && alpha > 0.0)
+            .map(|l| speed / (alpha * l));
         Estimate {
             alpha,
             lambda,
@@ -204,7 +206,8 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
                     let e = Estimate::new(p.alpha, p.lambda, p.speed, opts.ell);
                     if e.gamma.is_none() {
                         warnings.push(
-                            "paper: theta' never changes sign, lambda = 0 and gamma undefined".into(),
+                            "paper: theta' never changes sign, lambda = 0 and gamma undefined"
+                                .into(),
                         );
                     }
                     out.paper = Some((e, p));
@@ -228,7 +231,10 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
                         ));
                     }
                     if l.alpha_ci.is_none() {
-                        warnings.push("likelihood: information matrix not positive definite, no intervals".into());
+                        warnings.push(
+                            "likelihood: information matrix not positive definite, no intervals"
+                                .into(),
+                        );
                     }
                     let e = Estimate::new(l.alpha, l.lambda, l.speed, opts.ell);
                     out.likelihood = Some((e, l));

@@ -195,12 +195,20 @@ pub fn gait_json(set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Value 
     top.insert("frame_interval".into(), json!(set.dt));
     top.insert(
         "frame_interval_source".into(),
-        json!(if set.dt_inferred { "inferred from the times" } else { "given" }),
+        json!(if set.dt_inferred {
+            "inferred from the times"
+        } else {
+            "given"
+        }),
     );
     top.insert("cutoff".into(), json!(cutoff));
     top.insert(
         "cutoff_source".into(),
-        json!(if opts.cutoff.is_some() { "given" } else { "default for the frame rate" }),
+        json!(if opts.cutoff.is_some() {
+            "given"
+        } else {
+            "default for the frame rate"
+        }),
     );
     if let Some(l) = opts.ell {
         top.insert("ell".into(), json!(l));
@@ -210,10 +218,17 @@ pub fn gait_json(set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Value 
     top.insert("warnings".into(), json!(set.warnings));
     top.insert(
         "tracks".into(),
-        Value::Array(fits.iter().map(|f| track_json(f, cutoff, opts.ell)).collect()),
+        Value::Array(
+            fits.iter()
+                .map(|f| track_json(f, cutoff, opts.ell))
+                .collect(),
+        ),
     );
     let mut summary = Map::new();
-    let pe: Vec<&Estimate> = fits.iter().filter_map(|f| f.paper.as_ref().map(|p| &p.0)).collect();
+    let pe: Vec<&Estimate> = fits
+        .iter()
+        .filter_map(|f| f.paper.as_ref().map(|p| &p.0))
+        .collect();
     let le: Vec<&Estimate> = fits
         .iter()
         .filter_map(|f| f.likelihood.as_ref().map(|p| &p.0))
@@ -233,7 +248,10 @@ pub fn gait_json(set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Value 
             .collect();
         cmp.insert("n_tracks".into(), json!(pairs.len()));
         for (k, g) in [
-            ("alpha", (|e: &Estimate| Some(e.alpha)) as fn(&Estimate) -> Option<f64>),
+            (
+                "alpha",
+                (|e: &Estimate| Some(e.alpha)) as fn(&Estimate) -> Option<f64>,
+            ),
             ("lambda", |e: &Estimate| Some(e.lambda)),
             ("speed", |e: &Estimate| Some(e.speed)),
             ("gamma", |e: &Estimate| e.gamma),
@@ -266,11 +284,31 @@ pub fn gait_json(set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Value 
         top.insert("cutoff_scan".into(), Value::Array(arr));
         let mut rob = Map::new();
         rob.insert("range".into(), json!([ROBUST_RANGE.0, ROBUST_RANGE.1]));
-        put(&mut rob, "max_rel_change_gamma", max_rel_change(&rows, |r| r.median_gamma));
-        put(&mut rob, "max_rel_change_loop_number", max_rel_change(&rows, |r| r.median_loop_number));
-        put(&mut rob, "max_rel_change_alpha", max_rel_change(&rows, |r| r.median_alpha));
-        put(&mut rob, "max_rel_change_lambda", max_rel_change(&rows, |r| r.median_lambda));
-        put(&mut rob, "max_rel_change_speed", max_rel_change(&rows, |r| r.median_speed));
+        put(
+            &mut rob,
+            "max_rel_change_gamma",
+            max_rel_change(&rows, |r| r.median_gamma),
+        );
+        put(
+            &mut rob,
+            "max_rel_change_loop_number",
+            max_rel_change(&rows, |r| r.median_loop_number),
+        );
+        put(
+            &mut rob,
+            "max_rel_change_alpha",
+            max_rel_change(&rows, |r| r.median_alpha),
+        );
+        put(
+            &mut rob,
+            "max_rel_change_lambda",
+            max_rel_change(&rows, |r| r.median_lambda),
+        );
+        put(
+            &mut rob,
+            "max_rel_change_speed",
+            max_rel_change(&rows, |r| r.median_speed),
+        );
         top.insert("cutoff_robustness".into(), Value::Object(rob));
     }
     Value::Object(top)
@@ -280,28 +318,75 @@ pub fn gait_json(set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Value 
 pub fn write_csv(path: &Path, fits: &[TrackFit]) -> Result<()> {
     crate::io::write_atomic(path, |w| {
         writeln!(w, "track_id,method,n_spots,duration,alpha,alpha_lo,alpha_hi,lambda,lambda_lo,lambda_hi,speed,speed_lo,speed_hi,gamma,gamma_lo,gamma_hi,loop_number,warnings")?;
-        let o = |v: Option<f64>| v.filter(|x| x.is_finite()).map(|x| format!("{x:.6}")).unwrap_or_default();
+        let o = |v: Option<f64>| {
+            v.filter(|x| x.is_finite())
+                .map(|x| format!("{x:.6}"))
+                .unwrap_or_default()
+        };
         let lo = |c: Option<(f64, f64)>| o(c.map(|c| c.0));
         let hi = |c: Option<(f64, f64)>| o(c.map(|c| c.1));
         for f in fits {
             let warn = f.warnings.join("; ").replace('"', "'");
             if let Some((e, _)) = &f.paper {
-                writeln!(w, "{},paper,{},{},{},,,{},,,{},,,{},,,{},\"{}\"", f.track_id, f.n_spots, f.duration, o(Some(e.alpha)), o(Some(e.lambda)), o(Some(e.speed)), o(e.gamma), o(e.loop_number), warn)?;
+                writeln!(
+                    w,
+                    "{},paper,{},{},{},,,{},,,{},,,{},,,{},\"{}\"",
+                    f.track_id,
+                    f.n_spots,
+                    f.duration,
+                    o(Some(e.alpha)),
+                    o(Some(e.lambda)),
+                    o(Some(e.speed)),
+                    o(e.gamma),
+                    o(e.loop_number),
+                    warn
+                )?;
             }
             if let Some((e, l)) = &f.likelihood {
-                writeln!(w, "{},likelihood,{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"", f.track_id, f.n_spots, f.duration,
-                    o(Some(e.alpha)), lo(l.alpha_ci), hi(l.alpha_ci),
-                    o(Some(e.lambda)), lo(l.lambda_ci), hi(l.lambda_ci),
-                    o(Some(e.speed)), lo(l.speed_ci), hi(l.speed_ci),
-                    o(e.gamma), lo(l.gamma_ci), hi(l.gamma_ci), o(e.loop_number), warn)?;
+                writeln!(
+                    w,
+                    "{},likelihood,{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"",
+                    f.track_id,
+                    f.n_spots,
+                    f.duration,
+                    o(Some(e.alpha)),
+                    lo(l.alpha_ci),
+                    hi(l.alpha_ci),
+                    o(Some(e.lambda)),
+                    lo(l.lambda_ci),
+                    hi(l.lambda_ci),
+                    o(Some(e.speed)),
+                    lo(l.speed_ci),
+                    hi(l.speed_ci),
+                    o(e.gamma),
+                    lo(l.gamma_ci),
+                    hi(l.gamma_ci),
+                    o(e.loop_number),
+                    warn
+                )?;
             }
             if f.paper.is_none() && f.likelihood.is_none() {
-                writeln!(w, "{},none,{},{},,,,,,,,,,,,,,\"{}\"", f.track_id, f.n_spots, f.duration, warn)?;
+                writeln!(
+                    w,
+                    "{},none,{},{},,,,,,,,,,,,,,\"{}\"",
+                    f.track_id, f.n_spots, f.duration, warn
+                )?;
             }
         }
         Ok(())
     })
 }
+
+/// Per segment: x, y, smoothed theta and whether the head turns left, frame by frame.
+type SegmentDirections = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<bool>);
+
+/// A panel of the cut-off figure: area, quantity name, value of a scan row, reference.
+type Panel<'a, 'b> = (
+    &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
+    &'static str,
+    Box<dyn Fn(&ScanRow) -> Option<f64>>,
+    Option<f64>,
+);
 
 const LEFT: RGBColor = RGBColor(214, 39, 40);
 const RIGHT: RGBColor = RGBColor(31, 119, 180);
@@ -314,7 +399,7 @@ fn directions(
     f: &TrackFit,
     opts: &FitOptions,
     cutoff: f64,
-) -> Vec<(Vec<f64>, Vec<f64>, Vec<f64>, Vec<bool>)> {
+) -> Vec<SegmentDirections> {
     let Some(track) = set.tracks.iter().find(|t| t.id == f.track_id) else {
         return Vec::new();
     };
@@ -325,7 +410,9 @@ fn directions(
         .collect();
     let mut out = Vec::new();
     for (k, s) in segs.iter().enumerate() {
-        let Some(sm) = paper::smooth_segment(s, set.dt, cutoff) else { continue };
+        let Some(sm) = paper::smooth_segment(s, set.dt, cutoff) else {
+            continue;
+        };
         // theta[i] belongs to frame i + 1.
         let n = sm.theta.len();
         let mut left = Vec::with_capacity(n);
@@ -337,11 +424,19 @@ fn directions(
                     let j = ((frame as f64 / lf.spacing as f64).round() as usize).min(p.len() - 1);
                     p[j] > 0.5
                 }
-                _ => sm.omega.get(i.min(sm.omega.len().saturating_sub(1))).is_some_and(|w| *w > 0.0),
+                _ => sm
+                    .omega
+                    .get(i.min(sm.omega.len().saturating_sub(1)))
+                    .is_some_and(|w| *w > 0.0),
             };
             left.push(l);
         }
-        out.push((s.x[1..1 + n].to_vec(), s.y[1..1 + n].to_vec(), sm.theta, left));
+        out.push((
+            s.x[1..1 + n].to_vec(),
+            s.y[1..1 + n].to_vec(),
+            sm.theta,
+            left,
+        ));
     }
     out
 }
@@ -358,7 +453,12 @@ fn shown(fits: &[TrackFit], k: usize) -> Vec<&TrackFit> {
 }
 
 /// Fig. 3A,B-style panels: each track's positions coloured by turning direction.
-pub fn plot_tracks(path: &Path, set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Result<()> {
+pub fn plot_tracks(
+    path: &Path,
+    set: &TrackSet,
+    fits: &[TrackFit],
+    opts: &FitOptions,
+) -> Result<()> {
     let cutoff = opts.cutoff.unwrap_or_else(|| super::default_cutoff(set.dt));
     let sel = shown(fits, 6);
     render_png(path, (1200, 800), |root| {
@@ -407,7 +507,15 @@ pub fn plot_tracks(path: &Path, set: &TrackSet, fits: &[TrackFit], opts: &FitOpt
                 let step = (x.len() / 4000).max(1);
                 chart
                     .draw_series((0..x.len()).step_by(step).map(|i| {
-                        Circle::new((x[i], y[i]), 1, if left[i] { LEFT.filled() } else { RIGHT.filled() })
+                        Circle::new(
+                            (x[i], y[i]),
+                            1,
+                            if left[i] {
+                                LEFT.filled()
+                            } else {
+                                RIGHT.filled()
+                            },
+                        )
                     }))
                     .map_err(plot_err)?;
             }
@@ -447,7 +555,10 @@ pub fn plot_theta(path: &Path, set: &TrackSet, fits: &[TrackFit], opts: &FitOpti
     render_png(path, crate::plot::SIZE, |root| {
         let mut chart = ChartBuilder::on(root)
             .caption(
-                format!("Heading against alpha t, {} longest tracks (red: turning left, blue: right)", series.len()),
+                format!(
+                    "Heading against alpha t, {} longest tracks (red: turning left, blue: right)",
+                    series.len()
+                ),
                 (FONT, 18),
             )
             .margin(15)
@@ -465,12 +576,19 @@ pub fn plot_theta(path: &Path, set: &TrackSet, fits: &[TrackFit], opts: &FitOpti
             .map_err(plot_err)?;
         for (_, pts) in series.iter() {
             chart
-                .draw_series(LineSeries::new(pts.iter().map(|p| (p.0, p.1)), RGBColor(150, 150, 150).stroke_width(1)))
+                .draw_series(LineSeries::new(
+                    pts.iter().map(|p| (p.0, p.1)),
+                    RGBColor(150, 150, 150).stroke_width(1),
+                ))
                 .map_err(plot_err)?;
             let step = (pts.len() / 1500).max(1);
             chart
                 .draw_series(pts.iter().step_by(step).map(|p| {
-                    Circle::new((p.0, p.1), 2, if p.2 { LEFT.filled() } else { RIGHT.filled() })
+                    Circle::new(
+                        (p.0, p.1),
+                        2,
+                        if p.2 { LEFT.filled() } else { RIGHT.filled() },
+                    )
                 }))
                 .map_err(plot_err)?;
         }
@@ -484,7 +602,12 @@ pub fn plot_cutoff(path: &Path, fits: &[TrackFit], opts: &FitOptions, dt: f64) -
     let cutoff = opts.cutoff.unwrap_or_else(|| super::default_cutoff(dt));
     let rows = cutoff_scan(fits, cutoff, &opts.cutoff_scan);
     let has_ell = opts.ell.is_some();
-    let like_g = median(&fits.iter().filter_map(|f| f.likelihood.as_ref()?.0.gamma).collect::<Vec<_>>());
+    let like_g = median(
+        &fits
+            .iter()
+            .filter_map(|f| f.likelihood.as_ref()?.0.gamma)
+            .collect::<Vec<_>>(),
+    );
     let like_r = median(
         &fits
             .iter()
@@ -500,17 +623,35 @@ pub fn plot_cutoff(path: &Path, fits: &[TrackFit], opts: &FitOptions, dt: f64) -
     );
     render_png(path, (1200, 550), |root| {
         let (l, r) = root.split_horizontally(600);
-        let panels: [(&DrawingArea<_, _>, &str, Box<dyn Fn(&ScanRow) -> Option<f64>>, Option<f64>); 2] = [
-            (&l, "chirality number gamma", Box::new(|r: &ScanRow| r.median_gamma), like_g),
+        let panels: [Panel; 2] = [
+            (
+                &l,
+                "chirality number gamma",
+                Box::new(|r: &ScanRow| r.median_gamma),
+                like_g,
+            ),
             (
                 &r,
-                if has_ell { "loop number R = v / (alpha l)" } else { "loop size v / alpha (mm)" },
-                Box::new(move |r: &ScanRow| if has_ell { r.median_loop_number } else { r.median_loop_size }),
+                if has_ell {
+                    "loop number R = v / (alpha l)"
+                } else {
+                    "loop size v / alpha (mm)"
+                },
+                Box::new(move |r: &ScanRow| {
+                    if has_ell {
+                        r.median_loop_number
+                    } else {
+                        r.median_loop_size
+                    }
+                }),
                 like_r,
             ),
         ];
         for (area, name, get, reference) in panels {
-            let pts: Vec<(f64, f64)> = rows.iter().filter_map(|r| Some((r.cutoff, get(r)?))).collect();
+            let pts: Vec<(f64, f64)> = rows
+                .iter()
+                .filter_map(|r| Some((r.cutoff, get(r)?)))
+                .collect();
             let (x0, x1) = padded_range(pts.iter().map(|p| p.0));
             let (y0, y1) = padded_range(pts.iter().map(|p| p.1).chain(reference).chain([0.0]));
             let mut chart = ChartBuilder::on(area)
@@ -535,21 +676,36 @@ pub fn plot_cutoff(path: &Path, fits: &[TrackFit], opts: &FitOptions, dt: f64) -
                 )))
                 .map_err(plot_err)?
                 .label("3x range around the chosen cut-off")
-                .legend(|(x, y)| Rectangle::new([(x, y - 5), (x + 20, y + 5)], RGBColor(200, 200, 200).filled()));
+                .legend(|(x, y)| {
+                    Rectangle::new(
+                        [(x, y - 5), (x + 20, y + 5)],
+                        RGBColor(200, 200, 200).filled(),
+                    )
+                });
             chart
                 .draw_series(LineSeries::new(pts.clone(), worm_color(1).stroke_width(2)))
                 .map_err(plot_err)?
                 .label("paper recipe (median over tracks)")
-                .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], worm_color(1).stroke_width(2)));
+                .legend(|(x, y)| {
+                    PathElement::new(vec![(x, y), (x + 20, y)], worm_color(1).stroke_width(2))
+                });
             chart
-                .draw_series(pts.iter().map(|&p| Circle::new(p, 4, worm_color(1).filled())))
+                .draw_series(
+                    pts.iter()
+                        .map(|&p| Circle::new(p, 4, worm_color(1).filled())),
+                )
                 .map_err(plot_err)?;
             if let Some(v) = reference {
                 chart
-                    .draw_series(LineSeries::new(vec![(x0, v), (x1, v)], worm_color(0).stroke_width(2)))
+                    .draw_series(LineSeries::new(
+                        vec![(x0, v), (x1, v)],
+                        worm_color(0).stroke_width(2),
+                    ))
                     .map_err(plot_err)?
                     .label("likelihood (no cut-off)")
-                    .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], worm_color(0).stroke_width(2)));
+                    .legend(|(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], worm_color(0).stroke_width(2))
+                    });
             }
             chart
                 .draw_series(std::iter::once(PathElement::new(
@@ -574,11 +730,21 @@ pub fn plot_cutoff(path: &Path, fits: &[TrackFit], opts: &FitOptions, dt: f64) -
 /// no l the vertical axis is the loop size v / alpha in mm.
 pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result<()> {
     let has_ell = opts.ell.is_some();
-    let y_of = |e: &Estimate| if has_ell { e.loop_number } else { Some(e.speed / e.alpha) };
+    let y_of = |e: &Estimate| {
+        if has_ell {
+            e.loop_number
+        } else {
+            Some(e.speed / e.alpha)
+        }
+    };
     let pts = |which: bool| -> Vec<(f64, f64)> {
         fits.iter()
             .filter_map(|f| {
-                let e = if which { &f.likelihood.as_ref()?.0 } else { &f.paper.as_ref()?.0 };
+                let e = if which {
+                    &f.likelihood.as_ref()?.0
+                } else {
+                    &f.paper.as_ref()?.0
+                };
                 Some((e.gamma?, y_of(e)?))
             })
             .filter(|(a, b)| a.is_finite() && b.is_finite())
@@ -587,7 +753,11 @@ pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result
     let (lp, pp) = (pts(true), pts(false));
     let (x0, x1) = padded_range(lp.iter().chain(&pp).map(|p| p.0).chain([0.0]));
     let (y0, y1) = padded_range(lp.iter().chain(&pp).map(|p| p.1).chain([0.0]));
-    let ylabel = if has_ell { "loop number R = v / (alpha l)" } else { "loop size v / alpha (mm)" };
+    let ylabel = if has_ell {
+        "loop number R = v / (alpha l)"
+    } else {
+        "loop size v / alpha (mm)"
+    };
     render_png(path, crate::plot::SIZE, |root| {
         let mut chart = ChartBuilder::on(root)
             .caption("Gait points per track", (FONT, 22))
@@ -632,7 +802,12 @@ pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result
 }
 
 /// Write gait.json, gait.csv and the figures into `dir`; returns the JSON value.
-pub fn write_report(dir: &Path, set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Result<Value> {
+pub fn write_report(
+    dir: &Path,
+    set: &TrackSet,
+    fits: &[TrackFit],
+    opts: &FitOptions,
+) -> Result<Value> {
     crate::io::ensure_dir(dir)?;
     let v = gait_json(set, fits, opts);
     crate::io::write_json(&dir.join("gait.json"), &v)?;

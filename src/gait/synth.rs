@@ -127,8 +127,15 @@ pub fn simulate_tracks(p: &SynthParams, count: usize, seed: u64) -> Vec<SynthTra
 }
 
 /// Write tracks as a TrackMate 7 spot table (four header rows, mm and s).
-pub fn write_trackmate_csv(w: &mut dyn std::io::Write, tracks: &[SynthTrack], fps: f64) -> std::io::Result<()> {
-    writeln!(w, "LABEL,ID,TRACK_ID,QUALITY,POSITION_X,POSITION_Y,POSITION_Z,POSITION_T,FRAME")?;
+pub fn write_trackmate_csv(
+    w: &mut dyn std::io::Write,
+    tracks: &[SynthTrack],
+    fps: f64,
+) -> std::io::Result<()> {
+    writeln!(
+        w,
+        "LABEL,ID,TRACK_ID,QUALITY,POSITION_X,POSITION_Y,POSITION_Z,POSITION_T,FRAME"
+    )?;
     writeln!(w, "Label,Spot ID,Track ID,Quality,X,Y,Z,T,Frame")?;
     writeln!(w, "Label,Spot ID,Track ID,Quality,X,Y,Z,T,Frame")?;
     writeln!(w, ",,,(quality),(mm),(mm),(mm),(sec),")?;
@@ -167,7 +174,10 @@ mod tests {
 
     #[test]
     fn noise_free_heading_follows_the_drift_and_speed_is_exact() {
-        let p = SynthParams { lambda: 0.0, ..base() };
+        let p = SynthParams {
+            lambda: 0.0,
+            ..base()
+        };
         let tr = simulate_track(&p, 1, 0);
         let n = tr.theta.len();
         let s = tr.sign[0] as f64;
@@ -183,12 +193,18 @@ mod tests {
 
     #[test]
     fn switch_count_and_rotational_diffusion_match_the_model() {
-        let p = SynthParams { rot_noise: 0.3, ..base() };
+        let p = SynthParams {
+            rot_noise: 0.3,
+            ..base()
+        };
         let trs = simulate_tracks(&p, 20, 9);
         let switches: usize = trs.iter().map(|t| t.n_switches).sum();
         let expect = p.lambda * p.duration * 20.0;
         // Poisson: sd = sqrt(2000) ~ 45
-        assert!((switches as f64 - expect).abs() < 4.0 * expect.sqrt(), "{switches}");
+        assert!(
+            (switches as f64 - expect).abs() < 4.0 * expect.sqrt(),
+            "{switches}"
+        );
         // E[theta(t)^2] from the supplement's rotation-index formula, at t = 10 s.
         let t = 10.0;
         let k = (t * p.fps) as usize;
@@ -205,7 +221,8 @@ mod tests {
         }
         m2 /= cnt;
         let (a, l, dr) = (p.alpha, p.lambda, p.rot_noise);
-        let exact = (2.0 * dr + a * a / l) * t - a * a / (2.0 * l * l) * (1.0 - (-2.0 * l * t).exp());
+        let exact =
+            (2.0 * dr + a * a / l) * t - a * a / (2.0 * l * l) * (1.0 - (-2.0 * l * t).exp());
         assert!((m2 / exact - 1.0).abs() < 0.1, "{m2} vs {exact}");
     }
 

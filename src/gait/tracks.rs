@@ -95,12 +95,7 @@ pub fn read_tracks(path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
         .is_some_and(|e| e.eq_ignore_ascii_case("xml"));
     if is_xml {
         let text = std::str::from_utf8(&bytes).map_err(|_| {
-            Error::bad_input(
-                path,
-                "file",
-                "not UTF-8 text",
-                "export TrackMate XML again",
-            )
+            Error::bad_input(path, "file", "not UTF-8 text", "export TrackMate XML again")
         })?;
         parse_trackmate_xml(text, path, opts)
     } else {
@@ -223,7 +218,11 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
                 .to_ascii_lowercase()
         })
         .collect();
-    let col = |names: &[&str]| names.iter().find_map(|n| header.iter().position(|h| h == n));
+    let col = |names: &[&str]| {
+        names
+            .iter()
+            .find_map(|n| header.iter().position(|h| h == n))
+    };
     let trackmate = col(&["track_id"]).is_some();
     let (c_track, c_x, c_y, c_t, c_frame) = if trackmate {
         (
@@ -275,7 +274,9 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
             break;
         }
         line += 1;
-        if rec.get(c_x).and_then(parse_num).is_some() || rec.get(c_track).and_then(parse_num).is_some() {
+        if rec.get(c_x).and_then(parse_num).is_some()
+            || rec.get(c_track).and_then(parse_num).is_some()
+        {
             first_data = Some(rec.clone());
             break;
         }
@@ -341,7 +342,11 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
         y: c_y,
         t: c_t,
         frame: c_frame,
-        t_scale: if t_in_frames { 1.0 } else { tscale.unwrap_or(1.0) },
+        t_scale: if t_in_frames {
+            1.0
+        } else {
+            tscale.unwrap_or(1.0)
+        },
         l_scale: lscale,
     };
     let data = &bytes[start.min(bytes.len())..];
@@ -453,7 +458,10 @@ fn parse_chunk(bytes: &[u8], first_line: usize, c: &Cols, path: &Path) -> Result
         let tid_s = std::str::from_utf8(rec.get(c.track).unwrap_or_default())
             .unwrap_or("")
             .trim();
-        if tid_s.is_empty() || tid_s.eq_ignore_ascii_case("none") || tid_s.eq_ignore_ascii_case("nan") {
+        if tid_s.is_empty()
+            || tid_s.eq_ignore_ascii_case("none")
+            || tid_s.eq_ignore_ascii_case("nan")
+        {
             out.no_track += 1;
             continue;
         }
@@ -726,14 +734,14 @@ pub fn parse_trackmate_xml(text: &str, path: &Path, opts: &ReadOptions) -> Resul
             "use TrackMate's 'Export tracks to XML file' action",
         )
     })?;
-    let tag_end = text[tracks_at..].find('>').map(|e| tracks_at + e).unwrap_or(text.len());
+    let tag_end = text[tracks_at..]
+        .find('>')
+        .map(|e| tracks_at + e)
+        .unwrap_or(text.len());
     let tag = &text[tracks_at..tag_end];
     let mut warnings = Vec::new();
     let lscale = match xml_attr(tag, "spaceUnits") {
-        Some(u) => match length_scale(u, opts.pixel_size, path)? {
-            Some(s) => s,
-            None => 1.0,
-        },
+        Some(u) => length_scale(u, opts.pixel_size, path)?.unwrap_or(1.0),
         None => {
             warnings.push("no spaceUnits: positions taken as mm".into());
             opts.pixel_size.unwrap_or(1.0)
@@ -759,14 +767,21 @@ pub fn parse_trackmate_xml(text: &str, path: &Path, opts: &ReadOptions) -> Resul
     let mut pos = tag_end;
     while let Some(lt) = text[pos..].find('<') {
         let start = pos + lt;
-        let end = text[start..].find('>').map(|e| start + e).unwrap_or(text.len());
+        let end = text[start..]
+            .find('>')
+            .map(|e| start + e)
+            .unwrap_or(text.len());
         let el = &text[start..end];
         if el.starts_with("<particle") {
             pid += 1;
             raw.entry(pid).or_default();
         } else if el.starts_with("<detection") && pid >= 0 {
             let line = text[..start].bytes().filter(|&b| b == b'\n').count() + 1;
-            let num = |n: &str| xml_attr(el, n).and_then(|v| v.trim().parse::<f64>().ok()).filter(|v| v.is_finite());
+            let num = |n: &str| {
+                xml_attr(el, n)
+                    .and_then(|v| v.trim().parse::<f64>().ok())
+                    .filter(|v| v.is_finite())
+            };
             let entry = raw.entry(pid).or_default();
             match (num("t"), num("x"), num("y")) {
                 (Some(t), Some(x), Some(y)) => entry.spots.push(RawSpot {
@@ -778,9 +793,9 @@ pub fn parse_trackmate_xml(text: &str, path: &Path, opts: &ReadOptions) -> Resul
                 _ => {
                     entry.bad_rows += 1;
                     if entry.bad_rows <= 3 {
-                        entry
-                            .warnings
-                            .push(format!("line {line}: detection without numeric t, x, y dropped"));
+                        entry.warnings.push(format!(
+                            "line {line}: detection without numeric t, x, y dropped"
+                        ));
                     }
                 }
             }
@@ -819,7 +834,10 @@ ID3,3,,1,5,5,0,0.25,1\n";
         assert_eq!(t.segments[0].x, vec![0.0, 1.0, 2.0]);
         assert_eq!(t.segments[0].y, vec![0.0, 0.5, 0.0]);
         assert!((t.duration - 0.5).abs() < 1e-12);
-        assert!(ts.warnings.iter().any(|w| w.contains("1 spots without a track")));
+        assert!(ts
+            .warnings
+            .iter()
+            .any(|w| w.contains("1 spots without a track")));
     }
 
     #[test]
@@ -857,14 +875,23 @@ ID3,3,,1,5,5,0,0.25,1\n";
         assert!((ts.dt - 0.1).abs() < 1e-12);
         let t1 = &ts.tracks[0];
         assert!(!t1.usable);
-        assert!(t1.warnings.iter().any(|w| w.contains("duplicate frames (1)")), "{:?}", t1.warnings);
+        assert!(
+            t1.warnings
+                .iter()
+                .any(|w| w.contains("duplicate frames (1)")),
+            "{:?}",
+            t1.warnings
+        );
         let t2 = &ts.tracks[1];
         assert!(t2.usable);
         assert_eq!(t2.segments.len(), 2);
         assert_eq!(t2.segments[0].y, vec![0.0, 1.0]);
         assert_eq!(t2.segments[1].start_frame, 3);
         assert_eq!(t2.segments[1].y, vec![3.0, 4.0, 5.0]);
-        assert!(t2.warnings.iter().any(|w| w.contains("1 gaps (1 missing frames)")));
+        assert!(t2
+            .warnings
+            .iter()
+            .any(|w| w.contains("1 gaps (1 missing frames)")));
     }
 
     #[test]
@@ -874,7 +901,10 @@ ID3,3,,1,5,5,0,0.25,1\n";
         let t5 = ts.tracks.iter().find(|t| t.id == 5).unwrap();
         assert_eq!(t5.n_spots, 2);
         assert_eq!(
-            t5.warnings.iter().filter(|w| w.contains("row dropped")).count(),
+            t5.warnings
+                .iter()
+                .filter(|w| w.contains("row dropped"))
+                .count(),
             2
         );
         assert!(t5.warnings.iter().any(|w| w.contains("line 3")));
@@ -910,15 +940,30 @@ ID3,3,,1,5,5,0,0.25,1\n";
         assert_eq!(ts.tracks.len(), 2);
         assert!((ts.dt - 0.5).abs() < 1e-12);
         assert_eq!(ts.tracks[0].segments[0].x, vec![0.0, 1.0, 2.0]);
-        assert!(ts.tracks[1].warnings[0].contains("line 9"), "{:?}", ts.tracks[1].warnings);
+        assert!(
+            ts.tracks[1].warnings[0].contains("line 9"),
+            "{:?}",
+            ts.tracks[1].warnings
+        );
     }
 
     #[test]
     fn time_going_backwards_is_a_track_warning() {
         let csv = "TRACK_ID,POSITION_X,POSITION_Y,POSITION_T,FRAME\n0,0,0,0.0,0\n0,1,0,0.2,1\n0,2,0,0.1,2\n1,0,0,0,0\n1,1,0,0.1,1\n";
-        let ts = parse_tracks_csv(csv.as_bytes(), &p(), &ReadOptions{pixel_size: None, frame_interval: Some(0.1)}).unwrap();
+        let ts = parse_tracks_csv(
+            csv.as_bytes(),
+            &p(),
+            &ReadOptions {
+                pixel_size: None,
+                frame_interval: Some(0.1),
+            },
+        )
+        .unwrap();
         assert!(!ts.tracks[0].usable);
-        assert!(ts.tracks[0].warnings.iter().any(|w| w.contains("backwards")));
+        assert!(ts.tracks[0]
+            .warnings
+            .iter()
+            .any(|w| w.contains("backwards")));
         assert!(ts.tracks[1].usable);
     }
 }
