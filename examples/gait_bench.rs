@@ -3,6 +3,16 @@
 //!
 //! cargo run --release --example gait_bench -- [tracks] [frames] [method]
 use std::time::Instant;
+
+/// CPU seconds used by this process so far (user + system, from /proc; 0 elsewhere), so
+/// the throughput per core can be read even when other jobs share the machine.
+fn cpu_seconds() -> f64 {
+    let Ok(stat) = std::fs::read_to_string("/proc/self/stat") else { return 0.0 };
+    let after = stat.rsplit(')').next().unwrap_or("");
+    let f: Vec<&str> = after.split_whitespace().collect();
+    let tick = |i: usize| f.get(i).and_then(|v| v.parse::<f64>().ok()).unwrap_or(0.0);
+    (tick(11) + tick(12)) / 100.0
+}
 use tanglekit::gait::{self, synth, tracks, FitOptions, Methods};
 
 fn main() {
@@ -40,6 +50,7 @@ fn main() {
         };
         let mut times = Vec::new();
         let mut n = 0;
+        let c0 = cpu_seconds();
         for _ in 0..3 {
             let t0 = Instant::now();
             let set = tracks::read_tracks(&path, &Default::default()).unwrap();
@@ -50,17 +61,20 @@ fn main() {
             assert_eq!(fits.len(), count);
             times.push(((t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64()));
         }
+        let cpu = (cpu_seconds() - c0) / 3.0;
         times.sort_by(|a, b| (a.0 + a.1).total_cmp(&(b.0 + b.1)));
         let (tp, tf) = times[1];
         println!(
-            "method {method}, cut-off scan {scan}: {n} spots ({count} tracks x {} frames), threads {}: parse {:.3} s ({:.2e} spots/s), fit {:.3} s ({:.2e} spots/s), total {:.2e} spots/s (median of 3)",
+            "method {method}, cut-off scan {scan}: {n} spots ({count} tracks x {} frames), threads {}: parse {:.3} s ({:.2e} spots/s), fit {:.3} s ({:.2e} spots/s), total {:.2e} spots/s (median of 3); CPU {:.3} s per run = {:.2e} spots per CPU-second",
             n / count,
             rayon::current_num_threads(),
             tp,
             n as f64 / tp,
             tf,
             n as f64 / tf,
-            n as f64 / (tp + tf)
+            n as f64 / (tp + tf),
+            cpu,
+            n as f64 / cpu
         );
     }
 }

@@ -72,7 +72,7 @@ impl Default for LikelihoodOptions {
     fn default() -> Self {
         LikelihoodOptions {
             block: None,
-            max_iter: 60,
+            max_iter: 25,
             tol: 1e-5,
         }
     }
@@ -359,8 +359,38 @@ fn e_step(chains: &[Vec<f64>], h: Hmm, keep: bool) -> EStep {
     out
 }
 
+/// Log-likelihood by the forward pass alone (what Newton steps and the information
+/// matrix need); the normalisers are multiplied up and their log taken in batches.
 fn loglik(chains: &[Vec<f64>], h: Hmm) -> f64 {
-    e_step(chains, h, false).loglik
+    let inv2v = 0.5 / h.var;
+    let var_x = h.var + h.mu * h.mu / 3.0;
+    let inv2x = 0.5 / var_x;
+    let lnorm = -0.5 * (std::f64::consts::TAU * h.var).ln();
+    let lnorm_x = -0.5 * (std::f64::consts::TAU * var_x).ln() - lnorm;
+    let (stay, flip) = (1.0 - h.q, h.q);
+    let mut ll = 0.0;
+    let mut prod = 1.0f64;
+    for u in chains {
+        let mut p = 0.5;
+        for &x in u {
+            let lp = -(x - h.mu) * (x - h.mu) * inv2v;
+            let lm = -(x + h.mu) * (x + h.mu) * inv2v;
+            let lx = -x * x * inv2x + lnorm_x;
+            let mx = lp.max(lm).max(lx);
+            let (ep, em, ex) = ((lp - mx).exp(), (lm - mx).exp(), (lx - mx).exp());
+            let to_p = p * stay * ep + (1.0 - p) * flip * ex;
+            let to_m = p * flip * ex + (1.0 - p) * stay * em;
+            let z = to_p + to_m;
+            ll += mx + lnorm;
+            prod *= z;
+            if prod < 1e-200 {
+                ll += prod.ln();
+                prod = 1.0;
+            }
+            p = to_p / z;
+        }
+    }
+    ll + prod.ln()
 }
 
 /// Generalised EM: mu, var and q are re-estimated in closed form from the non-switching
@@ -458,7 +488,7 @@ pub fn fit_likelihood(
             for _ in 0..3 {
                 let chains = increments(segments, cur.0, cur.1);
                 let rough = LikelihoodOptions {
-                    max_iter: 30,
+                    max_iter: 15,
                     tol: 1e-4,
                     ..*opts
                 };
