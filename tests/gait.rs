@@ -346,3 +346,53 @@ fn fit_gait_fails_cleanly_on_unusable_files() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("missing.csv"));
 }
+
+#[test]
+fn fits_do_not_depend_on_the_thread_count() {
+    let p = synth::SynthParams {
+        alpha: 0.8,
+        lambda: 0.3,
+        speed: 3.0,
+        rot_noise: 0.1,
+        trans_noise: 0.0,
+        pos_noise: 0.002,
+        fps: 30.0,
+        duration: 100.0,
+    };
+    let tracks = synth::simulate_tracks(&p, 6, 11);
+    let set = gait::tracks::TrackSet {
+        source: "synthetic".into(),
+        dt: 1.0 / 30.0,
+        dt_inferred: false,
+        warnings: vec![],
+        tracks: tracks
+            .iter()
+            .enumerate()
+            .map(|(k, t)| gait::tracks::Track {
+                id: k as i64,
+                n_spots: t.x.len(),
+                duration: 100.0,
+                segments: vec![Segment {
+                    start_frame: 0,
+                    x: t.x.clone(),
+                    y: t.y.clone(),
+                }],
+                warnings: vec![],
+                usable: true,
+            })
+            .collect(),
+    };
+    let opts = FitOptions {
+        ell: Some(1.5),
+        ..Default::default()
+    };
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        let fits = pool.install(|| gait::fit_trackset(&set, &opts));
+        serde_json::to_string(&gait::report::gait_json(&set, &fits, &opts)).unwrap()
+    };
+    assert_eq!(run(1), run(2));
+}
