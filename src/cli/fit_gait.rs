@@ -17,8 +17,11 @@ pub struct Args {
     #[arg(long)]
     pub cutoff: Option<String>,
     /// Tangle spacing l in mm, for the loop number R = v / (alpha l)
-    #[arg(long)]
+    #[arg(long, conflicts_with = "tangle")]
     pub ell: Option<f64>,
+    /// Take l from a tangle (e.g. `reconstruct`'s tangle.json, in mm): the two-ended tangle spacing
+    #[arg(long)]
+    pub tangle: Option<PathBuf>,
     /// Millimetres per pixel, when positions are in pixels
     #[arg(long)]
     pub pixel_size: Option<f64>,
@@ -53,6 +56,10 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             anyhow::ensure!(v.is_finite() && v > 0.0, "{name} {v}: must be positive");
         }
     }
+    let ell = match &a.tangle {
+        Some(path) => Some(spacing_from_tangle(path)?),
+        None => a.ell,
+    };
     let set = tracks::read_tracks(
         &a.file,
         &tracks::ReadOptions {
@@ -63,7 +70,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let opts = FitOptions {
         methods,
         cutoff,
-        ell: a.ell,
+        ell,
         min_frames: a.min_frames.max(4),
         ..Default::default()
     };
@@ -112,4 +119,19 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         a.out.display()
     );
     Ok(())
+}
+
+/// The supplement's two-ended tangle spacing l of a tangle file, which must be in mm
+/// like the tracks (R = v / (alpha l) is dimensionless only if both agree).
+fn spacing_from_tangle(path: &std::path::Path) -> anyhow::Result<f64> {
+    let t = tanglekit::io::load_tangle(path, &Default::default())?;
+    anyhow::ensure!(
+        t.units == "mm",
+        "{}: tangle is in '{}', but tracks are fitted in mm; convert it or pass --ell MM",
+        path.display(),
+        t.units
+    );
+    let l = tanglekit::geometry::spacing::tangle_spacing(&t)?.spacing;
+    eprintln!("tangle spacing l = {l:.4} mm from {}", path.display());
+    Ok(l)
 }

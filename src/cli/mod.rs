@@ -3,11 +3,11 @@
 
 pub mod analyze;
 pub mod convert;
-pub mod generate;
 pub mod fit_gait;
+pub mod generate;
 pub mod info;
-pub mod synth_tracks;
 pub mod phase_diagram;
+pub mod synth_tracks;
 pub mod tangling_index;
 
 use std::path::PathBuf;
