@@ -2,6 +2,8 @@
 //! only. Anything that computes lives in the library.
 
 pub mod info;
+pub mod reconstruct;
+pub mod voxelize;
 
 use std::path::PathBuf;
 

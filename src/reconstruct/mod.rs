@@ -1,1 +1,290 @@
 //! Segmented volumes to centrelines (supplement "Worm Ultrasound methods").
+//!
+//! The paper's tangles were imaged by 3D ultrasound, segmented by hand into one label
+//! per worm, and each worm's voxels reduced to a centreline "using the diffusion maps
+//! algorithm" (Figs. 1B,C and S1). This module is that step:
+//!
+//! - [`nifti`] reads a NIfTI-1/2 label volume straight into per-label voxel lists (no
+//!   typed full-size copy) with its voxel-to-world affine, and writes label volumes;
+//! - [`centreline`] fits one label: distance transform, tube core, landmarks, a
+//!   diffusion map (Gaussian kernel on a k-NN graph, alpha = 1, Lanczos, [`diffmap`])
+//!   to order them, then a principal-curve refinement with all voxels. Its module
+//!   docs explain why this survives worms that touch themselves, where a plain
+//!   diffusion coordinate folds;
+//! - [`voxelize`] turns a tangle back into a label volume, the control experiment;
+//! - [`metrics`] scores a reconstruction against a known centreline;
+//! - [`synth`] builds test tangles with the hard cases (hairpins, coils, worms wound
+//!   round each other).
+//!
+//! [`reconstruct_volume`] runs the whole thing; labels are fitted in parallel and the
+//! result does not depend on the thread count (no random numbers are drawn).
+
+pub mod centreline;
+pub mod diffmap;
+pub mod metrics;
+pub mod nifti;
+pub mod synth;
+pub mod voxelize;
+
+pub use centreline::{CentrelineOptions, LabelDiagnostics};
+pub use nifti::{read_labels, LabelVolume};
+pub use voxelize::{voxelize, VoxelizeOptions, Voxelized};
+
+use crate::error::{Error, Result};
+use crate::tangle::{Tangle, Worm, P3};
+use rayon::prelude::*;
+use serde::Serialize;
+use std::path::Path;
+
+/// Options of [`reconstruct_volume`].
+#[derive(Debug, Clone, Default, Serialize)]
+pub struct ReconstructOptions {
+    pub centreline: CentrelineOptions,
+    /// Show a progress bar over labels (stderr, hidden off-terminal).
+    #[serde(skip)]
+    pub progress: bool,
+}
+
+/// A label that produced no worm, and why.
+#[derive(Debug, Clone, Serialize)]
+pub struct SkippedLabel {
+    pub label: i64,
+    pub n_voxels: usize,
+    pub reason: String,
+}
+
+/// Everything `reconstruct.json` records.
+#[derive(Debug, Clone, Serialize)]
+pub struct Diagnostics {
+    pub file: String,
+    pub dims: [usize; 3],
+    pub voxel_spacing: [f64; 3],
+    pub transform_source: String,
+    pub units: String,
+    pub n_labels: usize,
+    pub n_worms: usize,
+    /// Worm radius written to the tangle, and whether it was given or estimated
+    /// (median over labels of sqrt(volume / (pi length))).
+    pub worm_radius: f64,
+    pub worm_radius_source: String,
+    pub settings: CentrelineOptions,
+    pub warnings: Vec<String>,
+    pub skipped: Vec<SkippedLabel>,
+    pub labels: Vec<LabelDiagnostics>,
+}
+
+/// Read a NIfTI label volume and reconstruct one centreline per label.
+pub fn reconstruct_volume(path: &Path, opts: &ReconstructOptions) -> Result<(Tangle, Diagnostics)> {
+    let vol = read_labels(path)?;
+    reconstruct_labels(&vol, opts)
+}
+
+/// Reconstruct centrelines from an already read label volume.
+pub fn reconstruct_labels(
+    vol: &LabelVolume,
+    opts: &ReconstructOptions,
+) -> Result<(Tangle, Diagnostics)> {
+    if let Some(h) = opts.centreline.worm_radius {
+        if !(h.is_finite() && h > 0.0) {
+            return Err(Error::Invalid(format!(
+                "--worm-radius {h} must be a positive number"
+            )));
+        }
+    }
+    let grid = centreline::Grid { affine: vol.affine };
+    let labels: Vec<(&i64, &Vec<[u32; 3]>)> = vol.labels.iter().collect();
+    let pb = if opts.progress {
+        crate::util::progress(labels.len() as u64, "labels")
+    } else {
+        indicatif::ProgressBar::hidden()
+    };
+    let fits: Vec<Result<centreline::LabelFit>> = labels
+        .par_iter()
+        .map(|(&lab, vox)| {
+            let r = centreline::fit_label(lab, vox, &grid, &opts.centreline);
+            pb.inc(1);
+            r
+        })
+        .collect();
+    pb.finish_and_clear();
+    let mut worms = Vec::new();
+    let mut diags = Vec::new();
+    let mut skipped = Vec::new();
+    let mut warnings = vol.warnings.clone();
+    for f in fits {
+        let f = f.map_err(|e| match e {
+            Error::Numerical(m) => Error::Numerical(format!("{}: {m}", vol.path.display())),
+            other => other,
+        })?;
+        warnings.extend(f.diag.warnings.iter().cloned());
+        match f.points {
+            Some(points) => {
+                let mut w = Worm::new(worms.len(), points);
+                w.label = Some(f.diag.label);
+                worms.push(w);
+                diags.push(f.diag);
+            }
+            None => skipped.push(SkippedLabel {
+                label: f.diag.label,
+                n_voxels: f.diag.n_voxels,
+                reason: f.diag.warnings.join("; "),
+            }),
+        }
+    }
+    if worms.is_empty() {
+        return Err(Error::bad_input(
+            &vol.path,
+            "labels",
+            format!(
+                "none of the {} labels could be fitted: {}",
+                vol.labels.len(),
+                warnings.join("; ")
+            ),
+            "check the segmentation (one label per worm, several voxels across)",
+        ));
+    }
+    let (radius, source) = match opts.centreline.worm_radius {
+        Some(h) => (h, "given".to_string()),
+        None => {
+            let mut r: Vec<f64> = diags.iter().map(|d| d.radius_from_volume).collect();
+            r.sort_by(|a, b| a.total_cmp(b));
+            (
+                r[r.len() / 2],
+                "estimated: median over labels of sqrt(voxel volume / (pi length))".to_string(),
+            )
+        }
+    };
+    let mut tangle = Tangle::new(worms, Some(radius), vol.units.clone());
+    tangle
+        .provenance
+        .insert("source_file".into(), vol.path.display().to_string().into());
+    tangle.provenance.insert(
+        "reconstructed_by".into(),
+        "tanglekit reconstruct (diffusion map + principal curve)".into(),
+    );
+    tangle.validate(&vol.path)?;
+    let diagnostics = Diagnostics {
+        file: vol.path.display().to_string(),
+        dims: vol.dims,
+        voxel_spacing: vol.spacing(),
+        transform_source: vol.transform_source.clone(),
+        units: vol.units.clone(),
+        n_labels: vol.labels.len(),
+        n_worms: tangle.n_worms(),
+        worm_radius: radius,
+        worm_radius_source: source,
+        settings: opts.centreline.clone(),
+        warnings,
+        skipped,
+        labels: diags,
+    };
+    Ok((tangle, diagnostics))
+}
+
+/// Round-trip score of one worm: its reconstruction against the truth.
+#[derive(Debug, Clone, Serialize)]
+pub struct WormScore {
+    pub worm: usize,
+    pub label: i64,
+    #[serde(flatten)]
+    pub m: metrics::CurveMatch,
+}
+
+/// Score a reconstruction of a voxelized tangle (labels = worm index + 1), lengths in
+/// units of the worm radius `h` for rms and hausdorff. Worms with no reconstruction
+/// are missing from the result (so callers can count them).
+pub fn score_round_trip(rec: &Tangle, truth: &Tangle, h: f64) -> Vec<WormScore> {
+    let mut out = Vec::new();
+    for w in &rec.worms {
+        let Some(lab) = w.label else { continue };
+        let Some(t) = truth.worms.get((lab - 1) as usize) else {
+            continue;
+        };
+        let mut m = metrics::compare_curves(&w.points, &t.points, 0.05 * h, h);
+        m.rms_rec_to_true /= h;
+        m.rms_true_to_rec /= h;
+        m.hausdorff /= h;
+        out.push(WormScore {
+            worm: (lab - 1) as usize,
+            label: lab,
+            m,
+        });
+    }
+    out
+}
+
+/// Draw the label point clouds (subsampled) with their fitted centrelines in three
+/// orthogonal projections.
+pub fn plot_reconstruction(path: &Path, vol: &LabelVolume, tangle: &Tangle) -> Result<()> {
+    use crate::plot::{plot_err, render_png, worm_color, FONT};
+    use plotters::prelude::*;
+    let mut clouds: Vec<(usize, Vec<P3>)> = Vec::new();
+    let total = vol.n_foreground().max(1);
+    let stride = (total / 60_000).max(1);
+    for (i, (lab, vox)) in vol.labels.iter().enumerate() {
+        let wi = tangle
+            .worms
+            .iter()
+            .position(|w| w.label == Some(*lab))
+            .unwrap_or(i);
+        clouds.push((
+            wi,
+            vox.iter().step_by(stride).map(|v| vol.world(*v)).collect(),
+        ));
+    }
+    let views = [
+        (0usize, 1usize, "x", "y"),
+        (0, 2, "x", "z"),
+        (1, 2, "y", "z"),
+    ];
+    render_png(path, (1500, 560), |root| {
+        let panels = root.split_evenly((1, 3));
+        for (panel, &(a, b, xa, ya)) in panels.iter().zip(views.iter()) {
+            let all = clouds.iter().flat_map(|(_, c)| c.iter());
+            let (x0, x1) = crate::plot::padded_range(all.clone().map(|p| p[a]));
+            let (y0, y1) = crate::plot::padded_range(all.map(|p| p[b]));
+            // equal aspect: widen the shorter range
+            let (cx, cy, half) = (
+                (x0 + x1) / 2.0,
+                (y0 + y1) / 2.0,
+                ((x1 - x0).max(y1 - y0)) / 2.0,
+            );
+            let mut chart = ChartBuilder::on(panel)
+                .caption(format!("{xa}-{ya} projection"), (FONT, 20))
+                .margin(10)
+                .x_label_area_size(40)
+                .y_label_area_size(55)
+                .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)
+                .map_err(plot_err)?;
+            chart
+                .configure_mesh()
+                .x_desc(format!("{xa} ({})", tangle.units))
+                .y_desc(format!("{ya} ({})", tangle.units))
+                .label_style((FONT, 14))
+                .axis_desc_style((FONT, 16))
+                .draw()
+                .map_err(plot_err)?;
+            for (wi, c) in &clouds {
+                let col = worm_color(*wi).mix(0.12);
+                chart
+                    .draw_series(c.iter().map(|p| Pixel::new((p[a], p[b]), col)))
+                    .map_err(plot_err)?;
+            }
+            for w in &tangle.worms {
+                chart
+                    .draw_series(LineSeries::new(
+                        w.points.iter().map(|p| (p[a], p[b])),
+                        BLACK.stroke_width(3),
+                    ))
+                    .map_err(plot_err)?;
+                chart
+                    .draw_series(LineSeries::new(
+                        w.points.iter().map(|p| (p[a], p[b])),
+                        worm_color(w.id).stroke_width(1),
+                    ))
+                    .map_err(plot_err)?;
+            }
+        }
+        Ok(())
+    })
+}

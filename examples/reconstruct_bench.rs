@@ -1,0 +1,226 @@
+//! Reconstruction round trip and speed: `cargo run --release --example reconstruct_bench -- [MODE]`.
+//!
+//! Modes: `roundtrip` (every reference tangle and the generated ones, isotropic h/3
+//! and anisotropic h/3 x h/3 x h voxels, per-worm scores), `speed` (the 8-worm volume
+//! end to end: voxelize -> NIfTI -> read -> reconstruct), `sweep` (error and time
+//! against voxel size, k, kernel width and landmark spacing).
+
+use std::path::{Path, PathBuf};
+use std::time::Instant;
+use tanglekit::io::{load_tangle, LoadOptions};
+use tanglekit::reconstruct::{self, synth, CentrelineOptions, ReconstructOptions, VoxelizeOptions};
+use tanglekit::Tangle;
+
+const H: f64 = 0.3;
+
+fn reference(name: &str) -> Tangle {
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/reference")
+        .join(name);
+    load_tangle(
+        &p,
+        &LoadOptions {
+            worm_radius: Some(H),
+            frame: None,
+        },
+    )
+    .expect("reference tangle")
+}
+
+struct Run {
+    worst_rms: f64,
+    worst_len: f64,
+    worst_cov: f64,
+    n_rec: usize,
+    n_true: usize,
+    secs: f64,
+    dims: [usize; 3],
+}
+
+fn round_trip(t: &Tangle, vs: [f64; 3], c: &CentrelineOptions, tmp: &Path, verbose: bool) -> Run {
+    let v = reconstruct::voxelize(
+        t,
+        &VoxelizeOptions {
+            voxel_size: vs,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let path = tmp.join("vol.nii.gz");
+    v.write(&path).unwrap();
+    let t0 = Instant::now();
+    let (rec, diag) = reconstruct::reconstruct_volume(
+        &path,
+        &ReconstructOptions {
+            centreline: c.clone(),
+            progress: false,
+        },
+    )
+    .unwrap();
+    let secs = t0.elapsed().as_secs_f64();
+    let scores = reconstruct::score_round_trip(&rec, t, H);
+    let mut r = Run {
+        worst_rms: 0.0,
+        worst_len: 0.0,
+        worst_cov: 1.0,
+        n_rec: scores.len(),
+        n_true: t.n_worms(),
+        secs,
+        dims: v.dims,
+    };
+    for s in &scores {
+        let rms = s.m.rms_rec_to_true.max(s.m.rms_true_to_rec);
+        r.worst_rms = r.worst_rms.max(rms);
+        r.worst_len = r.worst_len.max(s.m.length_error.abs());
+        r.worst_cov = r.worst_cov.min(s.m.coverage);
+        if verbose {
+            let d = diag.labels.iter().find(|d| d.label == s.label).unwrap();
+            println!(
+                "  worm {:2}: rms {:.3} h (rec->true {:.3}, true->rec {:.3}), max {:.2} h, length error {:+.2} %, coverage {:.1} %, voxel rms/(h/sqrt2) {:.2}, gap ratio {:.2}, pieces {}/{}{}",
+                s.worm, rms, s.m.rms_rec_to_true, s.m.rms_true_to_rec, s.m.hausdorff, 100.0 * s.m.length_error, 100.0 * s.m.coverage,
+                d.rms_ratio, d.eigen_gap_ratio, d.pieces_chained, d.core_pieces,
+                if d.warnings.is_empty() { String::new() } else { format!(" WARN {}", d.warnings.join("; ")) }
+            );
+        }
+    }
+    r
+}
+
+fn main() {
+    let mode = std::env::args()
+        .nth(1)
+        .unwrap_or_else(|| "roundtrip".into());
+    let tmp = std::env::temp_dir().join(format!("tk-recbench-{}", std::process::id()));
+    std::fs::create_dir_all(&tmp).unwrap();
+    let c = CentrelineOptions::default();
+    let cases: Vec<(String, Tangle)> = vec![
+        ("8_worms.mat".into(), reference("8_worms.mat")),
+        ("30_worms.mat".into(), reference("30_worms.mat")),
+        (
+            "21_worms_tangled_IC.mat".into(),
+            reference("21_worms_tangled_IC.mat"),
+        ),
+        ("synth::hard_cases".into(), synth::hard_cases(H)),
+        (
+            "synth::random_tangle(1, 8 worms, 80 h)".into(),
+            synth::random_tangle(1, 8, 80.0 * H, H),
+        ),
+        (
+            "synth::random_tangle(2, 8 worms, 80 h)".into(),
+            synth::random_tangle(2, 8, 80.0 * H, H),
+        ),
+    ];
+    match mode.as_str() {
+        "roundtrip" => {
+            let only = std::env::args().nth(2);
+            for (name, t) in &cases {
+                if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
+                    continue;
+                }
+                for (vname, vs) in [
+                    ("h/3", [H / 3.0; 3]),
+                    ("h/3 x h/3 x h", [H / 3.0, H / 3.0, H]),
+                ] {
+                    println!("{name}, voxels {vname}:");
+                    let r = round_trip(t, vs, &c, &tmp, true);
+                    println!(
+                        "  => {}/{} worms, worst rms {:.3} h, worst |length error| {:.2} %, worst coverage {:.1} %, reconstruct {:.3} s ({}x{}x{})",
+                        r.n_rec, r.n_true, r.worst_rms, 100.0 * r.worst_len, 100.0 * r.worst_cov, r.secs, r.dims[0], r.dims[1], r.dims[2]
+                    );
+                }
+            }
+        }
+        "speed" => {
+            let t = &cases[4].1;
+            let v = reconstruct::voxelize(
+                t,
+                &VoxelizeOptions {
+                    voxel_size: [H / 3.0; 3],
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            let path = tmp.join("speed.nii.gz");
+            v.write(&path).unwrap();
+            println!(
+                "volume {}x{}x{}, {} foreground voxels",
+                v.dims[0],
+                v.dims[1],
+                v.dims[2],
+                v.counts.iter().sum::<usize>()
+            );
+            let mut times = Vec::new();
+            for _ in 0..5 {
+                let t0 = Instant::now();
+                let vol = reconstruct::read_labels(&path).unwrap();
+                let t1 = Instant::now();
+                let (rec, _d) = reconstruct::reconstruct_labels(
+                    &vol,
+                    &ReconstructOptions {
+                        centreline: c.clone(),
+                        progress: false,
+                    },
+                )
+                .unwrap();
+                let t2 = Instant::now();
+                times.push(((t1 - t0).as_secs_f64(), (t2 - t1).as_secs_f64()));
+                assert_eq!(rec.n_worms(), 8);
+            }
+            times.sort_by(|a, b| (a.0 + a.1).total_cmp(&(b.0 + b.1)));
+            let m = times[2];
+            println!(
+                "median of 5: read {:.3} s + reconstruct {:.3} s = {:.3} s",
+                m.0,
+                m.1,
+                m.0 + m.1
+            );
+        }
+        "sweep" => {
+            let t = &cases[4].1;
+            println!("| setting | worst rms (h) | worst length error | worst coverage | reconstruct (s) |");
+            println!("|---|---|---|---|---|");
+            let row = |label: String, vs: [f64; 3], c: CentrelineOptions| {
+                let r = round_trip(t, vs, &c, &tmp, false);
+                println!(
+                    "| {label} | {:.3} | {:.2} % | {:.1} % | {:.3} |",
+                    r.worst_rms,
+                    100.0 * r.worst_len,
+                    100.0 * r.worst_cov,
+                    r.secs
+                );
+            };
+            for f in [2.0, 3.0, 4.0, 5.0] {
+                row(format!("voxel h/{f}"), [H / f; 3], c.clone());
+            }
+            for k in [6, 12, 24] {
+                row(
+                    format!("k = {k}"),
+                    [H / 3.0; 3],
+                    CentrelineOptions { k, ..c.clone() },
+                );
+            }
+            for w in [0.3, 0.6, 1.2] {
+                row(
+                    format!("kernel width {w} h"),
+                    [H / 3.0; 3],
+                    CentrelineOptions {
+                        kernel_width: w,
+                        ..c.clone()
+                    },
+                );
+            }
+            for l in [0.25, 0.35, 0.5, 0.7] {
+                row(
+                    format!("landmark spacing {l} h"),
+                    [H / 3.0; 3],
+                    CentrelineOptions {
+                        landmark_spacing: l,
+                        ..c.clone()
+                    },
+                );
+            }
+        }
+        other => panic!("unknown mode {other}: roundtrip | speed | sweep"),
+    }
+    let _ = std::fs::remove_dir_all(&tmp);
+}

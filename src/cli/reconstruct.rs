@@ -1,0 +1,94 @@
+//! `tanglekit reconstruct VOLUME --out DIR`: centrelines from a segmented volume.
+
+use std::path::PathBuf;
+use tanglekit::reconstruct::{self, CentrelineOptions, ReconstructOptions};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Label volume (.nii or .nii.gz; one integer label per worm, 0 = background)
+    pub volume: PathBuf,
+    /// Output directory (tangle.json, reconstruct.json, reconstruction.png)
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Worm radius h in the volume's length unit (default: estimated per label)
+    #[arg(long)]
+    pub worm_radius: Option<f64>,
+    /// Neighbours per landmark in the diffusion-map kernel graph
+    #[arg(long, default_value_t = 12)]
+    pub k: usize,
+    /// Gaussian kernel width sigma, in units of h
+    #[arg(long, default_value_t = 0.6)]
+    pub kernel_width: f64,
+    /// Landmark grid cell, in units of h (smaller = more landmarks)
+    #[arg(long, default_value_t = 0.35)]
+    pub landmark_spacing: f64,
+    /// Tube core: voxels deeper than this fraction of h (cuts self-contacts)
+    #[arg(long, default_value_t = 0.65)]
+    pub core_fraction: f64,
+    /// Arc-length bin of the principal-curve refinement, in units of h
+    #[arg(long, default_value_t = 0.6)]
+    pub bin_width: f64,
+    /// Spacing of the output centreline points, in units of h
+    #[arg(long, default_value_t = 0.5)]
+    pub spacing: f64,
+    /// Principal-curve refinement passes
+    #[arg(long, default_value_t = 4)]
+    pub iterations: usize,
+    /// Labels with fewer voxels are skipped (with a warning)
+    #[arg(long, default_value_t = 30)]
+    pub min_voxels: usize,
+}
+
+pub fn run(a: &Args) -> anyhow::Result<()> {
+    let positive = |name: &str, v: f64| {
+        if v.is_finite() && v > 0.0 {
+            Ok(())
+        } else {
+            Err(anyhow::anyhow!("--{name} {v} must be a positive number"))
+        }
+    };
+    positive("kernel-width", a.kernel_width)?;
+    positive("landmark-spacing", a.landmark_spacing)?;
+    positive("bin-width", a.bin_width)?;
+    positive("spacing", a.spacing)?;
+    if !(0.0..1.0).contains(&a.core_fraction) {
+        anyhow::bail!("--core-fraction {} must lie in [0, 1)", a.core_fraction);
+    }
+    if a.k < 2 {
+        anyhow::bail!("--k {} must be at least 2", a.k);
+    }
+    let opts = ReconstructOptions {
+        centreline: CentrelineOptions {
+            worm_radius: a.worm_radius,
+            k: a.k,
+            kernel_width: a.kernel_width,
+            landmark_spacing: a.landmark_spacing,
+            core_fraction: a.core_fraction,
+            bin_width: a.bin_width,
+            spacing: a.spacing,
+            iterations: a.iterations,
+            min_voxels: a.min_voxels,
+            ..Default::default()
+        },
+        progress: true,
+    };
+    let vol = reconstruct::read_labels(&a.volume)?;
+    let (tangle, diag) = reconstruct::reconstruct_labels(&vol, &opts)?;
+    tanglekit::io::ensure_dir(&a.out)?;
+    tanglekit::io::save_tangle(&tangle, &a.out.join("tangle.json"))?;
+    tanglekit::io::write_json(&a.out.join("reconstruct.json"), &diag)?;
+    reconstruct::plot_reconstruction(&a.out.join("reconstruction.png"), &vol, &tangle)?;
+    for w in &diag.warnings {
+        eprintln!("warning: {w}");
+    }
+    println!(
+        "{} worms from {} labels (worm radius {:.4} {}, {}); wrote {}",
+        diag.n_worms,
+        diag.n_labels,
+        diag.worm_radius,
+        diag.units,
+        diag.worm_radius_source,
+        a.out.display()
+    );
+    Ok(())
+}

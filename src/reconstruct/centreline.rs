@@ -1,0 +1,751 @@
+//! One label's voxels to one centreline.
+//!
+//! # Why a plain diffusion map fails, and what this does instead
+//!
+//! A diffusion coordinate orders a point cloud along its longest direction as long
+//! as the k-NN graph is a tube. Where a worm coils back and touches itself, voxels of
+//! the two passes are grid neighbours, the graph acquires a short cut through the
+//! contact, the graph is no longer a line but a loop or a "P", and the coordinate
+//! folds: two distant parts of the worm get the same value and the centreline jumps.
+//!
+//! The short cuts all run through the tube *surface*: voxels at a contact are close
+//! to the background on both sides. The map is therefore computed on the tube's
+//! **core**: voxels whose distance to the background (an exact Euclidean distance
+//! transform, computed from a k-d tree of the label's background shell) exceeds
+//! `core_fraction` x h. For two passes whose centrelines are d apart the cores are
+//! about d - 2 (1 - core_fraction) h apart; with the default 0.65 that is >= 0.9 h
+//! for the d >= 2.16 h self-contacts found in the authors' tangled cluster, larger
+//! than the graph's connection radius (0.75 h), so the contact edge never exists.
+//! The core of a smooth tube stays one connected thread. Where the core does break
+//! (a pinched segmentation) the pieces are ordered separately and chained by their
+//! nearest ends, so a break costs nothing.
+//!
+//! The core is coarse-grained into landmarks (centroids of grid cells of
+//! `landmark_spacing` x h), the diffusion map runs on the landmarks (a few hundred
+//! per worm instead of thousands of voxels), and its coordinate orders them into a
+//! first polyline. That polyline is then refined with **all** voxels as a principal
+//! curve (Hastie and Stuetzle 1989): each voxel is projected onto the nearest point of
+//! the current curve, voxels are binned by arc length and each bin's centroid becomes
+//! a curve point. Nearest-point assignment sends the voxels of touching passes to
+//! their own pass, which a slab of the diffusion coordinate cannot. Two biases are
+//! removed: (1) the centroid of a bent cross-section lies inside the true centre by
+//! M kappa (M the cross-section's second moment, kappa the curvature vector; h^2/4
+//! kappa for a round tube), which is added back; (2) the curve is extended along its
+//! end tangents to the farthest voxel projection plus half a voxel, so the worm is not
+//! shortened by half a bin at each end.
+
+use super::diffmap::{diffusion_coordinate, knn_kernel};
+use super::nifti::connected_components;
+use crate::error::Result;
+use crate::tangle::P3;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use nalgebra::{Matrix3, Matrix4};
+use serde::Serialize;
+use std::collections::{BTreeMap, HashSet};
+
+/// Settings of the centreline fit; lengths in units of the worm radius h.
+#[derive(Debug, Clone, Serialize)]
+pub struct CentrelineOptions {
+    /// Worm radius h in world units; estimated per label from the distance transform
+    /// when `None`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub worm_radius: Option<f64>,
+    /// Neighbours per landmark in the kernel graph.
+    pub k: usize,
+    /// Gaussian kernel width sigma / h.
+    pub kernel_width: f64,
+    /// Landmark grid cell / h.
+    pub landmark_spacing: f64,
+    /// Core: voxels deeper than this fraction of h inside the label.
+    pub core_fraction: f64,
+    /// Arc-length bin of the principal-curve refinement / h.
+    pub bin_width: f64,
+    /// Spacing of the output centreline points / h.
+    pub spacing: f64,
+    /// Principal-curve refinement passes.
+    pub iterations: usize,
+    /// Weight of the background shell voxels in the cross-section centroids (1/2 puts
+    /// the boundary halfway between inside and outside voxel centres; 0 ignores them).
+    pub shell_weight: f64,
+    /// Gaussian smoothing of the curve along its length (sigma / h); its bias on
+    /// bends is corrected with the curvature.
+    pub smooth: f64,
+    /// Labels with fewer voxels are skipped.
+    pub min_voxels: usize,
+    /// 26-connected islands smaller than this fraction of the largest are removed.
+    pub island_fraction: f64,
+    /// Core pieces whose ends are closer than this (/ h) are chained.
+    pub join_gap: f64,
+    /// Landmark clusters of the coarse graph the eigen-solve runs on, / h.
+    pub cluster_size: f64,
+    /// Lanczos steps at most.
+    pub max_lanczos: usize,
+}
+
+impl Default for CentrelineOptions {
+    fn default() -> Self {
+        CentrelineOptions {
+            worm_radius: None,
+            k: 12,
+            kernel_width: 0.6,
+            landmark_spacing: 0.35,
+            core_fraction: 0.65,
+            bin_width: 0.6,
+            spacing: 0.5,
+            iterations: 4,
+            smooth: 0.5,
+            shell_weight: 0.5,
+            min_voxels: 30,
+            island_fraction: 0.05,
+            join_gap: 3.0,
+            cluster_size: 0.8,
+            max_lanczos: 400,
+        }
+    }
+}
+
+/// Per-label results a user checks before trusting a centreline.
+#[derive(Debug, Clone, Serialize)]
+pub struct LabelDiagnostics {
+    pub label: i64,
+    pub n_voxels: usize,
+    /// Voxels removed as small 26-connected islands.
+    pub island_voxels_removed: usize,
+    pub n_core_voxels: usize,
+    pub n_landmarks: usize,
+    /// Clusters of landmarks in the largest piece (the nodes of the eigen-solve).
+    pub n_clusters: usize,
+    /// Connected pieces of the core graph, and how many were chained into the worm.
+    pub core_pieces: usize,
+    pub pieces_chained: usize,
+    /// Worm radius used for the thresholds (given, or from the distance transform).
+    pub radius_used: f64,
+    /// sqrt(voxel volume / (pi length)): the radius of a tube with this volume.
+    pub radius_from_volume: f64,
+    pub length: f64,
+    pub n_points: usize,
+    /// RMS distance of the label's voxels to the centreline (h / sqrt 2 for a solid tube).
+    pub rms_voxel_distance: f64,
+    /// rms_voxel_distance / (radius_from_volume / sqrt 2): about 1 for a clean tube.
+    pub rms_ratio: f64,
+    /// Fraction of voxels farther than 1.5 h from the centreline.
+    pub far_voxel_fraction: f64,
+    /// Markov eigenvalues of the largest core piece: lambda_1 (the coordinate) and lambda_2.
+    pub lambda1: f64,
+    pub lambda2: f64,
+    /// (1 - lambda_2) / (1 - lambda_1): ~4 for a clean tube, ~1 for a loop or branch.
+    pub eigen_gap_ratio: f64,
+    pub lanczos_steps: usize,
+    pub warnings: Vec<String>,
+}
+
+/// Where voxel centres sit in the world.
+#[derive(Debug, Clone)]
+pub struct Grid {
+    pub affine: Matrix4<f64>,
+}
+
+impl Grid {
+    fn world(&self, i: f64, j: f64, k: f64) -> P3 {
+        let a = &self.affine;
+        P3::new(
+            a[(0, 0)] * i + a[(0, 1)] * j + a[(0, 2)] * k + a[(0, 3)],
+            a[(1, 0)] * i + a[(1, 1)] * j + a[(1, 2)] * k + a[(1, 3)],
+            a[(2, 0)] * i + a[(2, 1)] * j + a[(2, 2)] * k + a[(2, 3)],
+        )
+    }
+    fn spacing(&self) -> [f64; 3] {
+        let a = &self.affine;
+        [0, 1, 2].map(|c| P3::new(a[(0, c)], a[(1, c)], a[(2, c)]).norm())
+    }
+    fn voxel_volume(&self) -> f64 {
+        let m: Matrix3<f64> = self.affine.fixed_view::<3, 3>(0, 0).into();
+        m.determinant().abs()
+    }
+}
+
+/// A fitted label: the centreline, or `None` with the reason in the diagnostics.
+#[derive(Debug, Clone)]
+pub struct LabelFit {
+    pub points: Option<Vec<P3>>,
+    pub diag: LabelDiagnostics,
+}
+
+fn percentile(v: &[f64], q: f64) -> f64 {
+    let mut s: Vec<f64> = v.to_vec();
+    s.sort_by(|a, b| a.total_cmp(b));
+    s[((s.len() - 1) as f64 * q).round() as usize]
+}
+
+fn length(line: &[P3]) -> f64 {
+    line.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
+/// Resample a polyline at uniform arc-length spacing close to `step` (ends kept).
+pub fn resample(line: &[P3], step: f64) -> Vec<P3> {
+    let l = length(line);
+    if line.len() < 2 || l <= 0.0 {
+        return line.to_vec();
+    }
+    let n = ((l / step).round() as usize).max(1);
+    let ds = l / n as f64;
+    let mut out = Vec::with_capacity(n + 1);
+    out.push(line[0]);
+    let (mut seg, mut acc) = (0usize, 0.0);
+    for i in 1..n {
+        let target = i as f64 * ds;
+        while seg + 1 < line.len() - 1 && acc + (line[seg + 1] - line[seg]).norm() < target {
+            acc += (line[seg + 1] - line[seg]).norm();
+            seg += 1;
+        }
+        let sl = (line[seg + 1] - line[seg]).norm().max(1e-300);
+        let t = ((target - acc) / sl).clamp(0.0, 1.0);
+        out.push(line[seg] + (line[seg + 1] - line[seg]) * t);
+    }
+    out.push(*line.last().expect("nonempty"));
+    out
+}
+
+/// Projection of points onto a polyline through a k-d tree of dense samples:
+/// (arc length, distance). Arc length is extrapolated beyond the two ends along
+/// the end segments, so the cloud's tips are seen.
+struct Projector {
+    line: Vec<P3>,
+    cum: Vec<f64>,
+    tree: ImmutableKdTree<f64, 3>,
+    sample_seg: Vec<usize>,
+}
+
+impl Projector {
+    fn new(line: &[P3], ds: f64) -> Projector {
+        let mut cum = vec![0.0];
+        for w in line.windows(2) {
+            cum.push(cum.last().expect("nonempty") + (w[1] - w[0]).norm());
+        }
+        let mut samples = Vec::new();
+        let mut sample_seg = Vec::new();
+        for (s, w) in line.windows(2).enumerate() {
+            let n = (((w[1] - w[0]).norm() / ds).ceil() as usize).max(1);
+            for i in 0..=n {
+                let p = w[0] + (w[1] - w[0]) * (i as f64 / n as f64);
+                samples.push([p.x, p.y, p.z]);
+                sample_seg.push(s);
+            }
+        }
+        Projector {
+            line: line.to_vec(),
+            cum,
+            tree: ImmutableKdTree::new_from_slice(&samples),
+            sample_seg,
+        }
+    }
+
+    fn project(&self, p: &P3) -> (f64, f64) {
+        let nb = self.tree.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]);
+        let s0 = self.sample_seg[nb.item as usize];
+        let nseg = self.line.len() - 1;
+        let (lo, hi) = (s0.saturating_sub(2), (s0 + 2).min(nseg - 1));
+        let mut best = (f64::INFINITY, 0.0);
+        for s in lo..=hi {
+            let (a, b) = (self.line[s], self.line[s + 1]);
+            let ab = b - a;
+            let l2 = ab.norm_squared().max(1e-300);
+            let raw = (p - a).dot(&ab) / l2;
+            let t = raw.clamp(0.0, 1.0);
+            let d = (p - (a + ab * t)).norm();
+            if d < best.0 {
+                let tt = if (s == 0 && raw < 0.0) || (s + 1 == nseg && raw > 1.0) {
+                    raw
+                } else {
+                    t
+                };
+                best = (d, self.cum[s] + tt * l2.sqrt());
+            }
+        }
+        (best.1, best.0)
+    }
+}
+
+/// One pass of the principal curve: bin voxels by arc length on `line`, take
+/// centroids, correct the curvature bias, extend to the tips.
+#[allow(clippy::too_many_arguments)]
+fn principal_pass(
+    pts: &[P3],
+    wts: &[f64],
+    line: &[P3],
+    bin: f64,
+    accept: f64,
+    smooth: f64,
+    baseline: f64,
+    trim: f64,
+    half_voxel: &[f64; 3],
+) -> Vec<P3> {
+    let proj = Projector::new(line, bin / 4.0);
+    let sd: Vec<(f64, f64)> = pts.iter().map(|p| proj.project(p)).collect();
+    let (mut smin, mut smax) = (f64::INFINITY, f64::NEG_INFINITY);
+    for (&(s, d), &w) in sd.iter().zip(wts) {
+        if d <= accept && w >= 1.0 {
+            smin = smin.min(s);
+            smax = smax.max(s);
+        }
+    }
+    if !(smax > smin) {
+        return line.to_vec();
+    }
+    let nb = (((smax - smin) / bin).round() as usize).max(2);
+    let bw = (smax - smin) / nb as f64;
+    let mut cnt = vec![0.0; nb];
+    let mut sum = vec![P3::zeros(); nb];
+    let mut ssum = vec![0.0; nb];
+    let mut mom = vec![Matrix3::<f64>::zeros(); nb];
+    for ((p, &(s, d)), &w) in pts.iter().zip(&sd).zip(wts) {
+        if d > accept || s < smin || s > smax {
+            continue;
+        }
+        let b = (((s - smin) / bw) as usize).min(nb - 1);
+        cnt[b] += w;
+        sum[b] += p * w;
+        ssum[b] += s * w;
+        mom[b] += p * p.transpose() * w;
+    }
+    let mut cent = Vec::new();
+    let mut cov = Vec::new();
+    let mut sc = Vec::new();
+    for b in 0..nb {
+        if cnt[b] >= 3.0 {
+            let n = cnt[b];
+            let c = sum[b] / n;
+            cent.push(c);
+            cov.push(mom[b] / n - c * c.transpose());
+            sc.push(ssum[b] / n);
+        }
+    }
+    if cent.len() < 2 {
+        return line.to_vec();
+    }
+    // Smooth (Gaussian in arc length, width `smooth`), then remove the two biases
+    // that are linear in the curvature vector kappa (pointing to the centre of the bend):
+    // slabs of a bent tube are thinner on the inside, so the centroid sits M kappa
+    // outside the centre, and smoothing pulls the curve smooth^2 kappa / 2 inward.
+    // kappa is taken over a baseline of about 1.5 h on the smoothed curve so that
+    // bin-to-bin noise is not amplified (a short stencil would make the correction an
+    // anti-smoothing filter).
+    let m = cent.len();
+    let sig = (smooth / bw).max(1e-9);
+    let reach = (3.0 * sig).ceil() as usize;
+    let sm: Vec<P3> = (0..m)
+        .map(|i| {
+            let (lo, hi) = (i.saturating_sub(reach), (i + reach).min(m - 1));
+            let mut acc = P3::zeros();
+            let mut wsum = 0.0;
+            for j in lo..=hi {
+                let x = (j as f64 - i as f64) / sig;
+                let w = (-0.5 * x * x).exp();
+                acc += cent[j] * w;
+                wsum += w;
+            }
+            acc / wsum
+        })
+        .collect();
+    let base = ((baseline / bw).round() as usize).max(1);
+    let kap: Vec<P3> = (0..m)
+        .map(|i| {
+            if i < base || i + base >= m {
+                return P3::zeros();
+            }
+            let (a, b, c) = (sm[i - base], sm[i], sm[i + base]);
+            // Curvature vector of the circle through a, b, c.
+            let (u, v) = (a - b, c - b);
+            let w = u.cross(&v);
+            let w2 = w.norm_squared();
+            if w2 <= 1e-300 {
+                return P3::zeros();
+            }
+            let centre = b + (v * u.norm_squared() - u * v.norm_squared()).cross(&w) / (2.0 * w2);
+            let r = centre - b;
+            r / r.norm_squared()
+        })
+        .collect();
+    let mut out: Vec<P3> = (0..m)
+        .map(|i| {
+            let mut corr = cov[i] * kap[i] - kap[i] * (0.5 * smooth * smooth);
+            let cap = 0.5 * cov[i].trace().max(0.0).sqrt();
+            if corr.norm() > cap {
+                corr *= cap / corr.norm();
+            }
+            sm[i] + corr
+        })
+        .collect();
+    // Tips. A slab near a blunt end, tilted by any small error of the curve, takes
+    // more of the end face on one side and pulls the centroid sideways, which tilts
+    // the curve further: the last `trim` of centroids is therefore dropped and the
+    // curve continued straight along the tangent of the next 1.5 h, out to the
+    // farthest voxel projection plus half a voxel.
+    let keep: Vec<usize> = (0..m)
+        .filter(|&i| sc[i] >= smin + trim && sc[i] <= smax - trim)
+        .collect();
+    if keep.len() >= 3 {
+        out = keep.iter().map(|&i| out[i]).collect();
+    }
+    let half_along = |t: &P3| (0..3).map(|a| t[a].abs() * half_voxel[a]).sum::<f64>();
+    let n = out.len();
+    if n >= 2 {
+        let reach_pt = |from_end: bool| -> P3 {
+            let mut acc = 0.0;
+            for j in 1..n {
+                let (i0, i1) = if from_end {
+                    (n - j, n - 1 - j)
+                } else {
+                    (j - 1, j)
+                };
+                acc += (out[i1] - out[i0]).norm();
+                if acc >= 1.5 * trim.max(bw) {
+                    return out[i1];
+                }
+            }
+            if from_end {
+                out[0]
+            } else {
+                out[n - 1]
+            }
+        };
+        let t0 = (out[0] - reach_pt(false)).normalize();
+        let t1 = (out[n - 1] - reach_pt(true)).normalize();
+        let s_first = if keep.len() >= 3 { sc[keep[0]] } else { sc[0] };
+        let s_last = if keep.len() >= 3 {
+            sc[*keep.last().expect("nonempty")]
+        } else {
+            sc[m - 1]
+        };
+        let ext0 = s_first - smin + half_along(&t0);
+        let ext1 = smax - s_last + half_along(&t1);
+        if t0.iter().all(|v| v.is_finite()) && ext0 > 0.0 {
+            out.insert(0, out[0] + t0 * ext0);
+        }
+        if t1.iter().all(|v| v.is_finite()) && ext1 > 0.0 {
+            let last = out[out.len() - 1];
+            out.push(last + t1 * ext1);
+        }
+    }
+    out
+}
+
+/// Principal axis coordinate of a point set (Lanczos start vector).
+fn principal_axis_coordinate(pts: &[P3]) -> Vec<f64> {
+    let n = pts.len() as f64;
+    let c: P3 = pts.iter().sum::<P3>() / n;
+    let mut m = Matrix3::zeros();
+    for p in pts {
+        let d = p - c;
+        m += d * d.transpose();
+    }
+    let e = m.symmetric_eigen();
+    let imax = (0..3)
+        .max_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]))
+        .expect("3");
+    let ax: P3 = e.eigenvectors.column(imax).into();
+    pts.iter().map(|p| (p - c).dot(&ax)).collect()
+}
+
+/// Fit the centreline of one label.
+pub fn fit_label(
+    label: i64,
+    voxels: &[[u32; 3]],
+    grid: &Grid,
+    opts: &CentrelineOptions,
+) -> Result<LabelFit> {
+    let mut diag = LabelDiagnostics {
+        label,
+        n_voxels: voxels.len(),
+        island_voxels_removed: 0,
+        n_core_voxels: 0,
+        n_landmarks: 0,
+        n_clusters: 0,
+        core_pieces: 0,
+        pieces_chained: 0,
+        radius_used: 0.0,
+        radius_from_volume: 0.0,
+        length: 0.0,
+        n_points: 0,
+        rms_voxel_distance: 0.0,
+        rms_ratio: 0.0,
+        far_voxel_fraction: 0.0,
+        lambda1: 0.0,
+        lambda2: 0.0,
+        eigen_gap_ratio: 0.0,
+        lanczos_steps: 0,
+        warnings: Vec::new(),
+    };
+    let skip = |mut diag: LabelDiagnostics, why: String| {
+        diag.warnings.push(why);
+        Ok(LabelFit { points: None, diag })
+    };
+    if voxels.len() < opts.min_voxels {
+        return skip(
+            diag,
+            format!(
+                "label {label}: only {} voxels (< {}), skipped",
+                voxels.len(),
+                opts.min_voxels
+            ),
+        );
+    }
+    // Islands.
+    let comps = connected_components(voxels);
+    let big = comps[0].len();
+    let mut kept: Vec<[u32; 3]> = Vec::with_capacity(voxels.len());
+    for c in &comps {
+        if c.len() as f64 >= opts.island_fraction * big as f64 {
+            kept.extend_from_slice(c);
+        } else {
+            diag.island_voxels_removed += c.len();
+        }
+    }
+    let pts: Vec<P3> = kept
+        .iter()
+        .map(|v| grid.world(v[0] as f64, v[1] as f64, v[2] as f64))
+        .collect();
+    // Exact EDT to the label's 6-neighbour background shell.
+    let set: HashSet<[u32; 3]> = kept.iter().copied().collect();
+    let mut shell: HashSet<[i64; 3]> = HashSet::new();
+    for v in &kept {
+        let vi = [v[0] as i64, v[1] as i64, v[2] as i64];
+        for (ax, dlt) in [(0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1)] {
+            let mut n = vi;
+            n[ax] += dlt;
+            let inside = n.iter().all(|&c| c >= 0 && c <= u32::MAX as i64)
+                && set.contains(&[n[0] as u32, n[1] as u32, n[2] as u32]);
+            if !inside {
+                shell.insert(n);
+            }
+        }
+    }
+    let mut shell_v: Vec<[i64; 3]> = shell.into_iter().collect();
+    shell_v.sort_unstable();
+    let shell_w: Vec<[f64; 3]> = shell_v
+        .iter()
+        .map(|n| {
+            let p = grid.world(n[0] as f64, n[1] as f64, n[2] as f64);
+            [p.x, p.y, p.z]
+        })
+        .collect();
+    let stree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&shell_w);
+    let dt: Vec<f64> = pts
+        .iter()
+        .map(|p| {
+            stree
+                .nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z])
+                .distance
+                .sqrt()
+        })
+        .collect();
+    let sp = grid.spacing();
+    let a_min = sp.iter().cloned().fold(f64::INFINITY, f64::min);
+    let a_max = sp.iter().cloned().fold(0.0, f64::max);
+    let h0 = match opts.worm_radius {
+        Some(h) => h,
+        None => (percentile(&dt, 0.98) - 0.5 * a_min).max(a_min),
+    };
+    diag.radius_used = h0;
+    // Core, landmarks.
+    let thr = opts.core_fraction * h0 + 0.5 * a_min;
+    let core: Vec<usize> = (0..pts.len()).filter(|&i| dt[i] >= thr).collect();
+    diag.n_core_voxels = core.len();
+    let cell = opts.landmark_spacing * h0;
+    let mut cells: BTreeMap<[i64; 3], (P3, usize)> = BTreeMap::new();
+    for &i in &core {
+        let p = pts[i];
+        let key = [0, 1, 2].map(|a| (p[a] / cell).floor() as i64);
+        let e = cells.entry(key).or_insert((P3::zeros(), 0));
+        e.0 += p;
+        e.1 += 1;
+    }
+    let lm: Vec<P3> = cells.values().map(|(s, n)| s / *n as f64).collect();
+    let lw: Vec<f64> = cells.values().map(|(_, n)| *n as f64).collect();
+    diag.n_landmarks = lm.len();
+    if lm.len() < 5 {
+        return skip(
+            diag,
+            format!(
+                "label {label}: {} voxels but no tube core (only {} landmarks): too small or too thin to fit, skipped",
+                voxels.len(),
+                lm.len()
+            ),
+        );
+    }
+    let r_conn = (0.75 * h0).max(1.05 * a_max).max(1.8 * cell);
+    let sigma = opts.kernel_width * h0;
+    let full = knn_kernel(&lm, opts.k, sigma, r_conn);
+    let (nc, comp) = full.components();
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); nc];
+    for (i, &c) in comp.iter().enumerate() {
+        members[c].push(i);
+    }
+    members.retain(|m| m.len() >= 5);
+    members.sort_by(|a, b| b.len().cmp(&a.len()).then(a[0].cmp(&b[0])));
+    diag.core_pieces = members.len();
+    if members.is_empty() {
+        return skip(
+            diag,
+            format!("label {label}: core too fragmented to fit, skipped"),
+        );
+    }
+    // Coarse-grain the landmark graph (clusters of `cluster_size` h grown along its
+    // edges) and order each piece by the diffusion coordinate of its clusters.
+    let (cl, cen, cw, coarse) = super::diffmap::coarsen(
+        &lm,
+        &lw,
+        &full,
+        opts.cluster_size * h0,
+        sigma.max(opts.cluster_size * h0),
+    );
+    let mut pieces: Vec<Vec<P3>> = Vec::new();
+    for (pi, mem) in members.iter().enumerate() {
+        let mut nodes: Vec<usize> = mem.iter().map(|&i| cl[i]).collect();
+        nodes.sort_unstable();
+        nodes.dedup();
+        if nodes.len() < 4 {
+            continue;
+        }
+        let sub = coarse.subgraph(&nodes);
+        let sub_pts: Vec<P3> = nodes.iter().map(|&c| cen[c]).collect();
+        // The axis coordinate plus a little of its square: a mirror-symmetric cloud
+        // would otherwise keep the symmetric modes out of the Krylov space and the
+        // reported lambda_2 would be the third mode.
+        let ax = principal_axis_coordinate(&sub_pts);
+        let scale = ax.iter().fold(0.0f64, |m, a| m.max(a.abs())).max(1e-300);
+        let start: Vec<f64> = ax.iter().map(|a| a + 0.2 * a * a / scale).collect();
+        let dc = diffusion_coordinate(&sub, &start, opts.max_lanczos)?;
+        if pi == 0 {
+            diag.lambda1 = dc.lambda1;
+            diag.lambda2 = dc.lambda2;
+            diag.eigen_gap_ratio = dc.gap_ratio();
+            diag.lanczos_steps = dc.lanczos_steps;
+            diag.n_clusters = nodes.len();
+        }
+        let mut order: Vec<usize> = (0..nodes.len()).collect();
+        order.sort_by(|&a, &b| dc.phi[a].total_cmp(&dc.phi[b]).then(a.cmp(&b)));
+        let _ = &cw;
+        let poly: Vec<P3> = order.iter().map(|&o| sub_pts[o]).collect();
+        if poly.len() >= 2 {
+            pieces.push(poly);
+        }
+    }
+    if pieces.is_empty() {
+        return skip(diag, format!("label {label}: no orderable core, skipped"));
+    }
+    // Chain pieces by nearest ends.
+    let mut chain = pieces.remove(0);
+    diag.pieces_chained = 1;
+    loop {
+        let mut best: Option<(f64, usize, bool, bool)> = None;
+        for (pi, p) in pieces.iter().enumerate() {
+            for (rev_piece, pe) in [(false, p[0]), (true, *p.last().expect("nonempty"))] {
+                for (at_end, ce) in [(false, chain[0]), (true, *chain.last().expect("nonempty"))] {
+                    let d = (pe - ce).norm();
+                    if best.map_or(true, |b| d < b.0) {
+                        best = Some((d, pi, rev_piece, at_end));
+                    }
+                }
+            }
+        }
+        match best {
+            Some((d, pi, rev_piece, at_end)) if d <= opts.join_gap * h0 => {
+                let mut p = pieces.remove(pi);
+                // p starts at the end nearest the chain when appended at the chain's end.
+                if at_end {
+                    if rev_piece {
+                        p.reverse();
+                    }
+                    chain.extend(p);
+                } else {
+                    if !rev_piece {
+                        p.reverse();
+                    }
+                    p.extend(chain);
+                    chain = p;
+                }
+                diag.pieces_chained += 1;
+            }
+            _ => break,
+        }
+    }
+    if !pieces.is_empty() {
+        let lens: Vec<String> = pieces.iter().map(|p| format!("{:.3}", length(p))).collect();
+        diag.warnings.push(format!(
+            "label {label}: {} core piece(s) of length {} could not be chained to the worm: two worms or a branch in one label? The longest chain is kept",
+            pieces.len(),
+            lens.join(", ")
+        ));
+    }
+    // Principal-curve refinement with all voxels.
+    // A bin must hold at least one voxel layer whatever the worm's direction, or
+    // coarse slices (anisotropic voxels) would turn into a staircase.
+    let bin = (opts.bin_width * h0).max(1.1 * a_max);
+    let half_voxel = [0.5 * sp[0], 0.5 * sp[1], 0.5 * sp[2]];
+    // Voxel centres sample the worm's indicator function; counting the background
+    // shell with weight 1/2 puts the boundary halfway between inside and outside
+    // samples (the trapezoid rule), which removes most of the centroid bias of
+    // coarse slices (voxels h thick along z).
+    let mut all_pts = pts.clone();
+    all_pts.extend(shell_w.iter().map(|q| P3::new(q[0], q[1], q[2])));
+    let mut wts = vec![1.0; pts.len()];
+    wts.resize(all_pts.len(), opts.shell_weight);
+    let mut line = resample(&chain, bin);
+    for it in 0..opts.iterations.max(1) {
+        let accept = if it == 0 { 2.0 * h0 } else { 1.5 * h0 };
+        let next = principal_pass(
+            &all_pts,
+            &wts,
+            &line,
+            bin,
+            accept,
+            opts.smooth * h0,
+            1.5 * h0,
+            h0,
+            &half_voxel,
+        );
+        line = resample(&next, bin);
+    }
+    let out = resample(&line, opts.spacing * h0);
+    // Diagnostics on the final curve.
+    let proj = Projector::new(&out, 0.25 * h0);
+    let dists: Vec<f64> = pts.iter().map(|p| proj.project(p).1).collect();
+    let len = length(&out);
+    let vol = pts.len() as f64 * grid.voxel_volume();
+    diag.length = len;
+    diag.n_points = out.len();
+    diag.radius_from_volume = (vol / (std::f64::consts::PI * len)).sqrt();
+    diag.rms_voxel_distance =
+        (dists.iter().map(|d| d * d).sum::<f64>() / dists.len() as f64).sqrt();
+    diag.rms_ratio = diag.rms_voxel_distance / (diag.radius_from_volume / std::f64::consts::SQRT_2);
+    diag.far_voxel_fraction =
+        dists.iter().filter(|&&d| d > 1.5 * h0).count() as f64 / dists.len() as f64;
+    if diag.far_voxel_fraction > 0.05 {
+        diag.warnings.push(format!(
+            "label {label}: {:.0} % of voxels lie farther than 1.5 h from the centreline: two worms or a branch in one label?",
+            100.0 * diag.far_voxel_fraction
+        ));
+    }
+    if len < 4.0 * h0 {
+        diag.warnings.push(format!(
+            "label {label}: blob too short to have a direction (length {len:.3} < 4 h = {:.3})",
+            4.0 * h0
+        ));
+    }
+    let ends = (out[0] - out[out.len() - 1]).norm();
+    if len > 8.0 * h0 && ends < 2.5 * h0 {
+        diag.warnings.push(format!(
+            "label {label}: the ends are {ends:.3} apart for a length of {len:.3}: closed loop?"
+        ));
+    } else if diag.core_pieces == 1 && diag.eigen_gap_ratio < 1.8 && len > 8.0 * h0 {
+        diag.warnings.push(format!(
+            "label {label}: diffusion eigen-gap ratio {:.2} (a tube gives ~4): closed loop or branch?",
+            diag.eigen_gap_ratio
+        ));
+    }
+    Ok(LabelFit {
+        points: Some(out),
+        diag,
+    })
+}

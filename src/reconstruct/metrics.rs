@@ -1,0 +1,112 @@
+//! Exact point-to-polyline distances and the round-trip scores of a reconstruction.
+
+use crate::tangle::P3;
+use serde::Serialize;
+
+/// Distance from `p` to the segment a-b and the segment parameter t in [0, 1] of the
+/// closest point (exact: projection clamped to the segment).
+pub fn point_segment(p: &P3, a: &P3, b: &P3) -> (f64, f64) {
+    let ab = b - a;
+    let l2 = ab.norm_squared();
+    let t = if l2 > 0.0 {
+        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    ((p - (a + ab * t)).norm(), t)
+}
+
+/// Exact distance from `p` to the polyline `line` (minimum over its segments).
+pub fn point_polyline(p: &P3, line: &[P3]) -> f64 {
+    match line.len() {
+        0 => f64::INFINITY,
+        1 => (p - line[0]).norm(),
+        _ => line
+            .windows(2)
+            .map(|w| point_segment(p, &w[0], &w[1]).0)
+            .fold(f64::INFINITY, f64::min),
+    }
+}
+
+/// Points along `line` at arc-length spacing at most `step` (both ends included).
+pub fn densify(line: &[P3], step: f64) -> Vec<P3> {
+    let mut out = Vec::new();
+    for w in line.windows(2) {
+        let n = (((w[1] - w[0]).norm() / step).ceil() as usize).max(1);
+        for i in 0..n {
+            out.push(w[0] + (w[1] - w[0]) * (i as f64 / n as f64));
+        }
+    }
+    if let Some(l) = line.last() {
+        out.push(*l);
+    }
+    out
+}
+
+fn length(line: &[P3]) -> f64 {
+    line.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
+/// How well a reconstructed centreline matches the true one, in the true curve's units.
+#[derive(Debug, Clone, Serialize)]
+pub struct CurveMatch {
+    /// RMS distance of the reconstruction (densely sampled) to the true curve.
+    pub rms_rec_to_true: f64,
+    /// RMS distance of the true curve (densely sampled) to the reconstruction.
+    pub rms_true_to_rec: f64,
+    /// Largest distance of either curve to the other (a symmetric Hausdorff distance).
+    pub hausdorff: f64,
+    /// (reconstructed length - true length) / true length.
+    pub length_error: f64,
+    /// Fraction of the true curve's length lying within `tol` of the reconstruction.
+    pub coverage: f64,
+}
+
+/// Compare `rec` with `truth`, sampling both every `step` and counting coverage within `tol`.
+pub fn compare_curves(rec: &[P3], truth: &[P3], step: f64, tol: f64) -> CurveMatch {
+    let rs = densify(rec, step);
+    let ts = densify(truth, step);
+    let d_rt: Vec<f64> = rs.iter().map(|p| point_polyline(p, truth)).collect();
+    let d_tr: Vec<f64> = ts.iter().map(|p| point_polyline(p, rec)).collect();
+    let rms = |d: &[f64]| (d.iter().map(|x| x * x).sum::<f64>() / d.len().max(1) as f64).sqrt();
+    let covered = d_tr.iter().filter(|&&d| d <= tol).count() as f64 / d_tr.len().max(1) as f64;
+    let lt = length(truth);
+    CurveMatch {
+        rms_rec_to_true: rms(&d_rt),
+        rms_true_to_rec: rms(&d_tr),
+        hausdorff: d_rt.iter().chain(d_tr.iter()).cloned().fold(0.0, f64::max),
+        length_error: (length(rec) - lt) / lt,
+        coverage: covered,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn distances_match_hand_values() {
+        let a = P3::new(0.0, 0.0, 0.0);
+        let b = P3::new(2.0, 0.0, 0.0);
+        assert_eq!(point_segment(&P3::new(1.0, 3.0, 4.0), &a, &b), (5.0, 0.5));
+        assert_eq!(point_segment(&P3::new(-3.0, 4.0, 0.0), &a, &b), (5.0, 0.0));
+        let l = [a, b, P3::new(2.0, 2.0, 0.0)];
+        assert!((point_polyline(&P3::new(3.0, 1.0, 0.0), &l) - 1.0).abs() < 1e-15);
+        assert!((point_polyline(&P3::new(3.0, 3.0, 0.0), &l) - 2f64.sqrt()).abs() < 1e-15);
+    }
+
+    #[test]
+    fn shifted_and_truncated_curves_score_as_expected() {
+        let truth: Vec<P3> = (0..=10).map(|i| P3::new(i as f64, 0.0, 0.0)).collect();
+        let shifted: Vec<P3> = truth.iter().map(|p| p + P3::new(0.0, 0.3, 0.0)).collect();
+        let m = compare_curves(&shifted, &truth, 0.01, 0.5);
+        assert!((m.rms_rec_to_true - 0.3).abs() < 1e-12);
+        assert!((m.coverage - 1.0).abs() < 1e-12 && m.length_error.abs() < 1e-12);
+        let half: Vec<P3> = truth[..6].to_vec();
+        let m = compare_curves(&half, &truth, 0.01, 0.1);
+        assert!((m.length_error + 0.5).abs() < 1e-12);
+        // points of the truth up to x = 5.1 lie within 0.1 of the half curve
+        assert!((m.coverage - 0.51).abs() < 0.003, "{}", m.coverage);
+        assert!(m.rms_rec_to_true < 1e-12 && (m.hausdorff - 5.0).abs() < 1e-12);
+    }
+}

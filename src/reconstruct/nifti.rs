@@ -1,0 +1,929 @@
+//! NIfTI-1 and NIfTI-2 label volumes, read straight into per-label voxel lists.
+//!
+//! A segmented ultrasound volume is mostly background: a 300 x 280 x 140 volume of
+//! 12 M voxels holds ~60 k worm voxels. The reader therefore never builds a typed
+//! full-size array: it decompresses the file once (the one unavoidable full-size
+//! buffer), checks the header, and scans the raw bytes, keeping only the foreground
+//! voxel indices grouped by label. Everything downstream costs O(foreground).
+//!
+//! The header is parsed here rather than through the `nifti` crate so that every
+//! failure (wrong magic, truncated data, unsupported datatype, non-integral or NaN
+//! labels) names the file, the header field and a fix, and so that no typed copy is
+//! made. Both byte orders, `.nii` and `.nii.gz` (detected by the gzip magic, not the
+//! name), 3D and 4D with one time point are accepted.
+//!
+//! Voxel to world follows the NIfTI standard's precedence: the sform (method 3) when
+//! `sform_code > 0`, else the qform quaternion (method 2) when `qform_code > 0`, else
+//! the pixdim scaling (method 1). Lengths are converted to millimetres from
+//! `xyzt_units`; files tanglekit writes in other units (the authors' simulation units)
+//! record them in `descrip` as `tanglekit units=NAME`.
+
+use crate::error::{Error, Result};
+use nalgebra::{Matrix3, Matrix4, Vector3};
+use std::collections::BTreeMap;
+use std::io::Read;
+use std::path::{Path, PathBuf};
+
+/// A label volume reduced to its foreground: voxel indices per label and the affine
+/// that places voxel centres in the world.
+#[derive(Debug, Clone)]
+pub struct LabelVolume {
+    pub path: PathBuf,
+    /// Grid size (i, j, k).
+    pub dims: [usize; 3],
+    /// Voxel index (i, j, k, 1) to world coordinates in `units`.
+    pub affine: Matrix4<f64>,
+    /// Length unit of the world coordinates ("mm" unless the file says otherwise).
+    pub units: String,
+    /// Foreground voxels (i, j, k) per label value, in file order.
+    pub labels: BTreeMap<i64, Vec<[u32; 3]>>,
+    /// Which of sform / qform / pixdim gave the affine.
+    pub transform_source: String,
+    /// Things the user should know (binary mask split, units assumed, ...).
+    pub warnings: Vec<String>,
+}
+
+impl LabelVolume {
+    /// World position of the centre of voxel (i, j, k).
+    pub fn world(&self, v: [u32; 3]) -> Vector3<f64> {
+        let a = &self.affine;
+        let (i, j, k) = (v[0] as f64, v[1] as f64, v[2] as f64);
+        Vector3::new(
+            a[(0, 0)] * i + a[(0, 1)] * j + a[(0, 2)] * k + a[(0, 3)],
+            a[(1, 0)] * i + a[(1, 1)] * j + a[(1, 2)] * k + a[(1, 3)],
+            a[(2, 0)] * i + a[(2, 1)] * j + a[(2, 2)] * k + a[(2, 3)],
+        )
+    }
+
+    /// World length of one step along each grid axis (the voxel spacing).
+    pub fn spacing(&self) -> [f64; 3] {
+        let a = &self.affine;
+        [0, 1, 2].map(|c| Vector3::new(a[(0, c)], a[(1, c)], a[(2, c)]).norm())
+    }
+
+    pub fn n_foreground(&self) -> usize {
+        self.labels.values().map(|v| v.len()).sum()
+    }
+}
+
+/// NIfTI datatype codes this reader accepts (integer and real scalars).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+enum Dtype {
+    U8,
+    I8,
+    I16,
+    U16,
+    I32,
+    U32,
+    I64,
+    U64,
+    F32,
+    F64,
+}
+
+impl Dtype {
+    fn from_code(code: i64) -> Option<Dtype> {
+        Some(match code {
+            2 => Dtype::U8,
+            4 => Dtype::I16,
+            8 => Dtype::I32,
+            16 => Dtype::F32,
+            64 => Dtype::F64,
+            256 => Dtype::I8,
+            512 => Dtype::U16,
+            768 => Dtype::U32,
+            1024 => Dtype::I64,
+            1280 => Dtype::U64,
+            _ => return None,
+        })
+    }
+    fn size(self) -> usize {
+        match self {
+            Dtype::U8 | Dtype::I8 => 1,
+            Dtype::I16 | Dtype::U16 => 2,
+            Dtype::I32 | Dtype::U32 | Dtype::F32 => 4,
+            Dtype::I64 | Dtype::U64 | Dtype::F64 => 8,
+        }
+    }
+    fn is_float(self) -> bool {
+        matches!(self, Dtype::F32 | Dtype::F64)
+    }
+}
+
+/// The header fields the reader needs, in NIfTI-2 widths.
+struct Header {
+    dims: Vec<i64>,
+    dtype_code: i64,
+    pixdim: [f64; 8],
+    vox_offset: u64,
+    scl_slope: f64,
+    scl_inter: f64,
+    xyzt_units: i64,
+    qform_code: i64,
+    sform_code: i64,
+    quatern: [f64; 3],
+    qoffset: [f64; 3],
+    srow: [[f64; 4]; 3],
+    descrip: String,
+    header_size: usize,
+}
+
+struct Bytes<'a> {
+    b: &'a [u8],
+    little: bool,
+}
+
+impl Bytes<'_> {
+    fn raw<const N: usize>(&self, at: usize) -> [u8; N] {
+        let mut a = [0u8; N];
+        a.copy_from_slice(&self.b[at..at + N]);
+        if !self.little {
+            a.reverse();
+        }
+        a
+    }
+    fn i16(&self, at: usize) -> i64 {
+        i16::from_le_bytes(self.raw(at)) as i64
+    }
+    fn i32(&self, at: usize) -> i64 {
+        i32::from_le_bytes(self.raw(at)) as i64
+    }
+    fn i64(&self, at: usize) -> i64 {
+        i64::from_le_bytes(self.raw(at))
+    }
+    fn f32(&self, at: usize) -> f64 {
+        f32::from_le_bytes(self.raw(at)) as f64
+    }
+    fn f64(&self, at: usize) -> f64 {
+        f64::from_le_bytes(self.raw(at))
+    }
+    fn text(&self, at: usize, len: usize) -> String {
+        let s = &self.b[at..at + len];
+        let end = s.iter().position(|&c| c == 0).unwrap_or(len);
+        String::from_utf8_lossy(&s[..end]).trim().to_string()
+    }
+}
+
+fn parse_header(path: &Path, b: &[u8]) -> Result<Header> {
+    let bad = |place: &str, problem: String, fix: &str| Error::bad_input(path, place, problem, fix);
+    if b.len() < 348 {
+        return Err(bad(
+            "header",
+            format!(
+                "file holds {} bytes, a NIfTI header needs at least 348",
+                b.len()
+            ),
+            "the file is truncated or not a NIfTI volume",
+        ));
+    }
+    let le = i32::from_le_bytes([b[0], b[1], b[2], b[3]]);
+    let be = i32::from_be_bytes([b[0], b[1], b[2], b[3]]);
+    let (version, little) = match (le, be) {
+        (348, _) => (1, true),
+        (_, 348) => (1, false),
+        (540, _) => (2, true),
+        (_, 540) => (2, false),
+        _ => {
+            return Err(bad(
+                "header (sizeof_hdr)",
+                format!("first 4 bytes read {le}, expected 348 (NIfTI-1) or 540 (NIfTI-2)"),
+                "this is not a NIfTI file; convert the segmentation to .nii or .nii.gz",
+            ))
+        }
+    };
+    let r = Bytes { b, little };
+    if version == 1 {
+        let magic = &b[344..348];
+        if magic != b"n+1\0" && magic != b"ni1\0" {
+            return Err(bad(
+                "header (magic, byte 344)",
+                format!(
+                    "magic is {:?}, expected \"n+1\"",
+                    String::from_utf8_lossy(magic)
+                ),
+                "the file is not NIfTI-1 (an ANALYZE 7.5 .hdr/.img pair is not supported)",
+            ));
+        }
+        if magic == b"ni1\0" {
+            return Err(bad(
+                "header (magic)",
+                "this is a two-file NIfTI (.hdr + .img)".into(),
+                "convert it to a single .nii or .nii.gz file",
+            ));
+        }
+        let dims = (0..8).map(|i| r.i16(40 + 2 * i)).collect();
+        let mut pixdim = [0.0; 8];
+        for (i, p) in pixdim.iter_mut().enumerate() {
+            *p = r.f32(76 + 4 * i);
+        }
+        let mut srow = [[0.0; 4]; 3];
+        for (row, s) in srow.iter_mut().enumerate() {
+            for (c, v) in s.iter_mut().enumerate() {
+                *v = r.f32(280 + 16 * row + 4 * c);
+            }
+        }
+        Ok(Header {
+            dims,
+            dtype_code: r.i16(70),
+            pixdim,
+            vox_offset: r.f32(108).max(0.0) as u64,
+            scl_slope: r.f32(112),
+            scl_inter: r.f32(116),
+            xyzt_units: b[123] as i64,
+            qform_code: r.i16(252),
+            sform_code: r.i16(254),
+            quatern: [r.f32(256), r.f32(260), r.f32(264)],
+            qoffset: [r.f32(268), r.f32(272), r.f32(276)],
+            srow,
+            descrip: r.text(148, 80),
+            header_size: 348,
+        })
+    } else {
+        if b.len() < 540 {
+            return Err(bad(
+                "header",
+                format!("file holds {} bytes, a NIfTI-2 header needs 540", b.len()),
+                "the file is truncated",
+            ));
+        }
+        if &b[4..8] != b"n+2\0" {
+            return Err(bad(
+                "header (magic, byte 4)",
+                format!(
+                    "magic is {:?}, expected \"n+2\"",
+                    String::from_utf8_lossy(&b[4..8])
+                ),
+                "convert the segmentation to a single-file .nii or .nii.gz",
+            ));
+        }
+        let dims = (0..8).map(|i| r.i64(16 + 8 * i)).collect();
+        let mut pixdim = [0.0; 8];
+        for (i, p) in pixdim.iter_mut().enumerate() {
+            *p = r.f64(104 + 8 * i);
+        }
+        let mut srow = [[0.0; 4]; 3];
+        for (row, s) in srow.iter_mut().enumerate() {
+            for (c, v) in s.iter_mut().enumerate() {
+                *v = r.f64(400 + 32 * row + 8 * c);
+            }
+        }
+        Ok(Header {
+            dims,
+            dtype_code: r.i16(12),
+            pixdim,
+            vox_offset: r.i64(168).max(0) as u64,
+            scl_slope: r.f64(176),
+            scl_inter: r.f64(184),
+            xyzt_units: r.i32(500),
+            qform_code: r.i32(344),
+            sform_code: r.i32(348),
+            quatern: [r.f64(352), r.f64(360), r.f64(368)],
+            qoffset: [r.f64(376), r.f64(384), r.f64(392)],
+            srow,
+            descrip: r.text(240, 80),
+            header_size: 540,
+        })
+    }
+}
+
+/// Read the whole file, gunzipping when it starts with the gzip magic.
+fn read_maybe_gz(path: &Path) -> Result<Vec<u8>> {
+    let raw = crate::io::read_bytes(path)?;
+    if raw.len() >= 2 && raw[0] == 0x1f && raw[1] == 0x8b {
+        let mut out = Vec::with_capacity(raw.len() * 4);
+        flate2::read::MultiGzDecoder::new(&raw[..])
+            .read_to_end(&mut out)
+            .map_err(|e| {
+                Error::bad_input(
+                    path,
+                    "gzip stream",
+                    format!("decompression failed after {} bytes: {e}", out.len()),
+                    "the .nii.gz is truncated or corrupt; export it again",
+                )
+            })?;
+        Ok(out)
+    } else {
+        Ok(raw)
+    }
+}
+
+/// Length-unit factor to millimetres and unit name from `xyzt_units` and `descrip`.
+fn units_of(h: &Header, warnings: &mut Vec<String>) -> (f64, String) {
+    if let Some(rest) = h.descrip.split("tanglekit units=").nth(1) {
+        let name = rest.split_whitespace().next().unwrap_or("").to_string();
+        if !name.is_empty() && name != "mm" {
+            return (1.0, name);
+        }
+    }
+    match h.xyzt_units & 7 {
+        1 => (1000.0, "mm".into()),
+        2 => (1.0, "mm".into()),
+        3 => (1e-3, "mm".into()),
+        _ => {
+            warnings.push(
+                "xyzt_units does not give a length unit; voxel sizes are taken as millimetres"
+                    .into(),
+            );
+            (1.0, "mm".into())
+        }
+    }
+}
+
+/// The voxel-to-world affine by the standard's precedence (sform, qform, pixdim).
+fn affine_of(h: &Header) -> (Matrix4<f64>, String) {
+    let finite = |m: &Matrix4<f64>| m.iter().all(|v| v.is_finite());
+    if h.sform_code > 0 {
+        let mut m = Matrix4::identity();
+        for r in 0..3 {
+            for c in 0..4 {
+                m[(r, c)] = h.srow[r][c];
+            }
+        }
+        let lin: Matrix3<f64> = m.fixed_view::<3, 3>(0, 0).into();
+        if finite(&m) && lin.determinant().abs() > 0.0 {
+            return (m, "sform".into());
+        }
+    }
+    let pix = |i: usize| {
+        let p = h.pixdim[i].abs();
+        if p.is_finite() && p > 0.0 {
+            p
+        } else {
+            1.0
+        }
+    };
+    if h.qform_code > 0 {
+        let [b, c, d] = h.quatern;
+        let a = (1.0 - (b * b + c * c + d * d)).max(0.0).sqrt();
+        let rot = Matrix3::new(
+            a * a + b * b - c * c - d * d,
+            2.0 * (b * c - a * d),
+            2.0 * (b * d + a * c),
+            2.0 * (b * c + a * d),
+            a * a + c * c - b * b - d * d,
+            2.0 * (c * d - a * b),
+            2.0 * (b * d - a * c),
+            2.0 * (c * d + a * b),
+            a * a + d * d - c * c - b * b,
+        );
+        let qfac = if h.pixdim[0] < 0.0 { -1.0 } else { 1.0 };
+        let scale = Matrix3::from_diagonal(&Vector3::new(pix(1), pix(2), qfac * pix(3)));
+        let lin = rot * scale;
+        let mut m = Matrix4::identity();
+        m.fixed_view_mut::<3, 3>(0, 0).copy_from(&lin);
+        for r in 0..3 {
+            m[(r, 3)] = h.qoffset[r];
+        }
+        if finite(&m) {
+            return (m, "qform".into());
+        }
+    }
+    let mut m = Matrix4::identity();
+    for i in 0..3 {
+        m[(i, i)] = pix(i + 1);
+    }
+    (m, "pixdim".into())
+}
+
+/// Read a NIfTI label volume into per-label voxel lists.
+///
+/// Integer datatypes and floats holding integral values are labels (0 = background).
+/// A volume whose only nonzero value is a single label is taken as a binary mask and
+/// split into 26-connected components, with a warning because touching worms then
+/// merge into one component.
+pub fn read_labels(path: &Path) -> Result<LabelVolume> {
+    let bytes = read_maybe_gz(path)?;
+    let h = parse_header(path, &bytes)?;
+    let nd = h.dims[0];
+    if !(1..=7).contains(&nd) {
+        return Err(Error::bad_input(
+            path,
+            "header (dim[0])",
+            format!("dim[0] = {nd}, must be 1..7"),
+            "the header is corrupt",
+        ));
+    }
+    let nd = nd as usize;
+    let mut dims = [1usize; 3];
+    for i in 0..nd {
+        let d = h.dims[i + 1];
+        if d < 1 {
+            return Err(Error::bad_input(
+                path,
+                format!("header (dim[{}])", i + 1),
+                format!("dimension {} has size {d}", i + 1),
+                "the header is corrupt",
+            ));
+        }
+        if i < 3 {
+            dims[i] = d as usize;
+        } else if d != 1 {
+            return Err(Error::bad_input(
+                path,
+                format!("header (dim[{}])", i + 1),
+                format!(
+                    "dimension {} has {d} entries; only one time point is supported",
+                    i + 1
+                ),
+                "extract a single 3D volume (e.g. fslroi vol out 0 1)",
+            ));
+        }
+    }
+    if dims.iter().any(|&d| d > u32::MAX as usize) {
+        return Err(Error::bad_input(
+            path,
+            "header (dim)",
+            "dimension too large",
+            "crop the volume",
+        ));
+    }
+    let dtype = Dtype::from_code(h.dtype_code).ok_or_else(|| {
+        Error::bad_input(
+            path,
+            "header (datatype)",
+            format!(
+                "datatype code {} is not a scalar integer or real type",
+                h.dtype_code
+            ),
+            "save the segmentation as integer labels (uint8, int16, int32) or float32",
+        )
+    })?;
+    let n = dims[0] * dims[1] * dims[2];
+    let start = (h.vox_offset as usize).max(h.header_size);
+    let need = start + n * dtype.size();
+    if bytes.len() < need {
+        return Err(Error::bad_input(
+            path,
+            "voxel data",
+            format!(
+                "header promises {n} voxels of {} bytes from offset {start} ({need} bytes), file holds {}",
+                dtype.size(),
+                bytes.len()
+            ),
+            "the file is truncated; export it again",
+        ));
+    }
+    let data = &bytes[start..need];
+    let little = {
+        let le = i32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]);
+        le == 348 || le == 540
+    };
+    let mut warnings = Vec::new();
+    let (to_mm, units) = units_of(&h, &mut warnings);
+    let (mut affine, transform_source) = affine_of(&h);
+    for r in 0..3 {
+        for c in 0..4 {
+            affine[(r, c)] *= to_mm;
+        }
+    }
+    let scaled =
+        h.scl_slope != 0.0 && h.scl_slope.is_finite() && (h.scl_slope != 1.0 || h.scl_inter != 0.0);
+    let (slope, inter) = if scaled {
+        (
+            h.scl_slope,
+            if h.scl_inter.is_finite() {
+                h.scl_inter
+            } else {
+                0.0
+            },
+        )
+    } else {
+        (1.0, 0.0)
+    };
+
+    let mut labels: BTreeMap<i64, Vec<[u32; 3]>> = BTreeMap::new();
+    let (nx, ny) = (dims[0], dims[1]);
+    let sz = dtype.size();
+    let rd = |c: &[u8]| -> [u8; 8] {
+        let mut a = [0u8; 8];
+        if little {
+            a[..sz].copy_from_slice(c);
+        } else {
+            for (t, s) in a[..sz].iter_mut().zip(c.iter().rev()) {
+                *t = *s;
+            }
+        }
+        a
+    };
+    for (idx, chunk) in data.chunks_exact(sz).enumerate() {
+        // Fast path: most voxels are zero background.
+        if chunk.iter().all(|&c| c == 0) && inter == 0.0 {
+            continue;
+        }
+        let a = rd(chunk);
+        let value: f64 = match dtype {
+            Dtype::U8 => a[0] as f64,
+            Dtype::I8 => a[0] as i8 as f64,
+            Dtype::I16 => i16::from_le_bytes([a[0], a[1]]) as f64,
+            Dtype::U16 => u16::from_le_bytes([a[0], a[1]]) as f64,
+            Dtype::I32 => i32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
+            Dtype::U32 => u32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
+            Dtype::I64 => i64::from_le_bytes(a) as f64,
+            Dtype::U64 => u64::from_le_bytes(a) as f64,
+            Dtype::F32 => f32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
+            Dtype::F64 => f64::from_le_bytes(a),
+        };
+        let value = value * slope + inter;
+        let (i, j, k) = (idx % nx, (idx / nx) % ny, idx / (nx * ny));
+        if !value.is_finite() {
+            return Err(Error::bad_input(
+                path,
+                format!("voxel ({i}, {j}, {k})"),
+                format!("value is {value}"),
+                "replace NaN/inf voxels by 0 (background) or a label",
+            ));
+        }
+        if value.fract() != 0.0 || value.abs() > 9.0e15 {
+            return Err(Error::bad_input(
+                path,
+                format!("voxel ({i}, {j}, {k})"),
+                format!(
+                    "value {value} is not an integer label{}",
+                    if dtype.is_float() || scaled {
+                        " (this looks like an intensity image, not a segmentation)"
+                    } else {
+                        ""
+                    }
+                ),
+                "pass the segmentation (one integer label per worm, 0 = background)",
+            ));
+        }
+        let lab = value as i64;
+        if lab != 0 {
+            labels
+                .entry(lab)
+                .or_default()
+                .push([i as u32, j as u32, k as u32]);
+        }
+    }
+    drop(bytes);
+    if labels.is_empty() {
+        return Err(Error::bad_input(
+            path,
+            "voxel data",
+            format!(
+                "all {n} voxels are background (0) ({}x{}x{})",
+                dims[0], dims[1], dims[2]
+            ),
+            "check that this is the segmentation and not an empty mask",
+        ));
+    }
+    if labels.len() == 1 {
+        let (&lab, _) = labels.iter().next().expect("one label");
+        let voxels = labels.remove(&lab).expect("one label");
+        let comps = connected_components(&voxels);
+        if comps.len() > 1 {
+            warnings.push(format!(
+                "binary mask (only label {lab}): split into {} 26-connected components; worms that touch merge into one component",
+                comps.len()
+            ));
+        }
+        for (c, comp) in comps.into_iter().enumerate() {
+            labels.insert(c as i64 + 1, comp);
+        }
+    }
+    Ok(LabelVolume {
+        path: path.to_path_buf(),
+        dims,
+        affine,
+        units,
+        labels,
+        transform_source,
+        warnings,
+    })
+}
+
+/// 26-connected components of a voxel set, largest first (ties by first voxel).
+pub fn connected_components(voxels: &[[u32; 3]]) -> Vec<Vec<[u32; 3]>> {
+    use std::collections::HashMap;
+    let index: HashMap<[u32; 3], usize> = voxels.iter().enumerate().map(|(i, v)| (*v, i)).collect();
+    let mut comp = vec![usize::MAX; voxels.len()];
+    let mut out: Vec<Vec<[u32; 3]>> = Vec::new();
+    let mut stack = Vec::new();
+    for s in 0..voxels.len() {
+        if comp[s] != usize::MAX {
+            continue;
+        }
+        let c = out.len();
+        comp[s] = c;
+        stack.push(s);
+        let mut members = Vec::new();
+        while let Some(u) = stack.pop() {
+            members.push(voxels[u]);
+            let [i, j, k] = voxels[u];
+            for di in -1i64..=1 {
+                for dj in -1i64..=1 {
+                    for dk in -1i64..=1 {
+                        let (a, b, cc) = (i as i64 + di, j as i64 + dj, k as i64 + dk);
+                        if a < 0 || b < 0 || cc < 0 {
+                            continue;
+                        }
+                        if let Some(&w) = index.get(&[a as u32, b as u32, cc as u32]) {
+                            if comp[w] == usize::MAX {
+                                comp[w] = c;
+                                stack.push(w);
+                            }
+                        }
+                    }
+                }
+            }
+        }
+        out.push(members);
+    }
+    out.sort_by(|a, b| b.len().cmp(&a.len()).then(a[0].cmp(&b[0])));
+    out
+}
+
+/// Label datatype chosen by [`write_labels`].
+fn label_dtype(max_label: i64) -> (i16, i16, usize) {
+    if max_label <= 255 {
+        (2, 8, 1)
+    } else if max_label <= i16::MAX as i64 {
+        (4, 16, 2)
+    } else {
+        (8, 32, 4)
+    }
+}
+
+/// Write a 3D label volume as NIfTI-1 (`.nii`, or gzipped when the name ends in `.gz`).
+///
+/// `labels` is in NIfTI order (i fastest). The affine goes into the sform (code 2,
+/// aligned) and, when it is a pure scaling plus offset, into the qform too. Units are
+/// written as millimetres in `xyzt_units` when `units` is "mm"; any other unit is
+/// recorded in `descrip` so tanglekit reads the same numbers back.
+pub fn write_labels(
+    path: &Path,
+    dims: [usize; 3],
+    affine: &Matrix4<f64>,
+    units: &str,
+    labels: &[u32],
+) -> Result<()> {
+    if labels.len() != dims[0] * dims[1] * dims[2] {
+        return Err(Error::Invalid(format!(
+            "label buffer holds {} voxels, dims {:?} need {}",
+            labels.len(),
+            dims,
+            dims[0] * dims[1] * dims[2]
+        )));
+    }
+    if dims.iter().any(|&d| d > i16::MAX as usize) {
+        return Err(Error::Invalid(format!(
+            "volume {dims:?} is too large for NIfTI-1 (max 32767 per axis); use larger voxels"
+        )));
+    }
+    let max_label = labels.iter().copied().max().unwrap_or(0) as i64;
+    let (code, bitpix, size) = label_dtype(max_label);
+    let mut hdr = vec![0u8; 352];
+    let put_i16 =
+        |h: &mut Vec<u8>, at: usize, v: i16| h[at..at + 2].copy_from_slice(&v.to_le_bytes());
+    let put_f32 = |h: &mut Vec<u8>, at: usize, v: f64| {
+        h[at..at + 4].copy_from_slice(&(v as f32).to_le_bytes())
+    };
+    hdr[0..4].copy_from_slice(&348i32.to_le_bytes());
+    put_i16(&mut hdr, 40, 3);
+    for (i, &d) in dims.iter().enumerate() {
+        put_i16(&mut hdr, 42 + 2 * i, d as i16);
+    }
+    for i in 3..7 {
+        put_i16(&mut hdr, 42 + 2 * i, 1);
+    }
+    put_i16(&mut hdr, 70, code);
+    put_i16(&mut hdr, 72, bitpix);
+    let col = |c: usize| Vector3::new(affine[(0, c)], affine[(1, c)], affine[(2, c)]);
+    put_f32(&mut hdr, 76, 1.0);
+    for c in 0..3 {
+        put_f32(&mut hdr, 80 + 4 * c, col(c).norm());
+    }
+    put_f32(&mut hdr, 108, 352.0);
+    put_f32(&mut hdr, 112, 1.0);
+    hdr[123] = if units == "mm" { 2 } else { 0 };
+    let descrip = if units == "mm" {
+        "tanglekit voxelize".to_string()
+    } else {
+        format!("tanglekit units={units}")
+    };
+    let db = descrip.as_bytes();
+    hdr[148..148 + db.len().min(79)].copy_from_slice(&db[..db.len().min(79)]);
+    let diagonal = (0..3).all(|r| (0..3).all(|c| r == c || affine[(r, c)] == 0.0))
+        && (0..3).all(|i| affine[(i, i)] > 0.0);
+    if diagonal {
+        put_i16(&mut hdr, 252, 2);
+        for r in 0..3 {
+            put_f32(&mut hdr, 268 + 4 * r, affine[(r, 3)]);
+        }
+    }
+    put_i16(&mut hdr, 254, 2);
+    for r in 0..3 {
+        for c in 0..4 {
+            put_f32(&mut hdr, 280 + 16 * r + 4 * c, affine[(r, c)]);
+        }
+    }
+    hdr[344..348].copy_from_slice(b"n+1\0");
+    let gz = path
+        .extension()
+        .is_some_and(|e| e.eq_ignore_ascii_case("gz"));
+    crate::io::write_atomic(path, |w| {
+        let body = |w: &mut dyn std::io::Write| -> std::io::Result<()> {
+            w.write_all(&hdr)?;
+            let mut buf = Vec::with_capacity(1 << 16);
+            for chunk in labels.chunks(1 << 14) {
+                buf.clear();
+                for &l in chunk {
+                    match size {
+                        1 => buf.push(l as u8),
+                        2 => buf.extend_from_slice(&(l as i16).to_le_bytes()),
+                        _ => buf.extend_from_slice(&(l as i32).to_le_bytes()),
+                    }
+                }
+                w.write_all(&buf)?;
+            }
+            Ok(())
+        };
+        if gz {
+            let mut enc = flate2::write::GzEncoder::new(w, flate2::Compression::fast());
+            body(&mut enc)?;
+            enc.finish()?;
+            Ok(())
+        } else {
+            body(w)
+        }
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn tmp(name: &str) -> PathBuf {
+        let d = std::env::temp_dir().join(format!("tk-nifti-{}", std::process::id()));
+        std::fs::create_dir_all(&d).unwrap();
+        d.join(name)
+    }
+
+    fn small_volume() -> (Matrix4<f64>, [usize; 3], Vec<u32>) {
+        let dims = [5, 4, 3];
+        let mut v = vec![0u32; 60];
+        v[1 + 5 * 2 + 20 * 1] = 3; // (1,2,1)
+        v[4 + 5 * 3 + 20 * 2] = 7; // (4,3,2)
+        v[0] = 3;
+        let mut a = Matrix4::identity();
+        a[(0, 0)] = 0.1;
+        a[(1, 1)] = 0.2;
+        a[(2, 2)] = 0.5;
+        a[(0, 3)] = -1.0;
+        a[(2, 3)] = 2.0;
+        (a, dims, v)
+    }
+
+    #[test]
+    fn write_then_read_round_trips_labels_affine_units() {
+        let (a, dims, v) = small_volume();
+        for name in ["a.nii", "a.nii.gz"] {
+            let p = tmp(name);
+            write_labels(&p, dims, &a, "mm", &v).unwrap();
+            let vol = read_labels(&p).unwrap();
+            assert_eq!(vol.dims, dims);
+            assert_eq!(vol.transform_source, "sform");
+            assert_eq!(vol.units, "mm");
+            assert_eq!(vol.labels.len(), 2);
+            assert_eq!(vol.labels[&3], vec![[0, 0, 0], [1, 2, 1]]);
+            let w = vol.world([4, 3, 2]);
+            assert!((w - Vector3::new(-0.6, 0.6, 3.0)).norm() < 1e-6, "{w:?}");
+            assert!(vol.warnings.is_empty(), "{:?}", vol.warnings);
+        }
+        let p = tmp("sim.nii");
+        write_labels(&p, dims, &a, "sim", &v).unwrap();
+        assert_eq!(read_labels(&p).unwrap().units, "sim");
+    }
+
+    /// Patch header bytes of a written file to exercise the other header paths.
+    fn patched(name: &str, patch: impl Fn(&mut Vec<u8>)) -> PathBuf {
+        let (a, dims, v) = small_volume();
+        let p = tmp(name);
+        write_labels(&p, dims, &a, "mm", &v).unwrap();
+        let mut b = std::fs::read(&p).unwrap();
+        patch(&mut b);
+        std::fs::write(&p, &b).unwrap();
+        p
+    }
+
+    #[test]
+    fn qform_pixdim_and_unit_conversion() {
+        // sform off, qform on: a 90 degree rotation about z (b=c=0, d=sin 45).
+        let p = patched("q.nii", |b| {
+            b[254..256].copy_from_slice(&0i16.to_le_bytes());
+            let s = std::f32::consts::FRAC_1_SQRT_2;
+            b[264..268].copy_from_slice(&s.to_le_bytes());
+            b[123] = 3; // micrometres
+        });
+        let vol = read_labels(&p).unwrap();
+        assert_eq!(vol.transform_source, "qform");
+        // voxel (1,0,0) -> x step 0.1 rotated onto +y, in um -> mm 1e-3.
+        let d = vol.world([1, 0, 0]) - vol.world([0, 0, 0]);
+        assert!((d - Vector3::new(0.0, 0.1e-3, 0.0)).norm() < 1e-9, "{d:?}");
+        let p = patched("p.nii", |b| {
+            b[252..256].fill(0);
+            b[123] = 1; // metres
+        });
+        let vol = read_labels(&p).unwrap();
+        assert_eq!(vol.transform_source, "pixdim");
+        assert!((vol.spacing()[2] - 500.0).abs() < 1e-6);
+    }
+
+    #[test]
+    fn bad_files_give_clear_errors() {
+        let p = patched("magic.nii", |b| b[344] = b'x');
+        let e = read_labels(&p).unwrap_err().to_string();
+        assert!(e.contains("magic"), "{e}");
+        let p = patched("trunc.nii", |b| b.truncate(352 + 30));
+        let e = read_labels(&p).unwrap_err().to_string();
+        assert!(e.contains("truncated"), "{e}");
+        let p = patched("dtype.nii", |b| {
+            b[70..72].copy_from_slice(&32i16.to_le_bytes())
+        });
+        let e = read_labels(&p).unwrap_err().to_string();
+        assert!(e.contains("datatype code 32"), "{e}");
+        let p = patched("empty.nii", |b| b[352..].fill(0));
+        let e = read_labels(&p).unwrap_err().to_string();
+        assert!(e.contains("background"), "{e}");
+        // float32 with a NaN voxel and with a non-integral one
+        let p = patched("nan.nii", |b| {
+            b[70..72].copy_from_slice(&16i16.to_le_bytes());
+            b[72..74].copy_from_slice(&32i16.to_le_bytes());
+            let mut data = vec![0u8; 240];
+            data[4..8].copy_from_slice(&f32::NAN.to_le_bytes());
+            b.truncate(352);
+            b.extend_from_slice(&data);
+        });
+        let e = read_labels(&p).unwrap_err().to_string();
+        assert!(e.contains("voxel (1, 0, 0)") && e.contains("NaN"), "{e}");
+        let p = patched("frac.nii", |b| {
+            b[70..72].copy_from_slice(&16i16.to_le_bytes());
+            let mut data = vec![0u8; 240];
+            data[8..12].copy_from_slice(&2.5f32.to_le_bytes());
+            data[12..16].copy_from_slice(&4.0f32.to_le_bytes());
+            b.truncate(352);
+            b.extend_from_slice(&data);
+        });
+        let e = read_labels(&p).unwrap_err().to_string();
+        assert!(e.contains("not an integer label"), "{e}");
+        let p = tmp("junk.nii.gz");
+        std::fs::write(&p, [0x1f, 0x8b, 8, 0, 1, 2, 3]).unwrap();
+        let e = read_labels(&p).unwrap_err().to_string();
+        assert!(e.contains("gzip"), "{e}");
+    }
+
+    #[test]
+    fn integral_float_labels_and_big_endian_are_read() {
+        let p = patched("f.nii", |b| {
+            b[70..72].copy_from_slice(&16i16.to_le_bytes());
+            let mut data = vec![0u8; 240];
+            data[8..12].copy_from_slice(&4.0f32.to_le_bytes());
+            b.truncate(352);
+            b.extend_from_slice(&data);
+        });
+        let vol = read_labels(&p).unwrap();
+        assert_eq!(vol.labels.keys().copied().collect::<Vec<_>>(), vec![1]);
+        // Byte-swap every header field we use and the data of a uint8 file: the
+        // uint8 data needs no swap, so swapping sizeof_hdr and the fields suffices.
+        let (a, dims, v) = small_volume();
+        let q = tmp("be.nii");
+        write_labels(&q, dims, &a, "mm", &v).unwrap();
+        let mut b = std::fs::read(&q).unwrap();
+        let swap = |b: &mut Vec<u8>, at: usize, n: usize| b[at..at + n].reverse();
+        swap(&mut b, 0, 4);
+        for i in 0..8 {
+            swap(&mut b, 40 + 2 * i, 2);
+            swap(&mut b, 76 + 4 * i, 4);
+        }
+        for at in [70, 72, 252, 254] {
+            swap(&mut b, at, 2);
+        }
+        for at in [108, 112, 116, 256, 260, 264, 268, 272, 276] {
+            swap(&mut b, at, 4);
+        }
+        for i in 0..12 {
+            swap(&mut b, 280 + 4 * i, 4);
+        }
+        std::fs::write(&q, &b).unwrap();
+        let vol = read_labels(&q).unwrap();
+        assert_eq!(vol.labels[&7], vec![[4, 3, 2]]);
+        assert!((vol.world([4, 3, 2]) - Vector3::new(-0.6, 0.6, 3.0)).norm() < 1e-6);
+    }
+
+    #[test]
+    fn binary_mask_is_split_into_components() {
+        let dims = [6, 3, 3];
+        let mut v = vec![0u32; 54];
+        v[0] = 1;
+        v[1 + 6 + 18] = 1; // diagonal neighbour of (0,0,0): same component
+        v[5 + 6 * 2 + 18 * 2] = 1;
+        let p = tmp("mask.nii");
+        write_labels(&p, dims, &Matrix4::identity(), "mm", &v).unwrap();
+        let vol = read_labels(&p).unwrap();
+        assert_eq!(vol.labels.len(), 2);
+        assert_eq!(vol.labels[&1].len(), 2);
+        assert_eq!(vol.labels[&2], vec![[5, 2, 2]]);
+        assert!(vol.warnings.iter().any(|w| w.contains("26-connected")));
+    }
+}

@@ -1,0 +1,279 @@
+//! Tangle to label volume: the control experiment for [`super::reconstruct_volume`].
+//!
+//! Each worm becomes the set of voxel centres within h of its centreline (a tube of
+//! radius h, blunt at the two ends: a voxel beyond the end face of the first or last
+//! segment is not part of the worm, so the body ends where the centreline ends, as
+//! for a worm measured tip to tip). Where tubes of two worms overlap, a voxel goes to
+//! the worm whose centreline is nearer; ties go to the lower worm index. Work is
+//! proportional to the tube volume (each segment scans only its own bounding box), and
+//! the voxels are kept in a sparse map until the final label buffer is filled.
+
+use crate::error::{Error, Result};
+use crate::tangle::{Tangle, P3};
+use nalgebra::Matrix4;
+use rayon::prelude::*;
+use std::collections::HashMap;
+
+/// How to turn a tangle into voxels.
+#[derive(Debug, Clone)]
+pub struct VoxelizeOptions {
+    /// Voxel size along x, y, z in the tangle's units.
+    pub voxel_size: [f64; 3],
+    /// Tube radius; the tangle's worm radius when `None`.
+    pub radius: Option<f64>,
+    /// Boundary roughness: each voxel's inclusion radius is h (1 + noise g) with g a
+    /// standard normal drawn per voxel and worm from `seed`.
+    pub noise: f64,
+    pub seed: u64,
+    /// Empty border around the tubes, in voxels.
+    pub margin: usize,
+}
+
+impl Default for VoxelizeOptions {
+    fn default() -> Self {
+        VoxelizeOptions {
+            voxel_size: [0.1; 3],
+            radius: None,
+            noise: 0.0,
+            seed: 0,
+            margin: 2,
+        }
+    }
+}
+
+/// A dense label volume (label = worm index + 1, 0 = background) with its affine.
+#[derive(Debug, Clone)]
+pub struct Voxelized {
+    pub dims: [usize; 3],
+    pub affine: Matrix4<f64>,
+    pub labels: Vec<u32>,
+    pub units: String,
+    /// Voxel count per worm.
+    pub counts: Vec<usize>,
+}
+
+fn splitmix(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9E37_79B9_7F4A_7C15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+    z ^ (z >> 31)
+}
+
+/// A standard normal that depends only on (seed, worm, voxel): the volume is the same
+/// whatever order or thread computes it.
+fn voxel_normal(seed: u64, worm: usize, idx: usize) -> f64 {
+    let a = splitmix(seed ^ splitmix(worm as u64 ^ splitmix(idx as u64)));
+    let b = splitmix(a);
+    let u1 = ((a >> 11) as f64 + 0.5) / (1u64 << 53) as f64;
+    let u2 = (b >> 11) as f64 / (1u64 << 53) as f64;
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// Voxelize a tangle into tubes of radius h, one label per worm.
+pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
+    let h = match opts.radius.or(tangle.worm_radius) {
+        Some(h) if h.is_finite() && h > 0.0 => h,
+        _ => {
+            return Err(Error::Invalid(
+                "voxelize needs the worm radius: pass --worm-radius H".into(),
+            ))
+        }
+    };
+    let vs = opts.voxel_size;
+    if vs.iter().any(|v| !(v.is_finite() && *v > 0.0)) {
+        return Err(Error::Invalid(format!(
+            "voxel size {vs:?} must be three positive numbers"
+        )));
+    }
+    if !(opts.noise.is_finite() && (0.0..1.0).contains(&opts.noise)) {
+        return Err(Error::Invalid(format!(
+            "noise {} must lie in [0, 1) (a fraction of the worm radius)",
+            opts.noise
+        )));
+    }
+    let reach = h * (1.0 + 4.0 * opts.noise);
+    let mut lo = P3::repeat(f64::INFINITY);
+    let mut hi = P3::repeat(f64::NEG_INFINITY);
+    for p in tangle.worms.iter().flat_map(|w| w.points.iter()) {
+        lo = lo.inf(p);
+        hi = hi.sup(p);
+    }
+    let mut dims = [0usize; 3];
+    let mut origin = [0.0; 3];
+    for a in 0..3 {
+        origin[a] = lo[a] - reach - opts.margin as f64 * vs[a];
+        let n =
+            ((hi[a] + reach + opts.margin as f64 * vs[a] - origin[a]) / vs[a]).ceil() as usize + 1;
+        dims[a] = n;
+    }
+    let total = dims[0] as u128 * dims[1] as u128 * dims[2] as u128;
+    if total > 2_000_000_000 {
+        return Err(Error::Invalid(format!(
+            "volume would be {}x{}x{} voxels; choose a larger --voxel-size",
+            dims[0], dims[1], dims[2]
+        )));
+    }
+    let mut affine = Matrix4::identity();
+    for a in 0..3 {
+        affine[(a, a)] = vs[a];
+        affine[(a, 3)] = origin[a];
+    }
+    let idx_of = |i: usize, j: usize, k: usize| i + dims[0] * (j + dims[1] * k);
+    // Per worm: voxel -> distance to its centreline (blunt ends), within its noisy radius.
+    let per_worm: Vec<HashMap<usize, f64>> = tangle
+        .worms
+        .par_iter()
+        .enumerate()
+        .map(|(wi, worm)| {
+            let pts = &worm.points;
+            let nseg = pts.len().saturating_sub(1);
+            let mut best: HashMap<usize, f64> = HashMap::new();
+            for s in 0..nseg {
+                let (a, b) = (pts[s], pts[s + 1]);
+                let ab = b - a;
+                let l2 = ab.norm_squared();
+                let mut rng = [[0usize; 2]; 3];
+                for ax in 0..3 {
+                    let m0 = a[ax].min(b[ax]) - reach;
+                    let m1 = a[ax].max(b[ax]) + reach;
+                    let i0 = ((m0 - origin[ax]) / vs[ax]).floor().max(0.0) as usize;
+                    let i1 = (((m1 - origin[ax]) / vs[ax]).ceil() as usize).min(dims[ax] - 1);
+                    rng[ax] = [i0, i1];
+                }
+                for k in rng[2][0]..=rng[2][1] {
+                    for j in rng[1][0]..=rng[1][1] {
+                        for i in rng[0][0]..=rng[0][1] {
+                            let p = P3::new(
+                                origin[0] + i as f64 * vs[0],
+                                origin[1] + j as f64 * vs[1],
+                                origin[2] + k as f64 * vs[2],
+                            );
+                            let t = if l2 > 0.0 { (p - a).dot(&ab) / l2 } else { 0.0 };
+                            if (s == 0 && t < 0.0) || (s + 1 == nseg && t > 1.0) {
+                                continue;
+                            }
+                            let d = (p - (a + ab * t.clamp(0.0, 1.0))).norm();
+                            if d > reach {
+                                continue;
+                            }
+                            let e = best.entry(idx_of(i, j, k)).or_insert(f64::INFINITY);
+                            if d < *e {
+                                *e = d;
+                            }
+                        }
+                    }
+                }
+            }
+            best.retain(|&idx, d| {
+                let r = if opts.noise > 0.0 {
+                    h * (1.0 + opts.noise * voxel_normal(opts.seed, wi, idx))
+                } else {
+                    h
+                };
+                *d <= r
+            });
+            best
+        })
+        .collect();
+    let mut owner: HashMap<usize, (f64, u32)> = HashMap::new();
+    for (wi, m) in per_worm.iter().enumerate() {
+        for (&idx, &d) in m {
+            let e = owner.entry(idx).or_insert((f64::INFINITY, 0));
+            if d < e.0 {
+                *e = (d, wi as u32 + 1);
+            }
+        }
+    }
+    let mut labels = vec![0u32; total as usize];
+    let mut counts = vec![0usize; tangle.worms.len()];
+    for (&idx, &(_, l)) in &owner {
+        labels[idx] = l;
+        counts[l as usize - 1] += 1;
+    }
+    Ok(Voxelized {
+        dims,
+        affine,
+        labels,
+        units: tangle.units.clone(),
+        counts,
+    })
+}
+
+impl Voxelized {
+    /// Write as NIfTI-1 (`.nii` or `.nii.gz`).
+    pub fn write(&self, path: &std::path::Path) -> Result<()> {
+        super::nifti::write_labels(path, self.dims, &self.affine, &self.units, &self.labels)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::tangle::Worm;
+
+    #[test]
+    fn straight_tube_has_the_cylinder_volume() {
+        let pts: Vec<P3> = (0..=10).map(|i| P3::new(i as f64, 0.13, 0.07)).collect();
+        let t = Tangle::new(vec![Worm::new(0, pts)], Some(0.5), "mm");
+        let v = voxelize(
+            &t,
+            &VoxelizeOptions {
+                voxel_size: [0.05; 3],
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let vol = v.counts[0] as f64 * 0.05f64.powi(3);
+        let exact = std::f64::consts::PI * 0.25 * 10.0;
+        assert!((vol / exact - 1.0).abs() < 0.01, "{vol} vs {exact}");
+        // blunt ends: no voxel centre beyond x in [0, 10]
+        let n: usize = v.labels.iter().filter(|&&l| l == 1).count();
+        assert_eq!(n, v.counts[0]);
+        for (idx, &l) in v.labels.iter().enumerate() {
+            if l == 1 {
+                let i = idx % v.dims[0];
+                let x = v.affine[(0, 3)] + i as f64 * 0.05;
+                assert!((-1e-9..=10.0 + 1e-9).contains(&x));
+            }
+        }
+    }
+
+    #[test]
+    fn overlap_goes_to_nearer_worm_and_noise_is_seeded() {
+        let a: Vec<P3> = (0..=4).map(|i| P3::new(i as f64, 0.0, 0.0)).collect();
+        let b: Vec<P3> = (0..=4).map(|i| P3::new(i as f64, 0.6, 0.0)).collect();
+        let t = Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(0.5), "mm");
+        let o = VoxelizeOptions {
+            voxel_size: [0.1; 3],
+            ..Default::default()
+        };
+        let v = voxelize(&t, &o).unwrap();
+        // Overlapping voxels are counted once, and split at the mid-plane y = 0.3.
+        let nonzero = v.labels.iter().filter(|&&l| l > 0).count();
+        assert_eq!(v.counts[0] + v.counts[1], nonzero);
+        let at = |x: f64, y: f64, z: f64| {
+            let idx = |a: usize, c: f64| ((c - v.affine[(a, 3)]) / 0.1).round() as usize;
+            v.labels[idx(0, x) + v.dims[0] * (idx(1, y) + v.dims[1] * idx(2, z))]
+        };
+        assert_eq!(
+            (at(2.0, 0.2, 0.0), at(2.0, 0.4, 0.0), at(2.0, 1.2, 0.0)),
+            (1, 2, 0)
+        );
+        let row = v.dims[0] * v.dims[2];
+        assert!(v.counts[0].abs_diff(v.counts[1]) <= row, "{:?}", v.counts);
+        let noisy = |seed| {
+            voxelize(
+                &t,
+                &VoxelizeOptions {
+                    noise: 0.2,
+                    seed,
+                    ..o.clone()
+                },
+            )
+            .unwrap()
+            .labels
+        };
+        assert_eq!(noisy(3), noisy(3));
+        assert_ne!(noisy(3), noisy(4));
+    }
+}
