@@ -35,7 +35,7 @@
 //! shortened by half a bin at each end.
 
 use super::diffmap::{diffusion_coordinate, knn_kernel};
-use super::nifti::connected_components;
+use super::nifti::{connected_components, VoxelHash};
 use crate::error::Result;
 use crate::tangle::P3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
@@ -67,6 +67,9 @@ pub struct CentrelineOptions {
     /// Weight of the background shell voxels in the cross-section centroids (1/2 puts
     /// the boundary halfway between inside and outside voxel centres; 0 ignores them).
     pub shell_weight: f64,
+    /// Locate each cross-section by a disc fit separating inside voxels from the
+    /// background shell instead of by its centroid (sub-voxel on coarse slices).
+    pub section_fit: bool,
     /// Gaussian smoothing of the curve along its length (sigma / h); its bias on
     /// bends is corrected with the curvature.
     pub smooth: f64,
@@ -93,8 +96,9 @@ impl Default for CentrelineOptions {
             bin_width: 0.6,
             spacing: 0.5,
             iterations: 4,
-            smooth: 0.5,
+            smooth: 0.8,
             shell_weight: 0.5,
+            section_fit: false,
             min_voxels: 30,
             island_fraction: 0.05,
             join_gap: 3.0,
@@ -278,6 +282,7 @@ fn principal_pass(
     smooth: f64,
     baseline: f64,
     trim: f64,
+    section: Option<(f64, f64)>,
     half_voxel: &[f64; 3],
 ) -> Vec<P3> {
     let proj = Projector::new(line, bin / 4.0);
@@ -289,7 +294,7 @@ fn principal_pass(
             smax = smax.max(s);
         }
     }
-    if !(smax > smin) {
+    if smax.partial_cmp(&smin) != Some(std::cmp::Ordering::Greater) {
         return line.to_vec();
     }
     let nb = (((smax - smin) / bin).round() as usize).max(2);
@@ -298,11 +303,13 @@ fn principal_pass(
     let mut sum = vec![P3::zeros(); nb];
     let mut ssum = vec![0.0; nb];
     let mut mom = vec![Matrix3::<f64>::zeros(); nb];
-    for ((p, &(s, d)), &w) in pts.iter().zip(&sd).zip(wts) {
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); nb];
+    for (pi, ((p, &(s, d)), &w)) in pts.iter().zip(&sd).zip(wts).enumerate() {
         if d > accept || s < smin || s > smax {
             continue;
         }
         let b = (((s - smin) / bw) as usize).min(nb - 1);
+        members[b].push(pi);
         cnt[b] += w;
         sum[b] += p * w;
         ssum[b] += s * w;
@@ -311,6 +318,7 @@ fn principal_pass(
     let mut cent = Vec::new();
     let mut cov = Vec::new();
     let mut sc = Vec::new();
+    let mut kept_bins = Vec::new();
     for b in 0..nb {
         if cnt[b] >= 3.0 {
             let n = cnt[b];
@@ -318,10 +326,26 @@ fn principal_pass(
             cent.push(c);
             cov.push(mom[b] / n - c * c.transpose());
             sc.push(ssum[b] / n);
+            kept_bins.push(b);
         }
     }
     if cent.len() < 2 {
         return line.to_vec();
+    }
+    if let Some((r0, tau)) = section {
+        // Replace each centroid by the centre of the disc that best separates the
+        // bin's inside voxels from its background shell. The fit does not weigh
+        // voxels by how many fall on each side, so the bend bias of the centroid is
+        // gone (the M kappa term is dropped below) and coarse slices are resolved
+        // from the chord widths of the slices that are there.
+        let mm = cent.len();
+        for i in 0..mm {
+            let t = cent[(i + 1).min(mm - 1)] - cent[i.saturating_sub(1)];
+            if let Some(c) = fit_section(pts, wts, &members[kept_bins[i]], cent[i], &t, r0, tau) {
+                cent[i] = c;
+            }
+            cov[i] = Matrix3::zeros();
+        }
     }
     // Smooth (Gaussian in arc length, width `smooth`), then remove the two biases
     // that are linear in the curvature vector kappa (pointing to the centre of the bend):
@@ -338,10 +362,10 @@ fn principal_pass(
             let (lo, hi) = (i.saturating_sub(reach), (i + reach).min(m - 1));
             let mut acc = P3::zeros();
             let mut wsum = 0.0;
-            for j in lo..=hi {
+            for (j, c) in cent.iter().enumerate().take(hi + 1).skip(lo) {
                 let x = (j as f64 - i as f64) / sig;
                 let w = (-0.5 * x * x).exp();
-                acc += cent[j] * w;
+                acc += c * w;
                 wsum += w;
             }
             acc / wsum
@@ -379,8 +403,8 @@ fn principal_pass(
     // Tips. A slab near a blunt end, tilted by any small error of the curve, takes
     // more of the end face on one side and pulls the centroid sideways, which tilts
     // the curve further: the last `trim` of centroids is therefore dropped and the
-    // curve continued straight along the tangent of the next 1.5 h, out to the
-    // farthest voxel projection plus half a voxel.
+    // curve continued straight along the tangent of the next 1.5 h, by the length
+    // the end's voxel count implies.
     let keep: Vec<usize> = (0..m)
         .filter(|&i| sc[i] >= smin + trim && sc[i] <= smax - trim)
         .collect();
@@ -417,8 +441,30 @@ fn principal_pass(
         } else {
             sc[m - 1]
         };
-        let ext0 = s_first - smin + half_along(&t0);
-        let ext1 = smax - s_last + half_along(&t1);
+        // Length of each end piece from its volume: the inside voxels beyond the
+        // last kept centroid divided by the voxels per unit length just inside it.
+        // Unlike the farthest projection this does not grow when the curve's end
+        // is tilted against a blunt end face.
+        let span = 2.0 * trim.max(bw);
+        let count = |lo: f64, hi: f64| {
+            sd.iter()
+                .zip(wts)
+                .filter(|(&(s, d), &w)| w >= 1.0 && d <= accept && s >= lo && s < hi)
+                .count() as f64
+        };
+        let end_length = |beyond: f64, inside: f64| {
+            if inside > 0.0 {
+                beyond / (inside / span)
+            } else {
+                0.0
+            }
+        };
+        let ext0 = end_length(
+            count(f64::NEG_INFINITY, s_first),
+            count(s_first, s_first + span),
+        );
+        let ext1 = end_length(count(s_last, f64::INFINITY), count(s_last - span, s_last));
+        let _ = (&half_along, smin, smax);
         if t0.iter().all(|v| v.is_finite()) && ext0 > 0.0 {
             out.insert(0, out[0] + t0 * ext0);
         }
@@ -428,6 +474,68 @@ fn principal_pass(
         }
     }
     out
+}
+
+/// Centre of the disc (radius free, starting at `r0`) in the plane normal to `t`
+/// through `c0` that best separates inside points (weight >= 1) from shell points,
+/// with a logistic boundary of width `tau`; Gauss-Newton, `None` if it wanders off.
+fn fit_section(
+    pts: &[P3],
+    wts: &[f64],
+    idx: &[usize],
+    c0: P3,
+    t: &P3,
+    r0: f64,
+    tau: f64,
+) -> Option<P3> {
+    let tn = t.try_normalize(1e-300)?;
+    let helper = if tn.x.abs() < 0.9 { P3::x() } else { P3::y() };
+    let e1 = tn.cross(&helper).normalize();
+    let e2 = tn.cross(&e1);
+    let q: Vec<(f64, f64, f64)> = idx
+        .iter()
+        .map(|&i| {
+            let d = pts[i] - c0;
+            (
+                d.dot(&e1),
+                d.dot(&e2),
+                if wts[i] >= 1.0 { 1.0 } else { 0.0 },
+            )
+        })
+        .collect();
+    if q.iter().all(|x| x.2 == 1.0) || q.iter().all(|x| x.2 == 0.0) {
+        return None;
+    }
+    let (mut u, mut v, mut r) = (0.0, 0.0, r0);
+    for _ in 0..12 {
+        let mut jtj = nalgebra::Matrix3::<f64>::zeros();
+        let mut jtr = P3::zeros();
+        for &(a, b, y) in &q {
+            let (d1, d2) = (a - u, b - v);
+            let rho = (d1 * d1 + d2 * d2).sqrt().max(1e-9 * r0);
+            let z = (r - rho) / tau;
+            let p = 1.0 / (1.0 + (-z).exp());
+            let g = p * (1.0 - p) / tau;
+            let j = P3::new(g * d1 / rho, g * d2 / rho, g);
+            jtj += j * j.transpose();
+            jtr += j * (p - y);
+        }
+        let damp = 1e-6 * jtj.trace().max(1e-300);
+        let step = (jtj + nalgebra::Matrix3::identity() * damp)
+            .lu()
+            .solve(&(-jtr))?;
+        u += step.x;
+        v += step.y;
+        r += step.z;
+        if step.norm() < 1e-4 * r0 {
+            break;
+        }
+    }
+    let shift = (u * u + v * v).sqrt();
+    if !(shift.is_finite() && shift < 0.5 * r0 && r > 0.5 * r0 && r < 1.5 * r0) {
+        return None;
+    }
+    Some(c0 + e1 * u + e2 * v)
 }
 
 /// Principal axis coordinate of a point set (Lanczos start vector).
@@ -506,8 +614,8 @@ pub fn fit_label(
         .map(|v| grid.world(v[0] as f64, v[1] as f64, v[2] as f64))
         .collect();
     // Exact EDT to the label's 6-neighbour background shell.
-    let set: HashSet<[u32; 3]> = kept.iter().copied().collect();
-    let mut shell: HashSet<[i64; 3]> = HashSet::new();
+    let set: HashSet<[u32; 3], VoxelHash> = kept.iter().copied().collect();
+    let mut shell: HashSet<[i64; 3], VoxelHash> = HashSet::default();
     for v in &kept {
         let vi = [v[0] as i64, v[1] as i64, v[2] as i64];
         for (ax, dlt) in [(0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1)] {
@@ -691,6 +799,11 @@ pub fn fit_label(
     all_pts.extend(shell_w.iter().map(|q| P3::new(q[0], q[1], q[2])));
     let mut wts = vec![1.0; pts.len()];
     wts.resize(all_pts.len(), opts.shell_weight);
+    let section = if opts.section_fit {
+        Some((h0, 0.5 * a_min))
+    } else {
+        None
+    };
     let mut line = resample(&chain, bin);
     for it in 0..opts.iterations.max(1) {
         let accept = if it == 0 { 2.0 * h0 } else { 1.5 * h0 };
@@ -703,6 +816,7 @@ pub fn fit_label(
             opts.smooth * h0,
             1.5 * h0,
             h0,
+            section,
             &half_voxel,
         );
         line = resample(&next, bin);

@@ -28,12 +28,12 @@ pub struct Csr {
 
 impl Csr {
     pub fn mul(&self, x: &[f64], y: &mut [f64]) {
-        for i in 0..self.n {
+        for (i, yi) in y.iter_mut().enumerate().take(self.n) {
             let mut s = 0.0;
             for e in self.start[i]..self.start[i + 1] {
                 s += self.val[e] * x[self.col[e]];
             }
-            y[i] = s;
+            *yi = s;
         }
     }
 
@@ -186,7 +186,7 @@ pub fn knn_kernel(points: &[P3], k: usize, sigma: f64, r_max: f64) -> Csr {
             }
         }
     }
-    pairs.sort_by(|a, b| (a.0, a.1).cmp(&(b.0, b.1)));
+    pairs.sort_by_key(|a| (a.0, a.1));
     pairs.dedup_by(|a, b| a.0 == b.0 && a.1 == b.1);
     let mut start = vec![0usize; n + 1];
     for &(i, _, _) in &pairs {

@@ -405,8 +405,7 @@ pub fn read_labels(path: &Path) -> Result<LabelVolume> {
     }
     let nd = nd as usize;
     let mut dims = [1usize; 3];
-    for i in 0..nd {
-        let d = h.dims[i + 1];
+    for (i, &d) in h.dims[1..=nd].iter().enumerate() {
         if d < 1 {
             return Err(Error::bad_input(
                 path,
@@ -593,10 +592,41 @@ pub fn read_labels(path: &Path) -> Result<LabelVolume> {
     })
 }
 
+/// A multiply-xorshift hasher for voxel keys: the std SipHash is DoS-resistant,
+/// which voxel indices do not need, and several times slower.
+#[derive(Default, Clone, Copy)]
+pub struct VoxelHasher(u64);
+
+impl std::hash::Hasher for VoxelHasher {
+    fn finish(&self) -> u64 {
+        let mut z = self.0;
+        z = (z ^ (z >> 31)).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+        z ^ (z >> 29)
+    }
+    fn write(&mut self, bytes: &[u8]) {
+        for &b in bytes {
+            self.0 = (self.0.rotate_left(8) ^ b as u64).wrapping_mul(0x100_0000_01B3);
+        }
+    }
+    fn write_u32(&mut self, i: u32) {
+        self.0 = (self.0.rotate_left(21) ^ i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    }
+    fn write_i64(&mut self, i: i64) {
+        self.0 = (self.0.rotate_left(21) ^ i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    }
+    fn write_usize(&mut self, i: usize) {
+        self.0 = (self.0.rotate_left(21) ^ i as u64).wrapping_mul(0x9E37_79B9_7F4A_7C15);
+    }
+}
+
+/// Build-hasher for [`VoxelHasher`].
+pub type VoxelHash = std::hash::BuildHasherDefault<VoxelHasher>;
+
 /// 26-connected components of a voxel set, largest first (ties by first voxel).
 pub fn connected_components(voxels: &[[u32; 3]]) -> Vec<Vec<[u32; 3]>> {
     use std::collections::HashMap;
-    let index: HashMap<[u32; 3], usize> = voxels.iter().enumerate().map(|(i, v)| (*v, i)).collect();
+    let index: HashMap<[u32; 3], usize, VoxelHash> =
+        voxels.iter().enumerate().map(|(i, v)| (*v, i)).collect();
     let mut comp = vec![usize::MAX; voxels.len()];
     let mut out: Vec<Vec<[u32; 3]>> = Vec::new();
     let mut stack = Vec::new();
@@ -763,7 +793,7 @@ mod tests {
     fn small_volume() -> (Matrix4<f64>, [usize; 3], Vec<u32>) {
         let dims = [5, 4, 3];
         let mut v = vec![0u32; 60];
-        v[1 + 5 * 2 + 20 * 1] = 3; // (1,2,1)
+        v[1 + 5 * 2 + 20] = 3; // (1,2,1)
         v[4 + 5 * 3 + 20 * 2] = 7; // (4,3,2)
         v[0] = 3;
         let mut a = Matrix4::identity();
