@@ -131,7 +131,10 @@ fn main() {
             }
         }
         "speed" => {
-            let t = &cases[4].1;
+            // 8 worms of 80 h spread over a 28 x 28 x 28 h box: about 300 x 280 x 140
+            // voxels of h/3 once the worms' extent sets the grid.
+            let big = synth::random_tangle_in(7, 8, 80.0 * H, H, Some(28.0 * 3.0 * H));
+            let t = &big;
             let v = reconstruct::voxelize(
                 t,
                 &VoxelizeOptions {
@@ -142,6 +145,11 @@ fn main() {
             .unwrap();
             let path = tmp.join("speed.nii.gz");
             v.write(&path).unwrap();
+            // Keep a copy for timing the command end to end.
+            let keep = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/bench-8worms");
+            std::fs::create_dir_all(&keep).unwrap();
+            v.write(&keep.join("vol.nii.gz")).unwrap();
+            tanglekit::io::save_tangle(t, &keep.join("truth.json")).unwrap();
             println!(
                 "volume {}x{}x{}, {} foreground voxels",
                 v.dims[0],
@@ -189,8 +197,12 @@ fn main() {
                     r.secs
                 );
             };
-            for f in [2.0, 3.0, 4.0, 5.0] {
+            let only_voxels = std::env::args().nth(2).is_some_and(|a| a == "voxels");
+            for f in [2.0, 2.5, 3.0, 4.0, 5.0] {
                 row(format!("voxel h/{f}"), [H / f; 3], c.clone());
+            }
+            if only_voxels {
+                return;
             }
             for k in [6, 12, 24] {
                 row(

@@ -20,19 +20,39 @@
 //! (a pinched segmentation) the pieces are ordered separately and chained by their
 //! nearest ends, so a break costs nothing.
 //!
-//! The core is coarse-grained into landmarks (centroids of grid cells of
-//! `landmark_spacing` x h), the diffusion map runs on the landmarks (a few hundred
-//! per worm instead of thousands of voxels), and its coordinate orders them into a
-//! first polyline. That polyline is then refined with **all** voxels as a principal
-//! curve (Hastie and Stuetzle 1989): each voxel is projected onto the nearest point of
-//! the current curve, voxels are binned by arc length and each bin's centroid becomes
-//! a curve point. Nearest-point assignment sends the voxels of touching passes to
-//! their own pass, which a slab of the diffusion coordinate cannot. Two biases are
-//! removed: (1) the centroid of a bent cross-section lies inside the true centre by
-//! M kappa (M the cross-section's second moment, kappa the curvature vector; h^2/4
-//! kappa for a round tube), which is added back; (2) the curve is extended along its
-//! end tangents to the farthest voxel projection plus half a voxel, so the worm is not
-//! shortened by half a bin at each end.
+//! The core is coarse-grained twice: into landmarks (centroids of grid cells of
+//! `landmark_spacing` x h), whose Gaussian k-NN graph decides connectivity, and then
+//! into clusters of `cluster_size` x h grown along that graph's edges, so the coarse
+//! graph keeps exactly the fine graph's topology (its cut contacts included) with a
+//! few hundred nodes per worm and a graph diameter of ~L / h hops. The diffusion map
+//! (alpha = 1, Lanczos, [`super::diffmap`]) runs on the clusters; its first
+//! non-trivial coordinate orders them into a first polyline. The eigen-gap ratio
+//! (1 - lambda_2) / (1 - lambda_1) is ~4 for a tube and ~1 for a loop or a symmetric
+//! branch, and is reported.
+//!
+//! That polyline is then refined with **all** voxels as a principal curve (Hastie
+//! and Stuetzle 1989): each voxel is projected onto the nearest point of the current
+//! curve, voxels are binned by arc length and each bin's centroid becomes a curve
+//! point, `iterations` times. Nearest-point assignment sends the voxels of touching
+//! passes to their own pass, which a slab of the diffusion coordinate cannot. The
+//! background shell enters the centroids with weight 1/2 (the boundary then sits
+//! halfway between inside and outside voxel centres). The centroids are smoothed
+//! along the curve (Gaussian, `smooth` x h) and two biases linear in the curvature
+//! vector kappa are removed: slabs of a bent tube are thinner on the inside, which
+//! moves the centroid M kappa outward (M the slab's second moment, h^2/4 for a round
+//! tube), and smoothing moves the curve smooth^2 kappa / 2 inward; kappa is measured
+//! over a 1.5 h baseline so that the correction does not amplify bin noise. At each
+//! end the last h of centroids is dropped (a slab through a blunt end face is biased
+//! sideways by any tilt of the curve, a feedback that curls the ends) and the curve
+//! is continued straight along its end tangent by the length the end's voxel count
+//! implies (voxels beyond the last centroid / voxels per unit length next to it), so
+//! the worm is neither shortened nor overshoots.
+//!
+//! Measured (BENCHMARKS.md): on volumes voxelized at h/3 from the authors' tangled
+//! 21-worm cluster and from generated tangles with hairpins, touching coils and
+//! wound pairs, every worm comes back within 0.1 h RMS and 3 % length; with the core
+//! switched off (`core_fraction` 0, a plain diffusion map) the hairpin and the coil
+//! fail.
 
 use super::diffmap::{diffusion_coordinate, knn_kernel};
 use super::nifti::{connected_components, VoxelHash};
@@ -689,7 +709,9 @@ pub fn fit_label(
     for (i, &c) in comp.iter().enumerate() {
         members[c].push(i);
     }
-    members.retain(|m| m.len() >= 5);
+    // Fragments of a few landmarks still carry the worm (coarse voxels break the
+    // core); they are ordered along their axis and chained below.
+    members.retain(|m| m.len() >= 2);
     members.sort_by(|a, b| b.len().cmp(&a.len()).then(a[0].cmp(&b[0])));
     diag.core_pieces = members.len();
     if members.is_empty() {
@@ -712,11 +734,23 @@ pub fn fit_label(
         let mut nodes: Vec<usize> = mem.iter().map(|&i| cl[i]).collect();
         nodes.sort_unstable();
         nodes.dedup();
+        let sub_pts: Vec<P3> = nodes.iter().map(|&c| cen[c]).collect();
         if nodes.len() < 4 {
+            // Too small for a spectrum: order along the principal axis.
+            let pts_l: Vec<P3> = mem.iter().map(|&i| lm[i]).collect();
+            let ax = principal_axis_coordinate(&pts_l);
+            let mut order: Vec<usize> = (0..pts_l.len()).collect();
+            order.sort_by(|&a, &b| ax[a].total_cmp(&ax[b]).then(a.cmp(&b)));
+            let poly: Vec<P3> = order.iter().map(|&o| pts_l[o]).collect();
+            if poly.len() >= 2 && pieces.is_empty() && pi == 0 {
+                diag.n_clusters = nodes.len();
+            }
+            if poly.len() >= 2 {
+                pieces.push(poly);
+            }
             continue;
         }
         let sub = coarse.subgraph(&nodes);
-        let sub_pts: Vec<P3> = nodes.iter().map(|&c| cen[c]).collect();
         // The axis coordinate plus a little of its square: a mirror-symmetric cloud
         // would otherwise keep the symmetric modes out of the Krylov space and the
         // reported lambda_2 would be the third mode.

@@ -11,7 +11,7 @@
 //!   to order them, then a principal-curve refinement with all voxels. Its module
 //!   docs explain why this survives worms that touch themselves, where a plain
 //!   diffusion coordinate folds;
-//! - [`voxelize`] turns a tangle back into a label volume, the control experiment;
+//! - [`mod@voxelize`] turns a tangle back into a label volume, the control experiment;
 //! - [`metrics`] scores a reconstruction against a known centreline;
 //! - [`synth`] builds test tangles with the hard cases (hairpins, coils, worms wound
 //!   round each other).
@@ -250,7 +250,10 @@ pub fn plot_reconstruction(path: &Path, vol: &LabelVolume, tangle: &Tangle) -> R
                 ((x1 - x0).max(y1 - y0)) / 2.0,
             );
             let mut chart = ChartBuilder::on(panel)
-                .caption(format!("{xa}-{ya} projection"), (FONT, 20))
+                .caption(
+                    format!("{xa}-{ya}: voxels (colour per label), centrelines (black)"),
+                    (FONT, 17),
+                )
                 .margin(10)
                 .x_label_area_size(40)
                 .y_label_area_size(55)
@@ -258,6 +261,7 @@ pub fn plot_reconstruction(path: &Path, vol: &LabelVolume, tangle: &Tangle) -> R
                 .map_err(plot_err)?;
             chart
                 .configure_mesh()
+                .disable_mesh()
                 .x_desc(format!("{xa} ({})", tangle.units))
                 .y_desc(format!("{ya} ({})", tangle.units))
                 .label_style((FONT, 14))
@@ -265,7 +269,7 @@ pub fn plot_reconstruction(path: &Path, vol: &LabelVolume, tangle: &Tangle) -> R
                 .draw()
                 .map_err(plot_err)?;
             for (wi, c) in &clouds {
-                let col = worm_color(*wi).mix(0.12);
+                let col = worm_color(*wi).mix(0.35);
                 chart
                     .draw_series(c.iter().map(|p| Pixel::new((p[a], p[b]), col)))
                     .map_err(plot_err)?;
@@ -274,13 +278,7 @@ pub fn plot_reconstruction(path: &Path, vol: &LabelVolume, tangle: &Tangle) -> R
                 chart
                     .draw_series(LineSeries::new(
                         w.points.iter().map(|p| (p[a], p[b])),
-                        BLACK.stroke_width(3),
-                    ))
-                    .map_err(plot_err)?;
-                chart
-                    .draw_series(LineSeries::new(
-                        w.points.iter().map(|p| (p[a], p[b])),
-                        worm_color(w.id).stroke_width(1),
+                        BLACK.stroke_width(1),
                     ))
                     .map_err(plot_err)?;
             }

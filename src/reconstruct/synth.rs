@@ -89,8 +89,14 @@ fn gauss3(rng: &mut impl Rng) -> P3 {
 /// Curvature an Ornstein-Uhlenbeck process (correlation 3 h, RMS 1/(4 h)); steps of h / 2; every point keeps 2.2 h from every other
 /// point except its own worm's last 6 h. Deterministic in `seed`.
 pub fn random_tangle(seed: u64, n: usize, length: f64, h: f64) -> Tangle {
+    random_tangle_in(seed, n, length, h, None)
+}
+
+/// [`random_tangle`] in a box of the given side (default: about 60 h^2 of box
+/// cross-section per unit of worm length, a loose tangle).
+pub fn random_tangle_in(seed: u64, n: usize, length: f64, h: f64, side: Option<f64>) -> Tangle {
     let step = 0.5 * h;
-    let side = (n as f64 * length * 60.0 * h * h).cbrt().max(length / 3.0);
+    let side = side.unwrap_or_else(|| (n as f64 * length * 60.0 * h * h).cbrt().max(length / 3.0));
     let dmin = 2.2 * h;
     let mut rng = rng_for(seed, 0);
     let mut all: Vec<(usize, usize, P3)> = Vec::new();
