@@ -232,7 +232,26 @@ fn main() {
                 );
             }
         }
-        other => panic!("unknown mode {other}: roundtrip | speed | sweep"),
+        "naive" => {
+            // The core cut switched off: every voxel is core, as in a plain diffusion map.
+            let c0 = CentrelineOptions {
+                core_fraction: 0.0,
+                cluster_size: 2.0,
+                ..c.clone()
+            };
+            for (name, t) in &cases[2..5] {
+                println!("{name}, voxels h/3, core_fraction 0:");
+                let r = round_trip(t, [H / 3.0; 3], &c0, &tmp, true);
+                println!(
+                    "  => {}/{} worms, worst rms {:.3} h, worst coverage {:.1} %",
+                    r.n_rec,
+                    r.n_true,
+                    r.worst_rms,
+                    100.0 * r.worst_cov
+                );
+            }
+        }
+        other => panic!("unknown mode {other}: roundtrip | speed | sweep | naive"),
     }
     let _ = std::fs::remove_dir_all(&tmp);
 }

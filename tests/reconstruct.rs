@@ -117,12 +117,14 @@ fn random_tangle_round_trip() {
     check(&scores, 0.1, 0.03, 0.98, "random tangle, voxels h/3");
 }
 
-/// A plain diffusion map folds on a worm that touches itself: with the core cut
-/// switched off (every voxel is core) the hairpin's k-NN graph short-cuts through
-/// the contact and the centreline of the hairpin and the coil jumps; with the core on
-/// (the default, previous tests) it does not.
+/// A plain diffusion map folds on a worm that touches itself. With the core cut
+/// switched off (every voxel is core; clusters of 2 h so that one spans the tube
+/// cross-section) the coil's k-NN graph short-cuts between touching turns and its
+/// centreline jumps (measured 0.65 h RMS, length doubled), while the worms that
+/// touch only other worms stay within a few tenths of h; with the core on (the
+/// default, previous tests) the coil is within 0.1 h.
 #[test]
-fn without_the_core_the_self_contacts_break_the_ordering() {
+fn without_the_core_cut_the_touching_coil_folds() {
     let t = synth::hard_cases(H);
     let dir = common::scratch("nocore");
     let v = reconstruct::voxelize(
@@ -138,20 +140,24 @@ fn without_the_core_the_self_contacts_break_the_ordering() {
     let opts = ReconstructOptions {
         centreline: CentrelineOptions {
             core_fraction: 0.0,
+            cluster_size: 2.0,
             ..Default::default()
         },
         progress: false,
     };
     let (rec, _) = reconstruct::reconstruct_volume(&path, &opts).unwrap();
     let scores = reconstruct::score_round_trip(&rec, &t, H);
-    let worst = scores
-        .iter()
-        .take(2)
-        .map(|s| s.m.rms_rec_to_true.max(s.m.rms_true_to_rec))
-        .fold(0.0, f64::max);
+    let rms = |w: usize| {
+        let s = scores.iter().find(|s| s.worm == w).unwrap();
+        s.m.rms_rec_to_true.max(s.m.rms_true_to_rec)
+    };
+    assert!(rms(1) > 0.4, "coil without the core: {} h", rms(1));
     assert!(
-        worst > 0.3,
-        "expected the naive ordering to fail on the hairpin or coil, worst rms {worst} h"
+        rms(1) > 2.0 * rms(2).max(rms(3)),
+        "coil {} vs wound pair {} {}",
+        rms(1),
+        rms(2),
+        rms(3)
     );
 }
 
