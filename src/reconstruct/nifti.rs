@@ -573,12 +573,15 @@ pub fn read_labels(path: &Path) -> Result<LabelVolume> {
         let comps = connected_components(&voxels);
         if comps.len() > 1 {
             warnings.push(format!(
-                "binary mask (only label {lab}): split into {} 26-connected components; worms that touch merge into one component",
+                "binary mask (only label {lab}): split into {} 26-connected components labelled 1..{}; worms that touch merge into one component",
+                comps.len(),
                 comps.len()
             ));
-        }
-        for (c, comp) in comps.into_iter().enumerate() {
-            labels.insert(c as i64 + 1, comp);
+            for (c, comp) in comps.into_iter().enumerate() {
+                labels.insert(c as i64 + 1, comp);
+            }
+        } else {
+            labels.insert(lab, voxels);
         }
     }
     Ok(LabelVolume {
@@ -913,7 +916,7 @@ mod tests {
             b.extend_from_slice(&data);
         });
         let vol = read_labels(&p).unwrap();
-        assert_eq!(vol.labels.keys().copied().collect::<Vec<_>>(), vec![1]);
+        assert_eq!(vol.labels.keys().copied().collect::<Vec<_>>(), vec![4]);
         // Byte-swap every header field we use and the data of a uint8 file: the
         // uint8 data needs no swap, so swapping sizeof_hdr and the fields suffices.
         let (a, dims, v) = small_volume();
@@ -939,6 +942,54 @@ mod tests {
         let vol = read_labels(&q).unwrap();
         assert_eq!(vol.labels[&7], vec![[4, 3, 2]]);
         assert!((vol.world([4, 3, 2]) - Vector3::new(-0.6, 0.6, 3.0)).norm() < 1e-6);
+    }
+
+    #[test]
+    fn nifti2_header_is_read() {
+        let mut b = vec![0u8; 544];
+        b[0..4].copy_from_slice(&540i32.to_le_bytes());
+        b[4..12].copy_from_slice(b"n+2\0\r\n\x1a\n");
+        b[12..14].copy_from_slice(&4i16.to_le_bytes()); // int16
+        b[14..16].copy_from_slice(&16i16.to_le_bytes());
+        for (i, d) in [3i64, 4, 3, 2, 1, 1, 1, 1].iter().enumerate() {
+            b[16 + 8 * i..24 + 8 * i].copy_from_slice(&d.to_le_bytes());
+        }
+        b[168..176].copy_from_slice(&544i64.to_le_bytes());
+        b[348..352].copy_from_slice(&1i32.to_le_bytes()); // sform_code
+        let srow = [
+            [0.0, 0.5, 0.0, 10.0],
+            [0.2, 0.0, 0.0, 0.0],
+            [0.0, 0.0, 2.0, -1.0],
+        ];
+        for (r, row) in srow.iter().enumerate() {
+            for (c, v) in row.iter().enumerate() {
+                let at = 400 + 32 * r + 8 * c;
+                b[at..at + 8].copy_from_slice(&(*v as f64).to_le_bytes());
+            }
+        }
+        b[500..504].copy_from_slice(&3i32.to_le_bytes()); // micrometres
+        let mut data = vec![0i16; 24];
+        data[1 + 4 * 2 + 12] = 300; // (1, 2, 1)
+        for v in data {
+            b.extend_from_slice(&v.to_le_bytes());
+        }
+        let p = tmp("two.nii");
+        std::fs::write(&p, &b).unwrap();
+        let vol = read_labels(&p).unwrap();
+        assert_eq!(vol.dims, [4, 3, 2]);
+        assert_eq!(vol.labels[&300], vec![[1, 2, 1]]);
+        let w = vol.world([1, 2, 1]);
+        // (0.5 j + 10, 0.2 i, 2 k - 1) um -> mm
+        assert!(
+            (w - Vector3::new(11.0e-3, 0.2e-3, 1.0e-3)).norm() < 1e-12,
+            "{w:?}"
+        );
+        b.truncate(560);
+        std::fs::write(&p, &b).unwrap();
+        assert!(read_labels(&p)
+            .unwrap_err()
+            .to_string()
+            .contains("truncated"));
     }
 
     #[test]
