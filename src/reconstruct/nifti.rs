@@ -956,7 +956,7 @@ mod tests {
         }
         b[168..176].copy_from_slice(&544i64.to_le_bytes());
         b[348..352].copy_from_slice(&1i32.to_le_bytes()); // sform_code
-        let srow = [
+        let srow: [[f64; 4]; 3] = [
             [0.0, 0.5, 0.0, 10.0],
             [0.2, 0.0, 0.0, 0.0],
             [0.0, 0.0, 2.0, -1.0],
@@ -964,7 +964,7 @@ mod tests {
         for (r, row) in srow.iter().enumerate() {
             for (c, v) in row.iter().enumerate() {
                 let at = 400 + 32 * r + 8 * c;
-                b[at..at + 8].copy_from_slice(&(*v as f64).to_le_bytes());
+                b[at..at + 8].copy_from_slice(&v.to_le_bytes());
             }
         }
         b[500..504].copy_from_slice(&3i32.to_le_bytes()); // micrometres
