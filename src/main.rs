@@ -33,6 +33,10 @@ enum Command {
     TanglingIndex(cli::tangling_index::Args),
     /// Mean-field tangling phase diagram T(gamma, R): CSV, JSON and heat map
     PhaseDiagram(cli::phase_diagram::Args),
+    /// Centrelines from a segmented label volume (NIfTI) by diffusion maps
+    Reconstruct(cli::reconstruct::Args),
+    /// Label volume (NIfTI) of tubes around a tangle's centrelines
+    Voxelize(cli::voxelize::Args),
 }
 
 fn main() {
@@ -46,6 +50,8 @@ fn main() {
         Command::SynthTracks(a) => cli::synth_tracks::run(&a),
         Command::TanglingIndex(a) => cli::tangling_index::run(&a),
         Command::PhaseDiagram(a) => cli::phase_diagram::run(&a),
+        Command::Reconstruct(a) => cli::reconstruct::run(&a),
+        Command::Voxelize(a) => cli::voxelize::run(&a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -9,6 +9,8 @@ pub mod info;
 pub mod phase_diagram;
 pub mod synth_tracks;
 pub mod tangling_index;
+pub mod reconstruct;
+pub mod voxelize;
 
 use std::path::PathBuf;
 
