@@ -1,0 +1,429 @@
+//! Contact and friction between rods (supplement "Elastic model").
+//!
+//! Contact acts between link midpoints (h_eff = 1.25 h) and between vertices
+//! (h_eff = 0.75 h) that are not near neighbours on the same worm. With
+//! p = 1 - |r| / (2 h_eff) the pair energy is 2 h_eff w V(p),
+//! V(p) = K p^2/2 + K p0 (p^4/4 + p^6/6 + p^8/8) for p > 0, so the force on the first
+//! element is w V'(p) r_hat, exactly the supplement's integrand dV/dp r_hat with the
+//! line-element weight w (the product of the two rest lengths). The supplement's
+//! weight x'(s) . x'(sigma) is read as the product of line elements |x'(s)||x'(sigma)|:
+//! taken literally as a dot product it would vanish for crossing worms and let them
+//! pass through each other. Forces are central and pairwise, so they are equal and
+//! opposite and sum to zero to rounding.
+//!
+//! Candidates come from a cell list (cells at least cutoff + skin wide, items sorted by
+//! cell so the search is O(N log N)) and are kept as a Verlet list until some vertex has
+//! moved far enough that a pair could have crossed the skin. Pairs are stored sorted,
+//! and only pairs inside the cutoff contribute, so the summation order (hence every
+//! bit of the result) does not depend on when the list was rebuilt.
+//!
+//! Friction: -zeta A sum Theta(p) (v(s) - v(sigma)) / |r|^2 between touching links, on
+//! link midpoint velocities, with weight w. It enters the implicit velocity solve
+//! ([`super::damping`]); this module supplies the touching pairs and coefficients.
+
+use super::params::Params;
+use super::rod::RodSystem;
+use crate::tangle::P3;
+
+/// Contact potential V(p) (zero for p <= 0).
+pub fn potential(k: f64, p0: f64, p: f64) -> f64 {
+    if p <= 0.0 {
+        return 0.0;
+    }
+    let p2 = p * p;
+    let p4 = p2 * p2;
+    k * (0.5 * p2 + p0 * (p4 / 4.0 + p4 * p2 / 6.0 + p4 * p4 / 8.0))
+}
+
+/// dV/dp.
+pub fn potential_d1(k: f64, p0: f64, p: f64) -> f64 {
+    if p <= 0.0 {
+        return 0.0;
+    }
+    let p2 = p * p;
+    k * (p + p0 * p * p2 * (1.0 + p2 + p2 * p2))
+}
+
+/// d^2V/dp^2 (the stiffness the substep count is chosen from; K at p = 0+).
+pub fn potential_d2(k: f64, p0: f64, p: f64) -> f64 {
+    let p = p.max(0.0);
+    let p2 = p * p;
+    k * (1.0 + p0 * (3.0 * p2 + 5.0 * p2 * p2 + 7.0 * p2 * p2 * p2))
+}
+
+/// Contact constants of one interaction type.
+#[derive(Debug, Clone, Copy)]
+pub struct ContactLaw {
+    pub k: f64,
+    pub p0: f64,
+    /// 2 h_eff: the centre distance at which contact starts.
+    pub reach: f64,
+}
+
+/// The Verlet list of candidate pairs and the state it was built from.
+#[derive(Debug, Clone, Default)]
+pub struct ContactList {
+    /// Link pairs (global edge indices, first < second), sorted.
+    pub links: Vec<(u32, u32)>,
+    /// Vertex pairs (global vertex indices, first < second), sorted.
+    pub verts: Vec<(u32, u32)>,
+    /// Vertex positions at the last build.
+    x_build: Vec<P3>,
+    /// Number of rebuilds so far.
+    pub builds: u64,
+    /// Distance margin beyond the cutoff that the list was built with.
+    pub skin: f64,
+}
+
+/// Per-edge lookups the pair loops need.
+#[derive(Debug, Clone)]
+pub struct Topology {
+    /// Rod of every edge and its local index.
+    pub edge_rod: Vec<(u32, u32)>,
+    /// First vertex of every edge (the second is +1).
+    pub edge_v: Vec<u32>,
+    /// Rod of every vertex and its local index.
+    pub vert_rod: Vec<(u32, u32)>,
+}
+
+impl Topology {
+    pub fn new(sys: &RodSystem) -> Self {
+        let mut edge_rod = Vec::with_capacity(sys.n_edges());
+        let mut edge_v = Vec::with_capacity(sys.n_edges());
+        let mut vert_rod = Vec::with_capacity(sys.n_vertices());
+        for (r, rod) in sys.rods.iter().enumerate() {
+            for k in 0..rod.n - 1 {
+                edge_rod.push((r as u32, k as u32));
+                edge_v.push((rod.v0 + k) as u32);
+            }
+            for k in 0..rod.n {
+                vert_rod.push((r as u32, k as u32));
+            }
+        }
+        Topology {
+            edge_rod,
+            edge_v,
+            vert_rod,
+        }
+    }
+}
+
+/// Link-link and vertex-vertex laws from the parameters.
+pub fn laws(p: &Params) -> (ContactLaw, ContactLaw) {
+    (
+        ContactLaw {
+            k: p.k,
+            p0: p.p0,
+            reach: 2.0 * p.heff_link * p.h,
+        },
+        ContactLaw {
+            k: p.k,
+            p0: p.p0,
+            reach: 2.0 * p.heff_vertex * p.h,
+        },
+    )
+}
+
+/// Pairs of items (given by position) closer than `cut`, excluding pairs the filter
+/// rejects. Cell list over a sorted array of cell keys.
+fn close_pairs(pos: &[P3], cut: f64, keep: impl Fn(usize, usize) -> bool) -> Vec<(u32, u32)> {
+    if pos.is_empty() {
+        return Vec::new();
+    }
+    let mut lo = pos[0];
+    for p in pos {
+        lo = lo.inf(p);
+    }
+    let cell = |p: &P3| -> [i64; 3] {
+        [
+            ((p.x - lo.x) / cut).floor() as i64,
+            ((p.y - lo.y) / cut).floor() as i64,
+            ((p.z - lo.z) / cut).floor() as i64,
+        ]
+    };
+    let key = |c: [i64; 3]| -> u64 {
+        ((c[0] as u64 & 0x1f_ffff) << 42) | ((c[1] as u64 & 0x1f_ffff) << 21) | (c[2] as u64 & 0x1f_ffff)
+    };
+    let mut items: Vec<(u64, u32)> = pos
+        .iter()
+        .enumerate()
+        .map(|(i, p)| (key(cell(p)), i as u32))
+        .collect();
+    items.sort_unstable();
+    let cut2 = cut * cut;
+    let mut out = Vec::new();
+    for (i, p) in pos.iter().enumerate() {
+        let c = cell(p);
+        for dx in -1..=1 {
+            for dy in -1..=1 {
+                for dz in -1..=1 {
+                    let cc = [c[0] + dx, c[1] + dy, c[2] + dz];
+                    if cc.iter().any(|&v| v < 0) {
+                        continue;
+                    }
+                    let k = key(cc);
+                    let start = items.partition_point(|&(kk, _)| kk < k);
+                    for &(kk, j) in &items[start..] {
+                        if kk != k {
+                            break;
+                        }
+                        let j = j as usize;
+                        if j <= i {
+                            continue;
+                        }
+                        if (pos[j] - p).norm_squared() < cut2 && keep(i, j) {
+                            out.push((i as u32, j as u32));
+                        }
+                    }
+                }
+            }
+        }
+    }
+    out.sort_unstable();
+    out
+}
+
+impl ContactList {
+    /// Whether the list must be rebuilt before a step in which no vertex moves more than
+    /// `ahead`: some vertex has moved so far that a pair now within cutoff + skin/2
+    /// could be missing.
+    pub fn needs_rebuild(&self, sys: &RodSystem, ahead: f64) -> bool {
+        if self.x_build.len() != sys.n_vertices() {
+            return true;
+        }
+        let mut m2: f64 = 0.0;
+        for (a, b) in sys.x.iter().zip(&self.x_build) {
+            m2 = m2.max((a - b).norm_squared());
+        }
+        m2.sqrt() + ahead > 0.25 * self.skin
+    }
+
+    /// Rebuild all candidate pairs with distance below cutoff + skin.
+    pub fn build(&mut self, sys: &RodSystem, topo: &Topology, p: &Params) {
+        let (ll, vv) = laws(p);
+        let skin = p.skin * p.h;
+        let ex = p.exclude_neighbours as i64;
+        let mids: Vec<P3> = topo
+            .edge_v
+            .iter()
+            .map(|&v| 0.5 * (sys.x[v as usize] + sys.x[v as usize + 1]))
+            .collect();
+        self.links = close_pairs(&mids, ll.reach + skin, |i, j| {
+            let (ri, ki) = topo.edge_rod[i];
+            let (rj, kj) = topo.edge_rod[j];
+            ri != rj || (ki as i64 - kj as i64).abs() > ex
+        });
+        self.verts = close_pairs(&sys.x, vv.reach + skin, |i, j| {
+            let (ri, ki) = topo.vert_rod[i];
+            let (rj, kj) = topo.vert_rod[j];
+            ri != rj || (ki as i64 - kj as i64).abs() > ex
+        });
+        self.x_build = sys.x.clone();
+        self.skin = skin;
+        self.builds += 1;
+    }
+}
+
+/// Output of one contact evaluation.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct ContactReport {
+    /// Contact energy sum 2 h_eff w V(p).
+    pub energy: f64,
+    /// Largest p over all active pairs (0 if none).
+    pub max_p: f64,
+    /// Number of pairs with p > 0.
+    pub active: usize,
+    /// Smallest link-midpoint distance among candidate links (infinity if none).
+    pub min_link_distance: f64,
+}
+
+/// Add contact forces to `f`. Only pairs inside the cutoff contribute, in sorted order.
+pub fn contact_forces(
+    sys: &RodSystem,
+    topo: &Topology,
+    list: &ContactList,
+    p: &Params,
+    f: &mut [P3],
+) -> ContactReport {
+    let (ll, vv) = laws(p);
+    let mut rep = ContactReport {
+        min_link_distance: f64::INFINITY,
+        ..Default::default()
+    };
+    for &(i, j) in &list.links {
+        let (a, c) = (topo.edge_v[i as usize] as usize, topo.edge_v[j as usize] as usize);
+        let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
+        let d = r.norm();
+        rep.min_link_distance = rep.min_link_distance.min(d);
+        if d >= ll.reach {
+            continue;
+        }
+        let pp = 1.0 - d / ll.reach;
+        let w = sys.rest_len[i as usize] * sys.rest_len[j as usize];
+        rep.energy += ll.reach * w * potential(ll.k, ll.p0, pp);
+        rep.max_p = rep.max_p.max(pp);
+        rep.active += 1;
+        let g = r * (0.5 * w * potential_d1(ll.k, ll.p0, pp) / d.max(1e-300));
+        f[a] += g;
+        f[a + 1] += g;
+        f[c] -= g;
+        f[c + 1] -= g;
+    }
+    for &(a, b) in &list.verts {
+        let (a, b) = (a as usize, b as usize);
+        let r = sys.x[a] - sys.x[b];
+        let d = r.norm();
+        if d >= vv.reach {
+            continue;
+        }
+        let pp = 1.0 - d / vv.reach;
+        let w = sys.voronoi[a] * sys.voronoi[b];
+        rep.energy += vv.reach * w * potential(vv.k, vv.p0, pp);
+        rep.max_p = rep.max_p.max(pp);
+        rep.active += 1;
+        let g = r * (w * potential_d1(vv.k, vv.p0, pp) / d.max(1e-300));
+        f[a] += g;
+        f[b] -= g;
+    }
+    rep
+}
+
+/// Upper bound on omega^2 of the contact springs (Gershgorin row sums of M^-1 K over
+/// pairs within the cutoff plus `margin`, stiffness at max(p, 0)).
+pub fn contact_omega2(sys: &RodSystem, topo: &Topology, list: &ContactList, p: &Params, margin: f64, scratch: &mut Vec<f64>) -> f64 {
+    let (ll, vv) = laws(p);
+    scratch.clear();
+    scratch.resize(sys.n_vertices(), 0.0);
+    let mut any = false;
+    for &(i, j) in &list.links {
+        let (a, c) = (topo.edge_v[i as usize] as usize, topo.edge_v[j as usize] as usize);
+        let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
+        let d = r.norm();
+        if d >= ll.reach + margin {
+            continue;
+        }
+        let pp = 1.0 - d / ll.reach;
+        let w = sys.rest_len[i as usize] * sys.rest_len[j as usize];
+        // dF/dd = w V''(p) / (2 h_eff); plus the transverse geometric term |F| / d.
+        let kk = w * potential_d2(ll.k, ll.p0, pp) / ll.reach + w * potential_d1(ll.k, ll.p0, pp) / d.max(1e-12);
+        for v in [a, a + 1, c, c + 1] {
+            scratch[v] += kk;
+        }
+        any = true;
+    }
+    for &(a, b) in &list.verts {
+        let (a, b) = (a as usize, b as usize);
+        let d = (sys.x[a] - sys.x[b]).norm();
+        if d >= vv.reach + margin {
+            continue;
+        }
+        let pp = 1.0 - d / vv.reach;
+        let w = sys.voronoi[a] * sys.voronoi[b];
+        let kk = w * potential_d2(vv.k, vv.p0, pp) / vv.reach + w * potential_d1(vv.k, vv.p0, pp) / d.max(1e-12);
+        scratch[a] += 2.0 * kk;
+        scratch[b] += 2.0 * kk;
+        any = true;
+    }
+    if !any {
+        return 0.0;
+    }
+    scratch
+        .iter()
+        .zip(&sys.mass)
+        .map(|(k, m)| k / m)
+        .fold(0.0, f64::max)
+}
+
+/// A touching link pair and its friction coefficient zeta A w / |r|^2.
+#[derive(Debug, Clone, Copy)]
+pub struct FrictionPair {
+    pub a: usize,
+    pub c: usize,
+    pub coef: f64,
+    /// Coefficient of the twist friction torque zeta_tw J w / |r|^4 (c_tw = 4).
+    pub coef_tw: f64,
+    pub edge_i: usize,
+    pub edge_j: usize,
+}
+
+/// Touching link pairs (p > 0 at the link-link reach) with their friction coefficients.
+pub fn friction_pairs(sys: &RodSystem, topo: &Topology, list: &ContactList, p: &Params, out: &mut Vec<FrictionPair>) {
+    out.clear();
+    if !p.friction || (p.zeta == 0.0 && p.zeta_tw == 0.0) {
+        return;
+    }
+    let (ll, _) = laws(p);
+    let za = p.zeta * p.area();
+    let zj = p.zeta_tw * p.inertia_j();
+    for &(i, j) in &list.links {
+        let (a, c) = (topo.edge_v[i as usize] as usize, topo.edge_v[j as usize] as usize);
+        let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
+        let d2 = r.norm_squared();
+        if d2 >= ll.reach * ll.reach {
+            continue;
+        }
+        let w = sys.rest_len[i as usize] * sys.rest_len[j as usize];
+        out.push(FrictionPair {
+            a,
+            c,
+            coef: za * w / d2.max(1e-300),
+            coef_tw: zj * w / (d2 * d2).max(1e-300),
+            edge_i: i as usize,
+            edge_j: j as usize,
+        });
+    }
+}
+
+/// The supplement's twist friction torque density, zeta_tw J Theta(p)
+/// r x (v(s) - v(sigma)) . d3(sigma) / |r|^4, on both links of every touching pair
+/// (explicit: it is driven by translation, not by the twist rate).
+pub fn twist_friction_torques(sys: &RodSystem, pairs: &[FrictionPair], tau: &mut [f64]) {
+    for fp in pairs {
+        let (a, c) = (fp.a, fp.c);
+        let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
+        let dv = 0.5 * (sys.v[a] + sys.v[a + 1] - sys.v[c] - sys.v[c + 1]);
+        let rxv = r.cross(&dv);
+        // Torque on link i uses d3 of link j and vice versa (r and dv both flip sign).
+        tau[fp.edge_i] += fp.coef_tw * rxv.dot(&sys.t_ref[fp.edge_j]);
+        tau[fp.edge_j] += fp.coef_tw * rxv.dot(&sys.t_ref[fp.edge_i]);
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn potential_derivatives_match_finite_differences() {
+        let (k, p0) = (3.0, 100.0);
+        for &p in &[0.01, 0.1, 0.3, 0.6] {
+            let e = 1e-6;
+            let d1 = (potential(k, p0, p + e) - potential(k, p0, p - e)) / (2.0 * e);
+            let d2 = (potential_d1(k, p0, p + e) - potential_d1(k, p0, p - e)) / (2.0 * e);
+            assert!((d1 - potential_d1(k, p0, p)).abs() < 1e-6 * d1.abs());
+            assert!((d2 - potential_d2(k, p0, p)).abs() < 1e-6 * d2.abs());
+        }
+        assert_eq!(potential(k, p0, -0.1), 0.0);
+        assert_eq!(potential_d1(k, p0, 0.0), 0.0);
+    }
+
+    #[test]
+    fn cell_list_finds_exactly_the_brute_force_pairs() {
+        let mut rng = crate::util::rng_for(11, 0);
+        use rand::Rng;
+        let pos: Vec<P3> = (0..600)
+            .map(|_| P3::new(rng.gen::<f64>() * 10.0, rng.gen::<f64>() * 10.0, rng.gen::<f64>() * 3.0))
+            .collect();
+        let got = close_pairs(&pos, 0.9, |i, j| (i + j) % 7 != 0);
+        let mut want = Vec::new();
+        for i in 0..pos.len() {
+            for j in i + 1..pos.len() {
+                if (pos[i] - pos[j]).norm() < 0.9 && (i + j) % 7 != 0 {
+                    want.push((i as u32, j as u32));
+                }
+            }
+        }
+        assert_eq!(got, want);
+        assert!(want.len() > 100);
+    }
+}

@@ -1,0 +1,320 @@
+//! The time stepper: velocity Verlet for the elastic forces, with the stiff contact
+//! springs sub-cycled inside each step (r-RESPA multiple time stepping) and all
+//! dissipation applied implicitly at the end of the step.
+//!
+//! One step of size dt:
+//! 1. half kick with the cached elastic forces and torques;
+//! 2. s contact substeps of h = dt / s, each a kick-drift-kick with the contact forces,
+//!    the floor z >= h and the container wall enforced as hard constraints after
+//!    every drift (position projected, outward velocity removed);
+//! 3. twist angles drift, reference frames are carried along (parallel transport);
+//! 4. elastic forces at the new positions; half kick with them plus this step's head
+//!    force and thermal noise (held constant over the step);
+//! 5. one backward-Euler solve for drag, internal viscosity and friction
+//!    ([`super::damping`]).
+//!
+//! Stability limits. The elastic part is explicit: dt omega_el < 2 with
+//! omega_el^2 <= 4 E / (rho l^2) + 64 E_b I / (rho A l^4) (stretch dominates; for the
+//! authors' set with l = 2h, dt omega_el = 0.78 at dt = 1e-4, so dt up to ~2.5e-4 is
+//! stable). The contact springs are far stiffer (a single touching link pair at the
+//! authors' K has h omega = 1.5 at h = 1e-4, and V'' grows as p0 p^2): the substep
+//! count s is chosen every step from a Gershgorin bound on the contact stiffness of
+//! pairs within reach, so h omega_c <= `contact_cfl`. Dissipation is unconditionally
+//! stable. `Stepper::new` refuses a dt above the elastic limit.
+//!
+//! Blow-up detection: a non-finite coordinate, a link stretched beyond `max_stretch`
+//! (or compressed below its inverse), or more contact substeps than `max_substeps`
+//! stop the run with a [`crate::Error::Numerical`] naming the step.
+
+use super::activity::Activity;
+use super::contact::{self, ContactList, ContactReport, FrictionPair, Topology};
+use super::damping::{self, DampingScratch};
+use super::elastic::{self, ElasticReport, Moduli};
+use super::params::Params;
+use super::rod::RodSystem;
+use crate::error::{Error, Result};
+use crate::tangle::P3;
+
+/// Running counters of the stepper.
+#[derive(Debug, Clone, Copy, Default)]
+pub struct StepStats {
+    pub steps: u64,
+    pub substeps: u64,
+    pub max_substeps: u32,
+    pub list_builds: u64,
+    pub last_contact: ContactReport,
+    pub max_p_seen: f64,
+}
+
+/// Energies of the current state.
+#[derive(Debug, Clone, Copy)]
+pub struct Energies {
+    pub kinetic: f64,
+    pub elastic: elastic::ElasticEnergy,
+    pub contact: f64,
+}
+
+impl Energies {
+    pub fn total(&self) -> f64 {
+        self.kinetic + self.elastic.total() + self.contact
+    }
+}
+
+/// Owns the parameters, the contact list and all scratch; the state lives in
+/// [`RodSystem`] and [`Activity`].
+pub struct Stepper {
+    pub params: Params,
+    pub moduli: Moduli,
+    pub topo: Topology,
+    pub list: ContactList,
+    f_el: Vec<P3>,
+    tau_el: Vec<f64>,
+    f_c: Vec<P3>,
+    f_ext: Vec<P3>,
+    tau_ext: Vec<f64>,
+    fric: Vec<FrictionPair>,
+    scratch: Vec<f64>,
+    damp: DampingScratch,
+    /// Step at which the cached forces were computed (None: recompute).
+    cache_at: Option<u64>,
+    pub stats: StepStats,
+    pub last_elastic: Option<ElasticReport>,
+    /// Extra constant force per vertex (tests, loading scenarios); empty for none.
+    pub applied: Vec<P3>,
+    /// Edges whose twist angle is held fixed (clamped material frames).
+    pub clamp_theta: Vec<usize>,
+}
+
+/// Largest elastic angular frequency bound for links of length `l`.
+pub fn elastic_omega(p: &Params, l: f64) -> f64 {
+    let a = p.area();
+    (4.0 * p.e / (p.rho * l * l) + 64.0 * p.e_b * p.inertia_i() / (p.rho * a * l.powi(4))
+        + 4.0 * p.mu_b() / (p.rho * l * l))
+        .sqrt()
+}
+
+impl Stepper {
+    pub fn new(sys: &RodSystem, params: &Params) -> Result<Self> {
+        params.check()?;
+        let lmin = sys.rest_len.iter().cloned().fold(f64::INFINITY, f64::min);
+        let w = elastic_omega(params, lmin);
+        if params.dt * w > 1.9 {
+            return Err(Error::Invalid(format!(
+                "dt = {} is above the elastic stability limit {:.3e} for links of rest length {lmin:.3} (dt omega_el = {:.2} > 1.9); lower --dt",
+                params.dt,
+                1.9 / w,
+                params.dt * w
+            )));
+        }
+        let nv = sys.n_vertices();
+        let ne = sys.n_edges();
+        Ok(Stepper {
+            params: params.clone(),
+            moduli: Moduli::from_params(params),
+            topo: Topology::new(sys),
+            list: ContactList::default(),
+            f_el: vec![P3::zeros(); nv],
+            tau_el: vec![0.0; ne],
+            f_c: vec![P3::zeros(); nv],
+            f_ext: vec![P3::zeros(); nv],
+            tau_ext: vec![0.0; ne],
+            fric: Vec::new(),
+            scratch: Vec::new(),
+            damp: DampingScratch::default(),
+            cache_at: None,
+            stats: StepStats::default(),
+            last_elastic: None,
+            applied: Vec::new(),
+            clamp_theta: Vec::new(),
+        })
+    }
+
+    fn contact_eval(&mut self, sys: &RodSystem) -> ContactReport {
+        self.f_c.iter_mut().for_each(|f| *f = P3::zeros());
+        if !self.params.contact {
+            return ContactReport {
+                min_link_distance: f64::INFINITY,
+                ..Default::default()
+            };
+        }
+        contact::contact_forces(sys, &self.topo, &self.list, &self.params, &mut self.f_c)
+    }
+
+    fn ensure_list(&mut self, sys: &RodSystem, ahead: f64) {
+        if self.params.contact && self.list.needs_rebuild(sys, ahead) {
+            self.list.build(sys, &self.topo, &self.params);
+            self.stats.list_builds += 1;
+        }
+    }
+
+    fn refresh_cache(&mut self, sys: &RodSystem) {
+        if self.cache_at != Some(sys.step) {
+            let rep = elastic::elastic_forces(sys, &self.moduli, &mut self.f_el, &mut self.tau_el);
+            self.last_elastic = Some(rep);
+            self.ensure_list(sys, 0.0);
+            self.stats.last_contact = self.contact_eval(sys);
+            self.cache_at = Some(sys.step);
+        }
+    }
+
+    /// Energies of the current state (kinetic, elastic, contact).
+    pub fn energies(&mut self, sys: &RodSystem) -> Energies {
+        self.refresh_cache(sys);
+        Energies {
+            kinetic: sys.kinetic_energy(),
+            elastic: self.last_elastic.map(|r| r.energy).unwrap_or_default(),
+            contact: self.stats.last_contact.energy,
+        }
+    }
+
+    /// Contact report of the current state.
+    pub fn contact_report(&mut self, sys: &RodSystem) -> ContactReport {
+        self.refresh_cache(sys);
+        self.stats.last_contact
+    }
+
+    fn constrain(&self, sys: &mut RodSystem) {
+        let h = self.params.h;
+        if self.params.floor {
+            for (x, v) in sys.x.iter_mut().zip(sys.v.iter_mut()) {
+                if x.z < h {
+                    x.z = h;
+                    if v.z < 0.0 {
+                        v.z = 0.0;
+                    }
+                }
+            }
+        }
+        if let Some(r) = self.params.wall_radius {
+            let rin = r - h;
+            for (x, v) in sys.x.iter_mut().zip(sys.v.iter_mut()) {
+                let rho = x.x.hypot(x.y);
+                if rho > rin {
+                    let (nx, ny) = (x.x / rho, x.y / rho);
+                    x.x = nx * rin;
+                    x.y = ny * rin;
+                    let vr = v.x * nx + v.y * ny;
+                    if vr > 0.0 {
+                        v.x -= vr * nx;
+                        v.y -= vr * ny;
+                    }
+                }
+            }
+        }
+    }
+
+    /// Advance the system by one step.
+    pub fn step(&mut self, sys: &mut RodSystem, act: &mut Activity) -> Result<()> {
+        let p = self.params.clone();
+        let dt = p.dt;
+        self.refresh_cache(sys);
+        let step_index = sys.step;
+        // 1. half kick.
+        for i in 0..sys.n_vertices() {
+            sys.v[i] += self.f_el[i] * (0.5 * dt / sys.mass[i]);
+        }
+        for e in 0..sys.n_edges() {
+            sys.omega[e] += self.tau_el[e] * (0.5 * dt / sys.edge_inertia[e]);
+        }
+        // 2. contact substeps.
+        let mut s = 1u32;
+        if p.contact {
+            let vmax = sys.v.iter().map(|v| v.norm_squared()).fold(0.0, f64::max).sqrt();
+            self.ensure_list(sys, 2.0 * vmax * dt);
+            if self.cache_at != Some(sys.step) || self.stats.list_builds != self.list.builds {
+                self.stats.last_contact = self.contact_eval(sys);
+            }
+            let margin = 0.25 * self.list.skin;
+            let w2 = contact::contact_omega2(sys, &self.topo, &self.list, &p, margin, &mut self.scratch);
+            let need = (dt * w2.sqrt() / p.contact_cfl).ceil();
+            if !need.is_finite() || need > p.max_substeps as f64 {
+                return Err(Error::Numerical(format!(
+                    "step {step_index}: contact stiffness needs {need} substeps (max_substeps = {}); largest overlap p = {:.3}. Lower dt or raise max_substeps",
+                    p.max_substeps, self.stats.last_contact.max_p
+                )));
+            }
+            s = (need as u32).max(1);
+        }
+        let h = dt / s as f64;
+        for _ in 0..s {
+            if p.contact {
+                for i in 0..sys.n_vertices() {
+                    sys.v[i] += self.f_c[i] * (0.5 * h / sys.mass[i]);
+                }
+            }
+            for i in 0..sys.n_vertices() {
+                let dv = sys.v[i] * h;
+                sys.x[i] += dv;
+            }
+            self.constrain(sys);
+            let rep = self.contact_eval(sys);
+            self.stats.last_contact = rep;
+            if p.contact {
+                for i in 0..sys.n_vertices() {
+                    sys.v[i] += self.f_c[i] * (0.5 * h / sys.mass[i]);
+                }
+            }
+        }
+        self.stats.substeps += s as u64;
+        self.stats.max_substeps = self.stats.max_substeps.max(s);
+        self.stats.max_p_seen = self.stats.max_p_seen.max(self.stats.last_contact.max_p);
+        // 3. twist drift and frames.
+        for e in 0..sys.n_edges() {
+            sys.theta[e] += sys.omega[e] * dt;
+        }
+        for &e in &self.clamp_theta {
+            sys.omega[e] = 0.0;
+        }
+        sys.update_frames();
+        // 4. new elastic forces, second half kick with activity and noise.
+        let rep = elastic::elastic_forces(sys, &self.moduli, &mut self.f_el, &mut self.tau_el);
+        self.last_elastic = Some(rep);
+        self.f_ext.iter_mut().for_each(|f| *f = P3::zeros());
+        self.tau_ext.iter_mut().for_each(|t| *t = 0.0);
+        act.forces(sys, &p, step_index, &mut self.f_ext, &mut self.tau_ext);
+        for (f, a) in self.f_ext.iter_mut().zip(&self.applied) {
+            *f += a;
+        }
+        if p.contact {
+            contact::friction_pairs(sys, &self.topo, &self.list, &p, &mut self.fric);
+            if p.zeta_tw > 0.0 {
+                contact::twist_friction_torques(sys, &self.fric, &mut self.tau_ext);
+            }
+        } else {
+            self.fric.clear();
+        }
+        for i in 0..sys.n_vertices() {
+            sys.v[i] += (self.f_el[i] * 0.5 + self.f_ext[i]) * (dt / sys.mass[i]);
+        }
+        for e in 0..sys.n_edges() {
+            sys.omega[e] += (self.tau_el[e] * 0.5 + self.tau_ext[e]) * (dt / sys.edge_inertia[e]);
+        }
+        // 5. implicit dissipation.
+        if p.gamma_d > 0.0 || p.eta > 0.0 || !self.fric.is_empty() {
+            damping::apply(sys, &p, &self.fric, dt, &mut self.damp);
+        }
+        for &e in &self.clamp_theta {
+            sys.omega[e] = 0.0;
+        }
+        self.constrain(sys);
+        sys.step += 1;
+        sys.time = sys.step as f64 * dt;
+        self.cache_at = Some(sys.step);
+        self.stats.steps += 1;
+        // Blow-up checks.
+        let finite = sys.x.iter().chain(sys.v.iter()).all(|x| x.iter().all(|c| c.is_finite()))
+            && sys.theta.iter().all(|t| t.is_finite());
+        if !finite {
+            return Err(Error::Numerical(format!(
+                "step {step_index}: a coordinate became non-finite"
+            )));
+        }
+        if rep.max_stretch > p.max_stretch || rep.min_stretch < 1.0 / p.max_stretch {
+            return Err(Error::Numerical(format!(
+                "step {step_index}: a link reached stretch {:.3} / {:.3} (bound {}); the run blew up. Lower dt",
+                rep.min_stretch, rep.max_stretch, p.max_stretch
+            )));
+        }
+        Ok(())
+    }
+}
