@@ -288,9 +288,19 @@ pub fn contact_forces(
     rep
 }
 
-/// Upper bound on omega^2 of the contact springs (Gershgorin row sums of M^-1 K over
-/// pairs within the cutoff plus `margin`, stiffness at max(p, 0)).
-pub fn contact_omega2(sys: &RodSystem, topo: &Topology, list: &ContactList, p: &Params, margin: f64, scratch: &mut Vec<f64>) -> f64 {
+/// Upper bound on omega^2 of the contact springs over the coming step of length `dt`:
+/// Gershgorin row sums of M^-1 K over pairs that are, or at their current approach
+/// speed will be, within the cutoff plus `margin`, with the stiffness evaluated at the
+/// overlap they would reach.
+pub fn contact_omega2(
+    sys: &RodSystem,
+    topo: &Topology,
+    list: &ContactList,
+    p: &Params,
+    margin: f64,
+    dt: f64,
+    scratch: &mut Vec<f64>,
+) -> f64 {
     let (ll, vv) = laws(p);
     scratch.clear();
     scratch.resize(sys.n_vertices(), 0.0);
@@ -299,10 +309,13 @@ pub fn contact_omega2(sys: &RodSystem, topo: &Topology, list: &ContactList, p: &
         let (a, c) = (topo.edge_v[i as usize] as usize, topo.edge_v[j as usize] as usize);
         let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
         let d = r.norm();
-        if d >= ll.reach + margin {
+        // Distance this pair can close within the step at its current approach speed.
+        let dv = 0.5 * (sys.v[a] + sys.v[a + 1] - sys.v[c] - sys.v[c + 1]);
+        let closing = (-dv.dot(&r) / d.max(1e-12)).max(0.0) * dt;
+        if d - closing >= ll.reach + margin {
             continue;
         }
-        let pp = 1.0 - d / ll.reach;
+        let pp = 1.0 - (d - closing) / ll.reach;
         let w = sys.rest_len[i as usize] * sys.rest_len[j as usize];
         // dF/dd = w V''(p) / (2 h_eff); plus the transverse geometric term |F| / d.
         let kk = w * potential_d2(ll.k, ll.p0, pp) / ll.reach + w * potential_d1(ll.k, ll.p0, pp) / d.max(1e-12);
@@ -313,11 +326,13 @@ pub fn contact_omega2(sys: &RodSystem, topo: &Topology, list: &ContactList, p: &
     }
     for &(a, b) in &list.verts {
         let (a, b) = (a as usize, b as usize);
-        let d = (sys.x[a] - sys.x[b]).norm();
-        if d >= vv.reach + margin {
+        let r = sys.x[a] - sys.x[b];
+        let d = r.norm();
+        let closing = (-(sys.v[a] - sys.v[b]).dot(&r) / d.max(1e-12)).max(0.0) * dt;
+        if d - closing >= vv.reach + margin {
             continue;
         }
-        let pp = 1.0 - d / vv.reach;
+        let pp = 1.0 - (d - closing) / vv.reach;
         let w = sys.voronoi[a] * sys.voronoi[b];
         let kk = w * potential_d2(vv.k, vv.p0, pp) / vv.reach + w * potential_d1(vv.k, vv.p0, pp) / d.max(1e-12);
         scratch[a] += 2.0 * kk;

@@ -216,6 +216,9 @@ impl Stepper {
         for e in 0..sys.n_edges() {
             sys.omega[e] += self.tau_el[e] * (0.5 * dt / sys.edge_inertia[e]);
         }
+        for &e in &self.clamp_theta {
+            sys.omega[e] = 0.0;
+        }
         // 2. contact substeps.
         let mut s = 1u32;
         if p.contact {
@@ -225,7 +228,7 @@ impl Stepper {
                 self.stats.last_contact = self.contact_eval(sys);
             }
             let margin = 0.25 * self.list.skin;
-            let w2 = contact::contact_omega2(sys, &self.topo, &self.list, &p, margin, &mut self.scratch);
+            let w2 = contact::contact_omega2(sys, &self.topo, &self.list, &p, margin, dt, &mut self.scratch);
             let need = (dt * w2.sqrt() / p.contact_cfl).ceil();
             if !need.is_finite() || need > p.max_substeps as f64 {
                 return Err(Error::Numerical(format!(
@@ -262,9 +265,6 @@ impl Stepper {
         for e in 0..sys.n_edges() {
             sys.theta[e] += sys.omega[e] * dt;
         }
-        for &e in &self.clamp_theta {
-            sys.omega[e] = 0.0;
-        }
         sys.update_frames();
         // 4. new elastic forces, second half kick with activity and noise.
         let rep = elastic::elastic_forces(sys, &self.moduli, &mut self.f_el, &mut self.tau_el);
@@ -288,6 +288,9 @@ impl Stepper {
         }
         for e in 0..sys.n_edges() {
             sys.omega[e] += (self.tau_el[e] * 0.5 + self.tau_ext[e]) * (dt / sys.edge_inertia[e]);
+        }
+        for &e in &self.clamp_theta {
+            sys.omega[e] = 0.0;
         }
         // 5. implicit dissipation.
         if p.gamma_d > 0.0 || p.eta > 0.0 || !self.fric.is_empty() {

@@ -173,6 +173,11 @@ impl RodSystem {
         sys
     }
 
+    /// Rods at rest with the masses and inertias of `p` (see [`Self::from_polylines`]).
+    pub fn with_params(worms: &[(usize, Vec<P3>)], p: &super::params::Params) -> Self {
+        Self::from_polylines(worms, p.rho, p.area(), p.inertia_j())
+    }
+
     pub fn n_vertices(&self) -> usize {
         self.x.len()
     }
