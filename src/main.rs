@@ -23,6 +23,8 @@ enum Command {
     Generate(cli::generate::Args),
     /// Convert a tangle between formats (.json, .csv, .mat, .vtk)
     Convert(cli::convert::Args),
+    /// Simulate active elastic worms (rods with a driven head) starting from a tangle
+    Simulate(cli::simulate::Args),
 }
 
 fn main() {
@@ -31,6 +33,7 @@ fn main() {
         Command::Info(a) => cli::info::run(&a),
         Command::Generate(a) => cli::generate::run(&a),
         Command::Convert(a) => cli::convert::run(&a),
+        Command::Simulate(a) => cli::simulate::run(&a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

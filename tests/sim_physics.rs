@@ -41,7 +41,9 @@ fn first_bending_mode_of_a_free_free_rod_matches_beam_theory() {
     let bl: f64 = 4.730_040_745;
     let beta = bl / len;
     let sigma = (bl.cosh() - bl.cos()) / (bl.sinh() - bl.sin());
-    let phi = |s: f64| (beta * s).cosh() + (beta * s).cos() - sigma * ((beta * s).sinh() + (beta * s).sin());
+    let phi = |s: f64| {
+        (beta * s).cosh() + (beta * s).cos() - sigma * ((beta * s).sinh() + (beta * s).sin())
+    };
     let rest = straight(n, l, P3::zeros(), P3::x());
     let mut sys = RodSystem::with_params(&[(0, rest.clone())], &p);
     for (i, x) in sys.x.iter_mut().enumerate() {
@@ -55,12 +57,18 @@ fn first_bending_mode_of_a_free_free_rod_matches_beam_theory() {
     let mut samples = Vec::new();
     while sys.time < t_end {
         st.step(&mut sys, &mut act).unwrap();
-        let a: f64 = (0..n).map(|i| sys.mass[i] * phi(i as f64 * l) * sys.x[i].y).sum();
+        let a: f64 = (0..n)
+            .map(|i| sys.mass[i] * phi(i as f64 * l) * sys.x[i].y)
+            .sum();
         samples.push((sys.time, a));
     }
     let measured = std::f64::consts::TAU / period(&samples);
     let rel = (measured - omega).abs() / omega;
-    assert!(rel < 0.02, "bending omega {measured} vs beam theory {omega} ({:.2} %)", 100.0 * rel);
+    assert!(
+        rel < 0.02,
+        "bending omega {measured} vs beam theory {omega} ({:.2} %)",
+        100.0 * rel
+    );
 }
 
 #[test]
@@ -89,7 +97,11 @@ fn axial_mode_of_a_free_free_rod_matches_rod_theory() {
     }
     let measured = std::f64::consts::TAU / period(&samples);
     let rel = (measured - omega).abs() / omega;
-    assert!(rel < 0.02, "axial omega {measured} vs {omega} ({:.2} %)", 100.0 * rel);
+    assert!(
+        rel < 0.02,
+        "axial omega {measured} vs {omega} ({:.2} %)",
+        100.0 * rel
+    );
 }
 
 #[test]
@@ -151,7 +163,10 @@ fn twisted_straight_rod_relaxes_to_uniform_twist() {
     let spread = |s: &RodSystem| {
         let tw = s.twist_density(0);
         let mean = tw.iter().sum::<f64>() / tw.len() as f64;
-        (mean, tw.iter().map(|t| (t - mean).abs()).fold(0.0, f64::max))
+        (
+            mean,
+            tw.iter().map(|t| (t - mean).abs()).fold(0.0, f64::max),
+        )
     };
     let (_, s0) = spread(&sys);
     for _ in 0..20_000 {
@@ -160,10 +175,16 @@ fn twisted_straight_rod_relaxes_to_uniform_twist() {
     let (mean, s1) = spread(&sys);
     let expect = total / (0.6 * (ne - 1) as f64);
     assert!(s0 > 1.0);
-    assert!((mean - expect).abs() < 1e-3 * expect, "mean twist {mean} vs {expect}");
+    assert!(
+        (mean - expect).abs() < 1e-3 * expect,
+        "mean twist {mean} vs {expect}"
+    );
     assert!(s1 < 1e-3 * expect, "twist not uniform: spread {s1}");
     // Still straight.
-    assert!(sys.x.iter().all(|x| x.y.abs() < 1e-9 && (x.z - 1.0).abs() < 1e-9));
+    assert!(sys
+        .x
+        .iter()
+        .all(|x| x.y.abs() < 1e-9 && (x.z - 1.0).abs() < 1e-9));
 }
 
 /// Exact distance between segments [p0, p1] and [q0, q1] (clamped closest points).
@@ -172,7 +193,11 @@ fn segment_distance(p0: P3, p1: P3, q0: P3, q1: P3) -> f64 {
     let (a, e, f) = (d1.dot(&d1), d2.dot(&d2), d2.dot(&r));
     let (b, c) = (d1.dot(&d2), d1.dot(&r));
     let denom = a * e - b * b;
-    let mut s = if denom > 1e-14 { ((b * f - c * e) / denom).clamp(0.0, 1.0) } else { 0.0 };
+    let mut s = if denom > 1e-14 {
+        ((b * f - c * e) / denom).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
     let mut t = (b * s + f) / e;
     if t < 0.0 {
         t = 0.0;
@@ -203,15 +228,15 @@ fn pressed_pair(crossing: bool, force: f64) -> (f64, f64) {
     let mut st = Stepper::new(&sys, &p).unwrap();
     let load = |scale: f64| -> Vec<P3> {
         (0..2 * n)
-        .map(|i| {
-            let sign = if i < n { 1.0 } else { -1.0 };
-            if crossing && (i % n).abs_diff(n / 2) > 1 {
-                P3::zeros()
-            } else {
-                P3::new(0.0, 0.0, sign * force * scale)
-            }
-        })
-        .collect()
+            .map(|i| {
+                let sign = if i < n { 1.0 } else { -1.0 };
+                if crossing && (i % n).abs_diff(n / 2) > 1 {
+                    P3::zeros()
+                } else {
+                    P3::new(0.0, 0.0, sign * force * scale)
+                }
+            })
+            .collect()
     };
     let mut act = Activity::new(&sys, 1);
     let h = p.h;

@@ -4,6 +4,7 @@
 pub mod convert;
 pub mod generate;
 pub mod info;
+pub mod simulate;
 
 use std::path::PathBuf;
 

@@ -68,10 +68,21 @@ impl Activity {
 
     /// Add this step's head forces and thermal noise to `f` / `tau`, and advance the
     /// heads' direction by one step. `step` is the index of the step being taken.
-    pub fn forces(&mut self, sys: &RodSystem, p: &Params, step: u64, f: &mut [P3], tau: &mut [f64]) {
+    pub fn forces(
+        &mut self,
+        sys: &RodSystem,
+        p: &Params,
+        step: u64,
+        f: &mut [P3],
+        tau: &mut [f64],
+    ) {
         let dt = p.dt;
         let lambda = p.lambda();
-        let p_switch = if lambda.is_finite() { 1.0 - (-lambda * dt).exp() } else { 0.5 };
+        let p_switch = if lambda.is_finite() {
+            1.0 - (-lambda * dt).exp()
+        } else {
+            0.5
+        };
         let sf = (2.0 * p.d_f / dt).sqrt();
         let sr = (2.0 * p.d_r * dt).sqrt();
         let sb = 2.0 * p.d_b / dt;
@@ -161,7 +172,8 @@ mod tests {
         }
         m2 /= runs as f64;
         let (al, la, dr) = (p.alpha, p.lambda(), p.d_r);
-        let expect = (2.0 * dr + al * al / la) * t_end - al * al / (2.0 * la * la) * (1.0 - (-2.0 * la * t_end).exp());
+        let expect = (2.0 * dr + al * al / la) * t_end
+            - al * al / (2.0 * la * la) * (1.0 - (-2.0 * la * t_end).exp());
         // Monte Carlo error of a chi-square-like variable over 400 runs: ~10 %.
         assert!((m2 - expect).abs() < 0.2 * expect, "{m2} vs {expect}");
     }

@@ -142,7 +142,9 @@ fn close_pairs(pos: &[P3], cut: f64, keep: impl Fn(usize, usize) -> bool) -> Vec
         ]
     };
     let key = |c: [i64; 3]| -> u64 {
-        ((c[0] as u64 & 0x1f_ffff) << 42) | ((c[1] as u64 & 0x1f_ffff) << 21) | (c[2] as u64 & 0x1f_ffff)
+        ((c[0] as u64 & 0x1f_ffff) << 42)
+            | ((c[1] as u64 & 0x1f_ffff) << 21)
+            | (c[2] as u64 & 0x1f_ffff)
     };
     let mut items: Vec<(u64, u32)> = pos
         .iter()
@@ -184,18 +186,19 @@ fn close_pairs(pos: &[P3], cut: f64, keep: impl Fn(usize, usize) -> bool) -> Vec
 }
 
 impl ContactList {
-    /// Whether the list must be rebuilt before a step in which no vertex moves more than
-    /// `ahead`: some vertex has moved so far that a pair now within cutoff + skin/2
-    /// could be missing.
-    pub fn needs_rebuild(&self, sys: &RodSystem, ahead: f64) -> bool {
+    /// Whether the list must be rebuilt before a step of length `dt`: some vertex has
+    /// moved so far since the build, or could move so far within the step at twice its
+    /// current speed, that a pair now within cutoff + skin/2 could be missing.
+    pub fn needs_rebuild(&self, sys: &RodSystem, dt: f64) -> bool {
         if self.x_build.len() != sys.n_vertices() {
             return true;
         }
-        let mut m2: f64 = 0.0;
-        for (a, b) in sys.x.iter().zip(&self.x_build) {
-            m2 = m2.max((a - b).norm_squared());
-        }
-        m2.sqrt() + ahead > 0.25 * self.skin
+        let lim = 0.25 * self.skin;
+        sys.x
+            .iter()
+            .zip(&self.x_build)
+            .zip(&sys.v)
+            .any(|((a, b), v)| (a - b).norm() + 2.0 * v.norm() * dt > lim)
     }
 
     /// Rebuild all candidate pairs with distance below cutoff + skin.
@@ -251,7 +254,10 @@ pub fn contact_forces(
         ..Default::default()
     };
     for &(i, j) in &list.links {
-        let (a, c) = (topo.edge_v[i as usize] as usize, topo.edge_v[j as usize] as usize);
+        let (a, c) = (
+            topo.edge_v[i as usize] as usize,
+            topo.edge_v[j as usize] as usize,
+        );
         let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
         let d = r.norm();
         rep.min_link_distance = rep.min_link_distance.min(d);
@@ -306,7 +312,10 @@ pub fn contact_omega2(
     scratch.resize(sys.n_vertices(), 0.0);
     let mut any = false;
     for &(i, j) in &list.links {
-        let (a, c) = (topo.edge_v[i as usize] as usize, topo.edge_v[j as usize] as usize);
+        let (a, c) = (
+            topo.edge_v[i as usize] as usize,
+            topo.edge_v[j as usize] as usize,
+        );
         let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
         let d = r.norm();
         // Distance this pair can close within the step at its current approach speed.
@@ -318,7 +327,8 @@ pub fn contact_omega2(
         let pp = 1.0 - (d - closing) / ll.reach;
         let w = sys.rest_len[i as usize] * sys.rest_len[j as usize];
         // dF/dd = w V''(p) / (2 h_eff); plus the transverse geometric term |F| / d.
-        let kk = w * potential_d2(ll.k, ll.p0, pp) / ll.reach + w * potential_d1(ll.k, ll.p0, pp) / d.max(1e-12);
+        let kk = w * potential_d2(ll.k, ll.p0, pp) / ll.reach
+            + w * potential_d1(ll.k, ll.p0, pp) / d.max(1e-12);
         for v in [a, a + 1, c, c + 1] {
             scratch[v] += kk;
         }
@@ -334,7 +344,8 @@ pub fn contact_omega2(
         }
         let pp = 1.0 - (d - closing) / vv.reach;
         let w = sys.voronoi[a] * sys.voronoi[b];
-        let kk = w * potential_d2(vv.k, vv.p0, pp) / vv.reach + w * potential_d1(vv.k, vv.p0, pp) / d.max(1e-12);
+        let kk = w * potential_d2(vv.k, vv.p0, pp) / vv.reach
+            + w * potential_d1(vv.k, vv.p0, pp) / d.max(1e-12);
         scratch[a] += 2.0 * kk;
         scratch[b] += 2.0 * kk;
         any = true;
@@ -362,7 +373,13 @@ pub struct FrictionPair {
 }
 
 /// Touching link pairs (p > 0 at the link-link reach) with their friction coefficients.
-pub fn friction_pairs(sys: &RodSystem, topo: &Topology, list: &ContactList, p: &Params, out: &mut Vec<FrictionPair>) {
+pub fn friction_pairs(
+    sys: &RodSystem,
+    topo: &Topology,
+    list: &ContactList,
+    p: &Params,
+    out: &mut Vec<FrictionPair>,
+) {
     out.clear();
     if !p.friction || (p.zeta == 0.0 && p.zeta_tw == 0.0) {
         return;
@@ -371,7 +388,10 @@ pub fn friction_pairs(sys: &RodSystem, topo: &Topology, list: &ContactList, p: &
     let za = p.zeta * p.area();
     let zj = p.zeta_tw * p.inertia_j();
     for &(i, j) in &list.links {
-        let (a, c) = (topo.edge_v[i as usize] as usize, topo.edge_v[j as usize] as usize);
+        let (a, c) = (
+            topo.edge_v[i as usize] as usize,
+            topo.edge_v[j as usize] as usize,
+        );
         let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
         let d2 = r.norm_squared();
         if d2 >= ll.reach * ll.reach {
@@ -427,7 +447,13 @@ mod tests {
         let mut rng = crate::util::rng_for(11, 0);
         use rand::Rng;
         let pos: Vec<P3> = (0..600)
-            .map(|_| P3::new(rng.gen::<f64>() * 10.0, rng.gen::<f64>() * 10.0, rng.gen::<f64>() * 3.0))
+            .map(|_| {
+                P3::new(
+                    rng.gen::<f64>() * 10.0,
+                    rng.gen::<f64>() * 10.0,
+                    rng.gen::<f64>() * 3.0,
+                )
+            })
             .collect();
         let got = close_pairs(&pos, 0.9, |i, j| (i + j) % 7 != 0);
         let mut want = Vec::new();

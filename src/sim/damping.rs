@@ -82,7 +82,16 @@ fn solve_rod_translation(
     thomas(&diag, &off, v, &mut work);
 }
 
-fn solve_rod_twist(rod: &Rod, inertia: &[f64], rest_len: &[f64], voronoi: &[f64], gamma_i: f64, eta_i: f64, dt: f64, w: &mut [f64]) {
+fn solve_rod_twist(
+    rod: &Rod,
+    inertia: &[f64],
+    rest_len: &[f64],
+    voronoi: &[f64],
+    gamma_i: f64,
+    eta_i: f64,
+    dt: f64,
+    w: &mut [f64],
+) {
     let ne = rod.n - 1;
     let mut diag = vec![0.0; ne];
     let mut off = vec![0.0; ne.saturating_sub(1)];
@@ -102,7 +111,13 @@ fn solve_rod_twist(rod: &Rod, inertia: &[f64], rest_len: &[f64], voronoi: &[f64]
 }
 
 /// Apply drag, internal viscosity and friction implicitly over one step `dt`.
-pub fn apply(sys: &mut RodSystem, p: &Params, fric: &[FrictionPair], dt: f64, s: &mut DampingScratch) {
+pub fn apply(
+    sys: &mut RodSystem,
+    p: &Params,
+    fric: &[FrictionPair],
+    dt: f64,
+    s: &mut DampingScratch,
+) {
     let nv = sys.n_vertices();
     let gamma_a = p.gamma_d * p.area();
     let eta_a = p.eta * p.area();
@@ -155,9 +170,15 @@ pub fn apply(sys: &mut RodSystem, p: &Params, fric: &[FrictionPair], dt: f64, s:
         solve_rod_twist(rod, edge_inertia, rest_len, voronoi, gamma_i, eta_i, dt, ww);
     };
     if nv >= 4096 {
-        rods.par_iter().zip(vs.par_iter_mut()).zip(ws.par_iter_mut()).for_each(work);
+        rods.par_iter()
+            .zip(vs.par_iter_mut())
+            .zip(ws.par_iter_mut())
+            .for_each(work);
     } else {
-        rods.iter().zip(vs.iter_mut()).zip(ws.iter_mut()).for_each(work);
+        rods.iter()
+            .zip(vs.iter_mut())
+            .zip(ws.iter_mut())
+            .for_each(work);
     }
 }
 

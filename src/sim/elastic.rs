@@ -141,7 +141,9 @@ pub fn elastic_forces(sys: &RodSystem, m: &Moduli, f: &mut [P3], tau: &mut [f64]
         ts.push(c);
         trest = d;
     }
-    let work = |((rod, fr), tr): ((&Rod, &mut &mut [P3]), &mut &mut [f64])| rod_forces(sys, rod, m, fr, tr);
+    let work = |((rod, fr), tr): ((&Rod, &mut &mut [P3]), &mut &mut [f64])| {
+        rod_forces(sys, rod, m, fr, tr)
+    };
     let parts: Vec<(ElasticEnergy, f64, f64)> = if sys.n_vertices() >= 4096 {
         sys.rods
             .par_iter()
@@ -267,7 +269,11 @@ mod tests {
         let e = elastic_energy(&sys, &m);
         let len_interior = r * phi * (n - 2) as f64 / (n - 1) as f64;
         let expect = 0.5 * 2.0 * len_interior / (r * r);
-        assert!((e.bend - expect).abs() < 1e-3 * expect, "{} vs {expect}", e.bend);
+        assert!(
+            (e.bend - expect).abs() < 1e-3 * expect,
+            "{} vs {expect}",
+            e.bend
+        );
         assert!(e.stretch.abs() < 1e-20);
     }
 }

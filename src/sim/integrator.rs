@@ -88,7 +88,8 @@ pub struct Stepper {
 /// Largest elastic angular frequency bound for links of length `l`.
 pub fn elastic_omega(p: &Params, l: f64) -> f64 {
     let a = p.area();
-    (4.0 * p.e / (p.rho * l * l) + 64.0 * p.e_b * p.inertia_i() / (p.rho * a * l.powi(4))
+    (4.0 * p.e / (p.rho * l * l)
+        + 64.0 * p.e_b * p.inertia_i() / (p.rho * a * l.powi(4))
         + 4.0 * p.mu_b() / (p.rho * l * l))
         .sqrt()
 }
@@ -140,8 +141,8 @@ impl Stepper {
         contact::contact_forces(sys, &self.topo, &self.list, &self.params, &mut self.f_c)
     }
 
-    fn ensure_list(&mut self, sys: &RodSystem, ahead: f64) {
-        if self.params.contact && self.list.needs_rebuild(sys, ahead) {
+    fn ensure_list(&mut self, sys: &RodSystem, dt: f64) {
+        if self.params.contact && self.list.needs_rebuild(sys, dt) {
             self.list.build(sys, &self.topo, &self.params);
             self.stats.list_builds += 1;
         }
@@ -222,13 +223,20 @@ impl Stepper {
         // 2. contact substeps.
         let mut s = 1u32;
         if p.contact {
-            let vmax = sys.v.iter().map(|v| v.norm_squared()).fold(0.0, f64::max).sqrt();
-            self.ensure_list(sys, 2.0 * vmax * dt);
+            self.ensure_list(sys, dt);
             if self.cache_at != Some(sys.step) || self.stats.list_builds != self.list.builds {
                 self.stats.last_contact = self.contact_eval(sys);
             }
             let margin = 0.25 * self.list.skin;
-            let w2 = contact::contact_omega2(sys, &self.topo, &self.list, &p, margin, dt, &mut self.scratch);
+            let w2 = contact::contact_omega2(
+                sys,
+                &self.topo,
+                &self.list,
+                &p,
+                margin,
+                dt,
+                &mut self.scratch,
+            );
             let need = (dt * w2.sqrt() / p.contact_cfl).ceil();
             if !need.is_finite() || need > p.max_substeps as f64 {
                 return Err(Error::Numerical(format!(
@@ -305,7 +313,11 @@ impl Stepper {
         self.cache_at = Some(sys.step);
         self.stats.steps += 1;
         // Blow-up checks.
-        let finite = sys.x.iter().chain(sys.v.iter()).all(|x| x.iter().all(|c| c.is_finite()))
+        let finite = sys
+            .x
+            .iter()
+            .chain(sys.v.iter())
+            .all(|x| x.iter().all(|c| c.is_finite()))
             && sys.theta.iter().all(|t| t.is_finite());
         if !finite {
             return Err(Error::Numerical(format!(

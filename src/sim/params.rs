@@ -27,6 +27,16 @@ pub enum HeadEnd {
     Random,
 }
 
+/// Whether the scene has a container wall.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum WallMode {
+    /// `wall_radius` if set, else the file's `diskR`, else sized to fit the tangle.
+    Auto,
+    /// No wall.
+    None,
+}
+
 /// Model and numerical parameters, in the length / mass / time units of the scene.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -85,6 +95,8 @@ pub struct Params {
     pub head: HeadEnd,
     /// Floor plane z >= h on or off.
     pub floor: bool,
+    /// Container choice (see [`WallMode`]).
+    pub wall: WallMode,
     /// Container radius (cylinder axis z through x = y = 0); `None` for no wall.
     /// Set from the file's `diskR` or sized to fit by the scene builder.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -150,13 +162,14 @@ impl Params {
             activity: true,
             head: HeadEnd::Last,
             floor: true,
+            wall: WallMode::Auto,
             wall_radius: None,
             dt: 1e-4,
             steps: 40_000,
             frames: 200,
             seed: 1,
             spacing: 2.0,
-            skin: 0.5,
+            skin: 1.0,
             contact_cfl: 1.6,
             max_substeps: 64,
             max_stretch: 1.5,

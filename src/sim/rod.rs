@@ -200,7 +200,8 @@ impl RodSystem {
             }
             for k in 1..rod.n - 1 {
                 let e = rod.e0 + k;
-                let moved = parallel_transport(&self.u_ref[e - 1], &self.t_ref[e - 1], &self.t_ref[e]);
+                let moved =
+                    parallel_transport(&self.u_ref[e - 1], &self.t_ref[e - 1], &self.t_ref[e]);
                 let a = signed_angle(&moved, &self.u_ref[e], &self.t_ref[e]);
                 let old = self.ref_twist[rod.v0 + k];
                 let tau = std::f64::consts::TAU;

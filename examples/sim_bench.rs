@@ -1,0 +1,190 @@
+//! Simulator throughput and accuracy benchmarks (results in BENCHMARKS.md).
+//!
+//! `cargo run --release --example sim_bench -- scenes`   8 / 30 worms (authors' files), generated 100
+//! `cargo run --release --example sim_bench -- scaling`  generated scenes up to 1000 worms
+//! `cargo run --release --example sim_bench -- dt`       dt against trajectory error, noise-free
+//! `cargo run --release --example sim_bench -- tangling SEEDS STEPS` / `untangling SEEDS STEPS`
+//! Thread count: RAYON_NUM_THREADS.
+
+use std::path::PathBuf;
+use std::time::Instant;
+use tanglekit::sim::activity::Activity;
+use tanglekit::sim::integrator::Stepper;
+use tanglekit::sim::params::Params;
+use tanglekit::sim::rod::RodSystem;
+use tanglekit::sim::scene;
+use tanglekit::Tangle;
+
+fn reference(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("../shared/reference")
+        .join(name)
+}
+
+fn load(name: &str) -> Tangle {
+    tanglekit::io::load_tangle(&reference(name), &Default::default()).expect("reference file")
+}
+
+/// Steps per second and vertex-steps per second over `steps` steps after `warm` warm-up steps.
+fn throughput(t: &Tangle, p: &Params, warm: u64, steps: u64) -> (usize, f64, f64, f64) {
+    let (mut sys, p, _) = scene::from_tangle(t, p, &Default::default()).unwrap();
+    let mut st = Stepper::new(&sys, &p).unwrap();
+    let mut act = Activity::new(&sys, p.seed);
+    for _ in 0..warm {
+        st.step(&mut sys, &mut act).unwrap();
+    }
+    let s0 = st.stats.substeps;
+    let t0 = Instant::now();
+    for _ in 0..steps {
+        st.step(&mut sys, &mut act).unwrap();
+    }
+    let dt = t0.elapsed().as_secs_f64();
+    let sub = (st.stats.substeps - s0) as f64 / steps as f64;
+    (
+        sys.n_vertices(),
+        steps as f64 / dt,
+        steps as f64 * sys.n_vertices() as f64 / dt,
+        sub,
+    )
+}
+
+fn tc_series(t: &Tangle, p: &Params, frames: u64) -> Vec<f64> {
+    let (mut sys, p, _) = scene::from_tangle(t, p, &Default::default()).unwrap();
+    let mut st = Stepper::new(&sys, &p).unwrap();
+    let mut act = Activity::new(&sys, p.seed);
+    let r = p.heff_link * p.h;
+    let mut out = vec![
+        tanglekit::sim::run::contact_link_at(&scene::to_tangle(&sys, &p, "sim"), r)
+            .unwrap()
+            .0,
+    ];
+    let every = p.steps / frames;
+    while sys.step < p.steps {
+        st.step(&mut sys, &mut act).unwrap();
+        if sys.step % every == 0 {
+            out.push(
+                tanglekit::sim::run::contact_link_at(&scene::to_tangle(&sys, &p, "sim"), r)
+                    .unwrap()
+                    .0,
+            );
+        }
+    }
+    out
+}
+
+fn main() {
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let what = args.first().map(String::as_str).unwrap_or("scenes");
+    println!("threads: {}", rayon::current_num_threads());
+    match what {
+        "scenes" => {
+            let p = Params::tangling();
+            println!("| scene | vertices | steps/s | vertex-steps/s | mean substeps |");
+            println!("|---|---|---|---|---|");
+            for (name, t) in [
+                ("8_worms.mat", load("8_worms.mat")),
+                ("30_worms.mat", load("30_worms.mat")),
+                ("generated 100", scene::generated_tangle(100, 42, 0.3, 1)),
+            ] {
+                let (n, sps, vps, sub) = throughput(&t, &p, 500, 3000);
+                println!("| {name} | {n} | {sps:.0} | {vps:.3e} | {sub:.2} |");
+            }
+            let pu = Params::untangling();
+            let (n, sps, vps, sub) = throughput(&load("21_worms_tangled_IC.mat"), &pu, 500, 3000);
+            println!(
+                "| 21_worms_tangled_IC.mat (untangling) | {n} | {sps:.0} | {vps:.3e} | {sub:.2} |"
+            );
+        }
+        "scaling" => {
+            let p = Params::tangling();
+            println!("| worms | vertices | steps/s | vertex-steps/s | mean substeps |");
+            println!("|---|---|---|---|---|");
+            for n in [10usize, 30, 100, 300, 1000] {
+                let t = scene::generated_tangle(n, 42, 0.3, 2);
+                let steps = (600_000 / (n as u64 * 42)).clamp(200, 3000);
+                let (nv, sps, vps, sub) = throughput(&t, &p, 200, steps);
+                println!(
+                    "| {} | {nv} | {sps:.1} | {vps:.3e} | {sub:.2} |",
+                    t.n_worms()
+                );
+            }
+        }
+        "dt" => {
+            // Noise-free, deterministic activity-free? No: activity on but noise off, same seed:
+            // the head directions then follow the same telegraph path at every dt only if the
+            // switches coincide, so switching is off (chirality huge) and D_R = D_F = 0.
+            let mut p = Params::tangling();
+            p.d_b = 0.0;
+            p.d_tw = 0.0;
+            p.d_r = 0.0;
+            p.d_f = 0.0;
+            p.chirality = 1e12;
+            let t = load("8_worms.mat");
+            let t_end = 0.1;
+            let run = |dt: f64| -> (RodSystem, f64) {
+                let mut q = p.clone();
+                q.dt = dt;
+                let (mut sys, q, _) = scene::from_tangle(&t, &q, &Default::default()).unwrap();
+                let mut st = Stepper::new(&sys, &q).unwrap();
+                let mut act = Activity::new(&sys, q.seed);
+                let n = (t_end / dt).round() as u64;
+                let t0 = Instant::now();
+                for _ in 0..n {
+                    st.step(&mut sys, &mut act).unwrap();
+                }
+                (sys, t0.elapsed().as_secs_f64())
+            };
+            let (refsys, _) = run(1.25e-5);
+            println!("reference dt = 1.25e-5, t = {t_end}");
+            println!("| dt | wall s | max vertex error / h | rms vertex error / h |");
+            println!("|---|---|---|---|");
+            for dt in [2e-4, 1e-4, 5e-5, 2.5e-5] {
+                let (s, w) = run(dt);
+                let errs: Vec<f64> =
+                    s.x.iter()
+                        .zip(&refsys.x)
+                        .map(|(a, b)| (a - b).norm() / p.h)
+                        .collect();
+                let max = errs.iter().cloned().fold(0.0, f64::max);
+                let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
+                println!("| {dt:.2e} | {w:.2} | {max:.3e} | {rms:.3e} |");
+            }
+        }
+        "tangling" | "untangling" => {
+            let seeds: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
+            let steps: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(40_000);
+            let (file, mut p) = if what == "tangling" {
+                ("8_worms.mat", Params::tangling())
+            } else {
+                ("21_worms_tangled_IC.mat", Params::untangling())
+            };
+            p.steps = steps;
+            let t = load(file);
+            println!(
+                "{what}: {file}, {steps} steps, T_c at r = 1.25 h every {} steps",
+                steps / 20
+            );
+            let mut finals = Vec::new();
+            for seed in 1..=seeds {
+                p.seed = seed;
+                let t0 = Instant::now();
+                let s = tc_series(&t, &p, 20);
+                let fin = *s.last().unwrap();
+                let max = s.iter().cloned().fold(0.0, f64::max);
+                finals.push(fin);
+                println!(
+                    "seed {seed}: T_c start {:.2}, max {max:.2}, final {fin:.2}  ({:.0} s)  series {:?}",
+                    s[0],
+                    t0.elapsed().as_secs_f64(),
+                    s.iter().map(|v| (v * 100.0).round() / 100.0).collect::<Vec<_>>()
+                );
+            }
+            let mean = finals.iter().sum::<f64>() / finals.len() as f64;
+            let sd = (finals.iter().map(|f| (f - mean).powi(2)).sum::<f64>()
+                / (finals.len().max(2) - 1) as f64)
+                .sqrt();
+            println!("final T_c: mean {mean:.2}, sd {sd:.2} over {seeds} seeds");
+        }
+        other => eprintln!("unknown benchmark '{other}'"),
+    }
+}

@@ -1,0 +1,153 @@
+//! `tanglekit simulate`: active elastic rods started from a tangle.
+
+use std::path::PathBuf;
+use tanglekit::sim::params::{HeadEnd, Params, WallMode};
+use tanglekit::sim::{run, scene};
+
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// Start from this tangle (.json, .csv, .mat, .vtk)
+    #[arg(long, required_unless_present = "resume")]
+    pub from_tangle: Option<PathBuf>,
+    /// Worm radius h of the input in its units (needed for .csv/.vtk without one; .mat in simulation units defaults to 0.3)
+    #[arg(long)]
+    pub worm_radius: Option<f64>,
+    /// Frame of a trajectory .mat (W), 0-based
+    #[arg(long)]
+    pub frame: Option<usize>,
+    /// Output directory
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Parameter preset: tangling, untangling (the authors' simulation-unit sets) or paper (SI: mm, g, s)
+    #[arg(long, default_value = "tangling")]
+    pub preset: String,
+    /// TOML or JSON file overriding any parameter by name
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Number of steps
+    #[arg(long)]
+    pub steps: Option<u64>,
+    /// Number of saved frames (plus the initial one)
+    #[arg(long)]
+    pub frames: Option<u64>,
+    /// Random seed
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Time step
+    #[arg(long)]
+    pub dt: Option<f64>,
+    /// Which end of each worm is the head
+    #[arg(long, value_enum)]
+    pub head: Option<HeadArg>,
+    /// Keep the input's coordinates instead of rescaling its worm radius to the preset's h
+    #[arg(long)]
+    pub no_rescale: bool,
+    /// Container radius (default: the file's diskR, else sized to fit)
+    #[arg(long, conflicts_with = "no_wall")]
+    pub wall_radius: Option<f64>,
+    /// No container wall
+    #[arg(long)]
+    pub no_wall: bool,
+    /// Write a checkpoint every N steps (DIR/checkpoint/state.json)
+    #[arg(long)]
+    pub checkpoint_every: Option<u64>,
+    /// Continue the run whose checkpoint is in DIR (bit for bit); --steps may extend it
+    #[arg(long)]
+    pub resume: Option<PathBuf>,
+    /// Skip PNG snapshots, T_c plot and GIF
+    #[arg(long)]
+    pub no_images: bool,
+    /// Skip per-frame VTK/JSON files
+    #[arg(long)]
+    pub no_frame_files: bool,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum HeadArg {
+    First,
+    Last,
+    Random,
+}
+
+pub fn run(a: &Args) -> anyhow::Result<()> {
+    let opts = run::RunOptions {
+        out: a.out.clone(),
+        checkpoint_every: a.checkpoint_every,
+        images: !a.no_images,
+        frame_files: !a.no_frame_files,
+        progress: true,
+    };
+    let summary = if let Some(dir) = &a.resume {
+        let mut ck = run::read_checkpoint(dir)?;
+        if let Some(s) = a.steps {
+            ck.params.steps = s;
+        }
+        run::continue_run(ck, &opts, &mut [])?
+    } else {
+        let file = a.from_tangle.as_ref().expect("clap requires --from-tangle");
+        let lo = tanglekit::io::LoadOptions {
+            worm_radius: a.worm_radius,
+            frame: a.frame,
+        };
+        let tangle = tanglekit::io::load_tangle(file, &lo)?;
+        let mut p = Params::preset(&a.preset)?;
+        if let Some(f) = &a.params {
+            p = p.apply_file(f)?;
+        }
+        if let Some(v) = a.steps {
+            p.steps = v;
+        }
+        if let Some(v) = a.frames {
+            p.frames = v;
+        }
+        if let Some(v) = a.seed {
+            p.seed = v;
+        }
+        if let Some(v) = a.dt {
+            p.dt = v;
+        }
+        if let Some(h) = a.head {
+            p.head = match h {
+                HeadArg::First => HeadEnd::First,
+                HeadArg::Last => HeadEnd::Last,
+                HeadArg::Random => HeadEnd::Random,
+            };
+        }
+        if let Some(r) = a.wall_radius {
+            p.wall_radius = Some(r);
+        }
+        if a.no_wall {
+            p.wall = WallMode::None;
+        }
+        p.check()?;
+        let seed_opts = scene::SeedOptions {
+            rescale: !a.no_rescale,
+            ..Default::default()
+        };
+        let (sys, p, rep) = scene::from_tangle(&tangle, &p, &seed_opts)?;
+        eprintln!(
+            "simulate: {} worms, {} vertices (resampled from {}), scale {:.4}, wall {} {}, initial overlap {:.3} -> {:.3}",
+            sys.rods.len(),
+            sys.n_vertices(),
+            rep.points_in,
+            rep.scale,
+            rep.wall_source,
+            rep.wall_radius.map(|r| format!("{r:.3}")).unwrap_or_default(),
+            rep.max_overlap_before,
+            rep.max_overlap_after
+        );
+        run::run_to_dir(sys, &p, Some(&rep), &tangle.units, &opts, &mut [])?
+    };
+    println!(
+        "{} steps, {} vertices, {:.1} s, {:.3e} vertex-steps/s, T_c {:.3} -> {:.3} (r = {:.3}); outputs in {}",
+        summary.steps,
+        summary.vertices,
+        summary.wall_seconds,
+        summary.vertex_steps_per_second,
+        summary.initial_total_contact_link_per_worm,
+        summary.final_total_contact_link_per_worm,
+        summary.contact_radius,
+        a.out.display()
+    );
+    Ok(())
+}

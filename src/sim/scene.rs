@@ -1,0 +1,450 @@
+//! Building a simulation from a tangle: resampling, rescaling, lifting, container,
+//! head ends and the removal of initial overlaps.
+//!
+//! - Resampling: each worm is re-cut at equal arc-length steps as close as possible
+//!   to `spacing` h (2h, the authors' advice), so rest lengths are uniform and the
+//!   contact radii (h_eff = 1.25 h between link midpoints) fit the discretisation.
+//! - Rescaling: coordinates are multiplied by h_params / h_tangle so the worms are as
+//!   thick relative to their length and spacing as in the source; the container radius
+//!   scales with them. `rescale = false` keeps coordinates as they are.
+//!   The authors' `.mat` files carry no radius; in their simulation units (`units =
+//!   "sim"`) h = 0.3 is assumed, otherwise the radius must be given.
+//! - Floor: if any point sits lower than 1.05 h the whole tangle is lifted.
+//! - Container: explicit `wall_radius`, else the file's `diskR` (rescaled), else a
+//!   cylinder about the tangle's xy centroid with room for half a worm length around
+//!   the outermost point (the tangle is re-centred on the axis); `wall = none` drops it.
+//! - Overlaps: reconstructed tangles often interpenetrate (p close to 1 gives forces a
+//!   step cannot absorb). A position-based relaxation pushes overlapping link
+//!   midpoints and vertices apart to p <= `p_tol` while restoring link lengths, before
+//!   the dynamics starts. Rest lengths are the relaxed ones (worms are stress-free
+//!   straight rods, any curvature of the start costs bending energy as it should).
+
+use super::activity::assign_heads;
+use super::contact::{laws, ContactList, Topology};
+use super::params::{Params, WallMode};
+use super::rod::RodSystem;
+use crate::error::{Error, Result};
+use crate::tangle::{Tangle, Worm, P3};
+use crate::util::rng_for;
+use rand::Rng;
+use serde::Serialize;
+
+/// What seeding did, for the run record.
+#[derive(Debug, Clone, Serialize)]
+pub struct SeedReport {
+    pub source_worm_radius: f64,
+    pub scale: f64,
+    pub points_in: usize,
+    pub points_out: usize,
+    pub lift: f64,
+    pub shift_xy: [f64; 2],
+    /// "params", "file diskR", "fitted" or "none".
+    pub wall_source: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub wall_radius: Option<f64>,
+    pub max_overlap_before: f64,
+    pub max_overlap_after: f64,
+    pub relax_iterations: usize,
+}
+
+/// Options of [`from_tangle`].
+#[derive(Debug, Clone)]
+pub struct SeedOptions {
+    pub rescale: bool,
+    /// Largest overlap p allowed at the start.
+    pub p_tol: f64,
+    pub max_relax_iterations: usize,
+}
+
+impl Default for SeedOptions {
+    fn default() -> Self {
+        SeedOptions {
+            rescale: true,
+            p_tol: 0.05,
+            max_relax_iterations: 2000,
+        }
+    }
+}
+
+/// Re-cut a polyline at `n_seg` equal arc-length steps.
+pub fn resample(points: &[P3], n_seg: usize) -> Vec<P3> {
+    let mut cum = vec![0.0];
+    for w in points.windows(2) {
+        cum.push(cum.last().unwrap() + (w[1] - w[0]).norm());
+    }
+    let total = *cum.last().unwrap();
+    let mut out = Vec::with_capacity(n_seg + 1);
+    let mut j = 0;
+    for k in 0..=n_seg {
+        let s = total * k as f64 / n_seg as f64;
+        while j + 2 < cum.len() && cum[j + 1] < s {
+            j += 1;
+        }
+        let seg = cum[j + 1] - cum[j];
+        let t = if seg > 0.0 {
+            ((s - cum[j]) / seg).clamp(0.0, 1.0)
+        } else {
+            0.0
+        };
+        out.push(points[j] + (points[j + 1] - points[j]) * t);
+    }
+    out
+}
+
+/// Largest overlap p over all link-link and vertex-vertex pairs.
+pub fn max_overlap(sys: &RodSystem, topo: &Topology, list: &ContactList, p: &Params) -> f64 {
+    let (ll, vv) = laws(p);
+    let mut m: f64 = 0.0;
+    for &(i, j) in &list.links {
+        let (a, c) = (
+            topo.edge_v[i as usize] as usize,
+            topo.edge_v[j as usize] as usize,
+        );
+        let d = (0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1])).norm();
+        m = m.max(1.0 - d / ll.reach);
+    }
+    for &(a, b) in &list.verts {
+        let d = (sys.x[a as usize] - sys.x[b as usize]).norm();
+        m = m.max(1.0 - d / vv.reach);
+    }
+    m.max(0.0)
+}
+
+/// Position-based removal of overlaps; returns (iterations, final max overlap).
+pub fn relax_overlaps(
+    sys: &mut RodSystem,
+    p: &Params,
+    p_tol: f64,
+    max_iter: usize,
+) -> (usize, f64) {
+    let topo = Topology::new(sys);
+    let mut list = ContactList::default();
+    let (ll, vv) = laws(p);
+    let mut q = p.clone();
+    q.skin = p.skin.max(0.5);
+    let mut corr = vec![P3::zeros(); sys.n_vertices()];
+    let mut it = 0;
+    loop {
+        if list.needs_rebuild(sys, 0.0) {
+            list.build(sys, &topo, &q);
+        }
+        let m = max_overlap(sys, &topo, &list, p);
+        if m <= p_tol || it >= max_iter {
+            return (it, m);
+        }
+        it += 1;
+        corr.iter_mut().for_each(|c| *c = P3::zeros());
+        // Aim a little beyond the tolerance so the loop ends.
+        let tl = ll.reach * (1.0 - 0.5 * p_tol);
+        let tv = vv.reach * (1.0 - 0.5 * p_tol);
+        for &(i, j) in &list.links {
+            let (a, c) = (
+                topo.edge_v[i as usize] as usize,
+                topo.edge_v[j as usize] as usize,
+            );
+            let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
+            let d = r.norm();
+            if d < tl {
+                let n = if d > 1e-9 { r / d } else { P3::z() };
+                let g = n * (0.25 * (tl - d));
+                corr[a] += g;
+                corr[a + 1] += g;
+                corr[c] -= g;
+                corr[c + 1] -= g;
+            }
+        }
+        for &(a, b) in &list.verts {
+            let (a, b) = (a as usize, b as usize);
+            let r = sys.x[a] - sys.x[b];
+            let d = r.norm();
+            if d < tv {
+                let n = if d > 1e-9 { r / d } else { P3::z() };
+                let g = n * (0.25 * (tv - d));
+                corr[a] += g;
+                corr[b] -= g;
+            }
+        }
+        let cap = 0.1 * p.h;
+        for (x, c) in sys.x.iter_mut().zip(&corr) {
+            let n = c.norm();
+            *x += if n > cap { c * (cap / n) } else { *c };
+        }
+        // Restore link lengths (a few Gauss-Seidel sweeps) and the boundaries.
+        for _ in 0..4 {
+            for rod in &sys.rods {
+                for k in 0..rod.n - 1 {
+                    let (i, e) = (rod.v0 + k, rod.e0 + k);
+                    let d = sys.x[i + 1] - sys.x[i];
+                    let l = d.norm();
+                    let fix = d * (0.5 * (l - sys.rest_len[e]) / l);
+                    sys.x[i] += fix;
+                    sys.x[i + 1] -= fix;
+                }
+            }
+        }
+        for x in sys.x.iter_mut() {
+            if p.floor && x.z < p.h {
+                x.z = p.h;
+            }
+            if let Some(r) = p.wall_radius {
+                let rho = x.x.hypot(x.y);
+                if rho > r - p.h {
+                    x.x *= (r - p.h) / rho;
+                    x.y *= (r - p.h) / rho;
+                }
+            }
+        }
+    }
+}
+
+/// Build the rod system a tangle describes. Returns the system, the parameters with
+/// the container radius filled in, and what was done.
+pub fn from_tangle(
+    tangle: &Tangle,
+    params: &Params,
+    opts: &SeedOptions,
+) -> Result<(RodSystem, Params, SeedReport)> {
+    params.check()?;
+    let src_h = match tangle.worm_radius {
+        Some(h) => h,
+        None if tangle.units == "sim" => 0.3,
+        None => {
+            return Err(Error::Invalid(
+                "the tangle has no worm radius: pass --worm-radius H so it can be rescaled to the simulation's h (or --no-rescale)".into(),
+            ))
+        }
+    };
+    let scale = if opts.rescale { params.h / src_h } else { 1.0 };
+    let mut worms: Vec<(usize, Vec<P3>)> = Vec::with_capacity(tangle.n_worms());
+    for w in &tangle.worms {
+        let pts: Vec<P3> = w.points.iter().map(|p| p * scale).collect();
+        let len: f64 = pts.windows(2).map(|s| (s[1] - s[0]).norm()).sum();
+        let n_seg = ((len / (params.spacing * params.h)).round() as usize).max(2);
+        worms.push((w.id, resample(&pts, n_seg)));
+    }
+    let mut p = params.clone();
+    let file_r = crate::io::mat::disk_radius(tangle).map(|r| r * scale);
+    let mut shift = [0.0, 0.0];
+    let wall_source;
+    match (p.wall, p.wall_radius, file_r) {
+        (WallMode::None, _, _) => {
+            p.wall_radius = None;
+            wall_source = "none";
+        }
+        (_, Some(_), _) => wall_source = "params",
+        (_, None, Some(r)) => {
+            p.wall_radius = Some(r);
+            wall_source = "file diskR";
+        }
+        (_, None, None) => {
+            let n: f64 = worms.iter().map(|w| w.1.len() as f64).sum();
+            let cx = worms
+                .iter()
+                .flat_map(|w| w.1.iter())
+                .map(|q| q.x)
+                .sum::<f64>()
+                / n;
+            let cy = worms
+                .iter()
+                .flat_map(|w| w.1.iter())
+                .map(|q| q.y)
+                .sum::<f64>()
+                / n;
+            shift = [-cx, -cy];
+            for w in worms.iter_mut() {
+                for q in w.1.iter_mut() {
+                    q.x -= cx;
+                    q.y -= cy;
+                }
+            }
+            let rmax = worms
+                .iter()
+                .flat_map(|w| w.1.iter())
+                .map(|q| q.x.hypot(q.y))
+                .fold(0.0, f64::max);
+            let mean_len = worms
+                .iter()
+                .map(|w| w.1.windows(2).map(|s| (s[1] - s[0]).norm()).sum::<f64>())
+                .sum::<f64>()
+                / worms.len() as f64;
+            p.wall_radius = Some(rmax + 0.5 * mean_len + 2.0 * p.h);
+            wall_source = "fitted";
+        }
+    }
+    if let Some(r) = p.wall_radius {
+        // Pull any point outside the wall in (a file's diskR may be tight after resampling).
+        for w in worms.iter_mut() {
+            for q in w.1.iter_mut() {
+                let rho = q.x.hypot(q.y);
+                if rho > r - 1.05 * p.h {
+                    q.x *= (r - 1.05 * p.h) / rho;
+                    q.y *= (r - 1.05 * p.h) / rho;
+                }
+            }
+        }
+    }
+    let zmin = worms
+        .iter()
+        .flat_map(|w| w.1.iter())
+        .map(|q| q.z)
+        .fold(f64::INFINITY, f64::min);
+    let lift = if p.floor && zmin < 1.05 * p.h {
+        1.05 * p.h - zmin
+    } else {
+        0.0
+    };
+    for w in worms.iter_mut() {
+        for q in w.1.iter_mut() {
+            q.z += lift;
+        }
+    }
+    let mut sys = RodSystem::with_params(&worms, &p);
+    let topo = Topology::new(&sys);
+    let mut list = ContactList::default();
+    list.build(&sys, &topo, &p);
+    let before = max_overlap(&sys, &topo, &list, &p);
+    let (iters, after) = relax_overlaps(&mut sys, &p, opts.p_tol, opts.max_relax_iterations);
+    if after > 0.5 {
+        return Err(Error::Numerical(format!(
+            "could not separate overlapping worms: largest overlap p = {after:.2} after {iters} relaxation iterations (the tangle may have worms passing through each other)"
+        )));
+    }
+    // Stress-free at the relaxed shape (straight rest curvature, relaxed lengths).
+    let mut sys = RodSystem::with_params(&sys.polylines(), &p);
+    assign_heads(&mut sys, p.head, p.seed);
+    let report = SeedReport {
+        source_worm_radius: src_h,
+        scale,
+        points_in: tangle.n_points(),
+        points_out: sys.n_vertices(),
+        lift,
+        shift_xy: shift,
+        wall_source: wall_source.into(),
+        wall_radius: p.wall_radius,
+        max_overlap_before: before,
+        max_overlap_after: after,
+        relax_iterations: iters,
+    };
+    Ok((sys, p, report))
+}
+
+/// The current state as a tangle (simulation units, the run's h).
+pub fn to_tangle(sys: &RodSystem, p: &Params, units: &str) -> Tangle {
+    let worms = sys
+        .rods
+        .iter()
+        .map(|r| Worm::new(r.worm_id, sys.x[r.vertices()].to_vec()))
+        .collect();
+    let mut t = Tangle::new(worms, Some(p.h), units);
+    t.provenance
+        .insert("simulated_time".into(), sys.time.into());
+    t.provenance.insert("step".into(), sys.step.into());
+    if let Some(r) = p.wall_radius {
+        t.provenance.insert("diskR".into(), r.into());
+    }
+    t
+}
+
+/// A loose random scene of `n_worms` worms of `n_points` points at spacing 2h, lying
+/// in up to three layers above the floor inside a disk whose area per worm matches the
+/// authors' 30-worm scene (diskR = 35 for 30 worms), none closer than 3h to another.
+pub fn generated_tangle(n_worms: usize, n_points: usize, h: f64, seed: u64) -> Tangle {
+    let l = 2.0 * h;
+    let disk = 35.0 * (h / 0.3) * (n_worms as f64 / 30.0).sqrt();
+    let mut rng = rng_for(seed, 0x5ce);
+    let cell = 3.0 * h;
+    let mut grid: std::collections::HashMap<(i64, i64, i64), Vec<P3>> = Default::default();
+    let key = |q: &P3| {
+        (
+            (q.x / cell).floor() as i64,
+            (q.y / cell).floor() as i64,
+            (q.z / cell).floor() as i64,
+        )
+    };
+    let mut worms = Vec::new();
+    let mut attempts = 0;
+    while worms.len() < n_worms && attempts < 200 * n_worms {
+        attempts += 1;
+        let r = disk * 0.85 * rng.gen::<f64>().sqrt();
+        let a = rng.gen::<f64>() * std::f64::consts::TAU;
+        let z = 1.2 * h + 3.0 * h * rng.gen_range(0..3) as f64;
+        let mut heading = rng.gen::<f64>() * std::f64::consts::TAU;
+        let curl = (rng.gen::<f64>() - 0.5) * 0.2;
+        let mut q = P3::new(r * a.cos(), r * a.sin(), z);
+        let mut pts = Vec::with_capacity(n_points);
+        for _ in 0..n_points {
+            pts.push(q);
+            heading += curl;
+            q += P3::new(heading.cos(), heading.sin(), 0.0) * l;
+        }
+        let inside = pts.iter().all(|q| q.x.hypot(q.y) < disk - 2.0 * h);
+        let clear = inside
+            && pts.iter().all(|q| {
+                let (i, j, k) = key(q);
+                (-1..=1).all(|di| {
+                    (-1..=1).all(|dj| {
+                        (-1..=1).all(|dk| {
+                            grid.get(&(i + di, j + dj, k + dk))
+                                .is_none_or(|v| v.iter().all(|o| (o - q).norm() >= 3.0 * h))
+                        })
+                    })
+                })
+            });
+        if clear {
+            for q in &pts {
+                grid.entry(key(q)).or_default().push(*q);
+            }
+            worms.push(Worm::new(worms.len(), pts));
+        }
+    }
+    let mut t = Tangle::new(worms, Some(h), "sim");
+    t.provenance.insert("diskR".into(), disk.into());
+    t.provenance.insert(
+        "generated".into(),
+        format!("{n_worms} random worms, seed {seed}").into(),
+    );
+    t
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn resample_gives_equal_steps_on_the_same_curve() {
+        let pts: Vec<P3> = (0..50)
+            .map(|i| {
+                let a = i as f64 * 0.05;
+                P3::new(3.0 * a.cos(), 3.0 * a.sin(), 0.1 * a)
+            })
+            .collect();
+        let out = resample(&pts, 20);
+        assert_eq!(out.len(), 21);
+        assert!((out[0] - pts[0]).norm() < 1e-12 && (out[20] - pts[49]).norm() < 1e-12);
+        let steps: Vec<f64> = out.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
+        let mean = steps.iter().sum::<f64>() / 20.0;
+        assert!(steps.iter().all(|s| (s - mean).abs() < 1e-3 * mean));
+    }
+
+    #[test]
+    fn overlapping_worms_are_separated_before_the_run() {
+        // Two worms crossing through each other at the same height.
+        let a: Vec<P3> = (0..15)
+            .map(|i| P3::new(i as f64 * 0.6 - 4.2, 0.0, 1.0))
+            .collect();
+        let b: Vec<P3> = (0..15)
+            .map(|i| P3::new(0.1, i as f64 * 0.6 - 4.2, 1.05))
+            .collect();
+        let t = Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(0.3), "sim");
+        let p = Params::tangling();
+        let (sys, p2, rep) = from_tangle(&t, &p, &SeedOptions::default()).unwrap();
+        assert!(rep.max_overlap_before > 0.5, "{}", rep.max_overlap_before);
+        assert!(rep.max_overlap_after <= 0.05);
+        assert_eq!(rep.wall_source, "fitted");
+        assert!(p2.wall_radius.unwrap() > 4.2);
+        // Link lengths were kept.
+        for (e, l) in sys.rest_len.iter().enumerate() {
+            assert!((l - 0.6).abs() < 0.03, "edge {e} length {l}");
+        }
+    }
+}

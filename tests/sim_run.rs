@@ -1,0 +1,237 @@
+//! End-to-end runs of the simulator: outputs, determinism, checkpoints, bad input.
+
+mod common;
+use common::{reference, scratch};
+use tanglekit::sim::activity::Activity;
+use tanglekit::sim::integrator::Stepper;
+use tanglekit::sim::params::Params;
+use tanglekit::sim::run::{self, RunOptions};
+use tanglekit::sim::scene;
+
+fn opts(out: &std::path::Path, ck: Option<u64>, images: bool) -> RunOptions {
+    RunOptions {
+        out: out.to_path_buf(),
+        checkpoint_every: ck,
+        images,
+        frame_files: true,
+        progress: false,
+    }
+}
+
+fn eight_worms(
+    steps: u64,
+    frames: u64,
+) -> (tanglekit::sim::rod::RodSystem, Params, scene::SeedReport) {
+    let t = tanglekit::io::load_tangle(&reference("8_worms.mat"), &Default::default()).unwrap();
+    let mut p = Params::tangling();
+    p.steps = steps;
+    p.frames = frames;
+    p.seed = 7;
+    scene::from_tangle(&t, &p, &Default::default()).unwrap()
+}
+
+#[test]
+fn run_writes_every_output_and_a_consistent_summary() {
+    let out = scratch("sim-outputs");
+    let (sys, p, rep) = eight_worms(400, 4);
+    assert_eq!(rep.wall_source, "file diskR");
+    assert_eq!(p.wall_radius, Some(21.0));
+    let s = run::run_to_dir(sys, &p, Some(&rep), "sim", &opts(&out, None, true), &mut []).unwrap();
+    for f in [
+        "contact_link.csv",
+        "summary.json",
+        "final.json",
+        "frames.pvd",
+        "snapshot_start.png",
+        "snapshot_end.png",
+        "contact_link.png",
+        "run.gif",
+        "frames/frame_0004.vtp",
+        "frames/frame_0004.json",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
+    let csv = std::fs::read_to_string(out.join("contact_link.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(
+        lines[0],
+        "step,time,total_contact_link_per_worm,mean_degree"
+    );
+    assert_eq!(lines.len(), 6);
+    assert!(
+        lines[1].starts_with("0,0,0,0"),
+        "8_worms starts untangled: {}",
+        lines[1]
+    );
+    assert!(lines[5].starts_with("400,"));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["steps"], 400);
+    assert_eq!(summary["vertices"], s.vertices as u64);
+    assert!(summary["vertex_steps_per_second"].as_f64().unwrap() > 0.0);
+    assert_eq!(summary["parameters"]["q"], 1e4);
+    assert_eq!(summary["parameters"]["zeta"], 120.0);
+    let last_tc: f64 = lines[5].split(',').nth(2).unwrap().parse().unwrap();
+    assert_eq!(
+        summary["final_total_contact_link_per_worm"]
+            .as_f64()
+            .unwrap(),
+        last_tc
+    );
+    // The worms moved: final differs from the start, heads moved most.
+    let fin = tanglekit::io::load_tangle(&out.join("final.json"), &Default::default()).unwrap();
+    assert_eq!(fin.n_points(), s.vertices);
+    assert!(fin
+        .worms
+        .iter()
+        .flat_map(|w| &w.points)
+        .all(|q| q.z >= p.h - 1e-12 && q.x.hypot(q.y) <= 21.0 - p.h + 1e-9));
+}
+
+#[test]
+fn resume_from_a_checkpoint_continues_bit_for_bit() {
+    let full = scratch("sim-full");
+    let (sys, p, rep) = eight_worms(300, 3);
+    run::run_to_dir(
+        sys.clone(),
+        &p,
+        Some(&rep),
+        "sim",
+        &opts(&full, Some(100), false),
+        &mut [],
+    )
+    .unwrap();
+    // A second run stopped at step 200 (its checkpoint), then resumed to 300.
+    let part = scratch("sim-part");
+    let mut p2 = p.clone();
+    p2.steps = 200;
+    p2.frames = 2;
+    run::run_to_dir(
+        sys,
+        &p2,
+        Some(&rep),
+        "sim",
+        &opts(&part, Some(200), false),
+        &mut [],
+    )
+    .unwrap();
+    let mut ck = run::read_checkpoint(&part).unwrap();
+    assert_eq!(ck.step, 200);
+    ck.params.steps = 300;
+    ck.params.frames = 3;
+    let resumed = scratch("sim-resumed");
+    run::continue_run(ck, &opts(&resumed, None, false), &mut []).unwrap();
+    let a = std::fs::read(full.join("final.json")).unwrap();
+    let b = std::fs::read(resumed.join("final.json")).unwrap();
+    assert!(a == b, "resumed run differs from the uninterrupted one");
+}
+
+#[test]
+fn results_do_not_depend_on_the_thread_count() {
+    // 100 worms (4200 vertices): above the threshold where rods are split over threads.
+    let t = scene::generated_tangle(100, 42, 0.3, 3);
+    assert_eq!(t.n_worms(), 100);
+    let p = Params::tangling();
+    let (sys0, p, _) = scene::from_tangle(&t, &p, &Default::default()).unwrap();
+    assert!(sys0.n_vertices() >= 4096);
+    let run_with = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            let mut sys = sys0.clone();
+            let mut st = Stepper::new(&sys, &p).unwrap();
+            let mut act = Activity::new(&sys, p.seed);
+            for _ in 0..40 {
+                st.step(&mut sys, &mut act).unwrap();
+            }
+            sys.x
+        })
+    };
+    let one = run_with(1);
+    let two = run_with(2);
+    assert!(one == two, "trajectories differ between 1 and 2 threads");
+    assert!(one.iter().zip(&sys0.x).any(|(a, b)| (a - b).norm() > 1e-3));
+}
+
+#[test]
+fn different_seeds_give_different_runs_and_the_same_seed_the_same() {
+    let (sys, p, _) = eight_worms(50, 1);
+    let go = |seed: u64| {
+        let mut q = p.clone();
+        q.seed = seed;
+        let mut s = sys.clone();
+        let mut st = Stepper::new(&s, &q).unwrap();
+        let mut act = Activity::new(&s, q.seed);
+        for _ in 0..50 {
+            st.step(&mut s, &mut act).unwrap();
+        }
+        s.x
+    };
+    assert!(go(1) == go(1));
+    assert!(go(1) != go(2));
+}
+
+#[test]
+fn cli_rejects_bad_parameters_with_a_named_error() {
+    let out = scratch("sim-cli-bad");
+    let params = out.join("bad.toml");
+    std::fs::write(&params, "qq = 3.0\n").unwrap();
+    let exe = env!("CARGO_BIN_EXE_tanglekit");
+    let o = std::process::Command::new(exe)
+        .args(["simulate", "--from-tangle"])
+        .arg(reference("8_worms.mat"))
+        .arg("--out")
+        .arg(out.join("run"))
+        .arg("--params")
+        .arg(&params)
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("bad.toml") && err.contains("qq"), "{err}");
+    assert!(!out.join("run").join("summary.json").exists());
+    // Too large a time step is refused before anything runs.
+    let o = std::process::Command::new(exe)
+        .args(["simulate", "--from-tangle"])
+        .arg(reference("8_worms.mat"))
+        .arg("--out")
+        .arg(out.join("run2"))
+        .args(["--dt", "1e-3"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("stability limit"), "{err}");
+}
+
+#[test]
+fn cli_runs_a_short_simulation() {
+    let out = scratch("sim-cli");
+    let exe = env!("CARGO_BIN_EXE_tanglekit");
+    let o = std::process::Command::new(exe)
+        .args(["simulate", "--from-tangle"])
+        .arg(reference("8_worms.mat"))
+        .arg("--out")
+        .arg(&out)
+        .args([
+            "--steps",
+            "200",
+            "--frames",
+            "2",
+            "--seed",
+            "3",
+            "--head",
+            "first",
+            "--no-images",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["parameters"]["head"], "first");
+    assert_eq!(summary["parameters"]["seed"], 3);
+    assert_eq!(summary["steps"], 200);
+}
