@@ -51,6 +51,17 @@ fn run_writes_every_output_and_a_consistent_summary() {
     ] {
         assert!(out.join(f).exists(), "{f} missing");
     }
+    // One GIF frame per saved frame (initial + 4), decodable.
+    {
+        use image::AnimationDecoder;
+        let f = std::io::BufReader::new(std::fs::File::open(out.join("run.gif")).unwrap());
+        let frames = image::codecs::gif::GifDecoder::new(f)
+            .unwrap()
+            .into_frames()
+            .collect_frames()
+            .unwrap();
+        assert_eq!(frames.len(), 5);
+    }
     let csv = std::fs::read_to_string(out.join("contact_link.csv")).unwrap();
     let lines: Vec<&str> = csv.lines().collect();
     assert_eq!(

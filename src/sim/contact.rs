@@ -125,80 +125,107 @@ pub fn laws(p: &Params) -> (ContactLaw, ContactLaw) {
 }
 
 /// Pairs of items (given by position) closer than `cut`, excluding pairs the filter
-/// rejects. Cell list over a sorted array of cell keys.
+/// rejects, sorted by (i, j). A dense cell grid over the bounding box filled by a
+/// counting sort: O(N) (cells are enlarged if the box is so sparse that the grid
+/// would hold more than a few cells per item).
 fn close_pairs(pos: &[P3], cut: f64, keep: impl Fn(usize, usize) -> bool) -> Vec<(u32, u32)> {
     if pos.is_empty() {
         return Vec::new();
     }
-    let mut lo = pos[0];
+    let (mut lo, mut hi) = (pos[0], pos[0]);
     for p in pos {
         lo = lo.inf(p);
+        hi = hi.sup(p);
     }
-    let cell = |p: &P3| -> [i64; 3] {
+    let mut c = cut;
+    let dims = |c: f64| -> [usize; 3] {
         [
-            ((p.x - lo.x) / cut).floor() as i64,
-            ((p.y - lo.y) / cut).floor() as i64,
-            ((p.z - lo.z) / cut).floor() as i64,
+            ((hi.x - lo.x) / c).floor() as usize + 1,
+            ((hi.y - lo.y) / c).floor() as usize + 1,
+            ((hi.z - lo.z) / c).floor() as usize + 1,
         ]
     };
-    let key = |c: [i64; 3]| -> u64 {
-        ((c[0] as u64 & 0x1f_ffff) << 42)
-            | ((c[1] as u64 & 0x1f_ffff) << 21)
-            | (c[2] as u64 & 0x1f_ffff)
+    let mut d = dims(c);
+    let budget = 4 * pos.len() + 1024;
+    while d[0] * d[1] * d[2] > budget {
+        c *= 1.25;
+        d = dims(c);
+    }
+    let cell_of = |p: &P3| -> [usize; 3] {
+        [
+            (((p.x - lo.x) / c) as usize).min(d[0] - 1),
+            (((p.y - lo.y) / c) as usize).min(d[1] - 1),
+            (((p.z - lo.z) / c) as usize).min(d[2] - 1),
+        ]
     };
-    let mut items: Vec<(u64, u32)> = pos
-        .iter()
-        .enumerate()
-        .map(|(i, p)| (key(cell(p)), i as u32))
-        .collect();
-    items.sort_unstable();
+    let lin = |q: [usize; 3]| (q[2] * d[1] + q[1]) * d[0] + q[0];
+    let ncell = d[0] * d[1] * d[2];
+    let mut start = vec![0u32; ncell + 1];
+    let cells: Vec<[usize; 3]> = pos.iter().map(cell_of).collect();
+    for q in &cells {
+        start[lin(*q) + 1] += 1;
+    }
+    for k in 0..ncell {
+        start[k + 1] += start[k];
+    }
+    let mut fill = start.clone();
+    let mut order = vec![0u32; pos.len()];
+    for (i, q) in cells.iter().enumerate() {
+        let l = lin(*q);
+        order[fill[l] as usize] = i as u32;
+        fill[l] += 1;
+    }
     let cut2 = cut * cut;
     let mut out = Vec::new();
+    let mut row: Vec<u32> = Vec::new();
     for (i, p) in pos.iter().enumerate() {
-        let c = cell(p);
-        for dx in -1..=1 {
-            for dy in -1..=1 {
-                for dz in -1..=1 {
-                    let cc = [c[0] + dx, c[1] + dy, c[2] + dz];
-                    if cc.iter().any(|&v| v < 0) {
-                        continue;
-                    }
-                    let k = key(cc);
-                    let start = items.partition_point(|&(kk, _)| kk < k);
-                    for &(kk, j) in &items[start..] {
-                        if kk != k {
-                            break;
-                        }
-                        let j = j as usize;
-                        if j <= i {
-                            continue;
-                        }
-                        if (pos[j] - p).norm_squared() < cut2 && keep(i, j) {
-                            out.push((i as u32, j as u32));
-                        }
+        let q = cells[i];
+        row.clear();
+        for z in q[2].saturating_sub(1)..=(q[2] + 1).min(d[2] - 1) {
+            for y in q[1].saturating_sub(1)..=(q[1] + 1).min(d[1] - 1) {
+                let x0 = q[0].saturating_sub(1);
+                let x1 = (q[0] + 1).min(d[0] - 1);
+                // Cells x0..=x1 of this row are contiguous in `order`.
+                let a = start[lin([x0, y, z])] as usize;
+                let b = start[lin([x1, y, z]) + 1] as usize;
+                for &j in &order[a..b] {
+                    let ju = j as usize;
+                    if ju > i && (pos[ju] - p).norm_squared() < cut2 && keep(i, ju) {
+                        row.push(j);
                     }
                 }
             }
         }
+        row.sort_unstable();
+        out.extend(row.iter().map(|&j| (i as u32, j)));
     }
-    out.sort_unstable();
     out
 }
 
 impl ContactList {
-    /// Whether the list must be rebuilt before a step of length `dt`: some vertex has
-    /// moved so far since the build, or could move so far within the step at twice its
-    /// current speed, that a pair now within cutoff + skin/2 could be missing.
+    /// Whether the list must be rebuilt before a step of length `dt`. Every vertex must
+    /// satisfy (distance moved since the build) + (its speed) dt <= 3/8 skin: then, as
+    /// long as no vertex moves more than its start-of-step speed allows within the
+    /// step, any pair that can come within the cutoff during the step, and any pair
+    /// within the cutoff plus the 1/4-skin margin of the substep estimate, was within
+    /// cutoff + skin at the build and is in the list. (Runs that write checkpoints also
+    /// rebuild at every checkpoint, so a resumed run rebuilds at exactly the same steps
+    /// as the run it continues.)
     pub fn needs_rebuild(&self, sys: &RodSystem, dt: f64) -> bool {
         if self.x_build.len() != sys.n_vertices() {
             return true;
         }
-        let lim = 0.25 * self.skin;
+        let lim = 0.375 * self.skin;
         sys.x
             .iter()
             .zip(&self.x_build)
             .zip(&sys.v)
-            .any(|((a, b), v)| (a - b).norm() + 2.0 * v.norm() * dt > lim)
+            .any(|((a, b), v)| (a - b).norm() + v.norm() * dt > lim)
+    }
+
+    /// Make the next check rebuild the list.
+    pub fn invalidate(&mut self) {
+        self.x_build.clear();
     }
 
     /// Rebuild all candidate pairs with distance below cutoff + skin.

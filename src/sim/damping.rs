@@ -52,9 +52,12 @@ where
 pub struct DampingScratch {
     d_fric: Vec<f64>,
     f_fric: Vec<P3>,
+    buf: Vec<f64>,
 }
 
+#[allow(clippy::too_many_arguments)]
 fn solve_rod_translation(
+    buf: &mut Vec<f64>,
     rod: &Rod,
     sys_mass: &[f64],
     voronoi: &[f64],
@@ -66,12 +69,13 @@ fn solve_rod_translation(
     v: &mut [P3],
 ) {
     let n = rod.n;
-    let mut diag = vec![0.0; n];
-    let mut off = vec![0.0; n - 1];
-    let mut work = vec![0.0; n];
-    for k in 0..n {
+    buf.clear();
+    buf.resize(3 * n, 0.0);
+    let (diag, rest) = buf.split_at_mut(n);
+    let (off, work) = rest.split_at_mut(n);
+    for (k, d) in diag.iter_mut().enumerate() {
         let i = rod.v0 + k;
-        diag[k] = sys_mass[i] + dt * (gamma_a * voronoi[i] + d_fric[i]);
+        *d = sys_mass[i] + dt * (gamma_a * voronoi[i] + d_fric[i]);
     }
     for k in 0..n - 1 {
         let c = dt * eta_a / rest_len[rod.e0 + k];
@@ -79,10 +83,12 @@ fn solve_rod_translation(
         diag[k + 1] += c;
         off[k] = -c;
     }
-    thomas(&diag, &off, v, &mut work);
+    thomas(diag, &off[..n - 1], v, work);
 }
 
+#[allow(clippy::too_many_arguments)]
 fn solve_rod_twist(
+    buf: &mut Vec<f64>,
     rod: &Rod,
     inertia: &[f64],
     rest_len: &[f64],
@@ -93,13 +99,14 @@ fn solve_rod_twist(
     w: &mut [f64],
 ) {
     let ne = rod.n - 1;
-    let mut diag = vec![0.0; ne];
-    let mut off = vec![0.0; ne.saturating_sub(1)];
-    let mut work = vec![0.0; ne];
+    buf.clear();
+    buf.resize(3 * ne, 0.0);
+    let (diag, rest) = buf.split_at_mut(ne);
+    let (off, work) = rest.split_at_mut(ne);
     for k in 0..ne {
         let e = rod.e0 + k;
         diag[k] = inertia[e] + dt * gamma_i * rest_len[e];
-        w[k] = w[k] * inertia[e];
+        w[k] *= inertia[e];
     }
     for k in 0..ne.saturating_sub(1) {
         let c = dt * eta_i / voronoi[rod.v0 + k + 1];
@@ -107,7 +114,7 @@ fn solve_rod_twist(
         diag[k + 1] += c;
         off[k] = -c;
     }
-    thomas(&diag, &off, w, &mut work);
+    thomas(diag, &off[..ne - 1], w, work);
 }
 
 /// Apply drag, internal viscosity and friction implicitly over one step `dt`.
@@ -165,20 +172,34 @@ pub fn apply(
         wr = d;
     }
     let d_fric = &s.d_fric;
-    let work = |((rod, vv), ww): ((&Rod, &mut &mut [P3]), &mut &mut [f64])| {
-        solve_rod_translation(rod, mass, voronoi, rest_len, d_fric, gamma_a, eta_a, dt, vv);
-        solve_rod_twist(rod, edge_inertia, rest_len, voronoi, gamma_i, eta_i, dt, ww);
+    let work = |buf: &mut Vec<f64>, ((rod, vv), ww): ((&Rod, &mut &mut [P3]), &mut &mut [f64])| {
+        solve_rod_translation(
+            buf, rod, mass, voronoi, rest_len, d_fric, gamma_a, eta_a, dt, vv,
+        );
+        solve_rod_twist(
+            buf,
+            rod,
+            edge_inertia,
+            rest_len,
+            voronoi,
+            gamma_i,
+            eta_i,
+            dt,
+            ww,
+        );
     };
     if nv >= 4096 {
         rods.par_iter()
             .zip(vs.par_iter_mut())
             .zip(ws.par_iter_mut())
-            .for_each(work);
+            .for_each_init(Vec::new, work);
     } else {
+        let mut buf = std::mem::take(&mut s.buf);
         rods.iter()
             .zip(vs.iter_mut())
             .zip(ws.iter_mut())
-            .for_each(work);
+            .for_each(|item| work(&mut buf, item));
+        s.buf = buf;
     }
 }
 

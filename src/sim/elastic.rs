@@ -207,6 +207,7 @@ mod tests {
     }
 
     #[test]
+    #[allow(clippy::needless_range_loop)]
     fn forces_are_minus_the_energy_gradient() {
         let m = Moduli {
             ea: 50.0,

@@ -158,6 +158,12 @@ impl Stepper {
         }
     }
 
+    /// Rebuild the contact list at the next step (done at checkpoints, so that a run
+    /// resumed from one rebuilds at the same steps as the original).
+    pub fn rebuild_contacts_next(&mut self) {
+        self.list.invalidate();
+    }
+
     /// Energies of the current state (kinetic, elastic, contact).
     pub fn energies(&mut self, sys: &RodSystem) -> Energies {
         self.refresh_cache(sys);
@@ -188,9 +194,11 @@ impl Stepper {
         }
         if let Some(r) = self.params.wall_radius {
             let rin = r - h;
+            let rin2 = rin * rin;
             for (x, v) in sys.x.iter_mut().zip(sys.v.iter_mut()) {
-                let rho = x.x.hypot(x.y);
-                if rho > rin {
+                let r2 = x.x * x.x + x.y * x.y;
+                if r2 > rin2 {
+                    let rho = r2.sqrt();
                     let (nx, ny) = (x.x / rho, x.y / rho);
                     x.x = nx * rin;
                     x.y = ny * rin;

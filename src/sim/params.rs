@@ -169,17 +169,32 @@ impl Params {
             frames: 200,
             seed: 1,
             spacing: 2.0,
-            skin: 1.0,
+            skin: 1.5,
             contact_cfl: 1.6,
             max_substeps: 64,
             max_stretch: 1.5,
         }
     }
 
-    /// The authors' fast untangling input (`21_worms_tangled_IC`), simulation units.
+    /// The authors' fast untangling input (`21_worms_tangled_IC`), simulation units,
+    /// with one deliberate change: E = 1e7 instead of 1e6 (and dt = 5e-5 to stay inside
+    /// the stretching stability limit). With the supplement's stretching energy
+    /// E A / 2 int (|x'| - 1)^2 and E = 1e6, the head force q = 2e5 puts a tension ~q
+    /// on the head links, a strain q / (E A) = 0.7, and the run blows up within ~120
+    /// steps; the supplement's physical set likewise raises E tenfold (10 -> 100 kPa)
+    /// for its large-head-speed runs. E_b and K keep the authors' values (1e5 and
+    /// 20 E / (3 (1 - 2 nu)) at E = 1e6). Set `e = 1e6` in a params file to run the
+    /// published value.
     pub fn untangling() -> Self {
+        let t = Params::tangling();
         Params {
             preset: "untangling".into(),
+            e: 1e7,
+            e_b: t.e_b,
+            k: t.k,
+            dt: 5e-5,
+            steps: 80_000,
+            frames: 200,
             zeta: 90.0,
             zeta_tw: 90.0,
             chirality: 0.2,
@@ -406,6 +421,7 @@ mod tests {
         assert!((t.lambda() - 2.5).abs() < 1e-12);
         let u = Params::untangling();
         assert!((u.lambda() - 750.0).abs() < 1e-9);
+        assert_eq!((u.e_b, u.k), (t.e_b, t.k));
         assert_eq!(u.zeta, 90.0);
         let p = Params::paper();
         assert!((p.chirality - 1.91).abs() < 0.01);

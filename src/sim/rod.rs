@@ -82,6 +82,18 @@ pub fn parallel_transport(u: &P3, t1: &P3, t2: &P3) -> P3 {
     orthonormalize(&out, t2)
 }
 
+/// Parallel transport without re-normalisation (for angles only; exact up to rounding
+/// for unit tangents and a director perpendicular to `t1`).
+#[inline]
+fn transport_raw(u: &P3, t1: &P3, t2: &P3) -> P3 {
+    let b = t1.cross(t2);
+    let c = t1.dot(t2);
+    if c <= -1.0 + 1e-12 {
+        return orthonormalize(u, t2);
+    }
+    u + b.cross(u) + (b * b.dot(u) - u * b.norm_squared()) / (1.0 + c)
+}
+
 /// Component of `u` perpendicular to unit `t`, normalised (any perpendicular if
 /// degenerate).
 pub fn orthonormalize(u: &P3, t: &P3) -> P3 {
@@ -200,8 +212,7 @@ impl RodSystem {
             }
             for k in 1..rod.n - 1 {
                 let e = rod.e0 + k;
-                let moved =
-                    parallel_transport(&self.u_ref[e - 1], &self.t_ref[e - 1], &self.t_ref[e]);
+                let moved = transport_raw(&self.u_ref[e - 1], &self.t_ref[e - 1], &self.t_ref[e]);
                 let a = signed_angle(&moved, &self.u_ref[e], &self.t_ref[e]);
                 let old = self.ref_twist[rod.v0 + k];
                 let tau = std::f64::consts::TAU;

@@ -296,6 +296,7 @@ pub fn continue_run(
     let mut sys = ck.system();
     let mut act = ck.activity.clone();
     let mut stepper = Stepper::new(&sys, &p)?;
+    stepper.rebuild_contacts_next();
     let mut rows = ck.rows.clone();
     let mut frame_files = ck.frame_times.clone();
     let resumed_from = ck.step;
@@ -384,6 +385,7 @@ pub fn continue_run(
         }
         if let Some(every) = opts.checkpoint_every {
             if every > 0 && sys.step % every == 0 {
+                stepper.rebuild_contacts_next();
                 write_checkpoint(
                     out,
                     &sys,

@@ -385,7 +385,7 @@ pub fn generated_tangle(n_worms: usize, n_points: usize, h: f64, seed: u64) -> T
                     (-1..=1).all(|dj| {
                         (-1..=1).all(|dk| {
                             grid.get(&(i + di, j + dj, k + dk))
-                                .is_none_or(|v| v.iter().all(|o| (o - q).norm() >= 3.0 * h))
+                                .map_or(true, |v| v.iter().all(|o| (o - q).norm() >= 3.0 * h))
                         })
                     })
                 })
