@@ -3,7 +3,7 @@
 //! `cargo run --release --example sim_bench -- scenes`   8 / 30 worms (authors' files), generated 100
 //! `cargo run --release --example sim_bench -- scaling`  generated scenes up to 1000 worms
 //! `cargo run --release --example sim_bench -- dt`       dt against trajectory error, noise-free
-//! `cargo run --release --example sim_bench -- tangling SEEDS STEPS` / `untangling SEEDS STEPS`
+//! `cargo run --release --example sim_bench -- tangling SEEDS STEPS [DT]` / `untangling SEEDS STEPS [DT]`
 //! Thread count: RAYON_NUM_THREADS.
 
 use std::path::PathBuf;
@@ -25,8 +25,25 @@ fn load(name: &str) -> Tangle {
     tanglekit::io::load_tangle(&reference(name), &Default::default()).expect("reference file")
 }
 
+/// CPU time of all threads of this process (Linux `/proc/self/task/*/schedstat`), seconds.
+fn cpu_seconds() -> f64 {
+    let mut ns = 0u64;
+    if let Ok(rd) = std::fs::read_dir("/proc/self/task") {
+        for t in rd.flatten() {
+            if let Ok(s) = std::fs::read_to_string(t.path().join("schedstat")) {
+                ns += s
+                    .split_whitespace()
+                    .next()
+                    .and_then(|v| v.parse::<u64>().ok())
+                    .unwrap_or(0);
+            }
+        }
+    }
+    ns as f64 * 1e-9
+}
+
 /// Steps per second and vertex-steps per second over `steps` steps after `warm` warm-up steps.
-fn throughput(t: &Tangle, p: &Params, warm: u64, steps: u64) -> (usize, f64, f64, f64) {
+fn throughput(t: &Tangle, p: &Params, warm: u64, steps: u64) -> (usize, f64, f64, f64, f64) {
     let (mut sys, p, _) = scene::from_tangle(t, p, &Default::default()).unwrap();
     let mut st = Stepper::new(&sys, &p).unwrap();
     let mut act = Activity::new(&sys, p.seed);
@@ -34,18 +51,16 @@ fn throughput(t: &Tangle, p: &Params, warm: u64, steps: u64) -> (usize, f64, f64
         st.step(&mut sys, &mut act).unwrap();
     }
     let s0 = st.stats.substeps;
+    let c0 = cpu_seconds();
     let t0 = Instant::now();
     for _ in 0..steps {
         st.step(&mut sys, &mut act).unwrap();
     }
     let dt = t0.elapsed().as_secs_f64();
+    let cpu = cpu_seconds() - c0;
     let sub = (st.stats.substeps - s0) as f64 / steps as f64;
-    (
-        sys.n_vertices(),
-        steps as f64 / dt,
-        steps as f64 * sys.n_vertices() as f64 / dt,
-        sub,
-    )
+    let vs = steps as f64 * sys.n_vertices() as f64;
+    (sys.n_vertices(), steps as f64 / dt, vs / dt, vs / cpu, sub)
 }
 
 fn tc_series(t: &Tangle, p: &Params, frames: u64) -> Vec<f64> {
@@ -79,32 +94,31 @@ fn main() {
     match what {
         "scenes" => {
             let p = Params::tangling();
-            println!("| scene | vertices | steps/s | vertex-steps/s | mean substeps |");
-            println!("|---|---|---|---|---|");
+            println!("| scene | vertices | steps/s (wall) | vertex-steps/s (wall) | vertex-steps per CPU-second | mean substeps |");
+            println!("|---|---|---|---|---|---|");
             for (name, t) in [
                 ("8_worms.mat", load("8_worms.mat")),
                 ("30_worms.mat", load("30_worms.mat")),
                 ("generated 100", scene::generated_tangle(100, 42, 0.3, 1)),
             ] {
-                let (n, sps, vps, sub) = throughput(&t, &p, 500, 3000);
-                println!("| {name} | {n} | {sps:.0} | {vps:.3e} | {sub:.2} |");
+                let (n, sps, vps, cps, sub) = throughput(&t, &p, 500, 3000);
+                println!("| {name} | {n} | {sps:.0} | {vps:.3e} | {cps:.3e} | {sub:.2} |");
             }
             let pu = Params::untangling();
-            let (n, sps, vps, sub) = throughput(&load("21_worms_tangled_IC.mat"), &pu, 500, 3000);
-            println!(
-                "| 21_worms_tangled_IC.mat (untangling) | {n} | {sps:.0} | {vps:.3e} | {sub:.2} |"
-            );
+            let (n, sps, vps, cps, sub) =
+                throughput(&load("21_worms_tangled_IC.mat"), &pu, 500, 3000);
+            println!("| 21_worms_tangled_IC.mat (untangling, dt 5e-5) | {n} | {sps:.0} | {vps:.3e} | {cps:.3e} | {sub:.2} |");
         }
         "scaling" => {
             let p = Params::tangling();
-            println!("| worms | vertices | steps/s | vertex-steps/s | mean substeps |");
-            println!("|---|---|---|---|---|");
+            println!("| worms | vertices | steps/s (wall) | vertex-steps/s (wall) | vertex-steps per CPU-second | mean substeps |");
+            println!("|---|---|---|---|---|---|");
             for n in [10usize, 30, 100, 300, 1000] {
                 let t = scene::generated_tangle(n, 42, 0.3, 2);
                 let steps = (600_000 / (n as u64 * 42)).clamp(200, 3000);
-                let (nv, sps, vps, sub) = throughput(&t, &p, 200, steps);
+                let (nv, sps, vps, cps, sub) = throughput(&t, &p, 200, steps);
                 println!(
-                    "| {} | {nv} | {sps:.1} | {vps:.3e} | {sub:.2} |",
+                    "| {} | {nv} | {sps:.1} | {vps:.3e} | {cps:.3e} | {sub:.2} |",
                     t.n_worms()
                 );
             }
@@ -119,35 +133,47 @@ fn main() {
             p.d_r = 0.0;
             p.d_f = 0.0;
             p.chirality = 1e12;
-            let t = load("8_worms.mat");
-            let t_end = 0.1;
-            let run = |dt: f64| -> (RodSystem, f64) {
-                let mut q = p.clone();
-                q.dt = dt;
-                let (mut sys, q, _) = scene::from_tangle(&t, &q, &Default::default()).unwrap();
-                let mut st = Stepper::new(&sys, &q).unwrap();
-                let mut act = Activity::new(&sys, q.seed);
-                let n = (t_end / dt).round() as u64;
-                let t0 = Instant::now();
-                for _ in 0..n {
-                    st.step(&mut sys, &mut act).unwrap();
-                }
-                (sys, t0.elapsed().as_secs_f64())
+            let one_worm = {
+                let full = load("8_worms.mat");
+                Tangle::new(vec![full.worms[0].clone()], None, "sim")
             };
-            let (refsys, _) = run(1.25e-5);
-            println!("reference dt = 1.25e-5, t = {t_end}");
-            println!("| dt | wall s | max vertex error / h | rms vertex error / h |");
-            println!("|---|---|---|---|");
-            for dt in [2e-4, 1e-4, 5e-5, 2.5e-5] {
-                let (s, w) = run(dt);
-                let errs: Vec<f64> =
-                    s.x.iter()
-                        .zip(&refsys.x)
-                        .map(|(a, b)| (a - b).norm() / p.h)
-                        .collect();
-                let max = errs.iter().cloned().fold(0.0, f64::max);
-                let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
-                println!("| {dt:.2e} | {w:.2} | {max:.3e} | {rms:.3e} |");
+            for (label, t, t_end) in [
+                ("one worm (no contacts), t = 0.05", one_worm, 0.05),
+                (
+                    "8_worms.mat (contacts), t = 0.02",
+                    load("8_worms.mat"),
+                    0.02,
+                ),
+                ("8_worms.mat (contacts), t = 0.1", load("8_worms.mat"), 0.1),
+            ] {
+                let run = |dt: f64| -> (RodSystem, f64) {
+                    let mut q = p.clone();
+                    q.dt = dt;
+                    let (mut sys, q, _) = scene::from_tangle(&t, &q, &Default::default()).unwrap();
+                    let mut st = Stepper::new(&sys, &q).unwrap();
+                    let mut act = Activity::new(&sys, q.seed);
+                    let n = (t_end / dt).round() as u64;
+                    let t0 = Instant::now();
+                    for _ in 0..n {
+                        st.step(&mut sys, &mut act).unwrap();
+                    }
+                    (sys, t0.elapsed().as_secs_f64())
+                };
+                let (refsys, _) = run(6.25e-6);
+                println!("\n{label}; reference dt = 6.25e-6");
+                println!("| dt | wall s | max vertex error / h | rms vertex error / h |");
+                println!("|---|---|---|---|");
+                for dt in [2e-4, 1e-4, 5e-5, 2.5e-5, 1.25e-5] {
+                    let (s, w) = run(dt);
+                    let errs: Vec<f64> =
+                        s.x.iter()
+                            .zip(&refsys.x)
+                            .map(|(a, b)| (a - b).norm() / p.h)
+                            .collect();
+                    let max = errs.iter().cloned().fold(0.0, f64::max);
+                    let rms = (errs.iter().map(|e| e * e).sum::<f64>() / errs.len() as f64).sqrt();
+                    println!("| {dt:.2e} | {w:.2} | {max:.3e} | {rms:.3e} |");
+                }
             }
         }
         "tangling" | "untangling" => {
@@ -159,6 +185,9 @@ fn main() {
                 ("21_worms_tangled_IC.mat", Params::untangling())
             };
             p.steps = steps;
+            if let Some(dt) = args.get(3).and_then(|s| s.parse::<f64>().ok()) {
+                p.dt = dt;
+            }
             let t = load(file);
             println!(
                 "{what}: {file}, {steps} steps, T_c at r = 1.25 h every {} steps",

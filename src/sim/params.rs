@@ -184,7 +184,10 @@ impl Params {
     /// steps; the supplement's physical set likewise raises E tenfold (10 -> 100 kPa)
     /// for its large-head-speed runs. E_b and K keep the authors' values (1e5 and
     /// 20 E / (3 (1 - 2 nu)) at E = 1e6). Set `e = 1e6` in a params file to run the
-    /// published value.
+    /// published value. The head force (20 x the tangling one, turning at 942 rad/s)
+    /// transiently compresses free heads by up to ~40 %, so the blow-up bound on link
+    /// stretch is widened to 3 (runs that really diverge still stop: NaN, or stretch
+    /// beyond 3).
     pub fn untangling() -> Self {
         let t = Params::tangling();
         Params {
@@ -195,6 +198,7 @@ impl Params {
             dt: 5e-5,
             steps: 80_000,
             frames: 200,
+            max_stretch: 3.0,
             zeta: 90.0,
             zeta_tw: 90.0,
             chirality: 0.2,
