@@ -292,3 +292,54 @@ fn rods_pressed_together_stay_apart_and_contact_forces_cancel() {
         assert!(net < 1e-12, "net contact force {net}");
     }
 }
+
+#[test]
+fn a_worm_pulled_by_its_head_reaches_the_drag_limited_speed() {
+    // Constant head force (no turning, no noise): the centre of mass ends at
+    // v = q / (gamma A L), internal forces and viscosity cancelling in the sum.
+    let mut p = Params::tangling();
+    p.d_b = 0.0;
+    p.d_tw = 0.0;
+    p.d_r = 0.0;
+    p.d_f = 0.0;
+    p.alpha = 0.0;
+    p.contact = false;
+    p.floor = false;
+    let n = 42;
+    let rest = straight(n, 0.6, P3::new(0.0, 0.0, 1.0), P3::x());
+    let mut sys = RodSystem::with_params(&[(0, rest)], &p);
+    let mut st = Stepper::new(&sys, &p).unwrap();
+    let mut act = Activity::new(&sys, 1);
+    assert!(act.heads[0].theta.abs() < 1e-12, "head points along +x");
+    for _ in 0..5000 {
+        st.step(&mut sys, &mut act).unwrap();
+    }
+    let m: f64 = sys.mass.iter().sum();
+    let vcm: P3 = sys
+        .v
+        .iter()
+        .zip(&sys.mass)
+        .map(|(v, mi)| v * *mi)
+        .sum::<P3>()
+        / m;
+    let len = 0.6 * (n - 1) as f64;
+    let expect = p.q / (p.gamma_d * p.area() * len);
+    assert!(
+        (vcm.x - expect).abs() < 1e-3 * expect,
+        "{} vs {expect}",
+        vcm.x
+    );
+    assert!(vcm.y.abs() < 1e-6 * expect && vcm.z.abs() < 1e-6 * expect);
+    // Steady drag-limited towing: the tension falls linearly from q at the head, so the
+    // strain of link k (from the tail) is q / (EA) times the drag share behind it.
+    let ea = p.e * p.area();
+    for k in 0..n - 1 {
+        let s = (sys.x[k + 1] - sys.x[k]).norm() / 0.6 - 1.0;
+        let behind = 0.3 + 0.6 * k as f64; // Voronoi length of vertices 0..=k
+        let want = p.q * behind / len / ea;
+        assert!(
+            (s - want).abs() < 0.03 * p.q / ea,
+            "link {k}: strain {s} vs {want}"
+        );
+    }
+}

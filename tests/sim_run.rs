@@ -246,3 +246,27 @@ fn cli_runs_a_short_simulation() {
     assert_eq!(summary["parameters"]["seed"], 3);
     assert_eq!(summary["steps"], 200);
 }
+
+#[test]
+fn shipped_presets_run_stably_on_their_scenes() {
+    for (file, preset) in [
+        ("21_worms_tangled_IC.mat", "untangling"),
+        ("8_worms.mat", "paper"),
+    ] {
+        let t = tanglekit::io::load_tangle(&reference(file), &Default::default()).unwrap();
+        let p = Params::preset(preset).unwrap();
+        let (mut sys, p, rep) = scene::from_tangle(&t, &p, &Default::default()).unwrap();
+        assert!(rep.max_overlap_after <= 0.05);
+        let mut st = Stepper::new(&sys, &p).unwrap();
+        let mut act = Activity::new(&sys, p.seed);
+        for _ in 0..400 {
+            st.step(&mut sys, &mut act)
+                .unwrap_or_else(|e| panic!("{preset}: {e}"));
+        }
+        assert!(
+            st.stats.max_p_seen < 0.4,
+            "{preset}: overlap {}",
+            st.stats.max_p_seen
+        );
+    }
+}

@@ -136,7 +136,16 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             rep.max_overlap_before,
             rep.max_overlap_after
         );
-        run::run_to_dir(sys, &p, Some(&rep), &tangle.units, &opts, &mut [])?
+        // Rescaled coordinates are in the preset's units (mm for `paper`, the authors'
+        // simulation units otherwise); unscaled ones keep the input's.
+        let units = if rep.scale == 1.0 {
+            tangle.units.clone()
+        } else if p.preset == "paper" {
+            "mm".to_string()
+        } else {
+            "sim".to_string()
+        };
+        run::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut [])?
     };
     println!(
         "{} steps, {} vertices, {:.1} s, {:.3e} vertex-steps/s, T_c {:.3} -> {:.3} (r = {:.3}); outputs in {}",

@@ -3,13 +3,16 @@
 //! dissipation applied implicitly at the end of the step.
 //!
 //! One step of size dt:
-//! 1. half kick with the cached elastic forces and torques;
+//! 0. this step's head force and thermal noise are drawn and held constant over
+//!    the step (half applied with each kick, so a steadily pulled head carries no
+//!    spurious velocity jump into the viscous solve);
+//! 1. half kick with the cached elastic forces and torques and the external forces;
 //! 2. s contact substeps of h = dt / s, each a kick-drift-kick with the contact forces,
 //!    the floor z >= h and the container wall enforced as hard constraints after
 //!    every drift (position projected, outward velocity removed);
 //! 3. twist angles drift, reference frames are carried along (parallel transport);
-//! 4. elastic forces at the new positions; half kick with them plus this step's head
-//!    force and thermal noise (held constant over the step);
+//! 4. elastic forces at the new positions; half kick with them and the external forces
+//!    (plus the explicit twist-friction torque);
 //! 5. one backward-Euler solve for drag, internal viscosity and friction
 //!    ([`super::damping`]).
 //!
@@ -218,12 +221,19 @@ impl Stepper {
         let dt = p.dt;
         self.refresh_cache(sys);
         let step_index = sys.step;
-        // 1. half kick.
+        // 0. this step's head forces and noise, held constant over the step.
+        self.f_ext.iter_mut().for_each(|f| *f = P3::zeros());
+        self.tau_ext.iter_mut().for_each(|t| *t = 0.0);
+        act.forces(sys, &p, step_index, &mut self.f_ext, &mut self.tau_ext);
+        for (f, a) in self.f_ext.iter_mut().zip(&self.applied) {
+            *f += a;
+        }
+        // 1. half kick (elastic and external forces, velocity-Verlet style).
         for i in 0..sys.n_vertices() {
-            sys.v[i] += self.f_el[i] * (0.5 * dt / sys.mass[i]);
+            sys.v[i] += (self.f_el[i] + self.f_ext[i]) * (0.5 * dt / sys.mass[i]);
         }
         for e in 0..sys.n_edges() {
-            sys.omega[e] += self.tau_el[e] * (0.5 * dt / sys.edge_inertia[e]);
+            sys.omega[e] += (self.tau_el[e] + self.tau_ext[e]) * (0.5 * dt / sys.edge_inertia[e]);
         }
         for &e in &self.clamp_theta {
             sys.omega[e] = 0.0;
@@ -282,14 +292,12 @@ impl Stepper {
             sys.theta[e] += sys.omega[e] * dt;
         }
         sys.update_frames();
-        // 4. new elastic forces, second half kick with activity and noise.
+        // 4. new elastic forces, second half kick with them and the external forces;
+        // the twist friction torque (explicit, velocity-driven) acts over the whole step.
         let rep = elastic::elastic_forces(sys, &self.moduli, &mut self.f_el, &mut self.tau_el);
         self.last_elastic = Some(rep);
-        self.f_ext.iter_mut().for_each(|f| *f = P3::zeros());
-        self.tau_ext.iter_mut().for_each(|t| *t = 0.0);
-        act.forces(sys, &p, step_index, &mut self.f_ext, &mut self.tau_ext);
-        for (f, a) in self.f_ext.iter_mut().zip(&self.applied) {
-            *f += a;
+        for t in self.tau_ext.iter_mut() {
+            *t *= 0.5;
         }
         if p.contact {
             contact::friction_pairs(sys, &self.topo, &self.list, &p, &mut self.fric);
@@ -300,7 +308,7 @@ impl Stepper {
             self.fric.clear();
         }
         for i in 0..sys.n_vertices() {
-            sys.v[i] += (self.f_el[i] * 0.5 + self.f_ext[i]) * (dt / sys.mass[i]);
+            sys.v[i] += (self.f_el[i] + self.f_ext[i]) * (0.5 * dt / sys.mass[i]);
         }
         for e in 0..sys.n_edges() {
             sys.omega[e] += (self.tau_el[e] * 0.5 + self.tau_ext[e]) * (dt / sys.edge_inertia[e]);
