@@ -270,3 +270,54 @@ fn shipped_presets_run_stably_on_their_scenes() {
         );
     }
 }
+
+#[test]
+fn cli_resume_extends_a_checkpointed_run() {
+    let out = scratch("sim-cli-resume");
+    let exe = env!("CARGO_BIN_EXE_tanglekit");
+    let first = out.join("a");
+    let o = std::process::Command::new(exe)
+        .args(["simulate", "--from-tangle"])
+        .arg(reference("8_worms.mat"))
+        .arg("--out")
+        .arg(&first)
+        .args([
+            "--steps",
+            "200",
+            "--frames",
+            "2",
+            "--checkpoint-every",
+            "100",
+            "--no-images",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let second = out.join("b");
+    let o = std::process::Command::new(exe)
+        .args(["simulate", "--resume"])
+        .arg(&first)
+        .arg("--out")
+        .arg(&second)
+        .args(["--steps", "300", "--no-images"])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(second.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["steps"], 300);
+    assert_eq!(s["resumed_from_step"], 200);
+    // The resumed contact_link.csv holds the earlier rows too.
+    let csv = std::fs::read_to_string(second.join("contact_link.csv")).unwrap();
+    assert!(csv.lines().any(|l| l.starts_with("0,")) && csv.lines().any(|l| l.starts_with("300,")));
+    // Resuming from a directory without a checkpoint names the missing file.
+    let o = std::process::Command::new(exe)
+        .args(["simulate", "--resume"])
+        .arg(&out)
+        .arg("--out")
+        .arg(out.join("c"))
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("state.json"));
+}
