@@ -37,6 +37,8 @@ enum Command {
     Reconstruct(cli::reconstruct::Args),
     /// Label volume (NIfTI) of tubes around a tangle's centrelines
     Voxelize(cli::voxelize::Args),
+    /// Simulate active elastic worms (rods with a driven head) starting from a tangle
+    Simulate(cli::simulate::Args),
 }
 
 fn main() {
@@ -52,6 +54,7 @@ fn main() {
         Command::PhaseDiagram(a) => cli::phase_diagram::run(&a),
         Command::Reconstruct(a) => cli::reconstruct::run(&a),
         Command::Voxelize(a) => cli::voxelize::run(&a),
+        Command::Simulate(a) => cli::simulate::run(&a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

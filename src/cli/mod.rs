@@ -11,6 +11,7 @@ pub mod synth_tracks;
 pub mod tangling_index;
 pub mod reconstruct;
 pub mod voxelize;
+pub mod simulate;
 
 use std::path::PathBuf;
 
