@@ -621,8 +621,29 @@ pub fn plot_cutoff(path: &Path, fits: &[TrackFit], opts: &FitOptions, dt: f64) -
             })
             .collect::<Vec<_>>(),
     );
-    render_png(path, (1200, 550), |root| {
-        let (l, r) = root.split_horizontally(600);
+    let vg = max_rel_change(&rows, |r| r.median_gamma);
+    let vr = max_rel_change(&rows, |r| {
+        if has_ell {
+            r.median_loop_number
+        } else {
+            r.median_loop_size
+        }
+    });
+    let pct = |v: Option<f64>| {
+        v.map(|v| format!("{:.0} %", 100.0 * v))
+            .unwrap_or("-".into())
+    };
+    let note = format!(
+        "Over the shaded 3x range the recipe's median gamma changes by up to {}, {} by up to {}. Large changes mean noise below the cut-off: theta' then changes sign spuriously and lambda follows the cut-off.",
+        pct(vg),
+        if has_ell { "R" } else { "v / alpha" },
+        pct(vr)
+    );
+    render_png(path, (1200, 590), |root| {
+        let (charts, foot) = root.split_vertically(550);
+        foot.draw_text(&note, &(FONT, 13).into_text_style(&foot), (12, 10))
+            .map_err(plot_err)?;
+        let (l, r) = charts.split_horizontally(600);
         let panels: [Panel; 2] = [
             (
                 &l,
