@@ -44,11 +44,16 @@ pub fn lowpass(x: &[f64], dt: f64, period: f64) -> Vec<f64> {
     }
     let (a, b) = (ext[0], ext[m - 1]);
     let slope = (b - a) / (m - 1) as f64;
+    // Detrended, the extension starts and ends at 0, so zeros can pad it to a length
+    // with small prime factors only (rustfft is several times slower on large primes).
+    let m_fft = smooth_len(m);
     let mut buf: Vec<Complex<f64>> = ext
         .iter()
         .enumerate()
         .map(|(i, &v)| Complex::new(v - a - slope * i as f64, 0.0))
+        .chain(std::iter::repeat(Complex::new(0.0, 0.0)).take(m_fft - m))
         .collect();
+    let m = m_fft;
     let fc = dt / period; // cut-off in cycles per sample
     PLANNER.with(|p| {
         let mut p = p.borrow_mut();
@@ -69,6 +74,23 @@ pub fn lowpass(x: &[f64], dt: f64, period: f64) -> Vec<f64> {
             buf[j].re + a + slope * j as f64
         })
         .collect()
+}
+
+/// Smallest length >= n of the form 2^a 3^b 5^c.
+fn smooth_len(n: usize) -> usize {
+    let mut k = n.max(1);
+    loop {
+        let mut r = k;
+        for p in [2, 3, 5] {
+            while r % p == 0 {
+                r /= p;
+            }
+        }
+        if r == 1 {
+            return k;
+        }
+        k += 1;
+    }
 }
 
 #[cfg(test)]
@@ -98,6 +120,13 @@ mod tests {
         assert!(worst < 1e-3, "interior error {worst}");
         // Ends stay close too thanks to odd reflection.
         assert!((y[0] - 3.0).abs() < 0.05, "{}", y[0]);
+    }
+
+    #[test]
+    fn smooth_lengths() {
+        assert_eq!(smooth_len(7), 8);
+        assert_eq!(smooth_len(97), 100);
+        assert_eq!(smooth_len(5097), 5120);
     }
 
     #[test]
