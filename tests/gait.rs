@@ -396,3 +396,44 @@ fn fits_do_not_depend_on_the_thread_count() {
     };
     assert_eq!(run(1), run(2));
 }
+
+#[test]
+fn a_stationary_track_is_reported_not_fitted_and_others_survive() {
+    let dir = common::scratch("fit-gait-still");
+    let exe = env!("CARGO_BIN_EXE_tanglekit");
+    let mut s = String::from("track,t,x,y\n");
+    for f in 0..200 {
+        s.push_str(&format!("1,{},{},{}\n", f as f64 * 0.1, 5.0, 5.0));
+    }
+    let p = synth::SynthParams {
+        alpha: 2.0,
+        lambda: 0.5,
+        speed: 3.0,
+        rot_noise: 0.1,
+        trans_noise: 0.0,
+        pos_noise: 0.001,
+        fps: 10.0,
+        duration: 60.0,
+    };
+    let tr = synth::simulate_track(&p, 1, 0);
+    for f in 0..tr.x.len() {
+        s.push_str(&format!("2,{},{},{}\n", f as f64 * 0.1, tr.x[f], tr.y[f]));
+    }
+    let file = dir.join("still.csv");
+    std::fs::write(&file, s).unwrap();
+    let o = std::process::Command::new(exe)
+        .arg("fit-gait")
+        .arg(&file)
+        .arg("--out")
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(dir.join("o").join("gait.json")).unwrap()).unwrap();
+    let t1 = &v["tracks"][0];
+    assert_eq!(t1["track_id"], 1);
+    assert!(t1.get("likelihood").is_none());
+    assert!(!t1["warnings"].as_array().unwrap().is_empty());
+    assert!(v["tracks"][1]["likelihood"]["gamma"].as_f64().is_some());
+}

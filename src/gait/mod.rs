@@ -129,6 +129,17 @@ pub struct Estimate {
 }
 
 impl Estimate {
+    /// All numbers finite and the rates positive (a stationary or straight track is not).
+    pub fn is_usable(&self) -> bool {
+        self.alpha.is_finite()
+            && self.alpha > 0.0
+            && self.lambda.is_finite()
+            && self.lambda > 0.0
+            && self.speed.is_finite()
+            && self.gamma.is_some_and(f64::is_finite)
+            && self.loop_number.map_or(true, f64::is_finite)
+    }
+
     fn new(alpha: f64, lambda: f64, speed: f64, ell: Option<f64>) -> Estimate {
         let gamma = (lambda > 0.0).then(|| alpha / (TAU * lambda));
         let loop_number = ell
@@ -204,18 +215,27 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
             match paper::fit_paper(&segs, dt, cutoff) {
                 Some(p) => {
                     let e = Estimate::new(p.alpha, p.lambda, p.speed, opts.ell);
-                    if e.gamma.is_none() {
-                        warnings.push(
-                            "paper: theta' never changes sign, lambda = 0 and gamma undefined"
-                                .into(),
-                        );
+                    let finite = [e.alpha, e.lambda, e.speed].iter().all(|v| v.is_finite())
+                        && e.gamma.map_or(true, f64::is_finite);
+                    if !(finite && e.alpha > 0.0) {
+                        warnings
+                            .push("paper: the track does not move or turn; not reported".into());
+                    } else {
+                        if e.gamma.is_none() {
+                            warnings.push(
+                                "paper: theta' never changes sign, lambda = 0 and gamma undefined"
+                                    .into(),
+                            );
+                        }
+                        out.paper = Some((e, p));
                     }
-                    out.paper = Some((e, p));
                 }
                 None => warnings.push("paper: too few frames".into()),
             }
             for &mult in &opts.cutoff_scan {
-                if let Some(p) = paper::fit_paper(&segs, dt, cutoff * mult) {
+                if let Some(p) = paper::fit_paper(&segs, dt, cutoff * mult)
+                    .filter(|p| p.alpha.is_finite() && p.alpha > 0.0 && p.speed.is_finite())
+                {
                     out.cutoff_scan
                         .push((mult, Estimate::new(p.alpha, p.lambda, p.speed, opts.ell)));
                 }
@@ -237,7 +257,14 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
                         );
                     }
                     let e = Estimate::new(l.alpha, l.lambda, l.speed, opts.ell);
-                    out.likelihood = Some((e, l));
+                    if e.is_usable() {
+                        out.likelihood = Some((e, l));
+                    } else {
+                        warnings.push(format!(
+                            "likelihood: no turning found (alpha = {:.3e}, lambda = {:.3e}); not reported",
+                            l.alpha, l.lambda
+                        ));
+                    }
                 }
                 None => warnings.push("likelihood: too few increments or no motion".into()),
             }
