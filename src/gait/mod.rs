@@ -311,3 +311,32 @@ pub fn quantile(v: &[f64], q: f64) -> Option<f64> {
         s[i]
     })
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn durations_parse_with_units() {
+        assert_eq!(parse_duration("15ms"), Some(0.015));
+        assert_eq!(parse_duration("1.5s"), Some(1.5));
+        assert_eq!(parse_duration(" 2 "), Some(2.0));
+        assert_eq!(parse_duration("250us"), Some(250e-6));
+        assert_eq!(parse_duration("1min"), Some(60.0));
+        assert_eq!(parse_duration("-1s"), None);
+        assert_eq!(parse_duration("fast"), None);
+        assert_eq!(parse_duration("3 furlongs"), None);
+    }
+
+    #[test]
+    fn gamma_and_loop_number_follow_their_definitions() {
+        let e = Estimate::new(30.0, 10.0, 90.0, Some(1.5));
+        assert!((e.gamma.unwrap() - 30.0 / (TAU * 10.0)).abs() < 1e-12);
+        assert!((e.loop_number.unwrap() - 90.0 / (30.0 * 1.5)).abs() < 1e-12);
+        let e = Estimate::new(30.0, 0.0, 90.0, None);
+        assert!(e.gamma.is_none() && e.loop_number.is_none() && !e.is_usable());
+        assert_eq!(Methods::parse("Both"), Some(Methods::BOTH));
+        assert_eq!(Methods::parse("nope"), None);
+        assert!((quantile(&[1.0, 2.0, 3.0, f64::NAN], 0.5).unwrap() - 2.0).abs() < 1e-12);
+    }
+}
