@@ -7,11 +7,11 @@ pub mod fit_gait;
 pub mod generate;
 pub mod info;
 pub mod phase_diagram;
+pub mod reconstruct;
+pub mod simulate;
 pub mod synth_tracks;
 pub mod tangling_index;
-pub mod reconstruct;
 pub mod voxelize;
-pub mod simulate;
 
 use std::path::PathBuf;
 
