@@ -87,9 +87,6 @@ pub struct CentrelineOptions {
     /// Weight of the background shell voxels in the cross-section centroids (1/2 puts
     /// the boundary halfway between inside and outside voxel centres; 0 ignores them).
     pub shell_weight: f64,
-    /// Locate each cross-section by a disc fit separating inside voxels from the
-    /// background shell instead of by its centroid (sub-voxel on coarse slices).
-    pub section_fit: bool,
     /// Gaussian smoothing of the curve along its length (sigma / h); its bias on
     /// bends is corrected with the curvature.
     pub smooth: f64,
@@ -118,7 +115,6 @@ impl Default for CentrelineOptions {
             iterations: 4,
             smooth: 0.8,
             shell_weight: 0.5,
-            section_fit: false,
             min_voxels: 30,
             island_fraction: 0.05,
             join_gap: 3.0,
@@ -302,7 +298,6 @@ fn principal_pass(
     smooth: f64,
     baseline: f64,
     trim: f64,
-    section: Option<(f64, f64)>,
     half_voxel: &[f64; 3],
 ) -> Vec<P3> {
     let proj = Projector::new(line, bin / 4.0);
@@ -323,13 +318,11 @@ fn principal_pass(
     let mut sum = vec![P3::zeros(); nb];
     let mut ssum = vec![0.0; nb];
     let mut mom = vec![Matrix3::<f64>::zeros(); nb];
-    let mut members: Vec<Vec<usize>> = vec![Vec::new(); nb];
-    for (pi, ((p, &(s, d)), &w)) in pts.iter().zip(&sd).zip(wts).enumerate() {
+    for ((p, &(s, d)), &w) in pts.iter().zip(&sd).zip(wts) {
         if d > accept || s < smin || s > smax {
             continue;
         }
         let b = (((s - smin) / bw) as usize).min(nb - 1);
-        members[b].push(pi);
         cnt[b] += w;
         sum[b] += p * w;
         ssum[b] += s * w;
@@ -338,7 +331,6 @@ fn principal_pass(
     let mut cent = Vec::new();
     let mut cov = Vec::new();
     let mut sc = Vec::new();
-    let mut kept_bins = Vec::new();
     for b in 0..nb {
         if cnt[b] >= 3.0 {
             let n = cnt[b];
@@ -346,26 +338,10 @@ fn principal_pass(
             cent.push(c);
             cov.push(mom[b] / n - c * c.transpose());
             sc.push(ssum[b] / n);
-            kept_bins.push(b);
         }
     }
     if cent.len() < 2 {
         return line.to_vec();
-    }
-    if let Some((r0, tau)) = section {
-        // Replace each centroid by the centre of the disc that best separates the
-        // bin's inside voxels from its background shell. The fit does not weigh
-        // voxels by how many fall on each side, so the bend bias of the centroid is
-        // gone (the M kappa term is dropped below) and coarse slices are resolved
-        // from the chord widths of the slices that are there.
-        let mm = cent.len();
-        for i in 0..mm {
-            let t = cent[(i + 1).min(mm - 1)] - cent[i.saturating_sub(1)];
-            if let Some(c) = fit_section(pts, wts, &members[kept_bins[i]], cent[i], &t, r0, tau) {
-                cent[i] = c;
-            }
-            cov[i] = Matrix3::zeros();
-        }
     }
     // Smooth (Gaussian in arc length, width `smooth`), then remove the two biases
     // that are linear in the curvature vector kappa (pointing to the centre of the bend):
@@ -494,68 +470,6 @@ fn principal_pass(
         }
     }
     out
-}
-
-/// Centre of the disc (radius free, starting at `r0`) in the plane normal to `t`
-/// through `c0` that best separates inside points (weight >= 1) from shell points,
-/// with a logistic boundary of width `tau`; Gauss-Newton, `None` if it wanders off.
-fn fit_section(
-    pts: &[P3],
-    wts: &[f64],
-    idx: &[usize],
-    c0: P3,
-    t: &P3,
-    r0: f64,
-    tau: f64,
-) -> Option<P3> {
-    let tn = t.try_normalize(1e-300)?;
-    let helper = if tn.x.abs() < 0.9 { P3::x() } else { P3::y() };
-    let e1 = tn.cross(&helper).normalize();
-    let e2 = tn.cross(&e1);
-    let q: Vec<(f64, f64, f64)> = idx
-        .iter()
-        .map(|&i| {
-            let d = pts[i] - c0;
-            (
-                d.dot(&e1),
-                d.dot(&e2),
-                if wts[i] >= 1.0 { 1.0 } else { 0.0 },
-            )
-        })
-        .collect();
-    if q.iter().all(|x| x.2 == 1.0) || q.iter().all(|x| x.2 == 0.0) {
-        return None;
-    }
-    let (mut u, mut v, mut r) = (0.0, 0.0, r0);
-    for _ in 0..12 {
-        let mut jtj = nalgebra::Matrix3::<f64>::zeros();
-        let mut jtr = P3::zeros();
-        for &(a, b, y) in &q {
-            let (d1, d2) = (a - u, b - v);
-            let rho = (d1 * d1 + d2 * d2).sqrt().max(1e-9 * r0);
-            let z = (r - rho) / tau;
-            let p = 1.0 / (1.0 + (-z).exp());
-            let g = p * (1.0 - p) / tau;
-            let j = P3::new(g * d1 / rho, g * d2 / rho, g);
-            jtj += j * j.transpose();
-            jtr += j * (p - y);
-        }
-        let damp = 1e-6 * jtj.trace().max(1e-300);
-        let step = (jtj + nalgebra::Matrix3::identity() * damp)
-            .lu()
-            .solve(&(-jtr))?;
-        u += step.x;
-        v += step.y;
-        r += step.z;
-        if step.norm() < 1e-4 * r0 {
-            break;
-        }
-    }
-    let shift = (u * u + v * v).sqrt();
-    if !(shift.is_finite() && shift < 0.5 * r0 && r > 0.5 * r0 && r < 1.5 * r0) {
-        return None;
-    }
-    Some(c0 + e1 * u + e2 * v)
 }
 
 /// Principal axis coordinate of a point set (Lanczos start vector).
@@ -833,11 +747,6 @@ pub fn fit_label(
     all_pts.extend(shell_w.iter().map(|q| P3::new(q[0], q[1], q[2])));
     let mut wts = vec![1.0; pts.len()];
     wts.resize(all_pts.len(), opts.shell_weight);
-    let section = if opts.section_fit {
-        Some((h0, 0.5 * a_min))
-    } else {
-        None
-    };
     let mut line = resample(&chain, bin);
     for it in 0..opts.iterations.max(1) {
         let accept = if it == 0 { 2.0 * h0 } else { 1.5 * h0 };
@@ -850,7 +759,6 @@ pub fn fit_label(
             opts.smooth * h0,
             1.5 * h0,
             h0,
-            section,
             &half_voxel,
         );
         line = resample(&next, bin);
