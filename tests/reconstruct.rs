@@ -287,3 +287,80 @@ fn tiny_label_is_skipped_with_a_warning_naming_it() {
         diag.warnings
     );
 }
+
+/// The warnings that tell a user a label is not one clean worm.
+#[test]
+fn two_worms_in_one_label_a_closed_loop_and_a_stub_are_flagged() {
+    use tanglekit::{Tangle, Worm, P3};
+    let dir = common::scratch("warn");
+    let line = |y: f64, z: f64, n: usize| -> Vec<P3> {
+        (0..=n).map(|i| P3::new(i as f64 * 0.5 * H, y, z)).collect()
+    };
+    // label 1: two parallel worms 6 h apart; label 2: a closed ring (the polyline runs
+    // on past its start, so the tube has no ends); label 3: a 3 h stub.
+    let ring: Vec<P3> = (0..=126)
+        .map(|i| {
+            let a = std::f64::consts::TAU * i as f64 / 120.0;
+            P3::new(
+                10.0 * H + 8.0 * H * a.cos(),
+                20.0 * H + 8.0 * H * a.sin(),
+                0.0,
+            )
+        })
+        .collect();
+    let t = Tangle::new(
+        vec![
+            Worm::new(0, line(0.0, 0.0, 60)),
+            Worm::new(1, line(6.0 * H, 0.0, 60)),
+            Worm::new(2, ring),
+            Worm::new(3, line(40.0 * H, 0.0, 6)),
+        ],
+        Some(H),
+        "mm",
+    );
+    let v = reconstruct::voxelize(
+        &t,
+        &VoxelizeOptions {
+            voxel_size: [H / 3.0; 3],
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let labels: Vec<u32> = v
+        .labels
+        .iter()
+        .map(|&l| match l {
+            2 => 1,
+            3 => 2,
+            4 => 3,
+            x => x,
+        })
+        .collect();
+    let path = dir.join("vol.nii.gz");
+    reconstruct::nifti::write_labels(&path, v.dims, &v.affine, "mm", &labels).unwrap();
+    let opts = ReconstructOptions {
+        centreline: CentrelineOptions {
+            worm_radius: Some(H),
+            ..Default::default()
+        },
+        progress: false,
+    };
+    let (_, diag) = reconstruct::reconstruct_volume(&path, &opts).unwrap();
+    let w = |lab: i64| {
+        diag.labels
+            .iter()
+            .find(|d| d.label == lab)
+            .map(|d| d.warnings.join(" | "))
+            .unwrap_or_default()
+    };
+    assert!(w(1).contains("two worms or a branch"), "label 1: {}", w(1));
+    assert!(w(2).contains("closed loop"), "label 2: {}", w(2));
+    assert!(w(3).contains("too short"), "label 3: {}", w(3));
+    let ring_gap = diag
+        .labels
+        .iter()
+        .find(|d| d.label == 2)
+        .unwrap()
+        .eigen_gap_ratio;
+    assert!(ring_gap < 1.5, "ring gap ratio {ring_gap}");
+}
