@@ -172,12 +172,12 @@ fn anisotropic_voxels_round_trip() {
     )
     .unwrap();
     let (scores, _) = round_trip(&t, [H / 3.0, H / 3.0, H], "aniso");
-    // Measured 0.25 h worst (issue target 0.2 h, not met yet): see BENCHMARKS.md.
+    // Measured 0.18 h worst, 4.3 % length (BENCHMARKS.md).
     check(
         &scores,
-        0.3,
-        0.07,
-        0.97,
+        0.2,
+        0.05,
+        0.98,
         "21_worms_tangled_IC, voxels h/3 x h/3 x h",
     );
 }

@@ -132,6 +132,8 @@ pub struct LabelDiagnostics {
     /// Voxels removed as small 26-connected islands.
     pub island_voxels_removed: usize,
     pub n_core_voxels: usize,
+    /// Core depth used (/ h): the setting, or lower where coarse voxels fragment it.
+    pub core_fraction_used: f64,
     pub n_landmarks: usize,
     /// Clusters of landmarks in the largest piece (the nodes of the eigen-solve).
     pub n_clusters: usize,
@@ -501,6 +503,7 @@ pub fn fit_label(
         n_voxels: voxels.len(),
         island_voxels_removed: 0,
         n_core_voxels: 0,
+        core_fraction_used: 0.0,
         n_landmarks: 0,
         n_clusters: 0,
         core_pieces: 0,
@@ -590,8 +593,23 @@ pub fn fit_label(
     };
     diag.radius_used = h0;
     // Core, landmarks.
-    let thr = opts.core_fraction * h0 + 0.5 * a_min;
-    let core: Vec<usize> = (0..pts.len()).filter(|&i| dt[i] >= thr).collect();
+    // Coarse voxels (h/2 and up) break a deep core into beads; lower the depth
+    // (down to 0.35 h) until the core falls into at most 3 pieces of 3+ voxels.
+    let mut fraction = opts.core_fraction;
+    let core = loop {
+        let thr = fraction * h0 + 0.5 * a_min;
+        let core: Vec<usize> = (0..pts.len()).filter(|&i| dt[i] >= thr).collect();
+        let core_vox: Vec<[u32; 3]> = core.iter().map(|&i| kept[i]).collect();
+        let pieces = connected_components(&core_vox)
+            .iter()
+            .filter(|c| c.len() >= 3)
+            .count();
+        if pieces <= 3 || fraction <= 0.35 || fraction - 0.15 < 0.0 {
+            break core;
+        }
+        fraction = (fraction - 0.15).max(0.35);
+    };
+    diag.core_fraction_used = fraction;
     diag.n_core_voxels = core.len();
     let cell = opts.landmark_spacing * h0;
     let mut cells: BTreeMap<[i64; 3], (P3, usize)> = BTreeMap::new();
@@ -615,7 +633,10 @@ pub fn fit_label(
             ),
         );
     }
-    let r_conn = (0.75 * h0).max(1.05 * a_max).max(1.8 * cell);
+    // Connect at least the grid's own 26-neighbours (the voxel diagonal), so the
+    // landmark graph is never more fragmented than the core voxels themselves.
+    let diag_len = (sp[0] * sp[0] + sp[1] * sp[1] + sp[2] * sp[2]).sqrt();
+    let r_conn = (0.75 * h0).max(1.05 * diag_len).max(1.8 * cell);
     let sigma = opts.kernel_width * h0;
     let full = knn_kernel(&lm, opts.k, sigma, r_conn);
     let (nc, comp) = full.components();
@@ -748,8 +769,11 @@ pub fn fit_label(
     let mut wts = vec![1.0; pts.len()];
     wts.resize(all_pts.len(), opts.shell_weight);
     let mut line = resample(&chain, bin);
-    for it in 0..opts.iterations.max(1) {
-        let accept = if it == 0 { 2.0 * h0 } else { 1.5 * h0 };
+    for _ in 0..opts.iterations.max(1) {
+        // Voxels farther than 2 h from the current curve are not this pass's (stray
+        // islands, a second worm); nearest-point assignment already separates passes
+        // that touch.
+        let accept = 2.0 * h0;
         let next = principal_pass(
             &all_pts,
             &wts,
@@ -775,8 +799,11 @@ pub fn fit_label(
     diag.rms_voxel_distance =
         (dists.iter().map(|d| d * d).sum::<f64>() / dists.len() as f64).sqrt();
     diag.rms_ratio = diag.rms_voxel_distance / (diag.radius_from_volume / std::f64::consts::SQRT_2);
+    // "Far" is judged against the larger of the two radius estimates: a rough
+    // (noisy) boundary lowers the distance-transform estimate, not the volume one.
+    let h_far = h0.max(diag.radius_from_volume);
     diag.far_voxel_fraction =
-        dists.iter().filter(|&&d| d > 1.5 * h0).count() as f64 / dists.len() as f64;
+        dists.iter().filter(|&&d| d > 1.5 * h_far).count() as f64 / dists.len() as f64;
     if diag.far_voxel_fraction > 0.05 {
         diag.warnings.push(format!(
             "label {label}: {:.0} % of voxels lie farther than 1.5 h from the centreline: two worms or a branch in one label?",
