@@ -51,8 +51,8 @@
 //! Measured (BENCHMARKS.md): on volumes voxelized at h/3 from the authors' tangled
 //! 21-worm cluster and from generated tangles with hairpins, touching coils and
 //! wound pairs, every worm comes back within 0.1 h RMS and 3 % length; with the core
-//! switched off (`core_fraction` 0, a plain diffusion map) the hairpin and the coil
-//! fail.
+//! switched off (`core_fraction` 0, a plain diffusion map) the coil and the six
+//! self-touching worms of the cluster fail (0.6-1.4 h).
 
 use super::diffmap::{diffusion_coordinate, knn_kernel};
 use super::nifti::{connected_components, VoxelHash};
