@@ -36,6 +36,7 @@
 
 use crate::error::{Error, Result};
 use crate::tangle::{Tangle, Worm, P3};
+use crate::topology::distance::segment_segment_distance_sq;
 use rand::Rng;
 
 /// What to generate. Lengths are in `units`.
@@ -223,54 +224,6 @@ fn uniform_direction<R: Rng>(rng: &mut R) -> P3 {
     sample_vmf(rng, &P3::new(0.0, 0.0, 1.0), 0.0)
 }
 
-/// Squared minimum distance between segments [p1, q1] and [p2, q2], exact, including
-/// degenerate (zero-length) segments and parallel pairs (closest-point parameters
-/// clamped to the segments, as in Ericson, Real-Time Collision Detection, 5.1.9).
-pub fn segment_distance_sq(p1: &P3, q1: &P3, p2: &P3, q2: &P3) -> f64 {
-    let d1 = q1 - p1;
-    let d2 = q2 - p2;
-    let r = p1 - p2;
-    let a = d1.dot(&d1);
-    let e = d2.dot(&d2);
-    let f = d2.dot(&r);
-    let eps = 1e-300;
-    let (s, t);
-    if a <= eps && e <= eps {
-        return r.dot(&r);
-    }
-    if a <= eps {
-        s = 0.0;
-        t = (f / e).clamp(0.0, 1.0);
-    } else {
-        let c = d1.dot(&r);
-        if e <= eps {
-            t = 0.0;
-            s = (-c / a).clamp(0.0, 1.0);
-        } else {
-            let b = d1.dot(&d2);
-            let denom = a * e - b * b;
-            let mut s0 = if denom > 1e-14 * a * e {
-                ((b * f - c * e) / denom).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let mut t0 = (b * s0 + f) / e;
-            if t0 < 0.0 {
-                t0 = 0.0;
-                s0 = (-c / a).clamp(0.0, 1.0);
-            } else if t0 > 1.0 {
-                t0 = 1.0;
-                s0 = ((b - c) / a).clamp(0.0, 1.0);
-            }
-            s = s0;
-            t = t0;
-        }
-    }
-    let c1 = p1 + d1 * s;
-    let c2 = p2 + d2 * t;
-    (c1 - c2).norm_squared()
-}
-
 /// Uniform grid of segment ids keyed by segment midpoint.
 struct Grid {
     cell: f64,
@@ -359,7 +312,7 @@ impl Packer<'_> {
                         if (m2 - mid).norm_squared() > self.reach2 {
                             continue;
                         }
-                        if segment_distance_sq(a, c, e0, e1) < self.dmin2 {
+                        if segment_segment_distance_sq(a, c, e0, e1) < self.dmin2 {
                             return false;
                         }
                     }
@@ -611,7 +564,7 @@ impl<'a> SegmentHash<'a> {
                         if (((p + q) * 0.5) - mid).norm_squared() > self.reach2 {
                             continue;
                         }
-                        let d = segment_distance_sq(a, b, p, q);
+                        let d = segment_segment_distance_sq(a, b, p, q);
                         if d <= best2 {
                             best2 = d;
                             found = Some(d);
@@ -852,7 +805,7 @@ pub fn check_no_overlap(tangle: &Tangle, dmin: f64) -> Option<String> {
                     if wi == wj && j < i + 2 {
                         continue;
                     }
-                    let d = segment_distance_sq(&s[0], &s[1], &u[0], &u[1]);
+                    let d = segment_segment_distance_sq(&s[0], &s[1], &u[0], &u[1]);
                     if d < d2 {
                         return Some(format!(
                             "worm {wi} segment {i} and worm {wj} segment {j} are {} apart (< {dmin})",
@@ -880,47 +833,6 @@ mod tests {
             seed,
             ..Default::default()
         }
-    }
-
-    #[test]
-    fn segment_distance_matches_dense_sampling() {
-        let mut rng = crate::util::rng_for(5, 0);
-        let mut rp = || P3::new(rng.gen(), rng.gen(), rng.gen()) * 2.0 - P3::new(1.0, 1.0, 1.0);
-        let mut cases = vec![];
-        for _ in 0..300 {
-            cases.push((rp(), rp(), rp(), rp()));
-        }
-        // parallel, collinear, degenerate and crossing cases
-        let o = P3::zeros();
-        let x = P3::new(1.0, 0.0, 0.0);
-        cases.push((o, x, P3::new(0.5, 1.0, 0.0), P3::new(1.5, 1.0, 0.0)));
-        cases.push((o, x, P3::new(2.0, 0.0, 0.0), P3::new(3.0, 0.0, 0.0)));
-        cases.push((o, o, P3::new(0.5, 0.3, 0.0), P3::new(0.5, 0.3, 0.0)));
-        cases.push((o, x, P3::new(0.5, 0.3, 0.0), P3::new(0.5, 0.3, 0.0)));
-        cases.push((o, x, P3::new(0.5, -1.0, 0.2), P3::new(0.5, 1.0, 0.2)));
-        for (a, b, c, d) in cases {
-            let exact = segment_distance_sq(&a, &b, &c, &d).sqrt();
-            let m = 400;
-            let mut best = f64::INFINITY;
-            for i in 0..=m {
-                let p = a + (b - a) * (i as f64 / m as f64);
-                // exact point-segment distance for the inner loop
-                let e = d - c;
-                let t = if e.norm_squared() > 0.0 {
-                    ((p - c).dot(&e) / e.norm_squared()).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                best = best.min((p - (c + e * t)).norm());
-            }
-            assert!(exact <= best + 1e-12, "{exact} > sampled {best}");
-            assert!(best - exact < 2.0 / m as f64, "{exact} vs sampled {best}");
-        }
-        assert!(
-            (segment_distance_sq(&o, &x, &P3::new(0.5, -1.0, 0.2), &P3::new(0.5, 1.0, 0.2)) - 0.04)
-                .abs()
-                < 1e-15
-        );
     }
 
     #[test]
@@ -982,7 +894,8 @@ mod tests {
             for bw in &t.worms[i + 1..] {
                 let near = a.points.windows(2).any(|s| {
                     bw.points.windows(2).any(|u| {
-                        segment_distance_sq(&s[0], &s[1], &u[0], &u[1]) < (2.5f64 * 0.25).powi(2)
+                        segment_segment_distance_sq(&s[0], &s[1], &u[0], &u[1])
+                            < (2.5f64 * 0.25).powi(2)
                     })
                 });
                 close += near as usize;
@@ -1105,7 +1018,8 @@ mod tests {
                 }
                 for s in a.points.windows(2) {
                     for u in b.points.windows(2) {
-                        best = best.min(segment_distance_sq(&s[0], &s[1], &u[0], &u[1]).sqrt());
+                        best = best
+                            .min(segment_segment_distance_sq(&s[0], &s[1], &u[0], &u[1]).sqrt());
                     }
                 }
             }
@@ -1129,7 +1043,7 @@ mod tests {
                     .enumerate()
                     .filter(|(j, _)| *j != i)
                     .flat_map(|(_, b)| b.points.windows(2))
-                    .map(|u| segment_distance_sq(p, p, &u[0], &u[1]).sqrt())
+                    .map(|u| segment_segment_distance_sq(p, p, &u[0], &u[1]).sqrt())
                     .fold(f64::INFINITY, f64::min);
                 match clear[k] {
                     Some(d) => assert!((d - best).abs() < 1e-12),

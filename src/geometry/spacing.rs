@@ -19,6 +19,7 @@
 
 use super::grid::CellGrid;
 use crate::error::{Error, Result};
+use crate::topology::distance::point_segment_distance;
 use crate::{Tangle, P3};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -54,17 +55,6 @@ pub struct TangleSpacing {
     pub spacing_last_end: f64,
     /// Two entries per worm, in worm order: first end, then last end.
     pub ends: Vec<EndDistance>,
-}
-
-/// Exact distance from `q` to the segment `a`-`b` (a point if `a == b`).
-pub fn point_segment_distance(q: &P3, a: &P3, b: &P3) -> f64 {
-    let ab = b - a;
-    let len2 = ab.norm_squared();
-    if len2 == 0.0 {
-        return (q - a).norm();
-    }
-    let t = ((q - a).dot(&ab) / len2).clamp(0.0, 1.0);
-    (q - (a + ab * t)).norm()
 }
 
 /// Distance from `q` to the polyline `pts` (at least one point).
@@ -241,21 +231,6 @@ mod tests {
     use crate::util::rng_for;
     use crate::Worm;
     use rand::Rng;
-
-    #[test]
-    fn point_segment_distance_cases() {
-        let (a, b) = (P3::new(0.0, 0.0, 0.0), P3::new(2.0, 0.0, 0.0));
-        assert_eq!(point_segment_distance(&P3::new(1.0, 3.0, 4.0), &a, &b), 5.0);
-        assert_eq!(
-            point_segment_distance(&P3::new(-3.0, 4.0, 0.0), &a, &b),
-            5.0
-        );
-        assert_eq!(point_segment_distance(&P3::new(5.0, 0.0, 4.0), &a, &b), 5.0);
-        assert_eq!(
-            point_segment_distance(&P3::new(1.0, 1.0, 0.0), &a, &a),
-            2f64.sqrt()
-        );
-    }
 
     /// Parallel straight worms along x on a 4 x 3 square lattice of spacing `d` in
     /// (y, z), points 1.3 d apart (so the nearest point is inside a segment), and every

@@ -1,4 +1,6 @@
-//! Exact minimum distance between segments and between polylines.
+//! Exact minimum distance between points, segments and polylines: the one implementation
+//! of these primitives in the crate (the generator, the pair table, the linking-number
+//! checks and the tangle spacing all call it).
 //!
 //! The squared distance `|p0 + s a - q0 - t b|^2` is a convex quadratic on the unit square, so
 //! its minimum is either the interior stationary point or lies on the boundary, where it is
@@ -7,12 +9,18 @@
 //! distance between two actual points of the segments, so the result can never undershoot the
 //! true minimum, and near-parallel or zero-length segments (where the stationary point is
 //! ill-conditioned or undefined) are covered exactly by the boundary candidates.
+//!
+//! Candidates are compared as squared distances and the square root is taken once; since
+//! the rounded square root is monotone, the distance is the same, bit for bit, as the
+//! minimum of the candidates' distances. Hot loops that only compare against a threshold
+//! (the generator's no-overlap test) use the `_sq` forms and skip the root entirely.
 
 use crate::tangle::P3;
 
-/// Distance from point `x` to segment `p0 -> p1` (a point when the segment has zero length).
+/// Squared distance from point `x` to segment `p0 -> p1` (a point when the segment has
+/// zero length).
 #[inline]
-pub fn point_segment_distance(x: &P3, p0: &P3, p1: &P3) -> f64 {
+pub fn point_segment_distance_sq(x: &P3, p0: &P3, p1: &P3) -> f64 {
     let a = p1 - p0;
     let aa = a.norm_squared();
     let s = if aa > 0.0 {
@@ -20,14 +28,21 @@ pub fn point_segment_distance(x: &P3, p0: &P3, p1: &P3) -> f64 {
     } else {
         0.0
     };
-    (p0 + s * a - x).norm()
+    (p0 + s * a - x).norm_squared()
 }
 
-/// Closest points `(s, t)` on `p0 + s (p1 - p0)` and `q0 + t (q1 - q0)` and their distance.
+/// Distance from point `x` to segment `p0 -> p1` (a point when the segment has zero length).
+#[inline]
+pub fn point_segment_distance(x: &P3, p0: &P3, p1: &P3) -> f64 {
+    point_segment_distance_sq(x, p0, p1).sqrt()
+}
+
+/// Closest points `(s, t)` on `p0 + s (p1 - p0)` and `q0 + t (q1 - q0)` and their squared
+/// distance.
 ///
 /// Parallel, collinear, intersecting and zero-length segments are handled; when the closest
 /// pair is not unique one of them is returned.
-pub fn segment_segment_closest(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> (f64, f64, f64) {
+pub fn segment_segment_closest_sq(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> (f64, f64, f64) {
     let a = p1 - p0;
     let b = q1 - q0;
     let c = p0 - q0;
@@ -36,12 +51,12 @@ pub fn segment_segment_closest(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> (f64, f64,
     let ab = a.dot(&b);
     let ac = a.dot(&c);
     let bc = b.dot(&c);
-    let at = |s: f64, t: f64| (c + s * a - t * b).norm();
+    let at = |s: f64, t: f64| (c + s * a - t * b).norm_squared();
     let mut best = (0.0, 0.0, at(0.0, 0.0));
     let mut consider = |s: f64, t: f64| {
-        let d = at(s, t);
-        if d < best.2 {
-            best = (s, t, d);
+        let d2 = at(s, t);
+        if d2 < best.2 {
+            best = (s, t, d2);
         }
     };
     // Interior stationary point (only when the segments are not parallel).
@@ -68,10 +83,25 @@ pub fn segment_segment_closest(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> (f64, f64,
     best
 }
 
+/// Closest points `(s, t)` on `p0 + s (p1 - p0)` and `q0 + t (q1 - q0)` and their distance.
+///
+/// Parallel, collinear, intersecting and zero-length segments are handled; when the closest
+/// pair is not unique one of them is returned.
+pub fn segment_segment_closest(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> (f64, f64, f64) {
+    let (s, t, d2) = segment_segment_closest_sq(p0, p1, q0, q1);
+    (s, t, d2.sqrt())
+}
+
+/// Exact squared minimum distance between segment `p0 -> p1` and segment `q0 -> q1`.
+#[inline]
+pub fn segment_segment_distance_sq(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> f64 {
+    segment_segment_closest_sq(p0, p1, q0, q1).2
+}
+
 /// Exact minimum distance between segment `p0 -> p1` and segment `q0 -> q1`.
 #[inline]
 pub fn segment_segment_distance(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> f64 {
-    segment_segment_closest(p0, p1, q0, q1).2
+    segment_segment_distance_sq(p0, p1, q0, q1).sqrt()
 }
 
 /// Exact minimum distance between two polylines (a single point counts as a degenerate
@@ -285,5 +315,69 @@ mod tests {
                 "{fast} {slow}"
             );
         }
+    }
+
+    /// Formerly the tangle spacing's own point-segment test (exact cases).
+    #[test]
+    fn point_segment_distance_cases() {
+        let (a, b) = (P3::new(0.0, 0.0, 0.0), P3::new(2.0, 0.0, 0.0));
+        assert_eq!(point_segment_distance(&P3::new(1.0, 3.0, 4.0), &a, &b), 5.0);
+        assert_eq!(
+            point_segment_distance(&P3::new(-3.0, 4.0, 0.0), &a, &b),
+            5.0
+        );
+        assert_eq!(point_segment_distance(&P3::new(5.0, 0.0, 4.0), &a, &b), 5.0);
+        assert_eq!(
+            point_segment_distance(&P3::new(1.0, 1.0, 0.0), &a, &a),
+            2f64.sqrt()
+        );
+    }
+
+    /// Formerly the generator's own segment distance test, kept for its parallel,
+    /// collinear, degenerate and crossing cases on the squared form.
+    #[test]
+    fn squared_distance_matches_dense_sampling_and_special_cases() {
+        let mut rng = crate::util::rng_for(5, 0);
+        let mut rp = || P3::new(rng.gen(), rng.gen(), rng.gen()) * 2.0 - P3::new(1.0, 1.0, 1.0);
+        let mut cases = vec![];
+        for _ in 0..300 {
+            cases.push((rp(), rp(), rp(), rp()));
+        }
+        // parallel, collinear, degenerate and crossing cases
+        let o = P3::zeros();
+        let x = P3::new(1.0, 0.0, 0.0);
+        cases.push((o, x, P3::new(0.5, 1.0, 0.0), P3::new(1.5, 1.0, 0.0)));
+        cases.push((o, x, P3::new(2.0, 0.0, 0.0), P3::new(3.0, 0.0, 0.0)));
+        cases.push((o, o, P3::new(0.5, 0.3, 0.0), P3::new(0.5, 0.3, 0.0)));
+        cases.push((o, x, P3::new(0.5, 0.3, 0.0), P3::new(0.5, 0.3, 0.0)));
+        cases.push((o, x, P3::new(0.5, -1.0, 0.2), P3::new(0.5, 1.0, 0.2)));
+        for (a, b, c, d) in cases {
+            let exact = segment_segment_distance_sq(&a, &b, &c, &d).sqrt();
+            let m = 400;
+            let mut best = f64::INFINITY;
+            for i in 0..=m {
+                let p = a + (b - a) * (i as f64 / m as f64);
+                // exact point-segment distance for the inner loop
+                let e = d - c;
+                let t = if e.norm_squared() > 0.0 {
+                    ((p - c).dot(&e) / e.norm_squared()).clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
+                best = best.min((p - (c + e * t)).norm());
+            }
+            assert!(exact <= best + 1e-12, "{exact} > sampled {best}");
+            assert!(best - exact < 2.0 / m as f64, "{exact} vs sampled {best}");
+        }
+        assert!(
+            (segment_segment_distance_sq(
+                &o,
+                &x,
+                &P3::new(0.5, -1.0, 0.2),
+                &P3::new(0.5, 1.0, 0.2)
+            ) - 0.04)
+                .abs()
+                < 1e-15
+        );
     }
 }
