@@ -3,12 +3,13 @@
 //! and the JSON says so, so that 10 000 worms do not produce a gigabyte of zeros.
 
 use super::Analysis;
-use crate::error::{Error, Result};
+use crate::error::Result;
 use crate::geometry::correlation::CorrelationBin;
-use crate::io::{write_atomic, write_json};
+use crate::io::{write_csv, write_json};
 use crate::plot::figures::{self, Coloring, Scale};
 use crate::plot::line_chart;
 use crate::topology;
+use crate::topology::output::{write_matrix_csv, write_pairs_csv, write_sweep_csv};
 use crate::Tangle;
 use ndarray::Array2;
 use serde_json::{json, Value};
@@ -57,11 +58,11 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         })
     } else {
         let pairs = out("pairs.csv");
-        write_pairs_csv(&pairs, a)?;
+        write_pairs_csv(&pairs, &a.table, r)?;
         let sparse = json!({
             "format": "sparse",
             "file": "pairs.csv",
-            "columns": ["i", "j", "linking", "min_distance", "contact_link"],
+            "columns": ["i", "j", "linking", "min_distance", "in_contact", "contact_link"],
             "pairs": a.table.records.len(),
             "note": format!("only pairs with minimum distance < 2 x {:.4} (the largest contact radius) are listed; all other pairs have no contact", a.table.max_contact_radius),
         });
@@ -73,7 +74,7 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         })
     };
 
-    write_sweep_csv(&out("radius_sweep.csv"), a)?;
+    write_sweep_csv(&out("radius_sweep.csv"), &a.sweep, Some(a.worm_radius))?;
     write_correlation_csv(&out("strain_correlation.csv"), &a.correlations.strain)?;
     write_correlation_csv(&out("chirality_correlation.csv"), &a.correlations.chirality)?;
     write_edges_csv(&out("tangle_graph_edges.csv"), &a.contact.edges)?;
@@ -295,83 +296,8 @@ fn rows(m: &Array2<f64>) -> Vec<Vec<f64>> {
     m.rows().into_iter().map(|r| r.to_vec()).collect()
 }
 
-fn csv_err(path: &Path, e: csv::Error) -> Error {
-    Error::io(path, std::io::Error::other(e.to_string()))
-}
-
-/// Write rows through the csv crate, atomically.
-fn write_csv(path: &Path, header: &[&str], rows: impl Iterator<Item = Vec<String>>) -> Result<()> {
-    let mut buf = Vec::new();
-    {
-        let mut w = csv::Writer::from_writer(&mut buf);
-        w.write_record(header).map_err(|e| csv_err(path, e))?;
-        for r in rows {
-            w.write_record(&r).map_err(|e| csv_err(path, e))?;
-        }
-        w.flush().map_err(|e| Error::io(path, e))?;
-    }
-    write_atomic(path, |f| f.write_all(&buf))
-}
-
 fn num(x: f64) -> String {
     format!("{x}")
-}
-
-fn write_matrix_csv(path: &Path, m: &Array2<f64>) -> Result<()> {
-    let n = m.ncols();
-    let header: Vec<String> = std::iter::once("worm".to_string())
-        .chain((0..n).map(|j| j.to_string()))
-        .collect();
-    let header_ref: Vec<&str> = header.iter().map(|s| s.as_str()).collect();
-    write_csv(
-        path,
-        &header_ref,
-        m.rows().into_iter().enumerate().map(|(i, r)| {
-            std::iter::once(i.to_string())
-                .chain(r.iter().map(|&x| num(x)))
-                .collect()
-        }),
-    )
-}
-
-fn write_pairs_csv(path: &Path, a: &Analysis) -> Result<()> {
-    write_csv(
-        path,
-        &["i", "j", "linking", "min_distance", "contact_link"],
-        a.table.records.iter().map(|p| {
-            vec![
-                p.i.to_string(),
-                p.j.to_string(),
-                num(p.linking),
-                num(p.min_distance),
-                num(topology::contact_link(
-                    p.linking,
-                    p.min_distance,
-                    a.contact_radius,
-                )),
-            ]
-        }),
-    )
-}
-
-fn write_sweep_csv(path: &Path, a: &Analysis) -> Result<()> {
-    write_csv(
-        path,
-        &[
-            "contact_radius",
-            "contact_radius_over_h",
-            "total_contact_link_per_worm",
-            "mean_degree",
-        ],
-        a.sweep.iter().map(|s| {
-            vec![
-                num(s.contact_radius),
-                num(s.contact_radius / a.worm_radius),
-                num(s.total_contact_link_per_worm),
-                num(s.mean_degree),
-            ]
-        }),
-    )
 }
 
 fn opt(x: Option<f64>) -> String {

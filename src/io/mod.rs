@@ -151,6 +151,31 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
     write_bytes_atomic(path, text.as_bytes())
 }
 
+/// Write a table through the csv crate (fields quoted where they need it), atomically.
+/// An empty `header` writes no header line, for plain numeric matrices that
+/// `numpy.loadtxt(f, delimiter=",")` or MATLAB `readmatrix` read as they are. Every CSV
+/// result of the crate goes through here, so all of them share one quoting and one
+/// number format (`{}` of f64: shortest text that reads back to the same value).
+pub fn write_csv(
+    path: &Path,
+    header: &[&str],
+    rows: impl IntoIterator<Item = Vec<String>>,
+) -> Result<()> {
+    let csv_err = |e: ::csv::Error| Error::io(path, std::io::Error::other(e.to_string()));
+    let mut buf = Vec::new();
+    {
+        let mut w = ::csv::Writer::from_writer(&mut buf);
+        if !header.is_empty() {
+            w.write_record(header).map_err(csv_err)?;
+        }
+        for r in rows {
+            w.write_record(&r).map_err(csv_err)?;
+        }
+        w.flush().map_err(|e| Error::io(path, e))?;
+    }
+    write_bytes_atomic(path, &buf)
+}
+
 /// serde_json turns NaN and infinities into `null`. Result files therefore never hold
 /// a `null` (optional fields are skipped instead, `skip_serializing_if`), and any
 /// `null` found is reported as a leaked non-finite number.
@@ -188,6 +213,19 @@ pub fn ensure_dir(dir: &Path) -> Result<()> {
 /// Read a whole file, naming it in the error.
 pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| Error::io(path, e))
+}
+
+/// Read a whole text file; bytes that are not UTF-8 are refused naming the first bad
+/// byte, with the reader's own `fix`.
+pub fn read_text(path: &Path, fix: &str) -> Result<String> {
+    String::from_utf8(read_bytes(path)?).map_err(|e| {
+        Error::bad_input(
+            path,
+            format!("byte {}", e.utf8_error().valid_up_to()),
+            "file is not UTF-8 text",
+            fix,
+        )
+    })
 }
 
 #[cfg(test)]

@@ -6,7 +6,7 @@
 //! holds NaN (its inputs are checked) and minimum distances of stored pairs are finite.
 
 use crate::error::{Error, Result};
-use crate::io::write_atomic;
+use crate::io::write_csv;
 use crate::topology::contact::{contact_link, SweepPoint};
 use crate::topology::pairs::PairTable;
 use ndarray::Array2;
@@ -34,22 +34,27 @@ pub fn write_pairs_csv(path: &Path, table: &PairTable, r: f64) -> Result<()> {
             rec.min_distance,
         )?;
     }
-    write_atomic(path, |w| {
-        writeln!(w, "i,j,linking,min_distance,in_contact,contact_link")?;
-        for rec in &table.records {
-            writeln!(
-                w,
-                "{},{},{},{},{},{}",
-                rec.i,
-                rec.j,
-                rec.linking,
-                rec.min_distance,
-                (rec.min_distance < 2.0 * r) as u8,
-                contact_link(rec.linking, rec.min_distance, r)
-            )?;
-        }
-        Ok(())
-    })
+    write_csv(
+        path,
+        &[
+            "i",
+            "j",
+            "linking",
+            "min_distance",
+            "in_contact",
+            "contact_link",
+        ],
+        table.records.iter().map(|rec| {
+            vec![
+                rec.i.to_string(),
+                rec.j.to_string(),
+                rec.linking.to_string(),
+                rec.min_distance.to_string(),
+                ((rec.min_distance < 2.0 * r) as u8).to_string(),
+                contact_link(rec.linking, rec.min_distance, r).to_string(),
+            ]
+        }),
+    )
 }
 
 /// A dense matrix as CSV, one row per line, no header.
@@ -57,28 +62,36 @@ pub fn write_matrix_csv(path: &Path, m: &Array2<f64>) -> Result<()> {
     if let Some(((i, j), v)) = m.indexed_iter().find(|(_, v)| !v.is_finite()) {
         check_finite(path, &format!("entry ({i}, {j})"), *v)?;
     }
-    write_atomic(path, |w| {
-        for row in m.rows() {
-            let line: Vec<String> = row.iter().map(|v| v.to_string()).collect();
-            writeln!(w, "{}", line.join(","))?;
-        }
-        Ok(())
-    })
+    write_csv(
+        path,
+        &[],
+        m.rows()
+            .into_iter()
+            .map(|row| row.iter().map(|v| v.to_string()).collect()),
+    )
 }
 
-/// The radius sweep as `contact_radius,total_contact_link_per_worm,mean_degree`.
-pub fn write_sweep_csv(path: &Path, sweep: &[SweepPoint]) -> Result<()> {
-    write_atomic(path, |w| {
-        writeln!(w, "contact_radius,total_contact_link_per_worm,mean_degree")?;
-        for p in sweep {
-            writeln!(
-                w,
-                "{},{},{}",
-                p.contact_radius, p.total_contact_link_per_worm, p.mean_degree
-            )?;
-        }
-        Ok(())
-    })
+/// The radius sweep as `contact_radius,total_contact_link_per_worm,mean_degree`; given the
+/// worm radius h, a `contact_radius_over_h` column follows `contact_radius`.
+pub fn write_sweep_csv(path: &Path, sweep: &[SweepPoint], worm_radius: Option<f64>) -> Result<()> {
+    let mut header = vec!["contact_radius"];
+    if worm_radius.is_some() {
+        header.push("contact_radius_over_h");
+    }
+    header.extend(["total_contact_link_per_worm", "mean_degree"]);
+    write_csv(
+        path,
+        &header,
+        sweep.iter().map(|p| {
+            let mut row = vec![p.contact_radius.to_string()];
+            if let Some(h) = worm_radius {
+                row.push((p.contact_radius / h).to_string());
+            }
+            row.push(p.total_contact_link_per_worm.to_string());
+            row.push(p.mean_degree.to_string());
+            row
+        }),
+    )
 }
 
 #[cfg(test)]
