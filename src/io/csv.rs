@@ -167,15 +167,7 @@ fn csv_err(path: &Path, e: &::csv::Error) -> Error {
 }
 
 pub fn read_tangle(path: &Path) -> Result<Tangle> {
-    let bytes = crate::io::read_bytes(path)?;
-    let text = String::from_utf8(bytes).map_err(|e| {
-        Error::bad_input(
-            path,
-            format!("byte {}", e.utf8_error().valid_up_to()),
-            "file is not UTF-8 text",
-            "save the CSV as UTF-8",
-        )
-    })?;
+    let text = crate::io::read_text(path, "save the CSV as UTF-8")?;
     parse_tangle(&text, path)
 }
 

@@ -186,15 +186,7 @@ pub fn parse_tangle(text: &str, path: &Path) -> Result<Tangle> {
 }
 
 pub fn read_tangle(path: &Path) -> Result<Tangle> {
-    let bytes = crate::io::read_bytes(path)?;
-    let text = String::from_utf8(bytes).map_err(|e| {
-        Error::bad_input(
-            path,
-            format!("byte {}", e.utf8_error().valid_up_to()),
-            "file is not UTF-8 text",
-            "tangle JSON must be a text file",
-        )
-    })?;
+    let text = crate::io::read_text(path, "tangle JSON must be a text file")?;
     parse_tangle(&text, path)
 }
 

@@ -210,10 +210,20 @@ fn legacy_text(tangle: &Tangle, point_data: &PointData) -> String {
 ///
 /// The tangle is validated and every array checked first; nothing is written on error.
 pub fn write_vtk(path: &Path, tangle: &Tangle, point_data: &PointData) -> Result<()> {
+    write_checked(path, tangle, point_data, legacy_text)
+}
+
+/// Validate the tangle and the arrays, then write `render`'s text atomically: both VTK
+/// writers refuse the same inputs the same way.
+fn write_checked(
+    path: &Path,
+    tangle: &Tangle,
+    point_data: &PointData,
+    render: fn(&Tangle, &PointData) -> String,
+) -> Result<()> {
     tangle.validate(path)?;
     check_point_data(path, tangle, point_data)?;
-    let text = legacy_text(tangle, point_data);
-    crate::io::write_bytes_atomic(path, text.as_bytes())
+    crate::io::write_bytes_atomic(path, render(tangle, point_data).as_bytes())
 }
 
 fn xml_escape(s: &str) -> String {
@@ -312,10 +322,7 @@ fn xml_text(tangle: &Tangle, point_data: &PointData) -> String {
 /// Write the same content as [`write_vtk`] as XML polydata (`.vtp`, ASCII), the form a
 /// ParaView `.pvd` time series can reference.
 pub fn write_vtp(path: &Path, tangle: &Tangle, point_data: &PointData) -> Result<()> {
-    tangle.validate(path)?;
-    check_point_data(path, tangle, point_data)?;
-    let text = xml_text(tangle, point_data);
-    crate::io::write_bytes_atomic(path, text.as_bytes())
+    write_checked(path, tangle, point_data, xml_text)
 }
 
 /// Extensions of XML VTK data files, the only ones ParaView's collection reader opens.
