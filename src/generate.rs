@@ -31,10 +31,17 @@
 //! started elsewhere; after `max_worm_attempts` abandoned starts the request is refused
 //! as too dense, with a message saying so.
 //!
+//! The packing grid is this module's own dense array rather than the crate's
+//! [`CellGrid`]: it is filled and emptied segment by segment while worms grow and back
+//! up (insertions undone in LIFO order), which a grid built once from a fixed point set
+//! cannot do. The finished tangle's clearances ([`closest_approach`], [`point_clearance`])
+//! use [`CellGrid`] over segment midpoints.
+//!
 //! Determinism: worm k draws from its own stream `util::rng_for(seed, k)`, so one seed
 //! gives one tangle, byte for byte.
 
 use crate::error::{Error, Result};
+use crate::geometry::grid::CellGrid;
 use crate::tangle::{Tangle, Worm, P3};
 use crate::topology::distance::segment_segment_distance_sq;
 use rand::Rng;
@@ -504,13 +511,16 @@ pub fn random_tangle(params: &GenerateParams) -> Result<Tangle> {
     Ok(t)
 }
 
-/// Segments of a tangle in a hash grid keyed by midpoint cell, for neighbour queries
-/// whose cost follows the number of near pairs rather than N^2.
+/// Segments of a tangle indexed by midpoint in the crate's [`CellGrid`], for neighbour
+/// queries whose cost follows the number of near pairs rather than N^2.
 struct SegmentHash<'a> {
     tangle: &'a Tangle,
-    cell: f64,
-    reach2: f64,
-    map: std::collections::HashMap<(i64, i64, i64), Vec<(u32, u32)>>,
+    /// Midpoints of segments that can come within the cutoff of a query segment are
+    /// within `reach` (cutoff plus the longest segment) of its midpoint.
+    reach: f64,
+    /// (worm, segment) of every grid point.
+    ids: Vec<(u32, u32)>,
+    grid: CellGrid,
 }
 
 impl<'a> SegmentHash<'a> {
@@ -521,58 +531,40 @@ impl<'a> SegmentHash<'a> {
             .iter()
             .flat_map(|w| w.points.windows(2).map(|s| (s[1] - s[0]).norm()))
             .fold(0.0, f64::max);
-        let cell = (cutoff + longest).max(f64::MIN_POSITIVE);
-        let mut g = SegmentHash {
-            tangle,
-            cell,
-            reach2: cell * cell,
-            map: Default::default(),
-        };
+        let reach = (cutoff + longest).max(f64::MIN_POSITIVE);
+        let mut mids = Vec::with_capacity(tangle.n_points());
+        let mut ids = Vec::with_capacity(tangle.n_points());
         for (wi, w) in tangle.worms.iter().enumerate() {
             for (si, s) in w.points.windows(2).enumerate() {
-                let k = g.key(&((s[0] + s[1]) * 0.5));
-                g.map.entry(k).or_default().push((wi as u32, si as u32));
+                mids.push((s[0] + s[1]) * 0.5);
+                ids.push((wi as u32, si as u32));
             }
         }
-        g
-    }
-    fn key(&self, p: &P3) -> (i64, i64, i64) {
-        (
-            (p.x / self.cell).floor() as i64,
-            (p.y / self.cell).floor() as i64,
-            (p.z / self.cell).floor() as i64,
-        )
+        SegmentHash {
+            tangle,
+            reach,
+            ids,
+            grid: CellGrid::new(&mids, reach),
+        }
     }
     /// Squared distance from segment [a, b] to the nearest segment of a worm other than
     /// `skip`, if below `best2`.
     fn nearest_other(&self, a: &P3, b: &P3, skip: usize, mut best2: f64) -> Option<f64> {
         let mid = (a + b) * 0.5;
-        let (cx, cy, cz) = self.key(&mid);
         let mut found = None;
-        for dz in -1..=1 {
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    let Some(list) = self.map.get(&(cx + dx, cy + dy, cz + dz)) else {
-                        continue;
-                    };
-                    for &(wj, sj) in list {
-                        if wj as usize == skip {
-                            continue;
-                        }
-                        let o = &self.tangle.worms[wj as usize].points;
-                        let (p, q) = (&o[sj as usize], &o[sj as usize + 1]);
-                        if (((p + q) * 0.5) - mid).norm_squared() > self.reach2 {
-                            continue;
-                        }
-                        let d = segment_segment_distance_sq(a, b, p, q);
-                        if d <= best2 {
-                            best2 = d;
-                            found = Some(d);
-                        }
-                    }
-                }
+        self.grid.for_each_within(&mid, self.reach, |k, _| {
+            let (wj, sj) = self.ids[k];
+            if wj as usize == skip {
+                return;
             }
-        }
+            let o = &self.tangle.worms[wj as usize].points;
+            let (p, q) = (&o[sj as usize], &o[sj as usize + 1]);
+            let d = segment_segment_distance_sq(a, b, p, q);
+            if d <= best2 {
+                best2 = d;
+                found = Some(d);
+            }
+        });
         found
     }
 }

@@ -9,6 +9,11 @@
 //! cells are stored (a hash map from cell column to a run of sorted points), so a loose
 //! tangle in a large container costs memory in proportion to its points.
 //!
+//! The same grid indexes segment midpoints for the pair table
+//! ([`crate::topology::pairs`]) and for the generator's clearance queries
+//! ([`crate::generate::closest_approach`]); only the generator's packing grid is separate,
+//! because it must add and remove segments while worms grow, and this layout is built once.
+//!
 //! Queries visit candidates in an unspecified order; callers that need a canonical
 //! order sort what they collect (see [`crate::geometry::correlation`]).
 

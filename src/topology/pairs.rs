@@ -1,11 +1,12 @@
 //! The pair table: linking number and exact minimum distance of every worm pair that can be in
 //! contact, computed once and shared by every contact radius of a sweep.
 //!
-//! Candidate pairs come from a uniform cell grid over segment midpoints. With cutoff
-//! `D = 2 r_max` and longest segment `L`, two segments closer than `D` have midpoints closer
-//! than `D + L`, so with cells of side `D + L` every such segment pair sits in the same or an
-//! adjacent cell (27 cells). Each worm looks only at segments of higher-numbered worms in its
-//! cells, rejects by bounding spheres, and takes exact segment-segment distances for the rest.
+//! Candidate pairs come from the crate's cell grid ([`crate::geometry::grid::CellGrid`], the
+//! one also used for point correlations) over segment midpoints. With cutoff `D = 2 r_max`
+//! and longest segment `L`, two segments closer than `D` have midpoints closer than `D + L`,
+//! so with cells of side `D + L` every such segment pair sits in the same or an adjacent cell
+//! (27 cells). Each worm looks only at segments of higher-numbered worms near its own,
+//! rejects by bounding spheres, and takes exact segment-segment distances for the rest.
 //! The work is proportional to the number of close segment pairs, not to N^2; the linking
 //! number (all segment pairs of a worm pair, closed form) is then computed only for worm pairs
 //! whose exact minimum distance is below `D`.
@@ -14,11 +15,11 @@
 //! results are concatenated in worm order, so the table is identical for any thread count.
 
 use crate::error::{Error, Result};
+use crate::geometry::grid::CellGrid;
 use crate::tangle::{Tangle, P3};
 use crate::topology::distance::{min_distance, segment_segment_distance};
 use crate::topology::linking::linking_number;
 use rayon::prelude::*;
-use std::collections::HashMap;
 
 /// Worm count above which [`pair_table`] shows progress bars (when enabled).
 pub const PROGRESS_MIN_WORMS: usize = 500;
@@ -193,8 +194,6 @@ struct Seg {
     half: f64,
 }
 
-type Cell = (i64, i64, i64);
-
 /// Worm pairs (i < j, sorted) whose exact minimum distance is below `cutoff`, with that
 /// distance.
 fn close_pairs(curves: &[&[P3]], cutoff: f64, show: bool) -> Vec<(usize, usize, f64)> {
@@ -222,30 +221,19 @@ fn close_pairs(curves: &[&[P3]], cutoff: f64, show: bool) -> Vec<(usize, usize, 
     if segs.is_empty() {
         return Vec::new();
     }
-    let longest = segs.iter().map(|s| 2.0 * s.half).fold(0.0, f64::max);
-    // The 1e-9 margin keeps pairs at exactly the cell width within adjacent cells despite
-    // rounding in the cell coordinates.
-    let mut cell = (cutoff + longest) * (1.0 + 1e-9);
-    if cell <= 0.0 {
-        // All segments are points and the cutoff is 0: nothing is strictly closer than 0.
-        return Vec::new();
-    }
-    // Keep the cell count sane for very sparse tangles (cells only bound the work, they never
-    // change which pairs are found as long as cells are at least `cutoff + longest` wide).
+    let max_half = segs.iter().map(|s| s.half).fold(0.0, f64::max);
+    // Cells of side `cutoff + longest` put every candidate within the 27 cells around a
+    // midpoint; the grid's fixed-radius query is exact for any cell size, so the size only
+    // sets the work (kept sane for very sparse tangles by the extent bound).
     let (lo, hi) = segs.iter().fold(
         (P3::repeat(f64::INFINITY), P3::repeat(f64::NEG_INFINITY)),
         |(lo, hi), s| (lo.inf(&s.mid), hi.sup(&s.mid)),
     );
-    let extent = (hi - lo).max();
-    cell = cell.max(extent / 1e6);
-    let key = |x: &P3| -> Cell {
-        let q = (x - lo) / cell;
-        (q.x.floor() as i64, q.y.floor() as i64, q.z.floor() as i64)
-    };
-    let mut grid: HashMap<Cell, Vec<u32>> = HashMap::new();
-    for (k, s) in segs.iter().enumerate() {
-        grid.entry(key(&s.mid)).or_default().push(k as u32);
-    }
+    let cell = (cutoff + 2.0 * max_half)
+        .max((hi - lo).max() / 1e6)
+        .max(f64::MIN_POSITIVE);
+    let mids: Vec<P3> = segs.iter().map(|s| s.mid).collect();
+    let grid = CellGrid::new(&mids, cell);
 
     let bar = show.then(|| crate::util::progress(curves.len() as u64, "contacts"));
     let rows: Vec<Vec<(usize, usize, f64)>> = (0..curves.len())
@@ -253,30 +241,22 @@ fn close_pairs(curves: &[&[P3]], cutoff: f64, show: bool) -> Vec<(usize, usize, 
         .map(|i| {
             let mut hits: Vec<(u32, f64)> = Vec::new();
             for s in &segs[first_seg[i]..first_seg[i + 1]] {
-                let (cx, cy, cz) = key(&s.mid);
-                for dx in -1..=1 {
-                    for dy in -1..=1 {
-                        for dz in -1..=1 {
-                            let Some(list) = grid.get(&(cx + dx, cy + dy, cz + dz)) else {
-                                continue;
-                            };
-                            for &k in list {
-                                let t = &segs[k as usize];
-                                if t.worm as usize <= i {
-                                    continue;
-                                }
-                                let reach = cutoff + s.half + t.half;
-                                if (s.mid - t.mid).norm_squared() >= reach * reach {
-                                    continue;
-                                }
-                                let d = segment_segment_distance(&s.p0, &s.p1, &t.p0, &t.p1);
-                                if d < cutoff {
-                                    hits.push((t.worm, d));
-                                }
-                            }
-                        }
+                // Midpoints of segments that can come within `cutoff` lie within
+                // `cutoff + s.half + t.half <= cutoff + s.half + max_half`.
+                grid.for_each_within(&s.mid, cutoff + s.half + max_half, |k, d2| {
+                    let t = &segs[k];
+                    if t.worm as usize <= i {
+                        return;
                     }
-                }
+                    let reach = cutoff + s.half + t.half;
+                    if d2 >= reach * reach {
+                        return;
+                    }
+                    let d = segment_segment_distance(&s.p0, &s.p1, &t.p0, &t.p1);
+                    if d < cutoff {
+                        hits.push((t.worm, d));
+                    }
+                });
             }
             hits.sort_by(|a, b| a.0.cmp(&b.0).then(a.1.total_cmp(&b.1)));
             hits.dedup_by_key(|h| h.0);
