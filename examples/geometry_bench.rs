@@ -6,11 +6,12 @@
 
 use rand::Rng;
 use std::time::Instant;
+use tanglekit::generate::GenerateParams;
 use tanglekit::geometry::correlation::{spatial_correlations_brute_force, CorrelationOptions};
 use tanglekit::geometry::fields::tangle_fields;
 use tanglekit::geometry::spacing::tangle_spacing;
 use tanglekit::util::rng_for;
-use tanglekit::{Tangle, Worm, P3};
+use tanglekit::{Tangle, P3};
 
 const H: f64 = 0.3;
 const POINTS: usize = 40;
@@ -18,49 +19,23 @@ const STEP: f64 = 2.0 * H;
 /// Worm volume fraction of the box (tube volume pi h^2 L per worm).
 const PACKING: f64 = 0.15;
 
-/// Persistent random walks (turning kicks of about 0.35 rad a step) reflected into a
-/// cube sized for the packing fraction; no overlap removal.
+/// Non-overlapping persistent worms from the library generator (`generate::random_tangle`,
+/// tubes at least 2h (1 - 0.05) apart) at the benchmark's packing fraction. Persistence
+/// 14 (about 47 h) is that of the turning kicks of about 0.29 rad a step the benchmark's
+/// own walks used before.
 fn random_tangle(n: usize, seed: u64) -> Tangle {
-    let length = STEP * (POINTS - 1) as f64;
-    let side = (n as f64 * std::f64::consts::PI * H * H * length / PACKING).cbrt();
-    let worms = (0..n)
-        .map(|w| {
-            let mut rng = rng_for(seed, w as u64);
-            let mut p = P3::new(
-                rng.gen_range(0.0..side),
-                rng.gen_range(0.0..side),
-                rng.gen_range(0.0..side),
-            );
-            let mut dir = P3::new(
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
-                rng.gen_range(-1.0..1.0),
-            )
-            .normalize();
-            let pts = (0..POINTS)
-                .map(|_| {
-                    let q = p;
-                    let kick = P3::new(
-                        rng.gen_range(-0.35..0.35),
-                        rng.gen_range(-0.35..0.35),
-                        rng.gen_range(-0.35..0.35),
-                    );
-                    dir = (dir + kick).normalize();
-                    let mut next = p + dir * STEP;
-                    for a in 0..3 {
-                        if !(0.0..side).contains(&next[a]) {
-                            dir[a] = -dir[a];
-                            next = p + dir * STEP;
-                        }
-                    }
-                    p = next;
-                    q
-                })
-                .collect();
-            Worm::new(w, pts)
-        })
-        .collect();
-    Tangle::new(worms, Some(H), "sim")
+    tanglekit::generate::random_tangle(&GenerateParams {
+        n_worms: n,
+        length: STEP * (POINTS - 1) as f64,
+        worm_radius: H,
+        volume_fraction: PACKING,
+        persistence_length: 14.0,
+        tolerance: 0.05,
+        seed,
+        units: "sim".into(),
+        ..Default::default()
+    })
+    .expect("packing fraction 0.15 is well below jamming")
 }
 
 fn secs(t: Instant) -> f64 {
