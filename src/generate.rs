@@ -31,11 +31,19 @@
 //! started elsewhere; after `max_worm_attempts` abandoned starts the request is refused
 //! as too dense, with a message saying so.
 //!
+//! The packing grid is this module's own dense array rather than the crate's
+//! [`CellGrid`]: it is filled and emptied segment by segment while worms grow and back
+//! up (insertions undone in LIFO order), which a grid built once from a fixed point set
+//! cannot do. The finished tangle's clearances ([`closest_approach`], [`point_clearance`])
+//! use [`CellGrid`] over segment midpoints.
+//!
 //! Determinism: worm k draws from its own stream `util::rng_for(seed, k)`, so one seed
 //! gives one tangle, byte for byte.
 
 use crate::error::{Error, Result};
+use crate::geometry::grid::CellGrid;
 use crate::tangle::{Tangle, Worm, P3};
+use crate::topology::distance::segment_segment_distance_sq;
 use rand::Rng;
 
 /// What to generate. Lengths are in `units`.
@@ -223,54 +231,6 @@ fn uniform_direction<R: Rng>(rng: &mut R) -> P3 {
     sample_vmf(rng, &P3::new(0.0, 0.0, 1.0), 0.0)
 }
 
-/// Squared minimum distance between segments [p1, q1] and [p2, q2], exact, including
-/// degenerate (zero-length) segments and parallel pairs (closest-point parameters
-/// clamped to the segments, as in Ericson, Real-Time Collision Detection, 5.1.9).
-pub fn segment_distance_sq(p1: &P3, q1: &P3, p2: &P3, q2: &P3) -> f64 {
-    let d1 = q1 - p1;
-    let d2 = q2 - p2;
-    let r = p1 - p2;
-    let a = d1.dot(&d1);
-    let e = d2.dot(&d2);
-    let f = d2.dot(&r);
-    let eps = 1e-300;
-    let (s, t);
-    if a <= eps && e <= eps {
-        return r.dot(&r);
-    }
-    if a <= eps {
-        s = 0.0;
-        t = (f / e).clamp(0.0, 1.0);
-    } else {
-        let c = d1.dot(&r);
-        if e <= eps {
-            t = 0.0;
-            s = (-c / a).clamp(0.0, 1.0);
-        } else {
-            let b = d1.dot(&d2);
-            let denom = a * e - b * b;
-            let mut s0 = if denom > 1e-14 * a * e {
-                ((b * f - c * e) / denom).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let mut t0 = (b * s0 + f) / e;
-            if t0 < 0.0 {
-                t0 = 0.0;
-                s0 = (-c / a).clamp(0.0, 1.0);
-            } else if t0 > 1.0 {
-                t0 = 1.0;
-                s0 = ((b - c) / a).clamp(0.0, 1.0);
-            }
-            s = s0;
-            t = t0;
-        }
-    }
-    let c1 = p1 + d1 * s;
-    let c2 = p2 + d2 * t;
-    (c1 - c2).norm_squared()
-}
-
 /// Uniform grid of segment ids keyed by segment midpoint.
 struct Grid {
     cell: f64,
@@ -359,7 +319,7 @@ impl Packer<'_> {
                         if (m2 - mid).norm_squared() > self.reach2 {
                             continue;
                         }
-                        if segment_distance_sq(a, c, e0, e1) < self.dmin2 {
+                        if segment_segment_distance_sq(a, c, e0, e1) < self.dmin2 {
                             return false;
                         }
                     }
@@ -551,13 +511,16 @@ pub fn random_tangle(params: &GenerateParams) -> Result<Tangle> {
     Ok(t)
 }
 
-/// Segments of a tangle in a hash grid keyed by midpoint cell, for neighbour queries
-/// whose cost follows the number of near pairs rather than N^2.
+/// Segments of a tangle indexed by midpoint in the crate's [`CellGrid`], for neighbour
+/// queries whose cost follows the number of near pairs rather than N^2.
 struct SegmentHash<'a> {
     tangle: &'a Tangle,
-    cell: f64,
-    reach2: f64,
-    map: std::collections::HashMap<(i64, i64, i64), Vec<(u32, u32)>>,
+    /// Midpoints of segments that can come within the cutoff of a query segment are
+    /// within `reach` (cutoff plus the longest segment) of its midpoint.
+    reach: f64,
+    /// (worm, segment) of every grid point.
+    ids: Vec<(u32, u32)>,
+    grid: CellGrid,
 }
 
 impl<'a> SegmentHash<'a> {
@@ -568,58 +531,40 @@ impl<'a> SegmentHash<'a> {
             .iter()
             .flat_map(|w| w.points.windows(2).map(|s| (s[1] - s[0]).norm()))
             .fold(0.0, f64::max);
-        let cell = (cutoff + longest).max(f64::MIN_POSITIVE);
-        let mut g = SegmentHash {
-            tangle,
-            cell,
-            reach2: cell * cell,
-            map: Default::default(),
-        };
+        let reach = (cutoff + longest).max(f64::MIN_POSITIVE);
+        let mut mids = Vec::with_capacity(tangle.n_points());
+        let mut ids = Vec::with_capacity(tangle.n_points());
         for (wi, w) in tangle.worms.iter().enumerate() {
             for (si, s) in w.points.windows(2).enumerate() {
-                let k = g.key(&((s[0] + s[1]) * 0.5));
-                g.map.entry(k).or_default().push((wi as u32, si as u32));
+                mids.push((s[0] + s[1]) * 0.5);
+                ids.push((wi as u32, si as u32));
             }
         }
-        g
-    }
-    fn key(&self, p: &P3) -> (i64, i64, i64) {
-        (
-            (p.x / self.cell).floor() as i64,
-            (p.y / self.cell).floor() as i64,
-            (p.z / self.cell).floor() as i64,
-        )
+        SegmentHash {
+            tangle,
+            reach,
+            ids,
+            grid: CellGrid::new(&mids, reach),
+        }
     }
     /// Squared distance from segment [a, b] to the nearest segment of a worm other than
     /// `skip`, if below `best2`.
     fn nearest_other(&self, a: &P3, b: &P3, skip: usize, mut best2: f64) -> Option<f64> {
         let mid = (a + b) * 0.5;
-        let (cx, cy, cz) = self.key(&mid);
         let mut found = None;
-        for dz in -1..=1 {
-            for dy in -1..=1 {
-                for dx in -1..=1 {
-                    let Some(list) = self.map.get(&(cx + dx, cy + dy, cz + dz)) else {
-                        continue;
-                    };
-                    for &(wj, sj) in list {
-                        if wj as usize == skip {
-                            continue;
-                        }
-                        let o = &self.tangle.worms[wj as usize].points;
-                        let (p, q) = (&o[sj as usize], &o[sj as usize + 1]);
-                        if (((p + q) * 0.5) - mid).norm_squared() > self.reach2 {
-                            continue;
-                        }
-                        let d = segment_distance_sq(a, b, p, q);
-                        if d <= best2 {
-                            best2 = d;
-                            found = Some(d);
-                        }
-                    }
-                }
+        self.grid.for_each_within(&mid, self.reach, |k, _| {
+            let (wj, sj) = self.ids[k];
+            if wj as usize == skip {
+                return;
             }
-        }
+            let o = &self.tangle.worms[wj as usize].points;
+            let (p, q) = (&o[sj as usize], &o[sj as usize + 1]);
+            let d = segment_segment_distance_sq(a, b, p, q);
+            if d <= best2 {
+                best2 = d;
+                found = Some(d);
+            }
+        });
         found
     }
 }
@@ -852,7 +797,7 @@ pub fn check_no_overlap(tangle: &Tangle, dmin: f64) -> Option<String> {
                     if wi == wj && j < i + 2 {
                         continue;
                     }
-                    let d = segment_distance_sq(&s[0], &s[1], &u[0], &u[1]);
+                    let d = segment_segment_distance_sq(&s[0], &s[1], &u[0], &u[1]);
                     if d < d2 {
                         return Some(format!(
                             "worm {wi} segment {i} and worm {wj} segment {j} are {} apart (< {dmin})",
@@ -880,47 +825,6 @@ mod tests {
             seed,
             ..Default::default()
         }
-    }
-
-    #[test]
-    fn segment_distance_matches_dense_sampling() {
-        let mut rng = crate::util::rng_for(5, 0);
-        let mut rp = || P3::new(rng.gen(), rng.gen(), rng.gen()) * 2.0 - P3::new(1.0, 1.0, 1.0);
-        let mut cases = vec![];
-        for _ in 0..300 {
-            cases.push((rp(), rp(), rp(), rp()));
-        }
-        // parallel, collinear, degenerate and crossing cases
-        let o = P3::zeros();
-        let x = P3::new(1.0, 0.0, 0.0);
-        cases.push((o, x, P3::new(0.5, 1.0, 0.0), P3::new(1.5, 1.0, 0.0)));
-        cases.push((o, x, P3::new(2.0, 0.0, 0.0), P3::new(3.0, 0.0, 0.0)));
-        cases.push((o, o, P3::new(0.5, 0.3, 0.0), P3::new(0.5, 0.3, 0.0)));
-        cases.push((o, x, P3::new(0.5, 0.3, 0.0), P3::new(0.5, 0.3, 0.0)));
-        cases.push((o, x, P3::new(0.5, -1.0, 0.2), P3::new(0.5, 1.0, 0.2)));
-        for (a, b, c, d) in cases {
-            let exact = segment_distance_sq(&a, &b, &c, &d).sqrt();
-            let m = 400;
-            let mut best = f64::INFINITY;
-            for i in 0..=m {
-                let p = a + (b - a) * (i as f64 / m as f64);
-                // exact point-segment distance for the inner loop
-                let e = d - c;
-                let t = if e.norm_squared() > 0.0 {
-                    ((p - c).dot(&e) / e.norm_squared()).clamp(0.0, 1.0)
-                } else {
-                    0.0
-                };
-                best = best.min((p - (c + e * t)).norm());
-            }
-            assert!(exact <= best + 1e-12, "{exact} > sampled {best}");
-            assert!(best - exact < 2.0 / m as f64, "{exact} vs sampled {best}");
-        }
-        assert!(
-            (segment_distance_sq(&o, &x, &P3::new(0.5, -1.0, 0.2), &P3::new(0.5, 1.0, 0.2)) - 0.04)
-                .abs()
-                < 1e-15
-        );
     }
 
     #[test]
@@ -982,7 +886,8 @@ mod tests {
             for bw in &t.worms[i + 1..] {
                 let near = a.points.windows(2).any(|s| {
                     bw.points.windows(2).any(|u| {
-                        segment_distance_sq(&s[0], &s[1], &u[0], &u[1]) < (2.5f64 * 0.25).powi(2)
+                        segment_segment_distance_sq(&s[0], &s[1], &u[0], &u[1])
+                            < (2.5f64 * 0.25).powi(2)
                     })
                 });
                 close += near as usize;
@@ -1105,7 +1010,8 @@ mod tests {
                 }
                 for s in a.points.windows(2) {
                     for u in b.points.windows(2) {
-                        best = best.min(segment_distance_sq(&s[0], &s[1], &u[0], &u[1]).sqrt());
+                        best = best
+                            .min(segment_segment_distance_sq(&s[0], &s[1], &u[0], &u[1]).sqrt());
                     }
                 }
             }
@@ -1129,7 +1035,7 @@ mod tests {
                     .enumerate()
                     .filter(|(j, _)| *j != i)
                     .flat_map(|(_, b)| b.points.windows(2))
-                    .map(|u| segment_distance_sq(p, p, &u[0], &u[1]).sqrt())
+                    .map(|u| segment_segment_distance_sq(p, p, &u[0], &u[1]).sqrt())
                     .fold(f64::INFINITY, f64::min);
                 match clear[k] {
                     Some(d) => assert!((d - best).abs() < 1e-12),
