@@ -6,6 +6,7 @@ mod common;
 use std::process::Command;
 use tanglekit::io::{load_tangle, LoadOptions};
 use tanglekit::reconstruct::{self, synth, CentrelineOptions, ReconstructOptions, VoxelizeOptions};
+use tanglekit::topology::{self, ContactSummary, PairTableOptions};
 use tanglekit::Tangle;
 
 const H: f64 = 0.3;
@@ -16,7 +17,11 @@ fn round_trip(
     t: &Tangle,
     vs: [f64; 3],
     name: &str,
-) -> (Vec<reconstruct::WormScore>, reconstruct::Diagnostics) {
+) -> (
+    Vec<reconstruct::WormScore>,
+    reconstruct::Diagnostics,
+    Tangle,
+) {
     let dir = common::scratch(name);
     let v = reconstruct::voxelize(
         t,
@@ -39,7 +44,47 @@ fn round_trip(
         t.n_worms(),
         "every worm must come back ({name})"
     );
-    (scores, diag)
+    (scores, diag, rec)
+}
+
+/// Same tangle graph (edges cLk >= 1/2) and T_c within 0.05 of the truth's, at the
+/// default contact radius 1.25 h and at 1.5 h. Worms are matched by label (label k is
+/// true worm k - 1), and both tangles are analysed with the true h so that only the
+/// centrelines differ. Returns T_c of truth and reconstruction at r = h, which is not
+/// asserted: where a simulation's contact force holds neighbours at 2 h, contacts at
+/// 2r = 2h sit on a knife edge.
+fn same_topology(truth: &Tangle, rec: &Tangle, what: &str) -> (f64, f64) {
+    let mut rec = rec.clone();
+    assert_eq!(rec.n_worms(), truth.n_worms(), "{what}");
+    rec.worms.sort_by_key(|w| w.label);
+    for (k, w) in rec.worms.iter().enumerate() {
+        assert_eq!(w.label, Some(k as i64 + 1), "{what}: one worm per label");
+    }
+    rec.worm_radius = Some(H);
+    let opts = PairTableOptions {
+        all_pairs: true,
+        progress: false,
+    };
+    let truth_table = topology::pair_table(truth, 1.5 * H, opts).unwrap();
+    let rec_table = topology::pair_table(&rec, 1.5 * H, opts).unwrap();
+    let edges = |s: &ContactSummary| s.edges.iter().map(|e| (e.0, e.1)).collect::<Vec<_>>();
+    let mut at_h = (0.0, 0.0);
+    for r in [1.25 * H, 1.5 * H, H] {
+        let a = topology::contact_summary(&truth_table, r).unwrap();
+        let b = topology::contact_summary(&rec_table, r).unwrap();
+        if r == H {
+            at_h = (a.total_contact_link_per_worm, b.total_contact_link_per_worm);
+            continue;
+        }
+        assert_eq!(edges(&a), edges(&b), "{what}: tangle graph at r = {r}");
+        assert!(
+            (a.total_contact_link_per_worm - b.total_contact_link_per_worm).abs() <= 0.05,
+            "{what}: T_c at r = {r}: truth {} reconstruction {}",
+            a.total_contact_link_per_worm,
+            b.total_contact_link_per_worm
+        );
+    }
+    at_h
 }
 
 fn check(scores: &[reconstruct::WormScore], rms: f64, len: f64, cov: f64, what: &str) {
@@ -71,8 +116,16 @@ fn tangled_reference_cluster_round_trip_at_h_over_3() {
         },
     )
     .unwrap();
-    let (scores, diag) = round_trip(&t, [H / 3.0; 3], "ref21");
+    let (scores, diag, rec) = round_trip(&t, [H / 3.0; 3], "ref21");
     check(&scores, 0.1, 0.03, 0.98, "21_worms_tangled_IC, voxels h/3");
+    let (truth_h, rec_h) = same_topology(&t, &rec, "21_worms_tangled_IC");
+    // At r = h the truth's T_c (0.58) is the reference README's; the reconstruction's
+    // is lower because 9 of its pairs sit within 0.05 h of contact at 2 h.
+    assert!(
+        (truth_h - 0.58).abs() < 0.01,
+        "truth T_c at r = h: {truth_h}"
+    );
+    eprintln!("T_c at r = h: truth {truth_h:.3}, reconstruction {rec_h:.3}");
     // Diagnostics: a solid tube gives voxel RMS h / sqrt 2, and the radius estimated
     // from voxel counts and lengths is the tube's.
     for d in &diag.labels {
@@ -101,8 +154,9 @@ fn tangled_reference_cluster_round_trip_at_h_over_3() {
 #[test]
 fn hairpin_coil_and_wound_pair_round_trip() {
     let t = synth::hard_cases(H);
-    let (scores, diag) = round_trip(&t, [H / 3.0; 3], "hard");
+    let (scores, diag, rec) = round_trip(&t, [H / 3.0; 3], "hard");
     check(&scores, 0.1, 0.03, 0.98, "hard cases, voxels h/3");
+    same_topology(&t, &rec, "hard cases");
     assert!(
         diag.labels.iter().all(|d| d.core_pieces == 1),
         "contacts must be cut, not split the core"
@@ -113,8 +167,9 @@ fn hairpin_coil_and_wound_pair_round_trip() {
 fn random_tangle_round_trip() {
     let t = synth::random_tangle(3, 5, 60.0 * H, H);
     assert_eq!(t.n_worms(), 5);
-    let (scores, _) = round_trip(&t, [H / 3.0; 3], "random");
+    let (scores, _, rec) = round_trip(&t, [H / 3.0; 3], "random");
     check(&scores, 0.1, 0.03, 0.98, "random tangle, voxels h/3");
+    same_topology(&t, &rec, "random tangle");
 }
 
 /// A plain diffusion map folds on a worm that touches itself. With the core cut
@@ -171,7 +226,7 @@ fn anisotropic_voxels_round_trip() {
         },
     )
     .unwrap();
-    let (scores, _) = round_trip(&t, [H / 3.0, H / 3.0, H], "aniso");
+    let (scores, _, _) = round_trip(&t, [H / 3.0, H / 3.0, H], "aniso");
     // Measured 0.18 h worst, 4.3 % length (BENCHMARKS.md).
     check(
         &scores,
@@ -226,6 +281,18 @@ fn commands_voxelize_and_reconstruct_end_to_end() {
         .unwrap()
         .to_rgb8();
     assert!(png.width() > 1000);
+    // The analysis of the reconstructed tangle comes with it.
+    let an: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("analysis.json")).unwrap()).unwrap();
+    assert_eq!(an["n_worms"], 4);
+    assert!((an["contact_radius"].as_f64().unwrap() - 1.25 * 0.3).abs() < 1e-12);
+    for f in [
+        "tangle_graph.png",
+        "contact_link_matrix.csv",
+        "tangle_fields.vtk",
+    ] {
+        assert!(out.join(f).exists(), "{f} missing");
+    }
     // Bad input: not a NIfTI file -> nonzero exit, message naming the file and field.
     let bad = dir.join("bad.nii");
     std::fs::write(&bad, vec![7u8; 400]).unwrap();

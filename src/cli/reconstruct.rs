@@ -1,15 +1,23 @@
 //! `tanglekit reconstruct VOLUME --out DIR`: centrelines from a segmented volume.
 
 use std::path::PathBuf;
+use tanglekit::analysis::{self, AnalyzeOptions};
 use tanglekit::reconstruct::{self, CentrelineOptions, ReconstructOptions};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
     /// Label volume (.nii or .nii.gz; one integer label per worm, 0 = background)
     pub volume: PathBuf,
-    /// Output directory (tangle.json, reconstruct.json, reconstruction.png)
+    /// Output directory: tangle.json, reconstruct.json, reconstruction.png, and
+    /// everything `analyze` writes for the reconstructed tangle
     #[arg(long)]
     pub out: PathBuf,
+    /// Tube radius r for the analysis's contacts (default h_eff = 1.25 h)
+    #[arg(long)]
+    pub contact_radius: Option<f64>,
+    /// Write only the centrelines and diagnostics, not the analysis
+    #[arg(long)]
+    pub no_analysis: bool,
     /// Worm radius h in the volume's length unit (default: estimated per label)
     #[arg(long)]
     pub worm_radius: Option<f64>,
@@ -80,6 +88,15 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     reconstruct::plot_reconstruction(&a.out.join("reconstruction.png"), &vol, &tangle)?;
     for w in &diag.warnings {
         eprintln!("warning: {w}");
+    }
+    if !a.no_analysis && tangle.n_worms() > 0 {
+        let opts = AnalyzeOptions {
+            contact_radius: a.contact_radius,
+            ..AnalyzeOptions::default()
+        };
+        let an = analysis::analyze(&tangle, &opts)?;
+        analysis::output::write_outputs(&an, &tangle, &a.out)?;
+        print!("{}", analysis::output::summary_text(&an, &tangle));
     }
     println!(
         "{} worms from {} labels (worm radius {:.4} {}, {}); wrote {}",
