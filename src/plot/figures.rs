@@ -325,9 +325,14 @@ pub fn tangle_views(
     let (cx0, cx1) = centre(x0, x1);
     let (cy0, cy1) = centre(y0, y1);
     let (cz0, cz1) = centre(z0, z1);
-    let width_px =
-        (0.004 * 900.0 / span.max(1e-9) * tangle.worm_radius.unwrap_or(span / 200.0) * 50.0)
-            .clamp(1.0, 6.0) as u32;
+    // Worms drawn as thick as their tubes (each panel's plot area is about 670 px
+    // across the span), so that contacts look like contacts; at least 2 px so that a
+    // large tangle stays visible, at most 10 px so that a small one does not turn into
+    // blobs.
+    let px_per_unit = 670.0 / span.max(1e-9);
+    let width_px = (2.0 * tangle.worm_radius.unwrap_or(span / 300.0) * px_per_unit)
+        .clamp(2.0, 10.0)
+        .round() as u32;
     let has_bar = matches!(coloring, Coloring::Field { .. });
     render_png(path, (1500, 780), |root| {
         let root = root.titled(title, (FONT, 24)).map_err(plot_err)?;
@@ -388,13 +393,19 @@ pub fn tangle_views(
                 }
             }
             segs.sort_by(|p, q| p.0.total_cmp(&q.0));
-            chart
-                .draw_series(
-                    segs.iter().map(|(_, a, b, c)| {
-                        PathElement::new(vec![*a, *b], c.stroke_width(width_px))
-                    }),
-                )
-                .map_err(plot_err)?;
+            // Thick segments are drawn as rectangles; a disc at each end rounds the
+            // joints so a bent worm shows no notches.
+            let joint = (width_px / 2).max(1);
+            for (_, a, b, c) in &segs {
+                chart
+                    .draw_series([PathElement::new(vec![*a, *b], c.stroke_width(width_px))])
+                    .map_err(plot_err)?;
+                if width_px > 2 {
+                    chart
+                        .draw_series([*a, *b].map(|p| Circle::new(p, joint, c.filled())))
+                        .map_err(plot_err)?;
+                }
+            }
         }
         if let Coloring::Field { scale, label, .. } = coloring {
             color_bar(&bar, *scale, label)?;
