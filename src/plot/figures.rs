@@ -282,13 +282,16 @@ pub fn tangle_graph(
             )
             .map_err(plot_err)?;
         if !big {
+            // Labels beside the node (not on it), so the node colour stays readable.
             chart
-                .draw_series(
-                    centroids
-                        .iter()
-                        .enumerate()
-                        .map(|(i, &c)| Text::new(tangle.worms[i].id.to_string(), c, (FONT, 14))),
-                )
+                .draw_series(centroids.iter().enumerate().map(|(i, &c)| {
+                    EmptyElement::at(c)
+                        + Text::new(
+                            tangle.worms[i].id.to_string(),
+                            (r as i32 + 3, -(r as i32) - 8),
+                            (FONT, 14),
+                        )
+                }))
                 .map_err(plot_err)?;
         }
         Ok(())
