@@ -286,11 +286,7 @@ pub fn tangle_graph(
             chart
                 .draw_series(centroids.iter().enumerate().map(|(i, &c)| {
                     EmptyElement::at(c)
-                        + Text::new(
-                            tangle.worms[i].id.to_string(),
-                            (r as i32 + 3, -(r as i32) - 8),
-                            (FONT, 14),
-                        )
+                        + Text::new(tangle.worms[i].id.to_string(), (r + 3, -r - 8), (FONT, 14))
                 }))
                 .map_err(plot_err)?;
         }
