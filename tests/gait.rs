@@ -437,3 +437,40 @@ fn a_stationary_track_is_reported_not_fitted_and_others_survive() {
     assert!(!t1["warnings"].as_array().unwrap().is_empty());
     assert!(v["tracks"][1]["likelihood"]["gamma"].as_f64().is_some());
 }
+
+/// Short, noisy tracks (187 rad, D_R / alpha = 0.2, localisation noise a fifth of a
+/// frame's step): before the sampling was capped at a hundred increments a track,
+/// some rough fits found almost no drift, asked for a spacing of hundreds of frames,
+/// kept a dozen increments and did not converge (4 of 200 tracks, spacings 43-402).
+/// Every fit must now keep at least 100 increments and reach a stationary maximum.
+#[test]
+fn short_noisy_tracks_keep_enough_increments() {
+    let p = synth::SynthParams {
+        alpha: 40.0,
+        lambda: 12.7,
+        speed: 2.0,
+        rot_noise: 8.0,
+        trans_noise: 0.0,
+        pos_noise: 0.0004,
+        fps: 1067.0,
+        duration: 4.686,
+    };
+    let dt = 1.0 / p.fps;
+    // Tracks 6 and 7 of seed 1 are two of the four that failed.
+    for index in [6u64, 7] {
+        let tr = synth::simulate_track(&p, 1, index);
+        let seg = [Segment {
+            start_frame: 0,
+            x: tr.x.clone(),
+            y: tr.y.clone(),
+        }];
+        let f = likelihood::fit_likelihood(&seg, dt, &Default::default()).unwrap();
+        assert!(
+            f.n_increments >= likelihood::MIN_INCREMENTS,
+            "track {index}: {} increments at spacing {}",
+            f.n_increments,
+            f.spacing
+        );
+        assert!(f.converged, "track {index}: not converged");
+    }
+}

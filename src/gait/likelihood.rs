@@ -223,6 +223,11 @@ fn fit_speed(
     Some((v, se, (c.max(0.0) / 4.0).sqrt()))
 }
 
+/// Fewest heading increments the automatic sampling leaves a track (see
+/// [`choose_sampling`]): below about a hundred the two-state fit has too little to tell
+/// switching from rotational noise.
+pub const MIN_INCREMENTS: usize = 100;
+
 /// Sampling of the heading: chords of `chord` frames every `spacing` frames.
 ///
 /// The spacing Delta = spacing dt keeps lambda Delta near 0.08 (so two switches within
@@ -233,11 +238,17 @@ fn fit_speed(
 /// frames (independent localisation errors) and neighbouring increments share little
 /// rotational noise (correlation (chord/6) / (spacing - chord/3) < 0.03).
 /// `noise_per_frame` is the increment variance per frame of spacing (rad^2).
+///
+/// `max_spacing` caps the spacing so that a track keeps enough increments to fit: a
+/// rough fit that found almost no drift (a short, noisy track) would otherwise ask for
+/// a spacing of hundreds of frames through the signal-to-noise bound, leave a dozen
+/// increments, and collapse to alpha = 0.
 pub fn choose_sampling(
     dt: f64,
     alpha_rough: f64,
     lambda_rough: f64,
     noise_per_frame: f64,
+    max_spacing: usize,
 ) -> (usize, usize) {
     let by_switch = if lambda_rough > 0.0 {
         (0.08 / (lambda_rough * dt)).floor()
@@ -253,7 +264,11 @@ pub fn choose_sampling(
     } else {
         (f64::INFINITY, 1.0)
     };
-    let spacing = by_switch.max(by_snr).min(by_drift).clamp(1.0, 4096.0) as usize;
+    let spacing = by_switch
+        .max(by_snr)
+        .min(by_drift)
+        .min(max_spacing.max(1) as f64)
+        .clamp(1.0, 4096.0) as usize;
     let chord = (spacing / 8).max(1);
     (chord, spacing)
 }
@@ -484,6 +499,8 @@ pub fn fit_likelihood(
             // Rough rates at an 8-frame spacing, then re-chosen from the rates found
             // until the choice settles (at most three passes): a short first spacing
             // lets heavy rotational noise pass for fast switching.
+            let frames: usize = segments.iter().map(|s| s.len()).sum();
+            let max_spacing = frames / (MIN_INCREMENTS + 1);
             let mut cur = (2usize, 8usize);
             for _ in 0..3 {
                 let chains = increments(segments, cur.0, cur.1);
@@ -497,7 +514,7 @@ pub fn fit_likelihood(
                 };
                 let d = cur.1 as f64 * dt;
                 let lam = -(1.0 - 2.0 * h.q).ln() / (2.0 * d);
-                let next = choose_sampling(dt, h.mu / d, lam, h.var / cur.1 as f64);
+                let next = choose_sampling(dt, h.mu / d, lam, h.var / cur.1 as f64, max_spacing);
                 if next == cur {
                     break;
                 }

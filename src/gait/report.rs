@@ -749,6 +749,12 @@ pub fn plot_cutoff(path: &Path, fits: &[TrackFit], opts: &FitOptions, dt: f64) -
 
 /// (gamma, R) per track for both methods, ready to lay over the phase diagram; with
 /// no l the vertical axis is the loop size v / alpha in mm.
+///
+/// Log-log axes, as the phase diagram's default. The range covers the 2nd to 98th
+/// percentile of each axis (padded), so that a few degenerate fits (alpha -> 0, hence
+/// gamma -> 0 and R -> infinity, which the likelihood fit flags in its warnings) do not
+/// squash the cloud into a corner; points outside are drawn hollow on the edge. Each
+/// method's median is the large outlined marker.
 pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result<()> {
     let has_ell = opts.ell.is_some();
     let y_of = |e: &Estimate| {
@@ -768,12 +774,49 @@ pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result
                 };
                 Some((e.gamma?, y_of(e)?))
             })
-            .filter(|(a, b)| a.is_finite() && b.is_finite())
+            .filter(|(a, b)| a.is_finite() && b.is_finite() && *a > 0.0 && *b > 0.0)
             .collect()
     };
     let (lp, pp) = (pts(true), pts(false));
-    let (x0, x1) = padded_range(lp.iter().chain(&pp).map(|p| p.0).chain([0.0]));
-    let (y0, y1) = padded_range(lp.iter().chain(&pp).map(|p| p.1).chain([0.0]));
+    let range = |v: Vec<f64>| -> (f64, f64) {
+        let mut v = v;
+        v.sort_by(f64::total_cmp);
+        if v.is_empty() {
+            return (0.1, 10.0);
+        }
+        let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+        let (lo, hi) = (q(0.02), q(0.98));
+        let (lo, hi) = if hi > lo * 1.01 {
+            (lo, hi)
+        } else {
+            (lo / 2.0, hi * 2.0)
+        };
+        (lo / 1.5, hi * 1.5)
+    };
+    let (x0, x1) = range(lp.iter().chain(&pp).map(|p| p.0).collect());
+    let (y0, y1) = range(lp.iter().chain(&pp).map(|p| p.1).collect());
+    let clamp = |p: (f64, f64)| -> ((f64, f64), bool) {
+        let c = (p.0.clamp(x0, x1), p.1.clamp(y0, y1));
+        (c, c != p)
+    };
+    let median = |v: &[(f64, f64)]| -> Option<(f64, f64)> {
+        if v.is_empty() {
+            return None;
+        }
+        let m = |mut a: Vec<f64>| {
+            a.sort_by(f64::total_cmp);
+            let n = a.len();
+            if n % 2 == 1 {
+                a[n / 2]
+            } else {
+                0.5 * (a[n / 2 - 1] + a[n / 2])
+            }
+        };
+        Some((
+            m(v.iter().map(|p| p.0).collect()),
+            m(v.iter().map(|p| p.1).collect()),
+        ))
+    };
     let ylabel = if has_ell {
         "loop number R = v / (alpha l)"
     } else {
@@ -785,34 +828,66 @@ pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result
             .margin(15)
             .x_label_area_size(50)
             .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..y1)
+            .build_cartesian_2d(x0.log10()..x1.log10(), y0.log10()..y1.log10())
             .map_err(plot_err)?;
         chart
             .configure_mesh()
+            .x_labels(12)
+            .y_labels(12)
+            .x_label_formatter(&|v| crate::plot::short_number(10f64.powf(*v)))
+            .y_label_formatter(&|v| crate::plot::short_number(10f64.powf(*v)))
             .x_desc("chirality number gamma = alpha / (2 pi lambda)")
             .y_desc(ylabel)
             .label_style((FONT, 14))
             .axis_desc_style((FONT, 16))
             .draw()
             .map_err(plot_err)?;
+        let style = |p: (f64, f64), c: RGBColor| {
+            let (q, out) = clamp(p);
+            let q = (q.0.log10(), q.1.log10());
+            (q, if out { c.stroke_width(1) } else { c.filled() })
+        };
         if !lp.is_empty() {
             let c = worm_color(0);
             chart
-                .draw_series(lp.iter().map(|&p| Circle::new(p, 5, c.filled())))
+                .draw_series(lp.iter().map(|&p| {
+                    let (q, st) = style(p, c);
+                    Circle::new(q, 5, st)
+                }))
                 .map_err(plot_err)?
                 .label("likelihood")
                 .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
+            if let Some(m) = median(&lp).map(|m| (m.0.log10(), m.1.log10())) {
+                chart
+                    .draw_series([
+                        Circle::new(m, 11, c.filled()),
+                        Circle::new(m, 11, BLACK.stroke_width(2)),
+                    ])
+                    .map_err(plot_err)?;
+            }
         }
         if !pp.is_empty() {
             let c = worm_color(1);
             chart
-                .draw_series(pp.iter().map(|&p| TriangleMarker::new(p, 6, c.filled())))
+                .draw_series(pp.iter().map(|&p| {
+                    let (q, st) = style(p, c);
+                    TriangleMarker::new(q, 6, st)
+                }))
                 .map_err(plot_err)?
                 .label("paper recipe")
                 .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, c.filled()));
+            if let Some(m) = median(&pp).map(|m| (m.0.log10(), m.1.log10())) {
+                chart
+                    .draw_series([
+                        TriangleMarker::new(m, 14, BLACK.filled()),
+                        TriangleMarker::new(m, 10, c.filled()),
+                    ])
+                    .map_err(plot_err)?;
+            }
         }
         chart
             .configure_series_labels()
+            .position(SeriesLabelPosition::LowerRight)
             .label_font((FONT, 14))
             .background_style(WHITE.mix(0.8))
             .border_style(BLACK)

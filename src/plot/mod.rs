@@ -223,3 +223,39 @@ mod tests {
         assert!((a + 0.5).abs() < 1e-12 && (b - 10.5).abs() < 1e-12);
     }
 }
+
+/// Axis label with two significant digits and no trailing zeros, for log axes whose
+/// ticks span decades (0.02, 0.5, 3, 40, 1.5e3).
+pub fn short_number(v: f64) -> String {
+    if v == 0.0 || !v.is_finite() {
+        return format!("{v}");
+    }
+    let a = v.abs();
+    if !(1e-3..1e4).contains(&a) {
+        return format!("{v:.1e}");
+    }
+    let digits = (1 - a.log10().floor() as i32).max(0) as usize;
+    let s = format!("{v:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
+}
+
+#[cfg(test)]
+mod short_number_tests {
+    use super::short_number;
+
+    #[test]
+    fn two_significant_digits_without_trailing_zeros() {
+        assert_eq!(short_number(0.02), "0.02");
+        assert_eq!(short_number(0.5), "0.5");
+        assert_eq!(short_number(0.126), "0.13");
+        assert_eq!(short_number(3.0), "3");
+        assert_eq!(short_number(2.5), "2.5");
+        assert_eq!(short_number(40.0), "40");
+        assert_eq!(short_number(1500.0), "1500");
+        assert_eq!(short_number(2e-5), "2.0e-5");
+    }
+}
