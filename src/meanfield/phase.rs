@@ -325,11 +325,22 @@ pub struct Overlay {
     pub outcome: Option<String>,
     /// True for fitted gaits (drawn as triangles), false for listed points.
     pub gait: bool,
+    /// Drawn as a small unlabelled marker: one of many tracks, summarised by a
+    /// labelled median overlay (see [`read_gait_overlays`]).
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub small: bool,
 }
+
+/// Above this many fitted tracks the gait overlay draws each track small and
+/// unlabelled, plus one labelled marker at the median gait: two hundred labels would
+/// hide the diagram.
+pub const MAX_LABELLED_GAITS: usize = 12;
 
 /// Gait points from a fit-gait result: `tracks[].likelihood.{gamma, loop_number}`
 /// when present, else `tracks[].paper.{...}`; tracks with neither are skipped.
-/// Returns the overlays and the number of tracks skipped.
+/// Returns the overlays and the number of tracks skipped. With more than
+/// [`MAX_LABELLED_GAITS`] tracks, the tracks are small and a last overlay holds the
+/// median gamma and median R over them.
 pub fn read_gait_overlays(path: &Path) -> Result<(Vec<Overlay>, usize)> {
     let bytes = crate::io::read_bytes(path)?;
     let v: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| {
@@ -375,6 +386,26 @@ pub fn read_gait_overlays(path: &Path) -> Result<(Vec<Overlay>, usize)> {
             loop_number,
             outcome: None,
             gait: true,
+            small: false,
+        });
+    }
+    if out.len() > MAX_LABELLED_GAITS {
+        let median = |f: &dyn Fn(&Overlay) -> f64| {
+            let v: Vec<f64> = out.iter().map(f).collect();
+            crate::gait::median(&v).unwrap_or(f64::NAN)
+        };
+        let (gamma, loop_number) = (median(&|o| o.gamma), median(&|o| o.loop_number));
+        let n = out.len();
+        for o in &mut out {
+            o.small = true;
+        }
+        out.push(Overlay {
+            label: format!("median of {n} tracks"),
+            gamma,
+            loop_number,
+            outcome: None,
+            gait: true,
+            small: false,
         });
     }
     Ok((out, skipped))
@@ -424,6 +455,7 @@ pub fn read_point_overlays(path: &Path) -> Result<Vec<Overlay>> {
             loop_number: num(f[2], "loop_number")?,
             outcome: f.get(3).filter(|s| !s.is_empty()).map(|s| s.to_string()),
             gait: false,
+            small: false,
         });
     }
     if out.is_empty() {
@@ -574,7 +606,13 @@ pub fn plot_diagram(
                                 .map(|s| PathElement::new(vec![s[0], s[1]], BLACK.stroke_width(3))),
                         )
                         .map_err(plot_err)?;
-                    for o in overlays {
+                    for o in overlays.iter().filter(|o| o.small) {
+                        let p = (o.gamma, o.loop_number);
+                        chart
+                            .draw_series([TriangleMarker::new(p, 4, BLACK.mix(0.6).filled())])
+                            .map_err(plot_err)?;
+                    }
+                    for o in overlays.iter().filter(|o| !o.small) {
                         let c = overlay_color(o);
                         let p = (o.gamma, o.loop_number);
                         if o.gait {
@@ -592,11 +630,15 @@ pub fn plot_diagram(
                                 .draw_series([Circle::new(p, 7, BLACK.stroke_width(1))])
                                 .map_err(plot_err)?;
                         }
+                        // A pale box behind the label keeps it readable over any cell
+                        // colour and over a cloud of track markers.
+                        let w = 8 * o.label.chars().count() as i32 + 6;
                         chart
                             .draw_series([EmptyElement::at(p)
+                                + Rectangle::new([(8, -9), (8 + w, 9)], WHITE.mix(0.8).filled())
                                 + Text::new(
                                     o.label.clone(),
-                                    (10, -6),
+                                    (11, -7),
                                     (FONT, 14).into_font().color(&BLACK),
                                 )])
                             .map_err(plot_err)?;
@@ -932,6 +974,28 @@ mod tests {
         assert_eq!(o.len(), 2);
         assert_eq!((o[0].gamma, o[0].loop_number), (0.7, 1.2));
         assert_eq!((o[1].label.as_str(), o[1].gamma), ("w2", 0.3));
+        assert!(
+            o.iter().all(|o| !o.small),
+            "few tracks are labelled one by one"
+        );
+        // Many tracks: drawn small, summarised by their median gait.
+        let many: Vec<String> = (0..15)
+            .map(|k| {
+                format!(
+                    r#"{{"likelihood": {{"gamma": {}, "loop_number": {}}}}}"#,
+                    0.1 * (k + 1) as f64,
+                    10.0 - k as f64 * 0.5
+                )
+            })
+            .collect();
+        std::fs::write(&g, format!(r#"{{"tracks": [{}]}}"#, many.join(","))).unwrap();
+        let (o, _) = read_gait_overlays(&g).unwrap();
+        assert_eq!(o.len(), 16);
+        assert!(o[..15].iter().all(|o| o.small));
+        let m = &o[15];
+        assert_eq!(m.label, "median of 15 tracks");
+        assert!(!m.small);
+        assert!((m.gamma - 0.8).abs() < 1e-12 && (m.loop_number - 6.5).abs() < 1e-12);
         std::fs::write(&g, r#"{"nothing": 1}"#).unwrap();
         assert!(read_gait_overlays(&g)
             .unwrap_err()
