@@ -321,3 +321,54 @@ fn cli_resume_extends_a_checkpointed_run() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains("state.json"));
 }
+
+#[test]
+fn a_blow_up_stops_at_an_energy_jump_naming_the_step_and_keeps_the_last_good_frame() {
+    // Bending-stiff worms (E_b = 10 E) at dt = 2e-4, three times their elastic
+    // stability limit (6.6e-5), let through on purpose: the bending modes diverge
+    // while the links barely stretch, so only the energy check sees it.
+    let out = scratch("sim-blowup");
+    let (sys, mut p, rep) = eight_worms(100, 100);
+    p.e_b = 10.0 * p.e;
+    p.dt = 2e-4;
+    assert!(
+        Stepper::new(&sys, &p).is_err(),
+        "the dt check refuses this dt"
+    );
+    p.check_dt = false;
+    let err = run::run_to_dir(
+        sys,
+        &p,
+        Some(&rep),
+        "sim",
+        &opts(&out, None, false),
+        &mut [],
+    )
+    .unwrap_err()
+    .to_string();
+    eprintln!("{err}");
+    assert!(err.contains("energy jump"), "{err}");
+    assert!(!err.contains("stretch"), "{err}");
+    let step: u64 = err
+        .split("step ")
+        .nth(1)
+        .and_then(|s| s.split(':').next())
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| panic!("no step in: {err}"));
+    assert!(step > 0 && step < 100, "{err}");
+    // One frame is saved per step, so the last good frame is the state the failing
+    // step started from.
+    assert!(err.contains("last_good.json"), "{err}");
+    let good =
+        tanglekit::io::load_tangle(&out.join("last_good.json"), &Default::default()).unwrap();
+    assert_eq!(good.provenance["step"], step);
+    assert!(good
+        .worms
+        .iter()
+        .flat_map(|w| &w.points)
+        .all(|q| q.iter().all(|c| c.is_finite())));
+    assert!(!out.join("final.json").exists());
+    let summary: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(summary["steps"], step);
+}

@@ -121,6 +121,19 @@ pub struct Params {
     /// Blow-up bound: a link stretched beyond this factor (or compressed below its
     /// inverse) stops the run.
     pub max_stretch: f64,
+    /// Blow-up bound on energy growth: the kinetic + elastic energy must stay below
+    /// `max_energy_growth` times max(E_ref, E_floor), where E_ref is its value at the
+    /// last multiple of `energy_check_every` steps (checked after every step) and
+    /// E_floor is the energy scale of a healthy run (see
+    /// [`super::integrator::energy_floor`]), so a start from rest does not trigger it.
+    pub max_energy_growth: f64,
+    /// Steps between updates of the energy reference E_ref; 0 switches the energy
+    /// check off.
+    pub energy_check_every: u64,
+    /// Refuse a dt above the estimated elastic stability limit (`Stepper::new`). Off
+    /// lets a run go ahead anyway (stability studies); the blow-up checks still stop
+    /// a run that diverges.
+    pub check_dt: bool,
 }
 
 impl Default for Params {
@@ -173,6 +186,9 @@ impl Params {
             contact_cfl: 1.6,
             max_substeps: 64,
             max_stretch: 1.5,
+            max_energy_growth: 10.0,
+            energy_check_every: 100,
+            check_dt: true,
         }
     }
 
@@ -323,6 +339,7 @@ impl Params {
             ("heff_vertex", self.heff_vertex),
             ("contact_cfl", self.contact_cfl),
             ("max_stretch", self.max_stretch - 1.0),
+            ("max_energy_growth", self.max_energy_growth - 1.0),
         ];
         for (name, v) in pos {
             if !(v.is_finite() && v > 0.0) {
