@@ -3,7 +3,11 @@
 //! `cargo run --release --example sim_bench -- scenes`   8 / 30 worms (authors' files), generated 100
 //! `cargo run --release --example sim_bench -- scaling`  generated scenes up to 1000 worms
 //! `cargo run --release --example sim_bench -- dt`       dt against trajectory error, noise-free
-//! `cargo run --release --example sim_bench -- tangling SEEDS STEPS [DT]` / `untangling SEEDS STEPS [DT]`
+//! `cargo run --release --example sim_bench -- tangling SEEDS STEPS [DT] [NAME=VALUE ...]`
+//! `cargo run --release --example sim_bench -- untangling SEEDS STEPS [DT] [NAME=VALUE ...]`
+//!   SEEDS is a count (seeds 1..=N) or a range A..B (inclusive); NAME=VALUE pairs
+//!   override parameters by name, e.g. `contact_law=authors` or `d_b=0`.
+//! `scenes` also takes NAME=VALUE overrides (applied to both presets).
 //! Thread count: RAYON_NUM_THREADS.
 
 use std::path::PathBuf;
@@ -13,6 +17,7 @@ use tanglekit::sim::integrator::Stepper;
 use tanglekit::sim::params::Params;
 use tanglekit::sim::rod::RodSystem;
 use tanglekit::sim::scene;
+use tanglekit::tangle::P3;
 use tanglekit::Tangle;
 
 fn reference(name: &str) -> PathBuf {
@@ -63,7 +68,60 @@ fn throughput(t: &Tangle, p: &Params, warm: u64, steps: u64) -> (usize, f64, f64
     (sys.n_vertices(), steps as f64 / dt, vs / dt, vs / cpu, sub)
 }
 
-fn tc_series(t: &Tangle, p: &Params, frames: u64) -> Vec<f64> {
+/// Closest distance between segments p0-p1 and q0-q1.
+fn segment_distance(p0: P3, p1: P3, q0: P3, q1: P3) -> f64 {
+    let (d1, d2, r) = (p1 - p0, q1 - q0, p0 - q0);
+    let (a, e, f) = (d1.dot(&d1), d2.dot(&d2), d2.dot(&r));
+    let (b, c) = (d1.dot(&d2), d1.dot(&r));
+    let den = a * e - b * b;
+    let mut s = if den > 1e-14 {
+        ((b * f - c * e) / den).clamp(0.0, 1.0)
+    } else {
+        0.0
+    };
+    let mut t = (b * s + f) / e;
+    if t < 0.0 {
+        t = 0.0;
+        s = (-c / a).clamp(0.0, 1.0);
+    } else if t > 1.0 {
+        t = 1.0;
+        s = ((b - c) / a).clamp(0.0, 1.0);
+    }
+    (p0 + d1 * s - q0 - d2 * t).norm()
+}
+
+/// Smallest centreline distance between links of different worms among the contact
+/// candidates (infinity if none).
+fn min_interworm_distance(st: &Stepper, sys: &RodSystem) -> f64 {
+    let mut m = f64::INFINITY;
+    for &(i, j) in &st.list.links {
+        let (ri, rj) = (
+            st.topo.edge_rod[i as usize].0,
+            st.topo.edge_rod[j as usize].0,
+        );
+        if ri == rj {
+            continue;
+        }
+        let (a, c) = (
+            st.topo.edge_v[i as usize] as usize,
+            st.topo.edge_v[j as usize] as usize,
+        );
+        m = m.min(segment_distance(
+            sys.x[a],
+            sys.x[a + 1],
+            sys.x[c],
+            sys.x[c + 1],
+        ));
+    }
+    m
+}
+
+/// T_c at `frames` + 1 equally spaced times, and the pass-through diagnostics: the
+/// smallest centreline distance between different worms seen (checked after every
+/// step, so a crossing pushed through would show as a distance near 0)
+/// and the fraction of checks at which some pair was closer than h (worms
+/// interpenetrating by more than half their thickness: a crossing being pushed through).
+fn tc_series(t: &Tangle, p: &Params, frames: u64) -> (Vec<f64>, f64, f64) {
     let (mut sys, p, _) = scene::from_tangle(t, p, &Default::default()).unwrap();
     let mut st = Stepper::new(&sys, &p).unwrap();
     let mut act = Activity::new(&sys, p.seed);
@@ -74,8 +132,15 @@ fn tc_series(t: &Tangle, p: &Params, frames: u64) -> Vec<f64> {
             .0,
     ];
     let every = p.steps / frames;
+    let (mut dmin, mut checks, mut deep) = (f64::INFINITY, 0u64, 0u64);
     while sys.step < p.steps {
         st.step(&mut sys, &mut act).unwrap();
+        let d = min_interworm_distance(&st, &sys);
+        dmin = dmin.min(d);
+        checks += 1;
+        if d < p.h {
+            deep += 1;
+        }
         if sys.step % every == 0 {
             out.push(
                 tanglekit::sim::run::contact_link_at(&scene::to_tangle(&sys, &p, "sim"), r)
@@ -84,16 +149,38 @@ fn tc_series(t: &Tangle, p: &Params, frames: u64) -> Vec<f64> {
             );
         }
     }
-    out
+    (out, dmin / p.h, deep as f64 / checks.max(1) as f64)
+}
+
+/// `NAME=VALUE` arguments as a JSON object (values parsed as JSON, else strings).
+fn overrides(args: &[String]) -> serde_json::Value {
+    let mut m = serde_json::Map::new();
+    for a in args {
+        if let Some((k, v)) = a.split_once('=') {
+            let val = serde_json::from_str(v).unwrap_or_else(|_| serde_json::Value::from(v));
+            m.insert(k.to_string(), val);
+        }
+    }
+    serde_json::Value::Object(m)
+}
+
+fn with_overrides(p: &Params, over: &serde_json::Value) -> Params {
+    p.apply_value(over)
+        .unwrap_or_else(|e| panic!("bad parameter override: {e}"))
 }
 
 fn main() {
-    let args: Vec<String> = std::env::args().skip(1).collect();
+    let all: Vec<String> = std::env::args().skip(1).collect();
+    let over = overrides(&all);
+    let args: Vec<String> = all.into_iter().filter(|a| !a.contains('=')).collect();
+    if over.as_object().is_some_and(|m| !m.is_empty()) {
+        println!("overrides: {over}");
+    }
     let what = args.first().map(String::as_str).unwrap_or("scenes");
     println!("threads: {}", rayon::current_num_threads());
     match what {
         "scenes" => {
-            let p = Params::tangling();
+            let p = with_overrides(&Params::tangling(), &over);
             println!("| scene | vertices | steps/s (wall) | vertex-steps/s (wall) | vertex-steps per CPU-second | mean substeps |");
             println!("|---|---|---|---|---|---|");
             for (name, t) in [
@@ -104,7 +191,7 @@ fn main() {
                 let (n, sps, vps, cps, sub) = throughput(&t, &p, 500, 3000);
                 println!("| {name} | {n} | {sps:.0} | {vps:.3e} | {cps:.3e} | {sub:.2} |");
             }
-            let pu = Params::untangling();
+            let pu = with_overrides(&Params::untangling(), &over);
             let (n, sps, vps, cps, sub) =
                 throughput(&load("21_worms_tangled_IC.mat"), &pu, 500, 3000);
             println!("| 21_worms_tangled_IC.mat (untangling, dt 5e-5) | {n} | {sps:.0} | {vps:.3e} | {cps:.3e} | {sub:.2} |");
@@ -177,7 +264,14 @@ fn main() {
             }
         }
         "tangling" | "untangling" => {
-            let seeds: u64 = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(5);
+            let seed_arg = args.get(1).map(String::as_str).unwrap_or("5");
+            let (first, last): (u64, u64) = match seed_arg.split_once("..") {
+                Some((a, b)) => (
+                    a.parse().expect("seed range"),
+                    b.parse().expect("seed range"),
+                ),
+                None => (1, seed_arg.parse().expect("seed count")),
+            };
             let steps: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(40_000);
             let (file, mut p) = if what == "tangling" {
                 ("8_worms.mat", Params::tangling())
@@ -188,23 +282,27 @@ fn main() {
             if let Some(dt) = args.get(3).and_then(|s| s.parse::<f64>().ok()) {
                 p.dt = dt;
             }
+            p = with_overrides(&p, &over);
             let t = load(file);
             println!(
                 "{what}: {file}, {steps} steps, T_c at r = 1.25 h every {} steps",
                 steps / 20
             );
             let mut finals = Vec::new();
-            for seed in 1..=seeds {
+            let mut maxes = Vec::new();
+            for seed in first..=last {
                 p.seed = seed;
                 let t0 = Instant::now();
-                let s = tc_series(&t, &p, 20);
+                let (s, dmin, deep) = tc_series(&t, &p, 20);
                 let fin = *s.last().unwrap();
                 let max = s.iter().cloned().fold(0.0, f64::max);
                 finals.push(fin);
+                maxes.push(max);
                 println!(
-                    "seed {seed}: T_c start {:.2}, max {max:.2}, final {fin:.2}  ({:.0} s)  series {:?}",
+                    "seed {seed}: T_c start {:.2}, max {max:.2}, final {fin:.2}  ({:.0} s)  closest worms {dmin:.2} h, closer than h at {:.1} % of checks  series {:?}",
                     s[0],
                     t0.elapsed().as_secs_f64(),
+                    100.0 * deep,
                     s.iter().map(|v| (v * 100.0).round() / 100.0).collect::<Vec<_>>()
                 );
             }
@@ -212,7 +310,17 @@ fn main() {
             let sd = (finals.iter().map(|f| (f - mean).powi(2)).sum::<f64>()
                 / (finals.len().max(2) - 1) as f64)
                 .sqrt();
-            println!("final T_c: mean {mean:.2}, sd {sd:.2} over {seeds} seeds");
+            let n = finals.len();
+            let pass = maxes.iter().filter(|&&m| m > 1.5).count();
+            let passing = if what == "tangling" {
+                format!("; max T_c > 1.5 in {pass} of {n}")
+            } else {
+                String::new()
+            };
+            println!(
+                "final T_c: mean {mean:.2}, sd {sd:.2} over {n} seeds (seeds {first}..={last}){passing}; contact_law {:?}",
+                p.contact_law
+            );
         }
         other => eprintln!("unknown benchmark '{other}'"),
     }

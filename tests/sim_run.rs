@@ -81,6 +81,7 @@ fn run_writes_every_output_and_a_consistent_summary() {
     assert_eq!(summary["vertices"], s.vertices as u64);
     assert!(summary["vertex_steps_per_second"].as_f64().unwrap() > 0.0);
     assert_eq!(summary["parameters"]["q"], 1e4);
+    assert_eq!(summary["parameters"]["contact_law"], "supplement");
     assert_eq!(summary["parameters"]["zeta"], 120.0);
     let last_tc: f64 = lines[5].split(',').nth(2).unwrap().parse().unwrap();
     assert_eq!(
@@ -235,6 +236,8 @@ fn cli_runs_a_short_simulation() {
             "3",
             "--head",
             "first",
+            "--contact-law",
+            "authors",
             "--no-images",
         ])
         .output()
@@ -243,6 +246,7 @@ fn cli_runs_a_short_simulation() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["parameters"]["head"], "first");
+    assert_eq!(summary["parameters"]["contact_law"], "authors");
     assert_eq!(summary["parameters"]["seed"], 3);
     assert_eq!(summary["steps"], 200);
 }

@@ -1,7 +1,7 @@
 //! `tanglekit simulate`: active elastic rods started from a tangle.
 
 use std::path::PathBuf;
-use tanglekit::sim::params::{HeadEnd, Params, WallMode};
+use tanglekit::sim::params::{ContactLaw, HeadEnd, Params, WallMode};
 use tanglekit::sim::{run, scene};
 
 #[derive(Debug, clap::Args)]
@@ -39,6 +39,10 @@ pub struct Args {
     /// Which end of each worm is the head
     #[arg(long, value_enum)]
     pub head: Option<HeadArg>,
+    /// Contact force law: supplement (default; link-link and vertex-vertex, every crossing
+    /// repels alike) or authors (their released code: link-link only, weighted by |e_i . e_j|)
+    #[arg(long, value_enum)]
+    pub contact_law: Option<ContactLawArg>,
     /// Keep the input's coordinates instead of rescaling its worm radius to the preset's h
     #[arg(long)]
     pub no_rescale: bool,
@@ -67,6 +71,12 @@ pub enum HeadArg {
     First,
     Last,
     Random,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum ContactLawArg {
+    Supplement,
+    Authors,
 }
 
 pub fn run(a: &Args) -> anyhow::Result<()> {
@@ -111,6 +121,12 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
                 HeadArg::First => HeadEnd::First,
                 HeadArg::Last => HeadEnd::Last,
                 HeadArg::Random => HeadEnd::Random,
+            };
+        }
+        if let Some(c) = a.contact_law {
+            p.contact_law = match c {
+                ContactLawArg::Supplement => ContactLaw::Supplement,
+                ContactLawArg::Authors => ContactLaw::Authors,
             };
         }
         if let Some(r) = a.wall_radius {

@@ -1,15 +1,31 @@
 //! Contact and friction between rods (supplement "Elastic model").
 //!
-//! Contact acts between link midpoints (h_eff = 1.25 h) and between vertices
-//! (h_eff = 0.75 h) that are not near neighbours on the same worm. With
-//! p = 1 - |r| / (2 h_eff) the pair energy is 2 h_eff w V(p),
-//! V(p) = K p^2/2 + K p0 (p^4/4 + p^6/6 + p^8/8) for p > 0, so the force on the first
-//! element is w V'(p) r_hat, exactly the supplement's integrand dV/dp r_hat with the
-//! line-element weight w (the product of the two rest lengths). The supplement's
-//! weight x'(s) . x'(sigma) is read as the product of line elements |x'(s)||x'(sigma)|:
-//! taken literally as a dot product it would vanish for crossing worms and let them
-//! pass through each other. Forces are central and pairwise, so they are equal and
-//! opposite and sum to zero to rounding.
+//! Two contact laws, chosen by `Params::contact_law`:
+//!
+//! - `supplement` (default): contact acts between link midpoints (h_eff = 1.25 h) and
+//!   between vertices (h_eff = 0.75 h) that are not near neighbours on the same worm.
+//!   With p = 1 - |r| / (2 h_eff) the pair energy is 2 h_eff w V(p),
+//!   V(p) = K p^2/2 + K p0 (p^4/4 + p^6/6 + p^8/8) for p > 0, so the force on the first
+//!   element is w V'(p) r_hat, the supplement's integrand dV/dp r_hat with the
+//!   line-element weight w (the product of the two rest lengths). The supplement's
+//!   weight x'(s) . x'(sigma) is read as the product of line elements |x'(s)||x'(sigma)|:
+//!   taken literally as a dot product it would vanish for crossing worms and let them
+//!   pass through each other.
+//! - `authors`: the law of the authors' released MATLAB simulator (its non-fast contact
+//!   routine): link-link pairs only, the same V'(p) r_hat along the midpoint separation
+//!   but weighted by |e_i . e_j|, the absolute dot product of the two current
+//!   (unnormalised) link vectors, i.e. the supplement's x'(s) . x'(sigma) taken
+//!   literally, with an absolute value; no vertex-vertex term. Parallel links repel at
+//!   full strength, links crossing at an angle phi with |cos phi|, so two worms
+//!   crossing at right angles feel no normal force and can be pushed through each
+//!   other. The force is not the gradient of an energy (the weight's dependence on the
+//!   link directions is not differentiated); the reported contact energy is
+//!   2 h_eff |e_i . e_j| V(p), for monitoring only.
+//!
+//! Forces are central and pairwise under both laws, so they are equal and opposite and
+//! sum to zero to rounding. Pairs on the same worm whose link (vertex) indices differ by
+//! at most `exclude_neighbours` (1: the same and adjacent links, as in the supplement's
+//! |sigma - s| > 2 h_eff and in the authors' code) do not interact.
 //!
 //! Candidates come from a cell list (cells at least cutoff + skin wide, items sorted by
 //! cell so the search is O(N log N)) and are kept as a Verlet list until some vertex has
@@ -17,11 +33,14 @@
 //! and only pairs inside the cutoff contribute, so the summation order (hence every
 //! bit of the result) does not depend on when the list was rebuilt.
 //!
-//! Friction: -zeta A sum Theta(p) (v(s) - v(sigma)) / |r|^2 between touching links, on
-//! link midpoint velocities, with weight w. It enters the implicit velocity solve
-//! ([`super::damping`]); this module supplies the touching pairs and coefficients.
+//! Friction (both laws): -zeta A sum Theta(p) (v(s) - v(sigma)) / |r|^2 between
+//! touching links, on link midpoint velocities, with weight w. It enters the implicit
+//! velocity solve ([`super::damping`]); this module supplies the touching pairs and
+//! coefficients. (The authors' code applies the same law on the vertex pairs of each
+//! touching link pair, with vertex distances and Voronoi weights: the same integral
+//! discretised on vertices instead of links.)
 
-use super::params::Params;
+use super::params::{ContactLaw as Law, Params};
 use super::rod::RodSystem;
 use crate::tangle::P3;
 
@@ -243,11 +262,14 @@ impl ContactList {
             let (rj, kj) = topo.edge_rod[j];
             ri != rj || (ki as i64 - kj as i64).abs() > ex
         });
-        self.verts = close_pairs(&sys.x, vv.reach + skin, |i, j| {
-            let (ri, ki) = topo.vert_rod[i];
-            let (rj, kj) = topo.vert_rod[j];
-            ri != rj || (ki as i64 - kj as i64).abs() > ex
-        });
+        self.verts = match p.contact_law {
+            Law::Supplement => close_pairs(&sys.x, vv.reach + skin, |i, j| {
+                let (ri, ki) = topo.vert_rod[i];
+                let (rj, kj) = topo.vert_rod[j];
+                ri != rj || (ki as i64 - kj as i64).abs() > ex
+            }),
+            Law::Authors => Vec::new(),
+        };
         self.x_build = sys.x.clone();
         self.skin = skin;
         self.builds += 1;
@@ -292,7 +314,12 @@ pub fn contact_forces(
             continue;
         }
         let pp = 1.0 - d / ll.reach;
-        let w = sys.rest_len[i as usize] * sys.rest_len[j as usize];
+        let w = match p.contact_law {
+            Law::Supplement => sys.rest_len[i as usize] * sys.rest_len[j as usize],
+            Law::Authors => (sys.x[a + 1] - sys.x[a])
+                .dot(&(sys.x[c + 1] - sys.x[c]))
+                .abs(),
+        };
         rep.energy += ll.reach * w * potential(ll.k, ll.p0, pp);
         rep.max_p = rep.max_p.max(pp);
         rep.active += 1;
@@ -352,10 +379,22 @@ pub fn contact_omega2(
             continue;
         }
         let pp = 1.0 - (d - closing) / ll.reach;
-        let w = sys.rest_len[i as usize] * sys.rest_len[j as usize];
+        let (w, extra) = match p.contact_law {
+            Law::Supplement => (sys.rest_len[i as usize] * sys.rest_len[j as usize], 0.0),
+            // |e_i . e_j| <= |e_i| |e_j|; its dependence on the link directions adds a
+            // stiffness of order max |e| V'(p).
+            Law::Authors => {
+                let (li, lj) = (
+                    (sys.x[a + 1] - sys.x[a]).norm(),
+                    (sys.x[c + 1] - sys.x[c]).norm(),
+                );
+                (li * lj, li.max(lj) * potential_d1(ll.k, ll.p0, pp))
+            }
+        };
         // dF/dd = w V''(p) / (2 h_eff); plus the transverse geometric term |F| / d.
         let kk = w * potential_d2(ll.k, ll.p0, pp) / ll.reach
-            + w * potential_d1(ll.k, ll.p0, pp) / d.max(1e-12);
+            + w * potential_d1(ll.k, ll.p0, pp) / d.max(1e-12)
+            + extra;
         for v in [a, a + 1, c, c + 1] {
             scratch[v] += kk;
         }
@@ -467,6 +506,75 @@ mod tests {
         }
         assert_eq!(potential(k, p0, -0.1), 0.0);
         assert_eq!(potential_d1(k, p0, 0.0), 0.0);
+    }
+
+    /// Net contact force on the first of two one-link rods, the second crossing it
+    /// at `angle` (radians) a height 0.5 (inside the link reach 0.75) above it.
+    fn crossing_force(law: crate::sim::params::ContactLaw, angle: f64) -> (P3, usize) {
+        let mut p = Params::tangling();
+        p.contact_law = law;
+        let a = vec![P3::new(-0.3, 0.0, 1.0), P3::new(0.3, 0.0, 1.0)];
+        let (c, s) = (angle.cos(), angle.sin());
+        let b = vec![
+            P3::new(-0.3 * c, -0.3 * s, 1.5),
+            P3::new(0.3 * c, 0.3 * s, 1.5),
+        ];
+        let sys = RodSystem::with_params(&[(0, a), (1, b)], &p);
+        let topo = Topology::new(&sys);
+        let mut list = ContactList::default();
+        list.build(&sys, &topo, &p);
+        let mut f = vec![P3::zeros(); 4];
+        let rep = contact_forces(&sys, &topo, &list, &p, &mut f);
+        let net: P3 = f.iter().sum();
+        assert!(net.norm() < 1e-9 * f[0].norm().max(1.0));
+        (f[0] + f[1], rep.active)
+    }
+
+    #[test]
+    fn the_authors_law_weights_link_pairs_by_their_alignment() {
+        use crate::sim::params::ContactLaw::{Authors, Supplement};
+        let (par, _) = crossing_force(Supplement, 0.0);
+        assert!(
+            par.z < 0.0 && par.x.abs() < 1e-9 && par.y.abs() < 1e-9,
+            "{par}"
+        );
+        // Supplement: the same repulsion at any crossing angle.
+        let (perp, _) = crossing_force(Supplement, std::f64::consts::FRAC_PI_2);
+        assert!((perp - par).norm() < 1e-9 * par.norm());
+        // Authors: full strength for parallel links, |cos phi| at angle phi, none at 90 deg.
+        let (apar, _) = crossing_force(Authors, 0.0);
+        assert!((apar - par).norm() < 1e-9 * par.norm());
+        let (a60, _) = crossing_force(Authors, std::f64::consts::FRAC_PI_3);
+        assert!((a60 - par * 0.5).norm() < 1e-9 * par.norm());
+        let (aperp, active) = crossing_force(Authors, std::f64::consts::FRAC_PI_2);
+        assert!(aperp.norm() < 1e-9 * par.norm() && active == 1);
+    }
+
+    #[test]
+    fn the_authors_law_has_no_vertex_pairs_and_neighbours_two_apart_interact() {
+        // A worm folded back on itself: links 0 and 2 (midpoints 0.6 apart) interact.
+        let pts = vec![
+            P3::new(0.0, 0.0, 1.0),
+            P3::new(0.6, 0.0, 1.0),
+            P3::new(0.6, 0.6, 1.0),
+            P3::new(0.0, 0.6, 1.0),
+        ];
+        for law in [
+            crate::sim::params::ContactLaw::Supplement,
+            crate::sim::params::ContactLaw::Authors,
+        ] {
+            let mut p = Params::tangling();
+            p.contact_law = law;
+            let sys = RodSystem::with_params(&[(0, pts.clone())], &p);
+            let topo = Topology::new(&sys);
+            let mut list = ContactList::default();
+            list.build(&sys, &topo, &p);
+            assert_eq!(list.links, vec![(0, 2)]);
+            assert_eq!(
+                list.verts.is_empty(),
+                law == crate::sim::params::ContactLaw::Authors
+            );
+        }
     }
 
     #[test]

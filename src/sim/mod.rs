@@ -13,7 +13,9 @@
 //! - [`elastic`]: stretching, bending (curvature binormal) and twisting forces as exact
 //!   gradients of the discrete energies.
 //! - [`contact`]: the supplement's contact potential between link midpoints and between
-//!   vertices, candidates from a cell-list Verlet list; friction pairs.
+//!   vertices (default), or the alignment-weighted link-link law of the authors'
+//!   released code (`contact_law = "authors"`); candidates from a cell-list Verlet
+//!   list; friction pairs.
 //! - [`damping`]: drag, internal viscosity and friction, one implicit solve, tridiagonal
 //!   per rod.
 //! - [`activity`]: the head force q n_theta with telegraph turning, rotational and force

@@ -27,6 +27,22 @@ pub enum HeadEnd {
     Random,
 }
 
+/// Which contact force law acts between worms (see [`super::contact`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ContactLaw {
+    /// The supplement's law: link-link (h_eff = `heff_link` h) and vertex-vertex
+    /// (`heff_vertex` h) pairs, each weighted by the product of the two rest line
+    /// elements, so crossing and parallel worms repel alike.
+    #[default]
+    Supplement,
+    /// The law of the authors' released MATLAB simulator: link-link pairs only,
+    /// weighted by |e_i . e_j|, the absolute dot product of the two current link
+    /// vectors (parallel links repel at full strength, links crossing at right angles
+    /// not at all); no vertex-vertex term.
+    Authors,
+}
+
 /// Whether the scene has a container wall.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -73,8 +89,13 @@ pub struct Params {
     pub heff_link: f64,
     /// h_eff / h for vertex-vertex contact.
     pub heff_vertex: f64,
-    /// Pairs on the same worm whose indices differ by at most this are skipped.
+    /// Pairs on the same worm whose indices differ by at most this are skipped. The
+    /// supplement excludes |sigma - s| <= 2 h_eff = 2.5 h, i.e. neighbouring links
+    /// (2h apart) but not links two apart (4h); the authors' code skips the same and
+    /// adjacent links: 1.
     pub exclude_neighbours: usize,
+    /// Contact force law: `supplement` (default) or `authors`.
+    pub contact_law: ContactLaw,
     /// Contact forces on or off.
     pub contact: bool,
     /// Friction between touching segments on or off.
@@ -164,7 +185,8 @@ impl Params {
             p0: 100.0,
             heff_link: 1.25,
             heff_vertex: 0.75,
-            exclude_neighbours: 2,
+            exclude_neighbours: 1,
+            contact_law: ContactLaw::Supplement,
             contact: true,
             friction: true,
             chirality: 2.0,
@@ -461,5 +483,14 @@ mod tests {
         let err = t.apply_value(&serde_json::json!({"qq": 5.0})).unwrap_err();
         assert!(err.contains("qq"), "{err}");
         assert!(t.apply_value(&serde_json::json!({"dt": -1.0})).is_err());
+        let a = t
+            .apply_value(&serde_json::json!({"contact_law": "authors"}))
+            .unwrap();
+        assert_eq!(a.contact_law, ContactLaw::Authors);
+        assert_eq!(serde_json::to_value(&a).unwrap()["contact_law"], "authors");
+        assert_eq!(t.contact_law, ContactLaw::Supplement);
+        assert!(t
+            .apply_value(&serde_json::json!({"contact_law": "other"}))
+            .is_err());
     }
 }
