@@ -27,6 +27,51 @@
 //! - [`run`]: the frame loop with observers, `contact_link.csv`, VTK/JSON frames,
 //!   PNG/GIF, `summary.json`, checkpoints and exact resume; [`render`] draws the GIF.
 //!
+//! # Comparison with the authors' released simulator
+//!
+//! The authors' MATLAB simulator (`worm_simulator.m`, read for its model, not copied)
+//! and this module agree on: the head is the last vertex of each worm (`head = last`);
+//! the head force q n + sqrt(2 D_F / dt) N(0, 1) per component with n horizontal; the
+//! turning sense flipping with probability 1 - exp(-lambda dt) per step, lambda =
+//! alpha / (2 pi gamma); the thermal force of variance 2 D_b ds / dt per component on a
+//! vertex of Voronoi length ds and torque of variance 2 D_tw l / dt on an edge, with
+//! vertex mass rho A ds; skin drag gamma A ds per vertex and internal viscosity eta A as
+//! a rod Laplacian with 1 / l weights; the contact potential V(p) with p0 = 100 and
+//! h_eff = 1.25 h between link midpoints, each link's force split half-half onto its two
+//! vertices; friction zeta A Theta(p) / |r|^2 between touching pairs, twist friction
+//! with 1 / |r|^4; the hard container wall; the parameter values.
+//!
+//! Where they differ, and what was done:
+//!
+//! - Contact weight and vertex term: theirs weights a link pair by |e_i . e_j| and has
+//!   no vertex-vertex term; ours by default uses the product of line elements and adds
+//!   the supplement's vertex-vertex term. Selectable: `contact_law = "authors"`
+//!   ([`params::ContactLaw`]); BENCHMARKS.md compares the two (the tangling criterion is
+//!   met only with the authors' law).
+//! - Neighbour exclusion: ours skipped pairs up to two links apart on a worm; the
+//!   supplement (|sigma - s| > 2 h_eff = 2.5 h, links 2h apart) and their code skip only
+//!   the same and adjacent links. Fixed: `exclude_neighbours = 1`. (Their code also
+//!   skips the last link of one worm against the first of the next, an artefact of
+//!   storing all worms in one array; not reproduced.)
+//! - Heading: theirs integrates the unit vector, dn = (+-alpha z x n - D_R n) dt +
+//!   sqrt(2 D_R dt) xi_perp; ours integrates the angle, d theta = +-alpha dt +
+//!   sqrt(2 D_R) dW. The -D_R n drift is the Ito correction that keeps |n| = 1 for
+//!   n = (cos theta, sin theta, 0): the same process, not an extra term.
+//! - Initial heading and sense: theirs uniform random angle and sense +1; ours along
+//!   the head tangent and a random sense. The supplement specifies neither; the head
+//!   turns at alpha = 10 pi /s, so the start is forgotten within ~0.03 of the 4 time
+//!   units of a run. Left.
+//! - Friction discretisation: theirs applies the law to the vertex pairs of each
+//!   touching link pair (vertex distances, Voronoi weights); ours to link midpoint
+//!   velocities with link weights. Both discretise the supplement's integral; theirs
+//!   counts more pairs per contact, so it is somewhat stronger. Left (a doubled-zeta
+//!   probe is in BENCHMARKS.md).
+//! - Integrator: theirs velocity Verlet with the damping averaged over the step and
+//!   one dense solve; ours velocity Verlet with contact substeps and backward-Euler
+//!   dissipation, tridiagonal per rod. Numerical, first order either way.
+//! - Floor: theirs soft (a vertex below z = h moves 10 % of the way back each step);
+//!   ours hard (z >= h enforced, as the reference README describes it). Left.
+//!
 //! Units are those of the scene (the authors' simulation units for their `.mat` files,
 //! mm-g-s for the `paper` preset). Determinism: rods are processed in parallel only
 //! where each rod's result is independent of the others, pair sums run in a fixed

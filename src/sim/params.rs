@@ -28,18 +28,23 @@ pub enum HeadEnd {
 }
 
 /// Which contact force law acts between worms (see [`super::contact`]).
+///
+/// The supplement writes the contact force density as
+/// -int dsigma x'(s) . x'(sigma) V'(p) r_hat and says it is applied to link-link and
+/// vertex-vertex pairs. The two variants differ in how they read the weight
+/// x'(s) . x'(sigma) and in the vertex term:
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum ContactLaw {
-    /// The supplement's law: link-link (h_eff = `heff_link` h) and vertex-vertex
-    /// (`heff_vertex` h) pairs, each weighted by the product of the two rest line
-    /// elements, so crossing and parallel worms repel alike.
+    /// The weight read as the product of the two line elements (rest lengths):
+    /// link-link (h_eff = `heff_link` h) and vertex-vertex (`heff_vertex` h) pairs,
+    /// crossing and parallel worms repel alike. The default.
     #[default]
     Supplement,
-    /// The law of the authors' released MATLAB simulator: link-link pairs only,
-    /// weighted by |e_i . e_j|, the absolute dot product of the two current link
-    /// vectors (parallel links repel at full strength, links crossing at right angles
-    /// not at all); no vertex-vertex term.
+    /// The weight read literally, with an absolute value, as the authors' released
+    /// MATLAB simulator does: link-link pairs only, weighted by |e_i . e_j| of the two
+    /// current link vectors (parallel links repel at full strength, links crossing at
+    /// right angles not at all); no vertex-vertex term.
     Authors,
 }
 
