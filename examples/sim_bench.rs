@@ -121,16 +121,24 @@ fn min_interworm_distance(st: &Stepper, sys: &RodSystem) -> f64 {
 /// step, so a crossing pushed through would show as a distance near 0)
 /// and the fraction of checks at which some pair was closer than h (worms
 /// interpenetrating by more than half their thickness: a crossing being pushed through).
-fn tc_series(t: &Tangle, p: &Params, frames: u64) -> (Vec<f64>, f64, f64) {
+/// Also T_c at the wider radius 1.5 h at the same times (contacts the 1.25 h threshold,
+/// equal to the link-link reach, only just misses).
+fn tc_series(t: &Tangle, p: &Params, frames: u64) -> (Vec<f64>, Vec<f64>, f64, f64) {
     let (mut sys, p, _) = scene::from_tangle(t, p, &Default::default()).unwrap();
     let mut st = Stepper::new(&sys, &p).unwrap();
     let mut act = Activity::new(&sys, p.seed);
     let r = p.heff_link * p.h;
-    let mut out = vec![
-        tanglekit::sim::run::contact_link_at(&scene::to_tangle(&sys, &p, "sim"), r)
-            .unwrap()
-            .0,
-    ];
+    let tc = |sys: &RodSystem| -> (f64, f64) {
+        let t = scene::to_tangle(sys, &p, "sim");
+        (
+            tanglekit::sim::run::contact_link_at(&t, r).unwrap().0,
+            tanglekit::sim::run::contact_link_at(&t, 1.5 * p.h)
+                .unwrap()
+                .0,
+        )
+    };
+    let (a, b) = tc(&sys);
+    let (mut out, mut wide) = (vec![a], vec![b]);
     let every = p.steps / frames;
     let (mut dmin, mut checks, mut deep) = (f64::INFINITY, 0u64, 0u64);
     while sys.step < p.steps {
@@ -142,14 +150,12 @@ fn tc_series(t: &Tangle, p: &Params, frames: u64) -> (Vec<f64>, f64, f64) {
             deep += 1;
         }
         if sys.step % every == 0 {
-            out.push(
-                tanglekit::sim::run::contact_link_at(&scene::to_tangle(&sys, &p, "sim"), r)
-                    .unwrap()
-                    .0,
-            );
+            let (a, b) = tc(&sys);
+            out.push(a);
+            wide.push(b);
         }
     }
-    (out, dmin / p.h, deep as f64 / checks.max(1) as f64)
+    (out, wide, dmin / p.h, deep as f64 / checks.max(1) as f64)
 }
 
 /// `NAME=VALUE` arguments as a JSON object (values parsed as JSON, else strings).
@@ -293,16 +299,20 @@ fn main() {
             for seed in first..=last {
                 p.seed = seed;
                 let t0 = Instant::now();
-                let (s, dmin, deep) = tc_series(&t, &p, 20);
+                let (s, wide, dmin, deep) = tc_series(&t, &p, 20);
+                let wmax = wide.iter().cloned().fold(0.0, f64::max);
+                let whalf = wide[wide.len() / 2..].iter().sum::<f64>()
+                    / (wide.len() - wide.len() / 2) as f64;
                 let fin = *s.last().unwrap();
                 let max = s.iter().cloned().fold(0.0, f64::max);
                 finals.push(fin);
                 maxes.push(max);
                 println!(
-                    "seed {seed}: T_c start {:.2}, max {max:.2}, final {fin:.2}  ({:.0} s)  closest worms {dmin:.2} h, closer than h at {:.1} % of checks  series {:?}",
+                    "seed {seed}: T_c start {:.2}, max {max:.2}, final {fin:.2}  ({:.0} s)  closest worms {dmin:.2} h, closer than h at {:.1} % of checks  at r = 1.5 h: max {wmax:.2}, final {:.2}, second-half mean {whalf:.2}  series {:?}",
                     s[0],
                     t0.elapsed().as_secs_f64(),
                     100.0 * deep,
+                    wide.last().unwrap(),
                     s.iter().map(|v| (v * 100.0).round() / 100.0).collect::<Vec<_>>()
                 );
             }

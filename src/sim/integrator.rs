@@ -31,16 +31,20 @@
 //! energy check: after every step the kinetic (translation and twist) plus elastic
 //! energy E must stay below `max_energy_growth` (default 10) times max(E_ref,
 //! E_floor), where E_ref is E at the last step that was a multiple of
-//! `energy_check_every` (default 100; at the start, E of the initial state) and
+//! `energy_check_every` (default 100; at the start, and on resuming from a checkpoint,
+//! E of that state, so a resumed run may differ from the original only in whether a
+//! run near the bound is stopped, never in its trajectory) and
 //! E_floor ([`energy_floor`]) is the energy scale of a healthy run: per worm, the
 //! stretch energy of one link held at the stretch bound plus the kinetic energy of
 //! the worm towed by its head at the drag-limited speed q / (gamma A L). A start from
-//! rest therefore has room to spin up (over 3000 to 6000 steps of each preset on the authors'
-//! scenes E never exceeded 0.71 max(E_ref, E_floor): 14 times below the bound), while
-//! an unstable mode, growing geometrically, trips the check within a few steps. It
-//! catches divergence that does not stretch links (bending, twist, velocity), and it
-//! usually fires before the stretch bound does. The check costs one pass over the
-//! velocities per step; the elastic energy comes with the forces.
+//! rest therefore has room to spin up (over 3000 to 6000 steps of each preset on the
+//! authors' scenes E never exceeded 0.71 max(E_ref, E_floor): 14 times below the
+//! bound), while an unstable mode, growing geometrically, trips the check within a few
+//! steps. With the published moduli the fastest unstable mode is stretching, and the
+//! stretch bound fires first or in the same step; the energy check is what catches
+//! divergence that barely stretches links (bending, twist, velocity: bending-stiff
+//! worms at three times their stable dt stop at step 3). The check costs one pass over
+//! the velocities per step; the elastic energy comes with the forces.
 
 use super::activity::Activity;
 use super::contact::{self, ContactList, ContactReport, FrictionPair, Topology};
