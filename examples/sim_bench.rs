@@ -7,7 +7,7 @@
 //! `cargo run --release --example sim_bench -- untangling SEEDS STEPS [DT] [NAME=VALUE ...]`
 //!   SEEDS is a count (seeds 1..=N) or a range A..B (inclusive); NAME=VALUE pairs
 //!   override parameters by name, e.g. `contact_law=authors` or `d_b=0`.
-//! `scenes` also takes NAME=VALUE overrides (applied to both presets).
+//! `scenes` (both presets) and `scaling` also take NAME=VALUE overrides.
 //! Thread count: RAYON_NUM_THREADS.
 
 use std::path::PathBuf;
@@ -203,7 +203,7 @@ fn main() {
             println!("| 21_worms_tangled_IC.mat (untangling, dt 5e-5) | {n} | {sps:.0} | {vps:.3e} | {cps:.3e} | {sub:.2} |");
         }
         "scaling" => {
-            let p = Params::tangling();
+            let p = with_overrides(&Params::tangling(), &over);
             println!("| worms | vertices | steps/s (wall) | vertex-steps/s (wall) | vertex-steps per CPU-second | mean substeps |");
             println!("|---|---|---|---|---|---|");
             for n in [10usize, 30, 100, 300, 1000] {
