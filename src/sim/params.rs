@@ -27,6 +27,27 @@ pub enum HeadEnd {
     Random,
 }
 
+/// Which contact force law acts between worms (see [`super::contact`]).
+///
+/// The supplement writes the contact force density as
+/// -int dsigma x'(s) . x'(sigma) V'(p) r_hat and says it is applied to link-link and
+/// vertex-vertex pairs. The two variants differ in how they read the weight
+/// x'(s) . x'(sigma) and in the vertex term:
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum ContactLaw {
+    /// The weight read as the product of the two line elements (rest lengths):
+    /// link-link (h_eff = `heff_link` h) and vertex-vertex (`heff_vertex` h) pairs,
+    /// crossing and parallel worms repel alike. The default.
+    #[default]
+    Supplement,
+    /// The weight read literally, with an absolute value, as the authors' released
+    /// MATLAB simulator does: link-link pairs only, weighted by |e_i . e_j| of the two
+    /// current link vectors (parallel links repel at full strength, links crossing at
+    /// right angles not at all); no vertex-vertex term.
+    Authors,
+}
+
 /// Whether the scene has a container wall.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -73,8 +94,13 @@ pub struct Params {
     pub heff_link: f64,
     /// h_eff / h for vertex-vertex contact.
     pub heff_vertex: f64,
-    /// Pairs on the same worm whose indices differ by at most this are skipped.
+    /// Pairs on the same worm whose indices differ by at most this are skipped. The
+    /// supplement excludes |sigma - s| <= 2 h_eff = 2.5 h, i.e. neighbouring links
+    /// (2h apart) but not links two apart (4h); the authors' code skips the same and
+    /// adjacent links: 1.
     pub exclude_neighbours: usize,
+    /// Contact force law: `supplement` (default) or `authors`.
+    pub contact_law: ContactLaw,
     /// Contact forces on or off.
     pub contact: bool,
     /// Friction between touching segments on or off.
@@ -121,6 +147,19 @@ pub struct Params {
     /// Blow-up bound: a link stretched beyond this factor (or compressed below its
     /// inverse) stops the run.
     pub max_stretch: f64,
+    /// Blow-up bound on energy growth: the kinetic + elastic energy must stay below
+    /// `max_energy_growth` times max(E_ref, E_floor), where E_ref is its value at the
+    /// last multiple of `energy_check_every` steps (checked after every step) and
+    /// E_floor is the energy scale of a healthy run (see
+    /// [`super::integrator::energy_floor`]), so a start from rest does not trigger it.
+    pub max_energy_growth: f64,
+    /// Steps between updates of the energy reference E_ref; 0 switches the energy
+    /// check off.
+    pub energy_check_every: u64,
+    /// Refuse a dt above the estimated elastic stability limit (`Stepper::new`). Off
+    /// lets a run go ahead anyway (stability studies); the blow-up checks still stop
+    /// a run that diverges.
+    pub check_dt: bool,
 }
 
 impl Default for Params {
@@ -151,7 +190,8 @@ impl Params {
             p0: 100.0,
             heff_link: 1.25,
             heff_vertex: 0.75,
-            exclude_neighbours: 2,
+            exclude_neighbours: 1,
+            contact_law: ContactLaw::Supplement,
             contact: true,
             friction: true,
             chirality: 2.0,
@@ -173,6 +213,9 @@ impl Params {
             contact_cfl: 1.6,
             max_substeps: 64,
             max_stretch: 1.5,
+            max_energy_growth: 10.0,
+            energy_check_every: 100,
+            check_dt: true,
         }
     }
 
@@ -323,6 +366,7 @@ impl Params {
             ("heff_vertex", self.heff_vertex),
             ("contact_cfl", self.contact_cfl),
             ("max_stretch", self.max_stretch - 1.0),
+            ("max_energy_growth", self.max_energy_growth - 1.0),
         ];
         for (name, v) in pos {
             if !(v.is_finite() && v > 0.0) {
@@ -444,5 +488,14 @@ mod tests {
         let err = t.apply_value(&serde_json::json!({"qq": 5.0})).unwrap_err();
         assert!(err.contains("qq"), "{err}");
         assert!(t.apply_value(&serde_json::json!({"dt": -1.0})).is_err());
+        let a = t
+            .apply_value(&serde_json::json!({"contact_law": "authors"}))
+            .unwrap();
+        assert_eq!(a.contact_law, ContactLaw::Authors);
+        assert_eq!(serde_json::to_value(&a).unwrap()["contact_law"], "authors");
+        assert_eq!(t.contact_law, ContactLaw::Supplement);
+        assert!(t
+            .apply_value(&serde_json::json!({"contact_law": "other"}))
+            .is_err());
     }
 }
