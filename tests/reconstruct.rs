@@ -216,25 +216,44 @@ fn without_the_core_cut_the_touching_coil_folds() {
     );
 }
 
+/// Voxels h/3 x h/3 x h (the coarse elevational step of ultrasound): every worm of
+/// the three reference tangles, the hard cases and a generated tangle within 0.2 h.
+/// Measured (BENCHMARKS.md) worst 0.19 h (30_worms.mat: straight worms lying in the
+/// slice plane along a grid axis, where the slices leave the height uncertain by up
+/// to a quarter of h), length within 2.9 %, coverage >= 99.9 %.
 #[test]
 fn anisotropic_voxels_round_trip() {
-    let t = load_tangle(
-        &common::reference("21_worms_tangled_IC.mat"),
-        &LoadOptions {
-            worm_radius: Some(H),
-            frame: None,
-        },
-    )
-    .unwrap();
-    let (scores, _, _) = round_trip(&t, [H / 3.0, H / 3.0, H], "aniso");
-    // Measured 0.18 h worst, 4.3 % length (BENCHMARKS.md).
-    check(
-        &scores,
-        0.2,
-        0.05,
-        0.98,
-        "21_worms_tangled_IC, voxels h/3 x h/3 x h",
-    );
+    let reference = |name: &str| {
+        load_tangle(
+            &common::reference(name),
+            &LoadOptions {
+                worm_radius: Some(H),
+                frame: None,
+            },
+        )
+        .unwrap()
+    };
+    let cases = [
+        ("8_worms", reference("8_worms.mat")),
+        ("30_worms", reference("30_worms.mat")),
+        ("21_worms_tangled_IC", reference("21_worms_tangled_IC.mat")),
+        ("hard cases", synth::hard_cases(H)),
+        ("random tangle", synth::random_tangle(1, 8, 80.0 * H, H)),
+    ];
+    for (name, t) in &cases {
+        let (scores, _, _) = round_trip(
+            t,
+            [H / 3.0, H / 3.0, H],
+            &format!("aniso-{}", name.replace(' ', "-")),
+        );
+        check(
+            &scores,
+            0.2,
+            0.035,
+            0.99,
+            &format!("{name}, voxels h/3 x h/3 x h"),
+        );
+    }
 }
 
 #[test]

@@ -48,9 +48,26 @@
 //! implies (voxels beyond the last centroid / voxels per unit length next to it), so
 //! the worm is neither shortened nor overshoots.
 //!
+//! **Anisotropic voxels** (one spacing over 1.5 x the smallest, e.g. the coarse
+//! elevational step of ultrasound, h/3 x h/3 x h). A tube cross-section is then cut
+//! by only two or three slices, and the centroid of the voxel centres in a bin moves
+//! with the slice phase by up to half a slice; bins must also be a slice thick for
+//! the centroid not to staircase, which rounds tight bends. Each bin's centre is
+//! therefore taken from the tube's shape instead: the boundary crossings along the
+//! fine axes (midpoints of inside/outside voxel pairs, within half a fine voxel of
+//! the surface) are projected onto the plane normal to the curve and a circle is
+//! fitted to them (algebraic least squares). Each slice's chord across the tube is
+//! measured at the fine resolution and the chords' lengths pin the height of the
+//! centre between slices, which an average of occupied voxels cannot see. The fit
+//! needs no bin to span a slice, so bins shrink to 0.8 of the coarse spacing; its
+//! centre needs no slab-thinning correction (the circle is the same on the inside
+//! and the outside of a bend). Where the crossings do not pin a circle (fewer than
+//! 6, or all on one line) the bin keeps its centroid.
+//!
 //! Measured (BENCHMARKS.md): on volumes voxelized at h/3 from the authors' tangled
 //! 21-worm cluster and from generated tangles with hairpins, touching coils and
-//! wound pairs, every worm comes back within 0.1 h RMS and 3 % length; with the core
+//! wound pairs, every worm comes back within 0.1 h RMS and 3 % length (at
+//! h/3 x h/3 x h: within 0.2 h and 3.1 %); with the core
 //! switched off (`core_fraction` 0, a plain diffusion map) the coil and the six
 //! self-touching worms of the cluster fail (0.6-1.4 h).
 
@@ -262,6 +279,23 @@ impl Projector {
         }
     }
 
+    /// Unit tangent of the polyline at arc length s (clamped to the ends).
+    fn tangent(&self, s: f64) -> P3 {
+        let nseg = self.line.len() - 1;
+        let i = self
+            .cum
+            .partition_point(|&c| c <= s)
+            .saturating_sub(1)
+            .min(nseg - 1);
+        let d = self.line[i + 1] - self.line[i];
+        let n = d.norm();
+        if n > 0.0 {
+            d / n
+        } else {
+            P3::new(1.0, 0.0, 0.0)
+        }
+    }
+
     fn project(&self, p: &P3) -> (f64, f64) {
         let nb = self.tree.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]);
         let s0 = self.sample_seg[nb.item as usize];
@@ -288,6 +322,42 @@ impl Projector {
     }
 }
 
+/// Centre of the circle through boundary points `q` seen along the tube axis `t`
+/// (points projected onto the plane normal to `t`, algebraic least-squares circle),
+/// placed in the plane through `c`. `None` when the points do not pin a circle.
+fn circle_fit(q: &[P3], c: &P3, t: &P3) -> Option<P3> {
+    if q.len() < 6 {
+        return None;
+    }
+    let a = if t.x.abs() < 0.9 {
+        P3::new(1.0, 0.0, 0.0)
+    } else {
+        P3::new(0.0, 1.0, 0.0)
+    };
+    let e1 = (a - t * a.dot(t)).normalize();
+    let e2 = t.cross(&e1);
+    // |q - m|^2 = R^2 is linear in (2 m_x, 2 m_y, R^2 - |m|^2) (Kasa's fit).
+    let mut m = Matrix3::<f64>::zeros();
+    let mut r = P3::zeros();
+    for p in q {
+        let d = p - c;
+        let (x, y) = (d.dot(&e1), d.dot(&e2));
+        let v = P3::new(x, y, 1.0);
+        m += v * v.transpose();
+        r += v * (x * x + y * y);
+    }
+    let e = m.symmetric_eigen();
+    let (lo, hi) = e
+        .eigenvalues
+        .iter()
+        .fold((f64::INFINITY, 0.0f64), |(l, h), &v| (l.min(v), h.max(v)));
+    if lo <= 1e-6 * hi {
+        return None;
+    }
+    let sol = m.try_inverse()? * r;
+    Some(c + e1 * (0.5 * sol.x) + e2 * (0.5 * sol.y))
+}
+
 /// One pass of the principal curve: bin voxels by arc length on `line`, take
 /// centroids, correct the curvature bias, extend to the tips.
 #[allow(clippy::too_many_arguments)]
@@ -301,6 +371,7 @@ fn principal_pass(
     baseline: f64,
     trim: f64,
     half_voxel: &[f64; 3],
+    crossings: Option<&[P3]>,
 ) -> Vec<P3> {
     let proj = Projector::new(line, bin / 4.0);
     let sd: Vec<(f64, f64)> = pts.iter().map(|p| proj.project(p)).collect();
@@ -330,14 +401,41 @@ fn principal_pass(
         ssum[b] += s * w;
         mom[b] += p * p.transpose() * w;
     }
+    // Anisotropic grids: boundary crossings binned the same way, one circle per bin.
+    let mut xb: Vec<Vec<P3>> = vec![Vec::new(); if crossings.is_some() { nb } else { 0 }];
+    if let Some(xs) = crossings {
+        for q in xs {
+            let (s, d) = proj.project(q);
+            if d > accept || s < smin || s > smax {
+                continue;
+            }
+            let b = (((s - smin) / bw) as usize).min(nb - 1);
+            xb[b].push(*q);
+        }
+    }
     let mut cent = Vec::new();
     let mut cov = Vec::new();
     let mut sc = Vec::new();
+    let mut fitted = Vec::new();
     for b in 0..nb {
         if cnt[b] >= 3.0 {
             let n = cnt[b];
             let c = sum[b] / n;
-            cent.push(c);
+            let mut centre = c;
+            let mut ok = false;
+            if crossings.is_some() {
+                let t = proj.tangent(ssum[b] / n);
+                if let Some(f) = circle_fit(&xb[b], &c, &t) {
+                    // A fit far from the bin's centroid (crossings of a
+                    // neighbouring pass, a degenerate arc) is not trusted.
+                    if (f - c).norm() < 0.5 * accept {
+                        centre = f;
+                        ok = true;
+                    }
+                }
+            }
+            cent.push(centre);
+            fitted.push(ok);
             cov.push(mom[b] / n - c * c.transpose());
             sc.push(ssum[b] / n);
         }
@@ -369,7 +467,9 @@ fn principal_pass(
             acc / wsum
         })
         .collect();
-    let base = ((baseline / bw).round() as usize).max(1);
+    // At least two bins either side: with one, bin-to-bin noise of thick bins
+    // (anisotropic voxels) enters the curvature and the correction amplifies it.
+    let base = ((baseline / bw).round() as usize).max(2);
     let kap: Vec<P3> = (0..m)
         .map(|i| {
             if i < base || i + base >= m {
@@ -390,7 +490,12 @@ fn principal_pass(
         .collect();
     let mut out: Vec<P3> = (0..m)
         .map(|i| {
-            let mut corr = cov[i] * kap[i] - kap[i] * (0.5 * smooth * smooth);
+            let m_kap = if fitted[i] {
+                P3::zeros()
+            } else {
+                cov[i] * kap[i]
+            };
+            let mut corr = m_kap - kap[i] * (0.5 * smooth * smooth);
             let cap = 0.5 * cov[i].trace().max(0.0).sqrt();
             if corr.norm() > cap {
                 corr *= cap / corr.norm();
@@ -756,9 +861,40 @@ pub fn fit_label(
         ));
     }
     // Principal-curve refinement with all voxels.
-    // A bin must hold at least one voxel layer whatever the worm's direction, or
-    // coarse slices (anisotropic voxels) would turn into a staircase.
-    let bin = (opts.bin_width * h0).max(1.1 * a_max);
+    // A bin of voxel centroids must hold at least one voxel layer whatever the
+    // worm's direction, or coarse slices would turn into a staircase: 1.1 x the
+    // largest spacing. On anisotropic grids (a spacing over 1.5 x the smallest) each
+    // bin's centre comes instead from a circle fitted to the boundary crossings
+    // along the fine axes (below, [`circle_fit`]), which do not staircase, and the
+    // bin can be thinner, so that tight bends are not rounded: 0.8 x the coarse
+    // spacing. Measured on h/3 x h/3 x h (BENCHMARKS.md): floors of 0.8-0.9 keep
+    // every worm of every test tangle within 0.2 h; 0.6-0.75 lets flat,
+    // grid-aligned worms (all slices in one bin only some of the time) drift by
+    // 5 % in length; 1.1 and up rounds the generated tangles' bends (0.25-0.36 h).
+    let anisotropic = a_max > 1.5 * a_min;
+    let bin = (opts.bin_width * h0).max(if anisotropic { 0.8 } else { 1.1 } * a_max);
+    // Boundary crossings: midpoints between an inside voxel and its outside
+    // neighbour along a fine axis, each within half a fine voxel of the surface.
+    // Crossings along the coarse axis (up to half a slice off) are left out.
+    let mut crossings: Vec<P3> = Vec::new();
+    if anisotropic {
+        for v in &kept {
+            for (ax, dlt) in [(0usize, -1i64), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1)] {
+                if sp[ax] > 1.5 * a_min {
+                    continue;
+                }
+                let mut n = [v[0] as i64, v[1] as i64, v[2] as i64];
+                n[ax] += dlt;
+                let inside = n.iter().all(|&c| c >= 0 && c <= u32::MAX as i64)
+                    && set.contains(&[n[0] as u32, n[1] as u32, n[2] as u32]);
+                if !inside {
+                    let mut f = [v[0] as f64, v[1] as f64, v[2] as f64];
+                    f[ax] += 0.5 * dlt as f64;
+                    crossings.push(grid.world(f[0], f[1], f[2]));
+                }
+            }
+        }
+    }
     let half_voxel = [0.5 * sp[0], 0.5 * sp[1], 0.5 * sp[2]];
     // Voxel centres sample the worm's indicator function; counting the background
     // shell with weight 1/2 puts the boundary halfway between inside and outside
@@ -784,6 +920,7 @@ pub fn fit_label(
             1.5 * h0,
             h0,
             &half_voxel,
+            if anisotropic { Some(&crossings) } else { None },
         );
         line = resample(&next, bin);
     }
