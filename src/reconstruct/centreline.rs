@@ -59,10 +59,13 @@
 //! fitted to them (algebraic least squares). Each slice's chord across the tube is
 //! measured at the fine resolution and the chords' lengths pin the height of the
 //! centre between slices, which an average of occupied voxels cannot see. The fit
-//! needs no bin to span a slice, so bins shrink to 0.8 of the coarse spacing; its
-//! centre needs no slab-thinning correction (the circle is the same on the inside
-//! and the outside of a bend). Where the crossings do not pin a circle (fewer than
-//! 6, or all on one line) the bin keeps its centroid.
+//! needs no bin to span a slice, so bins shrink to 0.8 of the coarse spacing (and
+//! at least 2.2 fine ones); its centre needs no slab-thinning correction (the
+//! circle is the same on the inside and the outside of a bend). A fit counts only where the crossings pin a circle
+//! of plausible radius (spread both ways, no gap over 150 degrees round it); a pass
+//! whose bins are not 70 % pinned uses the centroids throughout (a worm lying in a
+//! slice plane with a slice through its axis, where the centroid is unbiased),
+//! because mixing the two along a worm zigzags.
 //!
 //! Measured (BENCHMARKS.md): on volumes voxelized at h/3 from the authors' tangled
 //! 21-worm cluster and from generated tangles with hairpins, touching coils and
@@ -324,8 +327,11 @@ impl Projector {
 
 /// Centre of the circle through boundary points `q` seen along the tube axis `t`
 /// (points projected onto the plane normal to `t`, algebraic least-squares circle),
-/// placed in the plane through `c`. `None` when the points do not pin a circle.
-fn circle_fit(q: &[P3], c: &P3, t: &P3) -> Option<P3> {
+/// placed in the plane through `c`. `None` unless the points pin a circle of
+/// plausible radius (`r_lo..r_hi`): spread both ways across the axis and with no
+/// angular gap over 150 degrees round the fitted centre (points on less than a
+/// half circle leave its centre free to slide).
+fn circle_fit(q: &[P3], c: &P3, t: &P3, r_lo: f64, r_hi: f64) -> Option<P3> {
     if q.len() < 6 {
         return None;
     }
@@ -336,26 +342,49 @@ fn circle_fit(q: &[P3], c: &P3, t: &P3) -> Option<P3> {
     };
     let e1 = (a - t * a.dot(t)).normalize();
     let e2 = t.cross(&e1);
+    let xy: Vec<(f64, f64)> = q
+        .iter()
+        .map(|p| {
+            let d = p - c;
+            (d.dot(&e1), d.dot(&e2))
+        })
+        .collect();
     // |q - m|^2 = R^2 is linear in (2 m_x, 2 m_y, R^2 - |m|^2) (Kasa's fit).
     let mut m = Matrix3::<f64>::zeros();
     let mut r = P3::zeros();
-    for p in q {
-        let d = p - c;
-        let (x, y) = (d.dot(&e1), d.dot(&e2));
+    for &(x, y) in &xy {
         let v = P3::new(x, y, 1.0);
         m += v * v.transpose();
         r += v * (x * x + y * y);
     }
-    let e = m.symmetric_eigen();
-    let (lo, hi) = e
-        .eigenvalues
-        .iter()
-        .fold((f64::INFINITY, 0.0f64), |(l, h), &v| (l.min(v), h.max(v)));
-    if lo <= 1e-6 * hi {
+    let n = xy.len() as f64;
+    // Spread of the points about their mean, both ways.
+    let (mx, my) = (m[(0, 2)] / n, m[(1, 2)] / n);
+    let (sxx, sxy, syy) = (
+        m[(0, 0)] / n - mx * mx,
+        m[(0, 1)] / n - mx * my,
+        m[(1, 1)] / n - my * my,
+    );
+    let smin = 0.5 * (sxx + syy - ((sxx - syy).powi(2) + 4.0 * sxy * sxy).sqrt());
+    if smin.is_nan() || smin <= (0.15 * r_lo).powi(2) {
         return None;
     }
     let sol = m.try_inverse()? * r;
-    Some(c + e1 * (0.5 * sol.x) + e2 * (0.5 * sol.y))
+    let (cx, cy) = (0.5 * sol.x, 0.5 * sol.y);
+    let rad2 = sol.z + cx * cx + cy * cy;
+    if !(rad2 > r_lo * r_lo && rad2 < r_hi * r_hi) {
+        return None;
+    }
+    let mut ang: Vec<f64> = xy.iter().map(|&(x, y)| (y - cy).atan2(x - cx)).collect();
+    ang.sort_by(|a, b| a.total_cmp(b));
+    let mut gap = ang[0] + std::f64::consts::TAU - ang[ang.len() - 1];
+    for w in ang.windows(2) {
+        gap = gap.max(w[1] - w[0]);
+    }
+    if gap > 150f64.to_radians() {
+        return None;
+    }
+    Some(c + e1 * cx + e2 * cy)
 }
 
 /// One pass of the principal curve: bin voxels by arc length on `line`, take
@@ -372,6 +401,8 @@ fn principal_pass(
     trim: f64,
     half_voxel: &[f64; 3],
     crossings: Option<&[P3]>,
+    r_lo: f64,
+    r_hi: f64,
 ) -> Vec<P3> {
     let proj = Projector::new(line, bin / 4.0);
     let sd: Vec<(f64, f64)> = pts.iter().map(|p| proj.project(p)).collect();
@@ -417,6 +448,7 @@ fn principal_pass(
     let mut cov = Vec::new();
     let mut sc = Vec::new();
     let mut fitted = Vec::new();
+    let mut cen0 = Vec::new();
     for b in 0..nb {
         if cnt[b] >= 3.0 {
             let n = cnt[b];
@@ -425,7 +457,7 @@ fn principal_pass(
             let mut ok = false;
             if crossings.is_some() {
                 let t = proj.tangent(ssum[b] / n);
-                if let Some(f) = circle_fit(&xb[b], &c, &t) {
+                if let Some(f) = circle_fit(&xb[b], &c, &t, r_lo, r_hi) {
                     // A fit far from the bin's centroid (crossings of a
                     // neighbouring pass, a degenerate arc) is not trusted.
                     if (f - c).norm() < 0.5 * accept {
@@ -435,6 +467,7 @@ fn principal_pass(
                 }
             }
             cent.push(centre);
+            cen0.push(c);
             fitted.push(ok);
             cov.push(mom[b] / n - c * c.transpose());
             sc.push(ssum[b] / n);
@@ -442,6 +475,20 @@ fn principal_pass(
     }
     if cent.len() < 2 {
         return line.to_vec();
+    }
+    // Fits and centroids are not mixed along a worm: a centroid is off by up to half
+    // a slice where a fit is not, and bins alternating between the two make a zigzag
+    // that the iterations and the curvature correction grow (measured: +10 % length
+    // on straight grid-aligned worms at voxels h/3 x h/3 x 0.7 h). Unless 70 % of the
+    // bins are pinned by a circle, this pass uses the centroids throughout; that is
+    // the case of a worm lying in a slice plane with a slice through its axis, whose
+    // centroid is unbiased by symmetry and whose crossings span only two directions.
+    let nfit = fitted.iter().filter(|&&f| f).count();
+    if (nfit as f64) < 0.7 * cent.len() as f64 {
+        for i in 0..cent.len() {
+            cent[i] = cen0[i];
+            fitted[i] = false;
+        }
     }
     // Smooth (Gaussian in arc length, width `smooth`), then remove the two biases
     // that are linear in the curvature vector kappa (pointing to the centre of the bend):
@@ -867,12 +914,18 @@ pub fn fit_label(
     // bin's centre comes instead from a circle fitted to the boundary crossings
     // along the fine axes (below, [`circle_fit`]), which do not staircase, and the
     // bin can be thinner, so that tight bends are not rounded: 0.8 x the coarse
-    // spacing. Measured on h/3 x h/3 x h (BENCHMARKS.md): floors of 0.8-0.9 keep
-    // every worm of every test tangle within 0.2 h; 0.6-0.75 lets flat,
-    // grid-aligned worms (all slices in one bin only some of the time) drift by
+    // spacing, and at least 2.2 fine spacings (two rows of crossings, or bins
+    // alternate between one and two rows and between fitted and not). Measured on
+    // h/3 x h/3 x h (BENCHMARKS.md): floors of 0.8-0.9 keep every worm of every
+    // test tangle within 0.2 h; 0.6-0.75 lets flat, grid-aligned worms drift by
     // 5 % in length; 1.1 and up rounds the generated tangles' bends (0.25-0.36 h).
+    // Without the 2.2 fine spacings, h/3 x h/3 x 0.6 h gave 0.30 h (with: 0.12 h).
     let anisotropic = a_max > 1.5 * a_min;
-    let bin = (opts.bin_width * h0).max(if anisotropic { 0.8 } else { 1.1 } * a_max);
+    let bin = (opts.bin_width * h0).max(if anisotropic {
+        (0.8 * a_max).max(2.2 * a_min)
+    } else {
+        1.1 * a_max
+    });
     // Boundary crossings: midpoints between an inside voxel and its outside
     // neighbour along a fine axis, each within half a fine voxel of the surface.
     // Crossings along the coarse axis (up to half a slice off) are left out.
@@ -921,6 +974,8 @@ pub fn fit_label(
             h0,
             &half_voxel,
             if anisotropic { Some(&crossings) } else { None },
+            0.6 * h0,
+            1.8 * h0,
         );
         line = resample(&next, bin);
     }
