@@ -3,7 +3,8 @@
 //! Modes: `roundtrip` (every reference tangle and the generated ones, isotropic h/3
 //! and anisotropic h/3 x h/3 x h voxels, per-worm scores), `speed` (the 8-worm volume
 //! end to end: voxelize -> NIfTI -> read -> reconstruct), `sweep` (error and time
-//! against voxel size, k, kernel width and landmark spacing).
+//! against voxel size, k, kernel width and landmark spacing), `aniso` (worst worm per
+//! tangle against the coarse spacing, 0.6 h to h along z, and with the coarse axis x).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -130,6 +131,29 @@ fn main() {
                 }
             }
         }
+        "aniso" => {
+            // The coarse spacing swept (z), and the coarse axis moved to x.
+            println!("| voxels | tangle | worms back | worst RMS (h) | worst length error | worst coverage |");
+            println!("|---|---|---|---|---|---|");
+            let mut shapes: Vec<(String, [f64; 3])> = [0.6, 0.7, 0.8, 0.9, 1.0]
+                .iter()
+                .map(|&f| (format!("h/3 x h/3 x {f} h"), [H / 3.0, H / 3.0, f * H]))
+                .collect();
+            shapes.push(("h x h/3 x h/3".into(), [H, H / 3.0, H / 3.0]));
+            for (vname, vs) in &shapes {
+                for (name, t) in &cases {
+                    let r = round_trip(t, *vs, &c, &tmp, false);
+                    println!(
+                        "| {vname} | {name} | {}/{} | {:.3} | {:.2} % | {:.1} % |",
+                        r.n_rec,
+                        r.n_true,
+                        r.worst_rms,
+                        100.0 * r.worst_len,
+                        100.0 * r.worst_cov
+                    );
+                }
+            }
+        }
         "speed" => {
             // 8 worms of 80 h spread over a 28 x 28 x 28 h box: about 300 x 280 x 140
             // voxels of h/3 once the worms' extent sets the grid.
@@ -251,7 +275,7 @@ fn main() {
                 );
             }
         }
-        other => panic!("unknown mode {other}: roundtrip | speed | sweep | naive"),
+        other => panic!("unknown mode {other}: roundtrip | aniso | speed | sweep | naive"),
     }
     let _ = std::fs::remove_dir_all(&tmp);
 }

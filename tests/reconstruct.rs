@@ -218,9 +218,9 @@ fn without_the_core_cut_the_touching_coil_folds() {
 
 /// Voxels h/3 x h/3 x h (the coarse elevational step of ultrasound): every worm of
 /// the three reference tangles, the hard cases and a generated tangle within 0.2 h.
-/// Measured (BENCHMARKS.md) worst 0.19 h (30_worms.mat: straight worms lying in the
+/// Measured (BENCHMARKS.md) worst 0.191 h (30_worms.mat: straight worms lying in the
 /// slice plane along a grid axis, where the slices leave the height uncertain by up
-/// to a quarter of h), length within 2.9 %, coverage >= 99.9 %.
+/// to a quarter of h), length within 2.7 %, coverage >= 99.9 %.
 #[test]
 fn anisotropic_voxels_round_trip() {
     let reference = |name: &str| {
@@ -249,8 +249,8 @@ fn anisotropic_voxels_round_trip() {
         check(
             &scores,
             0.2,
-            0.035,
-            0.99,
+            0.03,
+            0.995,
             &format!("{name}, voxels h/3 x h/3 x h"),
         );
     }
