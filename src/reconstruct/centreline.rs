@@ -61,16 +61,19 @@
 //! centre between slices, which an average of occupied voxels cannot see. The fit
 //! needs no bin to span a slice, so bins shrink to 0.8 of the coarse spacing (and
 //! at least 2.2 fine ones); its centre needs no slab-thinning correction (the
-//! circle is the same on the inside and the outside of a bend). A fit counts only where the crossings pin a circle
-//! of plausible radius (spread both ways, no gap over 150 degrees round it); a pass
-//! whose bins are not 70 % pinned uses the centroids throughout (a worm lying in a
-//! slice plane with a slice through its axis, where the centroid is unbiased),
-//! because mixing the two along a worm zigzags.
+//! circle is the same on the inside and the outside of a bend). A fit counts only
+//! where the crossings pin a circle of plausible radius (spread both ways, no gap
+//! over 150 degrees round it); a pass whose bins are not 70 % pinned uses the
+//! centroids throughout (a worm lying in a slice plane with a slice through its
+//! axis, where the centroid is unbiased), because mixing the two along a worm
+//! zigzags. Coarse spacings of 0.8-0.9 of the radius (where the diffusion-map
+//! ordering already fails) and a coarse x axis still fail on some tangles
+//! (BENCHMARKS.md).
 //!
 //! Measured (BENCHMARKS.md): on volumes voxelized at h/3 from the authors' tangled
 //! 21-worm cluster and from generated tangles with hairpins, touching coils and
 //! wound pairs, every worm comes back within 0.1 h RMS and 3 % length (at
-//! h/3 x h/3 x h: within 0.2 h and 3.1 %); with the core
+//! h/3 x h/3 x h: within 0.2 h and 2.7 %); with the core
 //! switched off (`core_fraction` 0, a plain diffusion map) the coil and the six
 //! self-touching worms of the cluster fail (0.6-1.4 h).
 
