@@ -328,8 +328,8 @@ fn main() {
                 String::new()
             };
             println!(
-                "final T_c: mean {mean:.2}, sd {sd:.2} over {n} seeds (seeds {first}..={last}){passing}; contact_law {:?}",
-                p.contact_law
+                "final T_c: mean {mean:.2}, sd {sd:.2} over {n} seeds (seeds {first}..={last}){passing}; contact_law {:?}, friction_pairs {:?}",
+                p.contact_law, p.friction_pairs
             );
         }
         other => eprintln!("unknown benchmark '{other}'"),

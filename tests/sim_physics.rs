@@ -2,8 +2,9 @@
 
 use tanglekit::sim::activity::Activity;
 use tanglekit::sim::contact;
+use tanglekit::sim::damping;
 use tanglekit::sim::integrator::Stepper;
-use tanglekit::sim::params::Params;
+use tanglekit::sim::params::{FrictionPairs, Params};
 use tanglekit::sim::rod::RodSystem;
 use tanglekit::P3;
 
@@ -342,4 +343,119 @@ fn a_worm_pulled_by_its_head_reaches_the_drag_limited_speed() {
             "link {k}: strain {s} vs {want}"
         );
     }
+}
+
+/// Two parallel rods a distance `d` apart, vertices facing each other, links of length
+/// `l`, the first sliding along x at speed `u`, the second at rest. Returns the
+/// translational friction force on every vertex under the given discretisation.
+fn sliding_friction(fp: FrictionPairs, n: usize, l: f64, d: f64, u: f64) -> (Params, Vec<P3>) {
+    let mut p = Params::tangling();
+    p.friction_pairs = fp;
+    let a = straight(n, l, P3::new(0.0, 0.0, 5.0), P3::x());
+    let b = straight(n, l, P3::new(0.0, d, 5.0), P3::x());
+    let mut sys = RodSystem::with_params(&[(0, a), (1, b)], &p);
+    for v in sys.v[..n].iter_mut() {
+        *v = P3::new(u, 0.0, 0.0);
+    }
+    let topo = contact::Topology::new(&sys);
+    let mut list = contact::ContactList::default();
+    list.build(&sys, &topo, &p);
+    let (mut links, mut verts, mut cand) = (Vec::new(), Vec::new(), Vec::new());
+    contact::friction_pairs(&sys, &topo, &list, &p, &mut links);
+    contact::vertex_friction_pairs(&sys, &topo, &p, &links, &mut cand, &mut verts);
+    let (mut f, mut dg) = (Vec::new(), Vec::new());
+    damping::friction_forces(&sys, &p, &links, &verts, &mut f, &mut dg);
+    (p, f)
+}
+
+#[test]
+fn rods_sliding_in_contact_feel_the_closed_form_friction() {
+    // Touching at 2h with links of 2h (the authors' spacing): only facing links are
+    // within the link reach 2.5 h (the next ones are 2 sqrt(2) h apart).
+    let (n, u) = (11, 0.7);
+    let h = Params::tangling().h;
+    let (l, d) = (2.0 * h, 2.0 * h);
+    // Vertices: an interior vertex of the moving rod is coupled to the facing vertex
+    // (distance d) and its two neighbours (sqrt(l^2 + d^2)), each with weight
+    // zeta A ds ds' / |r|^2, ds = l; the Laplacian force is -sum w (v_a - v_b).
+    let (p, f) = sliding_friction(FrictionPairs::Vertices, n, l, d, u);
+    let za = p.zeta * p.area();
+    let per_length = za * l * (1.0 / (d * d) + 2.0 / (l * l + d * d)) * u;
+    for k in 1..n - 1 {
+        let got = f[k] / l;
+        assert!(
+            (got - P3::new(-per_length, 0.0, 0.0)).norm() < 1e-9 * per_length,
+            "vertex {k}: {got} against {per_length}"
+        );
+        // The resting rod is dragged along with the opposite force.
+        assert!((f[n + k] + f[k]).norm() < 1e-9 * per_length);
+    }
+    let net: P3 = f.iter().sum();
+    assert!(net.norm() < 1e-12 * per_length, "net friction {net}");
+    // With l = d = 2h the closed form is zeta A u / h: twice the link-pair
+    // discretisation, whose facing link pairs give zeta A l / d^2 u = zeta A u / (2h).
+    assert!((per_length - za * u / h).abs() < 1e-9 * per_length);
+    let (_, fl) = sliding_friction(FrictionPairs::Links, n, l, d, u);
+    let link_per_length = za * l / (d * d) * u;
+    for (k, fk) in fl.iter().enumerate().take(n - 1).skip(1) {
+        let got = fk / l;
+        assert!(
+            (got - P3::new(-link_per_length, 0.0, 0.0)).norm() < 1e-9 * link_per_length,
+            "links, vertex {k}: {got} against {link_per_length}"
+        );
+    }
+    let net: P3 = fl.iter().sum();
+    assert!(net.norm() < 1e-12 * link_per_length);
+    // Rods moving together feel no friction; rods out of reach feel none either.
+    let (_, far) = sliding_friction(FrictionPairs::Vertices, n, l, 2.6 * h, u);
+    assert!(far.iter().all(|v| v.norm() == 0.0));
+}
+
+#[test]
+fn stiff_vertex_friction_is_stable_and_damps_the_relative_sliding() {
+    // zeta a million times the published value: the split implicit solve must not let
+    // the kinetic energy or the relative velocity of two sliding rods grow.
+    let (n, u) = (11, 0.7);
+    let mut p = Params::tangling();
+    p.zeta *= 1e6;
+    p.gamma_d = 0.0;
+    p.eta = 0.0;
+    let h = p.h;
+    let a = straight(n, 2.0 * h, P3::new(0.0, 0.0, 5.0), P3::x());
+    let b = straight(n, 2.0 * h, P3::new(0.0, 2.0 * h, 5.0), P3::x());
+    let mut sys = RodSystem::with_params(&[(0, a), (1, b)], &p);
+    for v in sys.v[..n].iter_mut() {
+        *v = P3::new(u, 0.0, 0.0);
+    }
+    let topo = contact::Topology::new(&sys);
+    let mut list = contact::ContactList::default();
+    list.build(&sys, &topo, &p);
+    let (mut links, mut verts, mut cand) = (Vec::new(), Vec::new(), Vec::new());
+    contact::friction_pairs(&sys, &topo, &list, &p, &mut links);
+    contact::vertex_friction_pairs(&sys, &topo, &p, &links, &mut cand, &mut verts);
+    let mut s = damping::DampingScratch::default();
+    let ke = |sys: &RodSystem| -> f64 {
+        sys.v
+            .iter()
+            .zip(&sys.mass)
+            .map(|(v, m)| 0.5 * m * v.norm_squared())
+            .sum()
+    };
+    let mut e = ke(&sys);
+    for _ in 0..20 {
+        damping::apply(&mut sys, &p, &links, &verts, p.dt, &mut s);
+        let e1 = ke(&sys);
+        assert!(e1 <= e * (1.0 + 1e-12), "kinetic energy grew: {e} -> {e1}");
+        e = e1;
+        for k in 0..n {
+            let rel = sys.v[k].x - sys.v[n + k].x;
+            assert!(rel.abs() <= u, "vertex {k}: relative {rel}");
+        }
+    }
+    let rel = (0..n)
+        .map(|k| (sys.v[k].x - sys.v[n + k].x).abs())
+        .fold(0.0, f64::max);
+    eprintln!("after 20 steps: max relative speed {rel:.2e} of {u}");
+    assert!(rel < 1e-3 * u);
+    assert!(e < 0.5 * 0.5 * u * u * sys.mass.iter().sum::<f64>());
 }

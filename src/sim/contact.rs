@@ -33,12 +33,28 @@
 //! and only pairs inside the cutoff contribute, so the summation order (hence every
 //! bit of the result) does not depend on when the list was rebuilt.
 //!
-//! Friction (both laws): -zeta A sum Theta(p) (v(s) - v(sigma)) / |r|^2 between
-//! touching links, on link midpoint velocities, with weight w. It enters the implicit
-//! velocity solve ([`super::damping`]); this module supplies the touching pairs and
-//! coefficients. (The authors' code applies the same law on the vertex pairs of each
-//! touching link pair, with vertex distances and Voronoi weights: the same integral
-//! discretised on vertices instead of links.)
+//! Friction (both laws): the supplement's -zeta A int_{|sigma - s| > 2h} dsigma
+//! Theta[p(s, sigma)] (v(s) - v(sigma)) / |r(s, sigma)|^2, an integral over point pairs,
+//! enters the implicit velocity solve ([`super::damping`]); this module supplies the
+//! pairs and coefficients. Two discretisations (`Params::friction_pairs`):
+//!
+//! - `vertices` (default, [`vertex_friction_pairs`]): vertex pairs, as in the authors'
+//!   released code. Vertices a and b are coupled when a link adjacent to a touches
+//!   (p > 0 at the link-link reach) a link adjacent to b, each pair once (an OR mask),
+//!   with weight zeta A ds_a ds_b / |x_a - x_b|^2 (Voronoi lengths; a free end counts
+//!   its whole link, twice the half-link), as a graph Laplacian on vertex velocities.
+//!   This is the point-pair sum of the integral on the vertices. For two parallel
+//!   worms touching at 2h with links of 2h, each vertex pairs with the facing vertex
+//!   and its two neighbours: friction zeta A (1/(2h) + 1/(2h)) = zeta A / h per unit
+//!   length and unit sliding speed.
+//! - `links`: touching link pairs, weight zeta A l_i l_j / |r_mid|^2 on the difference
+//!   of the link-midpoint velocities, half to each vertex. In the geometry above only
+//!   facing links touch (the next ones are 2 sqrt 2 h > 2.5 h apart), giving
+//!   zeta A / (2h): half the vertex-pair value, because the point-pair integrand is
+//!   sampled only at the closest pair of each touching link pair.
+//!
+//! The twist friction zeta_tw J Theta(p) / |r|^4 uses the touching link pairs under
+//! both ([`twist_friction_torques`]).
 
 use super::params::{ContactLaw as Law, Params};
 use super::rod::RodSystem;
@@ -471,6 +487,76 @@ pub fn friction_pairs(
             coef_tw: zj * w / (d2 * d2).max(1e-300),
             edge_i: i as usize,
             edge_j: j as usize,
+        });
+    }
+}
+
+/// A vertex pair coupled by translational friction, with coefficient
+/// zeta A ds_a ds_b / |x_a - x_b|^2 (`friction_pairs = "vertices"`).
+#[derive(Debug, Clone, Copy)]
+pub struct VertexFrictionPair {
+    pub a: usize,
+    pub b: usize,
+    pub coef: f64,
+}
+
+/// Line element of vertex `v` for the vertex-pair friction: its Voronoi length, or the
+/// whole adjacent link at a free end (twice the half-link), as in the authors' code.
+fn friction_ds(sys: &RodSystem, topo: &Topology, v: usize) -> f64 {
+    let (r, k) = topo.vert_rod[v];
+    let n = sys.rods[r as usize].n;
+    if k == 0 || k as usize + 1 == n {
+        2.0 * sys.voronoi[v]
+    } else {
+        sys.voronoi[v]
+    }
+}
+
+/// The vertex pairs of the translational friction, from the touching link pairs
+/// `links` (as [`friction_pairs`] returns them): a vertex pair (a, b) is coupled when
+/// some link adjacent to a touches some link adjacent to b. Each pair appears once
+/// however many touching link pairs it comes from (an OR mask, not a sum), pairs on one
+/// worm within `exclude_neighbours` vertices are skipped like the contact pairs, and
+/// the output is sorted by (a, b), so the friction sums run in a fixed order. O(P log P)
+/// in the number P of touching link pairs. `cand` is scratch.
+pub fn vertex_friction_pairs(
+    sys: &RodSystem,
+    topo: &Topology,
+    p: &Params,
+    links: &[FrictionPair],
+    cand: &mut Vec<(u32, u32)>,
+    out: &mut Vec<VertexFrictionPair>,
+) {
+    out.clear();
+    cand.clear();
+    if p.zeta == 0.0 {
+        return;
+    }
+    let ex = p.exclude_neighbours as i64;
+    for fp in links {
+        for u in [fp.a, fp.a + 1] {
+            for w in [fp.c, fp.c + 1] {
+                let (ru, ku) = topo.vert_rod[u];
+                let (rw, kw) = topo.vert_rod[w];
+                if ru == rw && (ku as i64 - kw as i64).abs() <= ex {
+                    continue;
+                }
+                let (a, b) = if u < w { (u, w) } else { (w, u) };
+                cand.push((a as u32, b as u32));
+            }
+        }
+    }
+    cand.sort_unstable();
+    cand.dedup();
+    let za = p.zeta * p.area();
+    for &(a, b) in cand.iter() {
+        let (a, b) = (a as usize, b as usize);
+        let d2 = (sys.x[a] - sys.x[b]).norm_squared();
+        let w = friction_ds(sys, topo, a) * friction_ds(sys, topo, b);
+        out.push(VertexFrictionPair {
+            a,
+            b,
+            coef: za * w / d2.max(1e-300),
         });
     }
 }

@@ -4,17 +4,19 @@
 //! The drag and viscous terms of one rod form a symmetric tridiagonal matrix (the
 //! viscous term is eta A times the rod's graph Laplacian of velocities divided by rest
 //! link lengths, which makes the viscous force vanish at the free ends as the boundary
-//! conditions F_tot(0) = F_tot(L) = 0 require). Friction couples different worms, so
-//! it is split: its Gershgorin diagonal bound D (per vertex, the sum of |entries| of its
-//! row) is taken implicitly and the rest explicitly,
+//! conditions F_tot(0) = F_tot(L) = 0 require). Friction couples different worms (a
+//! positive semi-definite matrix C: the graph Laplacian of the vertex pairs, or the
+//! rank-one link-pair terms, see [`super::contact`]), so it is split: its Gershgorin
+//! diagonal bound D (per vertex, the sum of |entries| of its row) is taken implicitly
+//! and the rest explicitly,
 //!   (M + dt (C_rod + D)) v' = M v + dt (f_fric(v) + D v).
 //! Because 0 <= C_fric <= 2 D, every mode's amplification factor lies in (-1, 1]:
 //! the split is unconditionally stable however many contacts a vertex has, and modes
 //! friction does not act on are untouched. Each rod's system is then solved by the
 //! Thomas algorithm in O(n) (the authors solve a dense system, O(N^3)).
 
-use super::contact::FrictionPair;
-use super::params::Params;
+use super::contact::{FrictionPair, VertexFrictionPair};
+use super::params::{FrictionPairs, Params};
 use super::rod::{Rod, RodSystem};
 use crate::tangle::P3;
 use rayon::prelude::*;
@@ -117,11 +119,63 @@ fn solve_rod_twist(
     thomas(diag, &off[..ne - 1], w, work);
 }
 
-/// Apply drag, internal viscosity and friction implicitly over one step `dt`.
+/// The translational friction force at the current velocities, f = -C v, into `f`
+/// (one entry per vertex), and the Gershgorin bound D of C (the sum of |entries| of
+/// each row) into `d`; both are cleared first. Links (`friction_pairs = "links"`): a
+/// pair with coefficient c acts with c (v_mid,i - v_mid,j) on link i, half on each of
+/// its vertices. Vertices (`"vertices"`): a graph Laplacian, -w (v_a - v_b) on a and
+/// the opposite on b. Pairs are summed in the order given (sorted), so the result is
+/// deterministic.
+pub fn friction_forces(
+    sys: &RodSystem,
+    p: &Params,
+    fric: &[FrictionPair],
+    vfric: &[VertexFrictionPair],
+    f: &mut Vec<P3>,
+    d: &mut Vec<f64>,
+) {
+    let nv = sys.n_vertices();
+    d.clear();
+    d.resize(nv, 0.0);
+    f.clear();
+    f.resize(nv, P3::zeros());
+    match p.friction_pairs {
+        FrictionPairs::Links => {
+            for fp in fric {
+                let (a, c) = (fp.a, fp.c);
+                let dv = 0.5 * (sys.v[a] + sys.v[a + 1] - sys.v[c] - sys.v[c + 1]);
+                let g = dv * (0.5 * fp.coef);
+                f[a] -= g;
+                f[a + 1] -= g;
+                f[c] += g;
+                f[c + 1] += g;
+                for v in [a, a + 1, c, c + 1] {
+                    d[v] += fp.coef;
+                }
+            }
+        }
+        FrictionPairs::Vertices => {
+            // The row of a has |entries| w (diagonal) + w (off-diagonal).
+            for fp in vfric {
+                let g = (sys.v[fp.a] - sys.v[fp.b]) * fp.coef;
+                f[fp.a] -= g;
+                f[fp.b] += g;
+                d[fp.a] += 2.0 * fp.coef;
+                d[fp.b] += 2.0 * fp.coef;
+            }
+        }
+    }
+}
+
+/// Apply drag, internal viscosity and friction implicitly over one step `dt`. The
+/// translational friction comes from the touching link pairs `fric` under
+/// `friction_pairs = "links"` and from the vertex pairs `vfric` under `"vertices"`
+/// (the other slice is ignored).
 pub fn apply(
     sys: &mut RodSystem,
     p: &Params,
     fric: &[FrictionPair],
+    vfric: &[VertexFrictionPair],
     dt: f64,
     s: &mut DampingScratch,
 ) {
@@ -130,22 +184,7 @@ pub fn apply(
     let eta_a = p.eta * p.area();
     let gamma_i = p.gamma_d * p.inertia_j();
     let eta_i = p.eta * p.inertia_j();
-    s.d_fric.clear();
-    s.d_fric.resize(nv, 0.0);
-    s.f_fric.clear();
-    s.f_fric.resize(nv, P3::zeros());
-    for fp in fric {
-        let (a, c) = (fp.a, fp.c);
-        let dv = 0.5 * (sys.v[a] + sys.v[a + 1] - sys.v[c] - sys.v[c + 1]);
-        let g = dv * (0.5 * fp.coef);
-        s.f_fric[a] -= g;
-        s.f_fric[a + 1] -= g;
-        s.f_fric[c] += g;
-        s.f_fric[c + 1] += g;
-        for v in [a, a + 1, c, c + 1] {
-            s.d_fric[v] += fp.coef;
-        }
-    }
+    friction_forces(sys, p, fric, vfric, &mut s.f_fric, &mut s.d_fric);
     // Right-hand side M v + dt (f_fric + D v).
     for i in 0..nv {
         sys.v[i] = sys.v[i] * sys.mass[i] + (s.f_fric[i] + sys.v[i] * s.d_fric[i]) * dt;
@@ -239,7 +278,7 @@ mod tests {
         }
         let dt = 1e-3;
         let mut s = DampingScratch::default();
-        apply(&mut sys, &p, &[], dt, &mut s);
+        apply(&mut sys, &p, &[], &[], dt, &mut s);
         // Uniform motion: the viscous Laplacian vanishes, drag gives v / (1 + dt gamma / rho).
         let factor = 1.0 / (1.0 + dt * p.gamma_d / p.rho);
         for v in &sys.v {

@@ -47,10 +47,12 @@
 //! the velocities per step; the elastic energy comes with the forces.
 
 use super::activity::Activity;
-use super::contact::{self, ContactList, ContactReport, FrictionPair, Topology};
+use super::contact::{
+    self, ContactList, ContactReport, FrictionPair, Topology, VertexFrictionPair,
+};
 use super::damping::{self, DampingScratch};
 use super::elastic::{self, ElasticReport, Moduli};
-use super::params::Params;
+use super::params::{FrictionPairs, Params};
 use super::rod::RodSystem;
 use crate::error::{Error, Result};
 use crate::tangle::P3;
@@ -93,6 +95,8 @@ pub struct Stepper {
     f_ext: Vec<P3>,
     tau_ext: Vec<f64>,
     fric: Vec<FrictionPair>,
+    vfric: Vec<VertexFrictionPair>,
+    vfric_cand: Vec<(u32, u32)>,
     scratch: Vec<f64>,
     damp: DampingScratch,
     /// Step at which the cached forces were computed (None: recompute).
@@ -169,6 +173,8 @@ impl Stepper {
             f_ext: vec![P3::zeros(); nv],
             tau_ext: vec![0.0; ne],
             fric: Vec::new(),
+            vfric: Vec::new(),
+            vfric_cand: Vec::new(),
             scratch: Vec::new(),
             damp: DampingScratch::default(),
             cache_at: None,
@@ -349,11 +355,24 @@ impl Stepper {
         }
         if p.contact {
             contact::friction_pairs(sys, &self.topo, &self.list, &p, &mut self.fric);
+            if p.friction_pairs == FrictionPairs::Vertices {
+                contact::vertex_friction_pairs(
+                    sys,
+                    &self.topo,
+                    &p,
+                    &self.fric,
+                    &mut self.vfric_cand,
+                    &mut self.vfric,
+                );
+            } else {
+                self.vfric.clear();
+            }
             if p.zeta_tw > 0.0 {
                 contact::twist_friction_torques(sys, &self.fric, &mut self.tau_ext);
             }
         } else {
             self.fric.clear();
+            self.vfric.clear();
         }
         for i in 0..sys.n_vertices() {
             sys.v[i] += (self.f_el[i] + self.f_ext[i]) * (0.5 * dt / sys.mass[i]);
@@ -366,7 +385,7 @@ impl Stepper {
         }
         // 5. implicit dissipation.
         if p.gamma_d > 0.0 || p.eta > 0.0 || !self.fric.is_empty() {
-            damping::apply(sys, &p, &self.fric, dt, &mut self.damp);
+            damping::apply(sys, &p, &self.fric, &self.vfric, dt, &mut self.damp);
         }
         for &e in &self.clamp_theta {
             sys.omega[e] = 0.0;

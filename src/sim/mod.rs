@@ -15,7 +15,7 @@
 //! - [`contact`]: the supplement's contact potential between link midpoints and between
 //!   vertices (default), or the alignment-weighted link-link law of the authors'
 //!   released code (`contact_law = "authors"`); candidates from a cell-list Verlet
-//!   list; friction pairs.
+//!   list; friction pairs (vertex pairs by default, or link pairs).
 //! - [`damping`]: drag, internal viscosity and friction, one implicit solve, tridiagonal
 //!   per rod.
 //! - [`activity`]: the head force q n_theta with telegraph turning, rotational and force
@@ -61,11 +61,13 @@
 //!   the head tangent and a random sense. The supplement specifies neither; the head
 //!   turns at alpha = 10 pi /s, so the start is forgotten within ~0.03 of the 4 time
 //!   units of a run. Left.
-//! - Friction discretisation: theirs applies the law to the vertex pairs of each
-//!   touching link pair (vertex distances, Voronoi weights); ours to link midpoint
-//!   velocities with link weights. Both discretise the supplement's integral; theirs
-//!   counts more pairs per contact, so it is somewhat stronger. Left (a doubled-zeta
-//!   probe is in BENCHMARKS.md).
+//! - Friction discretisation: theirs applies the law to vertex pairs (a vertex pair
+//!   is active when links adjacent to both touch; vertex distances, Voronoi weights);
+//!   ours did so on link pairs (midpoint velocities, link weights), which gives half the
+//!   friction per unit length for parallel worms touching at 2h. Now selectable,
+//!   `friction_pairs = "vertices"` (default, theirs, the closer discretisation of the
+//!   supplement's point-pair integral) or `"links"` ([`params::FrictionPairs`];
+//!   BENCHMARKS.md compares the two). Twist friction uses link pairs in both codes.
 //! - Integrator: theirs velocity Verlet with the damping averaged over the step and
 //!   one dense solve; ours velocity Verlet with contact substeps and backward-Euler
 //!   dissipation, tridiagonal per rod. Numerical, first order either way.

@@ -48,6 +48,25 @@ pub enum ContactLaw {
     Authors,
 }
 
+/// How the translational contact friction -zeta A int Theta(p) (v(s) - v(sigma)) /
+/// |r|^2 dsigma is discretised (see [`super::contact`]). The twist friction always
+/// uses touching link pairs.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionPairs {
+    /// Vertex pairs, as the supplement's point-pair integral and the authors' released
+    /// code: vertices a, b (on different worms, or far apart on one) are coupled when a
+    /// link adjacent to a touches a link adjacent to b, with weight
+    /// zeta A ds_a ds_b / |x_a - x_b|^2 (Voronoi lengths ds, a full link at the ends),
+    /// as a graph Laplacian on vertex velocities. The default.
+    #[default]
+    Vertices,
+    /// Touching link pairs: weight zeta A l_i l_j / |r_mid|^2 on the difference of the
+    /// link-midpoint velocities, half to each vertex (about half the vertex-pair
+    /// friction per unit length of contact).
+    Links,
+}
+
 /// Whether the scene has a container wall.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
@@ -101,6 +120,8 @@ pub struct Params {
     pub exclude_neighbours: usize,
     /// Contact force law: `supplement` (default) or `authors`.
     pub contact_law: ContactLaw,
+    /// Discretisation of the translational friction: `vertices` (default) or `links`.
+    pub friction_pairs: FrictionPairs,
     /// Contact forces on or off.
     pub contact: bool,
     /// Friction between touching segments on or off.
@@ -192,6 +213,7 @@ impl Params {
             heff_vertex: 0.75,
             exclude_neighbours: 1,
             contact_law: ContactLaw::Supplement,
+            friction_pairs: FrictionPairs::Vertices,
             contact: true,
             friction: true,
             chirality: 2.0,
@@ -497,5 +519,14 @@ mod tests {
         assert!(t
             .apply_value(&serde_json::json!({"contact_law": "other"}))
             .is_err());
+        let l = t
+            .apply_value(&serde_json::json!({"friction_pairs": "links"}))
+            .unwrap();
+        assert_eq!(l.friction_pairs, FrictionPairs::Links);
+        assert_eq!(serde_json::to_value(&l).unwrap()["friction_pairs"], "links");
+        assert_eq!(
+            serde_json::to_value(&t).unwrap()["friction_pairs"],
+            "vertices"
+        );
     }
 }
