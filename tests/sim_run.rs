@@ -82,6 +82,7 @@ fn run_writes_every_output_and_a_consistent_summary() {
     assert!(summary["vertex_steps_per_second"].as_f64().unwrap() > 0.0);
     assert_eq!(summary["parameters"]["q"], 1e4);
     assert_eq!(summary["parameters"]["contact_law"], "supplement");
+    assert_eq!(summary["parameters"]["friction_pairs"], "vertices");
     assert_eq!(summary["parameters"]["zeta"], 120.0);
     let last_tc: f64 = lines[5].split(',').nth(2).unwrap().parse().unwrap();
     assert_eq!(

@@ -46,8 +46,9 @@
 //! - Contact weight and vertex term: theirs weights a link pair by |e_i . e_j| and has
 //!   no vertex-vertex term; ours by default uses the product of line elements and adds
 //!   the supplement's vertex-vertex term. Selectable: `contact_law = "authors"`
-//!   ([`params::ContactLaw`]); BENCHMARKS.md compares the two (the tangling criterion is
-//!   met only with the authors' law).
+//!   ([`params::ContactLaw`]); BENCHMARKS.md compares the two (with the link-pair
+//!   friction the tangling criterion was met only with the authors' law; with the
+//!   default vertex-pair friction it is met with ours too).
 //! - Neighbour exclusion: ours skipped pairs up to two links apart on a worm; the
 //!   supplement (|sigma - s| > 2 h_eff = 2.5 h, links 2h apart) and their code skip only
 //!   the same and adjacent links. Fixed: `exclude_neighbours = 1`. (Their code also
