@@ -7,7 +7,7 @@
 //! `cargo run --release --example sim_bench -- untangling SEEDS STEPS [DT] [NAME=VALUE ...]`
 //!   SEEDS is a count (seeds 1..=N) or a range A..B (inclusive); NAME=VALUE pairs
 //!   override parameters by name, e.g. `contact_law=authors` or `d_b=0`.
-//! `scenes` (both presets) and `scaling` also take NAME=VALUE overrides.
+//! `scenes` (both presets), `scaling` and `dt` also take NAME=VALUE overrides.
 //! Thread count: RAYON_NUM_THREADS.
 
 use std::path::PathBuf;
@@ -220,7 +220,7 @@ fn main() {
             // Noise-free, deterministic activity-free? No: activity on but noise off, same seed:
             // the head directions then follow the same telegraph path at every dt only if the
             // switches coincide, so switching is off (chirality huge) and D_R = D_F = 0.
-            let mut p = Params::tangling();
+            let mut p = with_overrides(&Params::tangling(), &over);
             p.d_b = 0.0;
             p.d_tw = 0.0;
             p.d_r = 0.0;
