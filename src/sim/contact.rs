@@ -53,6 +53,12 @@
 //!   zeta A / (2h): half the vertex-pair value, because the point-pair integrand is
 //!   sampled only at the closest pair of each touching link pair.
 //!
+//! The continuum integral itself (Theta at the link-link reach 2.5 h) gives
+//! 2 / d atan(sqrt((2.5 h)^2 - d^2) / d) zeta A for parallel worms d apart, 1.07 zeta A / h
+//! at d = 2h: between the two (`vertices` is 55 % above it, `links` 22 % below), so neither
+//! is exact; `vertices` is the default as the authors' discretisation, the one their
+//! published zeta was used with (BENCHMARKS.md, "Behaviour").
+//!
 //! The twist friction zeta_tw J Theta(p) / |r|^4 uses the touching link pairs under
 //! both ([`twist_friction_torques`]).
 

@@ -54,8 +54,8 @@ pub enum ContactLaw {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "lowercase")]
 pub enum FrictionPairs {
-    /// Vertex pairs, as the supplement's point-pair integral and the authors' released
-    /// code: vertices a, b (on different worms, or far apart on one) are coupled when a
+    /// Vertex pairs (the supplement's point-pair integral sampled at vertices), as the
+    /// authors' released code does: vertices a, b (on different worms, or far apart on one) are coupled when a
     /// link adjacent to a touches a link adjacent to b, with weight
     /// zeta A ds_a ds_b / |x_a - x_b|^2 (Voronoi lengths ds, a full link at the ends),
     /// as a graph Laplacian on vertex velocities. The default.
