@@ -17,7 +17,6 @@ use tanglekit::sim::integrator::Stepper;
 use tanglekit::sim::params::Params;
 use tanglekit::sim::rod::RodSystem;
 use tanglekit::sim::scene;
-use tanglekit::tangle::P3;
 use tanglekit::Tangle;
 
 fn reference(name: &str) -> PathBuf {
@@ -68,28 +67,6 @@ fn throughput(t: &Tangle, p: &Params, warm: u64, steps: u64) -> (usize, f64, f64
     (sys.n_vertices(), steps as f64 / dt, vs / dt, vs / cpu, sub)
 }
 
-/// Closest distance between segments p0-p1 and q0-q1.
-fn segment_distance(p0: P3, p1: P3, q0: P3, q1: P3) -> f64 {
-    let (d1, d2, r) = (p1 - p0, q1 - q0, p0 - q0);
-    let (a, e, f) = (d1.dot(&d1), d2.dot(&d2), d2.dot(&r));
-    let (b, c) = (d1.dot(&d2), d1.dot(&r));
-    let den = a * e - b * b;
-    let mut s = if den > 1e-14 {
-        ((b * f - c * e) / den).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let mut t = (b * s + f) / e;
-    if t < 0.0 {
-        t = 0.0;
-        s = (-c / a).clamp(0.0, 1.0);
-    } else if t > 1.0 {
-        t = 1.0;
-        s = ((b - c) / a).clamp(0.0, 1.0);
-    }
-    (p0 + d1 * s - q0 - d2 * t).norm()
-}
-
 /// Smallest centreline distance between links of different worms among the contact
 /// candidates (infinity if none).
 fn min_interworm_distance(st: &Stepper, sys: &RodSystem) -> f64 {
@@ -106,11 +83,11 @@ fn min_interworm_distance(st: &Stepper, sys: &RodSystem) -> f64 {
             st.topo.edge_v[i as usize] as usize,
             st.topo.edge_v[j as usize] as usize,
         );
-        m = m.min(segment_distance(
-            sys.x[a],
-            sys.x[a + 1],
-            sys.x[c],
-            sys.x[c + 1],
+        m = m.min(tanglekit::topology::segment_segment_distance(
+            &sys.x[a],
+            &sys.x[a + 1],
+            &sys.x[c],
+            &sys.x[c + 1],
         ));
     }
     m
