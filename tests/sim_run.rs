@@ -239,6 +239,8 @@ fn cli_runs_a_short_simulation() {
             "first",
             "--contact-law",
             "authors",
+            "--friction-pairs",
+            "links",
             "--no-images",
         ])
         .output()
@@ -248,6 +250,7 @@ fn cli_runs_a_short_simulation() {
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["parameters"]["head"], "first");
     assert_eq!(summary["parameters"]["contact_law"], "authors");
+    assert_eq!(summary["parameters"]["friction_pairs"], "links");
     assert_eq!(summary["parameters"]["seed"], 3);
     assert_eq!(summary["steps"], 200);
 }

@@ -1,7 +1,7 @@
 //! `tanglekit simulate`: active elastic rods started from a tangle.
 
 use std::path::PathBuf;
-use tanglekit::sim::params::{ContactLaw, HeadEnd, Params, WallMode};
+use tanglekit::sim::params::{ContactLaw, FrictionPairs, HeadEnd, Params, WallMode};
 use tanglekit::sim::{run, scene};
 
 #[derive(Debug, clap::Args)]
@@ -43,6 +43,10 @@ pub struct Args {
     /// repels alike) or authors (their released code: link-link only, weighted by |e_i . e_j|)
     #[arg(long, value_enum)]
     pub contact_law: Option<ContactLawArg>,
+    /// Contact friction on vertex pairs (default, as the authors' code) or on link
+    /// pairs (this tool's earlier default; about half the friction)
+    #[arg(long, value_enum)]
+    pub friction_pairs: Option<FrictionPairsArg>,
     /// Keep the input's coordinates instead of rescaling its worm radius to the preset's h
     #[arg(long)]
     pub no_rescale: bool,
@@ -77,6 +81,12 @@ pub enum HeadArg {
 pub enum ContactLawArg {
     Supplement,
     Authors,
+}
+
+#[derive(Debug, Clone, Copy, clap::ValueEnum)]
+pub enum FrictionPairsArg {
+    Vertices,
+    Links,
 }
 
 pub fn run(a: &Args) -> anyhow::Result<()> {
@@ -127,6 +137,12 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             p.contact_law = match c {
                 ContactLawArg::Supplement => ContactLaw::Supplement,
                 ContactLawArg::Authors => ContactLaw::Authors,
+            };
+        }
+        if let Some(f) = a.friction_pairs {
+            p.friction_pairs = match f {
+                FrictionPairsArg::Vertices => FrictionPairs::Vertices,
+                FrictionPairsArg::Links => FrictionPairs::Links,
             };
         }
         if let Some(r) = a.wall_radius {
