@@ -547,7 +547,6 @@ pub fn plot_theta(path: &Path, set: &TrackSet, fits: &[TrackFit], opts: &FitOpti
                 .map(|(i, (t, l))| (alpha * i as f64 * set.dt, t - t0, *l))
                 .collect();
             series.push((f.track_id, pts));
-            let _ = &series;
         }
     }
     let (x0, x1) = padded_range(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
@@ -779,13 +778,9 @@ pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result
     };
     let (lp, pp) = (pts(true), pts(false));
     let range = |v: Vec<f64>| -> (f64, f64) {
-        let mut v = v;
-        v.sort_by(f64::total_cmp);
-        if v.is_empty() {
+        let (Some(lo), Some(hi)) = (quantile(&v, 0.02), quantile(&v, 0.98)) else {
             return (0.1, 10.0);
-        }
-        let q = |f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
-        let (lo, hi) = (q(0.02), q(0.98));
+        };
         let (lo, hi) = if hi > lo * 1.01 {
             (lo, hi)
         } else {
@@ -799,23 +794,9 @@ pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result
         let c = (p.0.clamp(x0, x1), p.1.clamp(y0, y1));
         (c, c != p)
     };
-    let median = |v: &[(f64, f64)]| -> Option<(f64, f64)> {
-        if v.is_empty() {
-            return None;
-        }
-        let m = |mut a: Vec<f64>| {
-            a.sort_by(f64::total_cmp);
-            let n = a.len();
-            if n % 2 == 1 {
-                a[n / 2]
-            } else {
-                0.5 * (a[n / 2 - 1] + a[n / 2])
-            }
-        };
-        Some((
-            m(v.iter().map(|p| p.0).collect()),
-            m(v.iter().map(|p| p.1).collect()),
-        ))
+    let median_point = |v: &[(f64, f64)]| -> Option<(f64, f64)> {
+        let col = |f: fn(&(f64, f64)) -> f64| median(&v.iter().map(f).collect::<Vec<_>>());
+        Some((col(|p| p.0)?, col(|p| p.1)?))
     };
     let ylabel = if has_ell {
         "loop number R = v / (alpha l)"
@@ -857,7 +838,7 @@ pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result
                 .map_err(plot_err)?
                 .label("likelihood")
                 .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
-            if let Some(m) = median(&lp).map(|m| (m.0.log10(), m.1.log10())) {
+            if let Some(m) = median_point(&lp).map(|m| (m.0.log10(), m.1.log10())) {
                 chart
                     .draw_series([
                         Circle::new(m, 11, c.filled()),
@@ -876,7 +857,7 @@ pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result
                 .map_err(plot_err)?
                 .label("paper recipe")
                 .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, c.filled()));
-            if let Some(m) = median(&pp).map(|m| (m.0.log10(), m.1.log10())) {
+            if let Some(m) = median_point(&pp).map(|m| (m.0.log10(), m.1.log10())) {
                 chart
                     .draw_series([
                         TriangleMarker::new(m, 14, BLACK.filled()),
