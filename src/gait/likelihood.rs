@@ -297,16 +297,46 @@ struct EStep {
     post: Vec<Vec<f64>>,
 }
 
+/// Emission densities of one increment x under (s_j, s_{j+1}) = (+, +), (-, -) and a
+/// switch, scaled by exp(-mx) and returned with mx; the log-density is
+/// mx + lnorm + ln(e). Shared by [`e_step`] and [`loglik`].
+struct Emission {
+    mu: f64,
+    inv2v: f64,
+    inv2x: f64,
+    lnorm: f64,
+    lnorm_x: f64,
+}
+
+impl Emission {
+    fn new(h: Hmm) -> Emission {
+        let var_x = h.var + h.mu * h.mu / 3.0;
+        let lnorm = -0.5 * (std::f64::consts::TAU * h.var).ln();
+        Emission {
+            mu: h.mu,
+            inv2v: 0.5 / h.var,
+            inv2x: 0.5 / var_x,
+            lnorm,
+            lnorm_x: -0.5 * (std::f64::consts::TAU * var_x).ln() - lnorm,
+        }
+    }
+
+    #[inline]
+    fn at(&self, x: f64) -> ([f64; 3], f64) {
+        let lp = -(x - self.mu) * (x - self.mu) * self.inv2v;
+        let lm = -(x + self.mu) * (x + self.mu) * self.inv2v;
+        let lx = -x * x * self.inv2x + self.lnorm_x;
+        let mx = lp.max(lm).max(lx);
+        ([(lp - mx).exp(), (lm - mx).exp(), (lx - mx).exp()], mx)
+    }
+}
+
 /// Scaled forward-backward over all chains. The hidden state is the turning direction
 /// at each chord; the increment between chords j and j+1 is emitted by the pair
 /// (s_j, s_{j+1}): N(s mu, var) when they agree, and N(0, var + mu^2 / 3) when a switch
 /// falls between them (the mean of the increment is then uniform on [-mu, mu]).
 fn e_step(chains: &[Vec<f64>], h: Hmm, keep: bool) -> EStep {
-    let inv2v = 0.5 / h.var;
-    let var_x = h.var + h.mu * h.mu / 3.0;
-    let inv2x = 0.5 / var_x;
-    let lnorm = -0.5 * (std::f64::consts::TAU * h.var).ln();
-    let lnorm_x = -0.5 * (std::f64::consts::TAU * var_x).ln() - lnorm;
+    let emit = Emission::new(h);
     let (stay, flip) = (1.0 - h.q, h.q);
     let mut out = EStep {
         loglik: 0.0,
@@ -326,15 +356,11 @@ fn e_step(chains: &[Vec<f64>], h: Hmm, keep: bool) -> EStep {
         let mut p = 0.5;
         fwd.push(p);
         for &x in u {
-            let lp = -(x - h.mu) * (x - h.mu) * inv2v;
-            let lm = -(x + h.mu) * (x + h.mu) * inv2v;
-            let lx = -x * x * inv2x + lnorm_x;
-            let mx = lp.max(lm).max(lx);
-            let e = [(lp - mx).exp(), (lm - mx).exp(), (lx - mx).exp()];
+            let (e, mx) = emit.at(x);
             let to_p = p * stay * e[0] + (1.0 - p) * flip * e[2];
             let to_m = p * flip * e[2] + (1.0 - p) * stay * e[1];
             let z = to_p + to_m;
-            out.loglik += mx + lnorm + z.ln();
+            out.loglik += mx + emit.lnorm + z.ln();
             p = to_p / z;
             fwd.push(p);
             em.push(e);
@@ -377,26 +403,18 @@ fn e_step(chains: &[Vec<f64>], h: Hmm, keep: bool) -> EStep {
 /// Log-likelihood by the forward pass alone (what Newton steps and the information
 /// matrix need); the normalisers are multiplied up and their log taken in batches.
 fn loglik(chains: &[Vec<f64>], h: Hmm) -> f64 {
-    let inv2v = 0.5 / h.var;
-    let var_x = h.var + h.mu * h.mu / 3.0;
-    let inv2x = 0.5 / var_x;
-    let lnorm = -0.5 * (std::f64::consts::TAU * h.var).ln();
-    let lnorm_x = -0.5 * (std::f64::consts::TAU * var_x).ln() - lnorm;
+    let emit = Emission::new(h);
     let (stay, flip) = (1.0 - h.q, h.q);
     let mut ll = 0.0;
     let mut prod = 1.0f64;
     for u in chains {
         let mut p = 0.5;
         for &x in u {
-            let lp = -(x - h.mu) * (x - h.mu) * inv2v;
-            let lm = -(x + h.mu) * (x + h.mu) * inv2v;
-            let lx = -x * x * inv2x + lnorm_x;
-            let mx = lp.max(lm).max(lx);
-            let (ep, em, ex) = ((lp - mx).exp(), (lm - mx).exp(), (lx - mx).exp());
+            let ([ep, em, ex], mx) = emit.at(x);
             let to_p = p * stay * ep + (1.0 - p) * flip * ex;
             let to_m = p * flip * ex + (1.0 - p) * stay * em;
             let z = to_p + to_m;
-            ll += mx + lnorm;
+            ll += mx + emit.lnorm;
             prod *= z;
             if prod < 1e-200 {
                 ll += prod.ln();
