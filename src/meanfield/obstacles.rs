@@ -121,18 +121,7 @@ impl PointSet {
                 "obstacle coordinates must be finite".into(),
             ));
         }
-        let mut bbox = [
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-            f64::INFINITY,
-            f64::NEG_INFINITY,
-        ];
-        for p in &points {
-            bbox[0] = bbox[0].min(p[0]);
-            bbox[1] = bbox[1].max(p[0]);
-            bbox[2] = bbox[2].min(p[1]);
-            bbox[3] = bbox[3].max(p[1]);
-        }
+        let bbox = super::winding::bounds(&points);
         let cell = if cell > 0.0 && cell.is_finite() {
             cell
         } else {

@@ -750,20 +750,7 @@ pub fn plot_trajectories(
                 (aw as f64 - 16.0 - 35.0).max(10.0),
                 (ah as f64 - 16.0 - 25.0).max(10.0),
             );
-            let mut b = [
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-            ];
-            for q in &t.path {
-                b = [
-                    b[0].min(q[0]),
-                    b[1].max(q[0]),
-                    b[2].min(q[1]),
-                    b[3].max(q[1]),
-                ];
-            }
+            let b = super::winding::bounds(&t.path);
             // Equal scales on both axes: widen the shorter side of the view.
             let half = 0.5 * (b[1] - b[0]).max(b[3] - b[2]) + 1.0;
             let (hx, hy) = if w > h {

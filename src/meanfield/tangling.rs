@@ -301,20 +301,7 @@ mod tests {
             let mut rng = rng_for(9, 0);
             for _ in 0..20 {
                 let t = trajectory(&s, &obs, &mut rng);
-                let mut b = [
-                    f64::INFINITY,
-                    f64::NEG_INFINITY,
-                    f64::INFINITY,
-                    f64::NEG_INFINITY,
-                ];
-                for q in &t.path {
-                    b = [
-                        b[0].min(q[0]),
-                        b[1].max(q[0]),
-                        b[2].min(q[1]),
-                        b[3].max(q[1]),
-                    ];
-                }
+                let b = crate::meanfield::winding::bounds(&t.path);
                 let mut want = Vec::new();
                 obs.for_each_in_box([b[0] - 1.0, b[1] + 1.0, b[2] - 1.0, b[3] + 1.0], |_, p| {
                     if min_distance(&t.path, p) < s.contact {

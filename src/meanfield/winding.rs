@@ -20,6 +20,23 @@
 
 use std::f64::consts::PI;
 
+/// [xmin, xmax, ymin, ymax] of `points`; infinite (empty) for no points.
+pub fn bounds(points: &[[f64; 2]]) -> [f64; 4] {
+    let mut b = [
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+        f64::INFINITY,
+        f64::NEG_INFINITY,
+    ];
+    for q in points {
+        b[0] = b[0].min(q[0]);
+        b[1] = b[1].max(q[0]);
+        b[2] = b[2].min(q[1]);
+        b[3] = b[3].max(q[1]);
+    }
+    b
+}
+
 /// Exact Euclidean distance from point `p` to the segment `a`-`b`.
 #[inline]
 pub fn segment_point_distance(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
@@ -111,19 +128,7 @@ impl ChunkedPath {
         let mut s = 0;
         while s < n - 1 {
             let e = (s + self.chunk).min(n - 1);
-            let mut b = [
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-                f64::INFINITY,
-                f64::NEG_INFINITY,
-            ];
-            for q in &path[s..=e] {
-                b[0] = b[0].min(q[0]);
-                b[1] = b[1].max(q[0]);
-                b[2] = b[2].min(q[1]);
-                b[3] = b[3].max(q[1]);
-            }
-            self.boxes.push((s, e, b));
+            self.boxes.push((s, e, bounds(&path[s..=e])));
             s = e;
         }
     }
