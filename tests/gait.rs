@@ -14,6 +14,37 @@ struct Recovery {
     paper_gamma: f64,
 }
 
+/// The one segment of a synthetic track.
+fn segment(t: &synth::SynthTrack) -> Segment {
+    Segment {
+        start_frame: 0,
+        x: t.x.clone(),
+        y: t.y.clone(),
+    }
+}
+
+/// Synthetic tracks as a clean track set, one segment each.
+fn trackset(tracks: &[synth::SynthTrack], fps: f64) -> gait::tracks::TrackSet {
+    gait::tracks::TrackSet {
+        source: "synthetic".into(),
+        dt: 1.0 / fps,
+        dt_inferred: false,
+        warnings: vec![],
+        tracks: tracks
+            .iter()
+            .enumerate()
+            .map(|(k, t)| gait::tracks::Track {
+                id: k as i64,
+                n_spots: t.x.len(),
+                duration: (t.x.len() - 1) as f64 / fps,
+                segments: vec![segment(t)],
+                warnings: vec![],
+                usable: true,
+            })
+            .collect(),
+    }
+}
+
 #[allow(clippy::too_many_arguments)]
 /// Median relative errors (estimate / truth - 1) over `count` tracks of `loops`
 /// radians of turning each.
@@ -43,11 +74,7 @@ fn recovery(
     let dt = 1.0 / fps;
     let mut r = [vec![], vec![], vec![], vec![], vec![]];
     for tr in &tracks {
-        let seg = [Segment {
-            start_frame: 0,
-            x: tr.x.clone(),
-            y: tr.y.clone(),
-        }];
+        let seg = [segment(tr)];
         let f = likelihood::fit_likelihood(&seg, dt, &Default::default()).unwrap();
         r[0].push(f.alpha / alpha - 1.0);
         r[1].push(f.lambda / lambda - 1.0);
@@ -128,11 +155,7 @@ fn likelihood_intervals_cover_the_truth_most_of_the_time() {
     let tracks = synth::simulate_tracks(&p, 20, 77);
     let mut covered = 0;
     for tr in &tracks {
-        let seg = [Segment {
-            start_frame: 0,
-            x: tr.x.clone(),
-            y: tr.y.clone(),
-        }];
+        let seg = [segment(tr)];
         let f = likelihood::fit_likelihood(&seg, 1.0 / 1067.0, &Default::default()).unwrap();
         let (lo, hi) = f.gamma_ci.expect("interval");
         assert!(lo < f.gamma && f.gamma < hi);
@@ -163,28 +186,7 @@ fn cutoff_robustness_of_the_paper_recipe() {
             duration: 100.0 / alpha,
         };
         let tracks = synth::simulate_tracks(&p, 8, 5);
-        let set = gait::tracks::TrackSet {
-            source: "synthetic".into(),
-            dt: 1.0 / fps,
-            dt_inferred: false,
-            warnings: vec![],
-            tracks: tracks
-                .iter()
-                .enumerate()
-                .map(|(k, t)| gait::tracks::Track {
-                    id: k as i64,
-                    n_spots: t.x.len(),
-                    duration: (t.x.len() - 1) as f64 / fps,
-                    segments: vec![Segment {
-                        start_frame: 0,
-                        x: t.x.clone(),
-                        y: t.y.clone(),
-                    }],
-                    warnings: vec![],
-                    usable: true,
-                })
-                .collect(),
-        };
+        let set = trackset(&tracks, fps);
         let opts = FitOptions {
             cutoff: Some(0.015),
             ell: Some(1.5),
@@ -360,28 +362,7 @@ fn fits_do_not_depend_on_the_thread_count() {
         duration: 100.0,
     };
     let tracks = synth::simulate_tracks(&p, 6, 11);
-    let set = gait::tracks::TrackSet {
-        source: "synthetic".into(),
-        dt: 1.0 / 30.0,
-        dt_inferred: false,
-        warnings: vec![],
-        tracks: tracks
-            .iter()
-            .enumerate()
-            .map(|(k, t)| gait::tracks::Track {
-                id: k as i64,
-                n_spots: t.x.len(),
-                duration: 100.0,
-                segments: vec![Segment {
-                    start_frame: 0,
-                    x: t.x.clone(),
-                    y: t.y.clone(),
-                }],
-                warnings: vec![],
-                usable: true,
-            })
-            .collect(),
-    };
+    let set = trackset(&tracks, p.fps);
     let opts = FitOptions {
         ell: Some(1.5),
         ..Default::default()
@@ -459,11 +440,7 @@ fn short_noisy_tracks_keep_enough_increments() {
     // Tracks 6 and 7 of seed 1 are two of the four that failed.
     for index in [6u64, 7] {
         let tr = synth::simulate_track(&p, 1, index);
-        let seg = [Segment {
-            start_frame: 0,
-            x: tr.x.clone(),
-            y: tr.y.clone(),
-        }];
+        let seg = [segment(&tr)];
         let f = likelihood::fit_likelihood(&seg, dt, &Default::default()).unwrap();
         assert!(
             f.n_increments >= likelihood::MIN_INCREMENTS,
