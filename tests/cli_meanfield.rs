@@ -13,7 +13,7 @@ fn tanglekit(args: &[&str]) -> std::process::Output {
 
 #[test]
 fn tangling_index_prints_the_listed_keys() {
-    let out = tanglekit(&[
+    let args = [
         "tangling-index",
         "--gamma",
         "1.91",
@@ -25,7 +25,8 @@ fn tangling_index_prints_the_listed_keys() {
         "4",
         "--lattice",
         "triangular",
-    ]);
+    ];
+    let out = tanglekit(&args);
     assert!(
         out.status.success(),
         "{}",
@@ -51,19 +52,7 @@ fn tangling_index_prints_the_listed_keys() {
     let se = v["stderr"].as_f64().unwrap();
     assert!(t > 2.0 && se > 0.0 && se < 0.3, "{v}");
     // Same seed, same answer.
-    let again = tanglekit(&[
-        "tangling-index",
-        "--gamma",
-        "1.91",
-        "--loop-number",
-        "2.62",
-        "--samples",
-        "300",
-        "--seed",
-        "4",
-        "--lattice",
-        "triangular",
-    ]);
+    let again = tanglekit(&args);
     assert_eq!(out.stdout, again.stdout);
     // Invalid parameters fail cleanly.
     let bad = tanglekit(&["tangling-index", "--gamma", "-1", "--loop-number", "1"]);
@@ -133,9 +122,9 @@ fn phase_diagram_writes_csv_json_and_figures() {
             .count();
         assert!(coloured > 5000, "{png}: {coloured} coloured pixels");
     }
-    // Same run, same CSV (cells have their own random streams).
-    let out2 = dir.join("out2");
-    let again = tanglekit(&[
+    // Same run, same CSV (cells have their own random streams); with --linear the
+    // axes are evenly spaced.
+    let grid = [
         "phase-diagram",
         "--gamma",
         "0.1:3:5",
@@ -145,12 +134,29 @@ fn phase_diagram_writes_csv_json_and_figures() {
         "30",
         "--step",
         "0.1",
-        "--linear",
-        "--out",
-        out2.to_str().unwrap(),
-    ]);
+    ];
+    let out_same = dir.join("out_same");
+    let same = tanglekit(&[&grid[..], &["--out", out_same.to_str().unwrap()]].concat());
+    assert!(same.status.success());
+    assert_eq!(
+        std::fs::read_to_string(out_same.join("phase.csv")).unwrap(),
+        csv
+    );
+    let out2 = dir.join("out2");
+    let again = tanglekit(&[&grid[..], &["--linear", "--out", out2.to_str().unwrap()]].concat());
     assert!(again.status.success());
     assert!(out2.join("phase.png").exists());
+    let lin = std::fs::read_to_string(out2.join("phase.csv")).unwrap();
+    let axes: Vec<&str> = lin
+        .lines()
+        .skip(1)
+        .map(|l| l.rsplitn(3, ',').nth(2).unwrap())
+        .collect();
+    assert_eq!(
+        &axes[..5],
+        ["0.1,0.5", "0.825,0.5", "1.55,0.5", "2.275,0.5", "3,0.5"]
+    );
+    assert_eq!(axes[5], "0.1,2");
 
     // A bad points file fails with file and line named, and writes nothing.
     std::fs::write(&points, "A,1.9,abc\n").unwrap();
