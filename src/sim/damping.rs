@@ -17,7 +17,7 @@
 
 use super::contact::{FrictionPair, VertexFrictionPair};
 use super::params::{FrictionPairs, Params};
-use super::rod::{Rod, RodSystem};
+use super::rod::{split_per_rod, Rod, RodSystem};
 use crate::tangle::P3;
 use rayon::prelude::*;
 
@@ -199,17 +199,7 @@ pub fn apply(
         edge_inertia,
         ..
     } = sys;
-    let mut vs: Vec<&mut [P3]> = Vec::with_capacity(rods.len());
-    let mut ws: Vec<&mut [f64]> = Vec::with_capacity(rods.len());
-    let (mut vr, mut wr) = (&mut v[..], &mut omega[..]);
-    for rod in rods.iter() {
-        let (a, b) = vr.split_at_mut(rod.n);
-        vs.push(a);
-        vr = b;
-        let (c, d) = wr.split_at_mut(rod.n - 1);
-        ws.push(c);
-        wr = d;
-    }
+    let (mut vs, mut ws) = split_per_rod(rods, v, omega);
     let d_fric = &s.d_fric;
     let work = |buf: &mut Vec<f64>, ((rod, vv), ww): ((&Rod, &mut &mut [P3]), &mut &mut [f64])| {
         solve_rod_translation(

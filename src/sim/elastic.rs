@@ -19,7 +19,7 @@
 //! number of threads.
 
 use super::params::Params;
-use super::rod::{Rod, RodSystem};
+use super::rod::{split_per_rod, Rod, RodSystem};
 use crate::tangle::P3;
 use rayon::prelude::*;
 
@@ -130,17 +130,7 @@ pub struct ElasticReport {
 
 /// Elastic forces `f` (per vertex) and torques `tau` (per edge) of the whole system.
 pub fn elastic_forces(sys: &RodSystem, m: &Moduli, f: &mut [P3], tau: &mut [f64]) -> ElasticReport {
-    let mut fs: Vec<&mut [P3]> = Vec::with_capacity(sys.rods.len());
-    let mut ts: Vec<&mut [f64]> = Vec::with_capacity(sys.rods.len());
-    let (mut frest, mut trest) = (f, tau);
-    for rod in &sys.rods {
-        let (a, b) = frest.split_at_mut(rod.n);
-        fs.push(a);
-        frest = b;
-        let (c, d) = trest.split_at_mut(rod.n - 1);
-        ts.push(c);
-        trest = d;
-    }
+    let (mut fs, mut ts) = split_per_rod(&sys.rods, f, tau);
     let work = |((rod, fr), tr): ((&Rod, &mut &mut [P3]), &mut &mut [f64])| {
         rod_forces(sys, rod, m, fr, tr)
     };

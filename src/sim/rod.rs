@@ -36,6 +36,26 @@ impl Rod {
     }
 }
 
+/// Cut a per-vertex and a per-edge array of the whole system into one slice per rod, so
+/// that the rods can be worked on in parallel.
+pub fn split_per_rod<'a, V, E>(
+    rods: &[Rod],
+    mut verts: &'a mut [V],
+    mut edges: &'a mut [E],
+) -> (Vec<&'a mut [V]>, Vec<&'a mut [E]>) {
+    let mut vs = Vec::with_capacity(rods.len());
+    let mut es = Vec::with_capacity(rods.len());
+    for rod in rods {
+        let (a, b) = std::mem::take(&mut verts).split_at_mut(rod.n);
+        vs.push(a);
+        verts = b;
+        let (c, d) = std::mem::take(&mut edges).split_at_mut(rod.n - 1);
+        es.push(c);
+        edges = d;
+    }
+    (vs, es)
+}
+
 /// Complete dynamical state plus the rest geometry and masses derived from it.
 #[derive(Debug, Clone, PartialEq)]
 pub struct RodSystem {
