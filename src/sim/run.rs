@@ -93,7 +93,44 @@ fn p3(v: &[[f64; 3]]) -> Vec<P3> {
     v.iter().map(|a| P3::new(a[0], a[1], a[2])).collect()
 }
 
+/// The `format` of every checkpoint this version writes and reads.
+const CHECKPOINT_FORMAT: &str = "tanglekit-sim-checkpoint-1";
+
 impl Checkpoint {
+    /// The full state of `sys` and `act`, with the run's bookkeeping.
+    #[allow(clippy::too_many_arguments)]
+    fn capture(
+        sys: &RodSystem,
+        act: &Activity,
+        params: Params,
+        seed_report: serde_json::Value,
+        units: String,
+        rows: Vec<ContactRow>,
+        frame_times: Vec<(f64, String)>,
+        wall_seconds: f64,
+    ) -> Checkpoint {
+        Checkpoint {
+            format: CHECKPOINT_FORMAT.into(),
+            params,
+            rods: sys.rods.clone(),
+            x: a3(&sys.x),
+            v: a3(&sys.v),
+            theta: sys.theta.clone(),
+            omega: sys.omega.clone(),
+            u_ref: a3(&sys.u_ref),
+            t_ref: a3(&sys.t_ref),
+            ref_twist: sys.ref_twist.clone(),
+            rest_len: sys.rest_len.clone(),
+            step: sys.step,
+            activity: act.clone(),
+            rows,
+            frame_times,
+            seed_report,
+            wall_seconds,
+            units,
+        }
+    }
+
     pub fn system(&self) -> RodSystem {
         let worms: Vec<(usize, Vec<P3>)> = self
             .rods
@@ -184,28 +221,20 @@ pub fn run_to_dir(
     observers: &mut [&mut dyn Observer],
 ) -> Result<Summary> {
     let act = Activity::new(&sys, params.seed);
-    let ck = Checkpoint {
-        format: "tanglekit-sim-checkpoint-1".into(),
-        params: params.clone(),
-        rods: sys.rods.clone(),
-        x: a3(&sys.x),
-        v: a3(&sys.v),
-        theta: sys.theta.clone(),
-        omega: sys.omega.clone(),
-        u_ref: a3(&sys.u_ref),
-        t_ref: a3(&sys.t_ref),
-        ref_twist: sys.ref_twist.clone(),
-        rest_len: sys.rest_len.clone(),
-        step: 0,
-        activity: act,
-        rows: Vec::new(),
-        frame_times: Vec::new(),
-        seed_report: seed_report
-            .map(|r| serde_json::to_value(r).unwrap_or_default())
-            .unwrap_or_default(),
-        wall_seconds: 0.0,
-        units: units.into(),
-    };
+    let seed_report = seed_report
+        .map(|r| serde_json::to_value(r).unwrap_or_default())
+        .unwrap_or_default();
+    let mut ck = Checkpoint::capture(
+        &sys,
+        &act,
+        params.clone(),
+        seed_report,
+        units.into(),
+        Vec::new(),
+        Vec::new(),
+        0.0,
+    );
+    ck.step = 0;
     continue_run(ck, opts, observers)
 }
 
@@ -221,7 +250,7 @@ pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
             "resume from a directory written by `simulate --checkpoint-every`",
         )
     })?;
-    if ck.format != "tanglekit-sim-checkpoint-1" {
+    if ck.format != CHECKPOINT_FORMAT {
         return Err(Error::bad_input(
             &path,
             "format",
@@ -243,26 +272,16 @@ fn write_checkpoint(
 ) -> Result<()> {
     let d = dir.join("checkpoint");
     crate::io::ensure_dir(&d)?;
-    let ck = Checkpoint {
-        format: base.format.clone(),
-        params: base.params.clone(),
-        rods: sys.rods.clone(),
-        x: a3(&sys.x),
-        v: a3(&sys.v),
-        theta: sys.theta.clone(),
-        omega: sys.omega.clone(),
-        u_ref: a3(&sys.u_ref),
-        t_ref: a3(&sys.t_ref),
-        ref_twist: sys.ref_twist.clone(),
-        rest_len: sys.rest_len.clone(),
-        step: sys.step,
-        activity: act.clone(),
-        rows: rows.to_vec(),
-        frame_times: frames.to_vec(),
-        seed_report: base.seed_report.clone(),
-        wall_seconds: wall,
-        units: base.units.clone(),
-    };
+    let ck = Checkpoint::capture(
+        sys,
+        act,
+        base.params.clone(),
+        base.seed_report.clone(),
+        base.units.clone(),
+        rows.to_vec(),
+        frames.to_vec(),
+        wall,
+    );
     crate::io::write_json(&d.join("state.json"), &ck)
 }
 
