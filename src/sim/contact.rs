@@ -147,6 +147,21 @@ impl Topology {
             vert_rod,
         }
     }
+
+    /// First vertices `(a, c)` of links `i` and `j`, and the offset from the midpoint of
+    /// link `j` to the midpoint of link `i`.
+    #[inline]
+    pub fn link_pair(&self, sys: &RodSystem, i: u32, j: u32) -> (usize, usize, P3) {
+        let (a, c) = (
+            self.edge_v[i as usize] as usize,
+            self.edge_v[j as usize] as usize,
+        );
+        (
+            a,
+            c,
+            0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]),
+        )
+    }
 }
 
 /// Link-link and vertex-vertex laws from the parameters.
@@ -325,11 +340,7 @@ pub fn contact_forces(
         ..Default::default()
     };
     for &(i, j) in &list.links {
-        let (a, c) = (
-            topo.edge_v[i as usize] as usize,
-            topo.edge_v[j as usize] as usize,
-        );
-        let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
+        let (a, c, r) = topo.link_pair(sys, i, j);
         let d = r.norm();
         rep.min_link_distance = rep.min_link_distance.min(d);
         if d >= ll.reach {
@@ -388,11 +399,7 @@ pub fn contact_omega2(
     scratch.resize(sys.n_vertices(), 0.0);
     let mut any = false;
     for &(i, j) in &list.links {
-        let (a, c) = (
-            topo.edge_v[i as usize] as usize,
-            topo.edge_v[j as usize] as usize,
-        );
-        let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
+        let (a, c, r) = topo.link_pair(sys, i, j);
         let d = r.norm();
         // Distance this pair can close within the step at its current approach speed.
         let dv = 0.5 * (sys.v[a] + sys.v[a + 1] - sys.v[c] - sys.v[c + 1]);
@@ -476,11 +483,7 @@ pub fn friction_pairs(
     let za = p.zeta * p.area();
     let zj = p.zeta_tw * p.inertia_j();
     for &(i, j) in &list.links {
-        let (a, c) = (
-            topo.edge_v[i as usize] as usize,
-            topo.edge_v[j as usize] as usize,
-        );
-        let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
+        let (a, c, r) = topo.link_pair(sys, i, j);
         let d2 = r.norm_squared();
         if d2 >= ll.reach * ll.reach {
             continue;

@@ -96,11 +96,7 @@ pub fn max_overlap(sys: &RodSystem, topo: &Topology, list: &ContactList, p: &Par
     let (ll, vv) = laws(p);
     let mut m: f64 = 0.0;
     for &(i, j) in &list.links {
-        let (a, c) = (
-            topo.edge_v[i as usize] as usize,
-            topo.edge_v[j as usize] as usize,
-        );
-        let d = (0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1])).norm();
+        let d = topo.link_pair(sys, i, j).2.norm();
         m = m.max(1.0 - d / ll.reach);
     }
     for &(a, b) in &list.verts {
@@ -138,11 +134,7 @@ pub fn relax_overlaps(
         let tl = ll.reach * (1.0 - 0.5 * p_tol);
         let tv = vv.reach * (1.0 - 0.5 * p_tol);
         for &(i, j) in &list.links {
-            let (a, c) = (
-                topo.edge_v[i as usize] as usize,
-                topo.edge_v[j as usize] as usize,
-            );
-            let r = 0.5 * (sys.x[a] + sys.x[a + 1] - sys.x[c] - sys.x[c + 1]);
+            let (a, c, r) = topo.link_pair(sys, i, j);
             let d = r.norm();
             if d < tl {
                 let n = if d > 1e-9 { r / d } else { P3::z() };
