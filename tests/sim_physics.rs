@@ -6,6 +6,7 @@ use tanglekit::sim::damping;
 use tanglekit::sim::integrator::Stepper;
 use tanglekit::sim::params::{FrictionPairs, Params};
 use tanglekit::sim::rod::RodSystem;
+use tanglekit::topology::segment_segment_distance;
 use tanglekit::P3;
 
 fn straight(n: usize, l: f64, origin: P3, dir: P3) -> Vec<P3> {
@@ -188,28 +189,6 @@ fn twisted_straight_rod_relaxes_to_uniform_twist() {
         .all(|x| x.y.abs() < 1e-9 && (x.z - 1.0).abs() < 1e-9));
 }
 
-/// Exact distance between segments [p0, p1] and [q0, q1] (clamped closest points).
-fn segment_distance(p0: P3, p1: P3, q0: P3, q1: P3) -> f64 {
-    let (d1, d2, r) = (p1 - p0, q1 - q0, p0 - q0);
-    let (a, e, f) = (d1.dot(&d1), d2.dot(&d2), d2.dot(&r));
-    let (b, c) = (d1.dot(&d2), d1.dot(&r));
-    let denom = a * e - b * b;
-    let mut s = if denom > 1e-14 {
-        ((b * f - c * e) / denom).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    let mut t = (b * s + f) / e;
-    if t < 0.0 {
-        t = 0.0;
-        s = (-c / a).clamp(0.0, 1.0);
-    } else if t > 1.0 {
-        t = 1.0;
-        s = ((b - c) / a).clamp(0.0, 1.0);
-    }
-    (p0 + d1 * s - q0 - d2 * t).norm()
-}
-
 fn pressed_pair(crossing: bool, force: f64) -> (f64, f64) {
     let mut p = Params::tangling();
     p.activity = false;
@@ -257,7 +236,8 @@ fn pressed_pair(crossing: bool, force: f64) -> (f64, f64) {
         }
         for i in 0..n - 1 {
             for j in n..2 * n - 1 {
-                let d = segment_distance(sys.x[i], sys.x[i + 1], sys.x[j], sys.x[j + 1]);
+                let d =
+                    segment_segment_distance(&sys.x[i], &sys.x[i + 1], &sys.x[j], &sys.x[j + 1]);
                 closest = closest.min(d);
             }
         }
