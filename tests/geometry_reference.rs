@@ -7,20 +7,12 @@ use tanglekit::geometry::correlation::{
 };
 use tanglekit::geometry::fields::tangle_fields;
 use tanglekit::geometry::spacing::{tangle_spacing, tangle_spacing_brute_force};
-use tanglekit::io::{load_tangle, LoadOptions};
 use tanglekit::Tangle;
 
 const H: f64 = 0.3;
 
 fn load(name: &str) -> Tangle {
-    load_tangle(
-        &common::reference(name),
-        &LoadOptions {
-            worm_radius: Some(H),
-            frame: None,
-        },
-    )
-    .unwrap()
+    common::reference_tangle(name, H)
 }
 
 #[test]

@@ -9,14 +9,7 @@ fn reads_the_authors_mat_files_with_their_shapes() {
         ("30_worms.mat", 30, 35.0),
         ("21_worms_tangled_IC.mat", 21, 135.0),
     ] {
-        let t = load_tangle(
-            &common::reference(name),
-            &LoadOptions {
-                worm_radius: Some(0.3),
-                frame: None,
-            },
-        )
-        .unwrap();
+        let t = common::reference_tangle(name, 0.3);
         assert_eq!(t.n_worms(), n_worms, "{name}");
         assert!(t.worms.iter().all(|w| w.points.len() == 42), "{name}");
         assert_eq!(mat::disk_radius(&t), Some(disk), "{name}");

@@ -1,19 +1,11 @@
 //! Contact link statistics of the authors' tangles against the reference README figures.
 mod common;
 
-use tanglekit::io::{load_tangle, LoadOptions};
 use tanglekit::topology::{self, PairTableOptions};
 use tanglekit::Tangle;
 
 fn load(name: &str) -> Tangle {
-    load_tangle(
-        &common::reference(name),
-        &LoadOptions {
-            worm_radius: Some(0.3),
-            frame: None,
-        },
-    )
-    .unwrap()
+    common::reference_tangle(name, 0.3)
 }
 
 fn round2(x: f64) -> f64 {

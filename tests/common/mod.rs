@@ -16,6 +16,19 @@ pub fn reference(name: &str) -> PathBuf {
     p
 }
 
+/// One of the authors' reference tangles (`../shared/reference/NAME`), loaded with
+/// worm radius `h`.
+pub fn reference_tangle(name: &str, h: f64) -> tanglekit::Tangle {
+    tanglekit::io::load_tangle(
+        &reference(name),
+        &tanglekit::io::LoadOptions {
+            worm_radius: Some(h),
+            frame: None,
+        },
+    )
+    .unwrap()
+}
+
 /// A fresh, empty scratch directory for one test.
 pub fn scratch(name: &str) -> PathBuf {
     let d = std::env::temp_dir().join(format!("tanglekit-test-{}-{name}", std::process::id()));
