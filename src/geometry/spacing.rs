@@ -170,18 +170,7 @@ pub fn tangle_spacing(tangle: &Tangle) -> Result<TangleSpacing> {
             }
         })
         .collect();
-    let spacing = ends.iter().map(|e| e.distance).sum::<f64>() / ends.len() as f64;
-    let last: Vec<f64> = ends
-        .iter()
-        .filter(|e| e.end == End::Last)
-        .map(|e| e.distance)
-        .collect();
-    let spacing_last_end = last.iter().sum::<f64>() / last.len() as f64;
-    Ok(TangleSpacing {
-        spacing,
-        spacing_last_end,
-        ends,
-    })
+    Ok(summarise(ends))
 }
 
 /// All-segments reference for [`tangle_spacing`]: O(ends x points), for tests and
@@ -212,17 +201,22 @@ pub fn tangle_spacing_brute_force(tangle: &Tangle) -> Result<TangleSpacing> {
             });
         }
     }
+    Ok(summarise(ends))
+}
+
+/// Mean end distance over all ends and over the last ends only.
+fn summarise(ends: Vec<EndDistance>) -> TangleSpacing {
     let spacing = ends.iter().map(|e| e.distance).sum::<f64>() / ends.len() as f64;
     let last: Vec<f64> = ends
         .iter()
         .filter(|e| e.end == End::Last)
         .map(|e| e.distance)
         .collect();
-    Ok(TangleSpacing {
+    TangleSpacing {
         spacing,
         spacing_last_end: last.iter().sum::<f64>() / last.len() as f64,
         ends,
-    })
+    }
 }
 
 #[cfg(test)]
