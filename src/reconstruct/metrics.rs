@@ -1,20 +1,8 @@
 //! Exact point-to-polyline distances and the round-trip scores of a reconstruction.
 
 use crate::tangle::P3;
+use crate::topology::distance::point_segment_distance;
 use serde::Serialize;
-
-/// Distance from `p` to the segment a-b and the segment parameter t in [0, 1] of the
-/// closest point (exact: projection clamped to the segment).
-pub fn point_segment(p: &P3, a: &P3, b: &P3) -> (f64, f64) {
-    let ab = b - a;
-    let l2 = ab.norm_squared();
-    let t = if l2 > 0.0 {
-        ((p - a).dot(&ab) / l2).clamp(0.0, 1.0)
-    } else {
-        0.0
-    };
-    ((p - (a + ab * t)).norm(), t)
-}
 
 /// Exact distance from `p` to the polyline `line` (minimum over its segments).
 pub fn point_polyline(p: &P3, line: &[P3]) -> f64 {
@@ -23,7 +11,7 @@ pub fn point_polyline(p: &P3, line: &[P3]) -> f64 {
         1 => (p - line[0]).norm(),
         _ => line
             .windows(2)
-            .map(|w| point_segment(p, &w[0], &w[1]).0)
+            .map(|w| point_segment_distance(p, &w[0], &w[1]))
             .fold(f64::INFINITY, f64::min),
     }
 }
@@ -88,8 +76,11 @@ mod tests {
     fn distances_match_hand_values() {
         let a = P3::new(0.0, 0.0, 0.0);
         let b = P3::new(2.0, 0.0, 0.0);
-        assert_eq!(point_segment(&P3::new(1.0, 3.0, 4.0), &a, &b), (5.0, 0.5));
-        assert_eq!(point_segment(&P3::new(-3.0, 4.0, 0.0), &a, &b), (5.0, 0.0));
+        assert_eq!(point_segment_distance(&P3::new(1.0, 3.0, 4.0), &a, &b), 5.0);
+        assert_eq!(
+            point_segment_distance(&P3::new(-3.0, 4.0, 0.0), &a, &b),
+            5.0
+        );
         let l = [a, b, P3::new(2.0, 2.0, 0.0)];
         assert!((point_polyline(&P3::new(3.0, 1.0, 0.0), &l) - 1.0).abs() < 1e-15);
         assert!((point_polyline(&P3::new(3.0, 3.0, 0.0), &l) - 2f64.sqrt()).abs() < 1e-15);

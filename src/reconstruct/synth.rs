@@ -189,7 +189,7 @@ pub fn random_tangle_in(seed: u64, n: usize, length: f64, h: f64, side: Option<f
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::reconstruct::metrics::point_segment;
+    use crate::topology::distance::point_segment_distance;
 
     fn min_separation(t: &Tangle, skip_arc: f64) -> f64 {
         let mut best = f64::INFINITY;
@@ -206,7 +206,7 @@ mod tests {
                                 continue;
                             }
                         }
-                        best = best.min(point_segment(p, &s[0], &s[1]).0);
+                        best = best.min(point_segment_distance(p, &s[0], &s[1]));
                     }
                 }
             }
