@@ -95,6 +95,20 @@ fn check_point_data(path: &Path, tangle: &Tangle, point_data: &PointData) -> Res
 
 /// Shortest text that parses back to the same `f64`, in plain notation for ordinary
 /// magnitudes and exponent notation otherwise (both read by VTK's `>>` parsing).
+/// Every point of the tangle, one `x y z` line each, worm after worm.
+fn points_text(out: &mut String, tangle: &Tangle) {
+    for w in &tangle.worms {
+        for p in &w.points {
+            num(out, p.x);
+            out.push(' ');
+            num(out, p.y);
+            out.push(' ');
+            num(out, p.z);
+            out.push('\n');
+        }
+    }
+}
+
 fn num(out: &mut String, x: f64) {
     let a = x.abs();
     if a == 0.0 || (1e-4..1e7).contains(&a) {
@@ -151,16 +165,7 @@ fn legacy_text(tangle: &Tangle, point_data: &PointData) -> String {
     s.push_str(&title(tangle));
     s.push_str("\nASCII\nDATASET POLYDATA\n");
     let _ = writeln!(s, "POINTS {np} double");
-    for w in &tangle.worms {
-        for p in &w.points {
-            num(&mut s, p.x);
-            s.push(' ');
-            num(&mut s, p.y);
-            s.push(' ');
-            num(&mut s, p.z);
-            s.push('\n');
-        }
-    }
+    points_text(&mut s, tangle);
     let _ = writeln!(s, "LINES {nw} {}", nw + np);
     let mut base = 0usize;
     for w in &tangle.worms {
@@ -292,16 +297,7 @@ fn xml_text(tangle: &Tangle, point_data: &PointData) -> String {
     s.push_str(
         "        <DataArray type=\"Float64\" Name=\"Points\" NumberOfComponents=\"3\" format=\"ascii\">\n",
     );
-    for w in &tangle.worms {
-        for p in &w.points {
-            num(&mut s, p.x);
-            s.push(' ');
-            num(&mut s, p.y);
-            s.push(' ');
-            num(&mut s, p.z);
-            s.push('\n');
-        }
-    }
+    points_text(&mut s, tangle);
     s.push_str("        </DataArray>\n      </Points>\n      <Lines>\n");
     s.push_str("        <DataArray type=\"Int64\" Name=\"connectivity\" format=\"ascii\">\n");
     for i in 0..np {
