@@ -23,6 +23,7 @@ fn analyze(args: &[&str], out: &std::path::Path) -> Value {
 
 #[test]
 fn analyze_reports_the_reference_figures_dense_and_sparse() {
+    needs_reference!("analyze_reports_the_reference_figures_dense_and_sparse");
     let dense_dir = common::scratch("analyze-dense");
     let v = analyze(&["--radius-sweep", "0.3:0.375:2"], &dense_dir);
     for key in [
@@ -115,6 +116,7 @@ fn analyze_reports_the_reference_figures_dense_and_sparse() {
 
 #[test]
 fn analyze_without_radius_names_the_fix() {
+    needs_reference!("analyze_without_radius_names_the_fix");
     let out = common::scratch("analyze-noradius");
     let st = Command::new(env!("CARGO_BIN_EXE_tanglekit"))
         .arg("analyze")

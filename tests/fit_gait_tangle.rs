@@ -19,6 +19,7 @@ fn run(args: &[&str]) -> std::process::Output {
 
 #[test]
 fn loop_number_from_a_tangle_equals_loop_number_from_its_spacing() {
+    needs_reference!("loop_number_from_a_tangle_equals_loop_number_from_its_spacing");
     let dir = common::scratch("gait-tangle");
     let tracks = dir.join("tracks.csv");
     let fixture = concat!(env!("CARGO_MANIFEST_DIR"), "/fixtures/example_tangle.json");

@@ -17,6 +17,7 @@ fn load(name: &str) -> Tangle {
 
 #[test]
 fn tangle_spacing_of_the_reference_tangles_matches_all_segments() {
+    needs_reference!("tangle_spacing_of_the_reference_tangles_matches_all_segments");
     for name in ["8_worms.mat", "30_worms.mat", "21_worms_tangled_IC.mat"] {
         let t = load(name);
         let s = tangle_spacing(&t).unwrap();
@@ -55,6 +56,7 @@ fn tangle_spacing_of_the_reference_tangles_matches_all_segments() {
 
 #[test]
 fn loose_starts_are_planar_so_have_no_chirality() {
+    needs_reference!("loose_starts_are_planar_so_have_no_chirality");
     for name in ["8_worms.mat", "30_worms.mat"] {
         let t = load(name);
         // Independent check of planarity: each worm's points lie in one plane z = const.
@@ -81,6 +83,7 @@ fn loose_starts_are_planar_so_have_no_chirality() {
 
 #[test]
 fn tangled_cluster_is_achiral_and_decorrelates_within_a_few_radii() {
+    needs_reference!("tangled_cluster_is_achiral_and_decorrelates_within_a_few_radii");
     let t = load("21_worms_tangled_IC.mat");
     let f = tangle_fields(&t, H, Some(H / 2.0)).unwrap();
     let s = f.summary();

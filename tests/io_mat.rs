@@ -4,6 +4,7 @@ use tanglekit::io::{load_tangle, mat, LoadOptions};
 
 #[test]
 fn reads_the_authors_mat_files_with_their_shapes() {
+    needs_reference!("reads_the_authors_mat_files_with_their_shapes");
     for (name, n_worms, disk) in [
         ("8_worms.mat", 8, 21.0),
         ("30_worms.mat", 30, 35.0),
@@ -29,6 +30,7 @@ fn reads_the_authors_mat_files_with_their_shapes() {
 
 #[test]
 fn frame_without_trajectory_is_a_clear_error() {
+    needs_reference!("frame_without_trajectory_is_a_clear_error");
     let e = load_tangle(
         &common::reference("8_worms.mat"),
         &LoadOptions {

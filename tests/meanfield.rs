@@ -151,6 +151,7 @@ fn tangle_cross_section_reproduces_the_lattice() {
 /// crossing the plane (counted independently here), and T over it is finite.
 #[test]
 fn reference_tangle_section() {
+    needs_reference!("reference_tangle_section");
     use tanglekit::meanfield::obstacles::{plane_section, section_obstacles, Spacing};
     let file = common::reference("21_worms_tangled_IC.mat");
     let tangle = tanglekit::io::load_tangle(&file, &Default::default()).unwrap();

@@ -108,6 +108,7 @@ fn check(scores: &[reconstruct::WormScore], rms: f64, len: f64, cov: f64, what: 
 
 #[test]
 fn tangled_reference_cluster_round_trip_at_h_over_3() {
+    needs_reference!("tangled_reference_cluster_round_trip_at_h_over_3");
     let t = common::reference_tangle("21_worms_tangled_IC.mat", H);
     let (scores, diag, rec) = round_trip(&t, [H / 3.0; 3], "ref21");
     check(&scores, 0.1, 0.03, 0.98, "21_worms_tangled_IC, voxels h/3");
@@ -216,6 +217,7 @@ fn without_the_core_cut_the_touching_coil_folds() {
 /// to a quarter of h), length within 2.7 %, coverage >= 99.9 %.
 #[test]
 fn anisotropic_voxels_round_trip() {
+    needs_reference!("anisotropic_voxels_round_trip");
     let reference = |name: &str| common::reference_tangle(name, H);
     let cases = [
         ("8_worms", reference("8_worms.mat")),

@@ -14,6 +14,7 @@ fn round2(x: f64) -> f64 {
 
 #[test]
 fn tangled_21_worms_match_the_reference_at_both_radii() {
+    needs_reference!("tangled_21_worms_match_the_reference_at_both_radii");
     let t = load("21_worms_tangled_IC.mat");
     let h = t.worm_radius.unwrap();
     let r_eff = topology::DEFAULT_CONTACT_FACTOR * h;
@@ -54,6 +55,7 @@ fn tangled_21_worms_match_the_reference_at_both_radii() {
 
 #[test]
 fn loose_8_worms_have_no_contact_link() {
+    needs_reference!("loose_8_worms_have_no_contact_link");
     let t = load("8_worms.mat");
     let table = topology::pair_table(&t, 0.375, PairTableOptions::default()).unwrap();
     let s = topology::contact_summary(&table, 0.375).unwrap();
@@ -63,6 +65,7 @@ fn loose_8_worms_have_no_contact_link() {
 
 #[test]
 fn contact_link_grows_with_the_tube_radius() {
+    needs_reference!("contact_link_grows_with_the_tube_radius");
     // Contacts only appear as r grows, so T_c(r) and <d>(r) are non-decreasing (Fig. 2F).
     let t = load("21_worms_tangled_IC.mat");
     let table = topology::pair_table(&t, 0.45, PairTableOptions::default()).unwrap();

@@ -78,7 +78,7 @@ impl RadiusRange {
 pub struct AnalyzeOptions {
     /// Tube radius r for contact; default h_eff = 1.25 h.
     pub contact_radius: Option<f64>,
-    /// Radii for T_c(r) and <d>(r); default [`RadiusRange::default_for`].
+    /// Radii for T_c(r) and `<d>(r)`; default [`RadiusRange::default_for`].
     pub sweep: Option<RadiusRange>,
     /// Dense matrices up to this many worms.
     pub dense_limit: usize,

@@ -119,7 +119,7 @@ impl Axis {
     }
 }
 
-/// A computed diagram: `cells[j * gamma.len() + i]` is T at (gamma[i], loop_number[j]).
+/// A computed diagram: `cells[j * gamma.len() + i]` is T at (`gamma[i]`, `loop_number[j]`).
 #[derive(Debug, Clone, serde::Serialize)]
 pub struct PhaseDiagram {
     pub gamma_axis: Axis,

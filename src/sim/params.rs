@@ -101,7 +101,7 @@ pub struct Params {
     pub zeta: f64,
     /// Twist friction zeta_tw (c_tw = 4); the supplement sets zeta_tw = zeta.
     pub zeta_tw: f64,
-    /// Thermal force noise strength: <f f> = 2 D_b delta(s - s') delta(t - t') per component.
+    /// Thermal force noise strength: `<f f> = 2 D_b delta(s - s') delta(t - t')` per component.
     pub d_b: f64,
     /// Thermal torque noise strength, same convention for the twist torque density.
     pub d_tw: f64,
