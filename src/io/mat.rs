@@ -11,33 +11,50 @@
 //! simulated trajectories `W`) can go back to the authors' MATLAB code.
 
 use crate::error::{Error, Result};
+use crate::io::mat5;
 use crate::tangle::{Tangle, Worm, P3};
 use std::path::Path;
-
-fn as_f64(data: &matfile::NumericData) -> Option<Vec<f64>> {
-    use matfile::NumericData as N;
-    Some(match data {
-        N::Double { real, .. } => real.clone(),
-        N::Single { real, .. } => real.iter().map(|&x| x as f64).collect(),
-        N::Int32 { real, .. } => real.iter().map(|&x| x as f64).collect(),
-        N::Int16 { real, .. } => real.iter().map(|&x| x as f64).collect(),
-        N::UInt8 { real, .. } => real.iter().map(|&x| x as f64).collect(),
-        _ => return None,
-    })
-}
 
 /// Read `W0` (or frame `frame` of `W`) from a MAT-file.
 pub fn read_tangle(path: &Path, frame: Option<usize>) -> Result<Tangle> {
     let bytes = crate::io::read_bytes(path)?;
-    let mat = matfile::MatFile::parse(bytes.as_slice()).map_err(|e| {
+    match mat5::family(&bytes) {
+        mat5::Family::Level5 => {}
+        mat5::Family::Hdf5 => {
+            return Err(Error::bad_input(
+                path,
+                "header",
+                "a MATLAB v7.3 (HDF5) file, which tanglekit does not read",
+                "in MATLAB, load it and save it again with save(FILE, 'W0', 'diskR', '-v7')",
+            ))
+        }
+        mat5::Family::Level4 => {
+            return Err(Error::bad_input(
+                path,
+                "header",
+                "a MATLAB level-4 (v4) file, which tanglekit does not read",
+                "in MATLAB, load it and save it again with save(FILE, 'W0', 'diskR', '-v7')",
+            ))
+        }
+        mat5::Family::Unknown => {
+            return Err(Error::bad_input(
+                path,
+                "header",
+                "not a MATLAB MAT-file (no level-5 header: bytes 126-127 are not 'IM' or 'MI')",
+                "give a file written by MATLAB's save(FILE, 'W0', '-v7'), or use .json/.csv",
+            ))
+        }
+    }
+    let vars = mat5::parse(&bytes).map_err(|e| {
         Error::bad_input(
             path,
-            "header",
-            format!("not a readable MATLAB v5 file: {e:?}"),
-            "save it from MATLAB with save(..., '-v7') (v7.3/HDF5 files are not supported)",
+            format!("byte {}", e.offset),
+            format!("damaged MAT-file: {}", e.what),
+            "save the file again from MATLAB with save(FILE, 'W0', '-v7')",
         )
     })?;
-    let (name, arr) = match (mat.find_by_name("W"), mat.find_by_name("W0"), frame) {
+    let find = |n: &str| vars.iter().find(|v| v.name == n);
+    let (name, arr) = match (find("W"), find("W0"), frame) {
         (Some(w), _, Some(_)) => ("W", w),
         (_, Some(w0), None) => ("W0", w0),
         (Some(w), None, None) => ("W", w),
@@ -50,7 +67,10 @@ pub fn read_tangle(path: &Path, frame: Option<usize>) -> Result<Tangle> {
             ))
         }
         (None, None, _) => {
-            let names: Vec<_> = mat.arrays().iter().map(|a| a.name().to_string()).collect();
+            let names: Vec<_> = vars
+                .iter()
+                .map(|v| format!("{} ({})", v.name, v.class))
+                .collect();
             return Err(Error::bad_input(
                 path,
                 "variables",
@@ -59,24 +79,40 @@ pub fn read_tangle(path: &Path, frame: Option<usize>) -> Result<Tangle> {
             ));
         }
     };
-    let size = arr.size().clone();
-    let data = as_f64(arr.data()).ok_or_else(|| {
-        Error::bad_input(
-            path,
-            format!("variable {name}"),
-            "not a real numeric array",
-            "store the coordinates as doubles",
-        )
-    })?;
+    let size = arr.dims.clone();
+    let data = match (&arr.real, arr.complex) {
+        (Some(d), false) => d,
+        _ => {
+            return Err(Error::bad_input(
+                path,
+                format!("variable {name}"),
+                format!(
+                    "is a {}{} array, not real numbers",
+                    if arr.complex { "complex " } else { "" },
+                    arr.class
+                ),
+                "store the coordinates as a real double matrix",
+            ))
+        }
+    };
     let rows = size[0];
     let cols = *size.get(1).unwrap_or(&1);
     let frames: usize = size.iter().skip(2).product::<usize>().max(1);
     if rows == 0 || rows % 3 != 0 || cols < 3 || size.len() > 3 {
+        let hint = if cols % 3 == 0 && rows >= 3 && size.len() <= 3 {
+            format!(
+                "it looks transposed ({cols} columns would be {} worms of {rows} points): \
+                 save {name} = {name}.' instead",
+                cols / 3
+            )
+        } else {
+            "rows 3k..3k+2 must hold x, y, z of worm k, one column per point".to_string()
+        };
         return Err(Error::bad_input(
             path,
             format!("variable {name}"),
             format!("has shape {size:?}; expected 3N x n with n >= 3 (or 3N x n x T)"),
-            "rows 3k..3k+2 must hold x, y, z of worm k, one column per point",
+            hint,
         ));
     }
     let f = match frame {
@@ -91,28 +127,88 @@ pub fn read_tangle(path: &Path, frame: Option<usize>) -> Result<Tangle> {
         Some(f) => f,
         None => frames - 1,
     };
-    let n_worms = rows / 3;
     let at = |r: usize, c: usize| data[r + rows * c + rows * cols * f];
-    let worms = (0..n_worms)
-        .map(|k| Worm {
-            id: k,
-            label: None,
-            points: (0..cols)
-                .map(|c| P3::new(at(3 * k, c), at(3 * k + 1, c), at(3 * k + 2, c)))
-                .collect(),
-        })
-        .collect();
+    let worms_of = |rows: usize, cols: usize, at: &dyn Fn(usize, usize) -> f64| -> Vec<Worm> {
+        (0..rows / 3)
+            .map(|k| Worm {
+                id: k,
+                label: None,
+                points: (0..cols)
+                    .map(|c| P3::new(at(3 * k, c), at(3 * k + 1, c), at(3 * k + 2, c)))
+                    .collect(),
+            })
+            .collect()
+    };
+    let worms = worms_of(rows, cols, &at);
+    if cols % 3 == 0 && rows >= 3 {
+        // Both readings are possible shapes. The authors' worms have nearly equal point
+        // spacing (0.58-0.61), and a transposed array read as given strings together
+        // coordinates of different points, so its spacing scatters widely.
+        let as_given = spacing_spread(&worms);
+        let flipped = spacing_spread(&worms_of(cols, rows, &|r, c| at(c, r)));
+        if as_given > 0.3 && flipped < 0.25 * as_given {
+            return Err(Error::bad_input(
+                path,
+                format!("variable {name}"),
+                format!(
+                    "{name} looks transposed: read as {rows} x {cols} ({} worms of {cols} points) \
+                     its point spacing varies by {:.0} %, read as {cols} x {rows} ({} worms of \
+                     {rows} points) by {:.0} %",
+                    rows / 3,
+                    100.0 * as_given,
+                    cols / 3,
+                    100.0 * flipped
+                ),
+                format!("save {name} = {name}.' (3N x n: rows x, y, z of each worm)"),
+            ));
+        }
+    }
     let mut tangle = Tangle::new(worms, None, "sim");
     tangle.provenance.insert("mat_variable".into(), name.into());
     if name == "W" {
         tangle.provenance.insert("frame".into(), f.into());
     }
-    if let Some(d) = mat.find_by_name("diskR").and_then(|a| as_f64(a.data())) {
-        if let Some(&r) = d.first() {
-            tangle.provenance.insert("diskR".into(), r.into());
+    if let Some(d) = find("diskR") {
+        match d.real.as_deref() {
+            Some([r]) if r.is_finite() && *r > 0.0 => {
+                tangle.provenance.insert("diskR".into(), (*r).into());
+            }
+            _ => {
+                return Err(Error::bad_input(
+                    path,
+                    "variable diskR",
+                    format!(
+                        "the container radius must be one positive number, found {} {:?}{}",
+                        d.class,
+                        d.dims,
+                        d.real
+                            .as_deref()
+                            .filter(|v| v.len() == 1)
+                            .map(|v| format!(" = {}", v[0]))
+                            .unwrap_or_default()
+                    ),
+                    "set diskR to the cylinder radius (simulation units) or remove it",
+                ))
+            }
         }
     }
     Ok(tangle)
+}
+
+/// Coefficient of variation of the segment lengths over all worms: about 0.01 for the
+/// authors' files, of order 1 for an array read with rows and columns swapped.
+fn spacing_spread(worms: &[Worm]) -> f64 {
+    let d: Vec<f64> = worms
+        .iter()
+        .flat_map(|w| w.points.windows(2).map(|s| (s[1] - s[0]).norm()))
+        .collect();
+    let n = d.len() as f64;
+    let mean = d.iter().sum::<f64>() / n;
+    if mean.is_nan() || mean <= 0.0 {
+        return f64::INFINITY;
+    }
+    let var = d.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+    var.sqrt() / mean
 }
 
 /// The authors' container radius, if the tangle came from one of their files.
@@ -321,6 +417,154 @@ mod tests {
         let e = write_tangle(&t, &d.join("x.mat")).unwrap_err().to_string();
         assert!(e.contains("worm 7") && e.contains("5 points"), "{e}");
         assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0);
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+}
+
+#[cfg(test)]
+mod read_tests {
+    use super::*;
+    use crate::io::mat5::test_file;
+
+    fn dir(name: &str) -> std::path::PathBuf {
+        let d = std::env::temp_dir().join(format!("tk-matr-{}-{name}", std::process::id()));
+        let _ = std::fs::remove_dir_all(&d);
+        std::fs::create_dir_all(&d).unwrap();
+        d
+    }
+
+    /// `n_worms` gently curved worms of `n` points spaced 0.6 apart, as W0 data.
+    fn w0(n_worms: usize, n: usize) -> Vec<f64> {
+        let rows = 3 * n_worms;
+        let mut d = vec![0.0; rows * n];
+        for k in 0..n_worms {
+            for c in 0..n {
+                let a = 0.05 * c as f64;
+                d[3 * k + rows * c] = 12.0 * a.sin();
+                d[3 * k + 1 + rows * c] = 12.0 * (1.0 - a.cos()) + 2.0 * k as f64;
+                d[3 * k + 2 + rows * c] = 1.0 + 0.3 * k as f64;
+            }
+        }
+        d
+    }
+
+    #[test]
+    fn an_int32_w0_reads_as_numbers() {
+        let d = dir("int32");
+        let vals: Vec<i32> = (0..12).map(|i| i * 2).collect();
+        let bytes: Vec<u8> = vals.iter().flat_map(|v| v.to_le_bytes()).collect();
+        let p = d.join("i.mat");
+        std::fs::write(&p, test_file(12, 5, &[3, 4], "W0", &bytes)).unwrap();
+        let t = read_tangle(&p, None).unwrap();
+        assert_eq!(t.worms[0].points[1], P3::new(6.0, 8.0, 10.0));
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn a_transposed_w0_is_named_with_the_fix() {
+        let d = dir("transposed");
+        // 8 worms of 42 points stored 42 x 24 (and 21 worms as 42 x 63): both have a row
+        // count divisible by 3, so the shape alone cannot tell.
+        for n_worms in [8usize, 21] {
+            let good = w0(n_worms, 42);
+            let rows = 3 * n_worms;
+            let mut flipped = vec![0.0; good.len()];
+            for r in 0..rows {
+                for c in 0..42 {
+                    flipped[c + 42 * r] = good[r + rows * c];
+                }
+            }
+            let p = d.join(format!("t{n_worms}.mat"));
+            let arr = |data: &[f64], dims: Vec<usize>| {
+                write_arrays(
+                    &p,
+                    &[MatArray {
+                        name: "W0",
+                        dims,
+                        data,
+                    }],
+                )
+                .unwrap();
+                read_tangle(&p, None)
+            };
+            let ok = arr(&good, vec![rows, 42]).unwrap();
+            assert_eq!(ok.n_worms(), n_worms);
+            let e = arr(&flipped, vec![42, rows]).unwrap_err().to_string();
+            assert!(
+                e.contains("looks transposed") && e.contains(&format!("{n_worms} worms of 42")),
+                "{e}"
+            );
+            assert!(e.contains("W0 = W0.'"), "{e}");
+        }
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn a_negative_disk_radius_is_an_error() {
+        let d = dir("disk");
+        let p = d.join("d.mat");
+        let data = w0(2, 10);
+        write_arrays(
+            &p,
+            &[
+                MatArray {
+                    name: "W0",
+                    dims: vec![6, 10],
+                    data: &data,
+                },
+                MatArray {
+                    name: "diskR",
+                    dims: vec![1, 1],
+                    data: &[-5.0],
+                },
+            ],
+        )
+        .unwrap();
+        let e = read_tangle(&p, None).unwrap_err().to_string();
+        assert!(
+            e.contains("diskR") && e.contains("-5") && e.contains("d.mat"),
+            "{e}"
+        );
+        std::fs::remove_dir_all(&d).unwrap();
+    }
+
+    #[test]
+    fn other_mat_families_are_named_with_the_fix() {
+        let d = dir("families");
+        let p = d.join("h.mat");
+        let mut h73 = b"MATLAB 7.3 MAT-file, Platform: GLNXA64".to_vec();
+        h73.resize(512, b' ');
+        h73.extend_from_slice(b"\x89HDF\r\n\x1a\n");
+        h73.resize(2048, 0);
+        std::fs::write(&p, &h73).unwrap();
+        let e = read_tangle(&p, None).unwrap_err().to_string();
+        assert!(e.contains("v7.3") && e.contains("'-v7'"), "{e}");
+        // Every truncation of a valid file is an error (or, cut right after the header,
+        // "no W0"), never a panic; so is every single-byte corruption of its tags.
+        let good = d.join("g.mat");
+        let data = w0(2, 5);
+        write_arrays(
+            &good,
+            &[MatArray {
+                name: "W0",
+                dims: vec![6, 5],
+                data: &data,
+            }],
+        )
+        .unwrap();
+        let bytes = std::fs::read(&good).unwrap();
+        for n in 0..bytes.len() {
+            std::fs::write(&p, &bytes[..n]).unwrap();
+            assert!(read_tangle(&p, None).is_err(), "cut at {n}");
+        }
+        for i in 0..bytes.len() {
+            for flip in [0x01u8, 0x80, 0xff] {
+                let mut b = bytes.clone();
+                b[i] ^= flip;
+                std::fs::write(&p, &b).unwrap();
+                let _ = read_tangle(&p, None); // must not panic
+            }
+        }
         std::fs::remove_dir_all(&d).unwrap();
     }
 }
