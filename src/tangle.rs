@@ -22,14 +22,124 @@ pub struct Worm {
     pub points: Vec<P3>,
 }
 
+/// The length unit of a tangle's coordinates.
+///
+/// It is data, not a label: `fit-gait --tangle` needs millimetres to make R = v/(alpha l)
+/// dimensionless, and the simulator needs to know when coordinates are the authors'
+/// simulation units (see [`Units::SIM_WORM_RADIUS`]). A format that cannot store a unit
+/// reads as [`Units::Unspecified`], never as a guess, so a conversion cannot invent one.
+#[derive(Debug, Clone, PartialEq, Eq, Hash, Default)]
+pub enum Units {
+    Mm,
+    Um,
+    Cm,
+    M,
+    /// The authors' simulation units (their `.mat` files and input decks), in which
+    /// the worm radius is h = 0.3.
+    Sim,
+    /// Pixels, as in image coordinates not yet calibrated.
+    Px,
+    /// The source did not say.
+    #[default]
+    Unspecified,
+    /// A unit tanglekit does not convert but keeps as written (lower case, trimmed).
+    Other(String),
+}
+
+impl Units {
+    /// The worm radius of the authors' simulation units: their files store no radius,
+    /// and `../shared/reference/README.md` gives h = 0.3 (points about 2h apart).
+    /// This is the one place that knowledge lives.
+    pub const SIM_WORM_RADIUS: f64 = 0.3;
+
+    /// The name written into files and reports.
+    pub fn name(&self) -> &str {
+        match self {
+            Units::Mm => "mm",
+            Units::Um => "um",
+            Units::Cm => "cm",
+            Units::M => "m",
+            Units::Sim => "sim",
+            Units::Px => "px",
+            Units::Unspecified => "unspecified",
+            Units::Other(s) => s,
+        }
+    }
+
+    /// Millimetres per unit, for the units that are physical lengths.
+    pub fn to_mm(&self) -> Option<f64> {
+        match self {
+            Units::Mm => Some(1.0),
+            Units::Um => Some(1e-3),
+            Units::Cm => Some(10.0),
+            Units::M => Some(1e3),
+            _ => None,
+        }
+    }
+
+    /// The radius a tangle in these units has when its file did not store one:
+    /// only the authors' simulation units imply it.
+    pub fn implied_worm_radius(&self) -> Option<f64> {
+        (*self == Units::Sim).then_some(Self::SIM_WORM_RADIUS)
+    }
+}
+
+impl From<&str> for Units {
+    /// Reads the spellings found in files: "mm", "um"/"µm"/"micron", "sim"/"simulation",
+    /// "pixel"/"px", ""/"unknown"/"unspecified"; anything else is kept as `Other`.
+    fn from(s: &str) -> Self {
+        let t = s.trim().to_ascii_lowercase();
+        match t.as_str() {
+            "mm" | "millimeter" | "millimetre" | "millimeters" | "millimetres" => Units::Mm,
+            "um" | "µm" | "μm" | "micron" | "microns" | "micrometer" | "micrometre" => Units::Um,
+            "cm" => Units::Cm,
+            "m" => Units::M,
+            "sim" | "simulation" | "simulation units" => Units::Sim,
+            "px" | "pixel" | "pixels" => Units::Px,
+            "" | "unknown" | "unspecified" | "none" => Units::Unspecified,
+            _ => Units::Other(t),
+        }
+    }
+}
+
+impl From<String> for Units {
+    fn from(s: String) -> Self {
+        Units::from(s.as_str())
+    }
+}
+
+impl From<&String> for Units {
+    fn from(s: &String) -> Self {
+        Units::from(s.as_str())
+    }
+}
+
+impl std::fmt::Display for Units {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl serde::Serialize for Units {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> std::result::Result<S::Ok, S::Error> {
+        s.serialize_str(self.name())
+    }
+}
+
+impl<'de> serde::Deserialize<'de> for Units {
+    fn deserialize<D: serde::Deserializer<'de>>(d: D) -> std::result::Result<Self, D::Error> {
+        Ok(Units::from(String::deserialize(d)?))
+    }
+}
+
 /// A collection of worms sharing one radius and one length unit.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tangle {
     pub worms: Vec<Worm>,
     /// Worm (tube) radius h in `units`; `None` when the source did not say.
     pub worm_radius: Option<f64>,
-    /// Length unit of all coordinates, e.g. "mm" or "sim" (the authors' simulation units).
-    pub units: String,
+    /// Length unit of all coordinates.
+    pub units: Units,
     /// Free-form record of where the tangle came from and what was done to it.
     pub provenance: serde_json::Map<String, serde_json::Value>,
 }
@@ -50,7 +160,7 @@ impl Worm {
 }
 
 impl Tangle {
-    pub fn new(worms: Vec<Worm>, worm_radius: Option<f64>, units: impl Into<String>) -> Self {
+    pub fn new(worms: Vec<Worm>, worm_radius: Option<f64>, units: impl Into<Units>) -> Self {
         Tangle {
             worms,
             worm_radius,

@@ -121,6 +121,9 @@ pub struct Analysis {
     pub chirality_decorrelation_distance: Option<f64>,
     pub spacing: Option<TangleSpacing>,
     pub decorrelation_threshold: f64,
+    /// Signs that the worm radius does not belong to these points (see
+    /// [`radius_warnings`]); the numbers are still computed, the user decides.
+    pub warnings: Vec<String>,
 }
 
 impl Analysis {
@@ -173,7 +176,9 @@ pub fn analyze(tangle: &Tangle, opts: &AnalyzeOptions) -> Result<Analysis> {
     } else {
         None
     };
+    let warnings = radius_warnings(tangle, &table, h);
     Ok(Analysis {
+        warnings,
         worm_radius: h,
         contact_radius: r,
         sweep_range,
@@ -189,6 +194,37 @@ pub fn analyze(tangle: &Tangle, opts: &AnalyzeOptions) -> Result<Analysis> {
         spacing,
         decorrelation_threshold: threshold,
     })
+}
+
+/// Worm tubes do not pass through each other, and a worm is many radii long (blackworms
+/// about 40 diameters). A radius under which most worms are only a few radii long, or
+/// most worm pairs interpenetrate by more than a radius (centrelines closer than h), is
+/// almost always a radius in other units than the points (a worm_radius of 5 for points
+/// 0.5 apart). Both are cheap to see and ruin every contact count, so they are said.
+pub fn radius_warnings(tangle: &Tangle, table: &PairTable, h: f64) -> Vec<String> {
+    let mut out = Vec::new();
+    let mut lengths: Vec<f64> = tangle.worms.iter().map(|w| w.length() / h).collect();
+    lengths.sort_by(f64::total_cmp);
+    if let Some(&m) = lengths.get(lengths.len() / 2) {
+        if m < 4.0 {
+            out.push(format!(
+                "the median worm is only {m:.2} worm radii long (h = {h} {}): is the radius in the units of the points?",
+                tangle.units
+            ));
+        }
+    }
+    let n = tangle.n_worms();
+    let pairs = n * n.saturating_sub(1) / 2;
+    if pairs >= 3 {
+        let deep = table.records.iter().filter(|r| r.min_distance < h).count();
+        if 2 * deep > pairs {
+            out.push(format!(
+                "{deep} of {pairs} worm pairs come closer than one worm radius (h = {h} {}): worms would pass through each other; is the radius too large?",
+                tangle.units
+            ));
+        }
+    }
+    out
 }
 
 #[cfg(test)]

@@ -228,6 +228,7 @@ pub fn report_json(a: &Analysis, tangle: &Tangle) -> Value {
         "decorrelation_threshold": a.decorrelation_threshold,
         "field_summary": a.field_summary,
         "provenance": tangle.provenance,
+        "warnings": a.warnings,
     });
     let m = v.as_object_mut().expect("object");
     if let Some(s) = &a.spacing {

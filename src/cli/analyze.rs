@@ -55,6 +55,9 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         ..AnalyzeOptions::default()
     };
     let a = analysis::analyze(&tangle, &opts)?;
+    for w in &a.warnings {
+        eprintln!("warning: {}: {w}", args.input.file.display());
+    }
     let files = analysis::output::write_outputs(&a, &tangle, &args.out)?;
     print!("{}", analysis::output::summary_text(&a, &tangle));
     println!("wrote {} files to {}", files.len(), args.out.display());

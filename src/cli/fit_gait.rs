@@ -125,13 +125,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
 /// like the tracks (R = v / (alpha l) is dimensionless only if both agree).
 fn spacing_from_tangle(path: &std::path::Path) -> anyhow::Result<f64> {
     let t = tanglekit::io::load_tangle(path, &Default::default())?;
-    anyhow::ensure!(
-        t.units == "mm",
-        "{}: tangle is in '{}', but tracks are fitted in mm; convert it or pass --ell MM",
-        path.display(),
-        t.units
-    );
-    let l = tanglekit::geometry::spacing::tangle_spacing(&t)?.spacing;
+    let l = tanglekit::geometry::spacing::tangle_spacing_mm(&t, path)?;
     eprintln!("tangle spacing l = {l:.4} mm from {}", path.display());
     Ok(l)
 }

@@ -171,11 +171,11 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         // Rescaled coordinates are in the preset's units (mm for `paper`, the authors'
         // simulation units otherwise); unscaled ones keep the input's.
         let units = if rep.scale == 1.0 {
-            tangle.units.clone()
+            tangle.units.to_string()
         } else if p.preset == "paper" {
-            "mm".to_string()
+            tanglekit::Units::Mm.to_string()
         } else {
-            "sim".to_string()
+            tanglekit::Units::Sim.to_string()
         };
         run::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut [])?
     };

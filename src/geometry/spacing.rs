@@ -173,6 +173,25 @@ pub fn tangle_spacing(tangle: &Tangle) -> Result<TangleSpacing> {
     Ok(summarise(ends))
 }
 
+/// The tangle spacing l in millimetres, for R = v / (alpha l) with speeds from tracks in
+/// mm: dimensionless only if both lengths are. A tangle in another physical unit is
+/// converted; one in simulation units, pixels or no stated unit is refused, because no
+/// factor to mm follows from the file alone. `source` names the file in errors.
+pub fn tangle_spacing_mm(tangle: &Tangle, source: &std::path::Path) -> Result<f64> {
+    let Some(f) = tangle.units.to_mm() else {
+        return Err(Error::bad_input(
+            source,
+            "units",
+            format!(
+                "the tangle is in '{}', which has no known length in mm, but tracks are fitted in mm",
+                tangle.units
+            ),
+            "convert the tangle to mm (e.g. reconstruct from a calibrated volume) or pass --ell MM",
+        ));
+    };
+    Ok(tangle_spacing(tangle)?.spacing * f)
+}
+
 /// All-segments reference for [`tangle_spacing`]: O(ends x points), for tests and
 /// benchmarks only.
 pub fn tangle_spacing_brute_force(tangle: &Tangle) -> Result<TangleSpacing> {

@@ -13,8 +13,16 @@
 //!   of first appearance). Worms come out in order of first appearance.
 //! - A worm's rows are its points in order along it. Rows of different worms may be
 //!   interleaved; each worm keeps its own rows' order.
-//! - The format carries neither units nor worm radius: coordinates are read as mm and h
-//!   comes from `--worm-radius`.
+//! - Units and worm radius go in comment lines before the header, which the writer
+//!   always writes and the reader reads:
+//!   ```text
+//!   # units: mm
+//!   # worm_radius: 0.1
+//!   worm,x,y,z
+//!   ```
+//!   Without them the units are `unspecified` and the radius unset (`--worm-radius`):
+//!   a plain CSV says nothing about either, and guessing mm would let simulation
+//!   coordinates pass a millimetre check later. Other `#` lines are ignored.
 //!
 //! Errors name the file, the line and the worm: a missing column, a non-numeric or
 //! non-finite value, a worm with fewer than 3 points and a repeated consecutive point.
@@ -30,7 +38,34 @@ const FIX: &str = "each row must be worm,x,y,z with an integer worm and finite n
 
 /// Parse CSV text; `path` names the source in errors.
 pub fn parse_tangle(text: &str, path: &Path) -> Result<Tangle> {
+    let mut units = crate::Units::Unspecified;
+    let mut radius = None;
+    for (k, line) in text.lines().enumerate() {
+        let Some(c) = line.trim_start_matches('\u{feff}').strip_prefix('#') else {
+            break;
+        };
+        let Some((key, value)) = c.split_once(':') else {
+            continue;
+        };
+        match key.trim() {
+            "units" => units = crate::Units::from(value),
+            "worm_radius" => {
+                let v = value.trim();
+                let h: f64 = v.parse().ok().filter(|h: &f64| h.is_finite() && *h > 0.0).ok_or_else(|| {
+                    Error::bad_input(
+                        path,
+                        format!("line {}, comment worm_radius", k + 1),
+                        format!("'{v}' is not a positive number"),
+                        "write '# worm_radius: H' with H > 0, or remove the line and pass --worm-radius",
+                    )
+                })?;
+                radius = Some(h);
+            }
+            _ => {}
+        }
+    }
     let mut rdr = ::csv::ReaderBuilder::new()
+        .comment(Some(b'#'))
         .has_headers(true)
         .trim(::csv::Trim::All)
         .flexible(false)
@@ -155,7 +190,7 @@ pub fn parse_tangle(text: &str, path: &Path) -> Result<Tangle> {
             points,
         })
         .collect();
-    Ok(Tangle::new(worms, None, "mm"))
+    Ok(Tangle::new(worms, radius, units))
 }
 
 fn csv_err(path: &Path, e: &::csv::Error) -> Error {
@@ -180,6 +215,10 @@ pub fn to_csv_string(tangle: &Tangle) -> String {
         s.windows(2).all(|p| p[0] != p[1])
     });
     let mut s = String::with_capacity(tangle.n_points() * 40 + 16);
+    s.push_str(&format!("# units: {}\n", tangle.units));
+    if let Some(h) = tangle.worm_radius {
+        s.push_str(&format!("# worm_radius: {h}\n"));
+    }
     s.push_str("worm,x,y,z\n");
     for w in &tangle.worms {
         let name = if use_labels {

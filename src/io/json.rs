@@ -106,8 +106,10 @@ struct TangleDoc {
     provenance: serde_json::Map<String, serde_json::Value>,
 }
 
+/// A document without `units` says nothing about them; guessing "mm" would let
+/// simulation coordinates pass a millimetre check downstream.
 fn default_units() -> String {
-    "mm".into()
+    "unspecified".into()
 }
 
 /// Parse tangle JSON from text; `path` only names the source in errors.
@@ -180,7 +182,7 @@ pub fn parse_tangle(text: &str, path: &Path) -> Result<Tangle> {
     Ok(Tangle {
         worms,
         worm_radius: doc.worm_radius,
-        units: doc.units,
+        units: doc.units.into(),
         provenance: doc.provenance,
     })
 }
@@ -194,7 +196,7 @@ pub fn to_json_string(tangle: &Tangle) -> Result<String> {
     let doc = TangleDoc {
         format: FORMAT_NAME.into(),
         version: FORMAT_VERSION,
-        units: tangle.units.clone(),
+        units: tangle.units.to_string(),
         worm_radius: tangle.worm_radius,
         worms: tangle
             .worms

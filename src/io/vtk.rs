@@ -128,7 +128,10 @@ fn labels_i32(tangle: &Tangle) -> Option<Vec<i32>> {
 }
 
 fn title(tangle: &Tangle) -> String {
-    let mut t = format!("tanglekit tangle units={}", sanitize_token(&tangle.units));
+    let mut t = format!(
+        "tanglekit tangle units={}",
+        sanitize_token(tangle.units.name())
+    );
     if let Some(h) = tangle.worm_radius {
         let _ = write!(t, " worm_radius={h:e}");
     }
@@ -729,7 +732,7 @@ mod tests {
         let back = read_vtk(&p).unwrap();
         assert_eq!(back.worms, t.worms);
         assert_eq!(back.worm_radius, Some(0.25));
-        assert_eq!(back.units, "mm");
+        assert_eq!(back.units, crate::Units::Mm);
         std::fs::remove_dir_all(&d).unwrap();
     }
 

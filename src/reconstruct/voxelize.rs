@@ -194,7 +194,7 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
         dims,
         affine,
         labels,
-        units: tangle.units.clone(),
+        units: tangle.units.to_string(),
         counts,
     })
 }

@@ -199,13 +199,24 @@ pub fn from_tangle(
     params.check()?;
     let src_h = match tangle.worm_radius {
         Some(h) => h,
-        None if tangle.units == "sim" => 0.3,
-        None => {
-            return Err(Error::Invalid(
-                "the tangle has no worm radius: pass --worm-radius H so it can be rescaled to the simulation's h (or --no-rescale)".into(),
-            ))
-        }
+        None => match tangle.units.implied_worm_radius() {
+            Some(h) => h,
+            None => {
+                return Err(Error::Invalid(format!(
+                    "the tangle (units {}) has no worm radius: pass --worm-radius H so it can be rescaled to the simulation's h (or --no-rescale)",
+                    tangle.units
+                )))
+            }
+        },
     };
+    if !opts.rescale && (src_h - params.h).abs() > 1e-9 * params.h.max(src_h) {
+        // Keeping the coordinates but swapping the radius would silently turn touching
+        // worms into overlapping (or separated) ones and "relax" the difference away.
+        return Err(Error::Invalid(format!(
+            "--no-rescale keeps the tangle's coordinates, but its worm radius h = {src_h} ({}) differs from the simulation's h = {} (preset '{}'): drop --no-rescale to rescale the tangle to h = {}, set h = {src_h} in a --params file to simulate at the tangle's radius, or pass --worm-radius if the file's radius is wrong",
+            tangle.units, params.h, params.preset, params.h
+        )));
+    }
     let scale = if opts.rescale { params.h / src_h } else { 1.0 };
     let mut worms: Vec<(usize, Vec<P3>)> = Vec::with_capacity(tangle.n_worms());
     for w in &tangle.worms {
