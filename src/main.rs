@@ -42,6 +42,20 @@ enum Command {
 }
 
 fn main() {
+    // `tanglekit info t.json | head` closes stdout early; that is the reader's choice,
+    // not a crash, so end quietly as Unix tools do instead of printing a panic.
+    let default_hook = std::panic::take_hook();
+    std::panic::set_hook(Box::new(move |info| {
+        let msg = info
+            .payload()
+            .downcast_ref::<String>()
+            .map(String::as_str)
+            .unwrap_or("");
+        if msg.starts_with("failed printing to stdout") && msg.contains("Broken pipe") {
+            std::process::exit(141);
+        }
+        default_hook(info);
+    }));
     let cli = Cli::parse();
     let result: anyhow::Result<()> = match cli.command {
         Command::Info(a) => cli::info::run(&a),

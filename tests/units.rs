@@ -100,7 +100,10 @@ fn converting_simulation_units_to_csv_keeps_them() {
         .unwrap();
     let e = String::from_utf8_lossy(&fit.stderr);
     assert!(!fit.status.success());
-    assert!(e.contains("w.csv") && e.contains("'sim'") && e.contains("--ell"), "{e}");
+    assert!(
+        e.contains("w.csv") && e.contains("'sim'") && e.contains("--ell"),
+        "{e}"
+    );
 }
 
 #[test]

@@ -18,9 +18,9 @@ use std::path::PathBuf;
 /// Options every command that reads a tangle accepts.
 #[derive(Debug, Clone, clap::Args)]
 pub struct TangleInput {
-    /// Tangle file: .json (tanglekit), .csv (worm,x,y,z) or .mat (the authors' W0 / W)
+    /// Tangle file: .json (tanglekit), .csv (worm,x,y,z), .mat (the authors' W0 / W) or .vtk (legacy polydata)
     pub file: PathBuf,
-    /// Worm radius h in the file's units (overrides the file; required for .mat and .csv)
+    /// Worm radius h in the file's units (overrides the file; needed when the file has none: .mat, .csv without '# worm_radius')
     #[arg(long)]
     pub worm_radius: Option<f64>,
     /// Frame of a trajectory file (.mat with W, 3N x n x T), 0-based; default the last

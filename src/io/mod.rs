@@ -49,6 +49,12 @@ impl Format {
             "mat" => Ok(Format::Mat),
             "vtk" => Ok(Format::Vtk),
             "vtp" => Ok(Format::Vtp),
+            _ if is_volume(path) => Err(Error::bad_input(
+                path,
+                "file name",
+                "a NIfTI volume, not a tangle of centrelines",
+                "turn a segmented volume into a tangle with `tanglekit reconstruct VOLUME --out DIR` (its DIR/tangle.json is the tangle)",
+            )),
             _ => Err(Error::bad_input(
                 path,
                 "file name",
@@ -57,6 +63,19 @@ impl Format {
             )),
         }
     }
+}
+
+/// Whether `path` names a NIfTI volume (`.nii`, `.nii.gz`, `.hdr`, `.img`), which the
+/// tangle readers are often handed by mistake.
+pub fn is_volume(path: &Path) -> bool {
+    let name = path
+        .file_name()
+        .and_then(|n| n.to_str())
+        .unwrap_or("")
+        .to_ascii_lowercase();
+    [".nii", ".nii.gz", ".hdr", ".img", ".hdr.gz", ".img.gz"]
+        .iter()
+        .any(|e| name.ends_with(e))
 }
 
 /// Load a tangle from any supported format, apply the options and validate it.

@@ -335,7 +335,23 @@ impl Params {
         let overrides: serde_json::Value = match ext.as_str() {
             "toml" => {
                 let v: toml::Value = toml::from_str(&text).map_err(|e| {
-                    Error::bad_input(path, "TOML", e.to_string(), "fix the TOML syntax")
+                    // toml's Display draws a multi-line caret diagram; one line with the
+                    // place reads better among the other errors.
+                    let place = e
+                        .span()
+                        .map(|sp| {
+                            let before = &text[..sp.start.min(text.len())];
+                            let line = before.matches('\n').count() + 1;
+                            let col = before.len() - before.rfind('\n').map_or(0, |k| k + 1) + 1;
+                            format!("TOML line {line}, column {col}")
+                        })
+                        .unwrap_or_else(|| "TOML".into());
+                    Error::bad_input(
+                        path,
+                        place,
+                        e.message().replace('\n', "; "),
+                        "fix the TOML syntax (name = value, one per line)",
+                    )
                 })?;
                 serde_json::to_value(v).map_err(|e| Error::Invalid(e.to_string()))?
             }
@@ -357,7 +373,7 @@ impl Params {
             }
         };
         self.apply_value(&overrides)
-            .map_err(|e| Error::bad_input(path, "parameters", e, "see `Params` for valid names"))
+            .map_err(|e| Error::bad_input(path, "parameters", e, "see the parameter keys in the README (simulate) or `tanglekit::sim::params::Params`"))
     }
 
     /// Override fields from a JSON object of name -> value.
@@ -371,7 +387,24 @@ impl Params {
                 m.insert(k.clone(), v.clone());
             }
         }
-        let p: Params = serde_json::from_value(base).map_err(|e| e.to_string())?;
+        let p: Params = match serde_json::from_value(base) {
+            Ok(p) => p,
+            Err(e) => {
+                // serde names the type it wanted but not the key it was reading; find the
+                // key by trying each override alone, so the user sees which line to fix.
+                let alone = serde_json::to_value(self).map_err(|e| e.to_string())?;
+                for (k, v) in over {
+                    let mut one = alone.clone();
+                    if let serde_json::Value::Object(m) = &mut one {
+                        m.insert(k.clone(), v.clone());
+                    }
+                    if let Err(e1) = serde_json::from_value::<Params>(one) {
+                        return Err(format!("key '{k}' = {v}: {e1}"));
+                    }
+                }
+                return Err(e.to_string());
+            }
+        };
         p.check().map_err(|e| e.to_string())?;
         Ok(p)
     }
