@@ -18,13 +18,13 @@ pub struct Args {
     /// Output directory
     #[arg(long)]
     pub out: PathBuf,
-    /// Parameter preset: tangling, untangling (the authors' simulation-unit sets) or paper (SI: mm, g, s)
-    #[arg(long, default_value = "tangling")]
-    pub preset: String,
+    /// Parameter preset: tangling (default), untangling (the authors' simulation-unit sets) or paper (SI: mm, g, s)
+    #[arg(long)]
+    pub preset: Option<String>,
     /// TOML or JSON file overriding any parameter by name
     #[arg(long)]
     pub params: Option<PathBuf>,
-    /// Number of steps
+    /// Number of steps (with --resume: the new total, to extend a run)
     #[arg(long)]
     pub steps: Option<u64>,
     /// Number of saved frames (plus the initial one)
@@ -56,10 +56,11 @@ pub struct Args {
     /// No container wall
     #[arg(long)]
     pub no_wall: bool,
-    /// Write a checkpoint every N steps (DIR/checkpoint/state.json)
+    /// Write a checkpoint every N steps and at the end (DIR/checkpoint/state.json)
     #[arg(long)]
     pub checkpoint_every: Option<u64>,
-    /// Continue the run whose checkpoint is in DIR (bit for bit); --steps may extend it
+    /// Continue the run whose checkpoint is in DIR (bit for bit, into --out, which may be
+    /// DIR itself); --steps may extend it
     #[arg(long)]
     pub resume: Option<PathBuf>,
     /// Skip PNG snapshots, T_c plot and GIF
@@ -68,6 +69,57 @@ pub struct Args {
     /// Skip per-frame VTK/JSON files
     #[arg(long)]
     pub no_frame_files: bool,
+    /// Test hook: after step N (its frame and checkpoint written) print "paused after
+    /// step N" on stderr and wait to be killed
+    #[arg(long, hide = true)]
+    pub pause_after_step: Option<u64>,
+}
+
+/// Stops the run at a known step so that a test can kill it there: a deterministic
+/// stand-in for a crash at that point.
+struct PauseAfter(u64);
+
+impl run::Observer for PauseAfter {
+    fn after_step(&mut self, sys: &tanglekit::sim::rod::RodSystem) -> tanglekit::Result<()> {
+        if sys.step == self.0 {
+            use std::io::Write;
+            let mut e = std::io::stderr();
+            let _ = writeln!(e, "paused after step {}", self.0);
+            let _ = e.flush();
+            loop {
+                std::thread::park();
+            }
+        }
+        Ok(())
+    }
+}
+
+/// Options that define the scene or its parameters, which a resumed run takes from
+/// its checkpoint.
+fn scene_options(a: &Args) -> Vec<&'static str> {
+    let mut v = Vec::new();
+    let flags: [(&'static str, bool); 14] = [
+        ("--from-tangle", a.from_tangle.is_some()),
+        ("--worm-radius", a.worm_radius.is_some()),
+        ("--frame", a.frame.is_some()),
+        ("--preset", a.preset.is_some()),
+        ("--params", a.params.is_some()),
+        ("--frames", a.frames.is_some()),
+        ("--seed", a.seed.is_some()),
+        ("--dt", a.dt.is_some()),
+        ("--head", a.head.is_some()),
+        ("--contact-law", a.contact_law.is_some()),
+        ("--friction-pairs", a.friction_pairs.is_some()),
+        ("--no-rescale", a.no_rescale),
+        ("--wall-radius", a.wall_radius.is_some()),
+        ("--no-wall", a.no_wall),
+    ];
+    for (name, given) in flags {
+        if given {
+            v.push(name);
+        }
+    }
+    v
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -90,6 +142,30 @@ pub enum FrictionPairsArg {
 }
 
 pub fn run(a: &Args) -> anyhow::Result<()> {
+    if a.steps == Some(0) {
+        anyhow::bail!("--steps 0: a run needs at least one step; give --steps N with N >= 1");
+    }
+    if a.checkpoint_every == Some(0) {
+        anyhow::bail!(
+            "--checkpoint-every 0: give N >= 1, or leave the option out for no checkpoints"
+        );
+    }
+    if let Some(dir) = &a.resume {
+        let given = scene_options(a);
+        if !given.is_empty() {
+            anyhow::bail!(
+                "--resume {} continues that run with the scene and parameters in its checkpoint, so {} cannot be combined with it; drop {} to resume (only --steps, --out, --checkpoint-every, --no-images and --no-frame-files apply), or drop --resume to start a new run",
+                dir.display(),
+                given.join(", "),
+                if given.len() == 1 { "it" } else { "them" }
+            );
+        }
+    }
+    let mut pause = a.pause_after_step.map(PauseAfter);
+    let mut extra: Vec<&mut dyn run::Observer> = Vec::new();
+    if let Some(p) = pause.as_mut() {
+        extra.push(p);
+    }
     let opts = run::RunOptions {
         out: a.out.clone(),
         checkpoint_every: a.checkpoint_every,
@@ -100,9 +176,9 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let summary = if let Some(dir) = &a.resume {
         let mut ck = run::read_checkpoint(dir)?;
         if let Some(s) = a.steps {
-            ck.params.steps = s;
+            ck.extend_to(s)?;
         }
-        run::continue_run(ck, &opts, &mut [])?
+        run::continue_run(ck, &opts, &mut extra)?
     } else {
         let file = a.from_tangle.as_ref().expect("clap requires --from-tangle");
         let lo = tanglekit::io::LoadOptions {
@@ -110,7 +186,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             frame: a.frame,
         };
         let tangle = tanglekit::io::load_tangle(file, &lo)?;
-        let mut p = Params::preset(&a.preset)?;
+        let mut p = Params::preset(a.preset.as_deref().unwrap_or("tangling"))?;
         if let Some(f) = &a.params {
             p = p.apply_file(f)?;
         }
@@ -177,7 +253,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         } else {
             "sim".to_string()
         };
-        run::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut [])?
+        run::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut extra)?
     };
     println!(
         "{} steps, {} vertices, {:.1} s, {:.3e} vertex-steps/s, T_c {:.3} -> {:.3} (r = {:.3}); outputs in {}",

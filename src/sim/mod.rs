@@ -24,8 +24,10 @@
 //!   dissipation; floor and container wall; blow-up detection.
 //! - [`scene`]: seeding from any tangle (resample, rescale, lift, container, overlap
 //!   relaxation) and generated benchmark scenes.
-//! - [`run`]: the frame loop with observers, `contact_link.csv`, VTK/JSON frames,
-//!   PNG/GIF, `summary.json`, checkpoints and exact resume; [`render`] draws the GIF.
+//! - [`run`]: the runner: frame schedule, loop, checkpoints, exact resume and
+//!   `summary.json`; [`observe`]: the observers that write everything else
+//!   (`contact_link.csv`, VTK/JSON frames, PNG/GIF), restored on resume; [`render`]
+//!   draws the GIF.
 //!
 //! # Comparison with the authors' released simulator
 //!
@@ -86,6 +88,7 @@ pub mod contact;
 pub mod damping;
 pub mod elastic;
 pub mod integrator;
+pub mod observe;
 pub mod params;
 pub mod render;
 pub mod rod;

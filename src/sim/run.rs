@@ -1,8 +1,11 @@
-//! Running a simulation to an output directory: the frame schedule, observers,
-//! checkpoints and every output file.
+//! Running a simulation to an output directory: the frame schedule, the loop,
+//! checkpoints and resume. What is written lives in [`super::observe`].
 //!
-//! The loop is explicit: `Stepper::step` advances the state; at every saved frame
-//! the observers see it. Built-in outputs (all written atomically):
+//! The runner owns the loop: `Stepper::step` advances the state; at every saved frame
+//! it measures T_c and hands the frame to the observers, at every `checkpoint_every`
+//! steps it writes a checkpoint, and at the end it hands the final state to the
+//! observers and writes `summary.json` last, so that a `summary.json` means the run's
+//! outputs are complete. Built-in outputs (all written atomically):
 //!
 //! - `contact_link.csv`: `step,time,total_contact_link_per_worm,mean_degree` at the
 //!   contact radius h_eff = `heff_link` h (the supplement measures simulated tangles at
@@ -12,21 +15,29 @@
 //! - `snapshot_start.png`, `snapshot_end.png` (top and side views), `contact_link.png`
 //!   (T_c(t)), `run.gif` (top view, one GIF frame per saved frame);
 //! - `summary.json`: steps, vertices, wall time, vertex-steps per second, final T_c,
-//!   every parameter, the seeding report and stepper statistics;
-//! - with `checkpoint_every`, `checkpoint/state.json`: the complete state (exact
-//!   shortest round-trip floats) from which `resume` continues bit for bit.
+//!   every parameter, the seeding report, stepper statistics and `status`
+//!   (`finished`, or `diverged` with the step and the last good frame);
+//! - with `checkpoint_every`, `checkpoint/state.json` every N steps and at the end: the
+//!   complete state (exact shortest round-trip floats), the frame schedule, the rows
+//!   of `contact_link.csv` so far, the statistics and what the observers need, from
+//!   which a resumed run continues bit for bit and leaves the same files as an
+//!   uninterrupted one (into the same directory or another; the earlier frames are
+//!   copied). A finished run can be extended ([`Checkpoint::extend_to`]).
 //!
 //! On a blow-up the last good frame is kept as `last_good.json` (and as a checkpoint),
 //! the outputs so far are written, and the error is returned.
 
 use super::activity::Activity;
 use super::integrator::Stepper;
+pub use super::observe::Observer;
+use super::observe::{self, FrameView, RunEnd, RunStart};
 use super::params::Params;
 use super::rod::{Rod, RodSystem};
 use super::scene::{self, SeedReport};
 use crate::error::{Error, Result};
 use crate::tangle::{Tangle, P3};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
 /// One row of `contact_link.csv`.
@@ -46,15 +57,12 @@ pub fn contact_link_at(tangle: &Tangle, r: f64) -> Result<(f64, f64)> {
     Ok((s.total_contact_link_per_worm, s.mean_degree))
 }
 
-/// Something that looks at every saved frame.
-pub trait Observer {
-    fn frame(&mut self, index: usize, sys: &RodSystem, params: &Params) -> Result<()>;
-}
-
 /// Options of [`run_to_dir`].
 #[derive(Debug, Clone)]
 pub struct RunOptions {
     pub out: PathBuf,
+    /// Write `checkpoint/state.json` every N steps (and at the end); `None` on a
+    /// resume keeps the interval of the checkpoint resumed from.
     pub checkpoint_every: Option<u64>,
     /// PNG snapshots, T_c plot and GIF.
     pub images: bool,
@@ -79,11 +87,40 @@ pub struct Checkpoint {
     pub rest_len: Vec<f64>,
     pub step: u64,
     pub activity: Activity,
+    /// Every saved frame so far: `rows[k]` is frame `k`, all at or before `step`.
     pub rows: Vec<ContactRow>,
-    pub frame_times: Vec<(f64, String)>,
+    /// Steps of every frame of the run (empty in format 1: from `params`).
+    #[serde(default)]
+    pub schedule: Vec<u64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub checkpoint_every: Option<u64>,
+    /// Stepper statistics accumulated up to `step`, so that `summary.json` of a
+    /// resumed run counts the whole run.
+    #[serde(default)]
+    pub stats: RunStats,
+    /// What the observers need to continue ([`Observer::state`]), by name.
+    #[serde(default)]
+    pub observers: BTreeMap<String, serde_json::Value>,
     pub seed_report: serde_json::Value,
     pub wall_seconds: f64,
     pub units: String,
+    /// The directory this checkpoint was read from ([`read_checkpoint`]): a run
+    /// resumed into another directory copies the earlier outputs from there.
+    #[serde(skip)]
+    pub source: Option<PathBuf>,
+}
+
+/// Stepper statistics of a run, carried across checkpoints.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Serialize, Deserialize)]
+pub struct RunStats {
+    pub steps: u64,
+    pub substeps: u64,
+    pub max_substeps: u32,
+    pub list_builds: u64,
+    pub max_overlap_seen: f64,
+    /// Steps timed and their wall time (the only non-deterministic entry).
+    pub timed_steps: u64,
+    pub step_seconds: f64,
 }
 
 fn a3(v: &[P3]) -> Vec<[f64; 3]> {
@@ -93,25 +130,18 @@ fn p3(v: &[[f64; 3]]) -> Vec<P3> {
     v.iter().map(|a| P3::new(a[0], a[1], a[2])).collect()
 }
 
-/// The `format` of every checkpoint this version writes and reads.
-const CHECKPOINT_FORMAT: &str = "tanglekit-sim-checkpoint-1";
+/// The `format` of every checkpoint this version writes. Format 1 (no schedule, no
+/// statistics) is still read.
+const CHECKPOINT_FORMAT: &str = "tanglekit-sim-checkpoint-2";
+const CHECKPOINT_FORMATS_READ: [&str; 2] = ["tanglekit-sim-checkpoint-1", CHECKPOINT_FORMAT];
 
 impl Checkpoint {
-    /// The full state of `sys` and `act`, with the run's bookkeeping.
-    #[allow(clippy::too_many_arguments)]
-    fn capture(
-        sys: &RodSystem,
-        act: &Activity,
-        params: Params,
-        seed_report: serde_json::Value,
-        units: String,
-        rows: Vec<ContactRow>,
-        frame_times: Vec<(f64, String)>,
-        wall_seconds: f64,
-    ) -> Checkpoint {
+    /// The full state of `sys` and `act`; the run's bookkeeping is that of `base`
+    /// (the caller fills in rows, statistics and timing).
+    fn capture(sys: &RodSystem, act: &Activity, base: &Checkpoint) -> Checkpoint {
         Checkpoint {
             format: CHECKPOINT_FORMAT.into(),
-            params,
+            params: base.params.clone(),
             rods: sys.rods.clone(),
             x: a3(&sys.x),
             v: a3(&sys.v),
@@ -123,12 +153,64 @@ impl Checkpoint {
             rest_len: sys.rest_len.clone(),
             step: sys.step,
             activity: act.clone(),
-            rows,
-            frame_times,
-            seed_report,
-            wall_seconds,
-            units,
+            rows: base.rows.clone(),
+            schedule: base.schedule.clone(),
+            checkpoint_every: base.checkpoint_every,
+            stats: base.stats,
+            observers: base.observers.clone(),
+            seed_report: base.seed_report.clone(),
+            wall_seconds: base.wall_seconds,
+            units: base.units.clone(),
+            source: None,
         }
+    }
+
+    /// The frame schedule, computed from the parameters when the checkpoint has none.
+    pub fn schedule(&self) -> Vec<u64> {
+        if self.schedule.is_empty() {
+            frame_steps(self.params.steps, self.params.frames)
+        } else {
+            self.schedule.clone()
+        }
+    }
+
+    /// Set the run's length to `steps` in total. Frames already planned up to the
+    /// old end are kept, so that an extended run keeps every frame it had (names
+    /// included); the extension gets frames at the run's mean frame spacing, so that
+    /// extending a 200-step, 2-frame run to 300 steps plans the frames of a
+    /// 300-step, 3-frame run. `params.frames` becomes the new count.
+    pub fn extend_to(&mut self, steps: u64) -> Result<()> {
+        if steps == 0 {
+            return Err(zero_steps());
+        }
+        if steps < self.step {
+            return Err(Error::Invalid(format!(
+                "the checkpoint is at step {}, past steps = {steps}; give at least {} steps (the total, not the steps to add)",
+                self.step, self.step
+            )));
+        }
+        let mut sched = self.schedule();
+        let end = sched.last().copied().unwrap_or(0);
+        if steps > end {
+            let tail = steps - end;
+            let n = if end == 0 {
+                self.params.frames
+            } else {
+                let per = (sched.len() - 1) as f64 / end as f64;
+                ((tail as f64 * per).round() as u64).max(1)
+            };
+            sched.extend(frame_steps(tail, n).into_iter().skip(1).map(|s| s + end));
+            self.params.frames = (sched.len() - 1) as u64;
+        } else if steps < end {
+            sched.retain(|&s| s <= steps);
+            if sched.last() != Some(&steps) {
+                sched.push(steps);
+            }
+            self.params.frames = (sched.len() - 1) as u64;
+        }
+        self.params.steps = steps;
+        self.schedule = sched;
+        Ok(())
     }
 
     pub fn system(&self) -> RodSystem {
@@ -178,6 +260,28 @@ impl RodSystem {
     }
 }
 
+/// How a run ended.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub enum RunStatus {
+    Finished,
+    Diverged(Divergence),
+}
+
+/// Where a run blew up and what was kept.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Divergence {
+    /// The step that failed (the `step N` of the error).
+    pub diverged_at_step: u64,
+    /// Step of the state kept as `last_good.json`.
+    pub last_good_step: u64,
+    /// Its frame index, when it is a saved frame (it is unless the run resumed from a
+    /// checkpoint between frames and failed before the next one).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub last_good_frame: Option<usize>,
+    pub last_good_file: String,
+    pub error: String,
+}
+
 /// Result of a run.
 #[derive(Debug, Clone, Serialize)]
 pub struct Summary {
@@ -200,6 +304,10 @@ pub struct Summary {
     pub parameters: Params,
     pub seeding: serde_json::Value,
     pub outputs: Vec<String>,
+    /// `finished` or `diverged`.
+    pub status: String,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub divergence: Option<Divergence>,
 }
 
 fn frame_steps(steps: u64, frames: u64) -> Vec<u64> {
@@ -209,6 +317,13 @@ fn frame_steps(steps: u64, frames: u64) -> Vec<u64> {
         .collect();
     out.dedup();
     out
+}
+
+fn zero_steps() -> Error {
+    Error::Invalid(
+        "steps = 0: a run needs at least one step; give steps >= 1 (--steps or the params file)"
+            .into(),
+    )
 }
 
 /// Simulate a scene already built (see [`scene::from_tangle`]) and write every output.
@@ -221,28 +336,55 @@ pub fn run_to_dir(
     observers: &mut [&mut dyn Observer],
 ) -> Result<Summary> {
     let act = Activity::new(&sys, params.seed);
-    let seed_report = seed_report
-        .map(|r| serde_json::to_value(r).unwrap_or_default())
-        .unwrap_or_default();
-    let mut ck = Checkpoint::capture(
-        &sys,
-        &act,
-        params.clone(),
-        seed_report,
-        units.into(),
-        Vec::new(),
-        Vec::new(),
-        0.0,
-    );
+    let base = Checkpoint {
+        format: CHECKPOINT_FORMAT.into(),
+        params: params.clone(),
+        rods: Vec::new(),
+        x: Vec::new(),
+        v: Vec::new(),
+        theta: Vec::new(),
+        omega: Vec::new(),
+        u_ref: Vec::new(),
+        t_ref: Vec::new(),
+        ref_twist: Vec::new(),
+        rest_len: Vec::new(),
+        step: 0,
+        activity: act.clone(),
+        rows: Vec::new(),
+        schedule: Vec::new(),
+        checkpoint_every: None,
+        stats: RunStats::default(),
+        observers: BTreeMap::new(),
+        seed_report: seed_report
+            .map(|r| serde_json::to_value(r).unwrap_or_default())
+            .unwrap_or_default(),
+        wall_seconds: 0.0,
+        units: units.into(),
+        source: None,
+    };
+    let mut ck = Checkpoint::capture(&sys, &act, &base);
     ck.step = 0;
     continue_run(ck, opts, observers)
 }
 
-/// Read a checkpoint written by a run with `checkpoint_every`.
+/// Read the checkpoint a run with `checkpoint_every` left in `dir`.
 pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
     let path = dir.join("checkpoint").join("state.json");
+    if !path.is_file() {
+        let problem = if dir.is_dir() {
+            "no checkpoint to resume from: the run was started without --checkpoint-every, or stopped before its first checkpoint"
+        } else {
+            "no checkpoint to resume from: the directory does not exist"
+        };
+        return Err(Error::bad_input(
+            &path,
+            "resume",
+            problem,
+            "resume from the output directory of a run with --checkpoint-every N, or start the run again with --from-tangle",
+        ));
+    }
     let bytes = crate::io::read_bytes(&path)?;
-    let ck: Checkpoint = serde_json::from_slice(&bytes).map_err(|e| {
+    let mut ck: Checkpoint = serde_json::from_slice(&bytes).map_err(|e| {
         Error::bad_input(
             &path,
             format!("line {}", e.line()),
@@ -250,7 +392,7 @@ pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
             "resume from a directory written by `simulate --checkpoint-every`",
         )
     })?;
-    if ck.format != CHECKPOINT_FORMAT {
+    if !CHECKPOINT_FORMATS_READ.contains(&ck.format.as_str()) {
         return Err(Error::bad_input(
             &path,
             "format",
@@ -258,219 +400,263 @@ pub fn read_checkpoint(dir: &Path) -> Result<Checkpoint> {
             "resume with the tanglekit version that wrote it",
         ));
     }
+    ck.source = Some(dir.to_path_buf());
     Ok(ck)
 }
 
-fn write_checkpoint(
-    dir: &Path,
-    sys: &RodSystem,
-    act: &Activity,
-    base: &Checkpoint,
-    rows: &[ContactRow],
-    frames: &[(f64, String)],
-    wall: f64,
-) -> Result<()> {
-    let d = dir.join("checkpoint");
-    crate::io::ensure_dir(&d)?;
-    let ck = Checkpoint::capture(
-        sys,
-        act,
-        base.params.clone(),
-        base.seed_report.clone(),
-        base.units.clone(),
-        rows.to_vec(),
-        frames.to_vec(),
-        wall,
-    );
-    crate::io::write_json(&d.join("state.json"), &ck)
-}
-
-fn write_contact_csv(path: &Path, rows: &[ContactRow]) -> Result<()> {
-    crate::io::write_atomic(path, |w| {
-        writeln!(w, "step,time,total_contact_link_per_worm,mean_degree")?;
-        for r in rows {
-            writeln!(
-                w,
-                "{},{},{},{}",
-                r.step, r.time, r.total_contact_link_per_worm, r.mean_degree
-            )?;
+/// Remove temporary files (`.NAME.partial-PID`) that a killed run left behind, so
+/// that nothing half-written lingers beside the complete outputs.
+fn remove_partials(out: &Path) -> Result<()> {
+    for d in [
+        out.to_path_buf(),
+        out.join("frames"),
+        out.join("checkpoint"),
+        out.join("checkpoint").join("gif"),
+    ] {
+        let Ok(entries) = std::fs::read_dir(&d) else {
+            continue;
+        };
+        for e in entries.flatten() {
+            let name = e.file_name().to_string_lossy().into_owned();
+            if name.starts_with('.') && name.contains(".partial-") {
+                observe::remove_if_present(&e.path())?;
+            }
         }
-        Ok(())
-    })
+    }
+    Ok(())
 }
 
-/// Continue (or start) a run from a checkpoint.
+/// Continue (or start) a run from a checkpoint. `ck.params.steps` may have been
+/// raised to extend the run ([`Checkpoint::extend_to`] is applied to it).
 pub fn continue_run(
-    ck: Checkpoint,
+    mut ck: Checkpoint,
     opts: &RunOptions,
     observers: &mut [&mut dyn Observer],
 ) -> Result<Summary> {
+    ck.extend_to(ck.params.steps)?;
+    let every = opts
+        .checkpoint_every
+        .or(ck.checkpoint_every)
+        .filter(|&n| n > 0);
+    ck.checkpoint_every = every;
     let p = ck.params.clone();
+    let schedule = ck.schedule.clone();
+    let resuming = !ck.rows.is_empty();
+    if ck.rows.len() > schedule.len()
+        || ck.rows.iter().zip(&schedule).any(|(r, &s)| r.step != s)
+        || ck.rows.last().is_some_and(|r| r.step > ck.step)
+    {
+        return Err(Error::Invalid(format!(
+            "checkpoint at step {}: its contact_link rows do not match its frame schedule; resume with the tanglekit version that wrote it",
+            ck.step
+        )));
+    }
     let out = &opts.out;
     crate::io::ensure_dir(out)?;
-    let frames_dir = out.join("frames");
-    if opts.frame_files {
-        crate::io::ensure_dir(&frames_dir)?;
-    }
+    remove_partials(out)?;
+    // Until the new summary.json is written, none may claim the run complete.
+    observe::remove_if_present(&out.join("summary.json"))?;
+
     let mut sys = ck.system();
     let mut act = ck.activity.clone();
     let mut stepper = Stepper::new(&sys, &p)?;
     stepper.rebuild_contacts_next();
-    let mut rows = ck.rows.clone();
-    let mut frame_files = ck.frame_times.clone();
+    // The contact list built by `Stepper::new` was already counted before the
+    // checkpoint (the original run rebuilt at the next step, as this one will).
+    let builds_at_start = if resuming {
+        stepper.stats.list_builds
+    } else {
+        0
+    };
+    let before = ck.stats;
+    let stats_now = |st: &Stepper, timed: u64, secs: f64| RunStats {
+        steps: before.steps + st.stats.steps,
+        substeps: before.substeps + st.stats.substeps,
+        max_substeps: before.max_substeps.max(st.stats.max_substeps),
+        list_builds: before.list_builds + (st.stats.list_builds - builds_at_start),
+        max_overlap_seen: before.max_overlap_seen.max(st.stats.max_p_seen),
+        timed_steps: before.timed_steps + timed,
+        step_seconds: before.step_seconds + secs,
+    };
     let resumed_from = ck.step;
     let r_contact = p.heff_link * p.h;
-    let schedule = frame_steps(p.steps, p.frames);
-    let mut gif = if opts.images {
-        Some(super::render::GifWriter::create(&out.join("run.gif"))?)
-    } else {
-        None
-    };
+
+    let mut builtin: Vec<Box<dyn Observer>> = vec![Box::new(observe::ContactCsv)];
+    if opts.frame_files {
+        builtin.push(Box::<observe::FrameFiles>::default());
+    }
+    builtin.push(Box::new(observe::FinalState));
+    if opts.images {
+        builtin.push(Box::<observe::Snapshots>::default());
+        builtin.push(Box::<observe::Gif>::default());
+    }
+    if opts.progress {
+        builtin.push(Box::<observe::Progress>::default());
+    }
+    let mut all: Vec<&mut dyn Observer> = builtin
+        .iter_mut()
+        .map(|b| b.as_mut() as &mut dyn Observer)
+        .chain(observers.iter_mut().map(|o| &mut **o as &mut dyn Observer))
+        .collect();
+
+    let source = ck.source.clone().unwrap_or_else(|| out.clone());
+    {
+        let start = RunStart {
+            out,
+            params: &p,
+            schedule: &schedule,
+            rows: &ck.rows,
+            sys: &sys,
+            resume: resuming.then_some((source.as_path(), &ck)),
+            checkpointing: every.is_some(),
+        };
+        for o in all.iter_mut() {
+            o.start(&start)?;
+        }
+    }
+
     let t0 = std::time::Instant::now();
     let wall_before = ck.wall_seconds;
-    let mut timed_steps: u64 = 0;
-    let mut step_seconds = 0.0;
+    let mut rows = ck.rows.clone();
     let save_frame = |k: usize,
                       sys: &RodSystem,
                       rows: &mut Vec<ContactRow>,
-                      frame_files: &mut Vec<(f64, String)>,
-                      gif: &mut Option<super::render::GifWriter>|
+                      all: &mut [&mut dyn Observer]|
      -> Result<()> {
         let tangle = scene::to_tangle(sys, &p, &ck.units);
         let (tc, deg) = contact_link_at(&tangle, r_contact)?;
-        rows.retain(|r| r.step != sys.step);
-        rows.push(ContactRow {
+        let row = ContactRow {
             step: sys.step,
             time: sys.time,
             total_contact_link_per_worm: tc,
             mean_degree: deg,
-        });
-        if opts.frame_files {
-            let name = format!("frame_{k:04}");
-            crate::io::vtk::write_vtp(&frames_dir.join(format!("{name}.vtp")), &tangle, &[])?;
-            crate::io::save_tangle(&tangle, &frames_dir.join(format!("{name}.json")))?;
-            frame_files.retain(|f| f.1 != format!("frames/{name}.vtp"));
-            frame_files.push((sys.time, format!("frames/{name}.vtp")));
-        }
-        if let Some(g) = gif.as_mut() {
-            g.add(sys, &p, tc)?;
+        };
+        rows.push(row);
+        let view = FrameView {
+            index: k,
+            sys,
+            params: &p,
+            tangle: &tangle,
+            contact: row,
+        };
+        for o in all.iter_mut() {
+            o.frame(&view)?;
         }
         Ok(())
     };
-    let first_frame = schedule
-        .iter()
-        .position(|&s| s >= sys.step)
-        .unwrap_or(schedule.len());
-    if resumed_from == 0 {
-        save_frame(0, &sys, &mut rows, &mut frame_files, &mut gif)?;
-        for o in observers.iter_mut() {
-            o.frame(0, &sys, &p)?;
-        }
-        if opts.images {
-            crate::plot::figures::tangle_views(
-                &out.join("snapshot_start.png"),
-                &format!("start (t = 0, {} worms)", sys.rods.len()),
-                &scene::to_tangle(&sys, &p, &ck.units),
-                &crate::plot::figures::Coloring::ByWorm,
-            )?;
-        }
+    let write_ck = |sys: &RodSystem,
+                    act: &Activity,
+                    rows: &[ContactRow],
+                    stats: RunStats,
+                    all: &[&mut dyn Observer],
+                    wall: f64|
+     -> Result<()> {
+        let mut c = Checkpoint::capture(sys, act, &ck);
+        c.rows = rows.to_vec();
+        c.stats = stats;
+        c.wall_seconds = wall;
+        c.observers = all
+            .iter()
+            .filter_map(|o| o.state().map(|v| (o.name().to_string(), v)))
+            .collect();
+        let d = out.join("checkpoint");
+        crate::io::ensure_dir(&d)?;
+        crate::io::write_json(&d.join("state.json"), &c)
+    };
+
+    let mut next = rows.len();
+    if next < schedule.len() && schedule[next] == sys.step {
+        save_frame(next, &sys, &mut rows, &mut all)?;
+        next += 1;
     }
-    let pb = if opts.progress {
-        crate::util::progress(p.steps - sys.step.min(p.steps), "simulate")
-    } else {
-        indicatif::ProgressBar::hidden()
+    let frame_at = |rows: &[ContactRow], step: u64| {
+        rows.last()
+            .filter(|r| r.step == step)
+            .map(|_| rows.len() - 1)
     };
     let mut last_good = sys.clone();
     let mut last_good_act = act.clone();
-    let mut next = first_frame.max(if resumed_from == 0 { 1 } else { 0 });
-    let mut failure: Option<Error> = None;
+    let mut last_good_frame = frame_at(&rows, sys.step);
+    let mut last_checkpoint = resuming.then_some(sys.step);
+    let mut timed_steps: u64 = 0;
+    let mut step_seconds = 0.0;
+    let mut failure: Option<(u64, Error)> = None;
     while sys.step < p.steps {
+        let at = sys.step;
         let ts = std::time::Instant::now();
         if let Err(e) = stepper.step(&mut sys, &mut act) {
-            failure = Some(e);
+            failure = Some((at, e));
             break;
         }
         step_seconds += ts.elapsed().as_secs_f64();
         timed_steps += 1;
-        pb.inc(1);
         if next < schedule.len() && sys.step == schedule[next] {
-            save_frame(next, &sys, &mut rows, &mut frame_files, &mut gif)?;
-            for o in observers.iter_mut() {
-                o.frame(next, &sys, &p)?;
-            }
+            save_frame(next, &sys, &mut rows, &mut all)?;
             last_good = sys.clone();
             last_good_act = act.clone();
+            last_good_frame = Some(next);
             next += 1;
         }
-        if let Some(every) = opts.checkpoint_every {
-            if every > 0 && sys.step % every == 0 {
-                stepper.rebuild_contacts_next();
-                write_checkpoint(
-                    out,
-                    &sys,
-                    &act,
-                    &ck,
-                    &rows,
-                    &frame_files,
-                    wall_before + t0.elapsed().as_secs_f64(),
-                )?;
-            }
+        if every.is_some_and(|n| sys.step % n == 0) {
+            stepper.rebuild_contacts_next();
+            write_ck(
+                &sys,
+                &act,
+                &rows,
+                stats_now(&stepper, timed_steps, step_seconds),
+                &all,
+                wall_before + t0.elapsed().as_secs_f64(),
+            )?;
+            last_checkpoint = Some(sys.step);
+        }
+        for o in all.iter_mut() {
+            o.after_step(&sys)?;
         }
     }
-    pb.finish_and_clear();
+    let stats = stats_now(&stepper, timed_steps, step_seconds);
     let wall = wall_before + t0.elapsed().as_secs_f64();
+    let status = match &failure {
+        None => {
+            // A finished run ends on a checkpoint, so that it can be extended.
+            if every.is_some() && last_checkpoint != Some(sys.step) {
+                write_ck(&sys, &act, &rows, stats, &all, wall)?;
+            }
+            RunStatus::Finished
+        }
+        Some((at, e)) => {
+            write_ck(&last_good, &last_good_act, &rows, stats, &all, wall)?;
+            let e = match e {
+                Error::Numerical(m) => m.clone(),
+                other => other.to_string(),
+            };
+            RunStatus::Diverged(Divergence {
+                diverged_at_step: *at,
+                last_good_step: last_good.step,
+                last_good_frame,
+                last_good_file: "last_good.json".into(),
+                error: e,
+            })
+        }
+    };
     let final_sys = if failure.is_some() { &last_good } else { &sys };
     let final_tangle = scene::to_tangle(final_sys, &p, &ck.units);
-    let mut outputs = vec!["contact_link.csv".to_string(), "summary.json".into()];
-    write_contact_csv(&out.join("contact_link.csv"), &rows)?;
-    if opts.frame_files && !frame_files.is_empty() {
-        let list: Vec<(f64, &str)> = frame_files.iter().map(|(t, f)| (*t, f.as_str())).collect();
-        crate::io::vtk::write_pvd(&out.join("frames.pvd"), &list)?;
-        outputs.push("frames.pvd".into());
-        outputs.push("frames/".into());
-    }
-    if failure.is_some() {
-        crate::io::save_tangle(&final_tangle, &out.join("last_good.json"))?;
-        outputs.push("last_good.json".into());
-    } else {
-        crate::io::save_tangle(&final_tangle, &out.join("final.json"))?;
-        outputs.push("final.json".into());
-    }
-    if opts.images {
-        crate::plot::figures::tangle_views(
-            &out.join("snapshot_end.png"),
-            &format!("t = {:.4} (step {})", final_sys.time, final_sys.step),
-            &final_tangle,
-            &crate::plot::figures::Coloring::ByWorm,
-        )?;
-        let series: Vec<(f64, f64)> = rows
-            .iter()
-            .map(|r| (r.time, r.total_contact_link_per_worm))
-            .collect();
-        crate::plot::line_chart(
-            &out.join("contact_link.png"),
-            &format!(
-                "total contact link per worm at r = h_eff = {:.3}",
-                r_contact
-            ),
-            "time",
-            "T_c",
-            &[("T_c".to_string(), series)],
-        )?;
-        outputs.extend(
-            [
-                "snapshot_start.png",
-                "snapshot_end.png",
-                "contact_link.png",
-                "run.gif",
-            ]
-            .map(String::from),
-        );
-        if let Some(g) = gif.take() {
-            g.finish()?;
+    let mut outputs: Vec<String> = all.iter().flat_map(|o| o.outputs(&status)).collect();
+    // Listed second, where it always was.
+    outputs.insert(outputs.len().min(1), "summary.json".into());
+    {
+        let end = RunEnd {
+            out,
+            sys: final_sys,
+            params: &p,
+            tangle: &final_tangle,
+            rows: &rows,
+            status: &status,
+            contact_radius: r_contact,
+        };
+        for o in all.iter_mut() {
+            o.finish(&end)?;
         }
     }
-    let steps_done = final_sys.step;
     let (tc0, tcf, degf) = (
         rows.first()
             .map(|r| r.total_contact_link_per_worm)
@@ -480,13 +666,17 @@ pub fn continue_run(
             .unwrap_or(0.0),
         rows.last().map(|r| r.mean_degree).unwrap_or(0.0),
     );
+    let divergence = match &status {
+        RunStatus::Diverged(d) => Some(d.clone()),
+        RunStatus::Finished => None,
+    };
     let summary = Summary {
-        steps: steps_done,
+        steps: final_sys.step,
         vertices: sys.n_vertices(),
         worms: sys.rods.len(),
         wall_seconds: wall,
-        vertex_steps_per_second: if step_seconds > 0.0 {
-            timed_steps as f64 * sys.n_vertices() as f64 / step_seconds
+        vertex_steps_per_second: if stats.step_seconds > 0.0 {
+            stats.timed_steps as f64 * sys.n_vertices() as f64 / stats.step_seconds
         } else {
             0.0
         },
@@ -495,31 +685,29 @@ pub fn continue_run(
         final_mean_degree: degf,
         contact_radius: r_contact,
         simulated_time: final_sys.time,
-        mean_substeps: if stepper.stats.steps > 0 {
-            stepper.stats.substeps as f64 / stepper.stats.steps as f64
+        mean_substeps: if stats.steps > 0 {
+            stats.substeps as f64 / stats.steps as f64
         } else {
             0.0
         },
-        max_substeps: stepper.stats.max_substeps,
-        contact_list_builds: stepper.stats.list_builds,
-        max_overlap_seen: stepper.stats.max_p_seen,
+        max_substeps: stats.max_substeps,
+        contact_list_builds: stats.list_builds,
+        max_overlap_seen: stats.max_overlap_seen,
         threads: rayon::current_num_threads(),
         resumed_from_step: resumed_from,
         parameters: p.clone(),
         seeding: ck.seed_report.clone(),
         outputs,
+        status: if divergence.is_some() {
+            "diverged"
+        } else {
+            "finished"
+        }
+        .into(),
+        divergence,
     };
     crate::io::write_json(&out.join("summary.json"), &summary)?;
-    if let Some(e) = failure {
-        write_checkpoint(
-            out,
-            &last_good,
-            &last_good_act,
-            &ck,
-            &rows,
-            &frame_files,
-            wall,
-        )?;
+    if let Some((_, e)) = failure {
         let e = match e {
             Error::Numerical(m) => m,
             other => other.to_string(),
