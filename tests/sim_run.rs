@@ -78,6 +78,8 @@ fn run_writes_every_output_and_a_consistent_summary() {
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["steps"], 400);
+    assert_eq!(summary["status"], "finished");
+    assert!(summary.get("divergence").is_none());
     assert_eq!(summary["vertices"], s.vertices as u64);
     assert!(summary["vertex_steps_per_second"].as_f64().unwrap() > 0.0);
     assert_eq!(summary["parameters"]["q"], 1e4);
@@ -379,4 +381,301 @@ fn a_blow_up_stops_at_an_energy_jump_naming_the_step_and_keeps_the_last_good_fra
     let summary: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
     assert_eq!(summary["steps"], step);
+    assert_eq!(summary["status"], "diverged");
+    let d = &summary["divergence"];
+    assert_eq!(d["diverged_at_step"], step);
+    assert_eq!(d["last_good_step"], step);
+    assert_eq!(d["last_good_frame"], step);
+    assert_eq!(d["last_good_file"], "last_good.json");
+    assert!(d["error"].as_str().unwrap().contains("energy jump"));
+    assert!(summary["outputs"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .any(|o| o == "last_good.json"));
+}
+
+/// Every file under `dir`, relative, sorted.
+fn tree(dir: &std::path::Path) -> Vec<std::path::PathBuf> {
+    fn walk(base: &std::path::Path, d: &std::path::Path, out: &mut Vec<std::path::PathBuf>) {
+        for e in std::fs::read_dir(d).unwrap() {
+            let p = e.unwrap().path();
+            if p.is_dir() {
+                walk(base, &p, out);
+            } else {
+                out.push(p.strip_prefix(base).unwrap().to_path_buf());
+            }
+        }
+    }
+    let mut v = Vec::new();
+    walk(dir, dir, &mut v);
+    v.sort();
+    v
+}
+
+/// A JSON file without the entries that measure the machine or the run's history
+/// rather than the simulation.
+fn json_without_timing(path: &std::path::Path) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_slice(&std::fs::read(path).unwrap()).unwrap();
+    let m = v.as_object_mut().unwrap();
+    for k in [
+        "wall_seconds",
+        "vertex_steps_per_second",
+        "resumed_from_step",
+    ] {
+        m.remove(k);
+    }
+    if let Some(s) = m.get_mut("stats").and_then(|s| s.as_object_mut()) {
+        s.remove("step_seconds");
+    }
+    v
+}
+
+/// Assert that `got` holds exactly the files of `want`, byte for byte (summary.json
+/// and the checkpoint without their timing fields).
+fn assert_same_outputs(want: &std::path::Path, got: &std::path::Path, what: &str) {
+    let (a, b) = (tree(want), tree(got));
+    assert_eq!(a, b, "{what}: different files");
+    assert!(a.iter().any(|f| f.ends_with("run.gif")));
+    for f in &a {
+        let name = f.file_name().unwrap().to_string_lossy();
+        if name == "summary.json" || name == "state.json" {
+            assert_eq!(
+                json_without_timing(&want.join(f)),
+                json_without_timing(&got.join(f)),
+                "{what}: {} differs",
+                f.display()
+            );
+        } else {
+            assert!(
+                std::fs::read(want.join(f)).unwrap() == std::fs::read(got.join(f)).unwrap(),
+                "{what}: {} differs",
+                f.display()
+            );
+        }
+    }
+}
+
+/// `tanglekit simulate` with `args`, which must succeed.
+fn simulate(args: &[impl AsRef<std::ffi::OsStr>]) {
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_tanglekit"))
+        .arg("simulate")
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+}
+
+/// Start `tanglekit simulate` with `args`, wait until it has finished step `at`
+/// (its frame and checkpoint written), and SIGKILL it there.
+fn simulate_killed_after(args: &[impl AsRef<std::ffi::OsStr>], at: u64) {
+    use std::io::BufRead;
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_tanglekit"))
+        .arg("simulate")
+        .args(args)
+        .arg("--pause-after-step")
+        .arg(at.to_string())
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
+    let mut seen = String::new();
+    loop {
+        let mut line = String::new();
+        if err.read_line(&mut line).unwrap() == 0 {
+            let _ = child.kill();
+            panic!("the run ended before step {at}: {seen}");
+        }
+        seen.push_str(&line);
+        if line.starts_with("paused after step") {
+            break;
+        }
+    }
+    child.kill().unwrap();
+    let status = child.wait().unwrap();
+    assert!(!status.success());
+}
+
+#[test]
+fn runs_killed_anywhere_resume_to_the_outputs_of_an_uninterrupted_run() {
+    let dir = scratch("sim-kill");
+    let input = reference("8_worms.mat");
+    let input = input.to_str().unwrap();
+    // 600 steps, a frame every 50 and a checkpoint every 100: every checkpoint falls on
+    // a frame step.
+    let scene = |out: &std::path::Path| -> Vec<String> {
+        [
+            "--from-tangle",
+            input,
+            "--out",
+            out.to_str().unwrap(),
+            "--steps",
+            "600",
+            "--frames",
+            "12",
+            "--checkpoint-every",
+            "100",
+        ]
+        .map(String::from)
+        .to_vec()
+    };
+    let whole = dir.join("whole");
+    simulate(&scene(&whole));
+
+    // Kill points: right after the checkpoint at step 200 (a frame step), after the last
+    // step (checkpoint written, final outputs not), and three drawn from a seeded
+    // generator between the first checkpoint and the end.
+    let mut state: u64 = 0x5eed_2026;
+    let mut draw = || {
+        state = state
+            .wrapping_mul(6364136223846793005)
+            .wrapping_add(1442695040888963407);
+        100 + (state >> 33) % 500
+    };
+    let mut points = vec![200, 600];
+    points.extend((0..3).map(|_| draw()));
+    for (i, &at) in points.iter().enumerate() {
+        let killed = dir.join(format!("killed-{i}"));
+        simulate_killed_after(&scene(&killed), at);
+        assert!(!killed.join("summary.json").exists());
+        // Alternate resuming in place and into a fresh directory.
+        let out = if i % 2 == 0 {
+            killed.clone()
+        } else {
+            dir.join(format!("resumed-{i}"))
+        };
+        let resume = [
+            "--resume",
+            killed.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ];
+        if i == 2 {
+            // Killed twice: once more after resuming, then resumed again.
+            simulate_killed_after(&resume, (at + 150).min(600));
+        }
+        simulate(&resume);
+        let s: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(s["status"], "finished");
+        assert!(s["resumed_from_step"].as_u64().unwrap() >= at / 100 * 100);
+        assert_same_outputs(&whole, &out, &format!("killed after step {at}"));
+    }
+}
+
+#[test]
+fn extending_a_finished_run_gives_the_longer_run() {
+    let dir = scratch("sim-extend");
+    let input = reference("8_worms.mat");
+    let input = input.to_str().unwrap();
+    let long = dir.join("long");
+    let short = dir.join("short");
+    let extended = dir.join("extended");
+    let run = |out: &std::path::Path, steps: &str, frames: &str| {
+        simulate(&[
+            "--from-tangle",
+            input,
+            "--out",
+            out.to_str().unwrap(),
+            "--steps",
+            steps,
+            "--frames",
+            frames,
+            "--checkpoint-every",
+            "100",
+        ])
+    };
+    run(&long, "300", "6");
+    run(&short, "200", "4");
+    // The extension keeps the frame spacing (50 steps): 300 steps, 6 frames.
+    simulate(&[
+        "--resume",
+        short.to_str().unwrap(),
+        "--out",
+        extended.to_str().unwrap(),
+        "--steps",
+        "300",
+    ]);
+    assert_same_outputs(&long, &extended, "extended run");
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(extended.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["steps"], 300);
+    assert_eq!(s["resumed_from_step"], 200);
+    assert_eq!(s["parameters"]["frames"], 6);
+    // The short run is untouched and can be extended in place as well.
+    assert_eq!(
+        std::fs::read_to_string(short.join("contact_link.csv"))
+            .unwrap()
+            .lines()
+            .count(),
+        6
+    );
+    simulate(&[
+        "--resume",
+        short.to_str().unwrap(),
+        "--out",
+        short.to_str().unwrap(),
+        "--steps",
+        "300",
+    ]);
+    assert_same_outputs(&long, &short, "run extended in place");
+}
+
+#[test]
+fn cli_refuses_bad_resumes_and_zero_steps_naming_the_fix() {
+    let dir = scratch("sim-resume-errors");
+    let input = reference("8_worms.mat");
+    let input = input.to_str().unwrap();
+    let exe = env!("CARGO_BIN_EXE_tanglekit");
+    let fails = |args: &[&str]| -> String {
+        let o = std::process::Command::new(exe)
+            .arg("simulate")
+            .args(args)
+            .output()
+            .unwrap();
+        assert!(!o.status.success(), "{args:?} succeeded");
+        String::from_utf8_lossy(&o.stderr).into_owned()
+    };
+    let first = dir.join("first");
+    let first_s = first.to_str().unwrap();
+    simulate(&[
+        "--from-tangle",
+        input,
+        "--out",
+        first_s,
+        "--steps",
+        "200",
+        "--frames",
+        "2",
+        "--checkpoint-every",
+        "100",
+        "--no-images",
+    ]);
+    let out = dir.join("x");
+    let out = out.to_str().unwrap();
+    let e = fails(&["--resume", first_s, "--from-tangle", input, "--out", out]);
+    assert!(
+        e.contains("--from-tangle") && e.contains("drop"),
+        "resume + from-tangle: {e}"
+    );
+    let e = fails(&["--resume", first_s, "--seed", "4", "--out", out]);
+    assert!(e.contains("--seed"), "resume + seed: {e}");
+    let e = fails(&["--from-tangle", input, "--out", out, "--steps", "0"]);
+    assert!(e.contains("--steps 0"), "steps 0: {e}");
+    let e = fails(&["--resume", first_s, "--out", out, "--steps", "0"]);
+    assert!(e.contains("--steps 0"), "resume steps 0: {e}");
+    let e = fails(&["--resume", first_s, "--out", out, "--steps", "150"]);
+    assert!(e.contains("step 200") && e.contains("at least"), "{e}");
+    // No checkpoint: one message naming the file, what is wrong and what to do.
+    let e = fails(&["--resume", dir.to_str().unwrap(), "--out", out]);
+    assert!(
+        e.contains("state.json") && e.contains("no checkpoint") && e.contains("--checkpoint-every"),
+        "{e}"
+    );
+    assert!(!e.contains("No such file"), "{e}");
+    // Images on a resume whose run drew none: the missing image is named.
+    let e = fails(&["--resume", first_s, "--out", out]);
+    assert!(e.contains(".png") && e.contains("--no-images"), "{e}");
+    assert!(!dir.join("x").join("summary.json").exists());
 }

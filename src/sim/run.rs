@@ -577,7 +577,8 @@ pub fn continue_run(
     let mut last_good = sys.clone();
     let mut last_good_act = act.clone();
     let mut last_good_frame = frame_at(&rows, sys.step);
-    let mut last_checkpoint = resuming.then_some(sys.step);
+    // A run resumed elsewhere needs its own checkpoint, even with no step left to do.
+    let mut last_checkpoint = (resuming && observe::same_dir(&source, out)).then_some(sys.step);
     let mut timed_steps: u64 = 0;
     let mut step_seconds = 0.0;
     let mut failure: Option<(u64, Error)> = None;
