@@ -611,14 +611,8 @@ fn extending_a_finished_run_gives_the_longer_run() {
             .count(),
         6
     );
-    simulate(&[
-        "--resume",
-        short.to_str().unwrap(),
-        "--out",
-        short.to_str().unwrap(),
-        "--steps",
-        "300",
-    ]);
+    // Without --out, a resumed run continues in its own directory.
+    simulate(&["--resume", short.to_str().unwrap(), "--steps", "300"]);
     assert_same_outputs(&long, &short, "run extended in place");
 }
 
@@ -678,4 +672,52 @@ fn cli_refuses_bad_resumes_and_zero_steps_naming_the_fix() {
     let e = fails(&["--resume", first_s, "--out", out]);
     assert!(e.contains(".png") && e.contains("--no-images"), "{e}");
     assert!(!dir.join("x").join("summary.json").exists());
+}
+
+#[test]
+fn a_library_observer_sees_every_frame_step_and_the_end() {
+    use tanglekit::sim::observe::{FrameView, RunEnd};
+    #[derive(Default)]
+    struct Record {
+        frames: Vec<(usize, u64, f64)>,
+        steps: u64,
+        end: Option<(u64, usize)>,
+    }
+    impl run::Observer for Record {
+        fn frame(&mut self, f: &FrameView) -> tanglekit::Result<()> {
+            self.frames
+                .push((f.index, f.sys.step, f.contact.total_contact_link_per_worm));
+            Ok(())
+        }
+        fn after_step(&mut self, _: &tanglekit::sim::rod::RodSystem) -> tanglekit::Result<()> {
+            self.steps += 1;
+            Ok(())
+        }
+        fn finish(&mut self, e: &RunEnd) -> tanglekit::Result<()> {
+            self.end = Some((e.sys.step, e.rows.len()));
+            Ok(())
+        }
+    }
+    let out = scratch("sim-observer");
+    let (sys, p, rep) = eight_worms(100, 4);
+    let mut rec = Record::default();
+    let o = RunOptions {
+        frame_files: false,
+        ..opts(&out, None, false)
+    };
+    let s = run::run_to_dir(sys, &p, Some(&rep), "sim", &o, &mut [&mut rec]).unwrap();
+    let seen: Vec<(usize, u64)> = rec.frames.iter().map(|f| (f.0, f.1)).collect();
+    assert_eq!(seen, [(0, 0), (1, 25), (2, 50), (3, 75), (4, 100)]);
+    assert_eq!(rec.steps, 100);
+    assert_eq!(rec.end, Some((100, 5)));
+    assert_eq!(
+        rec.frames.last().unwrap().2,
+        s.final_total_contact_link_per_worm
+    );
+    // Only the outputs asked for.
+    assert_eq!(
+        s.outputs,
+        ["contact_link.csv", "summary.json", "final.json"]
+    );
+    assert!(!out.join("frames").exists() && !out.join("checkpoint").exists());
 }

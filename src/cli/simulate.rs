@@ -15,9 +15,9 @@ pub struct Args {
     /// Frame of a trajectory .mat (W), 0-based
     #[arg(long)]
     pub frame: Option<usize>,
-    /// Output directory
-    #[arg(long)]
-    pub out: PathBuf,
+    /// Output directory (with --resume: default the resumed directory itself)
+    #[arg(long, required_unless_present = "resume")]
+    pub out: Option<PathBuf>,
     /// Parameter preset: tangling (default), untangling (the authors' simulation-unit sets) or paper (SI: mm, g, s)
     #[arg(long)]
     pub preset: Option<String>,
@@ -59,8 +59,8 @@ pub struct Args {
     /// Write a checkpoint every N steps and at the end (DIR/checkpoint/state.json)
     #[arg(long)]
     pub checkpoint_every: Option<u64>,
-    /// Continue the run whose checkpoint is in DIR (bit for bit, into --out, which may be
-    /// DIR itself); --steps may extend it
+    /// Continue the run whose checkpoint is in DIR, bit for bit, in DIR or into --out;
+    /// --steps (the new total) may extend a finished run
     #[arg(long)]
     pub resume: Option<PathBuf>,
     /// Skip PNG snapshots, T_c plot and GIF
@@ -166,8 +166,13 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     if let Some(p) = pause.as_mut() {
         extra.push(p);
     }
+    let out = a
+        .out
+        .clone()
+        .or_else(|| a.resume.clone())
+        .expect("clap requires --out without --resume");
     let opts = run::RunOptions {
-        out: a.out.clone(),
+        out: out.clone(),
         checkpoint_every: a.checkpoint_every,
         images: !a.no_images,
         frame_files: !a.no_frame_files,
@@ -264,7 +269,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         summary.initial_total_contact_link_per_worm,
         summary.final_total_contact_link_per_worm,
         summary.contact_radius,
-        a.out.display()
+        out.display()
     );
     Ok(())
 }
