@@ -408,10 +408,18 @@ impl Observer for Gif {
         let rgb =
             render::draw_top_view(f.sys, f.params, f.contact.total_contact_link_per_worm, ext)?;
         if let Some(d) = &self.cache {
-            let img = image::RgbImage::from_raw(render::SIZE.0, render::SIZE.1, rgb.clone())
-                .ok_or_else(|| Error::Invalid("gif frame buffer".into()))?;
+            // Fast compression: the cache is read back by the program, not by people,
+            // and lossless either way.
+            use image::codecs::png::{CompressionType, FilterType, PngEncoder};
+            use image::ImageEncoder;
             let mut png = Vec::new();
-            img.write_to(&mut std::io::Cursor::new(&mut png), image::ImageFormat::Png)
+            PngEncoder::new_with_quality(&mut png, CompressionType::Fast, FilterType::Adaptive)
+                .write_image(
+                    &rgb,
+                    render::SIZE.0,
+                    render::SIZE.1,
+                    image::ExtendedColorType::Rgb8,
+                )
                 .map_err(|e| Error::Invalid(format!("PNG encoding failed: {e}")))?;
             crate::io::write_bytes_atomic(&d.join(format!("{}.png", frame_name(f.index))), &png)?;
         }
