@@ -721,3 +721,58 @@ fn a_library_observer_sees_every_frame_step_and_the_end() {
     );
     assert!(!out.join("frames").exists() && !out.join("checkpoint").exists());
 }
+
+#[test]
+fn a_diverging_run_killed_before_its_blow_up_resumes_to_the_same_divergence() {
+    // The bending-stiff scene of the blow-up test above, through the CLI, at a dt
+    // that lets it grow for a while (it blows up at step 24).
+    let dir = scratch("sim-kill-diverge");
+    let params = dir.join("stiff.toml");
+    std::fs::write(&params, "e_b = 1e7\ndt = 1.4e-4\ncheck_dt = false\n").unwrap();
+    let input = reference("8_worms.mat");
+    let scene = |out: &std::path::Path| -> Vec<std::ffi::OsString> {
+        let mut v: Vec<std::ffi::OsString> = vec!["--from-tangle".into(), input.clone().into()];
+        v.extend([
+            "--out".into(),
+            out.into(),
+            "--params".into(),
+            params.clone().into(),
+        ]);
+        v.extend(
+            [
+                "--steps",
+                "100",
+                "--frames",
+                "100",
+                "--checkpoint-every",
+                "10",
+            ]
+            .map(std::ffi::OsString::from),
+        );
+        v
+    };
+    let diverges = |args: &[std::ffi::OsString]| {
+        let o = std::process::Command::new(env!("CARGO_BIN_EXE_tanglekit"))
+            .arg("simulate")
+            .args(args)
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&o.stderr).into_owned();
+        assert!(!o.status.success() && err.contains("energy jump"), "{err}");
+    };
+    let whole = dir.join("whole");
+    diverges(&scene(&whole));
+    let s: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(whole.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(s["status"], "diverged");
+    let at = s["divergence"]["diverged_at_step"].as_u64().unwrap();
+    // Killed after the last checkpoint before the blow-up, off a multiple of
+    // energy_check_every, where the energy check's reference must come from the
+    // checkpoint.
+    let last_ck = at.saturating_sub(1) / 5 * 5;
+    assert!(last_ck >= 5 && last_ck % 100 != 0, "blow-up at step {at}");
+    let killed = dir.join("killed");
+    simulate_killed_after(&scene(&killed), last_ck);
+    diverges(&["--resume".into(), killed.clone().into()]);
+    assert_same_outputs(&whole, &killed, "diverged run resumed");
+}

@@ -31,9 +31,9 @@
 //! energy check: after every step the kinetic (translation and twist) plus elastic
 //! energy E must stay below `max_energy_growth` (default 10) times max(E_ref,
 //! E_floor), where E_ref is E at the last step that was a multiple of
-//! `energy_check_every` (default 100; at the start, and on resuming from a checkpoint,
-//! E of that state, so a resumed run may differ from the original only in whether a
-//! run near the bound is stopped, never in its trajectory) and
+//! `energy_check_every` (default 100; at the start, E of that state; a checkpoint
+//! carries it, [`Stepper::energy_reference`], so that a resumed run is stopped where
+//! the original would be) and
 //! E_floor ([`energy_floor`]) is the energy scale of a healthy run: per worm, the
 //! stretch energy of one link held at the stretch bound plus the kinetic energy of
 //! the worm towed by its head at the drag-limited speed q / (gamma A L). A start from
@@ -213,6 +213,16 @@ impl Stepper {
             self.stats.last_contact = self.contact_eval(sys);
             self.cache_at = Some(sys.step);
         }
+    }
+
+    /// (step, energy) the energy check compares against, for checkpoints.
+    pub fn energy_reference(&self) -> (u64, f64) {
+        self.energy_ref
+    }
+
+    /// Continue the energy check from a checkpoint's reference.
+    pub fn set_energy_reference(&mut self, r: (u64, f64)) {
+        self.energy_ref = r;
     }
 
     /// Rebuild the contact list at the next step (done at checkpoints, so that a run

@@ -98,6 +98,10 @@ pub struct Checkpoint {
     /// resumed run counts the whole run.
     #[serde(default)]
     pub stats: RunStats,
+    /// (step, energy) of the stepper's blow-up check, so that a resumed run stops
+    /// where the original would (absent in format 1).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub energy_ref: Option<(u64, f64)>,
     /// What the observers need to continue ([`Observer::state`]), by name.
     #[serde(default)]
     pub observers: BTreeMap<String, serde_json::Value>,
@@ -157,6 +161,7 @@ impl Checkpoint {
             schedule: base.schedule.clone(),
             checkpoint_every: base.checkpoint_every,
             stats: base.stats,
+            energy_ref: base.energy_ref,
             observers: base.observers.clone(),
             seed_report: base.seed_report.clone(),
             wall_seconds: base.wall_seconds,
@@ -354,6 +359,7 @@ pub fn run_to_dir(
         schedule: Vec::new(),
         checkpoint_every: None,
         stats: RunStats::default(),
+        energy_ref: None,
         observers: BTreeMap::new(),
         seed_report: seed_report
             .map(|r| serde_json::to_value(r).unwrap_or_default())
@@ -461,6 +467,9 @@ pub fn continue_run(
     let mut act = ck.activity.clone();
     let mut stepper = Stepper::new(&sys, &p)?;
     stepper.rebuild_contacts_next();
+    if let Some(r) = ck.energy_ref {
+        stepper.set_energy_reference(r);
+    }
     // The contact list built by `Stepper::new` was already counted before the
     // checkpoint (the original run rebuilt at the next step, as this one will).
     let builds_at_start = if resuming {
@@ -546,6 +555,7 @@ pub fn continue_run(
     };
     let write_ck = |sys: &RodSystem,
                     act: &Activity,
+                    energy_ref: (u64, f64),
                     rows: &[ContactRow],
                     stats: RunStats,
                     all: &[&mut dyn Observer],
@@ -554,6 +564,7 @@ pub fn continue_run(
         let mut c = Checkpoint::capture(sys, act, &ck);
         c.rows = rows.to_vec();
         c.stats = stats;
+        c.energy_ref = Some(energy_ref);
         c.wall_seconds = wall;
         c.observers = all
             .iter()
@@ -576,6 +587,7 @@ pub fn continue_run(
     };
     let mut last_good = sys.clone();
     let mut last_good_act = act.clone();
+    let mut last_good_eref = stepper.energy_reference();
     let mut last_good_frame = frame_at(&rows, sys.step);
     // A run resumed elsewhere needs its own checkpoint, even with no step left to do.
     let mut last_checkpoint = (resuming && observe::same_dir(&source, out)).then_some(sys.step);
@@ -595,6 +607,7 @@ pub fn continue_run(
             save_frame(next, &sys, &mut rows, &mut all)?;
             last_good = sys.clone();
             last_good_act = act.clone();
+            last_good_eref = stepper.energy_reference();
             last_good_frame = Some(next);
             next += 1;
         }
@@ -603,6 +616,7 @@ pub fn continue_run(
             write_ck(
                 &sys,
                 &act,
+                stepper.energy_reference(),
                 &rows,
                 stats_now(&stepper, timed_steps, step_seconds),
                 &all,
@@ -620,12 +634,28 @@ pub fn continue_run(
         None => {
             // A finished run ends on a checkpoint, so that it can be extended.
             if every.is_some() && last_checkpoint != Some(sys.step) {
-                write_ck(&sys, &act, &rows, stats, &all, wall)?;
+                write_ck(
+                    &sys,
+                    &act,
+                    stepper.energy_reference(),
+                    &rows,
+                    stats,
+                    &all,
+                    wall,
+                )?;
             }
             RunStatus::Finished
         }
         Some((at, e)) => {
-            write_ck(&last_good, &last_good_act, &rows, stats, &all, wall)?;
+            write_ck(
+                &last_good,
+                &last_good_act,
+                last_good_eref,
+                &rows,
+                stats,
+                &all,
+                wall,
+            )?;
             let e = match e {
                 Error::Numerical(m) => m.clone(),
                 other => other.to_string(),
