@@ -671,6 +671,12 @@ fn cli_refuses_bad_resumes_and_zero_steps_naming_the_fix() {
     // Images on a resume whose run drew none: the missing image is named.
     let e = fails(&["--resume", first_s, "--out", out]);
     assert!(e.contains(".png") && e.contains("--no-images"), "{e}");
+    // Refused in place, the finished run is left as it was.
+    let e = fails(&["--resume", first_s, "--steps", "300"]);
+    assert!(e.contains(".png") && e.contains("--no-images"), "{e}");
+    for f in ["summary.json", "final.json", "contact_link.csv"] {
+        assert!(first.join(f).exists(), "{f} removed by a refused resume");
+    }
     assert!(!dir.join("x").join("summary.json").exists());
 }
 

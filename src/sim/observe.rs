@@ -236,15 +236,28 @@ impl Observer for FrameFiles {
 }
 
 /// `final.json` at the end of a finished run; `last_good.json` (the last good frame)
-/// after a blow-up. Whichever does not apply is removed at the start, so that an
-/// extended or repeated run in the same directory leaves no stale end state behind.
+/// after a blow-up. An extended run in the same directory removes the earlier end
+/// state once it steps past it, and the end file that does not apply at the end, so
+/// that no stale end state is left behind.
 #[derive(Default)]
-pub struct FinalState;
+pub struct FinalState {
+    out: PathBuf,
+    stepped: bool,
+}
+
+const END_FILES: [&str; 2] = ["final.json", "last_good.json"];
 
 impl Observer for FinalState {
     fn start(&mut self, run: &RunStart) -> Result<()> {
-        for n in ["final.json", "last_good.json"] {
-            remove_if_present(&run.out.join(n))?;
+        self.out = run.out.to_path_buf();
+        Ok(())
+    }
+    fn after_step(&mut self, _sys: &RodSystem) -> Result<()> {
+        if !self.stepped {
+            self.stepped = true;
+            for n in END_FILES {
+                remove_if_present(&self.out.join(n))?;
+            }
         }
         Ok(())
     }
@@ -252,7 +265,12 @@ impl Observer for FinalState {
         vec![end_file(status).into()]
     }
     fn finish(&mut self, end: &RunEnd) -> Result<()> {
-        crate::io::save_tangle(end.tangle, &end.out.join(end_file(end.status)))
+        let file = end_file(end.status);
+        crate::io::save_tangle(end.tangle, &end.out.join(file))?;
+        for n in END_FILES.into_iter().filter(|&n| n != file) {
+            remove_if_present(&end.out.join(n))?;
+        }
+        Ok(())
     }
 }
 

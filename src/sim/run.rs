@@ -460,8 +460,6 @@ pub fn continue_run(
     let out = &opts.out;
     crate::io::ensure_dir(out)?;
     remove_partials(out)?;
-    // Until the new summary.json is written, none may claim the run complete.
-    observe::remove_if_present(&out.join("summary.json"))?;
 
     let mut sys = ck.system();
     let mut act = ck.activity.clone();
@@ -494,7 +492,7 @@ pub fn continue_run(
     if opts.frame_files {
         builtin.push(Box::<observe::FrameFiles>::default());
     }
-    builtin.push(Box::new(observe::FinalState));
+    builtin.push(Box::<observe::FinalState>::default());
     if opts.images {
         builtin.push(Box::<observe::Snapshots>::default());
         builtin.push(Box::<observe::Gif>::default());
@@ -523,6 +521,9 @@ pub fn continue_run(
             o.start(&start)?;
         }
     }
+    // Until the new summary.json is written, none may claim the run complete (removed
+    // only now, so that a resume refused above leaves the directory as it was).
+    observe::remove_if_present(&out.join("summary.json"))?;
 
     let t0 = std::time::Instant::now();
     let wall_before = ck.wall_seconds;
