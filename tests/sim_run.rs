@@ -2,6 +2,12 @@
 
 mod common;
 use common::{reference, scratch};
+
+/// A loose 8-worm start in simulation units made by `tanglekit generate`
+/// (fixtures/README.md), so the runner tests need nothing outside the repository.
+fn eight_worms_file() -> std::path::PathBuf {
+    std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/eight_worms_sim.json")
+}
 use tanglekit::sim::activity::Activity;
 use tanglekit::sim::integrator::Stepper;
 use tanglekit::sim::params::Params;
@@ -22,7 +28,17 @@ fn eight_worms(
     steps: u64,
     frames: u64,
 ) -> (tanglekit::sim::rod::RodSystem, Params, scene::SeedReport) {
-    let t = tanglekit::io::load_tangle(&reference("8_worms.mat"), &Default::default()).unwrap();
+    eight_worms_from(&eight_worms_file(), steps, frames)
+}
+
+/// The same scene from another start, e.g. the authors' `8_worms.mat` for the tests
+/// whose numbers are its own (its diskR, its blow-up step).
+fn eight_worms_from(
+    file: &std::path::Path,
+    steps: u64,
+    frames: u64,
+) -> (tanglekit::sim::rod::RodSystem, Params, scene::SeedReport) {
+    let t = tanglekit::io::load_tangle(file, &Default::default()).unwrap();
     let mut p = Params::tangling();
     p.steps = steps;
     p.frames = frames;
@@ -32,8 +48,9 @@ fn eight_worms(
 
 #[test]
 fn run_writes_every_output_and_a_consistent_summary() {
+    needs_reference!("run_writes_every_output_and_a_consistent_summary");
     let out = scratch("sim-outputs");
-    let (sys, p, rep) = eight_worms(400, 4);
+    let (sys, p, rep) = eight_worms_from(&reference("8_worms.mat"), 400, 4);
     assert_eq!(rep.wall_source, "file diskR");
     assert_eq!(p.wall_radius, Some(21.0));
     let s = run::run_to_dir(sys, &p, Some(&rep), "sim", &opts(&out, None, true), &mut []).unwrap();
@@ -196,7 +213,7 @@ fn cli_rejects_bad_parameters_with_a_named_error() {
     let exe = env!("CARGO_BIN_EXE_tanglekit");
     let o = std::process::Command::new(exe)
         .args(["simulate", "--from-tangle"])
-        .arg(reference("8_worms.mat"))
+        .arg(eight_worms_file())
         .arg("--out")
         .arg(out.join("run"))
         .arg("--params")
@@ -210,7 +227,7 @@ fn cli_rejects_bad_parameters_with_a_named_error() {
     // Too large a time step is refused before anything runs.
     let o = std::process::Command::new(exe)
         .args(["simulate", "--from-tangle"])
-        .arg(reference("8_worms.mat"))
+        .arg(eight_worms_file())
         .arg("--out")
         .arg(out.join("run2"))
         .args(["--dt", "1e-3"])
@@ -227,7 +244,7 @@ fn cli_runs_a_short_simulation() {
     let exe = env!("CARGO_BIN_EXE_tanglekit");
     let o = std::process::Command::new(exe)
         .args(["simulate", "--from-tangle"])
-        .arg(reference("8_worms.mat"))
+        .arg(eight_worms_file())
         .arg("--out")
         .arg(&out)
         .args([
@@ -259,6 +276,7 @@ fn cli_runs_a_short_simulation() {
 
 #[test]
 fn shipped_presets_run_stably_on_their_scenes() {
+    needs_reference!("shipped_presets_run_stably_on_their_scenes");
     for (file, preset) in [
         ("21_worms_tangled_IC.mat", "untangling"),
         ("8_worms.mat", "paper"),
@@ -288,7 +306,7 @@ fn cli_resume_extends_a_checkpointed_run() {
     let first = out.join("a");
     let o = std::process::Command::new(exe)
         .args(["simulate", "--from-tangle"])
-        .arg(reference("8_worms.mat"))
+        .arg(eight_worms_file())
         .arg("--out")
         .arg(&first)
         .args([
@@ -337,8 +355,11 @@ fn a_blow_up_stops_at_an_energy_jump_naming_the_step_and_keeps_the_last_good_fra
     // Bending-stiff worms (E_b = 10 E) at dt = 2e-4, three times their elastic
     // stability limit (6.6e-5), let through on purpose: the bending modes diverge
     // while the links barely stretch, so only the energy check sees it.
+    needs_reference!(
+        "a_blow_up_stops_at_an_energy_jump_naming_the_step_and_keeps_the_last_good_frame"
+    );
     let out = scratch("sim-blowup");
-    let (sys, mut p, rep) = eight_worms(100, 100);
+    let (sys, mut p, rep) = eight_worms_from(&reference("8_worms.mat"), 100, 100);
     p.e_b = 10.0 * p.e;
     p.dt = 2e-4;
     assert!(
@@ -500,7 +521,7 @@ fn simulate_killed_after(args: &[impl AsRef<std::ffi::OsStr>], at: u64) {
 #[test]
 fn runs_killed_anywhere_resume_to_the_outputs_of_an_uninterrupted_run() {
     let dir = scratch("sim-kill");
-    let input = reference("8_worms.mat");
+    let input = eight_worms_file();
     let input = input.to_str().unwrap();
     // 600 steps, a frame every 50 and a checkpoint every 100: every checkpoint falls on
     // a frame step.
@@ -567,7 +588,7 @@ fn runs_killed_anywhere_resume_to_the_outputs_of_an_uninterrupted_run() {
 #[test]
 fn extending_a_finished_run_gives_the_longer_run() {
     let dir = scratch("sim-extend");
-    let input = reference("8_worms.mat");
+    let input = eight_worms_file();
     let input = input.to_str().unwrap();
     let long = dir.join("long");
     let short = dir.join("short");
@@ -619,7 +640,7 @@ fn extending_a_finished_run_gives_the_longer_run() {
 #[test]
 fn cli_refuses_bad_resumes_and_zero_steps_naming_the_fix() {
     let dir = scratch("sim-resume-errors");
-    let input = reference("8_worms.mat");
+    let input = eight_worms_file();
     let input = input.to_str().unwrap();
     let exe = env!("CARGO_BIN_EXE_tanglekit");
     let fails = |args: &[&str]| -> String {
@@ -735,7 +756,7 @@ fn a_diverging_run_killed_before_its_blow_up_resumes_to_the_same_divergence() {
     let dir = scratch("sim-kill-diverge");
     let params = dir.join("stiff.toml");
     std::fs::write(&params, "e_b = 1e7\ndt = 1.4e-4\ncheck_dt = false\n").unwrap();
-    let input = reference("8_worms.mat");
+    let input = eight_worms_file();
     let scene = |out: &std::path::Path| -> Vec<std::ffi::OsString> {
         let mut v: Vec<std::ffi::OsString> = vec!["--from-tangle".into(), input.clone().into()];
         v.extend([
