@@ -241,13 +241,14 @@ impl Params {
         }
     }
 
-    /// The authors' fast untangling input (`21_worms_tangled_IC`), simulation units,
-    /// with one deliberate change: E = 1e7 instead of 1e6 (and dt = 5e-5 to stay inside
-    /// the stretching stability limit). With the supplement's stretching energy
+    /// The authors' fast untangling scene (`21_worms_tangled_IC`), simulation units.
+    /// E = 1e7 is what their `worm_simulator_fast.m` stretches with (10 E A at
+    /// E = 1e6), not a departure: with the supplement's stretching energy
     /// E A / 2 int (|x'| - 1)^2 and E = 1e6, the head force q = 2e5 puts a tension ~q
     /// on the head links, a strain q / (E A) = 0.7, and the run blows up within ~120
     /// steps; the supplement's physical set likewise raises E tenfold (10 -> 100 kPa)
-    /// for its large-head-speed runs. E_b and K keep the authors' values (1e5 and
+    /// for its large-head-speed runs. dt = 5e-5 (the script's is 1e-5) stays inside
+    /// the stretching stability limit because contact is substepped here. E_b and K keep the authors' values (1e5 and
     /// 20 E / (3 (1 - 2 nu)) at E = 1e6). Set `e = 1e6` in a params file to run the
     /// published value. The head force (20 x the tangling one, turning at 942 rad/s)
     /// transiently compresses free heads by up to ~40 %, so the blow-up bound on link
@@ -277,6 +278,14 @@ impl Params {
 
     /// The supplement's physical set (mm, g, s; 1 kPa = 1e3 g mm^-1 s^-2), purple
     /// triangle gait (alpha = 8.4 /s, lambda = 0.7 /s, v = 110 mm/s, D_R = 5 /s).
+    ///
+    /// rho and D_F follow the authors' input files, not the SI's text. Mapping their
+    /// simulation units onto the SI's physical values fixes the scales: h 0.3 -> 0.5 mm
+    /// gives L0 = 5/3 mm; E 1e6 -> 10 kPa and eta 1e2 -> 3.7 g mm^-1 s^-1 give
+    /// T0 = 3.7 s and M0 = 0.2282 g, which turns the drag 8.5 into 0.113 (the SI's 0.1,
+    /// a check). The same scales turn the files' rho = 0.2 into 9.86e-3 g/mm^3 (the SI
+    /// says 1e-3) and D_F = 0.1 into 2.85e-4 g^2 mm^2 s^-3 (the SI says 0.3). The SI's
+    /// D_F would make the head force noise 1000x the simulations the paper shows.
     pub fn paper() -> Self {
         let h: f64 = 0.5;
         let gamma_d = 0.1;
@@ -289,7 +298,7 @@ impl Params {
             h,
             e: 1e4,
             e_b: 1e3,
-            rho: 1e-3,
+            rho: 9.86e-3,
             nu: 0.3,
             eta: 3.7,
             gamma_d,
@@ -302,7 +311,7 @@ impl Params {
             alpha,
             q: 110.0 * gamma_d * area * length,
             d_r: 5.0,
-            d_f: 0.3,
+            d_f: 2.85e-4,
             dt: 5e-5,
             steps: 240_000,
             ..Params::tangling()
