@@ -24,16 +24,17 @@ pub struct Args {
     /// TOML or JSON file overriding any parameter by name
     #[arg(long)]
     pub params: Option<PathBuf>,
-    /// Number of steps (with --resume: the new total, to extend a run)
+    /// Number of steps (with --resume: the new total, to extend a run) [default: the
+    /// preset's: tangling 40000, untangling 80000, paper 240000]
     #[arg(long)]
     pub steps: Option<u64>,
-    /// Number of saved frames (plus the initial one)
+    /// Number of saved frames, plus the initial one [default: the preset's, 200]
     #[arg(long)]
     pub frames: Option<u64>,
-    /// Random seed
+    /// Random seed [default: the preset's, 1]
     #[arg(long)]
     pub seed: Option<u64>,
-    /// Time step
+    /// Time step [default: the preset's: tangling 1e-4, untangling and paper 5e-5]
     #[arg(long)]
     pub dt: Option<f64>,
     /// Which end of each worm is the head

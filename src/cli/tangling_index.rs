@@ -3,19 +3,38 @@
 use std::path::PathBuf;
 use tanglekit::meanfield::{self, Lattice, Obstacles, Settings, Spacing};
 
+/// A number, or a fraction `A/B` written as the paper writes its thresholds (r/l = 1/3),
+/// so that the default is exactly one third and `--help` shows it as such.
+fn parse_fraction(s: &str) -> Result<f64, String> {
+    let bad = || format!("'{s}' is not a number or a fraction A/B");
+    let v = match s.split_once('/') {
+        Some((a, b)) => {
+            let a: f64 = a.trim().parse().map_err(|_| bad())?;
+            let b: f64 = b.trim().parse().map_err(|_| bad())?;
+            a / b
+        }
+        None => s.trim().parse().map_err(|_| bad())?,
+    };
+    if v.is_finite() {
+        Ok(v)
+    } else {
+        Err(bad())
+    }
+}
+
 /// Model options shared by `tangling-index` and `phase-diagram`.
 #[derive(Debug, Clone, clap::Args)]
 pub struct ModelArgs {
     /// Rotational noise D_R / alpha
     #[arg(long, default_value_t = 0.4)]
     pub noise: f64,
-    /// Contact threshold r / l
-    #[arg(long, default_value_t = 1.0 / 3.0)]
+    /// Contact threshold r / l, a number or a fraction such as 1/3
+    #[arg(long, default_value = "1/3", value_parser = parse_fraction)]
     pub contact: f64,
     /// Worm length L / l (the run lasts (L/l) / R turns)
     #[arg(long, default_value_t = 25.0)]
     pub length: f64,
-    /// Obstacle lattice (ignored with --obstacles)
+    /// Obstacle lattice: square or triangular (ignored with --obstacles)
     #[arg(long, default_value = "square")]
     pub lattice: Lattice,
     /// Integration step in turns (dimensionless time alpha dt); smaller is more accurate
