@@ -43,7 +43,7 @@
 use crate::error::{Error, Result};
 use crate::geometry::grid::CellGrid;
 use crate::tangle::{Tangle, Worm, P3};
-use crate::topology::distance::segment_segment_distance_sq;
+use crate::geometry::distance::segment_segment_distance_sq;
 use rand::Rng;
 
 /// What to generate. Lengths are in `units`.

@@ -169,6 +169,17 @@ impl Tangle {
         }
     }
 
+    /// Radius of the cylindrical container (axis z through x = y = 0) the tangle was
+    /// made in, when its source says: the authors' `diskR`. It lives in provenance so
+    /// that every format can carry it, and is read here so that no stage has to know
+    /// which reader put it there.
+    pub fn container_radius(&self) -> Option<f64> {
+        self.provenance
+            .get("diskR")
+            .and_then(|v| v.as_f64())
+            .filter(|r| r.is_finite() && *r > 0.0)
+    }
+
     pub fn n_worms(&self) -> usize {
         self.worms.len()
     }

@@ -20,6 +20,10 @@
 //! * [`spacing`]: the tangle spacing l, the mean distance from each worm end (both ends)
 //!   to the nearest other worm, exact point-to-segment.
 //! * [`grid`]: the uniform cell grid behind the last two.
+//! * [`distance`]: exact point-segment, segment-segment and polyline distances: geometry
+//!   queries, kept here below topology (as parry keeps them in `query::distance`) so
+//!   that topology, reconstruction, the generator and the simulator all stand on them
+//!   and nothing in geometry looks up to topology.
 //!
 //! Typical use (what `tanglekit analyze` does):
 //!
@@ -37,6 +41,7 @@
 
 pub mod correlation;
 pub mod curve;
+pub mod distance;
 pub mod fields;
 pub mod grid;
 pub mod spacing;

@@ -19,7 +19,7 @@
 
 use super::grid::CellGrid;
 use crate::error::{Error, Result};
-use crate::topology::distance::point_segment_distance;
+use crate::geometry::distance::point_segment_distance;
 use crate::{Tangle, P3};
 use rayon::prelude::*;
 use serde::Serialize;

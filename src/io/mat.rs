@@ -213,7 +213,7 @@ fn spacing_spread(worms: &[Worm]) -> f64 {
 
 /// The authors' container radius, if the tangle came from one of their files.
 pub fn disk_radius(tangle: &Tangle) -> Option<f64> {
-    tangle.provenance.get("diskR").and_then(|v| v.as_f64())
+    tangle.container_radius()
 }
 
 /// One real double array for [`write_arrays`]: `dims` in MATLAB order, `data` in

@@ -189,7 +189,7 @@ pub fn random_tangle_in(seed: u64, n: usize, length: f64, h: f64, side: Option<f
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::topology::distance::point_segment_distance;
+    use crate::geometry::distance::point_segment_distance;
 
     fn min_separation(t: &Tangle, skip_arc: f64) -> f64 {
         let mut best = f64::INFINITY;

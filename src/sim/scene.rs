@@ -226,7 +226,7 @@ pub fn from_tangle(
         worms.push((w.id, resample(&pts, n_seg)));
     }
     let mut p = params.clone();
-    let file_r = crate::io::mat::disk_radius(tangle).map(|r| r * scale);
+    let file_r = tangle.container_radius().map(|r| r * scale);
     let mut shift = [0.0, 0.0];
     let wall_source;
     match (p.wall, p.wall_radius, file_r) {

@@ -258,7 +258,7 @@ mod tests {
             };
             let (p0, p1, q0, q1) = (r(&mut rng), r(&mut rng), r(&mut rng), r(&mut rng));
             // Quadrature is only trustworthy when the segments are not close.
-            let dist = crate::topology::distance::segment_segment_distance(&p0, &p1, &q0, &q1);
+            let dist = crate::geometry::distance::segment_segment_distance(&p0, &p1, &q0, &q1);
             let size = (p1 - p0).norm().max((q1 - q0).norm());
             if dist < 0.3 * size {
                 continue;

@@ -39,7 +39,9 @@
 
 pub mod contact;
 pub mod curves;
-pub mod distance;
+/// The distance queries live in [`crate::geometry::distance`]; this path is kept so
+/// code written against `topology::distance` still builds.
+pub use crate::geometry::distance;
 pub mod linking;
 pub mod output;
 pub mod pairs;

@@ -17,7 +17,7 @@
 use crate::error::{Error, Result};
 use crate::geometry::grid::CellGrid;
 use crate::tangle::{Tangle, P3};
-use crate::topology::distance::{min_distance, segment_segment_distance};
+use crate::geometry::distance::{min_distance, segment_segment_distance};
 use crate::topology::linking::linking_number;
 use rayon::prelude::*;
 
