@@ -280,6 +280,26 @@ fn commands_voxelize_and_reconstruct_end_to_end() {
         serde_json::from_slice(&std::fs::read(out.join("reconstruct.json")).unwrap()).unwrap();
     assert_eq!(diag["labels"].as_array().unwrap().len(), 4);
     assert_eq!(diag["transform_source"], "sform");
+    // The matrix used is recorded: the voxelizer's affine, through the header's f32.
+    let want = reconstruct::voxelize(
+        &t,
+        &VoxelizeOptions {
+            voxel_size: [0.1; 3],
+            ..Default::default()
+        },
+    )
+    .unwrap()
+    .affine;
+    let m = &diag["voxel_to_world"];
+    for r in 0..4 {
+        for c in 0..4 {
+            let got = m[r][c].as_f64().unwrap();
+            assert!(
+                (got - want[(r, c)]).abs() < 1e-6,
+                "({r},{c}): {got} vs {want}"
+            );
+        }
+    }
     let png = image::open(out.join("reconstruction.png"))
         .unwrap()
         .to_rgb8();

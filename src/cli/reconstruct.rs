@@ -6,7 +6,8 @@ use tanglekit::reconstruct::{self, CentrelineOptions, ReconstructOptions};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Label volume (.nii or .nii.gz; one integer label per worm, 0 = background)
+    /// Label volume (.nii, .nii.gz, or a .hdr/.img pair; one integer label per worm, 0 =
+    /// background)
     pub volume: PathBuf,
     /// Output directory: tangle.json, reconstruct.json, reconstruction.png, and
     /// everything `analyze` writes for the reconstructed tangle

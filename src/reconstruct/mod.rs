@@ -4,8 +4,9 @@
 //! per worm, and each worm's voxels reduced to a centreline "using the diffusion maps
 //! algorithm" (Figs. 1B,C and S1). This module is that step:
 //!
-//! - [`nifti`] reads a NIfTI-1/2 label volume straight into per-label voxel lists (no
-//!   typed full-size copy) with its voxel-to-world affine, and writes label volumes;
+//! - [`nifti`] reads a NIfTI-1/2 label volume (NIfTI-1 through the `nifti` crate, sizes
+//!   checked against the file first) straight into per-label voxel lists with its
+//!   voxel-to-world affine, and writes label volumes;
 //! - [`centreline`] fits one label: distance transform, tube core, landmarks, a
 //!   diffusion map (Gaussian kernel on a k-NN graph, alpha = 1, Lanczos, [`diffmap`])
 //!   to order them, then a principal-curve refinement with all voxels. Its module
@@ -60,6 +61,9 @@ pub struct Diagnostics {
     pub dims: [usize; 3],
     pub voxel_spacing: [f64; 3],
     pub transform_source: String,
+    /// The 4 x 4 voxel-index-to-world matrix used (rows; world in `units`), so a
+    /// centreline can be mapped back onto the volume without re-reading its header.
+    pub voxel_to_world: [[f64; 4]; 4],
     pub units: String,
     pub n_labels: usize,
     pub n_worms: usize,
@@ -138,7 +142,7 @@ pub fn reconstruct_labels(
             format!(
                 "none of the {} labels could be fitted: {}",
                 vol.labels.len(),
-                warnings.join("; ")
+                first_warnings(&warnings, 5)
             ),
             "check the segmentation (one label per worm, several voxels across)",
         ));
@@ -168,6 +172,7 @@ pub fn reconstruct_labels(
         dims: vol.dims,
         voxel_spacing: vol.spacing(),
         transform_source: vol.transform_source.clone(),
+        voxel_to_world: [0, 1, 2, 3].map(|r| [0, 1, 2, 3].map(|c| vol.affine[(r, c)])),
         units: vol.units.clone(),
         n_labels: vol.labels.len(),
         n_worms: tangle.n_worms(),
@@ -179,6 +184,16 @@ pub fn reconstruct_labels(
         labels: diags,
     };
     Ok((tangle, diagnostics))
+}
+
+/// The first `n` warnings joined, and how many more there are: one line a user can read
+/// even when every one of thousands of labels failed.
+fn first_warnings(warnings: &[String], n: usize) -> String {
+    let mut s = warnings[..warnings.len().min(n)].join("; ");
+    if warnings.len() > n {
+        s.push_str(&format!("; ... and {} more warnings", warnings.len() - n));
+    }
+    s
 }
 
 /// Round-trip score of one worm: its reconstruction against the truth.

@@ -1,16 +1,34 @@
 //! NIfTI-1 and NIfTI-2 label volumes, read straight into per-label voxel lists.
 //!
 //! A segmented ultrasound volume is mostly background: a 300 x 280 x 140 volume of
-//! 12 M voxels holds ~60 k worm voxels. The reader therefore never builds a typed
-//! full-size array: it decompresses the file once (the one unavoidable full-size
-//! buffer), checks the header, and scans the raw bytes, keeping only the foreground
-//! voxel indices grouped by label. Everything downstream costs O(foreground).
+//! 12 M voxels holds ~60 k worm voxels. The reader therefore keeps only the foreground
+//! voxel indices grouped by label; everything downstream costs O(foreground). The
+//! full-size buffers are the decompressed file and, for NIfTI-1, its typed copy in the
+//! file's own datatype (never wider than the file).
 //!
-//! The header is parsed here rather than through the `nifti` crate so that every
-//! failure (wrong magic, truncated data, unsupported datatype, non-integral or NaN
-//! labels) names the file, the header field and a fix, and so that no typed copy is
-//! made. Both byte orders, `.nii` and `.nii.gz` (detected by the gzip magic, not the
-//! name), 3D and 4D with one time point are accepted.
+//! NIfTI-1 (`.nii`, `.nii.gz`, and `.hdr` + `.img` / `.img.gz` pairs) is read with the
+//! `nifti` crate: its header parser (byte order from `dim[0]`, as the standard says)
+//! and its byte-swapping typed conversion of the voxel data. Around it this module
+//! keeps what the crate does not do the way a hostile or unusual file needs:
+//!
+//! - sizes first. The crate reserves its voxel buffer from `dim` and `bitpix` before
+//!   reading a byte, so a corrupt header asks for exabytes, and it sizes the buffer
+//!   from `bitpix` while converting by `datatype` (a mismatch of the two is common in
+//!   hand-edited files). Here every size is computed from `datatype` with checked
+//!   arithmetic and compared with the file length, or for gzip with the most those
+//!   compressed bytes can inflate to, before anything is allocated; the stream is then
+//!   read with that cap, and the crate gets exactly the bytes it will convert.
+//! - gzip by content: the crate decides by the name ending in `.gz`, and `.nii` files
+//!   that are gzipped (and the reverse) are common.
+//! - the voxel-to-world affine. The crate's `affine()` sits behind a feature that pulls
+//!   in a second nalgebra, takes negative (invalid) form codes as valid, and panics on
+//!   a negative pixdim or a qfac other than +-1.
+//! - errors that name the header field and the fix rather than "invalid format".
+//!
+//! NIfTI-2 keeps its own header parser and byte scan below: the crate (0.18) reads
+//! NIfTI-1 only, and its header and volume types hold 16-bit dimensions, too small for
+//! a NIfTI-2 grid. Both byte orders, 3D and 4D with one time point, integer and real
+//! datatypes, and `scl_slope` / `scl_inter` scaling are read the same way in both.
 //!
 //! Voxel to world follows the NIfTI standard's precedence: the sform (method 3) when
 //! `sform_code > 0`, else the qform quaternion (method 2) when `qform_code > 0`, else
@@ -20,8 +38,9 @@
 
 use crate::error::{Error, Result};
 use nalgebra::{Matrix3, Matrix4, Vector3};
-use std::collections::BTreeMap;
-use std::io::Read;
+use nifti::NiftiType;
+use std::collections::{BTreeMap, BTreeSet};
+use std::io::{BufRead, BufReader, Read};
 use std::path::{Path, PathBuf};
 
 /// A label volume reduced to its foreground: voxel indices per label and the affine
@@ -108,9 +127,23 @@ impl Dtype {
     fn is_float(self) -> bool {
         matches!(self, Dtype::F32 | Dtype::F64)
     }
+    fn nifti_type(self) -> NiftiType {
+        match self {
+            Dtype::U8 => NiftiType::Uint8,
+            Dtype::I8 => NiftiType::Int8,
+            Dtype::I16 => NiftiType::Int16,
+            Dtype::U16 => NiftiType::Uint16,
+            Dtype::I32 => NiftiType::Int32,
+            Dtype::U32 => NiftiType::Uint32,
+            Dtype::I64 => NiftiType::Int64,
+            Dtype::U64 => NiftiType::Uint64,
+            Dtype::F32 => NiftiType::Float32,
+            Dtype::F64 => NiftiType::Float64,
+        }
+    }
 }
 
-/// The header fields the reader needs, in NIfTI-2 widths.
+/// The header fields the reader needs, in NIfTI-2 widths, from either version.
 struct Header {
     dims: Vec<i64>,
     dtype_code: i64,
@@ -126,6 +159,11 @@ struct Header {
     srow: [[f64; 4]; 3],
     descrip: String,
     header_size: usize,
+    little: bool,
+    /// NIfTI-1 only: the crate's header, which converts the voxel data.
+    v1: Option<nifti::NiftiHeader>,
+    /// Magic "ni1": the voxels are in a separate `.img` file.
+    pair: bool,
 }
 
 struct Bytes<'a> {
@@ -151,19 +189,18 @@ impl Bytes<'_> {
     fn i64(&self, at: usize) -> i64 {
         i64::from_le_bytes(self.raw(at))
     }
-    fn f32(&self, at: usize) -> f64 {
-        f32::from_le_bytes(self.raw(at)) as f64
-    }
     fn f64(&self, at: usize) -> f64 {
         f64::from_le_bytes(self.raw(at))
     }
-    fn text(&self, at: usize, len: usize) -> String {
-        let s = &self.b[at..at + len];
-        let end = s.iter().position(|&c| c == 0).unwrap_or(len);
-        String::from_utf8_lossy(&s[..end]).trim().to_string()
-    }
 }
 
+/// Text of a fixed-width, NUL-padded header field.
+fn header_text(s: &[u8]) -> String {
+    let end = s.iter().position(|&c| c == 0).unwrap_or(s.len());
+    String::from_utf8_lossy(&s[..end]).trim().to_string()
+}
+
+/// Parse the header at the start of `b` (at most the first 540 bytes of the file).
 fn parse_header(path: &Path, b: &[u8]) -> Result<Header> {
     let bad = |place: &str, problem: String, fix: &str| Error::bad_input(path, place, problem, fix);
     if b.len() < 348 {
@@ -198,113 +235,185 @@ fn parse_header(path: &Path, b: &[u8]) -> Result<Header> {
             return Err(bad(
                 "header (magic, byte 344)",
                 format!(
-                    "magic is {:?}, expected \"n+1\"",
+                    "magic is {:?}, expected \"n+1\" (or \"ni1\" for a .hdr/.img pair)",
                     String::from_utf8_lossy(magic)
                 ),
                 "the file is not NIfTI-1 (an ANALYZE 7.5 .hdr/.img pair is not supported)",
             ));
         }
-        if magic == b"ni1\0" {
+        // The crate takes the byte order from dim[0] (1..7 when read the right way
+        // round), this reader from sizeof_hdr; a header where they disagree is corrupt.
+        let dim0 = r.i16(40);
+        if !(1..=7).contains(&dim0) {
             return Err(bad(
-                "header (magic)",
-                "this is a two-file NIfTI (.hdr + .img)".into(),
-                "convert it to a single .nii or .nii.gz file",
+                "header (dim[0])",
+                format!("dim[0] = {dim0}, must be 1..7"),
+                "the header is corrupt",
             ));
         }
-        let dims = (0..8).map(|i| r.i16(40 + 2 * i)).collect();
-        let mut pixdim = [0.0; 8];
-        for (i, p) in pixdim.iter_mut().enumerate() {
-            *p = r.f32(76 + 4 * i);
-        }
-        let mut srow = [[0.0; 4]; 3];
-        for (row, s) in srow.iter_mut().enumerate() {
-            for (c, v) in s.iter_mut().enumerate() {
-                *v = r.f32(280 + 16 * row + 4 * c);
-            }
-        }
-        Ok(Header {
-            dims,
-            dtype_code: r.i16(70),
-            pixdim,
-            vox_offset: r.f32(108).max(0.0) as u64,
-            scl_slope: r.f32(112),
-            scl_inter: r.f32(116),
-            xyzt_units: b[123] as i64,
-            qform_code: r.i16(252),
-            sform_code: r.i16(254),
-            quatern: [r.f32(256), r.f32(260), r.f32(264)],
-            qoffset: [r.f32(268), r.f32(272), r.f32(276)],
-            srow,
-            descrip: r.text(148, 80),
-            header_size: 348,
-        })
-    } else {
-        if b.len() < 540 {
-            return Err(bad(
+        let h = nifti::NiftiHeader::from_reader(&b[..348]).map_err(|e| {
+            bad(
                 "header",
-                format!("file holds {} bytes, a NIfTI-2 header needs 540", b.len()),
-                "the file is truncated",
-            ));
-        }
-        if &b[4..8] != b"n+2\0" {
-            return Err(bad(
-                "header (magic, byte 4)",
-                format!(
-                    "magic is {:?}, expected \"n+2\"",
-                    String::from_utf8_lossy(&b[4..8])
-                ),
-                "convert the segmentation to a single-file .nii or .nii.gz",
-            ));
-        }
-        let dims = (0..8).map(|i| r.i64(16 + 8 * i)).collect();
-        let mut pixdim = [0.0; 8];
-        for (i, p) in pixdim.iter_mut().enumerate() {
-            *p = r.f64(104 + 8 * i);
-        }
-        let mut srow = [[0.0; 4]; 3];
-        for (row, s) in srow.iter_mut().enumerate() {
-            for (c, v) in s.iter_mut().enumerate() {
-                *v = r.f64(400 + 32 * row + 8 * c);
-            }
-        }
-        Ok(Header {
-            dims,
-            dtype_code: r.i16(12),
-            pixdim,
-            vox_offset: r.i64(168).max(0) as u64,
-            scl_slope: r.f64(176),
-            scl_inter: r.f64(184),
-            xyzt_units: r.i32(500),
-            qform_code: r.i32(344),
-            sform_code: r.i32(348),
-            quatern: [r.f64(352), r.f64(360), r.f64(368)],
-            qoffset: [r.f64(376), r.f64(384), r.f64(392)],
+                format!("the NIfTI-1 header does not parse: {e}"),
+                "the header is corrupt; export the segmentation again",
+            )
+        })?;
+        let srow = [h.srow_x, h.srow_y, h.srow_z].map(|row| row.map(|v| v as f64));
+        return Ok(Header {
+            dims: h.dim.iter().map(|&d| d as i16 as i64).collect(),
+            dtype_code: h.datatype as i64,
+            pixdim: h.pixdim.map(|v| v as f64),
+            vox_offset: h.vox_offset.max(0.0) as u64,
+            scl_slope: h.scl_slope as f64,
+            scl_inter: h.scl_inter as f64,
+            xyzt_units: h.xyzt_units as i64,
+            qform_code: h.qform_code as i64,
+            sform_code: h.sform_code as i64,
+            quatern: [h.quatern_b, h.quatern_c, h.quatern_d].map(|v| v as f64),
+            qoffset: [h.quatern_x, h.quatern_y, h.quatern_z].map(|v| v as f64),
             srow,
-            descrip: r.text(240, 80),
-            header_size: 540,
+            descrip: header_text(&h.descrip),
+            header_size: 348,
+            little,
+            pair: &h.magic == b"ni1\0",
+            v1: Some(h),
+        });
+    }
+    if b.len() < 540 {
+        return Err(bad(
+            "header",
+            format!("file holds {} bytes, a NIfTI-2 header needs 540", b.len()),
+            "the file is truncated",
+        ));
+    }
+    if &b[4..8] != b"n+2\0" {
+        return Err(bad(
+            "header (magic, byte 4)",
+            format!(
+                "magic is {:?}, expected \"n+2\"",
+                String::from_utf8_lossy(&b[4..8])
+            ),
+            "convert the segmentation to a single-file .nii or .nii.gz",
+        ));
+    }
+    let dims = (0..8).map(|i| r.i64(16 + 8 * i)).collect();
+    let mut pixdim = [0.0; 8];
+    for (i, p) in pixdim.iter_mut().enumerate() {
+        *p = r.f64(104 + 8 * i);
+    }
+    let mut srow = [[0.0; 4]; 3];
+    for (row, s) in srow.iter_mut().enumerate() {
+        for (c, v) in s.iter_mut().enumerate() {
+            *v = r.f64(400 + 32 * row + 8 * c);
+        }
+    }
+    Ok(Header {
+        dims,
+        dtype_code: r.i16(12),
+        pixdim,
+        vox_offset: r.i64(168).max(0) as u64,
+        scl_slope: r.f64(176),
+        scl_inter: r.f64(184),
+        xyzt_units: r.i32(500),
+        qform_code: r.i32(344),
+        sform_code: r.i32(348),
+        quatern: [r.f64(352), r.f64(360), r.f64(368)],
+        qoffset: [r.f64(376), r.f64(384), r.f64(392)],
+        srow,
+        descrip: header_text(&b[240..320]),
+        header_size: 540,
+        little,
+        v1: None,
+        pair: false,
+    })
+}
+
+/// Deflate emits at most 258 bytes per 2 bits (a length-258 match), so a gzip stream
+/// of n bytes inflates to less than 1032 n: the most a header may promise for it.
+const GZ_MAX_RATIO: u64 = 1032;
+
+/// A file opened for reading, gunzipped when it starts with the gzip magic.
+struct Opened {
+    path: PathBuf,
+    len: u64,
+    gz: bool,
+    reader: Box<dyn Read>,
+}
+
+impl Opened {
+    fn open(path: &Path) -> Result<Opened> {
+        let file = std::fs::File::open(path).map_err(|e| Error::io(path, e))?;
+        let len = file.metadata().map_err(|e| Error::io(path, e))?.len();
+        let mut buf = BufReader::new(file);
+        let head = buf.fill_buf().map_err(|e| Error::io(path, e))?;
+        let gz = head.len() >= 2 && head[0] == 0x1f && head[1] == 0x8b;
+        let reader: Box<dyn Read> = if gz {
+            Box::new(flate2::bufread::MultiGzDecoder::new(buf))
+        } else {
+            Box::new(buf)
+        };
+        Ok(Opened {
+            path: path.to_path_buf(),
+            len,
+            gz,
+            reader,
         })
+    }
+
+    /// The most bytes this file can yield (its length, or the gzip bound).
+    fn capacity(&self) -> u64 {
+        if self.gz {
+            self.len.saturating_mul(GZ_MAX_RATIO)
+        } else {
+            self.len
+        }
+    }
+
+    /// Append up to `n` more bytes to `out`; fewer only at the end of the stream.
+    fn read_up_to(&mut self, n: u64, out: &mut Vec<u8>) -> Result<()> {
+        if !self.gz {
+            // n was checked against the file length, so this reservation is justified.
+            out.reserve_exact(n.min(self.len) as usize);
+        }
+        let before = out.len();
+        (&mut self.reader).take(n).read_to_end(out).map_err(|e| {
+            if self.gz {
+                Error::bad_input(
+                    &self.path,
+                    "gzip stream",
+                    format!(
+                        "decompression failed after {} bytes: {e}",
+                        out.len().saturating_sub(before)
+                    ),
+                    "the .nii.gz is truncated or corrupt; export it again",
+                )
+            } else {
+                Error::io(&self.path, e)
+            }
+        })?;
+        Ok(())
     }
 }
 
-/// Read the whole file, gunzipping when it starts with the gzip magic.
-fn read_maybe_gz(path: &Path) -> Result<Vec<u8>> {
-    let raw = crate::io::read_bytes(path)?;
-    if raw.len() >= 2 && raw[0] == 0x1f && raw[1] == 0x8b {
-        let mut out = Vec::with_capacity(raw.len() * 4);
-        flate2::read::MultiGzDecoder::new(&raw[..])
-            .read_to_end(&mut out)
-            .map_err(|e| {
-                Error::bad_input(
-                    path,
-                    "gzip stream",
-                    format!("decompression failed after {} bytes: {e}", out.len()),
-                    "the .nii.gz is truncated or corrupt; export it again",
-                )
-            })?;
-        Ok(out)
-    } else {
-        Ok(raw)
-    }
+/// The other half of a `.hdr` / `.img` pair: `stem.<ext>` or `stem.<ext>.gz`, whichever
+/// exists, for `path` = `stem.<any>[.gz]`.
+fn pair_file(path: &Path, ext: &str) -> (Option<PathBuf>, [PathBuf; 2]) {
+    let name = path
+        .file_name()
+        .map(|n| n.to_string_lossy().into_owned())
+        .unwrap_or_default();
+    let base = name.strip_suffix(".gz").unwrap_or(&name);
+    let stem = base.rsplit_once('.').map_or(base, |(s, _)| s);
+    let plain = path.with_file_name(format!("{stem}.{ext}"));
+    let gz = path.with_file_name(format!("{stem}.{ext}.gz"));
+    let found = [&plain, &gz].into_iter().find(|p| p.is_file()).cloned();
+    (found, [plain, gz])
+}
+
+fn ends_with_ci(path: &Path, suffix: &str) -> bool {
+    path.file_name()
+        .map(|n| n.to_string_lossy().to_ascii_lowercase().ends_with(suffix))
+        .unwrap_or(false)
 }
 
 /// Length-unit factor to millimetres and unit name from `xyzt_units` and `descrip`.
@@ -385,15 +494,98 @@ fn affine_of(h: &Header) -> (Matrix4<f64>, String) {
     (m, "pixdim".into())
 }
 
-/// Read a NIfTI label volume into per-label voxel lists.
-///
-/// Integer datatypes and floats holding integral values are labels (0 = background).
-/// A volume whose only nonzero value is a single label is taken as a binary mask and
-/// split into 26-connected components, with a warning because touching worms then
-/// merge into one component.
-pub fn read_labels(path: &Path) -> Result<LabelVolume> {
-    let bytes = read_maybe_gz(path)?;
-    let h = parse_header(path, &bytes)?;
+/// More distinct nonzero values than this and the volume is taken for an intensity
+/// image: a tangle has tens of worms, an image thousands of grey levels.
+pub const MAX_LABELS: usize = 1000;
+
+/// Collects foreground voxels per label while the data is scanned, checking each value.
+struct LabelScan<'a> {
+    path: &'a Path,
+    nx: usize,
+    ny: usize,
+    slope: f64,
+    inter: f64,
+    /// The datatype is real or the data scaled: a non-integer is then an intensity.
+    intensity_hint: bool,
+    labels: BTreeMap<i64, Vec<[u32; 3]>>,
+    /// Distinct values beyond [`MAX_LABELS`], counted but given no voxels.
+    extra: BTreeSet<i64>,
+}
+
+impl LabelScan<'_> {
+    fn push(&mut self, idx: usize, raw: f64) -> Result<()> {
+        // Fast path: most voxels are zero background.
+        if raw == 0.0 && self.inter == 0.0 {
+            return Ok(());
+        }
+        let value = raw * self.slope + self.inter;
+        let (nx, ny) = (self.nx, self.ny);
+        let (i, j, k) = (idx % nx, (idx / nx) % ny, idx / (nx * ny));
+        if !value.is_finite() {
+            return Err(Error::bad_input(
+                self.path,
+                format!("voxel ({i}, {j}, {k})"),
+                format!("value is {value}"),
+                "replace NaN/inf voxels by 0 (background) or a label",
+            ));
+        }
+        if value.fract() != 0.0 || value.abs() > 9.0e15 {
+            return Err(Error::bad_input(
+                self.path,
+                format!("voxel ({i}, {j}, {k})"),
+                format!(
+                    "value {value} is not an integer label{}",
+                    if self.intensity_hint {
+                        " (this looks like an intensity image, not a segmentation)"
+                    } else {
+                        ""
+                    }
+                ),
+                "pass the segmentation (one integer label per worm, 0 = background)",
+            ));
+        }
+        let lab = value as i64;
+        if lab == 0 {
+            return Ok(());
+        }
+        if self.labels.len() >= MAX_LABELS && !self.labels.contains_key(&lab) {
+            self.extra.insert(lab);
+            return Ok(());
+        }
+        if self.extra.is_empty() {
+            self.labels
+                .entry(lab)
+                .or_default()
+                .push([i as u32, j as u32, k as u32]);
+        }
+        Ok(())
+    }
+
+    /// The labels, or the "intensity image" error when there are too many to be worms.
+    fn finish(self) -> Result<BTreeMap<i64, Vec<[u32; 3]>>> {
+        if self.extra.is_empty() {
+            return Ok(self.labels);
+        }
+        let n = self.labels.len() + self.extra.len();
+        let lo = self.labels.keys().chain(self.extra.iter()).min();
+        let hi = self.labels.keys().chain(self.extra.iter()).max();
+        Err(Error::bad_input(
+            self.path,
+            "voxel data",
+            format!(
+                "{n} distinct nonzero values (from {} to {}; more than {MAX_LABELS}): this looks like an intensity image, not labels",
+                lo.copied().unwrap_or(0),
+                hi.copied().unwrap_or(0)
+            ),
+            "pass the segmentation (one integer label per worm, 0 = background), or threshold \
+             the image into a mask with one nonzero value (e.g. fslmaths IN -thr T -bin \
+             mask.nii.gz), which is split into worms by connectivity",
+        ))
+    }
+}
+
+/// Checked geometry of a header: grid size, datatype, and voxel count.
+fn geometry(path: &Path, h: &Header) -> Result<([usize; 3], Dtype, u64)> {
     let nd = h.dims[0];
     if !(1..=7).contains(&nd) {
         return Err(Error::bad_input(
@@ -405,6 +597,7 @@ pub fn read_labels(path: &Path) -> Result<LabelVolume> {
     }
     let nd = nd as usize;
     let mut dims = [1usize; 3];
+    let mut n: u64 = 1;
     for (i, &d) in h.dims[1..=nd].iter().enumerate() {
         if d < 1 {
             return Err(Error::bad_input(
@@ -414,9 +607,7 @@ pub fn read_labels(path: &Path) -> Result<LabelVolume> {
                 "the header is corrupt",
             ));
         }
-        if i < 3 {
-            dims[i] = d as usize;
-        } else if d != 1 {
+        if i >= 3 && d != 1 {
             return Err(Error::bad_input(
                 path,
                 format!("header (dim[{}])", i + 1),
@@ -427,14 +618,28 @@ pub fn read_labels(path: &Path) -> Result<LabelVolume> {
                 "extract a single 3D volume (e.g. fslroi vol out 0 1)",
             ));
         }
-    }
-    if dims.iter().any(|&d| d > u32::MAX as usize) {
-        return Err(Error::bad_input(
-            path,
-            "header (dim)",
-            "dimension too large",
-            "crop the volume",
-        ));
+        if d > u32::MAX as i64 {
+            return Err(Error::bad_input(
+                path,
+                format!("header (dim[{}])", i + 1),
+                format!("dimension {} has size {d}, more than 2^32 - 1", i + 1),
+                "the header is corrupt, or crop the volume",
+            ));
+        }
+        if i < 3 {
+            dims[i] = d as usize;
+        }
+        n = n.checked_mul(d as u64).ok_or_else(|| {
+            Error::bad_input(
+                path,
+                "header (dim)",
+                format!(
+                    "dimensions {:?} multiply to more than 2^64 voxels",
+                    &h.dims[1..=nd]
+                ),
+                "the header is corrupt",
+            )
+        })?;
     }
     let dtype = Dtype::from_code(h.dtype_code).ok_or_else(|| {
         Error::bad_input(
@@ -447,26 +652,113 @@ pub fn read_labels(path: &Path) -> Result<LabelVolume> {
             "save the segmentation as integer labels (uint8, int16, int32) or float32",
         )
     })?;
-    let n = dims[0] * dims[1] * dims[2];
-    let start = (h.vox_offset as usize).max(h.header_size);
-    let need = start + n * dtype.size();
-    if bytes.len() < need {
+    Ok((dims, dtype, n))
+}
+
+/// Read a NIfTI label volume into per-label voxel lists.
+///
+/// Integer datatypes and floats holding integral values are labels (0 = background).
+/// A volume whose only nonzero value is a single label is taken as a binary mask and
+/// split into 26-connected components, with a warning because touching worms then
+/// merge into one component. For a `.hdr` / `.img` pair either file may be given.
+pub fn read_labels(path: &Path) -> Result<LabelVolume> {
+    let given_img = ends_with_ci(path, ".img") || ends_with_ci(path, ".img.gz");
+    let hdr_path = if given_img {
+        match pair_file(path, "hdr") {
+            (Some(p), _) => p,
+            (None, [a, b]) => {
+                return Err(Error::bad_input(
+                    path,
+                    "file name",
+                    format!(
+                        "this is the image half of a .hdr/.img pair, and neither {} nor {} exists",
+                        a.display(),
+                        b.display()
+                    ),
+                    "put the .hdr beside the .img with the same name, or pass a .nii",
+                ))
+            }
+        }
+    } else {
+        path.to_path_buf()
+    };
+    let mut src = Opened::open(&hdr_path)?;
+    let mut bytes = Vec::with_capacity(540);
+    src.read_up_to(540, &mut bytes)?;
+    let h = parse_header(&hdr_path, &bytes)?;
+    let (dims, dtype, n) = geometry(&hdr_path, &h)?;
+    let sz = dtype.size() as u64;
+    // Where the voxel data lives and where it starts in that stream.
+    let start = if h.pair {
+        bytes.clear();
+        src = match pair_file(&hdr_path, "img") {
+            (Some(p), _) => Opened::open(&p)?,
+            (None, [a, b]) => {
+                return Err(Error::bad_input(
+                    &hdr_path,
+                    "header (magic \"ni1\")",
+                    format!(
+                        "this header keeps its voxels in a separate .img file, and neither {} nor {} exists",
+                        a.display(),
+                        b.display()
+                    ),
+                    "put the .img beside the .hdr with the same name",
+                ))
+            }
+        };
+        h.vox_offset
+    } else {
+        h.vox_offset.max(h.header_size as u64)
+    };
+    let data_bytes = n.checked_mul(sz);
+    let need = data_bytes.and_then(|d| d.checked_add(start));
+    let data_path = src.path.clone();
+    let promise = |held: String| {
+        format!(
+            "header promises {n} voxels of {sz} bytes from offset {start} ({} bytes), {held}",
+            need.map_or("more than 2^64".to_string(), |v| v.to_string())
+        )
+    };
+    let need = match need {
+        Some(v) if v <= src.capacity() => v,
+        _ => {
+            let held = if src.gz {
+                format!(
+                    "a gzip file of {} bytes inflates to at most {}",
+                    src.len,
+                    src.capacity()
+                )
+            } else {
+                format!("file holds {}", src.len)
+            };
+            return Err(Error::bad_input(
+                &data_path,
+                "voxel data (header dim, datatype, vox_offset)",
+                promise(held),
+                "the file is truncated or its header is corrupt; export it again",
+            ));
+        }
+    };
+    let have = bytes.len() as u64;
+    if need > have {
+        src.read_up_to(need - have, &mut bytes)?;
+    }
+    if (bytes.len() as u64) < need {
         return Err(Error::bad_input(
-            path,
+            &data_path,
             "voxel data",
-            format!(
-                "header promises {n} voxels of {} bytes from offset {start} ({need} bytes), file holds {}",
-                dtype.size(),
+            promise(format!(
+                "{}file holds {}",
+                if src.gz { "decompressed " } else { "" },
                 bytes.len()
-            ),
+            )),
             "the file is truncated; export it again",
         ));
     }
-    let data = &bytes[start..need];
-    let little = {
-        let le = i32::from_le_bytes([bytes[0], bytes[1], bytes[2], bytes[3]]);
-        le == 348 || le == 540
-    };
+    drop(src);
+    // Both fit in usize: `need` bytes are in memory.
+    let (start, need) = (start as usize, need as usize);
+
     let mut warnings = Vec::new();
     let (to_mm, units) = units_of(&h, &mut warnings);
     let (mut affine, transform_source) = affine_of(&h);
@@ -489,73 +781,25 @@ pub fn read_labels(path: &Path) -> Result<LabelVolume> {
     } else {
         (1.0, 0.0)
     };
-
-    let mut labels: BTreeMap<i64, Vec<[u32; 3]>> = BTreeMap::new();
-    let (nx, ny) = (dims[0], dims[1]);
-    let sz = dtype.size();
-    let rd = |c: &[u8]| -> [u8; 8] {
-        let mut a = [0u8; 8];
-        if little {
-            a[..sz].copy_from_slice(c);
-        } else {
-            for (t, s) in a[..sz].iter_mut().zip(c.iter().rev()) {
-                *t = *s;
-            }
-        }
-        a
+    let mut scan = LabelScan {
+        path,
+        nx: dims[0],
+        ny: dims[1],
+        slope,
+        inter,
+        intensity_hint: dtype.is_float() || scaled,
+        labels: BTreeMap::new(),
+        extra: BTreeSet::new(),
     };
-    for (idx, chunk) in data.chunks_exact(sz).enumerate() {
-        // Fast path: most voxels are zero background.
-        if chunk.iter().all(|&c| c == 0) && inter == 0.0 {
-            continue;
+    match &h.v1 {
+        Some(v1) => {
+            bytes.truncate(need);
+            bytes.drain(..start);
+            scan_nifti1(&data_path, v1, dtype, bytes, &mut scan)?;
         }
-        let a = rd(chunk);
-        let value: f64 = match dtype {
-            Dtype::U8 => a[0] as f64,
-            Dtype::I8 => a[0] as i8 as f64,
-            Dtype::I16 => i16::from_le_bytes([a[0], a[1]]) as f64,
-            Dtype::U16 => u16::from_le_bytes([a[0], a[1]]) as f64,
-            Dtype::I32 => i32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
-            Dtype::U32 => u32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
-            Dtype::I64 => i64::from_le_bytes(a) as f64,
-            Dtype::U64 => u64::from_le_bytes(a) as f64,
-            Dtype::F32 => f32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
-            Dtype::F64 => f64::from_le_bytes(a),
-        };
-        let value = value * slope + inter;
-        let (i, j, k) = (idx % nx, (idx / nx) % ny, idx / (nx * ny));
-        if !value.is_finite() {
-            return Err(Error::bad_input(
-                path,
-                format!("voxel ({i}, {j}, {k})"),
-                format!("value is {value}"),
-                "replace NaN/inf voxels by 0 (background) or a label",
-            ));
-        }
-        if value.fract() != 0.0 || value.abs() > 9.0e15 {
-            return Err(Error::bad_input(
-                path,
-                format!("voxel ({i}, {j}, {k})"),
-                format!(
-                    "value {value} is not an integer label{}",
-                    if dtype.is_float() || scaled {
-                        " (this looks like an intensity image, not a segmentation)"
-                    } else {
-                        ""
-                    }
-                ),
-                "pass the segmentation (one integer label per worm, 0 = background)",
-            ));
-        }
-        let lab = value as i64;
-        if lab != 0 {
-            labels
-                .entry(lab)
-                .or_default()
-                .push([i as u32, j as u32, k as u32]);
-        }
+        None => scan_raw(&bytes[start..need], dtype, h.little, &mut scan)?,
     }
-    drop(bytes);
+    let mut labels = scan.finish()?;
     if labels.is_empty() {
         return Err(Error::bad_input(
             path,
@@ -593,6 +837,94 @@ pub fn read_labels(path: &Path) -> Result<LabelVolume> {
         transform_source,
         warnings,
     })
+}
+
+/// NIfTI-1 voxel data through the crate's typed conversion (byte order from the header).
+fn scan_nifti1(
+    path: &Path,
+    h: &nifti::NiftiHeader,
+    dtype: Dtype,
+    data: Vec<u8>,
+    scan: &mut LabelScan,
+) -> Result<()> {
+    let vol = nifti::InMemNiftiVolume::from_raw_fields(
+        h.dim,
+        dtype.nifti_type(),
+        h.scl_slope,
+        h.scl_inter,
+        data,
+        h.endianness,
+    )
+    .map_err(|e| convert_err(path, e))?;
+    match dtype {
+        Dtype::U8 => each(vol, scan, |v: u8| v as f64),
+        Dtype::I8 => each(vol, scan, |v: i8| v as f64),
+        Dtype::I16 => each(vol, scan, |v: i16| v as f64),
+        Dtype::U16 => each(vol, scan, |v: u16| v as f64),
+        Dtype::I32 => each(vol, scan, |v: i32| v as f64),
+        Dtype::U32 => each(vol, scan, |v: u32| v as f64),
+        Dtype::I64 => each(vol, scan, |v: i64| v as f64),
+        Dtype::U64 => each(vol, scan, |v: u64| v as f64),
+        Dtype::F32 => each(vol, scan, |v: f32| v as f64),
+        Dtype::F64 => each(vol, scan, |v: f64| v),
+    }
+}
+
+fn convert_err(path: &Path, e: nifti::NiftiError) -> Error {
+    Error::bad_input(
+        path,
+        "voxel data",
+        format!("the nifti crate cannot convert the voxels: {e}"),
+        "export the segmentation again as integer labels",
+    )
+}
+
+/// Feed the crate's typed values of one datatype to the scan.
+fn each<T: nifti::DataElement>(
+    vol: nifti::InMemNiftiVolume,
+    scan: &mut LabelScan,
+    to_f64: impl Fn(T) -> f64,
+) -> Result<()> {
+    let values = vol
+        .into_nifti_typed_data::<T>()
+        .map_err(|e| convert_err(scan.path, e))?;
+    for (idx, v) in values.into_iter().enumerate() {
+        scan.push(idx, to_f64(v))?;
+    }
+    Ok(())
+}
+
+/// NIfTI-2 voxel data, decoded here (the crate reads NIfTI-1 only).
+fn scan_raw(data: &[u8], dtype: Dtype, little: bool, scan: &mut LabelScan) -> Result<()> {
+    let sz = dtype.size();
+    let rd = |c: &[u8]| -> [u8; 8] {
+        let mut a = [0u8; 8];
+        if little {
+            a[..sz].copy_from_slice(c);
+        } else {
+            for (t, s) in a[..sz].iter_mut().zip(c.iter().rev()) {
+                *t = *s;
+            }
+        }
+        a
+    };
+    for (idx, chunk) in data.chunks_exact(sz).enumerate() {
+        let a = rd(chunk);
+        let value: f64 = match dtype {
+            Dtype::U8 => a[0] as f64,
+            Dtype::I8 => a[0] as i8 as f64,
+            Dtype::I16 => i16::from_le_bytes([a[0], a[1]]) as f64,
+            Dtype::U16 => u16::from_le_bytes([a[0], a[1]]) as f64,
+            Dtype::I32 => i32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
+            Dtype::U32 => u32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
+            Dtype::I64 => i64::from_le_bytes(a) as f64,
+            Dtype::U64 => u64::from_le_bytes(a) as f64,
+            Dtype::F32 => f32::from_le_bytes([a[0], a[1], a[2], a[3]]) as f64,
+            Dtype::F64 => f64::from_le_bytes(a),
+        };
+        scan.push(idx, value)?;
+    }
+    Ok(())
 }
 
 /// A multiply-xorshift hasher for voxel keys: the std SipHash is DoS-resistant,
@@ -942,6 +1274,157 @@ mod tests {
         let vol = read_labels(&q).unwrap();
         assert_eq!(vol.labels[&7], vec![[4, 3, 2]]);
         assert!((vol.world([4, 3, 2]) - Vector3::new(-0.6, 0.6, 3.0)).norm() < 1e-6);
+    }
+
+    /// Byte-swap every NIfTI-1 header field the reader uses, and the voxels (of
+    /// `size` bytes each) after byte 352, turning a little-endian file big-endian.
+    fn to_big_endian(b: &mut [u8], size: usize) {
+        let swap = |b: &mut [u8], at: usize, n: usize| b[at..at + n].reverse();
+        swap(b, 0, 4);
+        for i in 0..8 {
+            swap(b, 40 + 2 * i, 2);
+            swap(b, 76 + 4 * i, 4);
+        }
+        for at in [70, 72, 252, 254] {
+            swap(b, at, 2);
+        }
+        for at in [108, 112, 116, 256, 260, 264, 268, 272, 276] {
+            swap(b, at, 4);
+        }
+        for i in 0..12 {
+            swap(b, 280 + 4 * i, 4);
+        }
+        for v in b[352..].chunks_exact_mut(size) {
+            v.reverse();
+        }
+    }
+
+    #[test]
+    fn big_endian_int16_4d_with_one_time_point_and_scl_slope() {
+        let (a, dims, mut v) = small_volume();
+        v[0] = 300; // forces int16
+        let p = tmp("be16.nii");
+        write_labels(&p, dims, &a, "mm", &v).unwrap();
+        let mut b = std::fs::read(&p).unwrap();
+        assert_eq!(i16::from_le_bytes([b[70], b[71]]), 4);
+        b[40..42].copy_from_slice(&4i16.to_le_bytes()); // dim[0] = 4, dim[4] = 1
+        b[112..116].copy_from_slice(&2.0f32.to_le_bytes()); // scl_slope
+        to_big_endian(&mut b, 2);
+        std::fs::write(&p, &b).unwrap();
+        let vol = read_labels(&p).unwrap();
+        assert_eq!(vol.dims, dims);
+        let got: Vec<(i64, Vec<[u32; 3]>)> = vol.labels.into_iter().collect();
+        assert_eq!(
+            got,
+            vec![
+                (6, vec![[1, 2, 1]]),
+                (14, vec![[4, 3, 2]]),
+                (600, vec![[0, 0, 0]])
+            ]
+        );
+        // Two time points are refused, naming the field.
+        b[48..50].copy_from_slice(&2i16.to_be_bytes());
+        std::fs::write(&p, &b).unwrap();
+        let e = read_labels(&p).unwrap_err().to_string();
+        assert!(e.contains("dim[4]") && e.contains("one time point"), "{e}");
+    }
+
+    #[test]
+    fn hdr_img_pairs_are_read_from_either_half() {
+        let (a, dims, v) = small_volume();
+        let p = tmp("whole.nii");
+        write_labels(&p, dims, &a, "mm", &v).unwrap();
+        let whole = read_labels(&p).unwrap();
+        let b = std::fs::read(&p).unwrap();
+        let mut hdr = b[..348].to_vec();
+        hdr[344..348].copy_from_slice(b"ni1\0");
+        hdr[108..112].copy_from_slice(&0f32.to_le_bytes()); // voxels start the .img
+        for (stem, gz) in [("pair", false), ("pairgz", true)] {
+            std::fs::write(tmp(&format!("{stem}.hdr")), &hdr).unwrap();
+            let img = if gz {
+                let mut e = flate2::write::GzEncoder::new(Vec::new(), Default::default());
+                std::io::Write::write_all(&mut e, &b[352..]).unwrap();
+                e.finish().unwrap()
+            } else {
+                b[352..].to_vec()
+            };
+            let img_name = format!("{stem}.img{}", if gz { ".gz" } else { "" });
+            std::fs::write(tmp(&img_name), &img).unwrap();
+            for given in [format!("{stem}.hdr"), img_name] {
+                let vol = read_labels(&tmp(&given)).unwrap();
+                assert_eq!(vol.labels, whole.labels, "{given}");
+                assert_eq!(vol.affine, whole.affine, "{given}");
+            }
+        }
+        std::fs::write(tmp("lonely.hdr"), &hdr).unwrap();
+        let e = read_labels(&tmp("lonely.hdr")).unwrap_err().to_string();
+        assert!(e.contains("lonely.hdr") && e.contains("lonely.img"), "{e}");
+        std::fs::write(tmp("orphan.img"), &b[352..]).unwrap();
+        let e = read_labels(&tmp("orphan.img")).unwrap_err().to_string();
+        assert!(e.contains("orphan.hdr"), "{e}");
+        // The .img holds fewer voxels than the header promises.
+        std::fs::write(tmp("short.hdr"), &hdr).unwrap();
+        std::fs::write(tmp("short.img"), &b[352..400]).unwrap();
+        let e = read_labels(&tmp("short.hdr")).unwrap_err().to_string();
+        assert!(
+            e.contains("short.img") && e.contains("file holds 48"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn an_intensity_image_gets_a_short_error() {
+        // 40 x 40 x 2 voxels, every one a different integer: grey levels, not labels.
+        let dims = [40, 40, 2];
+        let v: Vec<u32> = (1..=3200).collect();
+        let p = tmp("grey.nii");
+        write_labels(&p, dims, &Matrix4::identity(), "mm", &v).unwrap();
+        let e = read_labels(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("3200 distinct nonzero values") && e.contains("from 1 to 3200"),
+            "{e}"
+        );
+        assert!(
+            e.contains("intensity image") && e.contains("threshold"),
+            "{e}"
+        );
+        assert!(e.len() < 600, "{} bytes: {e}", e.len());
+        // MAX_LABELS distinct labels are still labels.
+        let v: Vec<u32> = (0..3200).map(|i| (i % MAX_LABELS as u32) + 1).collect();
+        write_labels(&p, dims, &Matrix4::identity(), "mm", &v).unwrap();
+        assert_eq!(read_labels(&p).unwrap().labels.len(), MAX_LABELS);
+    }
+
+    #[test]
+    fn hostile_nifti2_dims_are_an_error_before_any_allocation() {
+        // 544 bytes declaring 2 x (2^30 - 1) x (2^30 + 1) int16 voxels: 2^62 - 4 bytes of
+        // data after the 544-byte header.
+        let mut b = vec![0u8; 544];
+        b[0..4].copy_from_slice(&540i32.to_le_bytes());
+        b[4..12].copy_from_slice(b"n+2\0\r\n\x1a\n");
+        b[12..14].copy_from_slice(&4i16.to_le_bytes());
+        for (i, d) in [3i64, 2, (1 << 30) - 1, (1 << 30) + 1, 1, 1, 1, 1]
+            .iter()
+            .enumerate()
+        {
+            b[16 + 8 * i..24 + 8 * i].copy_from_slice(&d.to_le_bytes());
+        }
+        b[168..176].copy_from_slice(&544i64.to_le_bytes());
+        let p = tmp("hostile.nii");
+        std::fs::write(&p, &b).unwrap();
+        let e = read_labels(&p).unwrap_err().to_string();
+        assert!(
+            e.contains("hostile.nii") && e.contains("(4611686018427388444 bytes)"),
+            "{e}"
+        );
+        assert!(e.contains("file holds 544"), "{e}");
+        // Overflowing 2^64: named as such.
+        for i in 1..4 {
+            b[16 + 8 * i..24 + 8 * i].copy_from_slice(&(u32::MAX as i64).to_le_bytes());
+        }
+        std::fs::write(&p, &b).unwrap();
+        let e = read_labels(&p).unwrap_err().to_string();
+        assert!(e.contains("more than 2^64"), "{e}");
     }
 
     #[test]
