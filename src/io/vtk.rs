@@ -425,6 +425,11 @@ impl<'a> Tokens<'a> {
         self.at += 1;
         Ok(t)
     }
+    /// Tokens left: the most values a count in the file can still be backed by, so
+    /// a huge count never sizes an allocation.
+    fn remaining(&self) -> usize {
+        self.items.len() - self.at.min(self.items.len())
+    }
     fn peek(&self) -> Option<&'a str> {
         self.items.get(self.at).map(|t| t.1)
     }
@@ -505,7 +510,7 @@ pub fn parse_vtk(text: &str, path: &Path) -> Result<VtkPolyData> {
             "POINTS" => {
                 let n: usize = tk.number("point count")?;
                 tk.next("point type")?;
-                out.points.reserve(n);
+                out.points.reserve(n.min(tk.remaining() / 3));
                 for _ in 0..n {
                     let x = tk.number("coordinate")?;
                     let y = tk.number("coordinate")?;
@@ -518,7 +523,7 @@ pub fn parse_vtk(text: &str, path: &Path) -> Result<VtkPolyData> {
                 let _size: usize = tk.number("line list size")?;
                 for _ in 0..n {
                     let k: usize = tk.number("point count of a line")?;
-                    let mut ids = Vec::with_capacity(k);
+                    let mut ids = Vec::with_capacity(k.min(tk.remaining()));
                     for _ in 0..k {
                         let id: usize = tk.number("point index")?;
                         if id >= out.points.len() {
@@ -589,8 +594,16 @@ pub fn parse_vtk(text: &str, path: &Path) -> Result<VtkPolyData> {
                     let c: usize = tk.number("component count")?;
                     let n: usize = tk.number("tuple count")?;
                     tk.next("array type")?;
-                    let mut vals = Vec::with_capacity(n * c);
-                    for _ in 0..n * c {
+                    let total = n.checked_mul(c).ok_or_else(|| {
+                        Error::bad_input(
+                            path,
+                            format!("line {line}, FIELD array '{name}'"),
+                            format!("{c} components x {n} tuples overflows"),
+                            "the file is corrupt; write it again",
+                        )
+                    })?;
+                    let mut vals = Vec::with_capacity(total.min(tk.remaining()));
+                    for _ in 0..total {
                         vals.push(tk.number::<f64>("field value")?);
                     }
                     if c != 1 {
@@ -625,6 +638,20 @@ pub fn read_vtk(path: &Path) -> Result<Tangle> {
     let pd = parse_vtk(&text, path)?;
     let ids = pd.cell_array("worm_id");
     let labels = pd.cell_array("worm_label");
+    // Cell arrays are read with the line count at their CELL_DATA; LINES given after it
+    // (or a FIELD array's own tuple count) can leave them short.
+    for (name, arr) in [("worm_id", ids), ("worm_label", labels)] {
+        if let Some(a) = arr {
+            if a.len() != pd.lines.len() {
+                return Err(Error::bad_input(
+                    path,
+                    format!("CELL_DATA {name}"),
+                    format!("{} values for {} polylines", a.len(), pd.lines.len()),
+                    "give one value per polyline (CELL_DATA after LINES)",
+                ));
+            }
+        }
+    }
     let mut worms = Vec::with_capacity(pd.lines.len());
     let mut first_line = std::collections::HashMap::new();
     for (k, line) in pd.lines.iter().enumerate() {
