@@ -454,3 +454,136 @@ fn two_worms_in_one_label_a_closed_loop_and_a_stub_are_flagged() {
         .eigen_gap_ratio;
     assert!(ring_gap < 1.5, "ring gap ratio {ring_gap}");
 }
+
+/// Worms cut by the volume's edge: a tangle voxelized whole, then cropped at x = 6
+/// so that four worms run out of the volume (straight across the face, at 45
+/// degrees, wavy, and at a grazing 10 degrees) while a fifth stays inside. The truth for a cut worm is its
+/// centreline up to the face (the outer boundary of the last voxel layer), found by
+/// interpolation; every reconstructed worm must match it like an uncut worm does,
+/// and the ends at the face, and only those, are reported as cut.
+#[test]
+fn worms_cut_by_the_volume_edge() {
+    use tanglekit::tangle::{Worm, P3};
+    let curve = |f: &dyn Fn(f64) -> P3, t0: f64, t1: f64| -> Vec<P3> {
+        let n = ((t1 - t0) / (0.5 * H)).ceil() as usize;
+        (0..=n)
+            .map(|i| f(t0 + (t1 - t0) * i as f64 / n as f64))
+            .collect()
+    };
+    let s2 = std::f64::consts::FRAC_1_SQRT_2;
+    let worms = vec![
+        curve(&|x| P3::new(x, 0.3 * (x / 2.0).sin(), 0.0), 0.0, 9.0),
+        curve(&|s| P3::new(s * s2, 3.0 + s * s2, 0.2), 0.0, 12.0),
+        curve(&|x| P3::new(x, -3.0, 0.6 * x.sin()), 0.5, 9.0),
+        curve(&|x| P3::new(x, -1.2, 3.0), 0.0, 4.5),
+        curve(&|s| P3::new(s * 0.985, -6.0 + s * 0.174, 1.0), 0.0, 9.0),
+    ];
+    let t = Tangle::new(
+        worms
+            .into_iter()
+            .enumerate()
+            .map(|(i, p)| Worm::new(i, p))
+            .collect(),
+        Some(H),
+        "mm",
+    );
+    let vs = H / 3.0;
+    let v = reconstruct::voxelize(
+        &t,
+        &VoxelizeOptions {
+            voxel_size: [vs; 3],
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let x0 = v.affine[(0, 3)];
+    let nx = ((6.0 - x0) / vs).floor() as usize + 1;
+    let face = x0 + (nx as f64 - 0.5) * vs;
+    let [ox, ny, nz] = v.dims;
+    let mut labels = Vec::with_capacity(nx * ny * nz);
+    for k in 0..nz {
+        for j in 0..ny {
+            let row = ox * (j + ny * k);
+            labels.extend_from_slice(&v.labels[row..row + nx]);
+        }
+    }
+    let dir = common::scratch("cut");
+    let path = dir.join("cut.nii.gz");
+    reconstruct::nifti::write_labels(&path, [nx, ny, nz], &v.affine, "mm", &labels).unwrap();
+    let opts = ReconstructOptions {
+        centreline: CentrelineOptions::default(),
+        progress: false,
+    };
+    let (rec, diag) = reconstruct::reconstruct_volume(&path, &opts).unwrap();
+    assert_eq!(rec.n_worms(), 5);
+    // Truth clipped at the face.
+    let clipped: Vec<Vec<P3>> = t
+        .worms
+        .iter()
+        .map(|w| {
+            let mut out = Vec::new();
+            for s in w.points.windows(2) {
+                if s[0].x > face {
+                    break;
+                }
+                out.push(s[0]);
+                if s[1].x > face {
+                    let f = (face - s[0].x) / (s[1].x - s[0].x);
+                    out.push(s[0] + (s[1] - s[0]) * f);
+                }
+            }
+            let last = *w.points.last().unwrap();
+            if last.x <= face {
+                out.push(last);
+            }
+            out
+        })
+        .collect();
+    let truth = Tangle::new(
+        clipped
+            .into_iter()
+            .enumerate()
+            .map(|(i, p)| Worm::new(i, p))
+            .collect(),
+        Some(H),
+        "mm",
+    );
+    let scores = reconstruct::score_round_trip(&rec, &truth, H);
+    for s in &scores {
+        eprintln!(
+            "worm {}: rms {:.3} / {:.3} h, length {:+.4}, coverage {:.3}",
+            s.worm, s.m.rms_rec_to_true, s.m.rms_true_to_rec, s.m.length_error, s.m.coverage
+        );
+    }
+    check(&scores, 0.1, 0.03, 0.98, "worms cut by the volume edge");
+    // Worms 0, 1, 2 and 4 leave through the face, worm 3 stays inside: one cut end
+    // each for the four (whichever way round the fit ran), and it sits at the face.
+    for (d, w) in diag.labels.iter().zip(&rec.worms) {
+        assert_eq!(w.label, Some(d.label));
+        if d.label == 4 {
+            assert!(d.cut_ends.is_empty(), "{:?}", d.cut_ends);
+            continue;
+        }
+        assert_eq!(d.cut_ends.len(), 1, "label {}: {:?}", d.label, d.cut_ends);
+        let (at, other) = match d.cut_ends[0].as_str() {
+            "start" => (w.points[0], *w.points.last().unwrap()),
+            _ => (*w.points.last().unwrap(), w.points[0]),
+        };
+        assert!(
+            (at.x - face).abs() < 0.5 * H,
+            "label {}: cut end at {at:?}",
+            d.label
+        );
+        assert!(other.x < face - 2.0 * H, "label {}: {other:?}", d.label);
+    }
+    assert!(
+        diag.warnings
+            .iter()
+            .any(|w| w.starts_with("4 of 5 worms touch the volume's outer face")),
+        "{:?}",
+        diag.warnings
+    );
+    let json = serde_json::to_value(&diag).unwrap();
+    assert_eq!(json["labels"][3]["cut_ends"], serde_json::json!([]));
+    assert_eq!(json["labels"][0]["cut_ends"].as_array().unwrap().len(), 1);
+}

@@ -181,6 +181,9 @@ pub struct LabelDiagnostics {
     /// (1 - lambda_2) / (1 - lambda_1): ~4 for a clean tube, ~1 for a loop or branch.
     pub eigen_gap_ratio: f64,
     pub lanczos_steps: usize,
+    /// Ends of the centreline ("start", "end") where the label touches the volume's
+    /// outer face: the worm runs on outside, and its length is a lower bound.
+    pub cut_ends: Vec<String>,
     pub warnings: Vec<String>,
 }
 
@@ -674,6 +677,7 @@ pub fn fit_label(
         lambda2: 0.0,
         eigen_gap_ratio: 0.0,
         lanczos_steps: 0,
+        cut_ends: Vec::new(),
         warnings: Vec::new(),
     };
     let skip = |mut diag: LabelDiagnostics, why: String| {

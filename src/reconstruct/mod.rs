@@ -116,13 +116,15 @@ pub fn reconstruct_labels(
     let mut skipped = Vec::new();
     let mut warnings = vol.warnings.clone();
     for f in fits {
-        let f = f.map_err(|e| match e {
+        let mut f = f.map_err(|e| match e {
             Error::Numerical(m) => Error::Numerical(format!("{}: {m}", vol.path.display())),
             other => other,
         })?;
         warnings.extend(f.diag.warnings.iter().cloned());
         match f.points {
             Some(points) => {
+                f.diag.cut_ends =
+                    cut_ends(vol, &vol.labels[&f.diag.label], &points, f.diag.radius_used);
                 let mut w = Worm::new(worms.len(), points);
                 w.label = Some(f.diag.label);
                 worms.push(w);
@@ -145,6 +147,13 @@ pub fn reconstruct_labels(
                 first_warnings(&warnings, 5)
             ),
             "check the segmentation (one label per worm, several voxels across)",
+        ));
+    }
+    let n_cut = diags.iter().filter(|d| !d.cut_ends.is_empty()).count();
+    if n_cut > 0 {
+        warnings.push(format!(
+            "{n_cut} of {} worms touch the volume's outer face at an end (cut_ends in labels): they run on outside the volume, so their lengths are lower bounds",
+            diags.len()
         ));
     }
     let (radius, source) = match opts.centreline.worm_radius {
@@ -184,6 +193,35 @@ pub fn reconstruct_labels(
         labels: diags,
     };
     Ok((tangle, diagnostics))
+}
+
+/// Which ends of a fitted centreline are cut by the edge of the volume: an end is cut
+/// when the label has voxels in the volume's outermost layer within h plus one voxel
+/// of it. The segmentation cannot say whether such a worm ends there or runs on, so
+/// it is reported rather than guessed; an end inside the volume is a real tip.
+fn cut_ends(vol: &LabelVolume, voxels: &[[u32; 3]], line: &[P3], h: f64) -> Vec<String> {
+    let (Some(first), Some(last)) = (line.first(), line.last()) else {
+        return Vec::new();
+    };
+    let on_face = |v: &[u32; 3]| {
+        (0..3).any(|a| vol.dims[a] > 2 && (v[a] == 0 || v[a] as usize + 1 == vol.dims[a]))
+    };
+    let sp = vol.spacing();
+    let reach = h + sp[0].max(sp[1]).max(sp[2]);
+    let face: Vec<P3> = voxels
+        .iter()
+        .filter(|v| on_face(v))
+        .map(|v| vol.world(*v))
+        .collect();
+    let touches = |p: &P3| face.iter().any(|q| (q - p).norm() <= reach);
+    let mut out = Vec::new();
+    if touches(first) {
+        out.push("start".to_string());
+    }
+    if touches(last) {
+        out.push("end".to_string());
+    }
+    out
 }
 
 /// The first `n` warnings joined, and how many more there are: one line a user can read
