@@ -477,6 +477,21 @@ fn worms_cut_by_the_volume_edge() {
         curve(&|x| P3::new(x, -3.0, 0.6 * x.sin()), 0.5, 9.0),
         curve(&|x| P3::new(x, -1.2, 3.0), 0.0, 4.5),
         curve(&|s| P3::new(s * 0.985, -6.0 + s * 0.174, 1.0), 0.0, 9.0),
+        // Out through the face, round a bend outside, and back in.
+        curve(
+            &|u| {
+                let pi = std::f64::consts::PI;
+                if u < 4.5 {
+                    P3::new(3.0 + u, 6.0, 2.0)
+                } else if u < 4.5 + pi {
+                    P3::new(7.5 + (u - 4.5).sin(), 7.0 - (u - 4.5).cos(), 2.0)
+                } else {
+                    P3::new(7.5 - (u - 4.5 - pi), 8.0, 2.0)
+                }
+            },
+            0.0,
+            9.0 + std::f64::consts::PI,
+        ),
     ];
     let t = Tangle::new(
         worms
@@ -515,30 +530,74 @@ fn worms_cut_by_the_volume_edge() {
         progress: false,
     };
     let (rec, diag) = reconstruct::reconstruct_volume(&path, &opts).unwrap();
-    assert_eq!(rec.n_worms(), 5);
-    // Truth clipped at the face.
-    let clipped: Vec<Vec<P3>> = t
+    assert_eq!(rec.n_worms(), 7);
+    // Truth clipped at the face: the runs of each centreline inside the volume.
+    let clipped: Vec<Vec<Vec<P3>>> = t
         .worms
         .iter()
         .map(|w| {
-            let mut out = Vec::new();
+            let mut runs = vec![Vec::new()];
             for s in w.points.windows(2) {
-                if s[0].x > face {
-                    break;
+                if s[0].x <= face {
+                    runs.last_mut().unwrap().push(s[0]);
                 }
-                out.push(s[0]);
-                if s[1].x > face {
+                if (s[0].x <= face) != (s[1].x <= face) {
                     let f = (face - s[0].x) / (s[1].x - s[0].x);
-                    out.push(s[0] + (s[1] - s[0]) * f);
+                    runs.last_mut().unwrap().push(s[0] + (s[1] - s[0]) * f);
+                    if s[1].x > face {
+                        runs.push(Vec::new());
+                    }
                 }
             }
             let last = *w.points.last().unwrap();
             if last.x <= face {
-                out.push(last);
+                runs.last_mut().unwrap().push(last);
             }
-            out
+            runs.retain(|r| r.len() >= 2);
+            runs
         })
         .collect();
+    assert_eq!(
+        clipped.iter().map(|r| r.len()).collect::<Vec<_>>(),
+        vec![1, 1, 1, 1, 1, 2]
+    );
+    // The worm that comes back is two worms inside the volume, one per run, each cut
+    // once at the face.
+    let pieces: Vec<_> = diag.labels.iter().zip(&rec.worms).skip(5).collect();
+    assert_eq!(pieces.len(), 2);
+    let mut matched = Vec::new();
+    for (k, (d, w)) in pieces.iter().enumerate() {
+        assert_eq!((d.label, d.piece), (6, Some(k)));
+        assert_eq!(d.cut_ends.len(), 1, "{:?}", d.cut_ends);
+        let (run, m) = clipped[5]
+            .iter()
+            .enumerate()
+            .map(|(r, truth)| {
+                (
+                    r,
+                    reconstruct::metrics::compare_curves(&w.points, truth, 0.05 * H, H),
+                )
+            })
+            .min_by(|a, b| a.1.rms_rec_to_true.total_cmp(&b.1.rms_rec_to_true))
+            .unwrap();
+        let rms = m.rms_rec_to_true.max(m.rms_true_to_rec) / H;
+        eprintln!(
+            "piece {k} ~ run {run}: rms {rms:.3} h, length {:+.4}",
+            m.length_error
+        );
+        assert!(rms < 0.1 && m.length_error.abs() < 0.03, "piece {k}: {m:?}");
+        matched.push(run);
+    }
+    matched.sort();
+    assert_eq!(matched, vec![0, 1]);
+    assert!(
+        diag.warnings
+            .iter()
+            .any(|w| w.starts_with("label 6 leaves the volume and comes back: its 2 pieces")),
+        "{:?}",
+        diag.warnings
+    );
+    let clipped: Vec<Vec<P3>> = clipped.into_iter().map(|mut r| r.remove(0)).collect();
     let truth = Tangle::new(
         clipped
             .into_iter()
@@ -548,7 +607,8 @@ fn worms_cut_by_the_volume_edge() {
         Some(H),
         "mm",
     );
-    let scores = reconstruct::score_round_trip(&rec, &truth, H);
+    let mut scores = reconstruct::score_round_trip(&rec, &truth, H);
+    scores.truncate(5);
     for s in &scores {
         eprintln!(
             "worm {}: rms {:.3} / {:.3} h, length {:+.4}, coverage {:.3}",
@@ -579,7 +639,7 @@ fn worms_cut_by_the_volume_edge() {
     assert!(
         diag.warnings
             .iter()
-            .any(|w| w.starts_with("4 of 5 worms touch the volume's outer face")),
+            .any(|w| w.starts_with("6 of 7 worms touch the volume's outer face")),
         "{:?}",
         diag.warnings
     );

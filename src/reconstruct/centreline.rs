@@ -184,6 +184,10 @@ pub struct LabelDiagnostics {
     /// Ends of the centreline ("start", "end") where the label touches the volume's
     /// outer face: the worm runs on outside, and its length is a lower bound.
     pub cut_ends: Vec<String>,
+    /// Which piece of its label this worm is (0 = largest) when the volume's edge cuts
+    /// the label apart (a worm that leaves the volume and comes back); else `None`.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub piece: Option<usize>,
     pub warnings: Vec<String>,
 }
 
@@ -678,6 +682,7 @@ pub fn fit_label(
         eigen_gap_ratio: 0.0,
         lanczos_steps: 0,
         cut_ends: Vec::new(),
+        piece: None,
         warnings: Vec::new(),
     };
     let skip = |mut diag: LabelDiagnostics, why: String| {

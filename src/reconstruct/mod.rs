@@ -35,6 +35,7 @@ use crate::error::{Error, Result};
 use crate::tangle::{Tangle, Worm, P3};
 use rayon::prelude::*;
 use serde::Serialize;
+use std::borrow::Cow;
 use std::path::Path;
 
 /// Options of [`reconstruct_volume`].
@@ -83,6 +84,9 @@ pub fn reconstruct_volume(path: &Path, opts: &ReconstructOptions) -> Result<(Tan
     reconstruct_labels(&vol, opts)
 }
 
+/// One centreline to fit: label, its voxels, and which edge-cut piece (if any).
+type FitJob<'a> = (i64, Cow<'a, [[u32; 3]]>, Option<usize>);
+
 /// Reconstruct centrelines from an already read label volume.
 pub fn reconstruct_labels(
     vol: &LabelVolume,
@@ -96,16 +100,33 @@ pub fn reconstruct_labels(
         }
     }
     let grid = centreline::Grid { affine: vol.affine };
-    let labels: Vec<(&i64, &Vec<[u32; 3]>)> = vol.labels.iter().collect();
+    // A label the volume's edge splits is fitted piece by piece.
+    let mut jobs: Vec<FitJob> = Vec::new();
+    let mut warnings = vol.warnings.clone();
+    for (&lab, vox) in &vol.labels {
+        let pieces = edge_pieces(vol, vox, opts.centreline.min_voxels);
+        if pieces.len() >= 2 {
+            warnings.push(format!(
+                "label {lab} leaves the volume and comes back: its {} pieces inside are fitted as {} worms (piece in labels)",
+                pieces.len(),
+                pieces.len()
+            ));
+            for (k, p) in pieces.into_iter().enumerate() {
+                jobs.push((lab, Cow::Owned(p), Some(k)));
+            }
+        } else {
+            jobs.push((lab, Cow::Borrowed(vox.as_slice()), None));
+        }
+    }
     let pb = if opts.progress {
-        crate::util::progress(labels.len() as u64, "labels")
+        crate::util::progress(jobs.len() as u64, "labels")
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let fits: Vec<Result<centreline::LabelFit>> = labels
+    let fits: Vec<Result<centreline::LabelFit>> = jobs
         .par_iter()
-        .map(|(&lab, vox)| {
-            let r = centreline::fit_label(lab, vox, &grid, &opts.centreline);
+        .map(|(lab, vox, _)| {
+            let r = centreline::fit_label(*lab, vox, &grid, &opts.centreline);
             pb.inc(1);
             r
         })
@@ -114,8 +135,7 @@ pub fn reconstruct_labels(
     let mut worms = Vec::new();
     let mut diags = Vec::new();
     let mut skipped = Vec::new();
-    let mut warnings = vol.warnings.clone();
-    for f in fits {
+    for (f, (_, vox, piece)) in fits.into_iter().zip(&jobs) {
         let mut f = f.map_err(|e| match e {
             Error::Numerical(m) => Error::Numerical(format!("{}: {m}", vol.path.display())),
             other => other,
@@ -123,8 +143,8 @@ pub fn reconstruct_labels(
         warnings.extend(f.diag.warnings.iter().cloned());
         match f.points {
             Some(points) => {
-                f.diag.cut_ends =
-                    cut_ends(vol, &vol.labels[&f.diag.label], &points, f.diag.radius_used);
+                f.diag.cut_ends = cut_ends(vol, vox, &points, f.diag.radius_used);
+                f.diag.piece = *piece;
                 let mut w = Worm::new(worms.len(), points);
                 w.label = Some(f.diag.label);
                 worms.push(w);
@@ -195,6 +215,33 @@ pub fn reconstruct_labels(
     Ok((tangle, diagnostics))
 }
 
+/// Whether voxel `v` lies in the volume's outermost layer (axes of 1 or 2 voxels have
+/// no inside, so they do not count).
+fn on_face(vol: &LabelVolume, v: &[u32; 3]) -> bool {
+    (0..3).any(|a| vol.dims[a] > 2 && (v[a] == 0 || v[a] as usize + 1 == vol.dims[a]))
+}
+
+/// The pieces of a label that the volume's edge cuts apart: its 26-connected
+/// components of at least `min_voxels`, when there are two or more and every one of
+/// them touches the outer face, largest first. A worm that leaves the volume and comes
+/// back is such a label; fitted as one, its pieces would be chained across the
+/// outside (or all but one dropped). Empty when the label is not split that way,
+/// including a label split inside the volume, which is a segmentation matter.
+fn edge_pieces(vol: &LabelVolume, voxels: &[[u32; 3]], min_voxels: usize) -> Vec<Vec<[u32; 3]>> {
+    if !voxels.iter().any(|v| on_face(vol, v)) {
+        return Vec::new();
+    }
+    let big: Vec<Vec<[u32; 3]>> = self::nifti::connected_components(voxels)
+        .into_iter()
+        .filter(|c| c.len() >= min_voxels.max(1))
+        .collect();
+    if big.len() >= 2 && big.iter().all(|c| c.iter().any(|v| on_face(vol, v))) {
+        big
+    } else {
+        Vec::new()
+    }
+}
+
 /// Which ends of a fitted centreline are cut by the edge of the volume: an end is cut
 /// when the label has voxels in the volume's outermost layer within h plus one voxel
 /// of it. The segmentation cannot say whether such a worm ends there or runs on, so
@@ -203,14 +250,11 @@ fn cut_ends(vol: &LabelVolume, voxels: &[[u32; 3]], line: &[P3], h: f64) -> Vec<
     let (Some(first), Some(last)) = (line.first(), line.last()) else {
         return Vec::new();
     };
-    let on_face = |v: &[u32; 3]| {
-        (0..3).any(|a| vol.dims[a] > 2 && (v[a] == 0 || v[a] as usize + 1 == vol.dims[a]))
-    };
     let sp = vol.spacing();
     let reach = h + sp[0].max(sp[1]).max(sp[2]);
     let face: Vec<P3> = voxels
         .iter()
-        .filter(|v| on_face(v))
+        .filter(|v| on_face(vol, v))
         .map(|v| vol.world(*v))
         .collect();
     let touches = |p: &P3| face.iter().any(|q| (q - p).norm() <= reach);
