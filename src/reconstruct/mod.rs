@@ -18,7 +18,11 @@
 //!   round each other).
 //!
 //! [`reconstruct_volume`] runs the whole thing; labels are fitted in parallel and the
-//! result does not depend on the thread count (no random numbers are drawn).
+//! result does not depend on the thread count (no random numbers are drawn). Worms cut
+//! by the volume's edge are not extrapolated: the ends where a label touches the outer
+//! face are reported (`cut_ends`), and a label the edge cuts into pieces (a worm that
+//! leaves and comes back) is fitted piece by piece, since chaining the pieces across
+//! the outside would invent a path nobody imaged.
 
 pub mod centreline;
 pub mod diffmap;
