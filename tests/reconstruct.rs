@@ -282,6 +282,26 @@ fn commands_voxelize_and_reconstruct_end_to_end() {
         serde_json::from_slice(&std::fs::read(out.join("reconstruct.json")).unwrap()).unwrap();
     assert_eq!(diag["labels"].as_array().unwrap().len(), 4);
     assert_eq!(diag["transform_source"], "sform");
+    // The matrix used is recorded: the voxelizer's affine, through the header's f32.
+    let want = reconstruct::voxelize(
+        &t,
+        &VoxelizeOptions {
+            voxel_size: [0.1; 3],
+            ..Default::default()
+        },
+    )
+    .unwrap()
+    .affine;
+    let m = &diag["voxel_to_world"];
+    for r in 0..4 {
+        for c in 0..4 {
+            let got = m[r][c].as_f64().unwrap();
+            assert!(
+                (got - want[(r, c)]).abs() < 1e-6,
+                "({r},{c}): {got} vs {want}"
+            );
+        }
+    }
     let png = image::open(out.join("reconstruction.png"))
         .unwrap()
         .to_rgb8();
@@ -435,4 +455,197 @@ fn two_worms_in_one_label_a_closed_loop_and_a_stub_are_flagged() {
         .unwrap()
         .eigen_gap_ratio;
     assert!(ring_gap < 1.5, "ring gap ratio {ring_gap}");
+}
+
+/// Worms cut by the volume's edge: a tangle voxelized whole, then cropped at x = 6
+/// so that four worms run out of the volume (straight across the face, at 45
+/// degrees, wavy, and at a grazing 10 degrees) while a fifth stays inside. The truth for a cut worm is its
+/// centreline up to the face (the outer boundary of the last voxel layer), found by
+/// interpolation; every reconstructed worm must match it like an uncut worm does,
+/// and the ends at the face, and only those, are reported as cut.
+#[test]
+fn worms_cut_by_the_volume_edge() {
+    use tanglekit::tangle::{Worm, P3};
+    let curve = |f: &dyn Fn(f64) -> P3, t0: f64, t1: f64| -> Vec<P3> {
+        let n = ((t1 - t0) / (0.5 * H)).ceil() as usize;
+        (0..=n)
+            .map(|i| f(t0 + (t1 - t0) * i as f64 / n as f64))
+            .collect()
+    };
+    let s2 = std::f64::consts::FRAC_1_SQRT_2;
+    let worms = vec![
+        curve(&|x| P3::new(x, 0.3 * (x / 2.0).sin(), 0.0), 0.0, 9.0),
+        curve(&|s| P3::new(s * s2, 3.0 + s * s2, 0.2), 0.0, 12.0),
+        curve(&|x| P3::new(x, -3.0, 0.6 * x.sin()), 0.5, 9.0),
+        curve(&|x| P3::new(x, -1.2, 3.0), 0.0, 4.5),
+        curve(&|s| P3::new(s * 0.985, -6.0 + s * 0.174, 1.0), 0.0, 9.0),
+        // Out through the face, round a bend outside, and back in.
+        curve(
+            &|u| {
+                let pi = std::f64::consts::PI;
+                if u < 4.5 {
+                    P3::new(3.0 + u, 6.0, 2.0)
+                } else if u < 4.5 + pi {
+                    P3::new(7.5 + (u - 4.5).sin(), 7.0 - (u - 4.5).cos(), 2.0)
+                } else {
+                    P3::new(7.5 - (u - 4.5 - pi), 8.0, 2.0)
+                }
+            },
+            0.0,
+            9.0 + std::f64::consts::PI,
+        ),
+    ];
+    let t = Tangle::new(
+        worms
+            .into_iter()
+            .enumerate()
+            .map(|(i, p)| Worm::new(i, p))
+            .collect(),
+        Some(H),
+        "mm",
+    );
+    let vs = H / 3.0;
+    let v = reconstruct::voxelize(
+        &t,
+        &VoxelizeOptions {
+            voxel_size: [vs; 3],
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let x0 = v.affine[(0, 3)];
+    let nx = ((6.0 - x0) / vs).floor() as usize + 1;
+    let face = x0 + (nx as f64 - 0.5) * vs;
+    let [ox, ny, nz] = v.dims;
+    let mut labels = Vec::with_capacity(nx * ny * nz);
+    for k in 0..nz {
+        for j in 0..ny {
+            let row = ox * (j + ny * k);
+            labels.extend_from_slice(&v.labels[row..row + nx]);
+        }
+    }
+    let dir = common::scratch("cut");
+    let path = dir.join("cut.nii.gz");
+    reconstruct::nifti::write_labels(&path, [nx, ny, nz], &v.affine, "mm", &labels).unwrap();
+    let opts = ReconstructOptions {
+        centreline: CentrelineOptions::default(),
+        progress: false,
+    };
+    let (rec, diag) = reconstruct::reconstruct_volume(&path, &opts).unwrap();
+    assert_eq!(rec.n_worms(), 7);
+    // Truth clipped at the face: the runs of each centreline inside the volume.
+    let clipped: Vec<Vec<Vec<P3>>> = t
+        .worms
+        .iter()
+        .map(|w| {
+            let mut runs = vec![Vec::new()];
+            for s in w.points.windows(2) {
+                if s[0].x <= face {
+                    runs.last_mut().unwrap().push(s[0]);
+                }
+                if (s[0].x <= face) != (s[1].x <= face) {
+                    let f = (face - s[0].x) / (s[1].x - s[0].x);
+                    runs.last_mut().unwrap().push(s[0] + (s[1] - s[0]) * f);
+                    if s[1].x > face {
+                        runs.push(Vec::new());
+                    }
+                }
+            }
+            let last = *w.points.last().unwrap();
+            if last.x <= face {
+                runs.last_mut().unwrap().push(last);
+            }
+            runs.retain(|r| r.len() >= 2);
+            runs
+        })
+        .collect();
+    assert_eq!(
+        clipped.iter().map(|r| r.len()).collect::<Vec<_>>(),
+        vec![1, 1, 1, 1, 1, 2]
+    );
+    // The worm that comes back is two worms inside the volume, one per run, each cut
+    // once at the face.
+    let pieces: Vec<_> = diag.labels.iter().zip(&rec.worms).skip(5).collect();
+    assert_eq!(pieces.len(), 2);
+    let mut matched = Vec::new();
+    for (k, (d, w)) in pieces.iter().enumerate() {
+        assert_eq!((d.label, d.piece), (6, Some(k)));
+        assert_eq!(d.cut_ends.len(), 1, "{:?}", d.cut_ends);
+        let (run, m) = clipped[5]
+            .iter()
+            .enumerate()
+            .map(|(r, truth)| {
+                (
+                    r,
+                    reconstruct::metrics::compare_curves(&w.points, truth, 0.05 * H, H),
+                )
+            })
+            .min_by(|a, b| a.1.rms_rec_to_true.total_cmp(&b.1.rms_rec_to_true))
+            .unwrap();
+        let rms = m.rms_rec_to_true.max(m.rms_true_to_rec) / H;
+        eprintln!(
+            "piece {k} ~ run {run}: rms {rms:.3} h, length {:+.4}",
+            m.length_error
+        );
+        assert!(rms < 0.1 && m.length_error.abs() < 0.03, "piece {k}: {m:?}");
+        matched.push(run);
+    }
+    matched.sort();
+    assert_eq!(matched, vec![0, 1]);
+    assert!(
+        diag.warnings
+            .iter()
+            .any(|w| w.starts_with("label 6 leaves the volume and comes back: its 2 pieces")),
+        "{:?}",
+        diag.warnings
+    );
+    let clipped: Vec<Vec<P3>> = clipped.into_iter().map(|mut r| r.remove(0)).collect();
+    let truth = Tangle::new(
+        clipped
+            .into_iter()
+            .enumerate()
+            .map(|(i, p)| Worm::new(i, p))
+            .collect(),
+        Some(H),
+        "mm",
+    );
+    let mut scores = reconstruct::score_round_trip(&rec, &truth, H);
+    scores.truncate(5);
+    for s in &scores {
+        eprintln!(
+            "worm {}: rms {:.3} / {:.3} h, length {:+.4}, coverage {:.3}",
+            s.worm, s.m.rms_rec_to_true, s.m.rms_true_to_rec, s.m.length_error, s.m.coverage
+        );
+    }
+    check(&scores, 0.1, 0.03, 0.98, "worms cut by the volume edge");
+    // Worms 0, 1, 2 and 4 leave through the face, worm 3 stays inside: one cut end
+    // each for the four (whichever way round the fit ran), and it sits at the face.
+    for (d, w) in diag.labels.iter().zip(&rec.worms) {
+        assert_eq!(w.label, Some(d.label));
+        if d.label == 4 {
+            assert!(d.cut_ends.is_empty(), "{:?}", d.cut_ends);
+            continue;
+        }
+        assert_eq!(d.cut_ends.len(), 1, "label {}: {:?}", d.label, d.cut_ends);
+        let (at, other) = match d.cut_ends[0].as_str() {
+            "start" => (w.points[0], *w.points.last().unwrap()),
+            _ => (*w.points.last().unwrap(), w.points[0]),
+        };
+        assert!(
+            (at.x - face).abs() < 0.5 * H,
+            "label {}: cut end at {at:?}",
+            d.label
+        );
+        assert!(other.x < face - 2.0 * H, "label {}: {other:?}", d.label);
+    }
+    assert!(
+        diag.warnings
+            .iter()
+            .any(|w| w.starts_with("6 of 7 worms touch the volume's outer face")),
+        "{:?}",
+        diag.warnings
+    );
+    let json = serde_json::to_value(&diag).unwrap();
+    assert_eq!(json["labels"][3]["cut_ends"], serde_json::json!([]));
+    assert_eq!(json["labels"][0]["cut_ends"].as_array().unwrap().len(), 1);
 }

@@ -4,8 +4,9 @@
 //! per worm, and each worm's voxels reduced to a centreline "using the diffusion maps
 //! algorithm" (Figs. 1B,C and S1). This module is that step:
 //!
-//! - [`nifti`] reads a NIfTI-1/2 label volume straight into per-label voxel lists (no
-//!   typed full-size copy) with its voxel-to-world affine, and writes label volumes;
+//! - [`nifti`] reads a NIfTI-1/2 label volume (NIfTI-1 through the `nifti` crate, sizes
+//!   checked against the file first) straight into per-label voxel lists with its
+//!   voxel-to-world affine, and writes label volumes;
 //! - [`centreline`] fits one label: distance transform, tube core, landmarks, a
 //!   diffusion map (Gaussian kernel on a k-NN graph, alpha = 1, Lanczos, [`diffmap`])
 //!   to order them, then a principal-curve refinement with all voxels. Its module
@@ -17,7 +18,11 @@
 //!   round each other).
 //!
 //! [`reconstruct_volume`] runs the whole thing; labels are fitted in parallel and the
-//! result does not depend on the thread count (no random numbers are drawn).
+//! result does not depend on the thread count (no random numbers are drawn). Worms cut
+//! by the volume's edge are not extrapolated: the ends where a label touches the outer
+//! face are reported (`cut_ends`), and a label the edge cuts into pieces (a worm that
+//! leaves and comes back) is fitted piece by piece, since chaining the pieces across
+//! the outside would invent a path nobody imaged.
 
 pub mod centreline;
 pub mod diffmap;
@@ -34,6 +39,7 @@ use crate::error::{Error, Result};
 use crate::tangle::{Tangle, Worm, P3};
 use rayon::prelude::*;
 use serde::Serialize;
+use std::borrow::Cow;
 use std::path::Path;
 
 /// Options of [`reconstruct_volume`].
@@ -60,6 +66,9 @@ pub struct Diagnostics {
     pub dims: [usize; 3],
     pub voxel_spacing: [f64; 3],
     pub transform_source: String,
+    /// The 4 x 4 voxel-index-to-world matrix used (rows; world in `units`), so a
+    /// centreline can be mapped back onto the volume without re-reading its header.
+    pub voxel_to_world: [[f64; 4]; 4],
     pub units: String,
     pub n_labels: usize,
     pub n_worms: usize,
@@ -79,6 +88,9 @@ pub fn reconstruct_volume(path: &Path, opts: &ReconstructOptions) -> Result<(Tan
     reconstruct_labels(&vol, opts)
 }
 
+/// One centreline to fit: label, its voxels, and which edge-cut piece (if any).
+type FitJob<'a> = (i64, Cow<'a, [[u32; 3]]>, Option<usize>);
+
 /// Reconstruct centrelines from an already read label volume.
 pub fn reconstruct_labels(
     vol: &LabelVolume,
@@ -92,16 +104,33 @@ pub fn reconstruct_labels(
         }
     }
     let grid = centreline::Grid { affine: vol.affine };
-    let labels: Vec<(&i64, &Vec<[u32; 3]>)> = vol.labels.iter().collect();
+    // A label the volume's edge splits is fitted piece by piece.
+    let mut jobs: Vec<FitJob> = Vec::new();
+    let mut warnings = vol.warnings.clone();
+    for (&lab, vox) in &vol.labels {
+        let pieces = edge_pieces(vol, vox, opts.centreline.min_voxels);
+        if pieces.len() >= 2 {
+            warnings.push(format!(
+                "label {lab} leaves the volume and comes back: its {} pieces inside are fitted as {} worms (piece in labels)",
+                pieces.len(),
+                pieces.len()
+            ));
+            for (k, p) in pieces.into_iter().enumerate() {
+                jobs.push((lab, Cow::Owned(p), Some(k)));
+            }
+        } else {
+            jobs.push((lab, Cow::Borrowed(vox.as_slice()), None));
+        }
+    }
     let pb = if opts.progress {
-        crate::util::progress(labels.len() as u64, "labels")
+        crate::util::progress(jobs.len() as u64, "labels")
     } else {
         indicatif::ProgressBar::hidden()
     };
-    let fits: Vec<Result<centreline::LabelFit>> = labels
+    let fits: Vec<Result<centreline::LabelFit>> = jobs
         .par_iter()
-        .map(|(&lab, vox)| {
-            let r = centreline::fit_label(lab, vox, &grid, &opts.centreline);
+        .map(|(lab, vox, _)| {
+            let r = centreline::fit_label(*lab, vox, &grid, &opts.centreline);
             pb.inc(1);
             r
         })
@@ -110,15 +139,16 @@ pub fn reconstruct_labels(
     let mut worms = Vec::new();
     let mut diags = Vec::new();
     let mut skipped = Vec::new();
-    let mut warnings = vol.warnings.clone();
-    for f in fits {
-        let f = f.map_err(|e| match e {
+    for (f, (_, vox, piece)) in fits.into_iter().zip(&jobs) {
+        let mut f = f.map_err(|e| match e {
             Error::Numerical(m) => Error::Numerical(format!("{}: {m}", vol.path.display())),
             other => other,
         })?;
         warnings.extend(f.diag.warnings.iter().cloned());
         match f.points {
             Some(points) => {
+                f.diag.cut_ends = cut_ends(vol, vox, &points, f.diag.radius_used);
+                f.diag.piece = *piece;
                 let mut w = Worm::new(worms.len(), points);
                 w.label = Some(f.diag.label);
                 worms.push(w);
@@ -138,9 +168,16 @@ pub fn reconstruct_labels(
             format!(
                 "none of the {} labels could be fitted: {}",
                 vol.labels.len(),
-                warnings.join("; ")
+                first_warnings(&warnings, 5)
             ),
             "check the segmentation (one label per worm, several voxels across)",
+        ));
+    }
+    let n_cut = diags.iter().filter(|d| !d.cut_ends.is_empty()).count();
+    if n_cut > 0 {
+        warnings.push(format!(
+            "{n_cut} of {} worms touch the volume's outer face at an end (cut_ends in labels): they run on outside the volume, so their lengths are lower bounds",
+            diags.len()
         ));
     }
     let (radius, source) = match opts.centreline.worm_radius {
@@ -168,6 +205,7 @@ pub fn reconstruct_labels(
         dims: vol.dims,
         voxel_spacing: vol.spacing(),
         transform_source: vol.transform_source.clone(),
+        voxel_to_world: [0, 1, 2, 3].map(|r| [0, 1, 2, 3].map(|c| vol.affine[(r, c)])),
         units: vol.units.clone(),
         n_labels: vol.labels.len(),
         n_worms: tangle.n_worms(),
@@ -179,6 +217,69 @@ pub fn reconstruct_labels(
         labels: diags,
     };
     Ok((tangle, diagnostics))
+}
+
+/// Whether voxel `v` lies in the volume's outermost layer (axes of 1 or 2 voxels have
+/// no inside, so they do not count).
+fn on_face(vol: &LabelVolume, v: &[u32; 3]) -> bool {
+    (0..3).any(|a| vol.dims[a] > 2 && (v[a] == 0 || v[a] as usize + 1 == vol.dims[a]))
+}
+
+/// The pieces of a label that the volume's edge cuts apart: its 26-connected
+/// components of at least `min_voxels`, when there are two or more and every one of
+/// them touches the outer face, largest first. A worm that leaves the volume and comes
+/// back is such a label; fitted as one, its pieces would be chained across the
+/// outside (or all but one dropped). Empty when the label is not split that way,
+/// including a label split inside the volume, which is a segmentation matter.
+fn edge_pieces(vol: &LabelVolume, voxels: &[[u32; 3]], min_voxels: usize) -> Vec<Vec<[u32; 3]>> {
+    if !voxels.iter().any(|v| on_face(vol, v)) {
+        return Vec::new();
+    }
+    let big: Vec<Vec<[u32; 3]>> = self::nifti::connected_components(voxels)
+        .into_iter()
+        .filter(|c| c.len() >= min_voxels.max(1))
+        .collect();
+    if big.len() >= 2 && big.iter().all(|c| c.iter().any(|v| on_face(vol, v))) {
+        big
+    } else {
+        Vec::new()
+    }
+}
+
+/// Which ends of a fitted centreline are cut by the edge of the volume: an end is cut
+/// when the label has voxels in the volume's outermost layer within h plus one voxel
+/// of it. The segmentation cannot say whether such a worm ends there or runs on, so
+/// it is reported rather than guessed; an end inside the volume is a real tip.
+fn cut_ends(vol: &LabelVolume, voxels: &[[u32; 3]], line: &[P3], h: f64) -> Vec<String> {
+    let (Some(first), Some(last)) = (line.first(), line.last()) else {
+        return Vec::new();
+    };
+    let sp = vol.spacing();
+    let reach = h + sp[0].max(sp[1]).max(sp[2]);
+    let face: Vec<P3> = voxels
+        .iter()
+        .filter(|v| on_face(vol, v))
+        .map(|v| vol.world(*v))
+        .collect();
+    let touches = |p: &P3| face.iter().any(|q| (q - p).norm() <= reach);
+    let mut out = Vec::new();
+    if touches(first) {
+        out.push("start".to_string());
+    }
+    if touches(last) {
+        out.push("end".to_string());
+    }
+    out
+}
+
+/// The first `n` warnings joined, and how many more there are: one line a user can read
+/// even when every one of thousands of labels failed.
+fn first_warnings(warnings: &[String], n: usize) -> String {
+    let mut s = warnings[..warnings.len().min(n)].join("; ");
+    if warnings.len() > n {
+        s.push_str(&format!("; ... and {} more warnings", warnings.len() - n));
+    }
+    s
 }
 
 /// Round-trip score of one worm: its reconstruction against the truth.
