@@ -205,7 +205,14 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
         ));
     }
     if !segs.is_empty() {
-        let longest = segs.iter().map(|s| s.len()).max().unwrap_or(0) as f64 * dt;
+        // First to last spot, as a track's `duration` in gait.json is measured.
+        let longest = segs
+            .iter()
+            .map(|s| s.len())
+            .max()
+            .unwrap_or(1)
+            .saturating_sub(1) as f64
+            * dt;
         if opts.methods.paper {
             if longest < 2.0 * cutoff {
                 warnings.push(format!(

@@ -1,6 +1,7 @@
 //! Reading worm-head tracks: TrackMate spot CSV (one header row, or TrackMate 7's four
-//! header rows of names, long names, short names and units), a plain `track,t,x,y` CSV
-//! and TrackMate's "simple" XML export (`Tracks` / `particle` / `detection`).
+//! header rows of names, long names, short names and units), a plain `track,t,x,y` CSV,
+//! TrackMate's session XML (File > Save) and its "Export tracks to XML" layout (see
+//! [`parse_trackmate_xml`]).
 //!
 //! Everything is converted on the way in to millimetres and seconds on a uniform frame
 //! grid of spacing `dt`, because both estimators work on evenly sampled positions.
@@ -22,6 +23,9 @@
 use crate::error::{Error, Result};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
+
+mod xml;
+pub use xml::parse_trackmate_xml;
 
 /// How to interpret units the file does not state (or states as pixels / frames).
 #[derive(Debug, Clone, Default)]
@@ -85,19 +89,25 @@ impl TrackSet {
     }
 }
 
-/// Read tracks from `path`: `.xml` as TrackMate XML, anything else as CSV (TrackMate
-/// spots or plain `track,t,x,y`, told apart by the header).
+/// Read tracks from `path`: XML (a `.xml` name, or contents starting with `<`) as a
+/// TrackMate session or track export, anything else as CSV (TrackMate spots or plain
+/// `track,t,x,y`, told apart by the header).
 pub fn read_tracks(path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
     let bytes = crate::io::read_bytes(path)?;
     let is_xml = path
         .extension()
         .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("xml"));
+        .is_some_and(|e| e.eq_ignore_ascii_case("xml"))
+        || bytes
+            .strip_prefix(b"\xef\xbb\xbf".as_slice())
+            .unwrap_or(&bytes)
+            .iter()
+            .find(|c| !c.is_ascii_whitespace())
+            == Some(&b'<');
     if is_xml {
-        let text = std::str::from_utf8(&bytes).map_err(|_| {
-            Error::bad_input(path, "file", "not UTF-8 text", "export TrackMate XML again")
-        })?;
-        parse_trackmate_xml(text, path, opts)
+        let r = parse_trackmate_xml(&bytes, path, opts);
+        drop(bytes);
+        r
     } else {
         parse_tracks_csv(&bytes, path, opts)
     }
@@ -119,7 +129,14 @@ struct RawTrack {
     bad_rows: usize,
 }
 
-fn length_scale(unit: &str, pixel_size: Option<f64>, path: &Path) -> Result<Option<f64>> {
+/// Millimetres per length unit; `Ok(None)` for an empty unit. `place` names where the
+/// unit was read (a CSV units row, an XML attribute) for the error message.
+fn length_scale(
+    unit: &str,
+    pixel_size: Option<f64>,
+    path: &Path,
+    place: &str,
+) -> Result<Option<f64>> {
     let u = unit
         .trim()
         .trim_matches(|c| c == '(' || c == ')')
@@ -137,7 +154,7 @@ fn length_scale(unit: &str, pixel_size: Option<f64>, path: &Path) -> Result<Opti
             None => {
                 return Err(Error::bad_input(
                     path,
-                    "units row",
+                    place,
                     "positions are in pixels",
                     "pass --pixel-size MM_PER_PIXEL",
                 ))
@@ -146,7 +163,7 @@ fn length_scale(unit: &str, pixel_size: Option<f64>, path: &Path) -> Result<Opti
         other => {
             return Err(Error::bad_input(
                 path,
-                "units row",
+                place,
                 format!("unknown length unit '{other}'"),
                 "use micron, mm or pixel (with --pixel-size)",
             ))
@@ -154,8 +171,9 @@ fn length_scale(unit: &str, pixel_size: Option<f64>, path: &Path) -> Result<Opti
     }))
 }
 
-/// Seconds per time unit; `Ok(None)` for frames (times are then frame numbers).
-fn time_scale(unit: &str, path: &Path) -> Result<Option<Option<f64>>> {
+/// Seconds per time unit: `Ok(None)` for an empty unit, `Ok(Some(None))` for frames
+/// (times are then frame numbers).
+fn time_scale(unit: &str, path: &Path, place: &str) -> Result<Option<Option<f64>>> {
     let u = unit
         .trim()
         .trim_matches(|c| c == '(' || c == ')')
@@ -170,7 +188,7 @@ fn time_scale(unit: &str, path: &Path) -> Result<Option<Option<f64>>> {
         other => {
             return Err(Error::bad_input(
                 path,
-                "units row",
+                place,
                 format!("unknown time unit '{other}'"),
                 "use sec, ms or frame (with --frame-interval)",
             ))
@@ -184,12 +202,55 @@ fn parse_num(field: &[u8]) -> Option<f64> {
     v.is_finite().then_some(v)
 }
 
+/// A number in a field, accepting a decimal comma (`2,5`) when the columns are not
+/// comma-separated: spreadsheets set to a European locale save semicolon-separated
+/// files with decimal commas.
+fn parse_field(field: &[u8], decimal_comma: bool) -> Option<f64> {
+    parse_num(field).or_else(|| {
+        if !decimal_comma || !field.contains(&b',') {
+            return None;
+        }
+        let f: Vec<u8> = field
+            .iter()
+            .map(|&c| if c == b',' { b'.' } else { c })
+            .collect();
+        parse_num(&f)
+    })
+}
+
+/// The column separator, from the header line: the most frequent of comma, semicolon
+/// and tab (comma on a tie or when none occurs).
+fn sniff_delimiter(bytes: &[u8]) -> u8 {
+    let first = bytes.split(|&c| c == b'\n').next().unwrap_or_default();
+    let n = |d: u8| first.iter().filter(|&&c| c == d).count();
+    let (comma, semi, tab) = (n(b','), n(b';'), n(b'\t'));
+    if comma >= semi && comma >= tab {
+        b','
+    } else if semi >= tab {
+        b';'
+    } else {
+        b'\t'
+    }
+}
+
+fn delimiter_name(d: u8) -> &'static str {
+    match d {
+        b';' => "semicolon",
+        b'\t' => "tab",
+        _ => "comma",
+    }
+}
+
 /// Parse a CSV of spots. TrackMate exports are recognised by a `TRACK_ID` column;
 /// otherwise the columns `track`, `t`, `x`, `y` (optionally `frame`) are required.
 pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
+    let delim = sniff_delimiter(bytes);
+    let decimal_comma = delim != b',';
+    let num = |f: &[u8]| parse_field(f, decimal_comma);
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
+        .delimiter(delim)
         .from_reader(bytes);
     let mut rec = csv::ByteRecord::new();
     let read_err = |e: csv::Error| {
@@ -197,8 +258,8 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
         Error::bad_input(
             path,
             format!("line {line}"),
-            format!("unreadable CSV: {e}"),
-            "check the file is a comma-separated export",
+            format!("unreadable CSV ({}-separated): {e}", delimiter_name(delim)),
+            "check the file is a comma-, semicolon- or tab-separated export",
         )
     };
     if !rdr.read_byte_record(&mut rec).map_err(read_err)? {
@@ -243,10 +304,19 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
     };
     let need = |c: Option<usize>, name: &str| {
         c.ok_or_else(|| {
+            // One column holding separators of another kind: say so, rather than
+            // only that a column is missing.
+            let one = match header.as_slice() {
+                [h] if h.contains(' ') || h.contains('|') || h.contains(':') => format!(
+                    " (the header is one {}-separated column '{h}')",
+                    delimiter_name(delim)
+                ),
+                _ => String::new(),
+            };
             Error::bad_input(
                 path,
                 "header (line 1)",
-                format!("no column '{name}'"),
+                format!("no column '{name}'{one}"),
                 if trackmate {
                     "export the TrackMate spots table with TRACK_ID, POSITION_X, POSITION_Y and POSITION_T or FRAME"
                 } else {
@@ -274,9 +344,7 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
             break;
         }
         line += 1;
-        if rec.get(c_x).and_then(parse_num).is_some()
-            || rec.get(c_track).and_then(parse_num).is_some()
-        {
+        if rec.get(c_x).and_then(num).is_some() || rec.get(c_track).and_then(num).is_some() {
             first_data = Some(rec.clone());
             break;
         }
@@ -291,7 +359,7 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
     }
     // Length scale to mm.
     let lscale = match &len_unit {
-        Some(u) => length_scale(u, opts.pixel_size, path)?,
+        Some(u) => length_scale(u, opts.pixel_size, path, "units row")?,
         None => None,
     };
     let lscale = match (lscale, opts.pixel_size) {
@@ -311,7 +379,7 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
     };
     // Time scale to s; None means the time column counts frames.
     let tscale: Option<f64> = match &time_unit {
-        Some(u) => match time_scale(u, path)? {
+        Some(u) => match time_scale(u, path, "units row")? {
             Some(s) => s,
             None => Some(1.0),
         },
@@ -348,6 +416,8 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
             tscale.unwrap_or(1.0)
         },
         l_scale: lscale,
+        delimiter: delim,
+        decimal_comma,
     };
     let data = &bytes[start.min(bytes.len())..];
     let mut bounds = vec![0usize];
@@ -421,6 +491,8 @@ struct Cols {
     frame: Option<usize>,
     t_scale: f64,
     l_scale: f64,
+    delimiter: u8,
+    decimal_comma: bool,
 }
 
 #[derive(Default)]
@@ -435,9 +507,11 @@ fn parse_chunk(bytes: &[u8], first_line: usize, c: &Cols, path: &Path) -> Result
     let mut rdr = csv::ReaderBuilder::new()
         .has_headers(false)
         .flexible(true)
+        .delimiter(c.delimiter)
         .from_reader(bytes);
     let mut rec = csv::ByteRecord::new();
     let mut out = ChunkOut::default();
+    let num = |f: &[u8]| parse_field(f, c.decimal_comma);
     let mut line = first_line;
     loop {
         match rdr.read_byte_record(&mut rec) {
@@ -448,8 +522,11 @@ fn parse_chunk(bytes: &[u8], first_line: usize, c: &Cols, path: &Path) -> Result
                 return Err(Error::bad_input(
                     path,
                     format!("line {l}"),
-                    format!("unreadable CSV: {e}"),
-                    "check the file is a comma-separated export",
+                    format!(
+                        "unreadable CSV ({}-separated): {e}",
+                        delimiter_name(c.delimiter)
+                    ),
+                    "check the file is a comma-, semicolon- or tab-separated export",
                 ));
             }
         }
@@ -476,10 +553,10 @@ fn parse_chunk(bytes: &[u8], first_line: usize, c: &Cols, path: &Path) -> Result
             },
         };
         let entry = out.raw.entry(tid).or_default();
-        let x = rec.get(c.x).and_then(parse_num);
-        let y = rec.get(c.y).and_then(parse_num);
-        let t = c.t.and_then(|i| rec.get(i)).and_then(parse_num);
-        let frame = c.frame.and_then(|i| rec.get(i)).and_then(parse_num);
+        let x = rec.get(c.x).and_then(num);
+        let y = rec.get(c.y).and_then(num);
+        let t = c.t.and_then(|i| rec.get(i)).and_then(num);
+        let frame = c.frame.and_then(|i| rec.get(i)).and_then(num);
         let frame_ok = c.frame.is_none() || frame.is_some_and(|f| f.fract() == 0.0);
         let t_ok = c.t.is_none() || t.is_some() || frame.is_some();
         match (x, y) {
@@ -524,27 +601,40 @@ fn assemble(
             ka.partial_cmp(&kb).unwrap_or(std::cmp::Ordering::Equal)
         });
     }
-    // Frame interval: given, or the median of (t - t') / (frame - frame') per track,
-    // or, with no frame column, the shortest time step not far below the median.
+    // Frame interval: given, or inferred robustly so that a few bad tracks cannot set
+    // it for all: each track votes with its median step (per frame between
+    // consecutive spots when frames are known, else its median positive time step,
+    // which gaps and a minority of stray rows do not move), and the median vote wins.
     let dt = match frame_interval {
         Some(d) => d,
         None => {
-            let mut est: Vec<f64> = Vec::new();
+            let median = |v: &mut Vec<f64>| {
+                v.sort_by(|a, b| a.total_cmp(b));
+                v[(v.len() - 1) / 2]
+            };
+            let mut votes: Vec<f64> = Vec::new();
+            let mut steps: Vec<f64> = Vec::new();
             for rt in raw.values() {
                 let s = &rt.spots;
-                if s.iter().all(|p| p.frame.is_some() && p.t.is_some()) && s.len() >= 2 {
-                    let (a, b) = (s[0], s[s.len() - 1]);
-                    let df = (b.frame.unwrap_or(0) - a.frame.unwrap_or(0)) as f64;
-                    if df > 0.0 {
-                        est.push((b.t.unwrap_or(0.0) - a.t.unwrap_or(0.0)) / df);
+                steps.clear();
+                if s.iter().all(|p| p.frame.is_some() && p.t.is_some()) {
+                    // Spots are sorted by frame here.
+                    for w in s.windows(2) {
+                        let df = (w[1].frame.unwrap_or(0) - w[0].frame.unwrap_or(0)) as f64;
+                        if df > 0.0 {
+                            steps.push((w[1].t.unwrap_or(0.0) - w[0].t.unwrap_or(0.0)) / df);
+                        }
                     }
                 } else {
                     let mut ts: Vec<f64> = s.iter().filter_map(|p| p.t).collect();
                     ts.sort_by(|a, b| a.total_cmp(b));
-                    est.extend(ts.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0));
+                    steps.extend(ts.windows(2).map(|w| w[1] - w[0]).filter(|d| *d > 0.0));
+                }
+                if !steps.is_empty() {
+                    votes.push(median(&mut steps));
                 }
             }
-            if est.is_empty() {
+            if votes.is_empty() {
                 return Err(Error::bad_input(
                     path,
                     "time column",
@@ -552,11 +642,22 @@ fn assemble(
                     "pass --frame-interval SECONDS",
                 ));
             }
-            est.sort_by(|a, b| a.total_cmp(b));
-            // Gaps make some steps whole multiples of dt: take the smallest step that
-            // is not much below the median (tiny steps would be timing jitter).
-            let med = est[(est.len() - 1) / 2];
-            est.iter().copied().find(|&d| d >= 0.5 * med).unwrap_or(med)
+            let n_votes = votes.len();
+            let backwards = votes.iter().filter(|&&v| v < 0.0).count();
+            let dt = median(&mut votes);
+            if dt <= 0.0 && backwards > 0 {
+                // Passing --frame-interval would not help: every track would then be
+                // refused for time running backwards.
+                return Err(Error::bad_input(
+                    path,
+                    "time and frame columns",
+                    format!(
+                        "time decreases as the frame number increases in {backwards} of {n_votes} tracks (median step {dt:.6} s a frame)"
+                    ),
+                    "re-export the spots table so that time (POSITION_T) increases with FRAME",
+                ));
+            }
+            dt
         }
     };
     if !(dt.is_finite() && dt > 0.0) {
@@ -701,109 +802,6 @@ fn assemble(
 fn unreachable_frame() -> i64 {
     // The parser only keeps spots with a frame or a time; see `handle` in parse_tracks_csv.
     0
-}
-
-/// Value of attribute `name` in the text of one XML start tag.
-fn xml_attr<'a>(tag: &'a str, name: &str) -> Option<&'a str> {
-    let mut rest = tag;
-    while let Some(p) = rest.find(name) {
-        let before_ok = p == 0 || rest.as_bytes()[p - 1].is_ascii_whitespace();
-        let after = rest[p + name.len()..].trim_start();
-        if before_ok && after.starts_with('=') {
-            let v = after[1..].trim_start();
-            let q = v.chars().next()?;
-            if q == '"' || q == '\'' {
-                let end = v[1..].find(q)?;
-                return Some(&v[1..1 + end]);
-            }
-        }
-        rest = &rest[p + name.len()..];
-    }
-    None
-}
-
-/// Parse TrackMate's "simple" XML export: `<Tracks spaceUnits=".." frameInterval=".."
-/// timeUnits="..">` holding `<particle>` elements of `<detection t= x= y= />`, where
-/// `t` is the frame number. Particles are numbered from 0 in file order.
-pub fn parse_trackmate_xml(text: &str, path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
-    let tracks_at = text.find("<Tracks").ok_or_else(|| {
-        Error::bad_input(
-            path,
-            "root element",
-            "no <Tracks> element",
-            "use TrackMate's 'Export tracks to XML file' action",
-        )
-    })?;
-    let tag_end = text[tracks_at..]
-        .find('>')
-        .map(|e| tracks_at + e)
-        .unwrap_or(text.len());
-    let tag = &text[tracks_at..tag_end];
-    let mut warnings = Vec::new();
-    let lscale = match xml_attr(tag, "spaceUnits") {
-        Some(u) => length_scale(u, opts.pixel_size, path)?.unwrap_or(1.0),
-        None => {
-            warnings.push("no spaceUnits: positions taken as mm".into());
-            opts.pixel_size.unwrap_or(1.0)
-        }
-    };
-    let file_dt = xml_attr(tag, "frameInterval").and_then(|v| v.trim().parse::<f64>().ok());
-    let tunit = xml_attr(tag, "timeUnits").unwrap_or("sec");
-    let tscale = time_scale(tunit, path)?.flatten().unwrap_or(1.0);
-    let frame_interval = match (opts.frame_interval, file_dt) {
-        (Some(d), _) => Some(d),
-        (None, Some(d)) if d > 0.0 && tunit != "frame" => Some(d * tscale),
-        _ => {
-            return Err(Error::bad_input(
-                path,
-                "<Tracks frameInterval>",
-                "no usable frame interval",
-                "pass --frame-interval SECONDS",
-            ))
-        }
-    };
-    let mut raw: BTreeMap<i64, RawTrack> = BTreeMap::new();
-    let mut pid: i64 = -1;
-    let mut pos = tag_end;
-    while let Some(lt) = text[pos..].find('<') {
-        let start = pos + lt;
-        let end = text[start..]
-            .find('>')
-            .map(|e| start + e)
-            .unwrap_or(text.len());
-        let el = &text[start..end];
-        if el.starts_with("<particle") {
-            pid += 1;
-            raw.entry(pid).or_default();
-        } else if el.starts_with("<detection") && pid >= 0 {
-            let line = text[..start].bytes().filter(|&b| b == b'\n').count() + 1;
-            let num = |n: &str| {
-                xml_attr(el, n)
-                    .and_then(|v| v.trim().parse::<f64>().ok())
-                    .filter(|v| v.is_finite())
-            };
-            let entry = raw.entry(pid).or_default();
-            match (num("t"), num("x"), num("y")) {
-                (Some(t), Some(x), Some(y)) => entry.spots.push(RawSpot {
-                    frame: Some(t.round() as i64),
-                    t: None,
-                    x: x * lscale,
-                    y: y * lscale,
-                }),
-                _ => {
-                    entry.bad_rows += 1;
-                    if entry.bad_rows <= 3 {
-                        entry.warnings.push(format!(
-                            "line {line}: detection without numeric t, x, y dropped"
-                        ));
-                    }
-                }
-            }
-        }
-        pos = end.max(start + 1);
-    }
-    raw.retain(|_, r| !r.spots.is_empty() || r.bad_rows > 0);
-    assemble(raw, path, frame_interval, warnings)
 }
 
 #[cfg(test)]
