@@ -35,9 +35,12 @@ pub struct Args {
     /// Random seed (track k uses stream k)
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
-    /// Output CSV (TrackMate 7 spots layout, mm and s)
+    /// Output file (mm and s)
     #[arg(long)]
     pub out: PathBuf,
+    /// Output layout: csv (TrackMate 7 spots table) or trackmate-xml (TrackMate session, as File > Save writes)
+    #[arg(long, default_value = "csv")]
+    pub format: String,
 }
 
 pub fn run(a: &Args) -> anyhow::Result<()> {
@@ -62,6 +65,11 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         );
     }
     anyhow::ensure!(a.count >= 1, "--count must be at least 1");
+    let xml = match a.format.as_str() {
+        "csv" => false,
+        "trackmate-xml" => true,
+        other => anyhow::bail!("--format '{other}': use csv or trackmate-xml"),
+    };
     let p = SynthParams {
         alpha: a.alpha,
         lambda: a.lambda,
@@ -73,7 +81,13 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         duration: a.duration,
     };
     let tracks = synth::simulate_tracks(&p, a.count, a.seed);
-    tanglekit::io::write_atomic(&a.out, |w| synth::write_trackmate_csv(w, &tracks, a.fps))?;
+    tanglekit::io::write_atomic(&a.out, |w| {
+        if xml {
+            synth::write_trackmate_session_xml(w, &tracks, a.fps)
+        } else {
+            synth::write_trackmate_csv(w, &tracks, a.fps)
+        }
+    })?;
     let switches: usize = tracks.iter().map(|t| t.n_switches).sum();
     let gamma = if a.lambda > 0.0 {
         a.alpha / (std::f64::consts::TAU * a.lambda)

@@ -155,6 +155,144 @@ pub fn write_trackmate_csv(
     Ok(())
 }
 
+/// Write tracks as a TrackMate session file (the layout of TrackMate 7's File > Save:
+/// `Model` with `AllSpots` grouped by frame, `AllTracks` as edge lists and
+/// `FilteredTracks`, then `Settings`), mm and s. Spot, edge and track features carry
+/// the attributes TrackMate writes, so a reader is measured on files of realistic
+/// size (about 600 bytes a spot); values not known here (intensities, costs) are
+/// plausible constants. Spot IDs count frame by frame, as detection creates them.
+pub fn write_trackmate_session_xml(
+    w: &mut dyn std::io::Write,
+    tracks: &[SynthTrack],
+    fps: f64,
+) -> std::io::Result<()> {
+    let dt = 1.0 / fps;
+    let n_frames = tracks.iter().map(|t| t.x.len()).max().unwrap_or(0);
+    let n_spots: usize = tracks.iter().map(|t| t.x.len()).sum();
+    let k = tracks.len();
+    let id = |f: usize, tr: usize| f * k + tr;
+    writeln!(w, r#"<?xml version="1.0" encoding="UTF-8"?>"#)?;
+    writeln!(w, r#"<TrackMate version="7.11.1">"#)?;
+    writeln!(
+        w,
+        "  <Log>TrackMate v7.11.1 started on:\nSynthetic session written by tanglekit synth-tracks.\n</Log>"
+    )?;
+    writeln!(w, r#"  <Model spatialunits="mm" timeunits="sec">"#)?;
+    writeln!(w, "    <FeatureDeclarations>\n      <SpotFeatures>")?;
+    for (f, name, dim, isint) in [
+        ("QUALITY", "Quality", "QUALITY", false),
+        ("POSITION_X", "X", "POSITION", false),
+        ("POSITION_Y", "Y", "POSITION", false),
+        ("POSITION_Z", "Z", "POSITION", false),
+        ("POSITION_T", "T", "TIME", false),
+        ("FRAME", "Frame", "NONE", true),
+        ("RADIUS", "Radius", "LENGTH", false),
+        ("VISIBILITY", "Visibility", "NONE", true),
+    ] {
+        writeln!(
+            w,
+            r#"        <Feature feature="{f}" name="{name}" shortname="{name}" dimension="{dim}" isint="{isint}" />"#
+        )?;
+    }
+    writeln!(w, "      </SpotFeatures>\n    </FeatureDeclarations>")?;
+    writeln!(w, r#"    <AllSpots nspots="{n_spots}">"#)?;
+    for f in 0..n_frames {
+        writeln!(w, r#"      <SpotsInFrame frame="{f}">"#)?;
+        for (j, tr) in tracks.iter().enumerate() {
+            if f >= tr.x.len() {
+                continue;
+            }
+            let i = id(f, j);
+            writeln!(
+                w,
+                r#"        <Spot ID="{i}" name="ID{i}" STD_INTENSITY_CH1="21.437" QUALITY="38.215" POSITION_T="{:.9}" MAX_INTENSITY_CH1="212.0" TOTAL_INTENSITY_CH1="31857.0" CONTRAST_CH1="0.412" FRAME="{f}" MEDIAN_INTENSITY_CH1="141.0" VISIBILITY="1" RADIUS="0.05" MIN_INTENSITY_CH1="74.0" SNR_CH1="2.874" ELLIPSE_MAJOR="0.061" ELLIPSE_MINOR="0.043" ELLIPSE_THETA="1.208" ELLIPSE_ASPECTRATIO="1.419" AREA="0.0078" PERIMETER="0.314" CIRCULARITY="0.993" SOLIDITY="1.0" SHAPE_INDEX="3.557" POSITION_X="{:.9}" POSITION_Y="{:.9}" POSITION_Z="0.0" MEAN_INTENSITY_CH1="139.72" />"#,
+                f as f64 * dt,
+                tr.x[f],
+                tr.y[f]
+            )?;
+        }
+        writeln!(w, "      </SpotsInFrame>")?;
+    }
+    writeln!(w, "    </AllSpots>\n    <AllTracks>")?;
+    for (j, tr) in tracks.iter().enumerate() {
+        let n = tr.x.len();
+        let dur = n.saturating_sub(1) as f64 * dt;
+        writeln!(
+            w,
+            r#"      <Track name="Track_{j}" TRACK_ID="{j}" TRACK_INDEX="{j}" NUMBER_SPOTS="{n}" NUMBER_GAPS="0" NUMBER_SPLITS="0" NUMBER_MERGES="0" NUMBER_COMPLEX="0" LONGEST_GAP="0" TRACK_DURATION="{dur:.6}" TRACK_START="0.0" TRACK_STOP="{dur:.6}" TRACK_DISPLACEMENT="{:.6}" TRACK_X_LOCATION="{:.6}" TRACK_Y_LOCATION="{:.6}" TRACK_Z_LOCATION="0.0" TRACK_MEAN_SPEED="1.0" TRACK_MAX_SPEED="1.0" TRACK_MIN_SPEED="1.0" TRACK_MEDIAN_SPEED="1.0" TRACK_STD_SPEED="0.0" TRACK_MEAN_QUALITY="38.215" TOTAL_DISTANCE_TRAVELED="1.0" MAX_DISTANCE_TRAVELED="1.0" CONFINEMENT_RATIO="0.5" MEAN_STRAIGHT_LINE_SPEED="0.5" LINEARITY_OF_FORWARD_PROGRESSION="0.5" MEAN_DIRECTIONAL_CHANGE_RATE="0.1">"#,
+            (tr.x[n - 1] - tr.x[0]).hypot(tr.y[n - 1] - tr.y[0]),
+            tr.x.iter().sum::<f64>() / n as f64,
+            tr.y.iter().sum::<f64>() / n as f64,
+        )?;
+        for f in 1..n {
+            let step = (tr.x[f] - tr.x[f - 1]).hypot(tr.y[f] - tr.y[f - 1]);
+            writeln!(
+                w,
+                r#"        <Edge SPOT_SOURCE_ID="{}" SPOT_TARGET_ID="{}" LINK_COST="{:.6}" DIRECTIONAL_CHANGE_RATE="0.0" SPEED="{:.6}" DISPLACEMENT="{step:.6}" EDGE_TIME="{:.6}" EDGE_X_LOCATION="{:.6}" EDGE_Y_LOCATION="{:.6}" EDGE_Z_LOCATION="0.0" />"#,
+                id(f - 1, j),
+                id(f, j),
+                step * step,
+                step / dt,
+                (f as f64 - 0.5) * dt,
+                0.5 * (tr.x[f] + tr.x[f - 1]),
+                0.5 * (tr.y[f] + tr.y[f - 1]),
+            )?;
+        }
+        writeln!(w, "      </Track>")?;
+    }
+    writeln!(w, "    </AllTracks>\n    <FilteredTracks>")?;
+    for j in 0..k {
+        writeln!(w, r#"      <TrackID TRACK_ID="{j}" />"#)?;
+    }
+    writeln!(w, "    </FilteredTracks>\n  </Model>\n  <Settings>")?;
+    writeln!(
+        w,
+        r#"    <ImageData filename="synthetic.tif" folder="" width="1024" height="1024" nslices="1" nframes="{n_frames}" pixelwidth="1.0" pixelheight="1.0" voxeldepth="1.0" timeinterval="{dt}" />"#
+    )?;
+    writeln!(
+        w,
+        r#"    <BasicSettings xstart="0" xend="1023" ystart="0" yend="1023" zstart="0" zend="0" tstart="0" tend="{}" />"#,
+        n_frames.saturating_sub(1)
+    )?;
+    writeln!(
+        w,
+        r#"    <DetectorSettings DETECTOR_NAME="LOG_DETECTOR" TARGET_CHANNEL="1" RADIUS="0.05" THRESHOLD="0.0" DO_MEDIAN_FILTERING="false" DO_SUBPIXEL_LOCALIZATION="true" />
+    <InitialSpotFilter feature="QUALITY" value="0.0" isabove="true" />
+    <SpotFilterCollection />
+    <TrackerSettings TRACKER_NAME="SPARSE_LAP_TRACKER" CUTOFF_PERCENTILE="0.9" ALTERNATIVE_LINKING_COST_FACTOR="1.05" BLOCKING_VALUE="Infinity">
+      <Linking LINKING_MAX_DISTANCE="0.2">
+        <FeaturePenalties />
+      </Linking>
+      <GapClosing ALLOW_GAP_CLOSING="false" GAP_CLOSING_MAX_DISTANCE="0.2" MAX_FRAME_GAP="2">
+        <FeaturePenalties />
+      </GapClosing>
+      <TrackSplitting ALLOW_TRACK_SPLITTING="false" SPLITTING_MAX_DISTANCE="15.0">
+        <FeaturePenalties />
+      </TrackSplitting>
+      <TrackMerging ALLOW_TRACK_MERGING="false" MERGING_MAX_DISTANCE="15.0">
+        <FeaturePenalties />
+      </TrackMerging>
+    </TrackerSettings>
+    <TrackFilterCollection />
+    <AnalyzerCollection>
+      <SpotAnalyzers>
+        <Analyzer key="Spot intensity" />
+      </SpotAnalyzers>
+      <EdgeAnalyzers>
+        <Analyzer key="Edge target" />
+      </EdgeAnalyzers>
+      <TrackAnalyzers>
+        <Analyzer key="Track duration" />
+      </TrackAnalyzers>
+    </AnalyzerCollection>
+  </Settings>
+  <GUIState state="ConfigureViews" />
+  <DisplaySettings>{{ "name": "CurrentDisplaySettings", "spotDisplayRadius": 1.0 }}</DisplaySettings>
+</TrackMate>"#
+    )?;
+    Ok(())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
