@@ -695,7 +695,8 @@ fn synthetic_session_round_trips_and_fits_like_the_csv() {
         fps: 30.0,
         duration: 20.0,
     };
-    let trs = synth::simulate_tracks(&p, 3, 4);
+    // Ten tracks make a 5 MB file, large enough for the threaded attribute reading.
+    let trs = synth::simulate_tracks(&p, 10, 4);
     let mut xml = Vec::new();
     synth::write_trackmate_session_xml(&mut xml, &trs, p.fps).unwrap();
     let mut csv = Vec::new();
@@ -713,8 +714,9 @@ fn synthetic_session_round_trips_and_fits_like_the_csv() {
     .unwrap();
     assert_eq!(a.dt, b.dt);
     assert_eq!(a.dt, 1.0 / 30.0);
-    assert_eq!(a.tracks.len(), 3);
-    assert_eq!(a.n_spots(), 3 * 601);
+    assert!(xml.len() > 4 << 20, "{} bytes", xml.len());
+    assert_eq!(a.tracks.len(), 10);
+    assert_eq!(a.n_spots(), 10 * 601);
     for ((ta, tb), tr) in a.tracks.iter().zip(&b.tracks).zip(&trs) {
         assert_eq!(ta.id, tb.id);
         assert_eq!(ta.segments.len(), 1);
@@ -740,6 +742,41 @@ fn synthetic_session_round_trips_and_fits_like_the_csv() {
         );
         assert_eq!(u, v);
     }
+}
+
+#[test]
+fn a_damaged_spot_deep_in_a_large_session_is_named_by_its_line() {
+    let p = synth::SynthParams {
+        alpha: 2.0,
+        lambda: 0.5,
+        speed: 3.0,
+        rot_noise: 0.0,
+        trans_noise: 0.0,
+        pos_noise: 0.0,
+        fps: 30.0,
+        duration: 20.0,
+    };
+    let mut xml = Vec::new();
+    synth::write_trackmate_session_xml(&mut xml, &synth::simulate_tracks(&p, 10, 1), p.fps)
+        .unwrap();
+    let mut text = String::from_utf8(xml).unwrap();
+    // Spot 4567 (frame 456, track 7) loses the '=' of one coordinate, and an edge
+    // later in the file loses its target: the earlier damage is reported.
+    let at = text.find("<Spot ID=\"4567\"").unwrap();
+    let x = at + text[at..].find("POSITION_X=\"").unwrap();
+    text.replace_range(x..x + 12, "POSITION_X \"");
+    let e = text.find("SPOT_TARGET_ID=\"5000\"").unwrap();
+    text.replace_range(e..e + 22, "SPOT_TARGET_ID=\"none\"");
+    let line = text[..at].matches('\n').count() + 1;
+    let err = parse_trackmate_xml(&text, Path::new("big.xml"), &ReadOptions::default())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.starts_with(&format!(
+            "big.xml: line {line}, <Spot>: malformed attribute"
+        )),
+        "line {line}: {err}"
+    );
 }
 
 #[test]

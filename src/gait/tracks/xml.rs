@@ -7,7 +7,8 @@
 //!
 //! Session files of a million spots run to hundreds of megabytes, so nothing here may
 //! be quadratic: line numbers come from a counter that only moves forward with the
-//! parser, and edges find their spots by binary search in one sorted table.
+//! parser, spot and edge attributes are read on a second thread while the markup pass
+//! goes on, and edges find their spots through a direct ID table (or binary search).
 //!
 //! The file must be well formed to the end. A session cut short loses tracks silently
 //! if the reader stops at the break, so truncation and malformed markup are errors
@@ -465,7 +466,7 @@ struct SessionTrack {
 }
 
 /// Where one `<Spot>` or `<Edge>` start tag lies, so that its attributes can be read
-/// on all cores after the single sequential pass that checks the markup.
+/// on a second thread while the sequential pass checks the markup.
 struct Span {
     /// Offset of the `<`.
     off: usize,
@@ -624,27 +625,110 @@ fn read_edge(
     }
 }
 
-/// Read every span on all cores, keeping file order; the first failure in file order
-/// is the one reported, whatever the thread count.
-fn read_spans<T: Send>(
-    xml: &mut Xml,
-    spans: &[Span],
-    read: impl Fn(&[u8], &Span) -> std::result::Result<T, (usize, String, String)> + Sync,
-) -> Result<Vec<T>> {
-    use rayon::prelude::*;
-    let bytes = xml.bytes;
-    let parts: Vec<std::result::Result<Vec<T>, (usize, String, String)>> = spans
-        .par_chunks(8192)
-        .map(|c| c.iter().map(|sp| read(bytes, sp)).collect())
-        .collect();
-    let mut out = Vec::with_capacity(spans.len());
-    for p in parts {
-        match p {
-            Ok(v) => out.extend(v),
-            Err((off, what, problem)) => return Err(xml.err(off, what, problem, FIX_DAMAGED)),
+/// A failure found while reading a span: (offset, element/attribute, problem).
+type Fail = (usize, String, String);
+
+/// Spans on their way to the attribute-reading thread.
+enum Batch {
+    Spots(Vec<Span>),
+    Edges(Vec<Span>),
+}
+
+/// Collects spans into batches for the second thread, so that reading the attributes
+/// (most of the work in a session file) overlaps the sequential markup pass.
+/// Small files keep their batches (`tx` None) and read them afterwards, since a
+/// thread costs more than it saves there.
+struct Pipe {
+    tx: Option<std::sync::mpsc::SyncSender<Batch>>,
+    held: Vec<Batch>,
+    spots: Vec<Span>,
+    edges: Vec<Span>,
+}
+
+impl Pipe {
+    const BATCH: usize = 4096;
+
+    fn send(&mut self, b: Batch) {
+        match &self.tx {
+            // A closed channel means the reader thread has stopped at a failure.
+            Some(tx) => {
+                let _ = tx.send(b);
+            }
+            None => self.held.push(b),
         }
     }
-    Ok(out)
+
+    fn spot(&mut self, sp: Span) {
+        self.spots.push(sp);
+        if self.spots.len() == Self::BATCH {
+            let b = std::mem::replace(&mut self.spots, Vec::with_capacity(Self::BATCH));
+            self.send(Batch::Spots(b));
+        }
+    }
+
+    fn edge(&mut self, sp: Span) {
+        self.edges.push(sp);
+        if self.edges.len() == Self::BATCH {
+            let b = std::mem::replace(&mut self.edges, Vec::with_capacity(Self::BATCH));
+            self.send(Batch::Edges(b));
+        }
+    }
+
+    /// Send the last batches and close the channel; the batches held, if any.
+    fn finish(mut self) -> Vec<Batch> {
+        let (s, e) = (
+            std::mem::take(&mut self.spots),
+            std::mem::take(&mut self.edges),
+        );
+        self.send(Batch::Spots(s));
+        self.send(Batch::Edges(e));
+        self.held
+    }
+}
+
+/// What the reader thread returns: spots and edges in file order, and the first
+/// failure in file order (of spots and of edges, the earlier), whatever the timing.
+struct Parsed {
+    spots: Vec<SessionSpot>,
+    edges: Vec<EdgeRec>,
+    fail: Option<Fail>,
+}
+
+fn read_batches(bytes: &[u8], rx: impl IntoIterator<Item = Batch>) -> Parsed {
+    let (mut spots, mut edges) = (Vec::new(), Vec::new());
+    let (mut spot_fail, mut edge_fail): (Option<Fail>, Option<Fail>) = (None, None);
+    for b in rx {
+        match b {
+            Batch::Spots(v) if spot_fail.is_none() => {
+                for sp in &v {
+                    match read_spot(bytes, sp) {
+                        Ok(s) => spots.push(s),
+                        Err(f) => {
+                            spot_fail = Some(f);
+                            break;
+                        }
+                    }
+                }
+            }
+            Batch::Edges(v) if edge_fail.is_none() => {
+                for sp in &v {
+                    match read_edge(bytes, sp) {
+                        Ok(e) => edges.extend(e),
+                        Err(f) => {
+                            edge_fail = Some(f);
+                            break;
+                        }
+                    }
+                }
+            }
+            _ => {}
+        }
+    }
+    Parsed {
+        spots,
+        edges,
+        fail: spot_fail.into_iter().chain(edge_fail).min_by_key(|f| f.0),
+    }
 }
 
 /// Where the parser is in the session tree; only the elements read are told apart.
@@ -670,152 +754,173 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
     let mut model: Option<(Option<String>, Option<String>, usize)> = None;
     let mut seen_spots = false;
     let mut seen_tracks = false;
-    let mut spot_spans: Vec<Span> = Vec::new();
-    let mut edge_spans: Vec<Span> = Vec::new();
     let mut tracks: Vec<SessionTrack> = Vec::new();
     let mut filtered: Option<Vec<i64>> = None;
     let mut image_dt: Option<(Option<String>, usize)> = None;
     let mut frame_here: Option<i64> = None;
-    loop {
-        let (ev, off) = xml.next()?;
-        let is_start = matches!(ev, Event::Start(_));
-        match ev {
-            Event::Start(ref e) | Event::Empty(ref e) => {
-                let parent = *kinds.last().unwrap_or(&Kind::Other);
-                let kind = match (parent, e.name().as_ref()) {
-                    (Kind::TrackMate, b"Model") => {
-                        let (mut su, mut tu) = (None, None);
-                        xml.attrs(e, off, |a| {
-                            match a.key.as_ref() {
-                                b"spatialunits" => su = Some(text(a)?),
-                                b"timeunits" => tu = Some(text(a)?),
-                                _ => {}
+    let bytes = xml.bytes;
+    let threaded = bytes.len() >= 4 << 20;
+    let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(64);
+    let (pass, parsed) = std::thread::scope(|sc| {
+        let reader = threaded.then(|| sc.spawn(move || read_batches(bytes, rx)));
+        let mut pipe = Pipe {
+            tx: threaded.then_some(tx),
+            held: Vec::new(),
+            spots: Vec::with_capacity(Pipe::BATCH),
+            edges: Vec::with_capacity(Pipe::BATCH),
+        };
+        let pass = (|| -> Result<()> {
+            loop {
+                let (ev, off) = xml.next()?;
+                let is_start = matches!(ev, Event::Start(_));
+                match ev {
+                    Event::Start(ref e) | Event::Empty(ref e) => {
+                        let parent = *kinds.last().unwrap_or(&Kind::Other);
+                        let kind = match (parent, e.name().as_ref()) {
+                            (Kind::TrackMate, b"Model") => {
+                                let (mut su, mut tu) = (None, None);
+                                xml.attrs(e, off, |a| {
+                                    match a.key.as_ref() {
+                                        b"spatialunits" => su = Some(text(a)?),
+                                        b"timeunits" => tu = Some(text(a)?),
+                                        _ => {}
+                                    }
+                                    Ok(())
+                                })?;
+                                model = Some((su, tu, off));
+                                Kind::Model
                             }
-                            Ok(())
-                        })?;
-                        model = Some((su, tu, off));
-                        Kind::Model
-                    }
-                    (Kind::Model, b"AllSpots") => {
-                        seen_spots = true;
-                        Kind::AllSpots
-                    }
-                    (Kind::AllSpots, b"SpotsInFrame") => {
-                        let mut f = None;
-                        xml.attrs(e, off, |a| {
-                            if a.key.as_ref() == b"frame" {
-                                f = int(&a.value);
+                            (Kind::Model, b"AllSpots") => {
+                                seen_spots = true;
+                                Kind::AllSpots
                             }
-                            Ok(())
-                        })?;
-                        frame_here = f;
-                        Kind::SpotsInFrame
-                    }
-                    (Kind::SpotsInFrame | Kind::AllSpots, b"Spot") => {
-                        let frame = if parent == Kind::SpotsInFrame {
-                            frame_here
-                        } else {
-                            None
+                            (Kind::AllSpots, b"SpotsInFrame") => {
+                                let mut f = None;
+                                xml.attrs(e, off, |a| {
+                                    if a.key.as_ref() == b"frame" {
+                                        f = int(&a.value);
+                                    }
+                                    Ok(())
+                                })?;
+                                frame_here = f;
+                                Kind::SpotsInFrame
+                            }
+                            (Kind::SpotsInFrame | Kind::AllSpots, b"Spot") => {
+                                let frame = if parent == Kind::SpotsInFrame {
+                                    frame_here
+                                } else {
+                                    None
+                                };
+                                pipe.spot(xml.span(off, 4, is_start, frame));
+                                Kind::Other
+                            }
+                            (Kind::Model, b"AllTracks") => {
+                                seen_tracks = true;
+                                Kind::AllTracks
+                            }
+                            (Kind::AllTracks, b"Track") => {
+                                let (mut id, mut name) = (None, String::new());
+                                xml.attrs(e, off, |a| {
+                                    match a.key.as_ref() {
+                                        b"TRACK_ID" => id = int(&a.value),
+                                        b"name" => name = text(a)?,
+                                        _ => {}
+                                    }
+                                    Ok(())
+                                })?;
+                                let Some(id) = id else {
+                                    return Err(xml.err(
+                                        off,
+                                        "<Track> attribute TRACK_ID",
+                                        "a track without a numeric TRACK_ID",
+                                        FIX_DAMAGED,
+                                    ));
+                                };
+                                tracks.push(SessionTrack {
+                                    id,
+                                    name,
+                                    off,
+                                    edges: 0..0,
+                                });
+                                Kind::Track
+                            }
+                            (Kind::Track, b"Edge") => {
+                                let track = tracks.len().checked_sub(1).map(|t| t as i64);
+                                pipe.edge(xml.span(off, 4, is_start, track));
+                                Kind::Other
+                            }
+                            (Kind::Model, b"FilteredTracks") => {
+                                filtered.get_or_insert_with(Vec::new);
+                                Kind::FilteredTracks
+                            }
+                            (Kind::FilteredTracks, b"TrackID") => {
+                                let mut id = None;
+                                xml.attrs(e, off, |a| {
+                                    if a.key.as_ref() == b"TRACK_ID" {
+                                        id = int(&a.value);
+                                    }
+                                    Ok(())
+                                })?;
+                                let Some(id) = id else {
+                                    return Err(xml.err(
+                                        off,
+                                        "<TrackID> attribute TRACK_ID",
+                                        "a filtered-track entry without a numeric TRACK_ID",
+                                        FIX_DAMAGED,
+                                    ));
+                                };
+                                filtered.get_or_insert_with(Vec::new).push(id);
+                                Kind::Other
+                            }
+                            (Kind::TrackMate, b"Settings") => Kind::Settings,
+                            (Kind::Settings, b"ImageData") => {
+                                let mut ti = None;
+                                xml.attrs(e, off, |a| {
+                                    if a.key.as_ref() == b"timeinterval" {
+                                        ti = Some(text(a)?);
+                                    }
+                                    Ok(())
+                                })?;
+                                image_dt = Some((ti, off));
+                                Kind::Other
+                            }
+                            _ => Kind::Other,
                         };
-                        spot_spans.push(xml.span(off, 4, is_start, frame));
-                        Kind::Other
+                        if is_start {
+                            kinds.push(kind);
+                        }
                     }
-                    (Kind::Model, b"AllTracks") => {
-                        seen_tracks = true;
-                        Kind::AllTracks
+                    Event::End(_) => {
+                        kinds.pop();
+                        if kinds.is_empty() {
+                            break;
+                        }
                     }
-                    (Kind::AllTracks, b"Track") => {
-                        let (mut id, mut name) = (None, String::new());
-                        xml.attrs(e, off, |a| {
-                            match a.key.as_ref() {
-                                b"TRACK_ID" => id = int(&a.value),
-                                b"name" => name = text(a)?,
-                                _ => {}
-                            }
-                            Ok(())
-                        })?;
-                        let Some(id) = id else {
-                            return Err(xml.err(
-                                off,
-                                "<Track> attribute TRACK_ID",
-                                "a track without a numeric TRACK_ID",
-                                FIX_DAMAGED,
-                            ));
-                        };
-                        tracks.push(SessionTrack {
-                            id,
-                            name,
-                            off,
-                            edges: 0..0,
-                        });
-                        Kind::Track
-                    }
-                    (Kind::Track, b"Edge") => {
-                        let track = tracks.len().checked_sub(1).map(|t| t as i64);
-                        edge_spans.push(xml.span(off, 4, is_start, track));
-                        Kind::Other
-                    }
-                    (Kind::Model, b"FilteredTracks") => {
-                        filtered.get_or_insert_with(Vec::new);
-                        Kind::FilteredTracks
-                    }
-                    (Kind::FilteredTracks, b"TrackID") => {
-                        let mut id = None;
-                        xml.attrs(e, off, |a| {
-                            if a.key.as_ref() == b"TRACK_ID" {
-                                id = int(&a.value);
-                            }
-                            Ok(())
-                        })?;
-                        let Some(id) = id else {
-                            return Err(xml.err(
-                                off,
-                                "<TrackID> attribute TRACK_ID",
-                                "a filtered-track entry without a numeric TRACK_ID",
-                                FIX_DAMAGED,
-                            ));
-                        };
-                        filtered.get_or_insert_with(Vec::new).push(id);
-                        Kind::Other
-                    }
-                    (Kind::TrackMate, b"Settings") => Kind::Settings,
-                    (Kind::Settings, b"ImageData") => {
-                        let mut ti = None;
-                        xml.attrs(e, off, |a| {
-                            if a.key.as_ref() == b"timeinterval" {
-                                ti = Some(text(a)?);
-                            }
-                            Ok(())
-                        })?;
-                        image_dt = Some((ti, off));
-                        Kind::Other
-                    }
-                    _ => Kind::Other,
-                };
-                if is_start {
-                    kinds.push(kind);
+                    Event::Eof => break,
+                    _ => {}
                 }
             }
-            Event::End(_) => {
-                kinds.pop();
-                if kinds.is_empty() {
-                    break;
-                }
-            }
-            Event::Eof => break,
-            _ => {}
-        }
+            Ok(())
+        })();
+        let held = pipe.finish();
+        let parsed = match reader {
+            Some(r) => r.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
+            None => read_batches(bytes, held),
+        };
+        (pass, parsed)
+    });
+    pass?;
+    let Parsed {
+        mut spots,
+        edges,
+        fail,
+    } = parsed;
+    if let Some((off, what, problem)) = fail {
+        return Err(xml.err(off, what, problem, FIX_DAMAGED));
     }
-    let mut spots = read_spans(xml, &spot_spans, read_spot)?;
-    drop(spot_spans);
     for s in spots.iter_mut().filter(|s| s.bad_line > 0) {
         s.bad_line = xml.line(s.off);
     }
-    let edges: Vec<EdgeRec> = read_spans(xml, &edge_spans, read_edge)?
-        .into_iter()
-        .flatten()
-        .collect();
-    drop(edge_spans);
     for (k, e) in edges.iter().enumerate() {
         let r = &mut tracks[e.0].edges;
         if r.start == r.end {
