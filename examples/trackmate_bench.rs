@@ -1,6 +1,8 @@
-//! Reading speed of the track readers on the same synthetic tracks written three ways:
-//! TrackMate 7 spots CSV, TrackMate session XML (File > Save layout, with the spot,
-//! edge and track features TrackMate writes) and the "Export tracks to XML" layout.
+//! Reading speed of the track readers on the same synthetic tracks written four ways:
+//! the lean TrackMate 7 spots CSV of `synth-tracks` (9 columns), the spots CSV with
+//! every feature the session holds (what TrackMate's spot table export writes),
+//! the TrackMate session XML (File > Save layout, with the spot, edge and track
+//! features TrackMate writes) and the "Export tracks to XML" layout.
 //! Only `read_tracks` is timed (file read, parse, assembly), median of `runs`.
 //!
 //! nice cargo run --release --example trackmate_bench -- [tracks] [frames] [runs]
@@ -47,6 +49,30 @@ fn write_simple_xml(w: &mut dyn Write, trs: &[synth::SynthTrack], fps: f64) -> s
     writeln!(w, "</Tracks>")
 }
 
+/// The spots table as TrackMate 7 exports it with all features: the columns of the
+/// session's `<Spot>` attributes, four header rows.
+fn write_full_csv(w: &mut dyn Write, trs: &[synth::SynthTrack], fps: f64) -> std::io::Result<()> {
+    let cols = "LABEL,ID,TRACK_ID,QUALITY,POSITION_X,POSITION_Y,POSITION_Z,POSITION_T,FRAME,RADIUS,VISIBILITY,MANUAL_SPOT_COLOR,MEAN_INTENSITY_CH1,MEDIAN_INTENSITY_CH1,MIN_INTENSITY_CH1,MAX_INTENSITY_CH1,TOTAL_INTENSITY_CH1,STD_INTENSITY_CH1,CONTRAST_CH1,SNR_CH1,ELLIPSE_MAJOR,ELLIPSE_MINOR,ELLIPSE_THETA,ELLIPSE_ASPECTRATIO,AREA,PERIMETER,CIRCULARITY,SOLIDITY,SHAPE_INDEX";
+    writeln!(w, "{cols}")?;
+    writeln!(w, "{cols}")?;
+    writeln!(w, "{cols}")?;
+    writeln!(w, ",,,(quality),(mm),(mm),(mm),(sec),,(mm),,,(counts),(counts),(counts),(counts),(counts),(counts),,,(mm),(mm),(rad),,(mm^2),(mm),,,")?;
+    let k = trs.len();
+    for (j, tr) in trs.iter().enumerate() {
+        for f in 0..tr.x.len() {
+            let id = f * k + j;
+            writeln!(
+                w,
+                "ID{id},{id},{j},38.215,{:.9},{:.9},0.0,{:.9},{f},0.05,1,,139.72,141.0,74.0,212.0,31857.0,21.437,0.412,2.874,0.061,0.043,1.208,1.419,0.0078,0.314,0.993,1.0,3.557",
+                tr.x[f],
+                tr.y[f],
+                f as f64 / fps
+            )?;
+        }
+    }
+    Ok(())
+}
+
 fn main() {
     let a: Vec<String> = std::env::args().collect();
     let count: usize = a.get(1).and_then(|s| s.parse().ok()).unwrap_or(200);
@@ -67,16 +93,21 @@ fn main() {
     let dir = std::env::temp_dir().join(format!("tk-trackmate-bench-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
     let files = [
-        ("TrackMate spots CSV", dir.join("spots.csv")),
+        ("TrackMate spots CSV, 9 columns", dir.join("spots.csv")),
+        (
+            "TrackMate spots CSV, all 29 features",
+            dir.join("spots_full.csv"),
+        ),
         ("TrackMate session XML", dir.join("session.xml")),
         ("Export tracks to XML", dir.join("tracks.xml")),
     ];
     tanglekit::io::write_atomic(&files[0].1, |w| synth::write_trackmate_csv(w, &trs, fps)).unwrap();
-    tanglekit::io::write_atomic(&files[1].1, |w| {
+    tanglekit::io::write_atomic(&files[1].1, |w| write_full_csv(w, &trs, fps)).unwrap();
+    tanglekit::io::write_atomic(&files[2].1, |w| {
         synth::write_trackmate_session_xml(w, &trs, fps)
     })
     .unwrap();
-    tanglekit::io::write_atomic(&files[2].1, |w| write_simple_xml(w, &trs, fps)).unwrap();
+    tanglekit::io::write_atomic(&files[3].1, |w| write_simple_xml(w, &trs, fps)).unwrap();
     drop(trs);
     println!(
         "{count} tracks x {} frames, rayon threads {}, median of {runs} runs",
