@@ -815,3 +815,67 @@ fn the_longest_run_warning_uses_the_duration_in_gait_json() {
         f.warnings
     );
 }
+
+#[test]
+fn fit_gait_reads_a_session_file_and_refuses_a_truncated_one() {
+    let dir = std::env::temp_dir().join(format!("tk-trackmate-cli-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let tk = |args: &[&str]| {
+        std::process::Command::new(env!("CARGO_BIN_EXE_tanglekit"))
+            .args(args)
+            .output()
+            .expect("run tanglekit")
+    };
+    let xml = dir.join("session.xml");
+    let o = tk(&[
+        "synth-tracks",
+        "--alpha",
+        "2",
+        "--lambda",
+        "0.5",
+        "--speed",
+        "3",
+        "--fps",
+        "30",
+        "--duration",
+        "20",
+        "--count",
+        "3",
+        "--format",
+        "trackmate-xml",
+        "--out",
+        xml.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let out = dir.join("fit");
+    let o = tk(&[
+        "fit-gait",
+        xml.to_str().unwrap(),
+        "--method",
+        "paper",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("gait.json")).unwrap()).unwrap();
+    assert_eq!(v["n_tracks_read"], 3);
+    assert_eq!(v["n_spots_read"], 3 * 601);
+
+    // Cut mid-file: an error naming the file and line, and no output directory.
+    let text = std::fs::read(&xml).unwrap();
+    let cut = dir.join("cut.xml");
+    std::fs::write(&cut, &text[..text.len() / 2]).unwrap();
+    let out2 = dir.join("fit-cut");
+    let o = tk(&[
+        "fit-gait",
+        cut.to_str().unwrap(),
+        "--out",
+        out2.to_str().unwrap(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("cut.xml: line "), "{err}");
+    assert!(!out2.exists());
+    std::fs::remove_dir_all(&dir).ok();
+}

@@ -5,7 +5,7 @@ use tanglekit::gait::{self, tracks, FitOptions, Methods};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Tracks: TrackMate spots CSV (1 or 4 header rows), plain track,t,x,y CSV, or TrackMate XML
+    /// Tracks: TrackMate spots CSV (1 or 4 header rows), plain track,t,x,y CSV, TrackMate session XML (File > Save) or "Export tracks to XML" file
     pub file: PathBuf,
     /// Output directory (gait.json, gait.csv, PNG figures)
     #[arg(long)]
