@@ -879,3 +879,28 @@ fn fit_gait_reads_a_session_file_and_refuses_a_truncated_one() {
     assert!(!out2.exists());
     std::fs::remove_dir_all(&dir).ok();
 }
+
+#[test]
+fn a_session_saved_on_windows_reads_the_same() {
+    // A byte-order mark and CRLF line ends, as Fiji on Windows may write.
+    let unix = fixture(UNITS, Some(&[0, 2, 3]), "24");
+    let windows = format!("\u{feff}{}", unix.replace('\n', "\r\n"));
+    let (a, b) = (read(&unix).unwrap(), read(&windows).unwrap());
+    assert_eq!(a.tracks, b.tracks);
+    assert_eq!(a.dt, b.dt);
+    // Line numbers still count lines.
+    let xml = windows.replace(
+        "POSITION_X=\"2000.000\" POSITION_Y=\"20000.000\"",
+        "POSITION_Y=\"20000.000\"",
+    );
+    let line = xml[..xml.find("ID=\"402\"").unwrap()].matches('\n').count() + 1;
+    let ts = read(&xml).unwrap();
+    assert!(
+        track(&ts, 3)
+            .warnings
+            .iter()
+            .any(|w| w.starts_with(&format!("line {line}:"))),
+        "{:?}",
+        track(&ts, 3).warnings
+    );
+}

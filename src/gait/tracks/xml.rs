@@ -138,15 +138,23 @@ impl<'a> Xml<'a> {
         }
     }
 
-    /// The span of the element just read, whose `<` is at `off` and whose name has
-    /// `name_len` bytes.
-    fn span(&self, off: usize, name_len: usize, is_start: bool, context: Option<i64>) -> Span {
-        let end = self.reader.buffer_position() as usize;
-        let a = (off + 1 + name_len).min(end);
-        let b = end.saturating_sub(if is_start { 1 } else { 2 }).max(a);
+    /// The span of the attributes of `e`, the element just read, whose `<` is at `off`.
+    /// The slice reader lends the element's bytes from the input, so the attribute text
+    /// is found by its address, which cannot drift from the input as counted positions
+    /// could; the count from the reader's position is the fallback.
+    fn span(&self, e: &BytesStart, off: usize, is_start: bool, context: Option<i64>) -> Span {
+        let raw = e.attributes_raw();
+        let start = (raw.as_ptr() as usize).wrapping_sub(self.bytes.as_ptr() as usize);
+        let attrs = if start <= self.bytes.len() && raw.len() <= self.bytes.len() - start {
+            (start, start + raw.len())
+        } else {
+            let end = self.reader.buffer_position() as usize;
+            let a = (off + 1 + e.name().as_ref().len()).min(end);
+            (a, end.saturating_sub(if is_start { 1 } else { 2 }).max(a))
+        };
         Span {
             off,
-            attrs: (a, b),
+            attrs,
             context,
         }
     }
@@ -199,7 +207,11 @@ pub fn parse_trackmate_xml(
     path: &Path,
     opts: &ReadOptions,
 ) -> Result<TrackSet> {
+    // quick-xml skips a byte-order mark and counts positions after it.
     let bytes = bytes.as_ref();
+    let bytes = bytes
+        .strip_prefix(b"\xef\xbb\xbf".as_slice())
+        .unwrap_or(bytes);
     let mut xml = Xml::new(bytes, path);
     loop {
         let (ev, off) = xml.next()?;
@@ -811,7 +823,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
                                 } else {
                                     None
                                 };
-                                pipe.spot(xml.span(off, 4, is_start, frame));
+                                pipe.spot(xml.span(e, off, is_start, frame));
                                 Kind::Other
                             }
                             (Kind::Model, b"AllTracks") => {
@@ -846,7 +858,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
                             }
                             (Kind::Track, b"Edge") => {
                                 let track = tracks.len().checked_sub(1).map(|t| t as i64);
-                                pipe.edge(xml.span(off, 4, is_start, track));
+                                pipe.edge(xml.span(e, off, is_start, track));
                                 Kind::Other
                             }
                             (Kind::Model, b"FilteredTracks") => {
