@@ -231,7 +231,13 @@ fn session_units_and_frame_interval_come_from_the_file_or_the_options() {
     let px = fixture("spatialunits=\"pixel\" timeunits=\"sec\"", Some(&[0]), "24");
     let err = read(&px).unwrap_err().to_string();
     assert!(err.contains("session.xml"), "{err}");
-    assert!(err.contains("<Model> attribute spatialunits"), "{err}");
+    let model_line = px[..px.find("<Model").unwrap()].matches('\n').count() + 1;
+    assert!(
+        err.contains(&format!(
+            "line {model_line}, <Model> attribute spatialunits"
+        )),
+        "{err}"
+    );
     assert!(err.contains("--pixel-size"), "{err}");
     assert!(!err.contains("units row"), "{err}");
     let ts = parse_trackmate_xml(

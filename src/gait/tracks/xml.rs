@@ -265,13 +265,13 @@ pub fn parse_trackmate_xml(
 /// "( )" units cell does in a CSV) and fall back to `--pixel-size` or mm.
 fn xml_length_scale(
     unit: Option<&str>,
-    what: &str,
+    (line, what): (usize, &str),
     opts: &ReadOptions,
     path: &Path,
     warnings: &mut Vec<String>,
 ) -> Result<f64> {
     let stated = match unit {
-        Some(u) => length_scale(u, opts.pixel_size, path, what)?,
+        Some(u) => length_scale(u, opts.pixel_size, path, &format!("line {line}, {what}"))?,
         None => None,
     };
     Ok(match stated {
@@ -307,12 +307,13 @@ fn xml_length_scale(
 /// Seconds per time unit from a unit attribute; `None` when times count frames.
 fn xml_time_scale(
     unit: Option<&str>,
-    what: &str,
+    (line, what): (usize, &str),
     path: &Path,
     warnings: &mut Vec<String>,
 ) -> Result<Option<f64>> {
+    let place = format!("line {line}, {what}");
     match unit
-        .map(|u| time_scale(u, path, what))
+        .map(|u| time_scale(u, path, &place))
         .transpose()?
         .flatten()
     {
@@ -346,16 +347,17 @@ fn parse_simple(
         Ok(())
     })?;
     let mut warnings = Vec::new();
+    let root_line = xml.line(root_off);
     let lscale = xml_length_scale(
         space.as_deref(),
-        "<Tracks> attribute spaceUnits",
+        (root_line, "<Tracks> attribute spaceUnits"),
         opts,
         path,
         &mut warnings,
     )?;
     let tscale = xml_time_scale(
         tunit.as_deref(),
-        "<Tracks> attribute timeUnits",
+        (root_line, "<Tracks> attribute timeUnits"),
         path,
         &mut warnings,
     )?;
@@ -969,16 +971,17 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
 
     // Units and frame interval.
     let mut warnings = Vec::new();
+    let model_line = xml.line(model_off);
     let lscale = xml_length_scale(
         su.as_deref(),
-        "<Model> attribute spatialunits",
+        (model_line, "<Model> attribute spatialunits"),
         opts,
         path,
         &mut warnings,
     )?;
     let tscale = xml_time_scale(
         tu.as_deref(),
-        "<Model> attribute timeunits",
+        (model_line, "<Model> attribute timeunits"),
         path,
         &mut warnings,
     )?;
