@@ -41,9 +41,9 @@
 //! gives one tangle, byte for byte.
 
 use crate::error::{Error, Result};
+use crate::geometry::distance::segment_segment_distance_sq;
 use crate::geometry::grid::CellGrid;
 use crate::tangle::{Tangle, Worm, P3};
-use crate::geometry::distance::segment_segment_distance_sq;
 use rand::Rng;
 
 /// What to generate. Lengths are in `units`.

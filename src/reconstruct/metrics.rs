@@ -1,7 +1,7 @@
 //! Exact point-to-polyline distances and the round-trip scores of a reconstruction.
 
-use crate::tangle::P3;
 use crate::geometry::distance::point_segment_distance;
+use crate::tangle::P3;
 use serde::Serialize;
 
 /// Exact distance from `p` to the polyline `line` (minimum over its segments).

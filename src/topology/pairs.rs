@@ -15,9 +15,9 @@
 //! results are concatenated in worm order, so the table is identical for any thread count.
 
 use crate::error::{Error, Result};
+use crate::geometry::distance::{min_distance, segment_segment_distance};
 use crate::geometry::grid::CellGrid;
 use crate::tangle::{Tangle, P3};
-use crate::geometry::distance::{min_distance, segment_segment_distance};
 use crate::topology::linking::linking_number;
 use rayon::prelude::*;
 
