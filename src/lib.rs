@@ -26,4 +26,4 @@ pub mod topology;
 pub mod util;
 
 pub use error::{Error, Result};
-pub use tangle::{Tangle, Units, Worm, P3};
+pub use tangle::{CutEnds, Tangle, Units, Worm, P3};

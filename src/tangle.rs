@@ -11,6 +11,23 @@ use std::path::Path;
 /// A point or a vector in 3D, in the tangle's length unit.
 pub type P3 = Vector3<f64>;
 
+/// Which ends of a worm are not the worm's own ends but where it left the field of view
+/// (a volume's outer face): the centreline goes on outside, so distances from such an
+/// end (the tangle spacing l) and the worm's length mean nothing about the worm.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
+pub struct CutEnds {
+    /// The first point is a cut, not an end.
+    pub start: bool,
+    /// The last point is a cut, not an end.
+    pub end: bool,
+}
+
+impl CutEnds {
+    pub fn any(&self) -> bool {
+        self.start || self.end
+    }
+}
+
 /// One worm: an ordered centreline, head and tail not distinguished unless a stage says so.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Worm {
@@ -20,6 +37,8 @@ pub struct Worm {
     pub label: Option<i64>,
     /// Centreline points in order along the worm.
     pub points: Vec<P3>,
+    /// Ends cut by the edge of the data (set by `reconstruct`; kept by tangle JSON).
+    pub cut_ends: CutEnds,
 }
 
 /// The length unit of a tangle's coordinates.
@@ -150,6 +169,7 @@ impl Worm {
             id,
             label: None,
             points,
+            cut_ends: CutEnds::default(),
         }
     }
 

@@ -648,4 +648,28 @@ fn worms_cut_by_the_volume_edge() {
     let json = serde_json::to_value(&diag).unwrap();
     assert_eq!(json["labels"][3]["cut_ends"], serde_json::json!([]));
     assert_eq!(json["labels"][0]["cut_ends"].as_array().unwrap().len(), 1);
+    // The tangle carries the same cut ends (so tangle.json keeps them), and the tangle
+    // spacing leaves every one of them out of l.
+    for (d, w) in diag.labels.iter().zip(&rec.worms) {
+        let names: Vec<&str> = [(w.cut_ends.start, "start"), (w.cut_ends.end, "end")]
+            .iter()
+            .filter(|(c, _)| *c)
+            .map(|(_, n)| *n)
+            .collect();
+        assert_eq!(names, d.cut_ends, "label {}", d.label);
+    }
+    let n_cut: usize = rec
+        .worms
+        .iter()
+        .map(|w| w.cut_ends.start as usize + w.cut_ends.end as usize)
+        .sum();
+    let sp = tanglekit::geometry::spacing::tangle_spacing(&rec).unwrap();
+    assert_eq!(sp.n_cut_ends_excluded, n_cut);
+    assert!(n_cut >= 6, "{n_cut}");
+    let back = tanglekit::io::json::parse_tangle(
+        &tanglekit::io::json::to_json_string(&rec).unwrap(),
+        std::path::Path::new("x.json"),
+    )
+    .unwrap();
+    assert_eq!(back.worms, rec.worms);
 }

@@ -171,12 +171,27 @@ pub fn analyze(tangle: &Tangle, opts: &AnalyzeOptions) -> Result<Analysis> {
     let chirality_decorrelation_distance =
         correlation::decorrelation_distance(&correlations.chirality, threshold);
     // The spacing needs another worm to measure to; a single worm simply has none.
-    let spacing = if tangle.n_worms() >= 2 {
+    let all_cut = tangle
+        .worms
+        .iter()
+        .all(|w| w.cut_ends.start && w.cut_ends.end);
+    let spacing = if tangle.n_worms() >= 2 && !all_cut {
         Some(tangle_spacing(tangle)?)
     } else {
         None
     };
-    let warnings = radius_warnings(tangle, &table, h);
+    let mut warnings = radius_warnings(tangle, &table, h);
+    if let Some(s) = &spacing {
+        if s.n_cut_ends_excluded > 0 {
+            warnings.push(format!(
+                "tangle spacing l leaves out {} of {} worm ends that are cut by the edge of the data",
+                s.n_cut_ends_excluded,
+                s.ends.len()
+            ));
+        }
+    } else if all_cut && tangle.n_worms() >= 2 {
+        warnings.push("every worm end is cut by the edge of the data: no tangle spacing l".into());
+    }
     Ok(Analysis {
         warnings,
         worm_radius: h,

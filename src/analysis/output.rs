@@ -235,6 +235,10 @@ pub fn report_json(a: &Analysis, tangle: &Tangle) -> Value {
         m.insert("tangle_spacing".into(), json!(s.spacing));
         m.insert("tangle_spacing_last_end".into(), json!(s.spacing_last_end));
         m.insert(
+            "tangle_spacing_cut_ends_excluded".into(),
+            json!(s.n_cut_ends_excluded),
+        );
+        m.insert(
             "tangle_spacing_over_h".into(),
             json!(s.spacing / a.worm_radius),
         );

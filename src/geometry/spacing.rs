@@ -42,6 +42,9 @@ pub struct EndDistance {
     pub end: End,
     /// Exact distance to the nearest segment of any other worm.
     pub distance: f64,
+    /// The end is a cut by the edge of the data ([`crate::CutEnds`]), not the worm's
+    /// end: its distance is listed but left out of both means.
+    pub cut: bool,
     /// Index of the worm that segment belongs to.
     pub nearest_worm: usize,
 }
@@ -55,6 +58,8 @@ pub struct TangleSpacing {
     pub spacing_last_end: f64,
     /// Two entries per worm, in worm order: first end, then last end.
     pub ends: Vec<EndDistance>,
+    /// Ends left out of the means because they are cut by the edge of the data.
+    pub n_cut_ends_excluded: usize,
 }
 
 /// Distance from `q` to the polyline `pts` (at least one point).
@@ -167,10 +172,11 @@ pub fn tangle_spacing(tangle: &Tangle) -> Result<TangleSpacing> {
                 end,
                 distance: best.0,
                 nearest_worm: best.1,
+                cut: is_cut(tangle, wi, end),
             }
         })
         .collect();
-    Ok(summarise(ends))
+    summarise(ends)
 }
 
 /// The tangle spacing l in millimetres, for R = v / (alpha l) with speeds from tracks in
@@ -217,25 +223,52 @@ pub fn tangle_spacing_brute_force(tangle: &Tangle) -> Result<TangleSpacing> {
                 end,
                 distance: best.0,
                 nearest_worm: best.1,
+                cut: is_cut(tangle, wi, end),
             });
         }
     }
-    Ok(summarise(ends))
+    summarise(ends)
 }
 
 /// Mean end distance over all ends and over the last ends only.
-fn summarise(ends: Vec<EndDistance>) -> TangleSpacing {
-    let spacing = ends.iter().map(|e| e.distance).sum::<f64>() / ends.len() as f64;
-    let last: Vec<f64> = ends
-        .iter()
-        .filter(|e| e.end == End::Last)
-        .map(|e| e.distance)
-        .collect();
-    TangleSpacing {
-        spacing,
-        spacing_last_end: last.iter().sum::<f64>() / last.len() as f64,
-        ends,
+fn is_cut(tangle: &Tangle, wi: usize, end: End) -> bool {
+    let c = tangle.worms[wi].cut_ends;
+    match end {
+        End::First => c.start,
+        End::Last => c.end,
     }
+}
+
+/// The supplement measures l from worm ends; an end where the worm leaves the volume
+/// is not one (the worm goes on, nearer or farther from others), so cut ends are left
+/// out, and counted.
+fn summarise(ends: Vec<EndDistance>) -> Result<TangleSpacing> {
+    let kept: Vec<f64> = ends.iter().filter(|e| !e.cut).map(|e| e.distance).collect();
+    if kept.is_empty() {
+        return Err(Error::Invalid(format!(
+            "tangle spacing: all {} worm ends are cut by the edge of the data, leaving none to measure from",
+            ends.len()
+        )));
+    }
+    // The one-ended form keeps uncut last ends; if every last end is cut it falls back
+    // to all of them rather than to no number (it is the simulator's head convention,
+    // and simulations have no cut ends).
+    let last_of = |skip_cut: bool| -> Vec<f64> {
+        ends.iter()
+            .filter(|e| e.end == End::Last && !(skip_cut && e.cut))
+            .map(|e| e.distance)
+            .collect()
+    };
+    let last = match last_of(true) {
+        v if v.is_empty() => last_of(false),
+        v => v,
+    };
+    Ok(TangleSpacing {
+        spacing: kept.iter().sum::<f64>() / kept.len() as f64,
+        spacing_last_end: last.iter().sum::<f64>() / last.len() as f64,
+        n_cut_ends_excluded: ends.len() - kept.len(),
+        ends,
+    })
 }
 
 #[cfg(test)]
@@ -251,6 +284,43 @@ mod tests {
     /// interiors is exactly `d` from them; an end overhanging its neighbours (shifted
     /// the other way) is `hypot(d, 0.37 d)` from their end points, nearer than the
     /// diagonal neighbours at `sqrt(2) d`.
+    /// Two rods 1 apart and a third whose first point bends away to 7 from the rest:
+    /// l = (5 x 1 + 7) / 6 = 2 counting that end, 1 once it is marked as cut by the
+    /// edge of the data (as `reconstruct` marks a worm leaving the volume).
+    #[test]
+    fn cut_ends_are_left_out_of_the_spacing() {
+        let rod = |y: f64| -> Vec<P3> { (0..11).map(|i| P3::new(i as f64, y, 0.0)).collect() };
+        let mut bent = rod(2.0);
+        bent[0] = P3::new(0.0, 8.0, 0.0);
+        let mut t = Tangle::new(
+            vec![
+                Worm::new(0, rod(0.0)),
+                Worm::new(1, rod(1.0)),
+                Worm::new(2, bent),
+            ],
+            Some(0.1),
+            "mm",
+        );
+        let all = tangle_spacing(&t).unwrap();
+        assert!((all.spacing - 2.0).abs() < 1e-12, "{}", all.spacing);
+        assert_eq!(all.n_cut_ends_excluded, 0);
+        t.worms[2].cut_ends.start = true;
+        let cut = tangle_spacing(&t).unwrap();
+        assert!((cut.spacing - 1.0).abs() < 1e-12, "{}", cut.spacing);
+        assert_eq!(cut.n_cut_ends_excluded, 1);
+        assert_eq!(cut, tangle_spacing_brute_force(&t).unwrap());
+        for w in &mut t.worms {
+            w.cut_ends = crate::CutEnds {
+                start: true,
+                end: true,
+            };
+        }
+        assert!(tangle_spacing(&t)
+            .unwrap_err()
+            .to_string()
+            .contains("all 6 worm ends"));
+    }
+
     #[test]
     fn parallel_worms_at_known_spacing() {
         let d = 0.9;

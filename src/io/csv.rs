@@ -188,6 +188,7 @@ pub fn parse_tangle(text: &str, path: &Path) -> Result<Tangle> {
             id: if ids_from_values { w as usize } else { k },
             label: Some(w),
             points,
+            cut_ends: Default::default(),
         })
         .collect();
     Ok(Tangle::new(worms, radius, units))
@@ -258,6 +259,7 @@ mod tests {
                         P3::new(1.0 / 3.0, -2.0, 1e-17),
                         P3::new(5.0, 6.0, 7e10),
                     ],
+                    cut_ends: Default::default(),
                 },
                 Worm {
                     id: 1,
@@ -268,6 +270,7 @@ mod tests {
                         P3::new(2.0, 0.0, 0.0),
                         P3::new(3.0, 0.5, 0.0),
                     ],
+                    cut_ends: Default::default(),
                 },
             ],
             None,

@@ -26,6 +26,9 @@ struct WormDoc {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     label: Option<i64>,
     points: Vec<[f64; 3]>,
+    /// `["start"]`, `["end"]` or both: ends cut by the edge of the data; absent when none.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    cut_ends: Vec<String>,
 }
 
 /// What the reader accepts for a worm: any-length points with nullable coordinates,
@@ -36,6 +39,8 @@ struct WormIn {
     #[serde(default)]
     label: Option<i64>,
     points: Vec<Vec<Option<f64>>>,
+    #[serde(default)]
+    cut_ends: Vec<String>,
 }
 
 #[derive(Deserialize)]
@@ -173,10 +178,26 @@ pub fn parse_tangle(text: &str, path: &Path) -> Result<Tangle> {
                 }
             }
         }
+        let mut cut_ends = crate::CutEnds::default();
+        for c in &w.cut_ends {
+            match c.as_str() {
+                "start" => cut_ends.start = true,
+                "end" => cut_ends.end = true,
+                other => {
+                    return Err(Error::bad_input(
+                        path,
+                        format!("worm {} (index {wi}), cut_ends", w.id),
+                        format!("'{other}' is not an end"),
+                        "list the cut ends as \"start\" and/or \"end\"",
+                    ))
+                }
+            }
+        }
         worms.push(Worm {
             id: w.id,
             label: w.label,
             points,
+            cut_ends,
         });
     }
     Ok(Tangle {
@@ -205,6 +226,11 @@ pub fn to_json_string(tangle: &Tangle) -> Result<String> {
                 id: w.id,
                 label: w.label,
                 points: w.points.iter().map(|p| [p.x, p.y, p.z]).collect(),
+                cut_ends: [(w.cut_ends.start, "start"), (w.cut_ends.end, "end")]
+                    .iter()
+                    .filter(|(c, _)| *c)
+                    .map(|(_, n)| n.to_string())
+                    .collect(),
             })
             .collect(),
         provenance: tangle.provenance.clone(),
@@ -236,6 +262,10 @@ mod tests {
                         P3::new(1.0, 0.5, 0.0),
                         P3::new(2.0, 0.0, 0.25),
                     ],
+                    cut_ends: crate::CutEnds {
+                        start: false,
+                        end: true,
+                    },
                 },
                 Worm::new(
                     1,

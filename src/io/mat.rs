@@ -136,6 +136,7 @@ pub fn read_tangle(path: &Path, frame: Option<usize>) -> Result<Tangle> {
                 points: (0..cols)
                     .map(|c| P3::new(at(3 * k, c), at(3 * k + 1, c), at(3 * k + 2, c)))
                     .collect(),
+                cut_ends: Default::default(),
             })
             .collect()
     };

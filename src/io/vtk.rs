@@ -679,6 +679,7 @@ pub fn read_vtk(path: &Path) -> Result<Tangle> {
             id: id as usize,
             label: labels.map(|v| v[k] as i64),
             points: line.iter().map(|&i| pd.points[i]).collect(),
+            cut_ends: Default::default(),
         });
     }
     let mut units = "unknown".to_string();
@@ -708,6 +709,7 @@ mod tests {
                         P3::new(0.1, 1e-9, -2.5),
                         P3::new(1.0 / 3.0, 2.0, 1e8),
                     ],
+                    cut_ends: Default::default(),
                 },
                 Worm {
                     id: 9,
@@ -715,6 +717,7 @@ mod tests {
                     points: (0..5)
                         .map(|i| P3::new(i as f64 * 0.6, 1.0, std::f64::consts::PI))
                         .collect(),
+                    cut_ends: Default::default(),
                 },
             ],
             Some(0.25),

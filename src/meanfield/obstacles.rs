@@ -470,11 +470,13 @@ mod tests {
             id: 0,
             label: None,
             points: (0..5).map(|k| P3::new(2.0, 3.0, k as f64 * 0.5)).collect(),
+            cut_ends: Default::default(),
         };
         let w1 = Worm {
             id: 1,
             label: None,
             points: vec![P3::new(0.0, 0.0, 0.0), P3::new(1.0, 0.0, 2.0)],
+            cut_ends: Default::default(),
         };
         let t = Tangle {
             worms: vec![w0, w1],

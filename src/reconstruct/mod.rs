@@ -151,6 +151,10 @@ pub fn reconstruct_labels(
                 f.diag.piece = *piece;
                 let mut w = Worm::new(worms.len(), points);
                 w.label = Some(f.diag.label);
+                w.cut_ends = crate::CutEnds {
+                    start: f.diag.cut_ends.iter().any(|c| c == "start"),
+                    end: f.diag.cut_ends.iter().any(|c| c == "end"),
+                };
                 worms.push(w);
                 diags.push(f.diag);
             }
