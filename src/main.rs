@@ -39,6 +39,8 @@ enum Command {
     Voxelize(cli::voxelize::Args),
     /// Simulate active elastic worms (rods with a driven head) starting from a tangle
     Simulate(cli::simulate::Args),
+    /// Many simulations from one plan (parameter sweeps, seeds), sharded or SLURM arrays
+    Ensemble(cli::ensemble::Args),
 }
 
 fn main() {
@@ -69,6 +71,7 @@ fn main() {
         Command::Reconstruct(a) => cli::reconstruct::run(&a),
         Command::Voxelize(a) => cli::voxelize::run(&a),
         Command::Simulate(a) => cli::simulate::run(&a),
+        Command::Ensemble(a) => cli::ensemble::run(&a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

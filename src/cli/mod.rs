@@ -3,6 +3,7 @@
 
 pub mod analyze;
 pub mod convert;
+pub mod ensemble;
 pub mod fit_gait;
 pub mod generate;
 pub mod info;

@@ -249,15 +249,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             rep.max_overlap_before,
             rep.max_overlap_after
         );
-        // Rescaled coordinates are in the preset's units (mm for `paper`, the authors'
-        // simulation units otherwise); unscaled ones keep the input's.
-        let units = if rep.scale == 1.0 {
-            tangle.units.to_string()
-        } else if p.preset == "paper" {
-            tanglekit::Units::Mm.to_string()
-        } else {
-            tanglekit::Units::Sim.to_string()
-        };
+        let units = scene::output_units(&tangle, &rep, &p);
         run::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut extra)?
     };
     println!(

@@ -5,6 +5,7 @@
 //! uses the bundled DejaVu Sans (Bitstream Vera licence, `assets/fonts/`), registered
 //! once with plotters' `ab_glyph` backend: no system font library is needed.
 
+pub mod ensemble;
 pub mod figures;
 
 use crate::error::{Error, Result};

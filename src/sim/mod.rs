@@ -87,6 +87,7 @@ pub mod activity;
 pub mod contact;
 pub mod damping;
 pub mod elastic;
+pub mod ensemble;
 pub mod integrator;
 pub mod observe;
 pub mod params;

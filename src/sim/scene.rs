@@ -189,6 +189,18 @@ pub fn relax_overlaps(
     }
 }
 
+/// Units of a run's coordinates: rescaled ones are in the preset's (mm for `paper`,
+/// the authors' simulation units otherwise), unscaled ones keep the input's.
+pub fn output_units(tangle: &Tangle, rep: &SeedReport, params: &Params) -> String {
+    if rep.scale == 1.0 {
+        tangle.units.to_string()
+    } else if params.preset == "paper" {
+        crate::Units::Mm.to_string()
+    } else {
+        crate::Units::Sim.to_string()
+    }
+}
+
 /// Build the rod system a tangle describes. Returns the system, the parameters with
 /// the container radius filled in, and what was done.
 pub fn from_tangle(

@@ -1,0 +1,85 @@
+//! The ensemble figure: T_c(t) of every member, one colour per condition.
+
+use super::{padded_range, plot_err, render_png, worm_color, FONT, SIZE};
+use crate::error::Result;
+use crate::sim::ensemble::{EnsembleReport, TANGLED_TC};
+use plotters::prelude::*;
+use std::path::Path;
+
+/// T_c(t) of all members of `rep`, coloured by their varied values other than the
+/// seed (replicates share a colour, one legend entry per condition), with the
+/// tangling threshold T_c = 2 dashed.
+pub fn contact_link_by_group(path: &Path, rep: &EnsembleReport) -> Result<()> {
+    let mut groups: Vec<String> = Vec::new();
+    for m in &rep.members {
+        let g = m.group_label();
+        if !groups.contains(&g) {
+            groups.push(g);
+        }
+    }
+    let pts = rep
+        .members
+        .iter()
+        .flat_map(|m| m.contact_link.iter())
+        .map(|r| (r.time, r.total_contact_link_per_worm));
+    let (x0, x1) = padded_range(pts.clone().map(|p| p.0));
+    let (y0, y1) = padded_range(pts.map(|p| p.1).chain([0.0, TANGLED_TC + 0.2]));
+    let title = format!(
+        "{} members, {} tangled (final T_c > {TANGLED_TC})",
+        rep.n_members, rep.n_tangled
+    );
+    render_png(path, SIZE, |root| {
+        let mut chart = ChartBuilder::on(root)
+            .caption(&title, (FONT, 24))
+            .margin(15)
+            .x_label_area_size(50)
+            .y_label_area_size(70)
+            .build_cartesian_2d(x0..x1, y0..y1)
+            .map_err(plot_err)?;
+        chart
+            .configure_mesh()
+            .x_desc("time t (simulation time units)")
+            .y_desc("total contact link per worm T_c")
+            .label_style((FONT, 16))
+            .axis_desc_style((FONT, 18))
+            .draw()
+            .map_err(plot_err)?;
+        chart
+            .draw_series(DashedLineSeries::new(
+                vec![(x0, TANGLED_TC), (x1, TANGLED_TC)],
+                8,
+                6,
+                BLACK.stroke_width(1),
+            ))
+            .map_err(plot_err)?;
+        for (g, name) in groups.iter().enumerate() {
+            let c = worm_color(g);
+            let mut first = true;
+            for m in rep.members.iter().filter(|m| &m.group_label() == name) {
+                let line: Vec<(f64, f64)> = m
+                    .contact_link
+                    .iter()
+                    .map(|r| (r.time, r.total_contact_link_per_worm))
+                    .collect();
+                let s = chart
+                    .draw_series(LineSeries::new(line, c.stroke_width(2)))
+                    .map_err(plot_err)?;
+                if first {
+                    s.label(name.clone()).legend(move |(x, y)| {
+                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
+                    });
+                    first = false;
+                }
+            }
+        }
+        chart
+            .configure_series_labels()
+            .position(SeriesLabelPosition::UpperLeft)
+            .label_font((FONT, 14))
+            .background_style(WHITE.mix(0.8))
+            .border_style(BLACK)
+            .draw()
+            .map_err(plot_err)?;
+        Ok(())
+    })
+}

@@ -1,0 +1,343 @@
+//! Ensembles: plan order and IDs, sharding and parallelism that leave the merged
+//! files unchanged, skip and resume of members, SLURM's array variables, bad plans.
+
+mod common;
+use common::scratch;
+use std::path::{Path, PathBuf};
+use tanglekit::sim::ensemble::{self, EnsembleOptions, MemberOutcome, Plan, Shard};
+
+fn tiny_plan() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/plans/tiny.toml")
+}
+
+fn opts(out: &Path, shard: Shard, jobs: usize) -> EnsembleOptions {
+    EnsembleOptions {
+        out: out.to_path_buf(),
+        shard,
+        jobs,
+        progress: false,
+    }
+}
+
+const MERGED: [&str; 3] = ["ensemble.csv", "ensemble.json", "ensemble_tc.png"];
+
+fn assert_same_merge(a: &Path, b: &Path, what: &str) {
+    for f in MERGED {
+        let (x, y) = (
+            std::fs::read(a.join(f)).unwrap(),
+            std::fs::read(b.join(f)).unwrap(),
+        );
+        assert!(x == y, "{what}: {f} differs");
+    }
+}
+
+#[test]
+fn the_product_runs_in_key_order_with_readable_ids_and_each_members_parameters() {
+    let plan = Plan::read(&tiny_plan()).unwrap();
+    assert_eq!(plan.keys, ["alpha", "seed"]);
+    let ids: Vec<&str> = plan.members.iter().map(|m| m.id.as_str()).collect();
+    assert_eq!(
+        ids,
+        [
+            "0000-alpha20-seed1",
+            "0001-alpha20-seed2",
+            "0002-alpha20-seed3",
+            "0003-alpha40-seed1",
+            "0004-alpha40-seed2",
+            "0005-alpha40-seed3"
+        ]
+    );
+    let p = plan.member_params(&plan.members[4]).unwrap();
+    assert_eq!((p.alpha, p.seed, p.steps, p.frames), (40.0, 2, 300, 3));
+    assert_eq!(plan.base.checkpoint_every, 100);
+}
+
+#[test]
+fn merged_files_do_not_depend_on_sharding_or_jobs_and_hold_each_members_numbers() {
+    let plan = Plan::read(&tiny_plan()).unwrap();
+    let whole = scratch("ens-whole");
+    let rep = ensemble::run(&plan, &opts(&whole, Shard::ALL, 2)).unwrap();
+    assert!(rep.merged);
+    assert_eq!(rep.members.len(), 6);
+    assert!(rep.members.iter().all(|(_, o)| *o == MemberOutcome::Ran));
+
+    let sharded = scratch("ens-sharded");
+    for k in [2, 0] {
+        let r = ensemble::run(&plan, &opts(&sharded, Shard { k, n: 3 }, 1)).unwrap();
+        assert_eq!(r.members.len(), 2);
+        assert!(!r.merged, "shard {k}/3 merged before shard 1 ran");
+        assert!(!sharded.join("ensemble.csv").exists());
+    }
+    let err = ensemble::merge(&sharded).unwrap_err().to_string();
+    assert!(
+        err.contains("2 of 6 members not finished")
+            && err.contains("0001-alpha20-seed2")
+            && err.contains("0004-alpha40-seed2"),
+        "{err}"
+    );
+    let r = ensemble::run(&plan, &opts(&sharded, Shard { k: 1, n: 3 }, 1)).unwrap();
+    assert!(r.merged);
+    assert_same_merge(&whole, &sharded, "3 shards on 1 job against 1 shard on 2");
+
+    let csv = std::fs::read_to_string(whole.join("ensemble.csv")).unwrap();
+    let lines: Vec<&str> = csv.lines().collect();
+    assert_eq!(lines.len(), 7);
+    assert!(lines[0].starts_with(
+        "index,id,alpha,seed,status,steps,worms,contact_radius,final_total_contact_link_per_worm"
+    ));
+    let json: ensemble::EnsembleReport =
+        serde_json::from_slice(&std::fs::read(whole.join("ensemble.json")).unwrap()).unwrap();
+    assert_eq!(json.format, ensemble::ENSEMBLE_FORMAT);
+    assert_eq!(json.n_members, 6);
+    let mut finals = Vec::new();
+    for m in &json.members {
+        let dir = whole.join("members").join(&m.id);
+        let s: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(dir.join("summary.json")).unwrap()).unwrap();
+        assert_eq!(
+            s["final_total_contact_link_per_worm"].as_f64().unwrap(),
+            m.final_total_contact_link_per_worm
+        );
+        assert_eq!(s["parameters"]["alpha"], m.values["alpha"]);
+        assert_eq!(s["parameters"]["seed"], m.values["seed"]);
+        assert_eq!(m.status, "finished");
+        assert_eq!(m.steps, 300);
+        assert_eq!(m.contact_link.len(), 4, "frames 0, 100, 200, 300");
+        let peak = m
+            .contact_link
+            .iter()
+            .map(|r| r.total_contact_link_per_worm)
+            .fold(0.0, f64::max);
+        assert_eq!(m.peak_total_contact_link_per_worm, peak);
+        assert!(peak >= m.final_total_contact_link_per_worm);
+        assert_eq!(m.tangled, m.final_total_contact_link_per_worm > 2.0);
+        assert_eq!(
+            m.contact_link[0].total_contact_link_per_worm, 0.0,
+            "loose start"
+        );
+        finals.push(m.final_total_contact_link_per_worm);
+    }
+    // The members really differ (seeds and gaits reach the runs), and 300 steps
+    // start to entangle the loose worms without tangling them.
+    finals.sort_by(f64::total_cmp);
+    finals.dedup();
+    assert_eq!(finals.len(), 6, "{finals:?}");
+    assert!(finals.iter().all(|&t| t > 0.1 && t < 2.0), "{finals:?}");
+    assert_eq!(json.n_tangled, 0);
+
+    // A rerun finds everything done and merges to the same bytes.
+    let again = ensemble::run(&plan, &opts(&whole, Shard::ALL, 2)).unwrap();
+    assert!(again
+        .members
+        .iter()
+        .all(|(_, o)| *o == MemberOutcome::Skipped));
+    assert_same_merge(&whole, &sharded, "rerun");
+}
+
+#[test]
+fn a_member_killed_mid_run_is_resumed_from_its_checkpoint_to_the_same_results() {
+    let plan = Plan::read(&tiny_plan()).unwrap();
+    let want = scratch("ens-resume-want");
+    ensemble::run(&plan, &opts(&want, Shard::ALL, 2)).unwrap();
+
+    // Member 0004 (alpha 40, seed 2) started by hand as the ensemble would, killed
+    // after step 150 with its step-100 checkpoint in partial/.
+    let got = scratch("ens-resume-got");
+    std::fs::create_dir_all(got.join("partial")).unwrap();
+    let params = got.join("alpha.toml");
+    std::fs::write(&params, "alpha = 40.0\n").unwrap();
+    let fixture = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/eight_worms_sim.json");
+    let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_tanglekit"))
+        .arg("simulate")
+        .arg("--from-tangle")
+        .arg(&fixture)
+        .arg("--out")
+        .arg(got.join("partial/0004-alpha40-seed2"))
+        .arg("--params")
+        .arg(&params)
+        .args([
+            "--steps",
+            "300",
+            "--frames",
+            "3",
+            "--seed",
+            "2",
+            "--checkpoint-every",
+            "100",
+            "--no-images",
+            "--no-frame-files",
+            "--pause-after-step",
+            "150",
+        ])
+        .stdout(std::process::Stdio::null())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .unwrap();
+    {
+        use std::io::BufRead;
+        let mut err = std::io::BufReader::new(child.stderr.take().unwrap());
+        let mut line = String::new();
+        loop {
+            line.clear();
+            assert!(err.read_line(&mut line).unwrap() > 0, "the run ended early");
+            if line.starts_with("paused after step") {
+                break;
+            }
+        }
+    }
+    child.kill().unwrap();
+    child.wait().unwrap();
+    let r = ensemble::run(&plan, &opts(&got, Shard::ALL, 1)).unwrap();
+    let outcome: Vec<MemberOutcome> = r.members.iter().map(|(_, o)| *o).collect();
+    use MemberOutcome::{Ran, Resumed};
+    assert_eq!(outcome, [Ran, Ran, Ran, Ran, Resumed, Ran]);
+    assert!(!got.join("partial/0004-alpha40-seed2").exists());
+    assert_same_merge(&want, &got, "resumed member");
+    let m = "members/0004-alpha40-seed2/contact_link.csv";
+    assert_eq!(
+        std::fs::read(want.join(m)).unwrap(),
+        std::fs::read(got.join(m)).unwrap()
+    );
+}
+
+#[test]
+fn shards_come_from_the_flag_or_slurms_array_variables() {
+    assert_eq!(Shard::parse("2/4").unwrap(), Shard { k: 2, n: 4 });
+    for bad in ["4/4", "1", "a/3", "0/0"] {
+        let e = Shard::parse(bad).unwrap_err().to_string();
+        assert!(
+            e.contains(&format!("--shard {bad}")) && e.contains("K/N"),
+            "{e}"
+        );
+    }
+    let env = |pairs: &'static [(&'static str, &'static str)]| {
+        move |k: &str| {
+            pairs
+                .iter()
+                .find(|(n, _)| *n == k)
+                .map(|(_, v)| v.to_string())
+        }
+    };
+    assert_eq!(Shard::from_slurm(env(&[])).unwrap(), None);
+    assert_eq!(
+        Shard::from_slurm(env(&[
+            ("SLURM_ARRAY_TASK_ID", "3"),
+            ("SLURM_ARRAY_TASK_COUNT", "4")
+        ]))
+        .unwrap(),
+        Some(Shard { k: 3, n: 4 })
+    );
+    // --array=1-4: ids 1..4 are shards 0..3 of 4.
+    assert_eq!(
+        Shard::from_slurm(env(&[
+            ("SLURM_ARRAY_TASK_ID", "1"),
+            ("SLURM_ARRAY_TASK_MIN", "1"),
+            ("SLURM_ARRAY_TASK_MAX", "4")
+        ]))
+        .unwrap(),
+        Some(Shard { k: 0, n: 4 })
+    );
+    let e = Shard::from_slurm(env(&[("SLURM_ARRAY_TASK_ID", "1")]))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("SLURM_ARRAY_TASK_COUNT") && e.contains("--shard"),
+        "{e}"
+    );
+}
+
+#[test]
+fn bad_plans_name_the_file_the_place_and_the_fix() {
+    let dir = scratch("ens-bad");
+    let fixture = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/eight_worms_sim.json");
+    let head = format!(
+        "[base]\nfrom_tangle = {:?}\nsteps = 10\n",
+        fixture.display().to_string()
+    );
+    let cases: [(&str, String, &[&str]); 5] = [
+        (
+            "typo.toml",
+            format!("{head}[vary]\nalpah = [1.0]\n"),
+            &["member 0000-alpah1", "alpah"],
+        ),
+        (
+            "type.toml",
+            format!("{head}[vary]\nq = [\"big\"]\n"),
+            &["member 0000-qbig", "'q'"],
+        ),
+        (
+            "empty.toml",
+            format!("{head}[vary]\nalpha = []\n"),
+            &["[vary] alpha", "non-empty list"],
+        ),
+        (
+            "basekey.toml",
+            format!("{head}alpha = 3.0\n"),
+            &["[base] alpha", "params = {"],
+        ),
+        (
+            "nofile.toml",
+            "[base]\nfrom_tangle = \"missing.json\"\n".into(),
+            &["missing.json", "does not exist"],
+        ),
+    ];
+    for (name, text, want) in cases {
+        let p = dir.join(name);
+        std::fs::write(&p, text).unwrap();
+        let e = Plan::read(&p).unwrap_err().to_string();
+        assert!(e.starts_with(&p.display().to_string()), "{name}: {e}");
+        for w in want {
+            assert!(e.contains(w), "{name}: '{w}' not in {e}");
+        }
+    }
+    // Another plan into a directory that holds one is refused.
+    let out = scratch("ens-other-plan");
+    let p1 = dir.join("one.toml");
+    std::fs::write(&p1, format!("{head}[vary]\nseed = [1]\n")).unwrap();
+    let p2 = dir.join("two.toml");
+    std::fs::write(&p2, format!("{head}[vary]\nseed = [2]\n")).unwrap();
+    ensemble::run(&Plan::read(&p1).unwrap(), &opts(&out, Shard::ALL, 1)).unwrap();
+    let e = ensemble::run(&Plan::read(&p2).unwrap(), &opts(&out, Shard::ALL, 1))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("plan.json") && e.contains("another --out"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_cli_runs_and_merges_a_plan() {
+    let out = scratch("ens-cli");
+    let run = std::process::Command::new(env!("CARGO_BIN_EXE_tanglekit"))
+        .args(["ensemble", "run"])
+        .arg(tiny_plan())
+        .arg("--out")
+        .arg(&out)
+        .args(["--shard", "1/2", "--jobs", "2"])
+        .env_remove("SLURM_ARRAY_TASK_ID")
+        .output()
+        .unwrap();
+    assert!(
+        run.status.success(),
+        "{}",
+        String::from_utf8_lossy(&run.stderr)
+    );
+    let stdout = String::from_utf8_lossy(&run.stdout);
+    assert!(stdout.contains("shard 1/2: 3 members (3 run"), "{stdout}");
+    assert!(out
+        .join("members/0005-alpha40-seed3/summary.json")
+        .is_file());
+    assert!(!out.join("members/0004-alpha40-seed2").exists());
+    let merge = std::process::Command::new(env!("CARGO_BIN_EXE_tanglekit"))
+        .args(["ensemble", "merge"])
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert_eq!(merge.status.code(), Some(1));
+    let e = String::from_utf8_lossy(&merge.stderr);
+    assert!(
+        e.contains("3 of 6 members not finished") && e.contains("ensemble run"),
+        "{e}"
+    );
+}
