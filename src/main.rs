@@ -41,6 +41,8 @@ enum Command {
     Simulate(cli::simulate::Args),
     /// Many simulations from one plan (parameter sweeps, seeds), sharded or SLURM arrays
     Ensemble(cli::ensemble::Args),
+    /// The largest cluster of touching worms of a tangle, as a start for simulate
+    ExtractCluster(cli::extract_cluster::Args),
 }
 
 fn main() {
@@ -72,6 +74,7 @@ fn main() {
         Command::Voxelize(a) => cli::voxelize::run(&a),
         Command::Simulate(a) => cli::simulate::run(&a),
         Command::Ensemble(a) => cli::ensemble::run(&a),
+        Command::ExtractCluster(a) => cli::extract_cluster::run(&a),
     };
     if let Err(e) = result {
         eprintln!("error: {e:#}");

@@ -4,6 +4,7 @@
 pub mod analyze;
 pub mod convert;
 pub mod ensemble;
+pub mod extract_cluster;
 pub mod fit_gait;
 pub mod generate;
 pub mod info;

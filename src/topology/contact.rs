@@ -133,7 +133,7 @@ pub fn contact_summary(table: &PairTable, r: f64) -> Result<ContactSummary> {
 }
 
 /// Connected components by union-find over the edge list: (labels, count, largest size).
-fn components(n: usize, edges: &[(usize, usize, f64)]) -> (Vec<usize>, usize, usize) {
+pub(crate) fn components(n: usize, edges: &[(usize, usize, f64)]) -> (Vec<usize>, usize, usize) {
     fn find(parent: &mut [usize], mut x: usize) -> usize {
         while parent[x] != x {
             parent[x] = parent[parent[x]];

@@ -37,6 +37,7 @@
 //! # Ok::<(), tanglekit::Error>(())
 //! ```
 
+pub mod cluster;
 pub mod contact;
 pub mod curves;
 pub mod distance;
@@ -44,6 +45,7 @@ pub mod linking;
 pub mod output;
 pub mod pairs;
 
+pub use cluster::{largest_cluster, ClusterReport};
 pub use contact::{
     adjacency_matrix, contact_link, contact_link_matrix, contact_matrix, contact_summary,
     linking_matrix, min_distance_matrix, radius_range, radius_sweep, ContactSummary, SweepPoint,
