@@ -341,3 +341,41 @@ fn the_cli_runs_and_merges_a_plan() {
         "{e}"
     );
 }
+
+#[test]
+fn the_shipped_fig4d_plans_give_large_and_small_gamma_at_one_r() {
+    needs_reference!("the_shipped_fig4d_plans_give_large_and_small_gamma_at_one_r");
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let low = Plan::read(&root.join("examples/plans/fig4d_low_speed.toml")).unwrap();
+    assert_eq!(low.members.len(), 6);
+    assert_eq!(low.members[3].id, "0003-chirality2-seed1");
+    let (small, large) = (
+        low.member_params(&low.members[0]).unwrap(),
+        low.member_params(&low.members[3]).unwrap(),
+    );
+    // Same speed and turning rate (so the same R); switching rates 16.7 x apart.
+    assert_eq!((small.q, small.alpha), (large.q, large.alpha));
+    assert!((small.lambda() / large.lambda() - 2.0 / 0.12).abs() < 1e-9);
+    let start = tanglekit::io::load_tangle(
+        low.member_tangle(&low.members[0]).as_ref().unwrap(),
+        &Default::default(),
+    )
+    .unwrap();
+    assert_eq!(start.n_worms(), 30);
+
+    // The high-speed plan starts from the cluster the low-speed workflow writes; laid
+    // out as in the repository, with a stand-in cluster.
+    let dir = scratch("ens-fig4d");
+    std::fs::create_dir_all(dir.join("examples/plans")).unwrap();
+    std::fs::create_dir_all(dir.join("runs/fig4d")).unwrap();
+    std::fs::copy(
+        root.join("fixtures/eight_worms_sim.json"),
+        dir.join("runs/fig4d/cluster.json"),
+    )
+    .unwrap();
+    let text = std::fs::read_to_string(root.join("examples/plans/fig4d_high_speed.toml")).unwrap();
+    let high = Plan::parse(&text, &dir.join("examples/plans/fig4d_high_speed.toml")).unwrap();
+    let fast = high.member_params(&high.members[3]).unwrap();
+    assert_eq!((fast.preset.as_str(), fast.chirality), ("untangling", 2.0));
+    assert!(fast.alpha > 20.0 * large.alpha, "high speed turns faster");
+}
