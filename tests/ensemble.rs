@@ -16,6 +16,7 @@ fn opts(out: &Path, shard: Shard, jobs: usize) -> EnsembleOptions {
         shard,
         jobs,
         progress: false,
+        pause_after_step: None,
     }
 }
 
@@ -140,35 +141,15 @@ fn a_member_killed_mid_run_is_resumed_from_its_checkpoint_to_the_same_results() 
     let want = scratch("ens-resume-want");
     ensemble::run(&plan, &opts(&want, Shard::ALL, 2)).unwrap();
 
-    // Member 0004 (alpha 40, seed 2) started by hand as the ensemble would, killed
-    // after step 150 with its step-100 checkpoint in partial/.
+    // The ensemble killed after step 150 of its first member (checkpoint at 100 in
+    // partial/), before the others started.
     let got = scratch("ens-resume-got");
-    std::fs::create_dir_all(got.join("partial")).unwrap();
-    let params = got.join("alpha.toml");
-    std::fs::write(&params, "alpha = 40.0\n").unwrap();
-    let fixture = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/eight_worms_sim.json");
     let mut child = std::process::Command::new(env!("CARGO_BIN_EXE_tanglekit"))
-        .arg("simulate")
-        .arg("--from-tangle")
-        .arg(&fixture)
+        .args(["ensemble", "run"])
+        .arg(tiny_plan())
         .arg("--out")
-        .arg(got.join("partial/0004-alpha40-seed2"))
-        .arg("--params")
-        .arg(&params)
-        .args([
-            "--steps",
-            "300",
-            "--frames",
-            "3",
-            "--seed",
-            "2",
-            "--checkpoint-every",
-            "100",
-            "--no-images",
-            "--no-frame-files",
-            "--pause-after-step",
-            "150",
-        ])
+        .arg(&got)
+        .args(["--jobs", "1", "--shard", "0/1", "--pause-after-step", "150"])
         .stdout(std::process::Stdio::null())
         .stderr(std::process::Stdio::piped())
         .spawn()
@@ -180,24 +161,36 @@ fn a_member_killed_mid_run_is_resumed_from_its_checkpoint_to_the_same_results() 
         loop {
             line.clear();
             assert!(err.read_line(&mut line).unwrap() > 0, "the run ended early");
-            if line.starts_with("paused after step") {
+            if line.starts_with("paused after step 150") {
                 break;
             }
         }
     }
     child.kill().unwrap();
     child.wait().unwrap();
+    assert!(got
+        .join("partial/0000-alpha20-seed1/checkpoint/state.json")
+        .is_file());
+    assert!(!got.join("members").exists());
     let r = ensemble::run(&plan, &opts(&got, Shard::ALL, 1)).unwrap();
     let outcome: Vec<MemberOutcome> = r.members.iter().map(|(_, o)| *o).collect();
     use MemberOutcome::{Ran, Resumed};
-    assert_eq!(outcome, [Ran, Ran, Ran, Ran, Resumed, Ran]);
-    assert!(!got.join("partial/0004-alpha40-seed2").exists());
+    assert_eq!(outcome, [Resumed, Ran, Ran, Ran, Ran, Ran]);
+    assert!(!got.join("partial").exists());
     assert_same_merge(&want, &got, "resumed member");
-    let m = "members/0004-alpha40-seed2/contact_link.csv";
-    assert_eq!(
-        std::fs::read(want.join(m)).unwrap(),
-        std::fs::read(got.join(m)).unwrap()
-    );
+    for f in [
+        "contact_link.csv",
+        "head_tracks.csv",
+        "gait.json",
+        "final.json",
+    ] {
+        let m = format!("members/0000-alpha20-seed1/{f}");
+        assert_eq!(
+            std::fs::read(want.join(&m)).unwrap(),
+            std::fs::read(got.join(&m)).unwrap(),
+            "{f}"
+        );
+    }
 }
 
 #[test]
@@ -378,4 +371,51 @@ fn the_shipped_fig4d_plans_give_large_and_small_gamma_at_one_r() {
     let fast = high.member_params(&high.members[3]).unwrap();
     assert_eq!((fast.preset.as_str(), fast.chirality), ("untangling", 2.0));
     assert!(fast.alpha > 20.0 * large.alpha, "high speed turns faster");
+}
+
+#[test]
+fn members_report_the_gait_measured_on_their_head_tracks() {
+    // Loose worms without noise turn freely, so the fitted turning rate is near the
+    // one driven: alpha = 10 pi against 20 pi, 4000 steps (0.4 time units, 2 to 4 turns
+    // a worm). Measured: 36.7 and 65.5. (With the preset's rotational noise, D_R = 20,
+    // the likelihood fit reads about twice the driven alpha on runs this short.)
+    let dir = scratch("ens-gait");
+    let fixture = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/eight_worms_sim.json");
+    let plan = dir.join("gait.toml");
+    std::fs::write(
+        &plan,
+        format!(
+            "[base]\nfrom_tangle = {:?}\nsteps = 4000\nframes = 4\nimages = false\nframe_files = false\nparams = {{ d_r = 0.0, d_b = 0.0, d_tw = 0.0, d_f = 0.0 }}\n[vary]\nalpha = [31.41592653589793, 62.83185307179586]\n",
+            fixture.display().to_string()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let rep = ensemble::run(&Plan::read(&plan).unwrap(), &opts(&out, Shard::ALL, 2)).unwrap();
+    assert!(rep.merged);
+    let json: ensemble::EnsembleReport =
+        serde_json::from_slice(&std::fs::read(out.join("ensemble.json")).unwrap()).unwrap();
+    for (m, alpha) in json
+        .members
+        .iter()
+        .zip([10.0 * std::f64::consts::PI, 20.0 * std::f64::consts::PI])
+    {
+        let a = m.measured_alpha.expect("fitted");
+        assert!(
+            m.worms_fitted >= 6,
+            "{}: {} of 8 worms fitted",
+            m.id,
+            m.worms_fitted
+        );
+        assert!(
+            (a / alpha - 1.0).abs() < 0.25,
+            "{}: measured alpha {a}, driven {alpha}",
+            m.id
+        );
+        assert!(m.measured_speed.unwrap() > 0.0);
+    }
+    let head =
+        std::fs::read_to_string(out.join("members/0000-alpha31.41592653589793/head_tracks.csv"))
+            .unwrap();
+    assert_eq!(head.lines().next(), Some("step,time,worm,x,y"));
 }

@@ -32,6 +32,9 @@ pub struct RunArgs {
     /// Members run at once, one thread each (default: the number of cores)
     #[arg(long)]
     pub jobs: Option<usize>,
+    /// Test hook: pause each member after step N (checkpoint written) until killed
+    #[arg(long, hide = true)]
+    pub pause_after_step: Option<u64>,
 }
 
 #[derive(Debug, clap::Args)]
@@ -79,6 +82,7 @@ fn run_plan(a: &RunArgs) -> anyhow::Result<()> {
             shard,
             jobs,
             progress: true,
+            pause_after_step: a.pause_after_step,
         },
     )?;
     let count = |o: MemberOutcome| rep.members.iter().filter(|(_, x)| *x == o).count();

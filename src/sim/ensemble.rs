@@ -22,7 +22,8 @@
 //! order (the first key slowest, the last fastest), so a member's index, and with it
 //! its ID (`0004-alpha40-seed2`), depends only on the plan, never on how it is run.
 //!
-//! Each member is a complete `simulate` output in `DIR/members/ID/`. It is written in
+//! Each member is a complete `simulate` output in `DIR/members/ID/`, plus its head
+//! tracks and the gait fitted on them ([`super::heads`]). It is written in
 //! `DIR/partial/ID/` with checkpoints and renamed into place when finished, so a
 //! directory under `members/` is always complete; a rerun skips those and resumes the
 //! partial ones from their checkpoints, bit for bit. Members run on `jobs` worker
@@ -523,7 +524,7 @@ pub enum MemberOutcome {
     Resumed,
 }
 
-/// What [`run`] did.
+/// What [`run()`] did.
 #[derive(Debug, Clone, Serialize)]
 pub struct RunReport {
     /// (member ID, outcome), in plan order.
@@ -534,7 +535,7 @@ pub struct RunReport {
     pub merged: bool,
 }
 
-/// Options of [`run`].
+/// Options of [`run()`].
 #[derive(Debug, Clone)]
 pub struct EnsembleOptions {
     pub out: PathBuf,
@@ -543,6 +544,27 @@ pub struct EnsembleOptions {
     pub jobs: usize,
     /// One line on stderr per member done.
     pub progress: bool,
+    /// Test hook: after step N of each member (its checkpoint written) print "paused
+    /// after step N" on stderr and wait to be killed, a deterministic stand-in for a
+    /// job killed at that point.
+    pub pause_after_step: Option<u64>,
+}
+
+struct Pause(u64);
+
+impl super::observe::Observer for Pause {
+    fn after_step(&mut self, sys: &super::rod::RodSystem) -> Result<()> {
+        if sys.step == self.0 {
+            use std::io::Write;
+            let mut e = std::io::stderr();
+            let _ = writeln!(e, "paused after step {}", self.0);
+            let _ = e.flush();
+            loop {
+                std::thread::park();
+            }
+        }
+        Ok(())
+    }
 }
 
 fn member_dir(out: &Path, m: &Member) -> PathBuf {
@@ -598,7 +620,12 @@ fn read_plan_json(path: &Path) -> Result<Plan> {
 }
 
 /// Run one member to completion in `partial/ID`, then move it to `members/ID`.
-fn run_member(plan: &Plan, m: &Member, out: &Path) -> Result<(MemberOutcome, bool)> {
+fn run_member(
+    plan: &Plan,
+    m: &Member,
+    out: &Path,
+    pause: Option<u64>,
+) -> Result<(MemberOutcome, bool)> {
     let done = member_dir(out, m);
     if done.join("summary.json").is_file() {
         return Ok((MemberOutcome::Skipped, false));
@@ -611,12 +638,18 @@ fn run_member(plan: &Plan, m: &Member, out: &Path) -> Result<(MemberOutcome, boo
         frame_files: plan.base.frame_files,
         progress: false,
     };
+    let mut heads = super::heads::HeadTracks::default();
+    let mut pause = pause.map(Pause);
+    let mut observers: Vec<&mut dyn super::observe::Observer> = vec![&mut heads];
+    if let Some(p) = pause.as_mut() {
+        observers.push(p);
+    }
     let resumable = part.join("checkpoint").join("state.json").is_file();
     let (outcome, result) = if resumable {
         let ck = run::read_checkpoint(&part)?;
         (
             MemberOutcome::Resumed,
-            run::continue_run(ck, &opts, &mut []),
+            run::continue_run(ck, &opts, &mut observers),
         )
     } else {
         if part.exists() {
@@ -643,7 +676,7 @@ fn run_member(plan: &Plan, m: &Member, out: &Path) -> Result<(MemberOutcome, boo
         let units = scene::output_units(&tangle, &rep, &p);
         (
             MemberOutcome::Ran,
-            run::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut []),
+            run::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut observers),
         )
     };
     // A diverged run is a result (its summary says so), not a failure of the ensemble.
@@ -701,7 +734,7 @@ pub fn run(plan: &Plan, opts: &EnsembleOptions) -> Result<RunReport> {
                         return;
                     }
                     let m = mine[k];
-                    let r = pool.install(|| run_member(plan, m, &opts.out));
+                    let r = pool.install(|| run_member(plan, m, &opts.out, opts.pause_after_step));
                     if opts.progress {
                         use std::io::Write;
                         let line = match &r {
@@ -793,6 +826,17 @@ pub struct MemberResult {
     pub peak_step: u64,
     /// Final T_c > 2.
     pub tangled: bool,
+    /// Gait measured on the simulated head tracks (medians over worms of the
+    /// likelihood estimator, `gait.json`); absent when no track could be fitted.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub measured_alpha: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub measured_lambda: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub measured_speed: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub measured_gamma: Option<f64>,
+    pub worms_fitted: usize,
     /// T_c(t): every saved frame.
     pub contact_link: Vec<ContactRow>,
 }
@@ -882,6 +926,16 @@ pub fn merge(dir: &Path) -> Result<EnsembleReport> {
                 )
             })?;
         let rows = read_rows(&d.join("contact_link.csv"))?;
+        let gp = d.join("gait.json");
+        let g: super::heads::RunGait = serde_json::from_slice(&crate::io::read_bytes(&gp)?)
+            .map_err(|e| {
+                Error::bad_input(
+                    &gp,
+                    format!("line {}", e.line()),
+                    e.to_string(),
+                    "rerun the member (remove its directory)",
+                )
+            })?;
         let (peak, peak_step) = rows.iter().fold((f64::NEG_INFINITY, 0), |acc, r| {
             if r.total_contact_link_per_worm > acc.0 {
                 (r.total_contact_link_per_worm, r.step)
@@ -902,6 +956,11 @@ pub fn merge(dir: &Path) -> Result<EnsembleReport> {
             peak_total_contact_link_per_worm: if peak.is_finite() { peak } else { 0.0 },
             peak_step,
             tangled: s.final_total_contact_link_per_worm > TANGLED_TC,
+            measured_alpha: g.median_alpha,
+            measured_lambda: g.median_lambda,
+            measured_speed: g.median_speed,
+            measured_gamma: g.median_gamma,
+            worms_fitted: g.worms_fitted,
             contact_link: rows,
         });
     }
@@ -933,6 +992,11 @@ fn write_csv(path: &Path, rep: &EnsembleReport) -> Result<()> {
         "peak_total_contact_link_per_worm",
         "peak_step",
         "tangled",
+        "measured_alpha",
+        "measured_lambda",
+        "measured_speed",
+        "measured_gamma",
+        "worms_fitted",
     ] {
         header.push(h.into());
     }
@@ -955,6 +1019,15 @@ fn write_csv(path: &Path, rep: &EnsembleReport) -> Result<()> {
             m.peak_step.to_string(),
             m.tangled.to_string(),
         ]);
+        for v in [
+            m.measured_alpha,
+            m.measured_lambda,
+            m.measured_speed,
+            m.measured_gamma,
+        ] {
+            rec.push(v.map(|v| format!("{v}")).unwrap_or_default());
+        }
+        rec.push(m.worms_fitted.to_string());
         w.write_record(&rec).map_err(io)?;
     }
     let bytes = w
