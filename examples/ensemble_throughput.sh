@@ -20,20 +20,22 @@ declare -A MED
 for jobs in 1 "$J"; do
   : > "$WORK/times"
   : > "$WORK/vps"
+  : > "$WORK/cpu"
   for r in $(seq "$RUNS"); do
     out=$WORK/run-$jobs-$r
-    t0=$(date +%s.%N)
-    "$BIN" ensemble run "$PLAN" --out "$out" --jobs "$jobs" "$@" >/dev/null 2>&1
-    t1=$(date +%s.%N)
-    echo "$t1 - $t0" | bc -l >> "$WORK/times"
+    /usr/bin/time -f '%e %U %S' -o "$WORK/t" \
+      "$BIN" ensemble run "$PLAN" --out "$out" --jobs "$jobs" "$@" >/dev/null 2>&1
+    read -r wall user sys < "$WORK/t"
+    echo "$wall" >> "$WORK/times"
+    echo "$user + $sys" | bc -l >> "$WORK/cpu"
     grep -h '"vertex_steps_per_second"' "$out"/members/*/summary.json \
-      | sed 's/[^0-9.e+-]//g' >> "$WORK/vps"
+      | sed 's/.*: *\([0-9.eE+-]*\).*/\1/' >> "$WORK/vps"
     members=$(ls "$out/members" | wc -l)
     rm -rf "$out"
   done
   MED[$jobs]=$(median < "$WORK/times")
-  printf 'jobs %s: %s members, wall %s s (median of %s: %s), member vertex-steps/s median %.3g\n' \
+  printf 'jobs %s: %s members, wall %s s (median of %s: %s), CPU %s s (median), member vertex-steps/s median %.3g; load average %s\n' \
     "$jobs" "$members" "${MED[$jobs]}" "$RUNS" "$(sort -g "$WORK/times" | tr '\n' ' ')" \
-    "$(median < "$WORK/vps")"
+    "$(median < "$WORK/cpu")" "$(median < "$WORK/vps")" "$(cut -d' ' -f1-3 /proc/loadavg)"
 done
 printf 'speed-up jobs %s over jobs 1: %.2fx\n' "$J" "$(echo "${MED[1]} / ${MED[$J]}" | bc -l)"

@@ -157,6 +157,10 @@ impl Plan {
     /// Read and check a plan file: every member's parameters are applied and checked
     /// and every start file must exist, so that a typo fails now, not hours in.
     pub fn read(path: &Path) -> Result<Plan> {
+        // Absolute, so that the start files resolve the same from any working
+        // directory (array tasks, reruns from elsewhere).
+        let abs = std::fs::canonicalize(path).map_err(|e| Error::io(path, e))?;
+        let path = abs.as_path();
         let text = String::from_utf8(crate::io::read_bytes(path)?).map_err(|_| {
             Error::bad_input(path, "whole file", "not UTF-8 text", "save it as UTF-8")
         })?;
