@@ -268,6 +268,31 @@ fn cases(d: &Path) -> Vec<Case> {
         says: vec![],
         complete_marker: Some(out("rec").join("tangle.json")),
     });
+
+    // An ensemble plan with a misspelt parameter: refused before any member runs.
+    let plan = d.join("typo_plan.toml");
+    let fixture = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/eight_worms_sim.json");
+    std::fs::write(
+        &plan,
+        format!(
+            "[base]\nfrom_tangle = {:?}\nsteps = 10\n[vary]\nalhpa = [1.0, 2.0]\n",
+            s(&fixture)
+        ),
+    )
+    .unwrap();
+    v.push(Case {
+        name: "ensemble plan with an unknown key",
+        args: vec![
+            "ensemble".into(),
+            "run".into(),
+            s(&plan),
+            "--out".into(),
+            s(&out("ens")),
+        ],
+        names: "typo_plan.toml".into(),
+        says: vec!["member 0000-alhpa1", "alhpa"],
+        complete_marker: Some(out("ens").join("ensemble.csv")),
+    });
     v
 }
 
