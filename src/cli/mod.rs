@@ -3,6 +3,8 @@
 
 pub mod analyze;
 pub mod convert;
+pub mod ensemble;
+pub mod extract_cluster;
 pub mod fit_gait;
 pub mod generate;
 pub mod info;
