@@ -1,0 +1,808 @@
+//! The native half of the Python package `tanglekit` (python/tanglekit/ re-exports it).
+//!
+//! Every function here is a thin layer over the library, so that a notebook and the CLI
+//! give the same numbers to the last bit: the CLI's option handling is repeated, not
+//! re-invented. Heavy work runs with the GIL released (`Python::detach`, the name
+//! pyo3 >= 0.26 gives to `allow_threads`) so other Python threads keep running, and
+//! every library error becomes a Python exception carrying its `Display` text, which
+//! names the file, the place and the fix.
+
+use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
+use pyo3::create_exception;
+use pyo3::exceptions::{PyOSError, PyValueError};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use tanglekit::analysis::{self, AnalyzeOptions, RadiusRange};
+use tanglekit::geometry::correlation::{CorrelationBin, CorrelationOptions};
+use tanglekit::meanfield::{self, Lattice, Obstacles, Settings};
+use tanglekit::{topology, Tangle, Units, Worm, P3};
+
+create_exception!(
+    _tanglekit,
+    TanglekitError,
+    PyValueError,
+    "Raised when tanglekit rejects an input; the message names the file (or argument), the place in it and the fix."
+);
+
+/// Library errors as Python exceptions: the OS's refusals stay `OSError` so that
+/// `except OSError` works as usual, everything else is a `TanglekitError` (a
+/// `ValueError`). Both carry the library's own message.
+fn to_py(e: tanglekit::Error) -> PyErr {
+    match e {
+        tanglekit::Error::Io { .. } => PyOSError::new_err(e.to_string()),
+        other => TanglekitError::new_err(other.to_string()),
+    }
+}
+
+fn invalid(msg: impl Into<String>) -> PyErr {
+    TanglekitError::new_err(msg.into())
+}
+
+/// Any array-like of shape (n, 3) as points; `what` names it in errors, since a
+/// notebook user passes many arrays and needs to know which one was wrong.
+fn points_from(py: Python<'_>, obj: &Bound<'_, PyAny>, what: &str) -> PyResult<Vec<P3>> {
+    let np = py.import("numpy")?;
+    let arr = np
+        .call_method1("ascontiguousarray", (obj, "float64"))
+        .map_err(|e| invalid(format!("{what}: cannot be read as a float array ({e})")))?;
+    let arr = arr
+        .cast_into::<PyArray2<f64>>()
+        .map_err(|_| invalid(format!("{what}: expected a 2-D array of shape (n, 3)")))?;
+    let shape = arr.shape();
+    if shape[1] != 3 {
+        return Err(invalid(format!(
+            "{what}: shape ({}, {}) is not (n, 3); pass one row x, y, z per point",
+            shape[0], shape[1]
+        )));
+    }
+    let ro = arr.readonly();
+    let s = ro.as_slice()?;
+    Ok(s.chunks_exact(3)
+        .map(|c| P3::new(c[0], c[1], c[2]))
+        .collect())
+}
+
+fn curves_from(py: Python<'_>, curves: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<P3>>> {
+    let mut out = Vec::new();
+    for (i, c) in curves.try_iter()?.enumerate() {
+        out.push(points_from(py, &c?, &format!("curves[{i}]"))?);
+    }
+    Ok(out)
+}
+
+fn points_to<'py>(py: Python<'py>, pts: &[P3]) -> Bound<'py, PyArray2<f64>> {
+    let flat: Vec<f64> = pts.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
+    PyArray1::from_vec(py, flat)
+        .reshape([pts.len(), 3])
+        .expect("n x 3 elements reshape to (n, 3)")
+}
+
+fn matrix_to<'py>(py: Python<'py>, m: numpy::ndarray::Array2<f64>) -> Bound<'py, PyArray2<f64>> {
+    numpy::PyArray2::from_owned_array(py, m)
+}
+
+/// serde_json values as Python objects, through the `json` module so that the
+/// numbers are exactly those `analysis.json` holds.
+fn json_to_py<'py>(py: Python<'py>, v: &serde_json::Value) -> PyResult<Bound<'py, PyAny>> {
+    let text = serde_json::to_string(v).map_err(|e| invalid(e.to_string()))?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+/// A set of worm centrelines with one radius and one length unit.
+///
+/// Build one with `Tangle.from_curves` or `read_tangle`; analysis, writing and the
+/// other stages take it as it is, so a tangle read in Python is the tangle the CLI sees.
+#[pyclass(module = "tanglekit", name = "Tangle", frozen)]
+pub struct PyTangle {
+    inner: Arc<Tangle>,
+}
+
+#[pymethods]
+impl PyTangle {
+    /// Make a tangle from a list of (n_i, 3) arrays, one per worm, in order along the worm.
+    ///
+    /// `worm_radius` is the tube radius h in `units` (None when unknown: `analyze`
+    /// then asks for it). The geometry is checked as every file reader checks it, so
+    /// a bad curve is rejected here rather than deep inside a later stage.
+    #[staticmethod]
+    #[pyo3(signature = (curves, worm_radius, units = "mm"))]
+    fn from_curves(
+        py: Python<'_>,
+        curves: &Bound<'_, PyAny>,
+        worm_radius: Option<f64>,
+        units: &str,
+    ) -> PyResult<Self> {
+        let worms = curves_from(py, curves)?
+            .into_iter()
+            .enumerate()
+            .map(|(i, p)| Worm::new(i, p))
+            .collect();
+        let t = Tangle::new(worms, worm_radius, Units::from(units));
+        t.validate(Path::new("Tangle.from_curves")).map_err(to_py)?;
+        Ok(PyTangle { inner: Arc::new(t) })
+    }
+
+    /// The centrelines as a list of (n_i, 3) float64 arrays (fresh copies: changing
+    /// them does not change the tangle, which stays valid).
+    #[getter]
+    fn curves<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
+        self.inner
+            .worms
+            .iter()
+            .map(|w| points_to(py, &w.points))
+            .collect()
+    }
+
+    /// Worm (tube) radius h in `units`, or None when the source did not give one.
+    #[getter]
+    fn worm_radius(&self) -> Option<f64> {
+        self.inner.worm_radius
+    }
+
+    /// Name of the length unit ("mm", "um", "sim" for the authors' simulation units,
+    /// "unspecified" when the source did not say, ...).
+    #[getter]
+    fn units(&self) -> String {
+        self.inner.units.name().to_string()
+    }
+
+    /// Worm identifiers as written by tanglekit (the index unless the file said otherwise).
+    #[getter]
+    fn ids(&self) -> Vec<usize> {
+        self.inner.worms.iter().map(|w| w.id).collect()
+    }
+
+    /// The label each worm carried in its source (segmentation label, ...), or None.
+    #[getter]
+    fn labels(&self) -> Vec<Option<i64>> {
+        self.inner.worms.iter().map(|w| w.label).collect()
+    }
+
+    /// Where the tangle came from and what was done to it, as a dict.
+    #[getter]
+    fn provenance<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_to_py(
+            py,
+            &serde_json::Value::Object(self.inner.provenance.clone()),
+        )
+    }
+
+    /// Number of worms.
+    #[getter]
+    fn n_worms(&self) -> usize {
+        self.inner.n_worms()
+    }
+
+    /// Number of centreline points over all worms.
+    #[getter]
+    fn n_points(&self) -> usize {
+        self.inner.n_points()
+    }
+
+    /// Save in the format the extension names (.json, .csv, .mat, .vtk, .vtp), as
+    /// `tanglekit convert` does; the file appears only once complete.
+    fn write(&self, py: Python<'_>, path: PathBuf) -> PyResult<()> {
+        let t = self.inner.clone();
+        py.detach(|| tanglekit::io::save_tangle(&t, &path))
+            .map_err(to_py)
+    }
+
+    fn __len__(&self) -> usize {
+        self.inner.n_worms()
+    }
+
+    fn __repr__(&self) -> String {
+        let h = self
+            .inner
+            .worm_radius
+            .map(|h| h.to_string())
+            .unwrap_or_else(|| "None".into());
+        format!(
+            "Tangle({} worms, {} points, worm_radius={h}, units='{}')",
+            self.inner.n_worms(),
+            self.inner.n_points(),
+            self.inner.units
+        )
+    }
+}
+
+/// Read a tangle from any supported file (.json, .csv, .mat, .vtk), as the CLI does.
+///
+/// `worm_radius` overrides or supplies the radius (the authors' .mat files store none
+/// but imply 0.3); `frame` picks a frame of a trajectory .mat (default the last).
+#[pyfunction]
+#[pyo3(signature = (path, worm_radius = None, frame = None))]
+fn read_tangle(
+    py: Python<'_>,
+    path: PathBuf,
+    worm_radius: Option<f64>,
+    frame: Option<usize>,
+) -> PyResult<PyTangle> {
+    let opts = tanglekit::io::LoadOptions { worm_radius, frame };
+    let t = py
+        .detach(|| tanglekit::io::load_tangle(&path, &opts))
+        .map_err(to_py)?;
+    Ok(PyTangle { inner: Arc::new(t) })
+}
+
+/// A sweep of contact radii given as "START:STOP:COUNT" (as on the command line) or
+/// as a (start, stop, count) tuple.
+fn radius_range_from(obj: &Bound<'_, PyAny>) -> PyResult<RadiusRange> {
+    if let Ok(s) = obj.extract::<String>() {
+        return RadiusRange::parse(&s).map_err(|e| invalid(format!("radius_sweep: {e}")));
+    }
+    let (start, stop, count): (f64, f64, usize) = obj.extract().map_err(|_| {
+        invalid("radius_sweep: pass 'START:STOP:COUNT' or a (start, stop, count) tuple")
+    })?;
+    RadiusRange::parse(&format!("{start:?}:{stop:?}:{count}"))
+        .map_err(|e| invalid(format!("radius_sweep: {e}")))
+}
+
+/// The result of `analyze`: the quantities of the CLI's analysis.json, as numpy
+/// arrays and floats, computed by the same code from the same options.
+#[pyclass(module = "tanglekit", name = "Analysis", frozen)]
+pub struct PyAnalysis {
+    a: Arc<analysis::Analysis>,
+    tangle: Arc<Tangle>,
+}
+
+fn correlation_dict<'py>(py: Python<'py>, bins: &[CorrelationBin]) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    let col = |f: fn(&CorrelationBin) -> f64| -> Vec<f64> { bins.iter().map(f).collect() };
+    let nan = f64::NAN;
+    d.set_item("distance", PyArray1::from_vec(py, col(|b| b.distance)))?;
+    d.set_item("lo", PyArray1::from_vec(py, col(|b| b.lo)))?;
+    d.set_item("hi", PyArray1::from_vec(py, col(|b| b.hi)))?;
+    let opt = |f: fn(&CorrelationBin) -> Option<f64>| -> Vec<f64> {
+        bins.iter().map(|b| f(b).unwrap_or(nan)).collect()
+    };
+    let cnt = |f: fn(&CorrelationBin) -> u64| -> Vec<u64> { bins.iter().map(f).collect() };
+    d.set_item(
+        "correlation",
+        PyArray1::from_vec(py, opt(|b| b.correlation)),
+    )?;
+    d.set_item("pairs", PyArray1::from_vec(py, cnt(|b| b.pairs)))?;
+    d.set_item(
+        "intra_correlation",
+        PyArray1::from_vec(py, opt(|b| b.intra_correlation)),
+    )?;
+    d.set_item(
+        "intra_pairs",
+        PyArray1::from_vec(py, cnt(|b| b.intra_pairs)),
+    )?;
+    d.set_item(
+        "inter_correlation",
+        PyArray1::from_vec(py, opt(|b| b.inter_correlation)),
+    )?;
+    d.set_item(
+        "inter_pairs",
+        PyArray1::from_vec(py, cnt(|b| b.inter_pairs)),
+    )?;
+    Ok(d)
+}
+
+fn per_worm_field<'py>(py: Python<'py>, f: &[Vec<f64>]) -> Vec<Bound<'py, PyArray1<f64>>> {
+    f.iter().map(|v| PyArray1::from_slice(py, v)).collect()
+}
+
+#[pymethods]
+impl PyAnalysis {
+    /// Worm radius h the analysis used.
+    #[getter]
+    fn worm_radius(&self) -> f64 {
+        self.a.worm_radius
+    }
+
+    /// Contact tube radius r (default 1.25 h, the paper's h_eff).
+    #[getter]
+    fn contact_radius(&self) -> f64 {
+        self.a.contact_radius
+    }
+
+    /// r / h.
+    #[getter]
+    fn contact_radius_over_h(&self) -> f64 {
+        self.a.contact_radius / self.a.worm_radius
+    }
+
+    /// Number of worms.
+    #[getter]
+    fn n_worms(&self) -> usize {
+        self.tangle.n_worms()
+    }
+
+    /// Number of centreline points.
+    #[getter]
+    fn n_points(&self) -> usize {
+        self.tangle.n_points()
+    }
+
+    /// T_c: total contact link per worm at the contact radius (Fig. 2).
+    #[getter]
+    fn total_contact_link_per_worm(&self) -> f64 {
+        self.a.contact.total_contact_link_per_worm
+    }
+
+    /// <d>: mean degree of the tangle graph (edges where |cLk| >= 1/2).
+    #[getter]
+    fn mean_degree(&self) -> f64 {
+        self.a.contact.mean_degree
+    }
+
+    /// Contact link summed per worm, shape (N,).
+    #[getter]
+    fn contact_link_per_worm<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.a.contact.contact_link_per_worm)
+    }
+
+    /// Tangle-graph degree per worm, shape (N,).
+    #[getter]
+    fn degree<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        PyArray1::from_iter(py, self.a.contact.degree.iter().map(|&d| d as u64))
+    }
+
+    /// Number of worm pairs in contact.
+    #[getter]
+    fn n_contacts(&self) -> usize {
+        self.a.contact.contacts.len()
+    }
+
+    /// Tangle-graph edges as an (E, 3) float64 array of rows (i, j, cLk), as in
+    /// analysis.json (i and j are exact small integers).
+    #[getter]
+    fn tangle_graph_edges<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray2<f64>> {
+        let e = &self.a.contact.edges;
+        let flat: Vec<f64> = e
+            .iter()
+            .flat_map(|&(i, j, c)| [i as f64, j as f64, c])
+            .collect();
+        PyArray1::from_vec(py, flat)
+            .reshape([e.len(), 3])
+            .expect("E x 3 elements reshape to (E, 3)")
+    }
+
+    /// Contact link of every pair in contact, shape (n_contacts,).
+    #[getter]
+    fn pair_contact_links<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_slice(py, &self.a.contact.pair_contact_links)
+    }
+
+    /// "dense" when the N x N matrices were computed (N <= dense_limit), else "sparse".
+    #[getter]
+    fn matrix_format(&self) -> &'static str {
+        if self.a.dense() {
+            "dense"
+        } else {
+            "sparse"
+        }
+    }
+
+    /// Linking number of every worm pair, (N, N); None for a sparse analysis (see `pairs`).
+    #[getter]
+    fn linking_matrix<'py>(&self, py: Python<'py>) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        if !self.a.dense() {
+            return Ok(None);
+        }
+        Ok(Some(matrix_to(
+            py,
+            topology::linking_matrix(&self.a.table).map_err(to_py)?,
+        )))
+    }
+
+    /// Minimum centreline distance of every worm pair, (N, N); None when sparse.
+    #[getter]
+    fn min_distance_matrix<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        if !self.a.dense() {
+            return Ok(None);
+        }
+        Ok(Some(matrix_to(
+            py,
+            topology::min_distance_matrix(&self.a.table).map_err(to_py)?,
+        )))
+    }
+
+    /// Contact link cLk of every worm pair at the contact radius, (N, N); None when sparse.
+    #[getter]
+    fn contact_link_matrix<'py>(
+        &self,
+        py: Python<'py>,
+    ) -> PyResult<Option<Bound<'py, PyArray2<f64>>>> {
+        if !self.a.dense() {
+            return Ok(None);
+        }
+        Ok(Some(matrix_to(
+            py,
+            topology::contact_link_matrix(&self.a.table, self.a.contact_radius).map_err(to_py)?,
+        )))
+    }
+
+    /// The pairs the analysis computed (all of them when dense, else those that can be
+    /// in contact), as a dict of arrays `i`, `j`, `linking`, `min_distance`.
+    #[getter]
+    fn pairs<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let r = &self.a.table.records;
+        let d = PyDict::new(py);
+        d.set_item("i", PyArray1::from_iter(py, r.iter().map(|p| p.i as u64)))?;
+        d.set_item("j", PyArray1::from_iter(py, r.iter().map(|p| p.j as u64)))?;
+        d.set_item(
+            "linking",
+            PyArray1::from_iter(py, r.iter().map(|p| p.linking)),
+        )?;
+        d.set_item(
+            "min_distance",
+            PyArray1::from_iter(py, r.iter().map(|p| p.min_distance)),
+        )?;
+        Ok(d)
+    }
+
+    /// T_c(r) and <d>(r) over the sweep: a dict of arrays `contact_radius`,
+    /// `total_contact_link_per_worm`, `mean_degree` (ready for pandas.DataFrame).
+    #[getter]
+    fn radius_sweep<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let s = &self.a.sweep;
+        let d = PyDict::new(py);
+        d.set_item(
+            "contact_radius",
+            PyArray1::from_iter(py, s.iter().map(|p| p.contact_radius)),
+        )?;
+        d.set_item(
+            "total_contact_link_per_worm",
+            PyArray1::from_iter(py, s.iter().map(|p| p.total_contact_link_per_worm)),
+        )?;
+        d.set_item(
+            "mean_degree",
+            PyArray1::from_iter(py, s.iter().map(|p| p.mean_degree)),
+        )?;
+        Ok(d)
+    }
+
+    /// Bending-strain correlation against distance: a dict of arrays (`distance`,
+    /// `correlation`, `intra_correlation`, `inter_correlation`, pair counts ...);
+    /// NaN where a bin had too few pairs (analysis.json leaves the key out).
+    #[getter]
+    fn strain_correlation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        correlation_dict(py, &self.a.correlations.strain)
+    }
+
+    /// Chirality correlation against distance, laid out as `strain_correlation`.
+    #[getter]
+    fn chirality_correlation<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        correlation_dict(py, &self.a.correlations.chirality)
+    }
+
+    /// Distance at which the strain correlation first drops below the threshold, or None.
+    #[getter]
+    fn strain_decorrelation_distance(&self) -> Option<f64> {
+        self.a.strain_decorrelation_distance
+    }
+
+    /// Half the strain decorrelation distance: the effective radius h_eff, or None.
+    #[getter]
+    fn effective_radius_from_strain(&self) -> Option<f64> {
+        self.a.strain_decorrelation_distance.map(|d| d / 2.0)
+    }
+
+    /// Distance at which the chirality correlation first drops below the threshold, or None.
+    #[getter]
+    fn chirality_decorrelation_distance(&self) -> Option<f64> {
+        self.a.chirality_decorrelation_distance
+    }
+
+    /// Correlation threshold of the decorrelation distances.
+    #[getter]
+    fn decorrelation_threshold(&self) -> f64 {
+        self.a.decorrelation_threshold
+    }
+
+    /// Tangle spacing l (mean end-to-nearest-worm distance), or None for one worm.
+    #[getter]
+    fn tangle_spacing(&self) -> Option<f64> {
+        self.a.spacing.as_ref().map(|s| s.spacing)
+    }
+
+    /// Tangle spacing measured from the last ends only, or None.
+    #[getter]
+    fn tangle_spacing_last_end(&self) -> Option<f64> {
+        self.a.spacing.as_ref().map(|s| s.spacing_last_end)
+    }
+
+    /// Bending strain kappa h per worm (list of arrays, at the field points).
+    #[getter]
+    fn strain<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray1<f64>>> {
+        per_worm_field(py, &self.a.fields.strain)
+    }
+
+    /// Chirality kappa^2 tau per worm (list of arrays).
+    #[getter]
+    fn chirality<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray1<f64>>> {
+        per_worm_field(py, &self.a.fields.chirality)
+    }
+
+    /// Curvature per worm (list of arrays).
+    #[getter]
+    fn curvature<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray1<f64>>> {
+        per_worm_field(py, &self.a.fields.curvature)
+    }
+
+    /// Torsion per worm (list of arrays).
+    #[getter]
+    fn torsion<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray1<f64>>> {
+        per_worm_field(py, &self.a.fields.torsion)
+    }
+
+    /// Signs that the worm radius does not belong to the points; the numbers are still
+    /// computed and the user decides.
+    #[getter]
+    fn warnings(&self) -> Vec<String> {
+        self.a.warnings.clone()
+    }
+
+    /// analysis.json without the matrices, as a dict (field_summary, options, provenance ...).
+    fn report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_to_py(py, &analysis::output::report_json(&self.a, &self.tangle))
+    }
+
+    /// Write every output of `tanglekit analyze --out DIR` (analysis.json, CSVs,
+    /// figures) into `out`; returns the paths written.
+    fn write(&self, py: Python<'_>, out: PathBuf) -> PyResult<Vec<PathBuf>> {
+        let (a, t) = (self.a.clone(), self.tangle.clone());
+        py.detach(|| analysis::output::write_outputs(&a, &t, &out))
+            .map_err(to_py)
+    }
+
+    /// The terminal summary the CLI prints.
+    fn summary(&self) -> String {
+        analysis::output::summary_text(&self.a, &self.tangle)
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Analysis({} worms, r = {:.4} ({:.2} h): T_c = {:.3}, <d> = {:.3})",
+            self.tangle.n_worms(),
+            self.a.contact_radius,
+            self.a.contact_radius / self.a.worm_radius,
+            self.a.contact.total_contact_link_per_worm,
+            self.a.contact.mean_degree
+        )
+    }
+}
+
+/// Analyse a tangle as `tanglekit analyze` does: fields, correlations, contact and
+/// the tangle graph at one radius and over a sweep, and the tangle spacing.
+///
+/// The options are the CLI's, with its defaults (contact radius 1.25 h, sweep
+/// 0.5h:2.5h:41, correlation bins h/4 up to 10 h), so equal options give equal numbers.
+#[pyfunction]
+#[pyo3(signature = (tangle, contact_radius = None, radius_sweep = None, dense_limit = analysis::DEFAULT_DENSE_LIMIT, correlation_bin = None, correlation_max = None, min_arc_separation = 0.0, resample = None, worm_radius = None))]
+#[allow(clippy::too_many_arguments)]
+fn analyze(
+    py: Python<'_>,
+    tangle: &PyTangle,
+    contact_radius: Option<f64>,
+    radius_sweep: Option<&Bound<'_, PyAny>>,
+    dense_limit: usize,
+    correlation_bin: Option<f64>,
+    correlation_max: Option<f64>,
+    min_arc_separation: f64,
+    resample: Option<f64>,
+    worm_radius: Option<f64>,
+) -> PyResult<PyAnalysis> {
+    let sweep = radius_sweep.map(radius_range_from).transpose()?;
+    let mut t = tangle.inner.clone();
+    if let Some(h) = worm_radius {
+        Arc::make_mut(&mut t).worm_radius = Some(h);
+    }
+    let h = t
+        .require_radius(Path::new("tangle"))
+        .map_err(|_| invalid("the tangle has no worm radius: pass worm_radius=H to analyze (or to read_tangle / Tangle.from_curves)"))?;
+    let mut corr = CorrelationOptions::for_worm_radius(h);
+    if let Some(b) = correlation_bin {
+        corr.bin_width = b;
+    }
+    if let Some(m) = correlation_max {
+        corr.max_distance = m;
+    }
+    corr.min_arc_separation = min_arc_separation;
+    let opts = AnalyzeOptions {
+        contact_radius,
+        sweep,
+        dense_limit,
+        correlation: Some(corr),
+        resample_spacing: resample,
+        ..AnalyzeOptions::default()
+    };
+    let tc = t.clone();
+    let a = py.detach(|| analysis::analyze(&tc, &opts)).map_err(to_py)?;
+    Ok(PyAnalysis {
+        a: Arc::new(a),
+        tangle: t,
+    })
+}
+
+/// Gauss linking number of two polylines given as (n, 3) arrays.
+///
+/// Open curves give the real-valued Gauss integral the paper's contact link is built
+/// on; closing a curve (repeating its first point at the end) gives an integer.
+#[pyfunction]
+fn linking_number(py: Python<'_>, a: &Bound<'_, PyAny>, b: &Bound<'_, PyAny>) -> PyResult<f64> {
+    let a = points_from(py, a, "a")?;
+    let b = points_from(py, b, "b")?;
+    Ok(py.detach(|| topology::linking_number(&a, &b)))
+}
+
+/// Linking numbers of every pair of curves, an (N, N) symmetric array with zero diagonal.
+#[pyfunction]
+fn linking_matrix<'py>(
+    py: Python<'py>,
+    curves: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    use rayon::prelude::*;
+    let c = curves_from(py, curves)?;
+    let n = c.len();
+    let m = py.detach(|| {
+        let pairs: Vec<(usize, usize)> = (0..n)
+            .flat_map(|i| (i + 1..n).map(move |j| (i, j)))
+            .collect();
+        let lk: Vec<f64> = pairs
+            .par_iter()
+            .map(|&(i, j)| topology::linking_number(&c[i], &c[j]))
+            .collect();
+        let mut m = numpy::ndarray::Array2::<f64>::zeros((n, n));
+        for (&(i, j), &v) in pairs.iter().zip(&lk) {
+            m[[i, j]] = v;
+            m[[j, i]] = v;
+        }
+        m
+    });
+    Ok(matrix_to(py, m))
+}
+
+fn model_settings(
+    gamma: f64,
+    loop_number: f64,
+    noise: f64,
+    contact: f64,
+    length: f64,
+    step: Option<f64>,
+) -> Settings {
+    Settings {
+        gamma,
+        loop_number,
+        noise,
+        contact,
+        length,
+        step: step.unwrap_or(meanfield::DEFAULT_STEP),
+    }
+}
+
+fn lattice_from(s: &str) -> PyResult<Obstacles> {
+    let l: Lattice = s
+        .parse()
+        .map_err(|e: String| invalid(format!("lattice: {e}")))?;
+    Ok(Obstacles::Lattice(l))
+}
+
+/// Mean-field tangling index T at one gait (gamma, R), as `tanglekit tangling-index`.
+///
+/// Returns (T, standard error). The defaults are the paper's Fig. 4C settings; the
+/// trajectories are drawn as the CLI draws them, so equal seeds give equal numbers.
+#[pyfunction]
+#[pyo3(signature = (gamma, loop_number, samples = 2000, noise = 0.4, contact = 1.0 / 3.0, length = 25.0, lattice = "square", step = None, seed = 1))]
+#[allow(clippy::too_many_arguments)]
+fn tangling_index(
+    py: Python<'_>,
+    gamma: f64,
+    loop_number: f64,
+    samples: usize,
+    noise: f64,
+    contact: f64,
+    length: f64,
+    lattice: &str,
+    step: Option<f64>,
+    seed: u64,
+) -> PyResult<(f64, f64)> {
+    let s = model_settings(gamma, loop_number, noise, contact, length, step);
+    s.validate().map_err(to_py)?;
+    if samples < 2 {
+        return Err(invalid(
+            "samples must be at least 2 to give a standard error",
+        ));
+    }
+    let obs = lattice_from(lattice)?;
+    let e = py.detach(|| meanfield::tangling_index_parallel(&s, &obs, samples, seed));
+    if !(e.mean.is_finite() && e.stderr.is_finite()) {
+        return Err(invalid(format!(
+            "numerical failure: T = {} +- {}",
+            e.mean, e.stderr
+        )));
+    }
+    Ok((e.mean, e.stderr))
+}
+
+/// T over a grid of gaits, as `tanglekit phase-diagram`: returns (T, stderr), each
+/// of shape (len(loop_numbers), len(gammas)).
+///
+/// Cell (j, i) draws from the random stream j * len(gammas) + i, as the CLI's cells
+/// do, so a grid equal to the CLI's gives its phase.csv exactly, whatever the thread
+/// count.
+#[pyfunction]
+#[pyo3(signature = (gammas, loop_numbers, samples = 400, noise = 0.4, contact = 1.0 / 3.0, length = 25.0, lattice = "square", step = None, seed = 1))]
+#[allow(clippy::too_many_arguments)]
+#[allow(clippy::type_complexity)]
+fn phase_diagram<'py>(
+    py: Python<'py>,
+    gammas: Vec<f64>,
+    loop_numbers: Vec<f64>,
+    samples: usize,
+    noise: f64,
+    contact: f64,
+    length: f64,
+    lattice: &str,
+    step: Option<f64>,
+    seed: u64,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+    use rayon::prelude::*;
+    if gammas.is_empty() || loop_numbers.is_empty() {
+        return Err(invalid(
+            "gammas and loop_numbers must each hold at least one value",
+        ));
+    }
+    if samples < 2 {
+        return Err(invalid(
+            "samples must be at least 2 to give a standard error",
+        ));
+    }
+    for &r in &loop_numbers {
+        for &g in &gammas {
+            model_settings(g, r, noise, contact, length, step)
+                .validate()
+                .map_err(to_py)?;
+        }
+    }
+    let obs = lattice_from(lattice)?;
+    let ng = gammas.len();
+    let n = ng * loop_numbers.len();
+    let cells: Vec<(f64, f64)> = py.detach(|| {
+        (0..n)
+            .into_par_iter()
+            .map_init(meanfield::tangling::Workspace::default, |ws, k| {
+                let s = model_settings(
+                    gammas[k % ng],
+                    loop_numbers[k / ng],
+                    noise,
+                    contact,
+                    length,
+                    step,
+                );
+                let mut rng = tanglekit::util::rng_for(seed, k as u64);
+                let e = meanfield::tangling_index(&s, &obs, samples, &mut rng, ws);
+                (e.mean, e.stderr)
+            })
+            .collect()
+    });
+    let shape = [loop_numbers.len(), ng];
+    let t = PyArray1::from_iter(py, cells.iter().map(|c| c.0)).reshape(shape)?;
+    let se = PyArray1::from_iter(py, cells.iter().map(|c| c.1)).reshape(shape)?;
+    Ok((t, se))
+}
+
+/// The native module; python/tanglekit/__init__.py re-exports everything.
+#[pymodule]
+fn _tanglekit(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add("TanglekitError", m.py().get_type::<TanglekitError>())?;
+    m.add_class::<PyTangle>()?;
+    m.add_class::<PyAnalysis>()?;
+    m.add_function(wrap_pyfunction!(read_tangle, m)?)?;
+    m.add_function(wrap_pyfunction!(analyze, m)?)?;
+    m.add_function(wrap_pyfunction!(linking_number, m)?)?;
+    m.add_function(wrap_pyfunction!(linking_matrix, m)?)?;
+    m.add_function(wrap_pyfunction!(tangling_index, m)?)?;
+    m.add_function(wrap_pyfunction!(phase_diagram, m)?)?;
+    m.add("__version__", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -1,0 +1,206 @@
+"""Type stubs of the native module (python/src/lib.rs); see the docstrings there."""
+
+import os
+from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
+
+import numpy as np
+import numpy.typing as npt
+
+__version__: str
+
+_Path = Union[str, "os.PathLike[str]"]
+_Curve = npt.ArrayLike
+_F64 = npt.NDArray[np.float64]
+_U64 = npt.NDArray[np.uint64]
+
+class TanglekitError(ValueError):
+    """An input tanglekit rejects; the message names the file, the place and the fix."""
+
+class Tangle:
+    """A set of worm centrelines with one radius and one length unit."""
+
+    @staticmethod
+    def from_curves(
+        curves: Sequence[_Curve], worm_radius: Optional[float], units: str = "mm"
+    ) -> "Tangle":
+        """Make a tangle from (n_i, 3) arrays, checked as the file readers check."""
+    @property
+    def curves(self) -> List[_F64]:
+        """Centrelines as (n_i, 3) float64 arrays (copies)."""
+    @property
+    def worm_radius(self) -> Optional[float]:
+        """Tube radius h in `units`, or None when unknown."""
+    @property
+    def units(self) -> str:
+        """Length unit name: "mm", "um", "sim", "unspecified", ..."""
+    @property
+    def ids(self) -> List[int]:
+        """Worm identifiers."""
+    @property
+    def labels(self) -> List[Optional[int]]:
+        """Source labels (segmentation label, ...) or None."""
+    @property
+    def provenance(self) -> Dict[str, Any]:
+        """Where the tangle came from."""
+    @property
+    def n_worms(self) -> int:
+        """Number of worms."""
+    @property
+    def n_points(self) -> int:
+        """Number of points over all worms."""
+    def write(self, path: _Path) -> None:
+        """Save in the format the extension names (.json, .csv, .mat, .vtk, .vtp)."""
+    def __len__(self) -> int: ...
+
+class Analysis:
+    """The quantities of analysis.json, as numpy arrays and floats."""
+
+    @property
+    def worm_radius(self) -> float:
+        """Worm radius h used."""
+    @property
+    def contact_radius(self) -> float:
+        """Contact tube radius r."""
+    @property
+    def contact_radius_over_h(self) -> float:
+        """r / h."""
+    @property
+    def n_worms(self) -> int:
+        """Number of worms."""
+    @property
+    def n_points(self) -> int:
+        """Number of points."""
+    @property
+    def total_contact_link_per_worm(self) -> float:
+        """T_c at the contact radius."""
+    @property
+    def mean_degree(self) -> float:
+        """<d> of the tangle graph."""
+    @property
+    def contact_link_per_worm(self) -> _F64:
+        """Contact link per worm, (N,)."""
+    @property
+    def degree(self) -> _U64:
+        """Tangle-graph degree per worm, (N,)."""
+    @property
+    def n_contacts(self) -> int:
+        """Pairs in contact."""
+    @property
+    def tangle_graph_edges(self) -> _F64:
+        """(E, 3) rows (i, j, cLk)."""
+    @property
+    def pair_contact_links(self) -> _F64:
+        """cLk of every pair in contact."""
+    @property
+    def matrix_format(self) -> str:
+        """"dense" or "sparse"."""
+    @property
+    def linking_matrix(self) -> Optional[_F64]:
+        """(N, N) linking numbers; None when sparse."""
+    @property
+    def min_distance_matrix(self) -> Optional[_F64]:
+        """(N, N) minimum distances; None when sparse."""
+    @property
+    def contact_link_matrix(self) -> Optional[_F64]:
+        """(N, N) contact links; None when sparse."""
+    @property
+    def pairs(self) -> Dict[str, npt.NDArray[Any]]:
+        """Computed pairs: arrays i, j, linking, min_distance."""
+    @property
+    def radius_sweep(self) -> Dict[str, _F64]:
+        """Arrays contact_radius, total_contact_link_per_worm, mean_degree."""
+    @property
+    def strain_correlation(self) -> Dict[str, npt.NDArray[Any]]:
+        """Strain correlation bins (NaN where a bin had too few pairs)."""
+    @property
+    def chirality_correlation(self) -> Dict[str, npt.NDArray[Any]]:
+        """Chirality correlation bins."""
+    @property
+    def strain_decorrelation_distance(self) -> Optional[float]:
+        """Where the strain correlation drops below the threshold."""
+    @property
+    def effective_radius_from_strain(self) -> Optional[float]:
+        """Half the strain decorrelation distance (h_eff)."""
+    @property
+    def chirality_decorrelation_distance(self) -> Optional[float]:
+        """Where the chirality correlation drops below the threshold."""
+    @property
+    def decorrelation_threshold(self) -> float:
+        """Threshold of the decorrelation distances."""
+    @property
+    def tangle_spacing(self) -> Optional[float]:
+        """Tangle spacing l; None for one worm."""
+    @property
+    def tangle_spacing_last_end(self) -> Optional[float]:
+        """Tangle spacing from the last ends."""
+    @property
+    def strain(self) -> List[_F64]:
+        """Bending strain per worm."""
+    @property
+    def chirality(self) -> List[_F64]:
+        """Chirality per worm."""
+    @property
+    def curvature(self) -> List[_F64]:
+        """Curvature per worm."""
+    @property
+    def torsion(self) -> List[_F64]:
+        """Torsion per worm."""
+    @property
+    def warnings(self) -> List[str]:
+        """Signs that the radius does not belong to the points."""
+    def report(self) -> Dict[str, Any]:
+        """analysis.json without the matrices."""
+    def write(self, out: _Path) -> List[str]:
+        """Write the outputs of `tanglekit analyze --out DIR`."""
+    def summary(self) -> str:
+        """The CLI's terminal summary."""
+
+def read_tangle(
+    path: _Path, worm_radius: Optional[float] = None, frame: Optional[int] = None
+) -> Tangle:
+    """Read a tangle from .json, .csv, .mat or .vtk."""
+
+def analyze(
+    tangle: Tangle,
+    contact_radius: Optional[float] = None,
+    radius_sweep: Union[None, str, Tuple[float, float, int]] = None,
+    dense_limit: int = 300,
+    correlation_bin: Optional[float] = None,
+    correlation_max: Optional[float] = None,
+    min_arc_separation: float = 0.0,
+    resample: Optional[float] = None,
+    worm_radius: Optional[float] = None,
+) -> Analysis:
+    """Analyse a tangle as `tanglekit analyze` does."""
+
+def linking_number(a: _Curve, b: _Curve) -> float:
+    """Gauss linking number of two (n, 3) polylines."""
+
+def linking_matrix(curves: Sequence[_Curve]) -> _F64:
+    """(N, N) linking numbers of every pair of curves."""
+
+def tangling_index(
+    gamma: float,
+    loop_number: float,
+    samples: int = 2000,
+    noise: float = 0.4,
+    contact: float = 1.0 / 3.0,
+    length: float = 25.0,
+    lattice: str = "square",
+    step: Optional[float] = None,
+    seed: int = 1,
+) -> Tuple[float, float]:
+    """(T, stderr) at one gait."""
+
+def phase_diagram(
+    gammas: Sequence[float],
+    loop_numbers: Sequence[float],
+    samples: int = 400,
+    noise: float = 0.4,
+    contact: float = 1.0 / 3.0,
+    length: float = 25.0,
+    lattice: str = "square",
+    step: Optional[float] = None,
+    seed: int = 1,
+) -> Tuple[_F64, _F64]:
+    """(T, stderr), each (len(loop_numbers), len(gammas))."""

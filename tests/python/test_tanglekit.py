@@ -1,0 +1,312 @@
+"""The Python package against the CLI built from the same tree.
+
+The point of the binding is that a notebook gets the CLI's numbers, so the comparisons
+are exact (==, not isclose): both sides run the same Rust code, and analysis.json is
+written with round-trip floats, so any difference is a bug in the binding.
+Run through tests/python/run.sh, which sets TANGLEKIT_BIN.
+"""
+
+import csv
+import json
+import math
+import os
+import shutil
+import subprocess
+from pathlib import Path
+
+import numpy as np
+import pytest
+
+import tanglekit as tk
+
+ROOT = Path(__file__).resolve().parents[2]
+EXAMPLE = ROOT / "fixtures" / "example_tangle.json"
+REFERENCE_21 = ROOT.parent / "shared" / "reference" / "21_worms_tangled_IC.mat"
+
+
+def cli():
+    """The tanglekit binary: $TANGLEKIT_BIN, else target/release/tanglekit."""
+    b = os.environ.get("TANGLEKIT_BIN") or str(ROOT / "target" / "release" / "tanglekit")
+    if not Path(b).exists():
+        pytest.fail(f"{b} does not exist: run `cargo build --release` or tests/python/run.sh")
+    return b
+
+
+def run_cli(*args):
+    r = subprocess.run([cli(), *map(str, args)], capture_output=True, text=True)
+    assert r.returncode == 0, f"tanglekit {' '.join(map(str, args))} failed:\n{r.stderr}"
+    return r.stdout
+
+
+@pytest.fixture(scope="module")
+def cli_example(tmp_path_factory):
+    out = tmp_path_factory.mktemp("analyze")
+    run_cli("analyze", EXAMPLE, "--out", out)
+    return json.loads((out / "analysis.json").read_text())
+
+
+@pytest.fixture(scope="module")
+def py_example():
+    return tk.analyze(tk.read_tangle(EXAMPLE))
+
+
+def same(a, b):
+    """Bitwise equality of float arrays (NaN equal to NaN)."""
+    a = np.asarray(a, dtype=np.float64)
+    b = np.asarray(b, dtype=np.float64)
+    return a.shape == b.shape and np.array_equal(a, b, equal_nan=True)
+
+
+# --- Tangle ----------------------------------------------------------------------
+
+
+def test_read_tangle_matches_file():
+    t = tk.read_tangle(EXAMPLE)
+    raw = json.loads(EXAMPLE.read_text())
+    assert t.worm_radius == raw["worm_radius"]
+    assert t.units == raw["units"] == "mm"
+    assert len(t) == t.n_worms == len(raw["worms"])
+    for c, w in zip(t.curves, raw["worms"]):
+        assert c.dtype == np.float64 and c.shape == (len(w["points"]), 3)
+        assert same(c, w["points"])
+
+
+def test_from_curves_and_write_round_trip(tmp_path):
+    t = tk.read_tangle(EXAMPLE)
+    u = tk.Tangle.from_curves(t.curves, t.worm_radius, units="mm")
+    assert u.units == "mm" and u.worm_radius == t.worm_radius
+    for a, b in zip(t.curves, u.curves):
+        assert same(a, b)
+    for ext in ("json", "csv", "vtk"):
+        p = tmp_path / f"t.{ext}"
+        u.write(p)
+        back = tk.read_tangle(p, worm_radius=t.worm_radius)
+        assert back.n_worms == u.n_worms
+        for a, b in zip(u.curves, back.curves):
+            assert np.allclose(a, b, rtol=1e-12, atol=0)
+    # JSON keeps every bit.
+    back = tk.read_tangle(tmp_path / "t.json")
+    for a, b in zip(u.curves, back.curves):
+        assert same(a, b)
+
+
+def test_from_curves_accepts_lists_and_ints_and_sim_units():
+    t = tk.Tangle.from_curves([[[0, 0, 0], [1, 0, 0], [2, 1, 0]]], 0.3, units="sim")
+    assert t.units == "sim"
+    assert t.curves[0].dtype == np.float64
+    assert t.worm_radius == 0.3
+
+
+def test_from_curves_same_analysis_as_file(cli_example):
+    t = tk.read_tangle(EXAMPLE)
+    a = tk.analyze(tk.Tangle.from_curves(t.curves, t.worm_radius))
+    assert a.total_contact_link_per_worm == cli_example["total_contact_link_per_worm"]
+    assert same(a.linking_matrix, cli_example["linking_matrix"])
+
+
+# --- analyze against the CLI -----------------------------------------------------
+
+
+def test_analyze_scalars_match_cli(py_example, cli_example):
+    a, j = py_example, cli_example
+    for key in (
+        "worm_radius",
+        "contact_radius",
+        "contact_radius_over_h",
+        "total_contact_link_per_worm",
+        "mean_degree",
+        "n_worms",
+        "n_points",
+        "n_contacts",
+        "decorrelation_threshold",
+        "tangle_spacing",
+        "tangle_spacing_last_end",
+        "strain_decorrelation_distance",
+        "effective_radius_from_strain",
+        "chirality_decorrelation_distance",
+    ):
+        assert getattr(a, key) == j.get(key), key
+    assert a.warnings == j["warnings"]
+    assert a.matrix_format == j["matrix_format"] == "dense"
+
+
+def test_analyze_arrays_match_cli(py_example, cli_example):
+    a, j = py_example, cli_example
+    assert same(a.linking_matrix, j["linking_matrix"])
+    assert same(a.min_distance_matrix, j["min_distance_matrix"])
+    assert same(a.contact_link_matrix, j["contact_link_matrix"])
+    assert same(a.contact_link_per_worm, j["contact_link_per_worm"])
+    assert a.degree.tolist() == j["degree"]
+    assert same(a.pair_contact_links, j["pair_contact_links"])
+    assert same(a.tangle_graph_edges, np.array(j["tangle_graph_edges"]).reshape(-1, 3))
+    for key in ("contact_radius", "total_contact_link_per_worm", "mean_degree"):
+        assert same(a.radius_sweep[key], [p[key] for p in j["radius_sweep"]]), key
+    for name in ("strain_correlation", "chirality_correlation"):
+        bins = j[name]
+        got = getattr(a, name)
+        for key in ("distance", "lo", "hi", "correlation", "intra_correlation", "inter_correlation"):
+            want = [b.get(key, math.nan) for b in bins]
+            assert same(got[key], want), (name, key)
+        for key in ("pairs", "intra_pairs", "inter_pairs"):
+            assert got[key].tolist() == [b[key] for b in bins], (name, key)
+
+
+def test_report_is_analysis_json_without_matrices(py_example, cli_example):
+    r = py_example.report()
+    for k, v in r.items():
+        if k == "provenance":
+            continue
+        assert cli_example[k] == v, k
+
+
+def test_analyze_options_match_cli(tmp_path):
+    out = tmp_path / "a"
+    run_cli(
+        "analyze", EXAMPLE, "--out", out, "--contact-radius", "0.4",
+        "--radius-sweep", "0.1:0.6:6", "--correlation-bin", "0.1", "--resample", "0.2",
+    )
+    j = json.loads((out / "analysis.json").read_text())
+    t = tk.read_tangle(EXAMPLE)
+    for sweep in ("0.1:0.6:6", (0.1, 0.6, 6)):
+        a = tk.analyze(t, contact_radius=0.4, radius_sweep=sweep, correlation_bin=0.1, resample=0.2)
+        assert a.total_contact_link_per_worm == j["total_contact_link_per_worm"]
+        assert a.mean_degree == j["mean_degree"]
+        assert same(a.radius_sweep["total_contact_link_per_worm"],
+                    [p["total_contact_link_per_worm"] for p in j["radius_sweep"]])
+        assert same(a.strain_correlation["correlation"],
+                    [b.get("correlation", math.nan) for b in j["strain_correlation"]])
+
+
+def test_analysis_write_gives_cli_json(tmp_path, py_example, cli_example):
+    files = py_example.write(tmp_path / "py")
+    assert any(str(f).endswith("analysis.json") for f in files)
+    j = json.loads((tmp_path / "py" / "analysis.json").read_text())
+    j.pop("provenance")
+    want = dict(cli_example)
+    want.pop("provenance")
+    assert j == want
+
+
+def test_sparse_analysis_has_no_matrices():
+    a = tk.analyze(tk.read_tangle(EXAMPLE), dense_limit=1)
+    assert a.matrix_format == "sparse"
+    assert a.linking_matrix is None and a.contact_link_matrix is None
+    d = tk.analyze(tk.read_tangle(EXAMPLE))
+    assert a.total_contact_link_per_worm == d.total_contact_link_per_worm
+
+
+def test_reference_figure_21_worms():
+    if not REFERENCE_21.exists():
+        msg = f"{REFERENCE_21} is absent: the reference T_c 5.81, <d> 5.14 check is skipped"
+        print(msg)
+        pytest.skip(msg)
+    h = 0.3
+    a = tk.analyze(tk.read_tangle(REFERENCE_21, worm_radius=h), contact_radius=1.25 * h)
+    assert round(a.total_contact_link_per_worm, 2) == 5.81
+    assert round(a.mean_degree, 2) == 5.14
+
+
+# --- linking numbers on plain arrays ---------------------------------------------
+
+
+def circle(center, normal_axis, n=200):
+    s = np.linspace(0, 2 * np.pi, n)
+    c = np.stack([np.cos(s), np.sin(s), np.zeros_like(s)], axis=1)
+    if normal_axis == "y":
+        c = c[:, [0, 2, 1]]
+    return c + np.asarray(center, dtype=float)
+
+
+def test_linking_number_hopf_link():
+    a = circle([0, 0, 0], "z")
+    b = circle([1, 0, 0], "y")
+    lk = tk.linking_number(a, b)
+    assert abs(abs(lk) - 1.0) < 1e-9
+    assert abs(tk.linking_number(a, circle([5, 0, 0], "y"))) < 1e-9
+
+
+def test_linking_matrix_matches_analysis(py_example):
+    m = tk.linking_matrix(tk.read_tangle(EXAMPLE).curves)
+    assert np.allclose(m, py_example.linking_matrix, rtol=0, atol=1e-12)
+    assert np.array_equal(m, m.T) and not np.diag(m).any()
+
+
+# --- mean field against the CLI --------------------------------------------------
+
+
+def test_tangling_index_matches_cli():
+    j = json.loads(run_cli("tangling-index", "--gamma", "1.5", "--loop-number", "2", "--samples", "300", "--seed", "7"))
+    t, se = tk.tangling_index(1.5, 2.0, samples=300, seed=7)
+    assert (t, se) == (j["tangling_index"], j["stderr"])
+
+
+def test_phase_diagram_matches_cli(tmp_path):
+    run_cli(
+        "phase-diagram", "--gamma", "0.5:2:3", "--loop-number", "1:4:2", "--linear",
+        "--samples", "40", "--out", tmp_path,
+    )
+    rows = list(csv.DictReader((tmp_path / "phase.csv").open()))
+    gammas = sorted({float(r["gamma"]) for r in rows})
+    loops = sorted({float(r["loop_number"]) for r in rows})
+    t, se = tk.phase_diagram(gammas, loops, samples=40)
+    assert t.shape == se.shape == (len(loops), len(gammas))
+    for k, r in enumerate(rows):
+        j, i = divmod(k, len(gammas))
+        assert float(r["gamma"]) == gammas[i] and float(r["loop_number"]) == loops[j]
+        assert t[j, i] == float(r["tangling_index"])
+        assert se[j, i] == float(r["stderr"])
+
+
+# --- errors carry the library's messages -----------------------------------------
+
+
+def test_missing_file_names_the_file(tmp_path):
+    p = tmp_path / "nowhere.json"
+    with pytest.raises(OSError, match="nowhere.json"):
+        tk.read_tangle(p)
+
+
+def test_bad_file_names_the_file(tmp_path):
+    p = tmp_path / "broken.json"
+    p.write_text('{"format": "tanglekit-tangle", "worms": [')
+    with pytest.raises(tk.TanglekitError, match="broken.json"):
+        tk.read_tangle(p)
+    q = tmp_path / "volume.nii.gz"
+    q.write_bytes(b"")
+    with pytest.raises(tk.TanglekitError, match="reconstruct"):
+        tk.read_tangle(q)
+
+
+def test_bad_curves_name_the_curve():
+    good = [[0, 0, 0], [1, 0, 0], [2, 1, 0]]
+    with pytest.raises(tk.TanglekitError, match=r"curves\[1\].*\(n, 3\)"):
+        tk.Tangle.from_curves([good, [[0, 0], [1, 1], [2, 2]]], 0.1)
+    with pytest.raises(tk.TanglekitError, match="repeated point"):
+        tk.Tangle.from_curves([good, [[0, 0, 1], [0, 0, 1], [2, 2, 2]]], 0.1)
+    with pytest.raises(ValueError, match="worm radius"):
+        tk.analyze(tk.Tangle.from_curves([good], None))
+
+
+def test_bad_options_say_what_to_write():
+    t = tk.read_tangle(EXAMPLE)
+    with pytest.raises(tk.TanglekitError, match="START:STOP:COUNT"):
+        tk.analyze(t, radius_sweep="1:2")
+    with pytest.raises(tk.TanglekitError, match="square or triangular"):
+        tk.tangling_index(1.0, 1.0, lattice="hex-ish")
+
+
+def test_docstrings_everywhere():
+    for name in tk.__all__:
+        obj = getattr(tk, name)
+        if callable(obj):
+            assert obj.__doc__, name
+    for cls in (tk.Tangle, tk.Analysis):
+        for attr, v in vars(cls).items():
+            if not attr.startswith("_"):
+                assert getattr(v, "__doc__", None), f"{cls.__name__}.{attr}"
+
+
+def test_stubs_ship_with_the_package():
+    pkg = Path(tk.__file__).parent
+    assert (pkg / "py.typed").exists()
+    assert (pkg / "_tanglekit.pyi").exists()
