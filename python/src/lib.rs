@@ -7,16 +7,19 @@
 //! every library error becomes a Python exception carrying its `Display` text, which
 //! names the file, the place and the fix.
 
-use numpy::{PyArray1, PyArray2, PyArrayMethods, PyUntypedArrayMethods};
+use nalgebra::Matrix4;
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods, PyUntypedArrayMethods};
 use pyo3::create_exception;
 use pyo3::exceptions::{PyOSError, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tanglekit::analysis::{self, AnalyzeOptions, RadiusRange};
 use tanglekit::geometry::correlation::{CorrelationBin, CorrelationOptions};
 use tanglekit::meanfield::{self, Lattice, Obstacles, Settings};
+use tanglekit::reconstruct::{self, CentrelineOptions, LabelVolume, ReconstructOptions};
 use tanglekit::{topology, Tangle, Units, Worm, P3};
 
 create_exception!(
@@ -791,6 +794,321 @@ fn phase_diagram<'py>(
     Ok((t, se))
 }
 
+/// The CLI's checks of the reconstruction settings, so both reject the same values
+/// with the same words.
+#[allow(clippy::too_many_arguments)]
+fn reconstruct_options(
+    worm_radius: Option<f64>,
+    k: usize,
+    kernel_width: f64,
+    landmark_spacing: f64,
+    core_fraction: f64,
+    bin_width: f64,
+    spacing: f64,
+    iterations: usize,
+    min_voxels: usize,
+) -> PyResult<ReconstructOptions> {
+    for (name, v) in [
+        ("kernel_width", kernel_width),
+        ("landmark_spacing", landmark_spacing),
+        ("bin_width", bin_width),
+        ("spacing", spacing),
+    ] {
+        if !(v.is_finite() && v > 0.0) {
+            return Err(invalid(format!("{name} {v} must be a positive number")));
+        }
+    }
+    if !(0.0..1.0).contains(&core_fraction) {
+        return Err(invalid(format!(
+            "core_fraction {core_fraction} must lie in [0, 1)"
+        )));
+    }
+    if k < 2 {
+        return Err(invalid(format!("k {k} must be at least 2")));
+    }
+    Ok(ReconstructOptions {
+        centreline: CentrelineOptions {
+            worm_radius,
+            k,
+            kernel_width,
+            landmark_spacing,
+            core_fraction,
+            bin_width,
+            spacing,
+            iterations,
+            min_voxels,
+            ..Default::default()
+        },
+        progress: false,
+    })
+}
+
+fn reconstruct_result<'py>(
+    py: Python<'py>,
+    vol: &LabelVolume,
+    opts: &ReconstructOptions,
+) -> PyResult<(PyTangle, Bound<'py, PyAny>)> {
+    let (t, diag) = py
+        .detach(|| reconstruct::reconstruct_labels(vol, opts))
+        .map_err(to_py)?;
+    let report = serde_json::to_value(&diag).map_err(|e| invalid(e.to_string()))?;
+    Ok((PyTangle { inner: Arc::new(t) }, json_to_py(py, &report)?))
+}
+
+/// The name a numpy volume goes by in messages and reports: it has no file.
+const NUMPY_VOLUME: &str = "<numpy volume>";
+
+/// A label volume from a numpy array indexed [i, j, k] (as nibabel's `get_fdata()`
+/// gives it) and its 4 x 4 voxel-to-world affine (nibabel's `.affine`).
+///
+/// Voxels are taken in NIfTI file order (i fastest) and a lone nonzero value is split
+/// into connected components, as the file reader does, so that a volume read by
+/// nibabel reconstructs exactly as the same file given to the CLI.
+fn label_volume_from(
+    volume: &Bound<'_, PyAny>,
+    affine: &Bound<'_, PyAny>,
+    units: &str,
+) -> PyResult<LabelVolume> {
+    let py = volume.py();
+    let np = py.import("numpy")?;
+    let v = np
+        .call_method1("asarray", (volume, "float64"))
+        .map_err(|e| invalid(format!("volume: cannot be read as numbers ({e})")))?
+        .cast_into::<PyArray3<f64>>()
+        .map_err(|_| invalid("volume: expected a 3-D array indexed [i, j, k]"))?;
+    let a = np
+        .call_method1("asarray", (affine, "float64"))?
+        .cast_into::<PyArray2<f64>>()
+        .map_err(|_| invalid("affine: expected a 4 x 4 array"))?;
+    let a = a.readonly();
+    let a = a.as_array();
+    if a.shape() != [4, 4] || a.iter().any(|x| !x.is_finite()) {
+        return Err(invalid(
+            "affine: expected a finite 4 x 4 voxel-to-world matrix (nibabel's img.affine)",
+        ));
+    }
+    let m = Matrix4::from_fn(|r, c| a[[r, c]]);
+    if m.fixed_view::<3, 3>(0, 0).determinant().abs() < 1e-300 {
+        return Err(invalid(
+            "affine: its 3 x 3 part is singular, so voxels have no extent; pass the volume's real affine",
+        ));
+    }
+    let ro = v.readonly();
+    let arr = ro.as_array();
+    let sh = arr.shape();
+    let dims = [sh[0], sh[1], sh[2]];
+    if dims.iter().any(|&d| d == 0 || d > u32::MAX as usize) {
+        return Err(invalid(format!(
+            "volume: shape {dims:?} is empty or too large"
+        )));
+    }
+    let mut labels: BTreeMap<i64, Vec<[u32; 3]>> = BTreeMap::new();
+    for k in 0..dims[2] {
+        for j in 0..dims[1] {
+            for i in 0..dims[0] {
+                let x = arr[[i, j, k]];
+                if x == 0.0 {
+                    continue;
+                }
+                if !(x.is_finite() && x.fract() == 0.0 && x.abs() < 9.0e15) {
+                    return Err(invalid(format!(
+                        "volume[{i}, {j}, {k}] = {x} is not an integer label: reconstruct wants a segmentation (one integer label per worm, 0 = background), not intensities"
+                    )));
+                }
+                labels
+                    .entry(x as i64)
+                    .or_default()
+                    .push([i as u32, j as u32, k as u32]);
+            }
+        }
+    }
+    if labels.is_empty() {
+        return Err(invalid(format!(
+            "volume: all {} voxels are background (0); check that this is the segmentation",
+            dims[0] * dims[1] * dims[2]
+        )));
+    }
+    let mut warnings = Vec::new();
+    if labels.len() == 1 {
+        let (&lab, _) = labels.iter().next().expect("one label");
+        let voxels = labels.remove(&lab).expect("one label");
+        let comps = reconstruct::nifti::connected_components(&voxels);
+        if comps.len() > 1 {
+            warnings.push(format!(
+                "binary mask (only label {lab}): split into {} 26-connected components labelled 1..{}; worms that touch merge into one component",
+                comps.len(),
+                comps.len()
+            ));
+            for (c, comp) in comps.into_iter().enumerate() {
+                labels.insert(c as i64 + 1, comp);
+            }
+        } else {
+            labels.insert(lab, voxels);
+        }
+    }
+    Ok(LabelVolume {
+        path: PathBuf::from(NUMPY_VOLUME),
+        dims,
+        affine: m,
+        units: units.to_string(),
+        labels,
+        transform_source: "affine (numpy)".into(),
+        warnings,
+    })
+}
+
+/// Reconstruct one centreline per label of a segmented volume held in numpy, as
+/// `tanglekit reconstruct` does for a file; returns (tangle, report), the report being
+/// what reconstruct.json holds.
+///
+/// `volume` is indexed [i, j, k] with integer labels (0 = background); `affine` maps
+/// voxel indices (i, j, k, 1) to world coordinates in `units`. Settings other than
+/// `worm_radius` (default: estimated per label) are in units of h, with the CLI's defaults.
+#[pyfunction]
+#[pyo3(signature = (volume, affine, worm_radius = None, units = "mm", k = 12, kernel_width = 0.6, landmark_spacing = 0.35, core_fraction = 0.65, bin_width = 0.6, spacing = 0.5, iterations = 4, min_voxels = 30))]
+#[pyo3(name = "reconstruct")]
+#[allow(clippy::too_many_arguments)]
+fn reconstruct_volume<'py>(
+    py: Python<'py>,
+    volume: &Bound<'py, PyAny>,
+    affine: &Bound<'py, PyAny>,
+    worm_radius: Option<f64>,
+    units: &str,
+    k: usize,
+    kernel_width: f64,
+    landmark_spacing: f64,
+    core_fraction: f64,
+    bin_width: f64,
+    spacing: f64,
+    iterations: usize,
+    min_voxels: usize,
+) -> PyResult<(PyTangle, Bound<'py, PyAny>)> {
+    let opts = reconstruct_options(
+        worm_radius,
+        k,
+        kernel_width,
+        landmark_spacing,
+        core_fraction,
+        bin_width,
+        spacing,
+        iterations,
+        min_voxels,
+    )?;
+    let vol = label_volume_from(volume, affine, units)?;
+    reconstruct_result(py, &vol, &opts)
+}
+
+/// Reconstruct from a NIfTI label volume file (.nii, .nii.gz, .hdr/.img), exactly as
+/// `tanglekit reconstruct FILE` does; returns (tangle, report).
+#[pyfunction]
+#[pyo3(signature = (path, worm_radius = None, k = 12, kernel_width = 0.6, landmark_spacing = 0.35, core_fraction = 0.65, bin_width = 0.6, spacing = 0.5, iterations = 4, min_voxels = 30))]
+#[allow(clippy::too_many_arguments)]
+fn reconstruct_file<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    worm_radius: Option<f64>,
+    k: usize,
+    kernel_width: f64,
+    landmark_spacing: f64,
+    core_fraction: f64,
+    bin_width: f64,
+    spacing: f64,
+    iterations: usize,
+    min_voxels: usize,
+) -> PyResult<(PyTangle, Bound<'py, PyAny>)> {
+    let opts = reconstruct_options(
+        worm_radius,
+        k,
+        kernel_width,
+        landmark_spacing,
+        core_fraction,
+        bin_width,
+        spacing,
+        iterations,
+        min_voxels,
+    )?;
+    let vol = py
+        .detach(|| reconstruct::read_labels(&path))
+        .map_err(to_py)?;
+    reconstruct_result(py, &vol, &opts)
+}
+
+/// Read a NIfTI label volume as (labels, affine): an int64 array indexed [i, j, k]
+/// and the 4 x 4 voxel-to-world matrix, for machines without nibabel. A binary mask
+/// comes back already split into components, as `reconstruct` sees it.
+#[pyfunction]
+#[allow(clippy::type_complexity)]
+fn read_volume<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+) -> PyResult<(Bound<'py, PyArray3<i64>>, Bound<'py, PyArray2<f64>>)> {
+    let vol = py
+        .detach(|| reconstruct::read_labels(&path))
+        .map_err(to_py)?;
+    let [ni, nj, nk] = vol.dims;
+    let mut data = numpy::ndarray::Array3::<i64>::zeros((ni, nj, nk));
+    for (&lab, vox) in &vol.labels {
+        for v in vox {
+            data[[v[0] as usize, v[1] as usize, v[2] as usize]] = lab;
+        }
+    }
+    let a = numpy::ndarray::Array2::from_shape_fn((4, 4), |(r, c)| vol.affine[(r, c)]);
+    Ok((
+        PyArray3::from_owned_array(py, data),
+        PyArray2::from_owned_array(py, a),
+    ))
+}
+
+/// Tubes of radius h around a tangle's centrelines as a label volume (label = worm
+/// index + 1), as `tanglekit voxelize`: returns (labels, affine), labels an int64 array
+/// indexed [i, j, k]. The control experiment: voxelize, reconstruct, compare.
+///
+/// `voxel_size` is one number or (sx, sy, sz) in the tangle's units; `noise` roughens
+/// the tube boundary (radius h (1 + noise g), g drawn per voxel from `seed`).
+#[pyfunction]
+#[pyo3(signature = (tangle, voxel_size, worm_radius = None, noise = 0.0, seed = 0, margin = 2))]
+#[allow(clippy::type_complexity)]
+fn voxelize<'py>(
+    py: Python<'py>,
+    tangle: &PyTangle,
+    voxel_size: &Bound<'py, PyAny>,
+    worm_radius: Option<f64>,
+    noise: f64,
+    seed: u64,
+    margin: usize,
+) -> PyResult<(Bound<'py, PyArray3<i64>>, Bound<'py, PyArray2<f64>>)> {
+    let size: [f64; 3] = match voxel_size.extract::<f64>() {
+        Ok(s) => [s; 3],
+        Err(_) => voxel_size
+            .extract()
+            .map_err(|_| invalid("voxel_size: pass one number or three (sx, sy, sz)"))?,
+    };
+    let opts = reconstruct::VoxelizeOptions {
+        voxel_size: size,
+        radius: worm_radius.or(tangle.inner.worm_radius),
+        noise,
+        seed,
+        margin,
+    };
+    let t = tangle.inner.clone();
+    let v = py
+        .detach(|| reconstruct::voxelize(&t, &opts))
+        .map_err(to_py)?;
+    let [ni, nj, nk] = v.dims;
+    use numpy::ndarray::ShapeBuilder;
+    // The library's buffer is i fastest (NIfTI order), which is numpy's Fortran order.
+    let data = numpy::ndarray::Array3::from_shape_vec(
+        (ni, nj, nk).f(),
+        v.labels.iter().map(|&l| l as i64).collect(),
+    )
+    .map_err(|e| invalid(e.to_string()))?;
+    let a = numpy::ndarray::Array2::from_shape_fn((4, 4), |(r, c)| v.affine[(r, c)]);
+    Ok((
+        PyArray3::from_owned_array(py, data),
+        PyArray2::from_owned_array(py, a),
+    ))
+}
+
 /// The native module; python/tanglekit/__init__.py re-exports everything.
 #[pymodule]
 fn _tanglekit(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -803,6 +1121,10 @@ fn _tanglekit(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(linking_matrix, m)?)?;
     m.add_function(wrap_pyfunction!(tangling_index, m)?)?;
     m.add_function(wrap_pyfunction!(phase_diagram, m)?)?;
+    m.add_function(wrap_pyfunction!(reconstruct_volume, m)?)?;
+    m.add_function(wrap_pyfunction!(reconstruct_file, m)?)?;
+    m.add_function(wrap_pyfunction!(read_volume, m)?)?;
+    m.add_function(wrap_pyfunction!(voxelize, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -23,7 +23,11 @@ from ._tanglekit import (
     linking_number,
     phase_diagram,
     read_tangle,
+    read_volume,
+    reconstruct,
+    reconstruct_file,
     tangling_index,
+    voxelize,
 )
 
 __all__ = [
@@ -36,5 +40,9 @@ __all__ = [
     "linking_number",
     "phase_diagram",
     "read_tangle",
+    "read_volume",
+    "reconstruct",
+    "reconstruct_file",
     "tangling_index",
+    "voxelize",
 ]

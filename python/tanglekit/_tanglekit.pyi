@@ -1,6 +1,7 @@
 """Type stubs of the native module (python/src/lib.rs); see the docstrings there."""
 
 import os
+from pathlib import Path
 from typing import Any, Dict, List, Optional, Sequence, Tuple, Union
 
 import numpy as np
@@ -150,7 +151,7 @@ class Analysis:
         """Signs that the radius does not belong to the points."""
     def report(self) -> Dict[str, Any]:
         """analysis.json without the matrices."""
-    def write(self, out: _Path) -> List[str]:
+    def write(self, out: _Path) -> List[Path]:
         """Write the outputs of `tanglekit analyze --out DIR`."""
     def summary(self) -> str:
         """The CLI's terminal summary."""
@@ -204,3 +205,46 @@ def phase_diagram(
     seed: int = 1,
 ) -> Tuple[_F64, _F64]:
     """(T, stderr), each (len(loop_numbers), len(gammas))."""
+
+def reconstruct(
+    volume: npt.ArrayLike,
+    affine: npt.ArrayLike,
+    worm_radius: Optional[float] = None,
+    units: str = "mm",
+    k: int = 12,
+    kernel_width: float = 0.6,
+    landmark_spacing: float = 0.35,
+    core_fraction: float = 0.65,
+    bin_width: float = 0.6,
+    spacing: float = 0.5,
+    iterations: int = 4,
+    min_voxels: int = 30,
+) -> Tuple[Tangle, Dict[str, Any]]:
+    """(tangle, reconstruct.json report) from a label volume [i, j, k] and its affine."""
+
+def reconstruct_file(
+    path: _Path,
+    worm_radius: Optional[float] = None,
+    k: int = 12,
+    kernel_width: float = 0.6,
+    landmark_spacing: float = 0.35,
+    core_fraction: float = 0.65,
+    bin_width: float = 0.6,
+    spacing: float = 0.5,
+    iterations: int = 4,
+    min_voxels: int = 30,
+) -> Tuple[Tangle, Dict[str, Any]]:
+    """(tangle, report) from a NIfTI label volume, as `tanglekit reconstruct`."""
+
+def read_volume(path: _Path) -> Tuple[npt.NDArray[np.int64], _F64]:
+    """(labels [i, j, k], 4 x 4 affine) of a NIfTI label volume."""
+
+def voxelize(
+    tangle: Tangle,
+    voxel_size: Union[float, Tuple[float, float, float]],
+    worm_radius: Optional[float] = None,
+    noise: float = 0.0,
+    seed: int = 0,
+    margin: int = 2,
+) -> Tuple[npt.NDArray[np.int64], _F64]:
+    """(labels [i, j, k], 4 x 4 affine): tubes of radius h around the centrelines."""

@@ -12,6 +12,7 @@ import math
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import numpy as np
@@ -310,3 +311,60 @@ def test_stubs_ship_with_the_package():
     pkg = Path(tk.__file__).parent
     assert (pkg / "py.typed").exists()
     assert (pkg / "_tanglekit.pyi").exists()
+
+
+# --- reconstruction from numpy volumes -------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def cli_volume(tmp_path_factory):
+    d = tmp_path_factory.mktemp("volume")
+    vol = d / "vol.nii.gz"
+    run_cli("voxelize", EXAMPLE, "--voxel-size", "0.1", "--out", vol)
+    run_cli("reconstruct", vol, "--out", d / "rec", "--no-analysis")
+    return vol, tk.read_tangle(d / "rec" / "tangle.json"), json.loads((d / "rec" / "reconstruct.json").read_text())
+
+
+def test_voxelize_matches_cli_volume(cli_volume):
+    vol, _, _ = cli_volume
+    labels, affine = tk.read_volume(vol)
+    mine, my_affine = tk.voxelize(tk.read_tangle(EXAMPLE), 0.1)
+    assert labels.shape == mine.shape and labels.dtype == np.int64
+    assert np.array_equal(labels, mine)
+    # NIfTI stores the affine in float32.
+    assert np.allclose(affine, my_affine, rtol=1e-6, atol=1e-6)
+
+
+def test_reconstruct_numpy_volume_matches_cli(cli_volume):
+    vol, want, report = cli_volume
+    labels, affine = tk.read_volume(vol)
+    got, rep = tk.reconstruct(labels, affine)
+    assert got.n_worms == want.n_worms
+    assert got.worm_radius == want.worm_radius == report["worm_radius"]
+    for a, b in zip(got.curves, want.curves):
+        assert same(a, b)
+    assert rep["n_worms"] == report["n_worms"]
+    # from a file, the report is the CLI's (the file name included)
+    got2, rep2 = tk.reconstruct_file(vol)
+    for a, b in zip(got2.curves, want.curves):
+        assert same(a, b)
+    assert rep2 == report
+
+
+def test_reconstruct_rejects_intensities_and_bad_affines():
+    v = np.zeros((8, 8, 8))
+    v[2, 3, 4] = 0.5
+    with pytest.raises(tk.TanglekitError, match=r"volume\[2, 3, 4\] = 0.5 is not an integer label"):
+        tk.reconstruct(v, np.eye(4))
+    with pytest.raises(tk.TanglekitError, match="4 x 4"):
+        tk.reconstruct(v, np.eye(3))
+    with pytest.raises(tk.TanglekitError, match="background"):
+        tk.reconstruct(np.zeros((4, 4, 4)), np.eye(4))
+
+
+def test_pipeline_example_runs(tmp_path):
+    ex = ROOT / "examples" / "python" / "pipeline.py"
+    r = subprocess.run([os.environ.get("PYTHON_FOR_EXAMPLES", sys.executable), str(ex), str(tmp_path)],
+                       capture_output=True, text=True, cwd=ROOT)
+    assert r.returncode == 0, r.stderr
+    assert "T_c" in r.stdout
