@@ -17,6 +17,7 @@ use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use tanglekit::analysis::{self, AnalyzeOptions, RadiusRange};
+use tanglekit::gait::{self, tracks::ReadOptions, tracks::TrackSet, FitOptions, Methods};
 use tanglekit::geometry::correlation::{CorrelationBin, CorrelationOptions};
 use tanglekit::meanfield::{self, Lattice, Obstacles, Settings};
 use tanglekit::reconstruct::{self, CentrelineOptions, LabelVolume, ReconstructOptions};
@@ -1109,6 +1110,196 @@ fn voxelize<'py>(
     ))
 }
 
+/// The CLI's fit-gait options, checked with the CLI's words.
+fn gait_options(
+    method: &str,
+    cutoff: Option<&Bound<'_, PyAny>>,
+    ell: Option<f64>,
+    min_frames: usize,
+) -> PyResult<FitOptions> {
+    let methods = Methods::parse(method)
+        .ok_or_else(|| invalid(format!("method '{method}': use paper, likelihood or both")))?;
+    let cutoff = match cutoff {
+        None => None,
+        Some(c) => {
+            let v = match c.extract::<f64>() {
+                Ok(v) => Some(v).filter(|v| v.is_finite() && *v > 0.0),
+                Err(_) => c
+                    .extract::<String>()
+                    .ok()
+                    .and_then(|s| gait::parse_duration(&s)),
+            };
+            Some(v.ok_or_else(|| {
+                invalid("cutoff: give a positive period in seconds or such as '15ms' or '1.5s'")
+            })?)
+        }
+    };
+    if let Some(l) = ell {
+        if !(l.is_finite() && l > 0.0) {
+            return Err(invalid(format!(
+                "ell {l}: give the tangle spacing in mm (> 0)"
+            )));
+        }
+    }
+    Ok(FitOptions {
+        methods,
+        cutoff,
+        ell,
+        min_frames: min_frames.max(4),
+        ..Default::default()
+    })
+}
+
+fn read_options(pixel_size: Option<f64>, frame_interval: Option<f64>) -> PyResult<ReadOptions> {
+    for (name, v) in [
+        ("pixel_size", pixel_size),
+        ("frame_interval", frame_interval),
+    ] {
+        if let Some(v) = v {
+            if !(v.is_finite() && v > 0.0) {
+                return Err(invalid(format!("{name} {v}: must be positive")));
+            }
+        }
+    }
+    Ok(ReadOptions {
+        pixel_size,
+        frame_interval,
+    })
+}
+
+fn fit_report<'py>(
+    py: Python<'py>,
+    set: TrackSet,
+    opts: FitOptions,
+) -> PyResult<Bound<'py, PyAny>> {
+    let (v, fitted, n) = py.detach(|| {
+        let fits = gait::fit_trackset(&set, &opts);
+        let fitted = fits
+            .iter()
+            .filter(|f| f.paper.is_some() || f.likelihood.is_some())
+            .count();
+        (
+            gait::report::gait_json(&set, &fits, &opts),
+            fitted,
+            set.tracks.len(),
+        )
+    });
+    if fitted == 0 {
+        return Err(invalid(format!(
+            "{}: no track could be fitted ({n} read): give tracks of at least {} consecutive frames",
+            set_source_name(&v),
+            opts.min_frames
+        )));
+    }
+    json_to_py(py, &v)
+}
+
+fn set_source_name(v: &serde_json::Value) -> String {
+    v["source"].as_str().unwrap_or("tracks").to_string()
+}
+
+/// The name a table of tracks goes by in messages: it has no file.
+const TRACK_TABLE: &str = "<tracks table>";
+
+/// A table of tracks as CSV text, so that it goes through the very parser (column
+/// recognition, unit handling, gap and duplicate checks) that reads the CLI's files.
+fn tracks_csv(py: Python<'_>, tracks: &Bound<'_, PyAny>) -> PyResult<Vec<u8>> {
+    let np = py.import("numpy")?;
+    // A pandas DataFrame, a dict of arrays or a mapping: anything with keys() and [].
+    let keys: Vec<String> = tracks
+        .call_method0("keys")
+        .map_err(|_| invalid("tracks: pass a pandas DataFrame or a dict of arrays"))?
+        .try_iter()?
+        .map(|k| k.and_then(|k| k.str().map(|s| s.to_string())))
+        .collect::<PyResult<_>>()?;
+    let mut cols: Vec<Vec<f64>> = Vec::new();
+    for k in &keys {
+        let a = np
+            .call_method1("asarray", (tracks.get_item(k.as_str())?, "float64"))
+            .map_err(|e| invalid(format!("tracks['{k}']: not numbers ({e})")))?
+            .cast_into::<PyArray1<f64>>()
+            .map_err(|_| invalid(format!("tracks['{k}']: expected a 1-D column")))?;
+        cols.push(a.readonly().as_slice()?.to_vec());
+    }
+    let n = cols.first().map_or(0, |c| c.len());
+    if let Some((k, c)) = keys.iter().zip(&cols).find(|(_, c)| c.len() != n) {
+        return Err(invalid(format!(
+            "tracks['{k}']: {} rows, but '{}' has {n}; columns must be equally long",
+            c.len(),
+            keys[0]
+        )));
+    }
+    let mut out = keys.join(",").into_bytes();
+    out.push(b'\n');
+    for r in 0..n {
+        let row: Vec<String> = cols
+            .iter()
+            .map(|c| {
+                let x = c[r];
+                if x.is_nan() {
+                    String::new()
+                } else {
+                    format!("{x:?}")
+                }
+            })
+            .collect();
+        out.extend_from_slice(row.join(",").as_bytes());
+        out.push(b'\n');
+    }
+    Ok(out)
+}
+
+/// Fit the gait (alpha, lambda, v, gamma and, with `ell`, R) of worm-head tracks
+/// given as a pandas DataFrame or a dict of arrays, as `tanglekit fit-gait` does.
+///
+/// Columns are TrackMate's (`TRACK_ID`, `POSITION_X`, `POSITION_Y`, `POSITION_T`) or
+/// `track`, `t`, `x`, `y`; positions in mm (or pixels with `pixel_size`), times in s
+/// (or frames with `frame_interval`). Returns the gait.json report as a dict;
+/// `pandas.json_normalize(report["tracks"])` makes it a table.
+#[pyfunction]
+#[pyo3(signature = (tracks, method = "both", cutoff = None, ell = None, pixel_size = None, frame_interval = None, min_frames = 20))]
+#[allow(clippy::too_many_arguments)]
+fn fit_gait<'py>(
+    py: Python<'py>,
+    tracks: &Bound<'py, PyAny>,
+    method: &str,
+    cutoff: Option<&Bound<'py, PyAny>>,
+    ell: Option<f64>,
+    pixel_size: Option<f64>,
+    frame_interval: Option<f64>,
+    min_frames: usize,
+) -> PyResult<Bound<'py, PyAny>> {
+    let opts = gait_options(method, cutoff, ell, min_frames)?;
+    let ro = read_options(pixel_size, frame_interval)?;
+    let csv = tracks_csv(py, tracks)?;
+    let set = tanglekit::gait::tracks::parse_tracks_csv(&csv, Path::new(TRACK_TABLE), &ro)
+        .map_err(to_py)?;
+    fit_report(py, set, opts)
+}
+
+/// Fit the gait of the tracks in a file (TrackMate spots CSV, session or track XML,
+/// or `track,t,x,y` CSV), as `tanglekit fit-gait FILE`; returns the gait.json report.
+#[pyfunction]
+#[pyo3(signature = (path, method = "both", cutoff = None, ell = None, pixel_size = None, frame_interval = None, min_frames = 20))]
+#[allow(clippy::too_many_arguments)]
+fn fit_gait_file<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    method: &str,
+    cutoff: Option<&Bound<'py, PyAny>>,
+    ell: Option<f64>,
+    pixel_size: Option<f64>,
+    frame_interval: Option<f64>,
+    min_frames: usize,
+) -> PyResult<Bound<'py, PyAny>> {
+    let opts = gait_options(method, cutoff, ell, min_frames)?;
+    let ro = read_options(pixel_size, frame_interval)?;
+    let set = py
+        .detach(|| tanglekit::gait::tracks::read_tracks(&path, &ro))
+        .map_err(to_py)?;
+    fit_report(py, set, opts)
+}
+
 /// The native module; python/tanglekit/__init__.py re-exports everything.
 #[pymodule]
 fn _tanglekit(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -1125,6 +1316,8 @@ fn _tanglekit(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(reconstruct_file, m)?)?;
     m.add_function(wrap_pyfunction!(read_volume, m)?)?;
     m.add_function(wrap_pyfunction!(voxelize, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_gait, m)?)?;
+    m.add_function(wrap_pyfunction!(fit_gait_file, m)?)?;
     m.add("__version__", env!("CARGO_PKG_VERSION"))?;
     Ok(())
 }

@@ -248,3 +248,25 @@ def voxelize(
     margin: int = 2,
 ) -> Tuple[npt.NDArray[np.int64], _F64]:
     """(labels [i, j, k], 4 x 4 affine): tubes of radius h around the centrelines."""
+
+def fit_gait(
+    tracks: Any,
+    method: str = "both",
+    cutoff: Union[None, float, str] = None,
+    ell: Optional[float] = None,
+    pixel_size: Optional[float] = None,
+    frame_interval: Optional[float] = None,
+    min_frames: int = 20,
+) -> Dict[str, Any]:
+    """gait.json report of tracks in a DataFrame or dict of arrays."""
+
+def fit_gait_file(
+    path: _Path,
+    method: str = "both",
+    cutoff: Union[None, float, str] = None,
+    ell: Optional[float] = None,
+    pixel_size: Optional[float] = None,
+    frame_interval: Optional[float] = None,
+    min_frames: int = 20,
+) -> Dict[str, Any]:
+    """gait.json report of a track file, as `tanglekit fit-gait`."""

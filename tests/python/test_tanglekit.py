@@ -368,3 +368,52 @@ def test_pipeline_example_runs(tmp_path):
                        capture_output=True, text=True, cwd=ROOT)
     assert r.returncode == 0, r.stderr
     assert "T_c" in r.stdout
+
+
+# --- gait fitting ----------------------------------------------------------------
+
+
+@pytest.fixture(scope="module")
+def cli_gait(tmp_path_factory):
+    d = tmp_path_factory.mktemp("gait")
+    tracks = d / "tracks.csv"
+    run_cli(
+        "synth-tracks", "--alpha", "0.8", "--lambda", "0.19", "--speed", "3", "--rot-noise", "0.08",
+        "--pos-noise", "0.003", "--fps", "30", "--duration", "60", "--count", "3", "--seed", "3",
+        "--out", tracks,
+    )
+    run_cli("fit-gait", tracks, "--out", d / "out", "--cutoff", "1.5s", "--ell", "1.5")
+    return tracks, json.loads((d / "out" / "gait.json").read_text())
+
+
+def test_fit_gait_file_matches_cli(cli_gait):
+    tracks, want = cli_gait
+    got = tk.fit_gait_file(tracks, cutoff="1.5s", ell=1.5)
+    assert got == want
+
+
+def test_fit_gait_table_matches_cli(cli_gait):
+    tracks, want = cli_gait
+    rows = list(csv.reader(tracks.open()))
+    head = rows[0]
+    cols = {k: [] for k in ("TRACK_ID", "POSITION_X", "POSITION_Y", "POSITION_T")}
+    for r in rows[1:]:
+        try:
+            float(r[head.index("TRACK_ID")])
+        except ValueError:
+            continue  # TrackMate's name / unit rows
+        for k in cols:
+            cols[k].append(float(r[head.index(k)]))
+    table = {k: np.array(v) for k, v in cols.items()}
+    got = tk.fit_gait(table, cutoff=1.5, ell=1.5)
+    assert len(got["tracks"]) == len(want["tracks"]) == 3
+    for g, w in zip(got["tracks"], want["tracks"]):
+        for key in ("track_id", "n_spots", "paper", "likelihood"):
+            assert g.get(key) == w.get(key), key
+
+
+def test_fit_gait_errors_name_the_column():
+    with pytest.raises(tk.TanglekitError, match="rows"):
+        tk.fit_gait({"track": np.zeros(3), "t": np.zeros(2), "x": np.zeros(3), "y": np.zeros(3)})
+    with pytest.raises(tk.TanglekitError, match="paper, likelihood or both"):
+        tk.fit_gait({"track": [0], "t": [0], "x": [0], "y": [0]}, method="guess")
