@@ -417,3 +417,24 @@ def test_fit_gait_errors_name_the_column():
         tk.fit_gait({"track": np.zeros(3), "t": np.zeros(2), "x": np.zeros(3), "y": np.zeros(3)})
     with pytest.raises(tk.TanglekitError, match="paper, likelihood or both"):
         tk.fit_gait({"track": [0], "t": [0], "x": [0], "y": [0]}, method="guess")
+
+
+def test_gil_is_released_during_analyze():
+    import threading
+
+    t = tk.read_tangle(EXAMPLE)
+    count, stop = [0], [False]
+
+    def spin():
+        while not stop[0]:
+            count[0] += 1
+
+    th = threading.Thread(target=spin)
+    th.start()
+    before = count[0]
+    for _ in range(5):
+        tk.analyze(t)
+    after = count[0]
+    stop[0] = True
+    th.join()
+    assert after > before, "no Python thread ran while analyze worked: the GIL was held"
