@@ -46,7 +46,8 @@ fn main() {
                         }];
                         let f = gait::likelihood::fit_likelihood(&seg, dt, &Default::default())
                             .unwrap();
-                        let q = gait::paper::fit_paper(&seg, dt, cutoff).unwrap();
+                        let q =
+                            gait::paper::fit_paper(&seg, dt, cutoff, Default::default()).unwrap();
                         let vals = [
                             f.alpha / alpha,
                             f.lambda / lambda,

@@ -80,7 +80,7 @@ fn recovery(
         r[1].push(f.lambda / lambda - 1.0);
         r[2].push(f.speed / speed - 1.0);
         r[3].push(f.gamma / gamma - 1.0);
-        let q = paper::fit_paper(&seg, dt, cutoff).unwrap();
+        let q = paper::fit_paper(&seg, dt, cutoff, Default::default()).unwrap();
         r[4].push(q.alpha / (TAU * q.lambda) / gamma - 1.0);
     }
     let m = |v: &Vec<f64>| gait::median(v).unwrap();
@@ -173,7 +173,7 @@ fn likelihood_intervals_cover_the_truth_most_of_the_time() {
 /// what the cut-off figure shows.
 #[test]
 fn cutoff_robustness_of_the_paper_recipe() {
-    let scan = |dr: f64| {
+    let scan = |dr: f64, filter: gait::filter::Filter| {
         let (alpha, gamma, fps) = (30.0, 0.68, 1067.0);
         let p = synth::SynthParams {
             alpha,
@@ -190,6 +190,7 @@ fn cutoff_robustness_of_the_paper_recipe() {
         let opts = FitOptions {
             cutoff: Some(0.015),
             ell: Some(1.5),
+            filter,
             ..Default::default()
         };
         let fits = gait::fit_trackset(&set, &opts);
@@ -199,15 +200,25 @@ fn cutoff_robustness_of_the_paper_recipe() {
             gait::report::max_rel_change(&rows, |r| r.median_loop_number).unwrap(),
         )
     };
-    let (g0, r0) = scan(0.0);
-    eprintln!("D_R = 0: gamma varies {g0:.3}, R {r0:.3} over the 3x range");
-    assert!(
-        g0 < 0.10 && r0 < 0.10,
-        "noise-free recipe not robust: {g0} {r0}"
-    );
-    let (g4, r4) = scan(0.4);
-    eprintln!("D_R = 0.4 alpha: gamma varies {g4:.3}, R {r4:.3} over the 3x range");
-    assert!(g4 > 0.3, "noisy recipe unexpectedly robust: {g4}");
+    use gait::filter::Filter;
+    for filter in [Filter::Fir, Filter::Butterworth] {
+        let (g0, r0) = scan(0.0, filter);
+        eprintln!("{filter:?}: D_R = 0: gamma varies {g0:.3}, R {r0:.3} over the 3x range");
+        assert!(
+            g0 < 0.10 && r0 < 0.10,
+            "{filter:?}: noise-free recipe not robust: {g0} {r0}"
+        );
+        let (g4, r4) = scan(0.4, filter);
+        eprintln!("{filter:?}: D_R = 0.4 alpha: gamma varies {g4:.3}, R {r4:.3} over the 3x range");
+        // The FIR's stop edge sits near Nyquist whatever the cut-off (f_s = f_p + 0.15
+        // (f_N - f_p)), so the noise it lets through, and the spurious sign changes,
+        // move less with the cut-off than the Butterworth's: 16 % against 43 %.
+        let floor = if filter == Filter::Fir { 0.1 } else { 0.3 };
+        assert!(
+            g4 > floor && g4 > 10.0 * g0,
+            "{filter:?}: noisy recipe unexpectedly robust: {g4}"
+        );
+    }
 }
 
 #[test]
@@ -276,6 +287,56 @@ fn fit_gait_command_writes_the_report() {
         assert!((r - v_ / (a * 1.5)).abs() < 1e-9 * r);
         assert!((g - a / (TAU * t["likelihood"]["lambda"].as_f64().unwrap())).abs() < 1e-9 * g);
     }
+    // The paper recipe's filter is the Kaiser FIR unless asked otherwise, and its
+    // edges are those of MATLAB's lowpass at 30 frames/s and a 1.5 s cut-off.
+    assert_eq!(v["filter"]["kind"], "fir");
+    assert!((v["filter"]["pass_edge_hz"].as_f64().unwrap() - 1.0 / 1.5).abs() < 1e-12);
+    let f_s = 1.0 / 1.5 + 0.15 * (15.0 - 1.0 / 1.5);
+    // The frame interval is inferred from times written to a few digits.
+    assert!((v["filter"]["stop_edge_hz"].as_f64().unwrap() - f_s).abs() < 1e-4);
+    let paper_gamma = |v: &serde_json::Value| v["summary"]["paper"]["median_gamma"].as_f64();
+    let bw = dir.join("out-bw");
+    let o = std::process::Command::new(exe)
+        .arg("fit-gait")
+        .arg(&csv)
+        .arg("--out")
+        .arg(&bw)
+        .args([
+            "--cutoff",
+            "1.5s",
+            "--method",
+            "paper",
+            "--filter",
+            "butterworth",
+        ])
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let vb: serde_json::Value =
+        serde_json::from_slice(&std::fs::read(bw.join("gait.json")).unwrap()).unwrap();
+    assert_eq!(vb["filter"]["kind"], "butterworth");
+    assert!(paper_gamma(&vb).unwrap() != paper_gamma(&v).unwrap());
+    let o = std::process::Command::new(exe)
+        .arg("fit-gait")
+        .arg(&csv)
+        .arg("--out")
+        .arg(dir.join("out-bad"))
+        .args(["--filter", "bessel"])
+        .output()
+        .unwrap();
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("use fir or butterworth"));
+    // A cut-off above Nyquist (20 Hz at 30 frames/s, Nyquist 15 Hz) is warned about.
+    let o = std::process::Command::new(exe)
+        .arg("fit-gait")
+        .arg(&csv)
+        .arg("--out")
+        .arg(dir.join("out-fast"))
+        .args(["--cutoff", "0.05s", "--method", "paper"])
+        .output()
+        .unwrap();
+    assert!(o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains("above the Nyquist frequency"));
     let s = &v["summary"]["likelihood"];
     assert_eq!(s["n_tracks"], 4);
     for k in [

@@ -16,6 +16,9 @@ pub struct Args {
     /// Cut-off period of the paper's low-pass filter, e.g. 15ms or 1.5s (default: 15ms above 100 frames/s, else 1.5s)
     #[arg(long)]
     pub cutoff: Option<String>,
+    /// Low-pass of the paper's recipe: fir (MATLAB lowpass's Kaiser-window FIR, pass edge 1/cutoff, steepness 0.85, 60 dB; the paper's) or butterworth (squared 4th-order Butterworth, -6 dB at 1/cutoff)
+    #[arg(long, default_value = "fir")]
+    pub filter: String,
     /// Tangle spacing l in mm, for the loop number R = v / (alpha l)
     #[arg(long, conflicts_with = "tangle")]
     pub ell: Option<f64>,
@@ -36,6 +39,8 @@ pub struct Args {
 pub fn run(a: &Args) -> anyhow::Result<()> {
     let methods = Methods::parse(&a.method)
         .ok_or_else(|| anyhow::anyhow!("--method '{}': use paper, likelihood or both", a.method))?;
+    let filter = gait::filter::Filter::parse(&a.filter)
+        .ok_or_else(|| anyhow::anyhow!("--filter '{}': use fir or butterworth", a.filter))?;
     let cutoff = match &a.cutoff {
         Some(s) => Some(gait::parse_duration(s).ok_or_else(|| {
             anyhow::anyhow!("--cutoff '{s}': give a positive period such as 15ms or 1.5s")
@@ -72,6 +77,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         cutoff,
         ell,
         min_frames: a.min_frames.max(4),
+        filter,
         ..Default::default()
     };
     for w in &set.warnings {

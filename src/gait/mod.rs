@@ -71,6 +71,9 @@ pub struct FitOptions {
     /// Segments shorter than this many frames are not used.
     pub min_frames: usize,
     pub likelihood: likelihood::LikelihoodOptions,
+    /// Low-pass of the paper's recipe: MATLAB `lowpass`'s Kaiser FIR (default) or the
+    /// squared Butterworth used before it.
+    pub filter: filter::Filter,
     /// Cut-off multipliers for the robustness scan of the paper's recipe (empty: none).
     pub cutoff_scan: Vec<f64>,
 }
@@ -83,6 +86,7 @@ impl Default for FitOptions {
             ell: None,
             min_frames: 20,
             likelihood: Default::default(),
+            filter: filter::Filter::default(),
             cutoff_scan: vec![1.0 / 3.0, 0.5, 1.0 / 1.5, 1.0, 1.5, 2.0, 3.0],
         }
     }
@@ -219,7 +223,14 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
                     "paper: longest run {longest:.3} s is shorter than two cut-off periods ({cutoff} s); its estimate is dominated by the filter's edges"
                 ));
             }
-            match paper::fit_paper(&segs, dt, cutoff) {
+            if filter::cutoff_above_nyquist(dt, cutoff) {
+                warnings.push(format!(
+                    "paper: the cut-off frequency 1/{cutoff} s = {:.4} Hz lies above the Nyquist frequency {:.4} Hz of the frame interval {dt} s; the low-pass removes nothing (give a longer --cutoff)",
+                    1.0 / cutoff,
+                    0.5 / dt
+                ));
+            }
+            match paper::fit_paper(&segs, dt, cutoff, opts.filter) {
                 Some(p) => {
                     let e = Estimate::new(p.alpha, p.lambda, p.speed, opts.ell);
                     let finite = [e.alpha, e.lambda, e.speed].iter().all(|v| v.is_finite())
@@ -240,7 +251,7 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
                 None => warnings.push("paper: too few frames".into()),
             }
             for &mult in &opts.cutoff_scan {
-                if let Some(p) = paper::fit_paper(&segs, dt, cutoff * mult)
+                if let Some(p) = paper::fit_paper(&segs, dt, cutoff * mult, opts.filter)
                     .filter(|p| p.alpha.is_finite() && p.alpha > 0.0 && p.speed.is_finite())
                 {
                     out.cutoff_scan

@@ -1,6 +1,7 @@
 //! The supplement's recipe ("Estimation of model parameters from data"), as written:
 //!
-//! 1. low-pass x(t) and y(t) (zero phase, cut-off given as a period, [`super::filter`]);
+//! 1. low-pass x(t) and y(t) (zero phase, cut-off given as a period, [`super::filter`]:
+//!    the authors' Kaiser-window FIR by default, a Butterworth on request);
 //! 2. velocity by central differences, v_i = (x_{i+1} - x_{i-1}) / (2 dt);
 //! 3. theta_i = arg v_i, unwrapped, then low-passed by the same filter;
 //! 4. alpha = RMS of (theta_{i+1} - theta_i) / dt (the supplement), with the main text's
@@ -13,7 +14,7 @@
 //! and gamma too low, and alpha picks up the noise's RMS. `likelihood` models the noise
 //! instead; the comparison is in the gait report.
 
-use super::filter::lowpass;
+use super::filter::Filter;
 use super::tracks::Segment;
 
 /// Result of the paper's recipe on one track (all segments pooled).
@@ -47,13 +48,18 @@ pub struct SmoothedSegment {
 }
 
 /// Steps 1-3 of the recipe for one segment; `None` if it has fewer than 4 frames.
-pub fn smooth_segment(seg: &Segment, dt: f64, cutoff: f64) -> Option<SmoothedSegment> {
+pub fn smooth_segment(
+    seg: &Segment,
+    dt: f64,
+    cutoff: f64,
+    filter: Filter,
+) -> Option<SmoothedSegment> {
     let n = seg.len();
     if n < 4 {
         return None;
     }
-    let xs = lowpass(&seg.x, dt, cutoff);
-    let ys = lowpass(&seg.y, dt, cutoff);
+    let xs = filter.apply(&seg.x, dt, cutoff);
+    let ys = filter.apply(&seg.y, dt, cutoff);
     let mut theta = Vec::with_capacity(n - 2);
     let mut speed = Vec::with_capacity(n - 2);
     let mut prev = f64::NAN;
@@ -70,7 +76,7 @@ pub fn smooth_segment(seg: &Segment, dt: f64, cutoff: f64) -> Option<SmoothedSeg
         theta.push(th);
         prev = th;
     }
-    let theta = lowpass(&theta, dt, cutoff);
+    let theta = filter.apply(&theta, dt, cutoff);
     let omega = theta.windows(2).map(|w| (w[1] - w[0]) / dt).collect();
     Some(SmoothedSegment {
         theta,
@@ -94,10 +100,10 @@ pub fn wrap(a: f64) -> f64 {
 }
 
 /// The recipe on all segments of a track; `None` if no segment is long enough.
-pub fn fit_paper(segments: &[Segment], dt: f64, cutoff: f64) -> Option<PaperFit> {
+pub fn fit_paper(segments: &[Segment], dt: f64, cutoff: f64, filter: Filter) -> Option<PaperFit> {
     let smoothed: Vec<SmoothedSegment> = segments
         .iter()
-        .filter_map(|s| smooth_segment(s, dt, cutoff))
+        .filter_map(|s| smooth_segment(s, dt, cutoff, filter))
         .collect();
     fit_smoothed(&smoothed, dt)
 }
@@ -150,12 +156,14 @@ mod tests {
             x: (0..n).map(|i| r * (alpha * i as f64 * dt).cos()).collect(),
             y: (0..n).map(|i| r * (alpha * i as f64 * dt).sin()).collect(),
         };
-        let f = fit_paper(&[seg], dt, 0.3).unwrap();
-        // The filter's edges (odd reflection of a circle is not a circle) cost ~0.1 %.
-        assert!((f.alpha - alpha).abs() < 3e-3 * alpha, "{f:?}");
-        assert!((f.alpha_mean_abs - alpha).abs() < 3e-3 * alpha);
-        assert!((f.speed - v).abs() < 3e-3 * v, "{f:?}");
-        assert_eq!(f.n_sign_changes, 0);
+        for filter in [Filter::Fir, Filter::Butterworth] {
+            let f = fit_paper(std::slice::from_ref(&seg), dt, 0.3, filter).unwrap();
+            // The filter's edges (odd reflection of a circle is not a circle) cost ~0.1 %.
+            assert!((f.alpha - alpha).abs() < 3e-3 * alpha, "{filter:?} {f:?}");
+            assert!((f.alpha_mean_abs - alpha).abs() < 3e-3 * alpha);
+            assert!((f.speed - v).abs() < 3e-3 * v, "{filter:?} {f:?}");
+            assert_eq!(f.n_sign_changes, 0);
+        }
     }
 
     #[test]

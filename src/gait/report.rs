@@ -210,6 +210,33 @@ pub fn gait_json(set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Value 
             "default for the frame rate"
         }),
     );
+    if opts.methods.paper {
+        let mut fm = Map::new();
+        fm.insert("kind".into(), json!(opts.filter.name()));
+        match opts.filter {
+            super::filter::Filter::Fir => match super::filter::FirDesign::new(set.dt, cutoff) {
+                Some(d) => {
+                    fm.insert("pass_edge_hz".into(), json!(d.pass_edge));
+                    fm.insert("stop_edge_hz".into(), json!(d.stop_edge));
+                    fm.insert("order".into(), json!(d.order));
+                    fm.insert("kaiser_beta".into(), json!(d.beta));
+                    fm.insert("steepness".into(), json!(super::filter::STEEPNESS));
+                    fm.insert(
+                        "stopband_attenuation_db".into(),
+                        json!(super::filter::STOPBAND_DB),
+                    );
+                }
+                None => {
+                    fm.insert("note".into(), json!("cut-off above Nyquist: not filtered"));
+                }
+            },
+            super::filter::Filter::Butterworth => {
+                fm.insert("cutoff_hz".into(), json!(1.0 / cutoff));
+                fm.insert("order".into(), json!(super::filter::ORDER));
+            }
+        }
+        top.insert("filter".into(), Value::Object(fm));
+    }
     if let Some(l) = opts.ell {
         top.insert("ell".into(), json!(l));
     }
@@ -410,7 +437,7 @@ fn directions(
         .collect();
     let mut out = Vec::new();
     for (k, s) in segs.iter().enumerate() {
-        let Some(sm) = paper::smooth_segment(s, set.dt, cutoff) else {
+        let Some(sm) = paper::smooth_segment(s, set.dt, cutoff, opts.filter) else {
             continue;
         };
         // theta[i] belongs to frame i + 1.

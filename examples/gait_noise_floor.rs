@@ -1,0 +1,79 @@
+//! Issue 10 item 3's floor for the likelihood fit under localisation noise: 30 frames/s,
+//! v = 1 mm/s, alpha = 2 rad/s, D_R / alpha = 0.1, tracks of 120 s, localisation noise
+//! sigma up to a third of a frame's step v dt, the SI's two gaits. Median relative
+//! error over COUNT tracks and the share of 95 % intervals covering the truth.
+//!
+//! cargo run --release --example gait_noise_floor -- [COUNT=12] [SEED=1]
+use std::f64::consts::TAU;
+use std::io::Write;
+use tanglekit::gait::{self, likelihood, synth::*, tracks::Segment};
+
+fn main() {
+    let args: Vec<String> = std::env::args().collect();
+    let count: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(12);
+    let seed: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let (fps, alpha, speed, dr) = (30.0, 2.0, 1.0, 0.1);
+    let mut out = std::io::stdout().lock();
+    let _ = writeln!(out, "{count} tracks of 120 s at {fps} frames/s, v = {speed} mm/s, alpha = {alpha} rad/s, D_R/alpha = {dr}, seed {seed}\n");
+    let _ = writeln!(out, "| gamma | sigma / (v dt) | alpha | gamma | v | sigma | alpha CI covers | lambda CI covers | gamma CI covers | v CI covers | no fit |");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
+    for gamma in [0.68, 0.36] {
+        for frac in [0.0, 0.1, 0.2, 1.0 / 3.0] {
+            let lambda = alpha / (TAU * gamma);
+            let sigma = frac * speed / fps;
+            let p = SynthParams {
+                alpha,
+                lambda,
+                speed,
+                rot_noise: dr * alpha,
+                trans_noise: 0.0,
+                pos_noise: sigma,
+                fps,
+                duration: 120.0,
+            };
+            let trs = simulate_tracks(&p, count, seed);
+            let mut r: [Vec<f64>; 4] = Default::default();
+            let mut cover = [0usize; 4];
+            let mut failed = 0;
+            let inside = |ci: Option<(f64, f64)>, t: f64| ci.is_some_and(|(a, b)| a <= t && t <= b);
+            for tr in &trs {
+                let seg = [Segment {
+                    start_frame: 0,
+                    x: tr.x.clone(),
+                    y: tr.y.clone(),
+                }];
+                let Some(f) = likelihood::fit_likelihood(&seg, 1.0 / fps, &Default::default())
+                else {
+                    failed += 1;
+                    continue;
+                };
+                r[0].push(f.alpha / alpha - 1.0);
+                r[1].push(f.gamma / gamma - 1.0);
+                r[2].push(f.speed / speed - 1.0);
+                if sigma > 0.0 {
+                    r[3].push(f.pos_noise / sigma - 1.0);
+                }
+                cover[0] += inside(f.alpha_ci, alpha) as usize;
+                cover[1] += inside(f.lambda_ci, lambda) as usize;
+                cover[2] += inside(f.gamma_ci, gamma) as usize;
+                cover[3] += inside(f.speed_ci, speed) as usize;
+            }
+            let m = |v: &Vec<f64>| {
+                gait::median(v).map_or("-".to_string(), |x| format!("{:+.1} %", x * 100.0))
+            };
+            let c = |k: usize| format!("{} / {count}", cover[k]);
+            let _ = writeln!(
+                out,
+                "| {gamma} | {frac:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {failed} |",
+                m(&r[0]),
+                m(&r[1]),
+                m(&r[2]),
+                m(&r[3]),
+                c(0),
+                c(1),
+                c(2),
+                c(3)
+            );
+        }
+    }
+}
