@@ -512,3 +512,71 @@ fn short_noisy_tracks_keep_enough_increments() {
         assert!(f.converged, "track {index}: not converged");
     }
 }
+
+/// Issue 10 item 3's setup: 30 frames/s, v = 1 mm/s, alpha = 2 rad/s, D_R / alpha = 0.1,
+/// 12 tracks of 120 s, localisation noise sigma = a third of a frame's step.
+fn noisy_floor_tracks(gamma: f64) -> Vec<synth::SynthTrack> {
+    let alpha = 2.0;
+    let p = synth::SynthParams {
+        alpha,
+        lambda: alpha / (TAU * gamma),
+        speed: 1.0,
+        rot_noise: 0.1 * alpha,
+        trans_noise: 0.0,
+        pos_noise: 1.0 / 30.0 / 3.0,
+        fps: 30.0,
+        duration: 120.0,
+    };
+    synth::simulate_tracks(&p, 12, 1)
+}
+
+/// Intervals are built on the log scale, so however noisy the track they stay
+/// positive and contain the estimate (the symmetric alpha (1 +- 1.96 se) did not).
+#[test]
+fn likelihood_intervals_stay_positive_under_heavy_localisation_noise() {
+    for tr in noisy_floor_tracks(0.36) {
+        let f =
+            likelihood::fit_likelihood(&[segment(&tr)], 1.0 / 30.0, &Default::default()).unwrap();
+        for (name, est, ci) in [
+            ("alpha", f.alpha, f.alpha_ci),
+            ("lambda", f.lambda, f.lambda_ci),
+            ("gamma", f.gamma, f.gamma_ci),
+            ("speed", f.speed, f.speed_ci),
+        ] {
+            if let Some((lo, hi)) = ci {
+                assert!(0.0 <= lo && lo < est && est < hi, "{name}: {lo} {est} {hi}");
+                // Log-symmetric: the estimate is the geometric mean of the ends (unless
+                // they under/overflow: one track here collapses to lambda ~ 2e-7 with an
+                // interval of (0, inf), which item 4's verdicts are to flag).
+                if lo > 0.0 && hi.is_finite() {
+                    assert!(((lo * hi).sqrt() / est - 1.0).abs() < 1e-9, "{name}");
+                } else {
+                    assert!(name == "lambda" || name == "gamma", "{name}: {lo} {hi}");
+                }
+            }
+        }
+    }
+}
+
+/// The floor issue 10 item 3 asks for. Not met yet: the chord-increment HMM loses alpha
+/// (-63 % at gamma 0.68, -82 % at 0.36) when sigma is a third of a step (BENCHMARKS.md,
+/// "localisation noise"); kept here so the gap is one `--ignored` run away.
+#[test]
+#[ignore = "issue 10 item 3 floor not met by the chord-increment HMM (see BENCHMARKS.md)"]
+fn likelihood_meets_the_localisation_noise_floor() {
+    for gamma in [0.68, 0.36] {
+        let alpha = 2.0;
+        let mut r = [vec![], vec![], vec![]];
+        for tr in noisy_floor_tracks(gamma) {
+            let f = likelihood::fit_likelihood(&[segment(&tr)], 1.0 / 30.0, &Default::default())
+                .unwrap();
+            r[0].push(f.alpha / alpha - 1.0);
+            r[1].push(f.gamma / gamma - 1.0);
+            r[2].push(f.speed - 1.0);
+        }
+        let m = |v: &Vec<f64>| gait::median(v).unwrap();
+        assert!(m(&r[0]).abs() < 0.10, "gamma {gamma}: alpha {}", m(&r[0]));
+        assert!(m(&r[1]).abs() < 0.15, "gamma {gamma}: gamma {}", m(&r[1]));
+        assert!(m(&r[2]).abs() < 0.05, "gamma {gamma}: v {}", m(&r[2]));
+    }
+}

@@ -34,7 +34,9 @@
 //! switch inside a chord causes, so exactness does not turn into extra switches.
 //!
 //! Intervals (95 %) come from the observed information (numerical Hessian of the exact
-//! HMM log-likelihood) by the delta method; gamma's uses the alpha-lambda covariance.
+//! HMM log-likelihood) by the delta method on the log scale (alpha, lambda, gamma and v
+//! are positive, and their intervals stay so: x exp(+-1.96 se(ln x))); gamma's uses the
+//! alpha-lambda covariance.
 //! They ignore the small residual noise correlation and are slightly optimistic.
 //! D_R is reported from tau^2 after removing the localisation share.
 //!
@@ -620,7 +622,10 @@ pub fn fit_likelihood(
     if let Some(c) = cov {
         let rel_a = c[(0, 0)].sqrt() / h.mu;
         let se_ll = c[(1, 1)].sqrt();
-        alpha_ci = Some((alpha * (1.0 - z * rel_a), alpha * (1.0 + z * rel_a)));
+        // On the log scale, like lambda's and gamma's: a rate's interval stays positive
+        // however uncertain it is (the symmetric alpha (1 +- z rel_a) could start below
+        // zero on short noisy tracks).
+        alpha_ci = Some((alpha * (-z * rel_a).exp(), alpha * (z * rel_a).exp()));
         lambda_ci = Some((lambda * (-z * se_ll).exp(), lambda * (z * se_ll).exp()));
         let var_lg = rel_a * rel_a + se_ll * se_ll - 2.0 * c[(0, 1)] / h.mu;
         if var_lg > 0.0 {
@@ -629,7 +634,10 @@ pub fn fit_likelihood(
         }
         rel_se_alpha = Some(rel_a);
     }
-    let speed_ci = speed_se.map(|se| (speed - z * se, speed + z * se));
+    let speed_ci = speed_se.map(|se| {
+        let r = se / speed;
+        (speed * (-z * r).exp(), speed * (z * r).exp())
+    });
     let state = e_step(&chains, h, true).post;
     Some(LikelihoodFit {
         alpha,
