@@ -580,3 +580,70 @@ fn likelihood_meets_the_localisation_noise_floor() {
         assert!(m(&r[2]).abs() < 0.05, "gamma {gamma}: v {}", m(&r[2]));
     }
 }
+
+/// Tracks the switching model does not describe get a verdict with numbers, never a
+/// small alpha or lambda reported as a gait: pure Brownian motion (no heading at all)
+/// and a straight run (alpha = 0) with localisation noise, against a model track.
+#[test]
+fn tracks_off_the_model_are_rejected_with_numbers() {
+    let fps = 30.0;
+    let base = synth::SynthParams {
+        alpha: 0.0,
+        lambda: 0.0,
+        speed: 0.0,
+        rot_noise: 0.0,
+        trans_noise: 0.01,
+        pos_noise: 0.0,
+        fps,
+        duration: 120.0,
+    };
+    let brownian = synth::simulate_track(&base, 9, 0);
+    let straight = synth::simulate_track(
+        &synth::SynthParams {
+            speed: 1.0,
+            trans_noise: 0.0,
+            pos_noise: 0.01,
+            ..base
+        },
+        9,
+        1,
+    );
+    let model = synth::simulate_track(
+        &synth::SynthParams {
+            alpha: 0.8,
+            lambda: 0.19,
+            speed: 1.0,
+            rot_noise: 0.08,
+            trans_noise: 0.0,
+            pos_noise: 0.003,
+            ..base
+        },
+        9,
+        2,
+    );
+    let set = trackset(&[brownian, straight, model], fps);
+    let opts = FitOptions {
+        methods: gait::Methods::parse("likelihood").unwrap(),
+        ..Default::default()
+    };
+    let fits = gait::fit_trackset(&set, &opts);
+    for f in &fits[..2] {
+        assert!(
+            f.likelihood.is_none(),
+            "track {} fitted: {:?}",
+            f.track_id,
+            f.likelihood
+        );
+        let w = f.warnings.join(" | ");
+        assert!(
+            w.contains("model rejected")
+                || w.contains("no turning found")
+                || w.contains("too few increments"),
+            "track {}: {w}",
+            f.track_id
+        );
+        // The reason carries a number.
+        assert!(w.chars().any(|c| c.is_ascii_digit()), "{w}");
+    }
+    assert!(fits[2].likelihood.is_some(), "{:?}", fits[2].warnings);
+}

@@ -275,7 +275,14 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
                         );
                     }
                     let e = Estimate::new(l.alpha, l.lambda, l.speed, opts.ell);
-                    if e.is_usable() {
+                    let time: f64 = segs
+                        .iter()
+                        .map(|s| s.len().saturating_sub(1) as f64)
+                        .sum::<f64>()
+                        * dt;
+                    if let Some(why) = model_rejected(&l, time) {
+                        warnings.push(format!("likelihood: model rejected: {why}; not reported"));
+                    } else if e.is_usable() {
                         out.likelihood = Some((e, l));
                     } else {
                         warnings.push(format!(
@@ -284,12 +291,59 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
                         ));
                     }
                 }
-                None => warnings.push("likelihood: too few increments or no motion".into()),
+                None => {
+                    let frames: usize = segs.iter().map(|s| s.len()).sum();
+                    let path: f64 = segs
+                        .iter()
+                        .map(|s| {
+                            (1..s.len())
+                                .map(|i| (s.x[i] - s.x[i - 1]).hypot(s.y[i] - s.y[i - 1]))
+                                .sum::<f64>()
+                        })
+                        .sum();
+                    warnings.push(format!(
+                        "likelihood: too few increments or no directed motion ({frames} frames in {} runs, {path:.4} mm of path): the squared displacement over 1-4 frames does not grow as a moving head's does",
+                        segs.len()
+                    ))
+                }
             }
         }
     }
     out.warnings = warnings;
     out
+}
+
+/// Why a likelihood fit does not describe a track with the switching model, with the
+/// numbers, or `None` when it does. The fit always returns some alpha and lambda; on a
+/// track the model does not fit they are meaningless rather than small:
+/// - alpha t < 2 pi over the fitted time t: less than one loop, no turning to speak of
+///   (a straight run; the information matrix is then often singular, so no interval);
+/// - alpha within two standard errors of 0 (relative se of alpha > 0.5): no persistent
+///   turning (Brownian motion, a noisy straight run);
+/// - fewer than one switch expected over the fitted time (lambda t < 1): no switching
+///   seen, so lambda and gamma are not determined (a straight run or a steady circle).
+pub fn model_rejected(l: &likelihood::LikelihoodFit, time: f64) -> Option<String> {
+    if l.alpha * time < TAU {
+        return Some(format!(
+            "alpha = {:.3e} rad/s turns the head {:.3} rad over the {time:.1} s fitted, less than one loop: no persistent turning",
+            l.alpha,
+            l.alpha * time
+        ));
+    }
+    if let Some(r) = l.rel_se_alpha.filter(|r| *r > 0.5) {
+        return Some(format!(
+            "alpha = {:.3e} rad/s is within two standard errors of 0 (relative se {r:.2}): no persistent turning",
+            l.alpha
+        ));
+    }
+    if l.lambda * time < 1.0 {
+        return Some(format!(
+            "lambda = {:.3e} /s gives {:.2} expected switches over the {time:.1} s fitted: no switching seen, gamma undetermined",
+            l.lambda,
+            l.lambda * time
+        ));
+    }
+    None
 }
 
 /// Fit every track of a set in parallel (order preserved), with a progress bar.
