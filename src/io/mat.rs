@@ -240,11 +240,7 @@ fn pad8(out: &mut Vec<u8>) {
 /// The bytes of a level-5 MAT-file (uncompressed, little-endian) holding real double
 /// arrays: what MATLAB's `load` and the authors' scripts read.
 pub fn mat_bytes(arrays: &[MatArray]) -> Result<Vec<u8>> {
-    const MI_INT8: u32 = 1;
-    const MI_INT32: u32 = 5;
-    const MI_UINT32: u32 = 6;
-    const MI_DOUBLE: u32 = 9;
-    const MI_MATRIX: u32 = 14;
+    use mat5::{MI_DOUBLE, MI_INT32, MI_INT8, MI_MATRIX, MI_UINT32};
     const MX_DOUBLE_CLASS: u32 = 6;
     let mut out = Vec::new();
     let mut text = format!(
@@ -420,19 +416,8 @@ mod tests {
         assert_eq!(std::fs::read_dir(&d).unwrap().count(), 0);
         std::fs::remove_dir_all(&d).unwrap();
     }
-}
 
-#[cfg(test)]
-mod read_tests {
-    use super::*;
     use crate::io::mat5::test_file;
-
-    fn dir(name: &str) -> std::path::PathBuf {
-        let d = std::env::temp_dir().join(format!("tk-matr-{}-{name}", std::process::id()));
-        let _ = std::fs::remove_dir_all(&d);
-        std::fs::create_dir_all(&d).unwrap();
-        d
-    }
 
     /// `n_worms` gently curved worms of `n` points spaced 0.6 apart, as W0 data.
     fn w0(n_worms: usize, n: usize) -> Vec<f64> {

@@ -174,18 +174,19 @@ impl<'a> Cursor<'a> {
     }
 }
 
-const MI_INT8: u32 = 1;
-const MI_UINT8: u32 = 2;
-const MI_INT16: u32 = 3;
-const MI_UINT16: u32 = 4;
-const MI_INT32: u32 = 5;
-const MI_UINT32: u32 = 6;
-const MI_SINGLE: u32 = 7;
-const MI_DOUBLE: u32 = 9;
-const MI_INT64: u32 = 12;
-const MI_UINT64: u32 = 13;
-const MI_MATRIX: u32 = 14;
-const MI_COMPRESSED: u32 = 15;
+/// Data-element types of the level-5 format (shared with the writer in `mat`).
+pub(crate) const MI_INT8: u32 = 1;
+pub(crate) const MI_UINT8: u32 = 2;
+pub(crate) const MI_INT16: u32 = 3;
+pub(crate) const MI_UINT16: u32 = 4;
+pub(crate) const MI_INT32: u32 = 5;
+pub(crate) const MI_UINT32: u32 = 6;
+pub(crate) const MI_SINGLE: u32 = 7;
+pub(crate) const MI_DOUBLE: u32 = 9;
+pub(crate) const MI_INT64: u32 = 12;
+pub(crate) const MI_UINT64: u32 = 13;
+pub(crate) const MI_MATRIX: u32 = 14;
+pub(crate) const MI_COMPRESSED: u32 = 15;
 
 fn class_name(c: u8) -> &'static str {
     match c {
