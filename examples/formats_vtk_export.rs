@@ -16,12 +16,12 @@ fn main() -> anyhow::Result<()> {
     )?;
     // two simple per-point fields: height above the floor and arc-length fraction
     let height: Vec<Vec<f64>> = t
-        .worms
+        .worms()
         .iter()
         .map(|w| w.points.iter().map(|p| p.z).collect())
         .collect();
     let frac: Vec<Vec<f64>> = t
-        .worms
+        .worms()
         .iter()
         .map(|w| {
             (0..w.points.len())
@@ -36,12 +36,7 @@ fn main() -> anyhow::Result<()> {
     write_vtk(&out.join("tangle.vtk"), &t, &arrays)?;
     let mut names = Vec::new();
     for k in 0..4 {
-        let mut f = t.clone();
-        for w in &mut f.worms {
-            for p in &mut w.points {
-                *p += P3::new(0.5 * k as f64, 0.0, 0.0);
-            }
-        }
+        let f = t.map_points(|p| p + P3::new(0.5 * k as f64, 0.0, 0.0))?;
         let name = format!("frame_{k:04}.vtp");
         write_vtp(&out.join(&name), &f, &arrays)?;
         names.push((0.1 * k as f64, name));

@@ -101,14 +101,14 @@ fn main() {
             "21_worms_tangled_IC.mat".into(),
             reference("21_worms_tangled_IC.mat"),
         ),
-        ("synth::hard_cases".into(), synth::hard_cases(H)),
+        ("synth::hard_cases".into(), synth::hard_cases(H).unwrap()),
         (
-            "synth::random_tangle(1, 8 worms, 80 h)".into(),
-            synth::random_tangle(1, 8, 80.0 * H, H),
+            "synth::random_tangle(1, 8 worms, 80 h).unwrap()".into(),
+            synth::random_tangle(1, 8, 80.0 * H, H).unwrap(),
         ),
         (
-            "synth::random_tangle(2, 8 worms, 80 h)".into(),
-            synth::random_tangle(2, 8, 80.0 * H, H),
+            "synth::random_tangle(2, 8 worms, 80 h).unwrap()".into(),
+            synth::random_tangle(2, 8, 80.0 * H, H).unwrap(),
         ),
     ];
     match mode.as_str() {
@@ -157,7 +157,7 @@ fn main() {
         "speed" => {
             // 8 worms of 80 h spread over a 28 x 28 x 28 h box: about 300 x 280 x 140
             // voxels of h/3 once the worms' extent sets the grid.
-            let big = synth::random_tangle_in(7, 8, 80.0 * H, H, Some(28.0 * 3.0 * H));
+            let big = synth::random_tangle_in(7, 8, 80.0 * H, H, Some(28.0 * 3.0 * H)).unwrap();
             let t = &big;
             let v = reconstruct::voxelize(
                 t,

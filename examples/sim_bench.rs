@@ -106,7 +106,7 @@ fn tc_series(t: &Tangle, p: &Params, frames: u64) -> (Vec<f64>, Vec<f64>, f64, f
     let mut act = Activity::new(&sys, p.seed);
     let r = p.heff_link * p.h;
     let tc = |sys: &RodSystem| -> (f64, f64) {
-        let t = scene::to_tangle(sys, &p, "sim");
+        let t = scene::to_tangle(sys, &p, "sim").unwrap();
         (
             tanglekit::sim::run::contact_link_at(&t, r).unwrap().0,
             tanglekit::sim::run::contact_link_at(&t, 1.5 * p.h)
@@ -169,7 +169,10 @@ fn main() {
             for (name, t) in [
                 ("8_worms.mat", load("8_worms.mat")),
                 ("30_worms.mat", load("30_worms.mat")),
-                ("generated 100", scene::generated_tangle(100, 42, 0.3, 1)),
+                (
+                    "generated 100",
+                    scene::generated_tangle(100, 42, 0.3, 1).unwrap(),
+                ),
             ] {
                 let (n, sps, vps, cps, sub) = throughput(&t, &p, 500, 3000);
                 println!("| {name} | {n} | {sps:.0} | {vps:.3e} | {cps:.3e} | {sub:.2} |");
@@ -184,7 +187,7 @@ fn main() {
             println!("| worms | vertices | steps/s (wall) | vertex-steps/s (wall) | vertex-steps per CPU-second | mean substeps |");
             println!("|---|---|---|---|---|---|");
             for n in [10usize, 30, 100, 300, 1000] {
-                let t = scene::generated_tangle(n, 42, 0.3, 2);
+                let t = scene::generated_tangle(n, 42, 0.3, 2).unwrap();
                 let steps = (600_000 / (n as u64 * 42)).clamp(200, 3000);
                 let (nv, sps, vps, cps, sub) = throughput(&t, &p, 200, steps);
                 println!(
@@ -205,7 +208,7 @@ fn main() {
             p.chirality = 1e12;
             let one_worm = {
                 let full = load("8_worms.mat");
-                Tangle::new(vec![full.worms[0].clone()], None, "sim")
+                Tangle::new(vec![full.worms()[0].clone()], None, "sim").unwrap()
             };
             for (label, t, t_end) in [
                 ("one worm (no contacts), t = 0.05", one_worm, 0.05),

@@ -142,7 +142,7 @@ fn dense_tangle(seed: u64, n: usize, points: usize, phi: f64) -> Tangle {
         }
         worms.push(Worm::new(w as usize, pts));
     }
-    Tangle::new(worms, Some(h), "sim")
+    Tangle::new(worms, Some(h), "sim").unwrap()
 }
 
 /// CPU seconds used so far by all threads of this process (Linux schedstat; 0 elsewhere).

@@ -476,7 +476,7 @@ pub fn random_tangle(params: &GenerateParams) -> Result<Tangle> {
         pb.inc(1);
     }
     pb.finish_and_clear();
-    let mut t = Tangle::new(worms, Some(params.worm_radius), params.units.clone());
+    let mut t = Tangle::new(worms, Some(params.worm_radius), params.units.clone())?;
     let h = params.worm_radius;
     let closest = closest_approach(&t, 2.5 * h);
     let in_contact = closest.iter().filter(|d| d.is_some()).count();
@@ -527,14 +527,14 @@ impl<'a> SegmentHash<'a> {
     /// Grid that finds every segment within `cutoff` of a query segment.
     fn new(tangle: &'a Tangle, cutoff: f64) -> Self {
         let longest = tangle
-            .worms
+            .worms()
             .iter()
             .flat_map(|w| w.points.windows(2).map(|s| (s[1] - s[0]).norm()))
             .fold(0.0, f64::max);
         let reach = (cutoff + longest).max(f64::MIN_POSITIVE);
         let mut mids = Vec::with_capacity(tangle.n_points());
         let mut ids = Vec::with_capacity(tangle.n_points());
-        for (wi, w) in tangle.worms.iter().enumerate() {
+        for (wi, w) in tangle.worms().iter().enumerate() {
             for (si, s) in w.points.windows(2).enumerate() {
                 mids.push((s[0] + s[1]) * 0.5);
                 ids.push((wi as u32, si as u32));
@@ -557,7 +557,7 @@ impl<'a> SegmentHash<'a> {
             if wj as usize == skip {
                 return;
             }
-            let o = &self.tangle.worms[wj as usize].points;
+            let o = &self.tangle.worms()[wj as usize].points;
             let (p, q) = (&o[sj as usize], &o[sj as usize + 1]);
             let d = segment_segment_distance_sq(a, b, p, q);
             if d <= best2 {
@@ -574,7 +574,7 @@ impl<'a> SegmentHash<'a> {
 pub fn closest_approach(tangle: &Tangle, cutoff: f64) -> Vec<Option<f64>> {
     let g = SegmentHash::new(tangle, cutoff);
     tangle
-        .worms
+        .worms()
         .iter()
         .enumerate()
         .map(|(wi, w)| {
@@ -595,7 +595,7 @@ pub fn closest_approach(tangle: &Tangle, cutoff: f64) -> Vec<Option<f64>> {
 pub fn point_clearance(tangle: &Tangle, cutoff: f64) -> Vec<Option<f64>> {
     let g = SegmentHash::new(tangle, cutoff);
     tangle
-        .worms
+        .worms()
         .iter()
         .enumerate()
         .flat_map(|(wi, w)| {
@@ -619,15 +619,15 @@ pub fn plot_tangle_views(
 ) -> Result<()> {
     use crate::plot::{padded_range, plot_err, render_png, worm_color, FONT};
     use plotters::prelude::*;
-    let h = tangle.worm_radius.unwrap_or(1.0);
+    let h = tangle.worm_radius().unwrap_or(1.0);
     let clearance = point_clearance(tangle, 6.0 * h);
-    let all = || tangle.worms.iter().flat_map(|w| w.points.iter());
+    let all = || tangle.worms().iter().flat_map(|w| w.points.iter());
     let (x0, x1) = padded_range(all().map(|p| p.x));
     let (y0, y1) = padded_range(all().map(|p| p.y));
     let (z0, z1) = padded_range(all().map(|p| p.z));
     let span = (x1 - x0).max(y1 - y0).max(z1 - z0);
     let (xc, yc, zc) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0, (z0 + z1) / 2.0);
-    let units = tangle.units.clone();
+    let units = tangle.units().clone();
     render_png(path, (1500, 560), |root| {
         let root = root.titled(title, (FONT, 22)).map_err(plot_err)?;
         let panels = root.split_evenly((1, 3));
@@ -662,7 +662,7 @@ pub fn plot_tangle_views(
             // far first: small depth is far for the top view (looking down -z) and the
             // side view (looking along +y from y = -inf means large y is far)
             order.sort_by(|&a, &b| {
-                let (da, db) = (depth(&tangle.worms[a]), depth(&tangle.worms[b]));
+                let (da, db) = (depth(&tangle.worms()[a]), depth(&tangle.worms()[b]));
                 if id == 1 {
                     db.total_cmp(&da)
                 } else {
@@ -670,7 +670,7 @@ pub fn plot_tangle_views(
                 }
             });
             for k in order {
-                let w = &tangle.worms[k];
+                let w = &tangle.worms()[k];
                 let c = worm_color(k);
                 if radius_px >= 1.5 {
                     // a tube of radius h: discs every h/2 along the centreline, with
@@ -781,7 +781,7 @@ pub fn plot_tangle_views(
 /// brute force over all segment pairs (for tests and for checking other tools' output).
 pub fn check_no_overlap(tangle: &Tangle, dmin: f64) -> Option<String> {
     let d2 = dmin * dmin;
-    for (wi, a) in tangle.worms.iter().enumerate() {
+    for (wi, a) in tangle.worms().iter().enumerate() {
         for (i, p) in a.points.windows(3).enumerate() {
             if (p[2] - p[0]).norm_squared() < d2 {
                 return Some(format!(
@@ -791,7 +791,7 @@ pub fn check_no_overlap(tangle: &Tangle, dmin: f64) -> Option<String> {
                 ));
             }
         }
-        for (wj, bw) in tangle.worms.iter().enumerate().skip(wi) {
+        for (wj, bw) in tangle.worms().iter().enumerate().skip(wi) {
             for (i, s) in a.points.windows(2).enumerate() {
                 for (j, u) in bw.points.windows(2).enumerate() {
                     if wi == wj && j < i + 2 {
@@ -855,7 +855,7 @@ mod tests {
             let n = p.points_per_worm();
             assert_eq!(n, 21);
             let side = p.box_side();
-            for w in &t.worms {
+            for w in t.worms() {
                 assert_eq!(w.points.len(), n);
                 assert!((w.length() - 10.0).abs() < 1e-9, "length {}", w.length());
                 for s in w.points.windows(2) {
@@ -882,8 +882,8 @@ mod tests {
         let p = params(40, 0.3, 9);
         let t = random_tangle(&p).unwrap();
         let mut close = 0;
-        for (i, a) in t.worms.iter().enumerate() {
-            for bw in &t.worms[i + 1..] {
+        for (i, a) in t.worms().iter().enumerate() {
+            for bw in &t.worms()[i + 1..] {
                 let near = a.points.windows(2).any(|s| {
                     bw.points.windows(2).any(|u| {
                         segment_segment_distance_sq(&s[0], &s[1], &u[0], &u[1])
@@ -902,8 +902,8 @@ mod tests {
         let b = random_tangle(&params(15, 0.2, 42)).unwrap();
         let c = random_tangle(&params(15, 0.2, 43)).unwrap();
         assert_eq!(a, b);
-        assert_ne!(a.worms, c.worms);
-        let d = a.worms[0].points[0] - c.worms[0].points[0];
+        assert_ne!(a.worms(), c.worms());
+        let d = a.worms()[0].points[0] - c.worms()[0].points[0];
         assert!(d.norm() > 1e-6);
     }
 
@@ -918,7 +918,7 @@ mod tests {
         for lag in [1usize, 4, 8] {
             let mut sum = 0.0;
             let mut cnt = 0.0;
-            for w in &t.worms {
+            for w in t.worms() {
                 let tan: Vec<P3> = w
                     .points
                     .windows(2)
@@ -946,7 +946,8 @@ mod tests {
             vec![Worm::new(0, line(0.0, 0.0)), Worm::new(1, line(0.5, 0.0))],
             Some(0.25),
             "mm",
-        );
+        )
+        .unwrap();
         assert_eq!(check_no_overlap(&ok, 0.5), None);
         // two worms crossing between their points: point distances are large, segments touch
         let cross = vec![
@@ -959,13 +960,14 @@ mod tests {
             vec![Worm::new(0, line(0.0, 0.0)), Worm::new(1, cross)],
             Some(0.25),
             "mm",
-        );
+        )
+        .unwrap();
         let v = check_no_overlap(&t, 0.45).unwrap();
         assert!(v.contains("and worm 1 segment 1 "), "{v}");
-        let nearest_point = t.worms[0]
+        let nearest_point = t.worms()[0]
             .points
             .iter()
-            .flat_map(|p| t.worms[1].points.iter().map(move |q| (p - q).norm()))
+            .flat_map(|p| t.worms()[1].points.iter().map(move |q| (p - q).norm()))
             .fold(f64::INFINITY, f64::min);
         assert!(nearest_point > 0.45, "{nearest_point}");
         // a hairpin: points two apart too close
@@ -976,7 +978,7 @@ mod tests {
             P3::new(0.1, 1.0, 0.0),
         ];
         let v = check_no_overlap(
-            &Tangle::new(vec![Worm::new(0, pin)], Some(0.25), "mm"),
+            &Tangle::new(vec![Worm::new(0, pin)], Some(0.25), "mm").unwrap(),
             0.45,
         )
         .unwrap();
@@ -990,7 +992,7 @@ mod tests {
             P3::new(0.2, 0.1, 0.0),
         ];
         let v = check_no_overlap(
-            &Tangle::new(vec![Worm::new(0, fold)], Some(0.25), "mm"),
+            &Tangle::new(vec![Worm::new(0, fold)], Some(0.25), "mm").unwrap(),
             0.45,
         )
         .unwrap();
@@ -1002,9 +1004,9 @@ mod tests {
         let t = random_tangle(&params(30, 0.2, 4)).unwrap();
         let fast = closest_approach(&t, 1.5);
         let mut touching = 0;
-        for (i, a) in t.worms.iter().enumerate() {
+        for (i, a) in t.worms().iter().enumerate() {
             let mut best = f64::INFINITY;
-            for (j, b) in t.worms.iter().enumerate() {
+            for (j, b) in t.worms().iter().enumerate() {
                 if i == j {
                     continue;
                 }
@@ -1027,10 +1029,10 @@ mod tests {
         // per-point clearance against brute force point-to-segment distances
         let clear = point_clearance(&t, 1.0);
         let mut k = 0;
-        for (i, a) in t.worms.iter().enumerate() {
+        for (i, a) in t.worms().iter().enumerate() {
             for p in &a.points {
                 let best = t
-                    .worms
+                    .worms()
                     .iter()
                     .enumerate()
                     .filter(|(j, _)| *j != i)

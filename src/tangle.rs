@@ -1,8 +1,9 @@
 //! The data every stage passes on: a set of worm centrelines with a radius and units.
 //!
 //! A `Tangle` is plain data. Readers in [`crate::io`] build it, analysis reads it,
-//! reconstruction produces it and the simulator starts from it. Validation lives here
-//! so that every reader rejects the same bad geometry with the same message.
+//! reconstruction produces it and the simulator starts from it. It can only be built
+//! valid ([`Tangle::new`] checks, [`InvalidTangle`] says why not), so every reader
+//! rejects the same bad geometry with the same message and no stage re-checks it.
 
 use crate::error::{Error, Result};
 use nalgebra::Vector3;
@@ -152,15 +153,52 @@ impl<'de> serde::Deserialize<'de> for Units {
 }
 
 /// A collection of worms sharing one radius and one length unit.
+///
+/// Its invariants hold by construction, so no stage re-checks them and no reader can
+/// forget to: at least one worm; every worm has at least three points, all finite, with
+/// no two consecutive points equal (tangents, curvature and the linking integrals are
+/// undefined otherwise); the radius, when given, is finite and positive. The fields are
+/// private for that reason; [`Tangle::new`] checks them and every method that changes
+/// geometry or radius checks again. Provenance is free-form and stays open.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Tangle {
-    pub worms: Vec<Worm>,
-    /// Worm (tube) radius h in `units`; `None` when the source did not say.
-    pub worm_radius: Option<f64>,
-    /// Length unit of all coordinates.
-    pub units: Units,
+    worms: Vec<Worm>,
+    worm_radius: Option<f64>,
+    units: Units,
     /// Free-form record of where the tangle came from and what was done to it.
     pub provenance: serde_json::Map<String, serde_json::Value>,
+}
+
+/// Why a set of worms cannot form a [`Tangle`]: the place (which worm, which point),
+/// the problem and the fix. It names no file because the data may not come from one;
+/// readers attach theirs with [`InvalidTangle::in_file`].
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+#[error("{place}: {problem} ({fix})")]
+pub struct InvalidTangle {
+    pub place: String,
+    pub problem: String,
+    pub fix: String,
+}
+
+impl InvalidTangle {
+    fn new(place: impl Into<String>, problem: impl Into<String>, fix: impl Into<String>) -> Self {
+        InvalidTangle {
+            place: place.into(),
+            problem: problem.into(),
+            fix: fix.into(),
+        }
+    }
+
+    /// The same complaint, blamed on the file the worms were read from.
+    pub fn in_file(self, source: &Path) -> Error {
+        Error::bad_input(source, self.place, self.problem, self.fix)
+    }
+}
+
+impl From<InvalidTangle> for Error {
+    fn from(e: InvalidTangle) -> Self {
+        Error::Invalid(e.to_string())
+    }
 }
 
 impl Worm {
@@ -177,16 +215,178 @@ impl Worm {
     pub fn length(&self) -> f64 {
         self.points.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
     }
+
+    /// The geometry checks of [`Tangle::new`] for one worm; `wi` is its index.
+    fn check(&self, wi: usize) -> std::result::Result<(), InvalidTangle> {
+        let place = format!("worm {} (index {wi})", self.id);
+        if self.points.len() < 3 {
+            return Err(InvalidTangle::new(
+                place,
+                format!("has {} points, at least 3 are needed", self.points.len()),
+                "remove the worm or supply a longer centreline",
+            ));
+        }
+        for (pi, p) in self.points.iter().enumerate() {
+            if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
+                return Err(InvalidTangle::new(
+                    format!("{place}, point {pi}"),
+                    format!("coordinate is not finite: ({}, {}, {})", p.x, p.y, p.z),
+                    "remove or interpolate the missing point",
+                ));
+            }
+        }
+        let scale = self.length().max(f64::MIN_POSITIVE);
+        for (pi, w) in self.points.windows(2).enumerate() {
+            if (w[1] - w[0]).norm() <= 1e-12 * scale {
+                return Err(InvalidTangle::new(
+                    format!("{place}, points {pi} and {}", pi + 1),
+                    "repeated point (zero-length segment)",
+                    "remove the duplicate point",
+                ));
+            }
+        }
+        Ok(())
+    }
+}
+
+fn check_radius(worm_radius: Option<f64>) -> std::result::Result<(), InvalidTangle> {
+    match worm_radius {
+        Some(h) if !(h.is_finite() && h > 0.0) => Err(InvalidTangle::new(
+            "worm_radius",
+            format!("worm radius {h} is not a positive number"),
+            "fix the file or pass --worm-radius H",
+        )),
+        _ => Ok(()),
+    }
 }
 
 impl Tangle {
-    pub fn new(worms: Vec<Worm>, worm_radius: Option<f64>, units: impl Into<Units>) -> Self {
-        Tangle {
+    /// A tangle, if the worms and radius satisfy the invariants listed on [`Tangle`].
+    pub fn new(
+        worms: Vec<Worm>,
+        worm_radius: Option<f64>,
+        units: impl Into<Units>,
+    ) -> std::result::Result<Self, InvalidTangle> {
+        if worms.is_empty() {
+            return Err(InvalidTangle::new(
+                "whole file",
+                "no worms found",
+                "check that the file holds at least one centreline",
+            ));
+        }
+        for (wi, worm) in worms.iter().enumerate() {
+            worm.check(wi)?;
+        }
+        check_radius(worm_radius)?;
+        Ok(Tangle {
             worms,
             worm_radius,
             units: units.into(),
             provenance: serde_json::Map::new(),
+        })
+    }
+
+    /// [`Tangle::new`] with `provenance` attached.
+    pub fn with_provenance(
+        mut self,
+        provenance: serde_json::Map<String, serde_json::Value>,
+    ) -> Self {
+        self.provenance = provenance;
+        self
+    }
+
+    /// The worms, in file order.
+    pub fn worms(&self) -> &[Worm] {
+        &self.worms
+    }
+
+    /// Worm (tube) radius h in [`Tangle::units`]; `None` when the source did not say.
+    pub fn worm_radius(&self) -> Option<f64> {
+        self.worm_radius
+    }
+
+    /// Length unit of all coordinates.
+    pub fn units(&self) -> &Units {
+        &self.units
+    }
+
+    /// Give or replace the radius (the `--worm-radius` override); checked like `new`.
+    pub fn set_worm_radius(&mut self, h: Option<f64>) -> std::result::Result<(), InvalidTangle> {
+        check_radius(h)?;
+        self.worm_radius = h;
+        Ok(())
+    }
+
+    /// Relabel the coordinates' unit without touching them (for a user who knows the
+    /// unit a format could not store).
+    pub fn set_units(&mut self, units: impl Into<Units>) {
+        self.units = units.into();
+    }
+
+    /// Mark which ends of worm `i` are cuts by the field of view. Metadata only, so it
+    /// needs no check. Panics if `i` is out of range, like indexing.
+    pub fn set_cut_ends(&mut self, i: usize, cut_ends: CutEnds) {
+        self.worms[i].cut_ends = cut_ends;
+    }
+
+    /// Set the source label of worm `i` (metadata only). Panics if `i` is out of range.
+    pub fn set_label(&mut self, i: usize, label: Option<i64>) {
+        self.worms[i].label = label;
+    }
+
+    /// Replace the worms (resampled, moved, a subset ...), keeping radius, units and
+    /// provenance; the new worms are checked like `new`'s.
+    pub fn with_worms(self, worms: Vec<Worm>) -> std::result::Result<Self, InvalidTangle> {
+        let provenance = self.provenance;
+        Ok(Tangle::new(worms, self.worm_radius, self.units)?.with_provenance(provenance))
+    }
+
+    /// Move every point by `f` (a translation, a rotation ...), keeping radius, units
+    /// and provenance; the moved worms are checked like `new`'s. For a change of length
+    /// unit use [`Tangle::scaled`], which scales the radius too.
+    pub fn map_points(&self, f: impl Fn(P3) -> P3) -> std::result::Result<Self, InvalidTangle> {
+        let worms = self
+            .worms
+            .iter()
+            .map(|w| Worm {
+                points: w.points.iter().map(|&p| f(p)).collect(),
+                ..w.clone()
+            })
+            .collect();
+        self.clone().with_worms(worms)
+    }
+
+    /// Scale every coordinate and the radius by `factor` (> 0) and relabel the unit:
+    /// the one way to change units, so points and radius cannot drift apart.
+    pub fn scaled(
+        &self,
+        factor: f64,
+        units: impl Into<Units>,
+    ) -> std::result::Result<Self, InvalidTangle> {
+        if !(factor.is_finite() && factor > 0.0) {
+            return Err(InvalidTangle::new(
+                "scale factor",
+                format!("{factor} is not a positive number"),
+                "scale by a positive finite factor",
+            ));
         }
+        let worms = self
+            .worms
+            .iter()
+            .map(|w| Worm {
+                points: w.points.iter().map(|p| p * factor).collect(),
+                ..w.clone()
+            })
+            .collect();
+        Ok(
+            Tangle::new(worms, self.worm_radius.map(|h| h * factor), units)?
+                .with_provenance(self.provenance.clone()),
+        )
+    }
+
+    /// The parts, for a caller that wants to own the worms.
+    pub fn into_worms(self) -> Vec<Worm> {
+        self.worms
     }
 
     /// Radius of the cylindrical container (axis z through x = y = 0) the tangle was
@@ -211,13 +411,7 @@ impl Tangle {
     /// The worm radius, or an error telling the user how to supply it.
     pub fn require_radius(&self, source: &Path) -> Result<f64> {
         match self.worm_radius {
-            Some(h) if h.is_finite() && h > 0.0 => Ok(h),
-            Some(h) => Err(Error::bad_input(
-                source,
-                "worm_radius",
-                format!("worm radius {h} is not a positive number"),
-                "pass --worm-radius H",
-            )),
+            Some(h) => Ok(h),
             None => Err(Error::bad_input(
                 source,
                 "worm_radius",
@@ -225,62 +419,5 @@ impl Tangle {
                 "pass --worm-radius H (0.3 for the authors' .mat files)",
             )),
         }
-    }
-
-    /// Reject geometry no stage can use: non-finite coordinates, worms with fewer than
-    /// three points, and repeated consecutive points (which make tangents undefined).
-    /// `source` is only used to name the file in the error.
-    pub fn validate(&self, source: &Path) -> Result<()> {
-        if self.worms.is_empty() {
-            return Err(Error::bad_input(
-                source,
-                "whole file",
-                "no worms found",
-                "check that the file holds at least one centreline",
-            ));
-        }
-        for (wi, worm) in self.worms.iter().enumerate() {
-            let place = format!("worm {} (index {wi})", worm.id);
-            if worm.points.len() < 3 {
-                return Err(Error::bad_input(
-                    source,
-                    place,
-                    format!("has {} points, at least 3 are needed", worm.points.len()),
-                    "remove the worm or supply a longer centreline",
-                ));
-            }
-            for (pi, p) in worm.points.iter().enumerate() {
-                if !(p.x.is_finite() && p.y.is_finite() && p.z.is_finite()) {
-                    return Err(Error::bad_input(
-                        source,
-                        format!("{place}, point {pi}"),
-                        format!("coordinate is not finite: ({}, {}, {})", p.x, p.y, p.z),
-                        "remove or interpolate the missing point",
-                    ));
-                }
-            }
-            let scale = worm.length().max(f64::MIN_POSITIVE);
-            for (pi, w) in worm.points.windows(2).enumerate() {
-                if (w[1] - w[0]).norm() <= 1e-12 * scale {
-                    return Err(Error::bad_input(
-                        source,
-                        format!("{place}, points {pi} and {}", pi + 1),
-                        "repeated point (zero-length segment)",
-                        "remove the duplicate point",
-                    ));
-                }
-            }
-        }
-        if let Some(h) = self.worm_radius {
-            if !(h.is_finite() && h > 0.0) {
-                return Err(Error::bad_input(
-                    source,
-                    "worm_radius",
-                    format!("worm radius {h} is not a positive number"),
-                    "fix the file or pass --worm-radius H",
-                ));
-            }
-        }
-        Ok(())
     }
 }

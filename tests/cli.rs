@@ -97,8 +97,8 @@ fn generate_then_convert_round_trips() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let t = tanglekit::io::load_tangle(&j, &Default::default()).unwrap();
     assert_eq!(t.n_worms(), 12);
-    assert_eq!(t.worm_radius, Some(0.25));
-    assert!(t.worms.iter().all(|w| w.points.len() == 17));
+    assert_eq!(t.worm_radius(), Some(0.25));
+    assert!(t.worms().iter().all(|w| w.points.len() == 17));
     assert_eq!(tanglekit::generate::check_no_overlap(&t, 0.5 * 0.95), None);
     let png = image::open(d.join("g.png"))
         .expect("generate draws g.png")
@@ -146,9 +146,14 @@ fn generate_then_convert_round_trips() {
         assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     }
     let b = tanglekit::io::load_tangle(&back, &Default::default()).unwrap();
-    let pts = |t: &tanglekit::Tangle| t.worms.iter().map(|w| w.points.clone()).collect::<Vec<_>>();
+    let pts = |t: &tanglekit::Tangle| {
+        t.worms()
+            .iter()
+            .map(|w| w.points.clone())
+            .collect::<Vec<_>>()
+    };
     assert_eq!(pts(&b), pts(&t));
-    assert_eq!(b.worm_radius, Some(0.25));
+    assert_eq!(b.worm_radius(), Some(0.25));
     // .vtp is an output format only
     let vtp = d.join("g.vtp");
     let o = tk(&["convert", j.to_str().unwrap(), vtp.to_str().unwrap()]);

@@ -17,7 +17,7 @@ fn six_worms() -> Tangle {
             Worm::new(10 * i, pts)
         })
         .collect();
-    Tangle::new(worms, Some(0.25), "mm")
+    Tangle::new(worms, Some(0.25), "mm").unwrap()
 }
 
 #[test]
@@ -28,15 +28,15 @@ fn the_largest_cluster_is_the_chain_of_touching_worms() {
     assert_eq!(rep.kept, [1, 3, 5]);
     assert_eq!(rep.cluster_sizes, [3, 2, 1]);
     assert_eq!(rep.n_clusters, 3);
-    let ids: Vec<usize> = c.worms.iter().map(|w| w.id).collect();
+    let ids: Vec<usize> = c.worms().iter().map(|w| w.id).collect();
     assert_eq!(ids, [10, 30, 50]);
-    assert_eq!(c.worms[2].points, t.worms[5].points);
-    assert_eq!(c.worm_radius, Some(0.25));
+    assert_eq!(c.worms()[2].points, t.worms()[5].points);
+    assert_eq!(c.worm_radius(), Some(0.25));
     assert_eq!(c.provenance["largest_cluster"]["worms_kept"], 3);
     // Below 0.25 nothing touches: six singletons, the tie goes to worm 0.
     let (c, rep) = tanglekit::topology::largest_cluster(&t, 0.24).unwrap();
     assert_eq!((rep.kept.clone(), rep.n_clusters), (vec![0], 6));
-    assert_eq!(c.worms.len(), 1);
+    assert_eq!(c.worms().len(), 1);
 }
 
 #[test]

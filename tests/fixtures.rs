@@ -20,7 +20,7 @@ fn example_tangle_is_reproduced_by_its_command() {
     .unwrap();
     // exact equality (JSON floats round-trip exactly); compare without printing 800 points
     assert_eq!(made.n_worms(), stored.n_worms());
-    for (a, b) in made.worms.iter().zip(&stored.worms) {
+    for (a, b) in made.worms().iter().zip(stored.worms()) {
         assert_eq!(a.id, b.id);
         assert!(
             a.points == b.points,
@@ -29,7 +29,7 @@ fn example_tangle_is_reproduced_by_its_command() {
         );
     }
     assert_eq!(made.provenance, stored.provenance);
-    assert_eq!(made.worm_radius, stored.worm_radius);
+    assert_eq!(made.worm_radius(), stored.worm_radius());
     assert_eq!(stored.n_worms(), 16);
     assert_eq!(check_no_overlap(&stored, 0.475), None);
     assert!(std::fs::metadata(&path).unwrap().len() < 200_000);
@@ -52,16 +52,16 @@ fn eight_worm_simulation_start_is_reproduced_by_its_command() {
         ..Default::default()
     })
     .unwrap();
-    assert_eq!(made.worms, stored.worms);
+    assert_eq!(made.worms(), stored.worms());
     assert_eq!(made.provenance, stored.provenance);
-    assert_eq!(stored.units, tanglekit::Units::Sim);
-    assert_eq!(stored.worm_radius, Some(0.3));
+    assert_eq!(*stored.units(), tanglekit::Units::Sim);
+    assert_eq!(stored.worm_radius(), Some(0.3));
     // A loose start: no two worms within 2.5 h (contact at r = 1.25 h), so T_c = 0.
-    for (i, a) in stored.worms.iter().enumerate() {
-        for b in &stored.worms[i + 1..] {
+    for (i, a) in stored.worms().iter().enumerate() {
+        for b in &stored.worms()[i + 1..] {
             let d = tanglekit::geometry::distance::min_distance(&a.points, &b.points);
             assert!(d >= 2.5 * 0.3, "worms {} and {} are {d} apart", a.id, b.id);
         }
     }
-    assert!(stored.worms.iter().all(|w| w.points.len() == 42));
+    assert!(stored.worms().iter().all(|w| w.points.len() == 42));
 }

@@ -26,14 +26,14 @@ fn tangle_spacing_of_the_reference_tangles_matches_all_segments() {
         // The exact segment distance never exceeds the distance to the nearest vertex
         // of another worm, and is positive (worms do not pass through each other's ends).
         for e in &s.ends {
-            let w = &t.worms[e.worm].points;
+            let w = &t.worms()[e.worm].points;
             let q = if e.end == tanglekit::geometry::spacing::End::First {
                 w[0]
             } else {
                 w[w.len() - 1]
             };
             let vertex_min = t
-                .worms
+                .worms()
                 .iter()
                 .enumerate()
                 .filter(|(j, _)| *j != e.worm)
@@ -61,7 +61,7 @@ fn loose_starts_are_planar_so_have_no_chirality() {
         let t = load(name);
         // Independent check of planarity: each worm's points lie in one plane z = const.
         let planar = t
-            .worms
+            .worms()
             .iter()
             .all(|w| w.points.iter().all(|p| (p.z - w.points[0].z).abs() < 1e-9));
         let f = tangle_fields(&t, H, None).unwrap();

@@ -12,10 +12,10 @@ fn reads_the_authors_mat_files_with_their_shapes() {
     ] {
         let t = common::reference_tangle(name, 0.3);
         assert_eq!(t.n_worms(), n_worms, "{name}");
-        assert!(t.worms.iter().all(|w| w.points.len() == 42), "{name}");
+        assert!(t.worms().iter().all(|w| w.points.len() == 42), "{name}");
         assert_eq!(mat::disk_radius(&t), Some(disk), "{name}");
         // README: points about 2h apart, every point above the floor z > h.
-        for w in &t.worms {
+        for w in t.worms() {
             for s in w.points.windows(2) {
                 let d = (s[1] - s[0]).norm();
                 assert!((0.5..0.7).contains(&d), "{name}: spacing {d}");

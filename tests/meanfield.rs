@@ -107,14 +107,16 @@ fn tangle_cross_section_reproduces_the_lattice() {
             // Slightly tilted so the crossing is interpolated, not a vertex.
             worms.push(Worm::new(
                 worms.len(),
+                // (The point at z = 1 lies on the line; a worm needs three points.)
                 vec![
                     P3::new(x - 0.2, y + 0.1, 0.0),
+                    P3::new(x - 0.1, y + 0.05, 1.0),
                     P3::new(x + 0.2, y - 0.1, 4.0),
                 ],
             ));
         }
     }
-    let tangle = Tangle::new(worms, Some(0.3), "mm");
+    let tangle = Tangle::new(worms, Some(0.3), "mm").unwrap();
     let path = std::path::Path::new("synthetic");
     let (ps, l) = section_obstacles(&tangle, path, 2.0, Spacing::MeanNearest).unwrap();
     assert!((l - 1.5).abs() < 1e-12, "spacing {l}");
@@ -157,7 +159,7 @@ fn reference_tangle_section() {
     let tangle = tanglekit::io::load_tangle(&file, &Default::default()).unwrap();
     let z = 5.0;
     let mut want = 0;
-    for w in &tangle.worms {
+    for w in tangle.worms() {
         for k in 1..w.points.len() {
             let (a, b) = (w.points[k - 1].z, w.points[k].z);
             if a.min(b) < z && a.max(b) >= z {

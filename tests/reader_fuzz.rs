@@ -113,7 +113,7 @@ fn small_tangle() -> Tangle {
         P3::new(0.6, 0.9, 0.0),
         P3::new(1.1, 0.7, 0.1),
     ];
-    Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(0.25), "mm")
+    Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(0.25), "mm").unwrap()
 }
 
 fn small_nifti1(dir: &Path, name: &str) -> Vec<u8> {
@@ -357,7 +357,7 @@ fn nifti_huge_dims_offsets_and_bitpix() {
 fn small_vtk(dir: &Path) -> Vec<u8> {
     let t = small_tangle();
     let strain: Vec<Vec<f64>> = t
-        .worms
+        .worms()
         .iter()
         .map(|w| (0..w.points.len()).map(|i| 0.1 * i as f64).collect())
         .collect();

@@ -54,13 +54,14 @@ fn round_trip(
 /// asserted: where a simulation's contact force holds neighbours at 2 h, contacts at
 /// 2r = 2h sit on a knife edge.
 fn same_topology(truth: &Tangle, rec: &Tangle, what: &str) -> (f64, f64) {
-    let mut rec = rec.clone();
     assert_eq!(rec.n_worms(), truth.n_worms(), "{what}");
-    rec.worms.sort_by_key(|w| w.label);
-    for (k, w) in rec.worms.iter().enumerate() {
+    let mut worms = rec.worms().to_vec();
+    worms.sort_by_key(|w| w.label);
+    for (k, w) in worms.iter().enumerate() {
         assert_eq!(w.label, Some(k as i64 + 1), "{what}: one worm per label");
     }
-    rec.worm_radius = Some(H);
+    let mut rec = rec.clone().with_worms(worms).unwrap();
+    rec.set_worm_radius(Some(H)).unwrap();
     let opts = PairTableOptions {
         all_pairs: true,
         progress: false,
@@ -147,7 +148,7 @@ fn tangled_reference_cluster_round_trip_at_h_over_3() {
 
 #[test]
 fn hairpin_coil_and_wound_pair_round_trip() {
-    let t = synth::hard_cases(H);
+    let t = synth::hard_cases(H).unwrap();
     let (scores, diag, rec) = round_trip(&t, [H / 3.0; 3], "hard");
     check(&scores, 0.1, 0.03, 0.98, "hard cases, voxels h/3");
     same_topology(&t, &rec, "hard cases");
@@ -159,7 +160,7 @@ fn hairpin_coil_and_wound_pair_round_trip() {
 
 #[test]
 fn random_tangle_round_trip() {
-    let t = synth::random_tangle(3, 5, 60.0 * H, H);
+    let t = synth::random_tangle(3, 5, 60.0 * H, H).unwrap();
     assert_eq!(t.n_worms(), 5);
     let (scores, _, rec) = round_trip(&t, [H / 3.0; 3], "random");
     check(&scores, 0.1, 0.03, 0.98, "random tangle, voxels h/3");
@@ -174,7 +175,7 @@ fn random_tangle_round_trip() {
 /// default, previous tests) the coil is within 0.1 h.
 #[test]
 fn without_the_core_cut_the_touching_coil_folds() {
-    let t = synth::hard_cases(H);
+    let t = synth::hard_cases(H).unwrap();
     let dir = common::scratch("nocore");
     let v = reconstruct::voxelize(
         &t,
@@ -223,8 +224,11 @@ fn anisotropic_voxels_round_trip() {
         ("8_worms", reference("8_worms.mat")),
         ("30_worms", reference("30_worms.mat")),
         ("21_worms_tangled_IC", reference("21_worms_tangled_IC.mat")),
-        ("hard cases", synth::hard_cases(H)),
-        ("random tangle", synth::random_tangle(1, 8, 80.0 * H, H)),
+        ("hard cases", synth::hard_cases(H).unwrap()),
+        (
+            "random tangle",
+            synth::random_tangle(1, 8, 80.0 * H, H).unwrap(),
+        ),
     ];
     for (name, t) in &cases {
         let (scores, _, _) = round_trip(
@@ -245,7 +249,7 @@ fn anisotropic_voxels_round_trip() {
 #[test]
 fn commands_voxelize_and_reconstruct_end_to_end() {
     let dir = common::scratch("cli");
-    let t = synth::hard_cases(H);
+    let t = synth::hard_cases(H).unwrap();
     let tj = dir.join("hard.json");
     tanglekit::io::save_tangle(&t, &tj).unwrap();
     let exe = env!("CARGO_BIN_EXE_tanglekit");
@@ -277,7 +281,7 @@ fn commands_voxelize_and_reconstruct_end_to_end() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let rec = load_tangle(&out.join("tangle.json"), &LoadOptions::default()).unwrap();
     assert_eq!(rec.n_worms(), 4);
-    assert_eq!(rec.worm_radius, Some(0.3));
+    assert_eq!(rec.worm_radius(), Some(0.3));
     let diag: serde_json::Value =
         serde_json::from_slice(&std::fs::read(out.join("reconstruct.json")).unwrap()).unwrap();
     assert_eq!(diag["labels"].as_array().unwrap().len(), 4);
@@ -342,8 +346,8 @@ fn commands_voxelize_and_reconstruct_end_to_end() {
 #[test]
 fn tiny_label_is_skipped_with_a_warning_naming_it() {
     let dir = common::scratch("tiny");
-    let mut t = synth::hard_cases(H);
-    t.worms.truncate(1);
+    let t = synth::hard_cases(H).unwrap();
+    let t = t.clone().with_worms(t.worms()[..1].to_vec()).unwrap();
     let v = reconstruct::voxelize(
         &t,
         &VoxelizeOptions {
@@ -409,7 +413,8 @@ fn two_worms_in_one_label_a_closed_loop_and_a_stub_are_flagged() {
         ],
         Some(H),
         "mm",
-    );
+    )
+    .unwrap();
     let v = reconstruct::voxelize(
         &t,
         &VoxelizeOptions {
@@ -503,7 +508,8 @@ fn worms_cut_by_the_volume_edge() {
             .collect(),
         Some(H),
         "mm",
-    );
+    )
+    .unwrap();
     let vs = H / 3.0;
     let v = reconstruct::voxelize(
         &t,
@@ -535,7 +541,7 @@ fn worms_cut_by_the_volume_edge() {
     assert_eq!(rec.n_worms(), 7);
     // Truth clipped at the face: the runs of each centreline inside the volume.
     let clipped: Vec<Vec<Vec<P3>>> = t
-        .worms
+        .worms()
         .iter()
         .map(|w| {
             let mut runs = vec![Vec::new()];
@@ -565,7 +571,7 @@ fn worms_cut_by_the_volume_edge() {
     );
     // The worm that comes back is two worms inside the volume, one per run, each cut
     // once at the face.
-    let pieces: Vec<_> = diag.labels.iter().zip(&rec.worms).skip(5).collect();
+    let pieces: Vec<_> = diag.labels.iter().zip(rec.worms()).skip(5).collect();
     assert_eq!(pieces.len(), 2);
     let mut matched = Vec::new();
     for (k, (d, w)) in pieces.iter().enumerate() {
@@ -608,7 +614,8 @@ fn worms_cut_by_the_volume_edge() {
             .collect(),
         Some(H),
         "mm",
-    );
+    )
+    .unwrap();
     let mut scores = reconstruct::score_round_trip(&rec, &truth, H);
     scores.truncate(5);
     for s in &scores {
@@ -620,7 +627,7 @@ fn worms_cut_by_the_volume_edge() {
     check(&scores, 0.1, 0.03, 0.98, "worms cut by the volume edge");
     // Worms 0, 1, 2 and 4 leave through the face, worm 3 stays inside: one cut end
     // each for the four (whichever way round the fit ran), and it sits at the face.
-    for (d, w) in diag.labels.iter().zip(&rec.worms) {
+    for (d, w) in diag.labels.iter().zip(rec.worms()) {
         assert_eq!(w.label, Some(d.label));
         if d.label == 4 {
             assert!(d.cut_ends.is_empty(), "{:?}", d.cut_ends);
@@ -650,7 +657,7 @@ fn worms_cut_by_the_volume_edge() {
     assert_eq!(json["labels"][0]["cut_ends"].as_array().unwrap().len(), 1);
     // The tangle carries the same cut ends (so tangle.json keeps them), and the tangle
     // spacing leaves every one of them out of l.
-    for (d, w) in diag.labels.iter().zip(&rec.worms) {
+    for (d, w) in diag.labels.iter().zip(rec.worms()) {
         let names: Vec<&str> = [(w.cut_ends.start, "start"), (w.cut_ends.end, "end")]
             .iter()
             .filter(|(c, _)| *c)
@@ -659,7 +666,7 @@ fn worms_cut_by_the_volume_edge() {
         assert_eq!(names, d.cut_ends, "label {}", d.label);
     }
     let n_cut: usize = rec
-        .worms
+        .worms()
         .iter()
         .map(|w| w.cut_ends.start as usize + w.cut_ends.end as usize)
         .sum();
@@ -671,5 +678,5 @@ fn worms_cut_by_the_volume_edge() {
         std::path::Path::new("x.json"),
     )
     .unwrap();
-    assert_eq!(back.worms, rec.worms);
+    assert_eq!(back.worms(), rec.worms());
 }

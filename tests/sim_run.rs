@@ -114,7 +114,7 @@ fn run_writes_every_output_and_a_consistent_summary() {
     let fin = tanglekit::io::load_tangle(&out.join("final.json"), &Default::default()).unwrap();
     assert_eq!(fin.n_points(), s.vertices);
     assert!(fin
-        .worms
+        .worms()
         .iter()
         .flat_map(|w| &w.points)
         .all(|q| q.z >= p.h - 1e-12 && q.x.hypot(q.y) <= 21.0 - p.h + 1e-9));
@@ -161,7 +161,7 @@ fn resume_from_a_checkpoint_continues_bit_for_bit() {
 #[test]
 fn results_do_not_depend_on_the_thread_count() {
     // 100 worms (4200 vertices): above the threshold where rods are split over threads.
-    let t = scene::generated_tangle(100, 42, 0.3, 3);
+    let t = scene::generated_tangle(100, 42, 0.3, 3).unwrap();
     assert_eq!(t.n_worms(), 100);
     let p = Params::tangling();
     let (sys0, p, _) = scene::from_tangle(&t, &p, &Default::default()).unwrap();
@@ -394,7 +394,7 @@ fn a_blow_up_stops_at_an_energy_jump_naming_the_step_and_keeps_the_last_good_fra
         tanglekit::io::load_tangle(&out.join("last_good.json"), &Default::default()).unwrap();
     assert_eq!(good.provenance["step"], step);
     assert!(good
-        .worms
+        .worms()
         .iter()
         .flat_map(|w| &w.points)
         .all(|q| q.iter().all(|c| c.is_finite())));

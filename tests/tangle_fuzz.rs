@@ -26,25 +26,22 @@ fn csv_text() -> String {
 
 /// What every accepted tangle must satisfy, whatever the bytes were.
 fn usable(t: &Tangle, what: &str) {
-    if let Some(h) = t.worm_radius {
+    if let Some(h) = t.worm_radius() {
         assert!(h.is_finite() && h > 0.0, "{what}: radius {h}");
     }
-    for w in &t.worms {
+    for w in t.worms() {
         for p in &w.points {
             assert!(p.iter().all(|c| c.is_finite()), "{what}: point {p:?}");
         }
     }
 }
 
-/// Readers must reject or accept, never panic; what they accept must pass
-/// `Tangle::validate` (which `load_tangle` runs) or fail it with an error, and be usable
-/// once validated.
+/// Readers must reject or accept, never panic; a `Tangle` is valid by construction, so
+/// whatever a reader accepts must be usable as it is.
 fn exercise(text: &str, parse: fn(&str, &Path) -> tanglekit::Result<Tangle>, what: &str) {
     let p = Path::new("fuzz-input");
     if let Ok(t) = parse(text, p) {
-        if t.validate(p).is_ok() {
-            usable(&t, what);
-        }
+        usable(&t, what);
     }
 }
 
@@ -106,7 +103,7 @@ fn json_reader_survives_mutations() {
 fn csv_reader_survives_mutations() {
     let base = csv_text();
     let t = csv::parse_tangle(&base, Path::new("x")).unwrap();
-    assert_eq!((t.n_worms(), t.worm_radius), (2, Some(0.25)));
+    assert_eq!((t.n_worms(), t.worm_radius()), (2, Some(0.25)));
     for (k, m) in mutations(&base, 2, 3000).iter().enumerate() {
         if let Ok(s) = std::str::from_utf8(m) {
             exercise(s, csv::parse_tangle, &format!("csv mutation {k}"));

@@ -49,15 +49,15 @@ fn random_tangle(seed: u64, n: usize, points: usize, box_side: f64, gap: f64) ->
         worms.push(Worm::new(id, along(P3::x(), P3::zeros())));
         worms.push(Worm::new(id + 1, along(P3::y(), P3::new(0.0, 0.0, g))));
     }
-    Tangle::new(worms, Some(0.3), "sim")
+    Tangle::new(worms, Some(0.3), "sim").unwrap()
 }
 
 fn brute_records(t: &Tangle) -> Vec<(usize, usize, f64, f64)> {
     let mut out = Vec::new();
     for i in 0..t.n_worms() {
         for j in i + 1..t.n_worms() {
-            let a = &t.worms[i].points;
-            let b = &t.worms[j].points;
+            let a = &t.worms()[i].points;
+            let b = &t.worms()[j].points;
             out.push((
                 i,
                 j,
@@ -213,14 +213,15 @@ fn dense_matrices_and_radius_limits() {
     assert!(topology::radius_sweep(&sparse, &[0.3, 0.4]).is_err());
     assert!(topology::contact_summary(&sparse, f64::NAN).is_err());
     assert!(topology::pair_table(&t, -1.0, PairTableOptions::default()).is_err());
-    let mut bad = t.clone();
-    bad.worms[3].points[2].y = f64::NAN;
-    let e = topology::pair_table(&bad, 0.3, PairTableOptions::default())
-        .unwrap_err()
-        .to_string();
+    // A NaN point or a one-point worm cannot reach pair_table: the tangle refuses it.
+    let mut worms = t.worms().to_vec();
+    worms[3].points[2].y = f64::NAN;
+    let e = t.clone().with_worms(worms.clone()).unwrap_err().to_string();
     assert!(e.contains("worm 3") && e.contains("point 2"), "{e}");
-    bad.worms[3].points.truncate(1);
-    assert!(topology::pair_table(&bad, 0.3, PairTableOptions::default()).is_err());
+    worms[3].points[2].y = 0.0;
+    worms[3].points.truncate(1);
+    let e = t.clone().with_worms(worms).unwrap_err().to_string();
+    assert!(e.contains("worm 3") && e.contains("1 points"), "{e}");
     // An all-pairs table answers any radius, and its matrices are symmetric with zero diagonal.
     let lk = topology::linking_matrix(&dense).unwrap();
     let md = topology::min_distance_matrix(&dense).unwrap();
@@ -231,10 +232,10 @@ fn dense_matrices_and_radius_limits() {
         for j in 0..n {
             assert_eq!(lk[[i, j]], lk[[j, i]]);
             if i != j {
-                let a = &t.worms[i].points;
-                let b = &t.worms[j].points;
+                let a = &t.worms()[i].points;
+                let b = &t.worms()[j].points;
                 let (lo, hi) = (i.min(j), i.max(j));
-                let exact = topology::min_distance(&t.worms[lo].points, &t.worms[hi].points);
+                let exact = topology::min_distance(&t.worms()[lo].points, &t.worms()[hi].points);
                 assert_eq!(md[[i, j]], exact);
                 assert!((topology::min_distance(a, b) - exact).abs() < 1e-15);
                 assert!((lk[[i, j]] - topology::linking_number(a, b)).abs() < 1e-12);

@@ -16,7 +16,7 @@ fn round2(x: f64) -> f64 {
 fn tangled_21_worms_match_the_reference_at_both_radii() {
     needs_reference!("tangled_21_worms_match_the_reference_at_both_radii");
     let t = load("21_worms_tangled_IC.mat");
-    let h = t.worm_radius.unwrap();
+    let h = t.worm_radius().unwrap();
     let r_eff = topology::DEFAULT_CONTACT_FACTOR * h;
     for all_pairs in [false, true] {
         let table = topology::pair_table(

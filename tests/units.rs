@@ -23,7 +23,7 @@ fn pair(h: f64, units: Units) -> Tangle {
                 .collect(),
         )
     };
-    Tangle::new(vec![worm(0), worm(1), worm(2)], Some(h), units)
+    Tangle::new(vec![worm(0), worm(1), worm(2)], Some(h), units).unwrap()
 }
 
 #[test]
@@ -35,15 +35,15 @@ fn every_format_keeps_units_and_radius() {
             let p = d.join(format!("t-{units}.{ext}"));
             save_tangle(&t, &p).unwrap();
             let back = load_tangle(&p, &LoadOptions::default()).unwrap();
-            assert_eq!(back.units, units, "{ext}");
-            assert_eq!(back.worm_radius, Some(0.3), "{ext} {units}");
+            assert_eq!(*back.units(), units, "{ext}");
+            assert_eq!(back.worm_radius(), Some(0.3), "{ext} {units}");
         }
         // .mat stores neither, as the authors' files: it reads as simulation units
         // without a radius, which is what those files are.
         let p = d.join(format!("t-{units}.mat"));
         save_tangle(&t, &p).unwrap();
         let back = load_tangle(&p, &LoadOptions::default()).unwrap();
-        assert_eq!((back.units, back.worm_radius), (Units::Sim, None));
+        assert_eq!((back.units(), back.worm_radius()), (&Units::Sim, None));
     }
 }
 
@@ -59,7 +59,10 @@ fn a_plain_csv_has_no_unit_and_fit_gait_refuses_to_guess() {
     }
     std::fs::write(&p, s).unwrap();
     let t = load_tangle(&p, &LoadOptions::default()).unwrap();
-    assert_eq!((t.units.clone(), t.worm_radius), (Units::Unspecified, None));
+    assert_eq!(
+        (t.units().clone(), t.worm_radius()),
+        (Units::Unspecified, None)
+    );
     let e = tanglekit::geometry::spacing::tangle_spacing_mm(&t, &p)
         .unwrap_err()
         .to_string();
@@ -70,7 +73,7 @@ fn a_plain_csv_has_no_unit_and_fit_gait_refuses_to_guess() {
     // The same points in um give l in mm, converted (not refused): the two-ended l of
     // three parallel rods 0.7 apart is 0.7 (each end's nearest other worm).
     let mut um = t.clone();
-    um.units = Units::Um;
+    um.set_units(Units::Um);
     let l = tanglekit::geometry::spacing::tangle_spacing_mm(&um, &p).unwrap();
     assert!((l - 0.7e-3).abs() < 1e-9, "{l}");
 }
@@ -112,7 +115,7 @@ fn a_radius_in_other_units_than_the_points_is_a_warning() {
     // the worms, 0.066 apart, interpenetrate.
     let t = pair(0.03, Units::Mm);
     let mut wrong = t.clone();
-    wrong.worm_radius = Some(0.3);
+    wrong.set_worm_radius(Some(0.3)).unwrap();
     let ok = tanglekit::analysis::analyze(&t, &Default::default()).unwrap();
     assert!(ok.warnings.is_empty(), "{:?}", ok.warnings);
     let bad = tanglekit::analysis::analyze(&wrong, &Default::default()).unwrap();

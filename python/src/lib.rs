@@ -123,8 +123,8 @@ impl PyTangle {
             .enumerate()
             .map(|(i, p)| Worm::new(i, p))
             .collect();
-        let t = Tangle::new(worms, worm_radius, Units::from(units));
-        t.validate(Path::new("Tangle.from_curves")).map_err(to_py)?;
+        let t = Tangle::new(worms, worm_radius, Units::from(units))
+            .map_err(|e| to_py(e.in_file(Path::new("Tangle.from_curves"))))?;
         Ok(PyTangle { inner: Arc::new(t) })
     }
 
@@ -133,7 +133,7 @@ impl PyTangle {
     #[getter]
     fn curves<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
         self.inner
-            .worms
+            .worms()
             .iter()
             .map(|w| points_to(py, &w.points))
             .collect()
@@ -142,26 +142,26 @@ impl PyTangle {
     /// Worm (tube) radius h in `units`, or None when the source did not give one.
     #[getter]
     fn worm_radius(&self) -> Option<f64> {
-        self.inner.worm_radius
+        self.inner.worm_radius()
     }
 
     /// Name of the length unit ("mm", "um", "sim" for the authors' simulation units,
     /// "unspecified" when the source did not say, ...).
     #[getter]
     fn units(&self) -> String {
-        self.inner.units.name().to_string()
+        self.inner.units().name().to_string()
     }
 
     /// Worm identifiers as written by tanglekit (the index unless the file said otherwise).
     #[getter]
     fn ids(&self) -> Vec<usize> {
-        self.inner.worms.iter().map(|w| w.id).collect()
+        self.inner.worms().iter().map(|w| w.id).collect()
     }
 
     /// The label each worm carried in its source (segmentation label, ...), or None.
     #[getter]
     fn labels(&self) -> Vec<Option<i64>> {
-        self.inner.worms.iter().map(|w| w.label).collect()
+        self.inner.worms().iter().map(|w| w.label).collect()
     }
 
     /// Where the tangle came from and what was done to it, as a dict.
@@ -200,14 +200,14 @@ impl PyTangle {
     fn __repr__(&self) -> String {
         let h = self
             .inner
-            .worm_radius
+            .worm_radius()
             .map(|h| h.to_string())
             .unwrap_or_else(|| "None".into());
         format!(
             "Tangle({} worms, {} points, worm_radius={h}, units='{}')",
             self.inner.n_worms(),
             self.inner.n_points(),
-            self.inner.units
+            self.inner.units()
         )
     }
 }
@@ -599,7 +599,9 @@ fn analyze(
     let sweep = radius_sweep.map(radius_range_from).transpose()?;
     let mut t = tangle.inner.clone();
     if let Some(h) = worm_radius {
-        Arc::make_mut(&mut t).worm_radius = Some(h);
+        Arc::make_mut(&mut t)
+            .set_worm_radius(Some(h))
+            .map_err(|e| to_py(e.into()))?;
     }
     let h = t
         .require_radius(Path::new("tangle"))
@@ -1086,7 +1088,7 @@ fn voxelize<'py>(
     };
     let opts = reconstruct::VoxelizeOptions {
         voxel_size: size,
-        radius: worm_radius.or(tangle.inner.worm_radius),
+        radius: worm_radius.or(tangle.inner.worm_radius()),
         noise,
         seed,
         margin,

@@ -136,7 +136,7 @@ impl Analysis {
 /// Analyse `tangle`, whose worm radius must be set (see [`Tangle::require_radius`]).
 pub fn analyze(tangle: &Tangle, opts: &AnalyzeOptions) -> Result<Analysis> {
     let h = tangle
-        .worm_radius
+        .worm_radius()
         .filter(|h| h.is_finite() && *h > 0.0)
         .ok_or_else(|| {
             Error::Invalid("the tangle has no worm radius: pass --worm-radius H".into())
@@ -172,7 +172,7 @@ pub fn analyze(tangle: &Tangle, opts: &AnalyzeOptions) -> Result<Analysis> {
         correlation::decorrelation_distance(&correlations.chirality, threshold);
     // The spacing needs another worm to measure to; a single worm simply has none.
     let all_cut = tangle
-        .worms
+        .worms()
         .iter()
         .all(|w| w.cut_ends.start && w.cut_ends.end);
     let spacing = if tangle.n_worms() >= 2 && !all_cut {
@@ -218,13 +218,13 @@ pub fn analyze(tangle: &Tangle, opts: &AnalyzeOptions) -> Result<Analysis> {
 /// 0.5 apart). Both are cheap to see and ruin every contact count, so they are said.
 pub fn radius_warnings(tangle: &Tangle, table: &PairTable, h: f64) -> Vec<String> {
     let mut out = Vec::new();
-    let mut lengths: Vec<f64> = tangle.worms.iter().map(|w| w.length() / h).collect();
+    let mut lengths: Vec<f64> = tangle.worms().iter().map(|w| w.length() / h).collect();
     lengths.sort_by(f64::total_cmp);
     if let Some(&m) = lengths.get(lengths.len() / 2) {
         if m < 4.0 {
             out.push(format!(
                 "the median worm is only {m:.2} worm radii long (h = {h} {}): is the radius in the units of the points?",
-                tangle.units
+                tangle.units()
             ));
         }
     }
@@ -235,7 +235,7 @@ pub fn radius_warnings(tangle: &Tangle, table: &PairTable, h: f64) -> Vec<String
         if 2 * deep > pairs {
             out.push(format!(
                 "{deep} of {pairs} worm pairs come closer than one worm radius (h = {h} {}): worms would pass through each other; is the radius too large?",
-                tangle.units
+                tangle.units()
             ));
         }
     }

@@ -10,7 +10,7 @@ use crate::plot::figures::{self, Coloring, Scale};
 use crate::plot::line_chart;
 use crate::topology;
 use crate::topology::output::{write_matrix_csv, write_pairs_csv, write_sweep_csv};
-use crate::Tangle;
+use crate::{Tangle, Worm};
 use ndarray::Array2;
 use serde_json::{json, Value};
 use std::path::{Path, PathBuf};
@@ -150,7 +150,7 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
             ],
         )?;
     }
-    let field_tangle = fields_tangle(a, tangle);
+    let field_tangle = fields_tangle(a, tangle)?;
     let strain_scale = Scale::robust(a.fields.strain.iter().flatten().copied(), false);
     figures::tangle_views(
         &out("tangle_strain.png"),
@@ -163,7 +163,7 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         },
     )?;
     let chi_scale = Scale::robust(a.fields.chirality.iter().flatten().copied(), true);
-    let chi_label = format!("chi (1/{}^3)", tangle.units);
+    let chi_label = format!("chi (1/{}^3)", tangle.units());
     figures::tangle_views(
         &out("tangle_chirality.png"),
         "Chirality chi = kappa^2 tau",
@@ -196,12 +196,17 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
 
 /// The fields may have been computed on resampled centrelines; figures must pair
 /// each value with the point it belongs to.
-fn fields_tangle(a: &Analysis, tangle: &Tangle) -> Tangle {
-    let mut t = tangle.clone();
-    for (w, pts) in t.worms.iter_mut().zip(&a.fields.points) {
-        w.points = pts.clone();
-    }
-    t
+fn fields_tangle(a: &Analysis, tangle: &Tangle) -> Result<Tangle> {
+    let worms = tangle
+        .worms()
+        .iter()
+        .zip(&a.fields.points)
+        .map(|(w, pts)| Worm {
+            points: pts.clone(),
+            ..w.clone()
+        })
+        .collect();
+    Ok(tangle.clone().with_worms(worms)?)
 }
 
 /// The machine-readable report (everything but the matrices).
@@ -209,7 +214,7 @@ pub fn report_json(a: &Analysis, tangle: &Tangle) -> Value {
     let mut v = json!({
         "n_worms": tangle.n_worms(),
         "n_points": tangle.n_points(),
-        "units": tangle.units,
+        "units": tangle.units(),
         "worm_radius": a.worm_radius,
         "contact_radius": a.contact_radius,
         "contact_radius_over_h": a.contact_radius / a.worm_radius,
@@ -263,7 +268,7 @@ pub fn report_json(a: &Analysis, tangle: &Tangle) -> Value {
 
 /// A short human summary for the terminal.
 pub fn summary_text(a: &Analysis, tangle: &Tangle) -> String {
-    let u = &tangle.units;
+    let u = &tangle.units();
     let mut s = format!(
         "{} worms, {} points, h = {} {u}\ncontact radius r = {:.4} {u} ({:.2} h): T_c = {:.3}, <d> = {:.3}, {} pairs in contact, {} tangle-graph edges\n",
         tangle.n_worms(),
@@ -381,7 +386,7 @@ fn write_per_worm_csv(path: &Path, a: &Analysis, tangle: &Tangle) -> Result<()> 
             "mean_strain",
             "mean_chirality",
         ],
-        tangle.worms.iter().enumerate().map(|(wi, w)| {
+        tangle.worms().iter().enumerate().map(|(wi, w)| {
             let (f, l) = ends(wi);
             let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
             vec![

@@ -21,8 +21,8 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         a.out.display(),
         t.n_worms(),
         t.n_points(),
-        t.units,
-        t.worm_radius
+        t.units(),
+        t.worm_radius()
             .map(|h| h.to_string())
             .unwrap_or_else(|| "not set".into())
     );

@@ -20,7 +20,7 @@ pub struct Args {
 pub fn run(a: &Args) -> anyhow::Result<()> {
     tanglekit::io::check_writable_format(&a.out)?;
     let t = a.input.load()?;
-    let r = match (a.contact_radius, t.worm_radius) {
+    let r = match (a.contact_radius, t.worm_radius()) {
         (Some(r), _) => r,
         (None, Some(h)) => tanglekit::topology::DEFAULT_CONTACT_FACTOR * h,
         (None, None) => anyhow::bail!(

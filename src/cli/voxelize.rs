@@ -46,7 +46,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let tangle = a.input.load()?;
     let opts = VoxelizeOptions {
         voxel_size: parse_size(&a.voxel_size)?,
-        radius: tangle.worm_radius,
+        radius: tangle.worm_radius(),
         noise: a.noise,
         seed: a.seed,
         ..Default::default()

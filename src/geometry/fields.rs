@@ -74,7 +74,7 @@ pub fn tangle_fields(
         }
     }
     let per_worm: Vec<Result<(Vec<P3>, super::curve::CurveGeometry)>> = tangle
-        .worms
+        .worms()
         .par_iter()
         .enumerate()
         .map(|(wi, w)| {
@@ -178,7 +178,7 @@ mod tests {
             .iter()
             .map(|p| P3::new(p.x, -p.y, p.z))
             .collect();
-        let t = Tangle::new(vec![Worm::new(0, right), Worm::new(1, left)], Some(h), "mm");
+        let t = Tangle::new(vec![Worm::new(0, right), Worm::new(1, left)], Some(h), "mm").unwrap();
         let kappa = a / (a * a + c * c);
         let chi = kappa * kappa * c / (a * a + c * c);
         for spacing in [None, Some(0.05)] {
@@ -205,9 +205,13 @@ mod tests {
     fn bad_worm_is_named() {
         let bad = Worm::new(7, vec![P3::zeros(), P3::zeros(), P3::x()]);
         let good = Worm::new(3, vec![P3::zeros(), P3::x(), P3::y()]);
-        let t = Tangle::new(vec![good, bad], None, "mm");
-        let e = tangle_fields(&t, 0.3, None).unwrap_err().to_string();
+        // A repeated point never reaches the fields: the tangle refuses it, by name.
+        let e = Tangle::new(vec![good.clone(), bad], None, "mm")
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("worm 7 (index 1)"), "{e}");
+        let t = Tangle::new(vec![good], None, "mm").unwrap();
+        assert!(tangle_fields(&t, 0.3, None).is_ok());
         assert!(tangle_fields(&t, 0.0, None).is_err());
         assert!(tangle_fields(&t, 0.3, Some(-1.0)).is_err());
     }

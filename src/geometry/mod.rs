@@ -31,7 +31,7 @@
 //! # fn main() -> tanglekit::Result<()> {
 //! use tanglekit::geometry::{correlation, fields, spacing};
 //! # let tangle: tanglekit::Tangle = unimplemented!();
-//! let h = tangle.worm_radius.unwrap_or(0.3);
+//! let h = tangle.worm_radius().unwrap_or(0.3);
 //! let f = fields::tangle_fields(&tangle, h, Some(h / 2.0))?;
 //! let c = f.correlations(&correlation::CorrelationOptions::for_worm_radius(h))?;
 //! let d = correlation::decorrelation_distance(&c.strain, correlation::DEFAULT_DECORRELATION_THRESHOLD);

@@ -73,13 +73,13 @@ fn polyline_distance(q: &P3, pts: &[P3]) -> f64 {
 }
 
 fn check(tangle: &Tangle) -> Result<()> {
-    if tangle.worms.len() < 2 {
+    if tangle.worms().len() < 2 {
         return Err(Error::Invalid(format!(
             "tangle spacing needs at least two worms, the tangle has {}",
-            tangle.worms.len()
+            tangle.worms().len()
         )));
     }
-    for (wi, w) in tangle.worms.iter().enumerate() {
+    for (wi, w) in tangle.worms().iter().enumerate() {
         if w.points.is_empty() {
             return Err(Error::Invalid(format!(
                 "worm {} (index {wi}) has no points",
@@ -109,7 +109,7 @@ pub fn tangle_spacing(tangle: &Tangle) -> Result<TangleSpacing> {
     let mut owner = Vec::with_capacity(tangle.n_points());
     let mut local = Vec::with_capacity(tangle.n_points());
     let mut l_max: f64 = 0.0;
-    for (wi, w) in tangle.worms.iter().enumerate() {
+    for (wi, w) in tangle.worms().iter().enumerate() {
         for (pi, p) in w.points.iter().enumerate() {
             points.push(*p);
             owner.push(wi);
@@ -121,20 +121,20 @@ pub fn tangle_spacing(tangle: &Tangle) -> Result<TangleSpacing> {
     }
     let n_points = points.len();
     let mean_len = if l_max > 0.0 {
-        let total: f64 = tangle.worms.iter().map(|w| w.length()).sum();
-        let segs = n_points - tangle.worms.len();
+        let total: f64 = tangle.worms().iter().map(|w| w.length()).sum();
+        let segs = n_points - tangle.worms().len();
         total / segs.max(1) as f64
     } else {
         1.0
     };
     let grid = CellGrid::new(&points, mean_len.max(f64::MIN_POSITIVE));
-    let queries: Vec<(usize, End)> = (0..tangle.worms.len())
+    let queries: Vec<(usize, End)> = (0..tangle.worms().len())
         .flat_map(|wi| [(wi, End::First), (wi, End::Last)])
         .collect();
     let ends: Vec<EndDistance> = queries
         .par_iter()
         .map(|&(wi, end)| {
-            let pts = &tangle.worms[wi].points;
+            let pts = &tangle.worms()[wi].points;
             let q = match end {
                 End::First => pts[0],
                 End::Last => pts[pts.len() - 1],
@@ -149,7 +149,7 @@ pub fn tangle_spacing(tangle: &Tangle) -> Result<TangleSpacing> {
                 if wj == wi {
                     return;
                 }
-                let other = &tangle.worms[wj].points;
+                let other = &tangle.worms()[wj].points;
                 let k = local[i];
                 let d = if other.len() == 1 {
                     (q - other[0]).norm()
@@ -184,13 +184,13 @@ pub fn tangle_spacing(tangle: &Tangle) -> Result<TangleSpacing> {
 /// converted; one in simulation units, pixels or no stated unit is refused, because no
 /// factor to mm follows from the file alone. `source` names the file in errors.
 pub fn tangle_spacing_mm(tangle: &Tangle, source: &std::path::Path) -> Result<f64> {
-    let Some(f) = tangle.units.to_mm() else {
+    let Some(f) = tangle.units().to_mm() else {
         return Err(Error::bad_input(
             source,
             "units",
             format!(
                 "the tangle is in '{}', which has no known length in mm, but tracks are fitted in mm",
-                tangle.units
+                tangle.units()
             ),
             "convert the tangle to mm (e.g. reconstruct from a calibrated volume) or pass --ell MM",
         ));
@@ -202,15 +202,15 @@ pub fn tangle_spacing_mm(tangle: &Tangle, source: &std::path::Path) -> Result<f6
 /// benchmarks only.
 pub fn tangle_spacing_brute_force(tangle: &Tangle) -> Result<TangleSpacing> {
     check(tangle)?;
-    let mut ends = Vec::with_capacity(2 * tangle.worms.len());
-    for (wi, w) in tangle.worms.iter().enumerate() {
+    let mut ends = Vec::with_capacity(2 * tangle.worms().len());
+    for (wi, w) in tangle.worms().iter().enumerate() {
         for end in [End::First, End::Last] {
             let q = match end {
                 End::First => w.points[0],
                 End::Last => w.points[w.points.len() - 1],
             };
             let mut best = (f64::INFINITY, usize::MAX);
-            for (wj, o) in tangle.worms.iter().enumerate() {
+            for (wj, o) in tangle.worms().iter().enumerate() {
                 if wj != wi {
                     let d = polyline_distance(&q, &o.points);
                     if d < best.0 {
@@ -232,7 +232,7 @@ pub fn tangle_spacing_brute_force(tangle: &Tangle) -> Result<TangleSpacing> {
 
 /// Mean end distance over all ends and over the last ends only.
 fn is_cut(tangle: &Tangle, wi: usize, end: End) -> bool {
-    let c = tangle.worms[wi].cut_ends;
+    let c = tangle.worms()[wi].cut_ends;
     match end {
         End::First => c.start,
         End::Last => c.end,
@@ -300,20 +300,30 @@ mod tests {
             ],
             Some(0.1),
             "mm",
-        );
+        )
+        .unwrap();
         let all = tangle_spacing(&t).unwrap();
         assert!((all.spacing - 2.0).abs() < 1e-12, "{}", all.spacing);
         assert_eq!(all.n_cut_ends_excluded, 0);
-        t.worms[2].cut_ends.start = true;
+        t.set_cut_ends(
+            2,
+            crate::CutEnds {
+                start: true,
+                end: false,
+            },
+        );
         let cut = tangle_spacing(&t).unwrap();
         assert!((cut.spacing - 1.0).abs() < 1e-12, "{}", cut.spacing);
         assert_eq!(cut.n_cut_ends_excluded, 1);
         assert_eq!(cut, tangle_spacing_brute_force(&t).unwrap());
-        for w in &mut t.worms {
-            w.cut_ends = crate::CutEnds {
-                start: true,
-                end: true,
-            };
+        for i in 0..t.n_worms() {
+            t.set_cut_ends(
+                i,
+                crate::CutEnds {
+                    start: true,
+                    end: true,
+                },
+            );
         }
         assert!(tangle_spacing(&t)
             .unwrap_err()
@@ -335,7 +345,7 @@ mod tests {
                 worms.push(Worm::new(id, pts));
             }
         }
-        let t = Tangle::new(worms, Some(0.3), "sim");
+        let t = Tangle::new(worms, Some(0.3), "sim").unwrap();
         let s = tangle_spacing(&t).unwrap();
         let overhang = d.hypot(0.37 * d);
         for e in &s.ends {
@@ -389,7 +399,7 @@ mod tests {
                 Worm::new(id, pts)
             })
             .collect();
-        let t = Tangle::new(worms, Some(0.3), "sim");
+        let t = Tangle::new(worms, Some(0.3), "sim").unwrap();
         let s = tangle_spacing(&t).unwrap();
         let bf = tangle_spacing_brute_force(&t).unwrap();
         assert_eq!(s, bf);
@@ -402,7 +412,8 @@ mod tests {
             vec![Worm::new(0, vec![P3::zeros(), P3::x(), P3::y()])],
             None,
             "mm",
-        );
+        )
+        .unwrap();
         assert!(tangle_spacing(&t).is_err());
     }
 }

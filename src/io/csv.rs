@@ -191,7 +191,7 @@ pub fn parse_tangle(text: &str, path: &Path) -> Result<Tangle> {
             cut_ends: Default::default(),
         })
         .collect();
-    Ok(Tangle::new(worms, radius, units))
+    Tangle::new(worms, radius, units).map_err(|e| e.in_file(path))
 }
 
 fn csv_err(path: &Path, e: &::csv::Error) -> Error {
@@ -209,19 +209,19 @@ pub fn read_tangle(path: &Path) -> Result<Tangle> {
 
 /// The CSV text of a tangle (see the module docs for the `worm` values).
 pub fn to_csv_string(tangle: &Tangle) -> String {
-    let labels: Option<Vec<i64>> = tangle.worms.iter().map(|w| w.label).collect();
+    let labels: Option<Vec<i64>> = tangle.worms().iter().map(|w| w.label).collect();
     let use_labels = labels.as_ref().is_some_and(|l| {
         let mut s = l.clone();
         s.sort_unstable();
         s.windows(2).all(|p| p[0] != p[1])
     });
     let mut s = String::with_capacity(tangle.n_points() * 40 + 16);
-    s.push_str(&format!("# units: {}\n", tangle.units));
-    if let Some(h) = tangle.worm_radius {
+    s.push_str(&format!("# units: {}\n", tangle.units()));
+    if let Some(h) = tangle.worm_radius() {
         s.push_str(&format!("# worm_radius: {h}\n"));
     }
     s.push_str("worm,x,y,z\n");
-    for w in &tangle.worms {
+    for w in tangle.worms() {
         let name = if use_labels {
             w.label.unwrap_or(w.id as i64).to_string()
         } else {
@@ -235,7 +235,6 @@ pub fn to_csv_string(tangle: &Tangle) -> String {
 }
 
 pub fn write_tangle(tangle: &Tangle, path: &Path) -> Result<()> {
-    tangle.validate(path)?;
     crate::io::write_bytes_atomic(path, to_csv_string(tangle).as_bytes())
 }
 
@@ -275,19 +274,20 @@ mod tests {
             ],
             None,
             "mm",
-        );
+        )
+        .unwrap();
         let back = parse_tangle(&to_csv_string(&t), p()).unwrap();
-        assert_eq!(back.worms[0].points, t.worms[0].points);
-        assert_eq!(back.worms[1].points, t.worms[1].points);
-        assert_eq!(back.worms[0].label, Some(12));
-        assert_eq!(back.worms[0].id, 12);
-        assert_eq!(back.worms[1].id, 4);
+        assert_eq!(back.worms()[0].points, t.worms()[0].points);
+        assert_eq!(back.worms()[1].points, t.worms()[1].points);
+        assert_eq!(back.worms()[0].label, Some(12));
+        assert_eq!(back.worms()[0].id, 12);
+        assert_eq!(back.worms()[1].id, 4);
         // without labels the ids are written
-        for w in &mut t.worms {
-            w.label = None;
+        for i in 0..t.n_worms() {
+            t.set_label(i, None);
         }
         let back = parse_tangle(&to_csv_string(&t), p()).unwrap();
-        assert_eq!(back.worms[1].label, Some(1));
+        assert_eq!(back.worms()[1].label, Some(1));
     }
 
     #[test]
@@ -295,11 +295,11 @@ mod tests {
         let text = "z,note,x,worm,y\n0,a,0,-5,0\n0,b,0,7,1\n0,c,1,-5,0\n0,d,1,7,1\n0,e,2,-5,0\n1,f,2,7,1\n";
         let t = parse_tangle(text, p()).unwrap();
         assert_eq!(t.n_worms(), 2);
-        assert_eq!(t.worms[0].label, Some(-5));
-        assert_eq!(t.worms[0].id, 0, "negative labels: ids by appearance");
-        assert_eq!(t.worms[1].id, 1);
-        assert_eq!(t.worms[1].points[2], P3::new(2.0, 1.0, 1.0));
-        assert_eq!(t.worms[0].points[1], P3::new(1.0, 0.0, 0.0));
+        assert_eq!(t.worms()[0].label, Some(-5));
+        assert_eq!(t.worms()[0].id, 0, "negative labels: ids by appearance");
+        assert_eq!(t.worms()[1].id, 1);
+        assert_eq!(t.worms()[1].points[2], P3::new(2.0, 1.0, 1.0));
+        assert_eq!(t.worms()[0].points[1], P3::new(1.0, 0.0, 0.0));
     }
 
     fn err(text: &str) -> String {

@@ -200,12 +200,9 @@ pub fn parse_tangle(text: &str, path: &Path) -> Result<Tangle> {
             cut_ends,
         });
     }
-    Ok(Tangle {
-        worms,
-        worm_radius: doc.worm_radius,
-        units: doc.units.into(),
-        provenance: doc.provenance,
-    })
+    Ok(Tangle::new(worms, doc.worm_radius, doc.units)
+        .map_err(|e| e.in_file(path))?
+        .with_provenance(doc.provenance))
 }
 
 pub fn read_tangle(path: &Path) -> Result<Tangle> {
@@ -217,10 +214,10 @@ pub fn to_json_string(tangle: &Tangle) -> Result<String> {
     let doc = TangleDoc {
         format: FORMAT_NAME.into(),
         version: FORMAT_VERSION,
-        units: tangle.units.to_string(),
-        worm_radius: tangle.worm_radius,
+        units: tangle.units().to_string(),
+        worm_radius: tangle.worm_radius(),
         worms: tangle
-            .worms
+            .worms()
             .iter()
             .map(|w| WormDoc {
                 id: w.id,
@@ -241,7 +238,6 @@ pub fn to_json_string(tangle: &Tangle) -> Result<String> {
 }
 
 pub fn write_tangle(tangle: &Tangle, path: &Path) -> Result<()> {
-    tangle.validate(path)?;
     let text = to_json_string(tangle)?;
     crate::io::write_bytes_atomic(path, text.as_bytes())
 }
@@ -278,7 +274,8 @@ mod tests {
             ],
             Some(0.3),
             "mm",
-        );
+        )
+        .unwrap();
         t.provenance
             .insert("note".into(), serde_json::json!("test"));
         let text = to_json_string(&t).unwrap();
@@ -301,10 +298,10 @@ mod tests {
                 )
             })
             .collect();
-        let t = Tangle::new(vec![Worm::new(0, pts)], Some(0.1 + 0.2), "mm");
+        let t = Tangle::new(vec![Worm::new(0, pts)], Some(0.1 + 0.2), "mm").unwrap();
         let back = parse_tangle(&to_json_string(&t).unwrap(), Path::new("r.json")).unwrap();
-        assert!(back.worms[0].points == t.worms[0].points);
-        assert_eq!(back.worm_radius, Some(0.1 + 0.2));
+        assert!(back.worms()[0].points == t.worms()[0].points);
+        assert_eq!(back.worm_radius(), Some(0.1 + 0.2));
     }
 
     #[test]
@@ -332,7 +329,7 @@ mod tests {
         assert!(msg.contains("worms[1]") && msg.contains("id 1"), "{msg}");
         // a NaN inside a string is not a number and is left alone
         let ok = parse_tangle(
-            r#"{"format": "tanglekit-tangle", "version": 1, "provenance": {"note": "NaN \" Infinity"}, "worms": [{"id": 0, "points": [[0,0,0]]}]}"#,
+            r#"{"format": "tanglekit-tangle", "version": 1, "provenance": {"note": "NaN \" Infinity"}, "worms": [{"id": 0, "points": [[0,0,0],[1,0,0],[1,1,0]]}]}"#,
             Path::new("ok.json"),
         )
         .unwrap();

@@ -164,7 +164,7 @@ pub fn read_tangle(path: &Path, frame: Option<usize>) -> Result<Tangle> {
             ));
         }
     }
-    let mut tangle = Tangle::new(worms, None, "sim");
+    let mut tangle = Tangle::new(worms, None, "sim").map_err(|e| e.in_file(path))?;
     tangle.provenance.insert("mat_variable".into(), name.into());
     if name == "W" {
         tangle.provenance.insert("frame".into(), f.into());
@@ -304,10 +304,9 @@ pub fn write_arrays(path: &Path, arrays: &[MatArray]) -> Result<()> {
 /// `diskR`. Every worm must have the same number of points (resample first otherwise).
 /// The worm radius and units are not stored, as in the authors' files.
 pub fn write_tangle(tangle: &Tangle, path: &Path) -> Result<()> {
-    tangle.validate(path)?;
-    let n = tangle.worms[0].points.len();
+    let n = tangle.worms()[0].points.len();
     if let Some((k, w)) = tangle
-        .worms
+        .worms()
         .iter()
         .enumerate()
         .find(|(_, w)| w.points.len() != n)
@@ -318,14 +317,14 @@ pub fn write_tangle(tangle: &Tangle, path: &Path) -> Result<()> {
             format!(
                 "has {} points but worm {} has {n}; W0 needs the same count for every worm",
                 w.points.len(),
-                tangle.worms[0].id
+                tangle.worms()[0].id
             ),
             "resample the worms to a common number of points, or write .json",
         ));
     }
     let rows = 3 * tangle.n_worms();
     let mut data = vec![0.0; rows * n];
-    for (k, w) in tangle.worms.iter().enumerate() {
+    for (k, w) in tangle.worms().iter().enumerate() {
         for (c, p) in w.points.iter().enumerate() {
             data[3 * k + rows * c] = p.x;
             data[3 * k + 1 + rows * c] = p.y;
@@ -371,13 +370,13 @@ mod tests {
                 )
             })
             .collect();
-        let mut t = Tangle::new(worms, None, "sim");
+        let mut t = Tangle::new(worms, None, "sim").unwrap();
         t.provenance.insert("diskR".into(), 21.5.into());
         let d = dir("rt");
         let p = d.join("t.mat");
         write_tangle(&t, &p).unwrap();
         let back = read_tangle(&p, None).unwrap();
-        assert_eq!(back.worms, t.worms);
+        assert_eq!(back.worms(), t.worms());
         assert_eq!(disk_radius(&back), Some(21.5));
         // a trajectory W (3N x n x T) and frame selection
         let (rows, n, frames) = (3, 4, 3);
@@ -394,9 +393,9 @@ mod tests {
         .unwrap();
         let f1 = read_tangle(&p, Some(1)).unwrap();
         // element (r, c, f) sits at r + rows c + rows n f
-        assert_eq!(f1.worms[0].points[2], P3::new(18.0, 19.0, 20.0));
+        assert_eq!(f1.worms()[0].points[2], P3::new(18.0, 19.0, 20.0));
         let last = read_tangle(&p, None).unwrap();
-        assert_eq!(last.worms[0].points[0], P3::new(24.0, 25.0, 26.0));
+        assert_eq!(last.worms()[0].points[0], P3::new(24.0, 25.0, 26.0));
         std::fs::remove_dir_all(&d).unwrap();
     }
 
@@ -409,7 +408,8 @@ mod tests {
             ],
             None,
             "sim",
-        );
+        )
+        .unwrap();
         let d = dir("uneq");
         let e = write_tangle(&t, &d.join("x.mat")).unwrap_err().to_string();
         assert!(e.contains("worm 7") && e.contains("5 points"), "{e}");
@@ -442,7 +442,7 @@ mod tests {
         let p = d.join("i.mat");
         std::fs::write(&p, test_file(12, 5, &[3, 4], "W0", &bytes)).unwrap();
         let t = read_tangle(&p, None).unwrap();
-        assert_eq!(t.worms[0].points[1], P3::new(6.0, 8.0, 10.0));
+        assert_eq!(t.worms()[0].points[1], P3::new(6.0, 8.0, 10.0));
         std::fs::remove_dir_all(&d).unwrap();
     }
 

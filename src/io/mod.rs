@@ -78,7 +78,8 @@ pub fn is_volume(path: &Path) -> bool {
         .any(|e| name.ends_with(e))
 }
 
-/// Load a tangle from any supported format, apply the options and validate it.
+/// Load a tangle from any supported format and apply the options (the tangle is valid by
+/// construction; an override radius is checked like the file's).
 pub fn load_tangle(path: &Path, opts: &LoadOptions) -> Result<Tangle> {
     let format = Format::from_path(path)?;
     if opts.frame.is_some() && format != Format::Mat {
@@ -104,13 +105,14 @@ pub fn load_tangle(path: &Path, opts: &LoadOptions) -> Result<Tangle> {
         Format::Csv => csv::read_tangle(path)?,
     };
     if let Some(h) = opts.worm_radius {
-        tangle.worm_radius = Some(h);
+        tangle
+            .set_worm_radius(Some(h))
+            .map_err(|e| e.in_file(path))?;
     }
     tangle
         .provenance
         .entry("source_file")
         .or_insert_with(|| serde_json::Value::String(path.display().to_string()));
-    tangle.validate(path)?;
     Ok(tangle)
 }
 

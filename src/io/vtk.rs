@@ -68,7 +68,7 @@ fn check_point_data(path: &Path, tangle: &Tangle, point_data: &PointData) -> Res
                 "pass one Vec of values per worm",
             ));
         }
-        for (wi, (worm, vals)) in tangle.worms.iter().zip(per_worm.iter()).enumerate() {
+        for (wi, (worm, vals)) in tangle.worms().iter().zip(per_worm.iter()).enumerate() {
             if vals.len() != worm.points.len() {
                 return Err(Error::bad_input(
                     path,
@@ -97,7 +97,7 @@ fn check_point_data(path: &Path, tangle: &Tangle, point_data: &PointData) -> Res
 /// magnitudes and exponent notation otherwise (both read by VTK's `>>` parsing).
 /// Every point of the tangle, one `x y z` line each, worm after worm.
 fn points_text(out: &mut String, tangle: &Tangle) {
-    for w in &tangle.worms {
+    for w in tangle.worms() {
         for p in &w.points {
             num(out, p.x);
             out.push(' ');
@@ -121,7 +121,7 @@ fn num(out: &mut String, x: f64) {
 /// Worm labels, when every worm has one that fits VTK's 32-bit int.
 fn labels_i32(tangle: &Tangle) -> Option<Vec<i32>> {
     tangle
-        .worms
+        .worms()
         .iter()
         .map(|w| w.label.and_then(|l| i32::try_from(l).ok()))
         .collect()
@@ -130,9 +130,9 @@ fn labels_i32(tangle: &Tangle) -> Option<Vec<i32>> {
 fn title(tangle: &Tangle) -> String {
     let mut t = format!(
         "tanglekit tangle units={}",
-        sanitize_token(tangle.units.name())
+        sanitize_token(tangle.units().name())
     );
-    if let Some(h) = tangle.worm_radius {
+    if let Some(h) = tangle.worm_radius() {
         let _ = write!(t, " worm_radius={h:e}");
     }
     let _ = write!(t, " worms={}", tangle.n_worms());
@@ -171,7 +171,7 @@ fn legacy_text(tangle: &Tangle, point_data: &PointData) -> String {
     points_text(&mut s, tangle);
     let _ = writeln!(s, "LINES {nw} {}", nw + np);
     let mut base = 0usize;
-    for w in &tangle.worms {
+    for w in tangle.worms() {
         let _ = write!(s, "{}", w.points.len());
         for i in 0..w.points.len() {
             let _ = write!(s, " {}", base + i);
@@ -181,7 +181,7 @@ fn legacy_text(tangle: &Tangle, point_data: &PointData) -> String {
     }
     let _ = writeln!(s, "CELL_DATA {nw}");
     s.push_str("SCALARS worm_id int 1\nLOOKUP_TABLE default\n");
-    for w in &tangle.worms {
+    for w in tangle.worms() {
         let _ = writeln!(s, "{}", w.id);
     }
     if let Some(labels) = labels_i32(tangle) {
@@ -193,7 +193,7 @@ fn legacy_text(tangle: &Tangle, point_data: &PointData) -> String {
     }
     let _ = writeln!(s, "POINT_DATA {np}");
     s.push_str("SCALARS worm_id int 1\nLOOKUP_TABLE default\n");
-    for w in &tangle.worms {
+    for w in tangle.worms() {
         for _ in &w.points {
             let _ = writeln!(s, "{}", w.id);
         }
@@ -216,7 +216,7 @@ fn legacy_text(tangle: &Tangle, point_data: &PointData) -> String {
 /// Write a tangle as legacy ASCII VTK polydata: one polyline per worm, `worm_id` as point
 /// and cell data, and the caller's per-point scalars (e.g. `("strain", &eps)`).
 ///
-/// The tangle is validated and every array checked first; nothing is written on error.
+/// Every array is checked against the tangle first; nothing is written on error.
 pub fn write_vtk(path: &Path, tangle: &Tangle, point_data: &PointData) -> Result<()> {
     write_checked(path, tangle, point_data, legacy_text)
 }
@@ -229,7 +229,6 @@ fn write_checked(
     point_data: &PointData,
     render: fn(&Tangle, &PointData) -> String,
 ) -> Result<()> {
-    tangle.validate(path)?;
     check_point_data(path, tangle, point_data)?;
     crate::io::write_bytes_atomic(path, render(tangle, point_data).as_bytes())
 }
@@ -264,7 +263,7 @@ fn xml_text(tangle: &Tangle, point_data: &PointData) -> String {
     );
     s.push_str("      <PointData Scalars=\"worm_id\">\n");
     s.push_str("        <DataArray type=\"Int32\" Name=\"worm_id\" format=\"ascii\">\n");
-    for w in &tangle.worms {
+    for w in tangle.worms() {
         for _ in &w.points {
             let _ = write!(s, "{} ", w.id);
         }
@@ -285,7 +284,7 @@ fn xml_text(tangle: &Tangle, point_data: &PointData) -> String {
     }
     s.push_str("      </PointData>\n      <CellData Scalars=\"worm_id\">\n");
     s.push_str("        <DataArray type=\"Int32\" Name=\"worm_id\" format=\"ascii\">\n");
-    for w in &tangle.worms {
+    for w in tangle.worms() {
         let _ = write!(s, "{} ", w.id);
     }
     s.push_str("\n        </DataArray>\n");
@@ -309,7 +308,7 @@ fn xml_text(tangle: &Tangle, point_data: &PointData) -> String {
     s.push_str("\n        </DataArray>\n");
     s.push_str("        <DataArray type=\"Int64\" Name=\"offsets\" format=\"ascii\">\n");
     let mut end = 0usize;
-    for w in &tangle.worms {
+    for w in tangle.worms() {
         end += w.points.len();
         let _ = write!(s, "{end} ");
     }
@@ -691,7 +690,7 @@ pub fn read_vtk(path: &Path) -> Result<Tangle> {
             radius = h.parse::<f64>().ok();
         }
     }
-    Ok(Tangle::new(worms, radius, units))
+    Tangle::new(worms, radius, units).map_err(|e| e.in_file(path))
 }
 
 #[cfg(test)]
@@ -722,7 +721,8 @@ mod tests {
             ],
             Some(0.25),
             "mm",
-        );
+        )
+        .unwrap();
         t.provenance.insert("x".into(), 1.into());
         t
     }
@@ -746,7 +746,7 @@ mod tests {
         let pd = parse_vtk(&text, &p).unwrap();
         assert_eq!(pd.points.len(), 8);
         assert_eq!(pd.lines, vec![vec![0, 1, 2], vec![3, 4, 5, 6, 7]]);
-        let all: Vec<P3> = t.worms.iter().flat_map(|w| w.points.clone()).collect();
+        let all: Vec<P3> = t.worms().iter().flat_map(|w| w.points.clone()).collect();
         assert_eq!(pd.points, all, "coordinates must round-trip exactly");
         assert_eq!(
             pd.point_array("worm_id").unwrap(),
@@ -760,9 +760,9 @@ mod tests {
         assert_eq!(pd.point_arrays.len(), 3);
         // back to a tangle: ids, labels, units, radius
         let back = read_vtk(&p).unwrap();
-        assert_eq!(back.worms, t.worms);
-        assert_eq!(back.worm_radius, Some(0.25));
-        assert_eq!(back.units, crate::Units::Mm);
+        assert_eq!(back.worms(), t.worms());
+        assert_eq!(back.worm_radius(), Some(0.25));
+        assert_eq!(*back.units(), crate::Units::Mm);
         std::fs::remove_dir_all(&d).unwrap();
     }
 

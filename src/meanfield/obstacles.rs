@@ -304,7 +304,7 @@ pub fn sample_heading<R: Rng + ?Sized>(rng: &mut R) -> f64 {
 /// (half-open rule), so a worm touching the plane at a vertex is not doubled.
 pub fn plane_section(tangle: &Tangle, z: f64) -> Vec<[f64; 2]> {
     let mut out = Vec::new();
-    for w in &tangle.worms {
+    for w in tangle.worms() {
         for s in w.points.windows(2) {
             let (a, b) = (s[0], s[1]);
             let (da, db) = (a.z - z, b.z - z);
@@ -336,7 +336,7 @@ pub fn section_obstacles(
 ) -> Result<(PointSet, f64)> {
     let pts = plane_section(tangle, z);
     let (zmin, zmax) = tangle
-        .worms
+        .worms()
         .iter()
         .flat_map(|w| w.points.iter().map(|p| p.z))
         .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
@@ -475,15 +475,15 @@ mod tests {
         let w1 = Worm {
             id: 1,
             label: None,
-            points: vec![P3::new(0.0, 0.0, 0.0), P3::new(1.0, 0.0, 2.0)],
+            // Straight, so the middle point (needed for a valid worm) moves nothing.
+            points: vec![
+                P3::new(0.0, 0.0, 0.0),
+                P3::new(0.5, 0.0, 1.0),
+                P3::new(1.0, 0.0, 2.0),
+            ],
             cut_ends: Default::default(),
         };
-        let t = Tangle {
-            worms: vec![w0, w1],
-            worm_radius: Some(0.1),
-            units: "mm".into(),
-            provenance: Default::default(),
-        };
+        let t = Tangle::new(vec![w0, w1], Some(0.1), "mm").unwrap();
         let s = plane_section(&t, 1.0);
         assert_eq!(s.len(), 2, "{s:?}");
         assert!((s[0][0] - 2.0).abs() < 1e-12 && (s[0][1] - 3.0).abs() < 1e-12);

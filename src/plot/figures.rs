@@ -233,7 +233,7 @@ pub fn tangle_graph(
     edges: &[(usize, usize, f64)],
 ) -> Result<()> {
     let centroids: Vec<(f64, f64)> = tangle
-        .worms
+        .worms()
         .iter()
         .map(|w| {
             let n = w.points.len().max(1) as f64;
@@ -252,8 +252,8 @@ pub fn tangle_graph(
             .y_label_area_size(60)
             .build_cartesian_2d(x0..x1, y0..y1)
             .map_err(plot_err)?;
-        let unit = format!("x ({})", tangle.units);
-        let unit_y = format!("y ({})", tangle.units);
+        let unit = format!("x ({})", tangle.units());
+        let unit_y = format!("y ({})", tangle.units());
         chart
             .configure_mesh()
             .disable_mesh()
@@ -286,7 +286,11 @@ pub fn tangle_graph(
             chart
                 .draw_series(centroids.iter().enumerate().map(|(i, &c)| {
                     EmptyElement::at(c)
-                        + Text::new(tangle.worms[i].id.to_string(), (r + 3, -r - 8), (FONT, 14))
+                        + Text::new(
+                            tangle.worms()[i].id.to_string(),
+                            (r + 3, -r - 8),
+                            (FONT, 14),
+                        )
                 }))
                 .map_err(plot_err)?;
         }
@@ -314,7 +318,7 @@ pub fn tangle_views(
     tangle: &Tangle,
     coloring: &Coloring<'_>,
 ) -> Result<()> {
-    let pts = || tangle.worms.iter().flat_map(|w| w.points.iter());
+    let pts = || tangle.worms().iter().flat_map(|w| w.points.iter());
     let (x0, x1) = padded_range(pts().map(|p| p.x));
     let (y0, y1) = padded_range(pts().map(|p| p.y));
     let (z0, z1) = padded_range(pts().map(|p| p.z));
@@ -329,7 +333,7 @@ pub fn tangle_views(
     // large tangle stays visible, at most 10 px so that a small one does not turn into
     // blobs.
     let px_per_unit = 670.0 / span.max(1e-9);
-    let width_px = (2.0 * tangle.worm_radius.unwrap_or(span / 300.0) * px_per_unit)
+    let width_px = (2.0 * tangle.worm_radius().unwrap_or(span / 300.0) * px_per_unit)
         .clamp(2.0, 10.0)
         .round() as u32;
     let has_bar = matches!(coloring, Coloring::Field { .. });
@@ -355,8 +359,8 @@ pub fn tangle_views(
                 .y_label_area_size(55)
                 .build_cartesian_2d(cx0..cx1, ylo..yhi)
                 .map_err(plot_err)?;
-            let xl = format!("x ({})", tangle.units);
-            let yl = format!("{ylab} ({})", tangle.units);
+            let xl = format!("x ({})", tangle.units());
+            let yl = format!("{ylab} ({})", tangle.units());
             chart
                 .configure_mesh()
                 .disable_mesh()
@@ -367,7 +371,7 @@ pub fn tangle_views(
                 .draw()
                 .map_err(plot_err)?;
             let mut segs: Vec<Segment2> = Vec::with_capacity(tangle.n_points());
-            for (wi, w) in tangle.worms.iter().enumerate() {
+            for (wi, w) in tangle.worms().iter().enumerate() {
                 for (si, s) in w.points.windows(2).enumerate() {
                     let color = match coloring {
                         Coloring::ByWorm => worm_color(wi),
@@ -427,7 +431,7 @@ mod tests {
                     .collect(),
             )
         };
-        Tangle::new(vec![w(0, 0.0), w(1, 1.0)], Some(0.3), "mm")
+        Tangle::new(vec![w(0, 0.0), w(1, 1.0)], Some(0.3), "mm").unwrap()
     }
 
     #[test]
@@ -454,7 +458,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let t = tiny();
         let field: Vec<Vec<f64>> = t
-            .worms
+            .worms()
             .iter()
             .map(|w| (0..w.points.len()).map(|i| i as f64 - 4.0).collect())
             .collect();

@@ -195,7 +195,8 @@ pub fn reconstruct_labels(
             )
         }
     };
-    let mut tangle = Tangle::new(worms, Some(radius), vol.units.clone());
+    let mut tangle =
+        Tangle::new(worms, Some(radius), vol.units.clone()).map_err(|e| e.in_file(&vol.path))?;
     tangle
         .provenance
         .insert("source_file".into(), vol.path.display().to_string().into());
@@ -203,7 +204,6 @@ pub fn reconstruct_labels(
         "reconstructed_by".into(),
         "tanglekit reconstruct (diffusion map + principal curve)".into(),
     );
-    tangle.validate(&vol.path)?;
     let diagnostics = Diagnostics {
         file: vol.path.display().to_string(),
         dims: vol.dims,
@@ -300,9 +300,9 @@ pub struct WormScore {
 /// are missing from the result (so callers can count them).
 pub fn score_round_trip(rec: &Tangle, truth: &Tangle, h: f64) -> Vec<WormScore> {
     let mut out = Vec::new();
-    for w in &rec.worms {
+    for w in rec.worms() {
         let Some(lab) = w.label else { continue };
-        let Some(t) = truth.worms.get((lab - 1) as usize) else {
+        let Some(t) = truth.worms().get((lab - 1) as usize) else {
             continue;
         };
         let mut m = metrics::compare_curves(&w.points, &t.points, 0.05 * h, h);
@@ -328,7 +328,7 @@ pub fn plot_reconstruction(path: &Path, vol: &LabelVolume, tangle: &Tangle) -> R
     let stride = (total / 60_000).max(1);
     for (i, (lab, vox)) in vol.labels.iter().enumerate() {
         let wi = tangle
-            .worms
+            .worms()
             .iter()
             .position(|w| w.label == Some(*lab))
             .unwrap_or(i);
@@ -367,8 +367,8 @@ pub fn plot_reconstruction(path: &Path, vol: &LabelVolume, tangle: &Tangle) -> R
             chart
                 .configure_mesh()
                 .disable_mesh()
-                .x_desc(format!("{xa} ({})", tangle.units))
-                .y_desc(format!("{ya} ({})", tangle.units))
+                .x_desc(format!("{xa} ({})", tangle.units()))
+                .y_desc(format!("{ya} ({})", tangle.units()))
                 .label_style((FONT, 14))
                 .axis_desc_style((FONT, 16))
                 .draw()
@@ -379,7 +379,7 @@ pub fn plot_reconstruction(path: &Path, vol: &LabelVolume, tangle: &Tangle) -> R
                     .draw_series(c.iter().map(|p| Pixel::new((p[a], p[b]), col)))
                     .map_err(plot_err)?;
             }
-            for w in &tangle.worms {
+            for w in tangle.worms() {
                 chart
                     .draw_series(LineSeries::new(
                         w.points.iter().map(|p| (p[a], p[b])),

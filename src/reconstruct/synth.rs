@@ -7,6 +7,7 @@
 //! parts 2.2 h, like the authors' simulated tangles, whose closest self-contacts are
 //! 2.16 h) from a seed.
 
+use crate::error::Result;
 use crate::tangle::{Tangle, Worm, P3};
 use crate::util::rng_for;
 use rand::Rng;
@@ -14,7 +15,7 @@ use rand_distr::StandardNormal;
 use std::f64::consts::PI;
 
 /// Hairpin, touching coil and a wound pair (plus a gently curved worm), radius h.
-pub fn hard_cases(h: f64) -> Tangle {
+pub fn hard_cases(h: f64) -> Result<Tangle> {
     let mut worms = Vec::new();
     // Hairpin: out along +x, a U-turn of radius 1.1 h, back along -x 2.2 h away.
     let mut p = Vec::new();
@@ -70,10 +71,10 @@ pub fn hard_cases(h: f64) -> Tangle {
             .collect();
         worms.push(Worm::new(2 + k, p));
     }
-    let mut t = Tangle::new(worms, Some(h), "mm");
+    let mut t = Tangle::new(worms, Some(h), "mm")?;
     t.provenance
         .insert("generator".into(), "tanglekit synth::hard_cases".into());
-    t
+    Ok(t)
 }
 
 fn gauss3(rng: &mut impl Rng) -> P3 {
@@ -88,13 +89,19 @@ fn gauss3(rng: &mut impl Rng) -> P3 {
 ///
 /// Curvature an Ornstein-Uhlenbeck process (correlation 3 h, RMS 1/(4 h)); steps of h / 2; every point keeps 2.2 h from every other
 /// point except its own worm's last 6 h. Deterministic in `seed`.
-pub fn random_tangle(seed: u64, n: usize, length: f64, h: f64) -> Tangle {
+pub fn random_tangle(seed: u64, n: usize, length: f64, h: f64) -> Result<Tangle> {
     random_tangle_in(seed, n, length, h, None)
 }
 
 /// [`random_tangle`] in a box of the given side (default: about 60 h^2 of box
 /// cross-section per unit of worm length, a loose tangle).
-pub fn random_tangle_in(seed: u64, n: usize, length: f64, h: f64, side: Option<f64>) -> Tangle {
+pub fn random_tangle_in(
+    seed: u64,
+    n: usize,
+    length: f64,
+    h: f64,
+    side: Option<f64>,
+) -> Result<Tangle> {
     let step = 0.5 * h;
     let side = side.unwrap_or_else(|| (n as f64 * length * 60.0 * h * h).cbrt().max(length / 3.0));
     let dmin = 2.2 * h;
@@ -178,12 +185,12 @@ pub fn random_tangle_in(seed: u64, n: usize, length: f64, h: f64, side: Option<f
         }
         break;
     }
-    let mut tangle = Tangle::new(worms, Some(h), "mm");
+    let mut tangle = Tangle::new(worms, Some(h), "mm")?;
     tangle.provenance.insert(
         "generator".into(),
         format!("tanglekit synth::random_tangle seed {seed}").into(),
     );
-    tangle
+    Ok(tangle)
 }
 
 #[cfg(test)]
@@ -193,8 +200,8 @@ mod tests {
 
     fn min_separation(t: &Tangle, skip_arc: f64) -> f64 {
         let mut best = f64::INFINITY;
-        for (a, wa) in t.worms.iter().enumerate() {
-            for (b, wb) in t.worms.iter().enumerate().skip(a) {
+        for (a, wa) in t.worms().iter().enumerate() {
+            for (b, wb) in t.worms().iter().enumerate().skip(a) {
                 for (i, p) in wa.points.iter().enumerate() {
                     for (j, s) in wb.points.windows(2).enumerate() {
                         if a == b {
@@ -217,15 +224,15 @@ mod tests {
     #[test]
     fn generated_tangles_have_the_promised_contacts() {
         let h = 0.3;
-        let hc = hard_cases(h);
+        let hc = hard_cases(h).unwrap();
         let s = min_separation(&hc, 8.0 * h) / h;
         assert!(
             (2.0..2.25).contains(&s),
             "hard cases closest approach {s} h"
         );
-        let rt = random_tangle(5, 4, 40.0 * h, h);
+        let rt = random_tangle(5, 4, 40.0 * h, h).unwrap();
         assert_eq!(rt.n_worms(), 4);
         assert!(min_separation(&rt, 8.0 * h) / h > 2.0);
-        assert_eq!(rt, random_tangle(5, 4, 40.0 * h, h));
+        assert_eq!(rt, random_tangle(5, 4, 40.0 * h, h).unwrap());
     }
 }

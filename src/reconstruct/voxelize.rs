@@ -71,7 +71,7 @@ fn voxel_normal(seed: u64, worm: usize, idx: usize) -> f64 {
 
 /// Voxelize a tangle into tubes of radius h, one label per worm.
 pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
-    let h = match opts.radius.or(tangle.worm_radius) {
+    let h = match opts.radius.or(tangle.worm_radius()) {
         Some(h) if h.is_finite() && h > 0.0 => h,
         _ => {
             return Err(Error::Invalid(
@@ -94,7 +94,7 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
     let reach = h * (1.0 + 4.0 * opts.noise);
     let mut lo = P3::repeat(f64::INFINITY);
     let mut hi = P3::repeat(f64::NEG_INFINITY);
-    for p in tangle.worms.iter().flat_map(|w| w.points.iter()) {
+    for p in tangle.worms().iter().flat_map(|w| w.points.iter()) {
         lo = lo.inf(p);
         hi = hi.sup(p);
     }
@@ -121,7 +121,7 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
     let idx_of = |i: usize, j: usize, k: usize| i + dims[0] * (j + dims[1] * k);
     // Per worm: voxel -> distance to its centreline (blunt ends), within its noisy radius.
     let per_worm: Vec<HashMap<usize, f64>> = tangle
-        .worms
+        .worms()
         .par_iter()
         .enumerate()
         .map(|(wi, worm)| {
@@ -185,7 +185,7 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
         }
     }
     let mut labels = vec![0u32; total as usize];
-    let mut counts = vec![0usize; tangle.worms.len()];
+    let mut counts = vec![0usize; tangle.worms().len()];
     for (&idx, &(_, l)) in &owner {
         labels[idx] = l;
         counts[l as usize - 1] += 1;
@@ -194,7 +194,7 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
         dims,
         affine,
         labels,
-        units: tangle.units.to_string(),
+        units: tangle.units().to_string(),
         counts,
     })
 }
@@ -214,7 +214,7 @@ mod tests {
     #[test]
     fn straight_tube_has_the_cylinder_volume() {
         let pts: Vec<P3> = (0..=10).map(|i| P3::new(i as f64, 0.13, 0.07)).collect();
-        let t = Tangle::new(vec![Worm::new(0, pts)], Some(0.5), "mm");
+        let t = Tangle::new(vec![Worm::new(0, pts)], Some(0.5), "mm").unwrap();
         let v = voxelize(
             &t,
             &VoxelizeOptions {
@@ -242,7 +242,7 @@ mod tests {
     fn overlap_goes_to_nearer_worm_and_noise_is_seeded() {
         let a: Vec<P3> = (0..=4).map(|i| P3::new(i as f64, 0.0, 0.0)).collect();
         let b: Vec<P3> = (0..=4).map(|i| P3::new(i as f64, 0.6, 0.0)).collect();
-        let t = Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(0.5), "mm");
+        let t = Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(0.5), "mm").unwrap();
         let o = VoxelizeOptions {
             voxel_size: [0.1; 3],
             ..Default::default()

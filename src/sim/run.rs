@@ -533,7 +533,7 @@ pub fn continue_run(
                       rows: &mut Vec<ContactRow>,
                       all: &mut [&mut dyn Observer]|
      -> Result<()> {
-        let tangle = scene::to_tangle(sys, &p, &ck.units);
+        let tangle = scene::to_tangle(sys, &p, &ck.units)?;
         let (tc, deg) = contact_link_at(&tangle, r_contact)?;
         let row = ContactRow {
             step: sys.step,
@@ -671,7 +671,7 @@ pub fn continue_run(
         }
     };
     let final_sys = if failure.is_some() { &last_good } else { &sys };
-    let final_tangle = scene::to_tangle(final_sys, &p, &ck.units);
+    let final_tangle = scene::to_tangle(final_sys, &p, &ck.units)?;
     let mut outputs: Vec<String> = all.iter().flat_map(|o| o.outputs(&status)).collect();
     // Listed second, where it always was.
     outputs.insert(outputs.len().min(1), "summary.json".into());

@@ -193,7 +193,7 @@ pub fn relax_overlaps(
 /// the authors' simulation units otherwise), unscaled ones keep the input's.
 pub fn output_units(tangle: &Tangle, rep: &SeedReport, params: &Params) -> String {
     if rep.scale == 1.0 {
-        tangle.units.to_string()
+        tangle.units().to_string()
     } else if params.preset == "paper" {
         crate::Units::Mm.to_string()
     } else {
@@ -209,14 +209,14 @@ pub fn from_tangle(
     opts: &SeedOptions,
 ) -> Result<(RodSystem, Params, SeedReport)> {
     params.check()?;
-    let src_h = match tangle.worm_radius {
+    let src_h = match tangle.worm_radius() {
         Some(h) => h,
-        None => match tangle.units.implied_worm_radius() {
+        None => match tangle.units().implied_worm_radius() {
             Some(h) => h,
             None => {
                 return Err(Error::Invalid(format!(
                     "the tangle (units {}) has no worm radius: pass --worm-radius H so it can be rescaled to the simulation's h (or --no-rescale)",
-                    tangle.units
+                    tangle.units()
                 )))
             }
         },
@@ -226,12 +226,12 @@ pub fn from_tangle(
         // worms into overlapping (or separated) ones and "relax" the difference away.
         return Err(Error::Invalid(format!(
             "--no-rescale keeps the tangle's coordinates, but its worm radius h = {src_h} ({}) differs from the simulation's h = {} (preset '{}'): drop --no-rescale to rescale the tangle to h = {}, set h = {src_h} in a --params file to simulate at the tangle's radius, or pass --worm-radius if the file's radius is wrong",
-            tangle.units, params.h, params.preset, params.h
+            tangle.units(), params.h, params.preset, params.h
         )));
     }
     let scale = if opts.rescale { params.h / src_h } else { 1.0 };
     let mut worms: Vec<(usize, Vec<P3>)> = Vec::with_capacity(tangle.n_worms());
-    for w in &tangle.worms {
+    for w in tangle.worms() {
         let pts: Vec<P3> = w.points.iter().map(|p| p * scale).collect();
         let len: f64 = pts.windows(2).map(|s| (s[1] - s[0]).norm()).sum();
         let n_seg = ((len / (params.spacing * params.h)).round() as usize).max(2);
@@ -344,26 +344,26 @@ pub fn from_tangle(
 }
 
 /// The current state as a tangle (simulation units, the run's h).
-pub fn to_tangle(sys: &RodSystem, p: &Params, units: &str) -> Tangle {
+pub fn to_tangle(sys: &RodSystem, p: &Params, units: &str) -> Result<Tangle> {
     let worms = sys
         .rods
         .iter()
         .map(|r| Worm::new(r.worm_id, sys.x[r.vertices()].to_vec()))
         .collect();
-    let mut t = Tangle::new(worms, Some(p.h), units);
+    let mut t = Tangle::new(worms, Some(p.h), units)?;
     t.provenance
         .insert("simulated_time".into(), sys.time.into());
     t.provenance.insert("step".into(), sys.step.into());
     if let Some(r) = p.wall_radius {
         t.provenance.insert("diskR".into(), r.into());
     }
-    t
+    Ok(t)
 }
 
 /// A loose random scene of `n_worms` worms of `n_points` points at spacing 2h, lying
 /// in up to three layers above the floor inside a disk whose area per worm matches the
 /// authors' 30-worm scene (diskR = 35 for 30 worms), none closer than 3h to another.
-pub fn generated_tangle(n_worms: usize, n_points: usize, h: f64, seed: u64) -> Tangle {
+pub fn generated_tangle(n_worms: usize, n_points: usize, h: f64, seed: u64) -> Result<Tangle> {
     let l = 2.0 * h;
     let disk = 35.0 * (h / 0.3) * (n_worms as f64 / 30.0).sqrt();
     let mut rng = rng_for(seed, 0x5ce);
@@ -412,13 +412,13 @@ pub fn generated_tangle(n_worms: usize, n_points: usize, h: f64, seed: u64) -> T
             worms.push(Worm::new(worms.len(), pts));
         }
     }
-    let mut t = Tangle::new(worms, Some(h), "sim");
+    let mut t = Tangle::new(worms, Some(h), "sim")?;
     t.provenance.insert("diskR".into(), disk.into());
     t.provenance.insert(
         "generated".into(),
         format!("{n_worms} random worms, seed {seed}").into(),
     );
-    t
+    Ok(t)
 }
 
 #[cfg(test)]
@@ -450,7 +450,7 @@ mod tests {
         let b: Vec<P3> = (0..15)
             .map(|i| P3::new(0.1, i as f64 * 0.6 - 4.2, 1.05))
             .collect();
-        let t = Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(0.3), "sim");
+        let t = Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(0.3), "sim").unwrap();
         let p = Params::tangling();
         let (sys, p2, rep) = from_tangle(&t, &p, &SeedOptions::default()).unwrap();
         assert!(rep.max_overlap_before > 0.5, "{}", rep.max_overlap_before);

@@ -27,14 +27,14 @@ pub struct ClusterReport {
 /// provenance records the extraction. Of clusters of equal size the one holding the
 /// lowest worm index is taken, so the choice is deterministic.
 pub fn largest_cluster(tangle: &Tangle, r: f64) -> Result<(Tangle, ClusterReport)> {
-    if tangle.worms.is_empty() {
+    if tangle.worms().is_empty() {
         return Err(Error::Invalid(
             "the tangle has no worms: nothing to extract".into(),
         ));
     }
     let table = pairs::pair_table(tangle, r, pairs::PairTableOptions::default())?;
     let s = contact::contact_summary(&table, r)?;
-    let (label, n, _) = contact::components(tangle.worms.len(), &s.contacts);
+    let (label, n, _) = contact::components(tangle.worms().len(), &s.contacts);
     let mut sizes = vec![0usize; n];
     for &l in &label {
         sizes[l] += 1;
@@ -42,13 +42,14 @@ pub fn largest_cluster(tangle: &Tangle, r: f64) -> Result<(Tangle, ClusterReport
     // Labels follow the lowest worm index, so the first maximum is the tie-break.
     let best = (0..n).fold(0, |b, c| if sizes[c] > sizes[b] { c } else { b });
     let kept: Vec<usize> = (0..label.len()).filter(|&i| label[i] == best).collect();
-    let mut out = tangle.clone();
-    out.worms = kept.iter().map(|&i| tangle.worms[i].clone()).collect();
+    let mut out = tangle
+        .clone()
+        .with_worms(kept.iter().map(|&i| tangle.worms()[i].clone()).collect())?;
     let mut sorted = sizes.clone();
     sorted.sort_unstable_by(|a, b| b.cmp(a));
     let report = ClusterReport {
         contact_radius: r,
-        n_worms_in: tangle.worms.len(),
+        n_worms_in: tangle.worms().len(),
         n_clusters: n,
         kept,
         cluster_sizes: sorted,

@@ -23,8 +23,8 @@
 //! use tanglekit::topology::{self, PairTableOptions};
 //! # use tanglekit::{Tangle, Worm, P3};
 //! # let [a, b] = topology::curves::hopf_link(64);
-//! # let tangle = Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(1.0), "sim");
-//! let h = tangle.worm_radius.unwrap();
+//! # let tangle = Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(1.0), "sim")?;
+//! let h = tangle.worm_radius().unwrap();
 //! let r = topology::DEFAULT_CONTACT_FACTOR * h;
 //! let radii = topology::radius_range(h, 2.0 * h, 11);
 //! let table = topology::pair_table(&tangle, 2.0 * h, PairTableOptions::default())?;

@@ -112,7 +112,7 @@ pub fn pair_table(
             "contact radius {max_contact_radius} is not a finite non-negative number"
         )));
     }
-    for (k, w) in tangle.worms.iter().enumerate() {
+    for (k, w) in tangle.worms().iter().enumerate() {
         if w.points.len() < 2 {
             return Err(Error::Invalid(format!(
                 "worm {} (index {k}) has {} point(s); a centreline needs at least 2",
@@ -134,7 +134,7 @@ pub fn pair_table(
     let n = tangle.n_worms();
     let show = opts.progress && n > PROGRESS_MIN_WORMS;
     let cutoff = 2.0 * max_contact_radius;
-    let curves: Vec<&[P3]> = tangle.worms.iter().map(|w| w.points.as_slice()).collect();
+    let curves: Vec<&[P3]> = tangle.worms().iter().map(|w| w.points.as_slice()).collect();
 
     let pairs: Vec<(usize, usize, f64)> = if opts.all_pairs {
         let bar = show.then(|| crate::util::progress(n as u64, "distances"));
