@@ -52,4 +52,24 @@ impl Error {
             fix: fix.into(),
         }
     }
+
+    /// The same error with another `fix`, for a caller that knows better what to do
+    /// than the reader it called (an ensemble member's file is fixed by rerunning the
+    /// member, not the command that wrote it). Errors without a fix pass unchanged.
+    pub fn with_fix(self, fix: impl Into<String>) -> Self {
+        match self {
+            Error::BadInput {
+                path,
+                place,
+                problem,
+                ..
+            } => Error::BadInput {
+                path,
+                place,
+                problem,
+                fix: fix.into(),
+            },
+            other => other,
+        }
+    }
 }

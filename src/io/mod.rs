@@ -9,6 +9,7 @@ pub mod csv;
 pub mod json;
 pub mod mat;
 pub mod mat5;
+pub mod report;
 pub mod vtk;
 
 use crate::error::{Error, Result};
