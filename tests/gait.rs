@@ -434,7 +434,7 @@ fn fits_do_not_depend_on_the_thread_count() {
             .build()
             .unwrap();
         let fits = pool.install(|| gait::fit_trackset(&set, &opts));
-        serde_json::to_string(&gait::report::gait_json(&set, &fits, &opts)).unwrap()
+        serde_json::to_string(&gait::report::GaitReport::new(&set, &fits, &opts)).unwrap()
     };
     assert_eq!(run(1), run(2));
 }

@@ -1172,14 +1172,14 @@ fn fit_report<'py>(
     set: TrackSet,
     opts: FitOptions,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (v, fitted, n) = py.detach(|| {
+    let (report, fitted, n) = py.detach(|| {
         let fits = gait::fit_trackset(&set, &opts);
         let fitted = fits
             .iter()
             .filter(|f| f.paper.is_some() || f.likelihood.is_some())
             .count();
         (
-            gait::report::gait_json(&set, &fits, &opts),
+            gait::report::GaitReport::new(&set, &fits, &opts),
             fitted,
             set.tracks.len(),
         )
@@ -1187,15 +1187,16 @@ fn fit_report<'py>(
     if fitted == 0 {
         return Err(invalid(format!(
             "{}: no track could be fitted ({n} read): give tracks of at least {} consecutive frames",
-            set_source_name(&v),
-            opts.min_frames
+            report.source, opts.min_frames
         )));
     }
-    json_to_py(py, &v)
+    // As gait.json holds it, schema and version included.
+    json_to_py(py, &report_value(&report)?)
 }
 
-fn set_source_name(v: &serde_json::Value) -> String {
-    v["source"].as_str().unwrap_or("tracks").to_string()
+/// A report as its file holds it (`schema` and `version` stamped on).
+fn report_value<R: tanglekit::io::report::Report>(r: &R) -> PyResult<serde_json::Value> {
+    tanglekit::io::report::to_value(r).map_err(to_py)
 }
 
 /// The name a table of tracks goes by in messages: it has no file.

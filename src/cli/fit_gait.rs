@@ -101,22 +101,19 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             opts.min_frames
         );
     }
-    let v = gait::report::write_report(&a.out, &set, &fits, &opts)?;
+    let report = gait::report::write_report(&a.out, &set, &fits, &opts)?;
     use std::io::Write;
     let mut out = std::io::stdout().lock();
-    for m in ["paper", "likelihood"] {
-        let s = &v["summary"][m];
-        if let Some(g) = s["median_gamma"].as_f64() {
-            let r = s["median_loop_number"]
-                .as_f64()
+    let s = &report.summary;
+    for (m, s) in [("paper", &s.paper), ("likelihood", &s.likelihood)] {
+        let Some(s) = s else { continue };
+        if let Some(g) = s.median_gamma {
+            let r = s
+                .median_loop_number
                 .map(|r| format!(", median R = {r:.3}"))
                 .unwrap_or_default();
             // A closed stdout (piped into head) is not an error worth a panic.
-            let _ = writeln!(
-                out,
-                "{m}: {} tracks, median gamma = {g:.3}{r}",
-                s["n_tracks"]
-            );
+            let _ = writeln!(out, "{m}: {} tracks, median gamma = {g:.3}{r}", s.n_tracks);
         }
     }
     eprintln!(

@@ -1,125 +1,442 @@
 //! The gait report: `gait.json` (per-track estimates of both methods, summaries, the
 //! cut-off scan), `gait.csv` (one row per track and method) and four figures.
 //!
-//! JSON never holds `null`: a quantity that does not exist for a track (gamma with no
-//! observed switch, R without l, an interval the information matrix cannot give) is
-//! left out, and its absence is explained in the track's `warnings`.
+//! `gait.json` is [`GaitReport`], which `fit-gait` writes and `phase-diagram --gaits`,
+//! the CLI's summary line and the Python package read. It never holds `null`: a
+//! quantity that does not exist or is not finite for a track (gamma with no observed
+//! switch, R without l, an interval the information matrix cannot give) is left out
+//! (an `Option` that is `None`), and its absence is explained in the track's
+//! `warnings`.
 
 use super::tracks::TrackSet;
 use super::{median, paper, quantile, Estimate, FitOptions, TrackFit};
 use crate::error::Result;
+use crate::io::report::Report;
 use crate::plot::{padded_range, plot_err, render_png, worm_color, FONT};
 use plotters::prelude::*;
-use serde_json::{json, Map, Value};
+use serde::{Deserialize, Serialize};
 use std::path::Path;
 
 /// The cut-off multipliers spanning the "3x range around the chosen one" of the
 /// robustness claim: 1/sqrt(3) .. sqrt(3).
 pub const ROBUST_RANGE: (f64, f64) = (0.577, 1.733);
 
-fn put(m: &mut Map<String, Value>, k: &str, v: Option<f64>) {
-    if let Some(x) = v.filter(|x| x.is_finite()) {
-        m.insert(k.into(), json!(x));
-    }
+/// The `format` tag gait.json carried before it had a `schema`; still written so that
+/// scripts matching on it keep working.
+pub const GAIT_FORMAT: &str = "tanglekit-gait";
+
+/// `x` if it is a finite number: what the report holds, since JSON has no NaN.
+fn finite(x: Option<f64>) -> Option<f64> {
+    x.filter(|x| x.is_finite())
 }
 
-fn put_ci(m: &mut Map<String, Value>, k: &str, v: Option<(f64, f64)>) {
-    if let Some((a, b)) = v.filter(|(a, b)| a.is_finite() && b.is_finite()) {
-        m.insert(k.into(), json!([a, b]));
-    }
+fn finite_ci(c: Option<(f64, f64)>) -> Option<[f64; 2]> {
+    c.filter(|(a, b)| a.is_finite() && b.is_finite())
+        .map(|(a, b)| [a, b])
 }
 
-fn estimate_obj(e: &Estimate) -> Map<String, Value> {
-    let mut m = Map::new();
-    put(&mut m, "alpha", Some(e.alpha));
-    put(&mut m, "lambda", Some(e.lambda));
-    put(&mut m, "speed", Some(e.speed));
-    put(&mut m, "gamma", e.gamma);
-    put(&mut m, "loop_number", e.loop_number);
-    m
+/// `gait.json`: everything `fit-gait` found, with the settings it used.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GaitReport {
+    /// Always [`GAIT_FORMAT`].
+    pub format: String,
+    /// The track file, as given.
+    pub source: String,
+    pub units: GaitUnits,
+    /// Seconds between frames, and whether it was given or inferred from the times.
+    pub frame_interval: f64,
+    pub frame_interval_source: String,
+    /// Cut-off period of the paper's low-pass filter (s), given or the default.
+    pub cutoff: f64,
+    pub cutoff_source: String,
+    /// The low-pass filter of the paper's recipe; absent without that method.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub filter: Option<FilterReport>,
+    /// Tangle spacing l (mm) for R = v / (alpha l), when given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub ell: Option<f64>,
+    pub n_tracks_read: usize,
+    pub n_spots_read: usize,
+    /// Warnings about the file as a whole (each track has its own).
+    pub warnings: Vec<String>,
+    pub tracks: Vec<TrackReport>,
+    pub summary: GaitSummary,
+    /// Medians over tracks of the paper's estimates at each cut-off multiplier; absent
+    /// without the paper's method or with an empty scan.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cutoff_scan: Option<Vec<CutoffScanRow>>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cutoff_robustness: Option<CutoffRobustness>,
 }
 
-/// The JSON object of one track.
-pub fn track_json(f: &TrackFit, cutoff: f64, ell: Option<f64>) -> Value {
-    let mut m = Map::new();
-    m.insert("track_id".into(), json!(f.track_id));
-    m.insert("n_spots".into(), json!(f.n_spots));
-    m.insert("duration".into(), json!(f.duration));
-    m.insert(
-        "fitted".into(),
-        json!(f.paper.is_some() || f.likelihood.is_some()),
-    );
-    if let Some((e, p)) = &f.paper {
-        let mut o = estimate_obj(e);
-        put(&mut o, "alpha_mean_abs", Some(p.alpha_mean_abs));
-        o.insert("n_sign_changes".into(), json!(p.n_sign_changes));
-        put(&mut o, "cutoff", Some(cutoff));
-        m.insert("paper".into(), Value::Object(o));
-    }
-    if let Some((e, l)) = &f.likelihood {
-        let mut o = estimate_obj(e);
-        put_ci(&mut o, "alpha_ci", l.alpha_ci);
-        put_ci(&mut o, "lambda_ci", l.lambda_ci);
-        put_ci(&mut o, "speed_ci", l.speed_ci);
-        put_ci(&mut o, "gamma_ci", l.gamma_ci);
-        if let (Some(r), Some(sa), Some(sv)) = (e.loop_number, l.rel_se_alpha, l.rel_se_speed) {
-            let s = (sa * sa + sv * sv).sqrt();
-            put_ci(
-                &mut o,
-                "loop_number_ci",
-                Some((r * (-1.96 * s).exp(), r * (1.96 * s).exp())),
-            );
+impl Report for GaitReport {
+    const SCHEMA: &'static str = "tanglekit.gait";
+    const VERSION: u64 = 1;
+    const WRITTEN_BY: &'static str = "tanglekit fit-gait";
+}
+
+/// Units of the numbers in a [`GaitReport`] (fixed: tracks are converted to mm and s
+/// when read).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GaitUnits {
+    pub length: String,
+    pub time: String,
+    pub alpha: String,
+    pub lambda: String,
+    pub speed: String,
+    pub rot_noise: String,
+    pub pos_noise: String,
+}
+
+impl Default for GaitUnits {
+    fn default() -> Self {
+        let s = |x: &str| x.to_string();
+        GaitUnits {
+            length: s("mm"),
+            time: s("s"),
+            alpha: s("rad/s"),
+            lambda: s("1/s"),
+            speed: s("mm/s"),
+            rot_noise: s("rad^2/s"),
+            pos_noise: s("mm"),
         }
-        put(&mut o, "rot_noise", l.rot_noise);
-        put(&mut o, "pos_noise", Some(l.pos_noise));
-        o.insert("chord_frames".into(), json!(l.chord));
-        o.insert("spacing_frames".into(), json!(l.spacing));
-        o.insert("n_increments".into(), json!(l.n_increments));
-        put(&mut o, "log_likelihood", Some(l.log_likelihood));
-        o.insert("iterations".into(), json!(l.iterations));
-        o.insert("converged".into(), json!(l.converged));
-        m.insert("likelihood".into(), Value::Object(o));
     }
-    let _ = ell;
-    m.insert("warnings".into(), json!(f.warnings));
-    Value::Object(m)
 }
 
-fn stats(m: &mut Map<String, Value>, name: &str, v: &[f64]) {
-    let v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    if v.is_empty() {
-        return;
-    }
-    let n = v.len() as f64;
-    let mean = v.iter().sum::<f64>() / n;
-    put(m, &format!("mean_{name}"), Some(mean));
-    put(m, &format!("median_{name}"), median(&v));
-    if v.len() >= 2 {
-        let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
-        put(m, &format!("sd_{name}"), Some(sd));
-    }
-    put(m, &format!("q25_{name}"), quantile(&v, 0.25));
-    put(m, &format!("q75_{name}"), quantile(&v, 0.75));
+/// The paper's low-pass filter as designed for this frame rate and cut-off.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct FilterReport {
+    /// `fir` or `butterworth`.
+    pub kind: String,
+    /// FIR: pass and stop edges (Hz), order, Kaiser beta, steepness and stop-band
+    /// attenuation, as MATLAB's `lowpass` designs them.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pass_edge_hz: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stop_edge_hz: Option<f64>,
+    /// FIR order N (taps - 1), or the Butterworth order.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub order: Option<i64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub kaiser_beta: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub steepness: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stopband_attenuation_db: Option<f64>,
+    /// Butterworth: -6 dB frequency (Hz).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cutoff_hz: Option<f64>,
+    /// Why there is no design (a cut-off above Nyquist: not filtered).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub note: Option<String>,
 }
 
-/// Summary of one method over tracks: counts, mean / median / sd / quartiles.
-pub fn summary_json(ests: &[&Estimate]) -> Value {
-    let mut m = Map::new();
-    let g: Vec<f64> = ests.iter().filter_map(|e| e.gamma).collect();
-    m.insert("n_tracks".into(), json!(ests.len()));
-    m.insert("n_tracks_with_gamma".into(), json!(g.len()));
-    stats(&mut m, "gamma", &g);
-    let r: Vec<f64> = ests.iter().filter_map(|e| e.loop_number).collect();
-    stats(&mut m, "loop_number", &r);
-    for (k, f) in [
-        ("alpha", (|e: &Estimate| e.alpha) as fn(&Estimate) -> f64),
-        ("lambda", |e: &Estimate| e.lambda),
-        ("speed", |e: &Estimate| e.speed),
-    ] {
-        let v: Vec<f64> = ests.iter().map(|e| f(e)).collect();
-        stats(&mut m, k, &v);
+/// The five gait numbers of one method on one track; each absent when undefined or
+/// not finite.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct EstimateReport {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lambda: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed: Option<f64>,
+    /// alpha / (2 pi lambda); absent when no switch was seen.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gamma: Option<f64>,
+    /// R = v / (alpha l); absent without l.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loop_number: Option<f64>,
+}
+
+impl From<&Estimate> for EstimateReport {
+    fn from(e: &Estimate) -> Self {
+        EstimateReport {
+            alpha: finite(Some(e.alpha)),
+            lambda: finite(Some(e.lambda)),
+            speed: finite(Some(e.speed)),
+            gamma: finite(e.gamma),
+            loop_number: finite(e.loop_number),
+        }
     }
-    Value::Object(m)
+}
+
+/// One track of `gait.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct TrackReport {
+    pub track_id: i64,
+    pub n_spots: usize,
+    /// First to last spot (s).
+    pub duration: f64,
+    /// Whether either method gave an estimate.
+    pub fitted: bool,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paper: Option<PaperTrackReport>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub likelihood: Option<LikelihoodTrackReport>,
+    pub warnings: Vec<String>,
+}
+
+/// The paper's recipe on one track.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct PaperTrackReport {
+    #[serde(flatten)]
+    pub estimate: EstimateReport,
+    /// Mean |theta'| (rad/s), the main text's definition of alpha.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha_mean_abs: Option<f64>,
+    pub n_sign_changes: usize,
+    /// The cut-off period used (s).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cutoff: Option<f64>,
+}
+
+/// The likelihood fit on one track, with 95% intervals where the information matrix
+/// gives them.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct LikelihoodTrackReport {
+    #[serde(flatten)]
+    pub estimate: EstimateReport,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub alpha_ci: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub lambda_ci: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_ci: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub gamma_ci: Option<[f64; 2]>,
+    /// From the relative errors of alpha and v (R = v / (alpha l), l exact).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub loop_number_ci: Option<[f64; 2]>,
+    /// D_R (rad^2/s), absent when the residual variance is all localisation noise.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rot_noise: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pos_noise: Option<f64>,
+    /// Heading chords of `chord_frames` frames every `spacing_frames` frames.
+    pub chord_frames: usize,
+    pub spacing_frames: usize,
+    pub n_increments: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub log_likelihood: Option<f64>,
+    pub iterations: usize,
+    pub converged: bool,
+}
+
+impl TrackReport {
+    /// The report of one fitted track; `cutoff` is the paper recipe's period.
+    pub fn new(f: &TrackFit, cutoff: f64) -> Self {
+        TrackReport {
+            track_id: f.track_id,
+            n_spots: f.n_spots,
+            duration: f.duration,
+            fitted: f.paper.is_some() || f.likelihood.is_some(),
+            paper: f.paper.as_ref().map(|(e, p)| PaperTrackReport {
+                estimate: e.into(),
+                alpha_mean_abs: finite(Some(p.alpha_mean_abs)),
+                n_sign_changes: p.n_sign_changes,
+                cutoff: finite(Some(cutoff)),
+            }),
+            likelihood: f.likelihood.as_ref().map(|(e, l)| {
+                let loop_number_ci = match (e.loop_number, l.rel_se_alpha, l.rel_se_speed) {
+                    (Some(r), Some(sa), Some(sv)) => {
+                        let s = (sa * sa + sv * sv).sqrt();
+                        finite_ci(Some((r * (-1.96 * s).exp(), r * (1.96 * s).exp())))
+                    }
+                    _ => None,
+                };
+                LikelihoodTrackReport {
+                    estimate: e.into(),
+                    alpha_ci: finite_ci(l.alpha_ci),
+                    lambda_ci: finite_ci(l.lambda_ci),
+                    speed_ci: finite_ci(l.speed_ci),
+                    gamma_ci: finite_ci(l.gamma_ci),
+                    loop_number_ci,
+                    rot_noise: finite(l.rot_noise),
+                    pos_noise: finite(Some(l.pos_noise)),
+                    chord_frames: l.chord,
+                    spacing_frames: l.spacing,
+                    n_increments: l.n_increments,
+                    log_likelihood: finite(Some(l.log_likelihood)),
+                    iterations: l.iterations,
+                    converged: l.converged,
+                }
+            }),
+            warnings: f.warnings.clone(),
+        }
+    }
+
+    /// (gamma, R) of the likelihood fit when it has both and both are positive, else
+    /// of the paper's recipe: the point a track stands for on the phase diagram (whose
+    /// axes are logarithmic).
+    pub fn gamma_and_loop_number(&self) -> Option<(f64, f64)> {
+        let pick = |e: &EstimateReport| {
+            Some((e.gamma?, e.loop_number?)).filter(|&(g, r)| g > 0.0 && r > 0.0)
+        };
+        self.likelihood
+            .as_ref()
+            .and_then(|l| pick(&l.estimate))
+            .or_else(|| self.paper.as_ref().and_then(|p| pick(&p.estimate)))
+    }
+}
+
+/// Statistics over tracks of one quantity of one method: mean, median, sample sd
+/// (two tracks or more) and quartiles, each absent when no track has the quantity.
+/// The file holds them as flat keys `mean_gamma`, `median_gamma`, ... of a
+/// [`MethodSummary`].
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+struct Stats {
+    mean: Option<f64>,
+    median: Option<f64>,
+    sd: Option<f64>,
+    q25: Option<f64>,
+    q75: Option<f64>,
+}
+
+impl Stats {
+    /// Over the finite values of `v`.
+    fn of(v: &[f64]) -> Stats {
+        let v: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+        if v.is_empty() {
+            return Stats::default();
+        }
+        let n = v.len() as f64;
+        let mean = v.iter().sum::<f64>() / n;
+        let sd = (v.len() >= 2)
+            .then(|| (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt());
+        Stats {
+            mean: finite(Some(mean)),
+            median: finite(median(&v)),
+            sd: finite(sd),
+            q25: finite(quantile(&v, 0.25)),
+            q75: finite(quantile(&v, 0.75)),
+        }
+    }
+}
+
+/// Summary of one method over the tracks it fitted: counts, then `mean_X`,
+/// `median_X`, `sd_X` (two tracks or more), `q25_X` and `q75_X` for X in gamma,
+/// loop_number, alpha, lambda and speed, each absent when no track has X.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct MethodSummary {
+    pub n_tracks: usize,
+    pub n_tracks_with_gamma: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_gamma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_gamma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sd_gamma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q25_gamma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q75_gamma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_loop_number: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_loop_number: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sd_loop_number: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q25_loop_number: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q75_loop_number: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_alpha: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_alpha: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sd_alpha: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q25_alpha: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q75_alpha: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_lambda: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_lambda: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sd_lambda: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q25_lambda: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q75_lambda: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub mean_speed: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_speed: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub sd_speed: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q25_speed: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub q75_speed: Option<f64>,
+}
+
+impl MethodSummary {
+    /// Counts and statistics over the estimates of one method.
+    pub fn new(ests: &[&Estimate]) -> Self {
+        let g: Vec<f64> = ests.iter().filter_map(|e| e.gamma).collect();
+        let r: Vec<f64> = ests.iter().filter_map(|e| e.loop_number).collect();
+        let of =
+            |f: fn(&Estimate) -> f64| Stats::of(&ests.iter().map(|e| f(e)).collect::<Vec<_>>());
+        let (gs, rs) = (Stats::of(&g), Stats::of(&r));
+        let (a, l, v) = (of(|e| e.alpha), of(|e| e.lambda), of(|e| e.speed));
+        MethodSummary {
+            n_tracks: ests.len(),
+            n_tracks_with_gamma: g.len(),
+            mean_gamma: gs.mean,
+            median_gamma: gs.median,
+            sd_gamma: gs.sd,
+            q25_gamma: gs.q25,
+            q75_gamma: gs.q75,
+            mean_loop_number: rs.mean,
+            median_loop_number: rs.median,
+            sd_loop_number: rs.sd,
+            q25_loop_number: rs.q25,
+            q75_loop_number: rs.q75,
+            mean_alpha: a.mean,
+            median_alpha: a.median,
+            sd_alpha: a.sd,
+            q25_alpha: a.q25,
+            q75_alpha: a.q75,
+            mean_lambda: l.mean,
+            median_lambda: l.median,
+            sd_lambda: l.sd,
+            q25_lambda: l.q25,
+            q75_lambda: l.q75,
+            mean_speed: v.mean,
+            median_speed: v.median,
+            sd_speed: v.sd,
+            q25_speed: v.q25,
+            q75_speed: v.q75,
+        }
+    }
+}
+
+/// `summary` of `gait.json`: each method run, and with both how far apart they are.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct GaitSummary {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paper: Option<MethodSummary>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub likelihood: Option<MethodSummary>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paper_over_likelihood: Option<MethodComparison>,
+}
+
+/// Medians over tracks fitted by both methods of paper / likelihood, per quantity.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct MethodComparison {
+    pub n_tracks: usize,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_ratio_alpha: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_ratio_lambda: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_ratio_speed: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_ratio_gamma: Option<f64>,
 }
 
 /// One row of the cut-off scan: medians over tracks of the paper's estimates.
@@ -134,6 +451,57 @@ pub struct ScanRow {
     pub median_speed: Option<f64>,
     /// Median of v / alpha (mm), the loop size, plotted when l is unknown.
     pub median_loop_size: Option<f64>,
+}
+
+/// A [`ScanRow`] as `gait.json` holds it (without the loop size, which only the
+/// figure uses).
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct CutoffScanRow {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub multiplier: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cutoff: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_gamma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_loop_number: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_alpha: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_lambda: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub median_speed: Option<f64>,
+}
+
+impl From<&ScanRow> for CutoffScanRow {
+    fn from(r: &ScanRow) -> Self {
+        CutoffScanRow {
+            multiplier: finite(Some(r.multiplier)),
+            cutoff: finite(Some(r.cutoff)),
+            median_gamma: finite(r.median_gamma),
+            median_loop_number: finite(r.median_loop_number),
+            median_alpha: finite(r.median_alpha),
+            median_lambda: finite(r.median_lambda),
+            median_speed: finite(r.median_speed),
+        }
+    }
+}
+
+/// How much the scanned medians move within [`ROBUST_RANGE`] of the chosen cut-off.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CutoffRobustness {
+    /// [`ROBUST_RANGE`].
+    pub range: [f64; 2],
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_rel_change_gamma: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_rel_change_loop_number: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_rel_change_alpha: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_rel_change_lambda: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub max_rel_change_speed: Option<f64>,
 }
 
 /// Medians over tracks of the paper's estimates at each cut-off multiplier.
@@ -181,164 +549,128 @@ pub fn max_rel_change(rows: &[ScanRow], get: impl Fn(&ScanRow) -> Option<f64>) -
         .fold(None, |a: Option<f64>, x| Some(a.map_or(x, |a| a.max(x))))
 }
 
-/// Build the whole gait.json value.
-pub fn gait_json(set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Value {
-    let cutoff = opts.cutoff.unwrap_or_else(|| super::default_cutoff(set.dt));
-    let mut top = Map::new();
-    top.insert("format".into(), json!("tanglekit-gait"));
-    top.insert("version".into(), json!(1));
-    top.insert("source".into(), json!(set.source.display().to_string()));
-    top.insert(
-        "units".into(),
-        json!({"length": "mm", "time": "s", "alpha": "rad/s", "lambda": "1/s", "speed": "mm/s", "rot_noise": "rad^2/s", "pos_noise": "mm"}),
-    );
-    top.insert("frame_interval".into(), json!(set.dt));
-    top.insert(
-        "frame_interval_source".into(),
-        json!(if set.dt_inferred {
-            "inferred from the times"
-        } else {
-            "given"
-        }),
-    );
-    top.insert("cutoff".into(), json!(cutoff));
-    top.insert(
-        "cutoff_source".into(),
-        json!(if opts.cutoff.is_some() {
-            "given"
-        } else {
-            "default for the frame rate"
-        }),
-    );
-    if opts.methods.paper {
-        let mut fm = Map::new();
-        fm.insert("kind".into(), json!(opts.filter.name()));
-        match opts.filter {
-            super::filter::Filter::Fir => match super::filter::FirDesign::new(set.dt, cutoff) {
-                Some(d) => {
-                    fm.insert("pass_edge_hz".into(), json!(d.pass_edge));
-                    fm.insert("stop_edge_hz".into(), json!(d.stop_edge));
-                    fm.insert("order".into(), json!(d.order));
-                    fm.insert("kaiser_beta".into(), json!(d.beta));
-                    fm.insert("steepness".into(), json!(super::filter::STEEPNESS));
-                    fm.insert(
-                        "stopband_attenuation_db".into(),
-                        json!(super::filter::STOPBAND_DB),
-                    );
-                }
-                None => {
-                    fm.insert("note".into(), json!("cut-off above Nyquist: not filtered"));
-                }
-            },
-            super::filter::Filter::Butterworth => {
-                fm.insert("cutoff_hz".into(), json!(1.0 / cutoff));
-                fm.insert("order".into(), json!(super::filter::ORDER));
+/// The filter of the paper's recipe as `gait.json` describes it.
+fn filter_report(opts: &FitOptions, dt: f64, cutoff: f64) -> FilterReport {
+    use super::filter::{self, Filter};
+    let mut f = FilterReport {
+        kind: opts.filter.name().into(),
+        pass_edge_hz: None,
+        stop_edge_hz: None,
+        order: None,
+        kaiser_beta: None,
+        steepness: None,
+        stopband_attenuation_db: None,
+        cutoff_hz: None,
+        note: None,
+    };
+    match opts.filter {
+        Filter::Fir => match filter::FirDesign::new(dt, cutoff) {
+            Some(d) => {
+                f.pass_edge_hz = Some(d.pass_edge);
+                f.stop_edge_hz = Some(d.stop_edge);
+                f.order = Some(d.order as i64);
+                f.kaiser_beta = Some(d.beta);
+                f.steepness = Some(filter::STEEPNESS);
+                f.stopband_attenuation_db = Some(filter::STOPBAND_DB);
             }
+            None => f.note = Some("cut-off above Nyquist: not filtered".into()),
+        },
+        Filter::Butterworth => {
+            f.cutoff_hz = Some(1.0 / cutoff);
+            f.order = Some(filter::ORDER as i64);
         }
-        top.insert("filter".into(), Value::Object(fm));
     }
-    if let Some(l) = opts.ell {
-        top.insert("ell".into(), json!(l));
-    }
-    top.insert("n_tracks_read".into(), json!(set.tracks.len()));
-    top.insert("n_spots_read".into(), json!(set.n_spots()));
-    top.insert("warnings".into(), json!(set.warnings));
-    top.insert(
-        "tracks".into(),
-        Value::Array(
-            fits.iter()
-                .map(|f| track_json(f, cutoff, opts.ell))
-                .collect(),
-        ),
-    );
-    let mut summary = Map::new();
-    let pe: Vec<&Estimate> = fits
-        .iter()
-        .filter_map(|f| f.paper.as_ref().map(|p| &p.0))
-        .collect();
-    let le: Vec<&Estimate> = fits
-        .iter()
-        .filter_map(|f| f.likelihood.as_ref().map(|p| &p.0))
-        .collect();
-    if opts.methods.paper {
-        summary.insert("paper".into(), summary_json(&pe));
-    }
-    if opts.methods.likelihood {
-        summary.insert("likelihood".into(), summary_json(&le));
-    }
-    if opts.methods.paper && opts.methods.likelihood {
-        // How far the paper's recipe is from the likelihood fit, track by track.
-        let mut cmp = Map::new();
-        let pairs: Vec<(&Estimate, &Estimate)> = fits
+    f
+}
+
+impl GaitReport {
+    /// The report of `fits`, fitted from `set` with `opts`.
+    pub fn new(set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Self {
+        let cutoff = opts.cutoff.unwrap_or_else(|| super::default_cutoff(set.dt));
+        let pe: Vec<&Estimate> = fits
             .iter()
-            .filter_map(|f| Some((&f.paper.as_ref()?.0, &f.likelihood.as_ref()?.0)))
+            .filter_map(|f| f.paper.as_ref().map(|p| &p.0))
             .collect();
-        cmp.insert("n_tracks".into(), json!(pairs.len()));
-        for (k, g) in [
-            (
-                "alpha",
-                (|e: &Estimate| Some(e.alpha)) as fn(&Estimate) -> Option<f64>,
-            ),
-            ("lambda", |e: &Estimate| Some(e.lambda)),
-            ("speed", |e: &Estimate| Some(e.speed)),
-            ("gamma", |e: &Estimate| e.gamma),
-        ] {
-            let r: Vec<f64> = pairs
+        let le: Vec<&Estimate> = fits
+            .iter()
+            .filter_map(|f| f.likelihood.as_ref().map(|p| &p.0))
+            .collect();
+        let both = opts.methods.paper && opts.methods.likelihood;
+        let paper_over_likelihood = both.then(|| {
+            // How far the paper's recipe is from the likelihood fit, track by track.
+            let pairs: Vec<(&Estimate, &Estimate)> = fits
                 .iter()
-                .filter_map(|(p, l)| Some(g(p)? / g(l)?))
+                .filter_map(|f| Some((&f.paper.as_ref()?.0, &f.likelihood.as_ref()?.0)))
                 .collect();
-            put(&mut cmp, &format!("median_ratio_{k}"), median(&r));
+            let ratio = |g: fn(&Estimate) -> Option<f64>| {
+                let r: Vec<f64> = pairs
+                    .iter()
+                    .filter_map(|(p, l)| Some(g(p)? / g(l)?))
+                    .collect();
+                finite(median(&r))
+            };
+            MethodComparison {
+                n_tracks: pairs.len(),
+                median_ratio_alpha: ratio(|e| Some(e.alpha)),
+                median_ratio_lambda: ratio(|e| Some(e.lambda)),
+                median_ratio_speed: ratio(|e| Some(e.speed)),
+                median_ratio_gamma: ratio(|e| e.gamma),
+            }
+        });
+        let scan = (opts.methods.paper && !opts.cutoff_scan.is_empty())
+            .then(|| cutoff_scan(fits, cutoff, &opts.cutoff_scan));
+        let cutoff_robustness = scan.as_ref().map(|rows| {
+            let change = |g: fn(&ScanRow) -> Option<f64>| finite(max_rel_change(rows, g));
+            CutoffRobustness {
+                range: [ROBUST_RANGE.0, ROBUST_RANGE.1],
+                max_rel_change_gamma: change(|r| r.median_gamma),
+                max_rel_change_loop_number: change(|r| r.median_loop_number),
+                max_rel_change_alpha: change(|r| r.median_alpha),
+                max_rel_change_lambda: change(|r| r.median_lambda),
+                max_rel_change_speed: change(|r| r.median_speed),
+            }
+        });
+        GaitReport {
+            format: GAIT_FORMAT.into(),
+            source: set.source.display().to_string(),
+            units: GaitUnits::default(),
+            frame_interval: set.dt,
+            frame_interval_source: if set.dt_inferred {
+                "inferred from the times"
+            } else {
+                "given"
+            }
+            .into(),
+            cutoff,
+            cutoff_source: if opts.cutoff.is_some() {
+                "given"
+            } else {
+                "default for the frame rate"
+            }
+            .into(),
+            filter: opts
+                .methods
+                .paper
+                .then(|| filter_report(opts, set.dt, cutoff)),
+            ell: opts.ell,
+            n_tracks_read: set.tracks.len(),
+            n_spots_read: set.n_spots(),
+            warnings: set.warnings.clone(),
+            tracks: fits.iter().map(|f| TrackReport::new(f, cutoff)).collect(),
+            summary: GaitSummary {
+                paper: opts.methods.paper.then(|| MethodSummary::new(&pe)),
+                likelihood: opts.methods.likelihood.then(|| MethodSummary::new(&le)),
+                paper_over_likelihood,
+            },
+            cutoff_scan: scan.map(|rows| rows.iter().map(CutoffScanRow::from).collect()),
+            cutoff_robustness,
         }
-        summary.insert("paper_over_likelihood".into(), Value::Object(cmp));
     }
-    top.insert("summary".into(), Value::Object(summary));
-    if opts.methods.paper && !opts.cutoff_scan.is_empty() {
-        let rows = cutoff_scan(fits, cutoff, &opts.cutoff_scan);
-        let arr: Vec<Value> = rows
-            .iter()
-            .map(|r| {
-                let mut m = Map::new();
-                put(&mut m, "multiplier", Some(r.multiplier));
-                put(&mut m, "cutoff", Some(r.cutoff));
-                put(&mut m, "median_gamma", r.median_gamma);
-                put(&mut m, "median_loop_number", r.median_loop_number);
-                put(&mut m, "median_alpha", r.median_alpha);
-                put(&mut m, "median_lambda", r.median_lambda);
-                put(&mut m, "median_speed", r.median_speed);
-                Value::Object(m)
-            })
-            .collect();
-        top.insert("cutoff_scan".into(), Value::Array(arr));
-        let mut rob = Map::new();
-        rob.insert("range".into(), json!([ROBUST_RANGE.0, ROBUST_RANGE.1]));
-        put(
-            &mut rob,
-            "max_rel_change_gamma",
-            max_rel_change(&rows, |r| r.median_gamma),
-        );
-        put(
-            &mut rob,
-            "max_rel_change_loop_number",
-            max_rel_change(&rows, |r| r.median_loop_number),
-        );
-        put(
-            &mut rob,
-            "max_rel_change_alpha",
-            max_rel_change(&rows, |r| r.median_alpha),
-        );
-        put(
-            &mut rob,
-            "max_rel_change_lambda",
-            max_rel_change(&rows, |r| r.median_lambda),
-        );
-        put(
-            &mut rob,
-            "max_rel_change_speed",
-            max_rel_change(&rows, |r| r.median_speed),
-        );
-        top.insert("cutoff_robustness".into(), Value::Object(rob));
-    }
-    Value::Object(top)
+}
+
+/// Read a `gait.json` written by `fit-gait`, checking its schema and version.
+pub fn read_gait_report(path: &Path) -> Result<GaitReport> {
+    crate::io::report::read_report(path)
 }
 
 /// `gait.csv`: one row per track and method.
@@ -905,16 +1237,16 @@ pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result
     })
 }
 
-/// Write gait.json, gait.csv and the figures into `dir`; returns the JSON value.
+/// Write gait.json, gait.csv and the figures into `dir`; returns the report.
 pub fn write_report(
     dir: &Path,
     set: &TrackSet,
     fits: &[TrackFit],
     opts: &FitOptions,
-) -> Result<Value> {
+) -> Result<GaitReport> {
     crate::io::ensure_dir(dir)?;
-    let v = gait_json(set, fits, opts);
-    crate::io::write_json(&dir.join("gait.json"), &v)?;
+    let report = GaitReport::new(set, fits, opts);
+    crate::io::report::write_report(&dir.join("gait.json"), &report)?;
     write_csv(&dir.join("gait.csv"), fits)?;
     plot_tracks(&dir.join("tracks.png"), set, fits, opts)?;
     plot_theta(&dir.join("theta.png"), set, fits, opts)?;
@@ -922,5 +1254,5 @@ pub fn write_report(
         plot_cutoff(&dir.join("cutoff.png"), fits, opts, set.dt)?;
     }
     plot_scatter(&dir.join("scatter.png"), fits, opts)?;
-    Ok(v)
+    Ok(report)
 }

@@ -336,52 +336,26 @@ pub struct Overlay {
 /// hide the diagram.
 pub const MAX_LABELLED_GAITS: usize = 12;
 
-/// Gait points from a fit-gait result: `tracks[].likelihood.{gamma, loop_number}`
-/// when present, else `tracks[].paper.{...}`; tracks with neither are skipped.
+/// Gait points from a fit-gait result ([`crate::gait::report::GaitReport`]): each
+/// track's likelihood (gamma, R) when it has both (positive), else its paper (gamma,
+/// R) ([`TrackReport::gamma_and_loop_number`]); tracks with neither are skipped. Each
+/// point is labelled `track ID` by its `track_id` (as in gait.json and gait.csv).
 /// Returns the overlays and the number of tracks skipped. With more than
 /// [`MAX_LABELLED_GAITS`] tracks, the tracks are small and a last overlay holds the
 /// median gamma and median R over them.
+///
+/// [`TrackReport::gamma_and_loop_number`]: crate::gait::report::TrackReport::gamma_and_loop_number
 pub fn read_gait_overlays(path: &Path) -> Result<(Vec<Overlay>, usize)> {
-    let bytes = crate::io::read_bytes(path)?;
-    let v: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| {
-        Error::bad_input(
-            path,
-            format!("line {}", e.line()),
-            format!("not valid JSON: {e}"),
-            "pass the gait JSON written by tanglekit fit-gait",
-        )
-    })?;
-    let tracks = v.get("tracks").and_then(|t| t.as_array()).ok_or_else(|| {
-        Error::bad_input(
-            path,
-            "top level",
-            "no 'tracks' array",
-            "pass the gait JSON written by tanglekit fit-gait",
-        )
-    })?;
+    let report = crate::gait::report::read_gait_report(path)?;
     let mut out = Vec::new();
     let mut skipped = 0;
-    for (k, t) in tracks.iter().enumerate() {
-        let pick = |sect: &str| -> Option<(f64, f64)> {
-            let s = t.get(sect)?;
-            let g = s.get("gamma")?.as_f64()?;
-            let r = s.get("loop_number")?.as_f64()?;
-            (g.is_finite() && r.is_finite() && g > 0.0 && r > 0.0).then_some((g, r))
-        };
-        let Some((gamma, loop_number)) = pick("likelihood").or_else(|| pick("paper")) else {
+    for t in &report.tracks {
+        let Some((gamma, loop_number)) = t.gamma_and_loop_number() else {
             skipped += 1;
             continue;
         };
-        let label = ["label", "name", "track", "id", "file"]
-            .iter()
-            .find_map(|key| match t.get(*key)? {
-                serde_json::Value::String(s) => Some(s.clone()),
-                serde_json::Value::Number(n) => Some(n.to_string()),
-                _ => None,
-            })
-            .unwrap_or_else(|| format!("track {k}"));
         out.push(Overlay {
-            label,
+            label: format!("track {}", t.track_id),
             gamma,
             loop_number,
             outcome: None,
@@ -943,39 +917,79 @@ mod tests {
         assert!(d.max_abs > 0.0 && d.mean_abs <= d.max_abs);
     }
 
+    /// A gait.json of tracks with the given (likelihood, paper) (gamma, R), written by
+    /// the real writer: the report of no fits, then typed tracks.
+    fn gait_file(path: &Path, tracks: &[(Option<(f64, f64)>, Option<(f64, f64)>)]) {
+        use crate::gait::report::{
+            EstimateReport, GaitReport, LikelihoodTrackReport, PaperTrackReport, TrackReport,
+        };
+        let set = crate::gait::tracks::TrackSet {
+            source: "tracks.csv".into(),
+            dt: 0.1,
+            dt_inferred: false,
+            tracks: Vec::new(),
+            warnings: Vec::new(),
+        };
+        let mut r = GaitReport::new(&set, &[], &Default::default());
+        let est = |g: Option<(f64, f64)>| EstimateReport {
+            gamma: g.map(|g| g.0),
+            loop_number: g.map(|g| g.1),
+            ..Default::default()
+        };
+        r.tracks = tracks
+            .iter()
+            .enumerate()
+            .map(|(k, &(l, p))| TrackReport {
+                track_id: 10 + k as i64,
+                n_spots: 100,
+                duration: 10.0,
+                fitted: l.is_some() || p.is_some(),
+                paper: p.map(|p| PaperTrackReport {
+                    estimate: est(Some(p)),
+                    alpha_mean_abs: None,
+                    n_sign_changes: 3,
+                    cutoff: Some(1.5),
+                }),
+                likelihood: l.map(|l| LikelihoodTrackReport {
+                    estimate: est(Some(l)),
+                    ..Default::default()
+                }),
+                warnings: Vec::new(),
+            })
+            .collect();
+        crate::io::report::write_report(path, &r).unwrap();
+    }
+
     #[test]
     fn overlay_files_are_read_and_bad_ones_explained() {
         let dir = std::env::temp_dir().join(format!("tk-phase-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let g = dir.join("gait.json");
-        std::fs::write(
+        gait_file(
             &g,
-            r#"{"tracks": [
-                {"name": "w1", "likelihood": {"gamma": 0.7, "loop_number": 1.2}, "paper": {"gamma": 9, "loop_number": 9}},
-                {"name": "w2", "paper": {"gamma": 0.3, "loop_number": 2.0}},
-                {"name": "w3"}]}"#,
-        )
-        .unwrap();
+            &[
+                (Some((0.7, 1.2)), Some((9.0, 9.0))),
+                (None, Some((0.3, 2.0))),
+                // A likelihood R that is not positive falls back to the paper's.
+                (Some((0.5, -1.0)), Some((0.4, 3.0))),
+                (None, None),
+            ],
+        );
         let (o, skipped) = read_gait_overlays(&g).unwrap();
         assert_eq!(skipped, 1);
-        assert_eq!(o.len(), 2);
+        assert_eq!(o.len(), 3);
         assert_eq!((o[0].gamma, o[0].loop_number), (0.7, 1.2));
-        assert_eq!((o[1].label.as_str(), o[1].gamma), ("w2", 0.3));
+        assert_eq!((o[1].label.as_str(), o[1].gamma), ("track 11", 0.3));
+        assert_eq!((o[2].gamma, o[2].loop_number), (0.4, 3.0));
         assert!(
             o.iter().all(|o| !o.small),
             "few tracks are labelled one by one"
         );
         // Many tracks: drawn small, summarised by their median gait.
-        let many: Vec<String> = (0..15)
-            .map(|k| {
-                format!(
-                    r#"{{"likelihood": {{"gamma": {}, "loop_number": {}}}}}"#,
-                    0.1 * (k + 1) as f64,
-                    10.0 - k as f64 * 0.5
-                )
-            })
+        let many: Vec<_> = (0..15)
+            .map(|k| (Some((0.1 * (k + 1) as f64, 10.0 - k as f64 * 0.5)), None))
             .collect();
-        std::fs::write(&g, format!(r#"{{"tracks": [{}]}}"#, many.join(","))).unwrap();
+        gait_file(&g, &many);
         let (o, _) = read_gait_overlays(&g).unwrap();
         assert_eq!(o.len(), 16);
         assert!(o[..15].iter().all(|o| o.small));
@@ -983,11 +997,23 @@ mod tests {
         assert_eq!(m.label, "median of 15 tracks");
         assert!(!m.small);
         assert!((m.gamma - 0.8).abs() < 1e-12 && (m.loop_number - 6.5).abs() < 1e-12);
+        // Not a gait report, or one without its header: refused, saying which.
         std::fs::write(&g, r#"{"nothing": 1}"#).unwrap();
-        assert!(read_gait_overlays(&g)
-            .unwrap_err()
-            .to_string()
-            .contains("tracks"));
+        let e = read_gait_overlays(&g).unwrap_err().to_string();
+        assert!(
+            e.contains("gait.json") && e.contains("no \"schema\""),
+            "{e}"
+        );
+        std::fs::write(
+            &g,
+            r#"{"schema": "tanglekit.run_gait", "version": 1, "tracks": []}"#,
+        )
+        .unwrap();
+        let e = read_gait_overlays(&g).unwrap_err().to_string();
+        assert!(e.contains("'tanglekit.run_gait' report"), "{e}");
+        std::fs::write(&g, r#"{"schema": "tanglekit.gait", "version": 1}"#).unwrap();
+        let e = read_gait_overlays(&g).unwrap_err().to_string();
+        assert!(e.contains("missing field"), "{e}");
         let p = dir.join("points.csv");
         std::fs::write(
             &p,
