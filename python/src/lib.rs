@@ -548,7 +548,8 @@ impl PyAnalysis {
 
     /// analysis.json without the matrices, as a dict (field_summary, options, provenance ...).
     fn report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        json_to_py(py, &analysis::output::report_json(&self.a, &self.tangle))
+        let r = analysis::output::AnalysisReport::new(&self.a, &self.tangle);
+        json_to_py(py, &report_value(&r)?)
     }
 
     /// Write every output of `tanglekit analyze --out DIR` (analysis.json, CSVs,
@@ -852,7 +853,7 @@ fn reconstruct_result<'py>(
     let (t, diag) = py
         .detach(|| reconstruct::reconstruct_labels(vol, opts))
         .map_err(to_py)?;
-    let report = serde_json::to_value(&diag).map_err(|e| invalid(e.to_string()))?;
+    let report = report_value(&diag)?;
     Ok((PyTangle { inner: Arc::new(t) }, json_to_py(py, &report)?))
 }
 

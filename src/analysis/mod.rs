@@ -21,7 +21,7 @@ use crate::Tangle;
 pub const DEFAULT_DENSE_LIMIT: usize = 300;
 
 /// A range of contact radii `START:STOP:COUNT` (inclusive ends).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct RadiusRange {
     pub start: f64,
     pub stop: f64,

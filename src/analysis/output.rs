@@ -2,17 +2,21 @@
 //! the report figures. Large tangles get sparse pair lists instead of N x N matrices,
 //! and the JSON says so, so that 10 000 worms do not produce a gigabyte of zeros.
 
-use super::Analysis;
+use super::{Analysis, RadiusRange};
 use crate::error::Result;
 use crate::geometry::correlation::CorrelationBin;
-use crate::io::{write_csv, write_json};
+use crate::geometry::correlation::CorrelationOptions;
+use crate::geometry::fields::FieldSummary;
+use crate::io::report::Report;
+use crate::io::write_csv;
 use crate::plot::figures::{self, Coloring, Scale};
 use crate::plot::line_chart;
 use crate::topology;
 use crate::topology::output::{write_matrix_csv, write_pairs_csv, write_sweep_csv};
-use crate::Tangle;
+use crate::topology::SweepPoint;
+use crate::{Tangle, Units};
 use ndarray::Array2;
-use serde_json::{json, Value};
+use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
 
 /// Write every output of `a` into `dir` (created if needed); returns the files written.
@@ -27,7 +31,7 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
     let r = a.contact_radius;
 
     // Matrices: dense when every pair was computed, else a sparse pair list.
-    let matrices: Value = if a.dense() {
+    let matrices = if a.dense() {
         let lk = topology::linking_matrix(&a.table)?;
         let dist = topology::min_distance_matrix(&a.table)?;
         let clk = topology::contact_link_matrix(&a.table, r)?;
@@ -50,28 +54,30 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
             "cLk",
             false,
         )?;
-        json!({
-            "matrix_format": "dense",
-            "linking_matrix": rows(&lk),
-            "min_distance_matrix": rows(&dist),
-            "contact_link_matrix": rows(&clk),
-        })
+        Matrices {
+            format: MatrixFormat::Dense,
+            linking: Matrix::Dense(rows(&lk)),
+            min_distance: Matrix::Dense(rows(&dist)),
+            contact_link: Matrix::Dense(rows(&clk)),
+        }
     } else {
         let pairs = out("pairs.csv");
         write_pairs_csv(&pairs, &a.table, r)?;
-        let sparse = json!({
-            "format": "sparse",
-            "file": "pairs.csv",
-            "columns": ["i", "j", "linking", "min_distance", "in_contact", "contact_link"],
-            "pairs": a.table.records.len(),
-            "note": format!("only pairs with minimum distance < 2 x {:.4} (the largest contact radius) are listed; all other pairs have no contact", a.table.max_contact_radius),
+        let sparse = Matrix::Sparse(SparsePairs {
+            format: "sparse".into(),
+            file: "pairs.csv".into(),
+            columns: ["i", "j", "linking", "min_distance", "in_contact", "contact_link"]
+                .map(String::from)
+                .to_vec(),
+            pairs: a.table.records.len(),
+            note: format!("only pairs with minimum distance < 2 x {:.4} (the largest contact radius) are listed; all other pairs have no contact", a.table.max_contact_radius),
         });
-        json!({
-            "matrix_format": "sparse",
-            "linking_matrix": sparse,
-            "min_distance_matrix": sparse,
-            "contact_link_matrix": sparse,
-        })
+        Matrices {
+            format: MatrixFormat::Sparse,
+            linking: sparse.clone(),
+            min_distance: sparse.clone(),
+            contact_link: sparse,
+        }
     };
 
     write_sweep_csv(&out("radius_sweep.csv"), &a.sweep, Some(a.worm_radius))?;
@@ -186,11 +192,14 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         ],
     )?;
 
-    let mut report = report_json(a, tangle);
-    if let (Value::Object(m), Value::Object(extra)) = (&mut report, matrices) {
-        m.extend(extra);
-    }
-    write_json(&out("analysis.json"), &report)?;
+    let report = AnalysisReport {
+        matrix_format: Some(matrices.format),
+        linking_matrix: Some(matrices.linking),
+        min_distance_matrix: Some(matrices.min_distance),
+        contact_link_matrix: Some(matrices.contact_link),
+        ..AnalysisReport::new(a, tangle)
+    };
+    crate::io::report::write_report(&out("analysis.json"), &report)?;
     Ok(written)
 }
 
@@ -204,61 +213,182 @@ fn fields_tangle(a: &Analysis, tangle: &Tangle) -> Tangle {
     t
 }
 
-/// The machine-readable report (everything but the matrices).
-pub fn report_json(a: &Analysis, tangle: &Tangle) -> Value {
-    let mut v = json!({
-        "n_worms": tangle.n_worms(),
-        "n_points": tangle.n_points(),
-        "units": tangle.units,
-        "worm_radius": a.worm_radius,
-        "contact_radius": a.contact_radius,
-        "contact_radius_over_h": a.contact_radius / a.worm_radius,
-        "total_contact_link_per_worm": a.contact.total_contact_link_per_worm,
-        "mean_degree": a.contact.mean_degree,
-        "contact_link_per_worm": a.contact.contact_link_per_worm,
-        "degree": a.contact.degree,
-        "n_contacts": a.contact.contacts.len(),
-        "tangle_graph_edges": a.contact.edges.iter().map(|&(i, j, c)| json!([i, j, c])).collect::<Vec<_>>(),
-        "pair_contact_links": a.contact.pair_contact_links,
-        "radius_sweep": a.sweep,
-        "radius_sweep_range": a.sweep_range,
-        "strain_correlation": a.correlations.strain,
-        "chirality_correlation": a.correlations.chirality,
-        "correlation_options": a.correlation_options,
-        "decorrelation_threshold": a.decorrelation_threshold,
-        "field_summary": a.field_summary,
-        "provenance": tangle.provenance,
-        "warnings": a.warnings,
-    });
-    let m = v.as_object_mut().expect("object");
-    if let Some(s) = &a.spacing {
-        m.insert("tangle_spacing".into(), json!(s.spacing));
-        m.insert("tangle_spacing_last_end".into(), json!(s.spacing_last_end));
-        m.insert(
-            "tangle_spacing_cut_ends_excluded".into(),
-            json!(s.n_cut_ends_excluded),
-        );
-        m.insert(
-            "tangle_spacing_over_h".into(),
-            json!(s.spacing / a.worm_radius),
-        );
+/// `analysis.json`: the numbers of an [`Analysis`] that are not in its CSV files
+/// (per-point fields are in `tangle_fields.vtk`), written by `analyze`, by
+/// `reconstruct` for the tangle it builds, and by the Python package's
+/// `Analysis.write`; `Analysis.report()` is the same without the matrices. Lengths
+/// are in `units`; keys ending in `_over_h` are in units of the worm radius h.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct AnalysisReport {
+    pub n_worms: usize,
+    pub n_points: usize,
+    pub units: Units,
+    /// h.
+    pub worm_radius: f64,
+    /// r, the tube radius contacts and T_c are measured at.
+    pub contact_radius: f64,
+    pub contact_radius_over_h: f64,
+    /// T_c at r.
+    pub total_contact_link_per_worm: f64,
+    /// `<d>` at r.
+    pub mean_degree: f64,
+    /// Row sums of the contact-link matrix, worm by worm (their mean is T_c).
+    pub contact_link_per_worm: Vec<f64>,
+    /// Tangle-graph degree of each worm (their mean is `<d>`).
+    pub degree: Vec<usize>,
+    /// Pairs within 2r.
+    pub n_contacts: usize,
+    /// (i, j, cLk_ij) with cLk_ij >= 1/2, written as `[i, j, cLk]`.
+    pub tangle_graph_edges: Vec<(usize, usize, f64)>,
+    /// cLk of every pair with cLk > 0 (the histogram of Fig. 2E).
+    pub pair_contact_links: Vec<f64>,
+    /// T_c and `<d>` against r (Fig. 2F), over `radius_sweep_range`.
+    pub radius_sweep: Vec<SweepPoint>,
+    pub radius_sweep_range: RadiusRange,
+    pub strain_correlation: Vec<CorrelationBin>,
+    pub chirality_correlation: Vec<CorrelationBin>,
+    pub correlation_options: CorrelationOptions,
+    /// The Pearson coefficient below which a field counts as decorrelated.
+    pub decorrelation_threshold: f64,
+    pub field_summary: FieldSummary,
+    /// The tangle's own record of where it came from.
+    pub provenance: serde_json::Map<String, serde_json::Value>,
+    /// Signs that the worm radius does not belong to the points, and what was left out.
+    pub warnings: Vec<String>,
+    /// Tangle spacing l (absent with fewer than two worms or every end cut), the same
+    /// from the last ends only, how many cut ends it left out, and l / h.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tangle_spacing: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tangle_spacing_last_end: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tangle_spacing_cut_ends_excluded: Option<usize>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub tangle_spacing_over_h: Option<f64>,
+    /// Where the strain correlation first drops below the threshold (absent when it
+    /// does not within the correlation range), and h_eff = half of it, also over h.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strain_decorrelation_distance: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effective_radius_from_strain: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub effective_radius_from_strain_over_h: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub chirality_decorrelation_distance: Option<f64>,
+    /// Arc-length spacing the fields were computed at, when resampled.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub resample_spacing: Option<f64>,
+    /// `dense` (N x N matrices below) or `sparse` (the matrices are `pairs.csv`).
+    /// The matrices are in the file, not in [`AnalysisReport::new`]'s report.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub matrix_format: Option<MatrixFormat>,
+    /// Lk_ij of open curves.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub linking_matrix: Option<Matrix>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub min_distance_matrix: Option<Matrix>,
+    /// cLk_ij at r.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub contact_link_matrix: Option<Matrix>,
+}
+
+impl Report for AnalysisReport {
+    const SCHEMA: &'static str = "tanglekit.analysis";
+    const VERSION: u64 = 1;
+    const WRITTEN_BY: &'static str = "tanglekit analyze";
+}
+
+/// How the pair matrices of `analysis.json` are stored.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum MatrixFormat {
+    /// Every pair computed: N x N rows in the JSON and the matrix CSVs.
+    Dense,
+    /// Only pairs within reach of the largest contact radius, in `pairs.csv`.
+    Sparse,
+}
+
+/// One pair matrix of `analysis.json`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum Matrix {
+    /// Rows of the N x N matrix.
+    Dense(Vec<Vec<f64>>),
+    /// Where the pairs are instead.
+    Sparse(SparsePairs),
+}
+
+/// The pair list that stands for the matrices of a large tangle.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct SparsePairs {
+    /// `sparse`.
+    pub format: String,
+    /// `pairs.csv`, beside `analysis.json`.
+    pub file: String,
+    pub columns: Vec<String>,
+    /// Rows of the file.
+    pub pairs: usize,
+    pub note: String,
+}
+
+struct Matrices {
+    format: MatrixFormat,
+    linking: Matrix,
+    min_distance: Matrix,
+    contact_link: Matrix,
+}
+
+impl AnalysisReport {
+    /// The report of `a` on `tangle`, without the matrices (which
+    /// [`write_outputs`] adds to the file).
+    pub fn new(a: &Analysis, tangle: &Tangle) -> Self {
+        let h = a.worm_radius;
+        let spacing = a.spacing.as_ref();
+        let strain_d = a.strain_decorrelation_distance;
+        AnalysisReport {
+            n_worms: tangle.n_worms(),
+            n_points: tangle.n_points(),
+            units: tangle.units.clone(),
+            worm_radius: h,
+            contact_radius: a.contact_radius,
+            contact_radius_over_h: a.contact_radius / h,
+            total_contact_link_per_worm: a.contact.total_contact_link_per_worm,
+            mean_degree: a.contact.mean_degree,
+            contact_link_per_worm: a.contact.contact_link_per_worm.clone(),
+            degree: a.contact.degree.clone(),
+            n_contacts: a.contact.contacts.len(),
+            tangle_graph_edges: a.contact.edges.clone(),
+            pair_contact_links: a.contact.pair_contact_links.clone(),
+            radius_sweep: a.sweep.clone(),
+            radius_sweep_range: a.sweep_range,
+            strain_correlation: a.correlations.strain.clone(),
+            chirality_correlation: a.correlations.chirality.clone(),
+            correlation_options: a.correlation_options,
+            decorrelation_threshold: a.decorrelation_threshold,
+            field_summary: a.field_summary.clone(),
+            provenance: tangle.provenance.clone(),
+            warnings: a.warnings.clone(),
+            tangle_spacing: spacing.map(|s| s.spacing),
+            tangle_spacing_last_end: spacing.map(|s| s.spacing_last_end),
+            tangle_spacing_cut_ends_excluded: spacing.map(|s| s.n_cut_ends_excluded),
+            tangle_spacing_over_h: spacing.map(|s| s.spacing / h),
+            strain_decorrelation_distance: strain_d,
+            // h_eff is half the distance at which two tubes' strains decorrelate.
+            effective_radius_from_strain: strain_d.map(|d| d / 2.0),
+            effective_radius_from_strain_over_h: strain_d.map(|d| d / 2.0 / h),
+            chirality_decorrelation_distance: a.chirality_decorrelation_distance,
+            resample_spacing: a.fields.resample_spacing,
+            matrix_format: None,
+            linking_matrix: None,
+            min_distance_matrix: None,
+            contact_link_matrix: None,
+        }
     }
-    if let Some(d) = a.strain_decorrelation_distance {
-        m.insert("strain_decorrelation_distance".into(), json!(d));
-        // h_eff is half the distance at which two tubes' strains decorrelate.
-        m.insert("effective_radius_from_strain".into(), json!(d / 2.0));
-        m.insert(
-            "effective_radius_from_strain_over_h".into(),
-            json!(d / 2.0 / a.worm_radius),
-        );
-    }
-    if let Some(d) = a.chirality_decorrelation_distance {
-        m.insert("chirality_decorrelation_distance".into(), json!(d));
-    }
-    if let Some(s) = a.fields.resample_spacing {
-        m.insert("resample_spacing".into(), json!(s));
-    }
-    v
+}
+
+/// Read an `analysis.json`, checking its schema and version.
+pub fn read_analysis_report(path: &Path) -> Result<AnalysisReport> {
+    crate::io::report::read_report(path)
 }
 
 /// A short human summary for the terminal.

@@ -85,7 +85,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let (tangle, diag) = reconstruct::reconstruct_labels(&vol, &opts)?;
     tanglekit::io::ensure_dir(&a.out)?;
     tanglekit::io::save_tangle(&tangle, &a.out.join("tangle.json"))?;
-    tanglekit::io::write_json(&a.out.join("reconstruct.json"), &diag)?;
+    tanglekit::io::report::write_report(&a.out.join("reconstruct.json"), &diag)?;
     reconstruct::plot_reconstruction(&a.out.join("reconstruction.png"), &vol, &tangle)?;
     for w in &diag.warnings {
         eprintln!("warning: {w}");

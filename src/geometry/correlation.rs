@@ -57,14 +57,14 @@ use super::grid::CellGrid;
 use crate::error::{Error, Result};
 use crate::P3;
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Threshold for [`decorrelation_distance`] when the caller has no better choice:
 /// below 0.1 a Pearson coefficient is conventionally "negligible".
 pub const DEFAULT_DECORRELATION_THRESHOLD: f64 = 0.1;
 
 /// Binning and pair selection for [`spatial_correlations`].
-#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 pub struct CorrelationOptions {
     /// Bin width w (length units).
     pub bin_width: f64,
@@ -114,7 +114,7 @@ impl CorrelationOptions {
 }
 
 /// One distance bin of a correlation curve.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CorrelationBin {
     /// Bin centre.
     pub distance: f64,

@@ -14,7 +14,7 @@ use super::spline::resample_spline_uniform;
 use crate::error::{Error, Result};
 use crate::{Tangle, P3};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// Per-worm, per-point geometry of a tangle. Every `Vec<Vec<_>>` is indexed
 /// `[worm][point]` in the order of `tangle.worms`, with `points[w].len()` entries.
@@ -39,7 +39,7 @@ pub struct TangleFields {
 }
 
 /// Point-weighted summary of the fields (with uniform resampling, arc-length weighted).
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct FieldSummary {
     pub points: usize,
     pub strain_mean: f64,

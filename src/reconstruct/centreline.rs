@@ -83,15 +83,15 @@ use crate::error::Result;
 use crate::tangle::P3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Matrix3, Matrix4};
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::collections::{BTreeMap, HashSet};
 
 /// Settings of the centreline fit; lengths in units of the worm radius h.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct CentrelineOptions {
     /// Worm radius h in world units; estimated per label from the distance transform
     /// when `None`.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub worm_radius: Option<f64>,
     /// Neighbours per landmark in the kernel graph.
     pub k: usize,
@@ -148,7 +148,7 @@ impl Default for CentrelineOptions {
 }
 
 /// Per-label results a user checks before trusting a centreline.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct LabelDiagnostics {
     pub label: i64,
     pub n_voxels: usize,
@@ -186,7 +186,7 @@ pub struct LabelDiagnostics {
     pub cut_ends: Vec<String>,
     /// Which piece of its label this worm is (0 = largest) when the volume's edge cuts
     /// the label apart (a worm that leaves the volume and comes back); else `None`.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub piece: Option<usize>,
     pub warnings: Vec<String>,
 }

@@ -38,7 +38,7 @@ pub use voxelize::{voxelize, VoxelizeOptions, Voxelized};
 use crate::error::{Error, Result};
 use crate::tangle::{Tangle, Worm, P3};
 use rayon::prelude::*;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
 use std::path::Path;
 
@@ -52,15 +52,16 @@ pub struct ReconstructOptions {
 }
 
 /// A label that produced no worm, and why.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SkippedLabel {
     pub label: i64,
     pub n_voxels: usize,
     pub reason: String,
 }
 
-/// Everything `reconstruct.json` records.
-#[derive(Debug, Clone, Serialize)]
+/// Everything `reconstruct.json` records: written by `reconstruct` (and as the report
+/// of the Python package's `reconstruct`), read back with [`read_reconstruct_report`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Diagnostics {
     pub file: String,
     pub dims: [usize; 3],
@@ -80,6 +81,17 @@ pub struct Diagnostics {
     pub warnings: Vec<String>,
     pub skipped: Vec<SkippedLabel>,
     pub labels: Vec<LabelDiagnostics>,
+}
+
+impl crate::io::report::Report for Diagnostics {
+    const SCHEMA: &'static str = "tanglekit.reconstruct";
+    const VERSION: u64 = 1;
+    const WRITTEN_BY: &'static str = "tanglekit reconstruct";
+}
+
+/// Read a `reconstruct.json`, checking its schema and version.
+pub fn read_reconstruct_report(path: &Path) -> Result<Diagnostics> {
+    crate::io::report::read_report(path)
 }
 
 /// Read a NIfTI label volume and reconstruct one centreline per label.

@@ -47,7 +47,7 @@ pub struct ContactSummary {
 }
 
 /// One point of T_c and `<d>` against the contact radius (Fig. 2F).
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct SweepPoint {
     pub contact_radius: f64,
     pub total_contact_link_per_worm: f64,
