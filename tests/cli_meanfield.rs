@@ -69,12 +69,65 @@ fn phase_diagram_writes_csv_json_and_figures() {
         "label,gamma,loop_number,outcome\nA,1.9,2.6,tangled\nB,0.2,1.1,untangled\n",
     )
     .unwrap();
-    let gaits = dir.join("gait.json");
-    std::fs::write(
-        &gaits,
-        r#"{"tracks": [{"name": "w1", "likelihood": {"gamma": 0.7, "loop_number": 1.2}}, {"name": "w2"}]}"#,
-    )
-    .unwrap();
+    // The gaits come from the real writer: two synthetic tracks fitted with l, so that
+    // both have a loop number, and one of 10 frames that is too short to fit.
+    let tracks = dir.join("tracks.csv");
+    let synth = tanglekit(&[
+        "synth-tracks",
+        "--alpha",
+        "0.8",
+        "--lambda",
+        "0.19",
+        "--speed",
+        "3",
+        "--fps",
+        "30",
+        "--duration",
+        "40",
+        "--count",
+        "2",
+        "--seed",
+        "3",
+        "--out",
+        tracks.to_str().unwrap(),
+    ]);
+    assert!(synth.status.success());
+    // As plain track,t,x,y (TrackMate's CSV has four header rows), plus the short one.
+    let tm = std::fs::read_to_string(&tracks).unwrap();
+    let cols: Vec<&str> = tm.lines().next().unwrap().split(',').collect();
+    let at = |name: &str| cols.iter().position(|c| *c == name).unwrap();
+    let (id, t, x, y) = (
+        at("TRACK_ID"),
+        at("POSITION_T"),
+        at("POSITION_X"),
+        at("POSITION_Y"),
+    );
+    let mut text = String::from("track,t,x,y\n");
+    for l in tm.lines().skip(4) {
+        let f: Vec<&str> = l.split(',').collect();
+        text.push_str(&format!("{},{},{},{}\n", f[id], f[t], f[x], f[y]));
+    }
+    for k in 0..10 {
+        text.push_str(&format!("7,{},{},0\n", k as f64 / 30.0, 0.1 * k as f64));
+    }
+    std::fs::write(&tracks, text).unwrap();
+    let fitted = dir.join("fit");
+    let fit = tanglekit(&[
+        "fit-gait",
+        tracks.to_str().unwrap(),
+        "--ell",
+        "1.5",
+        "--cutoff",
+        "1.5s",
+        "--out",
+        fitted.to_str().unwrap(),
+    ]);
+    assert!(
+        fit.status.success(),
+        "{}",
+        String::from_utf8_lossy(&fit.stderr)
+    );
+    let gaits = fitted.join("gait.json");
     let out_dir = dir.join("out");
     let o = out_dir.to_str().unwrap();
     let out = tanglekit(&[
@@ -113,7 +166,23 @@ fn phase_diagram_writes_csv_json_and_figures() {
     assert_eq!(j["settings"]["samples"], 30);
     assert_eq!(j["cells"], 20);
     assert_eq!(j["tracks_skipped"], 1);
-    assert_eq!(j["overlays"].as_array().unwrap().len(), 3);
+    assert_eq!(j["overlays"].as_array().unwrap().len(), 4);
+    // The typed reader takes what the CLI wrote, and gives it back unchanged.
+    let r = tanglekit::meanfield::phase::read_phase_report(&out_dir.join("phase.json")).unwrap();
+    assert_eq!(r.cells, 20);
+    assert_eq!(
+        (r.settings.samples, r.settings.obstacles.lattice.as_str()),
+        (30, "square")
+    );
+    let labels: Vec<&str> = r.overlays.iter().map(|o| o.label.as_str()).collect();
+    assert_eq!(labels, ["A", "B", "track 0", "track 1"]);
+    assert_eq!(r.trajectories.len(), 4);
+    let again = dir.join("again.json");
+    tanglekit::io::report::write_report(&again, &r).unwrap();
+    assert_eq!(
+        tanglekit::meanfield::phase::read_phase_report(&again).unwrap(),
+        r
+    );
     for png in ["phase.png", "trajectories.png"] {
         let img = image::open(out_dir.join(png)).unwrap().to_rgb8();
         let coloured = img

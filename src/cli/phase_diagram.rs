@@ -2,7 +2,10 @@
 
 use super::tangling_index::ModelArgs;
 use std::path::PathBuf;
-use tanglekit::meanfield::phase::{self, Axis, Overlay, TrajectoryPanel};
+use tanglekit::io::report::write_report;
+use tanglekit::meanfield::phase::{
+    self, Axis, Overlay, PhaseReport, TrajectoryPanel, TrajectoryScore,
+};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -64,38 +67,16 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     d.write_csv(&args.out.join("phase.csv"))?;
     let title = format!(
         "Tangling index T, D_R/alpha = {}, r/l = {:.3}, L/l = {}, {}",
-        base.noise,
-        base.contact,
-        base.length,
-        set.describe
-            .get("lattice")
-            .and_then(|v| v.as_str())
-            .unwrap_or("")
+        base.noise, base.contact, base.length, set.describe.lattice
     );
     phase::plot_diagram(&args.out.join("phase.png"), &d, &overlays, &title)?;
     let mut trajectory_scores = Vec::new();
     if args.trajectories {
-        let picks: Vec<(String, f64, f64)> = if overlays.is_empty() {
-            let g = &d.gamma;
-            let r = &d.loop_number;
-            let mid = r[r.len() / 2];
-            vec![
-                ("low gamma".into(), g[g.len() / 5], mid),
-                ("mid gamma".into(), g[g.len() / 2], mid),
-                ("high gamma".into(), g[(4 * g.len()) / 5], mid),
-            ]
-        } else {
-            overlays
-                .iter()
-                .take(6)
-                .map(|o| (o.label.clone(), o.gamma, o.loop_number))
-                .collect()
-        };
-        let panels: Vec<TrajectoryPanel> = picks
-            .iter()
+        let panels: Vec<TrajectoryPanel> = phase::trajectory_points(&d, &overlays)
+            .into_iter()
             .map(|(label, g, r)| TrajectoryPanel {
-                label: label.clone(),
-                settings: args.model.settings(*g, *r),
+                label,
+                settings: args.model.settings(g, r),
             })
             .collect();
         for p in &panels {
@@ -107,47 +88,33 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             &set.obstacles,
             args.model.seed,
         )?;
-        for (p, s) in panels.iter().zip(scores) {
-            trajectory_scores.push(serde_json::json!({
-                "label": p.label, "gamma": p.settings.gamma,
-                "loop_number": p.settings.loop_number, "score": s}));
+        for (p, score) in panels.iter().zip(scores) {
+            trajectory_scores.push(TrajectoryScore {
+                label: p.label.clone(),
+                gamma: p.settings.gamma,
+                loop_number: p.settings.loop_number,
+                score,
+            });
         }
     }
-    let above = d.cells.iter().filter(|c| c.mean > phase::T_STAR).count();
-    let tmax = d
-        .cells
-        .iter()
-        .map(|c| c.mean)
-        .fold(f64::NEG_INFINITY, f64::max);
-    let tmin = d.cells.iter().map(|c| c.mean).fold(f64::INFINITY, f64::min);
-    let semax = d.cells.iter().map(|c| c.stderr).fold(0.0, f64::max);
-    let mut settings = serde_json::json!({
-        "gamma": ga, "loop_number": ra, "noise": base.noise, "contact": base.contact,
-        "length": base.length, "step": base.step, "samples": args.samples,
-        "seed": args.model.seed, "critical_index": phase::T_STAR,
-        "cell_streams": "cell k = j * n_gamma + i draws from rng_for(seed, k)",
-    });
-    if let Some(m) = settings.as_object_mut() {
-        m.extend(set.describe.clone());
-    }
-    let summary = serde_json::json!({
-        "settings": settings,
-        "cells": d.cells.len(),
-        "cells_above_critical": above,
-        "tangling_index_min": tmin,
-        "tangling_index_max": tmax,
-        "stderr_max": semax,
-        "seconds": seconds,
-        "overlays": overlays,
-        "tracks_skipped": skipped_tracks,
-        "trajectories": trajectory_scores,
-        "files": ["phase.csv", "phase.png"],
-    });
-    tanglekit::io::write_json(&args.out.join("phase.json"), &summary)?;
+    let report = PhaseReport::new(
+        &d,
+        &base,
+        args.samples,
+        args.model.seed,
+        set.describe,
+        seconds,
+        overlays,
+        skipped_tracks,
+        trajectory_scores,
+    );
+    write_report(&args.out.join("phase.json"), &report)?;
     println!(
-        "{} cells ({} above T* = 2), T from {tmin:.2} to {tmax:.2}, {seconds:.1} s; wrote {}",
-        d.cells.len(),
-        above,
+        "{} cells ({} above T* = 2), T from {:.2} to {:.2}, {seconds:.1} s; wrote {}",
+        report.cells,
+        report.cells_above_critical,
+        report.tangling_index_min,
+        report.tangling_index_max,
         args.out.display()
     );
     Ok(())

@@ -1,7 +1,7 @@
 //! `tanglekit tangling-index`: T at one gait, printed as JSON.
 
 use std::path::PathBuf;
-use tanglekit::meanfield::{self, Lattice, Obstacles, Settings, Spacing};
+use tanglekit::meanfield::{self, Lattice, ObstacleSource, Obstacles, Settings, Spacing};
 
 /// A number, or a fraction `A/B` written as the paper writes its thresholds (r/l = 1/3),
 /// so that the default is exactly one third and `--help` shows it as such.
@@ -58,10 +58,10 @@ pub struct ModelArgs {
     pub frame: Option<usize>,
 }
 
-/// The obstacle set and a JSON description of where it came from.
+/// The obstacle set and where it came from.
 pub struct ObstacleSet {
     pub obstacles: Obstacles,
-    pub describe: serde_json::Map<String, serde_json::Value>,
+    pub describe: ObstacleSource,
 }
 
 impl ModelArgs {
@@ -77,15 +77,13 @@ impl ModelArgs {
     }
 
     pub fn obstacle_set(&self) -> anyhow::Result<ObstacleSet> {
-        let mut d = serde_json::Map::new();
         let Some(file) = &self.obstacles else {
             if self.plane.is_some() {
                 anyhow::bail!("--plane needs --obstacles TANGLE (a tangle file to cut)");
             }
-            d.insert("lattice".into(), self.lattice.name().into());
             return Ok(ObstacleSet {
                 obstacles: Obstacles::Lattice(self.lattice),
-                describe: d,
+                describe: ObstacleSource::lattice(self.lattice),
             });
         };
         let plane = self.plane.as_deref().ok_or_else(|| {
@@ -111,23 +109,10 @@ impl ModelArgs {
             },
         )?;
         let (ps, l) = meanfield::obstacles::section_obstacles(&tangle, file, z, spacing)?;
-        d.insert("lattice".into(), "amorphous".into());
-        d.insert("obstacles_file".into(), file.display().to_string().into());
-        d.insert("plane_z".into(), z.into());
-        d.insert("spacing".into(), l.into());
-        d.insert(
-            "spacing_from".into(),
-            if self.spacing.is_some() {
-                "given"
-            } else {
-                "mean nearest neighbour"
-            }
-            .into(),
-        );
-        d.insert("n_obstacles".into(), ps.points().len().into());
+        let describe = ObstacleSource::section(file, z, spacing, l, ps.points().len());
         Ok(ObstacleSet {
             obstacles: Obstacles::Points(ps),
-            describe: d,
+            describe,
         })
     }
 }
@@ -171,8 +156,10 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "step": s.step,
         "seed": args.model.seed,
     });
-    if let Some(m) = out.as_object_mut() {
-        m.extend(set.describe);
+    if let (Some(m), serde_json::Value::Object(d)) =
+        (out.as_object_mut(), serde_json::to_value(&set.describe)?)
+    {
+        m.extend(d);
     }
     println!("{}", serde_json::to_string_pretty(&out)?);
     Ok(())

@@ -24,7 +24,7 @@ pub mod sde;
 pub mod tangling;
 pub mod winding;
 
-pub use obstacles::{Lattice, Obstacles, PointSet, Spacing};
+pub use obstacles::{Lattice, ObstacleSource, Obstacles, PointSet, Spacing};
 pub use sde::{
     rotation_index_sq, rotation_index_sq_mc, rotation_index_sq_windows, Gait, DEFAULT_STEP,
 };

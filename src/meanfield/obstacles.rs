@@ -63,6 +63,66 @@ impl Lattice {
     }
 }
 
+/// Where an obstacle set came from, as `phase.json`'s settings and `tangling-index`'s
+/// output record it: a lattice by name, or a tangle's cross-section with the file, the
+/// plane, the spacing l it was scaled by and how many points it has.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct ObstacleSource {
+    /// `square`, `triangular`, or `amorphous` for a cross-section.
+    pub lattice: String,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub obstacles_file: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub plane_z: Option<f64>,
+    /// Spacing l in the tangle's units.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spacing: Option<f64>,
+    /// `given`, or `mean nearest neighbour` of the crossing points.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub spacing_from: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub n_obstacles: Option<usize>,
+}
+
+impl ObstacleSource {
+    /// A lattice of unit spacing.
+    pub fn lattice(l: Lattice) -> Self {
+        ObstacleSource {
+            lattice: l.name().into(),
+            obstacles_file: None,
+            plane_z: None,
+            spacing: None,
+            spacing_from: None,
+            n_obstacles: None,
+        }
+    }
+
+    /// The crossings of `file`'s worms with the plane z = `plane_z`, scaled by the
+    /// spacing `l` (given, or else their mean nearest-neighbour distance).
+    pub fn section(
+        file: &std::path::Path,
+        plane_z: f64,
+        spacing: Spacing,
+        l: f64,
+        n: usize,
+    ) -> Self {
+        ObstacleSource {
+            lattice: "amorphous".into(),
+            obstacles_file: Some(file.display().to_string()),
+            plane_z: Some(plane_z),
+            spacing: Some(l),
+            spacing_from: Some(
+                match spacing {
+                    Spacing::Fixed(_) => "given",
+                    Spacing::MeanNearest => "mean nearest neighbour",
+                }
+                .into(),
+            ),
+            n_obstacles: Some(n),
+        }
+    }
+}
+
 /// The points of a unit-spacing lattice in the closed box b, enumerated from their
 /// indices.
 #[inline]

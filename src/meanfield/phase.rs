@@ -20,7 +20,7 @@ use std::path::Path;
 pub const T_STAR: f64 = 2.0;
 
 /// One axis of the grid: `count` values from `start` to `stop`, geometric when `log`.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Axis {
     pub start: f64,
     pub stop: f64,
@@ -315,19 +315,19 @@ impl PhaseDiagram {
 }
 
 /// A labelled point drawn over the diagram.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Overlay {
     pub label: String,
     pub gamma: f64,
     pub loop_number: f64,
     /// "tangled", "untangled", or anything else (drawn neutral); `None` for gaits.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub outcome: Option<String>,
     /// True for fitted gaits (drawn as triangles), false for listed points.
     pub gait: bool,
     /// Drawn as a small unlabelled marker: one of many tracks, summarised by a
     /// labelled median overlay (see [`read_gait_overlays`]).
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub small: bool,
 }
 
@@ -441,6 +441,140 @@ pub fn read_point_overlays(path: &Path) -> Result<Vec<Overlay>> {
         ));
     }
     Ok(out)
+}
+
+/// How phase.json says cells draw their random numbers (see the module docs).
+pub const CELL_STREAMS: &str = "cell k = j * n_gamma + i draws from rng_for(seed, k)";
+
+/// `phase.json`: what a diagram was computed with and a summary of its cells (the
+/// cells themselves are in `phase.csv`), the overlays drawn and the trajectory scores.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PhaseReport {
+    pub settings: PhaseSettings,
+    /// Number of cells of the grid.
+    pub cells: usize,
+    /// Cells whose mean T is above [`T_STAR`].
+    pub cells_above_critical: usize,
+    pub tangling_index_min: f64,
+    pub tangling_index_max: f64,
+    /// Largest standard error of a cell's mean.
+    pub stderr_max: f64,
+    /// Wall time of the grid (s): the one entry that differs between identical runs.
+    pub seconds: f64,
+    pub overlays: Vec<Overlay>,
+    /// Tracks of the `--gaits` file without a usable (gamma, R).
+    pub tracks_skipped: usize,
+    pub trajectories: Vec<TrajectoryScore>,
+    /// The other files of the diagram in the same directory.
+    pub files: Vec<String>,
+}
+
+impl crate::io::report::Report for PhaseReport {
+    const SCHEMA: &'static str = "tanglekit.phase";
+    const VERSION: u64 = 1;
+    const WRITTEN_BY: &'static str = "tanglekit phase-diagram";
+}
+
+/// The settings of a [`PhaseReport`]: grid, model, sampling and obstacles.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PhaseSettings {
+    pub gamma: Axis,
+    pub loop_number: Axis,
+    /// D_R / alpha, r / l, L / l and the integration step of [`Settings`].
+    pub noise: f64,
+    pub contact: f64,
+    pub length: f64,
+    pub step: f64,
+    /// Trajectories per cell.
+    pub samples: usize,
+    pub seed: u64,
+    /// [`T_STAR`].
+    pub critical_index: f64,
+    /// [`CELL_STREAMS`].
+    pub cell_streams: String,
+    /// `lattice`, and for a cross-section its file, plane, spacing and size.
+    #[serde(flatten)]
+    pub obstacles: super::obstacles::ObstacleSource,
+}
+
+/// The winding score of one sample trajectory of `trajectories.png`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrajectoryScore {
+    pub label: String,
+    pub gamma: f64,
+    pub loop_number: f64,
+    /// Obstacles wound round more than once while in contact.
+    pub score: usize,
+}
+
+impl PhaseReport {
+    /// The report of diagram `d`, computed from `base` (its noise, contact, length and
+    /// step) with `samples` trajectories a cell from `seed` among `obstacles`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        d: &PhaseDiagram,
+        base: &Settings,
+        samples: usize,
+        seed: u64,
+        obstacles: super::obstacles::ObstacleSource,
+        seconds: f64,
+        overlays: Vec<Overlay>,
+        tracks_skipped: usize,
+        trajectories: Vec<TrajectoryScore>,
+    ) -> Self {
+        let mean = || d.cells.iter().map(|c| c.mean);
+        PhaseReport {
+            settings: PhaseSettings {
+                gamma: d.gamma_axis,
+                loop_number: d.loop_axis,
+                noise: base.noise,
+                contact: base.contact,
+                length: base.length,
+                step: base.step,
+                samples,
+                seed,
+                critical_index: T_STAR,
+                cell_streams: CELL_STREAMS.into(),
+                obstacles,
+            },
+            cells: d.cells.len(),
+            cells_above_critical: mean().filter(|&t| t > T_STAR).count(),
+            tangling_index_min: mean().fold(f64::INFINITY, f64::min),
+            tangling_index_max: mean().fold(f64::NEG_INFINITY, f64::max),
+            stderr_max: d.cells.iter().map(|c| c.stderr).fold(0.0, f64::max),
+            seconds,
+            overlays,
+            tracks_skipped,
+            trajectories,
+            files: vec!["phase.csv".into(), "phase.png".into()],
+        }
+    }
+}
+
+/// Read a `phase.json` written by `phase-diagram`, checking its schema and version.
+pub fn read_phase_report(path: &Path) -> Result<PhaseReport> {
+    crate::io::report::read_report(path)
+}
+
+/// Where `trajectories.png` draws its sample paths: at the first six overlays, or
+/// without overlays at low, middle and high gamma (a fifth, a half and four fifths
+/// along the axis) at the middle loop number. Returns (label, gamma, R).
+pub fn trajectory_points(d: &PhaseDiagram, overlays: &[Overlay]) -> Vec<(String, f64, f64)> {
+    if overlays.is_empty() {
+        let g = &d.gamma;
+        let mid = d.loop_number[d.loop_number.len() / 2];
+        vec![
+            ("low gamma".into(), g[g.len() / 5], mid),
+            ("mid gamma".into(), g[g.len() / 2], mid),
+            ("high gamma".into(), g[(4 * g.len()) / 5], mid),
+        ]
+    } else {
+        overlays
+            .iter()
+            .take(6)
+            .map(|o| (o.label.clone(), o.gamma, o.loop_number))
+            .collect()
+    }
 }
 
 /// Colour of T on the diverging map: blue below T*, white at T*, red above, saturating
