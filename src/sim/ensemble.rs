@@ -599,19 +599,14 @@ fn record_plan(plan: &Plan, out: &Path) -> Result<()> {
         }
         return Ok(());
     }
-    crate::io::write_json(&path, plan)
+    crate::io::report::write_report(&path, plan)
 }
 
 fn read_plan_json(path: &Path) -> Result<Plan> {
-    let bytes = crate::io::read_bytes(path)?;
-    let plan: Plan = serde_json::from_slice(&bytes).map_err(|e| {
-        Error::bad_input(
-            path,
-            format!("line {}", e.line()),
-            e.to_string(),
-            "merge a directory written by `tanglekit ensemble run`",
-        )
-    })?;
+    let plan: Plan = crate::io::report::read_report(path)
+        .map_err(|e| {
+            e.with_fix("use the tanglekit that ran this ensemble, or run it again with this one into a new --out directory")
+        })?;
     if plan.format != ENSEMBLE_FORMAT {
         return Err(Error::bad_input(
             path,
@@ -800,17 +795,6 @@ pub fn run(plan: &Plan, opts: &EnsembleOptions) -> Result<RunReport> {
     Ok(report)
 }
 
-/// The part of a member's `summary.json` the merge reads.
-#[derive(Debug, Deserialize)]
-struct MemberSummary {
-    status: String,
-    steps: u64,
-    worms: usize,
-    final_total_contact_link_per_worm: f64,
-    final_mean_degree: f64,
-    contact_radius: f64,
-}
-
 /// One member's row of the merged ensemble.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct MemberResult {
@@ -845,7 +829,8 @@ pub struct MemberResult {
     pub contact_link: Vec<ContactRow>,
 }
 
-/// `ensemble.json`.
+/// `ensemble.json`: every member's outcome, written by the `ensemble run` that
+/// finishes the last member or by `ensemble merge`; read back with [`read_report`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct EnsembleReport {
     pub format: String,
@@ -855,6 +840,23 @@ pub struct EnsembleReport {
     pub n_tangled: usize,
     pub n_diverged: usize,
     pub members: Vec<MemberResult>,
+}
+
+impl crate::io::report::Report for EnsembleReport {
+    const SCHEMA: &'static str = "tanglekit.ensemble";
+    const VERSION: u64 = 1;
+    const WRITTEN_BY: &'static str = "tanglekit ensemble merge";
+}
+
+impl crate::io::report::Report for Plan {
+    const SCHEMA: &'static str = "tanglekit.ensemble_plan";
+    const VERSION: u64 = 1;
+    const WRITTEN_BY: &'static str = "tanglekit ensemble run";
+}
+
+/// Read an `ensemble.json`, checking its schema and version.
+pub fn read_report(path: &Path) -> Result<EnsembleReport> {
+    crate::io::report::read_report(path)
 }
 
 fn read_rows(path: &Path) -> Result<Vec<ContactRow>> {
@@ -919,27 +921,10 @@ pub fn merge(dir: &Path) -> Result<EnsembleReport> {
     let mut members = Vec::new();
     for m in &plan.members {
         let d = member_dir(dir, m);
-        let sp = d.join("summary.json");
-        let s: MemberSummary =
-            serde_json::from_slice(&crate::io::read_bytes(&sp)?).map_err(|e| {
-                Error::bad_input(
-                    &sp,
-                    format!("line {}", e.line()),
-                    e.to_string(),
-                    "rerun the member (remove its directory)",
-                )
-            })?;
+        let rerun = |e: Error| e.with_fix("rerun the member (remove its directory)");
+        let s = run::read_summary(&d.join("summary.json")).map_err(rerun)?;
         let rows = read_rows(&d.join("contact_link.csv"))?;
-        let gp = d.join("gait.json");
-        let g: super::heads::RunGait = serde_json::from_slice(&crate::io::read_bytes(&gp)?)
-            .map_err(|e| {
-                Error::bad_input(
-                    &gp,
-                    format!("line {}", e.line()),
-                    e.to_string(),
-                    "rerun the member (remove its directory)",
-                )
-            })?;
+        let g = super::heads::read_run_gait(&d.join("gait.json")).map_err(rerun)?;
         let (peak, peak_step) = rows.iter().fold((f64::NEG_INFINITY, 0), |acc, r| {
             if r.total_contact_link_per_worm > acc.0 {
                 (r.total_contact_link_per_worm, r.step)
@@ -978,7 +963,7 @@ pub fn merge(dir: &Path) -> Result<EnsembleReport> {
         members,
     };
     write_csv(&dir.join("ensemble.csv"), &report)?;
-    crate::io::write_json(&dir.join("ensemble.json"), &report)?;
+    crate::io::report::write_report(&dir.join("ensemble.json"), &report)?;
     crate::plot::ensemble::contact_link_by_group(&dir.join("ensemble_tc.png"), &report)?;
     Ok(report)
 }

@@ -123,7 +123,7 @@ impl Observer for HeadTracks {
         }
         crate::io::write_bytes_atomic(&end.out.join("head_tracks.csv"), text.as_bytes())?;
         let g = fit(&self.s, self.dt, end.sys);
-        crate::io::write_json(&end.out.join("gait.json"), &g)
+        crate::io::report::write_report(&end.out.join("gait.json"), &g)
     }
 }
 
@@ -138,7 +138,10 @@ pub struct WormGait {
 }
 
 /// `gait.json` of a run: the likelihood estimator on each head track, and medians
-/// over the worms it could fit (absent when none could be).
+/// over the worms it could fit (absent when none could be). Not `fit-gait`'s
+/// gait.json ([`crate::gait::report::GaitReport`]): its own schema keeps the two
+/// apart, so `phase-diagram --gaits` refuses this one by name. Read by
+/// `ensemble merge` through [`read_run_gait`].
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RunGait {
     pub method: String,
@@ -155,6 +158,17 @@ pub struct RunGait {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub median_gamma: Option<f64>,
     pub worms: Vec<WormGait>,
+}
+
+impl crate::io::report::Report for RunGait {
+    const SCHEMA: &'static str = "tanglekit.run_gait";
+    const VERSION: u64 = 1;
+    const WRITTEN_BY: &'static str = "tanglekit simulate";
+}
+
+/// Read the `gait.json` of a run, checking its schema and version.
+pub fn read_run_gait(path: &std::path::Path) -> Result<RunGait> {
+    crate::io::report::read_report(path)
 }
 
 fn fit(s: &Samples, dt: f64, sys: &RodSystem) -> RunGait {

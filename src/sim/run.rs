@@ -273,7 +273,7 @@ pub enum RunStatus {
 }
 
 /// Where a run blew up and what was kept.
-#[derive(Debug, Clone, PartialEq, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Divergence {
     /// The step that failed (the `step N` of the error).
     pub diverged_at_step: u64,
@@ -281,14 +281,15 @@ pub struct Divergence {
     pub last_good_step: u64,
     /// Its frame index, when it is a saved frame (it is unless the run resumed from a
     /// checkpoint between frames and failed before the next one).
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub last_good_frame: Option<usize>,
     pub last_good_file: String,
     pub error: String,
 }
 
-/// Result of a run.
-#[derive(Debug, Clone, Serialize)]
+/// Result of a run, and its `summary.json` (written last: a run directory with one is
+/// complete). Read back by `ensemble merge` through [`read_summary`].
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Summary {
     pub steps: u64,
     pub vertices: usize,
@@ -307,12 +308,26 @@ pub struct Summary {
     pub threads: usize,
     pub resumed_from_step: u64,
     pub parameters: Params,
-    pub seeding: serde_json::Value,
+    /// How the start tangle was fitted into the simulation (absent for a scene not
+    /// seeded from a tangle).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seeding: Option<SeedReport>,
     pub outputs: Vec<String>,
     /// `finished` or `diverged`.
     pub status: String,
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub divergence: Option<Divergence>,
+}
+
+impl crate::io::report::Report for Summary {
+    const SCHEMA: &'static str = "tanglekit.simulate";
+    const VERSION: u64 = 1;
+    const WRITTEN_BY: &'static str = "tanglekit simulate";
+}
+
+/// Read the `summary.json` of a run, checking its schema and version.
+pub fn read_summary(path: &Path) -> Result<Summary> {
+    crate::io::report::read_report(path)
 }
 
 fn frame_steps(steps: u64, frames: u64) -> Vec<u64> {
@@ -440,6 +455,17 @@ pub fn continue_run(
     observers: &mut [&mut dyn Observer],
 ) -> Result<Summary> {
     ck.extend_to(ck.params.steps)?;
+    // Read now, so that a checkpoint whose seeding record cannot be read fails before
+    // the run rather than at its summary.
+    let seeding: Option<SeedReport> = match &ck.seed_report {
+        serde_json::Value::Null => None,
+        v => Some(serde_json::from_value(v.clone()).map_err(|e| {
+            Error::Invalid(format!(
+                "checkpoint at step {}: its seeding record is unreadable ({e}); resume with the tanglekit version that wrote it",
+                ck.step
+            ))
+        })?),
+    };
     let every = opts
         .checkpoint_every
         .or(ck.checkpoint_every)
@@ -728,7 +754,7 @@ pub fn continue_run(
         threads: rayon::current_num_threads(),
         resumed_from_step: resumed_from,
         parameters: p.clone(),
-        seeding: ck.seed_report.clone(),
+        seeding,
         outputs,
         status: if divergence.is_some() {
             "diverged"
@@ -738,7 +764,7 @@ pub fn continue_run(
         .into(),
         divergence,
     };
-    crate::io::write_json(&out.join("summary.json"), &summary)?;
+    crate::io::report::write_report(&out.join("summary.json"), &summary)?;
     if let Some((_, e)) = failure {
         let e = match e {
             Error::Numerical(m) => m,

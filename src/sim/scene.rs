@@ -27,10 +27,10 @@ use crate::error::{Error, Result};
 use crate::tangle::{Tangle, Worm, P3};
 use crate::util::rng_for;
 use rand::Rng;
-use serde::Serialize;
+use serde::{Deserialize, Serialize};
 
 /// What seeding did, for the run record.
-#[derive(Debug, Clone, Serialize)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct SeedReport {
     pub source_worm_radius: f64,
     pub scale: f64,
@@ -40,7 +40,7 @@ pub struct SeedReport {
     pub shift_xy: [f64; 2],
     /// "params", "file diskR", "fitted" or "none".
     pub wall_source: String,
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub wall_radius: Option<f64>,
     pub max_overlap_before: f64,
     pub max_overlap_after: f64,
