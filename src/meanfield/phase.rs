@@ -1051,9 +1051,12 @@ mod tests {
         assert!(d.max_abs > 0.0 && d.mean_abs <= d.max_abs);
     }
 
-    /// A gait.json of tracks with the given (likelihood, paper) (gamma, R), written by
-    /// the real writer: the report of no fits, then typed tracks.
-    fn gait_file(path: &Path, tracks: &[(Option<(f64, f64)>, Option<(f64, f64)>)]) {
+    /// (gamma, R) of a track's likelihood fit and of its paper recipe.
+    type Fits = (Option<(f64, f64)>, Option<(f64, f64)>);
+
+    /// A gait.json of tracks with the given fits, written by the real writer: the
+    /// report of no fits, then typed tracks.
+    fn gait_file(path: &Path, tracks: &[Fits]) {
         use crate::gait::report::{
             EstimateReport, GaitReport, LikelihoodTrackReport, PaperTrackReport, TrackReport,
         };
