@@ -638,7 +638,7 @@ fn tracks_off_the_model_are_rejected_with_numbers() {
         assert!(
             w.contains("model rejected")
                 || w.contains("no turning found")
-                || w.contains("too few increments"),
+                || w.contains("no directed motion"),
             "track {}: {w}",
             f.track_id
         );

@@ -5,8 +5,9 @@ use tanglekit::gait::{self, tracks, FitOptions, Methods};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Tracks: TrackMate spots CSV (1 or 4 header rows), plain track,t,x,y CSV, TrackMate session XML (File > Save) or "Export tracks to XML" file
-    pub file: PathBuf,
+    /// Tracks: TrackMate spots CSV (1 or 4 header rows), plain track,t,x,y CSV, TrackMate session XML (File > Save) or "Export tracks to XML" file; several files are fitted together (same frame interval)
+    #[arg(required = true, num_args = 1..)]
+    pub files: Vec<PathBuf>,
     /// Output directory (gait.json, gait.csv, PNG figures)
     #[arg(long)]
     pub out: PathBuf,
@@ -34,6 +35,9 @@ pub struct Args {
     /// Shortest run of consecutive frames that is fitted
     #[arg(long, default_value_t = 20)]
     pub min_frames: usize,
+    /// Pooled fits: one joint likelihood fit over the tracks sharing a value of this CSV column (an experiment, a worm), or `file` for one group a file; reported beside the per-track fits
+    #[arg(long)]
+    pub group_by: Option<String>,
 }
 
 pub fn run(a: &Args) -> anyhow::Result<()> {
@@ -65,13 +69,51 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         Some(path) => Some(spacing_from_tangle(path)?),
         None => a.ell,
     };
-    let set = tracks::read_tracks(
-        &a.file,
-        &tracks::ReadOptions {
-            pixel_size: a.pixel_size,
-            frame_interval: a.frame_interval,
-        },
-    )?;
+    if a.group_by.is_some() && !methods.likelihood {
+        anyhow::bail!(
+            "--group-by pools tracks in the likelihood fit: use --method likelihood or both"
+        );
+    }
+    let read = tracks::ReadOptions {
+        pixel_size: a.pixel_size,
+        frame_interval: a.frame_interval,
+    };
+    let several = a.files.len() > 1;
+    let mut set: Option<tracks::TrackSet> = None;
+    let mut track_files: Vec<Option<String>> = Vec::new();
+    for file in &a.files {
+        let mut s = tracks::read_tracks(file, &read)?;
+        for w in &s.warnings {
+            eprintln!("warning: {}: {w}", file.display());
+        }
+        let name = file.display().to_string();
+        if several {
+            // File-level warnings of gait.json say which file they are about.
+            s.warnings = s.warnings.iter().map(|w| format!("{name}: {w}")).collect();
+        }
+        track_files.extend(s.tracks.iter().map(|_| several.then(|| name.clone())));
+        set = Some(match set {
+            None => s,
+            Some(mut all) => {
+                // One frame grid for all: the fits (and a pooled fit's chords) assume it.
+                if ((s.dt - all.dt) / all.dt).abs() > 1e-6 {
+                    anyhow::bail!(
+                        "{}: frame interval {} s differs from {} s of {}: fit them separately, or give --frame-interval if one of them is wrong",
+                        file.display(),
+                        s.dt,
+                        all.dt,
+                        a.files[0].display()
+                    );
+                }
+                all.source = format!("{}, {}", all.source.display(), name).into();
+                all.dt_inferred |= s.dt_inferred;
+                all.warnings.extend(s.warnings);
+                all.tracks.extend(s.tracks);
+                all
+            }
+        });
+    }
+    let set = set.expect("at least one file");
     let opts = FitOptions {
         methods,
         cutoff,
@@ -80,13 +122,61 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         filter,
         ..Default::default()
     };
-    for w in &set.warnings {
-        eprintln!("warning: {}: {w}", a.file.display());
-    }
     let fits = gait::fit_trackset(&set, &opts);
-    for f in &fits {
+    let shown = |i: usize| match &track_files[i] {
+        Some(f) => f.clone(),
+        None => a.files[0].display().to_string(),
+    };
+    for (i, f) in fits.iter().enumerate() {
         for w in &f.warnings {
-            eprintln!("warning: {}: track {}: {w}", a.file.display(), f.track_id);
+            eprintln!("warning: {}: track {}: {w}", shown(i), f.track_id);
+        }
+    }
+    let mut grouping = gait::report::Grouping {
+        track_files: track_files.clone(),
+        ..Default::default()
+    };
+    if let Some(by) = &a.group_by {
+        let mut labels: Vec<Option<String>> = Vec::with_capacity(fits.len());
+        if by == "file" {
+            labels = (0..fits.len()).map(|i| Some(shown(i))).collect();
+        } else {
+            let mut k = 0usize;
+            for file in &a.files {
+                let col = tracks::read_group_column(file, by)?;
+                let n = if several {
+                    track_files
+                        .iter()
+                        .filter(|t| t.as_deref() == Some(&file.display().to_string()))
+                        .count()
+                } else {
+                    fits.len()
+                };
+                for f in &fits[k..k + n] {
+                    labels.push(col.get(&f.track_id).cloned());
+                }
+                k += n;
+            }
+            let none = labels.iter().filter(|l| l.is_none()).count();
+            if none > 0 {
+                eprintln!("warning: {none} tracks have no {by} value and are in no group");
+            }
+        }
+        let mut order: Vec<(String, gait::Members)> = Vec::new();
+        for (i, l) in labels.iter().enumerate() {
+            let Some(l) = l else { continue };
+            let m = (i, track_files[i].clone());
+            match order.iter_mut().find(|(g, _)| g == l) {
+                Some((_, v)) => v.push(m),
+                None => order.push((l.clone(), vec![m])),
+            }
+        }
+        grouping.groups = gait::fit_groups(by, &order, &fits, set.dt, &opts);
+        grouping.track_groups = labels;
+        for g in &grouping.groups {
+            if let Some(r) = &g.verdict.reason {
+                eprintln!("warning: group {} ({by}): pooled fit: {r}", g.group);
+            }
         }
     }
     let fitted = fits
@@ -96,12 +186,12 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     if fitted == 0 {
         anyhow::bail!(
             "{}: no track could be fitted ({} read; see the warnings above): give tracks of at least {} consecutive frames",
-            a.file.display(),
+            set.source.display(),
             set.tracks.len(),
             opts.min_frames
         );
     }
-    let report = gait::report::write_report(&a.out, &set, &fits, &opts)?;
+    let report = gait::report::write_report_grouped(&a.out, &set, &fits, &opts, &grouping)?;
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     let s = &report.summary;
@@ -114,6 +204,25 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
                 .unwrap_or_default();
             // A closed stdout (piped into head) is not an error worth a panic.
             let _ = writeln!(out, "{m}: {} tracks, median gamma = {g:.3}{r}", s.n_tracks);
+        }
+    }
+    for g in &report.groups {
+        if let Some(l) = &g.likelihood {
+            let e = &l.estimate;
+            let ci = |c: Option<[f64; 2]>| {
+                c.map(|c| format!(" [{:.3}, {:.3}]", c[0], c[1]))
+                    .unwrap_or_default()
+            };
+            let _ = writeln!(
+                out,
+                "pooled {} ({} tracks): alpha = {:.4}{}, gamma = {}{}",
+                g.group,
+                g.n_tracks,
+                e.alpha.unwrap_or(f64::NAN),
+                ci(l.alpha_ci),
+                e.gamma.map_or("-".into(), |g| format!("{g:.3}")),
+                ci(l.gamma_ci)
+            );
         }
     }
     eprintln!(

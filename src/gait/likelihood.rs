@@ -113,6 +113,35 @@ pub struct LikelihoodFit {
     /// P(s = +1 | data) at each sampled chord, per segment used; chord j of a segment
     /// starts at frame j * spacing of that segment.
     pub state_prob: Vec<Vec<f64>>,
+    /// Lag scale k of the speed regression (chords of k..4k frames): 1 unless the head
+    /// moves less than the localisation noise in a few frames.
+    pub speed_lag_frames: usize,
+    pub goodness_of_fit: GoodnessOfFit,
+}
+
+/// How well the fitted switching model describes the increments it was fitted to.
+///
+/// Each increment's one-step predictive distribution given the earlier ones (the
+/// forward filter's mixture of N(+-alpha Delta, tau^2) and the switching term) is
+/// evaluated at the increment: under the model these probability integral transforms
+/// (PIT) are independent and uniform on (0, 1). Their Kolmogorov-Smirnov distance from
+/// uniform says whether the increments have the model's shape (Brownian motion's
+/// headings are uniform on the circle, a stall's jump at random: both misfit), their
+/// lag-1 correlation whether neighbouring increments share noise, which the model
+/// ignores. `log_lr_no_turning` compares with the same increments as pure rotational
+/// noise (alpha = 0): the evidence for persistent turning, in log-likelihood units.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct GoodnessOfFit {
+    pub n: usize,
+    pub ks_distance: f64,
+    /// Asymptotic Kolmogorov p-value of `ks_distance` (ignores that the parameters were
+    /// fitted, so it is conservative: too large).
+    pub ks_p_value: f64,
+    pub pit_lag1_correlation: f64,
+    pub log_lr_no_turning: f64,
+    /// The noise variance sits at its floor (a noise-free track): the transforms then
+    /// pile up at 1/2 and a large distance says the model is too wide, not wrong.
+    pub noise_at_floor: bool,
 }
 
 /// Chord headings sampled every `spacing` frames, each chord `chord` frames long, and
@@ -140,13 +169,15 @@ fn increments(segments: &[Segment], chord: usize, spacing: usize) -> Vec<Vec<f64
         .collect()
 }
 
-/// Mean squared chord over L = 1..=4 frames and least-squares c + b L + a L^2.
-/// Returns (a, c) in mm^2 (per frame^2 for a).
+/// Mean squared chord over L = k, 2k, 3k, 4k frames and least-squares c + b L + a L^2
+/// (L counted in units of k frames). Returns (a, c, m4) in mm^2: a per (k frames)^2,
+/// m4 the mean squared chord at 4k frames. `shorten` takes the lag in frames.
 fn chord_fit(
     segments: &[Segment],
     range: std::ops::Range<f64>,
+    k: usize,
     shorten: &dyn Fn(f64) -> f64,
-) -> Option<(f64, f64)> {
+) -> Option<(f64, f64, f64)> {
     const LAGS: usize = 4;
     let mut m2 = [0.0f64; LAGS];
     let mut cnt = [0usize; LAGS];
@@ -155,9 +186,10 @@ fn chord_fit(
         let i0 = (range.start * n as f64) as usize;
         let i1 = (range.end * n as f64) as usize;
         for l in 1..=LAGS {
-            for i in i0..i1.min(n.saturating_sub(l)) {
-                let dx = s.x[i + l] - s.x[i];
-                let dy = s.y[i + l] - s.y[i];
+            let lk = l * k;
+            for i in i0..i1.min(n.saturating_sub(lk)) {
+                let dx = s.x[i + lk] - s.x[i];
+                let dy = s.y[i + lk] - s.y[i];
                 m2[l - 1] += dx * dx + dy * dy;
                 cnt[l - 1] += 1;
             }
@@ -172,7 +204,7 @@ fn chord_fit(
     for l in 1..=LAGS {
         let y = m2[l - 1] / cnt[l - 1] as f64;
         let lf = l as f64;
-        let row = [1.0, lf, lf * lf * shorten(lf)];
+        let row = [1.0, lf, lf * lf * shorten(lf * k as f64)];
         for r in 0..3 {
             aty[r] += row[r] * y;
             for c in 0..3 {
@@ -181,7 +213,7 @@ fn chord_fit(
         }
     }
     let sol = solve3(ata, aty)?;
-    Some((sol[2], sol[0]))
+    Some((sol[2], sol[0], m2[LAGS - 1] / cnt[LAGS - 1] as f64))
 }
 
 fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
@@ -191,30 +223,57 @@ fn solve3(a: [[f64; 3]; 3], b: [f64; 3]) -> Option<[f64; 3]> {
     Some([x[0], x[1], x[2]])
 }
 
-/// Speed v (mm/s), its standard error and the localisation noise sigma (mm).
+/// Speed v (mm/s), its standard error, the localisation noise sigma (mm) and the lag
+/// scale k (frames) the chord regression used.
 /// `turning = Some((D_R, alpha))` removes the shortening of an L-frame chord by the
 /// heading's wandering, E cos(theta(t+s) - theta(t)) ~ 1 - D_R s - alpha^2 s^2 / 2,
 /// i.e. a factor 1 - D_R T / 3 - (alpha T)^2 / 12 on (v T)^2 with T = L dt.
+///
+/// The regression is first tried on lags of 1-4 frames and accepted when its ballistic
+/// part a (4 k)^2 is at least half the mean squared chord at 4k frames (a crawling
+/// head's is near all of it). Otherwise (a slow head filmed fast: the displacement over
+/// a few frames is below the localisation noise, or pixel-rounded positions) it is
+/// retried on lags of k..4k frames for k = 2, 4, 8, ... while 8k frames fit ten times
+/// into the track: a diffusing (Brownian) head's chords grow linearly at every scale
+/// and it is refused rather than given a small speed.
 fn fit_speed(
     segments: &[Segment],
     dt: f64,
     turning: Option<(f64, f64)>,
-) -> Option<(f64, Option<f64>, f64)> {
+    k_first: usize,
+) -> std::result::Result<(f64, Option<f64>, f64, usize), SpeedFailure> {
     let (dr, al) = turning.unwrap_or((0.0, 0.0));
-    let shorten = move |l: f64| {
-        let t = l * dt;
+    let shorten = move |frames: f64| {
+        let t = frames * dt;
         1.0 - dr * t / 3.0 - (al * t).powi(2) / 12.0
     };
-    let (a, c) = chord_fit(segments, 0.0..1.0, &shorten)?;
-    if a <= 0.0 {
-        return None;
-    }
-    let v = a.sqrt() / dt;
+    let frames: usize = segments.iter().map(|s| s.len()).sum();
+    let mut k = k_first.max(1);
+    let (a, c, k) = loop {
+        let Some((a, c, m4)) = chord_fit(segments, 0.0..1.0, k, &shorten) else {
+            return Err(SpeedFailure::TooFewFrames);
+        };
+        let ballistic_share = (16.0 * a * shorten(4.0 * k as f64) / m4).max(-99.0);
+        if a > 0.0 && ballistic_share >= 0.5 {
+            break (a, c, k);
+        }
+        // The next scale's longest chords (8k frames) must fit ten times into the
+        // frames: fewer independent chords and the regression is noise.
+        if 80 * k > frames {
+            return Err(SpeedFailure::NoDirectedMotion {
+                max_lag_frames: 4 * k,
+                ballistic_share: if m4 > 0.0 { ballistic_share } else { 0.0 },
+                msd_at_max_lag: m4,
+            });
+        }
+        k *= 2;
+    };
+    let v = a.sqrt() / (k as f64 * dt);
     let parts: Vec<f64> = (0..8)
-        .filter_map(|k| {
-            chord_fit(segments, k as f64 / 8.0..(k + 1) as f64 / 8.0, &shorten)
-                .filter(|(a, _)| *a > 0.0)
-                .map(|(a, _)| a.sqrt() / dt)
+        .filter_map(|p| {
+            chord_fit(segments, p as f64 / 8.0..(p + 1) as f64 / 8.0, k, &shorten)
+                .filter(|(a, ..)| *a > 0.0)
+                .map(|(a, ..)| a.sqrt() / (k as f64 * dt))
         })
         .collect();
     let se = (parts.len() >= 4).then(|| {
@@ -222,7 +281,126 @@ fn fit_speed(
         let var = parts.iter().map(|p| (p - mean).powi(2)).sum::<f64>() / (parts.len() - 1) as f64;
         (var / parts.len() as f64).sqrt()
     });
-    Some((v, se, (c.max(0.0) / 4.0).sqrt()))
+    Ok((v, se, (c.max(0.0) / 4.0).sqrt(), k))
+}
+
+/// Why the speed regression found no speed.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum SpeedFailure {
+    /// Segments too short for chords of 4 frames.
+    TooFewFrames,
+    /// No ballistic term up to chords of `max_lag_frames`: the ballistic part of the
+    /// mean squared chord there (`msd_at_max_lag`, mm^2) is `ballistic_share`.
+    NoDirectedMotion {
+        max_lag_frames: usize,
+        ballistic_share: f64,
+        msd_at_max_lag: f64,
+    },
+}
+
+/// Why [`fit_likelihood_checked`] gives no fit, with the numbers a user can check.
+#[derive(Debug, Clone, PartialEq)]
+pub enum LikelihoodFailure {
+    /// Too few frames for the speed regression (chords of 1-4 frames).
+    TooFewFrames { frames: usize, runs: usize },
+    /// The head does not move ballistically at any lag tried: the mean squared chord
+    /// grows linearly (diffusion) or not at all (a still or jittering spot).
+    NoDirectedMotion {
+        frames: usize,
+        runs: usize,
+        path_mm: f64,
+        net_mm: f64,
+        max_lag_frames: usize,
+        ballistic_share: f64,
+        msd_at_max_lag: f64,
+    },
+    /// Too few heading increments at the chosen sampling.
+    TooFewIncrements {
+        increments: usize,
+        needed: usize,
+        spacing: usize,
+        frames: usize,
+    },
+}
+
+impl LikelihoodFailure {
+    /// `too_short` or `not_moving`, the verdict this failure gives a track.
+    pub fn status(&self) -> &'static str {
+        match self {
+            LikelihoodFailure::NoDirectedMotion { .. } => "not_moving",
+            _ => "too_short",
+        }
+    }
+
+    /// The numbers behind the failure, by name.
+    pub fn numbers(&self) -> Vec<(&'static str, f64)> {
+        match *self {
+            LikelihoodFailure::TooFewFrames { frames, runs } => {
+                vec![("frames", frames as f64), ("runs", runs as f64)]
+            }
+            LikelihoodFailure::NoDirectedMotion {
+                frames,
+                runs,
+                path_mm,
+                net_mm,
+                max_lag_frames,
+                ballistic_share,
+                msd_at_max_lag,
+            } => vec![
+                ("frames", frames as f64),
+                ("runs", runs as f64),
+                ("path_mm", path_mm),
+                ("net_displacement_mm", net_mm),
+                ("max_lag_frames", max_lag_frames as f64),
+                ("ballistic_share", ballistic_share),
+                ("msd_at_max_lag_mm2", msd_at_max_lag),
+            ],
+            LikelihoodFailure::TooFewIncrements {
+                increments,
+                needed,
+                spacing,
+                frames,
+            } => vec![
+                ("increments", increments as f64),
+                ("increments_needed", needed as f64),
+                ("spacing_frames", spacing as f64),
+                ("frames", frames as f64),
+            ],
+        }
+    }
+}
+
+impl std::fmt::Display for LikelihoodFailure {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        match *self {
+            LikelihoodFailure::TooFewFrames { frames, runs } => write!(
+                f,
+                "too short: {frames} frames in {runs} runs, fewer than the 5 consecutive frames the speed regression needs"
+            ),
+            LikelihoodFailure::NoDirectedMotion {
+                frames,
+                runs,
+                path_mm,
+                net_mm,
+                max_lag_frames,
+                ballistic_share,
+                msd_at_max_lag,
+            } => write!(
+                f,
+                "no directed motion: the mean squared displacement grows without a ballistic (v t)^2 term up to {max_lag_frames} frames (ballistic share {:.0} % of {msd_at_max_lag:.3e} mm^2, a moving head's is near 100 %); {frames} frames in {runs} runs, {path_mm:.4} mm of path frame to frame, {net_mm:.4} mm first to last spot: a diffusing, jittering or still spot, not a crawling head",
+                100.0 * ballistic_share.clamp(-9.99, 9.99)
+            ),
+            LikelihoodFailure::TooFewIncrements {
+                increments,
+                needed,
+                spacing,
+                frames,
+            } => write!(
+                f,
+                "too short: {increments} heading increments at a spacing of {spacing} frames ({frames} frames), fewer than the {needed} the two-state fit needs"
+            ),
+        }
+    }
 }
 
 /// Fewest heading increments the automatic sampling leaves a track (see
@@ -506,13 +684,62 @@ fn fit_chains(
 }
 
 /// Fit the switching model to a track's segments sampled every `dt` seconds.
-/// `None` when the track is too short (fewer than 8 increments) or does not move.
+/// `None` when the track is too short (fewer than 8 increments) or does not move; see
+/// [`fit_likelihood_checked`] for why.
 pub fn fit_likelihood(
     segments: &[Segment],
     dt: f64,
     opts: &LikelihoodOptions,
 ) -> Option<LikelihoodFit> {
-    let (speed0, _, sigma) = fit_speed(segments, dt, None)?;
+    fit_likelihood_checked(segments, dt, opts).ok()
+}
+
+/// [`fit_likelihood`], saying why there is no fit. Pooled fits pass the segments of
+/// several tracks: they are independent chains with shared parameters, so the
+/// log-likelihood maximised is the sum of the tracks' (and the speed regression pools
+/// their chords).
+pub fn fit_likelihood_checked(
+    segments: &[Segment],
+    dt: f64,
+    opts: &LikelihoodOptions,
+) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
+    let frames: usize = segments.iter().map(|s| s.len()).sum();
+    let runs = segments.len();
+    let (speed0, _, sigma, lag_scale) = match fit_speed(segments, dt, None, 1) {
+        Ok(v) => v,
+        Err(SpeedFailure::TooFewFrames) => {
+            return Err(LikelihoodFailure::TooFewFrames { frames, runs })
+        }
+        Err(SpeedFailure::NoDirectedMotion {
+            max_lag_frames,
+            ballistic_share,
+            msd_at_max_lag,
+        }) => {
+            let path_mm = segments
+                .iter()
+                .map(|s| {
+                    (1..s.len())
+                        .map(|i| (s.x[i] - s.x[i - 1]).hypot(s.y[i] - s.y[i - 1]))
+                        .sum::<f64>()
+                })
+                .sum();
+            let net_mm = match (segments.first(), segments.last()) {
+                (Some(a), Some(b)) if !a.is_empty() && !b.is_empty() => {
+                    (b.x[b.len() - 1] - a.x[0]).hypot(b.y[b.len() - 1] - a.y[0])
+                }
+                _ => 0.0,
+            };
+            return Err(LikelihoodFailure::NoDirectedMotion {
+                frames,
+                runs,
+                path_mm,
+                net_mm,
+                max_lag_frames,
+                ballistic_share,
+                msd_at_max_lag,
+            });
+        }
+    };
     let (chord, spacing) = match opts.block {
         Some(m) => ((m / 8).max(1), m.max(1)),
         None => {
@@ -546,14 +773,22 @@ pub fn fit_likelihood(
     let delta = spacing as f64 * dt;
     let chains = increments(segments, chord, spacing);
     let n: usize = chains.iter().map(|c| c.len()).sum();
+    let too_few = LikelihoodFailure::TooFewIncrements {
+        increments: n,
+        needed: 8,
+        spacing,
+        frames,
+    };
     if n < 8 {
-        return None;
+        return Err(too_few);
     }
     // A switch inside a chord shifts a neighbouring increment's mean by up to
     // mu * chord / spacing; the noise variance is floored at that uniform error's
     // variance so noise-free tracks do not explain it by extra switches.
     let rel_floor = (chord as f64 / spacing as f64).powi(2) / 3.0;
-    let (h, ll, iters, _) = fit_chains(&chains, rel_floor, 2, opts)?;
+    let Some((h, ll, iters, _)) = fit_chains(&chains, rel_floor, 2, opts) else {
+        return Err(too_few);
+    };
     // Polish to the exact maximum (the EM update ignores the switching increments'
     // dependence on mu) by Newton steps in (mu, ln lambda, ln var).
     let to_hmm = |p: [f64; 3]| Hmm {
@@ -606,7 +841,14 @@ pub fn fit_likelihood(
     let rot = (h.var - pos_var) / (2.0 * dt * (spacing as f64 - chord as f64 / 3.0));
     let rot_noise = (rot > 0.0).then_some(rot);
     // Speed again, with the heading-diffusion shortening of chords removed.
-    let (speed, speed_se, _) = fit_speed(segments, dt, Some((rot_noise.unwrap_or(0.0), alpha)))?;
+    let Ok((speed, speed_se, _, _)) = fit_speed(
+        segments,
+        dt,
+        Some((rot_noise.unwrap_or(0.0), alpha)),
+        lag_scale,
+    ) else {
+        return Err(LikelihoodFailure::TooFewFrames { frames, runs });
+    };
     // Observed information in (mu, ln lambda, ln var); converged when the Newton
     // decrement g' (-H)^-1 g / 2 is below 1e-3 (log-likelihood units).
     let (grad, hess) = grad_hess(&f, params, ll);
@@ -639,7 +881,8 @@ pub fn fit_likelihood(
         (speed * (-z * r).exp(), speed * (z * r).exp())
     });
     let state = e_step(&chains, h, true).post;
-    Some(LikelihoodFit {
+    let goodness_of_fit = goodness_of_fit(&chains, h, ll, rel_floor);
+    Ok(LikelihoodFit {
         alpha,
         alpha_ci,
         lambda,
@@ -659,7 +902,104 @@ pub fn fit_likelihood(
         converged,
         n_increments: n,
         state_prob: state,
+        speed_lag_frames: lag_scale,
+        goodness_of_fit,
     })
+}
+
+/// Standard normal CDF, from erfc (Numerical Recipes' Chebyshev fit, relative error
+/// below 1.2e-7, ample for a goodness-of-fit statistic).
+fn norm_cdf(x: f64) -> f64 {
+    let z = (x / std::f64::consts::SQRT_2).abs();
+    let t = 1.0 / (1.0 + 0.5 * z);
+    let r = t
+        * (-z * z - 1.26551223
+            + t * (1.00002368
+                + t * (0.37409196
+                    + t * (0.09678418
+                        + t * (-0.18628806
+                            + t * (0.27886807
+                                + t * (-1.13520398
+                                    + t * (1.48851587 + t * (-0.82215223 + t * 0.17087277)))))))))
+            .exp();
+    if x >= 0.0 {
+        1.0 - 0.5 * r
+    } else {
+        0.5 * r
+    }
+}
+
+/// Kolmogorov's asymptotic tail probability P(D > d) for `n` samples (with Stephens'
+/// small-sample correction).
+pub fn ks_p_value(d: f64, n: usize) -> f64 {
+    let sn = (n as f64).sqrt();
+    let lam = (sn + 0.12 + 0.11 / sn) * d;
+    if lam < 0.2 {
+        return 1.0;
+    }
+    let mut sum = 0.0;
+    for k in 1..=100 {
+        let kf = k as f64;
+        let term = (-2.0 * kf * kf * lam * lam).exp();
+        sum += if k % 2 == 1 { term } else { -term };
+        if term < 1e-12 {
+            break;
+        }
+    }
+    (2.0 * sum).clamp(0.0, 1.0)
+}
+
+/// The [`GoodnessOfFit`] of `h` (log-likelihood `ll`) on `chains`.
+fn goodness_of_fit(chains: &[Vec<f64>], h: Hmm, ll: f64, rel_floor: f64) -> GoodnessOfFit {
+    let sd = h.var.sqrt();
+    let sdx = (h.var + h.mu * h.mu / 3.0).sqrt();
+    let emit = Emission::new(h);
+    let (stay, flip) = (1.0 - h.q, h.q);
+    let mut pit: Vec<f64> = Vec::new();
+    let mut lag1 = (0.0, 0usize);
+    for u in chains {
+        let mut p = 0.5;
+        let mut prev: Option<f64> = None;
+        for &x in u {
+            let f = stay * (p * norm_cdf((x - h.mu) / sd) + (1.0 - p) * norm_cdf((x + h.mu) / sd))
+                + flip * norm_cdf(x / sdx);
+            let f = f.clamp(0.0, 1.0);
+            if let Some(g) = prev {
+                lag1.0 += (f - 0.5) * (g - 0.5);
+                lag1.1 += 1;
+            }
+            prev = Some(f);
+            pit.push(f);
+            let (e, _) = emit.at(x);
+            let to_p = p * stay * e[0] + (1.0 - p) * flip * e[2];
+            let to_m = p * flip * e[2] + (1.0 - p) * stay * e[1];
+            p = to_p / (to_p + to_m);
+        }
+    }
+    let n = pit.len();
+    pit.sort_by(|a, b| a.total_cmp(b));
+    let nf = n as f64;
+    let ks = pit
+        .iter()
+        .enumerate()
+        .map(|(i, &f)| ((i + 1) as f64 / nf - f).max(f - i as f64 / nf))
+        .fold(0.0, f64::max);
+    // Uniform PITs have variance 1/12.
+    let r1 = if lag1.1 > 0 {
+        lag1.0 / lag1.1 as f64 * 12.0
+    } else {
+        0.0
+    };
+    let u2 = chains.iter().flatten().map(|x| x * x).sum::<f64>() / nf.max(1.0);
+    let ll0 = -0.5 * nf * ((std::f64::consts::TAU * u2.max(1e-300)).ln() + 1.0);
+    GoodnessOfFit {
+        n,
+        ks_distance: ks,
+        ks_p_value: ks_p_value(ks, n),
+        pit_lag1_correlation: r1,
+        log_lr_no_turning: ll - ll0,
+        noise_at_floor: h.var <= 1.5 * rel_floor * h.mu * h.mu,
+    }
 }
 
 /// Gradient and Hessian of `f` at `p` by central differences (relative step 1e-3 on mu,

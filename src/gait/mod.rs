@@ -159,6 +159,62 @@ impl Estimate {
     }
 }
 
+/// What became of one estimator on one track: the verdict `gait.json` reports per
+/// track, so that a track that was not fitted says why, in numbers.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Verdict {
+    pub status: Status,
+    /// Why the model was rejected: `no_turning`, `no_switching` or `misfit`.
+    pub rejection: Option<&'static str>,
+    /// In words, with the numbers; `None` for a plain fit.
+    pub reason: Option<String>,
+    /// The numbers behind the verdict, by name (all finite).
+    pub numbers: Vec<(String, f64)>,
+}
+
+/// The outcome of one estimator on one track.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Status {
+    /// Estimates reported.
+    Fitted,
+    /// Fitted, but the switching model does not describe the track (see
+    /// [`model_rejected`]); nothing reported as a gait.
+    ModelRejected,
+    /// Not enough frames (or heading increments) to fit.
+    TooShort,
+    /// The head does not move ballistically (still, jittering or diffusing).
+    NotMoving,
+    /// The track could not be read into runs (duplicate frames, ...).
+    Unusable,
+}
+
+impl Verdict {
+    fn new(status: Status, reason: Option<String>, numbers: Vec<(&str, f64)>) -> Verdict {
+        Verdict {
+            status,
+            rejection: None,
+            reason,
+            numbers: numbers
+                .into_iter()
+                .filter(|(_, v)| v.is_finite())
+                .map(|(k, v)| (k.to_string(), v))
+                .collect(),
+        }
+    }
+}
+
+/// A stretch of a track where the head stood still (see [`find_stalls`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Stall {
+    /// Frame of the track's first spot of the stretch, and its length in frames.
+    pub start_frame: i64,
+    pub frames: usize,
+    /// Net displacement over the stretch (mm) and what the fitted speed would cover.
+    pub moved_mm: f64,
+    pub expected_mm: f64,
+}
+
 /// Everything fitted on one track.
 #[derive(Debug, Clone)]
 pub struct TrackFit {
@@ -170,6 +226,121 @@ pub struct TrackFit {
     /// Paper recipe at `cutoff * multiplier` for each scan multiplier: (multiplier, estimate).
     pub cutoff_scan: Vec<(f64, Estimate)>,
     pub warnings: Vec<String>,
+    /// Verdicts of the methods run.
+    pub paper_verdict: Option<Verdict>,
+    pub likelihood_verdict: Option<Verdict>,
+    /// Stretches where the head stood still, cut out before the likelihood fit.
+    pub stalls: Vec<Stall>,
+    /// The segments the likelihood fit used (stalls cut out), for pooled fits.
+    pub likelihood_segments: Vec<tracks::Segment>,
+}
+
+/// Stretches where a head stands still: windows of w frames whose net displacement is
+/// below a quarter of what the speed v covers in w frames, over at least
+/// `min_frames` frames (and two windows) in a row. w is the fewest frames (at least 4)
+/// in which the head crawls six localisation sigmas, so that noise alone moves a still
+/// head by less than a quarter of the expected displacement (sd sqrt 2 sigma < v w dt /
+/// 4), capped at half a radian of turning (1 / (2 alpha dt)) so that a crawling head's
+/// chord stays within 1 % of its path. The model has the head crawl at a constant
+/// speed; while it stands, the chord headings are localisation noise and jump at
+/// random, which the fit would take for turning and switching and the speed for a
+/// slower crawl.
+pub fn find_stalls(
+    segs: &[tracks::Segment],
+    dt: f64,
+    alpha: f64,
+    speed: f64,
+    sigma: f64,
+    min_frames: usize,
+) -> Vec<Stall> {
+    let step = speed * dt;
+    let by_noise = if step > 0.0 {
+        (6.0 * sigma / step).ceil()
+    } else {
+        f64::INFINITY
+    };
+    let cap = if alpha > 0.0 && alpha.is_finite() {
+        (0.5 / (alpha * dt)).floor()
+    } else {
+        f64::INFINITY
+    };
+    let w = by_noise.min(cap).clamp(4.0, 1e5) as usize;
+    let expected = speed * w as f64 * dt;
+    let mut out = Vec::new();
+    if !(expected.is_finite() && expected > 0.0) {
+        return out;
+    }
+    for s in segs {
+        let nw = s.len().saturating_sub(1) / w;
+        let still: Vec<bool> = (0..nw)
+            .map(|j| {
+                let (a, b) = (j * w, (j + 1) * w);
+                (s.x[b] - s.x[a]).hypot(s.y[b] - s.y[a]) < 0.25 * expected
+            })
+            .collect();
+        let mut j = 0;
+        while j < nw {
+            if !still[j] {
+                j += 1;
+                continue;
+            }
+            let j0 = j;
+            while j < nw && still[j] {
+                j += 1;
+            }
+            if j - j0 >= 2 && (j - j0) * w >= min_frames {
+                let (a, b) = (j0 * w, j * w);
+                out.push(Stall {
+                    start_frame: s.start_frame + a as i64,
+                    frames: b - a + 1,
+                    moved_mm: (s.x[b] - s.x[a]).hypot(s.y[b] - s.y[a]),
+                    expected_mm: expected * (j - j0) as f64,
+                });
+            }
+        }
+    }
+    out
+}
+
+/// `segs` with the frames of `stalls` removed (each stall splits its segment).
+fn cut_stalls(segs: &[tracks::Segment], stalls: &[Stall]) -> Vec<tracks::Segment> {
+    let mut out = Vec::new();
+    for s in segs {
+        let end = s.start_frame + s.len() as i64;
+        let mut from = s.start_frame;
+        let mut inside: Vec<&Stall> = stalls
+            .iter()
+            .filter(|st| st.start_frame >= s.start_frame && st.start_frame < end)
+            .collect();
+        inside.sort_by_key(|st| st.start_frame);
+        let mut push = |a: i64, b: i64| {
+            if b > a {
+                let (i, j) = ((a - s.start_frame) as usize, (b - s.start_frame) as usize);
+                out.push(tracks::Segment {
+                    start_frame: a,
+                    x: s.x[i..j].to_vec(),
+                    y: s.y[i..j].to_vec(),
+                });
+            }
+        };
+        for st in inside {
+            // The stall's end frames belong to the stretch: the head leaves it there.
+            push(from, st.start_frame + 1);
+            from = st.start_frame + st.frames as i64 - 1;
+        }
+        push(from, end);
+    }
+    out
+}
+
+fn path_length(segs: &[tracks::Segment]) -> f64 {
+    segs.iter()
+        .map(|s| {
+            (1..s.len())
+                .map(|i| (s.x[i] - s.x[i - 1]).hypot(s.y[i] - s.y[i - 1]))
+                .sum::<f64>()
+        })
+        .sum()
 }
 
 /// Fit one track with the chosen methods.
@@ -184,6 +355,10 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
         likelihood: None,
         cutoff_scan: Vec::new(),
         warnings: Vec::new(),
+        paper_verdict: None,
+        likelihood_verdict: None,
+        stalls: Vec::new(),
+        likelihood_segments: Vec::new(),
     };
     let segs: Vec<tracks::Segment> = if track.usable {
         let (keep, drop): (Vec<_>, Vec<_>) = track
@@ -200,13 +375,41 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
         }
         keep
     } else {
+        let v = Verdict::new(
+            Status::Unusable,
+            Some("the track could not be read into runs of frames (see its warnings)".into()),
+            vec![("n_spots", track.n_spots as f64)],
+        );
+        if opts.methods.paper {
+            out.paper_verdict = Some(v.clone());
+        }
+        if opts.methods.likelihood {
+            out.likelihood_verdict = Some(v);
+        }
         Vec::new()
     };
     if track.usable && segs.is_empty() {
-        warnings.push(format!(
-            "too short to fit: no run of at least {} consecutive frames",
+        let longest = track.segments.iter().map(|s| s.len()).max().unwrap_or(0);
+        let why = format!(
+            "too short to fit: no run of at least {} consecutive frames (longest {longest})",
             opts.min_frames
-        ));
+        );
+        warnings.push(why.clone());
+        let v = Verdict::new(
+            Status::TooShort,
+            Some(why),
+            vec![
+                ("longest_run_frames", longest as f64),
+                ("min_frames", opts.min_frames as f64),
+                ("runs", track.segments.len() as f64),
+            ],
+        );
+        if opts.methods.paper {
+            out.paper_verdict = Some(v.clone());
+        }
+        if opts.methods.likelihood {
+            out.likelihood_verdict = Some(v);
+        }
     }
     if !segs.is_empty() {
         // First to last spot, as a track's `duration` in gait.json is measured.
@@ -230,25 +433,53 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
                     0.5 / dt
                 ));
             }
+            let frames: usize = segs.iter().map(|s| s.len()).sum();
             match paper::fit_paper(&segs, dt, cutoff, opts.filter) {
                 Some(p) => {
                     let e = Estimate::new(p.alpha, p.lambda, p.speed, opts.ell);
                     let finite = [e.alpha, e.lambda, e.speed].iter().all(|v| v.is_finite())
                         && e.gamma.map_or(true, f64::is_finite);
                     if !(finite && e.alpha > 0.0) {
-                        warnings
-                            .push("paper: the track does not move or turn; not reported".into());
+                        let why = format!(
+                            "paper: the track does not move or turn (RMS theta' = {:.3e} rad/s, RMS speed = {:.3e} mm/s over {frames} frames); not reported",
+                            p.alpha, p.speed
+                        );
+                        warnings.push(why.clone());
+                        out.paper_verdict = Some(Verdict::new(
+                            Status::NotMoving,
+                            Some(why),
+                            vec![
+                                ("alpha", p.alpha),
+                                ("speed", p.speed),
+                                ("frames", frames as f64),
+                            ],
+                        ));
                     } else {
+                        let mut reason = None;
                         if e.gamma.is_none() {
-                            warnings.push(
+                            let why =
                                 "paper: theta' never changes sign, lambda = 0 and gamma undefined"
-                                    .into(),
-                            );
+                                    .to_string();
+                            warnings.push(why.clone());
+                            reason = Some(why);
                         }
+                        out.paper_verdict = Some(Verdict::new(
+                            Status::Fitted,
+                            reason,
+                            vec![("n_sign_changes", p.n_sign_changes as f64)],
+                        ));
                         out.paper = Some((e, p));
                     }
                 }
-                None => warnings.push("paper: too few frames".into()),
+                None => {
+                    let why = format!("paper: too few frames ({frames} in {} runs)", segs.len());
+                    warnings.push(why.clone());
+                    out.paper_verdict = Some(Verdict::new(
+                        Status::TooShort,
+                        Some(why),
+                        vec![("frames", frames as f64)],
+                    ));
+                }
             }
             for &mult in &opts.cutoff_scan {
                 if let Some(p) = paper::fit_paper(&segs, dt, cutoff * mult, opts.filter)
@@ -260,90 +491,305 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
             }
         }
         if opts.methods.likelihood {
-            match likelihood::fit_likelihood(&segs, dt, &opts.likelihood) {
-                Some(l) => {
-                    if !l.converged {
+            let mut used = segs.clone();
+            let mut result = likelihood::fit_likelihood_checked(&used, dt, &opts.likelihood);
+            // Stalls: found with the first fit's rates, cut out, fitted again.
+            if let Ok(l) = &result {
+                let stalls = find_stalls(&used, dt, l.alpha, l.speed, l.pos_noise, opts.min_frames);
+                if !stalls.is_empty() {
+                    let cut = cut_stalls(&used, &stalls);
+                    let cut: Vec<_> = cut
+                        .into_iter()
+                        .filter(|s| s.len() >= opts.min_frames)
+                        .collect();
+                    let frames: usize = stalls.iter().map(|s| s.frames).sum();
+                    let longest = stalls.iter().max_by_key(|s| s.frames).copied();
+                    if let Some(st) = longest {
                         warnings.push(format!(
-                            "likelihood: no stationary maximum found after {} EM iterations and Newton steps; estimates are approximate",
-                            l.iterations
+                            "likelihood: the head stood still in {} stretches, {frames} frames ({:.1} s) in all, cut out before fitting (longest: {} frames from frame {}, moved {:.4} mm where the fitted speed {:.4} mm/s covers {:.4} mm)",
+                            stalls.len(),
+                            frames as f64 * dt,
+                            st.frames,
+                            st.start_frame,
+                            st.moved_mm,
+                            l.speed,
+                            st.expected_mm
                         ));
                     }
-                    if l.alpha_ci.is_none() {
-                        warnings.push(
-                            "likelihood: information matrix not positive definite, no intervals"
-                                .into(),
-                        );
-                    }
-                    let e = Estimate::new(l.alpha, l.lambda, l.speed, opts.ell);
-                    let time: f64 = segs
-                        .iter()
-                        .map(|s| s.len().saturating_sub(1) as f64)
-                        .sum::<f64>()
-                        * dt;
-                    if let Some(why) = model_rejected(&l, time) {
-                        warnings.push(format!("likelihood: model rejected: {why}; not reported"));
-                    } else if e.is_usable() {
-                        out.likelihood = Some((e, l));
-                    } else {
-                        warnings.push(format!(
-                            "likelihood: no turning found (alpha = {:.3e}, lambda = {:.3e}); not reported",
-                            l.alpha, l.lambda
-                        ));
-                    }
-                }
-                None => {
-                    let frames: usize = segs.iter().map(|s| s.len()).sum();
-                    let path: f64 = segs
-                        .iter()
-                        .map(|s| {
-                            (1..s.len())
-                                .map(|i| (s.x[i] - s.x[i - 1]).hypot(s.y[i] - s.y[i - 1]))
-                                .sum::<f64>()
-                        })
-                        .sum();
-                    warnings.push(format!(
-                        "likelihood: too few increments or no directed motion ({frames} frames in {} runs, {path:.4} mm of path): the squared displacement over 1-4 frames does not grow as a moving head's does",
-                        segs.len()
-                    ))
+                    out.stalls = stalls;
+                    used = cut;
+                    result = likelihood::fit_likelihood_checked(&used, dt, &opts.likelihood);
                 }
             }
+            let (verdict, fit) = likelihood_verdict(result, &used, dt, opts.ell);
+            if let Some(r) = &verdict.reason {
+                warnings.push(format!("likelihood: {r}"));
+            }
+            if let Some(l) = &fit {
+                if !l.converged {
+                    warnings.push(format!(
+                        "likelihood: no stationary maximum found after {} EM iterations and Newton steps; estimates are approximate",
+                        l.iterations
+                    ));
+                }
+                if l.alpha_ci.is_none() {
+                    warnings.push(
+                        "likelihood: information matrix not positive definite, no intervals".into(),
+                    );
+                }
+                out.likelihood = Some((
+                    Estimate::new(l.alpha, l.lambda, l.speed, opts.ell),
+                    l.clone(),
+                ));
+            }
+            out.likelihood_verdict = Some(verdict);
+            out.likelihood_segments = used;
         }
     }
     out.warnings = warnings;
     out
 }
 
-/// Why a likelihood fit does not describe a track with the switching model, with the
-/// numbers, or `None` when it does. The fit always returns some alpha and lambda; on a
-/// track the model does not fit they are meaningless rather than small:
+/// The verdict on a likelihood fit of `segs` (one track's, or a group's pooled), and
+/// the fit when it is reported. A rejected fit's numbers (alpha, lambda, the
+/// goodness of fit) are in the verdict's `numbers`.
+pub fn likelihood_verdict(
+    result: std::result::Result<likelihood::LikelihoodFit, likelihood::LikelihoodFailure>,
+    segs: &[tracks::Segment],
+    dt: f64,
+    ell: Option<f64>,
+) -> (Verdict, Option<likelihood::LikelihoodFit>) {
+    let l = match result {
+        Ok(l) => l,
+        Err(e) => {
+            let status = if e.status() == "not_moving" {
+                Status::NotMoving
+            } else {
+                Status::TooShort
+            };
+            let mut v = Verdict::new(status, Some(e.to_string()), e.numbers());
+            if segs.is_empty() {
+                v.numbers.push(("path_mm".into(), 0.0));
+            }
+            return (v, None);
+        }
+    };
+    let time: f64 = segs
+        .iter()
+        .map(|s| s.len().saturating_sub(1) as f64)
+        .sum::<f64>()
+        * dt;
+    let g = l.goodness_of_fit;
+    let mut numbers = vec![
+        ("alpha", l.alpha),
+        ("lambda", l.lambda),
+        ("speed", l.speed),
+        ("fitted_time_s", time),
+        ("turned_rad", l.alpha * time),
+        ("expected_switches", l.lambda * time),
+        ("ks_distance", g.ks_distance),
+        ("ks_p_value", g.ks_p_value),
+        ("pit_lag1_correlation", g.pit_lag1_correlation),
+        ("log_lr_no_turning", g.log_lr_no_turning),
+        ("n_increments", g.n as f64),
+        ("path_mm", path_length(segs)),
+    ];
+    if let Some(r) = l.rel_se_alpha {
+        numbers.push(("rel_se_alpha", r));
+    }
+    let e = Estimate::new(l.alpha, l.lambda, l.speed, ell);
+    if let Some((kind, why)) = model_rejected(&l, time) {
+        let mut v = Verdict::new(
+            Status::ModelRejected,
+            Some(format!("model rejected: {why}; not reported")),
+            numbers,
+        );
+        v.rejection = Some(kind);
+        return (v, None);
+    }
+    if !e.is_usable() {
+        let mut v = Verdict::new(
+            Status::ModelRejected,
+            Some(format!(
+                "no turning found (alpha = {:.3e}, lambda = {:.3e}); not reported",
+                l.alpha, l.lambda
+            )),
+            numbers,
+        );
+        v.rejection = Some("no_turning");
+        return (v, None);
+    }
+    (Verdict::new(Status::Fitted, None, numbers), Some(l))
+}
+
+/// Why a likelihood fit does not describe a track with the switching model, as a kind
+/// (`no_turning`, `no_switching`, `misfit`) and words with the numbers, or `None` when
+/// it does. The fit always returns some alpha and lambda; on a track the model does not
+/// fit they are meaningless rather than small:
 /// - alpha t < 2 pi over the fitted time t: less than one loop, no turning to speak of
 ///   (a straight run; the information matrix is then often singular, so no interval);
 /// - alpha within two standard errors of 0 (relative se of alpha > 0.5): no persistent
 ///   turning (Brownian motion, a noisy straight run);
 /// - fewer than one switch expected over the fitted time (lambda t < 1): no switching
-///   seen, so lambda and gamma are not determined (a straight run or a steady circle).
-pub fn model_rejected(l: &likelihood::LikelihoodFit, time: f64) -> Option<String> {
+///   seen, so lambda and gamma are not determined (a straight run or a steady circle);
+/// - the increments' one-step predictive transforms are far from uniform (KS distance
+///   above 0.1 with p < 1e-6, see [`likelihood::GoodnessOfFit`]): the increments do not
+///   have the model's shape. Both conditions, because on model tracks with heavy
+///   localisation noise the chord approximation alone gives distances up to 0.2 at
+///   p ~ 1e-4 (BENCHMARKS.md), and because a noise-free track's variance sits at its
+///   floor, where the transforms pile up at 1/2 (distance ~0.43) for a model that is
+///   too wide, not wrong: that case is not a misfit.
+pub fn model_rejected(l: &likelihood::LikelihoodFit, time: f64) -> Option<(&'static str, String)> {
     if l.alpha * time < TAU {
-        return Some(format!(
+        return Some(("no_turning", format!(
             "alpha = {:.3e} rad/s turns the head {:.3} rad over the {time:.1} s fitted, less than one loop: no persistent turning",
             l.alpha,
             l.alpha * time
-        ));
+        )));
     }
     if let Some(r) = l.rel_se_alpha.filter(|r| *r > 0.5) {
-        return Some(format!(
+        return Some(("no_turning", format!(
             "alpha = {:.3e} rad/s is within two standard errors of 0 (relative se {r:.2}): no persistent turning",
             l.alpha
-        ));
+        )));
     }
     if l.lambda * time < 1.0 {
-        return Some(format!(
+        return Some(("no_switching", format!(
             "lambda = {:.3e} /s gives {:.2} expected switches over the {time:.1} s fitted: no switching seen, gamma undetermined",
             l.lambda,
             l.lambda * time
-        ));
+        )));
+    }
+    let g = l.goodness_of_fit;
+    if g.ks_distance > 0.1 && g.ks_p_value < 1e-6 && !g.noise_at_floor {
+        return Some(("misfit", format!(
+            "the {} heading increments do not follow the fitted model: Kolmogorov-Smirnov distance {:.3} of their predictive transforms from uniform (p = {:.1e}; model tracks stay below 0.1)",
+            g.n, g.ks_distance, g.ks_p_value
+        )));
     }
     None
+}
+
+/// Members of a pooled fit: index into the fits, and the track's file when several
+/// files were given.
+pub type Members = Vec<(usize, Option<String>)>;
+
+/// One group's pooled likelihood fit (see [`fit_group`]).
+#[derive(Debug, Clone)]
+pub struct GroupFit {
+    /// A column name, or `file`.
+    pub by: String,
+    pub group: String,
+    /// Tracks pooled and the files they come from (in order, without repeats).
+    pub track_ids: Vec<i64>,
+    pub files: Vec<String>,
+    pub n_spots: usize,
+    /// Tracks left out: id, file (when several), their verdict and why.
+    pub excluded: Vec<(i64, Option<String>, Status, String)>,
+    pub verdict: Verdict,
+    pub likelihood: Option<(Estimate, likelihood::LikelihoodFit)>,
+}
+
+/// Whether a track's own likelihood verdict lets it into a pooled fit, and if not, why.
+/// Tracks the model does not describe stay out (a still or diffusing head, a misfit,
+/// a straight run: less than one loop of turning), so that one such track does not
+/// bias a group; tracks that only lack the data to be fitted alone (too few
+/// increments, no switch seen, alpha within two standard errors of 0 on a short track)
+/// are what pooling is for and go in.
+fn pool_exclusion(f: &TrackFit) -> Option<(Status, String)> {
+    let v = f.likelihood_verdict.as_ref()?;
+    let why = || v.reason.clone().unwrap_or_default();
+    if f.likelihood_segments.is_empty() {
+        return Some((v.status, why()));
+    }
+    match v.status {
+        Status::Fitted | Status::TooShort => None,
+        Status::NotMoving | Status::Unusable => Some((v.status, why())),
+        Status::ModelRejected => {
+            let turned = v
+                .numbers
+                .iter()
+                .find(|(k, _)| k == "turned_rad")
+                .map(|p| p.1);
+            let straight = v.rejection == Some("no_turning") && turned.is_some_and(|t| t < TAU);
+            (v.rejection == Some("misfit") || straight).then(|| (v.status, why()))
+        }
+    }
+}
+
+/// The pooled fit of the tracks `members` (indices into `fits`, each with the file it
+/// comes from when several were given): one likelihood over the segments of all of
+/// them with shared alpha, lambda, v, D_R and sigma, i.e. the sum of the tracks'
+/// log-likelihoods maximised jointly (not an average of per-track estimates). Its
+/// intervals come from the joint information. Tracks the model does not describe are
+/// left out (see [`pool_exclusion`]) and listed.
+pub fn fit_group(
+    by: &str,
+    group: &str,
+    members: &[(usize, Option<String>)],
+    fits: &[TrackFit],
+    dt: f64,
+    opts: &FitOptions,
+) -> GroupFit {
+    let mut segs = Vec::new();
+    let mut out = GroupFit {
+        by: by.into(),
+        group: group.into(),
+        track_ids: Vec::new(),
+        files: Vec::new(),
+        n_spots: 0,
+        excluded: Vec::new(),
+        verdict: Verdict::new(Status::TooShort, None, vec![]),
+        likelihood: None,
+    };
+    for (i, file) in members {
+        let f = &fits[*i];
+        if let Some((st, why)) = pool_exclusion(f) {
+            out.excluded.push((f.track_id, file.clone(), st, why));
+            continue;
+        }
+        out.track_ids.push(f.track_id);
+        if let Some(file) = file {
+            if !out.files.contains(file) {
+                out.files.push(file.clone());
+            }
+        }
+        out.n_spots += f.n_spots;
+        segs.extend(f.likelihood_segments.iter().cloned());
+    }
+    if segs.is_empty() {
+        out.verdict = Verdict::new(
+            Status::TooShort,
+            Some(format!(
+                "no track of the group can be pooled ({} left out, see `excluded`)",
+                out.excluded.len()
+            )),
+            vec![("tracks_excluded", out.excluded.len() as f64)],
+        );
+        return out;
+    }
+    let result = likelihood::fit_likelihood_checked(&segs, dt, &opts.likelihood);
+    let (mut verdict, fit) = likelihood_verdict(result, &segs, dt, opts.ell);
+    verdict
+        .numbers
+        .push(("tracks_pooled".into(), out.track_ids.len() as f64));
+    out.verdict = verdict;
+    out.likelihood = fit.map(|l| (Estimate::new(l.alpha, l.lambda, l.speed, opts.ell), l));
+    out
+}
+
+/// Pooled fits of `groups` (name, members), in parallel, order kept.
+pub fn fit_groups(
+    by: &str,
+    groups: &[(String, Members)],
+    fits: &[TrackFit],
+    dt: f64,
+    opts: &FitOptions,
+) -> Vec<GroupFit> {
+    groups
+        .par_iter()
+        .map(|(g, m)| fit_group(by, g, m, fits, dt, opts))
+        .collect()
 }
 
 /// Fit every track of a set in parallel (order preserved), with a progress bar.

@@ -9,7 +9,7 @@
 //! `warnings`.
 
 use super::tracks::TrackSet;
-use super::{median, paper, quantile, Estimate, FitOptions, TrackFit};
+use super::{median, paper, quantile, Estimate, FitOptions, GroupFit, Status, TrackFit, Verdict};
 use crate::error::Result;
 use crate::io::report::Report;
 use crate::plot::{padded_range, plot_err, render_png, worm_color, FONT};
@@ -67,6 +67,117 @@ pub struct GaitReport {
     pub cutoff_scan: Option<Vec<CutoffScanRow>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cutoff_robustness: Option<CutoffRobustness>,
+    /// Pooled fits (`--group-by`): one joint likelihood fit over the tracks of each
+    /// group; absent without grouping.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub groups: Vec<GroupReport>,
+}
+
+/// The verdict of one estimator on one track or group: `status` (`fitted`,
+/// `model_rejected`, `too_short`, `not_moving`, `unusable`), for a rejection its kind
+/// (`no_turning`, `no_switching`, `misfit`), the reason in words and the numbers
+/// behind it by name (for the likelihood: alpha, lambda, speed, the turning and the
+/// expected switches over the fitted time, and the goodness of fit, `ks_distance`,
+/// `ks_p_value`, `pit_lag1_correlation`, `log_lr_no_turning`; see
+/// [`crate::gait::likelihood::GoodnessOfFit`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VerdictReport {
+    /// `likelihood` or `paper`.
+    pub method: String,
+    pub status: Status,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rejection: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    pub numbers: std::collections::BTreeMap<String, f64>,
+}
+
+impl VerdictReport {
+    fn new(method: &str, v: &Verdict) -> Self {
+        VerdictReport {
+            method: method.into(),
+            status: v.status,
+            rejection: v.rejection.map(str::to_string),
+            reason: v.reason.clone(),
+            numbers: v
+                .numbers
+                .iter()
+                .filter(|(_, x)| x.is_finite())
+                .cloned()
+                .collect(),
+        }
+    }
+}
+
+/// A stretch where the head stood still, cut out before the likelihood fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StallReport {
+    pub start_frame: i64,
+    pub frames: usize,
+    pub moved_mm: f64,
+    pub expected_mm: f64,
+}
+
+/// A track left out of a pooled fit, and why (its own likelihood verdict).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExcludedTrack {
+    pub track_id: i64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    pub status: Status,
+    pub reason: String,
+}
+
+/// One group's pooled fit: the switching model fitted jointly to all its tracks
+/// (shared alpha, lambda, v, D_R and sigma; the log-likelihood is the sum of the
+/// tracks'), with 95 % intervals from the joint information.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupReport {
+    /// What the tracks were grouped by: a column name, or `file`.
+    pub by: String,
+    /// The group's value of that column, or the file.
+    pub group: String,
+    /// Tracks pooled (ids as in `tracks[]`), the files they come from, their spots.
+    pub track_ids: Vec<i64>,
+    pub files: Vec<String>,
+    pub n_tracks: usize,
+    pub n_spots: usize,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub excluded: Vec<ExcludedTrack>,
+    pub verdict: VerdictReport,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub likelihood: Option<LikelihoodTrackReport>,
+}
+
+impl GroupReport {
+    /// (gamma, R) of the pooled fit when both are positive.
+    pub fn gamma_and_loop_number(&self) -> Option<(f64, f64)> {
+        let e = &self.likelihood.as_ref()?.estimate;
+        Some((e.gamma?, e.loop_number?)).filter(|&(g, r)| g > 0.0 && r > 0.0)
+    }
+
+    pub fn new(g: &GroupFit) -> Self {
+        GroupReport {
+            by: g.by.clone(),
+            group: g.group.clone(),
+            track_ids: g.track_ids.clone(),
+            files: g.files.clone(),
+            n_tracks: g.track_ids.len(),
+            n_spots: g.n_spots,
+            excluded: g
+                .excluded
+                .iter()
+                .map(|(id, file, st, why)| ExcludedTrack {
+                    track_id: *id,
+                    file: file.clone(),
+                    status: *st,
+                    reason: why.clone(),
+                })
+                .collect(),
+            verdict: VerdictReport::new("likelihood", &g.verdict),
+            likelihood: g.likelihood.as_ref().map(|(e, l)| likelihood_report(e, l)),
+        }
+    }
 }
 
 impl Report for GaitReport {
@@ -175,6 +286,21 @@ pub struct TrackReport {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub likelihood: Option<LikelihoodTrackReport>,
     pub warnings: Vec<String>,
+    /// What became of the track: the likelihood's verdict when that method ran, else
+    /// the paper's (see [`VerdictReport`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub verdict: Option<VerdictReport>,
+    /// The paper recipe's verdict, when both methods ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paper_verdict: Option<VerdictReport>,
+    /// Stretches where the head stood still, cut out before the likelihood fit.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stalls: Vec<StallReport>,
+    /// The track's group (`--group-by`), and its file when several were given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub group: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
 }
 
 /// The paper's recipe on one track.
@@ -221,6 +347,74 @@ pub struct LikelihoodTrackReport {
     pub log_likelihood: Option<f64>,
     pub iterations: usize,
     pub converged: bool,
+    /// Lag scale k of the speed regression (chords of k..4k frames), when not 1: the
+    /// head moved less than the localisation noise in a few frames.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_lag_frames: Option<usize>,
+    /// How well the fitted model describes the increments (see
+    /// [`crate::gait::likelihood::GoodnessOfFit`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goodness_of_fit: Option<GoodnessOfFitReport>,
+}
+
+/// [`crate::gait::likelihood::GoodnessOfFit`] as gait.json holds it.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct GoodnessOfFitReport {
+    pub n_increments: usize,
+    pub ks_distance: f64,
+    pub ks_p_value: f64,
+    pub pit_lag1_correlation: f64,
+    pub log_lr_no_turning: f64,
+    /// A noise-free track: the variance at its floor, the distance not a misfit.
+    pub noise_at_floor: bool,
+}
+
+/// The likelihood part of a track's or a group's report.
+fn likelihood_report(
+    e: &Estimate,
+    l: &crate::gait::likelihood::LikelihoodFit,
+) -> LikelihoodTrackReport {
+    let loop_number_ci = match (e.loop_number, l.rel_se_alpha, l.rel_se_speed) {
+        (Some(r), Some(sa), Some(sv)) => {
+            let s = (sa * sa + sv * sv).sqrt();
+            finite_ci(Some((r * (-1.96 * s).exp(), r * (1.96 * s).exp())))
+        }
+        _ => None,
+    };
+    let g = l.goodness_of_fit;
+    LikelihoodTrackReport {
+        estimate: e.into(),
+        alpha_ci: finite_ci(l.alpha_ci),
+        lambda_ci: finite_ci(l.lambda_ci),
+        speed_ci: finite_ci(l.speed_ci),
+        gamma_ci: finite_ci(l.gamma_ci),
+        loop_number_ci,
+        rot_noise: finite(l.rot_noise),
+        pos_noise: finite(Some(l.pos_noise)),
+        chord_frames: l.chord,
+        spacing_frames: l.spacing,
+        n_increments: l.n_increments,
+        log_likelihood: finite(Some(l.log_likelihood)),
+        iterations: l.iterations,
+        converged: l.converged,
+        speed_lag_frames: (l.speed_lag_frames != 1).then_some(l.speed_lag_frames),
+        goodness_of_fit: [
+            g.ks_distance,
+            g.ks_p_value,
+            g.pit_lag1_correlation,
+            g.log_lr_no_turning,
+        ]
+        .iter()
+        .all(|x| x.is_finite())
+        .then_some(GoodnessOfFitReport {
+            n_increments: g.n,
+            ks_distance: g.ks_distance,
+            ks_p_value: g.ks_p_value,
+            pit_lag1_correlation: g.pit_lag1_correlation,
+            log_lr_no_turning: g.log_lr_no_turning,
+            noise_at_floor: g.noise_at_floor,
+        }),
+    }
 }
 
 impl TrackReport {
@@ -237,31 +431,33 @@ impl TrackReport {
                 n_sign_changes: p.n_sign_changes,
                 cutoff: finite(Some(cutoff)),
             }),
-            likelihood: f.likelihood.as_ref().map(|(e, l)| {
-                let loop_number_ci = match (e.loop_number, l.rel_se_alpha, l.rel_se_speed) {
-                    (Some(r), Some(sa), Some(sv)) => {
-                        let s = (sa * sa + sv * sv).sqrt();
-                        finite_ci(Some((r * (-1.96 * s).exp(), r * (1.96 * s).exp())))
-                    }
-                    _ => None,
-                };
-                LikelihoodTrackReport {
-                    estimate: e.into(),
-                    alpha_ci: finite_ci(l.alpha_ci),
-                    lambda_ci: finite_ci(l.lambda_ci),
-                    speed_ci: finite_ci(l.speed_ci),
-                    gamma_ci: finite_ci(l.gamma_ci),
-                    loop_number_ci,
-                    rot_noise: finite(l.rot_noise),
-                    pos_noise: finite(Some(l.pos_noise)),
-                    chord_frames: l.chord,
-                    spacing_frames: l.spacing,
-                    n_increments: l.n_increments,
-                    log_likelihood: finite(Some(l.log_likelihood)),
-                    iterations: l.iterations,
-                    converged: l.converged,
-                }
-            }),
+            likelihood: f.likelihood.as_ref().map(|(e, l)| likelihood_report(e, l)),
+            verdict: f
+                .likelihood_verdict
+                .as_ref()
+                .map(|v| VerdictReport::new("likelihood", v))
+                .or_else(|| {
+                    f.paper_verdict
+                        .as_ref()
+                        .map(|v| VerdictReport::new("paper", v))
+                }),
+            paper_verdict: f
+                .likelihood_verdict
+                .as_ref()
+                .and(f.paper_verdict.as_ref())
+                .map(|v| VerdictReport::new("paper", v)),
+            stalls: f
+                .stalls
+                .iter()
+                .map(|s| StallReport {
+                    start_frame: s.start_frame,
+                    frames: s.frames,
+                    moved_mm: s.moved_mm,
+                    expected_mm: s.expected_mm,
+                })
+                .collect(),
+            group: None,
+            file: None,
             warnings: f.warnings.clone(),
         }
     }
@@ -664,6 +860,7 @@ impl GaitReport {
             },
             cutoff_scan: scan.map(|rows| rows.iter().map(CutoffScanRow::from).collect()),
             cutoff_robustness,
+            groups: Vec::new(),
         }
     }
 }
@@ -675,8 +872,23 @@ pub fn read_gait_report(path: &Path) -> Result<GaitReport> {
 
 /// `gait.csv`: one row per track and method.
 pub fn write_csv(path: &Path, fits: &[TrackFit]) -> Result<()> {
+    write_csv_grouped(path, fits, &[], &[])
+}
+
+/// `gait.csv` with pooled fits: when there are groups, a last column `group` (the
+/// track's group) and one row per group with method `pooled`, an empty `track_id`, the
+/// group's spots and fitted time (s) as `n_spots` and `duration`, and its verdict's
+/// reason in `warnings`. Without groups the file is as [`write_csv`] writes it.
+pub fn write_csv_grouped(
+    path: &Path,
+    fits: &[TrackFit],
+    groups: &[GroupFit],
+    track_groups: &[Option<String>],
+) -> Result<()> {
+    let grouped = !groups.is_empty();
     crate::io::write_atomic(path, |w| {
-        writeln!(w, "track_id,method,n_spots,duration,alpha,alpha_lo,alpha_hi,lambda,lambda_lo,lambda_hi,speed,speed_lo,speed_hi,gamma,gamma_lo,gamma_hi,loop_number,warnings")?;
+        write!(w, "track_id,method,n_spots,duration,alpha,alpha_lo,alpha_hi,lambda,lambda_lo,lambda_hi,speed,speed_lo,speed_hi,gamma,gamma_lo,gamma_hi,loop_number,warnings")?;
+        writeln!(w, "{}", if grouped { ",group" } else { "" })?;
         let o = |v: Option<f64>| {
             v.filter(|x| x.is_finite())
                 .map(|x| format!("{x:.6}"))
@@ -684,12 +896,46 @@ pub fn write_csv(path: &Path, fits: &[TrackFit]) -> Result<()> {
         };
         let lo = |c: Option<(f64, f64)>| o(c.map(|c| c.0));
         let hi = |c: Option<(f64, f64)>| o(c.map(|c| c.1));
-        for f in fits {
+        let quote = |s: &str| format!("\"{}\"", s.replace('"', "'"));
+        let like_cols = |e: &Estimate, l: &crate::gait::likelihood::LikelihoodFit| {
+            format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                o(Some(e.alpha)),
+                lo(l.alpha_ci),
+                hi(l.alpha_ci),
+                o(Some(e.lambda)),
+                lo(l.lambda_ci),
+                hi(l.lambda_ci),
+                o(Some(e.speed)),
+                lo(l.speed_ci),
+                hi(l.speed_ci),
+                o(e.gamma),
+                lo(l.gamma_ci),
+                hi(l.gamma_ci),
+                o(e.loop_number),
+            )
+        };
+        for (i, f) in fits.iter().enumerate() {
             let warn = f.warnings.join("; ").replace('"', "'");
+            let g = if grouped {
+                format!(
+                    ",{}",
+                    quote(
+                        track_groups
+                            .get(i)
+                            .cloned()
+                            .flatten()
+                            .as_deref()
+                            .unwrap_or("")
+                    )
+                )
+            } else {
+                String::new()
+            };
             if let Some((e, _)) = &f.paper {
                 writeln!(
                     w,
-                    "{},paper,{},{},{},,,{},,,{},,,{},,,{},\"{}\"",
+                    "{},paper,{},{},{},,,{},,,{},,,{},,,{},\"{}\"{g}",
                     f.track_id,
                     f.n_spots,
                     f.duration,
@@ -704,33 +950,41 @@ pub fn write_csv(path: &Path, fits: &[TrackFit]) -> Result<()> {
             if let Some((e, l)) = &f.likelihood {
                 writeln!(
                     w,
-                    "{},likelihood,{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"",
+                    "{},likelihood,{},{},{},\"{}\"{g}",
                     f.track_id,
                     f.n_spots,
                     f.duration,
-                    o(Some(e.alpha)),
-                    lo(l.alpha_ci),
-                    hi(l.alpha_ci),
-                    o(Some(e.lambda)),
-                    lo(l.lambda_ci),
-                    hi(l.lambda_ci),
-                    o(Some(e.speed)),
-                    lo(l.speed_ci),
-                    hi(l.speed_ci),
-                    o(e.gamma),
-                    lo(l.gamma_ci),
-                    hi(l.gamma_ci),
-                    o(e.loop_number),
+                    like_cols(e, l),
                     warn
                 )?;
             }
             if f.paper.is_none() && f.likelihood.is_none() {
                 writeln!(
                     w,
-                    "{},none,{},{},,,,,,,,,,,,,,\"{}\"",
+                    "{},none,{},{},,,,,,,,,,,,,,\"{}\"{g}",
                     f.track_id, f.n_spots, f.duration, warn
                 )?;
             }
+        }
+        for g in groups {
+            let time = g
+                .verdict
+                .numbers
+                .iter()
+                .find(|(k, _)| k == "fitted_time_s")
+                .map(|p| p.1);
+            let cols = match &g.likelihood {
+                Some((e, l)) => like_cols(e, l),
+                None => ",,,,,,,,,,,,".into(),
+            };
+            writeln!(
+                w,
+                ",pooled,{},{},{cols},{},{}",
+                g.n_spots,
+                o(time),
+                quote(g.verdict.reason.as_deref().unwrap_or("")),
+                quote(&g.group)
+            )?;
         }
         Ok(())
     })
@@ -1113,7 +1367,14 @@ pub fn plot_cutoff(path: &Path, fits: &[TrackFit], opts: &FitOptions, dt: f64) -
 /// gamma -> 0 and R -> infinity, which the likelihood fit flags in its warnings) do not
 /// squash the cloud into a corner; points outside are drawn hollow on the edge. Each
 /// method's median is the large outlined marker.
-pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result<()> {
+///
+/// Pooled group fits (`groups`) are large outlined diamonds, labelled with the group.
+pub fn plot_scatter(
+    path: &Path,
+    fits: &[TrackFit],
+    groups: &[GroupFit],
+    opts: &FitOptions,
+) -> Result<()> {
     let has_ell = opts.ell.is_some();
     let y_of = |e: &Estimate| {
         if has_ell {
@@ -1136,6 +1397,14 @@ pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result
             .collect()
     };
     let (lp, pp) = (pts(true), pts(false));
+    let gp: Vec<(String, (f64, f64))> = groups
+        .iter()
+        .filter_map(|g| {
+            let e = &g.likelihood.as_ref()?.0;
+            Some((g.group.clone(), (e.gamma?, y_of(e)?)))
+        })
+        .filter(|(_, (a, b))| a.is_finite() && b.is_finite() && *a > 0.0 && *b > 0.0)
+        .collect();
     let range = |v: Vec<f64>| -> (f64, f64) {
         let (Some(lo), Some(hi)) = (quantile(&v, 0.02), quantile(&v, 0.98)) else {
             return (0.1, 10.0);
@@ -1147,8 +1416,9 @@ pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result
         };
         (lo / 1.5, hi * 1.5)
     };
-    let (x0, x1) = range(lp.iter().chain(&pp).map(|p| p.0).collect());
-    let (y0, y1) = range(lp.iter().chain(&pp).map(|p| p.1).collect());
+    let all = || lp.iter().chain(&pp).chain(gp.iter().map(|g| &g.1));
+    let (x0, x1) = range(all().map(|p| p.0).collect());
+    let (y0, y1) = range(all().map(|p| p.1).collect());
     let clamp = |p: (f64, f64)| -> ((f64, f64), bool) {
         let c = (p.0.clamp(x0, x1), p.1.clamp(y0, y1));
         (c, c != p)
@@ -1225,6 +1495,30 @@ pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result
                     .map_err(plot_err)?;
             }
         }
+        if !gp.is_empty() {
+            let c = RGBColor(44, 160, 44);
+            let diamond = |q: (f64, f64), r: i32, st: ShapeStyle| {
+                EmptyElement::at(q) + Polygon::new(vec![(0, -r), (r, 0), (0, r), (-r, 0)], st)
+            };
+            chart
+                .draw_series(gp.iter().map(|(_, p)| {
+                    let (q, _) = style(*p, c);
+                    diamond(q, 12, BLACK.filled())
+                }))
+                .map_err(plot_err)?
+                .label("pooled fit of a group")
+                .legend(move |(x, y)| {
+                    EmptyElement::at((x + 10, y))
+                        + Polygon::new(vec![(0, -6), (6, 0), (0, 6), (-6, 0)], c.filled())
+                });
+            chart
+                .draw_series(gp.iter().map(|(name, p)| {
+                    let (q, _) = style(*p, c);
+                    diamond(q, 9, c.filled())
+                        + Text::new(name.clone(), (14, -6), (FONT, 14).into_font())
+                }))
+                .map_err(plot_err)?;
+        }
         chart
             .configure_series_labels()
             .position(SeriesLabelPosition::LowerRight)
@@ -1244,15 +1538,46 @@ pub fn write_report(
     fits: &[TrackFit],
     opts: &FitOptions,
 ) -> Result<GaitReport> {
+    write_report_grouped(dir, set, fits, opts, &Grouping::default())
+}
+
+/// Pooled fits and track labels for [`write_report_grouped`]: per track (in the order
+/// of the fits) its group and file, and the groups' fits.
+#[derive(Debug, Clone, Default)]
+pub struct Grouping {
+    pub track_groups: Vec<Option<String>>,
+    pub track_files: Vec<Option<String>>,
+    pub groups: Vec<GroupFit>,
+}
+
+/// [`write_report`] with pooled fits: `groups` in gait.json, `group` on each track,
+/// group rows in gait.csv and the groups' points on scatter.png.
+pub fn write_report_grouped(
+    dir: &Path,
+    set: &TrackSet,
+    fits: &[TrackFit],
+    opts: &FitOptions,
+    grouping: &Grouping,
+) -> Result<GaitReport> {
     crate::io::ensure_dir(dir)?;
-    let report = GaitReport::new(set, fits, opts);
+    let mut report = GaitReport::new(set, fits, opts);
+    for (i, t) in report.tracks.iter_mut().enumerate() {
+        t.group = grouping.track_groups.get(i).cloned().flatten();
+        t.file = grouping.track_files.get(i).cloned().flatten();
+    }
+    report.groups = grouping.groups.iter().map(GroupReport::new).collect();
     crate::io::report::write_report(&dir.join("gait.json"), &report)?;
-    write_csv(&dir.join("gait.csv"), fits)?;
+    write_csv_grouped(
+        &dir.join("gait.csv"),
+        fits,
+        &grouping.groups,
+        &grouping.track_groups,
+    )?;
     plot_tracks(&dir.join("tracks.png"), set, fits, opts)?;
     plot_theta(&dir.join("theta.png"), set, fits, opts)?;
     if opts.methods.paper && !opts.cutoff_scan.is_empty() {
         plot_cutoff(&dir.join("cutoff.png"), fits, opts, set.dt)?;
     }
-    plot_scatter(&dir.join("scatter.png"), fits, opts)?;
+    plot_scatter(&dir.join("scatter.png"), fits, &grouping.groups, opts)?;
     Ok(report)
 }

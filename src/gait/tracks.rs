@@ -804,6 +804,121 @@ fn unreachable_frame() -> i64 {
     0
 }
 
+/// The value of column `column` for each track of the CSV track file `path`, for
+/// pooled fits (`fit-gait --group-by COLUMN`): an experiment, a worm, a condition. The
+/// column is found by name (case-insensitive) like the others; rows whose track id is
+/// not a number (TrackMate's extra header rows, spots without a track) are skipped.
+/// A track with two different values is an error naming both lines, since it cannot be
+/// pooled into two groups; a track whose value is empty belongs to no group.
+pub fn read_group_column(path: &Path, column: &str) -> Result<BTreeMap<i64, String>> {
+    let bytes = crate::io::read_bytes(path)?;
+    let first = bytes
+        .strip_prefix(b"\xef\xbb\xbf".as_slice())
+        .unwrap_or(&bytes)
+        .iter()
+        .find(|c| !c.is_ascii_whitespace());
+    if first == Some(&b'<') {
+        return Err(Error::bad_input(
+            path,
+            "--group-by",
+            format!("'{column}' names a CSV column, and this is an XML file"),
+            "give several XML files with --group-by file (one group a file), or export the spots as CSV with the column",
+        ));
+    }
+    let delim = sniff_delimiter(&bytes);
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .delimiter(delim)
+        .from_reader(bytes.as_slice());
+    let mut rec = csv::ByteRecord::new();
+    let unreadable = |e: csv::Error| {
+        let line = e.position().map(|p| p.line()).unwrap_or(0);
+        Error::bad_input(
+            path,
+            format!("line {line}"),
+            format!("unreadable CSV: {e}"),
+            "check the file is a comma-, semicolon- or tab-separated export",
+        )
+    };
+    if !rdr.read_byte_record(&mut rec).map_err(unreadable)? {
+        return Err(Error::bad_input(
+            path,
+            "line 1",
+            "the file is empty",
+            "export the spots table again",
+        ));
+    }
+    let header: Vec<String> = rec
+        .iter()
+        .map(|f| {
+            String::from_utf8_lossy(f)
+                .trim()
+                .trim_start_matches('\u{feff}')
+                .to_string()
+        })
+        .collect();
+    let find = |n: &str| header.iter().position(|h| h.eq_ignore_ascii_case(n));
+    let c_group = find(column).ok_or_else(|| {
+        Error::bad_input(
+            path,
+            "header (line 1)",
+            format!(
+                "no column '{column}' to group by (columns: {})",
+                header.join(", ")
+            ),
+            "name one of the file's columns with --group-by, or give several files with --group-by file",
+        )
+    })?;
+    let c_track = ["track_id", "track", "id"]
+        .iter()
+        .find_map(|n| find(n))
+        .ok_or_else(|| {
+            Error::bad_input(
+                path,
+                "header (line 1)",
+                "no track column (TRACK_ID or track)",
+                "give a TrackMate spots export or a 'track,t,x,y' file",
+            )
+        })?;
+    let mut out: BTreeMap<i64, (String, usize)> = BTreeMap::new();
+    let mut line = 1usize;
+    while rdr.read_byte_record(&mut rec).map_err(unreadable)? {
+        line += 1;
+        let Some(id) = rec.get(c_track).and_then(parse_num) else {
+            continue;
+        };
+        if id.fract() != 0.0 {
+            continue;
+        }
+        let id = id as i64;
+        let v = String::from_utf8_lossy(rec.get(c_group).unwrap_or_default())
+            .trim()
+            .to_string();
+        match out.get(&id) {
+            Some((prev, at)) if *prev != v => {
+                return Err(Error::bad_input(
+                    path,
+                    format!("line {line}"),
+                    format!(
+                        "track {id} has {column} = '{v}' here and '{prev}' on line {at}: a track belongs to one group"
+                    ),
+                    format!("correct the {column} column, or group by another column"),
+                ))
+            }
+            Some(_) => {}
+            None => {
+                out.insert(id, (v, line));
+            }
+        }
+    }
+    Ok(out
+        .into_iter()
+        .filter(|(_, (v, _))| !v.is_empty())
+        .map(|(k, (v, _))| (k, v))
+        .collect())
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

@@ -1092,6 +1092,11 @@ mod tests {
                     ..Default::default()
                 }),
                 warnings: Vec::new(),
+                verdict: None,
+                paper_verdict: None,
+                stalls: Vec::new(),
+                group: None,
+                file: None,
             })
             .collect();
         crate::io::report::write_report(path, &r).unwrap();
