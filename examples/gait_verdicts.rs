@@ -37,30 +37,6 @@ fn trackset(trs: &[Xy], fps: f64) -> tracks::TrackSet {
     }
 }
 
-/// A model track whose head stands still (plus localisation noise `sigma`) over the
-/// middle third: positions after the stall are shifted back so the path is continuous.
-pub fn stalled(tr: &SynthTrack, sigma: f64, seed: u64) -> (Vec<f64>, Vec<f64>) {
-    use rand::SeedableRng;
-    use rand_distr::{Distribution, Normal};
-    let n = tr.x.len();
-    let (a, b) = (n / 3, 2 * n / 3);
-    let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
-    let nd = Normal::new(0.0, sigma.max(1e-12)).unwrap();
-    let (dx, dy) = (tr.x[b] - tr.x[a], tr.y[b] - tr.y[a]);
-    let mut x = tr.x.clone();
-    let mut y = tr.y.clone();
-    for f in a..n {
-        if f < b {
-            x[f] = tr.x[a] + nd.sample(&mut rng);
-            y[f] = tr.y[a] + nd.sample(&mut rng);
-        } else {
-            x[f] -= dx;
-            y[f] -= dy;
-        }
-    }
-    (x, y)
-}
-
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let count: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(10);
@@ -239,7 +215,11 @@ fn main() {
             simulate_tracks(&model, count, seed)
                 .iter()
                 .enumerate()
-                .map(|(k, t)| stalled(t, 0.003, k as u64))
+                .map(|(k, t)| {
+                    let n = t.x.len();
+                    let s = with_stall(t, n / 3, 2 * n / 3, 0.003, k as u64);
+                    (s.x, s.y)
+                })
                 .collect(),
             0.8,
             1.0,

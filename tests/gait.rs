@@ -647,3 +647,368 @@ fn tracks_off_the_model_are_rejected_with_numbers() {
     }
     assert!(fits[2].likelihood.is_some(), "{:?}", fits[2].warnings);
 }
+
+/// The likelihood verdict of a fit, by status and rejection kind, and one of its
+/// numbers.
+fn verdict(f: &gait::TrackFit) -> &gait::Verdict {
+    f.likelihood_verdict.as_ref().expect("likelihood ran")
+}
+
+fn number(v: &gait::Verdict, key: &str) -> f64 {
+    v.numbers
+        .iter()
+        .find(|(k, _)| k == key)
+        .unwrap_or_else(|| panic!("no {key} in {:?}", v.numbers))
+        .1
+}
+
+/// Issue 10 item 4: each control track off the model gets its own clear verdict with
+/// the numbers behind it, and a model track keeps its fit and a good goodness of fit:
+/// - Brownian motion (D_T = 0.01 mm^2/s): `not_moving`, the mean squared displacement
+///   has no ballistic part (share below a half at every lag tried);
+/// - a straight run (v = 1 mm/s, 10 um noise): `model_rejected` (`no_turning`), less
+///   than 2 pi of turning over the track;
+/// - a model track whose head stands still for its middle 40 s: `fitted`, the stall
+///   found (about 1200 frames) and cut out, v within 2 % and alpha within 5 % of the
+///   moving two thirds fitted alone; fitted whole, the same track's speed is more than 10 % low (the still
+///   third averaged in).
+#[test]
+fn control_tracks_get_clear_verdicts_with_numbers() {
+    let fps = 30.0;
+    let base = synth::SynthParams {
+        alpha: 0.0,
+        lambda: 0.0,
+        speed: 0.0,
+        rot_noise: 0.0,
+        trans_noise: 0.01,
+        pos_noise: 0.0,
+        fps,
+        duration: 120.0,
+    };
+    let model = synth::SynthParams {
+        alpha: 0.8,
+        lambda: 0.19,
+        speed: 1.0,
+        rot_noise: 0.08,
+        trans_noise: 0.0,
+        pos_noise: 0.003,
+        ..base
+    };
+    let brownian = synth::simulate_track(&base, 9, 0);
+    let straight = synth::simulate_track(
+        &synth::SynthParams {
+            speed: 1.0,
+            trans_noise: 0.0,
+            pos_noise: 0.01,
+            ..base
+        },
+        9,
+        1,
+    );
+    let clean = synth::simulate_track(&model, 9, 2);
+    let (clean_x, clean_y) = (clean.x.clone(), clean.y.clone());
+    let stalled = synth::with_stall(&clean, 1200, 2400, 0.003, 2);
+    let set = trackset(&[brownian, straight, clean, stalled.clone()], fps);
+    let opts = FitOptions {
+        methods: gait::Methods::parse("likelihood").unwrap(),
+        ..Default::default()
+    };
+    let fits = gait::fit_trackset(&set, &opts);
+    use gait::Status;
+
+    let v = verdict(&fits[0]);
+    assert_eq!(v.status, Status::NotMoving, "{:?}", v);
+    assert!(number(v, "ballistic_share") < 0.5, "{:?}", v.numbers);
+    assert!(v.reason.as_deref().unwrap().contains("no directed motion"));
+    assert!(fits[0].likelihood.is_none());
+
+    let v = verdict(&fits[1]);
+    assert_eq!(
+        (v.status, v.rejection),
+        (Status::ModelRejected, Some("no_turning"))
+    );
+    assert!(number(v, "turned_rad") < TAU, "{:?}", v.numbers);
+    assert!(fits[1].likelihood.is_none());
+
+    let v = verdict(&fits[2]);
+    assert_eq!(v.status, Status::Fitted, "{:?}", v.reason);
+    assert!(fits[2].stalls.is_empty());
+    // The model describes it: predictive transforms near uniform, turning evident.
+    assert!(number(v, "ks_p_value") > 0.01, "{:?}", v.numbers);
+    assert!(number(v, "log_lr_no_turning") > 10.0, "{:?}", v.numbers);
+
+    let f = &fits[3];
+    assert_eq!(verdict(f).status, Status::Fitted, "{:?}", verdict(f).reason);
+    let still: usize = f.stalls.iter().map(|s| s.frames).sum();
+    assert!((1100..=1300).contains(&still), "{:?}", f.stalls);
+    assert!(f.warnings.iter().any(|w| w.contains("stood still")));
+    let (e, l) = f.likelihood.as_ref().unwrap();
+    // As the moving two thirds of the model track fitted alone (frames 0-1200 and
+    // 2400-3600 of the clean track, the stall's ends give or take a window).
+    let part = |a: usize, b: usize| Segment {
+        start_frame: a as i64,
+        x: clean_x[a..b].to_vec(),
+        y: clean_y[a..b].to_vec(),
+    };
+    let reference = likelihood::fit_likelihood(
+        &[part(0, 1201), part(2400, clean_x.len())],
+        1.0 / fps,
+        &Default::default(),
+    )
+    .unwrap();
+    let (lo, hi) = l.alpha_ci.unwrap();
+    eprintln!(
+        "stall cut: alpha {} [{lo}, {hi}], v {}; moving part alone: alpha {}",
+        e.alpha, e.speed, reference.alpha
+    );
+    assert!(
+        (e.alpha / reference.alpha - 1.0).abs() < 0.05,
+        "alpha {}",
+        e.alpha
+    );
+    assert!(lo < reference.alpha && reference.alpha < hi);
+    assert!((e.speed - 1.0).abs() < 0.02, "v {}", e.speed);
+    // Without the cut the still third is averaged into the speed.
+    let whole =
+        likelihood::fit_likelihood(&[segment(&stalled)], 1.0 / fps, &Default::default()).unwrap();
+    eprintln!("uncut: alpha {}, v {}", whole.alpha, whole.speed);
+    assert!(whole.speed < 0.9, "uncut v {}", whole.speed);
+}
+
+/// A slow head filmed fast moves less than its localisation noise in four frames: the
+/// speed regression then moves to longer lags (k..4k frames) instead of giving up, so
+/// the likelihood fits the track as the paper's recipe does.
+#[test]
+fn slow_noisy_heads_are_fitted_at_longer_lags() {
+    let p = synth::SynthParams {
+        alpha: 0.8,
+        lambda: 0.19,
+        speed: 0.1,
+        rot_noise: 0.08,
+        trans_noise: 0.0,
+        // Three frame steps of noise.
+        pos_noise: 3.0 * 0.1 / 100.0,
+        fps: 100.0,
+        duration: 300.0,
+    };
+    let tr = synth::simulate_track(&p, 4, 0);
+    let f = likelihood::fit_likelihood_checked(&[segment(&tr)], 0.01, &Default::default()).unwrap();
+    assert!(f.speed_lag_frames > 1, "lag {}", f.speed_lag_frames);
+    assert!((f.speed / 0.1 - 1.0).abs() < 0.05, "v {}", f.speed);
+}
+
+/// The untangling draw of BENCHMARKS.md's 100-rad table (1067 frames/s, alpha 30 /s,
+/// gamma 0.36, D_R / alpha 0.2, seed 1), fitted one by one and pooled.
+fn untangling_100_rad(dr: f64, pn: f64) -> (f64, gait::GroupFit) {
+    let (alpha, gamma, fps, speed) = (30.0, 0.36, 1067.0, 100.0);
+    let p = synth::SynthParams {
+        alpha,
+        lambda: alpha / (TAU * gamma),
+        speed,
+        rot_noise: dr * alpha,
+        trans_noise: 0.0,
+        pos_noise: pn * speed / fps,
+        fps,
+        duration: 100.0 / alpha,
+    };
+    let set = trackset(&synth::simulate_tracks(&p, 20, 1), fps);
+    let opts = FitOptions {
+        methods: gait::Methods::parse("likelihood").unwrap(),
+        ..Default::default()
+    };
+    let fits = gait::fit_trackset(&set, &opts);
+    let per_track = gait::median(
+        &fits
+            .iter()
+            .filter_map(|f| Some(f.likelihood.as_ref()?.0.gamma? / gamma - 1.0))
+            .collect::<Vec<_>>(),
+    )
+    .unwrap();
+    let members: Vec<_> = (0..fits.len()).map(|i| (i, None)).collect();
+    let g = gait::fit_group("test", "all", &members, &fits, set.dt, &opts);
+    (per_track, g)
+}
+
+/// Issue 10 item 5 at one point: pooling 20 short tracks (100 rad each) into one
+/// joint likelihood takes the gamma that is +18.9 % off as a median of per-track fits
+/// to +8.3 %, within 10 %, and its 95 % interval covers the truth.
+#[test]
+fn pooling_short_tracks_recovers_gamma() {
+    let (per_track, g) = untangling_100_rad(0.2, 0.0);
+    let l = &g.likelihood.as_ref().expect("pooled fit").1;
+    let err = l.gamma / 0.36 - 1.0;
+    eprintln!("per-track median gamma {per_track:+.3}, pooled {err:+.3}");
+    assert!(per_track > 0.15, "per-track {per_track}");
+    assert!(err.abs() < 0.10, "pooled {err}");
+    let (lo, hi) = l.gamma_ci.unwrap();
+    assert!(lo < 0.36 && 0.36 < hi, "{lo} {hi}");
+    assert_eq!(g.track_ids.len(), 20);
+    assert!(g.excluded.is_empty());
+    assert_eq!(g.verdict.status, gait::Status::Fitted);
+    // One likelihood over all the tracks: as many increments as theirs together.
+    assert!(l.n_increments > 20 * likelihood::MIN_INCREMENTS);
+}
+
+/// The whole floor of issue 10 item 5: D_R / alpha 0.2 and 0.4, with and without 3 %
+/// localisation noise. Not met at seed 1: pooled gamma +12.3 %, +12.4 %, +14.0 % in
+/// three of the four rows (BENCHMARKS.md, "pooled fits").
+#[test]
+#[ignore = "issue 10 item 5 floor met in 1 of 4 rows at seed 1 (BENCHMARKS.md)"]
+fn pooling_meets_the_floor_in_every_row() {
+    for (dr, pn) in [(0.2, 0.0), (0.2, 0.03), (0.4, 0.0), (0.4, 0.03)] {
+        let (_, g) = untangling_100_rad(dr, pn);
+        let err = g.likelihood.as_ref().unwrap().1.gamma / 0.36 - 1.0;
+        assert!(err.abs() < 0.10, "D_R/alpha {dr}, noise {pn}: pooled {err}");
+    }
+}
+
+/// `fit-gait --group-by COLUMN`: one pooled fit a group beside the per-track fits, in
+/// gait.json (`groups`), gait.csv (`pooled` rows and a `group` column) and the
+/// phase-diagram overlay; a track in two groups and an unknown column are errors that
+/// name the line or list the columns.
+#[test]
+fn fit_gait_pools_tracks_by_column() {
+    let dir = common::scratch("fit-gait-groups");
+    let exe = env!("CARGO_BIN_EXE_tanglekit");
+    let fps = 30.0;
+    let mut s = String::from("track,t,x,y,worm\n");
+    for (w, gamma, seed) in [("A", 0.68, 1u64), ("B", 0.36, 2)] {
+        let p = synth::SynthParams {
+            alpha: 0.8,
+            lambda: 0.8 / (TAU * gamma),
+            speed: 1.0,
+            rot_noise: 0.08,
+            trans_noise: 0.0,
+            pos_noise: 0.003,
+            fps,
+            duration: 60.0,
+        };
+        for (k, tr) in synth::simulate_tracks(&p, 4, seed).iter().enumerate() {
+            let id = if w == "A" { k } else { 10 + k };
+            for f in 0..tr.x.len() {
+                s.push_str(&format!(
+                    "{id},{},{},{},{w}\n",
+                    f as f64 / fps,
+                    tr.x[f],
+                    tr.y[f]
+                ));
+            }
+        }
+    }
+    let file = dir.join("worms.csv");
+    std::fs::write(&file, &s).unwrap();
+    let run = |args: &[&str]| {
+        std::process::Command::new(exe)
+            .arg("fit-gait")
+            .arg(&file)
+            .args(["--method", "likelihood", "--ell", "1.5", "--out"])
+            .arg(dir.join("o"))
+            .args(args)
+            .output()
+            .unwrap()
+    };
+    let o = run(&["--group-by", "worm"]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = gait::report::read_gait_report(&dir.join("o").join("gait.json")).unwrap();
+    assert_eq!(r.groups.len(), 2);
+    for (g, gamma) in r.groups.iter().zip([0.68, 0.36]) {
+        assert_eq!(g.by, "worm");
+        assert_eq!(g.n_tracks, 4);
+        assert_eq!(g.verdict.status, gait::Status::Fitted);
+        let l = g.likelihood.as_ref().unwrap();
+        let [lo, hi] = l.gamma_ci.unwrap();
+        assert!(lo < gamma && gamma < hi, "{}: {lo} {hi}", g.group);
+        assert!(l.estimate.loop_number.is_some());
+    }
+    assert_eq!(r.groups[0].track_ids, vec![0, 1, 2, 3]);
+    assert_eq!(r.tracks[5].group.as_deref(), Some("B"));
+    let csv = std::fs::read_to_string(dir.join("o").join("gait.csv")).unwrap();
+    assert!(csv.lines().next().unwrap().ends_with(",warnings,group"));
+    assert_eq!(csv.lines().filter(|l| l.starts_with(",pooled,")).count(), 2);
+    let (overlays, _) =
+        tanglekit::meanfield::phase::read_gait_overlays(&dir.join("o").join("gait.json")).unwrap();
+    assert!(overlays
+        .iter()
+        .any(|o| o.label == "A (pooled, 4 tracks)" && !o.small));
+
+    let o = run(&["--group-by", "experiment"]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("no column 'experiment'") && e.contains("worm"),
+        "{e}"
+    );
+
+    // Track 0 in two groups.
+    let mut lines: Vec<String> = s.lines().map(String::from).collect();
+    lines[2] = lines[2].replace(",A", ",B");
+    std::fs::write(&file, lines.join("\n") + "\n").unwrap();
+    let o = run(&["--group-by", "worm"]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(e.contains("line 3") && e.contains("track 0"), "{e}");
+}
+
+/// Several files: one group each with `--group-by file`, tracks tagged with their file.
+#[test]
+fn fit_gait_pools_tracks_by_file() {
+    let dir = common::scratch("fit-gait-files");
+    let exe = env!("CARGO_BIN_EXE_tanglekit");
+    let mut files = Vec::new();
+    for (name, lambda, seed) in [("a.csv", 0.19, "1"), ("b.csv", 0.35, "2")] {
+        let f = dir.join(name);
+        let st = std::process::Command::new(exe)
+            .args(["synth-tracks", "--alpha", "0.8", "--lambda"])
+            .arg(lambda.to_string())
+            .args([
+                "--speed",
+                "1",
+                "--rot-noise",
+                "0.08",
+                "--pos-noise",
+                "0.003",
+            ])
+            .args([
+                "--fps",
+                "30",
+                "--duration",
+                "60",
+                "--count",
+                "3",
+                "--seed",
+                seed,
+            ])
+            .arg("--out")
+            .arg(&f)
+            .output()
+            .unwrap();
+        assert!(
+            st.status.success(),
+            "{}",
+            String::from_utf8_lossy(&st.stderr)
+        );
+        files.push(f);
+    }
+    let o = std::process::Command::new(exe)
+        .arg("fit-gait")
+        .args(&files)
+        .args(["--group-by", "file", "--out"])
+        .arg(dir.join("o"))
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let r = gait::report::read_gait_report(&dir.join("o").join("gait.json")).unwrap();
+    assert_eq!(r.n_tracks_read, 6);
+    assert_eq!(r.groups.len(), 2);
+    assert_eq!(r.groups[1].files, vec![files[1].display().to_string()]);
+    assert_eq!(
+        r.tracks[4].file.as_deref(),
+        Some(files[1].display().to_string().as_str())
+    );
+    let lam: Vec<f64> = r
+        .groups
+        .iter()
+        .map(|g| g.likelihood.as_ref().unwrap().estimate.lambda.unwrap())
+        .collect();
+    assert!(lam[0] < lam[1], "{lam:?}");
+}

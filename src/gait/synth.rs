@@ -118,6 +118,36 @@ pub fn simulate_track(p: &SynthParams, seed: u64, index: u64) -> SynthTrack {
     out
 }
 
+/// `tr` with the head standing still from frame `from` to frame `to` (recorded with
+/// localisation noise `pos_noise` about the position at `from`) and crawling on from
+/// there as it did from `to`: a track off the model (whose head always crawls), for
+/// tests of how a fit treats a stall. Heading and sign are those of the original.
+pub fn with_stall(
+    tr: &SynthTrack,
+    from: usize,
+    to: usize,
+    pos_noise: f64,
+    seed: u64,
+) -> SynthTrack {
+    let n = tr.x.len();
+    let (a, b) = (from.min(n - 1), to.min(n - 1).max(from.min(n - 1)));
+    let mut rng = rng_for(seed, 1 << 40);
+    let (dx, dy) = (tr.x[b] - tr.x[a], tr.y[b] - tr.y[a]);
+    let mut out = tr.clone();
+    for f in a..n {
+        if f < b {
+            let ex: f64 = rng.sample(StandardNormal);
+            let ey: f64 = rng.sample(StandardNormal);
+            out.x[f] = tr.x[a] + pos_noise * ex;
+            out.y[f] = tr.y[a] + pos_noise * ey;
+        } else {
+            out.x[f] = tr.x[f] - dx;
+            out.y[f] = tr.y[f] - dy;
+        }
+    }
+    out
+}
+
 /// Simulate `count` tracks in parallel (deterministic: track k uses stream k).
 pub fn simulate_tracks(p: &SynthParams, count: usize, seed: u64) -> Vec<SynthTrack> {
     (0..count as u64)

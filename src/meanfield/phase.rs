@@ -342,7 +342,8 @@ pub const MAX_LABELLED_GAITS: usize = 12;
 /// point is labelled `track ID` by its `track_id` (as in gait.json and gait.csv).
 /// Returns the overlays and the number of tracks skipped. With more than
 /// [`MAX_LABELLED_GAITS`] tracks, the tracks are small and a last overlay holds the
-/// median gamma and median R over them.
+/// median gamma and median R over them. Pooled group fits (`groups`, from `fit-gait
+/// --group-by`) with a positive (gamma, R) follow, labelled `NAME (pooled, N tracks)`.
 ///
 /// [`TrackReport::gamma_and_loop_number`]: crate::gait::report::TrackReport::gamma_and_loop_number
 pub fn read_gait_overlays(path: &Path) -> Result<(Vec<Overlay>, usize)> {
@@ -381,6 +382,19 @@ pub fn read_gait_overlays(path: &Path) -> Result<(Vec<Overlay>, usize)> {
             gait: true,
             small: false,
         });
+    }
+    // Pooled group fits: always labelled, after the tracks.
+    for g in &report.groups {
+        if let Some((gamma, loop_number)) = g.gamma_and_loop_number() {
+            out.push(Overlay {
+                label: format!("{} (pooled, {} tracks)", g.group, g.n_tracks),
+                gamma,
+                loop_number,
+                outcome: None,
+                gait: true,
+                small: false,
+            });
+        }
     }
     Ok((out, skipped))
 }
