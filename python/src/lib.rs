@@ -1170,10 +1170,13 @@ fn read_options(pixel_size: Option<f64>, frame_interval: Option<f64>) -> PyResul
     })
 }
 
+/// Fit `set` and build its report; `groups` = (what the tracks are grouped by, each
+/// track's group) adds the pooled fits, as `fit-gait --group-by` does.
 fn fit_report<'py>(
     py: Python<'py>,
     set: TrackSet,
     opts: FitOptions,
+    groups: Option<(String, Vec<Option<String>>)>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let (report, fitted, n) = py.detach(|| {
         let fits = gait::fit_trackset(&set, &opts);
@@ -1181,11 +1184,16 @@ fn fit_report<'py>(
             .iter()
             .filter(|f| f.paper.is_some() || f.likelihood.is_some())
             .count();
-        (
-            gait::report::GaitReport::new(&set, &fits, &opts),
-            fitted,
-            set.tracks.len(),
-        )
+        let mut report = gait::report::GaitReport::new(&set, &fits, &opts);
+        if let Some((by, labels)) = groups {
+            let order = gait::groups_from_labels(&labels, &[]);
+            let pooled = gait::fit_groups(&by, &order, &fits, set.dt, &opts);
+            report.groups = pooled.iter().map(gait::report::GroupReport::new).collect();
+            for (t, l) in report.tracks.iter_mut().zip(labels) {
+                t.group = l;
+            }
+        }
+        (report, fitted, set.tracks.len())
     });
     if fitted == 0 {
         return Err(invalid(format!(
@@ -1278,13 +1286,15 @@ fn fit_gait<'py>(
     let csv = tracks_csv(py, tracks)?;
     let set = tanglekit::gait::tracks::parse_tracks_csv(&csv, Path::new(TRACK_TABLE), &ro)
         .map_err(to_py)?;
-    fit_report(py, set, opts)
+    fit_report(py, set, opts, None)
 }
 
 /// Fit the gait of the tracks in a file (TrackMate spots CSV, session or track XML,
 /// or `track,t,x,y` CSV), as `tanglekit fit-gait FILE`; returns the gait.json report.
+/// `group_by` names a CSV column whose values group the tracks into pooled fits
+/// (`report["groups"]`), as `fit-gait --group-by COLUMN`; `"file"` pools all tracks.
 #[pyfunction]
-#[pyo3(signature = (path, method = "both", cutoff = None, ell = None, pixel_size = None, frame_interval = None, min_frames = 20))]
+#[pyo3(signature = (path, method = "both", cutoff = None, ell = None, pixel_size = None, frame_interval = None, min_frames = 20, group_by = None))]
 #[allow(clippy::too_many_arguments)]
 fn fit_gait_file<'py>(
     py: Python<'py>,
@@ -1295,13 +1305,31 @@ fn fit_gait_file<'py>(
     pixel_size: Option<f64>,
     frame_interval: Option<f64>,
     min_frames: usize,
+    group_by: Option<String>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let opts = gait_options(method, cutoff, ell, min_frames)?;
+    if group_by.is_some() && !opts.methods.likelihood {
+        return Err(invalid(
+            "group_by pools tracks in the likelihood fit: use method 'likelihood' or 'both'",
+        ));
+    }
     let ro = read_options(pixel_size, frame_interval)?;
     let set = py
         .detach(|| tanglekit::gait::tracks::read_tracks(&path, &ro))
         .map_err(to_py)?;
-    fit_report(py, set, opts)
+    let groups = match group_by {
+        None => None,
+        Some(by) if by == "file" => {
+            let name = path.display().to_string();
+            Some((by, vec![Some(name); set.tracks.len()]))
+        }
+        Some(by) => {
+            let col = tanglekit::gait::tracks::read_group_column(&path, &by).map_err(to_py)?;
+            let labels = set.tracks.iter().map(|t| col.get(&t.id).cloned()).collect();
+            Some((by, labels))
+        }
+    };
+    fit_report(py, set, opts, groups)
 }
 
 /// The native module; python/tanglekit/__init__.py re-exports everything.

@@ -268,5 +268,6 @@ def fit_gait_file(
     pixel_size: Optional[float] = None,
     frame_interval: Optional[float] = None,
     min_frames: int = 20,
+    group_by: Optional[str] = None,
 ) -> Dict[str, Any]:
     """gait.json report of a track file, as `tanglekit fit-gait`."""

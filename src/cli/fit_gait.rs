@@ -162,15 +162,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
                 eprintln!("warning: {none} tracks have no {by} value and are in no group");
             }
         }
-        let mut order: Vec<(String, gait::Members)> = Vec::new();
-        for (i, l) in labels.iter().enumerate() {
-            let Some(l) = l else { continue };
-            let m = (i, track_files[i].clone());
-            match order.iter_mut().find(|(g, _)| g == l) {
-                Some((_, v)) => v.push(m),
-                None => order.push((l.clone(), vec![m])),
-            }
-        }
+        let order = gait::groups_from_labels(&labels, &track_files);
         grouping.groups = gait::fit_groups(by, &order, &fits, set.dt, &opts);
         grouping.track_groups = labels;
         for g in &grouping.groups {

@@ -125,8 +125,8 @@ pub struct LikelihoodFit {
 /// forward filter's mixture of N(+-alpha Delta, tau^2) and the switching term) is
 /// evaluated at the increment: under the model these probability integral transforms
 /// (PIT) are independent and uniform on (0, 1). Their Kolmogorov-Smirnov distance from
-/// uniform says whether the increments have the model's shape (Brownian motion's
-/// headings are uniform on the circle, a stall's jump at random: both misfit), their
+/// uniform says how far the increments are from the model's shape, the share in the
+/// outer tails whether some are nearly impossible under it, their
 /// lag-1 correlation whether neighbouring increments share noise, which the model
 /// ignores. `log_lr_no_turning` compares with the same increments as pure rotational
 /// noise (alpha = 0): the evidence for persistent turning, in log-likelihood units.
@@ -142,6 +142,13 @@ pub struct GoodnessOfFit {
     /// The noise variance sits at its floor (a noise-free track): the transforms then
     /// pile up at 1/2 and a large distance says the model is too wide, not wrong.
     pub noise_at_floor: bool,
+    /// Share of transforms in the outer tails (below 0.005 or above 0.995; 1 % under
+    /// the model), and its excess over 1 % in binomial standard errors: increments
+    /// the model calls nearly impossible (jumps, a swapped identity, headings at
+    /// random). One-sided, unlike the distance: a model wider than the data (noise-free
+    /// or simulated heads, whose transforms pile up at 1/2) is not a misfit.
+    pub tail_fraction: f64,
+    pub tail_excess_z: f64,
 }
 
 /// Chord headings sampled every `spacing` frames, each chord `chord` frames long, and
@@ -977,6 +984,12 @@ fn goodness_of_fit(chains: &[Vec<f64>], h: Hmm, ll: f64, rel_floor: f64) -> Good
         }
     }
     let n = pit.len();
+    let tails = pit
+        .iter()
+        .filter(|&&f| !(0.005..=0.995).contains(&f))
+        .count();
+    let tail_fraction = tails as f64 / (n.max(1)) as f64;
+    let tail_excess_z = (tail_fraction - 0.01) / (0.01 * 0.99 / (n.max(1)) as f64).sqrt();
     pit.sort_by(|a, b| a.total_cmp(b));
     let nf = n as f64;
     let ks = pit
@@ -999,6 +1012,8 @@ fn goodness_of_fit(chains: &[Vec<f64>], h: Hmm, ll: f64, rel_floor: f64) -> Good
         pit_lag1_correlation: r1,
         log_lr_no_turning: ll - ll0,
         noise_at_floor: h.var <= 1.5 * rel_floor * h.mu * h.mu,
+        tail_fraction,
+        tail_excess_z,
     }
 }
 

@@ -591,6 +591,8 @@ pub fn likelihood_verdict(
         ("ks_p_value", g.ks_p_value),
         ("pit_lag1_correlation", g.pit_lag1_correlation),
         ("log_lr_no_turning", g.log_lr_no_turning),
+        ("tail_fraction", g.tail_fraction),
+        ("tail_excess_z", g.tail_excess_z),
         ("n_increments", g.n as f64),
         ("path_mm", path_length(segs)),
     ];
@@ -632,13 +634,14 @@ pub fn likelihood_verdict(
 ///   turning (Brownian motion, a noisy straight run);
 /// - fewer than one switch expected over the fitted time (lambda t < 1): no switching
 ///   seen, so lambda and gamma are not determined (a straight run or a steady circle);
-/// - the increments' one-step predictive transforms are far from uniform (KS distance
-///   above 0.1 with p < 1e-6, see [`likelihood::GoodnessOfFit`]): the increments do not
-///   have the model's shape. Both conditions, because on model tracks with heavy
-///   localisation noise the chord approximation alone gives distances up to 0.2 at
-///   p ~ 1e-4 (BENCHMARKS.md), and because a noise-free track's variance sits at its
-///   floor, where the transforms pile up at 1/2 (distance ~0.43) for a model that is
-///   too wide, not wrong: that case is not a misfit.
+/// - more than 5 % of the increments' one-step predictive transforms fall in the outer
+///   1 % tails, at least 5 binomial standard errors above the 1 % the model expects
+///   (see [`likelihood::GoodnessOfFit`]): increments the model calls nearly impossible
+///   (jumps, swapped identities). One-sided on purpose: the Kolmogorov-Smirnov
+///   distance, reported beside it, is also large when the model is wider than the data
+///   (noise-free and simulated heads reach 0.2-0.55 at p < 1e-6 with nothing wrong),
+///   and on model tracks with heavy localisation noise the chord approximation alone
+///   gives distances up to 0.2 (BENCHMARKS.md).
 pub fn model_rejected(l: &likelihood::LikelihoodFit, time: f64) -> Option<(&'static str, String)> {
     if l.alpha * time < TAU {
         return Some(("no_turning", format!(
@@ -661,10 +664,10 @@ pub fn model_rejected(l: &likelihood::LikelihoodFit, time: f64) -> Option<(&'sta
         )));
     }
     let g = l.goodness_of_fit;
-    if g.ks_distance > 0.1 && g.ks_p_value < 1e-6 && !g.noise_at_floor {
+    if g.tail_fraction > 0.05 && g.tail_excess_z > 5.0 {
         return Some(("misfit", format!(
-            "the {} heading increments do not follow the fitted model: Kolmogorov-Smirnov distance {:.3} of their predictive transforms from uniform (p = {:.1e}; model tracks stay below 0.1)",
-            g.n, g.ks_distance, g.ks_p_value
+            "{:.1} % of the {} heading increments are ones the fitted model calls nearly impossible (predictive transform outside 0.005-0.995, 1 % expected; {:.1} standard errors over; Kolmogorov-Smirnov distance {:.3}, p = {:.1e})",
+            100.0 * g.tail_fraction, g.n, g.tail_excess_z, g.ks_distance, g.ks_p_value
         )));
     }
     None
@@ -776,6 +779,24 @@ pub fn fit_group(
     out.verdict = verdict;
     out.likelihood = fit.map(|l| (Estimate::new(l.alpha, l.lambda, l.speed, opts.ell), l));
     out
+}
+
+/// Groups from each track's label (`None`: in no group), in order of first
+/// appearance; `files` gives each track's file when several were read.
+pub fn groups_from_labels(
+    labels: &[Option<String>],
+    files: &[Option<String>],
+) -> Vec<(String, Members)> {
+    let mut order: Vec<(String, Members)> = Vec::new();
+    for (i, l) in labels.iter().enumerate() {
+        let Some(l) = l else { continue };
+        let m = (i, files.get(i).cloned().flatten());
+        match order.iter_mut().find(|(g, _)| g == l) {
+            Some((_, v)) => v.push(m),
+            None => order.push((l.clone(), vec![m])),
+        }
+    }
+    order
 }
 
 /// Pooled fits of `groups` (name, members), in parallel, order kept.

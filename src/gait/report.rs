@@ -367,6 +367,10 @@ pub struct GoodnessOfFitReport {
     pub log_lr_no_turning: f64,
     /// A noise-free track: the variance at its floor, the distance not a misfit.
     pub noise_at_floor: bool,
+    /// Share of predictive transforms outside 0.005-0.995 (1 % under the model) and its
+    /// excess in binomial standard errors: the misfit criterion.
+    pub tail_fraction: f64,
+    pub tail_excess_z: f64,
 }
 
 /// The likelihood part of a track's or a group's report.
@@ -403,6 +407,8 @@ fn likelihood_report(
             g.ks_p_value,
             g.pit_lag1_correlation,
             g.log_lr_no_turning,
+            g.tail_fraction,
+            g.tail_excess_z,
         ]
         .iter()
         .all(|x| x.is_finite())
@@ -413,6 +419,8 @@ fn likelihood_report(
             pit_lag1_correlation: g.pit_lag1_correlation,
             log_lr_no_turning: g.log_lr_no_turning,
             noise_at_floor: g.noise_at_floor,
+            tail_fraction: g.tail_fraction,
+            tail_excess_z: g.tail_excess_z,
         }),
     }
 }
