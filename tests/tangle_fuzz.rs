@@ -151,3 +151,41 @@ fn params_reader_survives_mutations() {
         }
     }
 }
+
+#[test]
+fn plan_reader_survives_mutations() {
+    // Parsed in place of the bundled tiny plan, so its relative start file resolves;
+    // parsing only reads, never runs or writes.
+    let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/plans/tiny.toml");
+    let base = std::fs::read_to_string(&path).unwrap();
+    let plan = tanglekit::sim::ensemble::Plan::parse(&base, &path).unwrap();
+    assert_eq!(plan.members.len(), 6);
+    let mut accepted = 0;
+    for (k, m) in mutations(&base, 5, 600).iter().enumerate() {
+        let Ok(text) = std::str::from_utf8(m) else {
+            continue;
+        };
+        match tanglekit::sim::ensemble::Plan::parse(text, &path) {
+            // A grid of lists cannot hold more members than the text has values.
+            Ok(p) => {
+                accepted += 1;
+                assert!(
+                    p.members.len() <= 6 * 4,
+                    "plan mutation {k}: {} members",
+                    p.members.len()
+                );
+            }
+            Err(e) => {
+                let e = e.to_string();
+                assert!(e.contains("tiny.toml"), "plan mutation {k}: {e}");
+                assert!(
+                    !e.contains("Error {"),
+                    "plan mutation {k}: parser internals: {e}"
+                );
+            }
+        }
+    }
+    // The truncations that stop inside the comment header still parse (to nothing
+    // usable or a valid prefix), so some mutations are accepted and some refused.
+    assert!(accepted > 0 && accepted < 600 + base.len(), "{accepted}");
+}
