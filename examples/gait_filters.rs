@@ -5,7 +5,6 @@
 //! per-track ratio gamma_fir / gamma_butterworth - 1.
 //!
 //! cargo run --release --example gait_filters -- [COUNT=20] [LOOPS=400]
-use std::f64::consts::TAU;
 use std::io::Write;
 use tanglekit::gait::{self, filter::Filter, synth::*, tracks::Segment};
 
@@ -27,7 +26,7 @@ fn main() {
         for gamma in [0.68, 0.36] {
             for dr in [0.0, 0.1, 0.2, 0.4] {
                 for pn in [0.0, 0.03] {
-                    let lambda = alpha / (TAU * gamma);
+                    let lambda = tanglekit::numbers::switching_rate(alpha, gamma);
                     let p = SynthParams {
                         alpha,
                         lambda,
@@ -50,8 +49,8 @@ fn main() {
                         let f = gait::paper::fit_paper(&seg, dt, cutoff, Filter::Fir).unwrap();
                         let b =
                             gait::paper::fit_paper(&seg, dt, cutoff, Filter::Butterworth).unwrap();
-                        let gf = f.alpha / (TAU * f.lambda);
-                        let gb = b.alpha / (TAU * b.lambda);
+                        let gf = tanglekit::numbers::chirality_number(f.alpha, f.lambda);
+                        let gb = tanglekit::numbers::chirality_number(b.alpha, b.lambda);
                         r[0].push(gf / gamma - 1.0);
                         r[1].push(gb / gamma - 1.0);
                         r[2].push(gf / gb - 1.0);

@@ -4,7 +4,6 @@
 //! error over COUNT tracks and the share of 95 % intervals covering the truth.
 //!
 //! cargo run --release --example gait_noise_floor -- [COUNT=12] [SEED=1]
-use std::f64::consts::TAU;
 use std::io::Write;
 use tanglekit::gait::{self, likelihood, synth::*, tracks::Segment};
 
@@ -19,7 +18,7 @@ fn main() {
     let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
     for gamma in [0.68, 0.36] {
         for frac in [0.0, 0.1, 0.2, 1.0 / 3.0] {
-            let lambda = alpha / (TAU * gamma);
+            let lambda = tanglekit::numbers::switching_rate(alpha, gamma);
             let sigma = frac * speed / fps;
             let p = SynthParams {
                 alpha,

@@ -3,7 +3,6 @@
 //! LOOPS radians of turning each, as a markdown table.
 //!
 //! cargo run --release --example gait_recovery -- [COUNT=20] [LOOPS=400]
-use std::f64::consts::TAU;
 use std::io::Write;
 use tanglekit::gait::{self, synth::*, tracks::Segment};
 
@@ -24,7 +23,7 @@ fn main() {
         for gamma in [0.68, 0.36] {
             for dr in [0.0, 0.1, 0.2, 0.4] {
                 for pn in [0.0, 0.03] {
-                    let lambda = alpha / (TAU * gamma);
+                    let lambda = tanglekit::numbers::switching_rate(alpha, gamma);
                     let p = SynthParams {
                         alpha,
                         lambda,
@@ -56,7 +55,7 @@ fn main() {
                             q.alpha / alpha,
                             q.lambda / lambda,
                             q.speed / speed,
-                            q.alpha / (TAU * q.lambda) / gamma,
+                            tanglekit::numbers::chirality_number(q.alpha, q.lambda) / gamma,
                         ];
                         for (k, v) in vals.iter().enumerate() {
                             r[k].push(v - 1.0);

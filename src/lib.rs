@@ -18,6 +18,7 @@ pub mod generate;
 pub mod geometry;
 pub mod io;
 pub mod meanfield;
+pub mod numbers;
 pub mod plot;
 pub mod reconstruct;
 pub mod sim;

@@ -89,11 +89,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         }
     })?;
     let switches: usize = tracks.iter().map(|t| t.n_switches).sum();
-    let gamma = if a.lambda > 0.0 {
-        a.alpha / (std::f64::consts::TAU * a.lambda)
-    } else {
-        f64::INFINITY
-    };
+    let gamma = tanglekit::numbers::chirality_number(a.alpha, a.lambda);
     eprintln!(
         "wrote {} tracks x {} frames to {} (gamma = {gamma:.3}, {switches} switches drawn)",
         a.count,

@@ -598,7 +598,7 @@ pub fn fit_likelihood(
     let h = to_hmm(params);
     let lambda = params[1].exp();
     let alpha = h.mu / delta;
-    let gamma = alpha / (std::f64::consts::TAU * lambda);
+    let gamma = crate::numbers::chirality_number(alpha, lambda);
     // Rotational noise: remove the localisation share of tau^2 (chords of `chord`
     // frames, independent ends), divide by the rotational kernel's weight.
     let step = speed0 * dt;

@@ -145,10 +145,10 @@ impl Estimate {
     }
 
     fn new(alpha: f64, lambda: f64, speed: f64, ell: Option<f64>) -> Estimate {
-        let gamma = (lambda > 0.0).then(|| alpha / (TAU * lambda));
+        let gamma = (lambda > 0.0).then(|| crate::numbers::chirality_number(alpha, lambda));
         let loop_number = ell
             .filter(|l| *l > 0.0 && alpha > 0.0)
-            .map(|l| speed / (alpha * l));
+            .map(|l| crate::numbers::loop_number(speed, alpha, l));
         Estimate {
             alpha,
             lambda,

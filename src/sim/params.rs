@@ -307,7 +307,7 @@ impl Params {
             d_b: 0.0,
             d_tw: 0.0,
             k: 1.7e5,
-            chirality: alpha / (2.0 * std::f64::consts::PI * lambda),
+            chirality: crate::numbers::chirality_number(alpha, lambda),
             alpha,
             q: 110.0 * gamma_d * area * length,
             d_r: 5.0,
@@ -503,7 +503,7 @@ impl Params {
     /// switches infinitely fast; we return infinity and let the activity code clamp).
     pub fn lambda(&self) -> f64 {
         if self.chirality > 0.0 {
-            self.alpha / (2.0 * std::f64::consts::PI * self.chirality)
+            crate::numbers::switching_rate(self.alpha, self.chirality)
         } else {
             f64::INFINITY
         }

@@ -66,31 +66,6 @@ impl Default for SeedOptions {
     }
 }
 
-/// Re-cut a polyline at `n_seg` equal arc-length steps.
-pub fn resample(points: &[P3], n_seg: usize) -> Vec<P3> {
-    let mut cum = vec![0.0];
-    for w in points.windows(2) {
-        cum.push(cum.last().unwrap() + (w[1] - w[0]).norm());
-    }
-    let total = *cum.last().unwrap();
-    let mut out = Vec::with_capacity(n_seg + 1);
-    let mut j = 0;
-    for k in 0..=n_seg {
-        let s = total * k as f64 / n_seg as f64;
-        while j + 2 < cum.len() && cum[j + 1] < s {
-            j += 1;
-        }
-        let seg = cum[j + 1] - cum[j];
-        let t = if seg > 0.0 {
-            ((s - cum[j]) / seg).clamp(0.0, 1.0)
-        } else {
-            0.0
-        };
-        out.push(points[j] + (points[j + 1] - points[j]) * t);
-    }
-    out
-}
-
 /// Largest overlap p over all link-link and vertex-vertex pairs.
 pub fn max_overlap(sys: &RodSystem, topo: &Topology, list: &ContactList, p: &Params) -> f64 {
     let (ll, vv) = laws(p);
@@ -235,7 +210,10 @@ pub fn from_tangle(
         let pts: Vec<P3> = w.points.iter().map(|p| p * scale).collect();
         let len: f64 = pts.windows(2).map(|s| (s[1] - s[0]).norm()).sum();
         let n_seg = ((len / (params.spacing * params.h)).round() as usize).max(2);
-        worms.push((w.id, resample(&pts, n_seg)));
+        worms.push((
+            w.id,
+            crate::geometry::curve::resample_count(&pts, n_seg + 1)?,
+        ));
     }
     let mut p = params.clone();
     let file_r = tangle.container_radius().map(|r| r * scale);
@@ -424,22 +402,6 @@ pub fn generated_tangle(n_worms: usize, n_points: usize, h: f64, seed: u64) -> R
 #[cfg(test)]
 mod tests {
     use super::*;
-
-    #[test]
-    fn resample_gives_equal_steps_on_the_same_curve() {
-        let pts: Vec<P3> = (0..50)
-            .map(|i| {
-                let a = i as f64 * 0.05;
-                P3::new(3.0 * a.cos(), 3.0 * a.sin(), 0.1 * a)
-            })
-            .collect();
-        let out = resample(&pts, 20);
-        assert_eq!(out.len(), 21);
-        assert!((out[0] - pts[0]).norm() < 1e-12 && (out[20] - pts[49]).norm() < 1e-12);
-        let steps: Vec<f64> = out.windows(2).map(|w| (w[1] - w[0]).norm()).collect();
-        let mean = steps.iter().sum::<f64>() / 20.0;
-        assert!(steps.iter().all(|s| (s - mean).abs() < 1e-3 * mean));
-    }
 
     #[test]
     fn overlapping_worms_are_separated_before_the_run() {
