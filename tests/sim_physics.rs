@@ -244,7 +244,7 @@ fn pressed_pair(crossing: bool, force: f64) -> (f64, f64) {
     }
     // Net contact force on the whole system.
     let mut f = vec![P3::zeros(); sys.n_vertices()];
-    let topo = contact::Topology::new(&sys);
+    let topo = contact::RodTopology::new(&sys);
     let mut list = contact::ContactList::default();
     list.build(&sys, &topo, &p);
     let rep = contact::contact_forces(&sys, &topo, &list, &p, &mut f);
@@ -337,7 +337,7 @@ fn sliding_friction(fp: FrictionPairs, n: usize, l: f64, d: f64, u: f64) -> (Par
     for v in sys.v[..n].iter_mut() {
         *v = P3::new(u, 0.0, 0.0);
     }
-    let topo = contact::Topology::new(&sys);
+    let topo = contact::RodTopology::new(&sys);
     let mut list = contact::ContactList::default();
     list.build(&sys, &topo, &p);
     let (mut links, mut verts, mut cand) = (Vec::new(), Vec::new(), Vec::new());
@@ -407,7 +407,7 @@ fn stiff_vertex_friction_is_stable_and_damps_the_relative_sliding() {
     for v in sys.v[..n].iter_mut() {
         *v = P3::new(u, 0.0, 0.0);
     }
-    let topo = contact::Topology::new(&sys);
+    let topo = contact::RodTopology::new(&sys);
     let mut list = contact::ContactList::default();
     list.build(&sys, &topo, &p);
     let (mut links, mut verts, mut cand) = (Vec::new(), Vec::new(), Vec::new());

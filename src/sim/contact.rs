@@ -92,9 +92,11 @@ pub fn potential_d2(k: f64, p0: f64, p: f64) -> f64 {
     k * (1.0 + p0 * (3.0 * p2 + 5.0 * p2 * p2 + 7.0 * p2 * p2 * p2))
 }
 
-/// Contact constants of one interaction type.
+/// Contact constants of one pair type (link-link or vertex-vertex). Not to be
+/// confused with [`ContactLaw`](super::params::ContactLaw), the params-file choice of
+/// how the supplement's weight is read.
 #[derive(Debug, Clone, Copy)]
-pub struct ContactLaw {
+pub struct PairLaw {
     pub k: f64,
     pub p0: f64,
     /// 2 h_eff: the centre distance at which contact starts.
@@ -116,9 +118,11 @@ pub struct ContactList {
     pub skin: f64,
 }
 
-/// Per-edge lookups the pair loops need.
+/// Per-edge lookups the pair loops need: which rod and which vertices an edge or
+/// vertex index belongs to. Named for rods, apart from the [`crate::topology`]
+/// module (linking numbers of curves), which it has nothing to do with.
 #[derive(Debug, Clone)]
-pub struct Topology {
+pub struct RodTopology {
     /// Rod of every edge and its local index.
     pub edge_rod: Vec<(u32, u32)>,
     /// First vertex of every edge (the second is +1).
@@ -127,7 +131,7 @@ pub struct Topology {
     pub vert_rod: Vec<(u32, u32)>,
 }
 
-impl Topology {
+impl RodTopology {
     pub fn new(sys: &RodSystem) -> Self {
         let mut edge_rod = Vec::with_capacity(sys.n_edges());
         let mut edge_v = Vec::with_capacity(sys.n_edges());
@@ -141,7 +145,7 @@ impl Topology {
                 vert_rod.push((r as u32, k as u32));
             }
         }
-        Topology {
+        RodTopology {
             edge_rod,
             edge_v,
             vert_rod,
@@ -165,14 +169,14 @@ impl Topology {
 }
 
 /// Link-link and vertex-vertex laws from the parameters.
-pub fn laws(p: &Params) -> (ContactLaw, ContactLaw) {
+pub fn laws(p: &Params) -> (PairLaw, PairLaw) {
     (
-        ContactLaw {
+        PairLaw {
             k: p.k,
             p0: p.p0,
             reach: 2.0 * p.heff_link * p.h,
         },
-        ContactLaw {
+        PairLaw {
             k: p.k,
             p0: p.p0,
             reach: 2.0 * p.heff_vertex * p.h,
@@ -285,7 +289,7 @@ impl ContactList {
     }
 
     /// Rebuild all candidate pairs with distance below cutoff + skin.
-    pub fn build(&mut self, sys: &RodSystem, topo: &Topology, p: &Params) {
+    pub fn build(&mut self, sys: &RodSystem, topo: &RodTopology, p: &Params) {
         let (ll, vv) = laws(p);
         let skin = p.skin * p.h;
         let ex = p.exclude_neighbours as i64;
@@ -329,7 +333,7 @@ pub struct ContactReport {
 /// Add contact forces to `f`. Only pairs inside the cutoff contribute, in sorted order.
 pub fn contact_forces(
     sys: &RodSystem,
-    topo: &Topology,
+    topo: &RodTopology,
     list: &ContactList,
     p: &Params,
     f: &mut [P3],
@@ -387,7 +391,7 @@ pub fn contact_forces(
 /// overlap they would reach.
 pub fn contact_omega2(
     sys: &RodSystem,
-    topo: &Topology,
+    topo: &RodTopology,
     list: &ContactList,
     p: &Params,
     margin: f64,
@@ -470,7 +474,7 @@ pub struct FrictionPair {
 /// Touching link pairs (p > 0 at the link-link reach) with their friction coefficients.
 pub fn friction_pairs(
     sys: &RodSystem,
-    topo: &Topology,
+    topo: &RodTopology,
     list: &ContactList,
     p: &Params,
     out: &mut Vec<FrictionPair>,
@@ -511,7 +515,7 @@ pub struct VertexFrictionPair {
 
 /// Line element of vertex `v` for the vertex-pair friction: its Voronoi length, or the
 /// whole adjacent link at a free end (twice the half-link), as in the authors' code.
-fn friction_ds(sys: &RodSystem, topo: &Topology, v: usize) -> f64 {
+fn friction_ds(sys: &RodSystem, topo: &RodTopology, v: usize) -> f64 {
     let (r, k) = topo.vert_rod[v];
     let n = sys.rods[r as usize].n;
     if k == 0 || k as usize + 1 == n {
@@ -530,7 +534,7 @@ fn friction_ds(sys: &RodSystem, topo: &Topology, v: usize) -> f64 {
 /// in the number P of touching link pairs. `cand` is scratch.
 pub fn vertex_friction_pairs(
     sys: &RodSystem,
-    topo: &Topology,
+    topo: &RodTopology,
     p: &Params,
     links: &[FrictionPair],
     cand: &mut Vec<(u32, u32)>,
@@ -615,7 +619,7 @@ mod tests {
             P3::new(0.3 * c, 0.3 * s, 1.5),
         ];
         let sys = RodSystem::with_params(&[(0, a), (1, b)], &p);
-        let topo = Topology::new(&sys);
+        let topo = RodTopology::new(&sys);
         let mut list = ContactList::default();
         list.build(&sys, &topo, &p);
         let mut f = vec![P3::zeros(); 4];
@@ -661,7 +665,7 @@ mod tests {
             let mut p = Params::tangling();
             p.contact_law = law;
             let sys = RodSystem::with_params(&[(0, pts.clone())], &p);
-            let topo = Topology::new(&sys);
+            let topo = RodTopology::new(&sys);
             let mut list = ContactList::default();
             list.build(&sys, &topo, &p);
             assert_eq!(list.links, vec![(0, 2)]);

@@ -48,7 +48,7 @@
 
 use super::activity::Activity;
 use super::contact::{
-    self, ContactList, ContactReport, FrictionPair, Topology, VertexFrictionPair,
+    self, ContactList, ContactReport, FrictionPair, RodTopology, VertexFrictionPair,
 };
 use super::damping::{self, DampingScratch};
 use super::elastic::{self, ElasticReport, Moduli};
@@ -87,7 +87,7 @@ impl Energies {
 pub struct Stepper {
     pub params: Params,
     pub moduli: Moduli,
-    pub topo: Topology,
+    pub topo: RodTopology,
     pub list: ContactList,
     f_el: Vec<P3>,
     tau_el: Vec<f64>,
@@ -165,7 +165,7 @@ impl Stepper {
         Ok(Stepper {
             params: params.clone(),
             moduli,
-            topo: Topology::new(sys),
+            topo: RodTopology::new(sys),
             list: ContactList::default(),
             f_el: vec![P3::zeros(); nv],
             tau_el: vec![0.0; ne],

@@ -20,7 +20,7 @@
 //!   straight rods, any curvature of the start costs bending energy as it should).
 
 use super::activity::assign_heads;
-use super::contact::{laws, ContactList, Topology};
+use super::contact::{laws, ContactList, RodTopology};
 use super::params::{Params, WallMode};
 use super::rod::RodSystem;
 use crate::error::{Error, Result};
@@ -67,7 +67,7 @@ impl Default for SeedOptions {
 }
 
 /// Largest overlap p over all link-link and vertex-vertex pairs.
-pub fn max_overlap(sys: &RodSystem, topo: &Topology, list: &ContactList, p: &Params) -> f64 {
+pub fn max_overlap(sys: &RodSystem, topo: &RodTopology, list: &ContactList, p: &Params) -> f64 {
     let (ll, vv) = laws(p);
     let mut m: f64 = 0.0;
     for &(i, j) in &list.links {
@@ -88,7 +88,7 @@ pub fn relax_overlaps(
     p_tol: f64,
     max_iter: usize,
 ) -> (usize, f64) {
-    let topo = Topology::new(sys);
+    let topo = RodTopology::new(sys);
     let mut list = ContactList::default();
     let (ll, vv) = laws(p);
     let mut q = p.clone();
@@ -292,7 +292,7 @@ pub fn from_tangle(
         }
     }
     let mut sys = RodSystem::with_params(&worms, &p);
-    let topo = Topology::new(&sys);
+    let topo = RodTopology::new(&sys);
     let mut list = ContactList::default();
     list.build(&sys, &topo, &p);
     let before = max_overlap(&sys, &topo, &list, &p);
