@@ -71,17 +71,17 @@ fn throughput(t: &Tangle, p: &Params, warm: u64, steps: u64) -> (usize, f64, f64
 /// candidates (infinity if none).
 fn min_interworm_distance(st: &Stepper, sys: &RodSystem) -> f64 {
     let mut m = f64::INFINITY;
-    for &(i, j) in &st.list.links {
+    for &(i, j) in &st.contact_list().links {
         let (ri, rj) = (
-            st.topo.edge_rod[i as usize].0,
-            st.topo.edge_rod[j as usize].0,
+            st.rod_topology().edge_rod[i as usize].0,
+            st.rod_topology().edge_rod[j as usize].0,
         );
         if ri == rj {
             continue;
         }
         let (a, c) = (
-            st.topo.edge_v[i as usize] as usize,
-            st.topo.edge_v[j as usize] as usize,
+            st.rod_topology().edge_v[i as usize] as usize,
+            st.rod_topology().edge_v[j as usize] as usize,
         );
         m = m.min(tanglekit::topology::segment_segment_distance(
             &sys.x[a],

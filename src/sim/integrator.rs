@@ -85,10 +85,12 @@ impl Energies {
 /// Owns the parameters, the contact list and all scratch; the state lives in
 /// [`RodSystem`] and [`Activity`].
 pub struct Stepper {
-    pub params: Params,
-    pub moduli: Moduli,
-    pub topo: RodTopology,
-    pub list: ContactList,
+    /// Shared so that a step can hold the parameters while it borrows the scratch
+    /// mutably, without copying them every step.
+    params: std::sync::Arc<Params>,
+    moduli: Moduli,
+    topo: RodTopology,
+    list: ContactList,
     f_el: Vec<P3>,
     tau_el: Vec<f64>,
     f_c: Vec<P3>,
@@ -163,7 +165,7 @@ impl Stepper {
         let moduli = Moduli::from_params(params);
         let e0 = sys.kinetic_energy() + elastic::elastic_energy(sys, &moduli).total();
         Ok(Stepper {
-            params: params.clone(),
+            params: std::sync::Arc::new(params.clone()),
             moduli,
             topo: RodTopology::new(sys),
             list: ContactList::default(),
@@ -279,9 +281,24 @@ impl Stepper {
         }
     }
 
+    /// The parameters the stepper was built with.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The Verlet list of candidate contact pairs as last built.
+    pub fn contact_list(&self) -> &ContactList {
+        &self.list
+    }
+
+    /// Which rod and vertices every edge and vertex index belongs to.
+    pub fn rod_topology(&self) -> &RodTopology {
+        &self.topo
+    }
+
     /// Advance the system by one step.
     pub fn step(&mut self, sys: &mut RodSystem, act: &mut Activity) -> Result<()> {
-        let p = self.params.clone();
+        let p = std::sync::Arc::clone(&self.params);
         let dt = p.dt;
         self.refresh_cache(sys);
         let step_index = sys.step;
