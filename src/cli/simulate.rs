@@ -41,7 +41,9 @@ pub struct Args {
     #[arg(long, value_enum)]
     pub head: Option<HeadArg>,
     /// Contact force law: supplement (default; link-link and vertex-vertex, every crossing
-    /// repels alike) or authors (their released code: link-link only, weighted by |e_i . e_j|)
+    /// repels alike), authors (their worm_simulator.m: link-link only, weighted by
+    /// |e_i . e_j|) or authors-fast (their worm_simulator_fast.m: authors plus a
+    /// vertex-vertex term weighted by |d_a . d_b|)
     #[arg(long, value_enum)]
     pub contact_law: Option<ContactLawArg>,
     /// Contact friction on vertex pairs (default, as the authors' code) or on link
@@ -134,6 +136,7 @@ pub enum HeadArg {
 pub enum ContactLawArg {
     Supplement,
     Authors,
+    AuthorsFast,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
@@ -219,6 +222,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             p.contact_law = match c {
                 ContactLawArg::Supplement => ContactLaw::Supplement,
                 ContactLawArg::Authors => ContactLaw::Authors,
+                ContactLawArg::AuthorsFast => ContactLaw::AuthorsFast,
             };
         }
         if let Some(f) = a.friction_pairs {

@@ -304,7 +304,7 @@ impl ContactList {
             ri != rj || (ki as i64 - kj as i64).abs() > ex
         });
         self.verts = match p.contact_law {
-            Law::Supplement => close_pairs(&sys.x, vv.reach + skin, |i, j| {
+            Law::Supplement | Law::AuthorsFast => close_pairs(&sys.x, vv.reach + skin, |i, j| {
                 let (ri, ki) = topo.vert_rod[i];
                 let (rj, kj) = topo.vert_rod[j];
                 ri != rj || (ki as i64 - kj as i64).abs() > ex
@@ -315,6 +315,16 @@ impl ContactList {
         self.skin = skin;
         self.builds += 1;
     }
+}
+
+/// Tangent at vertex `a` as a central difference (x_{a+1} - x_{a-1}) / 2, one side at a
+/// worm's end: for straight, equal links its length is the vertex's Voronoi length.
+fn vertex_tangent(sys: &RodSystem, topo: &RodTopology, a: usize) -> P3 {
+    let (r, k) = topo.vert_rod[a];
+    let n = sys.rods[r as usize].n;
+    let prev = if k > 0 { a - 1 } else { a };
+    let next = if (k as usize) + 1 < n { a + 1 } else { a };
+    (sys.x[next] - sys.x[prev]) * 0.5
 }
 
 /// Output of one contact evaluation.
@@ -353,7 +363,7 @@ pub fn contact_forces(
         let pp = 1.0 - d / ll.reach;
         let w = match p.contact_law {
             Law::Supplement => sys.rest_len[i as usize] * sys.rest_len[j as usize],
-            Law::Authors => (sys.x[a + 1] - sys.x[a])
+            Law::Authors | Law::AuthorsFast => (sys.x[a + 1] - sys.x[a])
                 .dot(&(sys.x[c + 1] - sys.x[c]))
                 .abs(),
         };
@@ -374,7 +384,12 @@ pub fn contact_forces(
             continue;
         }
         let pp = 1.0 - d / vv.reach;
-        let w = sys.voronoi[a] * sys.voronoi[b];
+        let w = match p.contact_law {
+            Law::AuthorsFast => vertex_tangent(sys, topo, a)
+                .dot(&vertex_tangent(sys, topo, b))
+                .abs(),
+            _ => sys.voronoi[a] * sys.voronoi[b],
+        };
         rep.energy += vv.reach * w * potential(vv.k, vv.p0, pp);
         rep.max_p = rep.max_p.max(pp);
         rep.active += 1;
@@ -416,7 +431,7 @@ pub fn contact_omega2(
             Law::Supplement => (sys.rest_len[i as usize] * sys.rest_len[j as usize], 0.0),
             // |e_i . e_j| <= |e_i| |e_j|; its dependence on the link directions adds a
             // stiffness of order max |e| V'(p).
-            Law::Authors => {
+            Law::Authors | Law::AuthorsFast => {
                 let (li, lj) = (
                     (sys.x[a + 1] - sys.x[a]).norm(),
                     (sys.x[c + 1] - sys.x[c]).norm(),
@@ -442,9 +457,21 @@ pub fn contact_omega2(
             continue;
         }
         let pp = 1.0 - (d - closing) / vv.reach;
-        let w = sys.voronoi[a] * sys.voronoi[b];
+        let (w, extra) = match p.contact_law {
+            // |d_a . d_b| <= |d_a| |d_b|, plus the direction dependence's stiffness, as
+            // for the authors' link term.
+            Law::AuthorsFast => {
+                let (ta, tb) = (
+                    vertex_tangent(sys, topo, a).norm(),
+                    vertex_tangent(sys, topo, b).norm(),
+                );
+                (ta * tb, ta.max(tb) * potential_d1(vv.k, vv.p0, pp))
+            }
+            _ => (sys.voronoi[a] * sys.voronoi[b], 0.0),
+        };
         let kk = w * potential_d2(vv.k, vv.p0, pp) / vv.reach
-            + w * potential_d1(vv.k, vv.p0, pp) / d.max(1e-12);
+            + w * potential_d1(vv.k, vv.p0, pp) / d.max(1e-12)
+            + extra;
         scratch[a] += 2.0 * kk;
         scratch[b] += 2.0 * kk;
         any = true;
@@ -647,6 +674,65 @@ mod tests {
         assert!((a60 - par * 0.5).norm() < 1e-9 * par.norm());
         let (aperp, active) = crossing_force(Authors, std::f64::consts::FRAC_PI_2);
         assert!(aperp.norm() < 1e-9 * par.norm() && active == 1);
+    }
+
+    /// The fast script's vertex term: two straight two-link rods (links 0.6) a height
+    /// 0.4 apart (inside the vertex reach 0.45, h = 0.3) crossing at `angle` about their
+    /// middle vertices. Returns the vertex-term force on the lower rod (authors-fast
+    /// minus authors, whose link terms are the same) and the same from a brute-force
+    /// sum over every vertex pair with weight Voronoi_a Voronoi_b |cos angle|.
+    fn fast_vertex_force(angle: f64) -> (P3, P3) {
+        use crate::sim::params::ContactLaw::{Authors, AuthorsFast};
+        let a: Vec<P3> = (-1..=1)
+            .map(|k| P3::new(0.6 * k as f64, 0.0, 1.0))
+            .collect();
+        let (c, s) = (angle.cos(), angle.sin());
+        let b: Vec<P3> = (-1..=1)
+            .map(|k| P3::new(0.6 * c * k as f64, 0.6 * s * k as f64, 1.4))
+            .collect();
+        let force = |law| {
+            let mut p = Params::tangling();
+            p.contact_law = law;
+            let sys = RodSystem::with_params(&[(0, a.clone()), (1, b.clone())], &p);
+            let topo = RodTopology::new(&sys);
+            let mut list = ContactList::default();
+            list.build(&sys, &topo, &p);
+            let mut f = vec![P3::zeros(); 6];
+            contact_forces(&sys, &topo, &list, &p, &mut f);
+            (f[0] + f[1] + f[2], p, sys)
+        };
+        let (fast, p, sys) = force(AuthorsFast);
+        let (links, _, _) = force(Authors);
+        let reach = 2.0 * p.heff_vertex * p.h;
+        let mut want = P3::zeros();
+        for i in 0..3 {
+            for j in 3..6 {
+                let r = sys.x[i] - sys.x[j];
+                let d = r.norm();
+                if d < reach {
+                    let w = sys.voronoi[i] * sys.voronoi[j] * c.abs();
+                    want += r * (w * potential_d1(p.k, p.p0, 1.0 - d / reach) / d);
+                }
+            }
+        }
+        (fast - links, want)
+    }
+
+    #[test]
+    fn the_fast_scripts_vertex_term_is_the_supplements_times_the_alignment() {
+        let (par, want) = fast_vertex_force(0.0);
+        assert!(par.z < 0.0 && want.z < 0.0, "{par} {want}");
+        assert!((par - want).norm() < 1e-9 * want.norm(), "{par} {want}");
+        let (a60, want60) = fast_vertex_force(std::f64::consts::FRAC_PI_3);
+        assert!(
+            (a60 - want60).norm() < 1e-9 * want60.norm(),
+            "{a60} {want60}"
+        );
+        // Only the middle pair is in reach at 60 deg, at half the parallel middle pair's
+        // weight (the ends are 0.72 apart).
+        assert!(want60.norm() > 0.0 && want60.norm() < par.norm());
+        let (a90, _) = fast_vertex_force(std::f64::consts::FRAC_PI_2);
+        assert!(a90.norm() < 1e-9 * par.norm(), "{a90}");
     }
 
     #[test]

@@ -14,7 +14,8 @@
 //!   gradients of the discrete energies.
 //! - [`contact`]: the supplement's contact potential between link midpoints and between
 //!   vertices (default), or the alignment-weighted link-link law of the authors'
-//!   released code (`contact_law = "authors"`); candidates from a cell-list Verlet
+//!   released code (`contact_law = "authors"`, and `"authors-fast"` with the fast
+//!   script's alignment-weighted vertex term); candidates from a cell-list Verlet
 //!   list; friction pairs (vertex pairs by default, or link pairs).
 //! - [`damping`]: drag, internal viscosity and friction, one implicit solve, tridiagonal
 //!   per rod.
@@ -45,8 +46,9 @@
 //!
 //! Where they differ, and what was done:
 //!
-//! - Contact weight and vertex term: theirs weights a link pair by |e_i . e_j| and has
-//!   no vertex-vertex term; ours by default uses the product of line elements and adds
+//! - Contact weight and vertex term: their tangling script weights a link pair by
+//!   |e_i . e_j| and has no vertex-vertex term (their fast script adds one weighted by
+//!   |d_a . d_b|: `contact_law = "authors-fast"`); ours by default uses the product of line elements and adds
 //!   the supplement's vertex-vertex term. Selectable: `contact_law = "authors"`
 //!   ([`params::ContactLaw`]); BENCHMARKS.md compares the two (with the link-pair
 //!   friction the tangling criterion was met only with the authors' law; with the

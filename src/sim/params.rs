@@ -44,8 +44,18 @@ pub enum ContactLaw {
     /// The weight read literally, with an absolute value, as the authors' released
     /// MATLAB simulator does: link-link pairs only, weighted by |e_i . e_j| of the two
     /// current link vectors (parallel links repel at full strength, links crossing at
-    /// right angles not at all); no vertex-vertex term.
+    /// right angles not at all); no vertex-vertex term. This is `worm_simulator.m`, the
+    /// tangling scene.
     Authors,
+    /// `worm_simulator_fast.m`, the fast untangling scene: the `authors` link-link term
+    /// plus a vertex-vertex term at `heff_vertex` h weighted by |d_a . d_b|, d the
+    /// vertex's tangent as a central difference (x_{a+1} - x_{a-1}) / 2 (one half-link at
+    /// a worm's end), so that for straight links |d_a| is the vertex's Voronoi length and
+    /// the weight is the supplement's times |cos| of the crossing angle. The script
+    /// itself was not available here; this reading follows the description of its
+    /// vertex term (reference README, issue 11) and should be checked against it.
+    #[serde(rename = "authors-fast")]
+    AuthorsFast,
 }
 
 /// How the translational contact friction -zeta A int Theta(p) (v(s) - v(sigma)) /
@@ -558,6 +568,14 @@ mod tests {
         assert_eq!(a.contact_law, ContactLaw::Authors);
         assert_eq!(serde_json::to_value(&a).unwrap()["contact_law"], "authors");
         assert_eq!(t.contact_law, ContactLaw::Supplement);
+        let f = t
+            .apply_value(&serde_json::json!({"contact_law": "authors-fast"}))
+            .unwrap();
+        assert_eq!(f.contact_law, ContactLaw::AuthorsFast);
+        assert_eq!(
+            serde_json::to_value(&f).unwrap()["contact_law"],
+            "authors-fast"
+        );
         assert!(t
             .apply_value(&serde_json::json!({"contact_law": "other"}))
             .is_err());
