@@ -10,7 +10,10 @@
 pub mod output;
 
 use crate::error::{Error, Result};
-use crate::geometry::correlation::{self, CorrelationOptions, DEFAULT_DECORRELATION_THRESHOLD};
+use crate::geometry::correlation::{
+    self, CorrelationOptions, DecorrelationFit, Series, DEFAULT_DECORRELATION_THRESHOLD,
+    DEFAULT_MIN_PAIRS,
+};
 use crate::geometry::fields::{tangle_fields, FieldCorrelations, FieldSummary, TangleFields};
 use crate::geometry::spacing::{tangle_spacing, TangleSpacing};
 use crate::topology::{self, ContactSummary, PairTable, PairTableOptions, SweepPoint};
@@ -88,6 +91,9 @@ pub struct AnalyzeOptions {
     pub resample_spacing: Option<f64>,
     /// Threshold for the decorrelation distance of the strain field.
     pub decorrelation_threshold: f64,
+    /// Correlation bins with fewer pairs are left out of the h_eff fit (and drawn
+    /// hollow).
+    pub min_bin_pairs: u64,
 }
 
 impl Default for AnalyzeOptions {
@@ -99,6 +105,7 @@ impl Default for AnalyzeOptions {
             correlation: None,
             resample_spacing: None,
             decorrelation_threshold: DEFAULT_DECORRELATION_THRESHOLD,
+            min_bin_pairs: DEFAULT_MIN_PAIRS,
         }
     }
 }
@@ -116,9 +123,17 @@ pub struct Analysis {
     pub field_summary: FieldSummary,
     pub correlations: FieldCorrelations,
     pub correlation_options: CorrelationOptions,
-    /// Distance at which the strain correlation first drops below the threshold.
+    /// Distance at which the smooth curve fitted to the strain correlation meets the
+    /// threshold ([`Analysis::strain_fit`]); h_eff is half of it.
     pub strain_decorrelation_distance: Option<f64>,
+    /// Distance at which the binned chirality correlation first drops below the
+    /// threshold (the first-crossing reading,
+    /// [`correlation::decorrelation_distance`]).
     pub chirality_decorrelation_distance: Option<f64>,
+    /// The fits to the all-pairs strain and chirality correlations
+    /// ([`correlation::fit_decorrelation`]).
+    pub strain_fit: DecorrelationFit,
+    pub chirality_fit: DecorrelationFit,
     pub spacing: Option<TangleSpacing>,
     pub decorrelation_threshold: f64,
     /// Signs that the worm radius does not belong to these points (see
@@ -166,8 +181,11 @@ pub fn analyze(tangle: &Tangle, opts: &AnalyzeOptions) -> Result<Analysis> {
         .unwrap_or_else(|| CorrelationOptions::for_worm_radius(h));
     let correlations = fields.correlations(&correlation_options)?;
     let threshold = opts.decorrelation_threshold;
-    let strain_decorrelation_distance =
-        correlation::decorrelation_distance(&correlations.strain, threshold);
+    let fit =
+        |bins| correlation::fit_decorrelation(bins, threshold, opts.min_bin_pairs, Series::All);
+    let strain_fit = fit(&correlations.strain);
+    let chirality_fit = fit(&correlations.chirality);
+    let strain_decorrelation_distance = strain_fit.distance;
     let chirality_decorrelation_distance =
         correlation::decorrelation_distance(&correlations.chirality, threshold);
     // The spacing needs another worm to measure to; a single worm simply has none.
@@ -181,6 +199,11 @@ pub fn analyze(tangle: &Tangle, opts: &AnalyzeOptions) -> Result<Analysis> {
         None
     };
     let mut warnings = radius_warnings(tangle, &table, h);
+    if let Some(why) = &strain_fit.not_estimated {
+        warnings.push(format!(
+            "h_eff (from the strain correlation) not estimated: {why}"
+        ));
+    }
     if let Some(s) = &spacing {
         if s.n_cut_ends_excluded > 0 {
             warnings.push(format!(
@@ -206,6 +229,8 @@ pub fn analyze(tangle: &Tangle, opts: &AnalyzeOptions) -> Result<Analysis> {
         correlation_options,
         strain_decorrelation_distance,
         chirality_decorrelation_distance,
+        strain_fit,
+        chirality_fit,
         spacing,
         decorrelation_threshold: threshold,
     })

@@ -286,13 +286,18 @@ pub fn summary_text(a: &Analysis, tangle: &Tangle) -> String {
     match a.strain_decorrelation_distance {
         Some(d) => {
             s += &format!(
-                "strain decorrelates (rho < {}) at {:.4} {u}: h_eff ~ {:.2} h\n",
+                "strain decorrelates (fitted rho < {}) at {:.4} {u}: h_eff ~ {:.2} h\n",
                 a.decorrelation_threshold,
                 d,
                 d / 2.0 / a.worm_radius
             )
         }
-        None => s += "strain does not decorrelate within the correlation range\n",
+        None => {
+            s += &format!(
+                "h_eff not estimated from the strain correlation: {}\n",
+                a.strain_fit.not_estimated.as_deref().unwrap_or("no fit")
+            )
+        }
     }
     s
 }

@@ -30,6 +30,10 @@ pub struct Args {
     /// Drop same-worm point pairs closer than this along the worm from the correlation
     #[arg(long, default_value_t = 0.0)]
     pub min_arc_separation: f64,
+    /// Correlation bins with fewer point pairs are left out of the h_eff fit and drawn
+    /// hollow
+    #[arg(long, default_value_t = tanglekit::geometry::correlation::DEFAULT_MIN_PAIRS)]
+    pub min_bin_pairs: u64,
     /// Resample centrelines at this spacing before computing strain and chirality
     #[arg(long)]
     pub resample: Option<f64>,
@@ -52,6 +56,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         dense_limit: args.dense_limit,
         correlation: Some(corr),
         resample_spacing: args.resample,
+        min_bin_pairs: args.min_bin_pairs,
         ..AnalyzeOptions::default()
     };
     let a = analysis::analyze(&tangle, &opts)?;

@@ -46,11 +46,26 @@
 //!
 //! # Decorrelation distance and h_eff
 //!
-//! [`decorrelation_distance`] is the first distance at which rho_C falls below a
-//! threshold, interpolated linearly between bin centres. The paper reads rho ~ 0 beyond
-//! |x - y| ~ 2.5 h as an effective radius h_eff = 1.25 h: two tubes of radius h_eff
-//! touch when their centrelines are 2 h_eff apart, so [`effective_radius`] is half the
-//! decorrelation distance.
+//! The paper reads rho ~ 0 beyond |x - y| ~ 2.5 h as an effective radius h_eff =
+//! 1.25 h: two tubes of radius h_eff touch when their centrelines are 2 h_eff apart,
+//! so h_eff is half the distance at which the field decorrelates.
+//!
+//! That distance is read from a smooth curve, not from where the binned points first
+//! dip below the threshold ([`fit_decorrelation`]). Bins with fewer than
+//! [`DEFAULT_MIN_PAIRS`] pairs are left out, and the rest are fitted, weighted by
+//! their pair counts, with rho(d) = exp(-(d / xi)^2), which is 1 at d = 0 (a field is
+//! perfectly correlated with itself) and smooth there; the decorrelation distance is
+//! where the fitted curve meets the threshold, d* = xi sqrt(ln(1 / threshold)). The
+//! first-crossing reading ([`decorrelation_distance`]) depends on the point spacing:
+//! worms sampled every 2h have intra-worm pairs only near multiples of 2h, so
+//! alternate bins are nearly empty, a bin of a few pairs can decide it, and on the
+//! authors' tangled cluster it moved from 1.16 h to 1.56 h between the points as
+//! given and the same worms resampled at h/2. The fit gives 1.67 h and 1.64 h.
+//!
+//! The fit says when it cannot be estimated (fewer than three bins with enough pairs,
+//! fewer than two of them above the threshold before d*, i.e. the decorrelation
+//! happens within the point spacing, or fewer than two beyond it, i.e. not within the
+//! range), rather than returning a number the data do not support.
 
 use super::curve::cumulative_arc_length;
 use super::grid::CellGrid;
@@ -135,8 +150,9 @@ pub struct CorrelationBin {
 }
 
 /// Which pairs a decorrelation distance is read from.
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
 pub enum Series {
+    #[default]
     All,
     Intra,
     Inter,
@@ -505,9 +521,180 @@ pub fn decorrelation_distance(bins: &[CorrelationBin], threshold: f64) -> Option
     decorrelation_distance_of(bins, threshold, Series::All)
 }
 
-/// h_eff = half the decorrelation distance (module docs; paper: about 1.25 h).
+/// h_eff = half the fitted decorrelation distance of the all-pairs curve, with bins of
+/// fewer than [`DEFAULT_MIN_PAIRS`] pairs left out ([`fit_decorrelation`]; paper: about
+/// 1.25 h). `None` when the fit cannot be estimated.
 pub fn effective_radius(bins: &[CorrelationBin], threshold: f64) -> Option<f64> {
-    decorrelation_distance(bins, threshold).map(|d| d / 2.0)
+    fit_decorrelation(bins, threshold, DEFAULT_MIN_PAIRS, Series::All)
+        .distance
+        .map(|d| d / 2.0)
+}
+
+/// Bins with fewer pairs than this are left out of [`fit_decorrelation`] (and drawn
+/// hollow): the standard error of a Pearson coefficient over n pairs is about
+/// 1 / sqrt(n), 0.14 at 50 pairs, and the pairs of one bin are not independent.
+pub const DEFAULT_MIN_PAIRS: u64 = 50;
+
+/// The smooth curve rho(d) = exp(-(d / xi)^2) fitted to a correlation series, and the
+/// decorrelation distance read from it (module docs).
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct DecorrelationFit {
+    /// Which series was fitted.
+    #[serde(skip)]
+    pub series: Series,
+    pub threshold: f64,
+    /// Bins with fewer pairs were left out.
+    pub min_pairs: u64,
+    /// Bins with a coefficient and at least `min_pairs` pairs: the fitted data.
+    pub bins_used: usize,
+    /// Fitted length xi (same units as the distances).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub scale: Option<f64>,
+    /// Pair-weighted RMS difference between the used bins and the fitted curve.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub rms_residual: Option<f64>,
+    /// Where the fitted curve meets the threshold, d* = xi sqrt(ln(1 / threshold));
+    /// `None` when it cannot be estimated (then `not_estimated` says why).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub distance: Option<f64>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub not_estimated: Option<String>,
+}
+
+impl DecorrelationFit {
+    /// The fitted curve at distance `d` (None without a fit).
+    pub fn curve(&self, d: f64) -> Option<f64> {
+        self.scale.map(|xi| (-(d / xi).powi(2)).exp())
+    }
+}
+
+impl CorrelationBin {
+    /// Pairs behind the chosen series' coefficient.
+    pub fn pairs_of(&self, s: Series) -> u64 {
+        match s {
+            Series::All => self.pairs,
+            Series::Intra => self.intra_pairs,
+            Series::Inter => self.inter_pairs,
+        }
+    }
+}
+
+/// Fit rho(d) = exp(-(d / xi)^2) to the bins of `series` that have a coefficient and at
+/// least `min_pairs` pairs, by least squares weighted by pair count, and read the
+/// decorrelation distance where the curve meets `threshold` (module docs). The fit is
+/// a log-spaced scan of xi from a quarter of the bin width to four times the largest
+/// distance, refined by golden-section search, so it is deterministic.
+pub fn fit_decorrelation(
+    bins: &[CorrelationBin],
+    threshold: f64,
+    min_pairs: u64,
+    series: Series,
+) -> DecorrelationFit {
+    let used: Vec<(f64, f64, f64)> = bins
+        .iter()
+        .filter(|b| b.pairs_of(series) >= min_pairs.max(1))
+        .filter_map(|b| {
+            let r = b.series(series)?;
+            Some((b.distance, r, b.pairs_of(series) as f64))
+        })
+        .collect();
+    let mut fit = DecorrelationFit {
+        series,
+        threshold,
+        min_pairs,
+        bins_used: used.len(),
+        scale: None,
+        rms_residual: None,
+        distance: None,
+        not_estimated: None,
+    };
+    let fail = |mut f: DecorrelationFit, why: String| {
+        f.not_estimated = Some(why);
+        f
+    };
+    if !(threshold > 0.0 && threshold < 1.0) {
+        return fail(
+            fit,
+            format!("the threshold {threshold} is not between 0 and 1"),
+        );
+    }
+    if used.len() < 3 {
+        return fail(
+            fit,
+            format!(
+                "only {} distance bins have at least {min_pairs} pairs (3 needed)",
+                used.len()
+            ),
+        );
+    }
+    let width = bins
+        .first()
+        .map(|b| b.hi - b.lo)
+        .filter(|w| *w > 0.0)
+        .unwrap_or(1.0);
+    let d_max = bins.last().map(|b| b.hi).unwrap_or(1.0).max(width);
+    let cost = |xi: f64| -> f64 {
+        used.iter()
+            .map(|&(d, r, n)| n * (r - (-(d / xi).powi(2)).exp()).powi(2))
+            .sum()
+    };
+    // Scan ln xi, then refine the best grid cell by golden-section search.
+    let (lo, hi) = ((0.25 * width).ln(), (4.0 * d_max).ln());
+    const GRID: usize = 400;
+    let at = |k: usize| (lo + (hi - lo) * k as f64 / GRID as f64).exp();
+    let mut best = 0;
+    let mut best_cost = f64::INFINITY;
+    for k in 0..=GRID {
+        let c = cost(at(k));
+        if c < best_cost {
+            best_cost = c;
+            best = k;
+        }
+    }
+    if best == 0 || best == GRID {
+        return fail(
+            fit,
+            "the fitted decorrelation length runs to the edge of the search range".into(),
+        );
+    }
+    let (mut a, mut b) = (at(best - 1).ln(), at(best + 1).ln());
+    let g = (5f64.sqrt() - 1.0) / 2.0;
+    for _ in 0..60 {
+        let (x1, x2) = (b - g * (b - a), a + g * (b - a));
+        if cost(x1.exp()) <= cost(x2.exp()) {
+            b = x2;
+        } else {
+            a = x1;
+        }
+    }
+    let xi = (0.5 * (a + b)).exp();
+    let total: f64 = used.iter().map(|u| u.2).sum();
+    fit.scale = Some(xi);
+    fit.rms_residual = Some((cost(xi) / total).sqrt());
+    let d_star = xi * (1.0 / threshold).ln().sqrt();
+    let above = used
+        .iter()
+        .filter(|u| u.0 < d_star && u.1 >= threshold)
+        .count();
+    let beyond = used.iter().filter(|u| u.0 > d_star).count();
+    if above < 2 {
+        return fail(
+            fit,
+            format!(
+                "not resolved: {above} bin(s) with at least {min_pairs} pairs lie above rho = {threshold} before the fitted crossing at {d_star:.4} (2 needed); the field decorrelates within about one point spacing"
+            ),
+        );
+    }
+    if beyond < 2 {
+        return fail(
+            fit,
+            format!(
+                "the fitted curve meets rho = {threshold} at {d_star:.4}, with {beyond} bin(s) of at least {min_pairs} pairs beyond it (2 needed): widen the correlation range"
+            ),
+        );
+    }
+    fit.distance = Some(d_star);
+    fit
 }
 
 #[cfg(test)]
@@ -767,13 +954,134 @@ mod tests {
         ];
         // Crosses 0.1 between (1.5, 0.5) and (3.5, 0.0): 1.5 + 0.4/0.5 * 2 = 3.1.
         assert!((decorrelation_distance(&bins, 0.1).unwrap() - 3.1).abs() < 1e-12);
-        assert!((effective_radius(&bins, 0.1).unwrap() - 1.55).abs() < 1e-12);
         // Inter series 0.45, 0.25, -, 0, 0.1: crosses 0.3 between 0.5 and 1.5.
         let d = decorrelation_distance_of(&bins, 0.3, Series::Inter).unwrap();
         assert!((d - (0.5 + 0.15 / 0.2)).abs() < 1e-12);
         assert_eq!(decorrelation_distance(&bins, -0.5), None);
         assert_eq!(decorrelation_distance(&bins, 0.95), Some(0.5));
         assert_eq!(decorrelation_distance_of(&bins, 0.1, Series::Intra), None);
+    }
+
+    /// Bins of width `w` out to `max` holding exp(-(d / xi)^2) plus `noise(k)`, with
+    /// `pairs(k)` pairs each.
+    fn gaussian_bins(
+        xi: f64,
+        w: f64,
+        max: f64,
+        pairs: impl Fn(usize) -> u64,
+        noise: impl Fn(usize) -> f64,
+    ) -> Vec<CorrelationBin> {
+        let n = (max / w).round() as usize;
+        (0..n)
+            .map(|k| {
+                let d = (k as f64 + 0.5) * w;
+                let p = pairs(k);
+                CorrelationBin {
+                    distance: d,
+                    lo: k as f64 * w,
+                    hi: (k + 1) as f64 * w,
+                    correlation: (p >= 2).then(|| (-(d / xi).powi(2)).exp() + noise(k)),
+                    pairs: p,
+                    intra_correlation: None,
+                    intra_pairs: 0,
+                    inter_correlation: None,
+                    inter_pairs: 0,
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn fit_recovers_the_length_of_a_gaussian_correlation() {
+        let xi = 0.65;
+        let d_star = xi * (10f64).ln().sqrt();
+        let exact = gaussian_bins(xi, 0.075, 3.0, |_| 500, |_| 0.0);
+        let f = fit_decorrelation(&exact, 0.1, DEFAULT_MIN_PAIRS, Series::All);
+        assert_eq!(f.bins_used, 40);
+        assert!((f.scale.unwrap() - xi).abs() < 1e-6, "{f:?}");
+        assert!((f.distance.unwrap() - d_star).abs() < 1e-5, "{f:?}");
+        assert!(f.rms_residual.unwrap() < 1e-6);
+        assert!((f.curve(d_star).unwrap() - 0.1).abs() < 1e-9);
+        assert!((effective_radius(&exact, 0.1).unwrap() - d_star / 2.0).abs() < 1e-5);
+        // Noise of +-0.05 moves d* by little.
+        let noisy = gaussian_bins(
+            xi,
+            0.075,
+            3.0,
+            |_| 500,
+            |k| if k % 2 == 0 { 0.05 } else { -0.05 },
+        );
+        let g = fit_decorrelation(&noisy, 0.1, DEFAULT_MIN_PAIRS, Series::All);
+        assert!((g.distance.unwrap() - d_star).abs() < 0.03, "{g:?}");
+    }
+
+    #[test]
+    fn bins_below_the_pair_minimum_do_not_move_the_fit() {
+        // Points 2h apart: every other bin holds a handful of pairs with wild values,
+        // as the same-worm curve of a tangle sampled at 2h does.
+        let xi = 0.6;
+        let clean = gaussian_bins(
+            xi,
+            0.075,
+            3.0,
+            |k| if k % 2 == 0 { 400 } else { 0 },
+            |_| 0.0,
+        );
+        let wild = gaussian_bins(
+            xi,
+            0.075,
+            3.0,
+            |k| if k % 2 == 0 { 400 } else { 6 },
+            |k| {
+                if k % 4 == 1 {
+                    -0.8
+                } else if k % 2 == 1 {
+                    0.8
+                } else {
+                    0.0
+                }
+            },
+        );
+        let a = fit_decorrelation(&clean, 0.1, DEFAULT_MIN_PAIRS, Series::All);
+        let b = fit_decorrelation(&wild, 0.1, DEFAULT_MIN_PAIRS, Series::All);
+        assert_eq!(a, b);
+        assert!((a.scale.unwrap() - xi).abs() < 1e-6);
+        assert_eq!(a.bins_used, 20);
+        // With no minimum they are fitted too, at the small weight of their counts.
+        let c = fit_decorrelation(&wild, 0.1, 1, Series::All);
+        assert_eq!(c.bins_used, 40);
+        assert!((c.scale.unwrap() - xi).abs() < 1e-3, "{c:?}");
+        // The first-crossing reading is decided by a 6-pair bin pushed down by 0.8:
+        // under half the true d* = 0.91.
+        let first = decorrelation_distance(&wild, 0.1).unwrap();
+        assert!(first < 0.45, "{first}");
+        assert!((a.distance.unwrap() - 0.6 * 10f64.ln().sqrt()).abs() < 1e-5);
+    }
+
+    #[test]
+    fn fit_says_when_it_cannot_be_estimated() {
+        // Too few bins with enough pairs.
+        let few = gaussian_bins(0.6, 0.075, 3.0, |k| if k < 2 { 100 } else { 10 }, |_| 0.0);
+        let f = fit_decorrelation(&few, 0.1, 50, Series::All);
+        assert_eq!((f.distance, f.bins_used), (None, 2));
+        assert!(f.not_estimated.unwrap().contains("only 2 distance bins"));
+        // Decorrelated within the first populated bin: nothing resolves the fall.
+        let fast = gaussian_bins(0.3, 0.075, 3.0, |k| if k >= 6 { 100 } else { 0 }, |_| 0.0);
+        let f = fit_decorrelation(&fast, 0.1, 50, Series::All);
+        assert_eq!(f.distance, None);
+        assert!(f.not_estimated.unwrap().contains("not resolved"));
+        // Still correlated at the end of the range.
+        let slow = gaussian_bins(5.0, 0.075, 3.0, |_| 100, |_| 0.0);
+        let f = fit_decorrelation(&slow, 0.1, 50, Series::All);
+        assert_eq!(f.distance, None);
+        assert!(f.not_estimated.unwrap().contains("beyond it"));
+        // Intra-worm series without pairs; a threshold out of range.
+        let f = fit_decorrelation(&slow, 0.1, 50, Series::Intra);
+        assert_eq!((f.distance, f.bins_used), (None, 0));
+        assert!(fit_decorrelation(&slow, 1.5, 50, Series::All)
+            .not_estimated
+            .unwrap()
+            .contains("threshold"));
     }
 
     #[test]
