@@ -607,174 +607,19 @@ pub fn point_clearance(tangle: &Tangle, cutoff: f64) -> Vec<Option<f64>> {
         .collect()
 }
 
-/// Two projections of a tangle (top: x-y, side: x-z; worms drawn as tubes of radius h,
-/// far worms first) and the distribution over centreline points of the distance to the
-/// nearest other worm, in units of h, with the no-overlap bound and the contact distance
-/// 2 h_eff = 2.5 h marked: the picture to check that a tangle is packed as intended.
+/// The packing figure ([`crate::plot::generate::packing_figure`]): top and side views
+/// of the worms as tubes of radius h and the distribution over centreline points of
+/// the distance to the nearest other worm, in units of h, with the no-overlap bound
+/// `min_distance` and the contact distance 2 h_eff = 2.5 h marked.
 pub fn plot_tangle_views(
     path: &std::path::Path,
     tangle: &Tangle,
     title: &str,
     min_distance: f64,
 ) -> Result<()> {
-    use crate::plot::{padded_range, plot_err, render_png, worm_color, FONT};
-    use plotters::prelude::*;
     let h = tangle.worm_radius.unwrap_or(1.0);
-    let clearance = point_clearance(tangle, 6.0 * h);
-    let all = || tangle.worms.iter().flat_map(|w| w.points.iter());
-    let (x0, x1) = padded_range(all().map(|p| p.x));
-    let (y0, y1) = padded_range(all().map(|p| p.y));
-    let (z0, z1) = padded_range(all().map(|p| p.z));
-    let span = (x1 - x0).max(y1 - y0).max(z1 - z0);
-    let (xc, yc, zc) = ((x0 + x1) / 2.0, (y0 + y1) / 2.0, (z0 + z1) / 2.0);
-    let units = tangle.units.clone();
-    render_png(path, (1500, 560), |root| {
-        let root = root.titled(title, (FONT, 22)).map_err(plot_err)?;
-        let panels = root.split_evenly((1, 3));
-        // (axis a, axis b, depth) for the two views
-        let views: [(&str, &str, usize, usize, usize); 2] =
-            [("top view", "y", 0, 1, 2), ("side view", "z", 0, 2, 1)];
-        let centre = [xc, yc, zc];
-        for (panel, (name, ylab, ia, ib, id)) in panels.iter().zip(views) {
-            let (a0, a1) = (centre[ia] - span / 2.0, centre[ia] + span / 2.0);
-            let (b0, b1) = (centre[ib] - span / 2.0, centre[ib] + span / 2.0);
-            let mut chart = ChartBuilder::on(panel)
-                .caption(name, (FONT, 18))
-                .margin(10)
-                .x_label_area_size(40)
-                .y_label_area_size(50)
-                .build_cartesian_2d(a0..a1, b0..b1)
-                .map_err(plot_err)?;
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .x_desc(format!("x ({units})"))
-                .y_desc(format!("{ylab} ({units})"))
-                .label_style((FONT, 14))
-                .axis_desc_style((FONT, 16))
-                .draw()
-                .map_err(plot_err)?;
-            let px = chart.plotting_area().dim_in_pixel().0 as f64 / span;
-            let radius_px = h * px;
-            let mut order: Vec<usize> = (0..tangle.n_worms()).collect();
-            let depth =
-                |w: &Worm| w.points.iter().map(|p| p[id]).sum::<f64>() / w.points.len() as f64;
-            // far first: small depth is far for the top view (looking down -z) and the
-            // side view (looking along +y from y = -inf means large y is far)
-            order.sort_by(|&a, &b| {
-                let (da, db) = (depth(&tangle.worms[a]), depth(&tangle.worms[b]));
-                if id == 1 {
-                    db.total_cmp(&da)
-                } else {
-                    da.total_cmp(&db)
-                }
-            });
-            for k in order {
-                let w = &tangle.worms[k];
-                let c = worm_color(k);
-                if radius_px >= 1.5 {
-                    // a tube of radius h: discs every h/2 along the centreline, with
-                    // a darker rim so crossing worms stay apart
-                    let mut discs = Vec::new();
-                    for s in w.points.windows(2) {
-                        let steps = (((s[1] - s[0]).norm() / (0.5 * h)).ceil() as usize).max(1);
-                        for i in 0..steps {
-                            let q = s[0] + (s[1] - s[0]) * (i as f64 / steps as f64);
-                            discs.push((q[ia], q[ib]));
-                        }
-                    }
-                    discs.push((
-                        w.points[w.points.len() - 1][ia],
-                        w.points[w.points.len() - 1][ib],
-                    ));
-                    let r = radius_px.round() as i32;
-                    let rim = RGBColor(c.0 / 2, c.1 / 2, c.2 / 2);
-                    chart
-                        .draw_series(discs.iter().map(|&q| Circle::new(q, r + 1, rim.filled())))
-                        .map_err(plot_err)?;
-                    chart
-                        .draw_series(discs.iter().map(|&q| Circle::new(q, r, c.filled())))
-                        .map_err(plot_err)?;
-                } else {
-                    chart
-                        .draw_series(LineSeries::new(
-                            w.points.iter().map(|p| (p[ia], p[ib])),
-                            c.stroke_width(1),
-                        ))
-                        .map_err(plot_err)?;
-                }
-            }
-        }
-        // clearance histogram in units of h
-        let vals: Vec<f64> = clearance.iter().flatten().map(|d| d / h).collect();
-        let far = clearance.iter().filter(|d| d.is_none()).count();
-        let lo = 0.0;
-        let hi = 6.0;
-        let bins = 48usize;
-        let mut counts = vec![0usize; bins];
-        for v in &vals {
-            let b = (((v - lo) / (hi - lo)) * bins as f64).floor();
-            counts[(b.max(0.0) as usize).min(bins - 1)] += 1;
-        }
-        let total = clearance.len().max(1) as f64;
-        let ymax = counts.iter().copied().max().unwrap_or(1).max(1) as f64 / total * 1.2;
-        let mut chart = ChartBuilder::on(&panels[2])
-            .caption(
-                format!(
-                    "points: distance to nearest other worm ({:.0} % beyond 6h)",
-                    100.0 * far as f64 / clearance.len().max(1) as f64
-                ),
-                (FONT, 16),
-            )
-            .margin(10)
-            .x_label_area_size(40)
-            .y_label_area_size(50)
-            .build_cartesian_2d(lo..hi, 0.0..ymax)
-            .map_err(plot_err)?;
-        chart
-            .configure_mesh()
-            .disable_mesh()
-            .x_desc("distance to the nearest other worm's centreline / h")
-            .y_desc("fraction of points")
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 16))
-            .draw()
-            .map_err(plot_err)?;
-        let bw = (hi - lo) / bins as f64;
-        chart
-            .draw_series(counts.iter().enumerate().map(|(i, &c)| {
-                let xa = lo + i as f64 * bw;
-                Rectangle::new(
-                    [(xa, 0.0), (xa + bw * 0.9, c as f64 / total)],
-                    worm_color(0).filled(),
-                )
-            }))
-            .map_err(plot_err)?;
-        for (x, label, color) in [
-            (min_distance / h, "no-overlap bound 2h(1-tol)", RED),
-            (2.5, "contact at 2 h_eff = 2.5h", BLACK),
-        ] {
-            chart
-                .draw_series(LineSeries::new(
-                    vec![(x, 0.0), (x, ymax)],
-                    color.stroke_width(2),
-                ))
-                .map_err(plot_err)?
-                .label(label)
-                .legend(move |(a, b)| {
-                    PathElement::new(vec![(a, b), (a + 20, b)], color.stroke_width(2))
-                });
-        }
-        chart
-            .configure_series_labels()
-            .label_font((FONT, 14))
-            .background_style(WHITE.mix(0.85))
-            .border_style(BLACK)
-            .position(SeriesLabelPosition::UpperRight)
-            .draw()
-            .map_err(plot_err)?;
-        Ok(())
-    })
+    let clearance = point_clearance(tangle, crate::plot::generate::CLEARANCE_RANGE_H * h);
+    crate::plot::generate::packing_figure(path, tangle, title, &clearance, min_distance)
 }
 
 /// The first violation of the no-interpenetration rule of the module docs, found by

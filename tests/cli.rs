@@ -103,7 +103,12 @@ fn generate_then_convert_round_trips() {
     let png = image::open(d.join("g.png"))
         .expect("generate draws g.png")
         .to_rgb8();
-    assert_eq!(png.dimensions(), (1500, 560));
+    // Sized to the data: two views of the cubic box and the clearance histogram.
+    let (w, h) = png.dimensions();
+    assert!(
+        (1200..=1700).contains(&w) && (450..=800).contains(&h),
+        "{w} x {h}"
+    );
     let coloured = png
         .pixels()
         .filter(|p| p.0.iter().max() != p.0.iter().min())

@@ -146,6 +146,16 @@ impl Analysis {
     pub fn dense(&self) -> bool {
         self.table.all_pairs
     }
+
+    /// `tangle` with the points the fields were computed on (the resampled ones when
+    /// resampling was asked), so that figures and VTK pair each value with its point.
+    pub fn fields_tangle(&self, tangle: &Tangle) -> Tangle {
+        let mut t = tangle.clone();
+        for (w, pts) in t.worms.iter_mut().zip(&self.fields.points) {
+            w.points = pts.clone();
+        }
+        t
+    }
 }
 
 /// Analyse `tangle`, whose worm radius must be set (see [`Tangle::require_radius`]).

@@ -6,8 +6,6 @@ use super::Analysis;
 use crate::error::Result;
 use crate::geometry::correlation::CorrelationBin;
 use crate::io::{write_csv, write_json};
-use crate::plot::figures::{self, Coloring, Scale};
-use crate::plot::line_chart;
 use crate::topology;
 use crate::topology::output::{write_matrix_csv, write_pairs_csv, write_sweep_csv};
 use crate::Tangle;
@@ -36,20 +34,6 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         write_matrix_csv(&out("min_distance_matrix.csv"), &dist)?;
         write_matrix_csv(&out("contact_link_matrix.csv"), &clk)?;
         write_matrix_csv(&out("contact_matrix.csv"), &contact)?;
-        figures::matrix_heatmap(
-            &out("contact_matrix.png"),
-            &format!("Contact (min distance < 2r, r = {r:.3})"),
-            &rows(&contact),
-            "contact",
-            false,
-        )?;
-        figures::matrix_heatmap(
-            &out("contact_link_matrix.png"),
-            &format!("Contact link cLk (r = {r:.3})"),
-            &rows(&clk),
-            "cLk",
-            false,
-        )?;
         json!({
             "matrix_format": "dense",
             "linking_matrix": rows(&lk),
@@ -80,100 +64,8 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
     write_edges_csv(&out("tangle_graph_edges.csv"), &a.contact.edges)?;
     write_per_worm_csv(&out("per_worm.csv"), a, tangle)?;
 
-    // Figures.
-    let sweep_tc: Vec<(f64, f64)> = a
-        .sweep
-        .iter()
-        .map(|s| {
-            (
-                s.contact_radius / a.worm_radius,
-                s.total_contact_link_per_worm,
-            )
-        })
-        .collect();
-    let sweep_d: Vec<(f64, f64)> = a
-        .sweep
-        .iter()
-        .map(|s| (s.contact_radius / a.worm_radius, s.mean_degree))
-        .collect();
-    line_chart(
-        &out("contact_link_vs_radius.png"),
-        "Total contact link per worm against tube radius",
-        "tube radius r / h",
-        "T_c, <d>",
-        &[("T_c".into(), sweep_tc), ("<d>".into(), sweep_d)],
-    )?;
-    figures::histogram(
-        &out("contact_link_histogram.png"),
-        &format!("Pair contact link (pairs in contact, r = {r:.3})"),
-        "cLk",
-        &a.contact.pair_contact_links,
-        0.1,
-    )?;
-    figures::tangle_graph(
-        &out("tangle_graph.png"),
-        &format!(
-            "Tangle graph (cLk >= 1/2): {} edges, <d> = {:.2}",
-            a.contact.edges.len(),
-            a.contact.mean_degree
-        ),
-        tangle,
-        &a.contact.edges,
-    )?;
-    let h = a.worm_radius;
-    for (name, bins, title) in [
-        (
-            "strain_correlation.png",
-            &a.correlations.strain,
-            "Bending strain correlation",
-        ),
-        (
-            "chirality_correlation.png",
-            &a.correlations.chirality,
-            "Chirality correlation",
-        ),
-    ] {
-        let series = |f: fn(&CorrelationBin) -> Option<f64>| -> Vec<(f64, f64)> {
-            bins.iter()
-                .filter_map(|b| f(b).map(|c| (b.distance / h, c)))
-                .collect()
-        };
-        line_chart(
-            &out(name),
-            title,
-            "distance |x - y| / h",
-            "Pearson correlation",
-            &[
-                ("all pairs".into(), series(|b| b.correlation)),
-                ("same worm".into(), series(|b| b.intra_correlation)),
-                ("different worms".into(), series(|b| b.inter_correlation)),
-            ],
-        )?;
-    }
-    let field_tangle = fields_tangle(a, tangle);
-    let strain_scale = Scale::robust(a.fields.strain.iter().flatten().copied(), false);
-    figures::tangle_views(
-        &out("tangle_strain.png"),
-        "Bending strain kappa h",
-        &field_tangle,
-        &Coloring::Field {
-            values: &a.fields.strain,
-            scale: strain_scale,
-            label: "strain",
-        },
-    )?;
-    let chi_scale = Scale::robust(a.fields.chirality.iter().flatten().copied(), true);
-    let chi_label = format!("chi (1/{}^3)", tangle.units);
-    figures::tangle_views(
-        &out("tangle_chirality.png"),
-        "Chirality chi = kappa^2 tau",
-        &field_tangle,
-        &Coloring::Field {
-            values: &a.fields.chirality,
-            scale: chi_scale,
-            label: &chi_label,
-        },
-    )?;
+    let figures = crate::plot::analysis::write_figures(a, tangle, dir)?;
+    let field_tangle = a.fields_tangle(tangle);
 
     crate::io::vtk::write_vtk(
         &out("tangle_fields.vtk"),
@@ -191,17 +83,8 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         m.extend(extra);
     }
     write_json(&out("analysis.json"), &report)?;
+    written.extend(figures);
     Ok(written)
-}
-
-/// The fields may have been computed on resampled centrelines; figures must pair
-/// each value with the point it belongs to.
-fn fields_tangle(a: &Analysis, tangle: &Tangle) -> Tangle {
-    let mut t = tangle.clone();
-    for (w, pts) in t.worms.iter_mut().zip(&a.fields.points) {
-        w.points = pts.clone();
-    }
-    t
 }
 
 /// The machine-readable report (everything but the matrices).

@@ -72,7 +72,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             .and_then(|v| v.as_str())
             .unwrap_or("")
     );
-    phase::plot_diagram(&args.out.join("phase.png"), &d, &overlays, &title)?;
+    tanglekit::plot::phase::diagram(&args.out.join("phase.png"), &d, &overlays, &title)?;
     let mut trajectory_scores = Vec::new();
     if args.trajectories {
         let picks: Vec<(String, f64, f64)> = if overlays.is_empty() {
@@ -101,12 +101,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         for p in &panels {
             p.settings.validate()?;
         }
-        let scores = phase::plot_trajectories(
+        let trajs = phase::sample_trajectories(&panels, &set.obstacles, args.model.seed);
+        tanglekit::plot::phase::trajectories(
             &args.out.join("trajectories.png"),
             &panels,
+            &trajs,
             &set.obstacles,
-            args.model.seed,
+            overlays.len().saturating_sub(panels.len()),
         )?;
+        let scores: Vec<usize> = trajs.iter().map(|t| t.score).collect();
         for (p, s) in panels.iter().zip(scores) {
             trajectory_scores.push(serde_json::json!({
                 "label": p.label, "gamma": p.settings.gamma,

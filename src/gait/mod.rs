@@ -18,6 +18,7 @@
 //! deterministic and independent of the others, so results do not depend on the thread
 //! count.
 
+pub mod figure_data;
 pub mod filter;
 pub mod likelihood;
 pub mod paper;

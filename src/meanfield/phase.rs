@@ -12,8 +12,6 @@
 use super::obstacles::Obstacles;
 use super::tangling::{tangling_index, trajectory, Estimate, Settings, Workspace};
 use crate::error::{Error, Result};
-use crate::plot::{plot_err, render_png, FONT};
-use plotters::prelude::*;
 use std::path::Path;
 
 /// The critical tangling index separating tangling from untangling gaits.
@@ -103,7 +101,7 @@ impl Axis {
 
     /// Cell edges: midpoints between values (in the uniform coordinate), half a cell
     /// beyond the ends.
-    fn edges(&self) -> Vec<f64> {
+    pub fn edges(&self) -> Vec<f64> {
         let v: Vec<f64> = self.values().iter().map(|&x| self.coord(x)).collect();
         let h = if v.len() > 1 {
             v[1] - v[0]
@@ -257,6 +255,38 @@ impl PhaseDiagram {
             }
             Ok(())
         })
+    }
+
+    /// The diagram with every cell's T replaced by its 3 x 3 binomial average (weights
+    /// 1-2-1 by 1-2-1, renormalised at the edges): the T* contour of the figure is
+    /// traced on it, so that the Monte Carlo noise of single cells (standard error
+    /// about 0.1 at 400 samples) does not draw islands of T > 2 along the boundary.
+    /// Standard errors are left as they are.
+    pub fn smoothed(&self) -> PhaseDiagram {
+        let (ng, nr) = (self.gamma.len(), self.loop_number.len());
+        let w = [1.0, 2.0, 1.0];
+        let mut cells = self.cells.clone();
+        for j in 0..nr {
+            for i in 0..ng {
+                let (mut sum, mut norm) = (0.0, 0.0);
+                for (dj, wj) in w.iter().enumerate() {
+                    for (di, wi) in w.iter().enumerate() {
+                        let (ii, jj) = (i as i64 + di as i64 - 1, j as i64 + dj as i64 - 1);
+                        if ii < 0 || jj < 0 || ii >= ng as i64 || jj >= nr as i64 {
+                            continue;
+                        }
+                        let c = self.cells[jj as usize * ng + ii as usize].mean;
+                        sum += wi * wj * c;
+                        norm += wi * wj;
+                    }
+                }
+                cells[j * ng + i].mean = sum / norm;
+            }
+        }
+        PhaseDiagram {
+            cells,
+            ..self.clone()
+        }
     }
 
     /// Segments of the level-`level` contour (marching squares over cell centres,
@@ -469,235 +499,6 @@ pub fn read_point_overlays(path: &Path) -> Result<Vec<Overlay>> {
     Ok(out)
 }
 
-/// Colour of T on the diverging map: blue below T*, white at T*, red above, saturating
-/// at T* -+ 2.
-pub fn t_color(t: f64) -> RGBColor {
-    crate::plot::diverging((t - T_STAR) / 2.0)
-}
-
-fn overlay_color(o: &Overlay) -> RGBColor {
-    match o.outcome.as_deref().map(|s| s.to_ascii_lowercase()) {
-        Some(s) if s.starts_with("tangl") => RGBColor(118, 42, 131),
-        Some(s) if s.starts_with("untangl") => RGBColor(27, 120, 55),
-        _ if o.gait => RGBColor(255, 200, 0),
-        _ => RGBColor(40, 40, 40),
-    }
-}
-
-/// A logarithmic axis whose ticks fall on 1-2-5 multiples of powers of ten: plotters'
-/// own log axis labels only whole powers of ten, which leaves most of a
-/// 0.2-to-10 axis unlabelled.
-#[derive(Debug, Clone)]
-struct LogAxis {
-    lo: f64,
-    hi: f64,
-}
-
-impl plotters::coord::ranged1d::Ranged for LogAxis {
-    type FormatOption = plotters::coord::ranged1d::NoDefaultFormatting;
-    type ValueType = f64;
-
-    fn map(&self, v: &f64, limit: (i32, i32)) -> i32 {
-        let s = (v.ln() - self.lo.ln()) / (self.hi.ln() - self.lo.ln());
-        let s = if s.is_finite() {
-            s.clamp(-10.0, 10.0)
-        } else {
-            0.0
-        };
-        limit.0 + ((limit.1 - limit.0) as f64 * s + 1e-3).floor() as i32
-    }
-
-    fn key_points<H: plotters::coord::ranged1d::KeyPointHint>(&self, hint: H) -> Vec<f64> {
-        let max = hint.max_num_points();
-        let ticks = |mult: &[f64]| -> Vec<f64> {
-            let mut out = Vec::new();
-            let mut e = self.lo.log10().floor() as i32 - 1;
-            while 10f64.powi(e) <= self.hi * 1.0001 {
-                for m in mult {
-                    let v = m * 10f64.powi(e);
-                    if v >= self.lo * 0.9999 && v <= self.hi * 1.0001 {
-                        out.push(v);
-                    }
-                }
-                e += 1;
-            }
-            out
-        };
-        for mult in [
-            &[1.0, 2.0, 3.0, 5.0][..],
-            &[1.0, 2.0, 5.0],
-            &[1.0, 3.0],
-            &[1.0],
-        ] {
-            let t = ticks(mult);
-            if t.len() <= max && t.len() >= 2 {
-                return t;
-            }
-        }
-        let t = ticks(&[1.0]);
-        t.into_iter().take(max).collect()
-    }
-
-    fn range(&self) -> std::ops::Range<f64> {
-        self.lo..self.hi
-    }
-}
-
-impl plotters::coord::ranged1d::ValueFormatter<f64> for LogAxis {
-    fn format(v: &f64) -> String {
-        tick_label(*v)
-    }
-}
-
-/// A tick label with at most three significant digits and no trailing zeros.
-fn tick_label(v: f64) -> String {
-    let s = format!("{:.3}", v);
-    let s = s.trim_end_matches('0').trim_end_matches('.');
-    if s.is_empty() {
-        "0".into()
-    } else {
-        s.to_string()
-    }
-}
-
-/// Draw the heat map with the T* contour and overlays.
-pub fn plot_diagram(
-    path: &Path,
-    d: &PhaseDiagram,
-    overlays: &[Overlay],
-    title: &str,
-) -> Result<()> {
-    let ge = d.gamma_axis.edges();
-    let re = d.loop_axis.edges();
-    let (g0, g1) = (ge[0], ge[ge.len() - 1]);
-    let (r0, r1) = (re[0], re[re.len() - 1]);
-    let contour = d.contour(T_STAR);
-    render_png(path, (1000, 800), |root| {
-        let (main, bar) = root.split_horizontally(880);
-        let draw = |chart_area: &DrawingArea<_, _>| -> Result<()> {
-            macro_rules! body {
-                ($chart:expr) => {{
-                    let mut chart = $chart;
-                    chart
-                        .configure_mesh()
-                        .disable_mesh()
-                        .x_labels(12)
-                        .y_labels(12)
-                        .x_desc("chirality number gamma")
-                        .y_desc("loop number R")
-                        .label_style((FONT, 16))
-                        .axis_desc_style((FONT, 20))
-                        .draw()
-                        .map_err(plot_err)?;
-                    let ng = d.gamma.len();
-                    chart
-                        .draw_series(d.cells.iter().enumerate().map(|(k, c)| {
-                            let (i, j) = (k % ng, k / ng);
-                            Rectangle::new(
-                                [(ge[i], re[j]), (ge[i + 1], re[j + 1])],
-                                t_color(c.mean).filled(),
-                            )
-                        }))
-                        .map_err(plot_err)?;
-                    chart
-                        .draw_series(
-                            contour
-                                .iter()
-                                .map(|s| PathElement::new(vec![s[0], s[1]], BLACK.stroke_width(3))),
-                        )
-                        .map_err(plot_err)?;
-                    for o in overlays.iter().filter(|o| o.small) {
-                        let p = (o.gamma, o.loop_number);
-                        chart
-                            .draw_series([TriangleMarker::new(p, 4, BLACK.mix(0.6).filled())])
-                            .map_err(plot_err)?;
-                    }
-                    for o in overlays.iter().filter(|o| !o.small) {
-                        let c = overlay_color(o);
-                        let p = (o.gamma, o.loop_number);
-                        if o.gait {
-                            chart
-                                .draw_series([TriangleMarker::new(p, 9, c.filled())])
-                                .map_err(plot_err)?;
-                            chart
-                                .draw_series([TriangleMarker::new(p, 9, BLACK.stroke_width(1))])
-                                .map_err(plot_err)?;
-                        } else {
-                            chart
-                                .draw_series([Circle::new(p, 7, c.filled())])
-                                .map_err(plot_err)?;
-                            chart
-                                .draw_series([Circle::new(p, 7, BLACK.stroke_width(1))])
-                                .map_err(plot_err)?;
-                        }
-                        // A pale box behind the label keeps it readable over any cell
-                        // colour and over a cloud of track markers.
-                        let w = 8 * o.label.chars().count() as i32 + 6;
-                        chart
-                            .draw_series([EmptyElement::at(p)
-                                + Rectangle::new([(8, -9), (8 + w, 9)], WHITE.mix(0.8).filled())
-                                + Text::new(
-                                    o.label.clone(),
-                                    (11, -7),
-                                    (FONT, 14).into_font().color(&BLACK),
-                                )])
-                            .map_err(plot_err)?;
-                    }
-                    Ok::<(), Error>(())
-                }};
-            }
-            let mut b = ChartBuilder::on(chart_area);
-            b.caption(title, (FONT, 22))
-                .margin(15)
-                .x_label_area_size(55)
-                .y_label_area_size(70);
-            match (d.gamma_axis.log, d.loop_axis.log) {
-                (true, true) => body!(b
-                    .build_cartesian_2d(LogAxis { lo: g0, hi: g1 }, LogAxis { lo: r0, hi: r1 })
-                    .map_err(plot_err)?),
-                (true, false) => body!(b
-                    .build_cartesian_2d(LogAxis { lo: g0, hi: g1 }, r0..r1)
-                    .map_err(plot_err)?),
-                (false, true) => body!(b
-                    .build_cartesian_2d(g0..g1, LogAxis { lo: r0, hi: r1 })
-                    .map_err(plot_err)?),
-                (false, false) => {
-                    body!(b.build_cartesian_2d(g0..g1, r0..r1).map_err(plot_err)?)
-                }
-            }
-        };
-        draw(&main)?;
-        // Colour bar for T in [0, 4].
-        let mut cb = ChartBuilder::on(&bar)
-            .margin_top(60)
-            .margin_bottom(70)
-            .margin_right(50)
-            .y_label_area_size(40)
-            .caption("T", (FONT, 20))
-            .build_cartesian_2d(0.0..1.0, 0.0..4.0)
-            .map_err(plot_err)?;
-        cb.configure_mesh()
-            .disable_mesh()
-            .disable_x_axis()
-            .y_labels(5)
-            .label_style((FONT, 14))
-            .draw()
-            .map_err(plot_err)?;
-        cb.draw_series((0..200).map(|k| {
-            let t0 = 4.0 * k as f64 / 200.0;
-            let t1 = 4.0 * (k + 1) as f64 / 200.0;
-            Rectangle::new([(0.0, t0), (1.0, t1)], t_color(0.5 * (t0 + t1)).filled())
-        }))
-        .map_err(plot_err)?;
-        cb.draw_series([PathElement::new(
-            vec![(0.0, T_STAR), (1.0, T_STAR)],
-            BLACK.stroke_width(3),
-        )])
-        .map_err(plot_err)?;
-        Ok(())
-    })
-}
-
 /// One panel of the trajectory figure.
 #[derive(Debug, Clone)]
 pub struct TrajectoryPanel {
@@ -705,138 +506,22 @@ pub struct TrajectoryPanel {
     pub settings: Settings,
 }
 
-/// Sample trajectories (one a panel, stream `rng_for(seed, panel)`), obstacles in view
-/// drawn as disks of the contact radius coloured by cW_p (grey for 0), as in
-/// Fig. S5D-F. Returns each panel's score.
-pub fn plot_trajectories(
-    path: &Path,
+/// One sample trajectory per panel, panel k drawing from stream `rng_for(seed, k)`
+/// (drawn by [`crate::plot::phase::trajectories`]; `score` is each one's count of
+/// obstacles with cW_p > 1).
+pub fn sample_trajectories(
     panels: &[TrajectoryPanel],
     obstacles: &Obstacles,
     seed: u64,
-) -> Result<Vec<usize>> {
-    if panels.is_empty() {
-        return Err(Error::Invalid("no trajectory panels to draw".into()));
-    }
-    let trajs: Vec<_> = panels
+) -> Vec<super::tangling::Trajectory> {
+    panels
         .iter()
         .enumerate()
         .map(|(k, p)| {
             let mut rng = crate::util::rng_for(seed, k as u64);
             trajectory(&p.settings, obstacles, &mut rng)
         })
-        .collect();
-    let cols = panels.len().min(3);
-    let rows = panels.len().div_ceil(cols);
-    let (pw, ph) = (440u32, 470u32);
-    const CW_MAX: f64 = 3.0;
-    let cw_color = |cw: f64| {
-        if cw == 0.0 {
-            RGBColor(215, 215, 215)
-        } else {
-            crate::plot::sequential(cw / CW_MAX)
-        }
-    };
-    render_png(path, (pw * cols as u32, ph * rows as u32 + 60), |root| {
-        let (grid, legend) = root.split_vertically(ph * rows as u32);
-        let areas = grid.split_evenly((rows, cols));
-        for ((area, panel), t) in areas.iter().zip(panels).zip(&trajs) {
-            let caption = format!(
-                "{}: gamma {:.2}, R {:.2}: {} with cW > 1",
-                panel.label, panel.settings.gamma, panel.settings.loop_number, t.score
-            );
-            let area = area.titled(&caption, (FONT, 15)).map_err(plot_err)?;
-            let (aw, ah) = area.dim_in_pixel();
-            let (w, h) = (
-                (aw as f64 - 16.0 - 35.0).max(10.0),
-                (ah as f64 - 16.0 - 25.0).max(10.0),
-            );
-            let b = super::winding::bounds(&t.path);
-            // Equal scales on both axes: widen the shorter side of the view.
-            let half = 0.5 * (b[1] - b[0]).max(b[3] - b[2]) + 1.0;
-            let (hx, hy) = if w > h {
-                (half * w / h, half)
-            } else {
-                (half, half * h / w)
-            };
-            let (cx, cy) = (0.5 * (b[0] + b[1]), 0.5 * (b[2] + b[3]));
-            let view = [cx - hx, cx + hx, cy - hy, cy + hy];
-            let mut chart = ChartBuilder::on(&area)
-                .margin(8)
-                .x_label_area_size(25)
-                .y_label_area_size(35)
-                .build_cartesian_2d(view[0]..view[1], view[2]..view[3])
-                .map_err(plot_err)?;
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .label_style((FONT, 11))
-                .draw()
-                .map_err(plot_err)?;
-            let per_unit = w / (view[1] - view[0]);
-            let radius = ((panel.settings.contact * per_unit).round() as i32).max(2);
-            let mut disks = Vec::new();
-            obstacles.for_each_in_box(view, |_, p| {
-                let cw = t
-                    .contacts
-                    .iter()
-                    .find(|c| c.position == p)
-                    .map(|c| c.winding.abs())
-                    .unwrap_or(0.0);
-                disks.push((p, cw));
-            });
-            chart
-                .draw_series(
-                    disks
-                        .iter()
-                        .map(|&(p, cw)| Circle::new((p[0], p[1]), radius, cw_color(cw).filled())),
-                )
-                .map_err(plot_err)?;
-            chart
-                .draw_series(
-                    disks
-                        .iter()
-                        .filter(|d| d.1 > 1.0)
-                        .map(|&(p, _)| Circle::new((p[0], p[1]), radius, BLACK.stroke_width(2))),
-                )
-                .map_err(plot_err)?;
-            chart
-                .draw_series([PathElement::new(
-                    t.path.iter().map(|q| (q[0], q[1])).collect::<Vec<_>>(),
-                    RGBColor(200, 30, 30).stroke_width(2),
-                )])
-                .map_err(plot_err)?;
-            let s = t.path[0];
-            chart
-                .draw_series([Circle::new((s[0], s[1]), 5, BLACK.filled())])
-                .map_err(plot_err)?;
-        }
-        // Legend: colour of the contact winding cW_p.
-        let (lw, _) = legend.dim_in_pixel();
-        let mut cb = ChartBuilder::on(&legend)
-            .margin_left(lw as i32 / 4)
-            .margin_right(lw as i32 / 4)
-            .margin_bottom(5)
-            .x_label_area_size(36)
-            .build_cartesian_2d(0.0..CW_MAX, 0.0..1.0)
-            .map_err(plot_err)?;
-        cb.configure_mesh()
-            .disable_mesh()
-            .disable_y_axis()
-            .x_labels(7)
-            .x_desc("contact winding cW_p (grey: no contact; ringed: cW_p > 1; dot: start)")
-            .label_style((FONT, 12))
-            .axis_desc_style((FONT, 13))
-            .draw()
-            .map_err(plot_err)?;
-        cb.draw_series((0..150).map(|k| {
-            let a = CW_MAX * k as f64 / 150.0;
-            let b = CW_MAX * (k + 1) as f64 / 150.0;
-            Rectangle::new([(a, 0.0), (b, 1.0)], cw_color(0.5 * (a + b)).filled())
-        }))
-        .map_err(plot_err)?;
-        Ok(())
-    })?;
-    Ok(trajs.iter().map(|t| t.score).collect())
+        .collect()
 }
 
 #[cfg(test)]
@@ -901,6 +586,35 @@ mod tests {
         }
         // A field that never crosses has no contour.
         assert!(synthetic(|_, _| 5.0, true).contour(T_STAR).is_empty());
+    }
+
+    #[test]
+    fn smoothing_removes_single_cell_islands_and_keeps_a_planar_boundary() {
+        // T = 2 + ln(gamma / R) / 4 with two cells kicked across T* far from the
+        // boundary: the raw contour rings them, the smoothed one does not.
+        let mut d = synthetic(|g, r| 2.0 + (g / r).ln() / 4.0, true);
+        let ng = d.gamma.len();
+        d.cells[3 * ng + 17].mean -= 1.6; // gamma >> R: T ~ 2.9, pushed to 1.3
+        d.cells[17 * ng + 3].mean += 1.6; // gamma << R
+        let raw = d.contour(T_STAR);
+        let smooth = d.smoothed().contour(T_STAR);
+        let off_diagonal = |segs: &[[(f64, f64); 2]]| {
+            segs.iter()
+                .filter(|s| (s[0].0.ln() - s[0].1.ln()).abs() > 1.0)
+                .count()
+        };
+        assert!(
+            off_diagonal(&raw) >= 8,
+            "raw islands: {}",
+            off_diagonal(&raw)
+        );
+        assert_eq!(off_diagonal(&smooth), 0);
+        // Away from the kicked cells the boundary stays on gamma = R.
+        for s in &smooth {
+            assert!((s[0].0.ln() - s[0].1.ln()).abs() < 0.5, "{s:?}");
+        }
+        // Standard errors untouched, means averaged.
+        assert_eq!(d.smoothed().cells[0].stderr, d.cells[0].stderr);
     }
 
     #[test]

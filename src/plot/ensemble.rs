@@ -1,6 +1,9 @@
 //! The ensemble figure: T_c(t) of every member, one colour per condition.
 
-use super::{padded_range, plot_err, render_png, worm_color, FONT, SIZE};
+use super::axis::LinAxis;
+use super::{
+    distinct_color, legend_line, padded_range, plot_err, render_png, ThickPath, FONT, SIZE,
+};
 use crate::error::Result;
 use crate::sim::ensemble::{EnsembleReport, TANGLED_TC};
 use plotters::prelude::*;
@@ -34,7 +37,7 @@ pub fn contact_link_by_group(path: &Path, rep: &EnsembleReport) -> Result<()> {
             .margin(15)
             .x_label_area_size(50)
             .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..y1)
+            .build_cartesian_2d(LinAxis::new(x0, x1), LinAxis::new(y0, y1))
             .map_err(plot_err)?;
         chart
             .configure_mesh()
@@ -42,6 +45,8 @@ pub fn contact_link_by_group(path: &Path, rep: &EnsembleReport) -> Result<()> {
             .y_desc("total contact link per worm T_c")
             .label_style((FONT, 16))
             .axis_desc_style((FONT, 18))
+            .light_line_style(TRANSPARENT)
+            .bold_line_style(BLACK.mix(0.08))
             .draw()
             .map_err(plot_err)?;
         chart
@@ -53,7 +58,7 @@ pub fn contact_link_by_group(path: &Path, rep: &EnsembleReport) -> Result<()> {
             ))
             .map_err(plot_err)?;
         for (g, name) in groups.iter().enumerate() {
-            let c = worm_color(g);
+            let c = distinct_color(g, groups.len());
             let mut first = true;
             for m in rep.members.iter().filter(|m| &m.group_label() == name) {
                 let line: Vec<(f64, f64)> = m
@@ -62,12 +67,11 @@ pub fn contact_link_by_group(path: &Path, rep: &EnsembleReport) -> Result<()> {
                     .map(|r| (r.time, r.total_contact_link_per_worm))
                     .collect();
                 let s = chart
-                    .draw_series(LineSeries::new(line, c.stroke_width(2)))
+                    .draw_series([ThickPath::new(line, 2.0, c)])
                     .map_err(plot_err)?;
                 if first {
-                    s.label(name.clone()).legend(move |(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], c.stroke_width(2))
-                    });
+                    s.label(name.clone())
+                        .legend(move |(x, y)| legend_line((x, y), c));
                     first = false;
                 }
             }

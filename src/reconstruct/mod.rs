@@ -318,76 +318,30 @@ pub fn score_round_trip(rec: &Tangle, truth: &Tangle, h: f64) -> Vec<WormScore> 
     out
 }
 
-/// Draw the label point clouds (subsampled) with their fitted centrelines in three
-/// orthogonal projections.
+/// Draw the labelled voxels with their fitted centrelines in three orthogonal
+/// projections ([`crate::plot::reconstruct::reconstruction_figure`]); above 4 million
+/// voxels every k-th is drawn.
 pub fn plot_reconstruction(path: &Path, vol: &LabelVolume, tangle: &Tangle) -> Result<()> {
-    use crate::plot::{plot_err, render_png, worm_color, FONT};
-    use plotters::prelude::*;
-    let mut clouds: Vec<(usize, Vec<P3>)> = Vec::new();
     let total = vol.n_foreground().max(1);
-    let stride = (total / 60_000).max(1);
-    for (i, (lab, vox)) in vol.labels.iter().enumerate() {
-        let wi = tangle
-            .worms
-            .iter()
-            .position(|w| w.label == Some(*lab))
-            .unwrap_or(i);
-        clouds.push((
-            wi,
-            vox.iter().step_by(stride).map(|v| vol.world(*v)).collect(),
-        ));
-    }
-    let views = [
-        (0usize, 1usize, "x", "y"),
-        (0, 2, "x", "z"),
-        (1, 2, "y", "z"),
-    ];
-    render_png(path, (1500, 560), |root| {
-        let panels = root.split_evenly((1, 3));
-        for (panel, &(a, b, xa, ya)) in panels.iter().zip(views.iter()) {
-            let all = clouds.iter().flat_map(|(_, c)| c.iter());
-            let (x0, x1) = crate::plot::padded_range(all.clone().map(|p| p[a]));
-            let (y0, y1) = crate::plot::padded_range(all.map(|p| p[b]));
-            // equal aspect: widen the shorter range
-            let (cx, cy, half) = (
-                (x0 + x1) / 2.0,
-                (y0 + y1) / 2.0,
-                ((x1 - x0).max(y1 - y0)) / 2.0,
-            );
-            let mut chart = ChartBuilder::on(panel)
-                .caption(
-                    format!("{xa}-{ya}: voxels (colour per label), centrelines (black)"),
-                    (FONT, 17),
-                )
-                .margin(10)
-                .x_label_area_size(40)
-                .y_label_area_size(55)
-                .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)
-                .map_err(plot_err)?;
-            chart
-                .configure_mesh()
-                .disable_mesh()
-                .x_desc(format!("{xa} ({})", tangle.units))
-                .y_desc(format!("{ya} ({})", tangle.units))
-                .label_style((FONT, 14))
-                .axis_desc_style((FONT, 16))
-                .draw()
-                .map_err(plot_err)?;
-            for (wi, c) in &clouds {
-                let col = worm_color(*wi).mix(0.35);
-                chart
-                    .draw_series(c.iter().map(|p| Pixel::new((p[a], p[b]), col)))
-                    .map_err(plot_err)?;
-            }
-            for w in &tangle.worms {
-                chart
-                    .draw_series(LineSeries::new(
-                        w.points.iter().map(|p| (p[a], p[b])),
-                        BLACK.stroke_width(1),
-                    ))
-                    .map_err(plot_err)?;
-            }
-        }
-        Ok(())
-    })
+    let stride = total.div_ceil(4_000_000).max(1);
+    let clouds: Vec<(usize, Vec<P3>)> = vol
+        .labels
+        .iter()
+        .enumerate()
+        .map(|(i, (lab, vox))| {
+            let wi = tangle
+                .worms
+                .iter()
+                .position(|w| w.label == Some(*lab))
+                .unwrap_or(i);
+            (
+                wi,
+                vox.iter().step_by(stride).map(|v| vol.world(*v)).collect(),
+            )
+        })
+        .collect();
+    // World extent of one voxel along x, y and z.
+    let a = &vol.affine;
+    let size = [0, 1, 2].map(|w| (0..3).map(|c| a[(w, c)].abs()).sum::<f64>());
+    crate::plot::reconstruct::reconstruction_figure(path, tangle, &clouds, size)
 }

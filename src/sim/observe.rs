@@ -290,13 +290,25 @@ pub fn remove_if_present(path: &Path) -> Result<()> {
 }
 
 /// `snapshot_start.png` (top and side views at frame 0), `snapshot_end.png` (the final
-/// state) and `contact_link.png` (T_c over time).
+/// state) and `contact_link.png` (T_c over time). The start is drawn at frame 0 on its
+/// own range, and redrawn at the end on the range it shares with the end state; its
+/// points travel in the checkpoint so that a resumed run redraws it alike.
 #[derive(Default)]
 pub struct Snapshots {
     out: PathBuf,
+    start: Option<(Tangle, Vec<usize>)>,
+}
+
+const SNAPSHOT_STATE: &str = "snapshots";
+
+fn start_title(n: usize) -> String {
+    format!("start (t = 0, {n} worms)")
 }
 
 impl Observer for Snapshots {
+    fn name(&self) -> &str {
+        SNAPSHOT_STATE
+    }
     fn start(&mut self, run: &RunStart) -> Result<()> {
         self.out = run.out.to_path_buf();
         if run.rows.is_empty() {
@@ -306,18 +318,66 @@ impl Observer for Snapshots {
             run,
             &["snapshot_start.png".to_string()],
             "resume into the directory of the interrupted run, or pass --no-images",
-        )
+        )?;
+        if let Some((_, ck)) = run.resume {
+            if let Some(v) = ck.observers.get(SNAPSHOT_STATE) {
+                let points: Vec<Vec<[f64; 3]>> =
+                    serde_json::from_value(v["start"].clone()).unwrap_or_default();
+                let heads: Vec<usize> =
+                    serde_json::from_value(v["heads"].clone()).unwrap_or_default();
+                let units = v["units"].as_str().unwrap_or("sim").to_string();
+                let ids: Vec<usize> = serde_json::from_value(v["ids"].clone()).unwrap_or_default();
+                if !points.is_empty() && heads.len() == points.len() {
+                    let worms = points
+                        .into_iter()
+                        .enumerate()
+                        .map(|(k, w)| {
+                            crate::tangle::Worm::new(
+                                ids.get(k).copied().unwrap_or(k),
+                                w.into_iter()
+                                    .map(|p| crate::P3::new(p[0], p[1], p[2]))
+                                    .collect(),
+                            )
+                        })
+                        .collect();
+                    self.start = Some((Tangle::new(worms, Some(run.params.h), units), heads));
+                }
+            }
+        }
+        Ok(())
     }
     fn frame(&mut self, f: &FrameView) -> Result<()> {
         if f.index != 0 {
             return Ok(());
         }
-        crate::plot::figures::tangle_views(
-            &self.out.join("snapshot_start.png"),
-            &format!("start (t = 0, {} worms)", f.sys.rods.len()),
-            f.tangle,
-            &crate::plot::figures::Coloring::ByWorm,
-        )
+        let heads = render::heads(f.sys);
+        let frame = crate::plot::sim::Frame {
+            tangle: f.tangle,
+            heads: &heads,
+            title: start_title(f.sys.rods.len()),
+        };
+        crate::plot::sim::snapshots(
+            &[&self.out.join("snapshot_start.png")],
+            &[frame],
+            &render::container(f.params),
+        )?;
+        self.start = Some((f.tangle.clone(), heads));
+        Ok(())
+    }
+    fn state(&self) -> Option<serde_json::Value> {
+        let (t, heads) = self.start.as_ref()?;
+        let points: Vec<Vec<[f64; 3]>> = t
+            .worms
+            .iter()
+            .map(|w| w.points.iter().map(|p| [p.x, p.y, p.z]).collect())
+            .collect();
+        let ids: Vec<usize> = t.worms.iter().map(|w| w.id).collect();
+        Some(serde_json::json!({
+            "start": points,
+            "heads": heads,
+            "ids": ids,
+            "units": t.units.to_string(),
+        }))
     }
     fn outputs(&self, _: &RunStatus) -> Vec<String> {
         ["snapshot_start.png", "snapshot_end.png", "contact_link.png"]
@@ -325,26 +385,49 @@ impl Observer for Snapshots {
             .to_vec()
     }
     fn finish(&mut self, end: &RunEnd) -> Result<()> {
-        crate::plot::figures::tangle_views(
-            &end.out.join("snapshot_end.png"),
-            &format!("t = {:.4} (step {})", end.sys.time, end.sys.step),
-            end.tangle,
-            &crate::plot::figures::Coloring::ByWorm,
-        )?;
+        let heads = render::heads(end.sys);
+        let unit = crate::plot::sim::time_unit(&end.tangle.units.to_string());
+        let end_frame = crate::plot::sim::Frame {
+            tangle: end.tangle,
+            heads: &heads,
+            title: format!(
+                "t = {} {unit} (step {})",
+                crate::plot::short_number(end.sys.time),
+                end.sys.step
+            ),
+        };
+        let c = render::container(end.params);
+        match &self.start {
+            Some((t, h)) => {
+                let start_frame = crate::plot::sim::Frame {
+                    tangle: t,
+                    heads: h,
+                    title: start_title(t.n_worms()),
+                };
+                crate::plot::sim::snapshots(
+                    &[
+                        &end.out.join("snapshot_start.png"),
+                        &end.out.join("snapshot_end.png"),
+                    ],
+                    &[start_frame, end_frame],
+                    &c,
+                )?;
+            }
+            None => {
+                crate::plot::sim::snapshots(&[&end.out.join("snapshot_end.png")], &[end_frame], &c)?
+            }
+        }
         let series: Vec<(f64, f64)> = end
             .rows
             .iter()
             .map(|r| (r.time, r.total_contact_link_per_worm))
             .collect();
-        crate::plot::line_chart(
+        crate::plot::sim::contact_link_over_time(
             &end.out.join("contact_link.png"),
-            &format!(
-                "total contact link per worm at r = h_eff = {:.3}",
-                end.contact_radius
-            ),
-            "time",
-            "T_c",
-            &[("T_c".to_string(), series)],
+            &series,
+            end.contact_radius,
+            end.params.h,
+            &end.tangle.units.to_string(),
         )
     }
 }
@@ -423,8 +506,13 @@ impl Observer for Gif {
             .extent()
             .unwrap_or_else(|| render::extent(f.sys, f.params));
         w.set_extent(ext);
-        let rgb =
-            render::draw_top_view(f.sys, f.params, f.contact.total_contact_link_per_worm, ext)?;
+        let rgb = render::draw_top_view(
+            f.tangle,
+            f.sys,
+            f.params,
+            f.contact.total_contact_link_per_worm,
+            ext,
+        )?;
         if let Some(d) = &self.cache {
             // Fast compression: the cache is read back by the program, not by people,
             // and lossless either way.

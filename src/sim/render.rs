@@ -1,17 +1,17 @@
 //! Animated top view of a run (`run.gif`).
 //!
-//! Each saved frame is drawn by plotters into an RGB buffer (worms coloured by worm,
-//! heads marked, container circle, time and T_c in the caption) and appended to a GIF
-//! that is streamed to a temporary file and renamed into place only when complete.
-//! Drawing ([`draw_top_view`]) is apart from encoding ([`GifWriter`]) so that a run
-//! with checkpoints can keep its drawn frames and a resumed run replay them.
+//! Each saved frame is drawn by [`crate::plot::sim::top_view_frame`] into an RGB
+//! buffer (worms coloured by worm, heads marked, container circle, time and T_c in the
+//! caption) and appended to a GIF that is streamed to a temporary file and renamed
+//! into place only when complete. Drawing ([`draw_top_view`]) is apart from encoding
+//! ([`GifWriter`]) so that a run with checkpoints can keep its drawn frames and a
+//! resumed run replay them.
 
 use super::params::Params;
 use super::rod::RodSystem;
 use crate::error::{Error, Result};
-use crate::plot::{plot_err, worm_color, FONT};
+use crate::tangle::Tangle;
 use image::codecs::gif::{GifEncoder, Repeat};
-use plotters::prelude::*;
 use std::path::{Path, PathBuf};
 
 /// Pixel size of a GIF frame.
@@ -42,14 +42,6 @@ impl GifWriter {
             enc: Some(enc),
             extent: None,
         })
-    }
-
-    /// Draw the current state and append it.
-    pub fn add(&mut self, sys: &RodSystem, p: &Params, tc: f64) -> Result<()> {
-        // Fixed extent over the run, taken from the first frame drawn.
-        let ext = *self.extent.get_or_insert_with(|| extent(sys, p));
-        let rgb = draw_top_view(sys, p, tc, ext)?;
-        self.add_rgb(&rgb)
     }
 
     /// The extent fixed by the first frame, kept in checkpoints so that a resumed run
@@ -119,47 +111,39 @@ pub fn extent(sys: &RodSystem, p: &Params) -> f64 {
     })
 }
 
-/// The top view of one frame as an RGB buffer of [`SIZE`] pixels.
-pub fn draw_top_view(sys: &RodSystem, p: &Params, tc: f64, ext: f64) -> Result<Vec<u8>> {
-    crate::plot::ensure_font();
-    let mut buf = vec![255u8; (SIZE.0 * SIZE.1 * 3) as usize];
-    {
-        let root = BitMapBackend::with_buffer(&mut buf, SIZE).into_drawing_area();
-        root.fill(&WHITE).map_err(plot_err)?;
-        let caption = format!("t = {:.3}   T_c = {:.2}", sys.time, tc);
-        let mut chart = ChartBuilder::on(&root)
-            .caption(caption, (FONT, 18))
-            .margin(8)
-            .build_cartesian_2d(-ext..ext, -ext..ext)
-            .map_err(plot_err)?;
-        if let Some(r) = p.wall_radius {
-            let circle: Vec<(f64, f64)> = (0..=128)
-                .map(|k| {
-                    let a = k as f64 / 128.0 * std::f64::consts::TAU;
-                    (r * a.cos(), r * a.sin())
-                })
-                .collect();
-            chart
-                .draw_series(std::iter::once(PathElement::new(circle, BLACK.mix(0.4))))
-                .map_err(plot_err)?;
-        }
-        let px = (SIZE.0 as f64 / (2.0 * ext) * 2.0 * p.h).clamp(1.0, 8.0) as u32;
-        for (i, rod) in sys.rods.iter().enumerate() {
-            let c = worm_color(i);
-            let pts: Vec<(f64, f64)> = sys.x[rod.vertices()].iter().map(|q| (q.x, q.y)).collect();
-            chart
-                .draw_series(std::iter::once(PathElement::new(pts, c.stroke_width(px))))
-                .map_err(plot_err)?;
-            let hd = sys.x[rod.v0 + rod.head];
-            chart
-                .draw_series(std::iter::once(Circle::new(
-                    (hd.x, hd.y),
-                    px + 2,
-                    BLACK.filled(),
-                )))
-                .map_err(plot_err)?;
-        }
-        root.present().map_err(plot_err)?;
+/// Head vertex (index within its worm) of every rod, in worm order.
+pub fn heads(sys: &RodSystem) -> Vec<usize> {
+    sys.rods.iter().map(|r| r.head).collect()
+}
+
+/// The floor, wall and worm radius of a run's scene.
+pub fn container(p: &Params) -> crate::plot::sim::Container {
+    crate::plot::sim::Container {
+        floor: p.floor,
+        wall_radius: p.wall_radius,
+        h: p.h,
     }
-    Ok(buf)
+}
+
+/// The top view of one frame (`tangle`, the state of `sys`) as an RGB buffer of
+/// [`SIZE`] pixels, on the square `-ext..ext`.
+pub fn draw_top_view(
+    tangle: &Tangle,
+    sys: &RodSystem,
+    p: &Params,
+    tc: f64,
+    ext: f64,
+) -> Result<Vec<u8>> {
+    let heads = heads(sys);
+    let frame = crate::plot::sim::Frame {
+        tangle,
+        heads: &heads,
+        title: format!(
+            "t = {:.3} {}   T_c = {:.2}",
+            sys.time,
+            crate::plot::sim::time_unit(&tangle.units.to_string()),
+            tc
+        ),
+    };
+    crate::plot::sim::top_view_frame(&frame, &container(p), ext, SIZE)
 }
