@@ -41,7 +41,7 @@ pub fn correlation_figure(
     let max_pairs = bins.iter().map(|b| b.pairs).max().unwrap_or(1).max(10) as f64;
     let d_star = fit.distance;
     render_png(path, (1000, 860), |root| {
-        let (top, bottom) = root.split_vertically(600);
+        let (top, bottom) = root.split_vertically(590);
         let mut chart = ChartBuilder::on(&top)
             .caption(title, (FONT, 22))
             .margin(15)
@@ -126,10 +126,11 @@ pub fn correlation_figure(
             chart
                 .draw_series(DashedLineSeries::new(curve, 10, 5, BLACK.stroke_width(2)))
                 .map_err(plot_err)?
-                .label(format!(
-                    "fit to all pairs: exp(-(d / xi)^2), xi = {:.2} h",
-                    xi / h
-                ))
+                .label(if d_star.is_some() {
+                    format!("fit to all pairs: exp(-(d / xi)^2), xi = {:.2} h", xi / h)
+                } else {
+                    format!("fit, xi = {:.2} h (not used: see the note)", xi / h)
+                })
                 .legend(|(x, y)| {
                     plotters::element::DashedPathElement::new(
                         vec![(x, y), (x + 22, y)],
@@ -160,8 +161,9 @@ pub fn correlation_figure(
             .draw()
             .map_err(plot_err)?;
         if let Some(why) = &fit.not_estimated {
-            let lines = wrap(&format!("h_eff not estimated: {why}"), 80);
-            super::note_box(&top, &lines, (90, 380), 14)?;
+            let lines = wrap(&format!("h_eff not estimated: {why}"), 60);
+            let (tw, _) = top.dim_in_pixel();
+            super::note_box(&top, &lines, (tw as i32 - 500, 230), 14)?;
         }
 
         // Pair counts.
@@ -171,7 +173,7 @@ pub fn correlation_figure(
                 (FONT, 15),
             )
             .margin(15)
-            .margin_top(0)
+            .margin_top(12)
             .x_label_area_size(45)
             .y_label_area_size(70)
             .build_cartesian_2d(

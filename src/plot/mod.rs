@@ -561,6 +561,9 @@ pub fn short_number(v: f64) -> String {
         return format!("{v}");
     }
     let a = v.abs();
+    if (1e4..1e7).contains(&a) {
+        return format!("{}", v.round() as i64);
+    }
     if !(1e-3..1e4).contains(&a) {
         return format!("{v:.1e}");
     }
@@ -587,5 +590,6 @@ mod short_number_tests {
         assert_eq!(short_number(40.0), "40");
         assert_eq!(short_number(1500.0), "1500");
         assert_eq!(short_number(2e-5), "2.0e-5");
+        assert_eq!(short_number(10000.0), "10000");
     }
 }

@@ -526,7 +526,7 @@ pub fn draw_panels<DB: DrawingBackend>(
             .map_err(plot_err)?;
             root.draw(&Text::new(
                 format!("floor z = {}", super::axis::tick_label(f)),
-                (6, (y_rel - 18).max(2)),
+                (pw as i32 / 4, (y_rel - 18).max(2)),
                 (FONT, 13).into_font().color(&RGBColor(90, 90, 90)),
             ))
             .map_err(plot_err)?;

@@ -57,7 +57,7 @@ pub fn common_bounds(frames: &[&Tangle], c: &Container) -> (Bounds, bool) {
     if c.floor {
         // A strip of floor below z = 0 shows where it is.
         b = b.with_floor(0.0);
-        b.lo[2] = -1.5 * c.h;
+        b.lo[2] = -(1.5 * c.h).max(0.05 * b.hi[2]);
     }
     (b, wall_shown)
 }
