@@ -2,7 +2,7 @@
 //! the tangle graph, T_c against tube radius, the contact-link histogram, the field
 //! correlations and the tangle coloured by strain and chirality.
 
-use super::correlation::correlation_figure;
+use super::correlation::{correlation_figure, Reading};
 use super::graph::{tangle_graph, GraphData};
 use super::matrix::{contact_link_matrix, contact_matrix, radius_text};
 use super::projection::{tangle_views, Coloring, Scale};
@@ -98,6 +98,7 @@ pub fn write_figures(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         "Bending strain correlation",
         &a.correlations.strain,
         &a.strain_fit,
+        Reading::EffectiveRadius,
         h,
         &units,
     )?;
@@ -106,6 +107,7 @@ pub fn write_figures(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         "Chirality correlation",
         &a.correlations.chirality,
         &a.chirality_fit,
+        Reading::FirstCrossing(a.chirality_decorrelation_distance),
         h,
         &units,
     )?;

@@ -21,6 +21,16 @@ const SERIES: [(Series, &str); 3] = [
     (Series::Inter, "different worms"),
 ];
 
+/// What the decorrelation distance of a figure stands for.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Reading {
+    /// The strain: d* = 2 h_eff.
+    EffectiveRadius,
+    /// Another field: d* from the fit, and the first crossing the report gives (the
+    /// chirality's `chirality_decorrelation_distance`), drawn dotted.
+    FirstCrossing(Option<f64>),
+}
+
 /// Draw `bins` of a field's correlation (distances in units of length, shown over
 /// `h`), with `fit` to the all-pairs series (module docs).
 pub fn correlation_figure(
@@ -28,6 +38,7 @@ pub fn correlation_figure(
     title: &str,
     bins: &[CorrelationBin],
     fit: &DecorrelationFit,
+    reading: Reading,
     h: f64,
     units: &str,
 ) -> Result<()> {
@@ -145,12 +156,38 @@ pub fn correlation_figure(
             chart
                 .draw_series([ThickPath::new(vec![(d / h, y_lo), (d / h, y_hi)], 2.0, red)])
                 .map_err(plot_err)?
-                .label(format!(
-                    "d* = {:.2} h: h_eff = d* / 2 = {:.2} h",
-                    d / h,
-                    d / 2.0 / h
-                ))
+                .label(match reading {
+                    Reading::EffectiveRadius => {
+                        format!("d* = {:.2} h: h_eff = d* / 2 = {:.2} h", d / h, d / 2.0 / h)
+                    }
+                    Reading::FirstCrossing(_) => {
+                        format!("fitted curve meets the threshold at d* = {:.2} h", d / h)
+                    }
+                })
                 .legend(move |(x, y)| legend_line((x, y), red));
+        }
+        if let Reading::FirstCrossing(Some(d)) = reading {
+            let grey = RGBColor(90, 90, 90);
+            chart
+                .draw_series(DashedLineSeries::new(
+                    vec![(d / h, y_lo), (d / h, y_hi)],
+                    2,
+                    3,
+                    grey.stroke_width(2),
+                ))
+                .map_err(plot_err)?
+                .label(format!(
+                    "first bin below the threshold, {:.2} h (the report's value)",
+                    d / h
+                ))
+                .legend(move |(x, y)| {
+                    plotters::element::DashedPathElement::new(
+                        vec![(x, y), (x + 20, y)],
+                        2,
+                        3,
+                        grey.stroke_width(2),
+                    )
+                });
         }
         chart
             .configure_series_labels()
@@ -161,7 +198,11 @@ pub fn correlation_figure(
             .draw()
             .map_err(plot_err)?;
         if let Some(why) = &fit.not_estimated {
-            let lines = wrap(&format!("h_eff not estimated: {why}"), 60);
+            let what = match reading {
+                Reading::EffectiveRadius => "h_eff",
+                Reading::FirstCrossing(_) => "d*",
+            };
+            let lines = wrap(&format!("{what} not estimated: {why}"), 60);
             let (tw, _) = top.dim_in_pixel();
             super::note_box(&top, &lines, (tw as i32 - 500, 230), 14)?;
         }

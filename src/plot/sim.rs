@@ -173,3 +173,50 @@ pub fn top_view_frame(f: &Frame<'_>, c: &Container, ext: f64, size: (u32, u32)) 
     }
     Ok(buf)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::{Tangle, Worm, P3};
+
+    fn line(x0: f64, x1: f64, z: f64) -> Tangle {
+        let w = Worm::new(
+            0,
+            (0..5)
+                .map(|i| P3::new(x0 + (x1 - x0) * i as f64 / 4.0, 0.0, z))
+                .collect(),
+        );
+        Tangle::new(vec![w], Some(0.3), "sim")
+    }
+
+    #[test]
+    fn start_and_end_share_the_union_of_their_boxes() {
+        let (start, end) = (line(-2.0, 2.0, 1.0), line(5.0, 30.0, 4.0));
+        let near = Container {
+            floor: true,
+            wall_radius: Some(35.0),
+            h: 0.3,
+        };
+        let (b, wall) = common_bounds(&[&start, &end], &near);
+        assert!(
+            wall,
+            "a wall 35 from the axis of worms reaching 30.6 is drawn"
+        );
+        assert!(b.lo[0] <= -35.0 && b.hi[0] >= 35.0 && b.hi[1] >= 35.0);
+        assert!(
+            b.lo[2] < 0.0 && b.lo[2] > -1.0,
+            "a strip of floor: {:?}",
+            b.lo
+        );
+        assert!(b.hi[2] >= 4.0);
+        // A far wall (the 21-worm cluster's 135) is left out of the range.
+        let far = Container {
+            wall_radius: Some(135.0),
+            ..near
+        };
+        let (b, wall) = common_bounds(&[&start, &end], &far);
+        assert!(!wall);
+        assert!(b.lo[0] > -3.0 && b.hi[0] < 31.0, "{b:?}");
+        assert!(notes(&far, wall, 1)[1].contains("outside the view"));
+    }
+}
