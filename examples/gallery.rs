@@ -97,7 +97,7 @@ fn main() -> tanglekit::Result<()> {
     // analyze, as given and resampled at h/2.
     let example =
         tanglekit::io::load_tangle(&repo("fixtures/example_tangle.json"), &Default::default())?;
-    let h = example.worm_radius.expect("the fixture has a radius");
+    let h = example.worm_radius().expect("the fixture has a radius");
     for (name, resample) in [("analyze", None), ("analyze_resampled", Some(0.5 * h))] {
         let d = stage(name)?;
         let a = analysis::analyze(

@@ -476,7 +476,7 @@ pub fn random_tangle(params: &GenerateParams) -> Result<Tangle> {
         pb.inc(1);
     }
     pb.finish_and_clear();
-    let mut t = Tangle::new(worms, Some(params.worm_radius), params.units.clone());
+    let mut t = Tangle::new(worms, Some(params.worm_radius), params.units.clone())?;
     let h = params.worm_radius;
     let closest = closest_approach(&t, 2.5 * h);
     let in_contact = closest.iter().filter(|d| d.is_some()).count();
@@ -527,14 +527,14 @@ impl<'a> SegmentHash<'a> {
     /// Grid that finds every segment within `cutoff` of a query segment.
     fn new(tangle: &'a Tangle, cutoff: f64) -> Self {
         let longest = tangle
-            .worms
+            .worms()
             .iter()
             .flat_map(|w| w.points.windows(2).map(|s| (s[1] - s[0]).norm()))
             .fold(0.0, f64::max);
         let reach = (cutoff + longest).max(f64::MIN_POSITIVE);
         let mut mids = Vec::with_capacity(tangle.n_points());
         let mut ids = Vec::with_capacity(tangle.n_points());
-        for (wi, w) in tangle.worms.iter().enumerate() {
+        for (wi, w) in tangle.worms().iter().enumerate() {
             for (si, s) in w.points.windows(2).enumerate() {
                 mids.push((s[0] + s[1]) * 0.5);
                 ids.push((wi as u32, si as u32));
@@ -557,7 +557,7 @@ impl<'a> SegmentHash<'a> {
             if wj as usize == skip {
                 return;
             }
-            let o = &self.tangle.worms[wj as usize].points;
+            let o = &self.tangle.worms()[wj as usize].points;
             let (p, q) = (&o[sj as usize], &o[sj as usize + 1]);
             let d = segment_segment_distance_sq(a, b, p, q);
             if d <= best2 {
@@ -574,7 +574,7 @@ impl<'a> SegmentHash<'a> {
 pub fn closest_approach(tangle: &Tangle, cutoff: f64) -> Vec<Option<f64>> {
     let g = SegmentHash::new(tangle, cutoff);
     tangle
-        .worms
+        .worms()
         .iter()
         .enumerate()
         .map(|(wi, w)| {
@@ -595,7 +595,7 @@ pub fn closest_approach(tangle: &Tangle, cutoff: f64) -> Vec<Option<f64>> {
 pub fn point_clearance(tangle: &Tangle, cutoff: f64) -> Vec<Option<f64>> {
     let g = SegmentHash::new(tangle, cutoff);
     tangle
-        .worms
+        .worms()
         .iter()
         .enumerate()
         .flat_map(|(wi, w)| {
@@ -617,7 +617,7 @@ pub fn plot_tangle_views(
     title: &str,
     min_distance: f64,
 ) -> Result<()> {
-    let h = tangle.worm_radius.unwrap_or(1.0);
+    let h = tangle.worm_radius().unwrap_or(1.0);
     let clearance = point_clearance(tangle, crate::plot::generate::CLEARANCE_RANGE_H * h);
     crate::plot::generate::packing_figure(path, tangle, title, &clearance, min_distance)
 }
@@ -626,7 +626,7 @@ pub fn plot_tangle_views(
 /// brute force over all segment pairs (for tests and for checking other tools' output).
 pub fn check_no_overlap(tangle: &Tangle, dmin: f64) -> Option<String> {
     let d2 = dmin * dmin;
-    for (wi, a) in tangle.worms.iter().enumerate() {
+    for (wi, a) in tangle.worms().iter().enumerate() {
         for (i, p) in a.points.windows(3).enumerate() {
             if (p[2] - p[0]).norm_squared() < d2 {
                 return Some(format!(
@@ -636,7 +636,7 @@ pub fn check_no_overlap(tangle: &Tangle, dmin: f64) -> Option<String> {
                 ));
             }
         }
-        for (wj, bw) in tangle.worms.iter().enumerate().skip(wi) {
+        for (wj, bw) in tangle.worms().iter().enumerate().skip(wi) {
             for (i, s) in a.points.windows(2).enumerate() {
                 for (j, u) in bw.points.windows(2).enumerate() {
                     if wi == wj && j < i + 2 {
@@ -700,7 +700,7 @@ mod tests {
             let n = p.points_per_worm();
             assert_eq!(n, 21);
             let side = p.box_side();
-            for w in &t.worms {
+            for w in t.worms() {
                 assert_eq!(w.points.len(), n);
                 assert!((w.length() - 10.0).abs() < 1e-9, "length {}", w.length());
                 for s in w.points.windows(2) {
@@ -727,8 +727,8 @@ mod tests {
         let p = params(40, 0.3, 9);
         let t = random_tangle(&p).unwrap();
         let mut close = 0;
-        for (i, a) in t.worms.iter().enumerate() {
-            for bw in &t.worms[i + 1..] {
+        for (i, a) in t.worms().iter().enumerate() {
+            for bw in &t.worms()[i + 1..] {
                 let near = a.points.windows(2).any(|s| {
                     bw.points.windows(2).any(|u| {
                         segment_segment_distance_sq(&s[0], &s[1], &u[0], &u[1])
@@ -747,8 +747,8 @@ mod tests {
         let b = random_tangle(&params(15, 0.2, 42)).unwrap();
         let c = random_tangle(&params(15, 0.2, 43)).unwrap();
         assert_eq!(a, b);
-        assert_ne!(a.worms, c.worms);
-        let d = a.worms[0].points[0] - c.worms[0].points[0];
+        assert_ne!(a.worms(), c.worms());
+        let d = a.worms()[0].points[0] - c.worms()[0].points[0];
         assert!(d.norm() > 1e-6);
     }
 
@@ -763,7 +763,7 @@ mod tests {
         for lag in [1usize, 4, 8] {
             let mut sum = 0.0;
             let mut cnt = 0.0;
-            for w in &t.worms {
+            for w in t.worms() {
                 let tan: Vec<P3> = w
                     .points
                     .windows(2)
@@ -791,7 +791,8 @@ mod tests {
             vec![Worm::new(0, line(0.0, 0.0)), Worm::new(1, line(0.5, 0.0))],
             Some(0.25),
             "mm",
-        );
+        )
+        .unwrap();
         assert_eq!(check_no_overlap(&ok, 0.5), None);
         // two worms crossing between their points: point distances are large, segments touch
         let cross = vec![
@@ -804,13 +805,14 @@ mod tests {
             vec![Worm::new(0, line(0.0, 0.0)), Worm::new(1, cross)],
             Some(0.25),
             "mm",
-        );
+        )
+        .unwrap();
         let v = check_no_overlap(&t, 0.45).unwrap();
         assert!(v.contains("and worm 1 segment 1 "), "{v}");
-        let nearest_point = t.worms[0]
+        let nearest_point = t.worms()[0]
             .points
             .iter()
-            .flat_map(|p| t.worms[1].points.iter().map(move |q| (p - q).norm()))
+            .flat_map(|p| t.worms()[1].points.iter().map(move |q| (p - q).norm()))
             .fold(f64::INFINITY, f64::min);
         assert!(nearest_point > 0.45, "{nearest_point}");
         // a hairpin: points two apart too close
@@ -821,7 +823,7 @@ mod tests {
             P3::new(0.1, 1.0, 0.0),
         ];
         let v = check_no_overlap(
-            &Tangle::new(vec![Worm::new(0, pin)], Some(0.25), "mm"),
+            &Tangle::new(vec![Worm::new(0, pin)], Some(0.25), "mm").unwrap(),
             0.45,
         )
         .unwrap();
@@ -835,7 +837,7 @@ mod tests {
             P3::new(0.2, 0.1, 0.0),
         ];
         let v = check_no_overlap(
-            &Tangle::new(vec![Worm::new(0, fold)], Some(0.25), "mm"),
+            &Tangle::new(vec![Worm::new(0, fold)], Some(0.25), "mm").unwrap(),
             0.45,
         )
         .unwrap();
@@ -847,9 +849,9 @@ mod tests {
         let t = random_tangle(&params(30, 0.2, 4)).unwrap();
         let fast = closest_approach(&t, 1.5);
         let mut touching = 0;
-        for (i, a) in t.worms.iter().enumerate() {
+        for (i, a) in t.worms().iter().enumerate() {
             let mut best = f64::INFINITY;
-            for (j, b) in t.worms.iter().enumerate() {
+            for (j, b) in t.worms().iter().enumerate() {
                 if i == j {
                     continue;
                 }
@@ -872,10 +874,10 @@ mod tests {
         // per-point clearance against brute force point-to-segment distances
         let clear = point_clearance(&t, 1.0);
         let mut k = 0;
-        for (i, a) in t.worms.iter().enumerate() {
+        for (i, a) in t.worms().iter().enumerate() {
             for p in &a.points {
                 let best = t
-                    .worms
+                    .worms()
                     .iter()
                     .enumerate()
                     .filter(|(j, _)| *j != i)

@@ -98,7 +98,7 @@ fn heff_of_smooth_synthetic_worms_does_not_depend_on_the_point_spacing() {
     let worms: Vec<Worm> = (0..24)
         .map(|i| smooth_worm(i, &mut rng, 80.0 * H, 100))
         .collect();
-    let t = Tangle::new(worms, Some(H), "sim");
+    let t = Tangle::new(worms, Some(H), "sim").unwrap();
     let given = heff(&t, None).expect("h_eff as given");
     let fine = heff(&t, Some(0.5 * H)).expect("h_eff resampled at h/2");
     assert!(
@@ -140,7 +140,7 @@ fn heff_is_not_estimated_when_the_field_decorrelates_within_the_point_spacing() 
             Worm::new(i, pts)
         })
         .collect();
-    let t = Tangle::new(worms, Some(H), "sim");
+    let t = Tangle::new(worms, Some(H), "sim").unwrap();
     let a = analyze(&t, &AnalyzeOptions::default()).unwrap();
     assert_eq!(a.strain_decorrelation_distance, None);
     let why = a.strain_fit.not_estimated.as_deref().unwrap();

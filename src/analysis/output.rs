@@ -65,7 +65,7 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
     write_per_worm_csv(&out("per_worm.csv"), a, tangle)?;
 
     let figures = crate::plot::analysis::write_figures(a, tangle, dir)?;
-    let field_tangle = a.fields_tangle(tangle);
+    let field_tangle = a.fields_tangle(tangle)?;
 
     crate::io::vtk::write_vtk(
         &out("tangle_fields.vtk"),
@@ -92,7 +92,7 @@ pub fn report_json(a: &Analysis, tangle: &Tangle) -> Value {
     let mut v = json!({
         "n_worms": tangle.n_worms(),
         "n_points": tangle.n_points(),
-        "units": tangle.units,
+        "units": tangle.units(),
         "worm_radius": a.worm_radius,
         "contact_radius": a.contact_radius,
         "contact_radius_over_h": a.contact_radius / a.worm_radius,
@@ -146,7 +146,7 @@ pub fn report_json(a: &Analysis, tangle: &Tangle) -> Value {
 
 /// A short human summary for the terminal.
 pub fn summary_text(a: &Analysis, tangle: &Tangle) -> String {
-    let u = &tangle.units;
+    let u = &tangle.units();
     let mut s = format!(
         "{} worms, {} points, h = {} {u}\ncontact radius r = {:.4} {u} ({:.2} h): T_c = {:.3}, <d> = {:.3}, {} pairs in contact, {} tangle-graph edges\n",
         tangle.n_worms(),
@@ -269,7 +269,7 @@ fn write_per_worm_csv(path: &Path, a: &Analysis, tangle: &Tangle) -> Result<()> 
             "mean_strain",
             "mean_chirality",
         ],
-        tangle.worms.iter().enumerate().map(|(wi, w)| {
+        tangle.worms().iter().enumerate().map(|(wi, w)| {
             let (f, l) = ends(wi);
             let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len().max(1) as f64;
             vec![

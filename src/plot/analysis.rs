@@ -27,7 +27,7 @@ pub fn write_figures(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
     };
     let r = a.contact_radius;
     let h = a.worm_radius;
-    let units = tangle.units.to_string();
+    let units = tangle.units().to_string();
     if a.dense() {
         let contact = topology::contact_matrix(&a.table, r)?;
         let clk = topology::contact_link_matrix(&a.table, r)?;
@@ -69,7 +69,7 @@ pub fn write_figures(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         0.1,
     )?;
     let centroids: Vec<(f64, f64)> = tangle
-        .worms
+        .worms()
         .iter()
         .map(|w| {
             let n = w.points.len().max(1) as f64;
@@ -80,7 +80,7 @@ pub fn write_figures(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
     tangle_graph(
         &out("tangle_graph.png"),
         &GraphData {
-            labels: tangle.worms.iter().map(|w| w.id.to_string()).collect(),
+            labels: tangle.worms().iter().map(|w| w.id.to_string()).collect(),
             centroids,
             edges: &a.contact.edges,
             component: &a.contact.component,
@@ -111,7 +111,7 @@ pub fn write_figures(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         h,
         &units,
     )?;
-    let field_tangle = a.fields_tangle(tangle);
+    let field_tangle = a.fields_tangle(tangle)?;
     let strain_scale = Scale::robust(a.fields.strain.iter().flatten().copied(), false);
     tangle_views(
         &out("tangle_strain.png"),

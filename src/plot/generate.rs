@@ -24,7 +24,7 @@ pub fn packing_figure(
     clearance: &[Option<f64>],
     min_distance: f64,
 ) -> Result<()> {
-    let h = tangle.worm_radius.unwrap_or(1.0);
+    let h = tangle.worm_radius().unwrap_or(1.0);
     let scene = Scene::new(tangle);
     let layout = Layout::new(&scene.bounds, &[View::Top, View::Side], (1100, 620));
     let hist_w = 520u32;

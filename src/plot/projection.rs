@@ -90,7 +90,7 @@ impl Bounds {
         any.then_some(b)
     }
     pub fn of_tangle(t: &Tangle) -> Option<Bounds> {
-        Bounds::of_points(t.worms.iter().flat_map(|w| w.points.iter()))
+        Bounds::of_points(t.worms().iter().flat_map(|w| w.points.iter()))
     }
     pub fn union(&self, o: &Bounds) -> Bounds {
         let mut b = *self;
@@ -277,7 +277,7 @@ impl<'a> Scene<'a> {
     /// A tangle on its own box (padded by its worm radius), coloured by worm, drawn
     /// as tubes of its radius.
     pub fn new(tangle: &'a Tangle) -> Self {
-        let h = tangle.worm_radius.filter(|h| *h > 0.0);
+        let h = tangle.worm_radius().filter(|h| *h > 0.0);
         let bounds = Bounds::of_tangle(tangle)
             .unwrap_or(Bounds {
                 lo: [0.0; 3],
@@ -430,7 +430,7 @@ pub fn draw_panels<DB: DrawingBackend>(
     scene: &Scene<'_>,
     layout: &Layout,
 ) -> Result<()> {
-    let units = scene.tangle.units.to_string();
+    let units = scene.tangle.units().to_string();
     let n = scene.tangle.n_worms();
     for panel in &layout.panels {
         let full = (
@@ -576,7 +576,7 @@ pub fn draw_panels<DB: DrawingBackend>(
             .map(|r| (2.0 * r * layout.scale).max(1.5))
             .unwrap_or(1.5);
         let mut segs: Vec<Seg> = Vec::with_capacity(scene.tangle.n_points());
-        for (wi, w) in scene.tangle.worms.iter().enumerate() {
+        for (wi, w) in scene.tangle.worms().iter().enumerate() {
             for (si, s) in w.points.windows(2).enumerate() {
                 let color = match &scene.coloring {
                     Coloring::ByWorm => distinct_color(wi, n),
@@ -607,7 +607,7 @@ pub fn draw_panels<DB: DrawingBackend>(
         // Heads on top.
         if let Some(heads) = scene.heads {
             let r = ((0.6 * width / 2.0).round() as i32).clamp(3, 6);
-            for (w, &h) in scene.tangle.worms.iter().zip(heads) {
+            for (w, &h) in scene.tangle.worms().iter().zip(heads) {
                 if let Some(p) = w.points.get(h) {
                     let c = px(p);
                     if inside(c) {
@@ -737,7 +737,7 @@ mod tests {
                     .collect(),
             )
         };
-        Tangle::new(vec![w(0, 0.0), w(1, 1.0)], Some(0.3), "mm")
+        Tangle::new(vec![w(0, 0.0), w(1, 1.0)], Some(0.3), "mm").unwrap()
     }
 
     #[test]
@@ -793,7 +793,7 @@ mod tests {
         std::fs::create_dir_all(&dir).unwrap();
         let t = tiny();
         let field: Vec<Vec<f64>> = t
-            .worms
+            .worms()
             .iter()
             .map(|w| (0..w.points.len()).map(|i| i as f64 - 4.0).collect())
             .collect();

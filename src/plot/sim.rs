@@ -186,7 +186,7 @@ mod tests {
                 .map(|i| P3::new(x0 + (x1 - x0) * i as f64 / 4.0, 0.0, z))
                 .collect(),
         );
-        Tangle::new(vec![w], Some(0.3), "sim")
+        Tangle::new(vec![w], Some(0.3), "sim").unwrap()
     }
 
     #[test]

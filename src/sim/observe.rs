@@ -340,7 +340,7 @@ impl Observer for Snapshots {
                             )
                         })
                         .collect();
-                    self.start = Some((Tangle::new(worms, Some(run.params.h), units), heads));
+                    self.start = Some((Tangle::new(worms, Some(run.params.h), units)?, heads));
                 }
             }
         }
@@ -367,16 +367,16 @@ impl Observer for Snapshots {
     fn state(&self) -> Option<serde_json::Value> {
         let (t, heads) = self.start.as_ref()?;
         let points: Vec<Vec<[f64; 3]>> = t
-            .worms
+            .worms()
             .iter()
             .map(|w| w.points.iter().map(|p| [p.x, p.y, p.z]).collect())
             .collect();
-        let ids: Vec<usize> = t.worms.iter().map(|w| w.id).collect();
+        let ids: Vec<usize> = t.worms().iter().map(|w| w.id).collect();
         Some(serde_json::json!({
             "start": points,
             "heads": heads,
             "ids": ids,
-            "units": t.units.to_string(),
+            "units": t.units().to_string(),
         }))
     }
     fn outputs(&self, _: &RunStatus) -> Vec<String> {
@@ -386,7 +386,7 @@ impl Observer for Snapshots {
     }
     fn finish(&mut self, end: &RunEnd) -> Result<()> {
         let heads = render::heads(end.sys);
-        let unit = crate::plot::sim::time_unit(&end.tangle.units.to_string());
+        let unit = crate::plot::sim::time_unit(&end.tangle.units().to_string());
         let end_frame = crate::plot::sim::Frame {
             tangle: end.tangle,
             heads: &heads,
@@ -427,7 +427,7 @@ impl Observer for Snapshots {
             &series,
             end.contact_radius,
             end.params.h,
-            &end.tangle.units.to_string(),
+            &end.tangle.units().to_string(),
         )
     }
 }

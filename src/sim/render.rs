@@ -141,7 +141,7 @@ pub fn draw_top_view(
         title: format!(
             "t = {:.3} {}   T_c = {:.2}",
             sys.time,
-            crate::plot::sim::time_unit(&tangle.units.to_string()),
+            crate::plot::sim::time_unit(&tangle.units().to_string()),
             tc
         ),
     };
