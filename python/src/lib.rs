@@ -548,7 +548,8 @@ impl PyAnalysis {
 
     /// analysis.json without the matrices, as a dict (field_summary, options, provenance ...).
     fn report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        json_to_py(py, &analysis::output::report_json(&self.a, &self.tangle))
+        let r = analysis::output::AnalysisReport::new(&self.a, &self.tangle);
+        json_to_py(py, &report_value(&r)?)
     }
 
     /// Write every output of `tanglekit analyze --out DIR` (analysis.json, CSVs,
@@ -854,7 +855,7 @@ fn reconstruct_result<'py>(
     let (t, diag) = py
         .detach(|| reconstruct::reconstruct_labels(vol, opts))
         .map_err(to_py)?;
-    let report = serde_json::to_value(&diag).map_err(|e| invalid(e.to_string()))?;
+    let report = report_value(&diag)?;
     Ok((PyTangle { inner: Arc::new(t) }, json_to_py(py, &report)?))
 }
 
@@ -1174,14 +1175,14 @@ fn fit_report<'py>(
     set: TrackSet,
     opts: FitOptions,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let (v, fitted, n) = py.detach(|| {
+    let (report, fitted, n) = py.detach(|| {
         let fits = gait::fit_trackset(&set, &opts);
         let fitted = fits
             .iter()
             .filter(|f| f.paper.is_some() || f.likelihood.is_some())
             .count();
         (
-            gait::report::gait_json(&set, &fits, &opts),
+            gait::report::GaitReport::new(&set, &fits, &opts),
             fitted,
             set.tracks.len(),
         )
@@ -1189,15 +1190,16 @@ fn fit_report<'py>(
     if fitted == 0 {
         return Err(invalid(format!(
             "{}: no track could be fitted ({n} read): give tracks of at least {} consecutive frames",
-            set_source_name(&v),
-            opts.min_frames
+            report.source, opts.min_frames
         )));
     }
-    json_to_py(py, &v)
+    // As gait.json holds it, schema and version included.
+    json_to_py(py, &report_value(&report)?)
 }
 
-fn set_source_name(v: &serde_json::Value) -> String {
-    v["source"].as_str().unwrap_or("tracks").to_string()
+/// A report as its file holds it (`schema` and `version` stamped on).
+fn report_value<R: tanglekit::io::report::Report>(r: &R) -> PyResult<serde_json::Value> {
+    tanglekit::io::report::to_value(r).map_err(to_py)
 }
 
 /// The name a table of tracks goes by in messages: it has no file.

@@ -18,7 +18,7 @@ use std::path::Path;
 pub const T_STAR: f64 = 2.0;
 
 /// One axis of the grid: `count` values from `start` to `stop`, geometric when `log`.
-#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, Copy, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Axis {
     pub start: f64,
     pub stop: f64,
@@ -345,19 +345,19 @@ impl PhaseDiagram {
 }
 
 /// A labelled point drawn over the diagram.
-#[derive(Debug, Clone, PartialEq, serde::Serialize)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct Overlay {
     pub label: String,
     pub gamma: f64,
     pub loop_number: f64,
     /// "tangled", "untangled", or anything else (drawn neutral); `None` for gaits.
-    #[serde(skip_serializing_if = "Option::is_none")]
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub outcome: Option<String>,
     /// True for fitted gaits (drawn as triangles), false for listed points.
     pub gait: bool,
     /// Drawn as a small unlabelled marker: one of many tracks, summarised by a
     /// labelled median overlay (see [`read_gait_overlays`]).
-    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
     pub small: bool,
 }
 
@@ -366,52 +366,26 @@ pub struct Overlay {
 /// hide the diagram.
 pub const MAX_LABELLED_GAITS: usize = 12;
 
-/// Gait points from a fit-gait result: `tracks[].likelihood.{gamma, loop_number}`
-/// when present, else `tracks[].paper.{...}`; tracks with neither are skipped.
+/// Gait points from a fit-gait result ([`crate::gait::report::GaitReport`]): each
+/// track's likelihood (gamma, R) when it has both (positive), else its paper (gamma,
+/// R) ([`TrackReport::gamma_and_loop_number`]); tracks with neither are skipped. Each
+/// point is labelled `track ID` by its `track_id` (as in gait.json and gait.csv).
 /// Returns the overlays and the number of tracks skipped. With more than
 /// [`MAX_LABELLED_GAITS`] tracks, the tracks are small and a last overlay holds the
 /// median gamma and median R over them.
+///
+/// [`TrackReport::gamma_and_loop_number`]: crate::gait::report::TrackReport::gamma_and_loop_number
 pub fn read_gait_overlays(path: &Path) -> Result<(Vec<Overlay>, usize)> {
-    let bytes = crate::io::read_bytes(path)?;
-    let v: serde_json::Value = serde_json::from_slice(&bytes).map_err(|e| {
-        Error::bad_input(
-            path,
-            format!("line {}", e.line()),
-            format!("not valid JSON: {e}"),
-            "pass the gait JSON written by tanglekit fit-gait",
-        )
-    })?;
-    let tracks = v.get("tracks").and_then(|t| t.as_array()).ok_or_else(|| {
-        Error::bad_input(
-            path,
-            "top level",
-            "no 'tracks' array",
-            "pass the gait JSON written by tanglekit fit-gait",
-        )
-    })?;
+    let report = crate::gait::report::read_gait_report(path)?;
     let mut out = Vec::new();
     let mut skipped = 0;
-    for (k, t) in tracks.iter().enumerate() {
-        let pick = |sect: &str| -> Option<(f64, f64)> {
-            let s = t.get(sect)?;
-            let g = s.get("gamma")?.as_f64()?;
-            let r = s.get("loop_number")?.as_f64()?;
-            (g.is_finite() && r.is_finite() && g > 0.0 && r > 0.0).then_some((g, r))
-        };
-        let Some((gamma, loop_number)) = pick("likelihood").or_else(|| pick("paper")) else {
+    for t in &report.tracks {
+        let Some((gamma, loop_number)) = t.gamma_and_loop_number() else {
             skipped += 1;
             continue;
         };
-        let label = ["label", "name", "track", "id", "file"]
-            .iter()
-            .find_map(|key| match t.get(*key)? {
-                serde_json::Value::String(s) => Some(s.clone()),
-                serde_json::Value::Number(n) => Some(n.to_string()),
-                _ => None,
-            })
-            .unwrap_or_else(|| format!("track {k}"));
         out.push(Overlay {
-            label,
+            label: format!("track {}", t.track_id),
             gamma,
             loop_number,
             outcome: None,
@@ -497,6 +471,140 @@ pub fn read_point_overlays(path: &Path) -> Result<Vec<Overlay>> {
         ));
     }
     Ok(out)
+}
+
+/// How phase.json says cells draw their random numbers (see the module docs).
+pub const CELL_STREAMS: &str = "cell k = j * n_gamma + i draws from rng_for(seed, k)";
+
+/// `phase.json`: what a diagram was computed with and a summary of its cells (the
+/// cells themselves are in `phase.csv`), the overlays drawn and the trajectory scores.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PhaseReport {
+    pub settings: PhaseSettings,
+    /// Number of cells of the grid.
+    pub cells: usize,
+    /// Cells whose mean T is above [`T_STAR`].
+    pub cells_above_critical: usize,
+    pub tangling_index_min: f64,
+    pub tangling_index_max: f64,
+    /// Largest standard error of a cell's mean.
+    pub stderr_max: f64,
+    /// Wall time of the grid (s): the one entry that differs between identical runs.
+    pub seconds: f64,
+    pub overlays: Vec<Overlay>,
+    /// Tracks of the `--gaits` file without a usable (gamma, R).
+    pub tracks_skipped: usize,
+    pub trajectories: Vec<TrajectoryScore>,
+    /// The other files of the diagram in the same directory.
+    pub files: Vec<String>,
+}
+
+impl crate::io::report::Report for PhaseReport {
+    const SCHEMA: &'static str = "tanglekit.phase";
+    const VERSION: u64 = 1;
+    const WRITTEN_BY: &'static str = "tanglekit phase-diagram";
+}
+
+/// The settings of a [`PhaseReport`]: grid, model, sampling and obstacles.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct PhaseSettings {
+    pub gamma: Axis,
+    pub loop_number: Axis,
+    /// D_R / alpha, r / l, L / l and the integration step of [`Settings`].
+    pub noise: f64,
+    pub contact: f64,
+    pub length: f64,
+    pub step: f64,
+    /// Trajectories per cell.
+    pub samples: usize,
+    pub seed: u64,
+    /// [`T_STAR`].
+    pub critical_index: f64,
+    /// [`CELL_STREAMS`].
+    pub cell_streams: String,
+    /// `lattice`, and for a cross-section its file, plane, spacing and size.
+    #[serde(flatten)]
+    pub obstacles: super::obstacles::ObstacleSource,
+}
+
+/// The winding score of one sample trajectory of `trajectories.png`.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct TrajectoryScore {
+    pub label: String,
+    pub gamma: f64,
+    pub loop_number: f64,
+    /// Obstacles wound round more than once while in contact.
+    pub score: usize,
+}
+
+impl PhaseReport {
+    /// The report of diagram `d`, computed from `base` (its noise, contact, length and
+    /// step) with `samples` trajectories a cell from `seed` among `obstacles`.
+    #[allow(clippy::too_many_arguments)]
+    pub fn new(
+        d: &PhaseDiagram,
+        base: &Settings,
+        samples: usize,
+        seed: u64,
+        obstacles: super::obstacles::ObstacleSource,
+        seconds: f64,
+        overlays: Vec<Overlay>,
+        tracks_skipped: usize,
+        trajectories: Vec<TrajectoryScore>,
+    ) -> Self {
+        let mean = || d.cells.iter().map(|c| c.mean);
+        PhaseReport {
+            settings: PhaseSettings {
+                gamma: d.gamma_axis,
+                loop_number: d.loop_axis,
+                noise: base.noise,
+                contact: base.contact,
+                length: base.length,
+                step: base.step,
+                samples,
+                seed,
+                critical_index: T_STAR,
+                cell_streams: CELL_STREAMS.into(),
+                obstacles,
+            },
+            cells: d.cells.len(),
+            cells_above_critical: mean().filter(|&t| t > T_STAR).count(),
+            tangling_index_min: mean().fold(f64::INFINITY, f64::min),
+            tangling_index_max: mean().fold(f64::NEG_INFINITY, f64::max),
+            stderr_max: d.cells.iter().map(|c| c.stderr).fold(0.0, f64::max),
+            seconds,
+            overlays,
+            tracks_skipped,
+            trajectories,
+            files: vec!["phase.csv".into(), "phase.png".into()],
+        }
+    }
+}
+
+/// Read a `phase.json` written by `phase-diagram`, checking its schema and version.
+pub fn read_phase_report(path: &Path) -> Result<PhaseReport> {
+    crate::io::report::read_report(path)
+}
+
+/// Where `trajectories.png` draws its sample paths: at the first six overlays, or
+/// without overlays at low, middle and high gamma (a fifth, a half and four fifths
+/// along the axis) at the middle loop number. Returns (label, gamma, R).
+pub fn trajectory_points(d: &PhaseDiagram, overlays: &[Overlay]) -> Vec<(String, f64, f64)> {
+    if overlays.is_empty() {
+        let g = &d.gamma;
+        let mid = d.loop_number[d.loop_number.len() / 2];
+        vec![
+            ("low gamma".into(), g[g.len() / 5], mid),
+            ("mid gamma".into(), g[g.len() / 2], mid),
+            ("high gamma".into(), g[(4 * g.len()) / 5], mid),
+        ]
+    } else {
+        overlays
+            .iter()
+            .take(6)
+            .map(|o| (o.label.clone(), o.gamma, o.loop_number))
+            .collect()
+    }
 }
 
 /// One panel of the trajectory figure.
@@ -657,39 +765,82 @@ mod tests {
         assert!(d.max_abs > 0.0 && d.mean_abs <= d.max_abs);
     }
 
+    /// (gamma, R) of a track's likelihood fit and of its paper recipe.
+    type Fits = (Option<(f64, f64)>, Option<(f64, f64)>);
+
+    /// A gait.json of tracks with the given fits, written by the real writer: the
+    /// report of no fits, then typed tracks.
+    fn gait_file(path: &Path, tracks: &[Fits]) {
+        use crate::gait::report::{
+            EstimateReport, GaitReport, LikelihoodTrackReport, PaperTrackReport, TrackReport,
+        };
+        let set = crate::gait::tracks::TrackSet {
+            source: "tracks.csv".into(),
+            dt: 0.1,
+            dt_inferred: false,
+            tracks: Vec::new(),
+            warnings: Vec::new(),
+        };
+        let mut r = GaitReport::new(&set, &[], &Default::default());
+        let est = |g: Option<(f64, f64)>| EstimateReport {
+            gamma: g.map(|g| g.0),
+            loop_number: g.map(|g| g.1),
+            ..Default::default()
+        };
+        r.tracks = tracks
+            .iter()
+            .enumerate()
+            .map(|(k, &(l, p))| TrackReport {
+                track_id: 10 + k as i64,
+                n_spots: 100,
+                duration: 10.0,
+                fitted: l.is_some() || p.is_some(),
+                paper: p.map(|p| PaperTrackReport {
+                    estimate: est(Some(p)),
+                    alpha_mean_abs: None,
+                    n_sign_changes: 3,
+                    cutoff: Some(1.5),
+                }),
+                likelihood: l.map(|l| LikelihoodTrackReport {
+                    estimate: est(Some(l)),
+                    ..Default::default()
+                }),
+                warnings: Vec::new(),
+            })
+            .collect();
+        crate::io::report::write_report(path, &r).unwrap();
+    }
+
     #[test]
     fn overlay_files_are_read_and_bad_ones_explained() {
         let dir = std::env::temp_dir().join(format!("tk-phase-{}", std::process::id()));
         std::fs::create_dir_all(&dir).unwrap();
         let g = dir.join("gait.json");
-        std::fs::write(
+        gait_file(
             &g,
-            r#"{"tracks": [
-                {"name": "w1", "likelihood": {"gamma": 0.7, "loop_number": 1.2}, "paper": {"gamma": 9, "loop_number": 9}},
-                {"name": "w2", "paper": {"gamma": 0.3, "loop_number": 2.0}},
-                {"name": "w3"}]}"#,
-        )
-        .unwrap();
+            &[
+                (Some((0.7, 1.2)), Some((9.0, 9.0))),
+                (None, Some((0.3, 2.0))),
+                // A likelihood R that is not positive falls back to the paper's.
+                (Some((0.5, -1.0)), Some((0.4, 3.0))),
+                (None, None),
+            ],
+        );
         let (o, skipped) = read_gait_overlays(&g).unwrap();
         assert_eq!(skipped, 1);
-        assert_eq!(o.len(), 2);
+        assert_eq!(o.len(), 3);
         assert_eq!((o[0].gamma, o[0].loop_number), (0.7, 1.2));
-        assert_eq!((o[1].label.as_str(), o[1].gamma), ("w2", 0.3));
+        assert_eq!((o[1].label.as_str(), o[1].gamma), ("track 11", 0.3));
+        assert_eq!((o[2].gamma, o[2].loop_number), (0.4, 3.0));
         assert!(
             o.iter().all(|o| !o.small),
             "few tracks are labelled one by one"
         );
         // Many tracks: drawn small, summarised by their median gait.
-        let many: Vec<String> = (0..15)
-            .map(|k| {
-                format!(
-                    r#"{{"likelihood": {{"gamma": {}, "loop_number": {}}}}}"#,
-                    0.1 * (k + 1) as f64,
-                    10.0 - k as f64 * 0.5
-                )
-            })
+        let many: Vec<_> = (0..15)
+            .map(|k| (Some((0.1 * (k + 1) as f64, 10.0 - k as f64 * 0.5)), None))
             .collect();
-        std::fs::write(&g, format!(r#"{{"tracks": [{}]}}"#, many.join(","))).unwrap();
+        gait_file(&g, &many);
         let (o, _) = read_gait_overlays(&g).unwrap();
         assert_eq!(o.len(), 16);
         assert!(o[..15].iter().all(|o| o.small));
@@ -697,11 +848,23 @@ mod tests {
         assert_eq!(m.label, "median of 15 tracks");
         assert!(!m.small);
         assert!((m.gamma - 0.8).abs() < 1e-12 && (m.loop_number - 6.5).abs() < 1e-12);
+        // Not a gait report, or one without its header: refused, saying which.
         std::fs::write(&g, r#"{"nothing": 1}"#).unwrap();
-        assert!(read_gait_overlays(&g)
-            .unwrap_err()
-            .to_string()
-            .contains("tracks"));
+        let e = read_gait_overlays(&g).unwrap_err().to_string();
+        assert!(
+            e.contains("gait.json") && e.contains("no \"schema\""),
+            "{e}"
+        );
+        std::fs::write(
+            &g,
+            r#"{"schema": "tanglekit.run_gait", "version": 1, "tracks": []}"#,
+        )
+        .unwrap();
+        let e = read_gait_overlays(&g).unwrap_err().to_string();
+        assert!(e.contains("'tanglekit.run_gait' report"), "{e}");
+        std::fs::write(&g, r#"{"schema": "tanglekit.gait", "version": 1}"#).unwrap();
+        let e = read_gait_overlays(&g).unwrap_err().to_string();
+        assert!(e.contains("missing field"), "{e}");
         let p = dir.join("points.csv");
         std::fs::write(
             &p,
