@@ -9,12 +9,10 @@ use crate::geometry::correlation::CorrelationOptions;
 use crate::geometry::fields::FieldSummary;
 use crate::io::report::Report;
 use crate::io::write_csv;
-use crate::plot::figures::{self, Coloring, Scale};
-use crate::plot::line_chart;
 use crate::topology;
 use crate::topology::output::{write_matrix_csv, write_pairs_csv, write_sweep_csv};
 use crate::topology::SweepPoint;
-use crate::{Tangle, Units, Worm};
+use crate::{Tangle, Units};
 use ndarray::Array2;
 use serde::{Deserialize, Serialize};
 use std::path::{Path, PathBuf};
@@ -40,20 +38,6 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         write_matrix_csv(&out("min_distance_matrix.csv"), &dist)?;
         write_matrix_csv(&out("contact_link_matrix.csv"), &clk)?;
         write_matrix_csv(&out("contact_matrix.csv"), &contact)?;
-        figures::matrix_heatmap(
-            &out("contact_matrix.png"),
-            &format!("Contact (min distance < 2r, r = {r:.3})"),
-            &rows(&contact),
-            "contact",
-            false,
-        )?;
-        figures::matrix_heatmap(
-            &out("contact_link_matrix.png"),
-            &format!("Contact link cLk (r = {r:.3})"),
-            &rows(&clk),
-            "cLk",
-            false,
-        )?;
         Matrices {
             format: MatrixFormat::Dense,
             linking: Matrix::Dense(rows(&lk)),
@@ -86,100 +70,8 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
     write_edges_csv(&out("tangle_graph_edges.csv"), &a.contact.edges)?;
     write_per_worm_csv(&out("per_worm.csv"), a, tangle)?;
 
-    // Figures.
-    let sweep_tc: Vec<(f64, f64)> = a
-        .sweep
-        .iter()
-        .map(|s| {
-            (
-                s.contact_radius / a.worm_radius,
-                s.total_contact_link_per_worm,
-            )
-        })
-        .collect();
-    let sweep_d: Vec<(f64, f64)> = a
-        .sweep
-        .iter()
-        .map(|s| (s.contact_radius / a.worm_radius, s.mean_degree))
-        .collect();
-    line_chart(
-        &out("contact_link_vs_radius.png"),
-        "Total contact link per worm against tube radius",
-        "tube radius r / h",
-        "T_c, <d>",
-        &[("T_c".into(), sweep_tc), ("<d>".into(), sweep_d)],
-    )?;
-    figures::histogram(
-        &out("contact_link_histogram.png"),
-        &format!("Pair contact link (pairs in contact, r = {r:.3})"),
-        "cLk",
-        &a.contact.pair_contact_links,
-        0.1,
-    )?;
-    figures::tangle_graph(
-        &out("tangle_graph.png"),
-        &format!(
-            "Tangle graph (cLk >= 1/2): {} edges, <d> = {:.2}",
-            a.contact.edges.len(),
-            a.contact.mean_degree
-        ),
-        tangle,
-        &a.contact.edges,
-    )?;
-    let h = a.worm_radius;
-    for (name, bins, title) in [
-        (
-            "strain_correlation.png",
-            &a.correlations.strain,
-            "Bending strain correlation",
-        ),
-        (
-            "chirality_correlation.png",
-            &a.correlations.chirality,
-            "Chirality correlation",
-        ),
-    ] {
-        let series = |f: fn(&CorrelationBin) -> Option<f64>| -> Vec<(f64, f64)> {
-            bins.iter()
-                .filter_map(|b| f(b).map(|c| (b.distance / h, c)))
-                .collect()
-        };
-        line_chart(
-            &out(name),
-            title,
-            "distance |x - y| / h",
-            "Pearson correlation",
-            &[
-                ("all pairs".into(), series(|b| b.correlation)),
-                ("same worm".into(), series(|b| b.intra_correlation)),
-                ("different worms".into(), series(|b| b.inter_correlation)),
-            ],
-        )?;
-    }
-    let field_tangle = fields_tangle(a, tangle)?;
-    let strain_scale = Scale::robust(a.fields.strain.iter().flatten().copied(), false);
-    figures::tangle_views(
-        &out("tangle_strain.png"),
-        "Bending strain kappa h",
-        &field_tangle,
-        &Coloring::Field {
-            values: &a.fields.strain,
-            scale: strain_scale,
-            label: "strain",
-        },
-    )?;
-    let chi_scale = Scale::robust(a.fields.chirality.iter().flatten().copied(), true);
-    let chi_label = format!("chi (1/{}^3)", tangle.units());
-    figures::tangle_views(
-        &out("tangle_chirality.png"),
-        "Chirality chi = kappa^2 tau",
-        &field_tangle,
-        &Coloring::Field {
-            values: &a.fields.chirality,
-            scale: chi_scale,
-            label: &chi_label,
-        },
-    )?;
+    let figures = crate::plot::analysis::write_figures(a, tangle, dir)?;
+    let field_tangle = a.fields_tangle(tangle)?;
 
     crate::io::vtk::write_vtk(
         &out("tangle_fields.vtk"),
@@ -200,22 +92,8 @@ pub fn write_outputs(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<Pa
         ..AnalysisReport::new(a, tangle)
     };
     crate::io::report::write_report(&out("analysis.json"), &report)?;
+    written.extend(figures);
     Ok(written)
-}
-
-/// The fields may have been computed on resampled centrelines; figures must pair
-/// each value with the point it belongs to.
-fn fields_tangle(a: &Analysis, tangle: &Tangle) -> Result<Tangle> {
-    let worms = tangle
-        .worms()
-        .iter()
-        .zip(&a.fields.points)
-        .map(|(w, pts)| Worm {
-            points: pts.clone(),
-            ..w.clone()
-        })
-        .collect();
-    Ok(tangle.clone().with_worms(worms)?)
 }
 
 /// `analysis.json`: the numbers of an [`Analysis`] that are not in its CSV files
@@ -270,8 +148,9 @@ pub struct AnalysisReport {
     pub tangle_spacing_cut_ends_excluded: Option<usize>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub tangle_spacing_over_h: Option<f64>,
-    /// Where the strain correlation first drops below the threshold (absent when it
-    /// does not within the correlation range), and h_eff = half of it, also over h.
+    /// Where the smooth curve fitted to the strain correlation meets the threshold
+    /// (absent when it cannot be estimated; `warnings` says why), and h_eff = half of
+    /// it, also over h.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub strain_decorrelation_distance: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -421,13 +300,18 @@ pub fn summary_text(a: &Analysis, tangle: &Tangle) -> String {
     match a.strain_decorrelation_distance {
         Some(d) => {
             s += &format!(
-                "strain decorrelates (rho < {}) at {:.4} {u}: h_eff ~ {:.2} h\n",
+                "strain decorrelates (fitted rho < {}) at {:.4} {u}: h_eff ~ {:.2} h\n",
                 a.decorrelation_threshold,
                 d,
                 d / 2.0 / a.worm_radius
             )
         }
-        None => s += "strain does not decorrelate within the correlation range\n",
+        None => {
+            s += &format!(
+                "h_eff not estimated from the strain correlation: {}\n",
+                a.strain_fit.not_estimated.as_deref().unwrap_or("no fit")
+            )
+        }
     }
     s
 }
