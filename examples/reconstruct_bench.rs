@@ -55,6 +55,7 @@ fn round_trip(t: &Tangle, vs: [f64; 3], c: &CentrelineOptions, tmp: &Path, verbo
         &ReconstructOptions {
             centreline: c.clone(),
             progress: false,
+            ..Default::default()
         },
     )
     .unwrap();
@@ -191,6 +192,7 @@ fn main() {
                     &ReconstructOptions {
                         centreline: c.clone(),
                         progress: false,
+                        ..Default::default()
                     },
                 )
                 .unwrap();

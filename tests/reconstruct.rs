@@ -36,6 +36,7 @@ fn round_trip(
     let opts = ReconstructOptions {
         centreline: CentrelineOptions::default(),
         progress: false,
+        ..Default::default()
     };
     let (rec, diag) = reconstruct::reconstruct_volume(&path, &opts).unwrap();
     let scores = reconstruct::score_round_trip(&rec, t, H);
@@ -194,6 +195,7 @@ fn without_the_core_cut_the_touching_coil_folds() {
             ..Default::default()
         },
         progress: false,
+        ..Default::default()
     };
     let (rec, _) = reconstruct::reconstruct_volume(&path, &opts).unwrap();
     let scores = reconstruct::score_round_trip(&rec, &t, H);
@@ -441,6 +443,7 @@ fn two_worms_in_one_label_a_closed_loop_and_a_stub_are_flagged() {
             ..Default::default()
         },
         progress: false,
+        ..Default::default()
     };
     let (_, diag) = reconstruct::reconstruct_volume(&path, &opts).unwrap();
     let w = |lab: i64| {
@@ -536,6 +539,7 @@ fn worms_cut_by_the_volume_edge() {
     let opts = ReconstructOptions {
         centreline: CentrelineOptions::default(),
         progress: false,
+        ..Default::default()
     };
     let (rec, diag) = reconstruct::reconstruct_volume(&path, &opts).unwrap();
     assert_eq!(rec.n_worms(), 7);

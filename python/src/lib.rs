@@ -844,6 +844,7 @@ fn reconstruct_options(
             ..Default::default()
         },
         progress: false,
+        ..Default::default()
     })
 }
 
@@ -933,7 +934,8 @@ fn label_volume_from(
         )));
     }
     let mut warnings = Vec::new();
-    if labels.len() == 1 {
+    let binary_mask = labels.len() == 1;
+    if binary_mask {
         let (&lab, _) = labels.iter().next().expect("one label");
         let voxels = labels.remove(&lab).expect("one label");
         let comps = reconstruct::nifti::connected_components(&voxels);
@@ -958,6 +960,7 @@ fn label_volume_from(
         labels,
         transform_source: "affine (numpy)".into(),
         warnings,
+        binary_mask,
     })
 }
 

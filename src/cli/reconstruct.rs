@@ -46,6 +46,16 @@ pub struct Args {
     /// Labels with fewer voxels are skipped (with a warning)
     #[arg(long, default_value_t = 30)]
     pub min_voxels: usize,
+    /// Take every nonzero voxel as foreground of a binary mask and separate the worms
+    /// (a volume with a single nonzero value is taken as a mask without it)
+    #[arg(long)]
+    pub binary: bool,
+    /// How many worms you expect (optional; only checked, with a warning if it differs)
+    #[arg(long)]
+    pub worms: Option<usize>,
+    /// Fit each label as one worm, without checking whether it holds several
+    #[arg(long)]
+    pub no_split_labels: bool,
 }
 
 pub fn run(a: &Args) -> anyhow::Result<()> {
@@ -79,6 +89,9 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             min_voxels: a.min_voxels,
             ..Default::default()
         },
+        binary: a.binary,
+        split_labels: !a.no_split_labels,
+        expected_worms: a.worms,
         progress: true,
     };
     let vol = reconstruct::read_labels(&a.volume)?;

@@ -17,9 +17,24 @@ pub struct Args {
     /// Boundary roughness as a fraction of h (per-voxel Gaussian jitter of the radius)
     #[arg(long, default_value_t = 0.0)]
     pub noise: f64,
-    /// Seed of the noise
+    /// Seed of the noise, roughness, holes and speckle
     #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Write a binary mask (every worm 1) instead of one label per worm
+    #[arg(long)]
+    pub binary: bool,
+    /// Fraction of boundary voxels flipped at random (rough surfaces), in [0, 1]
+    #[arg(long, default_value_t = 0.0)]
+    pub roughness: f64,
+    /// Fraction of interior voxels cleared at random (pinholes), in [0, 1]
+    #[arg(long, default_value_t = 0.0)]
+    pub holes: f64,
+    /// Fraction of background voxels set at random (speckle islands), in [0, 1]
+    #[arg(long, default_value_t = 0.0)]
+    pub speckle: f64,
+    /// Partial volume: blur the tubes by a Gaussian of this sigma (voxels) and threshold at 1/2
+    #[arg(long, default_value_t = 0.0)]
+    pub blur: f64,
 }
 
 fn parse_size(s: &str) -> anyhow::Result<[f64; 3]> {
@@ -49,6 +64,11 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         radius: tangle.worm_radius(),
         noise: a.noise,
         seed: a.seed,
+        binary: a.binary,
+        roughness: a.roughness,
+        holes: a.holes,
+        speckle: a.speckle,
+        blur: a.blur,
         ..Default::default()
     };
     let v = voxelize(&tangle, &opts)?;

@@ -188,6 +188,19 @@ pub struct LabelDiagnostics {
     /// the label apart (a worm that leaves the volume and comes back); else `None`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub piece: Option<usize>,
+    /// Binary masks: the connected component of the mask this worm was separated
+    /// from (index in the report's `components`); `None` for a labelled volume.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub component: Option<usize>,
+    /// Binary masks: the junctions (ids in the report's `junctions`) its path passed
+    /// through, where the separation chose which way it goes.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub junctions: Vec<usize>,
+    /// Binary masks: confidence in [0, 1] that this is one whole worm: the fraction
+    /// of its voxels within 1.5 h of the centreline times the cosine of the sharpest
+    /// turn it took at a gap or join (1 for a worm that needed neither).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub confidence: Option<f64>,
     pub warnings: Vec<String>,
 }
 
@@ -198,7 +211,7 @@ pub struct Grid {
 }
 
 impl Grid {
-    fn world(&self, i: f64, j: f64, k: f64) -> P3 {
+    pub(crate) fn world(&self, i: f64, j: f64, k: f64) -> P3 {
         let a = &self.affine;
         P3::new(
             a[(0, 0)] * i + a[(0, 1)] * j + a[(0, 2)] * k + a[(0, 3)],
@@ -206,11 +219,11 @@ impl Grid {
             a[(2, 0)] * i + a[(2, 1)] * j + a[(2, 2)] * k + a[(2, 3)],
         )
     }
-    fn spacing(&self) -> [f64; 3] {
+    pub(crate) fn spacing(&self) -> [f64; 3] {
         let a = &self.affine;
         [0, 1, 2].map(|c| P3::new(a[(0, c)], a[(1, c)], a[(2, c)]).norm())
     }
-    fn voxel_volume(&self) -> f64 {
+    pub(crate) fn voxel_volume(&self) -> f64 {
         let m: Matrix3<f64> = self.affine.fixed_view::<3, 3>(0, 0).into();
         m.determinant().abs()
     }
@@ -683,6 +696,9 @@ pub fn fit_label(
         lanczos_steps: 0,
         cut_ends: Vec::new(),
         piece: None,
+        component: None,
+        junctions: Vec::new(),
+        confidence: None,
         warnings: Vec::new(),
     };
     let skip = |mut diag: LabelDiagnostics, why: String| {

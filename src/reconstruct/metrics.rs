@@ -68,6 +68,68 @@ pub fn compare_curves(rec: &[P3], truth: &[P3], step: f64, tol: f64) -> CurveMat
     }
 }
 
+/// A reconstructed worm matched to a true one by [`match_worms`].
+#[derive(Debug, Clone, Serialize)]
+pub struct WormMatch {
+    pub truth: usize,
+    pub rec: usize,
+    /// Distances in units of h.
+    #[serde(flatten)]
+    pub m: CurveMatch,
+}
+
+impl WormMatch {
+    /// The recovery rule of issue 9: within `rms_tol` h RMS in both directions and
+    /// `len_tol` relative length.
+    pub fn recovered(&self, rms_tol: f64, len_tol: f64) -> bool {
+        self.m.rms_rec_to_true <= rms_tol
+            && self.m.rms_true_to_rec <= rms_tol
+            && self.m.length_error.abs() <= len_tol
+    }
+}
+
+/// Match reconstructed worms to true ones one to one when nothing (no label) says
+/// which is which, as for a binary mask: every pair whose curves come within 2 h is
+/// scored (distances / h), and pairs are taken greedily by the larger of the two RMS
+/// distances, smallest first, each worm used once. Returns one entry per true worm
+/// (`None`: no reconstruction left for it).
+pub fn match_worms(rec: &[Vec<P3>], truth: &[Vec<P3>], h: f64) -> Vec<Option<WormMatch>> {
+    let mut cands: Vec<(f64, usize, usize, CurveMatch)> = Vec::new();
+    for (ti, t) in truth.iter().enumerate() {
+        // A cheap look first: a handful of the true curve's points against the
+        // reconstruction, so that far pairs are never scored densely.
+        let probe: Vec<P3> = densify(t, length(t).max(1e-12) / 8.0);
+        for (ri, r) in rec.iter().enumerate() {
+            let near = probe
+                .iter()
+                .filter(|p| point_polyline(p, r) < 2.0 * h)
+                .count();
+            if 2 * near < probe.len() {
+                continue;
+            }
+            let mut m = compare_curves(r, t, 0.05 * h, h);
+            m.rms_rec_to_true /= h;
+            m.rms_true_to_rec /= h;
+            m.hausdorff /= h;
+            cands.push((m.rms_rec_to_true.max(m.rms_true_to_rec), ti, ri, m));
+        }
+    }
+    cands.sort_by(|a, b| a.0.total_cmp(&b.0).then((a.1, a.2).cmp(&(b.1, b.2))));
+    let mut out: Vec<Option<WormMatch>> = vec![None; truth.len()];
+    let mut used = vec![false; rec.len()];
+    for (_, ti, ri, m) in cands {
+        if out[ti].is_none() && !used[ri] {
+            used[ri] = true;
+            out[ti] = Some(WormMatch {
+                truth: ti,
+                rec: ri,
+                m,
+            });
+        }
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

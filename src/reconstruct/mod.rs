@@ -28,6 +28,7 @@ pub mod centreline;
 pub mod diffmap;
 pub mod metrics;
 pub mod nifti;
+pub mod separate;
 pub mod synth;
 pub mod voxelize;
 
@@ -40,15 +41,39 @@ use crate::tangle::{Tangle, Worm, P3};
 use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::borrow::Cow;
+use std::collections::BTreeMap;
 use std::path::Path;
 
 /// Options of [`reconstruct_volume`].
-#[derive(Debug, Clone, Default, Serialize)]
+#[derive(Debug, Clone, Serialize)]
 pub struct ReconstructOptions {
     pub centreline: CentrelineOptions,
+    /// Treat every nonzero voxel as foreground of one binary mask and separate the
+    /// worms (`--binary`); a volume with a single nonzero value is taken as a mask
+    /// anyway.
+    pub binary: bool,
+    /// Labelled volumes: also run the separation on each label, so that a label
+    /// holding two worms becomes two worms (reported in its warnings).
+    pub split_labels: bool,
+    /// How many worms the user expects (`--worms N`): never required, only checked
+    /// against what was found, with a warning when they differ.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub expected_worms: Option<usize>,
     /// Show a progress bar over labels (stderr, hidden off-terminal).
     #[serde(skip)]
     pub progress: bool,
+}
+
+impl Default for ReconstructOptions {
+    fn default() -> Self {
+        ReconstructOptions {
+            centreline: CentrelineOptions::default(),
+            binary: false,
+            split_labels: true,
+            expected_worms: None,
+            progress: false,
+        }
+    }
 }
 
 /// A label that produced no worm, and why.
@@ -81,6 +106,38 @@ pub struct Diagnostics {
     pub warnings: Vec<String>,
     pub skipped: Vec<SkippedLabel>,
     pub labels: Vec<LabelDiagnostics>,
+    /// The volume was separated as a binary mask (one nonzero value, or `--binary`).
+    #[serde(default)]
+    pub binary_mask: bool,
+    /// Binary masks (and labels split by the separation): per connected component
+    /// (per label), how many worms were found in it.
+    #[serde(default)]
+    pub components: Vec<ComponentDiagnostics>,
+    /// Where the separation chose which way a worm goes (crossings of merged tubes,
+    /// gaps jumped, traces chained); worms list the ids they passed through.
+    #[serde(default)]
+    pub junctions: Vec<separate::Junction>,
+}
+
+/// One connected component of a binary mask (or one label, when labels are split):
+/// what the separation found in it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ComponentDiagnostics {
+    /// Index in `components`; worms name it in their `component`.
+    pub component: usize,
+    /// The label it came from (for a binary mask, the component's number 1..n).
+    pub label: i64,
+    pub n_voxels: usize,
+    /// Worms fitted from it.
+    pub n_worms: usize,
+    /// Core traces found, and how many were dropped as debris (under 2 h).
+    pub n_traces_dropped: usize,
+    pub n_core_voxels: usize,
+    pub n_junctions: usize,
+    /// Voxels farther than 2 h from every trace, left out of every worm.
+    pub unassigned_voxels: usize,
+    /// Worm radius the separation used (given, or from the distance transform).
+    pub radius_used: f64,
 }
 
 impl crate::io::report::Report for Diagnostics {
@@ -100,8 +157,29 @@ pub fn reconstruct_volume(path: &Path, opts: &ReconstructOptions) -> Result<(Tan
     reconstruct_labels(&vol, opts)
 }
 
-/// One centreline to fit: label, its voxels, and which edge-cut piece (if any).
-type FitJob<'a> = (i64, Cow<'a, [[u32; 3]]>, Option<usize>);
+/// One centreline to fit: label, its voxels, which edge-cut piece (if any), and for a
+/// worm separated from a blob its component, junctions and sharpest turn (cosine).
+struct FitJob<'a> {
+    label: i64,
+    voxels: Cow<'a, [[u32; 3]]>,
+    piece: Option<usize>,
+    component: Option<usize>,
+    junctions: Vec<usize>,
+    turn_cos: f64,
+}
+
+impl<'a> FitJob<'a> {
+    fn plain(label: i64, voxels: Cow<'a, [[u32; 3]]>, piece: Option<usize>) -> FitJob<'a> {
+        FitJob {
+            label,
+            voxels,
+            piece,
+            component: None,
+            junctions: Vec::new(),
+            turn_cos: 1.0,
+        }
+    }
+}
 
 /// Reconstruct centrelines from an already read label volume.
 pub fn reconstruct_labels(
@@ -116,22 +194,100 @@ pub fn reconstruct_labels(
         }
     }
     let grid = centreline::Grid { affine: vol.affine };
+    let binary = opts.binary || vol.binary_mask;
+    let mut warnings = vol.warnings.clone();
+    // A binary mask (or, with --binary, any volume) is one foreground: its
+    // 26-connected components are what the separation works on.
+    let merged: BTreeMap<i64, Vec<[u32; 3]>>;
+    let units: &BTreeMap<i64, Vec<[u32; 3]>> = if opts.binary && vol.labels.len() > 1 {
+        let mut all: Vec<[u32; 3]> = vol.labels.values().flatten().copied().collect();
+        all.sort_unstable();
+        all.dedup();
+        merged = self::nifti::connected_components(&all)
+            .into_iter()
+            .enumerate()
+            .map(|(c, v)| (c as i64 + 1, v))
+            .collect();
+        warnings.push(format!(
+            "--binary: the {} labels were merged into one foreground of {} 26-connected components, and the worms separated",
+            vol.labels.len(),
+            merged.len()
+        ));
+        &merged
+    } else {
+        &vol.labels
+    };
+    let sep_opts = separate::SeparateOptions {
+        worm_radius: opts.centreline.worm_radius,
+        core_fraction: opts.centreline.core_fraction,
+        join_gap: opts.centreline.join_gap,
+        ..Default::default()
+    };
+    let separate_all = binary || opts.split_labels;
+    let units_v: Vec<(&i64, &Vec<[u32; 3]>)> = units.iter().collect();
+    let seps: Vec<Option<separate::Separation>> = units_v
+        .par_iter()
+        .enumerate()
+        .map(|(ci, (_, vox))| {
+            (separate_all && vox.len() >= opts.centreline.min_voxels)
+                .then(|| separate::separate(vox, &grid, ci, &sep_opts))
+        })
+        .collect();
     // A label the volume's edge splits is fitted piece by piece.
     let mut jobs: Vec<FitJob> = Vec::new();
-    let mut warnings = vol.warnings.clone();
-    for (&lab, vox) in &vol.labels {
-        let pieces = edge_pieces(vol, vox, opts.centreline.min_voxels);
-        if pieces.len() >= 2 {
-            warnings.push(format!(
-                "label {lab} leaves the volume and comes back: its {} pieces inside are fitted as {} worms (piece in labels)",
-                pieces.len(),
-                pieces.len()
-            ));
-            for (k, p) in pieces.into_iter().enumerate() {
-                jobs.push((lab, Cow::Owned(p), Some(k)));
+    let mut components: Vec<ComponentDiagnostics> = Vec::new();
+    let mut junctions: Vec<separate::Junction> = Vec::new();
+    for ((&lab, vox), sep) in units_v.into_iter().zip(seps) {
+        if let Some(sep) = sep {
+            let ci = components.len();
+            let offset = junctions.len();
+            components.push(ComponentDiagnostics {
+                component: ci,
+                label: lab,
+                n_voxels: vox.len(),
+                n_worms: 0,
+                n_traces_dropped: sep.n_traces_dropped,
+                n_core_voxels: sep.n_core_voxels,
+                n_junctions: sep.junctions.len(),
+                unassigned_voxels: sep.unassigned_voxels,
+                radius_used: sep.radius_used,
+            });
+            junctions.extend(sep.junctions.into_iter().map(|mut j| {
+                j.id += offset;
+                j.component = ci;
+                j
+            }));
+            if sep.strands.len() >= 2 {
+                if !binary {
+                    warnings.push(format!(
+                        "label {lab} holds {} worms (touching or crossing): they were separated and are reported as component {ci}",
+                        sep.strands.len()
+                    ));
+                }
+                for st in sep.strands {
+                    jobs.push(FitJob {
+                        label: lab,
+                        voxels: Cow::Owned(st.voxels),
+                        piece: None,
+                        component: Some(ci),
+                        junctions: st.junctions.iter().map(|j| j + offset).collect(),
+                        turn_cos: st.worst_turn_cos,
+                    });
+                }
+                continue;
+            }
+            // One worm (or none found): the label's own voxels, as a label.
+            let before = jobs.len();
+            push_label_jobs(vol, lab, vox, opts, &mut jobs, &mut warnings);
+            for j in &mut jobs[before..] {
+                j.component = Some(ci);
+                if let Some(st) = sep.strands.first() {
+                    j.junctions = st.junctions.iter().map(|x| x + offset).collect();
+                    j.turn_cos = st.worst_turn_cos;
+                }
             }
         } else {
-            jobs.push((lab, Cow::Borrowed(vox.as_slice()), None));
+            push_label_jobs(vol, lab, vox, opts, &mut jobs, &mut warnings);
         }
     }
     let pb = if opts.progress {
@@ -141,8 +297,8 @@ pub fn reconstruct_labels(
     };
     let fits: Vec<Result<centreline::LabelFit>> = jobs
         .par_iter()
-        .map(|(lab, vox, _)| {
-            let r = centreline::fit_label(*lab, vox, &grid, &opts.centreline);
+        .map(|j| {
+            let r = centreline::fit_label(j.label, &j.voxels, &grid, &opts.centreline);
             pb.inc(1);
             r
         })
@@ -151,7 +307,8 @@ pub fn reconstruct_labels(
     let mut worms = Vec::new();
     let mut diags = Vec::new();
     let mut skipped = Vec::new();
-    for (f, (_, vox, piece)) in fits.into_iter().zip(&jobs) {
+    for (f, job) in fits.into_iter().zip(&jobs) {
+        let (vox, piece) = (&job.voxels, &job.piece);
         let mut f = f.map_err(|e| match e {
             Error::Numerical(m) => Error::Numerical(format!("{}: {m}", vol.path.display())),
             other => other,
@@ -161,8 +318,19 @@ pub fn reconstruct_labels(
             Some(points) => {
                 f.diag.cut_ends = cut_ends(vol, vox, &points, f.diag.radius_used);
                 f.diag.piece = *piece;
+                f.diag.component = job.component;
+                f.diag.junctions = job.junctions.clone();
                 let mut w = Worm::new(worms.len(), points);
                 w.label = Some(f.diag.label);
+                if let Some(c) = job.component {
+                    f.diag.confidence =
+                        Some((1.0 - f.diag.far_voxel_fraction) * job.turn_cos.max(0.0));
+                    components[c].n_worms += 1;
+                    if binary {
+                        // Many worms share a component's label: the label names none.
+                        w.label = None;
+                    }
+                }
                 w.cut_ends = crate::CutEnds {
                     start: f.diag.cut_ends.iter().any(|c| c == "start"),
                     end: f.diag.cut_ends.iter().any(|c| c == "end"),
@@ -207,6 +375,14 @@ pub fn reconstruct_labels(
             )
         }
     };
+    if let Some(n) = opts.expected_worms {
+        if n != worms.len() {
+            warnings.push(format!(
+                "--worms {n} was given but {} worms were found: check the components' worm counts and the junctions in reconstruct.json",
+                worms.len()
+            ));
+        }
+    }
     let mut tangle =
         Tangle::new(worms, Some(radius), vol.units.clone()).map_err(|e| e.in_file(&vol.path))?;
     tangle
@@ -231,8 +407,36 @@ pub fn reconstruct_labels(
         warnings,
         skipped,
         labels: diags,
+        binary_mask: binary,
+        components,
+        junctions,
     };
     Ok((tangle, diagnostics))
+}
+
+/// The fit jobs of one label: the whole label, or its pieces when the volume's edge
+/// cuts it apart.
+fn push_label_jobs<'a>(
+    vol: &LabelVolume,
+    lab: i64,
+    vox: &'a [[u32; 3]],
+    opts: &ReconstructOptions,
+    jobs: &mut Vec<FitJob<'a>>,
+    warnings: &mut Vec<String>,
+) {
+    let pieces = edge_pieces(vol, vox, opts.centreline.min_voxels);
+    if pieces.len() >= 2 {
+        warnings.push(format!(
+            "label {lab} leaves the volume and comes back: its {} pieces inside are fitted as {} worms (piece in labels)",
+            pieces.len(),
+            pieces.len()
+        ));
+        for (k, p) in pieces.into_iter().enumerate() {
+            jobs.push(FitJob::plain(lab, Cow::Owned(p), Some(k)));
+        }
+    } else {
+        jobs.push(FitJob::plain(lab, Cow::Borrowed(vox), None));
+    }
 }
 
 /// Whether voxel `v` lies in the volume's outermost layer (axes of 1 or 2 voxels have

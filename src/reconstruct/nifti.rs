@@ -60,6 +60,10 @@ pub struct LabelVolume {
     pub transform_source: String,
     /// Things the user should know (binary mask split, units assumed, ...).
     pub warnings: Vec<String>,
+    /// The volume held one nonzero value: a binary mask (foreground / background),
+    /// whose worms [`super::reconstruct_labels`] separates; `labels` then holds its
+    /// 26-connected components.
+    pub binary_mask: bool,
 }
 
 impl LabelVolume {
@@ -811,7 +815,8 @@ pub fn read_labels(path: &Path) -> Result<LabelVolume> {
             "check that this is the segmentation and not an empty mask",
         ));
     }
-    if labels.len() == 1 {
+    let binary_mask = labels.len() == 1;
+    if binary_mask {
         let (&lab, _) = labels.iter().next().expect("one label");
         let voxels = labels.remove(&lab).expect("one label");
         let comps = connected_components(&voxels);
@@ -836,6 +841,7 @@ pub fn read_labels(path: &Path) -> Result<LabelVolume> {
         labels,
         transform_source,
         warnings,
+        binary_mask,
     })
 }
 

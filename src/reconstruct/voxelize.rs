@@ -27,6 +27,21 @@ pub struct VoxelizeOptions {
     pub seed: u64,
     /// Empty border around the tubes, in voxels.
     pub margin: usize,
+    /// Write one value (1) for every worm: a binary foreground mask, as a threshold or
+    /// a quick brush gives, instead of one label per worm.
+    pub binary: bool,
+    /// Fraction of boundary voxels (foreground with a background 6-neighbour, or
+    /// background with a foreground one) flipped at random: rough surfaces.
+    pub roughness: f64,
+    /// Fraction of interior voxels (all six neighbours foreground) cleared: pinholes.
+    pub holes: f64,
+    /// Fraction of background voxels set at random: speckle islands outside the worms
+    /// (in a labelled volume each takes the label of a worm drawn at random).
+    pub speckle: f64,
+    /// Partial volume: the foreground indicator blurred by a Gaussian of this sigma
+    /// (in voxels, along each axis) and thresholded at 1/2, as a mask thresholded
+    /// from a blurred image is; 0 = off.
+    pub blur: f64,
 }
 
 impl Default for VoxelizeOptions {
@@ -37,6 +52,11 @@ impl Default for VoxelizeOptions {
             noise: 0.0,
             seed: 0,
             margin: 2,
+            binary: false,
+            roughness: 0.0,
+            holes: 0.0,
+            speckle: 0.0,
+            blur: 0.0,
         }
     }
 }
@@ -69,6 +89,105 @@ fn voxel_normal(seed: u64, worm: usize, idx: usize) -> f64 {
     (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
 }
 
+/// A uniform number in [0, 1) that depends only on (seed, stream, voxel).
+fn voxel_uniform(seed: u64, stream: u64, idx: usize) -> f64 {
+    let a = splitmix(seed ^ splitmix(stream.wrapping_mul(0x9E37) ^ splitmix(idx as u64)));
+    (a >> 11) as f64 / (1u64 << 53) as f64
+}
+
+/// The segmentation errors of [`VoxelizeOptions`] (blur, roughness, holes, speckle, in
+/// that order), each drawn per voxel from the seed so the volume does not depend on
+/// the thread count.
+fn degrade(labels: &mut [u32], dims: [usize; 3], n_worms: usize, opts: &VoxelizeOptions) {
+    let [nx, ny, nz] = dims;
+    let at = |i: usize, j: usize, k: usize| i + nx * (j + ny * k);
+    let neighbours = |idx: usize| -> [Option<usize>; 6] {
+        let (i, j, k) = (idx % nx, (idx / nx) % ny, idx / (nx * ny));
+        [
+            (i > 0).then(|| at(i - 1, j, k)),
+            (i + 1 < nx).then(|| at(i + 1, j, k)),
+            (j > 0).then(|| at(i, j - 1, k)),
+            (j + 1 < ny).then(|| at(i, j + 1, k)),
+            (k > 0).then(|| at(i, j, k - 1)),
+            (k + 1 < nz).then(|| at(i, j, k + 1)),
+        ]
+    };
+    if opts.blur > 0.0 {
+        // Separable Gaussian of the foreground indicator, thresholded at 1/2; a voxel
+        // that joins takes the label of a foreground 6-neighbour (the first found).
+        let r = (3.0 * opts.blur).ceil() as isize;
+        let w: Vec<f64> = (-r..=r)
+            .map(|x| (-(x * x) as f64 / (2.0 * opts.blur * opts.blur)).exp())
+            .collect();
+        let ws: f64 = w.iter().sum();
+        let mut f: Vec<f64> = labels.iter().map(|&l| (l > 0) as u8 as f64).collect();
+        for (ax, n, stride) in [(0, nx, 1usize), (1, ny, nx), (2, nz, nx * ny)] {
+            let _ = ax;
+            let src = f.clone();
+            f.par_iter_mut().enumerate().for_each(|(idx, out)| {
+                let c = (idx / stride) % n;
+                let mut acc = 0.0;
+                for (o, wk) in (-r..=r).zip(&w) {
+                    let q = c as isize + o;
+                    if q >= 0 && (q as usize) < n {
+                        acc += wk * src[(idx as isize + o * stride as isize) as usize];
+                    }
+                }
+                *out = acc / ws;
+            });
+        }
+        let old = labels.to_vec();
+        for idx in 0..labels.len() {
+            if f[idx] < 0.5 {
+                labels[idx] = 0;
+            } else if old[idx] == 0 {
+                labels[idx] = neighbours(idx)
+                    .iter()
+                    .flatten()
+                    .map(|&q| old[q])
+                    .find(|&l| l > 0)
+                    .unwrap_or(0);
+            }
+        }
+    }
+    if opts.roughness > 0.0 {
+        let old = labels.to_vec();
+        for idx in 0..labels.len() {
+            let nb = neighbours(idx);
+            let fg_nb = nb.iter().flatten().map(|&q| old[q]).find(|&l| l > 0);
+            let boundary = if old[idx] > 0 {
+                nb.iter().any(|q| q.map_or(true, |q| old[q] == 0))
+            } else {
+                fg_nb.is_some()
+            };
+            if boundary && voxel_uniform(opts.seed, 1, idx) < opts.roughness {
+                labels[idx] = if old[idx] > 0 { 0 } else { fg_nb.unwrap_or(0) };
+            }
+        }
+    }
+    if opts.holes > 0.0 {
+        let old = labels.to_vec();
+        for idx in 0..labels.len() {
+            if old[idx] > 0
+                && neighbours(idx)
+                    .iter()
+                    .all(|q| q.is_some_and(|q| old[q] > 0))
+                && voxel_uniform(opts.seed, 2, idx) < opts.holes
+            {
+                labels[idx] = 0;
+            }
+        }
+    }
+    if opts.speckle > 0.0 && n_worms > 0 {
+        for (idx, l) in labels.iter_mut().enumerate() {
+            if *l == 0 && voxel_uniform(opts.seed, 3, idx) < opts.speckle {
+                let pick = (voxel_uniform(opts.seed, 4, idx) * n_worms as f64) as u32;
+                *l = pick.min(n_worms as u32 - 1) + 1;
+            }
+        }
+    }
+}
+
 /// Voxelize a tangle into tubes of radius h, one label per worm.
 pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
     let h = match opts.radius.or(tangle.worm_radius()) {
@@ -89,6 +208,23 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
         return Err(Error::Invalid(format!(
             "noise {} must lie in [0, 1) (a fraction of the worm radius)",
             opts.noise
+        )));
+    }
+    for (name, v) in [
+        ("roughness", opts.roughness),
+        ("holes", opts.holes),
+        ("speckle", opts.speckle),
+    ] {
+        if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+            return Err(Error::Invalid(format!(
+                "--{name} {v} must be a fraction in [0, 1]"
+            )));
+        }
+    }
+    if !(opts.blur.is_finite() && (0.0..=20.0).contains(&opts.blur)) {
+        return Err(Error::Invalid(format!(
+            "--blur {} must be a Gaussian sigma in voxels, in [0, 20]",
+            opts.blur
         )));
     }
     let reach = h * (1.0 + 4.0 * opts.noise);
@@ -185,10 +321,21 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
         }
     }
     let mut labels = vec![0u32; total as usize];
-    let mut counts = vec![0usize; tangle.worms().len()];
     for (&idx, &(_, l)) in &owner {
         labels[idx] = l;
-        counts[l as usize - 1] += 1;
+    }
+    let n_worms = tangle.worms().len();
+    degrade(&mut labels, dims, n_worms, opts);
+    if opts.binary {
+        for l in labels.iter_mut() {
+            *l = (*l > 0) as u32;
+        }
+    }
+    let mut counts = vec![0usize; if opts.binary { 1 } else { n_worms }];
+    for &l in &labels {
+        if l > 0 {
+            counts[l as usize - 1] += 1;
+        }
     }
     Ok(Voxelized {
         dims,
@@ -200,6 +347,52 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
 }
 
 impl Voxelized {
+    /// The volume as [`super::read_labels`] would read it back from a file (named
+    /// `name`), without writing one: labels per value, or for a volume with a single
+    /// value a binary mask split into its 26-connected components.
+    pub fn to_label_volume(&self, name: &str) -> super::LabelVolume {
+        use std::collections::BTreeMap;
+        let mut labels: BTreeMap<i64, Vec<[u32; 3]>> = BTreeMap::new();
+        let [nx, ny, _] = self.dims;
+        for (idx, &l) in self.labels.iter().enumerate() {
+            if l > 0 {
+                let v = [
+                    (idx % nx) as u32,
+                    ((idx / nx) % ny) as u32,
+                    (idx / (nx * ny)) as u32,
+                ];
+                labels.entry(l as i64).or_default().push(v);
+            }
+        }
+        let binary_mask = labels.len() == 1;
+        let mut warnings = Vec::new();
+        if binary_mask {
+            let voxels = labels.pop_first().map(|x| x.1).unwrap_or_default();
+            let comps = super::nifti::connected_components(&voxels);
+            if comps.len() > 1 {
+                warnings.push(format!(
+                    "binary mask: split into {} 26-connected components",
+                    comps.len()
+                ));
+            }
+            labels = comps
+                .into_iter()
+                .enumerate()
+                .map(|(c, v)| (c as i64 + 1, v))
+                .collect();
+        }
+        super::LabelVolume {
+            path: name.into(),
+            dims: self.dims,
+            affine: self.affine,
+            units: self.units.clone(),
+            labels,
+            transform_source: "voxelize (in memory)".into(),
+            warnings,
+            binary_mask,
+        }
+    }
+
     /// Write as NIfTI-1 (`.nii` or `.nii.gz`).
     pub fn write(&self, path: &std::path::Path) -> Result<()> {
         super::nifti::write_labels(path, self.dims, &self.affine, &self.units, &self.labels)

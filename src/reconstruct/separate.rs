@@ -1,0 +1,707 @@
+//! A binary mask's connected component to one voxel set per worm.
+//!
+//! # Why ridges, tracking and a nearest-track split
+//!
+//! In a binary segmentation, worms that touch are one connected blob. Worms are
+//! solid tubes of radius h and cannot pass through each other, so even where two of
+//! them press together their centrelines stay about 2 h apart (a contact force may
+//! squeeze that a little). Their union is then thinnest exactly at the contact: in a
+//! cross-section it is two discs joined by a narrow neck, and the Euclidean distance
+//! to the background (the distance transform, DT) has two ridges, one per worm, with
+//! a saddle of depth about sqrt(h^2 - d^2 / 4) between them. Keeping the voxels
+//! deeper than `core_fraction` x h (the tube *core*, as the labelled fit does)
+//! therefore cuts parallel contacts, a worm touching itself and crossings of worms
+//! lying on top of each other into separate threads, one per worm, for any
+//! d > 2 sqrt(1 - core_fraction^2) h (1.5 h at the default 0.65).
+//!
+//! Where the threads do merge (worms squeezed closer than that at a crossing, or
+//! running into each other) or break (a pinched or noisy segmentation, coarse
+//! voxels), the blob must be walked, not thresholded: each worm is **traced** along
+//! its core from a seed, step by step (h / 2), each new point being the DT-weighted
+//! centroid of the core voxels in a thin slab ahead, perpendicular to the current
+//! direction and within 0.7 h of its axis. The slab sees only this worm's core (the
+//! other worm's core at a contact or crossing lies >= 1.1 h off-axis), so an X
+//! junction is passed straight through (the smallest turning angle), a parallel
+//! contact does not pull the trace across, and the direction changes only as fast as
+//! a worm can bend (a step turning more than 60 degrees is refused). Where the core
+//! ahead is missing the trace looks further (h, 1.5 h, 2 h) and jumps a gap only onto
+//! core that runs the same way (local principal axis within 45 degrees), so a worm's
+//! tip never jumps onto the side of a worm it abuts. A trace stops where no core
+//! lies ahead, where it closes on itself, or where it runs onto an earlier trace for
+//! 2 h (it is then that worm's end, seen from a seed left over).
+//!
+//! Seeds are the deepest core voxels not yet within 0.9 h of a trace, first only
+//! those whose neighbourhood is a tube (elongated: first principal variance >= 4 x
+//! the second), so that traces do not start in the middle of a junction. Traces that
+//! stopped at a gap or sharp turn are chained end to end when their ends are within
+//! `join_gap` h and their tangents agree (each turning angle under 60 degrees,
+//! smallest total cost first, no cycles). Traces shorter than `min_length` h are
+//! debris (speckle, junction remnants) and are dropped.
+//!
+//! Every voxel of the component then goes to its nearest trace (within 2 h), which
+//! splits touching worms at the mid-surface between their axes, exactly as
+//! [`super::voxelize`] splits overlapping tubes, and each voxel set is fitted by the
+//! labelled path ([`super::centreline::fit_label`]). Nothing is random and every
+//! order is fixed (index tie-breaks), so the result is deterministic. All
+//! neighbourhood queries go through k-d trees: the work is proportional to the
+//! number of voxels, never to all pairs.
+
+use super::centreline::Grid;
+use super::nifti::VoxelHash;
+use crate::tangle::P3;
+use kiddo::{ImmutableKdTree, SquaredEuclidean};
+use nalgebra::Matrix3;
+use serde::{Deserialize, Serialize};
+use std::collections::HashSet;
+
+/// Settings of the separation; lengths in units of the worm radius h.
+#[derive(Debug, Clone)]
+pub struct SeparateOptions {
+    /// Worm radius in world units; estimated from the distance transform when `None`.
+    pub worm_radius: Option<f64>,
+    /// Core: voxels deeper than this fraction of h.
+    pub core_fraction: f64,
+    /// Traces whose ends are within this distance (/ h) and agree in direction are chained.
+    pub join_gap: f64,
+    /// Traces shorter than this (/ h) are dropped as debris.
+    pub min_length: f64,
+}
+
+impl Default for SeparateOptions {
+    fn default() -> Self {
+        SeparateOptions {
+            worm_radius: None,
+            core_fraction: 0.65,
+            join_gap: 3.0,
+            min_length: 2.0,
+        }
+    }
+}
+
+/// A place where the separation had to decide which way a worm goes.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Junction {
+    /// Index in the report's `junctions` (unique over the volume).
+    pub id: usize,
+    /// Component (index in `components`) it lies in.
+    pub component: usize,
+    /// "crossing": two traces closer than 1.5 h (tubes merged, the cores may touch);
+    /// "gap": a trace jumped a break in the core; "join": two traces chained end to end.
+    pub kind: String,
+    /// World position (the volume's units).
+    pub position: [f64; 3],
+    /// Turning angle of the path taken through it, degrees (0 = straight on); for a
+    /// crossing the angle between the two worms there.
+    pub angle_deg: f64,
+}
+
+/// One worm found in a component.
+#[derive(Debug, Clone)]
+pub struct Strand {
+    /// The trace along the core (a first centreline, before fitting).
+    pub trace: Vec<P3>,
+    /// The component's voxels assigned to this worm.
+    pub voxels: Vec<[u32; 3]>,
+    /// Junctions it passes through (indices into [`Separation::junctions`]).
+    pub junctions: Vec<usize>,
+    /// Worst cosine of the turning angles it took at gaps and joins (1 when none).
+    pub worst_turn_cos: f64,
+}
+
+/// The worms of one component.
+#[derive(Debug, Clone)]
+pub struct Separation {
+    pub strands: Vec<Strand>,
+    /// Junctions, `id` numbered from 0 within the component.
+    pub junctions: Vec<Junction>,
+    pub radius_used: f64,
+    pub n_core_voxels: usize,
+    /// Voxels farther than 2 h from every trace (debris, speckle): not assigned.
+    pub unassigned_voxels: usize,
+    pub n_traces_dropped: usize,
+}
+
+fn percentile(v: &[f64], q: f64) -> f64 {
+    let mut s: Vec<f64> = v.to_vec();
+    s.sort_by(|a, b| a.total_cmp(b));
+    s[((s.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Exact Euclidean distance transform of a voxel set: distance of each voxel centre
+/// to the nearest background voxel centre of its 6-neighbour shell (a k-d tree of
+/// the shell), as [`super::centreline::fit_label`] computes it.
+pub fn distance_transform(voxels: &[[u32; 3]], grid: &Grid) -> (Vec<P3>, Vec<f64>) {
+    let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
+    let mut shell: HashSet<[i64; 3], VoxelHash> = HashSet::default();
+    for v in voxels {
+        let vi = [v[0] as i64, v[1] as i64, v[2] as i64];
+        for (ax, dlt) in [(0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1)] {
+            let mut n = vi;
+            n[ax] += dlt;
+            let inside = n.iter().all(|&c| c >= 0 && c <= u32::MAX as i64)
+                && set.contains(&[n[0] as u32, n[1] as u32, n[2] as u32]);
+            if !inside {
+                shell.insert(n);
+            }
+        }
+    }
+    let mut shell_v: Vec<[i64; 3]> = shell.into_iter().collect();
+    shell_v.sort_unstable();
+    let shell_w: Vec<[f64; 3]> = shell_v
+        .iter()
+        .map(|n| {
+            let p = grid.world(n[0] as f64, n[1] as f64, n[2] as f64);
+            [p.x, p.y, p.z]
+        })
+        .collect();
+    let stree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&shell_w);
+    let pts: Vec<P3> = voxels
+        .iter()
+        .map(|v| grid.world(v[0] as f64, v[1] as f64, v[2] as f64))
+        .collect();
+    let dt = pts
+        .iter()
+        .map(|p| {
+            stree
+                .nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z])
+                .distance
+                .sqrt()
+        })
+        .collect();
+    (pts, dt)
+}
+
+/// The core voxels with a k-d tree over them.
+struct Core {
+    pos: Vec<P3>,
+    w: Vec<f64>,
+    tree: ImmutableKdTree<f64, 3>,
+}
+
+impl Core {
+    /// Core indices within `r` of `c`, in index order (sums are then reproducible).
+    fn gather(&self, c: &P3, r: f64) -> Vec<usize> {
+        let mut v: Vec<usize> = self
+            .tree
+            .within_unsorted::<SquaredEuclidean>(&[c.x, c.y, c.z], r * r)
+            .into_iter()
+            .map(|n| n.item as usize)
+            .collect();
+        v.sort_unstable();
+        v
+    }
+
+    /// Principal axis of the core within `r` of `c`, the ratio of the first to the
+    /// second principal variance, and the count.
+    fn local_axis(&self, c: &P3, r: f64) -> (P3, f64, usize) {
+        let ids = self.gather(c, r);
+        if ids.len() < 3 {
+            return (P3::new(1.0, 0.0, 0.0), 1.0, ids.len());
+        }
+        let m: P3 = ids.iter().map(|&i| self.pos[i]).sum::<P3>() / ids.len() as f64;
+        let mut cov = Matrix3::zeros();
+        for &i in &ids {
+            let d = self.pos[i] - m;
+            cov += d * d.transpose();
+        }
+        let e = cov.symmetric_eigen();
+        let mut order = [0usize, 1, 2];
+        order.sort_by(|&a, &b| e.eigenvalues[b].total_cmp(&e.eigenvalues[a]));
+        let ax: P3 = e.eigenvectors.column(order[0]).into();
+        let ratio = e.eigenvalues[order[0]] / e.eigenvalues[order[1]].max(1e-300);
+        (ax, ratio, ids.len())
+    }
+
+    /// The next point of a trace at `p` heading `d`, and how far it looked (/ h).
+    fn advance(&self, p: &P3, d: &P3, h: f64) -> Option<(P3, f64)> {
+        for look in [0.5, 1.0, 1.5, 2.0] {
+            let pred = p + d * (look * h);
+            let mut s = P3::zeros();
+            let mut ws = 0.0;
+            let mut n = 0;
+            for i in self.gather(&pred, 0.8 * h) {
+                let q = self.pos[i] - pred;
+                let along = q.dot(d);
+                if along.abs() > 0.3 * h || (q - d * along).norm() > 0.7 * h {
+                    continue;
+                }
+                s += self.pos[i] * self.w[i];
+                ws += self.w[i];
+                n += 1;
+            }
+            if n < 2 || ws <= 0.0 {
+                continue;
+            }
+            let c = s / ws;
+            let step = c - p;
+            if step.norm() < 0.2 * h || step.normalize().dot(d) < 0.5 {
+                continue;
+            }
+            if look > 0.75 {
+                let (ax, _, m) = self.local_axis(&c, h);
+                if m < 3 || ax.dot(d).abs() < 0.7 {
+                    continue;
+                }
+            }
+            return Some((c, look));
+        }
+        None
+    }
+}
+
+/// Densely sampled traces with their owner, for nearest-trace queries.
+struct TraceIndex {
+    owner: Vec<usize>,
+    tree: Option<ImmutableKdTree<f64, 3>>,
+}
+
+impl TraceIndex {
+    fn new(traces: &[Vec<P3>], step: f64) -> TraceIndex {
+        let mut pts = Vec::new();
+        let mut owner = Vec::new();
+        for (t, tr) in traces.iter().enumerate() {
+            for p in super::metrics::densify(tr, step) {
+                pts.push([p.x, p.y, p.z]);
+                owner.push(t);
+            }
+        }
+        let tree = (!pts.is_empty()).then(|| ImmutableKdTree::new_from_slice(&pts));
+        TraceIndex { owner, tree }
+    }
+    /// (distance, trace) of the nearest trace point.
+    fn nearest(&self, p: &P3) -> Option<(f64, usize)> {
+        let t = self.tree.as_ref()?;
+        let nb = t.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]);
+        Some((nb.distance.sqrt(), self.owner[nb.item as usize]))
+    }
+}
+
+/// A trace with the indices of the points reached by a jump over a gap.
+struct Trace {
+    pts: Vec<P3>,
+    gaps: Vec<usize>,
+}
+
+/// Trace one way from `seed` heading `d0`.
+fn trace_one_way(core: &Core, seed: P3, d0: P3, h: f64, earlier: &TraceIndex) -> Trace {
+    let mut pts = vec![seed];
+    let mut arc = vec![0.0];
+    let mut gaps = Vec::new();
+    let mut d = d0;
+    let mut near_from: Option<usize> = None;
+    let max_steps = 4 * core.pos.len() + 10;
+    for _ in 0..max_steps {
+        let p = *pts.last().expect("nonempty");
+        let Some((c, look)) = core.advance(&p, &d, h) else {
+            break;
+        };
+        let a_now = arc.last().expect("nonempty") + (c - p).norm();
+        // Closed on itself (a loop, or back along its own core).
+        if pts
+            .iter()
+            .zip(&arc)
+            .any(|(q, a)| a_now - a > 4.0 * h && (q - c).norm() < 0.6 * h)
+        {
+            break;
+        }
+        // Running onto an earlier trace: that worm's end seen from a leftover seed.
+        if earlier.nearest(&c).is_some_and(|(dd, _)| dd < 0.6 * h) {
+            let from = *near_from.get_or_insert(pts.len());
+            if pts.len() - from >= 4 {
+                pts.truncate(from);
+                gaps.retain(|&g| g < from);
+                break;
+            }
+        } else {
+            near_from = None;
+        }
+        if look > 0.75 {
+            gaps.push(pts.len());
+        }
+        pts.push(c);
+        arc.push(a_now);
+        let base = pts[pts.len().saturating_sub(3)];
+        let nd = c - base;
+        if nd.norm() > 0.0 {
+            d = nd.normalize();
+        }
+    }
+    if let Some(from) = near_from {
+        // Stopped (no core ahead) while on an earlier trace: drop the overlap.
+        if from >= 1 && pts.len() > from {
+            pts.truncate(from);
+            gaps.retain(|&g| g < from);
+        }
+    }
+    Trace { pts, gaps }
+}
+
+fn length(line: &[P3]) -> f64 {
+    line.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
+/// Outward unit tangent at one end of a trace, over about `base` of arc.
+fn end_tangent(t: &[P3], at_end: bool, base: f64) -> P3 {
+    let n = t.len();
+    let (e, mut i, step): (usize, usize, isize) = if at_end {
+        (n - 1, n - 1, -1)
+    } else {
+        (0, 0, 1)
+    };
+    let mut acc = 0.0;
+    while acc < base {
+        let j = i as isize + step;
+        if j < 0 || j as usize >= n {
+            break;
+        }
+        acc += (t[j as usize] - t[i]).norm();
+        i = j as usize;
+    }
+    let v = t[e] - t[i];
+    if v.norm() > 0.0 {
+        v.normalize()
+    } else {
+        P3::new(1.0, 0.0, 0.0)
+    }
+}
+
+/// Separate one connected component (voxel indices) into worms.
+pub fn separate(
+    voxels: &[[u32; 3]],
+    grid: &Grid,
+    component: usize,
+    opts: &SeparateOptions,
+) -> Separation {
+    let (pts, dt) = distance_transform(voxels, grid);
+    let sp = grid.spacing();
+    let a_min = sp.iter().cloned().fold(f64::INFINITY, f64::min);
+    let h = match opts.worm_radius {
+        Some(h) => h,
+        None => (percentile(&dt, 0.98) - 0.5 * a_min).max(a_min),
+    };
+    let thr = opts.core_fraction * h + 0.5 * a_min;
+    let core_idx: Vec<usize> = (0..pts.len()).filter(|&i| dt[i] >= thr).collect();
+    let core_pos: Vec<P3> = core_idx.iter().map(|&i| pts[i]).collect();
+    let core_w: Vec<f64> = core_idx.iter().map(|&i| dt[i]).collect();
+    let empty = |n_core| Separation {
+        strands: Vec::new(),
+        junctions: Vec::new(),
+        radius_used: h,
+        n_core_voxels: n_core,
+        unassigned_voxels: voxels.len(),
+        n_traces_dropped: 0,
+    };
+    if core_pos.len() < 3 {
+        return empty(core_pos.len());
+    }
+    let flat: Vec<[f64; 3]> = core_pos.iter().map(|p| [p.x, p.y, p.z]).collect();
+    let core = Core {
+        tree: ImmutableKdTree::new_from_slice(&flat),
+        pos: core_pos,
+        w: core_w,
+    };
+    // Seeds: deepest first.
+    let mut order: Vec<usize> = (0..core.pos.len()).collect();
+    order.sort_by(|&a, &b| core.w[b].total_cmp(&core.w[a]).then(a.cmp(&b)));
+    let mut claimed = vec![false; core.pos.len()];
+    let mut traces: Vec<Trace> = Vec::new();
+    let mut dropped = 0usize;
+    for pass in 0..2 {
+        for &s in &order {
+            if claimed[s] {
+                continue;
+            }
+            let seed = core.pos[s];
+            let (ax, ratio, m) = core.local_axis(&seed, 1.5 * h);
+            if pass == 0 && (m < 5 || ratio < 4.0) {
+                continue;
+            }
+            let kept: Vec<Vec<P3>> = traces.iter().map(|t| t.pts.clone()).collect();
+            let index = TraceIndex::new(&kept, 0.25 * h);
+            let fwd = trace_one_way(&core, seed, ax, h, &index);
+            let bwd = trace_one_way(&core, seed, -ax, h, &index);
+            let nb = bwd.pts.len();
+            let mut p: Vec<P3> = bwd.pts.iter().rev().copied().collect();
+            let mut gaps: Vec<usize> = bwd.gaps.iter().map(|&g| nb - 1 - g).collect();
+            gaps.extend(fwd.gaps.iter().map(|&g| nb - 1 + g));
+            p.extend(fwd.pts.iter().skip(1).copied());
+            // Claim the core along it (a lone seed claims its neighbourhood).
+            for q in super::metrics::densify(&p, 0.25 * h) {
+                for i in core.gather(&q, 0.9 * h) {
+                    claimed[i] = true;
+                }
+            }
+            claimed[s] = true;
+            if p.len() >= 2 {
+                traces.push(Trace { pts: p, gaps });
+            } else {
+                dropped += 1;
+            }
+        }
+    }
+    // Chain traces end to end across breaks, best (shortest, straightest) first.
+    let mut junctions: Vec<Junction> = Vec::new();
+    let mut cands: Vec<(f64, usize, bool, usize, bool, f64)> = Vec::new();
+    let tangents: Vec<[P3; 2]> = traces
+        .iter()
+        .map(|t| [end_tangent(&t.pts, false, h), end_tangent(&t.pts, true, h)])
+        .collect();
+    for a in 0..traces.len() {
+        for b in a + 1..traces.len() {
+            for ea in [false, true] {
+                for eb in [false, true] {
+                    let pa = if ea {
+                        *traces[a].pts.last().expect("nonempty")
+                    } else {
+                        traces[a].pts[0]
+                    };
+                    let pb = if eb {
+                        *traces[b].pts.last().expect("nonempty")
+                    } else {
+                        traces[b].pts[0]
+                    };
+                    let v = pb - pa;
+                    let dist = v.norm();
+                    if dist > opts.join_gap * h {
+                        continue;
+                    }
+                    let ta = tangents[a][ea as usize];
+                    let tb = tangents[b][eb as usize];
+                    let turn = ta.dot(&(-tb));
+                    // Ends within h of each other are the same tube (a trace stopped at
+                    // a kink or where it met the earlier trace): only a reversal is
+                    // refused. Farther apart, the gap must continue both ends.
+                    let (ca, cb, min_turn) = if dist > h {
+                        (ta.dot(&(v / dist)), tb.dot(&(-v / dist)), 0.5)
+                    } else {
+                        (1.0, 1.0, -0.2)
+                    };
+                    if turn < min_turn || ca < 0.5 || cb < 0.5 {
+                        continue;
+                    }
+                    let cost = dist / h + 2.0 * (1.0 - turn) + (1.0 - ca) + (1.0 - cb);
+                    cands.push((cost, a, ea, b, eb, turn.min(ca).min(cb)));
+                }
+            }
+        }
+    }
+    cands.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.3).cmp(&(y.1, y.3))));
+    // Union-find over traces; an end joins at most once.
+    let mut parent: Vec<usize> = (0..traces.len()).collect();
+    fn root(p: &mut [usize], mut i: usize) -> usize {
+        while p[i] != i {
+            p[i] = p[p[i]];
+            i = p[i];
+        }
+        i
+    }
+    let mut end_used = vec![[false; 2]; traces.len()];
+    let mut links: Vec<(usize, bool, usize, bool, f64)> = Vec::new();
+    for &(_, a, ea, b, eb, cos) in &cands {
+        if end_used[a][ea as usize] || end_used[b][eb as usize] {
+            continue;
+        }
+        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
+        if ra == rb {
+            continue;
+        }
+        parent[ra] = rb;
+        end_used[a][ea as usize] = true;
+        end_used[b][eb as usize] = true;
+        links.push((a, ea, b, eb, cos));
+    }
+    // Walk each chain from a free end.
+    let mut next: Vec<[Option<(usize, bool, f64)>; 2]> = vec![[None, None]; traces.len()];
+    for &(a, ea, b, eb, cos) in &links {
+        next[a][ea as usize] = Some((b, eb, cos));
+        next[b][eb as usize] = Some((a, ea, cos));
+    }
+    let mut visited = vec![false; traces.len()];
+    let mut chains: Vec<(Vec<P3>, Vec<(P3, String, f64)>, f64)> = Vec::new();
+    for start in 0..traces.len() {
+        if visited[start] || (next[start][0].is_some() && next[start][1].is_some()) {
+            continue;
+        }
+        // Enter at the free end, leave by the linked one (forward unless the start end is linked).
+        let mut cur = start;
+        let mut out_end = next[start][0].is_none();
+        let mut line: Vec<P3> = Vec::new();
+        let mut events: Vec<(P3, String, f64)> = Vec::new();
+        let mut worst = 1.0f64;
+        loop {
+            visited[cur] = true;
+            let mut seg = traces[cur].pts.clone();
+            let mut g: Vec<usize> = traces[cur].gaps.clone();
+            if !out_end {
+                seg.reverse();
+                g = g.iter().map(|&x| seg.len() - 1 - x).collect();
+            }
+            for &gi in &g {
+                if gi < 2 || gi + 2 > seg.len() {
+                    continue;
+                }
+                let tin = end_tangent(&seg[..gi], true, h);
+                let tout = -end_tangent(&seg[gi..], false, h);
+                let c = tin.dot(&tout).clamp(-1.0, 1.0);
+                worst = worst.min(c);
+                events.push((
+                    (seg[gi - 1] + seg[gi]) / 2.0,
+                    "gap".into(),
+                    c.acos().to_degrees(),
+                ));
+            }
+            line.extend(seg);
+            match next[cur][out_end as usize] {
+                Some((b, eb, cos)) if !visited[b] => {
+                    let pb = if eb {
+                        *traces[b].pts.last().expect("nonempty")
+                    } else {
+                        traces[b].pts[0]
+                    };
+                    let p_last = *line.last().expect("nonempty");
+                    let turn = tangents[cur][out_end as usize]
+                        .dot(&(-tangents[b][eb as usize]))
+                        .clamp(-1.0, 1.0);
+                    events.push(((p_last + pb) / 2.0, "join".into(), turn.acos().to_degrees()));
+                    worst = worst.min(cos);
+                    cur = b;
+                    out_end = !eb;
+                }
+                _ => break,
+            }
+        }
+        let fixed = events;
+        chains.push((line, fixed, worst));
+    }
+    // Debris out; crossings between the kept chains.
+    let (kept, short): (Vec<_>, Vec<_>) = chains
+        .into_iter()
+        .partition(|(l, _, _)| length(l) >= opts.min_length * h);
+    dropped += short.len();
+    // A chain lying mostly (over half its length) within h of a longer one is a spur
+    // traced along that worm's end from a leftover seed, not a worm: a real worm
+    // crossing or touching another comes that close only over a few h.
+    let mut kept = kept;
+    kept.sort_by(|a, b| length(&b.0).total_cmp(&length(&a.0)));
+    let mut accepted: Vec<(Vec<P3>, Vec<(P3, String, f64)>, f64)> = Vec::new();
+    for c in kept {
+        let idx = TraceIndex::new(
+            &accepted.iter().map(|a| a.0.clone()).collect::<Vec<_>>(),
+            0.25 * h,
+        );
+        let dense = super::metrics::densify(&c.0, 0.25 * h);
+        let near = dense
+            .iter()
+            .filter(|p| idx.nearest(p).is_some_and(|(d, _)| d < h))
+            .count();
+        if 2 * near > dense.len() {
+            dropped += 1;
+        } else {
+            accepted.push(c);
+        }
+    }
+    let kept = accepted;
+    let lines: Vec<Vec<P3>> = kept.iter().map(|c| c.0.clone()).collect();
+    let mut strand_junctions: Vec<Vec<usize>> = vec![Vec::new(); kept.len()];
+    for (si, (_, events, _)) in kept.iter().enumerate() {
+        for (p, kind, ang) in events {
+            strand_junctions[si].push(junctions.len());
+            junctions.push(Junction {
+                id: junctions.len(),
+                component,
+                kind: kind.clone(),
+                position: [p.x, p.y, p.z],
+                angle_deg: *ang,
+            });
+        }
+    }
+    let index = TraceIndex::new(&lines, 0.25 * h);
+    for a in 0..lines.len() {
+        // Runs of points of a within 1.5 h of another chain b > a: one crossing per run.
+        let dense = super::metrics::densify(&lines[a], 0.25 * h);
+        let others: Vec<Vec<P3>> = lines
+            .iter()
+            .enumerate()
+            .map(|(b, l)| if b > a { l.clone() } else { Vec::new() })
+            .collect();
+        let oi = TraceIndex::new(&others, 0.25 * h);
+        let mut run: Option<(f64, usize, usize)> = None; // (closest, index, other)
+        let flush = |run: &mut Option<(f64, usize, usize)>,
+                     junctions: &mut Vec<Junction>,
+                     sj: &mut Vec<Vec<usize>>| {
+            if let Some((_, i, b)) = run.take() {
+                let p = dense[i];
+                let ta = end_tangent(
+                    &dense[i.saturating_sub(4)..(i + 5).min(dense.len())],
+                    true,
+                    h,
+                );
+                let bd = super::metrics::densify(&lines[b], 0.25 * h);
+                let j = (0..bd.len())
+                    .min_by(|&x, &y| (bd[x] - p).norm().total_cmp(&(bd[y] - p).norm()))
+                    .unwrap_or(0);
+                let tb = end_tangent(&bd[j.saturating_sub(4)..(j + 5).min(bd.len())], true, h);
+                let ang = ta.dot(&tb).abs().clamp(0.0, 1.0).acos().to_degrees();
+                let id = junctions.len();
+                junctions.push(Junction {
+                    id,
+                    component,
+                    kind: "crossing".into(),
+                    position: [p.x, p.y, p.z],
+                    angle_deg: ang,
+                });
+                sj[a].push(id);
+                sj[b].push(id);
+            }
+        };
+        for (i, p) in dense.iter().enumerate() {
+            match oi.nearest(p) {
+                Some((d, b)) if d < 1.5 * h => match &mut run {
+                    Some(r) if r.2 == b => {
+                        if d < r.0 {
+                            *r = (d, i, b);
+                        }
+                    }
+                    _ => {
+                        flush(&mut run, &mut junctions, &mut strand_junctions);
+                        run = Some((d, i, b));
+                    }
+                },
+                _ => flush(&mut run, &mut junctions, &mut strand_junctions),
+            }
+        }
+        flush(&mut run, &mut junctions, &mut strand_junctions);
+    }
+    // Every voxel to its nearest chain.
+    let mut assigned: Vec<Vec<[u32; 3]>> = vec![Vec::new(); lines.len()];
+    let mut unassigned = 0;
+    for (v, p) in voxels.iter().zip(&pts) {
+        match index.nearest(p) {
+            Some((d, s)) if d <= 2.0 * h => assigned[s].push(*v),
+            _ => unassigned += 1,
+        }
+    }
+    let strands = kept
+        .into_iter()
+        .zip(assigned)
+        .zip(strand_junctions)
+        .map(|(((trace, _, worst), vox), mut j)| {
+            j.sort_unstable();
+            j.dedup();
+            Strand {
+                trace,
+                voxels: vox,
+                junctions: j,
+                worst_turn_cos: worst,
+            }
+        })
+        .collect();
+    Separation {
+        strands,
+        junctions,
+        radius_used: h,
+        n_core_voxels: core.pos.len(),
+        unassigned_voxels: unassigned,
+        n_traces_dropped: dropped,
+    }
+}
