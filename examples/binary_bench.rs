@@ -217,6 +217,14 @@ fn main() {
                     }
                 }
             }
+            "sim8final" => {
+                for seed in [2, 3] {
+                    let p = PathBuf::from(format!("out/sim8_final{seed}.json"));
+                    if p.exists() {
+                        run(&format!("sim8f{seed}"), &load(&p), vs, &noise);
+                    }
+                }
+            }
             other => panic!("unknown case {other}"),
         }
     }

@@ -23,7 +23,7 @@
 //! other worm's core at a contact or crossing lies >= 1.1 h off-axis), so an X
 //! junction is passed straight through (the smallest turning angle), a parallel
 //! contact does not pull the trace across, and the direction changes only as fast as
-//! a worm can bend (a step turning more than 60 degrees is refused). Where the core
+//! a worm can bend (a step turning more than 70 degrees is refused). Where the core
 //! ahead is missing the trace looks further (h, 1.5 h, 2 h) and jumps a gap only onto
 //! core that runs the same way (local principal axis within 45 degrees), so a worm's
 //! tip never jumps onto the side of a worm it abuts. A trace stops where no core
@@ -35,7 +35,9 @@
 //! the second), so that traces do not start in the middle of a junction. Traces that
 //! stopped at a gap or sharp turn are chained end to end when their ends are within
 //! `join_gap` h and their tangents agree (each turning angle under 60 degrees,
-//! smallest total cost first, no cycles). Traces shorter than `min_length` h are
+//! smallest total cost first, no cycles); ends within 1.5 h are the same tube (two
+//! worms' trace ends lie at least 2 (1 - core_fraction) h apart even tip to tip, and
+//! in practice more) and are chained unless the path would reverse (over 135 degrees). Traces shorter than `min_length` h are
 //! debris (speckle, junction remnants) and are dropped.
 //!
 //! Every voxel of the component then goes to its nearest trace (within 2 h), which
@@ -234,7 +236,7 @@ impl Core {
             }
             let c = s / ws;
             let step = c - p;
-            if step.norm() < 0.2 * h || step.normalize().dot(d) < 0.5 {
+            if step.norm() < 0.2 * h || step.normalize().dot(d) < 0.34 {
                 continue;
             }
             if look > 0.75 {
@@ -471,10 +473,10 @@ pub fn separate(
                     // Ends within h of each other are the same tube (a trace stopped at
                     // a kink or where it met the earlier trace): only a reversal is
                     // refused. Farther apart, the gap must continue both ends.
-                    let (ca, cb, min_turn) = if dist > h {
+                    let (ca, cb, min_turn) = if dist > 1.5 * h {
                         (ta.dot(&(v / dist)), tb.dot(&(-v / dist)), 0.5)
                     } else {
-                        (1.0, 1.0, -0.2)
+                        (1.0, 1.0, -0.7)
                     };
                     if turn < min_turn || ca < 0.5 || cb < 0.5 {
                         continue;
