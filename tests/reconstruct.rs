@@ -386,9 +386,10 @@ fn tiny_label_is_skipped_with_a_warning_naming_it() {
     );
 }
 
-/// The warnings that tell a user a label is not one clean worm.
+/// The warnings that tell a user a label is not one clean worm, and a label holding
+/// two worms split into two.
 #[test]
-fn two_worms_in_one_label_a_closed_loop_and_a_stub_are_flagged() {
+fn two_worms_in_one_label_are_split_a_closed_loop_and_a_stub_are_flagged() {
     use tanglekit::{Tangle, Worm, P3};
     let dir = common::scratch("warn");
     let line = |y: f64, z: f64, n: usize| -> Vec<P3> {
@@ -445,7 +446,7 @@ fn two_worms_in_one_label_a_closed_loop_and_a_stub_are_flagged() {
         progress: false,
         ..Default::default()
     };
-    let (_, diag) = reconstruct::reconstruct_volume(&path, &opts).unwrap();
+    let (rec, diag) = reconstruct::reconstruct_volume(&path, &opts).unwrap();
     let w = |lab: i64| {
         diag.labels
             .iter()
@@ -453,7 +454,39 @@ fn two_worms_in_one_label_a_closed_loop_and_a_stub_are_flagged() {
             .map(|d| d.warnings.join(" | "))
             .unwrap_or_default()
     };
-    assert!(w(1).contains("two worms or a branch"), "label 1: {}", w(1));
+    // Label 1 holds two worms: it is split into two, each a whole worm, and the split
+    // is reported (item 2 of issue 9). Rule: both true worms matched one to one within
+    // 0.2 h RMS both ways and 5 % length.
+    let split: Vec<usize> = diag
+        .labels
+        .iter()
+        .enumerate()
+        .filter(|(_, d)| d.label == 1)
+        .map(|(i, _)| i)
+        .collect();
+    assert_eq!(split.len(), 2, "label 1 comes back as two worms");
+    assert!(split.iter().all(|&i| diag.labels[i].component == Some(0)));
+    assert_eq!(diag.components.len(), 1);
+    assert_eq!(
+        (diag.components[0].label, diag.components[0].n_worms),
+        (1, 2)
+    );
+    assert!(
+        diag.warnings
+            .iter()
+            .any(|w| w.contains("label 1 holds 2 worms")),
+        "{:?}",
+        diag.warnings
+    );
+    let rl: Vec<Vec<P3>> = split
+        .iter()
+        .map(|&i| rec.worms()[i].points.clone())
+        .collect();
+    let tl: Vec<Vec<P3>> = t.worms()[..2].iter().map(|w| w.points.clone()).collect();
+    for m in reconstruct::metrics::match_worms(&rl, &tl, H) {
+        let m = m.expect("each of label 1's worms matched");
+        assert!(m.recovered(0.2, 0.05), "{m:?}");
+    }
     assert!(w(2).contains("closed loop"), "label 2: {}", w(2));
     assert!(w(3).contains("too short"), "label 3: {}", w(3));
     let ring_gap = diag

@@ -223,13 +223,12 @@ pub fn reconstruct_labels(
         join_gap: opts.centreline.join_gap,
         ..Default::default()
     };
-    let separate_all = binary || opts.split_labels;
     let units_v: Vec<(&i64, &Vec<[u32; 3]>)> = units.iter().collect();
     let seps: Vec<Option<separate::Separation>> = units_v
         .par_iter()
         .enumerate()
         .map(|(ci, (_, vox))| {
-            (separate_all && vox.len() >= opts.centreline.min_voxels)
+            (binary && vox.len() >= opts.centreline.min_voxels)
                 .then(|| separate::separate(vox, &grid, ci, &sep_opts))
         })
         .collect();
@@ -258,12 +257,6 @@ pub fn reconstruct_labels(
                 j
             }));
             if sep.strands.len() >= 2 {
-                if !binary {
-                    warnings.push(format!(
-                        "label {lab} holds {} worms (touching or crossing): they were separated and are reported as component {ci}",
-                        sep.strands.len()
-                    ));
-                }
                 for st in sep.strands {
                     jobs.push(FitJob {
                         label: lab,
@@ -304,6 +297,88 @@ pub fn reconstruct_labels(
         })
         .collect();
     pb.finish_and_clear();
+    // Labelled volumes: a label whose fit says "two worms or a branch" (voxels far
+    // from the centreline, or core pieces left unchained) is separated as a binary
+    // blob would be, and split when that finds two or more worms. Clean labels are
+    // never touched, so the labelled accuracy is what it was.
+    let mut fits: Vec<Option<Result<centreline::LabelFit>>> = fits.into_iter().map(Some).collect();
+    if !binary && opts.split_labels {
+        let suspects: Vec<usize> = (0..jobs.len())
+            .filter(|&i| {
+                jobs[i].piece.is_none()
+                    && matches!(&fits[i], Some(Ok(f)) if f.points.is_some()
+                        && (f.diag.far_voxel_fraction > 0.05 || f.diag.core_pieces > f.diag.pieces_chained))
+            })
+            .collect();
+        let mut splits: BTreeMap<usize, separate::Separation> = suspects
+            .par_iter()
+            .map(|&i| (i, separate::separate(&jobs[i].voxels, &grid, 0, &sep_opts)))
+            .filter(|(_, s)| s.strands.len() >= 2)
+            .collect();
+        if !splits.is_empty() {
+            let old_jobs = std::mem::take(&mut jobs);
+            let old_fits = std::mem::take(&mut fits);
+            for (i, (job, fit)) in old_jobs.into_iter().zip(old_fits).enumerate() {
+                let Some(sep) = splits.remove(&i) else {
+                    jobs.push(job);
+                    fits.push(fit);
+                    continue;
+                };
+                let ci = components.len();
+                let offset = junctions.len();
+                warnings.push(format!(
+                    "label {} holds {} worms (touching, crossing or side by side): they were separated and fitted one by one (component {ci} in components)",
+                    job.label,
+                    sep.strands.len()
+                ));
+                components.push(ComponentDiagnostics {
+                    component: ci,
+                    label: job.label,
+                    n_voxels: job.voxels.len(),
+                    n_worms: 0,
+                    n_traces_dropped: sep.n_traces_dropped,
+                    n_core_voxels: sep.n_core_voxels,
+                    n_junctions: sep.junctions.len(),
+                    unassigned_voxels: sep.unassigned_voxels,
+                    radius_used: sep.radius_used,
+                });
+                junctions.extend(sep.junctions.into_iter().map(|mut j| {
+                    j.id += offset;
+                    j.component = ci;
+                    j
+                }));
+                for st in sep.strands {
+                    jobs.push(FitJob {
+                        label: job.label,
+                        voxels: Cow::Owned(st.voxels),
+                        piece: None,
+                        component: Some(ci),
+                        junctions: st.junctions.iter().map(|j| j + offset).collect(),
+                        turn_cos: st.worst_turn_cos,
+                    });
+                    fits.push(None);
+                }
+            }
+            let redo: Vec<(usize, Result<centreline::LabelFit>)> = (0..jobs.len())
+                .into_par_iter()
+                .filter(|&i| fits[i].is_none())
+                .map(|i| {
+                    let j = &jobs[i];
+                    (
+                        i,
+                        centreline::fit_label(j.label, &j.voxels, &grid, &opts.centreline),
+                    )
+                })
+                .collect();
+            for (i, r) in redo {
+                fits[i] = Some(r);
+            }
+        }
+    }
+    let fits: Vec<Result<centreline::LabelFit>> = fits
+        .into_iter()
+        .map(|f| f.expect("every job fitted"))
+        .collect();
     let mut worms = Vec::new();
     let mut diags = Vec::new();
     let mut skipped = Vec::new();
