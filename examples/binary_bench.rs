@@ -1,7 +1,10 @@
 //! Binary masks: worms separated from one foreground, against the truth.
-//! `cargo run --release --example binary_bench -- [CASE ...] [--voxel F] [--noise]`
+//! `cargo run --release --example binary_bench -- [CASE ...] [--voxel F] [--noise]
+//! [--labels] [--roughness F] [--holes F] [--speckle F] [--blur S]`
 //!
-//! Each tangle is voxelized at h/3 (or `--voxel F` x h) as a binary mask (every worm 1),
+//! Each tangle is voxelized at h/3 (or `--voxel F` x h) as a binary mask (every worm 1;
+//! `--labels`: one label per worm) with the segmentation errors asked for (`--noise`:
+//! roughness 0.1 and speckle 1e-4),
 //! reconstructed without labels (worm radius estimated) and matched one to one to the
 //! true worms ([`tanglekit::reconstruct::metrics::match_worms`]). A worm is recovered
 //! when matched within 0.2 h RMS both ways and 5 % length (issue 9's rule). T_c is
@@ -56,7 +59,6 @@ fn run(name: &str, t: &Tangle, vs: [f64; 3], noise: &VoxelizeOptions) {
         t,
         &VoxelizeOptions {
             voxel_size: vs,
-            binary: true,
             ..noise.clone()
         },
     )
@@ -131,7 +133,10 @@ fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut cases: Vec<String> = Vec::new();
     let mut f = 1.0 / 3.0;
-    let mut noise = VoxelizeOptions::default();
+    let mut noise = VoxelizeOptions {
+        binary: true,
+        ..Default::default()
+    };
     let mut i = 0;
     while i < args.len() {
         match args[i].as_str() {
@@ -142,6 +147,17 @@ fn main() {
             "--noise" => {
                 noise.roughness = 0.1;
                 noise.speckle = 1e-4;
+            }
+            "--labels" => noise.binary = false,
+            "--roughness" | "--holes" | "--speckle" | "--blur" => {
+                let x: f64 = args[i + 1].parse().unwrap();
+                match args[i].as_str() {
+                    "--roughness" => noise.roughness = x,
+                    "--holes" => noise.holes = x,
+                    "--speckle" => noise.speckle = x,
+                    _ => noise.blur = x,
+                }
+                i += 1;
             }
             c => cases.push(c.to_string()),
         }

@@ -173,6 +173,70 @@ pub fn distance_transform(voxels: &[[u32; 3]], grid: &Grid) -> (Vec<P3>, Vec<f64
     (pts, dt)
 }
 
+/// The mask after a 3 x 3 x 3 majority vote (a voxel is foreground when at least 14
+/// of the 27 voxels around and including it are). On a noisy mask, flipped boundary
+/// voxels, pinholes and speckle would otherwise dent the distance transform,
+/// fragment the core and start spurious traces. On a clean mask the vote does harm
+/// (it erodes the core at tight bends and can fill the neck between touching
+/// tubes), so [`separate`] uses it only where it changes more than
+/// `ROUGH_SURFACE` of the surface voxels.
+pub fn majority_vote(voxels: &[[u32; 3]]) -> Vec<[u32; 3]> {
+    let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
+    let mut cand: HashSet<[u32; 3], VoxelHash> = HashSet::default();
+    for v in voxels {
+        for d in 0..27u32 {
+            let o = [d % 3, (d / 3) % 3, d / 9];
+            if (0..3).all(|a| v[a] + o[a] >= 1) {
+                cand.insert([0, 1, 2].map(|a| v[a] + o[a] - 1));
+            }
+        }
+    }
+    let mut out: Vec<[u32; 3]> = cand
+        .into_iter()
+        .filter(|c| {
+            let mut n = 0;
+            for d in 0..27u32 {
+                let o = [d % 3, (d / 3) % 3, d / 9];
+                if (0..3).all(|a| c[a] + o[a] >= 1)
+                    && set.contains(&[0, 1, 2].map(|a| c[a] + o[a] - 1))
+                {
+                    n += 1;
+                }
+            }
+            n >= 14
+        })
+        .collect();
+    out.sort_unstable();
+    out
+}
+
+/// Above this fraction of its surface voxels changed by [`majority_vote`], a mask is
+/// taken as noisy and traced on the voted copy. Measured at h/3: clean voxelized
+/// tangles 0.17-0.26 (the vote shaves the staircase of a smooth surface), 10 %
+/// of boundary voxels flipped 0.30-0.37 (BENCHMARKS.md).
+const ROUGH_SURFACE: f64 = 0.28;
+
+fn symmetric_difference(a: &[[u32; 3]], b: &[[u32; 3]]) -> usize {
+    let sa: HashSet<[u32; 3], VoxelHash> = a.iter().copied().collect();
+    let sb: HashSet<[u32; 3], VoxelHash> = b.iter().copied().collect();
+    sa.difference(&sb).count() + sb.difference(&sa).count()
+}
+
+/// Voxels with a background 6-neighbour.
+fn surface_count(voxels: &[[u32; 3]]) -> usize {
+    let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
+    voxels
+        .iter()
+        .filter(|v| {
+            (0..6).any(|k| {
+                let mut n = [v[0] as i64, v[1] as i64, v[2] as i64];
+                n[k / 2] += if k % 2 == 0 { -1 } else { 1 };
+                n.iter().any(|&c| c < 0) || !set.contains(&[n[0] as u32, n[1] as u32, n[2] as u32])
+            })
+        })
+        .count()
+}
+
 /// The core voxels with a k-d tree over them.
 struct Core {
     pos: Vec<P3>,
@@ -374,7 +438,25 @@ pub fn separate(
     component: usize,
     opts: &SeparateOptions,
 ) -> Separation {
-    let (pts, dt) = distance_transform(voxels, grid);
+    // A noisy mask's core is traced on a majority-voted copy (see [`majority_vote`]);
+    // the voxels handed out to the worms are the mask's own.
+    let voted = majority_vote(voxels);
+    let changed = voted
+        .len()
+        .abs_diff(voxels.len())
+        .max(symmetric_difference(voxels, &voted));
+    let surface = surface_count(voxels).max(1);
+    let rough = changed as f64 / surface as f64;
+    if std::env::var_os("TANGLEKIT_DEBUG_SEPARATE").is_some() {
+        eprintln!("component {component}: majority vote changes {changed} voxels of a {surface}-voxel surface ({rough:.3})");
+    }
+    let smooth = if rough > ROUGH_SURFACE {
+        voted
+    } else {
+        voxels.to_vec()
+    };
+    let (pts, _) = distance_transform(voxels, grid);
+    let (spts, dt) = distance_transform(&smooth, grid);
     let sp = grid.spacing();
     let a_min = sp.iter().cloned().fold(f64::INFINITY, f64::min);
     let h = match opts.worm_radius {
@@ -382,8 +464,8 @@ pub fn separate(
         None => (percentile(&dt, 0.98) - 0.5 * a_min).max(a_min),
     };
     let thr = opts.core_fraction * h + 0.5 * a_min;
-    let core_idx: Vec<usize> = (0..pts.len()).filter(|&i| dt[i] >= thr).collect();
-    let core_pos: Vec<P3> = core_idx.iter().map(|&i| pts[i]).collect();
+    let core_idx: Vec<usize> = (0..spts.len()).filter(|&i| dt[i] >= thr).collect();
+    let core_pos: Vec<P3> = core_idx.iter().map(|&i| spts[i]).collect();
     let core_w: Vec<f64> = core_idx.iter().map(|&i| dt[i]).collect();
     let empty = |n_core| Separation {
         strands: Vec::new(),
