@@ -469,4 +469,79 @@ mod tests {
         assert_eq!(noisy(3), noisy(3));
         assert_ne!(noisy(3), noisy(4));
     }
+
+    #[test]
+    fn segmentation_errors_are_seeded_and_of_the_asked_size() {
+        let a: Vec<P3> = (0..=20)
+            .map(|i| P3::new(i as f64 * 0.25, 0.0, 0.0))
+            .collect();
+        let t = Tangle::new(vec![Worm::new(0, a)], Some(0.5), "mm").unwrap();
+        let base = VoxelizeOptions {
+            voxel_size: [0.1; 3],
+            ..Default::default()
+        };
+        let clean = voxelize(&t, &base).unwrap();
+        let with = |o: VoxelizeOptions| voxelize(&t, &o).unwrap().labels;
+        let fg = |l: &[u32]| l.iter().filter(|&&x| x > 0).count();
+        // Roughness: about F of the boundary layer flipped, the same for the same seed.
+        let r = with(VoxelizeOptions {
+            roughness: 0.1,
+            seed: 1,
+            ..base.clone()
+        });
+        assert_eq!(
+            r,
+            with(VoxelizeOptions {
+                roughness: 0.1,
+                seed: 1,
+                ..base.clone()
+            })
+        );
+        assert_ne!(
+            r,
+            with(VoxelizeOptions {
+                roughness: 0.1,
+                seed: 2,
+                ..base.clone()
+            })
+        );
+        let flipped = r.iter().zip(&clean.labels).filter(|(a, b)| a != b).count();
+        assert!(flipped > 0 && flipped < clean.counts[0] / 4, "{flipped}");
+        // Holes only clear, speckle only sets, binary writes one value.
+        let h = with(VoxelizeOptions {
+            holes: 0.05,
+            ..base.clone()
+        });
+        assert!(fg(&h) < clean.counts[0]);
+        assert!(h.iter().zip(&clean.labels).all(|(a, b)| *a == 0 || a == b));
+        let s = with(VoxelizeOptions {
+            speckle: 1e-3,
+            ..base.clone()
+        });
+        assert!(fg(&s) > clean.counts[0]);
+        let b = voxelize(
+            &t,
+            &VoxelizeOptions {
+                binary: true,
+                ..base.clone()
+            },
+        )
+        .unwrap();
+        assert_eq!(b.counts, vec![clean.counts[0]]);
+        // Blur then threshold at 1/2: a smooth tube keeps about its volume.
+        let bl = with(VoxelizeOptions {
+            blur: 1.0,
+            ..base.clone()
+        });
+        let rel = fg(&bl) as f64 / clean.counts[0] as f64;
+        assert!((0.85..1.1).contains(&rel), "{rel}");
+        assert!(voxelize(
+            &t,
+            &VoxelizeOptions {
+                roughness: 1.5,
+                ..base
+            }
+        )
+        .is_err());
+    }
 }
