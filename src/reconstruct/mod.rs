@@ -12,7 +12,11 @@
 //!   to order them, then a principal-curve refinement with all voxels. Its module
 //!   docs explain why this survives worms that touch themselves, where a plain
 //!   diffusion coordinate folds;
-//! - [`mod@voxelize`] turns a tangle back into a label volume, the control experiment;
+//! - [`separate`] splits a binary mask's connected blob (worms touching, crossing,
+//!   lying side by side) into one voxel set per worm, by tracing the distance
+//!   transform's ridge with tangent continuity; each set is then fitted as a label;
+//! - [`mod@voxelize`] turns a tangle back into a label volume or binary mask, with
+//!   optional segmentation errors, the control experiment;
 //! - [`metrics`] scores a reconstruction against a known centreline;
 //! - [`synth`] builds test tangles with the hard cases (hairpins, coils, worms wound
 //!   round each other).

@@ -348,6 +348,10 @@ struct Trace {
     gaps: Vec<usize>,
 }
 
+/// A chain of traces: its points, the events along it (position, kind, angle in
+/// degrees) and the cosine of its sharpest turn.
+type Chain = (Vec<P3>, Vec<(P3, String, f64)>, f64);
+
 /// Trace one way from `seed` heading `d0`.
 fn trace_one_way(core: &Core, seed: P3, d0: P3, h: f64, earlier: &TraceIndex) -> Trace {
     let mut pts = vec![seed];
@@ -601,7 +605,7 @@ pub fn separate(
         next[b][eb as usize] = Some((a, ea, cos));
     }
     let mut visited = vec![false; traces.len()];
-    let mut chains: Vec<(Vec<P3>, Vec<(P3, String, f64)>, f64)> = Vec::new();
+    let mut chains: Vec<Chain> = Vec::new();
     for start in 0..traces.len() {
         if visited[start] || (next[start][0].is_some() && next[start][1].is_some()) {
             continue;
@@ -667,7 +671,7 @@ pub fn separate(
     // crossing or touching another comes that close only over a few h.
     let mut kept = kept;
     kept.sort_by(|a, b| length(&b.0).total_cmp(&length(&a.0)));
-    let mut accepted: Vec<(Vec<P3>, Vec<(P3, String, f64)>, f64)> = Vec::new();
+    let mut accepted: Vec<Chain> = Vec::new();
     for c in kept {
         let idx = TraceIndex::new(
             &accepted.iter().map(|a| a.0.clone()).collect::<Vec<_>>(),
