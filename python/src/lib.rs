@@ -1096,6 +1096,7 @@ fn voxelize<'py>(
         noise,
         seed,
         margin,
+        ..Default::default()
     };
     let t = tangle.inner.clone();
     let v = py

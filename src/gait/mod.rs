@@ -726,7 +726,7 @@ fn pool_exclusion(f: &TrackFit) -> Option<(Status, String)> {
 /// them with shared alpha, lambda, v, D_R and sigma, i.e. the sum of the tracks'
 /// log-likelihoods maximised jointly (not an average of per-track estimates). Its
 /// intervals come from the joint information. Tracks the model does not describe are
-/// left out (see [`pool_exclusion`]) and listed.
+/// left out (still, diffusing, misfit or straight-run tracks; those that are only too short go in) and listed.
 pub fn fit_group(
     by: &str,
     group: &str,

@@ -42,7 +42,7 @@
 //!
 //! Every voxel of the component then goes to its nearest trace (within 2 h), which
 //! splits touching worms at the mid-surface between their axes, exactly as
-//! [`super::voxelize`] splits overlapping tubes, and each voxel set is fitted by the
+//! [`super::voxelize()`] splits overlapping tubes, and each voxel set is fitted by the
 //! labelled path ([`super::centreline::fit_label`]). Nothing is random and every
 //! order is fixed (index tie-breaks), so the result is deterministic. All
 //! neighbourhood queries go through k-d trees: the work is proportional to the
