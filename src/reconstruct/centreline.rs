@@ -154,6 +154,9 @@ pub struct LabelDiagnostics {
     pub n_voxels: usize,
     /// Voxels removed as small 26-connected islands.
     pub island_voxels_removed: usize,
+    /// Background voxels enclosed on all six faces (pinholes), taken as the worm's.
+    #[serde(default)]
+    pub pinholes_filled: usize,
     pub n_core_voxels: usize,
     /// Core depth used (/ h): the setting, or lower where coarse voxels fragment it.
     pub core_fraction_used: f64,
@@ -677,6 +680,7 @@ pub fn fit_label(
         label,
         n_voxels: voxels.len(),
         island_voxels_removed: 0,
+        pinholes_filled: 0,
         n_core_voxels: 0,
         core_fraction_used: 0.0,
         n_landmarks: 0,
@@ -726,6 +730,11 @@ pub fn fit_label(
             diag.island_voxels_removed += c.len();
         }
     }
+    // Pinholes (background voxels enclosed on all six faces) are the worm's: a clean
+    // tube has none, and each would be a zero of the distance transform inside it.
+    let holes = super::separate::pinholes(&kept);
+    diag.pinholes_filled = holes.len();
+    kept.extend(holes);
     let pts: Vec<P3> = kept
         .iter()
         .map(|v| grid.world(v[0] as f64, v[1] as f64, v[2] as f64))

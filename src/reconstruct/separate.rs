@@ -42,7 +42,7 @@
 //!
 //! Every voxel of the component then goes to its nearest trace (within 2 h), which
 //! splits touching worms at the mid-surface between their axes, exactly as
-//! [`super::voxelize`] splits overlapping tubes, and each voxel set is fitted by the
+//! [`super::voxelize()`] splits overlapping tubes, and each voxel set is fitted by the
 //! labelled path ([`super::centreline::fit_label`]). Nothing is random and every
 //! order is fixed (index tie-breaks), so the result is deterministic. All
 //! neighbourhood queries go through k-d trees: the work is proportional to the
@@ -220,6 +220,42 @@ fn symmetric_difference(a: &[[u32; 3]], b: &[[u32; 3]]) -> usize {
     let sa: HashSet<[u32; 3], VoxelHash> = a.iter().copied().collect();
     let sb: HashSet<[u32; 3], VoxelHash> = b.iter().copied().collect();
     sa.difference(&sb).count() + sb.difference(&sa).count()
+}
+
+/// Background voxels whose six face neighbours are all in the set: pinholes, which a
+/// tube's own surface never makes. Left in, each is a zero of the distance
+/// transform inside the worm and breaks its core. Sorted.
+pub fn pinholes(voxels: &[[u32; 3]]) -> Vec<[u32; 3]> {
+    let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
+    let mut out: Vec<[u32; 3]> = Vec::new();
+    let mut seen: HashSet<[u32; 3], VoxelHash> = HashSet::default();
+    for v in voxels {
+        for k in 0..6 {
+            let mut n = [v[0] as i64, v[1] as i64, v[2] as i64];
+            n[k / 2] += if k % 2 == 0 { -1 } else { 1 };
+            if n.iter().any(|&c| c < 1 || c >= u32::MAX as i64) {
+                continue;
+            }
+            let c = [n[0] as u32, n[1] as u32, n[2] as u32];
+            if set.contains(&c) || !seen.insert(c) {
+                continue;
+            }
+            let enclosed = (0..6).all(|j| {
+                let mut m = c;
+                if j % 2 == 0 {
+                    m[j / 2] -= 1;
+                } else {
+                    m[j / 2] += 1;
+                }
+                set.contains(&m)
+            });
+            if enclosed {
+                out.push(c);
+            }
+        }
+    }
+    out.sort_unstable();
+    out
 }
 
 /// Voxels with a background 6-neighbour.
@@ -457,7 +493,9 @@ pub fn separate(
     let smooth = if rough > ROUGH_SURFACE {
         voted
     } else {
-        voxels.to_vec()
+        let mut v = voxels.to_vec();
+        v.extend(pinholes(voxels));
+        v
     };
     let (pts, _) = distance_transform(voxels, grid);
     let (spts, dt) = distance_transform(&smooth, grid);
