@@ -69,7 +69,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         "Tangling index T, D_R/alpha = {}, r/l = {:.3}, L/l = {}, {}",
         base.noise, base.contact, base.length, set.describe.lattice
     );
-    phase::plot_diagram(&args.out.join("phase.png"), &d, &overlays, &title)?;
+    tanglekit::plot::phase::diagram(&args.out.join("phase.png"), &d, &overlays, &title)?;
     let mut trajectory_scores = Vec::new();
     if args.trajectories {
         let panels: Vec<TrajectoryPanel> = phase::trajectory_points(&d, &overlays)
@@ -82,12 +82,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         for p in &panels {
             p.settings.validate()?;
         }
-        let scores = phase::plot_trajectories(
+        let trajs = phase::sample_trajectories(&panels, &set.obstacles, args.model.seed);
+        tanglekit::plot::phase::trajectories(
             &args.out.join("trajectories.png"),
             &panels,
+            &trajs,
             &set.obstacles,
-            args.model.seed,
+            overlays.len().saturating_sub(panels.len()),
         )?;
+        let scores: Vec<usize> = trajs.iter().map(|t| t.score).collect();
         for (p, score) in panels.iter().zip(scores) {
             trajectory_scores.push(TrajectoryScore {
                 label: p.label.clone(),

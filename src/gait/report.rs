@@ -9,11 +9,9 @@
 //! `warnings`.
 
 use super::tracks::TrackSet;
-use super::{median, paper, quantile, Estimate, FitOptions, TrackFit};
+use super::{median, quantile, Estimate, FitOptions, GroupFit, Status, TrackFit, Verdict};
 use crate::error::Result;
 use crate::io::report::Report;
-use crate::plot::{padded_range, plot_err, render_png, worm_color, FONT};
-use plotters::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
@@ -67,6 +65,117 @@ pub struct GaitReport {
     pub cutoff_scan: Option<Vec<CutoffScanRow>>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub cutoff_robustness: Option<CutoffRobustness>,
+    /// Pooled fits (`--group-by`): one joint likelihood fit over the tracks of each
+    /// group; absent without grouping.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub groups: Vec<GroupReport>,
+}
+
+/// The verdict of one estimator on one track or group: `status` (`fitted`,
+/// `model_rejected`, `too_short`, `not_moving`, `unusable`), for a rejection its kind
+/// (`no_turning`, `no_switching`, `misfit`), the reason in words and the numbers
+/// behind it by name (for the likelihood: alpha, lambda, speed, the turning and the
+/// expected switches over the fitted time, and the goodness of fit, `ks_distance`,
+/// `ks_p_value`, `pit_lag1_correlation`, `log_lr_no_turning`; see
+/// [`crate::gait::likelihood::GoodnessOfFit`]).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct VerdictReport {
+    /// `likelihood` or `paper`.
+    pub method: String,
+    pub status: Status,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rejection: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub reason: Option<String>,
+    pub numbers: std::collections::BTreeMap<String, f64>,
+}
+
+impl VerdictReport {
+    fn new(method: &str, v: &Verdict) -> Self {
+        VerdictReport {
+            method: method.into(),
+            status: v.status,
+            rejection: v.rejection.map(str::to_string),
+            reason: v.reason.clone(),
+            numbers: v
+                .numbers
+                .iter()
+                .filter(|(_, x)| x.is_finite())
+                .cloned()
+                .collect(),
+        }
+    }
+}
+
+/// A stretch where the head stood still, cut out before the likelihood fit.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct StallReport {
+    pub start_frame: i64,
+    pub frames: usize,
+    pub moved_mm: f64,
+    pub expected_mm: f64,
+}
+
+/// A track left out of a pooled fit, and why (its own likelihood verdict).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ExcludedTrack {
+    pub track_id: i64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
+    pub status: Status,
+    pub reason: String,
+}
+
+/// One group's pooled fit: the switching model fitted jointly to all its tracks
+/// (shared alpha, lambda, v, D_R and sigma; the log-likelihood is the sum of the
+/// tracks'), with 95 % intervals from the joint information.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GroupReport {
+    /// What the tracks were grouped by: a column name, or `file`.
+    pub by: String,
+    /// The group's value of that column, or the file.
+    pub group: String,
+    /// Tracks pooled (ids as in `tracks[]`), the files they come from, their spots.
+    pub track_ids: Vec<i64>,
+    pub files: Vec<String>,
+    pub n_tracks: usize,
+    pub n_spots: usize,
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub excluded: Vec<ExcludedTrack>,
+    pub verdict: VerdictReport,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub likelihood: Option<LikelihoodTrackReport>,
+}
+
+impl GroupReport {
+    /// (gamma, R) of the pooled fit when both are positive.
+    pub fn gamma_and_loop_number(&self) -> Option<(f64, f64)> {
+        let e = &self.likelihood.as_ref()?.estimate;
+        Some((e.gamma?, e.loop_number?)).filter(|&(g, r)| g > 0.0 && r > 0.0)
+    }
+
+    pub fn new(g: &GroupFit) -> Self {
+        GroupReport {
+            by: g.by.clone(),
+            group: g.group.clone(),
+            track_ids: g.track_ids.clone(),
+            files: g.files.clone(),
+            n_tracks: g.track_ids.len(),
+            n_spots: g.n_spots,
+            excluded: g
+                .excluded
+                .iter()
+                .map(|(id, file, st, why)| ExcludedTrack {
+                    track_id: *id,
+                    file: file.clone(),
+                    status: *st,
+                    reason: why.clone(),
+                })
+                .collect(),
+            verdict: VerdictReport::new("likelihood", &g.verdict),
+            likelihood: g.likelihood.as_ref().map(|(e, l)| likelihood_report(e, l)),
+        }
+    }
 }
 
 impl Report for GaitReport {
@@ -175,6 +284,21 @@ pub struct TrackReport {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub likelihood: Option<LikelihoodTrackReport>,
     pub warnings: Vec<String>,
+    /// What became of the track: the likelihood's verdict when that method ran, else
+    /// the paper's (see [`VerdictReport`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub verdict: Option<VerdictReport>,
+    /// The paper recipe's verdict, when both methods ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub paper_verdict: Option<VerdictReport>,
+    /// Stretches where the head stood still, cut out before the likelihood fit.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub stalls: Vec<StallReport>,
+    /// The track's group (`--group-by`), and its file when several were given.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub group: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub file: Option<String>,
 }
 
 /// The paper's recipe on one track.
@@ -221,6 +345,82 @@ pub struct LikelihoodTrackReport {
     pub log_likelihood: Option<f64>,
     pub iterations: usize,
     pub converged: bool,
+    /// Lag scale k of the speed regression (chords of k..4k frames), when not 1: the
+    /// head moved less than the localisation noise in a few frames.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub speed_lag_frames: Option<usize>,
+    /// How well the fitted model describes the increments (see
+    /// [`crate::gait::likelihood::GoodnessOfFit`]).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub goodness_of_fit: Option<GoodnessOfFitReport>,
+}
+
+/// [`crate::gait::likelihood::GoodnessOfFit`] as gait.json holds it.
+#[derive(Debug, Clone, Default, PartialEq, Serialize, Deserialize)]
+pub struct GoodnessOfFitReport {
+    pub n_increments: usize,
+    pub ks_distance: f64,
+    pub ks_p_value: f64,
+    pub pit_lag1_correlation: f64,
+    pub log_lr_no_turning: f64,
+    /// A noise-free track: the variance at its floor, the distance not a misfit.
+    pub noise_at_floor: bool,
+    /// Share of predictive transforms outside 0.005-0.995 (1 % under the model) and its
+    /// excess in binomial standard errors: the misfit criterion.
+    pub tail_fraction: f64,
+    pub tail_excess_z: f64,
+}
+
+/// The likelihood part of a track's or a group's report.
+fn likelihood_report(
+    e: &Estimate,
+    l: &crate::gait::likelihood::LikelihoodFit,
+) -> LikelihoodTrackReport {
+    let loop_number_ci = match (e.loop_number, l.rel_se_alpha, l.rel_se_speed) {
+        (Some(r), Some(sa), Some(sv)) => {
+            let s = (sa * sa + sv * sv).sqrt();
+            finite_ci(Some((r * (-1.96 * s).exp(), r * (1.96 * s).exp())))
+        }
+        _ => None,
+    };
+    let g = l.goodness_of_fit;
+    LikelihoodTrackReport {
+        estimate: e.into(),
+        alpha_ci: finite_ci(l.alpha_ci),
+        lambda_ci: finite_ci(l.lambda_ci),
+        speed_ci: finite_ci(l.speed_ci),
+        gamma_ci: finite_ci(l.gamma_ci),
+        loop_number_ci,
+        rot_noise: finite(l.rot_noise),
+        pos_noise: finite(Some(l.pos_noise)),
+        chord_frames: l.chord,
+        spacing_frames: l.spacing,
+        n_increments: l.n_increments,
+        log_likelihood: finite(Some(l.log_likelihood)),
+        iterations: l.iterations,
+        converged: l.converged,
+        speed_lag_frames: (l.speed_lag_frames != 1).then_some(l.speed_lag_frames),
+        goodness_of_fit: [
+            g.ks_distance,
+            g.ks_p_value,
+            g.pit_lag1_correlation,
+            g.log_lr_no_turning,
+            g.tail_fraction,
+            g.tail_excess_z,
+        ]
+        .iter()
+        .all(|x| x.is_finite())
+        .then_some(GoodnessOfFitReport {
+            n_increments: g.n,
+            ks_distance: g.ks_distance,
+            ks_p_value: g.ks_p_value,
+            pit_lag1_correlation: g.pit_lag1_correlation,
+            log_lr_no_turning: g.log_lr_no_turning,
+            noise_at_floor: g.noise_at_floor,
+            tail_fraction: g.tail_fraction,
+            tail_excess_z: g.tail_excess_z,
+        }),
+    }
 }
 
 impl TrackReport {
@@ -237,31 +437,33 @@ impl TrackReport {
                 n_sign_changes: p.n_sign_changes,
                 cutoff: finite(Some(cutoff)),
             }),
-            likelihood: f.likelihood.as_ref().map(|(e, l)| {
-                let loop_number_ci = match (e.loop_number, l.rel_se_alpha, l.rel_se_speed) {
-                    (Some(r), Some(sa), Some(sv)) => {
-                        let s = (sa * sa + sv * sv).sqrt();
-                        finite_ci(Some((r * (-1.96 * s).exp(), r * (1.96 * s).exp())))
-                    }
-                    _ => None,
-                };
-                LikelihoodTrackReport {
-                    estimate: e.into(),
-                    alpha_ci: finite_ci(l.alpha_ci),
-                    lambda_ci: finite_ci(l.lambda_ci),
-                    speed_ci: finite_ci(l.speed_ci),
-                    gamma_ci: finite_ci(l.gamma_ci),
-                    loop_number_ci,
-                    rot_noise: finite(l.rot_noise),
-                    pos_noise: finite(Some(l.pos_noise)),
-                    chord_frames: l.chord,
-                    spacing_frames: l.spacing,
-                    n_increments: l.n_increments,
-                    log_likelihood: finite(Some(l.log_likelihood)),
-                    iterations: l.iterations,
-                    converged: l.converged,
-                }
-            }),
+            likelihood: f.likelihood.as_ref().map(|(e, l)| likelihood_report(e, l)),
+            verdict: f
+                .likelihood_verdict
+                .as_ref()
+                .map(|v| VerdictReport::new("likelihood", v))
+                .or_else(|| {
+                    f.paper_verdict
+                        .as_ref()
+                        .map(|v| VerdictReport::new("paper", v))
+                }),
+            paper_verdict: f
+                .likelihood_verdict
+                .as_ref()
+                .and(f.paper_verdict.as_ref())
+                .map(|v| VerdictReport::new("paper", v)),
+            stalls: f
+                .stalls
+                .iter()
+                .map(|s| StallReport {
+                    start_frame: s.start_frame,
+                    frames: s.frames,
+                    moved_mm: s.moved_mm,
+                    expected_mm: s.expected_mm,
+                })
+                .collect(),
+            group: None,
+            file: None,
             warnings: f.warnings.clone(),
         }
     }
@@ -664,6 +866,7 @@ impl GaitReport {
             },
             cutoff_scan: scan.map(|rows| rows.iter().map(CutoffScanRow::from).collect()),
             cutoff_robustness,
+            groups: Vec::new(),
         }
     }
 }
@@ -675,8 +878,23 @@ pub fn read_gait_report(path: &Path) -> Result<GaitReport> {
 
 /// `gait.csv`: one row per track and method.
 pub fn write_csv(path: &Path, fits: &[TrackFit]) -> Result<()> {
+    write_csv_grouped(path, fits, &[], &[])
+}
+
+/// `gait.csv` with pooled fits: when there are groups, a last column `group` (the
+/// track's group) and one row per group with method `pooled`, an empty `track_id`, the
+/// group's spots and fitted time (s) as `n_spots` and `duration`, and its verdict's
+/// reason in `warnings`. Without groups the file is as [`write_csv`] writes it.
+pub fn write_csv_grouped(
+    path: &Path,
+    fits: &[TrackFit],
+    groups: &[GroupFit],
+    track_groups: &[Option<String>],
+) -> Result<()> {
+    let grouped = !groups.is_empty();
     crate::io::write_atomic(path, |w| {
-        writeln!(w, "track_id,method,n_spots,duration,alpha,alpha_lo,alpha_hi,lambda,lambda_lo,lambda_hi,speed,speed_lo,speed_hi,gamma,gamma_lo,gamma_hi,loop_number,warnings")?;
+        write!(w, "track_id,method,n_spots,duration,alpha,alpha_lo,alpha_hi,lambda,lambda_lo,lambda_hi,speed,speed_lo,speed_hi,gamma,gamma_lo,gamma_hi,loop_number,warnings")?;
+        writeln!(w, "{}", if grouped { ",group" } else { "" })?;
         let o = |v: Option<f64>| {
             v.filter(|x| x.is_finite())
                 .map(|x| format!("{x:.6}"))
@@ -684,12 +902,46 @@ pub fn write_csv(path: &Path, fits: &[TrackFit]) -> Result<()> {
         };
         let lo = |c: Option<(f64, f64)>| o(c.map(|c| c.0));
         let hi = |c: Option<(f64, f64)>| o(c.map(|c| c.1));
-        for f in fits {
+        let quote = |s: &str| format!("\"{}\"", s.replace('"', "'"));
+        let like_cols = |e: &Estimate, l: &crate::gait::likelihood::LikelihoodFit| {
+            format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                o(Some(e.alpha)),
+                lo(l.alpha_ci),
+                hi(l.alpha_ci),
+                o(Some(e.lambda)),
+                lo(l.lambda_ci),
+                hi(l.lambda_ci),
+                o(Some(e.speed)),
+                lo(l.speed_ci),
+                hi(l.speed_ci),
+                o(e.gamma),
+                lo(l.gamma_ci),
+                hi(l.gamma_ci),
+                o(e.loop_number),
+            )
+        };
+        for (i, f) in fits.iter().enumerate() {
             let warn = f.warnings.join("; ").replace('"', "'");
+            let g = if grouped {
+                format!(
+                    ",{}",
+                    quote(
+                        track_groups
+                            .get(i)
+                            .cloned()
+                            .flatten()
+                            .as_deref()
+                            .unwrap_or("")
+                    )
+                )
+            } else {
+                String::new()
+            };
             if let Some((e, _)) = &f.paper {
                 writeln!(
                     w,
-                    "{},paper,{},{},{},,,{},,,{},,,{},,,{},\"{}\"",
+                    "{},paper,{},{},{},,,{},,,{},,,{},,,{},\"{}\"{g}",
                     f.track_id,
                     f.n_spots,
                     f.duration,
@@ -704,535 +956,42 @@ pub fn write_csv(path: &Path, fits: &[TrackFit]) -> Result<()> {
             if let Some((e, l)) = &f.likelihood {
                 writeln!(
                     w,
-                    "{},likelihood,{},{},{},{},{},{},{},{},{},{},{},{},{},{},{},\"{}\"",
+                    "{},likelihood,{},{},{},\"{}\"{g}",
                     f.track_id,
                     f.n_spots,
                     f.duration,
-                    o(Some(e.alpha)),
-                    lo(l.alpha_ci),
-                    hi(l.alpha_ci),
-                    o(Some(e.lambda)),
-                    lo(l.lambda_ci),
-                    hi(l.lambda_ci),
-                    o(Some(e.speed)),
-                    lo(l.speed_ci),
-                    hi(l.speed_ci),
-                    o(e.gamma),
-                    lo(l.gamma_ci),
-                    hi(l.gamma_ci),
-                    o(e.loop_number),
+                    like_cols(e, l),
                     warn
                 )?;
             }
             if f.paper.is_none() && f.likelihood.is_none() {
                 writeln!(
                     w,
-                    "{},none,{},{},,,,,,,,,,,,,,\"{}\"",
+                    "{},none,{},{},,,,,,,,,,,,,,\"{}\"{g}",
                     f.track_id, f.n_spots, f.duration, warn
                 )?;
             }
         }
-        Ok(())
-    })
-}
-
-/// Per segment: x, y, smoothed theta and whether the head turns left, frame by frame.
-type SegmentDirections = (Vec<f64>, Vec<f64>, Vec<f64>, Vec<bool>);
-
-/// A panel of the cut-off figure: area, quantity name, value of a scan row, reference.
-type Panel<'a, 'b> = (
-    &'a DrawingArea<BitMapBackend<'b>, plotters::coord::Shift>,
-    &'static str,
-    Box<dyn Fn(&ScanRow) -> Option<f64>>,
-    Option<f64>,
-);
-
-const LEFT: RGBColor = RGBColor(214, 39, 40);
-const RIGHT: RGBColor = RGBColor(31, 119, 180);
-
-/// Per-frame turning direction of a track for plotting: the likelihood posterior when
-/// available (P(left) > 1/2), else the sign of the paper's smoothed theta'.
-/// Returns, per used segment, (x, y, theta, left?) at each frame with a theta.
-fn directions(
-    set: &TrackSet,
-    f: &TrackFit,
-    opts: &FitOptions,
-    cutoff: f64,
-) -> Vec<SegmentDirections> {
-    let Some(track) = set.tracks.iter().find(|t| t.id == f.track_id) else {
-        return Vec::new();
-    };
-    let segs: Vec<_> = track
-        .segments
-        .iter()
-        .filter(|s| s.len() >= opts.min_frames)
-        .collect();
-    let mut out = Vec::new();
-    for (k, s) in segs.iter().enumerate() {
-        let Some(sm) = paper::smooth_segment(s, set.dt, cutoff, opts.filter) else {
-            continue;
-        };
-        // theta[i] belongs to frame i + 1.
-        let n = sm.theta.len();
-        let mut left = Vec::with_capacity(n);
-        for i in 0..n {
-            let frame = i + 1;
-            let l = match &f.likelihood {
-                Some((_, lf)) if lf.state_prob.get(k).is_some_and(|p| !p.is_empty()) => {
-                    let p = &lf.state_prob[k];
-                    let j = ((frame as f64 / lf.spacing as f64).round() as usize).min(p.len() - 1);
-                    p[j] > 0.5
-                }
-                _ => sm
-                    .omega
-                    .get(i.min(sm.omega.len().saturating_sub(1)))
-                    .is_some_and(|w| *w > 0.0),
-            };
-            left.push(l);
-        }
-        out.push((
-            s.x[1..1 + n].to_vec(),
-            s.y[1..1 + n].to_vec(),
-            sm.theta,
-            left,
-        ));
-    }
-    out
-}
-
-/// Tracks to show in the per-track figures: the longest fitted ones, at most `k`.
-fn shown(fits: &[TrackFit], k: usize) -> Vec<&TrackFit> {
-    let mut v: Vec<&TrackFit> = fits
-        .iter()
-        .filter(|f| f.paper.is_some() || f.likelihood.is_some())
-        .collect();
-    v.sort_by(|a, b| b.n_spots.cmp(&a.n_spots).then(a.track_id.cmp(&b.track_id)));
-    v.truncate(k);
-    v
-}
-
-/// Fig. 3A,B-style panels: each track's positions coloured by turning direction.
-pub fn plot_tracks(
-    path: &Path,
-    set: &TrackSet,
-    fits: &[TrackFit],
-    opts: &FitOptions,
-) -> Result<()> {
-    let cutoff = opts.cutoff.unwrap_or_else(|| super::default_cutoff(set.dt));
-    let sel = shown(fits, 6);
-    render_png(path, (1200, 800), |root| {
-        let (title, body) = root.split_vertically(40);
-        title
-            .titled(
-                "Head tracks coloured by turning direction (red: left, theta' > 0; blue: right)",
-                (FONT, 20),
-            )
-            .map_err(plot_err)?;
-        let panels = body.split_evenly((2, 3));
-        for (p, f) in panels.iter().zip(sel.iter()) {
-            let dirs = directions(set, f, opts, cutoff);
-            let xs: Vec<f64> = dirs.iter().flat_map(|d| d.0.iter().copied()).collect();
-            let ys: Vec<f64> = dirs.iter().flat_map(|d| d.1.iter().copied()).collect();
-            let (x0, x1) = padded_range(xs.iter().copied());
-            let (y0, y1) = padded_range(ys.iter().copied());
-            // Equal aspect: widen the narrower range.
-            let half = 0.5 * (x1 - x0).max(y1 - y0);
-            let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
-            let g = f
-                .likelihood
-                .as_ref()
-                .and_then(|l| l.0.gamma)
-                .or_else(|| f.paper.as_ref().and_then(|p| p.0.gamma));
-            let cap = match g {
-                Some(g) => format!("track {} (gamma = {g:.2})", f.track_id),
-                None => format!("track {}", f.track_id),
-            };
-            let mut chart = ChartBuilder::on(p)
-                .caption(cap, (FONT, 16))
-                .margin(8)
-                .x_label_area_size(30)
-                .y_label_area_size(45)
-                .build_cartesian_2d(cx - half..cx + half, cy - half..cy + half)
-                .map_err(plot_err)?;
-            chart
-                .configure_mesh()
-                .x_desc("x (mm)")
-                .y_desc("y (mm)")
-                .label_style((FONT, 11))
-                .axis_desc_style((FONT, 12))
-                .draw()
-                .map_err(plot_err)?;
-            for (x, y, _, left) in &dirs {
-                let step = (x.len() / 4000).max(1);
-                chart
-                    .draw_series((0..x.len()).step_by(step).map(|i| {
-                        Circle::new(
-                            (x[i], y[i]),
-                            1,
-                            if left[i] {
-                                LEFT.filled()
-                            } else {
-                                RIGHT.filled()
-                            },
-                        )
-                    }))
-                    .map_err(plot_err)?;
-            }
-        }
-        Ok(())
-    })
-}
-
-/// Heading theta (unwrapped, smoothed, from 0) against the dimensionless time alpha t
-/// (Fig. 3A,B right), coloured by turning direction.
-pub fn plot_theta(path: &Path, set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Result<()> {
-    let cutoff = opts.cutoff.unwrap_or_else(|| super::default_cutoff(set.dt));
-    let sel = shown(fits, 6);
-    let mut series = Vec::new();
-    for f in &sel {
-        let alpha = f
-            .likelihood
-            .as_ref()
-            .map(|l| l.0.alpha)
-            .or_else(|| f.paper.as_ref().map(|p| p.0.alpha))
-            .unwrap_or(1.0);
-        let dirs = directions(set, f, opts, cutoff);
-        if let Some((_, _, th, left)) = dirs.into_iter().max_by_key(|d| d.2.len()) {
-            let t0 = th[0];
-            let pts: Vec<(f64, f64, bool)> = th
+        for g in groups {
+            let time = g
+                .verdict
+                .numbers
                 .iter()
-                .zip(&left)
-                .enumerate()
-                .map(|(i, (t, l))| (alpha * i as f64 * set.dt, t - t0, *l))
-                .collect();
-            series.push((f.track_id, pts));
+                .find(|(k, _)| k == "fitted_time_s")
+                .map(|p| p.1);
+            let cols = match &g.likelihood {
+                Some((e, l)) => like_cols(e, l),
+                None => ",,,,,,,,,,,,".into(),
+            };
+            writeln!(
+                w,
+                ",pooled,{},{},{cols},{},{}",
+                g.n_spots,
+                o(time),
+                quote(g.verdict.reason.as_deref().unwrap_or("")),
+                quote(&g.group)
+            )?;
         }
-    }
-    let (x0, x1) = padded_range(series.iter().flat_map(|s| s.1.iter().map(|p| p.0)));
-    let (y0, y1) = padded_range(series.iter().flat_map(|s| s.1.iter().map(|p| p.1)));
-    render_png(path, crate::plot::SIZE, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption(
-                format!(
-                    "Heading against alpha t, {} longest tracks (red: turning left, blue: right)",
-                    series.len()
-                ),
-                (FONT, 18),
-            )
-            .margin(15)
-            .x_label_area_size(50)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0..x1, y0..y1)
-            .map_err(plot_err)?;
-        chart
-            .configure_mesh()
-            .x_desc("alpha t (rad)")
-            .y_desc("theta - theta(0) (rad)")
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 16))
-            .draw()
-            .map_err(plot_err)?;
-        for (_, pts) in series.iter() {
-            chart
-                .draw_series(LineSeries::new(
-                    pts.iter().map(|p| (p.0, p.1)),
-                    RGBColor(150, 150, 150).stroke_width(1),
-                ))
-                .map_err(plot_err)?;
-            let step = (pts.len() / 1500).max(1);
-            chart
-                .draw_series(pts.iter().step_by(step).map(|p| {
-                    Circle::new(
-                        (p.0, p.1),
-                        2,
-                        if p.2 { LEFT.filled() } else { RIGHT.filled() },
-                    )
-                }))
-                .map_err(plot_err)?;
-        }
-        Ok(())
-    })
-}
-
-/// The robustness figure: paper's median gamma and R (or v / alpha) against cut-off,
-/// the likelihood median as a reference line, the 3x range shaded.
-pub fn plot_cutoff(path: &Path, fits: &[TrackFit], opts: &FitOptions, dt: f64) -> Result<()> {
-    let cutoff = opts.cutoff.unwrap_or_else(|| super::default_cutoff(dt));
-    let rows = cutoff_scan(fits, cutoff, &opts.cutoff_scan);
-    let has_ell = opts.ell.is_some();
-    let like_g = median(
-        &fits
-            .iter()
-            .filter_map(|f| f.likelihood.as_ref()?.0.gamma)
-            .collect::<Vec<_>>(),
-    );
-    let like_r = median(
-        &fits
-            .iter()
-            .filter_map(|f| {
-                let e = &f.likelihood.as_ref()?.0;
-                if has_ell {
-                    e.loop_number
-                } else {
-                    Some(e.speed / e.alpha)
-                }
-            })
-            .collect::<Vec<_>>(),
-    );
-    let vg = max_rel_change(&rows, |r| r.median_gamma);
-    let vr = max_rel_change(&rows, |r| {
-        if has_ell {
-            r.median_loop_number
-        } else {
-            r.median_loop_size
-        }
-    });
-    let pct = |v: Option<f64>| {
-        v.map(|v| format!("{:.0} %", 100.0 * v))
-            .unwrap_or("-".into())
-    };
-    let note = format!(
-        "Over the shaded 3x range the recipe's median gamma changes by up to {}, {} by up to {}. Large changes mean noise below the cut-off: theta' then changes sign spuriously and lambda follows the cut-off.",
-        pct(vg),
-        if has_ell { "R" } else { "v / alpha" },
-        pct(vr)
-    );
-    render_png(path, (1200, 590), |root| {
-        let (charts, foot) = root.split_vertically(550);
-        foot.draw_text(&note, &(FONT, 13).into_text_style(&foot), (12, 10))
-            .map_err(plot_err)?;
-        let (l, r) = charts.split_horizontally(600);
-        let panels: [Panel; 2] = [
-            (
-                &l,
-                "chirality number gamma",
-                Box::new(|r: &ScanRow| r.median_gamma),
-                like_g,
-            ),
-            (
-                &r,
-                if has_ell {
-                    "loop number R = v / (alpha l)"
-                } else {
-                    "loop size v / alpha (mm)"
-                },
-                Box::new(move |r: &ScanRow| {
-                    if has_ell {
-                        r.median_loop_number
-                    } else {
-                        r.median_loop_size
-                    }
-                }),
-                like_r,
-            ),
-        ];
-        for (area, name, get, reference) in panels {
-            let pts: Vec<(f64, f64)> = rows
-                .iter()
-                .filter_map(|r| Some((r.cutoff, get(r)?)))
-                .collect();
-            let (x0, x1) = padded_range(pts.iter().map(|p| p.0));
-            let (y0, y1) = padded_range(pts.iter().map(|p| p.1).chain(reference).chain([0.0]));
-            let mut chart = ChartBuilder::on(area)
-                .caption(format!("{name} vs cut-off"), (FONT, 18))
-                .margin(12)
-                .x_label_area_size(45)
-                .y_label_area_size(60)
-                .build_cartesian_2d(x0..x1, y0..y1)
-                .map_err(plot_err)?;
-            chart
-                .configure_mesh()
-                .x_desc("cut-off period (s)")
-                .y_desc(format!("median {name}"))
-                .label_style((FONT, 13))
-                .axis_desc_style((FONT, 14))
-                .draw()
-                .map_err(plot_err)?;
-            chart
-                .draw_series(std::iter::once(Rectangle::new(
-                    [(cutoff * ROBUST_RANGE.0, y0), (cutoff * ROBUST_RANGE.1, y1)],
-                    RGBColor(230, 230, 230).filled(),
-                )))
-                .map_err(plot_err)?
-                .label("3x range around the chosen cut-off")
-                .legend(|(x, y)| {
-                    Rectangle::new(
-                        [(x, y - 5), (x + 20, y + 5)],
-                        RGBColor(200, 200, 200).filled(),
-                    )
-                });
-            chart
-                .draw_series(LineSeries::new(pts.clone(), worm_color(1).stroke_width(2)))
-                .map_err(plot_err)?
-                .label("paper recipe (median over tracks)")
-                .legend(|(x, y)| {
-                    PathElement::new(vec![(x, y), (x + 20, y)], worm_color(1).stroke_width(2))
-                });
-            chart
-                .draw_series(
-                    pts.iter()
-                        .map(|&p| Circle::new(p, 4, worm_color(1).filled())),
-                )
-                .map_err(plot_err)?;
-            if let Some(v) = reference {
-                chart
-                    .draw_series(LineSeries::new(
-                        vec![(x0, v), (x1, v)],
-                        worm_color(0).stroke_width(2),
-                    ))
-                    .map_err(plot_err)?
-                    .label("likelihood (no cut-off)")
-                    .legend(|(x, y)| {
-                        PathElement::new(vec![(x, y), (x + 20, y)], worm_color(0).stroke_width(2))
-                    });
-            }
-            chart
-                .draw_series(std::iter::once(PathElement::new(
-                    vec![(cutoff, y0), (cutoff, y1)],
-                    BLACK.stroke_width(1),
-                )))
-                .map_err(plot_err)?;
-            chart
-                .configure_series_labels()
-                .position(SeriesLabelPosition::LowerRight)
-                .label_font((FONT, 12))
-                .background_style(WHITE.mix(0.85))
-                .border_style(BLACK)
-                .draw()
-                .map_err(plot_err)?;
-        }
-        Ok(())
-    })
-}
-
-/// (gamma, R) per track for both methods, ready to lay over the phase diagram; with
-/// no l the vertical axis is the loop size v / alpha in mm.
-///
-/// Log-log axes, as the phase diagram's default. The range covers the 2nd to 98th
-/// percentile of each axis (padded), so that a few degenerate fits (alpha -> 0, hence
-/// gamma -> 0 and R -> infinity, which the likelihood fit flags in its warnings) do not
-/// squash the cloud into a corner; points outside are drawn hollow on the edge. Each
-/// method's median is the large outlined marker.
-pub fn plot_scatter(path: &Path, fits: &[TrackFit], opts: &FitOptions) -> Result<()> {
-    let has_ell = opts.ell.is_some();
-    let y_of = |e: &Estimate| {
-        if has_ell {
-            e.loop_number
-        } else {
-            Some(e.speed / e.alpha)
-        }
-    };
-    let pts = |which: bool| -> Vec<(f64, f64)> {
-        fits.iter()
-            .filter_map(|f| {
-                let e = if which {
-                    &f.likelihood.as_ref()?.0
-                } else {
-                    &f.paper.as_ref()?.0
-                };
-                Some((e.gamma?, y_of(e)?))
-            })
-            .filter(|(a, b)| a.is_finite() && b.is_finite() && *a > 0.0 && *b > 0.0)
-            .collect()
-    };
-    let (lp, pp) = (pts(true), pts(false));
-    let range = |v: Vec<f64>| -> (f64, f64) {
-        let (Some(lo), Some(hi)) = (quantile(&v, 0.02), quantile(&v, 0.98)) else {
-            return (0.1, 10.0);
-        };
-        let (lo, hi) = if hi > lo * 1.01 {
-            (lo, hi)
-        } else {
-            (lo / 2.0, hi * 2.0)
-        };
-        (lo / 1.5, hi * 1.5)
-    };
-    let (x0, x1) = range(lp.iter().chain(&pp).map(|p| p.0).collect());
-    let (y0, y1) = range(lp.iter().chain(&pp).map(|p| p.1).collect());
-    let clamp = |p: (f64, f64)| -> ((f64, f64), bool) {
-        let c = (p.0.clamp(x0, x1), p.1.clamp(y0, y1));
-        (c, c != p)
-    };
-    let median_point = |v: &[(f64, f64)]| -> Option<(f64, f64)> {
-        let col = |f: fn(&(f64, f64)) -> f64| median(&v.iter().map(f).collect::<Vec<_>>());
-        Some((col(|p| p.0)?, col(|p| p.1)?))
-    };
-    let ylabel = if has_ell {
-        "loop number R = v / (alpha l)"
-    } else {
-        "loop size v / alpha (mm)"
-    };
-    render_png(path, crate::plot::SIZE, |root| {
-        let mut chart = ChartBuilder::on(root)
-            .caption("Gait points per track", (FONT, 22))
-            .margin(15)
-            .x_label_area_size(50)
-            .y_label_area_size(70)
-            .build_cartesian_2d(x0.log10()..x1.log10(), y0.log10()..y1.log10())
-            .map_err(plot_err)?;
-        chart
-            .configure_mesh()
-            .x_labels(12)
-            .y_labels(12)
-            .x_label_formatter(&|v| crate::plot::short_number(10f64.powf(*v)))
-            .y_label_formatter(&|v| crate::plot::short_number(10f64.powf(*v)))
-            .x_desc("chirality number gamma = alpha / (2 pi lambda)")
-            .y_desc(ylabel)
-            .label_style((FONT, 14))
-            .axis_desc_style((FONT, 16))
-            .draw()
-            .map_err(plot_err)?;
-        let style = |p: (f64, f64), c: RGBColor| {
-            let (q, out) = clamp(p);
-            let q = (q.0.log10(), q.1.log10());
-            (q, if out { c.stroke_width(1) } else { c.filled() })
-        };
-        if !lp.is_empty() {
-            let c = worm_color(0);
-            chart
-                .draw_series(lp.iter().map(|&p| {
-                    let (q, st) = style(p, c);
-                    Circle::new(q, 5, st)
-                }))
-                .map_err(plot_err)?
-                .label("likelihood")
-                .legend(move |(x, y)| Circle::new((x + 10, y), 5, c.filled()));
-            if let Some(m) = median_point(&lp).map(|m| (m.0.log10(), m.1.log10())) {
-                chart
-                    .draw_series([
-                        Circle::new(m, 11, c.filled()),
-                        Circle::new(m, 11, BLACK.stroke_width(2)),
-                    ])
-                    .map_err(plot_err)?;
-            }
-        }
-        if !pp.is_empty() {
-            let c = worm_color(1);
-            chart
-                .draw_series(pp.iter().map(|&p| {
-                    let (q, st) = style(p, c);
-                    TriangleMarker::new(q, 6, st)
-                }))
-                .map_err(plot_err)?
-                .label("paper recipe")
-                .legend(move |(x, y)| TriangleMarker::new((x + 10, y), 6, c.filled()));
-            if let Some(m) = median_point(&pp).map(|m| (m.0.log10(), m.1.log10())) {
-                chart
-                    .draw_series([
-                        TriangleMarker::new(m, 14, BLACK.filled()),
-                        TriangleMarker::new(m, 10, c.filled()),
-                    ])
-                    .map_err(plot_err)?;
-            }
-        }
-        chart
-            .configure_series_labels()
-            .position(SeriesLabelPosition::LowerRight)
-            .label_font((FONT, 14))
-            .background_style(WHITE.mix(0.8))
-            .border_style(BLACK)
-            .draw()
-            .map_err(plot_err)?;
         Ok(())
     })
 }
@@ -1244,15 +1003,76 @@ pub fn write_report(
     fits: &[TrackFit],
     opts: &FitOptions,
 ) -> Result<GaitReport> {
+    write_report_grouped(dir, set, fits, opts, &Grouping::default())
+}
+
+/// Pooled fits and track labels for [`write_report_grouped`]: per track (in the order
+/// of the fits) its group and file, and the groups' fits.
+#[derive(Debug, Clone, Default)]
+pub struct Grouping {
+    pub track_groups: Vec<Option<String>>,
+    pub track_files: Vec<Option<String>>,
+    pub groups: Vec<GroupFit>,
+}
+
+/// [`write_report`] with pooled fits: `groups` in gait.json, `group` on each track,
+/// group rows in gait.csv and the groups' points on scatter.png.
+pub fn write_report_grouped(
+    dir: &Path,
+    set: &TrackSet,
+    fits: &[TrackFit],
+    opts: &FitOptions,
+    grouping: &Grouping,
+) -> Result<GaitReport> {
     crate::io::ensure_dir(dir)?;
-    let report = GaitReport::new(set, fits, opts);
-    crate::io::report::write_report(&dir.join("gait.json"), &report)?;
-    write_csv(&dir.join("gait.csv"), fits)?;
-    plot_tracks(&dir.join("tracks.png"), set, fits, opts)?;
-    plot_theta(&dir.join("theta.png"), set, fits, opts)?;
-    if opts.methods.paper && !opts.cutoff_scan.is_empty() {
-        plot_cutoff(&dir.join("cutoff.png"), fits, opts, set.dt)?;
+    let mut report = GaitReport::new(set, fits, opts);
+    for (i, t) in report.tracks.iter_mut().enumerate() {
+        t.group = grouping.track_groups.get(i).cloned().flatten();
+        t.file = grouping.track_files.get(i).cloned().flatten();
     }
-    plot_scatter(&dir.join("scatter.png"), fits, opts)?;
+    report.groups = grouping.groups.iter().map(GroupReport::new).collect();
+    crate::io::report::write_report(&dir.join("gait.json"), &report)?;
+    write_csv_grouped(
+        &dir.join("gait.csv"),
+        fits,
+        &grouping.groups,
+        &grouping.track_groups,
+    )?;
+    write_figures_grouped(dir, set, fits, &grouping.groups, opts)?;
     Ok(report)
+}
+
+/// Draw `tracks.png`, `theta.png`, `cutoff.png` (with the paper recipe and a scan) and
+/// `scatter.png` into `dir` ([`crate::plot::gait`], data from
+/// [`super::figure_data`]).
+pub fn write_figures(
+    dir: &Path,
+    set: &TrackSet,
+    fits: &[TrackFit],
+    opts: &FitOptions,
+) -> Result<()> {
+    write_figures_grouped(dir, set, fits, &[], opts)
+}
+
+/// [`write_figures`] with the pooled fits of `groups` on `scatter.png`.
+pub fn write_figures_grouped(
+    dir: &Path,
+    set: &TrackSet,
+    fits: &[TrackFit],
+    groups: &[GroupFit],
+    opts: &FitOptions,
+) -> Result<()> {
+    use super::figure_data as fd;
+    let (panels, fitted) = fd::track_panels(set, fits, opts);
+    crate::plot::gait::tracks(&dir.join("tracks.png"), &panels, fitted)?;
+    crate::plot::gait::theta(&dir.join("theta.png"), &fd::theta_series(set, fits, opts))?;
+    if opts.methods.paper && !opts.cutoff_scan.is_empty() {
+        crate::plot::gait::cutoff(
+            &dir.join("cutoff.png"),
+            &fd::cutoff_figure(fits, opts, set.dt),
+        )?;
+    }
+    let mut scatter = fd::scatter_data(fits, opts);
+    scatter.groups = fd::group_points(groups, opts);
+    crate::plot::gait::scatter(&dir.join("scatter.png"), &scatter)
 }

@@ -92,9 +92,11 @@ pub fn potential_d2(k: f64, p0: f64, p: f64) -> f64 {
     k * (1.0 + p0 * (3.0 * p2 + 5.0 * p2 * p2 + 7.0 * p2 * p2 * p2))
 }
 
-/// Contact constants of one interaction type.
+/// Contact constants of one pair type (link-link or vertex-vertex). Not to be
+/// confused with [`ContactLaw`](super::params::ContactLaw), the params-file choice of
+/// how the supplement's weight is read.
 #[derive(Debug, Clone, Copy)]
-pub struct ContactLaw {
+pub struct PairLaw {
     pub k: f64,
     pub p0: f64,
     /// 2 h_eff: the centre distance at which contact starts.
@@ -116,9 +118,11 @@ pub struct ContactList {
     pub skin: f64,
 }
 
-/// Per-edge lookups the pair loops need.
+/// Per-edge lookups the pair loops need: which rod and which vertices an edge or
+/// vertex index belongs to. Named for rods, apart from the [`crate::topology`]
+/// module (linking numbers of curves), which it has nothing to do with.
 #[derive(Debug, Clone)]
-pub struct Topology {
+pub struct RodTopology {
     /// Rod of every edge and its local index.
     pub edge_rod: Vec<(u32, u32)>,
     /// First vertex of every edge (the second is +1).
@@ -127,7 +131,7 @@ pub struct Topology {
     pub vert_rod: Vec<(u32, u32)>,
 }
 
-impl Topology {
+impl RodTopology {
     pub fn new(sys: &RodSystem) -> Self {
         let mut edge_rod = Vec::with_capacity(sys.n_edges());
         let mut edge_v = Vec::with_capacity(sys.n_edges());
@@ -141,7 +145,7 @@ impl Topology {
                 vert_rod.push((r as u32, k as u32));
             }
         }
-        Topology {
+        RodTopology {
             edge_rod,
             edge_v,
             vert_rod,
@@ -165,14 +169,14 @@ impl Topology {
 }
 
 /// Link-link and vertex-vertex laws from the parameters.
-pub fn laws(p: &Params) -> (ContactLaw, ContactLaw) {
+pub fn laws(p: &Params) -> (PairLaw, PairLaw) {
     (
-        ContactLaw {
+        PairLaw {
             k: p.k,
             p0: p.p0,
             reach: 2.0 * p.heff_link * p.h,
         },
-        ContactLaw {
+        PairLaw {
             k: p.k,
             p0: p.p0,
             reach: 2.0 * p.heff_vertex * p.h,
@@ -285,7 +289,7 @@ impl ContactList {
     }
 
     /// Rebuild all candidate pairs with distance below cutoff + skin.
-    pub fn build(&mut self, sys: &RodSystem, topo: &Topology, p: &Params) {
+    pub fn build(&mut self, sys: &RodSystem, topo: &RodTopology, p: &Params) {
         let (ll, vv) = laws(p);
         let skin = p.skin * p.h;
         let ex = p.exclude_neighbours as i64;
@@ -300,7 +304,7 @@ impl ContactList {
             ri != rj || (ki as i64 - kj as i64).abs() > ex
         });
         self.verts = match p.contact_law {
-            Law::Supplement => close_pairs(&sys.x, vv.reach + skin, |i, j| {
+            Law::Supplement | Law::AuthorsFast => close_pairs(&sys.x, vv.reach + skin, |i, j| {
                 let (ri, ki) = topo.vert_rod[i];
                 let (rj, kj) = topo.vert_rod[j];
                 ri != rj || (ki as i64 - kj as i64).abs() > ex
@@ -311,6 +315,16 @@ impl ContactList {
         self.skin = skin;
         self.builds += 1;
     }
+}
+
+/// Tangent at vertex `a` as a central difference (x_{a+1} - x_{a-1}) / 2, one side at a
+/// worm's end: for straight, equal links its length is the vertex's Voronoi length.
+fn vertex_tangent(sys: &RodSystem, topo: &RodTopology, a: usize) -> P3 {
+    let (r, k) = topo.vert_rod[a];
+    let n = sys.rods[r as usize].n;
+    let prev = if k > 0 { a - 1 } else { a };
+    let next = if (k as usize) + 1 < n { a + 1 } else { a };
+    (sys.x[next] - sys.x[prev]) * 0.5
 }
 
 /// Output of one contact evaluation.
@@ -329,7 +343,7 @@ pub struct ContactReport {
 /// Add contact forces to `f`. Only pairs inside the cutoff contribute, in sorted order.
 pub fn contact_forces(
     sys: &RodSystem,
-    topo: &Topology,
+    topo: &RodTopology,
     list: &ContactList,
     p: &Params,
     f: &mut [P3],
@@ -349,7 +363,7 @@ pub fn contact_forces(
         let pp = 1.0 - d / ll.reach;
         let w = match p.contact_law {
             Law::Supplement => sys.rest_len[i as usize] * sys.rest_len[j as usize],
-            Law::Authors => (sys.x[a + 1] - sys.x[a])
+            Law::Authors | Law::AuthorsFast => (sys.x[a + 1] - sys.x[a])
                 .dot(&(sys.x[c + 1] - sys.x[c]))
                 .abs(),
         };
@@ -370,7 +384,12 @@ pub fn contact_forces(
             continue;
         }
         let pp = 1.0 - d / vv.reach;
-        let w = sys.voronoi[a] * sys.voronoi[b];
+        let w = match p.contact_law {
+            Law::AuthorsFast => vertex_tangent(sys, topo, a)
+                .dot(&vertex_tangent(sys, topo, b))
+                .abs(),
+            _ => sys.voronoi[a] * sys.voronoi[b],
+        };
         rep.energy += vv.reach * w * potential(vv.k, vv.p0, pp);
         rep.max_p = rep.max_p.max(pp);
         rep.active += 1;
@@ -387,7 +406,7 @@ pub fn contact_forces(
 /// overlap they would reach.
 pub fn contact_omega2(
     sys: &RodSystem,
-    topo: &Topology,
+    topo: &RodTopology,
     list: &ContactList,
     p: &Params,
     margin: f64,
@@ -412,7 +431,7 @@ pub fn contact_omega2(
             Law::Supplement => (sys.rest_len[i as usize] * sys.rest_len[j as usize], 0.0),
             // |e_i . e_j| <= |e_i| |e_j|; its dependence on the link directions adds a
             // stiffness of order max |e| V'(p).
-            Law::Authors => {
+            Law::Authors | Law::AuthorsFast => {
                 let (li, lj) = (
                     (sys.x[a + 1] - sys.x[a]).norm(),
                     (sys.x[c + 1] - sys.x[c]).norm(),
@@ -438,9 +457,21 @@ pub fn contact_omega2(
             continue;
         }
         let pp = 1.0 - (d - closing) / vv.reach;
-        let w = sys.voronoi[a] * sys.voronoi[b];
+        let (w, extra) = match p.contact_law {
+            // |d_a . d_b| <= |d_a| |d_b|, plus the direction dependence's stiffness, as
+            // for the authors' link term.
+            Law::AuthorsFast => {
+                let (ta, tb) = (
+                    vertex_tangent(sys, topo, a).norm(),
+                    vertex_tangent(sys, topo, b).norm(),
+                );
+                (ta * tb, ta.max(tb) * potential_d1(vv.k, vv.p0, pp))
+            }
+            _ => (sys.voronoi[a] * sys.voronoi[b], 0.0),
+        };
         let kk = w * potential_d2(vv.k, vv.p0, pp) / vv.reach
-            + w * potential_d1(vv.k, vv.p0, pp) / d.max(1e-12);
+            + w * potential_d1(vv.k, vv.p0, pp) / d.max(1e-12)
+            + extra;
         scratch[a] += 2.0 * kk;
         scratch[b] += 2.0 * kk;
         any = true;
@@ -470,7 +501,7 @@ pub struct FrictionPair {
 /// Touching link pairs (p > 0 at the link-link reach) with their friction coefficients.
 pub fn friction_pairs(
     sys: &RodSystem,
-    topo: &Topology,
+    topo: &RodTopology,
     list: &ContactList,
     p: &Params,
     out: &mut Vec<FrictionPair>,
@@ -511,7 +542,7 @@ pub struct VertexFrictionPair {
 
 /// Line element of vertex `v` for the vertex-pair friction: its Voronoi length, or the
 /// whole adjacent link at a free end (twice the half-link), as in the authors' code.
-fn friction_ds(sys: &RodSystem, topo: &Topology, v: usize) -> f64 {
+fn friction_ds(sys: &RodSystem, topo: &RodTopology, v: usize) -> f64 {
     let (r, k) = topo.vert_rod[v];
     let n = sys.rods[r as usize].n;
     if k == 0 || k as usize + 1 == n {
@@ -530,7 +561,7 @@ fn friction_ds(sys: &RodSystem, topo: &Topology, v: usize) -> f64 {
 /// in the number P of touching link pairs. `cand` is scratch.
 pub fn vertex_friction_pairs(
     sys: &RodSystem,
-    topo: &Topology,
+    topo: &RodTopology,
     p: &Params,
     links: &[FrictionPair],
     cand: &mut Vec<(u32, u32)>,
@@ -615,7 +646,7 @@ mod tests {
             P3::new(0.3 * c, 0.3 * s, 1.5),
         ];
         let sys = RodSystem::with_params(&[(0, a), (1, b)], &p);
-        let topo = Topology::new(&sys);
+        let topo = RodTopology::new(&sys);
         let mut list = ContactList::default();
         list.build(&sys, &topo, &p);
         let mut f = vec![P3::zeros(); 4];
@@ -645,6 +676,65 @@ mod tests {
         assert!(aperp.norm() < 1e-9 * par.norm() && active == 1);
     }
 
+    /// The fast script's vertex term: two straight two-link rods (links 0.6) a height
+    /// 0.4 apart (inside the vertex reach 0.45, h = 0.3) crossing at `angle` about their
+    /// middle vertices. Returns the vertex-term force on the lower rod (authors-fast
+    /// minus authors, whose link terms are the same) and the same from a brute-force
+    /// sum over every vertex pair with weight Voronoi_a Voronoi_b |cos angle|.
+    fn fast_vertex_force(angle: f64) -> (P3, P3) {
+        use crate::sim::params::ContactLaw::{Authors, AuthorsFast};
+        let a: Vec<P3> = (-1..=1)
+            .map(|k| P3::new(0.6 * k as f64, 0.0, 1.0))
+            .collect();
+        let (c, s) = (angle.cos(), angle.sin());
+        let b: Vec<P3> = (-1..=1)
+            .map(|k| P3::new(0.6 * c * k as f64, 0.6 * s * k as f64, 1.4))
+            .collect();
+        let force = |law| {
+            let mut p = Params::tangling();
+            p.contact_law = law;
+            let sys = RodSystem::with_params(&[(0, a.clone()), (1, b.clone())], &p);
+            let topo = RodTopology::new(&sys);
+            let mut list = ContactList::default();
+            list.build(&sys, &topo, &p);
+            let mut f = vec![P3::zeros(); 6];
+            contact_forces(&sys, &topo, &list, &p, &mut f);
+            (f[0] + f[1] + f[2], p, sys)
+        };
+        let (fast, p, sys) = force(AuthorsFast);
+        let (links, _, _) = force(Authors);
+        let reach = 2.0 * p.heff_vertex * p.h;
+        let mut want = P3::zeros();
+        for i in 0..3 {
+            for j in 3..6 {
+                let r = sys.x[i] - sys.x[j];
+                let d = r.norm();
+                if d < reach {
+                    let w = sys.voronoi[i] * sys.voronoi[j] * c.abs();
+                    want += r * (w * potential_d1(p.k, p.p0, 1.0 - d / reach) / d);
+                }
+            }
+        }
+        (fast - links, want)
+    }
+
+    #[test]
+    fn the_fast_scripts_vertex_term_is_the_supplements_times_the_alignment() {
+        let (par, want) = fast_vertex_force(0.0);
+        assert!(par.z < 0.0 && want.z < 0.0, "{par} {want}");
+        assert!((par - want).norm() < 1e-9 * want.norm(), "{par} {want}");
+        let (a60, want60) = fast_vertex_force(std::f64::consts::FRAC_PI_3);
+        assert!(
+            (a60 - want60).norm() < 1e-9 * want60.norm(),
+            "{a60} {want60}"
+        );
+        // Only the middle pair is in reach at 60 deg, at half the parallel middle pair's
+        // weight (the ends are 0.72 apart).
+        assert!(want60.norm() > 0.0 && want60.norm() < par.norm());
+        let (a90, _) = fast_vertex_force(std::f64::consts::FRAC_PI_2);
+        assert!(a90.norm() < 1e-9 * par.norm(), "{a90}");
+    }
+
     #[test]
     fn the_authors_law_has_no_vertex_pairs_and_neighbours_two_apart_interact() {
         // A worm folded back on itself: links 0 and 2 (midpoints 0.6 apart) interact.
@@ -661,7 +751,7 @@ mod tests {
             let mut p = Params::tangling();
             p.contact_law = law;
             let sys = RodSystem::with_params(&[(0, pts.clone())], &p);
-            let topo = Topology::new(&sys);
+            let topo = RodTopology::new(&sys);
             let mut list = ContactList::default();
             list.build(&sys, &topo, &p);
             assert_eq!(list.links, vec![(0, 2)]);
