@@ -158,6 +158,7 @@ fn main() -> tanglekit::Result<()> {
                 ..Default::default()
             },
             progress: false,
+            ..Default::default()
         },
     )?;
     reconstruct::plot_reconstruction(&d.join("reconstruction.png"), &vol, &rec)?;
