@@ -1214,6 +1214,22 @@ fn report_value<R: tanglekit::io::report::Report>(r: &R) -> PyResult<serde_json:
     tanglekit::io::report::to_value(r).map_err(to_py)
 }
 
+/// The columns the track parser reads (lower case); a table's other columns may hold
+/// anything.
+const TRACK_COLUMNS: &[&str] = &[
+    "track_id",
+    "track",
+    "id",
+    "position_x",
+    "position_y",
+    "position_t",
+    "frame",
+    "x",
+    "y",
+    "t",
+    "time",
+];
+
 /// The name a table of tracks goes by in messages: it has no file.
 const TRACK_TABLE: &str = "<tracks table>";
 
@@ -1229,14 +1245,29 @@ fn tracks_csv(py: Python<'_>, tracks: &Bound<'_, PyAny>) -> PyResult<Vec<u8>> {
         .map(|k| k.and_then(|k| k.str().map(|s| s.to_string())))
         .collect::<PyResult<_>>()?;
     let mut cols: Vec<Vec<f64>> = Vec::new();
+    let mut kept: Vec<String> = Vec::new();
     for k in &keys {
-        let a = np
-            .call_method1("asarray", (tracks.get_item(k.as_str())?, "float64"))
-            .map_err(|e| invalid(format!("tracks['{k}']: not numbers ({e})")))?
+        let a = match np.call_method1("asarray", (tracks.get_item(k.as_str())?, "float64")) {
+            Ok(a) => a,
+            // A TrackMate table read with pandas carries text columns (LABEL, ...) that
+            // the fit does not use; only the position, time and track columns must be
+            // numbers.
+            Err(_) if !TRACK_COLUMNS.contains(&k.to_ascii_lowercase().as_str()) => continue,
+            Err(e) => {
+                return Err(invalid(format!(
+                    "tracks['{k}']: not numbers ({e}); a TrackMate CSV read with pandas \
+                     needs its three name and unit rows skipped: \
+                     pandas.read_csv(path, skiprows=[1, 2, 3])"
+                )))
+            }
+        };
+        let a = a
             .cast_into::<PyArray1<f64>>()
             .map_err(|_| invalid(format!("tracks['{k}']: expected a 1-D column")))?;
         cols.push(a.readonly().as_slice()?.to_vec());
+        kept.push(k.clone());
     }
+    let keys = kept;
     let n = cols.first().map_or(0, |c| c.len());
     if let Some((k, c)) = keys.iter().zip(&cols).find(|(_, c)| c.len() != n) {
         return Err(invalid(format!(

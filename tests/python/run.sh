@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # Build and test the Python package as a user would install it: a fresh virtual
 # environment, `pip install ./python` (maturin compiles the extension in release mode),
-# then pytest against the CLI built from the same tree.
+# then pytest against the CLI built from the same tree, and with nibabel and pandas
+# (tests/python/test_interop.py), which it installs from PyPI alongside numpy.
 #
 #   tests/python/run.sh            # venv in target/python-venv
 #   TANGLEKIT_VENV=/tmp/v tests/python/run.sh
@@ -14,7 +15,7 @@ python="${PYTHON:-python3}"
 echo "== virtual environment $venv"
 "$python" -m venv --clear "$venv"
 "$venv/bin/python" -m pip install --quiet --upgrade pip
-"$venv/bin/python" -m pip install --quiet numpy pytest
+"$venv/bin/python" -m pip install --quiet numpy pytest nibabel pandas
 
 echo "== pip install ./python"
 start=$(date +%s)
