@@ -25,17 +25,34 @@
 //!   that topology, reconstruction, the generator and the simulator all stand on them
 //!   and nothing in geometry looks up to topology.
 //!
-//! Typical use (what `tanglekit analyze` does):
+//! Typical use (what `tanglekit analyze` does), on a helix wound round a straight worm
+//! on its axis, where every number is known: a helix of radius a and pitch 2 pi b has
+//! kappa = a / (a^2 + b^2), tau = b / (a^2 + b^2), and every end of either worm is
+//! a from the other, so l = a, less the sagitta a (1 - cos(dt / 2)) of the helix's
+//! chords for the axis's ends.
 //!
-//! ```no_run
+//! ```
 //! # fn main() -> tanglekit::Result<()> {
 //! use tanglekit::geometry::{correlation, fields, spacing};
-//! # let tangle: tanglekit::Tangle = unimplemented!();
-//! let h = tangle.worm_radius().unwrap_or(0.3);
-//! let f = fields::tangle_fields(&tangle, h, Some(h / 2.0))?;
-//! let c = f.correlations(&correlation::CorrelationOptions::for_worm_radius(h))?;
-//! let d = correlation::decorrelation_distance(&c.strain, correlation::DEFAULT_DECORRELATION_THRESHOLD);
+//! use tanglekit::{Tangle, Worm, P3};
+//! let (a, b, h) = (2.0, 0.5, 0.1);
+//! let helix = (0..=400).map(|i| 0.05 * i as f64).map(|t| P3::new(a * t.cos(), a * t.sin(), b * t));
+//! let axis = (0..=100).map(|i| P3::new(0.0, 0.0, 0.1 * i as f64));
+//! let tangle = Tangle::new(
+//!     vec![Worm::new(0, helix.collect()), Worm::new(1, axis.collect())],
+//!     Some(h),
+//!     "mm",
+//! )?;
+//! let f = fields::tangle_fields(&tangle, h, None)?;
+//! let (kappa, tau) = (a / (a * a + b * b), b / (a * a + b * b));
+//! assert!((f.curvature[0][200] - kappa).abs() < 1e-3 * kappa);
+//! assert!((f.torsion[0][200] - tau).abs() < 1e-3 * tau);
+//! assert!((f.strain[0][200] - kappa * h).abs() < 1e-3 * kappa * h);
+//! assert!(f.curvature[1].iter().all(|k| k.abs() < 1e-9));
 //! let l = spacing::tangle_spacing(&tangle)?.spacing;
+//! assert!(l <= a && a - l <= a * (1.0 - (0.05f64 / 2.0).cos()) + 1e-12, "{l}");
+//! let c = f.correlations(&correlation::CorrelationOptions::for_worm_radius(h))?;
+//! assert!(!c.strain.is_empty());
 //! # Ok(()) }
 //! ```
 

@@ -17,6 +17,19 @@
 //! - [`phase`]: T over a (gamma, R) grid in parallel, its CSV/JSON and the figures.
 //!
 //! Units throughout: time in turns (alpha t), length in obstacle spacings (x / l).
+//!
+//! The integrator's check, as a user can rerun it: the mean squared rotation index
+//! E[I_R^2] of the switching-chirality heading has a closed form (supplement,
+//! "Mean-field trajectories"), and the Monte Carlo of the very heading integrator
+//! the tangling index uses must agree with it.
+//!
+//! ```
+//! use tanglekit::meanfield::{self, sde};
+//! let (gamma, noise, t) = (0.5, 0.1, 20.0);
+//! let exact = meanfield::rotation_index_sq(gamma, noise, t);
+//! let (mc, se) = meanfield::rotation_index_sq_mc(gamma, noise, &[t], 4000, sde::DEFAULT_STEP, 7)[0];
+//! assert!((mc - exact).abs() < 4.0 * se, "{mc} +- {se} against {exact}");
+//! ```
 
 pub mod obstacles;
 pub mod phase;
