@@ -24,12 +24,13 @@
 
 use std::path::{Path, PathBuf};
 use tanglekit::analysis::{self, AnalyzeOptions};
+use tanglekit::ensemble;
 use tanglekit::gait::{self, synth, tracks, FitOptions};
 use tanglekit::meanfield::obstacles::{Lattice, Obstacles};
 use tanglekit::meanfield::phase::{self, Axis, TrajectoryPanel};
 use tanglekit::meanfield::tangling::Settings;
 use tanglekit::reconstruct::{self, CentrelineOptions, ReconstructOptions, VoxelizeOptions};
-use tanglekit::sim::{ensemble, params::Params, run, scene};
+use tanglekit::sim::{params::Params, run, scene};
 
 /// The figures shown in the README (small copies in `OUTDIR/readme/`).
 const README: [&str; 4] = [

@@ -4,7 +4,7 @@
 mod common;
 use common::scratch;
 use std::path::{Path, PathBuf};
-use tanglekit::sim::ensemble::{self, EnsembleOptions, MemberOutcome, Plan, Shard};
+use tanglekit::ensemble::{self, EnsembleOptions, MemberOutcome, Plan, Shard};
 
 fn tiny_plan() -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/plans/tiny.toml")

@@ -266,7 +266,7 @@ fn phase_json_round_trips_with_a_lattice_and_with_a_cross_section() {
 
 #[test]
 fn summary_and_run_gait_json_are_what_the_run_returned() {
-    use tanglekit::sim::heads::{read_run_gait, HeadTracks};
+    use tanglekit::ensemble::heads::{read_run_gait, HeadTracks};
     use tanglekit::sim::params::Params;
     use tanglekit::sim::run::{self, RunOptions};
     let dir = scratch("reports-sim");
@@ -320,7 +320,7 @@ fn summary_and_run_gait_json_are_what_the_run_returned() {
 
 #[test]
 fn ensemble_json_and_plan_json_round_trip_and_merge_reads_members_by_schema() {
-    use tanglekit::sim::ensemble::{self, EnsembleOptions, Plan, Shard};
+    use tanglekit::ensemble::{self, EnsembleOptions, Plan, Shard};
     let dir = scratch("reports-ensemble");
     let plan_file = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("examples/plans/tiny.toml");
     let plan = Plan::read(&plan_file).unwrap();

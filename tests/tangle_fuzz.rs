@@ -158,14 +158,14 @@ fn plan_reader_survives_mutations() {
     // parsing only reads, never runs or writes.
     let path = Path::new(env!("CARGO_MANIFEST_DIR")).join("examples/plans/tiny.toml");
     let base = std::fs::read_to_string(&path).unwrap();
-    let plan = tanglekit::sim::ensemble::Plan::parse(&base, &path).unwrap();
+    let plan = tanglekit::ensemble::Plan::parse(&base, &path).unwrap();
     assert_eq!(plan.members.len(), 6);
     let mut accepted = 0;
     for (k, m) in mutations(&base, 5, 600).iter().enumerate() {
         let Ok(text) = std::str::from_utf8(m) else {
             continue;
         };
-        match tanglekit::sim::ensemble::Plan::parse(text, &path) {
+        match tanglekit::ensemble::Plan::parse(text, &path) {
             // A grid of lists cannot hold more members than the text has values.
             Ok(p) => {
                 accepted += 1;

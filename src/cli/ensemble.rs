@@ -1,7 +1,7 @@
-//! `tanglekit ensemble`: many simulations from one plan (see `tanglekit::sim::ensemble`).
+//! `tanglekit ensemble`: many simulations from one plan (see `tanglekit::ensemble`).
 
 use std::path::PathBuf;
-use tanglekit::sim::ensemble::{self, EnsembleOptions, MemberOutcome, Plan, Shard};
+use tanglekit::ensemble::{self, EnsembleOptions, MemberOutcome, Plan, Shard};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {

@@ -4,8 +4,8 @@ use super::axis::LinAxis;
 use super::{
     distinct_color, legend_line, padded_range, plot_err, render_png, ThickPath, FONT, SIZE,
 };
+use crate::ensemble::{EnsembleReport, TANGLED_TC};
 use crate::error::Result;
-use crate::sim::ensemble::{EnsembleReport, TANGLED_TC};
 use plotters::prelude::*;
 use std::path::Path;
 

@@ -89,8 +89,6 @@ pub mod activity;
 pub mod contact;
 pub mod damping;
 pub mod elastic;
-pub mod ensemble;
-pub mod heads;
 pub mod integrator;
 pub mod observe;
 pub mod params;

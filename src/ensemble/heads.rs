@@ -10,11 +10,11 @@
 //! likelihood fit is used because it needs no cut-off period, which for the paper's
 //! recipe is chosen for filmed worms in seconds, not for simulation time units.
 
-use super::observe::{Observer, RunEnd, RunStart};
-use super::rod::RodSystem;
-use super::run::RunStatus;
 use crate::error::{Error, Result};
 use crate::gait::{self, tracks};
+use crate::sim::observe::{Observer, RunEnd, RunStart};
+use crate::sim::rod::RodSystem;
+use crate::sim::run::RunStatus;
 use serde::{Deserialize, Serialize};
 
 /// Samples per worm the recorder aims at, at most: enough for the estimators, small
