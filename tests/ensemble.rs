@@ -20,7 +20,12 @@ fn opts(out: &Path, shard: Shard, jobs: usize) -> EnsembleOptions {
     }
 }
 
-const MERGED: [&str; 3] = ["ensemble.csv", "ensemble.json", "ensemble_tc.png"];
+const MERGED: [&str; 4] = [
+    "ensemble.csv",
+    "ensemble.json",
+    "ensemble_tc.png",
+    "ensemble_phase.png",
+];
 
 fn assert_same_merge(a: &Path, b: &Path, what: &str) {
     for f in MERGED {
@@ -418,4 +423,104 @@ fn members_report_the_gait_measured_on_their_head_tracks() {
         std::fs::read_to_string(out.join("members/0000-alpha31.41592653589793/head_tracks.csv"))
             .unwrap();
     assert_eq!(head.lines().next(), Some("step,time,worm,x,y"));
+}
+
+#[test]
+fn members_are_placed_by_gamma_and_r_from_their_fit_and_the_spacing_of_their_frames() {
+    // alpha = 2000 puts the SI's spacing window, 50/alpha to 100/alpha, at steps 250 to
+    // 500 of a 500-step run (dt 1e-4), six of its ten saved frames.
+    let dir = scratch("ens-phase");
+    let fixture = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/eight_worms_sim.json");
+    let plan = dir.join("phase.toml");
+    std::fs::write(
+        &plan,
+        format!(
+            "[base]\nfrom_tangle = {:?}\nsteps = 500\nframes = 10\nimages = false\nparams = {{ alpha = 2000.0 }}\n[vary]\nseed = [1, 2]\n",
+            fixture.display().to_string()
+        ),
+    )
+    .unwrap();
+    let out = dir.join("out");
+    let rep = ensemble::run(&Plan::read(&plan).unwrap(), &opts(&out, Shard::ALL, 2)).unwrap();
+    assert!(rep.merged);
+    let json = ensemble::read_report(&out.join("ensemble.json")).unwrap();
+    let mut placed = 0;
+    for m in &json.members {
+        let d = out.join("members").join(&m.id);
+        assert_eq!(m.driven_alpha, 2000.0);
+        assert_eq!(m.spacing_window, [0.025, 0.05]);
+
+        // l: the one-ended spacing (heads are the last vertices in this preset) of each
+        // frame file in the window, computed here from the files.
+        let mut ls = Vec::new();
+        for (k, row) in m.contact_link.iter().enumerate() {
+            if row.step >= 250 {
+                let t = tanglekit::io::load_tangle(
+                    &d.join(format!("frames/frame_{k:04}.json")),
+                    &Default::default(),
+                )
+                .unwrap();
+                ls.push(
+                    tanglekit::geometry::spacing::tangle_spacing(&t)
+                        .unwrap()
+                        .spacing_last_end,
+                );
+            }
+        }
+        assert_eq!((ls.len(), m.spacing_frames), (6, 6), "{}", m.id);
+        let l = ls.iter().sum::<f64>() / 6.0;
+        let got = m.spacing.unwrap();
+        assert!(
+            (got / l - 1.0).abs() < 1e-12,
+            "{}: l {got} against {l}",
+            m.id
+        );
+        assert!(l > 1.0 && l < 10.0, "{}: l = {l} (worm radius 0.3)", m.id);
+        assert_eq!(m.spacing_series.len(), 11, "every frame, 0 to 500 by 50");
+
+        // gamma and R from the fitted medians of the member's gait.json.
+        let g: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(d.join("gait.json")).unwrap()).unwrap();
+        let (a, lam, v) = (
+            g["median_alpha"].as_f64().unwrap(),
+            g["median_lambda"].as_f64().unwrap(),
+            g["median_speed"].as_f64().unwrap(),
+        );
+        let gamma = a / (2.0 * std::f64::consts::PI * lam);
+        let r = v / (a * l);
+        assert!((m.measured_gamma.unwrap() / gamma - 1.0).abs() < 1e-12);
+        assert!((m.measured_loop_number.unwrap() / r - 1.0).abs() < 1e-9);
+        assert!(m.phase_point().is_some());
+        placed += 1;
+
+        // The smoothed T_c(t): 5-point centred moving mean, shortened at the ends.
+        let raw: Vec<f64> = m
+            .contact_link
+            .iter()
+            .map(|r| r.total_contact_link_per_worm)
+            .collect();
+        let n = raw.len();
+        let last3 = (raw[n - 3] + raw[n - 2] + raw[n - 1]) / 3.0;
+        assert!((m.final_smoothed_total_contact_link_per_worm - last3).abs() < 1e-12);
+        let mid = raw[3..8].iter().sum::<f64>() / 5.0;
+        assert!((m.contact_link_smoothed[5] - mid).abs() < 1e-12);
+        assert_eq!(m.tangled, m.final_total_contact_link_per_worm > 2.0);
+    }
+    assert_eq!(placed, 2);
+    let csv = std::fs::read_to_string(out.join("ensemble.csv")).unwrap();
+    let header: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    for col in [
+        "final_total_contact_link_per_worm",
+        "measured_gamma",
+        "spacing",
+        "measured_loop_number",
+        "final_smoothed_total_contact_link_per_worm",
+        "peak_smoothed_total_contact_link_per_worm",
+    ] {
+        assert!(header.contains(&col), "{col} missing from {header:?}");
+    }
+    for f in ["ensemble_tc.png", "ensemble_phase.png"] {
+        let png = std::fs::read(out.join(f)).unwrap();
+        assert!(png.starts_with(b"\x89PNG") && png.len() > 20_000, "{f}");
+    }
 }

@@ -44,11 +44,13 @@
 //! - [`run`](mod@run): running a shard's members, with skip and resume.
 //! - [`merge`](mod@merge): the merged table, report and figures.
 //! - [`heads`]: the head-track recorder and the gait fitted on it.
+//! - [`spacing`]: the tangle spacing l at every frame and over the SI's window.
 
 pub mod heads;
 pub mod merge;
 pub mod plan;
 pub mod run;
+pub mod spacing;
 
 pub use merge::{merge, read_report, EnsembleReport, MemberResult};
 pub use plan::{Base, Member, Plan, Shard};

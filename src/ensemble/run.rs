@@ -4,6 +4,7 @@
 use super::heads::HeadTracks;
 use super::merge::merge;
 use super::plan::{member_dir, partial_dir, record_plan, Member, Plan, Shard};
+use super::spacing::SpacingTrack;
 use crate::error::{Error, Result};
 use crate::sim::observe::Observer;
 use crate::sim::rod::RodSystem;
@@ -89,8 +90,9 @@ fn run_member(
         progress: false,
     };
     let mut heads = HeadTracks::default();
+    let mut spacing = SpacingTrack::default();
     let mut pause = pause.map(Pause);
-    let mut observers: Vec<&mut dyn Observer> = vec![&mut heads];
+    let mut observers: Vec<&mut dyn Observer> = vec![&mut heads, &mut spacing];
     if let Some(p) = pause.as_mut() {
         observers.push(p);
     }
