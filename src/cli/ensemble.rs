@@ -14,7 +14,8 @@ pub enum Command {
     /// Run the members of a plan (or this shard's), skipping finished ones and resuming
     /// unfinished ones; merges when the last member is done
     Run(RunArgs),
-    /// Write ensemble.csv, ensemble.json and ensemble_tc.png from a complete ensemble
+    /// Write ensemble.csv, ensemble.json, ensemble_tc.png and ensemble_phase.png from a
+    /// complete ensemble
     Merge(MergeArgs),
 }
 
@@ -49,7 +50,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         Command::Merge(m) => {
             let rep = ensemble::merge(&m.dir)?;
             println!(
-                "{} members, {} tangled, {} diverged; ensemble.csv, ensemble.json, ensemble_tc.png in {}",
+                "{} members, {} tangled, {} diverged; ensemble.csv, ensemble.json, ensemble_tc.png, ensemble_phase.png in {}",
                 rep.n_members,
                 rep.n_tangled,
                 rep.n_diverged,

@@ -4,7 +4,14 @@
 //!
 //! [`HeadTracks`] records every worm's head (x, y) every few steps (the head force is
 //! horizontal; the gait model is planar) and keeps what it has recorded in every
-//! checkpoint, so a resumed run fits the same tracks as an uninterrupted one. At the
+//! checkpoint, so a resumed run fits the same tracks as an uninterrupted one. The
+//! interval is set by the driven turning, about 0.05 rad a sample, because the
+//! estimators need several samples a turn: a track sampled once a radian or more
+//! aliases the turning (the high-speed runs, alpha = 300 pi over 80 000 steps, were
+//! sampled at 0.94 rad when the interval was stretched to fit the sample cap over the
+//! whole run, and the fit found 4.4 rad a time unit or nothing). When the run is
+//! longer than [`MAX_SAMPLES`] samples, the track stops there: it covers the start of
+//! the run rather than all of it, the cap keeping checkpoints small. At the
 //! end it writes `head_tracks.csv` (`step,time,worm,x,y`) and `gait.json`: the
 //! likelihood estimator's alpha, lambda, v and gamma per worm and their medians. The
 //! likelihood fit is used because it needs no cut-off period, which for the paper's
@@ -17,23 +24,27 @@ use crate::sim::rod::RodSystem;
 use crate::sim::run::RunStatus;
 use serde::{Deserialize, Serialize};
 
-/// Samples per worm the recorder aims at, at most: enough for the estimators, small
-/// enough that checkpoints stay small.
-const MAX_SAMPLES: u64 = 4000;
+/// Samples per worm the recorder keeps, at most: enough for the estimators (200 rad of
+/// driven turning at 0.05 rad a sample, about 32 turns), small enough that checkpoints
+/// stay small.
+pub const MAX_SAMPLES: usize = 4000;
 
 /// Heading change per sample the recorder aims at (rad): the estimators need several
 /// samples per turn.
-const RAD_PER_SAMPLE: f64 = 0.05;
+pub const RAD_PER_SAMPLE: f64 = 0.05;
 
-/// Steps between samples for a run of `steps` steps at `dt` turning at `alpha`.
-pub fn sample_every(alpha: f64, dt: f64, steps: u64) -> u64 {
+/// Steps between samples at step `dt` turning at `alpha`: about [`RAD_PER_SAMPLE`] of
+/// driven turning a sample (at least one step), whatever the run's length; a run
+/// longer than [`MAX_SAMPLES`] samples is tracked over its first `MAX_SAMPLES` (see
+/// the module docs).
+pub fn sample_every(alpha: f64, dt: f64) -> u64 {
     let by_turn = (RAD_PER_SAMPLE / (alpha.abs() * dt)).floor();
     let by_turn = if by_turn.is_finite() && by_turn >= 1.0 {
         by_turn as u64
     } else {
         1
     };
-    by_turn.max(steps.div_ceil(MAX_SAMPLES)).max(1)
+    by_turn
 }
 
 /// Recorded samples (what a checkpoint keeps).
@@ -57,7 +68,7 @@ const NAME: &str = "head_tracks";
 
 impl HeadTracks {
     fn record(&mut self, sys: &RodSystem) {
-        if self.s.steps.last() == Some(&sys.step) {
+        if self.s.steps.last() == Some(&sys.step) || self.s.steps.len() >= MAX_SAMPLES {
             return;
         }
         self.s.steps.push(sys.step);
@@ -76,7 +87,7 @@ impl Observer for HeadTracks {
     fn start(&mut self, run: &RunStart) -> Result<()> {
         let n = run.sys.rods.len();
         self.dt = run.params.dt;
-        let every = sample_every(run.params.alpha, run.params.dt, run.params.steps);
+        let every = sample_every(run.params.alpha, run.params.dt);
         self.s = match run.resume.and_then(|(_, ck)| ck.observers.get(NAME)) {
             Some(v) => serde_json::from_value(v.clone()).map_err(|e| {
                 Error::Invalid(format!(
@@ -224,5 +235,22 @@ fn fit(s: &Samples, dt: f64, sys: &RodSystem) -> RunGait {
         median_speed: med(|w| w.speed),
         median_gamma: med(|w| w.gamma),
         worms,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn samples_resolve_the_driven_turning_at_any_run_length() {
+        // Low speed (tangling preset): 10 pi at dt 1e-4 is 3.1e-3 rad a step, so a
+        // sample every 15 steps (0.047 rad).
+        assert_eq!(sample_every(10.0 * std::f64::consts::PI, 1e-4), 15);
+        // High speed (untangling preset): 300 pi at 5e-5 is 0.047 rad a step, so every
+        // step; it was every 20 steps (0.94 rad) when spread over 80 000 steps.
+        assert_eq!(sample_every(300.0 * std::f64::consts::PI, 5e-5), 1);
+        assert_eq!(sample_every(0.0, 1e-4), 1);
+        assert_eq!(sample_every(1e9, 1e-4), 1);
     }
 }
