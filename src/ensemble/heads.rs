@@ -39,12 +39,11 @@ pub const RAD_PER_SAMPLE: f64 = 0.05;
 /// the module docs).
 pub fn sample_every(alpha: f64, dt: f64) -> u64 {
     let by_turn = (RAD_PER_SAMPLE / (alpha.abs() * dt)).floor();
-    let by_turn = if by_turn.is_finite() && by_turn >= 1.0 {
+    if by_turn.is_finite() && by_turn >= 1.0 {
         by_turn as u64
     } else {
         1
-    };
-    by_turn
+    }
 }
 
 /// Recorded samples (what a checkpoint keeps).

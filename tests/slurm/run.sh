@@ -133,7 +133,7 @@ cd "$REPO"
 "$BIN" ensemble merge "$WORK/slurm-out"
 
 "$BIN" ensemble run "$PLAN" --out "$WORK/local" --jobs 2 >/dev/null 2>&1
-for f in ensemble.csv ensemble.json ensemble_tc.png; do
+for f in ensemble.csv ensemble.json ensemble_tc.png ensemble_phase.png; do
   cmp "$WORK/local/$f" "$WORK/slurm-out/$f" || { echo "$f: the SLURM array and the local run differ" >&2; exit 1; }
 done
 rows=$(($(wc -l < "$WORK/slurm-out/ensemble.csv") - 1))
