@@ -1,7 +1,7 @@
-//! `tanglekit ensemble`: many simulations from one plan (see `tanglekit::sim::ensemble`).
+//! `tanglekit ensemble`: many simulations from one plan (see `tanglekit::ensemble`).
 
 use std::path::PathBuf;
-use tanglekit::sim::ensemble::{self, EnsembleOptions, MemberOutcome, Plan, Shard};
+use tanglekit::ensemble::{self, EnsembleOptions, MemberOutcome, Plan, Shard};
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -14,7 +14,8 @@ pub enum Command {
     /// Run the members of a plan (or this shard's), skipping finished ones and resuming
     /// unfinished ones; merges when the last member is done
     Run(RunArgs),
-    /// Write ensemble.csv, ensemble.json and ensemble_tc.png from a complete ensemble
+    /// Write ensemble.csv, ensemble.json, ensemble_tc.png and ensemble_phase.png from a
+    /// complete ensemble
     Merge(MergeArgs),
 }
 
@@ -49,7 +50,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         Command::Merge(m) => {
             let rep = ensemble::merge(&m.dir)?;
             println!(
-                "{} members, {} tangled, {} diverged; ensemble.csv, ensemble.json, ensemble_tc.png in {}",
+                "{} members, {} tangled, {} diverged; ensemble.csv, ensemble.json, ensemble_tc.png, ensemble_phase.png in {}",
                 rep.n_members,
                 rep.n_tangled,
                 rep.n_diverged,
