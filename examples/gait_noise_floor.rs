@@ -3,7 +3,8 @@
 //! sigma up to a third of a frame's step v dt, the SI's two gaits. Median relative
 //! error over COUNT tracks and the share of 95 % intervals covering the truth.
 //!
-//! cargo run --release --example gait_noise_floor -- [COUNT=12] [SEED=1]
+//! cargo run --release --example gait_noise_floor -- [COUNT=12] [SEED=1] [MODEL=chords|state-space]
+use rayon::prelude::*;
 use std::io::Write;
 use tanglekit::gait::{self, likelihood, synth::*, tracks::Segment};
 
@@ -11,9 +12,19 @@ fn main() {
     let args: Vec<String> = std::env::args().collect();
     let count: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(12);
     let seed: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1);
+    let model = args
+        .get(3)
+        .map(|s| likelihood::LikelihoodModel::parse(s).expect("MODEL: chords or state-space"))
+        .unwrap_or_default();
+    let opts = likelihood::LikelihoodOptions {
+        model,
+        ..Default::default()
+    };
+    let t0 = std::time::Instant::now();
     let (fps, alpha, speed, dr) = (30.0, 2.0, 1.0, 0.1);
     let mut out = std::io::stdout().lock();
     let _ = writeln!(out, "{count} tracks of 120 s at {fps} frames/s, v = {speed} mm/s, alpha = {alpha} rad/s, D_R/alpha = {dr}, seed {seed}\n");
+    let _ = writeln!(out, "likelihood model: {}\n", model.name());
     let _ = writeln!(out, "| gamma | sigma / (v dt) | alpha | gamma | v | sigma | alpha CI covers | lambda CI covers | gamma CI covers | v CI covers | no fit |");
     let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
     for gamma in [0.68, 0.36] {
@@ -35,14 +46,20 @@ fn main() {
             let mut cover = [0usize; 4];
             let mut failed = 0;
             let inside = |ci: Option<(f64, f64)>, t: f64| ci.is_some_and(|(a, b)| a <= t && t <= b);
-            for tr in &trs {
-                let seg = [Segment {
-                    start_frame: 0,
-                    x: tr.x.clone(),
-                    y: tr.y.clone(),
-                }];
-                let Some(f) = likelihood::fit_likelihood(&seg, 1.0 / fps, &Default::default())
-                else {
+            // Fitted in parallel; each fit is deterministic, so the table is too.
+            let fits: Vec<_> = trs
+                .par_iter()
+                .map(|tr| {
+                    let seg = [Segment {
+                        start_frame: 0,
+                        x: tr.x.clone(),
+                        y: tr.y.clone(),
+                    }];
+                    likelihood::fit_likelihood(&seg, 1.0 / fps, &opts)
+                })
+                .collect();
+            for f in fits {
+                let Some(f) = f else {
                     failed += 1;
                     continue;
                 };
@@ -75,4 +92,5 @@ fn main() {
             );
         }
     }
+    eprintln!("{:.1} s wall", t0.elapsed().as_secs_f64());
 }

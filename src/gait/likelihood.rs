@@ -58,9 +58,43 @@
 use super::paper::wrap;
 use super::tracks::Segment;
 
+/// Which likelihood is maximised.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum LikelihoodModel {
+    /// The two-state HMM on chord-heading increments (this module): fast, exact for
+    /// noise-free tracks, biased once the localisation noise is a sizeable part of a
+    /// frame's step.
+    #[default]
+    Chords,
+    /// The state-space likelihood on the positions with localisation noise sigma
+    /// fitted ([`super::kalman`]), started from the chord fit.
+    StateSpace,
+}
+
+impl LikelihoodModel {
+    /// Parse `chords` or `state-space` (also `kalman`).
+    pub fn parse(s: &str) -> Option<LikelihoodModel> {
+        match s.trim().to_ascii_lowercase().as_str() {
+            "chords" | "hmm" => Some(LikelihoodModel::Chords),
+            "state-space" | "state_space" | "kalman" => Some(LikelihoodModel::StateSpace),
+            _ => None,
+        }
+    }
+
+    /// The name gait.json gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            LikelihoodModel::Chords => "chords",
+            LikelihoodModel::StateSpace => "state_space",
+        }
+    }
+}
+
 /// Options of the likelihood fit.
 #[derive(Debug, Clone, Copy)]
 pub struct LikelihoodOptions {
+    /// Chord-increment HMM or state-space likelihood on the positions.
+    pub model: LikelihoodModel,
     /// Heading spacing in frames (chords an eighth as long); `None` picks it from the
     /// data (see [`choose_sampling`]).
     pub block: Option<usize>,
@@ -73,6 +107,7 @@ pub struct LikelihoodOptions {
 impl Default for LikelihoodOptions {
     fn default() -> Self {
         LikelihoodOptions {
+            model: LikelihoodModel::default(),
             block: None,
             max_iter: 25,
             tol: 1e-5,
@@ -101,8 +136,14 @@ pub struct LikelihoodFit {
     /// Rotational diffusivity D_R, rad^2/s, when it can be separated from the
     /// localisation noise (omitted when the residual variance is all localisation).
     pub rot_noise: Option<f64>,
+    /// Its 95 % interval (state-space model only, when D_R is off its floor).
+    pub rot_noise_ci: Option<(f64, f64)>,
     /// Localisation noise sigma per coordinate, mm.
     pub pos_noise: f64,
+    /// Its 95 % interval (state-space model only, when sigma is off its floor).
+    pub pos_noise_ci: Option<(f64, f64)>,
+    /// Which likelihood gave the fit.
+    pub model: LikelihoodModel,
     /// Heading sampling used: chords of `chord` frames every `spacing` frames.
     pub chord: usize,
     pub spacing: usize,
@@ -704,8 +745,23 @@ pub fn fit_likelihood(
 /// [`fit_likelihood`], saying why there is no fit. Pooled fits pass the segments of
 /// several tracks: they are independent chains with shared parameters, so the
 /// log-likelihood maximised is the sum of the tracks' (and the speed regression pools
-/// their chords).
+/// their chords). With [`LikelihoodModel::StateSpace`] the chord fit is the start of
+/// the state-space fit.
 pub fn fit_likelihood_checked(
+    segments: &[Segment],
+    dt: f64,
+    opts: &LikelihoodOptions,
+) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
+    let chords = fit_chords(segments, dt, opts)?;
+    match opts.model {
+        LikelihoodModel::Chords => Ok(chords),
+        LikelihoodModel::StateSpace => {
+            super::kalman::fit_state_space(segments, dt, &chords, &Default::default())
+        }
+    }
+}
+
+fn fit_chords(
     segments: &[Segment],
     dt: f64,
     opts: &LikelihoodOptions,
@@ -901,7 +957,10 @@ pub fn fit_likelihood_checked(
         rel_se_alpha,
         rel_se_speed: speed_se.map(|s| s / speed),
         rot_noise,
+        rot_noise_ci: None,
         pos_noise: sigma,
+        pos_noise_ci: None,
+        model: LikelihoodModel::Chords,
         chord,
         spacing,
         log_likelihood: ll,
@@ -916,7 +975,7 @@ pub fn fit_likelihood_checked(
 
 /// Standard normal CDF, from erfc (Numerical Recipes' Chebyshev fit, relative error
 /// below 1.2e-7, ample for a goodness-of-fit statistic).
-fn norm_cdf(x: f64) -> f64 {
+pub(crate) fn norm_cdf(x: f64) -> f64 {
     let z = (x / std::f64::consts::SQRT_2).abs();
     let t = 1.0 / (1.0 + 0.5 * z);
     let r = t

@@ -20,6 +20,7 @@
 
 pub mod figure_data;
 pub mod filter;
+pub mod kalman;
 pub mod likelihood;
 pub mod paper;
 pub mod report;

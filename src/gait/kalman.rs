@@ -1,0 +1,736 @@
+//! State-space likelihood of the switching model on the positions themselves, for
+//! tracks with localisation noise (issue 10 item 3).
+//!
+//! ## Model
+//! The supplement's head model (eq. SDE2) sampled every frame dt: the head moves at
+//! speed v along its heading theta, which turns at s alpha (s = +-1, flipping at rate
+//! lambda) and diffuses with D_R; each recorded position is the true one plus
+//! independent Gaussian noise of sd sigma per coordinate. Over one frame, with the
+//! heading at mid-frame phi = theta + s alpha dt / 2 + w1,
+//!
+//!   x' = x + A cos phi,  y' = y + A sin phi,  theta' = theta + s alpha dt + 3 w1 / 2 + w2,
+//!
+//! A = v dt sin(alpha dt / 2) / (alpha dt / 2) (the chord of the arc turned in a
+//! frame). phi is the direction of the frame's chord: its diffusive part w1 is the
+//! frame's mean of the rotational Brownian path B (variance 2 D_R dt / 3), and the
+//! heading's increment B(dt) is 3 w1 / 2 (its regression on the mean, covariance
+//! D_R dt) plus an independent w2 of variance D_R dt / 2. Taking phi as the heading at
+//! mid-frame instead (w1 of variance D_R dt, no shared part) makes successive chord
+//! directions white where they are positively correlated (lag-1 covariance D_R dt /
+//! 3), which the fit on noise-free tracks turned into turning and fast switching
+//! (alpha +70 %, gamma -85 % at D_R / alpha = 0.1, 30 frames/s).
+//! The turning sign is a two-state Markov chain flipping with probability
+//! q = (1 - exp(-2 lambda dt)) / 2 between frames (an odd number of Poisson switches);
+//! a switch inside a frame is moved to its end, which shifts that frame's heading by
+//! at most alpha dt / 2.
+//!
+//! ## Filter: why this design
+//! The chord-increment HMM ([`super::likelihood`]) turns positions into heading
+//! increments first; with sigma a third of a frame's step each one-frame heading
+//! carries ~0.5 rad of error, neighbouring increments share it (lag-1 correlation
+//! -1/2) and the white-noise HMM reads it as switching. Here the positions are the
+//! observations, so the localisation noise is where the model has it and nothing is
+//! correlated that the model does not know about.
+//!
+//! The hidden state is (x, y, theta) and the sign s. It is filtered by an interacting
+//! multiple model filter (IMM: one Gaussian per sign, mixed through the two-state
+//! chain every frame, weights updated by each Gaussian's predictive likelihood), which
+//! is the exact forward algorithm of the sign chain except that each sign's posterior
+//! is collapsed to one Gaussian every frame. Each Gaussian is propagated by exact
+//! moment matching rather than linearisation: for phi ~ N(m, P),
+//! E cos phi = exp(-P/2) cos m, E cos^2 phi, E sin phi cos phi likewise in closed form,
+//! and Cov(x, cos phi) = -Cov(x, phi) E sin phi (Stein's lemma), so the predicted mean
+//! and covariance of (x', y', theta') are those of the model given a Gaussian state,
+//! with no Jacobian error (an extended Kalman filter would place the head a factor
+//! exp(-P/2) too far along its heading when the heading is uncertain, biasing v up).
+//! The update is linear (positions are observed directly), hence exact. A particle
+//! filter would remove the Gaussian collapse but make the likelihood random and
+//! non-smooth in the parameters; the IMM likelihood is deterministic and smooth,
+//! which Newton's method and the observed information need.
+//!
+//! ## Fit
+//! (ln alpha, ln lambda, ln v, ln D_R, ln sigma) maximise the filter's log-likelihood,
+//! summed over a track's segments (pooled fits sum over tracks), by damped Newton
+//! steps on central-difference derivatives, started from the chord-increment fit with
+//! a scan over alpha (that fit's alpha is too low under heavy noise) and lambda.
+//! Every rate is fitted on the log scale, so the 95 % intervals, x exp(+-1.96 se(ln
+//! x)) from the observed information, stay positive; gamma's uses the alpha-lambda
+//! covariance. D_R and sigma have floors (D_R dt >= 1e-8 rad^2, sigma >= 1e-4 of a
+//! frame's step); at a floor no interval is given. The heading of each segment starts
+//! from the chord to the first position at least five noise sds away, and the
+//! likelihood counts the positions after it (a fixed set, the same for all
+//! parameters). Translational diffusion D_T is not in this model.
+
+use super::likelihood::{GoodnessOfFit, LikelihoodFailure, LikelihoodFit};
+use super::tracks::Segment;
+use nalgebra::{SMatrix, SVector};
+
+const NP: usize = 5;
+type Vec5 = SVector<f64, NP>;
+type Mat5 = SMatrix<f64, NP, NP>;
+
+/// Model parameters on their natural scale.
+#[derive(Debug, Clone, Copy)]
+struct Params {
+    alpha: f64,
+    lambda: f64,
+    speed: f64,
+    rot: f64,
+    sigma: f64,
+}
+
+impl Params {
+    fn from_log(p: &Vec5) -> Params {
+        Params {
+            alpha: p[0].exp(),
+            lambda: p[1].exp(),
+            speed: p[2].exp(),
+            rot: p[3].exp(),
+            sigma: p[4].exp(),
+        }
+    }
+}
+
+/// One sign's Gaussian: mean (x, y, theta) and covariance.
+#[derive(Debug, Clone, Copy)]
+struct Gauss {
+    m: [f64; 3],
+    p: [[f64; 3]; 3],
+}
+
+/// Per-frame output of a filter pass, for the goodness of fit and the state plot.
+#[derive(Default)]
+struct Trace {
+    /// P(s = +1 | positions up to the frame), per segment, per frame.
+    prob: Vec<Vec<f64>>,
+    /// Predictive transform of the innovation across the predicted heading.
+    pit: Vec<f64>,
+}
+
+/// The predictive moments of the next frame under sign `s` (exact for a Gaussian state
+/// and the chord model of the module doc); `dr_dt` = D_R dt, `len_var` the variance of
+/// the chord's length along the mean chord direction.
+fn predict(g: &Gauss, s: f64, a_len: f64, half_turn: f64, dr_dt: f64, len_var: f64) -> Gauss {
+    let [mx, my, mt] = g.m;
+    let p = &g.p;
+    let mphi = mt + s * half_turn;
+    let pphi = p[2][2] + 2.0 * dr_dt / 3.0;
+    // Cov(theta', phi) = P_tt + (3/2) var w1.
+    let ctp = p[2][2] + dr_dt;
+    let e1 = (-0.5 * pphi).exp();
+    let (sn, cs) = mphi.sin_cos();
+    let (c, sv) = (e1 * cs, e1 * sn);
+    let e = (-pphi).exp();
+    let one_m_e = -(-pphi).exp_m1();
+    let (s2, c2) = (2.0 * mphi).sin_cos();
+    let vcc = 0.5 * one_m_e * (1.0 - c2 * e);
+    let vss = 0.5 * one_m_e * (1.0 + c2 * e);
+    let vcs = -0.5 * s2 * e * one_m_e;
+    let (pxf, pyf) = (p[0][2], p[1][2]);
+    let a = a_len;
+    let mut q = [[0.0; 3]; 3];
+    q[0][0] = p[0][0] + a * a * vcc - 2.0 * a * pxf * sv;
+    q[1][1] = p[1][1] + a * a * vss + 2.0 * a * pyf * c;
+    q[0][1] = p[0][1] + a * pxf * c - a * pyf * sv + a * a * vcs;
+    q[0][2] = pxf - a * ctp * sv;
+    q[1][2] = pyf + a * ctp * c;
+    q[2][2] = p[2][2] + 2.0 * dr_dt;
+    q[0][0] += len_var * cs * cs;
+    q[1][1] += len_var * sn * sn;
+    q[0][1] += len_var * cs * sn;
+    q[1][0] = q[0][1];
+    q[2][0] = q[0][2];
+    q[2][1] = q[1][2];
+    Gauss {
+        m: [mx + a * c, my + a * sv, mt + 2.0 * s * half_turn],
+        p: q,
+    }
+}
+
+/// Kalman update by the position (x, y) with noise variance `r`; returns the updated
+/// Gaussian and the log predictive density of the observation.
+fn update(g: &Gauss, z: [f64; 2], r: f64) -> (Gauss, f64) {
+    let p = &g.p;
+    let (s00, s01, s11) = (p[0][0] + r, p[0][1], p[1][1] + r);
+    let det = (s00 * s11 - s01 * s01).max(1e-300);
+    let (i00, i01, i11) = (s11 / det, -s01 / det, s00 / det);
+    let nu = [z[0] - g.m[0], z[1] - g.m[1]];
+    let maha = nu[0] * (i00 * nu[0] + i01 * nu[1]) + nu[1] * (i01 * nu[0] + i11 * nu[1]);
+    let ll = -(std::f64::consts::TAU).ln() - 0.5 * det.ln() - 0.5 * maha;
+    // K = P[:, 0..2] S^-1
+    let mut k = [[0.0; 2]; 3];
+    for (i, ki) in k.iter_mut().enumerate() {
+        ki[0] = p[i][0] * i00 + p[i][1] * i01;
+        ki[1] = p[i][0] * i01 + p[i][1] * i11;
+    }
+    let mut out = *g;
+    for i in 0..3 {
+        out.m[i] += k[i][0] * nu[0] + k[i][1] * nu[1];
+        for j in 0..3 {
+            out.p[i][j] = p[i][j] - (k[i][0] * p[0][j] + k[i][1] * p[1][j]);
+        }
+    }
+    for i in 0..3 {
+        for j in 0..i {
+            let v = 0.5 * (out.p[i][j] + out.p[j][i]);
+            out.p[i][j] = v;
+            out.p[j][i] = v;
+        }
+    }
+    (out, ll)
+}
+
+/// Moment-matched mixture of two Gaussians with weights w (summing to 1).
+fn mix(a: &Gauss, b: &Gauss, wa: f64) -> Gauss {
+    let wb = 1.0 - wa;
+    let mut out = Gauss {
+        m: [0.0; 3],
+        p: [[0.0; 3]; 3],
+    };
+    for i in 0..3 {
+        out.m[i] = wa * a.m[i] + wb * b.m[i];
+    }
+    let da: Vec<f64> = (0..3).map(|i| a.m[i] - out.m[i]).collect();
+    let db: Vec<f64> = (0..3).map(|i| b.m[i] - out.m[i]).collect();
+    for i in 0..3 {
+        for j in 0..3 {
+            out.p[i][j] = wa * (a.p[i][j] + da[i] * da[j]) + wb * (b.p[i][j] + db[i] * db[j]);
+        }
+    }
+    out
+}
+
+/// Where the likelihood of a segment starts: the first frame at least `min_dist` from
+/// the first position (its chord gives the starting heading), or `None` if the segment
+/// has fewer than 8 frames after it.
+fn start_frame(s: &Segment, min_dist: f64) -> Option<usize> {
+    let n = s.len();
+    let cap = n.min(64);
+    let mut k = (1..cap).find(|&i| (s.x[i] - s.x[0]).hypot(s.y[i] - s.y[0]) >= min_dist)?;
+    k = k.max(1);
+    (n > k + 8).then_some(k)
+}
+
+/// The data of a fit: segments, frame interval and each segment's start frame.
+struct Data<'a> {
+    segs: Vec<(&'a Segment, usize)>,
+    dt: f64,
+    n_obs: usize,
+}
+
+/// The IMM log-likelihood of all segments at `par`.
+fn loglik(d: &Data, par: &Params, mut trace: Option<&mut Trace>) -> f64 {
+    let dt = d.dt;
+    let ad = par.alpha * dt;
+    let dr_dt = par.rot * dt;
+    // The chord is shortened by the heading's wander about its mean within the frame
+    // (E int (B - mean B)^2 = D_R dt / 3 over the frame, so cos averages to
+    // 1 - D_R dt / 6), and its length fluctuates by about as much again.
+    let a_len = par.speed
+        * dt
+        * if ad.abs() > 1e-12 {
+            (0.5 * ad).sin() / (0.5 * ad)
+        } else {
+            1.0
+        }
+        * (1.0 - dr_dt / 6.0);
+    let len_var = 2.0 * (a_len * dr_dt / 6.0).powi(2);
+    let half_turn = 0.5 * ad;
+    let q = 0.5 * (1.0 - (-2.0 * par.lambda * dt).exp());
+    let r = par.sigma * par.sigma;
+    let mut total = 0.0;
+    for &(s, k0) in &d.segs {
+        let th0 = (s.y[k0] - s.y[0]).atan2(s.x[k0] - s.x[0]);
+        let chord = (s.y[k0] - s.y[0]).hypot(s.x[k0] - s.x[0]).max(1e-300);
+        // Heading sd of the chord: localisation of two ends plus the turning within it.
+        let turned = ad * k0 as f64;
+        let pth =
+            2.0 * r / (chord * chord) + turned * turned / 3.0 + 2.0 * par.rot * dt * k0 as f64;
+        // Start at frame k0 with the observed position; heading from the chord.
+        let g0 = Gauss {
+            m: [s.x[k0], s.y[k0], th0],
+            p: [[r, 0.0, 0.0], [0.0, r, 0.0], [0.0, 0.0, pth.max(1e-6)]],
+        };
+        let mut g = [g0, g0];
+        let mut mu = [0.5, 0.5];
+        let mut probs = Vec::new();
+        if trace.is_some() {
+            probs.resize(k0 + 1, 0.5);
+        }
+        for i in k0 + 1..s.len() {
+            // Mixing: target j gets from i with prob pi_ij mu_i.
+            let c = [(1.0 - q) * mu[0] + q * mu[1], q * mu[0] + (1.0 - q) * mu[1]];
+            let m0 = mix(
+                &g[0],
+                &g[1],
+                ((1.0 - q) * mu[0] / c[0].max(1e-300)).clamp(0.0, 1.0),
+            );
+            let m1 = mix(&g[0], &g[1], (q * mu[0] / c[1].max(1e-300)).clamp(0.0, 1.0));
+            let pr = [
+                predict(&m0, 1.0, a_len, half_turn, dr_dt, len_var),
+                predict(&m1, -1.0, a_len, half_turn, dr_dt, len_var),
+            ];
+            let z = [s.x[i], s.y[i]];
+            if let Some(t) = trace.as_deref_mut() {
+                t.pit.push(cross_pit(&pr, c, z, r));
+            }
+            let (u0, l0) = update(&pr[0], z, r);
+            let (u1, l1) = update(&pr[1], z, r);
+            let lm = l0.max(l1);
+            let w0 = c[0] * (l0 - lm).exp();
+            let w1 = c[1] * (l1 - lm).exp();
+            total += lm + (w0 + w1).ln();
+            mu = [w0 / (w0 + w1), w1 / (w0 + w1)];
+            g = [u0, u1];
+            if trace.is_some() {
+                probs.push(mu[0]);
+            }
+        }
+        if let Some(t) = trace.as_deref_mut() {
+            t.prob.push(probs);
+        }
+    }
+    if total.is_finite() {
+        total
+    } else {
+        f64::NEG_INFINITY
+    }
+}
+
+/// Predictive transform of the position's component across the (mixed) predicted
+/// heading: a two-component normal mixture CDF, uniform under the model.
+fn cross_pit(pr: &[Gauss; 2], c: [f64; 2], z: [f64; 2], r: f64) -> f64 {
+    let th = c[0] * pr[0].m[2] + c[1] * pr[1].m[2];
+    let (sn, cs) = th.sin_cos();
+    let n = [-sn, cs];
+    let mut f = 0.0;
+    for (g, w) in pr.iter().zip(c) {
+        let mean = n[0] * g.m[0] + n[1] * g.m[1];
+        let var =
+            n[0] * n[0] * g.p[0][0] + 2.0 * n[0] * n[1] * g.p[0][1] + n[1] * n[1] * g.p[1][1] + r;
+        let y = n[0] * z[0] + n[1] * z[1];
+        f += w * super::likelihood::norm_cdf((y - mean) / var.max(1e-300).sqrt());
+    }
+    f.clamp(0.0, 1.0)
+}
+
+/// Gradient and Hessian by central differences with step `h` on every (log) parameter;
+/// `fixed` parameters get zero gradient and a unit (negative) curvature.
+fn grad_hess(
+    f: &dyn Fn(&Vec5) -> f64,
+    p: &Vec5,
+    f0: f64,
+    h: f64,
+    fixed: &[bool; NP],
+) -> (Vec5, Mat5) {
+    let mut g = Vec5::zeros();
+    let mut hs = Mat5::zeros();
+    let mut fp = [0.0; NP];
+    let mut fm = [0.0; NP];
+    for i in 0..NP {
+        if fixed[i] {
+            hs[(i, i)] = -1.0;
+            continue;
+        }
+        let mut a = *p;
+        a[i] += h;
+        fp[i] = f(&a);
+        a[i] -= 2.0 * h;
+        fm[i] = f(&a);
+        g[i] = (fp[i] - fm[i]) / (2.0 * h);
+        hs[(i, i)] = (fp[i] - 2.0 * f0 + fm[i]) / (h * h);
+    }
+    for i in 0..NP {
+        for j in 0..i {
+            if fixed[i] || fixed[j] {
+                continue;
+            }
+            let mut a = *p;
+            a[i] += h;
+            a[j] += h;
+            let fpp = f(&a);
+            a[i] -= 2.0 * h;
+            a[j] -= 2.0 * h;
+            let fmm = f(&a);
+            // (f++ + f-- - f+i - f-i - f+j - f-j + 2 f0) / (2 h^2)
+            let v = (fpp + fmm - fp[i] - fm[i] - fp[j] - fm[j] + 2.0 * f0) / (2.0 * h * h);
+            hs[(i, j)] = v;
+            hs[(j, i)] = v;
+        }
+    }
+    (g, hs)
+}
+
+/// Options of the state-space fit.
+#[derive(Debug, Clone, Copy)]
+pub struct KalmanOptions {
+    /// Newton iterations at most.
+    pub max_iter: usize,
+}
+
+impl Default for KalmanOptions {
+    fn default() -> Self {
+        KalmanOptions { max_iter: 40 }
+    }
+}
+
+/// Fit the switching model with localisation noise to `segments` (frame interval `dt`),
+/// starting from the chord-increment fit `start` (its speed, sigma and rates).
+pub fn fit_state_space(
+    segments: &[Segment],
+    dt: f64,
+    start: &LikelihoodFit,
+    opts: &KalmanOptions,
+) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
+    let frames: usize = segments.iter().map(|s| s.len()).sum();
+    let step0 = (start.speed * dt).max(1e-300);
+    let sigma0 = start.pos_noise.max(0.02 * step0);
+    let min_dist = (5.0 * sigma0).max(step0);
+    let segs: Vec<(&Segment, usize)> = segments
+        .iter()
+        .filter_map(|s| start_frame(s, min_dist).map(|k| (s, k)))
+        .collect();
+    let n_obs: usize = segs.iter().map(|(s, k)| s.len() - k - 1).sum();
+    if n_obs < 16 {
+        return Err(LikelihoodFailure::TooFewIncrements {
+            increments: n_obs,
+            needed: 16,
+            spacing: 1,
+            frames,
+        });
+    }
+    let data = Data { segs, dt, n_obs };
+    let lo = Vec5::from([
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+        f64::NEG_INFINITY,
+        (1e-8 / dt).ln(),
+        (1e-4 * step0).ln(),
+    ]);
+    let f = |p: &Vec5| {
+        if (0..NP).any(|i| p[i] < lo[i] - 1e-12) || p.iter().any(|v| !v.is_finite()) {
+            return f64::NEG_INFINITY;
+        }
+        loglik(&data, &Params::from_log(p), None)
+    };
+    let clamp_lo = |mut p: Vec5| {
+        for i in 0..NP {
+            p[i] = p[i].max(lo[i]);
+        }
+        p
+    };
+    let alpha0 = start.alpha.max(1e-3 / dt / 1e3).max(1e-6);
+    let lambda0 = start.lambda.clamp(1e-4 / (frames as f64 * dt), 0.2 / dt);
+    let rot0 = start.rot_noise.unwrap_or(0.1 * alpha0).max(1e-3 * alpha0);
+    let mut p = clamp_lo(Vec5::from([
+        alpha0.ln(),
+        lambda0.ln(),
+        start.speed.max(1e-300).ln(),
+        rot0.ln(),
+        sigma0.ln(),
+    ]));
+    let mut best = f(&p);
+    // Scan alpha (the chord fit's is low under heavy noise), then lambda.
+    for (i, factors) in [
+        (0usize, &[0.7, 1.5, 2.25, 3.4, 5.0][..]),
+        (1, &[0.5, 2.0][..]),
+    ] {
+        let base = p;
+        for &k in factors {
+            let mut c = base;
+            c[i] += f64::ln(k);
+            let v = f(&c);
+            if v > best {
+                best = v;
+                p = c;
+            }
+        }
+    }
+    let h = 2e-3;
+    let mut ll = best;
+    let mut iters = 0;
+    let mut converged = false;
+    let mut damping = 1e-3;
+    let mut fixed = [false; NP];
+    for it in 0..opts.max_iter {
+        iters = it + 1;
+        for i in 0..NP {
+            fixed[i] = p[i] <= lo[i] + 1e-9;
+        }
+        let (g, hs) = grad_hess(&f, &p, ll, h, &fixed);
+        // Free a parameter at its floor when the likelihood rises inward.
+        for i in 0..NP {
+            if fixed[i] {
+                let mut a = p;
+                a[i] += h;
+                if f(&a) > ll {
+                    fixed[i] = false;
+                }
+            }
+        }
+        let (g, hs) = if fixed.iter().any(|&x| !x)
+            && fixed
+                .iter()
+                .zip(0..NP)
+                .any(|(&x, i)| !x && p[i] <= lo[i] + 1e-9)
+        {
+            grad_hess(&f, &p, ll, h, &fixed)
+        } else {
+            (g, hs)
+        };
+        let neg = -hs;
+        let mut improved = false;
+        let mut decrement = f64::INFINITY;
+        for _ in 0..12 {
+            let mut m = neg;
+            let scale = (0..NP).map(|i| neg[(i, i)].abs()).fold(1e-12, f64::max);
+            for i in 0..NP {
+                m[(i, i)] += damping * scale;
+            }
+            let Some(ch) = m.cholesky() else {
+                damping = (damping * 10.0).max(1e-6);
+                continue;
+            };
+            let mut step = ch.solve(&g);
+            for i in 0..NP {
+                if fixed[i] {
+                    step[i] = 0.0;
+                }
+                step[i] = step[i].clamp(-1.0, 1.0);
+            }
+            decrement = 0.5 * g.dot(&step);
+            let cand = clamp_lo(p + step);
+            let lc = f(&cand);
+            if lc > ll {
+                p = cand;
+                let gain = lc - ll;
+                ll = lc;
+                improved = true;
+                damping = (damping * 0.3).max(1e-9);
+                if gain < 1e-6 {
+                    decrement = 0.0;
+                }
+                break;
+            }
+            damping = (damping * 10.0).max(1e-6);
+        }
+        if !improved || decrement < 1e-5 {
+            converged = decrement < 1e-3 || !improved && g.norm() < 1e-2;
+            break;
+        }
+    }
+    for i in 0..NP {
+        fixed[i] = p[i] <= lo[i] + 1e-9;
+    }
+    let (g, hs) = grad_hess(&f, &p, ll, h, &fixed);
+    let cov = (-hs)
+        .try_inverse()
+        .filter(|c| (0..NP).all(|i| c[(i, i)] > 0.0 && c[(i, i)].is_finite()));
+    if !converged {
+        converged = (-hs)
+            .cholesky()
+            .is_some_and(|ch| 0.5 * g.dot(&ch.solve(&g)) < 1e-3);
+    }
+    let par = Params::from_log(&p);
+    let gamma = crate::numbers::chirality_number(par.alpha, par.lambda);
+    let z = 1.959964;
+    let ci = |est: f64, var: f64| {
+        let s = var.sqrt();
+        (var > 0.0 && s.is_finite()).then(|| (est * (-z * s).exp(), est * (z * s).exp()))
+    };
+    let se = |i: usize| cov.as_ref().filter(|_| !fixed[i]).map(|c| c[(i, i)]);
+    let alpha_ci = se(0).and_then(|v| ci(par.alpha, v));
+    let lambda_ci = se(1).and_then(|v| ci(par.lambda, v));
+    let speed_ci = se(2).and_then(|v| ci(par.speed, v));
+    let rot_noise_ci = se(3).and_then(|v| ci(par.rot, v));
+    let pos_noise_ci = se(4).and_then(|v| ci(par.sigma, v));
+    let gamma_ci = cov
+        .as_ref()
+        .and_then(|c| ci(gamma, c[(0, 0)] + c[(1, 1)] - 2.0 * c[(0, 1)]));
+    let mut trace = Trace::default();
+    loglik(&data, &par, Some(&mut trace));
+    // Evidence for turning: the best alpha -> 0 fit (others re-fitted by a short
+    // coordinate search) against this one.
+    let ll0 = no_turning_loglik(&f, p, h);
+    let goodness_of_fit = gof(&trace.pit, ll - ll0);
+    // State probabilities line up with each input segment (empty for unused ones).
+    let mut state_prob = Vec::with_capacity(segments.len());
+    let mut it = trace.prob.into_iter();
+    let mut used = data
+        .segs
+        .iter()
+        .map(|(s, _)| *s as *const Segment)
+        .peekable();
+    for s in segments {
+        if used.peek() == Some(&(s as *const Segment)) {
+            used.next();
+            state_prob.push(it.next().unwrap_or_default());
+        } else {
+            state_prob.push(Vec::new());
+        }
+    }
+    Ok(LikelihoodFit {
+        alpha: par.alpha,
+        alpha_ci,
+        lambda: par.lambda,
+        lambda_ci,
+        speed: par.speed,
+        speed_ci,
+        gamma,
+        gamma_ci,
+        rel_se_alpha: se(0).map(f64::sqrt),
+        rel_se_speed: se(2).map(f64::sqrt),
+        rot_noise: (!fixed[3]).then_some(par.rot),
+        rot_noise_ci,
+        pos_noise: par.sigma,
+        pos_noise_ci,
+        model: super::likelihood::LikelihoodModel::StateSpace,
+        chord: 1,
+        spacing: 1,
+        log_likelihood: ll,
+        iterations: iters,
+        converged,
+        n_increments: data.n_obs,
+        state_prob,
+        speed_lag_frames: 1,
+        goodness_of_fit,
+    })
+}
+
+/// Log-likelihood with alpha pinned near 0 (1e-6 of the fitted), maximised over
+/// v, D_R and sigma by a few coordinate-wise parabolic steps from the fitted values.
+fn no_turning_loglik(f: &dyn Fn(&Vec5) -> f64, fitted: Vec5, h: f64) -> f64 {
+    let mut p = fitted;
+    p[0] += (1e-6f64).ln();
+    let mut best = f(&p);
+    for _ in 0..3 {
+        for i in [3usize, 2, 4] {
+            // Try wide moves first (D_R must absorb the turning), then a parabola.
+            for k in [2.0f64, -2.0, 1.0, -1.0, 0.5, -0.5] {
+                let mut c = p;
+                c[i] += k;
+                let v = f(&c);
+                if v > best {
+                    best = v;
+                    p = c;
+                }
+            }
+            let mut a = p;
+            a[i] += h * 50.0;
+            let fp = f(&a);
+            a[i] -= h * 100.0;
+            let fm = f(&a);
+            let curv = fp - 2.0 * best + fm;
+            if curv < 0.0 {
+                let mut c = p;
+                c[i] -= 0.5 * (fp - fm) / curv * h * 50.0;
+                let v = f(&c);
+                if v > best {
+                    best = v;
+                    p = c;
+                }
+            }
+        }
+    }
+    best
+}
+
+/// [`GoodnessOfFit`] from the per-frame predictive transforms.
+fn gof(pit: &[f64], log_lr: f64) -> GoodnessOfFit {
+    let n = pit.len();
+    let nf = n.max(1) as f64;
+    let mut lag = 0.0;
+    for w in pit.windows(2) {
+        lag += (w[0] - 0.5) * (w[1] - 0.5);
+    }
+    let r1 = if n > 1 {
+        lag / (n - 1) as f64 * 12.0
+    } else {
+        0.0
+    };
+    let tails = pit
+        .iter()
+        .filter(|&&f| !(0.005..=0.995).contains(&f))
+        .count();
+    let tail_fraction = tails as f64 / nf;
+    let tail_excess_z = (tail_fraction - 0.01) / (0.01 * 0.99 / nf).sqrt();
+    let mut s = pit.to_vec();
+    s.sort_by(|a, b| a.total_cmp(b));
+    let ks = s
+        .iter()
+        .enumerate()
+        .map(|(i, &f)| ((i + 1) as f64 / nf - f).max(f - i as f64 / nf))
+        .fold(0.0, f64::max);
+    GoodnessOfFit {
+        n,
+        ks_distance: ks,
+        ks_p_value: super::likelihood::ks_p_value(ks, n),
+        pit_lag1_correlation: r1,
+        log_lr_no_turning: log_lr,
+        noise_at_floor: false,
+        tail_fraction,
+        tail_excess_z,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The moment-matched prediction against brute-force sampling of the same step.
+    #[test]
+    fn prediction_moments_match_monte_carlo() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let g = Gauss {
+            m: [0.3, -0.2, 0.7],
+            p: [
+                [0.01, 0.002, 0.004],
+                [0.002, 0.02, -0.003],
+                [0.004, -0.003, 0.3],
+            ],
+        };
+        let (a, ht, drdt) = (0.5, 0.05, 0.03);
+        let pr = predict(&g, 1.0, a, ht, drdt, 0.0);
+        let l = nalgebra::Matrix3::from_fn(|i, j| g.p[i][j])
+            .cholesky()
+            .unwrap()
+            .l();
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let n = 400_000;
+        let mut sum = [0.0; 3];
+        let mut sq = [[0.0; 3]; 3];
+        for _ in 0..n {
+            let e = nalgebra::Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng));
+            let x = nalgebra::Vector3::from(g.m) + l * e;
+            let e1: f64 = StandardNormal.sample(&mut rng);
+            let e2: f64 = StandardNormal.sample(&mut rng);
+            let w1 = (2.0 * drdt / 3.0).sqrt() * e1;
+            let w2 = (0.5 * drdt).sqrt() * e2;
+            let phi = x[2] + ht + w1;
+            let out = [
+                x[0] + a * phi.cos(),
+                x[1] + a * phi.sin(),
+                x[2] + 2.0 * ht + 1.5 * w1 + w2,
+            ];
+            for i in 0..3 {
+                sum[i] += out[i];
+                for j in 0..3 {
+                    sq[i][j] += out[i] * out[j];
+                }
+            }
+        }
+        for i in 0..3 {
+            let mi = sum[i] / n as f64;
+            assert!((mi - pr.m[i]).abs() < 3e-3, "mean {i}: {mi} vs {}", pr.m[i]);
+            for j in 0..3 {
+                let c = sq[i][j] / n as f64 - mi * sum[j] / n as f64;
+                assert!(
+                    (c - pr.p[i][j]).abs() < 3e-3,
+                    "cov {i}{j}: {c} vs {}",
+                    pr.p[i][j]
+                );
+            }
+        }
+    }
+}
