@@ -558,27 +558,56 @@ fn likelihood_intervals_stay_positive_under_heavy_localisation_noise() {
     }
 }
 
-/// The floor issue 10 item 3 asks for. Not met yet: the chord-increment HMM loses alpha
-/// (-63 % at gamma 0.68, -82 % at 0.36) when sigma is a third of a step (BENCHMARKS.md,
-/// "localisation noise"); kept here so the gap is one `--ignored` run away.
+/// The floor issue 10 item 3 asks for, met by the state-space likelihood on the
+/// positions (`LikelihoodModel::StateSpace`, src/gait/kalman.rs): sigma a third of a
+/// frame's step, D_R / alpha = 0.1, 12 tracks of 120 s at 30 frames/s, both SI gaits.
+/// Medians of alpha, gamma and v within 10, 15 and 5 %, and the 95 % intervals of
+/// alpha, lambda, gamma, v and sigma together covering the truth 85-99 % of the time.
+/// (The chord-increment HMM loses alpha here: -63 % at gamma 0.68, -82 % at 0.36;
+/// BENCHMARKS.md, "localisation noise".)
 #[test]
-#[ignore = "issue 10 item 3 floor not met by the chord-increment HMM (see BENCHMARKS.md)"]
 fn likelihood_meets_the_localisation_noise_floor() {
+    use rayon::prelude::*;
+    let opts = likelihood::LikelihoodOptions {
+        model: likelihood::LikelihoodModel::StateSpace,
+        ..Default::default()
+    };
+    let (mut covered, mut intervals) = (0usize, 0usize);
     for gamma in [0.68, 0.36] {
         let alpha = 2.0;
+        let lambda = alpha / (TAU * gamma);
+        let sigma = 1.0 / 30.0 / 3.0;
+        let fits: Vec<likelihood::LikelihoodFit> = noisy_floor_tracks(gamma)
+            .par_iter()
+            .map(|tr| likelihood::fit_likelihood(&[segment(tr)], 1.0 / 30.0, &opts).unwrap())
+            .collect();
         let mut r = [vec![], vec![], vec![]];
-        for tr in noisy_floor_tracks(gamma) {
-            let f = likelihood::fit_likelihood(&[segment(&tr)], 1.0 / 30.0, &Default::default())
-                .unwrap();
+        for f in &fits {
+            assert_eq!(f.model, likelihood::LikelihoodModel::StateSpace);
             r[0].push(f.alpha / alpha - 1.0);
             r[1].push(f.gamma / gamma - 1.0);
             r[2].push(f.speed - 1.0);
+            for (ci, truth) in [
+                (f.alpha_ci, alpha),
+                (f.lambda_ci, lambda),
+                (f.gamma_ci, gamma),
+                (f.speed_ci, 1.0),
+                (f.pos_noise_ci, sigma),
+            ] {
+                intervals += 1;
+                covered += ci.is_some_and(|(a, b)| a <= truth && truth <= b) as usize;
+            }
         }
         let m = |v: &Vec<f64>| gait::median(v).unwrap();
         assert!(m(&r[0]).abs() < 0.10, "gamma {gamma}: alpha {}", m(&r[0]));
         assert!(m(&r[1]).abs() < 0.15, "gamma {gamma}: gamma {}", m(&r[1]));
         assert!(m(&r[2]).abs() < 0.05, "gamma {gamma}: v {}", m(&r[2]));
     }
+    let share = covered as f64 / intervals as f64;
+    assert!(
+        (0.85..=0.99).contains(&share),
+        "coverage {covered} / {intervals}"
+    );
 }
 
 /// Tracks the switching model does not describe get a verdict with numbers, never a

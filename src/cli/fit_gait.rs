@@ -35,6 +35,9 @@ pub struct Args {
     /// Shortest run of consecutive frames that is fitted
     #[arg(long, default_value_t = 20)]
     pub min_frames: usize,
+    /// Likelihood of `--method likelihood`: chords (two-state HMM on chord-heading increments; fast, for localisation noise below a tenth of a frame's step) or state-space (the model on the positions with localisation noise sigma fitted, per track or per --group-by group; slower, about a second per 3600 frames)
+    #[arg(long, default_value = "chords")]
+    pub likelihood_model: String,
     /// Pooled fits: one joint likelihood fit over the tracks sharing a value of this CSV column (an experiment, a worm), or `file` for one group a file; reported beside the per-track fits
     #[arg(long)]
     pub group_by: Option<String>,
@@ -43,6 +46,13 @@ pub struct Args {
 pub fn run(a: &Args) -> anyhow::Result<()> {
     let methods = Methods::parse(&a.method)
         .ok_or_else(|| anyhow::anyhow!("--method '{}': use paper, likelihood or both", a.method))?;
+    let likelihood_model = gait::likelihood::LikelihoodModel::parse(&a.likelihood_model)
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "--likelihood-model '{}': use chords or state-space",
+                a.likelihood_model
+            )
+        })?;
     let filter = gait::filter::Filter::parse(&a.filter)
         .ok_or_else(|| anyhow::anyhow!("--filter '{}': use fir or butterworth", a.filter))?;
     let cutoff = match &a.cutoff {
@@ -120,6 +130,10 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         ell,
         min_frames: a.min_frames.max(4),
         filter,
+        likelihood: gait::likelihood::LikelihoodOptions {
+            model: likelihood_model,
+            ..Default::default()
+        },
         ..Default::default()
     };
     let fits = gait::fit_trackset(&set, &opts);

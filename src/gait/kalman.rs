@@ -61,6 +61,9 @@
 //! likelihood counts the positions after it (a fixed set, the same for all
 //! parameters). Translational diffusion D_T is not in this model.
 
+// Small fixed-size matrix algebra reads best with explicit indices.
+#![allow(clippy::needless_range_loop)]
+
 use super::likelihood::{GoodnessOfFit, LikelihoodFailure, LikelihoodFit};
 use super::tracks::Segment;
 use nalgebra::{SMatrix, SVector};

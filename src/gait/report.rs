@@ -337,6 +337,15 @@ pub struct LikelihoodTrackReport {
     pub rot_noise: Option<f64>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pos_noise: Option<f64>,
+    /// 95 % intervals of D_R and sigma (state-space likelihood, off their floors).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rot_noise_ci: Option<[f64; 2]>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub pos_noise_ci: Option<[f64; 2]>,
+    /// The likelihood maximised: `chords` (heading-increment HMM) or `state_space`
+    /// (positions with localisation noise); absent in files written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model: Option<String>,
     /// Heading chords of `chord_frames` frames every `spacing_frames` frames.
     pub chord_frames: usize,
     pub spacing_frames: usize,
@@ -393,6 +402,9 @@ fn likelihood_report(
         loop_number_ci,
         rot_noise: finite(l.rot_noise),
         pos_noise: finite(Some(l.pos_noise)),
+        rot_noise_ci: finite_ci(l.rot_noise_ci),
+        pos_noise_ci: finite_ci(l.pos_noise_ci),
+        model: Some(l.model.name().to_string()),
         chord_frames: l.chord,
         spacing_frames: l.spacing,
         n_increments: l.n_increments,
