@@ -60,6 +60,15 @@
 //! from the chord to the first position at least five noise sds away, and the
 //! likelihood counts the positions after it (a fixed set, the same for all
 //! parameters). Translational diffusion D_T is not in this model.
+//!
+//! ## Accuracy (BENCHMARKS.md, "localisation noise")
+//! At 30 frames/s, D_R / alpha = 0.1, sigma = a third of a frame's step, 12 tracks of
+//! 120 s: alpha +1 to +6 %, v and sigma within 0.5 %, gamma -6 % (gamma 0.36) and
+//! -22 % (0.68, lambda too high; also at 480 s a track, so a bias whose cause is not
+//! found, and not the IMM's collapse: a GPB2 filter gave the same). The intervals
+//! cover the truth in about half the tracks. Exactly noise-free positions (sigma = 0)
+//! and tracks without rotational noise are fitted worse than by the chord HMM, which
+//! is why that stays the default.
 
 // Small fixed-size matrix algebra reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
