@@ -239,10 +239,74 @@ pub struct LabelFit {
     pub diag: LabelDiagnostics,
 }
 
-fn percentile(v: &[f64], q: f64) -> f64 {
+/// The q-quantile of `v` (nearest rank, no interpolation); `v` must not be empty.
+pub(crate) fn percentile(v: &[f64], q: f64) -> f64 {
     let mut s: Vec<f64> = v.to_vec();
     s.sort_by(|a, b| a.total_cmp(b));
     s[((s.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Exact Euclidean distance transform of a voxel set, with the background it was
+/// measured to. Both the fit and the separation need the depth of every voxel (the
+/// tube core, the radius estimate), and the fit also needs the shell itself (its
+/// voxels enter the cross-section centroids) and the set (boundary crossings), so
+/// one function computes all three and no caller recomputes them.
+pub struct DistanceTransform {
+    /// Depth of each voxel (in the order given): the world distance from its centre
+    /// to the nearest centre of the background shell. Distances are taken between
+    /// world positions, so anisotropic and oblique grids get their true spacing.
+    pub depth: Vec<f64>,
+    /// The background voxels that are 6-neighbours of the set (indices may be -1 or
+    /// past the volume), sorted, and their world positions.
+    pub shell: Vec<[i64; 3]>,
+    pub shell_world: Vec<[f64; 3]>,
+    /// The voxels as a set, for neighbour look-ups.
+    pub set: HashSet<[u32; 3], VoxelHash>,
+}
+
+/// See [`DistanceTransform`]: a k-d tree of the shell answers each voxel's nearest
+/// background, which is exact (not a chamfer approximation) on any affine grid.
+pub fn distance_transform(voxels: &[[u32; 3]], grid: &Grid) -> DistanceTransform {
+    let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
+    let mut shell: HashSet<[i64; 3], VoxelHash> = HashSet::default();
+    for v in voxels {
+        let vi = [v[0] as i64, v[1] as i64, v[2] as i64];
+        for (ax, dlt) in [(0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1)] {
+            let mut n = vi;
+            n[ax] += dlt;
+            let inside = n.iter().all(|&c| c >= 0 && c <= u32::MAX as i64)
+                && set.contains(&[n[0] as u32, n[1] as u32, n[2] as u32]);
+            if !inside {
+                shell.insert(n);
+            }
+        }
+    }
+    let mut shell_v: Vec<[i64; 3]> = shell.into_iter().collect();
+    shell_v.sort_unstable();
+    let shell_w: Vec<[f64; 3]> = shell_v
+        .iter()
+        .map(|n| {
+            let p = grid.world(n[0] as f64, n[1] as f64, n[2] as f64);
+            [p.x, p.y, p.z]
+        })
+        .collect();
+    let stree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&shell_w);
+    let depth = voxels
+        .iter()
+        .map(|v| {
+            let p = grid.world(v[0] as f64, v[1] as f64, v[2] as f64);
+            stree
+                .nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z])
+                .distance
+                .sqrt()
+        })
+        .collect();
+    DistanceTransform {
+        depth,
+        shell: shell_v,
+        shell_world: shell_w,
+        set,
+    }
 }
 
 fn length(line: &[P3]) -> f64 {
@@ -740,39 +804,12 @@ pub fn fit_label(
         .map(|v| grid.world(v[0] as f64, v[1] as f64, v[2] as f64))
         .collect();
     // Exact EDT to the label's 6-neighbour background shell.
-    let set: HashSet<[u32; 3], VoxelHash> = kept.iter().copied().collect();
-    let mut shell: HashSet<[i64; 3], VoxelHash> = HashSet::default();
-    for v in &kept {
-        let vi = [v[0] as i64, v[1] as i64, v[2] as i64];
-        for (ax, dlt) in [(0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1)] {
-            let mut n = vi;
-            n[ax] += dlt;
-            let inside = n.iter().all(|&c| c >= 0 && c <= u32::MAX as i64)
-                && set.contains(&[n[0] as u32, n[1] as u32, n[2] as u32]);
-            if !inside {
-                shell.insert(n);
-            }
-        }
-    }
-    let mut shell_v: Vec<[i64; 3]> = shell.into_iter().collect();
-    shell_v.sort_unstable();
-    let shell_w: Vec<[f64; 3]> = shell_v
-        .iter()
-        .map(|n| {
-            let p = grid.world(n[0] as f64, n[1] as f64, n[2] as f64);
-            [p.x, p.y, p.z]
-        })
-        .collect();
-    let stree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&shell_w);
-    let dt: Vec<f64> = pts
-        .iter()
-        .map(|p| {
-            stree
-                .nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z])
-                .distance
-                .sqrt()
-        })
-        .collect();
+    let DistanceTransform {
+        depth: dt,
+        shell_world: shell_w,
+        set,
+        ..
+    } = distance_transform(&kept, grid);
     let sp = grid.spacing();
     let a_min = sp.iter().cloned().fold(f64::INFINITY, f64::min);
     let a_max = sp.iter().cloned().fold(0.0, f64::max);

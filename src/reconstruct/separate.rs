@@ -48,7 +48,8 @@
 //! neighbourhood queries go through k-d trees: the work is proportional to the
 //! number of voxels, never to all pairs.
 
-use super::centreline::Grid;
+pub use super::centreline::distance_transform;
+use super::centreline::{percentile, Grid};
 use super::nifti::VoxelHash;
 use crate::tangle::P3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
@@ -121,56 +122,6 @@ pub struct Separation {
     /// Voxels farther than 2 h from every trace (debris, speckle): not assigned.
     pub unassigned_voxels: usize,
     pub n_traces_dropped: usize,
-}
-
-fn percentile(v: &[f64], q: f64) -> f64 {
-    let mut s: Vec<f64> = v.to_vec();
-    s.sort_by(|a, b| a.total_cmp(b));
-    s[((s.len() - 1) as f64 * q).round() as usize]
-}
-
-/// Exact Euclidean distance transform of a voxel set: distance of each voxel centre
-/// to the nearest background voxel centre of its 6-neighbour shell (a k-d tree of
-/// the shell), as [`super::centreline::fit_label`] computes it.
-pub fn distance_transform(voxels: &[[u32; 3]], grid: &Grid) -> (Vec<P3>, Vec<f64>) {
-    let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
-    let mut shell: HashSet<[i64; 3], VoxelHash> = HashSet::default();
-    for v in voxels {
-        let vi = [v[0] as i64, v[1] as i64, v[2] as i64];
-        for (ax, dlt) in [(0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1)] {
-            let mut n = vi;
-            n[ax] += dlt;
-            let inside = n.iter().all(|&c| c >= 0 && c <= u32::MAX as i64)
-                && set.contains(&[n[0] as u32, n[1] as u32, n[2] as u32]);
-            if !inside {
-                shell.insert(n);
-            }
-        }
-    }
-    let mut shell_v: Vec<[i64; 3]> = shell.into_iter().collect();
-    shell_v.sort_unstable();
-    let shell_w: Vec<[f64; 3]> = shell_v
-        .iter()
-        .map(|n| {
-            let p = grid.world(n[0] as f64, n[1] as f64, n[2] as f64);
-            [p.x, p.y, p.z]
-        })
-        .collect();
-    let stree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&shell_w);
-    let pts: Vec<P3> = voxels
-        .iter()
-        .map(|v| grid.world(v[0] as f64, v[1] as f64, v[2] as f64))
-        .collect();
-    let dt = pts
-        .iter()
-        .map(|p| {
-            stree
-                .nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z])
-                .distance
-                .sqrt()
-        })
-        .collect();
-    (pts, dt)
 }
 
 /// The mask after a 3 x 3 x 3 majority vote (a voxel is foreground when at least 14
@@ -497,8 +448,15 @@ pub fn separate(
         v.extend(pinholes(voxels));
         v
     };
-    let (pts, _) = distance_transform(voxels, grid);
-    let (spts, dt) = distance_transform(&smooth, grid);
+    let pts: Vec<P3> = voxels
+        .iter()
+        .map(|v| grid.world(v[0] as f64, v[1] as f64, v[2] as f64))
+        .collect();
+    let spts: Vec<P3> = smooth
+        .iter()
+        .map(|v| grid.world(v[0] as f64, v[1] as f64, v[2] as f64))
+        .collect();
+    let dt = distance_transform(&smooth, grid).depth;
     let sp = grid.spacing();
     let a_min = sp.iter().cloned().fold(f64::INFINITY, f64::min);
     let h = match opts.worm_radius {
