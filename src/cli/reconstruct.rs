@@ -56,6 +56,11 @@ pub struct Args {
     /// Fit each label as one worm, without checking whether it holds several
     #[arg(long)]
     pub no_split_labels: bool,
+    /// Join worms the segmentation broke (one worm split across two labels, or cut by
+    /// a gap up to 2 h) when their ends face each other with continuous tangents;
+    /// without it such ends are only reported, with a warning
+    #[arg(long)]
+    pub join_gaps: bool,
 }
 
 pub fn run(a: &Args) -> anyhow::Result<()> {
@@ -92,7 +97,9 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         binary: a.binary,
         split_labels: !a.no_split_labels,
         expected_worms: a.worms,
+        join_gaps: a.join_gaps,
         progress: true,
+        ..Default::default()
     };
     let vol = reconstruct::read_labels(&a.volume)?;
     let (tangle, diag) = reconstruct::reconstruct_labels(&vol, &opts)?;

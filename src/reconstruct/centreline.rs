@@ -204,6 +204,10 @@ pub struct LabelDiagnostics {
     /// turn it took at a gap or join (1 for a worm that needed neither).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub confidence: Option<f64>,
+    /// A worm joined across segmentation gaps (`--join-gaps`): the pieces it was
+    /// made of, in order along it; empty for a worm fitted in one piece.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joined_from: Vec<super::join::JoinedPiece>,
     pub warnings: Vec<String>,
 }
 
@@ -767,6 +771,7 @@ pub fn fit_label(
         component: None,
         junctions: Vec::new(),
         confidence: None,
+        joined_from: Vec::new(),
         warnings: Vec::new(),
     };
     let skip = |mut diag: LabelDiagnostics, why: String| {

@@ -30,6 +30,7 @@
 
 pub mod centreline;
 pub mod diffmap;
+pub mod join;
 pub mod metrics;
 pub mod nifti;
 pub mod separate;
@@ -63,6 +64,12 @@ pub struct ReconstructOptions {
     /// against what was found, with a warning when they differ.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub expected_worms: Option<usize>,
+    /// Join worms the segmentation broke (split across labels, or a gap up to
+    /// `join_max_gap` h) when their ends face each other ([`join`]); joinable ends
+    /// are reported (`gap_joins`) either way.
+    pub join_gaps: bool,
+    /// Largest gap joined or reported, in units of h.
+    pub join_max_gap: f64,
     /// Show a progress bar over labels (stderr, hidden off-terminal).
     #[serde(skip)]
     pub progress: bool,
@@ -75,6 +82,8 @@ impl Default for ReconstructOptions {
             binary: false,
             split_labels: true,
             expected_worms: None,
+            join_gaps: false,
+            join_max_gap: 2.0,
             progress: false,
         }
     }
@@ -121,6 +130,10 @@ pub struct Diagnostics {
     /// gaps jumped, traces chained); worms list the ids they passed through.
     #[serde(default)]
     pub junctions: Vec<separate::Junction>,
+    /// Worm ends that look like one worm broken by the segmentation, and whether they
+    /// were joined (`--join-gaps`); joined worms list their pieces in `joined_from`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub gap_joins: Vec<join::GapJoin>,
 }
 
 /// One connected component of a binary mask (or one label, when labels are split):
@@ -424,6 +437,21 @@ pub fn reconstruct_labels(
             }),
         }
     }
+    let sp = vol.spacing();
+    let (worms, diags, gap_joins) = join::join_gaps(
+        worms,
+        diags,
+        opts.join_gaps,
+        opts.join_max_gap,
+        sp[0].max(sp[1]).max(sp[2]),
+        grid.voxel_volume(),
+    );
+    for g in gap_joins.iter().filter(|g| !g.joined) {
+        warnings.push(format!(
+            "label {} ({}) and label {} ({}) look like one worm broken by the segmentation: ends {:.3} ({:.2} h) apart, facing, tangents {:.0} deg apart; pass --join-gaps to join them (gap_joins in reconstruct.json)",
+            g.a.label, g.a.end, g.b.label, g.b.end, g.gap, g.gap_h, g.angle_deg
+        ));
+    }
     if worms.is_empty() {
         return Err(Error::bad_input(
             &vol.path,
@@ -489,6 +517,7 @@ pub fn reconstruct_labels(
         binary_mask: binary,
         components,
         junctions,
+        gap_joins,
     };
     Ok((tangle, diagnostics))
 }

@@ -10,7 +10,7 @@
 
 use crate::error::{Error, Result};
 use crate::tangle::{Tangle, P3};
-use nalgebra::Matrix4;
+use nalgebra::{Matrix3, Matrix4};
 use rayon::prelude::*;
 use std::collections::HashMap;
 
@@ -42,6 +42,24 @@ pub struct VoxelizeOptions {
     /// (in voxels, along each axis) and thresholded at 1/2, as a mask thresholded
     /// from a blurred image is; 0 = off.
     pub blur: f64,
+    /// Oblique grids: the world directions of the voxel index axes i, j, k (the
+    /// columns; each is normalised, so `voxel_size` stays the step along it). Any
+    /// rotation or shear, as a scanner's sform has; `None` = along x, y, z.
+    pub axes: Option<Matrix3<f64>>,
+    /// Segmentation errors along a worm: a worm cut in two, its second half under a
+    /// label of its own or with a gap cut out of it ([`Cut`]).
+    pub cuts: Vec<Cut>,
+}
+
+/// A worm cut in two at mid-length, as a segmentation breaks one: the length `gap`
+/// (tangle units, 0 = just cut) is removed around the midpoint, both pieces ending
+/// blunt; with `new_label` the second piece gets a label of its own (numbered after
+/// the worms, in the order of the cuts), else it keeps the worm's.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cut {
+    pub worm: usize,
+    pub gap: f64,
+    pub new_label: bool,
 }
 
 impl Default for VoxelizeOptions {
@@ -57,6 +75,8 @@ impl Default for VoxelizeOptions {
             holes: 0.0,
             speckle: 0.0,
             blur: 0.0,
+            axes: None,
+            cuts: Vec::new(),
         }
     }
 }
@@ -227,19 +247,107 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
             opts.blur
         )));
     }
+    // The pieces to draw: each worm, or the pieces of a cut worm, with their labels.
+    let n_worms = tangle.worms().len();
+    let mut pieces: Vec<(Vec<P3>, u32)> = tangle
+        .worms()
+        .iter()
+        .enumerate()
+        .map(|(wi, w)| (w.points.clone(), wi as u32 + 1))
+        .collect();
+    let mut next_label = n_worms as u32 + 1;
+    for c in &opts.cuts {
+        let Some(w) = tangle.worms().get(c.worm) else {
+            return Err(Error::Invalid(format!(
+                "cut of worm {}: the tangle has worms 0..{} (0-based)",
+                c.worm,
+                n_worms.saturating_sub(1)
+            )));
+        };
+        let len: f64 = w.points.windows(2).map(|p| (p[1] - p[0]).norm()).sum();
+        if !(c.gap.is_finite() && c.gap >= 0.0 && c.gap < 0.5 * len) {
+            return Err(Error::Invalid(format!(
+                "cut of worm {}: gap {} must be a length in [0, {:.4}) (half the worm)",
+                c.worm,
+                c.gap,
+                0.5 * len
+            )));
+        }
+        let Some(i) = pieces.iter().position(|(_, l)| *l == c.worm as u32 + 1) else {
+            continue;
+        };
+        let (pts, lab) = pieces.remove(i);
+        let a = sub_polyline(&pts, 0.0, 0.5 * (len - c.gap));
+        let b = sub_polyline(&pts, 0.5 * (len + c.gap), len);
+        let lb = if c.new_label {
+            next_label += 1;
+            next_label - 1
+        } else {
+            lab
+        };
+        pieces.insert(i, (b, lb));
+        pieces.insert(i, (a, lab));
+    }
+    let n_labels = next_label as usize - 1;
     let reach = h * (1.0 + 4.0 * opts.noise);
+    // Voxel index u to world: origin + m u; m = diag(vs) unless the axes are oblique.
+    let m: Matrix3<f64> = match opts.axes {
+        None => Matrix3::from_diagonal(&P3::new(vs[0], vs[1], vs[2])),
+        Some(ax) => {
+            let mut m = ax;
+            for c in 0..3 {
+                let n = ax.column(c).norm();
+                if !(n.is_finite() && n > 0.0) {
+                    return Err(Error::Invalid(format!(
+                        "axes: column {c} {:?} must be a nonzero direction",
+                        ax.column(c).as_slice()
+                    )));
+                }
+                m.set_column(c, &(ax.column(c) * (vs[c] / n)));
+            }
+            m
+        }
+    };
+    let oblique = opts.axes.is_some();
+    let minv = match m.try_inverse() {
+        Some(i)
+            if oblique
+                && i.iter().all(|v| v.is_finite())
+                && m.determinant().abs() > 1e-12 * vs[0] * vs[1] * vs[2] =>
+        {
+            i
+        }
+        _ if oblique => {
+            return Err(Error::Invalid(
+                "axes: the three directions must be independent (not in one plane)".into(),
+            ))
+        }
+        _ => Matrix3::identity(),
+    };
+    // Index coordinates of a world point (for the axis-aligned grid: world itself, so
+    // that grid and volume are what they were before oblique axes existed).
+    let to_u = |p: &P3| if oblique { minv * p } else { *p };
+    // Extent of the reach sphere along each index axis, in the units of `to_u`.
+    let reach_u: [f64; 3] = if oblique {
+        [0, 1, 2].map(|a| reach * minv.row(a).norm())
+    } else {
+        [reach; 3]
+    };
+    let step: [f64; 3] = if oblique { [1.0; 3] } else { vs };
     let mut lo = P3::repeat(f64::INFINITY);
     let mut hi = P3::repeat(f64::NEG_INFINITY);
     for p in tangle.worms().iter().flat_map(|w| w.points.iter()) {
-        lo = lo.inf(p);
-        hi = hi.sup(p);
+        let u = to_u(p);
+        lo = lo.inf(&u);
+        hi = hi.sup(&u);
     }
     let mut dims = [0usize; 3];
     let mut origin = [0.0; 3];
     for a in 0..3 {
-        origin[a] = lo[a] - reach - opts.margin as f64 * vs[a];
-        let n =
-            ((hi[a] + reach + opts.margin as f64 * vs[a] - origin[a]) / vs[a]).ceil() as usize + 1;
+        origin[a] = lo[a] - reach_u[a] - opts.margin as f64 * step[a];
+        let n = ((hi[a] + reach_u[a] + opts.margin as f64 * step[a] - origin[a]) / step[a]).ceil()
+            as usize
+            + 1;
         dims[a] = n;
     }
     let total = dims[0] as u128 * dims[1] as u128 * dims[2] as u128;
@@ -250,40 +358,55 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
         )));
     }
     let mut affine = Matrix4::identity();
+    let origin_w = if oblique {
+        m * P3::new(origin[0], origin[1], origin[2])
+    } else {
+        P3::new(origin[0], origin[1], origin[2])
+    };
     for a in 0..3 {
-        affine[(a, a)] = vs[a];
-        affine[(a, 3)] = origin[a];
+        for c in 0..3 {
+            affine[(a, c)] = m[(a, c)];
+        }
+        affine[(a, 3)] = origin_w[a];
     }
     let idx_of = |i: usize, j: usize, k: usize| i + dims[0] * (j + dims[1] * k);
-    // Per worm: voxel -> distance to its centreline (blunt ends), within its noisy radius.
-    let per_worm: Vec<HashMap<usize, f64>> = tangle
-        .worms()
+    let centre = |i: usize, j: usize, k: usize| {
+        if oblique {
+            origin_w + m * P3::new(i as f64, j as f64, k as f64)
+        } else {
+            P3::new(
+                origin[0] + i as f64 * vs[0],
+                origin[1] + j as f64 * vs[1],
+                origin[2] + k as f64 * vs[2],
+            )
+        }
+    };
+    // Per piece: voxel -> distance to its centreline (blunt ends), within its noisy
+    // radius (drawn per voxel and worm, so an uncut worm is what it always was).
+    let per_worm: Vec<HashMap<usize, f64>> = pieces
         .par_iter()
-        .enumerate()
-        .map(|(wi, worm)| {
-            let pts = &worm.points;
+        .map(|(pts, lab)| {
+            let wi = *lab as usize - 1;
             let nseg = pts.len().saturating_sub(1);
             let mut best: HashMap<usize, f64> = HashMap::new();
             for s in 0..nseg {
                 let (a, b) = (pts[s], pts[s + 1]);
                 let ab = b - a;
                 let l2 = ab.norm_squared();
+                let (ua, ub) = (to_u(&a), to_u(&b));
                 let mut rng = [[0usize; 2]; 3];
                 for ax in 0..3 {
-                    let m0 = a[ax].min(b[ax]) - reach;
-                    let m1 = a[ax].max(b[ax]) + reach;
-                    let i0 = ((m0 - origin[ax]) / vs[ax]).floor().max(0.0) as usize;
-                    let i1 = (((m1 - origin[ax]) / vs[ax]).ceil() as usize).min(dims[ax] - 1);
+                    let m0 = ua[ax].min(ub[ax]) - reach_u[ax];
+                    let m1 = ua[ax].max(ub[ax]) + reach_u[ax];
+                    let i0 = ((m0 - origin[ax]) / step[ax]).floor().max(0.0) as usize;
+                    let i1 = ((((m1 - origin[ax]) / step[ax]).ceil()).max(0.0) as usize)
+                        .min(dims[ax] - 1);
                     rng[ax] = [i0, i1];
                 }
                 for k in rng[2][0]..=rng[2][1] {
                     for j in rng[1][0]..=rng[1][1] {
                         for i in rng[0][0]..=rng[0][1] {
-                            let p = P3::new(
-                                origin[0] + i as f64 * vs[0],
-                                origin[1] + j as f64 * vs[1],
-                                origin[2] + k as f64 * vs[2],
-                            );
+                            let p = centre(i, j, k);
                             let t = if l2 > 0.0 { (p - a).dot(&ab) / l2 } else { 0.0 };
                             if (s == 0 && t < 0.0) || (s + 1 == nseg && t > 1.0) {
                                 continue;
@@ -312,11 +435,11 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
         })
         .collect();
     let mut owner: HashMap<usize, (f64, u32)> = HashMap::new();
-    for (wi, m) in per_worm.iter().enumerate() {
+    for (m, (_, lab)) in per_worm.iter().zip(&pieces) {
         for (&idx, &d) in m {
             let e = owner.entry(idx).or_insert((f64::INFINITY, 0));
             if d < e.0 {
-                *e = (d, wi as u32 + 1);
+                *e = (d, *lab);
             }
         }
     }
@@ -324,14 +447,13 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
     for (&idx, &(_, l)) in &owner {
         labels[idx] = l;
     }
-    let n_worms = tangle.worms().len();
-    degrade(&mut labels, dims, n_worms, opts);
+    degrade(&mut labels, dims, n_labels, opts);
     if opts.binary {
         for l in labels.iter_mut() {
             *l = (*l > 0) as u32;
         }
     }
-    let mut counts = vec![0usize; if opts.binary { 1 } else { n_worms }];
+    let mut counts = vec![0usize; if opts.binary { 1 } else { n_labels }];
     for &l in &labels {
         if l > 0 {
             counts[l as usize - 1] += 1;
@@ -344,6 +466,32 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
         units: tangle.units().to_string(),
         counts,
     })
+}
+
+/// The part of a polyline between arc lengths `s0` and `s1`, end points interpolated.
+fn sub_polyline(pts: &[P3], s0: f64, s1: f64) -> Vec<P3> {
+    let mut out = Vec::new();
+    let mut acc = 0.0;
+    for w in pts.windows(2) {
+        let l = (w[1] - w[0]).norm();
+        let (a, b) = (acc, acc + l);
+        if b >= s0 && a <= s1 && l > 0.0 {
+            if out.is_empty() {
+                out.push(w[0] + (w[1] - w[0]) * ((s0 - a) / l).clamp(0.0, 1.0));
+            }
+            if b <= s1 {
+                out.push(w[1]);
+            } else {
+                out.push(w[0] + (w[1] - w[0]) * ((s1 - a) / l).clamp(0.0, 1.0));
+            }
+        }
+        acc = b;
+        if acc > s1 {
+            break;
+        }
+    }
+    out.dedup_by(|a, b| (*a - *b).norm() == 0.0);
+    out
 }
 
 impl Voxelized {

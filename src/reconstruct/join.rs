@@ -1,0 +1,361 @@
+//! Worms the segmentation broke: one worm split across two labels, or cut by a gap.
+//!
+//! A hand or threshold segmentation breaks a worm where the image is faint: the two
+//! pieces come back as two short worms whose ends face each other across a gap of
+//! up to a couple of worm radii. Nothing in the voxels says for certain that they
+//! are one worm (two worms can end nose to nose), so pieces are only joined when the
+//! user asks (`--join-gaps`); either way every pair that looks joinable is reported
+//! (`gap_joins` in reconstruct.json), and without `--join-gaps` a warning says so.
+//!
+//! Two fitted ends look joinable when (h the larger of the two fits' radii):
+//! - neither is cut by the volume's edge (an end there runs on outside, it is not a
+//!   break);
+//! - they are at most `max_gap` h plus one voxel apart (the fitted end sits within
+//!   about a voxel of the end face);
+//! - their tangents are continuous: each end's outward tangent (over the last
+//!   1.5 h) points within 45 degrees of the reverse of the other's;
+//! - they face each other: beyond h/2 apart, the step from one end to the other
+//!   lies within 45 degrees of both outward tangents. Nearer than h/2 the step's
+//!   direction is noise and only the tangents count.
+//!
+//! Candidates are taken best first (gap / h plus angle / 45 degrees, ties by worm
+//! index), each end at most once and never closing a loop, so the result does not
+//! depend on thread count or on the order of the labels beyond their numbering.
+
+use super::centreline::LabelDiagnostics;
+use crate::tangle::{CutEnds, Worm, P3};
+use serde::{Deserialize, Serialize};
+
+/// One end of a fitted worm before joining.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct PieceEnd {
+    /// The label the piece was fitted from, and which piece of it (edge-cut or
+    /// separated pieces; `None` for a whole label).
+    pub label: i64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub piece: Option<usize>,
+    /// "start" or "end" of the piece's centreline as fitted.
+    pub end: String,
+}
+
+/// Two ends that look like one worm broken by the segmentation.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct GapJoin {
+    pub a: PieceEnd,
+    pub b: PieceEnd,
+    /// Distance between the two fitted ends, in world units and in h.
+    pub gap: f64,
+    pub gap_h: f64,
+    /// Angle between one end's outward tangent and the reverse of the other's
+    /// (0 = a straight continuation), degrees.
+    pub angle_deg: f64,
+    /// Joined into one worm (`--join-gaps`), or only reported.
+    pub joined: bool,
+}
+
+/// A piece a joined worm was made of, in order along it.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct JoinedPiece {
+    pub label: i64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub piece: Option<usize>,
+    /// Run backwards relative to its own fit.
+    pub reversed: bool,
+    pub n_voxels: usize,
+    pub length: f64,
+}
+
+fn polyline_length(p: &[P3]) -> f64 {
+    p.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
+/// Outward unit tangent at one end, over the last `base` of arc length.
+fn outward_tangent(p: &[P3], at_end: bool, base: f64) -> Option<P3> {
+    let n = p.len();
+    if n < 2 {
+        return None;
+    }
+    let tip = if at_end { p[n - 1] } else { p[0] };
+    let mut acc = 0.0;
+    let mut far = tip;
+    for j in 1..n {
+        let (a, b) = if at_end {
+            (p[n - j], p[n - 1 - j])
+        } else {
+            (p[j - 1], p[j])
+        };
+        acc += (b - a).norm();
+        far = b;
+        if acc >= base {
+            break;
+        }
+    }
+    let t = tip - far;
+    let l = t.norm();
+    (l > 0.0 && l.is_finite()).then(|| t / l)
+}
+
+fn angle_deg(a: &P3, b: &P3) -> f64 {
+    a.dot(b).clamp(-1.0, 1.0).acos().to_degrees()
+}
+
+fn root(p: &mut [usize], mut i: usize) -> usize {
+    while p[i] != i {
+        p[i] = p[p[i]];
+        i = p[i];
+    }
+    i
+}
+
+/// Find the joinable ends among fitted worms (`worms[i]` fitted with `diags[i]`)
+/// and, when `join`, join them. `voxel` is the largest voxel spacing (the slack on
+/// the gap), `voxel_volume` the volume of one voxel (for the joined worm's radius
+/// from volume), `max_gap` in units of h. Returns the worms and diagnostics after
+/// joining (unchanged when not joining) and every joinable pair.
+pub(crate) fn join_gaps(
+    worms: Vec<Worm>,
+    diags: Vec<LabelDiagnostics>,
+    join: bool,
+    max_gap: f64,
+    voxel: f64,
+    voxel_volume: f64,
+) -> (Vec<Worm>, Vec<LabelDiagnostics>, Vec<GapJoin>) {
+    let n = worms.len();
+    let cos45 = 45f64.to_radians().cos();
+    // (score, worm a, end a is the end, worm b, end b is the end, gap, h, angle)
+    let mut cand: Vec<(f64, usize, bool, usize, bool, f64, f64, f64)> = Vec::new();
+    let tangents: Vec<[Option<P3>; 2]> = worms
+        .iter()
+        .zip(&diags)
+        .map(|(w, d)| {
+            let base = 1.5 * d.radius_used;
+            [
+                outward_tangent(&w.points, false, base),
+                outward_tangent(&w.points, true, base),
+            ]
+        })
+        .collect();
+    let cut = |i: usize, at_end: bool| {
+        let c: &CutEnds = &worms[i].cut_ends;
+        if at_end {
+            c.end
+        } else {
+            c.start
+        }
+    };
+    let tip = |i: usize, at_end: bool| {
+        let p = &worms[i].points;
+        if at_end {
+            p[p.len() - 1]
+        } else {
+            p[0]
+        }
+    };
+    for i in 0..n {
+        for j in i + 1..n {
+            let h = diags[i].radius_used.max(diags[j].radius_used);
+            for ei in [false, true] {
+                for ej in [false, true] {
+                    if cut(i, ei) || cut(j, ej) {
+                        continue;
+                    }
+                    let (Some(ti), Some(tj)) = (tangents[i][ei as usize], tangents[j][ej as usize])
+                    else {
+                        continue;
+                    };
+                    let g = tip(j, ej) - tip(i, ei);
+                    let d = g.norm();
+                    if !(d <= max_gap * h + voxel) {
+                        continue;
+                    }
+                    if ti.dot(&-tj) < cos45 {
+                        continue;
+                    }
+                    if d > 0.5 * h && (ti.dot(&g) < cos45 * d || (-tj).dot(&g) < cos45 * d) {
+                        continue;
+                    }
+                    let ang = angle_deg(&ti, &-tj);
+                    cand.push((d / h + ang / 45.0, i, ei, j, ej, d, h, ang));
+                }
+            }
+        }
+    }
+    cand.sort_by(|a, b| {
+        a.0.total_cmp(&b.0)
+            .then(a.1.cmp(&b.1))
+            .then(a.3.cmp(&b.3))
+            .then(a.2.cmp(&b.2))
+            .then(a.4.cmp(&b.4))
+    });
+    let mut used = vec![[false; 2]; n];
+    let mut parent: Vec<usize> = (0..n).collect();
+    let mut partner: Vec<[Option<(usize, bool)>; 2]> = vec![[None; 2]; n];
+    let mut report = Vec::new();
+    let end_name = |e: bool| if e { "end" } else { "start" }.to_string();
+    for &(_, i, ei, j, ej, d, h, ang) in &cand {
+        if used[i][ei as usize] || used[j][ej as usize] {
+            continue;
+        }
+        let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
+        if ri == rj {
+            continue;
+        }
+        used[i][ei as usize] = true;
+        used[j][ej as usize] = true;
+        parent[ri] = rj;
+        partner[i][ei as usize] = Some((j, ej));
+        partner[j][ej as usize] = Some((i, ei));
+        report.push(GapJoin {
+            a: PieceEnd {
+                label: diags[i].label,
+                piece: diags[i].piece,
+                end: end_name(ei),
+            },
+            b: PieceEnd {
+                label: diags[j].label,
+                piece: diags[j].piece,
+                end: end_name(ej),
+            },
+            gap: d,
+            gap_h: d / h,
+            angle_deg: ang,
+            joined: join,
+        });
+    }
+    if !join || report.is_empty() {
+        return (worms, diags, report);
+    }
+    // Chains: start at a worm whose start or end has no partner (there is one in
+    // every chain, since loops were refused), walk along the partners.
+    let mut seen = vec![false; n];
+    let mut out_w = Vec::new();
+    let mut out_d = Vec::new();
+    for s in 0..n {
+        if seen[s] {
+            continue;
+        }
+        let free_start = partner[s][0].is_none();
+        let free_end = partner[s][1].is_none();
+        if !free_start && !free_end {
+            continue;
+        }
+        // Orient the first piece so that its joined end (if any) is at its end.
+        let mut chain: Vec<(usize, bool)> = vec![(s, !free_start)];
+        seen[s] = true;
+        loop {
+            let (cur, rev) = *chain.last().expect("nonempty");
+            let out_end = !rev; // the end we leave by: "end" unless reversed
+            match partner[cur][out_end as usize] {
+                Some((nx, nx_end)) if !seen[nx] => {
+                    seen[nx] = true;
+                    // Entering at its start keeps it forward; at its end, reversed.
+                    chain.push((nx, nx_end));
+                }
+                _ => break,
+            }
+        }
+        if chain.len() == 1 {
+            out_w.push(worms[s].clone());
+            out_d.push(diags[s].clone());
+            continue;
+        }
+        let mut pts: Vec<P3> = Vec::new();
+        let mut pieces = Vec::new();
+        for &(k, rev) in &chain {
+            let mut p = worms[k].points.clone();
+            if rev {
+                p.reverse();
+            }
+            if let Some(&last) = pts.last() {
+                let h = diags[k].radius_used;
+                // Ends nearer than h/2 overlap: one point halfway between them
+                // instead of a step back and forth.
+                if (p[0] - last).norm() < 0.5 * h && pts.len() >= 2 && p.len() >= 2 {
+                    pts.pop();
+                    let mid = (last + p[0]) * 0.5;
+                    p[0] = mid;
+                }
+            }
+            pts.extend(p);
+            pieces.push(JoinedPiece {
+                label: diags[k].label,
+                piece: diags[k].piece,
+                reversed: rev,
+                n_voxels: diags[k].n_voxels,
+                length: diags[k].length,
+            });
+        }
+        let (first, last) = (chain[0], *chain.last().expect("nonempty"));
+        let outer = |(k, rev): (usize, bool), at_far: bool| {
+            // The chain's start is the first piece's start (its end when reversed);
+            // the chain's end is the last piece's end (its start when reversed).
+            let c = &worms[k].cut_ends;
+            if at_far != rev {
+                c.end
+            } else {
+                c.start
+            }
+        };
+        let mut d = diags[chain[0].0].clone();
+        let members: Vec<&LabelDiagnostics> = chain.iter().map(|&(k, _)| &diags[k]).collect();
+        let nv: usize = members.iter().map(|m| m.n_voxels).sum();
+        let len = polyline_length(&pts);
+        let wsum = |f: &dyn Fn(&LabelDiagnostics) -> f64| {
+            members
+                .iter()
+                .map(|m| f(m) * m.n_voxels as f64)
+                .sum::<f64>()
+                / nv.max(1) as f64
+        };
+        d.n_voxels = nv;
+        d.island_voxels_removed = members.iter().map(|m| m.island_voxels_removed).sum();
+        d.pinholes_filled = members.iter().map(|m| m.pinholes_filled).sum();
+        d.n_core_voxels = members.iter().map(|m| m.n_core_voxels).sum();
+        d.length = len;
+        d.n_points = pts.len();
+        d.rms_voxel_distance = wsum(&|m| m.rms_voxel_distance.powi(2)).sqrt();
+        d.far_voxel_fraction = wsum(&|m| m.far_voxel_fraction);
+        d.radius_from_volume = if len > 0.0 {
+            (nv as f64 * voxel_volume / (std::f64::consts::PI * len)).sqrt()
+        } else {
+            0.0
+        };
+        d.rms_ratio = if d.radius_from_volume > 0.0 {
+            d.rms_voxel_distance / (d.radius_from_volume / std::f64::consts::SQRT_2)
+        } else {
+            0.0
+        };
+        let cut_start = outer(first, false);
+        let cut_end = outer(last, true);
+        d.cut_ends = [("start", cut_start), ("end", cut_end)]
+            .iter()
+            .filter(|x| x.1)
+            .map(|x| x.0.to_string())
+            .collect();
+        d.warnings = members.iter().flat_map(|m| m.warnings.clone()).collect();
+        let names: Vec<String> = pieces
+            .iter()
+            .map(|p| match p.piece {
+                Some(k) => format!("label {} piece {k}", p.label),
+                None => format!("label {}", p.label),
+            })
+            .collect();
+        d.warnings.push(format!(
+            "{} joined across segmentation gaps (--join-gaps)",
+            names.join(" + ")
+        ));
+        d.joined_from = pieces;
+        let mut w = Worm::new(out_w.len(), pts);
+        w.label = worms[first.0].label;
+        w.cut_ends = CutEnds {
+            start: cut_start,
+            end: cut_end,
+        };
+        out_w.push(w);
+        out_d.push(d);
+    }
+    for (k, w) in out_w.iter_mut().enumerate() {
+        w.id = k;
+    }
+    (out_w, out_d, report)
+}
