@@ -39,10 +39,32 @@ struct Run {
 }
 
 fn round_trip(t: &Tangle, vs: [f64; 3], c: &CentrelineOptions, tmp: &Path, verbose: bool) -> Run {
+    round_trip_axes(t, vs, None, c, tmp, verbose)
+}
+
+/// An oblique grid: rotated 30 degrees about (1, 2, 3) and sheared (k leans 0.2 along i).
+fn oblique_axes() -> nalgebra::Matrix3<f64> {
+    let r = nalgebra::Rotation3::from_axis_angle(
+        &nalgebra::Unit::new_normalize(nalgebra::Vector3::new(1.0, 2.0, 3.0)),
+        30f64.to_radians(),
+    );
+    let shear = nalgebra::Matrix3::new(1.0, 0.0, 0.2, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0);
+    r.matrix() * shear
+}
+
+fn round_trip_axes(
+    t: &Tangle,
+    vs: [f64; 3],
+    axes: Option<nalgebra::Matrix3<f64>>,
+    c: &CentrelineOptions,
+    tmp: &Path,
+    verbose: bool,
+) -> Run {
     let v = reconstruct::voxelize(
         t,
         &VoxelizeOptions {
             voxel_size: vs,
+            axes,
             ..Default::default()
         },
     )
@@ -144,6 +166,36 @@ fn main() {
             for (vname, vs) in &shapes {
                 for (name, t) in &cases {
                     let r = round_trip(t, *vs, &c, &tmp, false);
+                    println!(
+                        "| {vname} | {name} | {}/{} | {:.3} | {:.2} % | {:.1} % |",
+                        r.n_rec,
+                        r.n_true,
+                        r.worst_rms,
+                        100.0 * r.worst_len,
+                        100.0 * r.worst_cov
+                    );
+                }
+            }
+        }
+        "axes" => {
+            // The coarse step along x, y or z, and an oblique (rotated, sheared) grid.
+            let only = std::env::args().nth(2);
+            let verbose = std::env::args().nth(3).is_some();
+            println!("| voxels | tangle | worms back | worst RMS (h) | worst length error | worst coverage |");
+            println!("|---|---|---|---|---|---|");
+            let (f, g) = (H / 3.0, H);
+            let shapes: Vec<(&str, [f64; 3], Option<nalgebra::Matrix3<f64>>)> = vec![
+                ("h x h/3 x h/3 (coarse x)", [g, f, f], None),
+                ("h/3 x h x h/3 (coarse y)", [f, g, f], None),
+                ("h/3 x h/3 x h (coarse z)", [f, f, g], None),
+                ("h/3 x h/3 x h, oblique", [f, f, g], Some(oblique_axes())),
+            ];
+            for (vname, vs, axes) in &shapes {
+                if only.as_ref().is_some_and(|o| !vname.contains(o.as_str())) {
+                    continue;
+                }
+                for (name, t) in &cases {
+                    let r = round_trip_axes(t, *vs, *axes, &c, &tmp, verbose);
                     println!(
                         "| {vname} | {name} | {}/{} | {:.3} | {:.2} % | {:.1} % |",
                         r.n_rec,

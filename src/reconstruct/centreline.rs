@@ -703,12 +703,39 @@ fn principal_pass(
                 0.0
             }
         };
-        let ext0 = end_length(
-            count(f64::NEG_INFINITY, s_first),
-            count(s_first, s_first + span),
-        );
-        let ext1 = end_length(count(s_last, f64::INFINITY), count(s_last - span, s_last));
-        let _ = (&half_along, smin, smax);
+        // Anisotropic grids: a coarse slice at the window's edge is all in or all
+        // out of a count, so the end length jumps by a slice (h at h/3 x h/3 x h)
+        // with the slice phase. Each voxel is counted instead by the part of its
+        // extent along the end tangent that falls in the window (its partial volume).
+        let frac_count = |lo: f64, hi: f64, ha: f64| {
+            sd.iter()
+                .zip(wts)
+                .filter(|(&(_, d), &w)| w >= 1.0 && d <= accept)
+                .map(|(&(s, _), _)| ((s + ha).min(hi) - (s - ha).max(lo)).max(0.0) / (2.0 * ha))
+                .sum::<f64>()
+        };
+        let (ext0, ext1) = if crossings.is_some() {
+            let (h0, h1) = (half_along(&t0), half_along(&t1));
+            (
+                end_length(
+                    frac_count(f64::NEG_INFINITY, s_first, h0),
+                    frac_count(s_first, s_first + span, h0),
+                ),
+                end_length(
+                    frac_count(s_last, f64::INFINITY, h1),
+                    frac_count(s_last - span, s_last, h1),
+                ),
+            )
+        } else {
+            (
+                end_length(
+                    count(f64::NEG_INFINITY, s_first),
+                    count(s_first, s_first + span),
+                ),
+                end_length(count(s_last, f64::INFINITY), count(s_last - span, s_last)),
+            )
+        };
+        let _ = (smin, smax);
         if t0.iter().all(|v| v.is_finite()) && ext0 > 0.0 {
             out.insert(0, out[0] + t0 * ext0);
         }

@@ -153,7 +153,8 @@ pub(crate) fn join_gaps(
     };
     for i in 0..n {
         for j in i + 1..n {
-            let h = diags[i].radius_used.max(diags[j].radius_used);
+            let hr = |d: &LabelDiagnostics| d.radius_used.max(d.radius_from_volume);
+            let h = hr(&diags[i]).max(hr(&diags[j]));
             for ei in [false, true] {
                 for ej in [false, true] {
                     if cut(i, ei) || cut(j, ej) {
