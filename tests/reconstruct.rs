@@ -22,15 +22,28 @@ fn round_trip(
     reconstruct::Diagnostics,
     Tangle,
 ) {
-    let dir = common::scratch(name);
-    let v = reconstruct::voxelize(
+    round_trip_with(
         t,
         &VoxelizeOptions {
             voxel_size: vs,
             ..Default::default()
         },
+        name,
     )
-    .unwrap();
+}
+
+/// [`round_trip`] with any voxelize options (oblique axes, ...).
+fn round_trip_with(
+    t: &Tangle,
+    vo: &VoxelizeOptions,
+    name: &str,
+) -> (
+    Vec<reconstruct::WormScore>,
+    reconstruct::Diagnostics,
+    Tangle,
+) {
+    let dir = common::scratch(name);
+    let v = reconstruct::voxelize(t, vo).unwrap();
     let path = dir.join("vol.nii.gz");
     v.write(&path).unwrap();
     let opts = ReconstructOptions {
@@ -246,6 +259,234 @@ fn anisotropic_voxels_round_trip() {
             &format!("{name}, voxels h/3 x h/3 x h"),
         );
     }
+}
+
+/// An oblique grid: rotated 30 degrees about (1, 2, 3) and sheared (the k axis leans
+/// 0.2 along i), as a scanner's sform may be.
+fn oblique_axes() -> nalgebra::Matrix3<f64> {
+    let r = nalgebra::Rotation3::from_axis_angle(
+        &nalgebra::Unit::new_normalize(nalgebra::Vector3::new(1.0, 2.0, 3.0)),
+        30f64.to_radians(),
+    );
+    r.matrix() * nalgebra::Matrix3::new(1.0, 0.0, 0.2, 0.0, 1.0, 0.0, 0.0, 0.0, 1.0)
+}
+
+/// h/3 x h/3 x h voxels with the coarse step along x, along y, and on an oblique
+/// (rotated and sheared) grid, on one reference tangle and one generated tangle per
+/// case; the floor is issue 9's, 0.2 h RMS and 5 % length (coverage >= 99 %). The
+/// cases asserted are those measured to pass (BENCHMARKS.md "Any coarse axis"):
+/// with the coarse step along x, 21_worms_tangled_IC (worm 4, 0.81 h) and the
+/// touching coil of synth::hard_cases (0.55 h) still fail, and along y the straight
+/// grid-aligned worms of 8_worms.mat sit at 0.22 h, so those are not asserted here.
+/// Coarse z is `anisotropic_voxels_round_trip`.
+#[test]
+fn coarse_x_and_y_axes_and_an_oblique_grid_round_trip() {
+    needs_reference!("coarse_x_and_y_axes_and_an_oblique_grid_round_trip");
+    let (f, g) = (H / 3.0, H);
+    let random = synth::random_tangle(1, 8, 80.0 * H, H).unwrap();
+    let cases: [(&str, Tangle, [f64; 3], Option<nalgebra::Matrix3<f64>>); 6] = [
+        (
+            "8_worms, coarse x",
+            common::reference_tangle("8_worms.mat", H),
+            [g, f, f],
+            None,
+        ),
+        ("random tangle, coarse x", random.clone(), [g, f, f], None),
+        (
+            "21_worms_tangled_IC, coarse y",
+            common::reference_tangle("21_worms_tangled_IC.mat", H),
+            [f, g, f],
+            None,
+        ),
+        ("random tangle, coarse y", random.clone(), [f, g, f], None),
+        (
+            "21_worms_tangled_IC, oblique",
+            common::reference_tangle("21_worms_tangled_IC.mat", H),
+            [f, f, g],
+            Some(oblique_axes()),
+        ),
+        (
+            "hard cases, oblique",
+            synth::hard_cases(H).unwrap(),
+            [f, f, g],
+            Some(oblique_axes()),
+        ),
+    ];
+    for (name, t, vs, axes) in &cases {
+        let (scores, diag, _) = round_trip_with(
+            t,
+            &VoxelizeOptions {
+                voxel_size: *vs,
+                axes: *axes,
+                ..Default::default()
+            },
+            &format!("axes-{}", name.replace([' ', ','], "-")),
+        );
+        check(&scores, 0.2, 0.05, 0.99, name);
+        if axes.is_some() {
+            // The affine read back is the oblique one (not its axis-aligned part).
+            let m = diag.voxel_to_world;
+            assert!(
+                m[0][1].abs() > 0.01 && m[1][0].abs() > 0.01,
+                "{name}: {m:?}"
+            );
+        }
+    }
+}
+
+/// A worm split across two labels (no gap, and a gap of h), and one cut by a gap of
+/// 2 h inside its label: without `--join-gaps` all three breaks are reported and
+/// warned about and the pieces stay apart; with it each is joined back into one
+/// worm matching the true one (0.1 h, 3 %), with its pieces listed. The join is the
+/// same on a second run (deterministic).
+#[test]
+fn worms_broken_by_the_segmentation_are_joined_with_join_gaps() {
+    needs_reference!("worms_broken_by_the_segmentation_are_joined_with_join_gaps");
+    use reconstruct::voxelize::Cut;
+    let t = common::reference_tangle("8_worms.mat", H);
+    let cuts = vec![
+        Cut {
+            worm: 2,
+            gap: 0.0,
+            new_label: true,
+        },
+        Cut {
+            worm: 4,
+            gap: H,
+            new_label: true,
+        },
+        Cut {
+            worm: 5,
+            gap: 2.0 * H,
+            new_label: false,
+        },
+    ];
+    let v = reconstruct::voxelize(
+        &t,
+        &VoxelizeOptions {
+            voxel_size: [H / 3.0; 3],
+            cuts,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(v.counts.len(), 10, "two new labels");
+    let vol = v.to_label_volume("broken.nii.gz");
+    let run = |join: bool| {
+        reconstruct::reconstruct_labels(
+            &vol,
+            &ReconstructOptions {
+                join_gaps: join,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    };
+    let (rec0, d0) = run(false);
+    assert_eq!(rec0.n_worms(), 11, "pieces stay apart without --join-gaps");
+    assert_eq!(d0.gap_joins.len(), 3, "{:?}", d0.gap_joins);
+    assert!(d0.gap_joins.iter().all(|g| !g.joined));
+    let mut pairs: Vec<(i64, i64)> = d0
+        .gap_joins
+        .iter()
+        .map(|g| (g.a.label.min(g.b.label), g.a.label.max(g.b.label)))
+        .collect();
+    pairs.sort_unstable();
+    assert_eq!(pairs, vec![(3, 9), (5, 10), (6, 6)]);
+    for (g, want) in d0.gap_joins.iter().map(|g| {
+        let lab = g.a.label.min(g.b.label);
+        (
+            g,
+            [(3, 0.0), (5, 1.0), (6, 2.0)]
+                .iter()
+                .find(|x| x.0 == lab)
+                .unwrap()
+                .1,
+        )
+    }) {
+        assert!((g.gap_h - want).abs() < 0.45, "{g:?}: gap {want} h");
+        assert!(g.angle_deg < 10.0, "{g:?}");
+    }
+    assert_eq!(
+        d0.warnings
+            .iter()
+            .filter(|w| w.contains("--join-gaps"))
+            .count(),
+        3,
+        "{:?}",
+        d0.warnings
+    );
+    let (rec, d) = run(true);
+    assert_eq!(rec.n_worms(), 8);
+    assert!(d.gap_joins.iter().all(|g| g.joined));
+    let scores = reconstruct::score_round_trip(&rec, &t, H);
+    assert_eq!(scores.len(), 8);
+    check(&scores, 0.1, 0.03, 0.98, "8_worms broken and joined");
+    let mut joined: Vec<(i64, Vec<i64>)> = d
+        .labels
+        .iter()
+        .filter(|l| !l.joined_from.is_empty())
+        .map(|l| (l.label, l.joined_from.iter().map(|p| p.label).collect()))
+        .collect();
+    joined.sort();
+    for j in &mut joined {
+        j.1.sort_unstable();
+    }
+    assert_eq!(
+        joined,
+        vec![(3, vec![3, 9]), (5, vec![5, 10]), (6, vec![6, 6])]
+    );
+    let (rec2, d2) = run(true);
+    assert_eq!(d2, d);
+    assert_eq!(rec2.worms()[2].points, rec.worms()[2].points);
+}
+
+/// Ends that do not face each other, or are more than 2 h apart, are neither joined
+/// nor reported: a worm meeting another at a right angle 1 h from its end, and two
+/// collinear worms 3 h apart. Two collinear worms 1 h apart are joined.
+#[test]
+fn ends_at_an_angle_or_far_apart_are_not_joined() {
+    use tanglekit::tangle::{Worm, P3};
+    let line =
+        |a: P3, b: P3| -> Vec<P3> { (0..=40).map(|i| a + (b - a) * (i as f64 / 40.0)).collect() };
+    let worms = vec![
+        Worm::new(0, line(P3::new(0.0, 0.0, 0.0), P3::new(20.0 * H, 0.0, 0.0))),
+        Worm::new(
+            1,
+            line(P3::new(21.0 * H, 0.0, 0.0), P3::new(41.0 * H, 0.0, 0.0)),
+        ),
+        Worm::new(
+            2,
+            line(P3::new(44.0 * H, 0.0, 0.0), P3::new(64.0 * H, 0.0, 0.0)),
+        ),
+        Worm::new(3, line(P3::new(-H, -H, 0.0), P3::new(-H, -21.0 * H, 0.0))),
+    ];
+    let t = Tangle::new(worms, Some(H), "mm").unwrap();
+    let v = reconstruct::voxelize(
+        &t,
+        &VoxelizeOptions {
+            voxel_size: [H / 3.0; 3],
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let vol = v.to_label_volume("ends.nii.gz");
+    let (rec, d) = reconstruct::reconstruct_labels(
+        &vol,
+        &ReconstructOptions {
+            join_gaps: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    assert_eq!(d.gap_joins.len(), 1, "{:?}", d.gap_joins);
+    let g = &d.gap_joins[0];
+    assert_eq!((g.a.label, g.b.label), (1, 2));
+    assert!((g.gap_h - 1.0).abs() < 0.3, "{g:?}");
+    assert_eq!(rec.n_worms(), 3);
+    let joined = rec.worms().iter().find(|w| w.label == Some(1)).unwrap();
+    let len: f64 = joined.points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    assert!((len / (41.0 * H) - 1.0).abs() < 0.02, "joined length {len}");
 }
 
 #[test]

@@ -692,4 +692,80 @@ mod tests {
         )
         .is_err());
     }
+
+    #[test]
+    fn oblique_axes_keep_the_tube_and_cuts_make_labels_and_gaps() {
+        let pts: Vec<P3> = (0..=10).map(|i| P3::new(i as f64, 0.13, 0.07)).collect();
+        let t = Tangle::new(vec![Worm::new(0, pts)], Some(0.5), "mm").unwrap();
+        let (c, s) = (30f64.to_radians().cos(), 30f64.to_radians().sin());
+        let axes = Matrix3::new(c, -s, 0.0, s, c, 0.3, 0.0, 0.0, 1.0);
+        let v = voxelize(
+            &t,
+            &VoxelizeOptions {
+                voxel_size: [0.05; 3],
+                axes: Some(axes),
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        // The voxel volume is |det| of the affine's 3 x 3 block; the tube keeps the
+        // cylinder's volume, and every voxel centre lies within h of the axis.
+        let m: Matrix3<f64> = v.affine.fixed_view::<3, 3>(0, 0).into();
+        let vol = v.counts[0] as f64 * m.determinant().abs();
+        let exact = std::f64::consts::PI * 0.25 * 10.0;
+        assert!((vol / exact - 1.0).abs() < 0.015, "{vol} vs {exact}");
+        assert!((m.column(2).norm() - 0.05).abs() < 1e-12);
+        let [nx, ny, _] = v.dims;
+        for (idx, &l) in v.labels.iter().enumerate() {
+            if l == 1 {
+                let u = nalgebra::Vector4::new(
+                    (idx % nx) as f64,
+                    ((idx / nx) % ny) as f64,
+                    (idx / (nx * ny)) as f64,
+                    1.0,
+                );
+                let p = v.affine * u;
+                let r = ((p.y - 0.13).powi(2) + (p.z - 0.07).powi(2)).sqrt();
+                assert!(r <= 0.5 + 1e-9 && p.x >= -1e-9 && p.x <= 10.0 + 1e-9);
+            }
+        }
+        // A cut to a new label, and a gap of 1 (length) within the label.
+        let cut = |gap: f64, new_label: bool| {
+            voxelize(
+                &t,
+                &VoxelizeOptions {
+                    voxel_size: [0.05; 3],
+                    cuts: vec![Cut {
+                        worm: 0,
+                        gap,
+                        new_label,
+                    }],
+                    ..Default::default()
+                },
+            )
+            .unwrap()
+        };
+        let whole = cut(0.0, false).counts;
+        let split = cut(0.0, true).counts;
+        assert_eq!(split.len(), 2);
+        assert_eq!(split[0] + split[1], whole[0]);
+        assert!(split[0].abs_diff(split[1]) * 50 < whole[0], "{split:?}");
+        let gap = cut(1.0, false).counts;
+        assert_eq!(gap.len(), 1);
+        let removed = (whole[0] - gap[0]) as f64 * 0.05f64.powi(3);
+        let want = std::f64::consts::PI * 0.25 * 1.0;
+        assert!((removed / want - 1.0).abs() < 0.05, "{removed} vs {want}");
+        assert!(voxelize(
+            &t,
+            &VoxelizeOptions {
+                cuts: vec![Cut {
+                    worm: 3,
+                    gap: 0.0,
+                    new_label: true
+                }],
+                ..Default::default()
+            }
+        )
+        .is_err());
+    }
 }
