@@ -184,7 +184,8 @@ fn main() {
             println!("| voxels | tangle | worms back | worst RMS (h) | worst length error | worst coverage |");
             println!("|---|---|---|---|---|---|");
             let (f, g) = (H / 3.0, H);
-            let shapes: Vec<(&str, [f64; 3], Option<nalgebra::Matrix3<f64>>)> = vec![
+            type Shape = (&'static str, [f64; 3], Option<nalgebra::Matrix3<f64>>);
+            let shapes: Vec<Shape> = vec![
                 ("h x h/3 x h/3 (coarse x)", [g, f, f], None),
                 ("h/3 x h x h/3 (coarse y)", [f, g, f], None),
                 ("h/3 x h/3 x h (coarse z)", [f, f, g], None),

@@ -284,7 +284,13 @@ fn coarse_x_and_y_axes_and_an_oblique_grid_round_trip() {
     needs_reference!("coarse_x_and_y_axes_and_an_oblique_grid_round_trip");
     let (f, g) = (H / 3.0, H);
     let random = synth::random_tangle(1, 8, 80.0 * H, H).unwrap();
-    let cases: [(&str, Tangle, [f64; 3], Option<nalgebra::Matrix3<f64>>); 6] = [
+    type Case = (
+        &'static str,
+        Tangle,
+        [f64; 3],
+        Option<nalgebra::Matrix3<f64>>,
+    );
+    let cases: [Case; 6] = [
         (
             "8_worms, coarse x",
             common::reference_tangle("8_worms.mat", H),

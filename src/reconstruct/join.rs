@@ -99,6 +99,9 @@ fn angle_deg(a: &P3, b: &P3) -> f64 {
     a.dot(b).clamp(-1.0, 1.0).acos().to_degrees()
 }
 
+/// (score, worm a, end a is its end, worm b, end b is its end, gap, h, angle).
+type Candidate = (f64, usize, bool, usize, bool, f64, f64, f64);
+
 fn root(p: &mut [usize], mut i: usize) -> usize {
     while p[i] != i {
         p[i] = p[p[i]];
@@ -122,8 +125,7 @@ pub(crate) fn join_gaps(
 ) -> (Vec<Worm>, Vec<LabelDiagnostics>, Vec<GapJoin>) {
     let n = worms.len();
     let cos45 = 45f64.to_radians().cos();
-    // (score, worm a, end a is the end, worm b, end b is the end, gap, h, angle)
-    let mut cand: Vec<(f64, usize, bool, usize, bool, f64, f64, f64)> = Vec::new();
+    let mut cand: Vec<Candidate> = Vec::new();
     let tangents: Vec<[Option<P3>; 2]> = worms
         .iter()
         .zip(&diags)
@@ -166,7 +168,7 @@ pub(crate) fn join_gaps(
                     };
                     let g = tip(j, ej) - tip(i, ei);
                     let d = g.norm();
-                    if !(d <= max_gap * h + voxel) {
+                    if d.is_nan() || d > max_gap * h + voxel {
                         continue;
                     }
                     if ti.dot(&-tj) < cos45 {

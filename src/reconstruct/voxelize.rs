@@ -295,7 +295,7 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
         None => Matrix3::from_diagonal(&P3::new(vs[0], vs[1], vs[2])),
         Some(ax) => {
             let mut m = ax;
-            for c in 0..3 {
+            for (c, &step) in vs.iter().enumerate() {
                 let n = ax.column(c).norm();
                 if !(n.is_finite() && n > 0.0) {
                     return Err(Error::Invalid(format!(
@@ -303,7 +303,7 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
                         ax.column(c).as_slice()
                     )));
                 }
-                m.set_column(c, &(ax.column(c) * (vs[c] / n)));
+                m.set_column(c, &(ax.column(c) * (step / n)));
             }
             m
         }
