@@ -66,9 +66,13 @@
 //! over 150 degrees round it); a pass whose bins are not 70 % pinned uses the
 //! centroids throughout (a worm lying in a slice plane with a slice through its
 //! axis, where the centroid is unbiased), because mixing the two along a worm
-//! zigzags. Coarse spacings of 0.8-0.9 of the radius (where the diffusion-map
-//! ordering already fails) and a coarse x axis still fail on some tangles
-//! (BENCHMARKS.md).
+//! zigzags. The end pieces' lengths count each voxel by the part of its extent along
+//! the end tangent that lies in the window (a coarse slice is otherwise all in or all
+//! out, and a worm running along the coarse axis gained or lost a slice at each end).
+//! Coarse spacings of 0.8-0.9 of the radius (where the diffusion-map ordering already
+//! fails) still fail, and so do self-contacts across the coarse axis whose gap is
+//! thinner than a slice (no background voxel separates the passes; BENCHMARKS.md,
+//! "Any coarse axis").
 //!
 //! Measured (BENCHMARKS.md): on volumes voxelized at h/3 from the authors' tangled
 //! 21-worm cluster and from generated tangles with hairpins, touching coils and
