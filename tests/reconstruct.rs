@@ -592,6 +592,104 @@ fn commands_voxelize_and_reconstruct_end_to_end() {
     assert!(!dir.join("x").join("tangle.json").exists());
 }
 
+/// The new options through the commands: `voxelize --split-labels --axes` writes
+/// worms split into two labels (one with a 2 h gap) on an oblique grid, `reconstruct` warns and reports without
+/// `--join-gaps` and joins with it; malformed option values are refused by name.
+#[test]
+fn commands_split_gaps_axes_and_join_gaps() {
+    let dir = common::scratch("cli-join");
+    let exe = env!("CARGO_BIN_EXE_tanglekit");
+    use tanglekit::tangle::{Worm, P3};
+    // Three straight worms 5 h apart, slanted against the grid.
+    let worms: Vec<Worm> = (0..3)
+        .map(|k| {
+            let a = P3::new(0.0, 5.0 * H * k as f64, 0.0);
+            let d = P3::new(30.0 * H, 4.0 * H, 3.0 * H);
+            Worm::new(k, (0..=60).map(|i| a + d * (i as f64 / 60.0)).collect())
+        })
+        .collect();
+    let t = Tangle::new(worms, Some(H), "mm").unwrap();
+    let tj = dir.join("t.json");
+    tanglekit::io::save_tangle(&t, &tj).unwrap();
+    let vol = dir.join("v.nii.gz");
+    let run = |args: &[&str]| Command::new(exe).args(args).output().unwrap();
+    let o = run(&[
+        "voxelize",
+        tj.to_str().unwrap(),
+        "--voxel-size",
+        "0.1",
+        "--split-labels",
+        "0,2:0.6",
+        "--axes",
+        "0.866,-0.5,0,0.5,0.866,0,0,0,1",
+        "--out",
+        vol.to_str().unwrap(),
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    assert!(String::from_utf8_lossy(&o.stdout).contains("(5 labels)"));
+    let rec = |out: &str, join: bool| {
+        let out = dir.join(out);
+        let mut a = vec![
+            "reconstruct",
+            vol.to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+            "--no-analysis",
+        ];
+        if join {
+            a.push("--join-gaps");
+        }
+        let o = run(&a);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let d: serde_json::Value =
+            serde_json::from_slice(&std::fs::read(out.join("reconstruct.json")).unwrap()).unwrap();
+        (String::from_utf8_lossy(&o.stderr).to_string(), d)
+    };
+    let (err, d) = rec("r0", false);
+    assert_eq!(d["n_worms"], 5, "{err}");
+    assert_eq!(
+        d["gap_joins"].as_array().unwrap().len(),
+        2,
+        "{}",
+        d["gap_joins"]
+    );
+    assert_eq!(err.matches("pass --join-gaps").count(), 2, "{err}");
+    let (_, d) = rec("r1", true);
+    assert_eq!(d["n_worms"], 3);
+    let from: Vec<usize> = d["labels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| {
+            l.get("joined_from")
+                .map_or(0, |j| j.as_array().unwrap().len())
+        })
+        .collect();
+    assert_eq!(from, vec![2, 0, 2]);
+    for (flag, val, want) in [
+        ("--gaps", "2", "needs a gap length"),
+        ("--split-labels", "x", "0-based worm index"),
+        ("--axes", "1,0,0,0,1,0,0,0", "9 finite numbers"),
+        ("--axes", "1,1,0,0,0,0,0,0,1", "independent"),
+        ("--split-labels", "7", "worms 0..2"),
+    ] {
+        let o = run(&[
+            "voxelize",
+            tj.to_str().unwrap(),
+            "--voxel-size",
+            "0.1",
+            flag,
+            val,
+            "--out",
+            dir.join("bad.nii.gz").to_str().unwrap(),
+        ]);
+        assert!(!o.status.success(), "{flag} {val}");
+        let err = String::from_utf8_lossy(&o.stderr);
+        assert!(err.contains(want), "{flag} {val}: {err}");
+        assert!(!dir.join("bad.nii.gz").exists());
+    }
+}
+
 #[test]
 fn tiny_label_is_skipped_with_a_warning_naming_it() {
     let dir = common::scratch("tiny");
