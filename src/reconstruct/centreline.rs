@@ -66,9 +66,13 @@
 //! over 150 degrees round it); a pass whose bins are not 70 % pinned uses the
 //! centroids throughout (a worm lying in a slice plane with a slice through its
 //! axis, where the centroid is unbiased), because mixing the two along a worm
-//! zigzags. Coarse spacings of 0.8-0.9 of the radius (where the diffusion-map
-//! ordering already fails) and a coarse x axis still fail on some tangles
-//! (BENCHMARKS.md).
+//! zigzags. The end pieces' lengths count each voxel by the part of its extent along
+//! the end tangent that lies in the window (a coarse slice is otherwise all in or all
+//! out, and a worm running along the coarse axis gained or lost a slice at each end).
+//! Coarse spacings of 0.8-0.9 of the radius (where the diffusion-map ordering already
+//! fails) still fail, and so do self-contacts across the coarse axis whose gap is
+//! thinner than a slice (no background voxel separates the passes; BENCHMARKS.md,
+//! "Any coarse axis").
 //!
 //! Measured (BENCHMARKS.md): on volumes voxelized at h/3 from the authors' tangled
 //! 21-worm cluster and from generated tangles with hairpins, touching coils and
@@ -204,6 +208,10 @@ pub struct LabelDiagnostics {
     /// turn it took at a gap or join (1 for a worm that needed neither).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub confidence: Option<f64>,
+    /// A worm joined across segmentation gaps (`--join-gaps`): the pieces it was
+    /// made of, in order along it; empty for a worm fitted in one piece.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub joined_from: Vec<super::join::JoinedPiece>,
     pub warnings: Vec<String>,
 }
 
@@ -239,10 +247,74 @@ pub struct LabelFit {
     pub diag: LabelDiagnostics,
 }
 
-fn percentile(v: &[f64], q: f64) -> f64 {
+/// The q-quantile of `v` (nearest rank, no interpolation); `v` must not be empty.
+pub(crate) fn percentile(v: &[f64], q: f64) -> f64 {
     let mut s: Vec<f64> = v.to_vec();
     s.sort_by(|a, b| a.total_cmp(b));
     s[((s.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Exact Euclidean distance transform of a voxel set, with the background it was
+/// measured to. Both the fit and the separation need the depth of every voxel (the
+/// tube core, the radius estimate), and the fit also needs the shell itself (its
+/// voxels enter the cross-section centroids) and the set (boundary crossings), so
+/// one function computes all three and no caller recomputes them.
+pub struct DistanceTransform {
+    /// Depth of each voxel (in the order given): the world distance from its centre
+    /// to the nearest centre of the background shell. Distances are taken between
+    /// world positions, so anisotropic and oblique grids get their true spacing.
+    pub depth: Vec<f64>,
+    /// The background voxels that are 6-neighbours of the set (indices may be -1 or
+    /// past the volume), sorted, and their world positions.
+    pub shell: Vec<[i64; 3]>,
+    pub shell_world: Vec<[f64; 3]>,
+    /// The voxels as a set, for neighbour look-ups.
+    pub set: HashSet<[u32; 3], VoxelHash>,
+}
+
+/// See [`DistanceTransform`]: a k-d tree of the shell answers each voxel's nearest
+/// background, which is exact (not a chamfer approximation) on any affine grid.
+pub fn distance_transform(voxels: &[[u32; 3]], grid: &Grid) -> DistanceTransform {
+    let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
+    let mut shell: HashSet<[i64; 3], VoxelHash> = HashSet::default();
+    for v in voxels {
+        let vi = [v[0] as i64, v[1] as i64, v[2] as i64];
+        for (ax, dlt) in [(0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1)] {
+            let mut n = vi;
+            n[ax] += dlt;
+            let inside = n.iter().all(|&c| c >= 0 && c <= u32::MAX as i64)
+                && set.contains(&[n[0] as u32, n[1] as u32, n[2] as u32]);
+            if !inside {
+                shell.insert(n);
+            }
+        }
+    }
+    let mut shell_v: Vec<[i64; 3]> = shell.into_iter().collect();
+    shell_v.sort_unstable();
+    let shell_w: Vec<[f64; 3]> = shell_v
+        .iter()
+        .map(|n| {
+            let p = grid.world(n[0] as f64, n[1] as f64, n[2] as f64);
+            [p.x, p.y, p.z]
+        })
+        .collect();
+    let stree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&shell_w);
+    let depth = voxels
+        .iter()
+        .map(|v| {
+            let p = grid.world(v[0] as f64, v[1] as f64, v[2] as f64);
+            stree
+                .nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z])
+                .distance
+                .sqrt()
+        })
+        .collect();
+    DistanceTransform {
+        depth,
+        shell: shell_v,
+        shell_world: shell_w,
+        set,
+    }
 }
 
 fn length(line: &[P3]) -> f64 {
@@ -635,12 +707,39 @@ fn principal_pass(
                 0.0
             }
         };
-        let ext0 = end_length(
-            count(f64::NEG_INFINITY, s_first),
-            count(s_first, s_first + span),
-        );
-        let ext1 = end_length(count(s_last, f64::INFINITY), count(s_last - span, s_last));
-        let _ = (&half_along, smin, smax);
+        // Anisotropic grids: a coarse slice at the window's edge is all in or all
+        // out of a count, so the end length jumps by a slice (h at h/3 x h/3 x h)
+        // with the slice phase. Each voxel is counted instead by the part of its
+        // extent along the end tangent that falls in the window (its partial volume).
+        let frac_count = |lo: f64, hi: f64, ha: f64| {
+            sd.iter()
+                .zip(wts)
+                .filter(|(&(_, d), &w)| w >= 1.0 && d <= accept)
+                .map(|(&(s, _), _)| ((s + ha).min(hi) - (s - ha).max(lo)).max(0.0) / (2.0 * ha))
+                .sum::<f64>()
+        };
+        let (ext0, ext1) = if crossings.is_some() {
+            let (h0, h1) = (half_along(&t0), half_along(&t1));
+            (
+                end_length(
+                    frac_count(f64::NEG_INFINITY, s_first, h0),
+                    frac_count(s_first, s_first + span, h0),
+                ),
+                end_length(
+                    frac_count(s_last, f64::INFINITY, h1),
+                    frac_count(s_last - span, s_last, h1),
+                ),
+            )
+        } else {
+            (
+                end_length(
+                    count(f64::NEG_INFINITY, s_first),
+                    count(s_first, s_first + span),
+                ),
+                end_length(count(s_last, f64::INFINITY), count(s_last - span, s_last)),
+            )
+        };
+        let _ = (smin, smax);
         if t0.iter().all(|v| v.is_finite()) && ext0 > 0.0 {
             out.insert(0, out[0] + t0 * ext0);
         }
@@ -703,6 +802,7 @@ pub fn fit_label(
         component: None,
         junctions: Vec::new(),
         confidence: None,
+        joined_from: Vec::new(),
         warnings: Vec::new(),
     };
     let skip = |mut diag: LabelDiagnostics, why: String| {
@@ -740,39 +840,12 @@ pub fn fit_label(
         .map(|v| grid.world(v[0] as f64, v[1] as f64, v[2] as f64))
         .collect();
     // Exact EDT to the label's 6-neighbour background shell.
-    let set: HashSet<[u32; 3], VoxelHash> = kept.iter().copied().collect();
-    let mut shell: HashSet<[i64; 3], VoxelHash> = HashSet::default();
-    for v in &kept {
-        let vi = [v[0] as i64, v[1] as i64, v[2] as i64];
-        for (ax, dlt) in [(0, -1), (0, 1), (1, -1), (1, 1), (2, -1), (2, 1)] {
-            let mut n = vi;
-            n[ax] += dlt;
-            let inside = n.iter().all(|&c| c >= 0 && c <= u32::MAX as i64)
-                && set.contains(&[n[0] as u32, n[1] as u32, n[2] as u32]);
-            if !inside {
-                shell.insert(n);
-            }
-        }
-    }
-    let mut shell_v: Vec<[i64; 3]> = shell.into_iter().collect();
-    shell_v.sort_unstable();
-    let shell_w: Vec<[f64; 3]> = shell_v
-        .iter()
-        .map(|n| {
-            let p = grid.world(n[0] as f64, n[1] as f64, n[2] as f64);
-            [p.x, p.y, p.z]
-        })
-        .collect();
-    let stree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&shell_w);
-    let dt: Vec<f64> = pts
-        .iter()
-        .map(|p| {
-            stree
-                .nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z])
-                .distance
-                .sqrt()
-        })
-        .collect();
+    let DistanceTransform {
+        depth: dt,
+        shell_world: shell_w,
+        set,
+        ..
+    } = distance_transform(&kept, grid);
     let sp = grid.spacing();
     let a_min = sp.iter().cloned().fold(f64::INFINITY, f64::min);
     let a_max = sp.iter().cloned().fold(0.0, f64::max);
