@@ -160,7 +160,7 @@ fn plan_reader_survives_mutations() {
     let base = std::fs::read_to_string(&path).unwrap();
     let plan = tanglekit::ensemble::Plan::parse(&base, &path).unwrap();
     assert_eq!(plan.members.len(), 6);
-    let mut accepted = 0;
+    let (mut accepted, mut refused) = (0, 0);
     for (k, m) in mutations(&base, 5, 600).iter().enumerate() {
         let Ok(text) = std::str::from_utf8(m) else {
             continue;
@@ -176,6 +176,7 @@ fn plan_reader_survives_mutations() {
                 );
             }
             Err(e) => {
+                refused += 1;
                 let e = e.to_string();
                 assert!(e.contains("tiny.toml"), "plan mutation {k}: {e}");
                 assert!(
@@ -187,5 +188,9 @@ fn plan_reader_survives_mutations() {
     }
     // The truncations that stop inside the comment header still parse (to nothing
     // usable or a valid prefix), so some mutations are accepted and some refused.
-    assert!(accepted > 0 && accepted < 600 + base.len(), "{accepted}");
+    // Both branches must be exercised, or the per-mutation checks above test nothing.
+    assert!(
+        accepted > 0 && refused > 0,
+        "{accepted} accepted, {refused} refused"
+    );
 }
