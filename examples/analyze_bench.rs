@@ -59,7 +59,7 @@ fn main() {
         let (an_wall, an_cpu) = (t1.elapsed().as_secs_f64(), cpu_seconds() - c1);
         let dir = std::env::temp_dir().join(format!("tk-analyze-bench-{n}"));
         let t2 = Instant::now();
-        analysis::output::write_outputs(&a, &tangle, &dir).expect("write");
+        tanglekit::output::analysis::write_outputs(&a, &tangle, &dir).expect("write");
         let out_wall = t2.elapsed().as_secs_f64();
         let _ = std::fs::remove_dir_all(&dir);
         println!(

@@ -29,7 +29,7 @@ use tanglekit::meanfield::obstacles::{Lattice, Obstacles};
 use tanglekit::meanfield::phase::{self, Axis, TrajectoryPanel};
 use tanglekit::meanfield::tangling::Settings;
 use tanglekit::reconstruct::{self, CentrelineOptions, ReconstructOptions, VoxelizeOptions};
-use tanglekit::sim::{ensemble, params::Params, run, scene};
+use tanglekit::sim::{ensemble, params::Params, scene};
 
 /// The figures shown in the README (small copies in `OUTDIR/readme/`).
 const README: [&str; 4] = [
@@ -107,7 +107,7 @@ fn main() -> tanglekit::Result<()> {
                 ..Default::default()
             },
         )?;
-        analysis::output::write_outputs(&a, &example, &d)?;
+        tanglekit::output::analysis::write_outputs(&a, &example, &d)?;
         // Resampling changes the fields only: the topology figures would repeat.
         let only: &[&str] = if resample.is_some() {
             &["correlation", "tangle_strain", "tangle_chirality"]
@@ -129,7 +129,7 @@ fn main() -> tanglekit::Result<()> {
         ..Default::default()
     };
     let t = tanglekit::generate::random_tangle(&params)?;
-    tanglekit::generate::plot_tangle_views(
+    tanglekit::output::generate::plot_tangle_views(
         &d.join("packing.png"),
         &t,
         "12 worms, L = 20 mm, h = 0.25 mm, volume fraction 0.08, P = 5 mm, seed 1",
@@ -161,7 +161,7 @@ fn main() -> tanglekit::Result<()> {
             ..Default::default()
         },
     )?;
-    reconstruct::plot_reconstruction(&d.join("reconstruction.png"), &vol, &rec)?;
+    tanglekit::output::reconstruct::plot_reconstruction(&d.join("reconstruction.png"), &vol, &rec)?;
     collect(&d, "reconstruct", &[], &out, &mut names)?;
 
     // fit-gait on synthetic tracks of the purple-triangle gait.
@@ -185,7 +185,7 @@ fn main() -> tanglekit::Result<()> {
         ..Default::default()
     };
     let fits = gait::fit_trackset(&set, &opts);
-    gait::report::write_figures(&d, &set, &fits, &opts)?;
+    tanglekit::output::gait::write_figures(&d, &set, &fits, &opts)?;
     collect(&d, "fit_gait", &[], &out, &mut names)?;
 
     // phase diagram with the paper's six simulation gaits, and their trajectories.
@@ -234,12 +234,12 @@ fn main() -> tanglekit::Result<()> {
     p.seed = 2;
     let (sys, p, rep) = scene::from_tangle(&start, &p, &Default::default())?;
     let units = scene::output_units(&start, &rep, &p);
-    run::run_to_dir(
+    tanglekit::output::sim::run_to_dir(
         sys,
         &p,
         Some(&rep),
         &units,
-        &run::RunOptions {
+        &tanglekit::output::sim::RunOptions {
             out: d.clone(),
             checkpoint_every: None,
             images: true,

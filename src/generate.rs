@@ -465,7 +465,7 @@ pub fn random_tangle(params: &GenerateParams) -> Result<Tangle> {
     let pb = if params.progress {
         crate::util::progress(params.n_worms as u64, "generating")
     } else {
-        indicatif::ProgressBar::hidden()
+        crate::util::Progress::hidden()
     };
     let mut worms = Vec::with_capacity(params.n_worms);
     let mut restarts = 0usize;
@@ -605,21 +605,6 @@ pub fn point_clearance(tangle: &Tangle, cutoff: f64) -> Vec<Option<f64>> {
                 .map(move |p| g.nearest_other(p, p, wi, cutoff * cutoff).map(f64::sqrt))
         })
         .collect()
-}
-
-/// The packing figure ([`crate::plot::generate::packing_figure`]): top and side views
-/// of the worms as tubes of radius h and the distribution over centreline points of
-/// the distance to the nearest other worm, in units of h, with the no-overlap bound
-/// `min_distance` and the contact distance 2 h_eff = 2.5 h marked.
-pub fn plot_tangle_views(
-    path: &std::path::Path,
-    tangle: &Tangle,
-    title: &str,
-    min_distance: f64,
-) -> Result<()> {
-    let h = tangle.worm_radius().unwrap_or(1.0);
-    let clearance = point_clearance(tangle, crate::plot::generate::CLEARANCE_RANGE_H * h);
-    crate::plot::generate::packing_figure(path, tangle, title, &clearance, min_distance)
 }
 
 /// The first violation of the no-interpenetration rule of the module docs, found by

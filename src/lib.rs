@@ -7,9 +7,22 @@
 //! and the tangle graph ([`topology`]); worm-head tracks give the gait parameters
 //! alpha, lambda, v and hence the chirality number gamma and loop number R ([`gait`]);
 //! the mean-field model turns (gamma, R) into a tangling index T ([`meanfield`]); and a
-//! rod simulator evolves a tangle under the worms' own activity ([`sim`]). Every stage
-//! takes and returns plain data, reads and writes through [`io`] and draws through
-//! [`plot`]; the `tanglekit` binary is a thin layer of argument parsing over these.
+//! rod simulator evolves a tangle under the worms' own activity ([`sim`]).
+//!
+//! Layers, each using only those before it: [`geometry`] and [`topology`]; the stages
+//! [`analysis`], [`reconstruct`], [`gait`], [`meanfield`], [`sim`] (and [`generate`]),
+//! which take and return plain typed data, read input through [`io`] and never draw;
+//! `plot` (the figures, behind the `plot` feature) and [`output`], which writes each
+//! stage's files (JSON through the typed reports of [`io::report`], CSV, VTK, and
+//! PNG/GIF through `plot`); and the `tanglekit` binary (`src/cli/`, behind the `cli`
+//! feature), argument parsing that calls [`output`]. The simulator's file writers
+//! are observers of its run loop ([`sim::observe`]), so a caller can watch or stop a
+//! run without writing anything.
+//!
+//! Cargo features (all on by default): `plot` (plotters, image), `progress`
+//! (indicatif progress bars; without it [`util::Progress`] does nothing) and `cli`
+//! (clap, and both others). `cargo build --lib --no-default-features` builds the
+//! stages and their JSON, CSV and VTK outputs without any of these crates.
 
 pub mod analysis;
 pub mod error;
@@ -19,6 +32,8 @@ pub mod geometry;
 pub mod io;
 pub mod meanfield;
 pub mod numbers;
+pub mod output;
+#[cfg(feature = "plot")]
 pub mod plot;
 pub mod reconstruct;
 pub mod sim;

@@ -13,19 +13,65 @@ pub fn rng_for(seed: u64, stream: u64) -> ChaCha8Rng {
     r
 }
 
-/// A progress bar on stderr; indicatif hides it when stderr is not a terminal.
-pub fn progress(len: u64, message: &str) -> indicatif::ProgressBar {
-    let pb = indicatif::ProgressBar::with_draw_target(
-        Some(len),
-        indicatif::ProgressDrawTarget::stderr(),
-    );
-    pb.set_style(
-        indicatif::ProgressStyle::with_template("{msg:>12} [{bar:40}] {pos}/{len} ({eta} left)")
+/// A progress bar on stderr, or nothing.
+///
+/// With the `progress` feature (part of `cli`, on by default) this is an indicatif bar,
+/// which hides itself when stderr is not a terminal; without it every method does
+/// nothing, so that the library builds without indicatif and the stages need not
+/// know which it is. The bar only reports: results never depend on it.
+#[derive(Clone)]
+pub struct Progress {
+    #[cfg(feature = "progress")]
+    bar: indicatif::ProgressBar,
+}
+
+impl Progress {
+    /// A bar that draws nothing (for callers that asked for no progress).
+    pub fn hidden() -> Self {
+        Progress {
+            #[cfg(feature = "progress")]
+            bar: indicatif::ProgressBar::hidden(),
+        }
+    }
+
+    /// Count `n` more items done.
+    pub fn inc(&self, n: u64) {
+        #[cfg(feature = "progress")]
+        self.bar.inc(n);
+        #[cfg(not(feature = "progress"))]
+        let _ = n;
+    }
+
+    /// Remove the bar from the terminal.
+    pub fn finish_and_clear(&self) {
+        #[cfg(feature = "progress")]
+        self.bar.finish_and_clear();
+    }
+}
+
+/// A progress bar of `len` items on stderr, labelled `message`.
+pub fn progress(len: u64, message: &str) -> Progress {
+    #[cfg(feature = "progress")]
+    {
+        let pb = indicatif::ProgressBar::with_draw_target(
+            Some(len),
+            indicatif::ProgressDrawTarget::stderr(),
+        );
+        pb.set_style(
+            indicatif::ProgressStyle::with_template(
+                "{msg:>12} [{bar:40}] {pos}/{len} ({eta} left)",
+            )
             .unwrap_or_else(|_| indicatif::ProgressStyle::default_bar())
             .progress_chars("=> "),
-    );
-    pb.set_message(message.to_string());
-    pb
+        );
+        pb.set_message(message.to_string());
+        Progress { bar: pb }
+    }
+    #[cfg(not(feature = "progress"))]
+    {
+        let _ = (len, message);
+        Progress {}
+    }
 }
 
 #[cfg(test)]

@@ -926,7 +926,7 @@ fn fit_gait_pools_tracks_by_column() {
     assert!(csv.lines().next().unwrap().ends_with(",warnings,group"));
     assert_eq!(csv.lines().filter(|l| l.starts_with(",pooled,")).count(), 2);
     let (overlays, _) =
-        tanglekit::meanfield::phase::read_gait_overlays(&dir.join("o").join("gait.json")).unwrap();
+        tanglekit::output::phase::read_gait_overlays(&dir.join("o").join("gait.json")).unwrap();
     assert!(overlays
         .iter()
         .any(|o| o.label == "A (pooled, 4 tracks)" && !o.small));

@@ -70,7 +70,7 @@ fn edited(
 
 #[test]
 fn analysis_json_round_trips_and_is_what_the_analysis_says() {
-    use tanglekit::analysis::output::{self, AnalysisReport, Matrix, MatrixFormat};
+    use tanglekit::analysis::report::{self, AnalysisReport, Matrix, MatrixFormat};
     use tanglekit::analysis::{self as an, AnalyzeOptions};
     let dir = scratch("reports-analysis");
     let t =
@@ -85,8 +85,8 @@ fn analysis_json_round_trips_and_is_what_the_analysis_says() {
         )
         .unwrap();
         let out = dir.join(name);
-        output::write_outputs(&a, &t, &out).unwrap();
-        let file = output::read_analysis_report(&out.join("analysis.json")).unwrap();
+        tanglekit::output::analysis::write_outputs(&a, &t, &out).unwrap();
+        let file = report::read_analysis_report(&out.join("analysis.json")).unwrap();
         // The file is the in-memory report plus the matrices.
         let bare = AnalysisReport {
             matrix_format: None,
@@ -266,9 +266,10 @@ fn phase_json_round_trips_with_a_lattice_and_with_a_cross_section() {
 
 #[test]
 fn summary_and_run_gait_json_are_what_the_run_returned() {
+    use tanglekit::output::sim::RunOptions;
     use tanglekit::sim::heads::{read_run_gait, HeadTracks};
     use tanglekit::sim::params::Params;
-    use tanglekit::sim::run::{self, RunOptions};
+    use tanglekit::sim::run;
     let dir = scratch("reports-sim");
     let t =
         tanglekit::io::load_tangle(&fixture("eight_worms_sim.json"), &Default::default()).unwrap();
@@ -285,7 +286,9 @@ fn summary_and_run_gait_json_are_what_the_run_returned() {
         progress: false,
     };
     let mut heads = HeadTracks::default();
-    let summary = run::run_to_dir(sys, &p, Some(&rep), "sim", &opts, &mut [&mut heads]).unwrap();
+    let summary =
+        tanglekit::output::sim::run_to_dir(sys, &p, Some(&rep), "sim", &opts, &mut [&mut heads])
+            .unwrap();
     let file = run::read_summary(&out.join("summary.json")).unwrap();
     assert_eq!(file, summary);
     assert_eq!(file.seeding.as_ref(), Some(&rep));
@@ -413,7 +416,7 @@ fn readers_name_the_file_what_they_found_and_what_they_read() {
     let old = edited(&out.join("analysis.json"), &dir, "an-old", |v| {
         v["version"] = 0.into()
     });
-    let e = tanglekit::analysis::output::read_analysis_report(&old)
+    let e = tanglekit::analysis::report::read_analysis_report(&old)
         .unwrap_err()
         .to_string();
     assert!(

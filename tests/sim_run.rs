@@ -8,10 +8,11 @@ use common::{reference, scratch};
 fn eight_worms_file() -> std::path::PathBuf {
     std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/eight_worms_sim.json")
 }
+use tanglekit::output::sim::RunOptions;
 use tanglekit::sim::activity::Activity;
 use tanglekit::sim::integrator::Stepper;
 use tanglekit::sim::params::Params;
-use tanglekit::sim::run::{self, RunOptions};
+use tanglekit::sim::run;
 use tanglekit::sim::scene;
 
 fn opts(out: &std::path::Path, ck: Option<u64>, images: bool) -> RunOptions {
@@ -53,7 +54,15 @@ fn run_writes_every_output_and_a_consistent_summary() {
     let (sys, p, rep) = eight_worms_from(&reference("8_worms.mat"), 400, 4);
     assert_eq!(rep.wall_source, "file diskR");
     assert_eq!(p.wall_radius, Some(21.0));
-    let s = run::run_to_dir(sys, &p, Some(&rep), "sim", &opts(&out, None, true), &mut []).unwrap();
+    let s = tanglekit::output::sim::run_to_dir(
+        sys,
+        &p,
+        Some(&rep),
+        "sim",
+        &opts(&out, None, true),
+        &mut [],
+    )
+    .unwrap();
     for f in [
         "contact_link.csv",
         "summary.json",
@@ -124,7 +133,7 @@ fn run_writes_every_output_and_a_consistent_summary() {
 fn resume_from_a_checkpoint_continues_bit_for_bit() {
     let full = scratch("sim-full");
     let (sys, p, rep) = eight_worms(300, 3);
-    run::run_to_dir(
+    tanglekit::output::sim::run_to_dir(
         sys.clone(),
         &p,
         Some(&rep),
@@ -138,7 +147,7 @@ fn resume_from_a_checkpoint_continues_bit_for_bit() {
     let mut p2 = p.clone();
     p2.steps = 200;
     p2.frames = 2;
-    run::run_to_dir(
+    tanglekit::output::sim::run_to_dir(
         sys,
         &p2,
         Some(&rep),
@@ -152,7 +161,7 @@ fn resume_from_a_checkpoint_continues_bit_for_bit() {
     ck.params.steps = 300;
     ck.params.frames = 3;
     let resumed = scratch("sim-resumed");
-    run::continue_run(ck, &opts(&resumed, None, false), &mut []).unwrap();
+    tanglekit::output::sim::continue_run(ck, &opts(&resumed, None, false), &mut []).unwrap();
     let a = std::fs::read(full.join("final.json")).unwrap();
     let b = std::fs::read(resumed.join("final.json")).unwrap();
     assert!(a == b, "resumed run differs from the uninterrupted one");
@@ -367,7 +376,7 @@ fn a_blow_up_stops_at_an_energy_jump_naming_the_step_and_keeps_the_last_good_fra
         "the dt check refuses this dt"
     );
     p.check_dt = false;
-    let err = run::run_to_dir(
+    let err = tanglekit::output::sim::run_to_dir(
         sys,
         &p,
         Some(&rep),
@@ -711,10 +720,10 @@ fn a_library_observer_sees_every_frame_step_and_the_end() {
         end: Option<(u64, usize)>,
     }
     impl run::Observer for Record {
-        fn frame(&mut self, f: &FrameView) -> tanglekit::Result<()> {
+        fn frame(&mut self, f: &FrameView) -> tanglekit::Result<run::Flow> {
             self.frames
                 .push((f.index, f.sys.step, f.contact.total_contact_link_per_worm));
-            Ok(())
+            Ok(run::Flow::Continue)
         }
         fn after_step(&mut self, _: &tanglekit::sim::rod::RodSystem) -> tanglekit::Result<()> {
             self.steps += 1;
@@ -732,7 +741,8 @@ fn a_library_observer_sees_every_frame_step_and_the_end() {
         frame_files: false,
         ..opts(&out, None, false)
     };
-    let s = run::run_to_dir(sys, &p, Some(&rep), "sim", &o, &mut [&mut rec]).unwrap();
+    let s = tanglekit::output::sim::run_to_dir(sys, &p, Some(&rep), "sim", &o, &mut [&mut rec])
+        .unwrap();
     let seen: Vec<(usize, u64)> = rec.frames.iter().map(|f| (f.0, f.1)).collect();
     assert_eq!(seen, [(0, 0), (1, 25), (2, 50), (3, 75), (4, 100)]);
     assert_eq!(rec.steps, 100);
@@ -802,4 +812,163 @@ fn a_diverging_run_killed_before_its_blow_up_resumes_to_the_same_divergence() {
     simulate_killed_after(&scene(&killed), last_ck);
     diverges(&["--resume".into(), killed.clone().into()]);
     assert_same_outputs(&whole, &killed, "diverged run resumed");
+}
+
+/// Every file under `dir`, relative path -> bytes.
+fn files_under(dir: &std::path::Path) -> std::collections::BTreeMap<String, Vec<u8>> {
+    let mut out = std::collections::BTreeMap::new();
+    let mut stack = vec![dir.to_path_buf()];
+    while let Some(d) = stack.pop() {
+        for e in std::fs::read_dir(&d).unwrap().flatten() {
+            let p = e.path();
+            if p.is_dir() {
+                stack.push(p);
+            } else {
+                let rel = p.strip_prefix(dir).unwrap().to_string_lossy().into_owned();
+                out.insert(rel, std::fs::read(&p).unwrap());
+            }
+        }
+    }
+    out
+}
+
+/// `summary.json` without its wall-clock entries (the only non-deterministic ones).
+fn summary_without_timing(bytes: &[u8]) -> serde_json::Value {
+    let mut v: serde_json::Value = serde_json::from_slice(bytes).unwrap();
+    let m = v.as_object_mut().unwrap();
+    for k in ["wall_seconds", "vertex_steps_per_second"] {
+        assert!(m.remove(k).is_some(), "summary.json has {k}");
+    }
+    v
+}
+
+/// Ends the run at its `k`-th frame and counts the frames it saw.
+struct StopAt {
+    k: usize,
+    seen: usize,
+}
+
+impl run::Observer for StopAt {
+    fn frame(&mut self, _f: &tanglekit::sim::observe::FrameView) -> tanglekit::Result<run::Flow> {
+        self.seen += 1;
+        Ok(if self.seen == self.k {
+            run::Flow::Stop
+        } else {
+            run::Flow::Continue
+        })
+    }
+}
+
+#[test]
+fn an_observer_that_stops_at_frame_k_leaves_exactly_k_frames() {
+    // 100 steps, frames every 10 steps; stopping at the 4th frame ends at step 30.
+    let (k, steps, frames) = (4usize, 100u64, 10u64);
+    let full = scratch("sim-stop-full");
+    let (sys, p, rep) = eight_worms(steps, frames);
+    let s_full = tanglekit::output::sim::run_to_dir(
+        sys,
+        &p,
+        Some(&rep),
+        "sim",
+        &opts(&full, None, true),
+        &mut [],
+    )
+    .unwrap();
+    assert_eq!((s_full.status.as_str(), s_full.steps), ("finished", steps));
+
+    let out = scratch("sim-stop");
+    let (sys, p, rep) = eight_worms(steps, frames);
+    let mut stop = StopAt { k, seen: 0 };
+    let s = tanglekit::output::sim::run_to_dir(
+        sys,
+        &p,
+        Some(&rep),
+        "sim",
+        &opts(&out, None, true),
+        &mut [&mut stop],
+    )
+    .unwrap();
+    assert_eq!(stop.seen, k, "no frame after the stop");
+    assert_eq!(s.status, "stopped");
+    assert_eq!(s.steps, (k as u64 - 1) * steps / frames);
+    let csv = std::fs::read_to_string(out.join("contact_link.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 1 + k, "header and k rows:\n{csv}");
+    let got = files_under(&out);
+    let vtp = got.keys().filter(|n| n.ends_with(".vtp")).count();
+    let json = got
+        .keys()
+        .filter(|n| n.starts_with("frames") && n.ends_with(".json"))
+        .count();
+    assert_eq!((vtp, json), (k, k));
+    let pvd = String::from_utf8(got["frames.pvd"].clone()).unwrap();
+    assert_eq!(pvd.matches("<DataSet").count(), k, "{pvd}");
+    // The frames before the stop are those of the uninterrupted run, byte for byte.
+    let want = files_under(&full);
+    for i in 0..k {
+        for ext in ["vtp", "json"] {
+            let n = std::path::Path::new("frames")
+                .join(format!("frame_{i:04}.{ext}"))
+                .to_string_lossy()
+                .into_owned();
+            assert!(got[&n] == want[&n], "{n} differs from the full run");
+        }
+    }
+    // The end state is the stopped frame's state.
+    assert!(
+        got["final.json"]
+            == got[&format!("frames{}frame_{:04}.json", std::path::MAIN_SEPARATOR, k - 1)]
+    );
+}
+
+#[test]
+fn do_nothing_observers_leave_the_outputs_byte_identical() {
+    struct Noop;
+    impl run::Observer for Noop {}
+    let (mut a, mut b) = (scratch("sim-noop-none"), scratch("sim-noop-two"));
+    for (dir, with) in [(&mut a, false), (&mut b, true)] {
+        let (sys, p, rep) = eight_worms(60, 3);
+        let (mut n1, mut n2) = (Noop, Noop);
+        let mut extra: Vec<&mut dyn run::Observer> = Vec::new();
+        if with {
+            extra.push(&mut n1);
+            extra.push(&mut n2);
+        }
+        tanglekit::output::sim::run_to_dir(
+            sys,
+            &p,
+            Some(&rep),
+            "sim",
+            &opts(dir, Some(30), true),
+            &mut extra,
+        )
+        .unwrap();
+    }
+    let (fa, fb) = (files_under(&a), files_under(&b));
+    assert_eq!(fa.keys().collect::<Vec<_>>(), fb.keys().collect::<Vec<_>>());
+    assert!(fa.contains_key("run.gif") && fa.contains_key("snapshot_end.png"));
+    for (name, bytes) in &fa {
+        if name == "summary.json" {
+            assert_eq!(
+                summary_without_timing(bytes),
+                summary_without_timing(&fb[name])
+            );
+        } else if name.ends_with("state.json") {
+            // The checkpoint carries the wall time too.
+            let strip = |b: &[u8]| {
+                let mut v: serde_json::Value = serde_json::from_slice(b).unwrap();
+                let m = v.as_object_mut().unwrap();
+                m.remove("wall_seconds");
+                if let Some(s) = m.get_mut("stats").and_then(|s| s.as_object_mut()) {
+                    s.remove("step_seconds");
+                }
+                v
+            };
+            assert_eq!(strip(bytes), strip(&fb[name]), "{name}");
+        } else {
+            assert!(
+                bytes == &fb[name],
+                "{name} differs with do-nothing observers"
+            );
+        }
+    }
 }

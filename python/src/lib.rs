@@ -548,7 +548,7 @@ impl PyAnalysis {
 
     /// analysis.json without the matrices, as a dict (field_summary, options, provenance ...).
     fn report<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
-        let r = analysis::output::AnalysisReport::new(&self.a, &self.tangle);
+        let r = analysis::report::AnalysisReport::new(&self.a, &self.tangle);
         json_to_py(py, &report_value(&r)?)
     }
 
@@ -556,13 +556,13 @@ impl PyAnalysis {
     /// figures) into `out`; returns the paths written.
     fn write(&self, py: Python<'_>, out: PathBuf) -> PyResult<Vec<PathBuf>> {
         let (a, t) = (self.a.clone(), self.tangle.clone());
-        py.detach(|| analysis::output::write_outputs(&a, &t, &out))
+        py.detach(|| tanglekit::output::analysis::write_outputs(&a, &t, &out))
             .map_err(to_py)
     }
 
     /// The terminal summary the CLI prints.
     fn summary(&self) -> String {
-        analysis::output::summary_text(&self.a, &self.tangle)
+        analysis::report::summary_text(&self.a, &self.tangle)
     }
 
     fn __repr__(&self) -> String {

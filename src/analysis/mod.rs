@@ -1,13 +1,13 @@
 //! The full analysis of one tangle (main text Figs. 1-2): fields, their correlation,
 //! topology at one contact radius and over a sweep, and the tangle spacing.
 //!
-//! [`analyze`] computes, [`output::write_outputs`] writes; both are library functions
+//! [`analyze`] computes, `crate::output::analysis::write_outputs` writes; both are library functions
 //! so that `reconstruct` and `simulate` produce the same report as `analyze` without
 //! going through the CLI. One [`PairTable`] (built for the largest radius asked for)
 //! serves the chosen radius and every radius of the sweep, so a sweep costs no extra
 //! linking numbers.
 
-pub mod output;
+pub mod report;
 
 use crate::error::{Error, Result};
 use crate::geometry::correlation::{

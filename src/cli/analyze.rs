@@ -63,8 +63,8 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     for w in &a.warnings {
         eprintln!("warning: {}: {w}", args.input.file.display());
     }
-    let files = analysis::output::write_outputs(&a, &tangle, &args.out)?;
-    print!("{}", analysis::output::summary_text(&a, &tangle));
+    let files = tanglekit::output::analysis::write_outputs(&a, &tangle, &args.out)?;
+    print!("{}", analysis::report::summary_text(&a, &tangle));
     println!("wrote {} files to {}", files.len(), args.out.display());
     Ok(())
 }

@@ -183,7 +183,8 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             opts.min_frames
         );
     }
-    let report = gait::report::write_report_grouped(&a.out, &set, &fits, &opts, &grouping)?;
+    let report =
+        tanglekit::output::gait::write_report_grouped(&a.out, &set, &fits, &opts, &grouping)?;
     use std::io::Write;
     let mut out = std::io::stdout().lock();
     let s = &report.summary;

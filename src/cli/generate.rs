@@ -86,7 +86,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             params.seed,
             u = params.units
         );
-        tanglekit::generate::plot_tangle_views(&png, &t, &title, params.min_distance())?;
+        tanglekit::output::generate::plot_tangle_views(&png, &t, &title, params.min_distance())?;
         println!("wrote {}", png.display());
     }
     Ok(())

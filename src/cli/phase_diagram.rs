@@ -2,10 +2,10 @@
 
 use super::tangling_index::ModelArgs;
 use std::path::PathBuf;
-use tanglekit::io::report::write_report;
 use tanglekit::meanfield::phase::{
     self, Axis, Overlay, PhaseReport, TrajectoryPanel, TrajectoryScore,
 };
+use tanglekit::output::phase::TrajectoryFigure;
 
 #[derive(Debug, clap::Args)]
 pub struct Args {
@@ -49,7 +49,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         overlays.extend(phase::read_point_overlays(p)?);
     }
     if let Some(g) = &args.gaits {
-        let (o, skipped) = phase::read_gait_overlays(g)?;
+        let (o, skipped) = tanglekit::output::phase::read_gait_overlays(g)?;
         if skipped > 0 {
             eprintln!(
                 "{}: {skipped} track(s) without likelihood or paper gamma and loop_number skipped",
@@ -64,15 +64,15 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
     let started = std::time::Instant::now();
     let d = phase::compute(ga, ra, &base, &set.obstacles, args.samples, args.model.seed)?;
     let seconds = started.elapsed().as_secs_f64();
-    d.write_csv(&args.out.join("phase.csv"))?;
     let title = format!(
         "Tangling index T, D_R/alpha = {}, r/l = {:.3}, L/l = {}, {}",
         base.noise, base.contact, base.length, set.describe.lattice
     );
-    tanglekit::plot::phase::diagram(&args.out.join("phase.png"), &d, &overlays, &title)?;
     let mut trajectory_scores = Vec::new();
+    let mut panels: Vec<TrajectoryPanel> = Vec::new();
+    let mut trajs = Vec::new();
     if args.trajectories {
-        let panels: Vec<TrajectoryPanel> = phase::trajectory_points(&d, &overlays)
+        panels = phase::trajectory_points(&d, &overlays)
             .into_iter()
             .map(|(label, g, r)| TrajectoryPanel {
                 label,
@@ -82,14 +82,7 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
         for p in &panels {
             p.settings.validate()?;
         }
-        let trajs = phase::sample_trajectories(&panels, &set.obstacles, args.model.seed);
-        tanglekit::plot::phase::trajectories(
-            &args.out.join("trajectories.png"),
-            &panels,
-            &trajs,
-            &set.obstacles,
-            overlays.len().saturating_sub(panels.len()),
-        )?;
+        trajs = phase::sample_trajectories(&panels, &set.obstacles, args.model.seed);
         let scores: Vec<usize> = trajs.iter().map(|t| t.score).collect();
         for (p, score) in panels.iter().zip(scores) {
             trajectory_scores.push(TrajectoryScore {
@@ -100,18 +93,31 @@ pub fn run(args: &Args) -> anyhow::Result<()> {
             });
         }
     }
+    let figure = TrajectoryFigure {
+        panels: &panels,
+        trajectories: &trajs,
+        obstacles: &set.obstacles,
+        omitted: overlays.len().saturating_sub(panels.len()),
+    };
     let report = PhaseReport::new(
         &d,
         &base,
         args.samples,
         args.model.seed,
-        set.describe,
+        set.describe.clone(),
         seconds,
-        overlays,
+        overlays.clone(),
         skipped_tracks,
         trajectory_scores,
     );
-    write_report(&args.out.join("phase.json"), &report)?;
+    tanglekit::output::phase::write_outputs(
+        &args.out,
+        &d,
+        &overlays,
+        &title,
+        args.trajectories.then_some(&figure),
+        &report,
+    )?;
     println!(
         "{} cells ({} above T* = 2), T from {:.2} to {:.2}, {seconds:.1} s; wrote {}",
         report.cells,

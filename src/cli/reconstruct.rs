@@ -96,10 +96,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     };
     let vol = reconstruct::read_labels(&a.volume)?;
     let (tangle, diag) = reconstruct::reconstruct_labels(&vol, &opts)?;
-    tanglekit::io::ensure_dir(&a.out)?;
-    tanglekit::io::save_tangle(&tangle, &a.out.join("tangle.json"))?;
-    tanglekit::io::report::write_report(&a.out.join("reconstruct.json"), &diag)?;
-    reconstruct::plot_reconstruction(&a.out.join("reconstruction.png"), &vol, &tangle)?;
+    tanglekit::output::reconstruct::write_outputs(&a.out, &vol, &tangle, &diag)?;
     for w in &diag.warnings {
         eprintln!("warning: {w}");
     }
@@ -109,8 +106,8 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             ..AnalyzeOptions::default()
         };
         let an = analysis::analyze(&tangle, &opts)?;
-        analysis::output::write_outputs(&an, &tangle, &a.out)?;
-        print!("{}", analysis::output::summary_text(&an, &tangle));
+        tanglekit::output::analysis::write_outputs(&an, &tangle, &a.out)?;
+        print!("{}", analysis::report::summary_text(&an, &tangle));
     }
     println!(
         "{} worms from {} labels (worm radius {:.4} {}, {}); wrote {}",

@@ -175,7 +175,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         .clone()
         .or_else(|| a.resume.clone())
         .expect("clap requires --out without --resume");
-    let opts = run::RunOptions {
+    let opts = tanglekit::output::sim::RunOptions {
         out: out.clone(),
         checkpoint_every: a.checkpoint_every,
         images: !a.no_images,
@@ -187,7 +187,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         if let Some(s) = a.steps {
             ck.extend_to(s)?;
         }
-        run::continue_run(ck, &opts, &mut extra)?
+        tanglekit::output::sim::continue_run(ck, &opts, &mut extra)?
     } else {
         let file = a.from_tangle.as_ref().expect("clap requires --from-tangle");
         let lo = tanglekit::io::LoadOptions {
@@ -255,7 +255,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             rep.max_overlap_after
         );
         let units = scene::output_units(&tangle, &rep, &p);
-        run::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut extra)?
+        tanglekit::output::sim::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut extra)?
     };
     println!(
         "{} steps, {} vertices, {:.1} s, {:.3e} vertex-steps/s, T_c {:.3} -> {:.3} (r = {:.3}); outputs in {}",

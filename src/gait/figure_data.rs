@@ -1,4 +1,4 @@
-//! What the fit-gait figures show, computed here and drawn by [`crate::plot::gait`]:
+//! What the fit-gait figures show, computed here and drawn by `crate::plot::gait`:
 //! per-frame turning directions of the longest tracks, their headings against alpha t,
 //! the recipe's medians against cut-off and the (gamma, R) point of every track with
 //! its interval.

@@ -290,7 +290,7 @@ pub fn reconstruct_labels(
     let pb = if opts.progress {
         crate::util::progress(jobs.len() as u64, "labels")
     } else {
-        indicatif::ProgressBar::hidden()
+        crate::util::Progress::hidden()
     };
     let fits: Vec<Result<centreline::LabelFit>> = jobs
         .par_iter()
@@ -611,32 +611,4 @@ pub fn score_round_trip(rec: &Tangle, truth: &Tangle, h: f64) -> Vec<WormScore> 
         });
     }
     out
-}
-
-/// Draw the labelled voxels with their fitted centrelines in three orthogonal
-/// projections ([`crate::plot::reconstruct::reconstruction_figure`]); above 4 million
-/// voxels every k-th is drawn.
-pub fn plot_reconstruction(path: &Path, vol: &LabelVolume, tangle: &Tangle) -> Result<()> {
-    let total = vol.n_foreground().max(1);
-    let stride = total.div_ceil(4_000_000).max(1);
-    let clouds: Vec<(usize, Vec<P3>)> = vol
-        .labels
-        .iter()
-        .enumerate()
-        .map(|(i, (lab, vox))| {
-            let wi = tangle
-                .worms()
-                .iter()
-                .position(|w| w.label == Some(*lab))
-                .unwrap_or(i);
-            (
-                wi,
-                vox.iter().step_by(stride).map(|v| vol.world(*v)).collect(),
-            )
-        })
-        .collect();
-    // World extent of one voxel along x, y and z.
-    let a = &vol.affine;
-    let size = [0, 1, 2].map(|w| (0..3).map(|c| a[(w, c)].abs()).sum::<f64>());
-    crate::plot::reconstruct::reconstruction_figure(path, tangle, &clouds, size)
 }

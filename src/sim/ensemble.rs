@@ -33,9 +33,10 @@
 //! `ensemble_tc.png`, which are then identical whatever the sharding.
 
 use super::params::Params;
-use super::run::{self, ContactRow, RunOptions};
+use super::run::{self, ContactRow};
 use super::scene;
 use crate::error::{Error, Result};
+use crate::output::sim::RunOptions;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -648,7 +649,7 @@ fn run_member(
         let ck = run::read_checkpoint(&part)?;
         (
             MemberOutcome::Resumed,
-            run::continue_run(ck, &opts, &mut observers),
+            crate::output::sim::continue_run(ck, &opts, &mut observers),
         )
     } else {
         if part.exists() {
@@ -675,7 +676,7 @@ fn run_member(
         let units = scene::output_units(&tangle, &rep, &p);
         (
             MemberOutcome::Ran,
-            run::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut observers),
+            crate::output::sim::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut observers),
         )
     };
     // A diverged run is a result (its summary says so), not a failure of the ensemble.
@@ -964,6 +965,7 @@ pub fn merge(dir: &Path) -> Result<EnsembleReport> {
     };
     write_csv(&dir.join("ensemble.csv"), &report)?;
     crate::io::report::write_report(&dir.join("ensemble.json"), &report)?;
+    #[cfg(feature = "plot")]
     crate::plot::ensemble::contact_link_by_group(&dir.join("ensemble_tc.png"), &report)?;
     Ok(report)
 }

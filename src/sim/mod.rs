@@ -26,9 +26,10 @@
 //! - [`scene`]: seeding from any tangle (resample, rescale, lift, container, overlap
 //!   relaxation) and generated benchmark scenes.
 //! - [`run`]: the runner: frame schedule, loop, checkpoints, exact resume and
-//!   `summary.json`; [`observe`]: the observers that write everything else
-//!   (`contact_link.csv`, VTK/JSON frames, PNG/GIF), restored on resume; [`render`]
-//!   draws the GIF.
+//!   `summary.json`; [`observe`]: the observer trait (PyElastica's callbacks), called
+//!   at every saved frame, able to stop the run there. The observers that write
+//!   everything else (`contact_link.csv`, VTK/JSON frames, PNG/GIF, restored on
+//!   resume) live above the simulator, in `crate::output::sim`.
 //!
 //! # Comparison with the authors' released simulator
 //!
@@ -94,7 +95,7 @@ pub mod heads;
 pub mod integrator;
 pub mod observe;
 pub mod params;
-pub mod render;
+
 pub mod rod;
 pub mod run;
 pub mod scene;

@@ -1,11 +1,15 @@
-//! Running a simulation to an output directory: the frame schedule, the loop,
-//! checkpoints and resume. What is written lives in [`super::observe`].
+//! Running a simulation: the frame schedule, the loop, checkpoints and resume.
 //!
 //! The runner owns the loop: `Stepper::step` advances the state; at every saved frame
-//! it measures T_c and hands the frame to the observers, at every `checkpoint_every`
-//! steps it writes a checkpoint, and at the end it hands the final state to the
-//! observers and writes `summary.json` last, so that a `summary.json` means the run's
-//! outputs are complete. Built-in outputs (all written atomically):
+//! it measures T_c and hands the frame to the observers ([`super::observe`]), any of
+//! which may end the run there ([`Flow::Stop`]); at every `checkpoint_every` steps it
+//! writes a checkpoint, and at the end it hands the final state to the observers and
+//! writes `summary.json` last, so that a `summary.json` means the run's outputs are
+//! complete. The runner itself writes only the checkpoint and the summary (what an
+//! exact resume and a complete run need); every other file is written by observers
+//! in `crate::output::sim`, which [`start`] and [`resume`] take like any other. With
+//! those writers attached (`crate::output::sim::run_to_dir`) a run leaves (all
+//! written atomically):
 //!
 //! - `contact_link.csv`: `step,time,total_contact_link_per_worm,mean_degree` at the
 //!   contact radius h_eff = `heff_link` h (the supplement measures simulated tangles at
@@ -29,8 +33,8 @@
 
 use super::activity::Activity;
 use super::integrator::Stepper;
-pub use super::observe::Observer;
 use super::observe::{self, FrameView, RunEnd, RunStart};
+pub use super::observe::{Flow, Observer};
 use super::params::Params;
 use super::rod::{Rod, RodSystem};
 use super::scene::{self, SeedReport};
@@ -57,18 +61,13 @@ pub fn contact_link_at(tangle: &Tangle, r: f64) -> Result<(f64, f64)> {
     Ok((s.total_contact_link_per_worm, s.mean_degree))
 }
 
-/// Options of [`run_to_dir`].
+/// Where a run keeps its checkpoint and summary, and how often it checkpoints.
 #[derive(Debug, Clone)]
-pub struct RunOptions {
+pub struct RunConfig {
     pub out: PathBuf,
     /// Write `checkpoint/state.json` every N steps (and at the end); `None` on a
     /// resume keeps the interval of the checkpoint resumed from.
     pub checkpoint_every: Option<u64>,
-    /// PNG snapshots, T_c plot and GIF.
-    pub images: bool,
-    /// VTK and JSON frames.
-    pub frame_files: bool,
-    pub progress: bool,
 }
 
 /// Everything needed to continue a run exactly.
@@ -269,6 +268,8 @@ impl RodSystem {
 #[derive(Debug, Clone, PartialEq, Serialize)]
 pub enum RunStatus {
     Finished,
+    /// An observer ended the run early ([`Flow::Stop`]) at a saved frame.
+    Stopped,
     Diverged(Divergence),
 }
 
@@ -313,7 +314,7 @@ pub struct Summary {
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub seeding: Option<SeedReport>,
     pub outputs: Vec<String>,
-    /// `finished` or `diverged`.
+    /// `finished`, `stopped` (by an observer) or `diverged`.
     pub status: String,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub divergence: Option<Divergence>,
@@ -346,13 +347,14 @@ fn zero_steps() -> Error {
     )
 }
 
-/// Simulate a scene already built (see [`scene::from_tangle`]) and write every output.
-pub fn run_to_dir(
+/// Simulate a scene already built (see [`scene::from_tangle`]), handing every saved
+/// frame to `observers` (which write whatever files the caller wants).
+pub fn start(
     sys: RodSystem,
     params: &Params,
     seed_report: Option<&SeedReport>,
     units: &str,
-    opts: &RunOptions,
+    opts: &RunConfig,
     observers: &mut [&mut dyn Observer],
 ) -> Result<Summary> {
     let act = Activity::new(&sys, params.seed);
@@ -385,7 +387,7 @@ pub fn run_to_dir(
     };
     let mut ck = Checkpoint::capture(&sys, &act, &base);
     ck.step = 0;
-    continue_run(ck, opts, observers)
+    resume(ck, opts, observers)
 }
 
 /// Read the checkpoint a run with `checkpoint_every` left in `dir`.
@@ -449,9 +451,9 @@ fn remove_partials(out: &Path) -> Result<()> {
 
 /// Continue (or start) a run from a checkpoint. `ck.params.steps` may have been
 /// raised to extend the run ([`Checkpoint::extend_to`] is applied to it).
-pub fn continue_run(
+pub fn resume(
     mut ck: Checkpoint,
-    opts: &RunOptions,
+    opts: &RunConfig,
     observers: &mut [&mut dyn Observer],
 ) -> Result<Summary> {
     ck.extend_to(ck.params.steps)?;
@@ -514,23 +516,7 @@ pub fn continue_run(
     let resumed_from = ck.step;
     let r_contact = p.heff_link * p.h;
 
-    let mut builtin: Vec<Box<dyn Observer>> = vec![Box::new(observe::ContactCsv)];
-    if opts.frame_files {
-        builtin.push(Box::<observe::FrameFiles>::default());
-    }
-    builtin.push(Box::<observe::FinalState>::default());
-    if opts.images {
-        builtin.push(Box::<observe::Snapshots>::default());
-        builtin.push(Box::<observe::Gif>::default());
-    }
-    if opts.progress {
-        builtin.push(Box::<observe::Progress>::default());
-    }
-    let mut all: Vec<&mut dyn Observer> = builtin
-        .iter_mut()
-        .map(|b| b.as_mut() as &mut dyn Observer)
-        .chain(observers.iter_mut().map(|o| &mut **o as &mut dyn Observer))
-        .collect();
+    let all: &mut [&mut dyn Observer] = observers;
 
     let source = ck.source.clone().unwrap_or_else(|| out.clone());
     {
@@ -558,7 +544,7 @@ pub fn continue_run(
                       sys: &RodSystem,
                       rows: &mut Vec<ContactRow>,
                       all: &mut [&mut dyn Observer]|
-     -> Result<()> {
+     -> Result<bool> {
         let tangle = scene::to_tangle(sys, &p, &ck.units)?;
         let (tc, deg) = contact_link_at(&tangle, r_contact)?;
         let row = ContactRow {
@@ -575,10 +561,12 @@ pub fn continue_run(
             tangle: &tangle,
             contact: row,
         };
+        // Every observer sees the frame, even after one has asked to stop.
+        let mut stop = false;
         for o in all.iter_mut() {
-            o.frame(&view)?;
+            stop |= o.frame(&view)? == Flow::Stop;
         }
-        Ok(())
+        Ok(stop)
     };
     let write_ck = |sys: &RodSystem,
                     act: &Activity,
@@ -603,8 +591,9 @@ pub fn continue_run(
     };
 
     let mut next = rows.len();
+    let mut stopped = false;
     if next < schedule.len() && schedule[next] == sys.step {
-        save_frame(next, &sys, &mut rows, &mut all)?;
+        stopped = save_frame(next, &sys, &mut rows, all)?;
         next += 1;
     }
     let frame_at = |rows: &[ContactRow], step: u64| {
@@ -621,7 +610,7 @@ pub fn continue_run(
     let mut timed_steps: u64 = 0;
     let mut step_seconds = 0.0;
     let mut failure: Option<(u64, Error)> = None;
-    while sys.step < p.steps {
+    while !stopped && sys.step < p.steps {
         let at = sys.step;
         let ts = std::time::Instant::now();
         if let Err(e) = stepper.step(&mut sys, &mut act) {
@@ -631,7 +620,7 @@ pub fn continue_run(
         step_seconds += ts.elapsed().as_secs_f64();
         timed_steps += 1;
         if next < schedule.len() && sys.step == schedule[next] {
-            save_frame(next, &sys, &mut rows, &mut all)?;
+            stopped = save_frame(next, &sys, &mut rows, all)?;
             last_good = sys.clone();
             last_good_act = act.clone();
             last_good_eref = stepper.energy_reference();
@@ -646,7 +635,7 @@ pub fn continue_run(
                 stepper.energy_reference(),
                 &rows,
                 stats_now(&stepper, timed_steps, step_seconds),
-                &all,
+                all,
                 wall_before + t0.elapsed().as_secs_f64(),
             )?;
             last_checkpoint = Some(sys.step);
@@ -667,11 +656,15 @@ pub fn continue_run(
                     stepper.energy_reference(),
                     &rows,
                     stats,
-                    &all,
+                    all,
                     wall,
                 )?;
             }
-            RunStatus::Finished
+            if stopped {
+                RunStatus::Stopped
+            } else {
+                RunStatus::Finished
+            }
         }
         Some((at, e)) => {
             write_ck(
@@ -680,7 +673,7 @@ pub fn continue_run(
                 last_good_eref,
                 &rows,
                 stats,
-                &all,
+                all,
                 wall,
             )?;
             let e = match e {
@@ -726,7 +719,7 @@ pub fn continue_run(
     );
     let divergence = match &status {
         RunStatus::Diverged(d) => Some(d.clone()),
-        RunStatus::Finished => None,
+        RunStatus::Finished | RunStatus::Stopped => None,
     };
     let summary = Summary {
         steps: final_sys.step,
@@ -756,10 +749,10 @@ pub fn continue_run(
         parameters: p.clone(),
         seeding,
         outputs,
-        status: if divergence.is_some() {
-            "diverged"
-        } else {
-            "finished"
+        status: match status {
+            RunStatus::Finished => "finished",
+            RunStatus::Stopped => "stopped",
+            RunStatus::Diverged(_) => "diverged",
         }
         .into(),
         divergence,

@@ -7,9 +7,9 @@
 //! ([`GifWriter`]) so that a run with checkpoints can keep its drawn frames and a
 //! resumed run replay them.
 
-use super::params::Params;
-use super::rod::RodSystem;
 use crate::error::{Error, Result};
+use crate::sim::params::Params;
+use crate::sim::rod::RodSystem;
 use crate::tangle::Tangle;
 use image::codecs::gif::{GifEncoder, Repeat};
 use std::path::{Path, PathBuf};
