@@ -20,7 +20,8 @@
 //!   (T_c(t)), `run.gif` (top view, one GIF frame per saved frame);
 //! - `summary.json`: steps, vertices, wall time, vertex-steps per second, final T_c,
 //!   every parameter, the seeding report, stepper statistics and `status`
-//!   (`finished`, or `diverged` with the step and the last good frame);
+//!   (`finished`, `stopped` by an observer, or `diverged` with the step and the last
+//!   good frame);
 //! - with `checkpoint_every`, `checkpoint/state.json` every N steps and at the end: the
 //!   complete state (exact shortest round-trip floats), the frame schedule, the rows
 //!   of `contact_link.csv` so far, the statistics and what the observers need, from
