@@ -5,7 +5,7 @@
 use crate::error::Result;
 use crate::gait::report::{GaitReport, GroupReport, Grouping};
 use crate::gait::tracks::TrackSet;
-use crate::gait::{FitOptions, TrackFit};
+use crate::gait::{Estimate, FitOptions, GroupFit, TrackFit};
 use std::path::Path;
 
 /// Write gait.json, gait.csv and (with `plot`) the figures into `dir`; returns the report.
@@ -35,7 +35,7 @@ pub fn write_report_grouped(
     }
     report.groups = grouping.groups.iter().map(GroupReport::new).collect();
     crate::io::report::write_report(&dir.join("gait.json"), &report)?;
-    crate::gait::report::write_csv_grouped(
+    write_csv_grouped(
         &dir.join("gait.csv"),
         fits,
         &grouping.groups,
@@ -65,7 +65,7 @@ pub fn write_figures_grouped(
     dir: &Path,
     set: &TrackSet,
     fits: &[TrackFit],
-    groups: &[crate::gait::GroupFit],
+    groups: &[GroupFit],
     opts: &FitOptions,
 ) -> Result<()> {
     use crate::gait::figure_data as fd;
@@ -81,4 +81,124 @@ pub fn write_figures_grouped(
     let mut scatter = fd::scatter_data(fits, opts);
     scatter.groups = fd::group_points(groups, opts);
     crate::plot::gait::scatter(&dir.join("scatter.png"), &scatter)
+}
+
+/// `gait.csv`: one row per track and method.
+pub fn write_csv(path: &Path, fits: &[TrackFit]) -> Result<()> {
+    write_csv_grouped(path, fits, &[], &[])
+}
+
+/// `gait.csv` with pooled fits: when there are groups, a last column `group` (the
+/// track's group) and one row per group with method `pooled`, an empty `track_id`, the
+/// group's spots and fitted time (s) as `n_spots` and `duration`, and its verdict's
+/// reason in `warnings`. Without groups the file is as [`write_csv`] writes it.
+pub fn write_csv_grouped(
+    path: &Path,
+    fits: &[TrackFit],
+    groups: &[GroupFit],
+    track_groups: &[Option<String>],
+) -> Result<()> {
+    let grouped = !groups.is_empty();
+    crate::io::write_atomic(path, |w| {
+        write!(w, "track_id,method,n_spots,duration,alpha,alpha_lo,alpha_hi,lambda,lambda_lo,lambda_hi,speed,speed_lo,speed_hi,gamma,gamma_lo,gamma_hi,loop_number,warnings")?;
+        writeln!(w, "{}", if grouped { ",group" } else { "" })?;
+        let o = |v: Option<f64>| {
+            v.filter(|x| x.is_finite())
+                .map(|x| format!("{x:.6}"))
+                .unwrap_or_default()
+        };
+        let lo = |c: Option<(f64, f64)>| o(c.map(|c| c.0));
+        let hi = |c: Option<(f64, f64)>| o(c.map(|c| c.1));
+        let quote = |s: &str| format!("\"{}\"", s.replace('"', "'"));
+        let like_cols = |e: &Estimate, l: &crate::gait::likelihood::LikelihoodFit| {
+            format!(
+                "{},{},{},{},{},{},{},{},{},{},{},{},{}",
+                o(Some(e.alpha)),
+                lo(l.alpha_ci),
+                hi(l.alpha_ci),
+                o(Some(e.lambda)),
+                lo(l.lambda_ci),
+                hi(l.lambda_ci),
+                o(Some(e.speed)),
+                lo(l.speed_ci),
+                hi(l.speed_ci),
+                o(e.gamma),
+                lo(l.gamma_ci),
+                hi(l.gamma_ci),
+                o(e.loop_number),
+            )
+        };
+        for (i, f) in fits.iter().enumerate() {
+            let warn = f.warnings.join("; ").replace('"', "'");
+            let g = if grouped {
+                format!(
+                    ",{}",
+                    quote(
+                        track_groups
+                            .get(i)
+                            .cloned()
+                            .flatten()
+                            .as_deref()
+                            .unwrap_or("")
+                    )
+                )
+            } else {
+                String::new()
+            };
+            if let Some((e, _)) = &f.paper {
+                writeln!(
+                    w,
+                    "{},paper,{},{},{},,,{},,,{},,,{},,,{},\"{}\"{g}",
+                    f.track_id,
+                    f.n_spots,
+                    f.duration,
+                    o(Some(e.alpha)),
+                    o(Some(e.lambda)),
+                    o(Some(e.speed)),
+                    o(e.gamma),
+                    o(e.loop_number),
+                    warn
+                )?;
+            }
+            if let Some((e, l)) = &f.likelihood {
+                writeln!(
+                    w,
+                    "{},likelihood,{},{},{},\"{}\"{g}",
+                    f.track_id,
+                    f.n_spots,
+                    f.duration,
+                    like_cols(e, l),
+                    warn
+                )?;
+            }
+            if f.paper.is_none() && f.likelihood.is_none() {
+                writeln!(
+                    w,
+                    "{},none,{},{},,,,,,,,,,,,,,\"{}\"{g}",
+                    f.track_id, f.n_spots, f.duration, warn
+                )?;
+            }
+        }
+        for g in groups {
+            let time = g
+                .verdict
+                .numbers
+                .iter()
+                .find(|(k, _)| k == "fitted_time_s")
+                .map(|p| p.1);
+            let cols = match &g.likelihood {
+                Some((e, l)) => like_cols(e, l),
+                None => ",,,,,,,,,,,,".into(),
+            };
+            writeln!(
+                w,
+                ",pooled,{},{},{cols},{},{}",
+                g.n_spots,
+                o(time),
+                quote(g.verdict.reason.as_deref().unwrap_or("")),
+                quote(&g.group)
+            )?;
+        }
+        Ok(())
+    })
 }
