@@ -251,13 +251,17 @@ pub fn merge(dir: &Path) -> Result<EnsembleReport> {
     };
     write_csv(&dir.join("ensemble.csv"), &report)?;
     crate::io::report::write_report(&dir.join("ensemble.json"), &report)?;
-    crate::plot::ensemble::contact_link_by_group(&dir.join("ensemble_tc.png"), &report)?;
-    let diagram = phase_diagram_for(&report)?;
-    crate::plot::ensemble::members_on_phase_diagram(
-        &dir.join("ensemble_phase.png"),
-        &diagram,
-        &report,
-    )?;
+    // The figures, and the phase diagram computed only to draw the members on it.
+    #[cfg(feature = "plot")]
+    {
+        crate::plot::ensemble::contact_link_by_group(&dir.join("ensemble_tc.png"), &report)?;
+        let diagram = phase_diagram_for(&report)?;
+        crate::plot::ensemble::members_on_phase_diagram(
+            &dir.join("ensemble_phase.png"),
+            &diagram,
+            &report,
+        )?;
+    }
     Ok(report)
 }
 

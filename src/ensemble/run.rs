@@ -6,9 +6,10 @@ use super::merge::merge;
 use super::plan::{member_dir, partial_dir, record_plan, Member, Plan, Shard};
 use super::spacing::SpacingTrack;
 use crate::error::{Error, Result};
+use crate::output::sim::RunOptions;
 use crate::sim::observe::Observer;
 use crate::sim::rod::RodSystem;
-use crate::sim::run::{self, RunOptions};
+use crate::sim::run;
 use crate::sim::scene;
 use serde::Serialize;
 use std::path::{Path, PathBuf};
@@ -101,7 +102,7 @@ fn run_member(
         let ck = run::read_checkpoint(&part)?;
         (
             MemberOutcome::Resumed,
-            run::continue_run(ck, &opts, &mut observers),
+            crate::output::sim::continue_run(ck, &opts, &mut observers),
         )
     } else {
         if part.exists() {
@@ -128,7 +129,7 @@ fn run_member(
         let units = scene::output_units(&tangle, &rep, &p);
         (
             MemberOutcome::Ran,
-            run::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut observers),
+            crate::output::sim::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut observers),
         )
     };
     // A diverged run is a result (its summary says so), not a failure of the ensemble.

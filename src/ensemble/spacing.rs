@@ -16,7 +16,7 @@
 
 use crate::error::{Error, Result};
 use crate::geometry::spacing::{tangle_spacing, End, TangleSpacing};
-use crate::sim::observe::{FrameView, Observer, RunEnd, RunStart};
+use crate::sim::observe::{Flow, FrameView, Observer, RunEnd, RunStart};
 use crate::sim::rod::RodSystem;
 use crate::sim::run::RunStatus;
 use serde::{Deserialize, Serialize};
@@ -99,7 +99,7 @@ impl Observer for SpacingTrack {
         };
         Ok(())
     }
-    fn frame(&mut self, f: &FrameView) -> Result<()> {
+    fn frame(&mut self, f: &FrameView) -> Result<Flow> {
         let step = f.sys.step;
         // A frame on the checkpoint's step may be seen again after a resume.
         self.rows.retain(|r| r.step < step);
@@ -111,7 +111,7 @@ impl Observer for SpacingTrack {
                 spacing: l,
             });
         }
-        Ok(())
+        Ok(Flow::Continue)
     }
     fn state(&self) -> Option<serde_json::Value> {
         serde_json::to_value(&self.rows).ok()
