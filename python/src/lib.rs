@@ -1214,6 +1214,328 @@ fn report_value<R: tanglekit::io::report::Report>(r: &R) -> PyResult<serde_json:
     tanglekit::io::report::to_value(r).map_err(to_py)
 }
 
+// --- simulation -------------------------------------------------------------------
+
+/// What a Python `simulate` keeps of every saved frame, and the callback that may stop
+/// the run: an observer of the library's runner like the file writers.
+struct FrameCollector {
+    callback: Option<Py<PyAny>>,
+    steps: Vec<u64>,
+    times: Vec<f64>,
+    total_contact_link: Vec<f64>,
+    mean_degree: Vec<f64>,
+    frames: Vec<Vec<Vec<P3>>>,
+    /// The callback's exception, re-raised once the run has unwound.
+    error: Option<PyErr>,
+}
+
+impl tanglekit::sim::observe::Observer for FrameCollector {
+    fn frame(
+        &mut self,
+        f: &tanglekit::sim::observe::FrameView,
+    ) -> tanglekit::Result<tanglekit::sim::observe::Flow> {
+        use tanglekit::sim::observe::Flow;
+        // A frame on the checkpoint's step may be seen twice after a resume; keep it once.
+        if self.steps.last() == Some(&f.contact.step) {
+            return Ok(Flow::Continue);
+        }
+        let curves: Vec<Vec<P3>> = f.tangle.worms().iter().map(|w| w.points.clone()).collect();
+        self.steps.push(f.contact.step);
+        self.times.push(f.contact.time);
+        self.total_contact_link
+            .push(f.contact.total_contact_link_per_worm);
+        self.mean_degree.push(f.contact.mean_degree);
+        let Some(cb) = &self.callback else {
+            self.frames.push(curves);
+            return Ok(Flow::Continue);
+        };
+        let answer = Python::attach(|py| -> PyResult<bool> {
+            let d = PyDict::new(py);
+            d.set_item("index", f.index)?;
+            d.set_item("step", f.contact.step)?;
+            d.set_item("time", f.contact.time)?;
+            d.set_item(
+                "total_contact_link_per_worm",
+                f.contact.total_contact_link_per_worm,
+            )?;
+            d.set_item("mean_degree", f.contact.mean_degree)?;
+            let arrays: Vec<_> = curves.iter().map(|c| points_to(py, c)).collect();
+            d.set_item("curves", arrays)?;
+            cb.call1(py, (d,))?.bind(py).is_truthy()
+        });
+        self.frames.push(curves);
+        match answer {
+            Ok(true) => Ok(Flow::Stop),
+            Ok(false) => Ok(Flow::Continue),
+            Err(e) => {
+                let msg = format!("the simulate callback raised at frame {}: {e}", f.index);
+                self.error = Some(e);
+                Err(tanglekit::Error::Invalid(msg))
+            }
+        }
+    }
+}
+
+/// A finished (or stopped) simulation: the saved frames and T_c(t).
+#[pyclass(module = "tanglekit", name = "Simulation", frozen)]
+pub struct PySimulation {
+    steps: Vec<u64>,
+    times: Vec<f64>,
+    total_contact_link: Vec<f64>,
+    mean_degree: Vec<f64>,
+    frames: Vec<Vec<Vec<P3>>>,
+    summary: serde_json::Value,
+    units: String,
+    worm_radius: f64,
+}
+
+#[pymethods]
+impl PySimulation {
+    /// Positions of every saved frame: an (F, N, n, 3) array when all N worms have n
+    /// points (the simulator's scenes do), else a list (frames) of lists (worms) of
+    /// (n_i, 3) arrays. Frame 0 is the start; coordinates in `units`.
+    #[getter]
+    fn frames<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        let n = self
+            .frames
+            .first()
+            .and_then(|f| f.first())
+            .map_or(0, |w| w.len());
+        let equal = self.frames.iter().all(|f| f.iter().all(|w| w.len() == n));
+        if equal && !self.frames.is_empty() {
+            let nw = self.frames[0].len();
+            let flat: Vec<f64> = self
+                .frames
+                .iter()
+                .flatten()
+                .flatten()
+                .flat_map(|p| [p.x, p.y, p.z])
+                .collect();
+            let a = PyArray1::from_vec(py, flat).reshape([self.frames.len(), nw, n, 3])?;
+            return Ok(a.into_any());
+        }
+        let list: Vec<Vec<Bound<'py, PyArray2<f64>>>> = self
+            .frames
+            .iter()
+            .map(|f| f.iter().map(|w| points_to(py, w)).collect())
+            .collect();
+        Ok(list.into_pyobject(py)?.into_any())
+    }
+
+    /// Simulated time of every saved frame (time units of the preset).
+    #[getter]
+    fn times<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.times.clone())
+    }
+
+    /// Step number of every saved frame.
+    #[getter]
+    fn steps<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<u64>> {
+        PyArray1::from_vec(py, self.steps.clone())
+    }
+
+    /// T_c(t): total contact link per worm at each saved frame, at the contact radius
+    /// h_eff of the run (`summary["contact_radius"]`), as contact_link.csv holds it.
+    #[getter]
+    fn total_contact_link_per_worm<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.total_contact_link.clone())
+    }
+
+    /// Mean degree of the tangle graph at each saved frame.
+    #[getter]
+    fn mean_degree<'py>(&self, py: Python<'py>) -> Bound<'py, PyArray1<f64>> {
+        PyArray1::from_vec(py, self.mean_degree.clone())
+    }
+
+    /// summary.json as a dict (steps, status `finished`/`stopped`/`diverged`,
+    /// parameters, seeding, final T_c, timings).
+    #[getter]
+    fn summary<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyAny>> {
+        json_to_py(py, &self.summary)
+    }
+
+    /// The last saved frame as a Tangle (worm radius h of the run, in `units`).
+    #[getter]
+    fn final_tangle(&self) -> PyResult<PyTangle> {
+        let f = self
+            .frames
+            .last()
+            .ok_or_else(|| invalid("the simulation saved no frame"))?;
+        let worms = f
+            .iter()
+            .enumerate()
+            .map(|(i, w)| Worm::new(i, w.clone()))
+            .collect();
+        let t = Tangle::new(worms, Some(self.worm_radius), self.units.as_str())
+            .map_err(|e| to_py(e.into()))?;
+        Ok(PyTangle { inner: Arc::new(t) })
+    }
+
+    /// Length unit of the frames (`sim` for simulation units, `mm` for the paper preset).
+    #[getter]
+    fn units(&self) -> String {
+        self.units.clone()
+    }
+
+    fn __len__(&self) -> usize {
+        self.frames.len()
+    }
+
+    fn __repr__(&self) -> String {
+        format!(
+            "Simulation({} frames, T_c {:.3} -> {:.3})",
+            self.frames.len(),
+            self.total_contact_link.first().copied().unwrap_or(f64::NAN),
+            self.total_contact_link.last().copied().unwrap_or(f64::NAN)
+        )
+    }
+}
+
+/// A scratch directory for a run's checkpoint and summary when the caller keeps no
+/// files, removed when dropped.
+struct ScratchDir(PathBuf);
+
+impl ScratchDir {
+    fn new() -> PyResult<Self> {
+        use std::sync::atomic::{AtomicU64, Ordering};
+        static N: AtomicU64 = AtomicU64::new(0);
+        let nanos = std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map_or(0, |d| d.as_nanos());
+        let d = std::env::temp_dir().join(format!(
+            "tanglekit-simulate-{}-{nanos}-{}",
+            std::process::id(),
+            N.fetch_add(1, Ordering::Relaxed)
+        ));
+        std::fs::create_dir_all(&d)
+            .map_err(|e| PyOSError::new_err(format!("{}: {e}", d.display())))?;
+        Ok(ScratchDir(d))
+    }
+}
+
+impl Drop for ScratchDir {
+    fn drop(&mut self) {
+        let _ = std::fs::remove_dir_all(&self.0);
+    }
+}
+
+/// Simulate active elastic worms started from `tangle`, as `tanglekit simulate
+/// --from-tangle` does, and return the saved frames, their times and T_c(t).
+///
+/// `preset` is `tangling`, `untangling` or `paper`; `params` a dict overriding any
+/// parameter by its params-file key (`{"chirality": 2.0, "q": 0.5}`); `steps`,
+/// `frames`, `seed` and `dt` override the preset's. With `out`, every file the CLI
+/// writes (contact_link.csv, frames/, final.json, summary.json, figures unless
+/// `images=False`) is written there too, identical to the CLI's; without it nothing is
+/// kept on disk. `callback(frame)` is called at every saved frame with a dict
+/// (`index`, `step`, `time`, `total_contact_link_per_worm`, `mean_degree`, `curves`);
+/// a true return value stops the run after that frame (the summary's status is then
+/// `stopped`), and an exception it raises ends the run and is re-raised. The GIL is
+/// released while the simulator steps.
+#[pyfunction]
+#[pyo3(signature = (tangle, preset = "tangling", steps = None, frames = None, seed = None, dt = None, params = None, out = None, images = true, rescale = true, callback = None))]
+#[allow(clippy::too_many_arguments)]
+fn simulate(
+    py: Python<'_>,
+    tangle: &PyTangle,
+    preset: &str,
+    steps: Option<u64>,
+    frames: Option<u64>,
+    seed: Option<u64>,
+    dt: Option<f64>,
+    params: Option<&Bound<'_, PyAny>>,
+    out: Option<PathBuf>,
+    images: bool,
+    rescale: bool,
+    callback: Option<Py<PyAny>>,
+) -> PyResult<PySimulation> {
+    use tanglekit::sim::{params::Params, scene};
+    let mut p = Params::preset(preset).map_err(to_py)?;
+    if let Some(d) = params {
+        let text: String = py
+            .import("json")?
+            .call_method1("dumps", (d,))
+            .map_err(|e| invalid(format!("params: not a JSON-like dict ({e})")))?
+            .extract()?;
+        let v: serde_json::Value =
+            serde_json::from_str(&text).map_err(|e| invalid(format!("params: {e}")))?;
+        p = p
+            .apply_value(&v)
+            .map_err(|e| invalid(format!("params: {e}")))?;
+    }
+    if let Some(v) = steps {
+        p.steps = v;
+    }
+    if let Some(v) = frames {
+        p.frames = v;
+    }
+    if let Some(v) = seed {
+        p.seed = v;
+    }
+    if let Some(v) = dt {
+        p.dt = v;
+    }
+    p.check().map_err(to_py)?;
+    let seed_opts = scene::SeedOptions {
+        rescale,
+        ..Default::default()
+    };
+    let t = tangle.inner.clone();
+    let scratch = match out {
+        Some(_) => None,
+        None => Some(ScratchDir::new()?),
+    };
+    let dir = out
+        .clone()
+        .unwrap_or_else(|| scratch.as_ref().expect("scratch without out").0.clone());
+    let opts = tanglekit::output::sim::RunOptions {
+        out: dir,
+        checkpoint_every: None,
+        images: out.is_some() && images,
+        frame_files: out.is_some(),
+        progress: false,
+    };
+    let mut collect = FrameCollector {
+        callback,
+        steps: Vec::new(),
+        times: Vec::new(),
+        total_contact_link: Vec::new(),
+        mean_degree: Vec::new(),
+        frames: Vec::new(),
+        error: None,
+    };
+    let result = py.detach(|| -> tanglekit::Result<_> {
+        let (sys, p, rep) = scene::from_tangle(&t, &p, &seed_opts)?;
+        let units = scene::output_units(&t, &rep, &p);
+        let mut obs: [&mut dyn tanglekit::sim::observe::Observer; 1] = [&mut collect];
+        let summary = if out.is_some() {
+            tanglekit::output::sim::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut obs)?
+        } else {
+            // Nothing kept: only the runner's own checkpoint-free summary, in scratch.
+            let cfg = tanglekit::sim::run::RunConfig {
+                out: opts.out.clone(),
+                checkpoint_every: None,
+            };
+            tanglekit::sim::run::start(sys, &p, Some(&rep), &units, &cfg, &mut obs)?
+        };
+        Ok((summary, units, p.h))
+    });
+    if let Some(e) = collect.error.take() {
+        return Err(e);
+    }
+    let (summary, units, h) = result.map_err(to_py)?;
+    Ok(PySimulation {
+        steps: collect.steps,
+        times: collect.times,
+        total_contact_link: collect.total_contact_link,
+        mean_degree: collect.mean_degree,
+        frames: collect.frames,
+        summary: report_value(&summary)?,
+        units,
+        worm_radius: h,
+    })
+}
+
 /// The columns the track parser reads (lower case); a table's other columns may hold
 /// anything.
 const TRACK_COLUMNS: &[&str] = &[
@@ -1373,6 +1695,8 @@ fn _tanglekit(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("TanglekitError", m.py().get_type::<TanglekitError>())?;
     m.add_class::<PyTangle>()?;
     m.add_class::<PyAnalysis>()?;
+    m.add_class::<PySimulation>()?;
+    m.add_function(wrap_pyfunction!(simulate, m)?)?;
     m.add_function(wrap_pyfunction!(read_tangle, m)?)?;
     m.add_function(wrap_pyfunction!(analyze, m)?)?;
     m.add_function(wrap_pyfunction!(linking_number, m)?)?;

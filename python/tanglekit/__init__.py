@@ -15,6 +15,7 @@ Example::
 
 from ._tanglekit import (
     Analysis,
+    Simulation,
     Tangle,
     TanglekitError,
     __version__,
@@ -28,12 +29,14 @@ from ._tanglekit import (
     read_volume,
     reconstruct,
     reconstruct_file,
+    simulate,
     tangling_index,
     voxelize,
 )
 
 __all__ = [
     "Analysis",
+    "Simulation",
     "Tangle",
     "TanglekitError",
     "__version__",
@@ -47,6 +50,7 @@ __all__ = [
     "read_volume",
     "reconstruct",
     "reconstruct_file",
+    "simulate",
     "tangling_index",
     "voxelize",
 ]

@@ -271,3 +271,47 @@ def fit_gait_file(
     group_by: Optional[str] = None,
 ) -> Dict[str, Any]:
     """gait.json report of a track file, as `tanglekit fit-gait`."""
+
+class Simulation:
+    """A finished (or stopped) simulation: the saved frames and T_c(t)."""
+
+    @property
+    def frames(self) -> Union[_F64, List[List[_F64]]]:
+        """(F, N, n, 3) positions of every saved frame (a list when point counts differ)."""
+    @property
+    def times(self) -> _F64:
+        """Simulated time of every saved frame."""
+    @property
+    def steps(self) -> _U64:
+        """Step number of every saved frame."""
+    @property
+    def total_contact_link_per_worm(self) -> _F64:
+        """T_c at each saved frame, at the run's contact radius h_eff."""
+    @property
+    def mean_degree(self) -> _F64:
+        """Mean degree of the tangle graph at each saved frame."""
+    @property
+    def summary(self) -> Dict[str, Any]:
+        """summary.json as a dict (status, parameters, final T_c, timings)."""
+    @property
+    def final_tangle(self) -> Tangle:
+        """The last saved frame as a Tangle."""
+    @property
+    def units(self) -> str:
+        """Length unit of the frames ("sim" or "mm")."""
+    def __len__(self) -> int: ...
+
+def simulate(
+    tangle: Tangle,
+    preset: str = "tangling",
+    steps: Optional[int] = None,
+    frames: Optional[int] = None,
+    seed: Optional[int] = None,
+    dt: Optional[float] = None,
+    params: Optional[Dict[str, Any]] = None,
+    out: Optional[_Path] = None,
+    images: bool = True,
+    rescale: bool = True,
+    callback: Optional[Any] = None,
+) -> Simulation:
+    """Simulate active worms from `tangle` as `tanglekit simulate`; a true callback return stops the run."""

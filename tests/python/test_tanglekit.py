@@ -301,7 +301,7 @@ def test_docstrings_everywhere():
         obj = getattr(tk, name)
         if callable(obj):
             assert obj.__doc__, name
-    for cls in (tk.Tangle, tk.Analysis):
+    for cls in (tk.Tangle, tk.Analysis, tk.Simulation):
         for attr, v in vars(cls).items():
             if not attr.startswith("_"):
                 assert getattr(v, "__doc__", None), f"{cls.__name__}.{attr}"
@@ -438,3 +438,94 @@ def test_gil_is_released_during_analyze():
     stop[0] = True
     th.join()
     assert after > before, "no Python thread ran while analyze worked: the GIL was held"
+
+
+# --- simulation ------------------------------------------------------------------
+
+EIGHT = ROOT.parent / "shared" / "reference" / "8_worms.mat"
+
+
+def sim_start():
+    if not EIGHT.exists():
+        if os.environ.get("TANGLEKIT_REQUIRE_REFERENCE"):
+            pytest.fail(f"{EIGHT} is missing")
+        pytest.skip(f"{EIGHT} is missing (../shared/reference)")
+    return tk.read_tangle(EIGHT)
+
+
+@pytest.fixture(scope="module")
+def cli_sim(tmp_path_factory):
+    sim_start()
+    d = tmp_path_factory.mktemp("sim")
+    run_cli("simulate", "--from-tangle", EIGHT, "--out", d / "cli", "--steps", "300", "--frames", "6",
+            "--seed", "3", "--no-images")
+    return d
+
+
+def read_contact_csv(path):
+    rows = list(csv.DictReader(path.open()))
+    return {k: np.array([float(r[k]) for r in rows]) for k in rows[0]}
+
+
+def test_simulate_matches_cli(cli_sim, tmp_path):
+    t = sim_start()
+    s = tk.simulate(t, steps=300, frames=6, seed=3, out=tmp_path / "py", images=False)
+    assert s.summary["status"] == "finished" and len(s) == 7
+    for name in ("final.json", "contact_link.csv"):
+        assert (tmp_path / "py" / name).read_bytes() == (cli_sim / "cli" / name).read_bytes(), name
+    c = read_contact_csv(cli_sim / "cli" / "contact_link.csv")
+    assert same(s.steps, c["step"]) and same(s.total_contact_link_per_worm, c["total_contact_link_per_worm"])
+    assert same(s.times, c["time"])
+    # The frames are the CLI's frame files, to the last bit.
+    f = s.frames
+    assert f.ndim == 4 and f.shape[0] == 7 and f.shape[3] == 3
+    last = tk.read_tangle(cli_sim / "cli" / "final.json")
+    for a, b in zip(f[-1], last.curves):
+        assert same(a, b)
+    first = tk.read_tangle(cli_sim / "cli" / "frames" / "frame_0000.json")
+    for a, b in zip(f[0], first.curves):
+        assert same(a, b)
+    # Without out, nothing is written and the numbers are the same.
+    s2 = tk.simulate(t, steps=300, frames=6, seed=3)
+    assert same(s2.frames, f) and same(s2.total_contact_link_per_worm, s.total_contact_link_per_worm)
+    assert s2.final_tangle.n_worms == last.n_worms
+
+
+def test_simulate_callback_sees_frames_and_stops():
+    t = sim_start()
+    seen = []
+
+    def cb(frame):
+        seen.append((frame["index"], frame["step"], frame["total_contact_link_per_worm"]))
+        assert len(frame["curves"]) == t.n_worms and frame["curves"][0].shape[1] == 3
+        return frame["index"] == 2
+
+    s = tk.simulate(t, steps=300, frames=6, seed=3, callback=cb)
+    assert [i for i, _, _ in seen] == [0, 1, 2]
+    assert s.summary["status"] == "stopped" and len(s) == 3
+    assert list(s.steps) == [st for _, st, _ in seen] == [0, 50, 100]
+    full = tk.simulate(t, steps=300, frames=6, seed=3)
+    assert same(s.frames, full.frames[:3])
+    assert same(s.total_contact_link_per_worm, [tc for _, _, tc in seen])
+
+
+def test_simulate_callback_exception_is_raised():
+    t = sim_start()
+
+    class Boom(Exception):
+        pass
+
+    def cb(frame):
+        if frame["index"] == 1:
+            raise Boom("stop here")
+
+    with pytest.raises(Boom, match="stop here"):
+        tk.simulate(t, steps=300, frames=6, seed=3, callback=cb)
+
+
+def test_simulate_bad_params_name_the_key():
+    t = sim_start()
+    with pytest.raises(tk.TanglekitError, match="params"):
+        tk.simulate(t, steps=10, params={"e": "big"})
+    with pytest.raises(tk.TanglekitError, match="preset"):
+        tk.simulate(t, preset="fast")
