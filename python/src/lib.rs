@@ -76,6 +76,10 @@ fn curves_from(py: Python<'_>, curves: &Bound<'_, PyAny>) -> PyResult<Vec<Vec<P3
     Ok(out)
 }
 
+// Tangle.curves lends a worm's points to numpy as an (n, 3) f64 block.
+const _: () = assert!(std::mem::size_of::<P3>() == 3 * std::mem::size_of::<f64>());
+const _: () = assert!(std::mem::align_of::<P3>() == std::mem::align_of::<f64>());
+
 fn points_to<'py>(py: Python<'py>, pts: &[P3]) -> Bound<'py, PyArray2<f64>> {
     let flat: Vec<f64> = pts.iter().flat_map(|p| [p.x, p.y, p.z]).collect();
     PyArray1::from_vec(py, flat)
@@ -128,14 +132,33 @@ impl PyTangle {
         Ok(PyTangle { inner: Arc::new(t) })
     }
 
-    /// The centrelines as a list of (n_i, 3) float64 arrays (fresh copies: changing
-    /// them does not change the tangle, which stays valid).
+    /// The centrelines as a list of (n_i, 3) float64 arrays: read-only views of the
+    /// tangle's own memory (no copy; the tangle is immutable, so a change would have to
+    /// go through `Tangle.from_curves`). `np.array(c)` gives a writable copy.
     #[getter]
-    fn curves<'py>(&self, py: Python<'py>) -> Vec<Bound<'py, PyArray2<f64>>> {
-        self.inner
+    fn curves<'py>(slf: &Bound<'py, Self>) -> PyResult<Vec<Bound<'py, PyArray2<f64>>>> {
+        let py = slf.py();
+        let kw = PyDict::new(py);
+        kw.set_item("write", false)?;
+        let tangle = &slf.get().inner;
+        tangle
             .worms()
             .iter()
-            .map(|w| points_to(py, &w.points))
+            .map(|w| {
+                // SAFETY: a Point3<f64> is three contiguous f64 (nalgebra's repr(C)
+                // array storage), so a worm's points are an (n, 3) C-order block. The
+                // tangle behind the frozen PyTangle's Arc is never mutated or moved
+                // while the PyTangle lives, and the array keeps `slf` alive as its base.
+                let view = unsafe {
+                    numpy::ndarray::ArrayView2::from_shape_ptr(
+                        (w.points.len(), 3),
+                        w.points.as_ptr() as *const f64,
+                    )
+                };
+                let a = unsafe { PyArray2::borrow_from_array(&view, slf.clone().into_any()) };
+                a.call_method("setflags", (), Some(&kw))?;
+                Ok(a)
+            })
             .collect()
     }
 

@@ -27,7 +27,7 @@ class Tangle:
         """Make a tangle from (n_i, 3) arrays, checked as the file readers check."""
     @property
     def curves(self) -> List[_F64]:
-        """Centrelines as (n_i, 3) float64 arrays (copies)."""
+        """Centrelines as (n_i, 3) float64 arrays: read-only views, no copy."""
     @property
     def worm_radius(self) -> Optional[float]:
         """Tube radius h in `units`, or None when unknown."""

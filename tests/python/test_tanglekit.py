@@ -72,6 +72,24 @@ def test_read_tangle_matches_file():
         assert same(c, w["points"])
 
 
+def test_curves_are_read_only_views_that_outlive_the_name():
+    import gc
+
+    t = tk.read_tangle(EXAMPLE)
+    a, b = t.curves[0], t.curves[0]
+    assert np.shares_memory(a, b), "curves were copied"
+    assert not a.flags.writeable
+    with pytest.raises(ValueError):
+        a[0, 0] = 1.0
+    want = np.array(a)
+    del t
+    gc.collect()
+    assert same(a, want)  # the array keeps its tangle alive
+    c = np.array(a)
+    c[0, 0] += 1.0  # a copy is writable and leaves the tangle alone
+    assert same(b, want)
+
+
 def test_from_curves_and_write_round_trip(tmp_path):
     t = tk.read_tangle(EXAMPLE)
     u = tk.Tangle.from_curves(t.curves, t.worm_radius, units="mm")
