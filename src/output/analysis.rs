@@ -8,7 +8,7 @@ use crate::error::Result;
 use crate::geometry::correlation::CorrelationBin;
 use crate::io::write_csv;
 use crate::topology;
-use crate::topology::output::{write_matrix_csv, write_pairs_csv, write_sweep_csv};
+use crate::output::topology::{write_matrix_csv, write_pairs_csv, write_sweep_csv};
 use crate::Tangle;
 use ndarray::Array2;
 use std::path::{Path, PathBuf};

@@ -22,3 +22,4 @@ pub mod generate;
 pub mod phase;
 pub mod reconstruct;
 pub mod sim;
+pub mod topology;

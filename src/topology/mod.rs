@@ -44,7 +44,6 @@ pub mod curves;
 /// code written against `topology::distance` still builds.
 pub use crate::geometry::distance;
 pub mod linking;
-pub mod output;
 pub mod pairs;
 
 pub use cluster::{largest_cluster, ClusterReport};

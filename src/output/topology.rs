@@ -1,4 +1,5 @@
-//! CSV forms of the topology results, written atomically.
+//! CSV forms of the topology results (pair list, matrices, radius sweep), written
+//! atomically; kept in the output layer so that [`crate::topology`] only computes.
 //!
 //! Dense matrices suit small tangles; for large ones the pair list (only the pairs in the
 //! [`PairTable`], i.e. those within reach of the largest contact radius) keeps the files
