@@ -256,9 +256,11 @@ fn color_bar_t<DB: DrawingBackend>(bar: &DrawingArea<DB, Shift>) -> Result<()> {
     let mut cb = ChartBuilder::on(bar)
         .margin_top(60)
         .margin_bottom(10)
-        .margin_right(190)
+        .margin_right(180)
         .margin_left(10)
-        .y_label_area_size(40)
+        // Room for the labels plus a visible tick: with 40 px and plotters' 3 px ticks
+        // the labels sat against the bar and read as "1." "2." "3.".
+        .y_label_area_size(50)
         .caption("T", (FONT, 20))
         .build_cartesian_2d(0.0..1.0, LinAxis::new(0.0, 4.0))
         .map_err(plot_err)?;
@@ -266,7 +268,8 @@ fn color_bar_t<DB: DrawingBackend>(bar: &DrawingArea<DB, Shift>) -> Result<()> {
         .disable_mesh()
         .disable_x_axis()
         .y_labels(5)
-        .label_style((FONT, 14))
+        .set_all_tick_mark_size(8)
+        .label_style((FONT, 16))
         .draw()
         .map_err(plot_err)?;
     cb.draw_series((0..200).map(|k| {
