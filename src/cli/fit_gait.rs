@@ -67,14 +67,11 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             "--ell {l}: give the tangle spacing in mm (> 0)"
         );
     }
-    for (name, v) in [
-        ("--pixel-size", a.pixel_size),
-        ("--frame-interval", a.frame_interval),
-    ] {
-        if let Some(v) = v {
-            anyhow::ensure!(v.is_finite() && v > 0.0, "{name} {v}: must be positive");
-        }
-    }
+    let read = tracks::ReadOptions {
+        pixel_size: a.pixel_size,
+        frame_interval: a.frame_interval,
+    };
+    read.validate()?;
     let ell = match &a.tangle {
         Some(path) => Some(spacing_from_tangle(path)?),
         None => a.ell,
@@ -84,10 +81,6 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             "--group-by pools tracks in the likelihood fit: use --method likelihood or both"
         );
     }
-    let read = tracks::ReadOptions {
-        pixel_size: a.pixel_size,
-        frame_interval: a.frame_interval,
-    };
     let several = a.files.len() > 1;
     let mut set: Option<tracks::TrackSet> = None;
     let mut track_files: Vec<Option<String>> = Vec::new();

@@ -64,23 +64,6 @@ pub struct Args {
 }
 
 pub fn run(a: &Args) -> anyhow::Result<()> {
-    let positive = |name: &str, v: f64| {
-        if v.is_finite() && v > 0.0 {
-            Ok(())
-        } else {
-            Err(anyhow::anyhow!("--{name} {v} must be a positive number"))
-        }
-    };
-    positive("kernel-width", a.kernel_width)?;
-    positive("landmark-spacing", a.landmark_spacing)?;
-    positive("bin-width", a.bin_width)?;
-    positive("spacing", a.spacing)?;
-    if !(0.0..1.0).contains(&a.core_fraction) {
-        anyhow::bail!("--core-fraction {} must lie in [0, 1)", a.core_fraction);
-    }
-    if a.k < 2 {
-        anyhow::bail!("--k {} must be at least 2", a.k);
-    }
     let opts = ReconstructOptions {
         centreline: CentrelineOptions {
             worm_radius: a.worm_radius,
@@ -101,6 +84,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         progress: true,
         ..Default::default()
     };
+    opts.centreline.validate()?;
     let vol = reconstruct::read_labels(&a.volume)?;
     let (tangle, diag) = reconstruct::reconstruct_labels(&vol, &opts)?;
     tanglekit::output::reconstruct::write_outputs(&a.out, &vol, &tangle, &diag)?;

@@ -44,32 +44,6 @@ pub struct Args {
 }
 
 pub fn run(a: &Args) -> anyhow::Result<()> {
-    for (name, v, strict) in [
-        ("--alpha", a.alpha, false),
-        ("--lambda", a.lambda, false),
-        ("--speed", a.speed, false),
-        ("--rot-noise", a.rot_noise, false),
-        ("--pos-noise", a.pos_noise, false),
-        ("--trans-noise", a.trans_noise, false),
-        ("--fps", a.fps, true),
-        ("--duration", a.duration, true),
-    ] {
-        anyhow::ensure!(
-            v.is_finite() && (v > 0.0 || (!strict && v == 0.0)),
-            "{name} {v}: must be {}",
-            if strict {
-                "positive"
-            } else {
-                "zero or positive"
-            }
-        );
-    }
-    anyhow::ensure!(a.count >= 1, "--count must be at least 1");
-    let xml = match a.format.as_str() {
-        "csv" => false,
-        "trackmate-xml" => true,
-        other => anyhow::bail!("--format '{other}': use csv or trackmate-xml"),
-    };
     let p = SynthParams {
         alpha: a.alpha,
         lambda: a.lambda,
@@ -79,6 +53,13 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         pos_noise: a.pos_noise,
         fps: a.fps,
         duration: a.duration,
+    };
+    p.validate()?;
+    anyhow::ensure!(a.count >= 1, "--count must be at least 1");
+    let xml = match a.format.as_str() {
+        "csv" => false,
+        "trackmate-xml" => true,
+        other => anyhow::bail!("--format '{other}': use csv or trackmate-xml"),
     };
     let tracks = synth::simulate_tracks(&p, a.count, a.seed);
     tanglekit::io::write_atomic(&a.out, |w| {

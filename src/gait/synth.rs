@@ -39,6 +39,36 @@ pub struct SynthParams {
     pub duration: f64,
 }
 
+impl SynthParams {
+    /// Refuse parameters the head model is not defined for, before any track is drawn;
+    /// each message names the option as the CLI flag and as the field, so both a command
+    /// line and a Python or Rust caller can find it.
+    pub fn validate(&self) -> crate::error::Result<()> {
+        for (flag, field, v, strict) in [
+            ("--alpha", "alpha", self.alpha, false),
+            ("--lambda", "lambda", self.lambda, false),
+            ("--speed", "speed", self.speed, false),
+            ("--rot-noise", "rot_noise", self.rot_noise, false),
+            ("--pos-noise", "pos_noise", self.pos_noise, false),
+            ("--trans-noise", "trans_noise", self.trans_noise, false),
+            ("--fps", "fps", self.fps, true),
+            ("--duration", "duration", self.duration, true),
+        ] {
+            if !(v.is_finite() && (v > 0.0 || (!strict && v == 0.0))) {
+                return Err(crate::error::Error::Invalid(format!(
+                    "{flag} ({field}) {v}: must be {}",
+                    if strict {
+                        "positive"
+                    } else {
+                        "zero or positive"
+                    }
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// Sub-steps per frame for the position quadrature.
 pub const SUBSTEPS: usize = 8;
 

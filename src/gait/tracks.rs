@@ -37,6 +37,26 @@ pub struct ReadOptions {
     pub frame_interval: Option<f64>,
 }
 
+impl ReadOptions {
+    /// Refuse a unit that cannot scale anything (zero, negative or not a number), so
+    /// that no track is read in a unit that silently makes every speed infinite.
+    pub fn validate(&self) -> Result<()> {
+        for (flag, field, v) in [
+            ("--pixel-size", "pixel_size", self.pixel_size),
+            ("--frame-interval", "frame_interval", self.frame_interval),
+        ] {
+            if let Some(v) = v {
+                if !(v.is_finite() && v > 0.0) {
+                    return Err(Error::Invalid(format!(
+                        "{flag} ({field}) {v}: must be positive"
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
 /// A run of consecutive frames of one track, positions in mm.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Segment {

@@ -129,6 +129,39 @@ pub struct CentrelineOptions {
     pub max_lanczos: usize,
 }
 
+impl CentrelineOptions {
+    /// Refuse settings the fit is not defined for, before the volume is read (a large
+    /// volume takes a while); each message names the option as the CLI flag and as the
+    /// field.
+    pub fn validate(&self) -> Result<()> {
+        let bad = |m: String| Err(crate::error::Error::Invalid(m));
+        for (flag, field, v) in [
+            ("--kernel-width", "kernel_width", self.kernel_width),
+            (
+                "--landmark-spacing",
+                "landmark_spacing",
+                self.landmark_spacing,
+            ),
+            ("--bin-width", "bin_width", self.bin_width),
+            ("--spacing", "spacing", self.spacing),
+        ] {
+            if !(v.is_finite() && v > 0.0) {
+                return bad(format!("{flag} ({field}) {v} must be a positive number"));
+            }
+        }
+        if !(0.0..1.0).contains(&self.core_fraction) {
+            return bad(format!(
+                "--core-fraction (core_fraction) {} must lie in [0, 1)",
+                self.core_fraction
+            ));
+        }
+        if self.k < 2 {
+            return bad(format!("--k (k) {} must be at least 2", self.k));
+        }
+        Ok(())
+    }
+}
+
 impl Default for CentrelineOptions {
     fn default() -> Self {
         CentrelineOptions {
