@@ -117,7 +117,7 @@ impl GenerateParams {
         if !(self.worm_radius.is_finite() && self.worm_radius > 0.0) {
             return bad(
                 &format!("worm radius {} is not positive", self.worm_radius),
-                "pass --worm-radius H > 0",
+                "give a worm radius H > 0 (--worm-radius, or worm_radius in the options)",
             );
         }
         if !(self.length.is_finite() && self.length >= 4.0 * self.worm_radius) {

@@ -254,7 +254,7 @@ fn check_radius(worm_radius: Option<f64>) -> std::result::Result<(), InvalidTang
         Some(h) if !(h.is_finite() && h > 0.0) => Err(InvalidTangle::new(
             "worm_radius",
             format!("worm radius {h} is not a positive number"),
-            "fix the file or pass --worm-radius H",
+            "fix the file or give the worm radius (--worm-radius H, or worm_radius= in Python)",
         )),
         _ => Ok(()),
     }
@@ -416,7 +416,7 @@ impl Tangle {
                 source,
                 "worm_radius",
                 "the file does not give the worm radius",
-                "pass --worm-radius H (0.3 for the authors' .mat files)",
+                "give the worm radius (--worm-radius H, or worm_radius= in Python; 0.3 for the authors' .mat files)",
             )),
         }
     }

@@ -169,7 +169,7 @@ pub fn analyze(tangle: &Tangle, opts: &AnalyzeOptions) -> Result<Analysis> {
         .worm_radius()
         .filter(|h| h.is_finite() && *h > 0.0)
         .ok_or_else(|| {
-            Error::Invalid("the tangle has no worm radius: pass --worm-radius H".into())
+            Error::Invalid("the tangle has no worm radius: give it (--worm-radius H, or worm_radius= in Python)".into())
         })?;
     let r = opts
         .contact_radius

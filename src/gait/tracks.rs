@@ -176,7 +176,7 @@ fn length_scale(
                     path,
                     place,
                     "positions are in pixels",
-                    "pass --pixel-size MM_PER_PIXEL",
+                    "give the pixel size (--pixel-size MM_PER_PIXEL, or pixel_size= in Python)",
                 ))
             }
         },
@@ -393,7 +393,7 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
         (Some(s), _) => s,
         (None, Some(p)) => p,
         (None, None) => {
-            warnings.push("no length unit in the file: positions taken as mm (pass --pixel-size if they are pixels)".into());
+            warnings.push("no length unit in the file: positions taken as mm (give --pixel-size, or pixel_size= in Python, if they are pixels)".into());
             1.0
         }
     };
@@ -414,7 +414,7 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
             path,
             "units row",
             "times are in frames",
-            "pass --frame-interval SECONDS",
+            "give the frame interval (--frame-interval SECONDS, or frame_interval= in Python)",
         ));
     }
 
@@ -659,7 +659,7 @@ fn assemble(
                     path,
                     "time column",
                     "cannot infer the frame interval (no track has two distinct times)",
-                    "pass --frame-interval SECONDS",
+                    "give the frame interval (--frame-interval SECONDS, or frame_interval= in Python)",
                 ));
             }
             let n_votes = votes.len();
@@ -685,7 +685,7 @@ fn assemble(
             path,
             "time column",
             format!("frame interval {dt} is not positive"),
-            "pass --frame-interval SECONDS",
+            "give the frame interval (--frame-interval SECONDS, or frame_interval= in Python)",
         ));
     }
     let mut tracks = Vec::with_capacity(raw.len());

@@ -192,7 +192,7 @@ pub fn tangle_spacing_mm(tangle: &Tangle, source: &std::path::Path) -> Result<f6
                 "the tangle is in '{}', which has no known length in mm, but tracks are fitted in mm",
                 tangle.units()
             ),
-            "convert the tangle to mm (e.g. reconstruct from a calibrated volume) or pass --ell MM",
+            "convert the tangle to mm (e.g. reconstruct from a calibrated volume) or give l in mm (--ell MM, or ell= in Python)",
         ));
     };
     Ok(tangle_spacing(tangle)?.spacing * f)

@@ -56,7 +56,7 @@ pub fn parse_tangle(text: &str, path: &Path) -> Result<Tangle> {
                         path,
                         format!("line {}, comment worm_radius", k + 1),
                         format!("'{v}' is not a positive number"),
-                        "write '# worm_radius: H' with H > 0, or remove the line and pass --worm-radius",
+                        "write '# worm_radius: H' with H > 0, or remove the line and give the worm radius (--worm-radius H, or worm_radius= in Python)",
                     )
                 })?;
                 radius = Some(h);

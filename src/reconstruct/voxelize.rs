@@ -212,11 +212,10 @@ fn degrade(labels: &mut [u32], dims: [usize; 3], n_worms: usize, opts: &Voxelize
 pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
     let h = match opts.radius.or(tangle.worm_radius()) {
         Some(h) if h.is_finite() && h > 0.0 => h,
-        _ => {
-            return Err(Error::Invalid(
-                "voxelize needs the worm radius: pass --worm-radius H".into(),
-            ))
-        }
+        _ => return Err(Error::Invalid(
+            "voxelize needs the worm radius: give it (--worm-radius H, or worm_radius= in Python)"
+                .into(),
+        )),
     };
     let vs = opts.voxel_size;
     if vs.iter().any(|v| !(v.is_finite() && *v > 0.0)) {

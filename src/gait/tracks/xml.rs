@@ -295,7 +295,7 @@ fn xml_length_scale(
                 }
                 None => {
                     warnings.push(format!(
-                        "{how} {what}: positions taken as mm (pass --pixel-size if they are pixels)"
+                        "{how} {what}: positions taken as mm (give --pixel-size, or pixel_size= in Python, if they are pixels)"
                     ));
                     1.0
                 }
@@ -362,30 +362,29 @@ fn parse_simple(
         &mut warnings,
     )?;
     let file_dt = fi.as_deref().and_then(|v| num(v.as_bytes()));
-    let frame_interval = match (opts.frame_interval, file_dt, tscale) {
-        (Some(d), _, _) => d,
-        (None, Some(d), Some(s)) if d > 0.0 => d * s,
-        (None, _, None) => {
-            return Err(xml.err(
+    let frame_interval =
+        match (opts.frame_interval, file_dt, tscale) {
+            (Some(d), _, _) => d,
+            (None, Some(d), Some(s)) if d > 0.0 => d * s,
+            (None, _, None) => return Err(xml.err(
                 root_off,
                 "<Tracks> attribute timeUnits",
                 "times are in frames",
-                "pass --frame-interval SECONDS",
-            ))
-        }
-        (None, _, _) => {
-            let problem = match &fi {
-                Some(v) => format!("frameInterval '{v}' is not a positive number"),
-                None => "no frameInterval attribute".into(),
-            };
-            return Err(xml.err(
+                "give the frame interval (--frame-interval SECONDS, or frame_interval= in Python)",
+            )),
+            (None, _, _) => {
+                let problem = match &fi {
+                    Some(v) => format!("frameInterval '{v}' is not a positive number"),
+                    None => "no frameInterval attribute".into(),
+                };
+                return Err(xml.err(
                 root_off,
                 "<Tracks> attribute frameInterval",
                 problem,
-                "pass --frame-interval SECONDS",
+                "give the frame interval (--frame-interval SECONDS, or frame_interval= in Python)",
             ));
-        }
-    };
+            }
+        };
     let mut raw: BTreeMap<i64, RawTrack> = BTreeMap::new();
     let mut pid: i64 = -1;
     // Depth below the root, and the depth of the open <particle> if any: detections
@@ -990,7 +989,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
             model_off,
             "<Model> attribute timeunits",
             "times are in frames",
-            "pass --frame-interval SECONDS",
+            "give the frame interval (--frame-interval SECONDS, or frame_interval= in Python)",
         ));
     }
     let frame_interval = match (opts.frame_interval, &image_dt, tscale) {
