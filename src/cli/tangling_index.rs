@@ -96,11 +96,8 @@ impl ModelArgs {
             .ok_or_else(|| {
                 anyhow::anyhow!("--plane '{plane}': write z=VALUE, e.g. --plane z=2.5")
             })?;
-        let spacing = match self.spacing {
-            None => Spacing::MeanNearest,
-            Some(l) if l.is_finite() && l > 0.0 => Spacing::Fixed(l),
-            Some(l) => anyhow::bail!("--spacing must be a positive length, got {l}"),
-        };
+        let spacing = self.spacing.map_or(Spacing::MeanNearest, Spacing::Fixed);
+        spacing.check()?;
         let tangle = tanglekit::io::load_tangle(
             file,
             &tanglekit::io::LoadOptions {
@@ -108,10 +105,10 @@ impl ModelArgs {
                 frame: self.frame,
             },
         )?;
-        let (ps, l) = meanfield::obstacles::section_obstacles(&tangle, file, z, spacing)?;
-        let describe = ObstacleSource::section(file, z, spacing, l, ps.points().len());
+        let (obstacles, describe) =
+            meanfield::obstacles::section_obstacle_set(&tangle, file, z, spacing)?;
         Ok(ObstacleSet {
-            obstacles: Obstacles::Points(ps),
+            obstacles,
             describe,
         })
     }

@@ -386,6 +386,35 @@ pub enum Spacing {
     Fixed(f64),
 }
 
+impl Spacing {
+    /// Refuse a given spacing that cannot scale the section (zero, negative, not a
+    /// number) before the tangle is read.
+    pub fn check(self) -> Result<()> {
+        match self {
+            Spacing::Fixed(l) if !(l.is_finite() && l > 0.0) => Err(Error::Invalid(format!(
+                "--spacing (spacing) must be a positive length, got {l}"
+            ))),
+            _ => Ok(()),
+        }
+    }
+}
+
+/// The obstacles of a tangle's cross-section at z = `z` together with the record of
+/// where they came from (file, plane, spacing and its origin, count), as
+/// `tangling-index` and `phase-diagram` report them; `path` names the file in errors
+/// and in the record.
+pub fn section_obstacle_set(
+    tangle: &Tangle,
+    path: &std::path::Path,
+    z: f64,
+    spacing: Spacing,
+) -> Result<(Obstacles, ObstacleSource)> {
+    spacing.check()?;
+    let (ps, l) = section_obstacles(tangle, path, z, spacing)?;
+    let source = ObstacleSource::section(path, z, spacing, l, ps.points().len());
+    Ok((Obstacles::Points(ps), source))
+}
+
 /// The amorphous obstacle set of a tangle's cross-section at z = `z`, rescaled so the
 /// spacing is 1. Returns the set and the spacing l used (tangle units).
 pub fn section_obstacles(
@@ -549,5 +578,44 @@ mod tests {
         assert!((s[0][0] - 2.0).abs() < 1e-12 && (s[0][1] - 3.0).abs() < 1e-12);
         assert!((s[1][0] - 0.5).abs() < 1e-12);
         assert_eq!(plane_section(&t, 5.0).len(), 0);
+    }
+
+    #[test]
+    fn section_obstacle_set_records_its_source() {
+        // Three vertical worms on a right triangle with legs 3 and 4 (mm): the mean
+        // nearest-neighbour distance is (3 + 3 + 4) / 3.
+        let worm = |id: usize, x: f64, y: f64| Worm {
+            id,
+            label: None,
+            points: (0..5).map(|k| P3::new(x, y, k as f64 * 0.5)).collect(),
+            cut_ends: Default::default(),
+        };
+        let t = Tangle::new(
+            vec![worm(0, 0.0, 0.0), worm(1, 3.0, 0.0), worm(2, 0.0, 4.0)],
+            Some(0.1),
+            "mm",
+        )
+        .unwrap();
+        let path = std::path::Path::new("t.json");
+        let (o, src) = section_obstacle_set(&t, path, 1.0, Spacing::MeanNearest).unwrap();
+        let l = 10.0 / 3.0;
+        assert!((src.spacing.unwrap() - l).abs() < 1e-12, "{src:?}");
+        assert_eq!(src.n_obstacles, Some(3));
+        assert_eq!(src.plane_z, Some(1.0));
+        assert_eq!(src.lattice, "amorphous");
+        assert_eq!(src.spacing_from.as_deref(), Some("mean nearest neighbour"));
+        let Obstacles::Points(ps) = o else {
+            panic!("a section gives points")
+        };
+        // Scaled to unit spacing: the leg of 4 mm becomes 4 / l.
+        assert!(ps.points().iter().any(|p| (p[1] - 4.0 / l).abs() < 1e-12));
+        let (_, src) = section_obstacle_set(&t, path, 1.0, Spacing::Fixed(2.0)).unwrap();
+        assert_eq!(src.spacing, Some(2.0));
+        assert_eq!(src.spacing_from.as_deref(), Some("given"));
+        let e = section_obstacle_set(&t, path, 1.0, Spacing::Fixed(-1.0)).unwrap_err();
+        assert_eq!(
+            e.to_string(),
+            "--spacing (spacing) must be a positive length, got -1"
+        );
     }
 }
