@@ -13,7 +13,8 @@
 //! 4. [`contact`]: contact link cLk, tangle graph, T_c and `<d>` at any radius up to `r_max`, a
 //!    radius sweep (Fig. 2F) and dense matrices, all read from the one pair table.
 //!
-//! 5. [`output`]: CSV forms (sparse pair list, dense matrices, sweep), written atomically.
+//! Their CSV forms (sparse pair list, dense matrices, sweep) are written by
+//! [`crate::output::topology`], so this module only computes.
 //!
 //! [`curves`] holds the analytic controls (torus links, Whitehead link, helix about an axis)
 //! used by the tests and benchmarks.
