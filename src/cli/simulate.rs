@@ -78,25 +78,6 @@ pub struct Args {
     pub pause_after_step: Option<u64>,
 }
 
-/// Stops the run at a known step so that a test can kill it there: a deterministic
-/// stand-in for a crash at that point.
-struct PauseAfter(u64);
-
-impl run::Observer for PauseAfter {
-    fn after_step(&mut self, sys: &tanglekit::sim::rod::RodSystem) -> tanglekit::Result<()> {
-        if sys.step == self.0 {
-            use std::io::Write;
-            let mut e = std::io::stderr();
-            let _ = writeln!(e, "paused after step {}", self.0);
-            let _ = e.flush();
-            loop {
-                std::thread::park();
-            }
-        }
-        Ok(())
-    }
-}
-
 /// Options that define the scene or its parameters, which a resumed run takes from
 /// its checkpoint.
 fn scene_options(a: &Args) -> Vec<&'static str> {
@@ -165,7 +146,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             );
         }
     }
-    let mut pause = a.pause_after_step.map(PauseAfter);
+    let mut pause = a.pause_after_step.map(tanglekit::sim::observe::PauseAfter);
     let mut extra: Vec<&mut dyn run::Observer> = Vec::new();
     if let Some(p) = pause.as_mut() {
         extra.push(p);

@@ -8,7 +8,6 @@ use super::spacing::SpacingTrack;
 use crate::error::{Error, Result};
 use crate::output::sim::RunOptions;
 use crate::sim::observe::Observer;
-use crate::sim::rod::RodSystem;
 use crate::sim::run;
 use crate::sim::scene;
 use serde::Serialize;
@@ -54,23 +53,6 @@ pub struct EnsembleOptions {
     pub pause_after_step: Option<u64>,
 }
 
-struct Pause(u64);
-
-impl Observer for Pause {
-    fn after_step(&mut self, sys: &RodSystem) -> Result<()> {
-        if sys.step == self.0 {
-            use std::io::Write;
-            let mut e = std::io::stderr();
-            let _ = writeln!(e, "paused after step {}", self.0);
-            let _ = e.flush();
-            loop {
-                std::thread::park();
-            }
-        }
-        Ok(())
-    }
-}
-
 /// Run one member to completion in `partial/ID`, then move it to `members/ID`.
 fn run_member(
     plan: &Plan,
@@ -92,7 +74,7 @@ fn run_member(
     };
     let mut heads = HeadTracks::default();
     let mut spacing = SpacingTrack::default();
-    let mut pause = pause.map(Pause);
+    let mut pause = pause.map(crate::sim::observe::PauseAfter);
     let mut observers: Vec<&mut dyn Observer> = vec![&mut heads, &mut spacing];
     if let Some(p) = pause.as_mut() {
         observers.push(p);

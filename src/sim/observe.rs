@@ -181,3 +181,24 @@ pub fn remove_if_present(path: &Path) -> Result<()> {
         _ => Ok(()),
     }
 }
+
+/// Parks the run's thread forever after step N, so that a test can kill the process
+/// exactly there: a deterministic stand-in for a crash at that point (the hidden
+/// `--pause-after-step` of `simulate` and `ensemble run`). It says so on stderr first,
+/// which is what the test waits for.
+pub struct PauseAfter(pub u64);
+
+impl Observer for PauseAfter {
+    fn after_step(&mut self, sys: &RodSystem) -> Result<()> {
+        if sys.step == self.0 {
+            use std::io::Write;
+            let mut e = std::io::stderr();
+            let _ = writeln!(e, "paused after step {}", self.0);
+            let _ = e.flush();
+            loop {
+                std::thread::park();
+            }
+        }
+        Ok(())
+    }
+}
