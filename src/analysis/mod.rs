@@ -258,9 +258,8 @@ pub fn analyze(tangle: &Tangle, opts: &AnalyzeOptions) -> Result<Analysis> {
 /// 0.5 apart). Both are cheap to see and ruin every contact count, so they are said.
 pub fn radius_warnings(tangle: &Tangle, table: &PairTable, h: f64) -> Vec<String> {
     let mut out = Vec::new();
-    let mut lengths: Vec<f64> = tangle.worms().iter().map(|w| w.length() / h).collect();
-    lengths.sort_by(f64::total_cmp);
-    if let Some(&m) = lengths.get(lengths.len() / 2) {
+    let lengths: Vec<f64> = tangle.worms().iter().map(|w| w.length() / h).collect();
+    if let Some(m) = crate::numbers::median(&lengths) {
         if m < 4.0 {
             out.push(format!(
                 "the median worm is only {m:.2} worm radii long (h = {h} {}): is the radius in the units of the points?",

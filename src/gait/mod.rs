@@ -831,27 +831,9 @@ pub fn fit_trackset(set: &TrackSet, opts: &FitOptions) -> Vec<TrackFit> {
     out
 }
 
-/// Median of finite values (None when empty).
-pub fn median(v: &[f64]) -> Option<f64> {
-    quantile(v, 0.5)
-}
-
-/// Linear-interpolated quantile of finite values.
-pub fn quantile(v: &[f64], q: f64) -> Option<f64> {
-    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    if s.is_empty() {
-        return None;
-    }
-    s.sort_by(|a, b| a.total_cmp(b));
-    let pos = q.clamp(0.0, 1.0) * (s.len() - 1) as f64;
-    let i = pos.floor() as usize;
-    let f = pos - i as f64;
-    Some(if i + 1 < s.len() {
-        s[i] * (1.0 - f) + s[i + 1] * f
-    } else {
-        s[i]
-    })
-}
+/// The crate's one median and quantile (linear interpolation, type 7), kept under
+/// their old names here because the gait stage is where they were first needed.
+pub use crate::numbers::{median, quantile};
 
 #[cfg(test)]
 mod tests {

@@ -608,6 +608,8 @@ fn assemble(
     let dt = match frame_interval {
         Some(d) => d,
         None => {
+            // A vote, not an estimate: the lower middle value, so the interval is one a
+            // track actually showed (crate::numbers::median would average 1 s and 3 s).
             let median = |v: &mut Vec<f64>| {
                 v.sort_by(|a, b| a.total_cmp(b));
                 v[(v.len() - 1) / 2]

@@ -247,13 +247,6 @@ pub struct LabelFit {
     pub diag: LabelDiagnostics,
 }
 
-/// The q-quantile of `v` (nearest rank, no interpolation); `v` must not be empty.
-pub(crate) fn percentile(v: &[f64], q: f64) -> f64 {
-    let mut s: Vec<f64> = v.to_vec();
-    s.sort_by(|a, b| a.total_cmp(b));
-    s[((s.len() - 1) as f64 * q).round() as usize]
-}
-
 /// Exact Euclidean distance transform of a voxel set, with the background it was
 /// measured to. Both the fit and the separation need the depth of every voxel (the
 /// tube core, the radius estimate), and the fit also needs the shell itself (its
@@ -851,7 +844,7 @@ pub fn fit_label(
     let a_max = sp.iter().cloned().fold(0.0, f64::max);
     let h0 = match opts.worm_radius {
         Some(h) => h,
-        None => (percentile(&dt, 0.98) - 0.5 * a_min).max(a_min),
+        None => (crate::numbers::quantile(&dt, 0.98).unwrap_or(0.0) - 0.5 * a_min).max(a_min),
     };
     diag.radius_used = h0;
     // Core, landmarks.

@@ -474,10 +474,9 @@ pub fn reconstruct_labels(
     let (radius, source) = match opts.centreline.worm_radius {
         Some(h) => (h, "given".to_string()),
         None => {
-            let mut r: Vec<f64> = diags.iter().map(|d| d.radius_from_volume).collect();
-            r.sort_by(|a, b| a.total_cmp(b));
+            let r: Vec<f64> = diags.iter().map(|d| d.radius_from_volume).collect();
             (
-                r[r.len() / 2],
+                crate::numbers::median(&r).unwrap_or(f64::NAN),
                 "estimated: median over labels of sqrt(voxel volume / (pi length))".to_string(),
             )
         }

@@ -49,7 +49,7 @@
 //! number of voxels, never to all pairs.
 
 pub use super::centreline::distance_transform;
-use super::centreline::{percentile, Grid};
+use super::centreline::Grid;
 use super::nifti::VoxelHash;
 use crate::tangle::P3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
@@ -461,7 +461,7 @@ pub fn separate(
     let a_min = sp.iter().cloned().fold(f64::INFINITY, f64::min);
     let h = match opts.worm_radius {
         Some(h) => h,
-        None => (percentile(&dt, 0.98) - 0.5 * a_min).max(a_min),
+        None => (crate::numbers::quantile(&dt, 0.98).unwrap_or(0.0) - 0.5 * a_min).max(a_min),
     };
     let thr = opts.core_fraction * h + 0.5 * a_min;
     let core_idx: Vec<usize> = (0..spts.len()).filter(|&i| dt[i] >= thr).collect();
