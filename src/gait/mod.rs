@@ -17,6 +17,30 @@
 //! Tracks are fitted in parallel with rayon; every per-track computation is
 //! deterministic and independent of the others, so results do not depend on the thread
 //! count.
+//!
+//! Tracks drawn from the model with a known turning rate give it back: the check is the
+//! alpha the tracks were drawn with, independent of the fit.
+//!
+//! ```rust
+//! use tanglekit::gait::{self, synth, tracks};
+//! let p = synth::SynthParams {
+//!     alpha: 1.2, lambda: 0.2, speed: 0.2, rot_noise: 0.0, trans_noise: 0.0,
+//!     pos_noise: 0.0, fps: 30.0, duration: 60.0,
+//! };
+//! let drawn = synth::simulate_tracks(&p, 4, 7);
+//! let set = tracks::TrackSet {
+//!     source: "synthetic".into(), dt: 1.0 / p.fps, dt_inferred: false, warnings: vec![],
+//!     tracks: drawn.iter().enumerate().map(|(k, t)| tracks::Track {
+//!         id: k as i64, n_spots: t.x.len(), duration: (t.x.len() - 1) as f64 / p.fps,
+//!         segments: vec![tracks::Segment { start_frame: 0, x: t.x.clone(), y: t.y.clone() }],
+//!         warnings: vec![], usable: true,
+//!     }).collect(),
+//! };
+//! let fits = gait::fit_trackset(&set, &gait::FitOptions::default());
+//! let alphas: Vec<f64> = fits.iter().filter_map(|f| Some(f.likelihood.as_ref()?.0.alpha)).collect();
+//! let alpha = gait::median(&alphas).unwrap();
+//! assert!((alpha / 1.2 - 1.0).abs() < 0.05, "alpha = {alpha}");
+//! ```
 
 pub mod figure_data;
 pub mod filter;
