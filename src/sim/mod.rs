@@ -31,6 +31,28 @@
 //!   everything else (`contact_link.csv`, VTK/JSON frames, PNG/GIF, restored on
 //!   resume) live above the simulator, in `crate::output::sim`.
 //!
+//! A short run of two straight worms far apart (60 worm radii, far beyond any
+//! contact) has no contact link at the start or the end, whatever the worms do in 20
+//! steps: T_c = 0 is known without simulating.
+//!
+//! ```rust
+//! use tanglekit::sim::{params::Params, run, scene};
+//! use tanglekit::tangle::{Tangle, Worm, P3};
+//! let worm = |id, y: f64| Worm::new(id, (0..21).map(|i| P3::new(i as f64 * 0.5, y, 1.0)).collect());
+//! let tangle = Tangle::new(vec![worm(0, 0.0), worm(1, 30.0)], Some(0.5), "sim").unwrap();
+//! let mut p = Params::tangling();
+//! p.steps = 20;
+//! p.frames = 2;
+//! let (sys, p, _) = scene::from_tangle(&tangle, &p, &Default::default()).unwrap();
+//! let dir = std::env::temp_dir().join(format!("tanglekit-doc-sim-{}", std::process::id()));
+//! let cfg = run::RunConfig { out: dir.clone(), checkpoint_every: None };
+//! let s = run::start(sys, &p, None, "sim", &cfg, &mut []).unwrap();
+//! assert_eq!((s.steps, s.worms, s.status.as_str()), (20, 2, "finished"));
+//! assert_eq!(s.initial_total_contact_link_per_worm, 0.0);
+//! assert_eq!(s.final_total_contact_link_per_worm, 0.0);
+//! let _ = std::fs::remove_dir_all(dir);
+//! ```
+//!
 //! # Comparison with the authors' released simulator
 //!
 //! The authors' MATLAB simulator (`worm_simulator.m`, read for its model, not copied)
