@@ -27,6 +27,23 @@
 //! face are reported (`cut_ends`), and a label the edge cuts into pieces (a worm that
 //! leaves and comes back) is fitted piece by piece, since chaining the pieces across
 //! the outside would invent a path nobody imaged.
+//!
+//! A straight tube of known length, voxelized and reconstructed, gives its length back
+//! to within a worm radius (the check is the length the tube was drawn with; this one
+//! comes back 10.21 for 10, the round end caps adding a little):
+//!
+//! ```rust
+//! use tanglekit::reconstruct::{self, ReconstructOptions, VoxelizeOptions};
+//! use tanglekit::tangle::{Tangle, Worm, P3};
+//! let line = (0..41).map(|i| P3::new(i as f64 * 0.25, 0.0, 0.0)).collect();
+//! let tube = Tangle::new(vec![Worm::new(0, line)], Some(0.5), "sim").unwrap();
+//! let opts = VoxelizeOptions { voxel_size: [0.1; 3], ..Default::default() };
+//! let vol = reconstruct::voxelize(&tube, &opts).unwrap().to_label_volume("tube.nii.gz");
+//! let (rec, _) = reconstruct::reconstruct_labels(&vol, &ReconstructOptions::default()).unwrap();
+//! let length = rec.worms()[0].length();
+//! assert_eq!(rec.n_worms(), 1);
+//! assert!((length - 10.0).abs() < 0.5, "length = {length}"); // within h: the round ends
+//! ```
 
 pub mod centreline;
 pub mod diffmap;
