@@ -17,6 +17,30 @@
 //! Tracks are fitted in parallel with rayon; every per-track computation is
 //! deterministic and independent of the others, so results do not depend on the thread
 //! count.
+//!
+//! Tracks drawn from the model with a known turning rate give it back: the check is the
+//! alpha the tracks were drawn with, independent of the fit.
+//!
+//! ```rust
+//! use tanglekit::gait::{self, synth, tracks};
+//! let p = synth::SynthParams {
+//!     alpha: 1.2, lambda: 0.2, speed: 0.2, rot_noise: 0.0, trans_noise: 0.0,
+//!     pos_noise: 0.0, fps: 30.0, duration: 60.0,
+//! };
+//! let drawn = synth::simulate_tracks(&p, 4, 7);
+//! let set = tracks::TrackSet {
+//!     source: "synthetic".into(), dt: 1.0 / p.fps, dt_inferred: false, warnings: vec![],
+//!     tracks: drawn.iter().enumerate().map(|(k, t)| tracks::Track {
+//!         id: k as i64, n_spots: t.x.len(), duration: (t.x.len() - 1) as f64 / p.fps,
+//!         segments: vec![tracks::Segment { start_frame: 0, x: t.x.clone(), y: t.y.clone() }],
+//!         warnings: vec![], usable: true,
+//!     }).collect(),
+//! };
+//! let fits = gait::fit_trackset(&set, &gait::FitOptions::default());
+//! let alphas: Vec<f64> = fits.iter().filter_map(|f| Some(f.likelihood.as_ref()?.0.alpha)).collect();
+//! let alpha = gait::median(&alphas).unwrap();
+//! assert!((alpha / 1.2 - 1.0).abs() < 0.05, "alpha = {alpha}");
+//! ```
 
 pub mod figure_data;
 pub mod filter;
@@ -831,27 +855,9 @@ pub fn fit_trackset(set: &TrackSet, opts: &FitOptions) -> Vec<TrackFit> {
     out
 }
 
-/// Median of finite values (None when empty).
-pub fn median(v: &[f64]) -> Option<f64> {
-    quantile(v, 0.5)
-}
-
-/// Linear-interpolated quantile of finite values.
-pub fn quantile(v: &[f64], q: f64) -> Option<f64> {
-    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-    if s.is_empty() {
-        return None;
-    }
-    s.sort_by(|a, b| a.total_cmp(b));
-    let pos = q.clamp(0.0, 1.0) * (s.len() - 1) as f64;
-    let i = pos.floor() as usize;
-    let f = pos - i as f64;
-    Some(if i + 1 < s.len() {
-        s[i] * (1.0 - f) + s[i + 1] * f
-    } else {
-        s[i]
-    })
-}
+/// The crate's one median and quantile (linear interpolation, type 7), kept under
+/// their old names here because the gait stage is where they were first needed.
+pub use crate::numbers::{median, quantile};
 
 #[cfg(test)]
 mod tests {
