@@ -1,6 +1,6 @@
 //! Writing an [`Analysis`]: `analysis.json` ([`AnalysisReport`]), CSV copies of every
 //! matrix and curve, the fields as VTK and, with the `plot` feature, the report
-//! figures ([`crate::plot::analysis`]).
+//! figures (`crate::plot::analysis`).
 
 use crate::analysis::report::{AnalysisReport, Matrix, MatrixFormat, SparsePairs};
 use crate::analysis::Analysis;

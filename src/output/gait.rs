@@ -1,6 +1,6 @@
 //! The files of `fit-gait`: `gait.json` ([`GaitReport`]), `gait.csv` and, with the
 //! `plot` feature, `tracks.png`, `theta.png`, `cutoff.png` and `scatter.png` (data
-//! from [`crate::gait::figure_data`], drawn by [`crate::plot::gait`]).
+//! from [`crate::gait::figure_data`], drawn by `crate::plot::gait`).
 
 use crate::error::Result;
 use crate::gait::report::{GaitReport, GroupReport, Grouping};

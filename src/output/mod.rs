@@ -6,7 +6,7 @@
 //! compute and return plain typed data and never draw; this module turns their
 //! results into the files a command leaves behind (JSON through the typed reports of
 //! [`crate::io::report`], CSV, VTK and, with the `plot` feature, PNG and GIF through
-//! [`crate::plot`]). It is called `output` rather than `report` because
+//! `crate::plot`). It is called `output` rather than `report` because
 //! [`crate::io::report`] already names the typed JSON documents, and what lives here
 //! is the writing of all of a stage's outputs, of which the report is one. Keeping it
 //! above the stages lets the library be built without the figure crates
