@@ -1559,22 +1559,6 @@ fn simulate(
     })
 }
 
-/// The columns the track parser reads (lower case); a table's other columns may hold
-/// anything.
-const TRACK_COLUMNS: &[&str] = &[
-    "track_id",
-    "track",
-    "id",
-    "position_x",
-    "position_y",
-    "position_t",
-    "frame",
-    "x",
-    "y",
-    "t",
-    "time",
-];
-
 /// The name a table of tracks goes by in messages: it has no file.
 const TRACK_TABLE: &str = "<tracks table>";
 
@@ -1597,7 +1581,7 @@ fn tracks_csv(py: Python<'_>, tracks: &Bound<'_, PyAny>) -> PyResult<Vec<u8>> {
             // A TrackMate table read with pandas carries text columns (LABEL, ...) that
             // the fit does not use; only the position, time and track columns must be
             // numbers.
-            Err(_) if !TRACK_COLUMNS.contains(&k.to_ascii_lowercase().as_str()) => continue,
+            Err(_) if !gait::tracks::is_read_column(k) => continue,
             Err(e) => {
                 return Err(invalid(format!(
                     "tracks['{k}']: not numbers ({e}); a TrackMate CSV read with pandas \

@@ -261,6 +261,33 @@ fn delimiter_name(d: u8) -> &'static str {
     }
 }
 
+/// The column names (lower case) a spots CSV is read by, in the order track, x, y,
+/// time, frame: TrackMate's (recognised by `TRACK_ID`) and the plain layout's.
+const TRACKMATE_COLUMNS: [&[&str]; 5] = [
+    &["track_id"],
+    &["position_x"],
+    &["position_y"],
+    &["position_t"],
+    &["frame"],
+];
+const PLAIN_COLUMNS: [&[&str]; 5] = [
+    &["track", "track_id", "id"],
+    &["x"],
+    &["y"],
+    &["t", "time"],
+    &["frame"],
+];
+
+/// Whether the spots-CSV parser reads a column of this name (any case), so that a
+/// table built elsewhere (a pandas DataFrame) can leave out the columns it ignores.
+pub fn is_read_column(name: &str) -> bool {
+    let name = name.to_ascii_lowercase();
+    TRACKMATE_COLUMNS
+        .iter()
+        .chain(PLAIN_COLUMNS.iter())
+        .any(|names| names.contains(&name.as_str()))
+}
+
 /// Parse a CSV of spots. TrackMate exports are recognised by a `TRACK_ID` column;
 /// otherwise the columns `track`, `t`, `x`, `y` (optionally `frame`) are required.
 pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
@@ -305,23 +332,12 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
             .find_map(|n| header.iter().position(|h| h == n))
     };
     let trackmate = col(&["track_id"]).is_some();
-    let (c_track, c_x, c_y, c_t, c_frame) = if trackmate {
-        (
-            col(&["track_id"]),
-            col(&["position_x"]),
-            col(&["position_y"]),
-            col(&["position_t"]),
-            col(&["frame"]),
-        )
+    let [track, x, y, t, frame] = if trackmate {
+        TRACKMATE_COLUMNS
     } else {
-        (
-            col(&["track", "track_id", "id"]),
-            col(&["x"]),
-            col(&["y"]),
-            col(&["t", "time"]),
-            col(&["frame"]),
-        )
+        PLAIN_COLUMNS
     };
+    let (c_track, c_x, c_y, c_t, c_frame) = (col(track), col(x), col(y), col(t), col(frame));
     let need = |c: Option<usize>, name: &str| {
         c.ok_or_else(|| {
             // One column holding separators of another kind: say so, rather than
@@ -1027,6 +1043,25 @@ ID3,3,,1,5,5,0,0.25,1\n";
             .warnings
             .iter()
             .any(|w| w.contains("1 gaps (1 missing frames)")));
+    }
+
+    #[test]
+    fn read_columns_are_those_the_parser_looks_up() {
+        for c in [
+            "TRACK_ID",
+            "POSITION_X",
+            "position_y",
+            "POSITION_T",
+            "FRAME",
+            "track",
+            "x",
+            "Time",
+        ] {
+            assert!(is_read_column(c), "{c}");
+        }
+        for c in ["LABEL", "QUALITY", "POSITION_Z", "condition"] {
+            assert!(!is_read_column(c), "{c}");
+        }
     }
 
     #[test]
