@@ -110,6 +110,25 @@ fn round_trip_axes(
     r
 }
 
+/// Largest point distance between two polylines of the same length, either way round
+/// (a worm has no preferred direction); NaN when the point counts differ.
+fn same_curve(a: &[tanglekit::tangle::P3], b: &[tanglekit::tangle::P3]) -> f64 {
+    if a.len() != b.len() {
+        return f64::NAN;
+    }
+    let fwd = a
+        .iter()
+        .zip(b)
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max);
+    let rev = a
+        .iter()
+        .zip(b.iter().rev())
+        .map(|(p, q)| (p - q).norm())
+        .fold(0.0, f64::max);
+    fwd.min(rev)
+}
+
 fn main() {
     let mode = std::env::args()
         .nth(1)
@@ -204,6 +223,127 @@ fn main() {
                         r.worst_rms,
                         100.0 * r.worst_len,
                         100.0 * r.worst_cov
+                    );
+                }
+            }
+        }
+        "perm" => {
+            // Coarse x on a tangle against coarse z on the same tangle with its axes
+            // permuted cyclically, (x, y, z) -> (y, z, x): the two volumes are the same
+            // array read in another index order, so a fit with no axis preference gives
+            // the same centrelines (permuted) to round-off.
+            let only = std::env::args().nth(2);
+            let (f, g) = (H / 3.0, H);
+            for (name, t) in &cases {
+                if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
+                    continue;
+                }
+                let perm = |p: tanglekit::tangle::P3| tanglekit::tangle::P3::new(p.y, p.z, p.x);
+                let tp = t.map_points(perm).unwrap();
+                let fit = |t: &Tangle, vs: [f64; 3]| {
+                    let v = reconstruct::voxelize(
+                        t,
+                        &VoxelizeOptions {
+                            voxel_size: vs,
+                            ..Default::default()
+                        },
+                    )
+                    .unwrap();
+                    let vol = v.to_label_volume("perm.nii.gz");
+                    reconstruct::reconstruct_labels(&vol, &ReconstructOptions::default())
+                        .unwrap()
+                        .0
+                };
+                let a = fit(t, [g, f, f]);
+                let b = fit(&tp, [f, f, g]);
+                let sa = reconstruct::score_round_trip(&a, t, H);
+                let sb = reconstruct::score_round_trip(&b, &tp, H);
+                println!("{name}:");
+                for (wa, wb) in a.worms().iter().zip(b.worms()) {
+                    let pa: Vec<_> = wa.points.iter().map(|&p| perm(p)).collect();
+                    let dmax = same_curve(&pa, &wb.points);
+                    let s1 = sa.iter().find(|s| Some(s.label) == wa.label).unwrap();
+                    let s2 = sb.iter().find(|s| Some(s.label) == wb.label).unwrap();
+                    println!(
+                        "  label {:?}/{:?}: points {}/{}, max distance {:.3e}; coarse x rms {:.3} h len {:+.2} %, permuted coarse z rms {:.3} h len {:+.2} %",
+                        wa.label,
+                        wb.label,
+                        pa.len(),
+                        wb.points.len(),
+                        dmax,
+                        s1.m.rms_rec_to_true.max(s1.m.rms_true_to_rec),
+                        100.0 * s1.m.length_error,
+                        s2.m.rms_rec_to_true.max(s2.m.rms_true_to_rec),
+                        100.0 * s2.m.length_error
+                    );
+                }
+            }
+        }
+        "rot" => {
+            // The same voxels under a rotated affine: the bundled example (h 0.25) at
+            // isotropic voxels, affine turned by pi/2 about z and by 40 degrees about
+            // (1, 1, 1); each centreline compared with the rotated original fit.
+            let ex = load_tangle(
+                &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/example_tangle.json"),
+                &LoadOptions::default(),
+            )
+            .unwrap();
+            let h = ex.worm_radius().unwrap();
+            for div in [3.0, 2.5] {
+                let v = reconstruct::voxelize(
+                    &ex,
+                    &VoxelizeOptions {
+                        voxel_size: [h / div; 3],
+                        ..Default::default()
+                    },
+                )
+                .unwrap();
+                let vol = v.to_label_volume("rot.nii.gz");
+                let opts = ReconstructOptions::default();
+                let (a, _) = reconstruct::reconstruct_labels(&vol, &opts).unwrap();
+                let sa = reconstruct::score_round_trip(&a, &ex, h);
+                let worst = sa.iter().fold((0.0f64, 0.0f64), |w, s| {
+                    (
+                        w.0.max(s.m.rms_rec_to_true.max(s.m.rms_true_to_rec)),
+                        w.1.max(s.m.length_error.abs()),
+                    )
+                });
+                println!(
+                    "example, voxel h/{div}: worst rms {:.3} h, worst |length error| {:.2} %",
+                    worst.0,
+                    100.0 * worst.1
+                );
+                let rots = [
+                    (
+                        "pi/2 about z",
+                        nalgebra::Rotation3::from_axis_angle(
+                            &nalgebra::Vector3::z_axis(),
+                            std::f64::consts::FRAC_PI_2,
+                        ),
+                    ),
+                    (
+                        "40 deg about (1,1,1)",
+                        nalgebra::Rotation3::from_axis_angle(
+                            &nalgebra::Unit::new_normalize(nalgebra::Vector3::new(1.0, 1.0, 1.0)),
+                            40f64.to_radians(),
+                        ),
+                    ),
+                ];
+                for (rname, r) in rots {
+                    let mut vr = vol.clone();
+                    let mut r4 = nalgebra::Matrix4::identity();
+                    r4.fixed_view_mut::<3, 3>(0, 0).copy_from(r.matrix());
+                    vr.affine = r4 * vol.affine;
+                    let (b, _) = reconstruct::reconstruct_labels(&vr, &opts).unwrap();
+                    let (mut dl, mut dd) = (0.0f64, 0.0f64);
+                    for (wa, wb) in a.worms().iter().zip(b.worms()) {
+                        let pa: Vec<_> = wa.points.iter().map(|p| r * p).collect();
+                        dl = dl.max((wb.length() / wa.length() - 1.0).abs());
+                        dd = dd.max(same_curve(&pa, &wb.points));
+                    }
+                    println!(
+                        "  affine rotated {rname}: largest length change {:.2e}, largest point distance {:.2e} (h {h})",
+                        dl, dd
                     );
                 }
             }

@@ -208,6 +208,11 @@ pub struct LabelDiagnostics {
     /// sqrt(voxel volume / (pi length)): the radius of a tube with this volume.
     pub radius_from_volume: f64,
     pub length: f64,
+    /// The length a tube of radius `radius_used` with this label's volume has,
+    /// V / (pi h^2): where passes of a worm merge in the volume the centreline can
+    /// zigzag through the merged part and come out longer, the volume does not.
+    #[serde(default)]
+    pub length_from_volume: f64,
     pub n_points: usize,
     /// RMS distance of the label's voxels to the centreline (h / sqrt 2 for a solid tube).
     pub rms_voxel_distance: f64,
@@ -524,6 +529,7 @@ fn principal_pass(
     baseline: f64,
     trim: f64,
     half_voxel: &[f64; 3],
+    axis_dirs: &[P3; 3],
     crossings: Option<&[P3]>,
     r_lo: f64,
     r_hi: f64,
@@ -546,11 +552,16 @@ fn principal_pass(
     let mut sum = vec![P3::zeros(); nb];
     let mut ssum = vec![0.0; nb];
     let mut mom = vec![Matrix3::<f64>::zeros(); nb];
+    // Bin of arc length s. On a grid, whole slices of voxels can sit exactly on a bin
+    // edge (a worm along a grid axis, bins a whole number of slices), where round-off
+    // alone (the axes in another order, a rotated affine) would pick the bin; the edges
+    // are therefore moved off the lattice by a millionth of a bin.
+    let bin_of = |s: f64| (((s - smin) / bw + 1e-6) as usize).min(nb - 1);
     for ((p, &(s, d)), &w) in pts.iter().zip(&sd).zip(wts) {
         if d > accept || s < smin || s > smax {
             continue;
         }
-        let b = (((s - smin) / bw) as usize).min(nb - 1);
+        let b = bin_of(s);
         cnt[b] += w;
         sum[b] += p * w;
         ssum[b] += s * w;
@@ -564,8 +575,7 @@ fn principal_pass(
             if d > accept || s < smin || s > smax {
                 continue;
             }
-            let b = (((s - smin) / bw) as usize).min(nb - 1);
-            xb[b].push(*q);
+            xb[bin_of(s)].push(*q);
         }
     }
     let mut cent = Vec::new();
@@ -685,7 +695,13 @@ fn principal_pass(
     if keep.len() >= 3 {
         out = keep.iter().map(|&i| out[i]).collect();
     }
-    let half_along = |t: &P3| (0..3).map(|a| t[a].abs() * half_voxel[a]).sum::<f64>();
+    // Half a voxel's extent along t: the index axes' world directions `axis_dirs`
+    // (not the world axes, which an oblique or rotated affine turns away from them).
+    let half_along = |t: &P3| {
+        (0..3)
+            .map(|a| t.dot(&axis_dirs[a]).abs() * half_voxel[a])
+            .sum::<f64>()
+    };
     let n = out.len();
     if n >= 2 {
         let reach_pt = |from_end: bool| -> P3 {
@@ -791,7 +807,13 @@ fn principal_axis_coordinate(pts: &[P3]) -> Vec<f64> {
         .max_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]))
         .expect("3");
     let ax: P3 = e.eigenvectors.column(imax).into();
-    pts.iter().map(|p| (p - c).dot(&ax)).collect()
+    let mut x: Vec<f64> = pts.iter().map(|p| (p - c).dot(&ax)).collect();
+    // The eigenvector's sign is the solver's choice and changes with the order of
+    // the coordinates; the third moment fixes it from the points themselves.
+    if x.iter().map(|v| v * v * v).sum::<f64>() < 0.0 {
+        x.iter_mut().for_each(|v| *v = -*v);
+    }
+    x
 }
 
 /// Fit the centreline of one label.
@@ -815,6 +837,7 @@ pub fn fit_label(
         radius_used: 0.0,
         radius_from_volume: 0.0,
         length: 0.0,
+        length_from_volume: 0.0,
         n_points: 0,
         rms_voxel_distance: 0.0,
         rms_ratio: 0.0,
@@ -899,17 +922,39 @@ pub fn fit_label(
     };
     diag.core_fraction_used = fraction;
     diag.n_core_voxels = core.len();
+    // Landmark cells are laid out in the voxel frame (cell edges at multiples of
+    // `cell` along each index axis, in world length), not along the world axes: the
+    // same voxels under a rotated or sheared affine then fall into the same cells,
+    // and the fit rotates with the affine instead of changing (a world-aligned grid
+    // cut the same worm differently once the affine turned, which moved lengths by
+    // up to 2 % at h/2.5).
     let cell = opts.landmark_spacing * h0;
     let mut cells: BTreeMap<[i64; 3], (P3, usize)> = BTreeMap::new();
     for &i in &core {
         let p = pts[i];
-        let key = [0, 1, 2].map(|a| (p[a] / cell).floor() as i64);
+        let v = kept[i];
+        let key = [0, 1, 2].map(|a| (v[a] as f64 * sp[a] / cell).floor() as i64);
         let e = cells.entry(key).or_insert((P3::zeros(), 0));
         e.0 += p;
         e.1 += 1;
     }
-    let lm: Vec<P3> = cells.values().map(|(s, n)| s / *n as f64).collect();
-    let lw: Vec<f64> = cells.values().map(|(_, n)| *n as f64).collect();
+    let lm0: Vec<P3> = cells.values().map(|(s, n)| s / *n as f64).collect();
+    // The landmarks are put in an order of their own (along their principal axis)
+    // rather than the cells' index order: the graph coarsening below grows clusters
+    // greedily in this order, and an order that follows the index axes would make
+    // the fit of a volume depend on which index axis is which (measured: a tangle
+    // with coarse x and the same tangle permuted to coarse z differed by up to
+    // 0.37 h on a worm; in this order they agree to round-off).
+    let ax0 = principal_axis_coordinate(&lm0);
+    let mut lorder: Vec<usize> = (0..lm0.len()).collect();
+    // Quantised, so that landmarks level along the axis (a grid's symmetries make
+    // many) keep their cell order instead of being swapped by round-off.
+    let quantum = 1e-9 * cell;
+    let akey: Vec<i64> = ax0.iter().map(|a| (a / quantum).round() as i64).collect();
+    lorder.sort_by(|&a, &b| akey[a].cmp(&akey[b]).then(a.cmp(&b)));
+    let cvals: Vec<(P3, usize)> = cells.values().copied().collect();
+    let lm: Vec<P3> = lorder.iter().map(|&o| lm0[o]).collect();
+    let lw: Vec<f64> = lorder.iter().map(|&o| cvals[o].1 as f64).collect();
     diag.n_landmarks = lm.len();
     if lm.len() < 5 {
         return skip(
@@ -980,7 +1025,11 @@ pub fn fit_label(
         let ax = principal_axis_coordinate(&sub_pts);
         let scale = ax.iter().fold(0.0f64, |m, a| m.max(a.abs())).max(1e-300);
         let start: Vec<f64> = ax.iter().map(|a| a + 0.2 * a * a / scale).collect();
-        let dc = diffusion_coordinate(&sub, &start, opts.max_lanczos)?;
+        let mut dc = diffusion_coordinate(&sub, &start, opts.max_lanczos)?;
+        // The eigenvector's sign is arbitrary too: orient it with the start vector.
+        if dc.phi.iter().zip(&ax).map(|(p, a)| p * a).sum::<f64>() < 0.0 {
+            dc.phi.iter_mut().for_each(|p| *p = -*p);
+        }
         if pi == 0 {
             diag.lambda1 = dc.lambda1;
             diag.lambda2 = dc.lambda2;
@@ -1085,6 +1134,10 @@ pub fn fit_label(
         }
     }
     let half_voxel = [0.5 * sp[0], 0.5 * sp[1], 0.5 * sp[2]];
+    let axis_dirs = [0, 1, 2].map(|c| {
+        let a = &grid.affine;
+        P3::new(a[(0, c)], a[(1, c)], a[(2, c)]) / sp[c]
+    });
     // Voxel centres sample the worm's indicator function; counting the background
     // shell with weight 1/2 puts the boundary halfway between inside and outside
     // samples (the trapezoid rule), which removes most of the centroid bias of
@@ -1109,6 +1162,7 @@ pub fn fit_label(
             1.5 * h0,
             h0,
             &half_voxel,
+            &axis_dirs,
             if anisotropic { Some(&crossings) } else { None },
             0.6 * h0,
             1.8 * h0,
@@ -1136,6 +1190,25 @@ pub fn fit_label(
         diag.warnings.push(format!(
             "label {label}: {:.0} % of voxels lie farther than 1.5 h from the centreline: two worms or a branch in one label?",
             100.0 * diag.far_voxel_fraction
+        ));
+    }
+    diag.length_from_volume = vol / (std::f64::consts::PI * h0 * h0);
+    // Passes of a worm that touch across the coarse axis with less than a slice of
+    // background between them merge in the volume: no voxel tells them apart, and
+    // the fit zigzags through the merged solid (BENCHMARKS.md, "Any coarse axis").
+    // Its voxels then lie farther from the curve than a tube's do (rms_ratio about 1
+    // for every clean worm measured, 1.2-1.4 for the merged ones) and the curve
+    // comes out longer than its volume implies. The curve is kept, but says so:
+    // a warning with both lengths, and a confidence falling from 1 at a ratio of
+    // 1.1 to 0 at 1.3.
+    if diag.rms_ratio > 1.1 {
+        diag.confidence = Some(((1.3 - diag.rms_ratio) / 0.2).clamp(0.0, 1.0));
+        diag.warnings.push(format!(
+            "label {label}: the voxels lie {:.2} x as far from the centreline as in a tube (about 1 when clean), and its length {len:.3} is {:+.0} % of the {:.3} its volume implies at radius {h0:.3}: passes of the worm that touch may have merged in the volume (a contact thinner than a slice along a coarse axis cannot be seen), so the path and length are uncertain here (confidence {:.2})",
+            diag.rms_ratio,
+            100.0 * (len / diag.length_from_volume - 1.0),
+            diag.length_from_volume,
+            diag.confidence.unwrap_or(0.0)
         ));
     }
     if len < 4.0 * h0 {

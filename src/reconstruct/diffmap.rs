@@ -177,9 +177,19 @@ pub fn knn_kernel(points: &[P3], k: usize, sigma: f64, r_max: f64) -> Csr {
     let r2 = r_max * r_max;
     let mut pairs: Vec<(usize, usize, f64)> = Vec::with_capacity(2 * n * k);
     for (i, q) in coords.iter().enumerate() {
-        for nb in tree.nearest_n::<SquaredEuclidean>(q, kq) {
+        // Every point as near as the k-th neighbour is taken, not just k of them:
+        // landmarks of a voxel grid are often equidistant, and which of several tied
+        // neighbours a tree returns changes with round-off (a rotated affine, the
+        // axes in another order), which changed the graph and with it the fit.
+        let dk = tree
+            .nearest_n::<SquaredEuclidean>(q, kq)
+            .iter()
+            .map(|nb| nb.distance)
+            .fold(0.0, f64::max);
+        let lim = (dk * (1.0 + 1e-9)).min(r2);
+        for nb in tree.within_unsorted::<SquaredEuclidean>(q, lim) {
             let j = nb.item as usize;
-            if j != i && nb.distance <= r2 {
+            if j != i && nb.distance <= lim {
                 let w = (-nb.distance / (sigma * sigma)).exp();
                 pairs.push((i, j, w));
                 pairs.push((j, i, w));

@@ -432,8 +432,12 @@ pub fn reconstruct_labels(
                 let mut w = Worm::new(worms.len(), points);
                 w.label = Some(f.diag.label);
                 if let Some(c) = job.component {
-                    f.diag.confidence =
-                        Some((1.0 - f.diag.far_voxel_fraction) * job.turn_cos.max(0.0));
+                    // The fit's own confidence (passes merged in the volume) stays in.
+                    f.diag.confidence = Some(
+                        f.diag.confidence.unwrap_or(1.0)
+                            * (1.0 - f.diag.far_voxel_fraction)
+                            * job.turn_cos.max(0.0),
+                    );
                     components[c].n_worms += 1;
                     if binary {
                         // Many worms share a component's label: the label names none.
