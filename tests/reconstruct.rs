@@ -275,9 +275,11 @@ fn oblique_axes() -> nalgebra::Matrix3<f64> {
 /// (rotated and sheared) grid, on one reference tangle and one generated tangle per
 /// case; the floor is issue 9's, 0.2 h RMS and 5 % length (coverage >= 99 %). The
 /// cases asserted are those measured to pass (BENCHMARKS.md "Any coarse axis"):
-/// with the coarse step along x, 21_worms_tangled_IC (worm 4, 0.81 h) and the
-/// touching coil of synth::hard_cases (0.55 h) still fail, and along y the straight
-/// grid-aligned worms of 8_worms.mat sit at 0.22 h, so those are not asserted here.
+/// with the coarse step along x, 21_worms_tangled_IC (worm 4, 0.75 h) and the
+/// touching coil of synth::hard_cases (0.64 h) still fail, their passes merged in the
+/// volume (flagged: `passes_merged_across_the_coarse_axis_are_flagged`), and along y
+/// the straight grid-aligned worms of 8_worms.mat sit at 0.22 h, so those are not
+/// asserted here.
 /// Coarse z is `anisotropic_voxels_round_trip`.
 #[test]
 fn coarse_x_and_y_axes_and_an_oblique_grid_round_trip() {
@@ -336,6 +338,146 @@ fn coarse_x_and_y_axes_and_an_oblique_grid_round_trip() {
                 m[0][1].abs() > 0.01 && m[1][0].abs() > 0.01,
                 "{name}: {m:?}"
             );
+        }
+    }
+}
+
+/// Largest point distance between two centrelines of the same point count, either way
+/// round (a worm has no direction); `None` when the counts differ.
+fn curve_distance(a: &[tanglekit::tangle::P3], b: &[tanglekit::tangle::P3]) -> Option<f64> {
+    (a.len() == b.len()).then(|| {
+        let fwd = a
+            .iter()
+            .zip(b)
+            .map(|(p, q)| (p - q).norm())
+            .fold(0.0, f64::max);
+        let rev = a.iter().zip(b.iter().rev()).map(|(p, q)| (p - q).norm());
+        fwd.min(rev.fold(0.0, f64::max))
+    })
+}
+
+/// The fit has no preferred axis: a tangle voxelized with the coarse step along x,
+/// and the same tangle with its coordinates turned (x, y, z) -> (y, z, x) (a rotation
+/// that takes x to z) voxelized with the coarse step along z, are the same voxels read
+/// in another index order, so the centrelines must agree, turned back, to round-off.
+/// Before the landmarks were ordered along their own axis and tied k-NN neighbours
+/// all taken, worms came back up to 0.37 h apart. Measured now: generated tangle
+/// seed 2 and the hard cases agree to 1e-13 on every worm; seed 1 differs by 1.3e-4 h
+/// on one worm and 8_worms.mat by 0.013 h on one straight worm lying along the coarse
+/// axis (not round-off; a suspect, not confirmed: the centreline comes out the other
+/// way round and whole slices sitting exactly on bin edges fall into the other bin),
+/// so those two are held to 0.02 h.
+#[test]
+fn coarse_x_equals_coarse_z_on_the_tangle_rotated_to_match() {
+    needs_reference!("coarse_x_equals_coarse_z_on_the_tangle_rotated_to_match");
+    use tanglekit::tangle::P3;
+    let (f, g) = (H / 3.0, H);
+    let turn = |p: P3| P3::new(p.y, p.z, p.x);
+    let fit = |t: &Tangle, vs: [f64; 3]| {
+        let v = reconstruct::voxelize(
+            t,
+            &VoxelizeOptions {
+                voxel_size: vs,
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let vol = v.to_label_volume("perm.nii.gz");
+        reconstruct::reconstruct_labels(&vol, &ReconstructOptions::default())
+            .unwrap()
+            .0
+    };
+    for (name, t, tol) in [
+        (
+            "random tangle 2",
+            synth::random_tangle(2, 8, 80.0 * H, H).unwrap(),
+            1e-9,
+        ),
+        (
+            "random tangle 1",
+            synth::random_tangle(1, 8, 80.0 * H, H).unwrap(),
+            0.02 * H,
+        ),
+        ("hard cases", synth::hard_cases(H).unwrap(), 1e-9),
+        (
+            "8_worms",
+            common::reference_tangle("8_worms.mat", H),
+            0.02 * H,
+        ),
+    ] {
+        let a = fit(&t, [g, f, f]);
+        let b = fit(&t.map_points(turn).unwrap(), [f, f, g]);
+        assert_eq!(a.n_worms(), b.n_worms(), "{name}");
+        for (wa, wb) in a.worms().iter().zip(b.worms()) {
+            assert_eq!(wa.label, wb.label, "{name}");
+            let ta: Vec<P3> = wa.points.iter().map(|&p| turn(p)).collect();
+            let d = curve_distance(&ta, &wb.points);
+            assert!(
+                d.is_some_and(|d| d < tol),
+                "{name}, label {:?}: coarse x and coarse z differ by {d:?} ({} and {} points)",
+                wa.label,
+                ta.len(),
+                wb.points.len()
+            );
+        }
+    }
+}
+
+/// Where a worm touches itself across the coarse axis with less than a slice of
+/// background between the passes, the voxels of the two passes merge and no fit can
+/// tell them apart: the touching coil of synth::hard_cases (turns 2.2 h apart along
+/// x) and worm 4 of 21_worms_tangled_IC (touching itself at about 2.2 h across x),
+/// at h x h/3 x h/3. The fit must say so rather than hand back an inflated length
+/// silently: that worm gets the "merged" warning and a confidence under 1/2, and its
+/// volume gives its length within 10 % once the radius is known (measured: the
+/// voxel-distance ratio is 1.20 and 1.40 there, at most 1.06 on every resolved worm
+/// of the BENCHMARKS tables); every other worm is resolved (0.2 h, 5 %) and flagged
+/// by neither.
+#[test]
+fn passes_merged_across_the_coarse_axis_are_flagged() {
+    needs_reference!("passes_merged_across_the_coarse_axis_are_flagged");
+    for (name, t, merged_worm) in [
+        ("hard cases", synth::hard_cases(H).unwrap(), 1),
+        (
+            "21_worms_tangled_IC",
+            common::reference_tangle("21_worms_tangled_IC.mat", H),
+            4,
+        ),
+    ] {
+        let (scores, diag, _) = round_trip(&t, [H, H / 3.0, H / 3.0], &format!("merged-{name}"));
+        for s in &scores {
+            let d = diag.labels.iter().find(|d| d.label == s.label).unwrap();
+            let merged = d
+                .warnings
+                .iter()
+                .any(|w| w.contains("merged in the volume"));
+            let rms = s.m.rms_rec_to_true.max(s.m.rms_true_to_rec);
+            let truth = t.worms()[s.worm].length();
+            if s.worm == merged_worm {
+                assert!(rms > 0.3, "{name}: expected unresolvable here: {rms}");
+                assert!(merged, "{name}: {:?}", d.warnings);
+                assert!(d.confidence.is_some_and(|c| c < 0.5), "{:?}", d.confidence);
+                // With the true radius (a user's --worm-radius) the volume gives the length.
+                let l_vol = d.length_from_volume * (d.radius_used / H).powi(2);
+                assert!(
+                    (l_vol / truth - 1.0).abs() < 0.1,
+                    "{name}: volume length {l_vol} (estimated radius {}, {}) against {truth}",
+                    d.radius_used,
+                    d.length_from_volume
+                );
+            } else {
+                assert!(
+                    rms < 0.2 && s.m.length_error.abs() < 0.05,
+                    "{name}, worm {}: {rms}",
+                    s.worm
+                );
+                assert!(
+                    !merged && d.confidence.is_none(),
+                    "{name}, worm {}: {:?}",
+                    s.worm,
+                    d.warnings
+                );
+            }
         }
     }
 }
