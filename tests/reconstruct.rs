@@ -423,6 +423,60 @@ fn coarse_x_equals_coarse_z_on_the_tangle_rotated_to_match() {
     }
 }
 
+/// The same voxels under an affine turned by pi/2 about z, and by 40 degrees about
+/// (1, 1, 1): the centrelines turn with it. The bundled example (h 0.25) at voxels
+/// h/3. Measured: lengths change by at most 0.13 % and points move by at most 0.07 h
+/// (before landmark cells followed the voxel frame and the landmark order its own
+/// axis: 0.62 % and 0.42 h); not round-off yet, so that is what is held.
+#[test]
+fn a_rotated_affine_turns_the_centrelines_with_it() {
+    let ex = load_tangle(
+        &std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/example_tangle.json"),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    let h = ex.worm_radius().unwrap();
+    let v = reconstruct::voxelize(
+        &ex,
+        &VoxelizeOptions {
+            voxel_size: [h / 3.0; 3],
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let vol = v.to_label_volume("rot.nii.gz");
+    let opts = ReconstructOptions::default();
+    let (a, _) = reconstruct::reconstruct_labels(&vol, &opts).unwrap();
+    for r in [
+        nalgebra::Rotation3::from_axis_angle(
+            &nalgebra::Vector3::z_axis(),
+            std::f64::consts::FRAC_PI_2,
+        ),
+        nalgebra::Rotation3::from_axis_angle(
+            &nalgebra::Unit::new_normalize(nalgebra::Vector3::new(1.0, 1.0, 1.0)),
+            40f64.to_radians(),
+        ),
+    ] {
+        let mut vr = vol.clone();
+        let mut r4 = nalgebra::Matrix4::identity();
+        r4.fixed_view_mut::<3, 3>(0, 0).copy_from(r.matrix());
+        vr.affine = r4 * vol.affine;
+        let (b, _) = reconstruct::reconstruct_labels(&vr, &opts).unwrap();
+        assert_eq!(a.n_worms(), b.n_worms());
+        for (wa, wb) in a.worms().iter().zip(b.worms()) {
+            let dl = (wb.length() / wa.length() - 1.0).abs();
+            assert!(dl < 0.003, "label {:?}: length changed by {dl}", wa.label);
+            let ta: Vec<_> = wa.points.iter().map(|p| r * p).collect();
+            let d = curve_distance(&ta, &wb.points);
+            assert!(
+                d.is_some_and(|d| d < 0.1 * h),
+                "label {:?}: moved by {d:?}",
+                wa.label
+            );
+        }
+    }
+}
+
 /// Where a worm touches itself across the coarse axis with less than a slice of
 /// background between the passes, the voxels of the two passes merge and no fit can
 /// tell them apart: the touching coil of synth::hard_cases (turns 2.2 h apart along
