@@ -72,7 +72,17 @@
 //! Coarse spacings of 0.8-0.9 of the radius (where the diffusion-map ordering already
 //! fails) still fail, and so do self-contacts across the coarse axis whose gap is
 //! thinner than a slice (no background voxel separates the passes; BENCHMARKS.md,
-//! "Any coarse axis").
+//! "Any coarse axis"). Those are flagged rather than passed off: their voxels lie
+//! farther from the zigzag the fit makes than a tube's lie from its axis, and the
+//! label gets a warning, a confidence below 1 and the length its volume implies.
+//!
+//! **No preferred axis.** Nothing in the fit is laid along the world axes or taken
+//! in the index order of the voxels where the order decides anything: landmark cells
+//! follow the voxel frame, landmarks are ordered along their own principal axis, tied
+//! k-NN neighbours are all kept, and eigenvector signs come from the data. A tangle
+//! with the coarse step along x and the same tangle turned so that the step is along
+//! z then give the same centrelines (to round-off on most worms; BENCHMARKS.md), so a
+//! difference between coarse axes is the tangle's shape, not the method.
 //!
 //! Measured (BENCHMARKS.md): on volumes voxelized at h/3 from the authors' tangled
 //! 21-worm cluster and from generated tangles with hairpins, touching coils and
@@ -241,9 +251,12 @@ pub struct LabelDiagnostics {
     /// through, where the separation chose which way it goes.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub junctions: Vec<usize>,
-    /// Binary masks: confidence in [0, 1] that this is one whole worm: the fraction
-    /// of its voxels within 1.5 h of the centreline times the cosine of the sharpest
-    /// turn it took at a gap or join (1 for a worm that needed neither).
+    /// Confidence in [0, 1] that this is one whole worm, traced right. Binary masks:
+    /// the fraction of its voxels within 1.5 h of the centreline times the cosine of
+    /// the sharpest turn it took at a gap or join (1 for a worm that needed neither).
+    /// Any worm whose voxels lie over 1.1 x as far from the centreline as a tube's
+    /// (passes merged in the volume, [`fit_label`]) also gets a factor falling from 1
+    /// there to 0 at 1.3; a labelled worm without that has `None`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub confidence: Option<f64>,
     /// A worm joined across segmentation gaps (`--join-gaps`): the pieces it was
