@@ -4,7 +4,10 @@
 //! and anisotropic h/3 x h/3 x h voxels, per-worm scores), `speed` (the 8-worm volume
 //! end to end: voxelize -> NIfTI -> read -> reconstruct), `sweep` (error and time
 //! against voxel size, k, kernel width and landmark spacing), `aniso` (worst worm per
-//! tangle against the coarse spacing, 0.6 h to h along z, and with the coarse axis x).
+//! tangle against the coarse spacing, 0.6 h to h along z, and with the coarse axis x),
+//! `axes` (coarse step along x, y, z and an oblique grid), `perm` (coarse x against the
+//! tangle turned so that x becomes z, coarse z: per-worm distance between the fits) and
+//! `rot` (the bundled example under an affine turned by pi/2 and by 40 degrees).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -470,7 +473,9 @@ fn main() {
                 );
             }
         }
-        other => panic!("unknown mode {other}: roundtrip | aniso | speed | sweep | naive"),
+        other => panic!(
+            "unknown mode {other}: roundtrip | aniso | axes | perm | rot | speed | sweep | naive"
+        ),
     }
     let _ = std::fs::remove_dir_all(&tmp);
 }
