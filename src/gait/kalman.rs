@@ -48,27 +48,75 @@
 //! non-smooth in the parameters; the IMM likelihood is deterministic and smooth,
 //! which Newton's method and the observed information need.
 //!
+//! ## The noise-free limit: a radial model error
+//! The fit used to fail on exactly recorded positions (sigma = 0: alpha +62 %, gamma
+//! -80 %, lambda 10-30 times too high, at D_R / alpha = 0.1, 30 frames/s), and it did
+//! so on tracks drawn from this module's own chord model as well (switches at frame
+//! ends, chord directions and lengths exactly as above: alpha +60 %, lambda x 14), so
+//! the cause is the filter's Gaussian form, not the chord model, the within-frame
+//! switches or the synthetic tracks. The displacement of a frame lies on a circle: its
+//! component along the predicted chord direction (radial) is A cos(phi - m), a
+//! deterministic function of the across (lateral) one, and skewed (it never exceeds
+//! A). A Gaussian of the same mean and covariance treats it as independent evidence on
+//! the heading's spread P (its variance A^2 P^2 / 2 is what sigma = 0 leaves), and the
+//! likelihood rose by about 0.1 a frame (400-600 per 120 s track) by fast switching,
+//! which changes P. The frame-displacement covariance does not degenerate (the radial
+//! variance stays positive through P) and sigma goes to its floor as it should; the
+//! exact first and second moments of the displacement are those the filter uses to
+//! first order in D_R dt (the lag-1 covariance of chord directions, D_R dt / 3, is
+//! matched exactly).
+//!
+//! The filter therefore adds a radial model-error variance (0.5 v dt)^2 along each
+//! sign's predicted chord direction: the radial component then carries the speed (its
+//! mean) and little else, and the heading is learnt from the lateral one, where the
+//! Gaussian form is accurate (sin(phi - m) ~ phi - m at the spreads met). On the
+//! filter's own model at sigma = 0 this gives alpha +2 %, lambda -4 % (8 tracks of
+//! 120 s, the unit test below); on `synth` tracks, the table in BENCHMARKS.md. On
+//! `synth` tracks at gamma 0.68 (12 of 120 s, medians), radial sds of 0.05, 0.15, 0.5
+//! and 1 step gave lambda +34, +18, +15 and +19 % at sigma = 0, and none, 0.15, 0.4,
+//! 0.5 and 1 step gave +27, +23, +17, +19 and +17 % at sigma = step / 3: the radial
+//! channel biased the noisy fits too, and 0.5 sits on the plateau. The price is that
+//! sigma is then learnt from the lateral component alone (-10 % at a third of a step,
+//! was -0.4 %). What remains of lambda's bias at gamma 0.68 (+15 to +19 % on `synth`
+//! tracks; +8 % on the filter's own model at sigma = step / 3 without the floor, not
+//! re-measured with it) is not explained.
+//!
 //! ## Fit
 //! (ln alpha, ln lambda, ln v, ln D_R, ln sigma) maximise the filter's log-likelihood,
 //! summed over a track's segments (pooled fits sum over tracks), by damped Newton
 //! steps on central-difference derivatives, started from the chord-increment fit with
 //! a scan over alpha (that fit's alpha is too low under heavy noise) and lambda.
 //! Every rate is fitted on the log scale, so the 95 % intervals, x exp(+-1.96 se(ln
-//! x)) from the observed information, stay positive; gamma's uses the alpha-lambda
-//! covariance. D_R and sigma have floors (D_R dt >= 1e-8 rad^2, sigma >= 1e-4 of a
-//! frame's step); at a floor no interval is given. The heading of each segment starts
+//! x)), stay positive; gamma's uses the alpha-lambda covariance. D_R and sigma have
+//! floors (D_R dt >= 1e-8 rad^2, sigma >= 1e-4 of a frame's step); at a floor no
+//! interval is given. The heading of each segment starts
 //! from the chord to the first position at least five noise sds away, and the
 //! likelihood counts the positions after it (a fixed set, the same for all
 //! parameters). Translational diffusion D_T is not in this model.
+//! Newton starts from the best of the chord fit (with alpha scaled by 0.7-5 and lambda
+//! by 0.5-2) and a coarse grid (alpha dt 0.01-0.16 rad, gamma 1/4-1, D_R / alpha
+//! 0.05-0.8): under heavy noise the chord fit's alpha can be near zero and Newton
+//! then stays in the no-turning basin.
+//!
+//! ## Intervals
+//! The filter's likelihood is an approximation (Gaussian collapse, the radial model
+//! error), so the observed information alone can be too optimistic, as it was before
+//! the radial model error (alpha's intervals covered 5-6 of 12 floor tracks). Each
+//! variance is the larger of the model-based one ((-H)^-1) and the robust (sandwich)
+//! one, H^-1 J H^-1 with J the Newey-West long-run covariance of the per-frame scores
+//! (Bartlett weights over 30 frames, about a switching time at the floor's rates), so
+//! neither a misspecified likelihood nor a noisy J narrows an interval. On the floor
+//! tracks the two agree closely (one coverage count of 96 changed). When the
+//! information is not negative definite at the maximum no interval is given (a
+//! profile-likelihood interval there is not built).
 //!
 //! ## Accuracy (BENCHMARKS.md, "localisation noise")
-//! At 30 frames/s, D_R / alpha = 0.1, sigma = a third of a frame's step, 12 tracks of
-//! 120 s: alpha +1 to +6 %, v and sigma within 0.5 %, gamma -6 % (gamma 0.36) and
-//! -22 % (0.68, lambda too high; also at 480 s a track, so a bias whose cause is not
-//! found, and not the IMM's collapse: a GPB2 filter gave the same). The intervals
-//! cover the truth in about half the tracks. Exactly noise-free positions (sigma = 0)
-//! and tracks without rotational noise are fitted worse than by the chord HMM, which
-//! is why that stays the default.
+//! At 30 frames/s, D_R / alpha = 0.1, 12 tracks of 120 s and sigma from 0 to a third
+//! of a frame's step: alpha -0.4 to +4.8 %, gamma -6 to -12 %, v within 0.1 %, sigma
+//! -4 to -10 %; the 95 % intervals of alpha, lambda, gamma and v cover the truth in 82
+//! of 96 cases at sigma = step / 3 (85 %, the floor's lower edge). Without rotational
+//! noise (D_R = 0) the fit was worse than the chord HMM before the radial model error
+//! (lambda 5-8 times too low) and is not re-measured; the chord HMM stays the default.
 
 // Small fixed-size matrix algebra reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
@@ -80,6 +128,10 @@ use nalgebra::{SMatrix, SVector};
 const NP: usize = 5;
 type Vec5 = SVector<f64, NP>;
 type Mat5 = SMatrix<f64, NP, NP>;
+
+/// Standard deviation of the radial model error, as a fraction of a frame's step v dt
+/// (module doc, "The noise-free limit").
+const RADIAL_MODEL_SD: f64 = 0.5;
 
 /// Model parameters on their natural scale.
 #[derive(Debug, Clone, Copy)]
@@ -117,6 +169,8 @@ struct Trace {
     prob: Vec<Vec<f64>>,
     /// Predictive transform of the innovation across the predicted heading.
     pit: Vec<f64>,
+    /// Each frame's log predictive density, per segment (for the robust covariance).
+    terms: Vec<Vec<f64>>,
 }
 
 /// The predictive moments of the next frame under sign `s` (exact for a Gaussian state
@@ -159,11 +213,11 @@ fn predict(g: &Gauss, s: f64, a_len: f64, half_turn: f64, dr_dt: f64, len_var: f
     }
 }
 
-/// Kalman update by the position (x, y) with noise variance `r`; returns the updated
+/// Kalman update by the position (x, y) with noise covariance `r` (xx, xy, yy); returns the updated
 /// Gaussian and the log predictive density of the observation.
-fn update(g: &Gauss, z: [f64; 2], r: f64) -> (Gauss, f64) {
+fn update(g: &Gauss, z: [f64; 2], r: [f64; 3]) -> (Gauss, f64) {
     let p = &g.p;
-    let (s00, s01, s11) = (p[0][0] + r, p[0][1], p[1][1] + r);
+    let (s00, s01, s11) = (p[0][0] + r[0], p[0][1] + r[1], p[1][1] + r[2]);
     let det = (s00 * s11 - s01 * s01).max(1e-300);
     let (i00, i01, i11) = (s11 / det, -s01 / det, s00 / det);
     let nu = [z[0] - g.m[0], z[1] - g.m[1]];
@@ -250,6 +304,7 @@ fn loglik(d: &Data, par: &Params, mut trace: Option<&mut Trace>) -> f64 {
     let half_turn = 0.5 * ad;
     let q = 0.5 * (1.0 - (-2.0 * par.lambda * dt).exp());
     let r = par.sigma * par.sigma;
+    let lon_extra = (RADIAL_MODEL_SD * par.speed * dt).powi(2);
     let mut total = 0.0;
     for &(s, k0) in &d.segs {
         let th0 = (s.y[k0] - s.y[0]).atan2(s.x[k0] - s.x[0]);
@@ -266,6 +321,7 @@ fn loglik(d: &Data, par: &Params, mut trace: Option<&mut Trace>) -> f64 {
         let mut g = [g0, g0];
         let mut mu = [0.5, 0.5];
         let mut probs = Vec::new();
+        let mut terms = Vec::new();
         if trace.is_some() {
             probs.resize(k0 + 1, 0.5);
         }
@@ -286,8 +342,17 @@ fn loglik(d: &Data, par: &Params, mut trace: Option<&mut Trace>) -> f64 {
             if let Some(t) = trace.as_deref_mut() {
                 t.pit.push(cross_pit(&pr, c, z, r));
             }
-            let (u0, l0) = update(&pr[0], z, r);
-            let (u1, l1) = update(&pr[1], z, r);
+            // The radial model error lies along each sign's predicted chord direction.
+            let rr = |g: &Gauss, s: f64| {
+                let (sn, cs) = (g.m[2] - s * half_turn).sin_cos();
+                [
+                    r + lon_extra * cs * cs,
+                    lon_extra * cs * sn,
+                    r + lon_extra * sn * sn,
+                ]
+            };
+            let (u0, l0) = update(&pr[0], z, rr(&pr[0], 1.0));
+            let (u1, l1) = update(&pr[1], z, rr(&pr[1], -1.0));
             let lm = l0.max(l1);
             let w0 = c[0] * (l0 - lm).exp();
             let w1 = c[1] * (l1 - lm).exp();
@@ -296,10 +361,12 @@ fn loglik(d: &Data, par: &Params, mut trace: Option<&mut Trace>) -> f64 {
             g = [u0, u1];
             if trace.is_some() {
                 probs.push(mu[0]);
+                terms.push(lm + (w0 + w1).ln());
             }
         }
         if let Some(t) = trace.as_deref_mut() {
             t.prob.push(probs);
+            t.terms.push(terms);
         }
     }
     if total.is_finite() {
@@ -442,6 +509,27 @@ pub fn fit_state_space(
         sigma0.ln(),
     ]));
     let mut best = f(&p);
+    // A coarse grid first, alpha dt from 0.01 to 0.16 rad, gamma 1/4 to 1 and D_R /
+    // alpha 0.05 to 0.8: under
+    // heavy noise the chord fit can put alpha near zero, and multiples of that start
+    // stay in the no-turning basin (one floor track in twelve did).
+    let grid_base = p;
+    for ad in [0.01, 0.02, 0.04, 0.08, 0.16] {
+        for g in [0.25, 0.5, 1.0] {
+            for dr in [0.05, 0.2, 0.8] {
+                let a = ad / dt;
+                let mut c = grid_base;
+                c[0] = a.ln();
+                c[1] = (a / (std::f64::consts::TAU * g)).ln();
+                c[3] = (dr * a).ln().max(lo[3]);
+                let v = f(&c);
+                if v > best {
+                    best = v;
+                    p = c;
+                }
+            }
+        }
+    }
     // Scan alpha (the chord fit's is low under heavy noise), then lambda.
     for (i, factors) in [
         (0usize, &[0.7, 1.5, 2.25, 3.4, 5.0][..]),
@@ -535,9 +623,23 @@ pub fn fit_state_space(
         fixed[i] = p[i] <= lo[i] + 1e-9;
     }
     let (g, hs) = grad_hess(&f, &p, ll, h, &fixed);
-    let cov = (-hs)
+    let cov_model = (-hs)
         .try_inverse()
         .filter(|c| (0..NP).all(|i| c[(i, i)] > 0.0 && c[(i, i)].is_finite()));
+    // The wider of the model-based and the robust covariance (module doc, "Intervals").
+    let cov = cov_model.map(|cm| {
+        let cr = cm * robust_meat(&data, &p, h, &fixed) * cm;
+        let mut c = cm;
+        let d = |m: &Mat5, i: usize, j: usize| m[(i, i)] + m[(j, j)] - 2.0 * m[(i, j)];
+        for i in 0..NP {
+            c[(i, i)] = cm[(i, i)].max(cr[(i, i)]);
+        }
+        // Keep the widened log gamma variance: scale the alpha-lambda covariance.
+        let want = d(&cm, 0, 1).max(d(&cr, 0, 1));
+        c[(0, 1)] = 0.5 * (c[(0, 0)] + c[(1, 1)] - want);
+        c[(1, 0)] = c[(0, 1)];
+        c
+    });
     if !converged {
         converged = (-hs)
             .cholesky()
@@ -607,6 +709,62 @@ pub fn fit_state_space(
         speed_lag_frames: 1,
         goodness_of_fit,
     })
+}
+
+/// Frames of score autocovariance kept by the robust covariance (Bartlett weights).
+const HAC_LAG: usize = 30;
+
+/// The middle of the robust (sandwich) covariance: the long-run covariance of the
+/// per-frame scores, J = sum over lags |l| <= L of (1 - |l| / (L + 1)) Gamma_l
+/// (Newey-West), per segment, from central differences of each frame's log
+/// predictive density.
+fn robust_meat(d: &Data, p: &Vec5, h: f64, fixed: &[bool; NP]) -> Mat5 {
+    let terms_at = |q: &Vec5| {
+        let mut t = Trace::default();
+        loglik(d, &Params::from_log(q), Some(&mut t));
+        t.terms
+    };
+    let mut scores: Vec<Option<Vec<Vec<f64>>>> = Vec::with_capacity(NP);
+    for i in 0..NP {
+        if fixed[i] {
+            scores.push(None);
+            continue;
+        }
+        let (mut a, mut b) = (*p, *p);
+        a[i] += h;
+        b[i] -= h;
+        let (ta, tb) = (terms_at(&a), terms_at(&b));
+        scores.push(Some(
+            ta.iter()
+                .zip(&tb)
+                .map(|(x, y)| x.iter().zip(y).map(|(u, v)| (u - v) / (2.0 * h)).collect())
+                .collect(),
+        ));
+    }
+    let mut j = Mat5::zeros();
+    let n_seg = d.segs.len();
+    for seg in 0..n_seg {
+        let sc = |i: usize, t: usize| scores[i].as_ref().map_or(0.0, |s| s[seg][t]);
+        let n = scores.iter().flatten().next().map_or(0, |s| s[seg].len());
+        for lag in 0..=HAC_LAG.min(n.saturating_sub(1)) {
+            let w = 1.0 - lag as f64 / (HAC_LAG + 1) as f64;
+            for a in 0..NP {
+                for b in 0..NP {
+                    let mut acc = 0.0;
+                    for t in lag..n {
+                        acc += sc(a, t) * sc(b, t - lag);
+                    }
+                    if lag == 0 {
+                        j[(a, b)] += acc;
+                    } else {
+                        j[(a, b)] += w * acc;
+                        j[(b, a)] += w * acc;
+                    }
+                }
+            }
+        }
+    }
+    j
 }
 
 /// Log-likelihood with alpha pinned near 0 (1e-6 of the fitted), maximised over
@@ -744,5 +902,92 @@ mod tests {
                 );
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod noise_free {
+    use super::*;
+    use crate::gait::synth::{SynthParams, SynthTrack};
+
+    /// Positions drawn from this module's own chord model (switches at frame ends, the
+    /// chord direction's and the heading's noise as in the module doc), so that a fit
+    /// error is the filter's and not a mismatch of models.
+    fn own_model_track(p: &SynthParams, k: u64) -> SynthTrack {
+        use rand::Rng;
+        use rand_distr::StandardNormal;
+        let mut rng = crate::util::rng_for(77, k);
+        let dt = 1.0 / p.fps;
+        let n = (p.duration * p.fps) as usize + 1;
+        let q = 0.5 * (1.0 - (-2.0 * p.lambda * dt).exp());
+        let ad = p.alpha * dt;
+        let dr = p.rot_noise * dt;
+        let a = p.speed * dt * (0.5 * ad).sin() / (0.5 * ad) * (1.0 - dr / 6.0);
+        let (mut th, mut s, mut x, mut y) = (0.3f64, 1.0, 0.0f64, 0.0f64);
+        let mut tr = SynthTrack {
+            x: vec![],
+            y: vec![],
+            theta: vec![],
+            sign: vec![],
+            n_switches: 0,
+        };
+        for _ in 0..n {
+            let ex: f64 = rng.sample(StandardNormal);
+            let ey: f64 = rng.sample(StandardNormal);
+            tr.x.push(x + p.pos_noise * ex);
+            tr.y.push(y + p.pos_noise * ey);
+            let w1 = (2.0 * dr / 3.0).sqrt() * rng.sample::<f64, _>(StandardNormal);
+            let w2 = (0.5 * dr).sqrt() * rng.sample::<f64, _>(StandardNormal);
+            let phi = th + s * ad / 2.0 + w1;
+            x += a * phi.cos();
+            y += a * phi.sin();
+            th += s * ad + 1.5 * w1 + w2;
+            if rng.gen::<f64>() < q {
+                s = -s;
+            }
+        }
+        tr
+    }
+
+    /// Exactly recorded positions from the filter's own model (module doc, "The
+    /// noise-free limit"): without the radial model error the median alpha was +60 %
+    /// and lambda about 15 times the truth on these tracks; with it, measured +2.1 %
+    /// and -3.8 % (8 tracks of 120 s, D_R / alpha = 0.1, gamma 0.68, 30 frames/s).
+    #[test]
+    fn noise_free_positions_of_the_filters_own_model_are_fitted() {
+        let (alpha, gamma, fps) = (2.0, 0.68, 30.0);
+        let lambda = crate::numbers::switching_rate(alpha, gamma);
+        let p = SynthParams {
+            alpha,
+            lambda,
+            speed: 1.0,
+            rot_noise: 0.1 * alpha,
+            trans_noise: 0.0,
+            pos_noise: 0.0,
+            fps,
+            duration: 120.0,
+        };
+        let dt = 1.0 / fps;
+        let (mut ra, mut rl) = (vec![], vec![]);
+        for k in 0..8 {
+            let tr = own_model_track(&p, k);
+            let segs = [Segment {
+                start_frame: 0,
+                x: tr.x,
+                y: tr.y,
+            }];
+            let start =
+                super::super::likelihood::fit_likelihood(&segs, dt, &Default::default()).unwrap();
+            let f = fit_state_space(&segs, dt, &start, &Default::default()).unwrap();
+            ra.push(f.alpha / alpha - 1.0);
+            rl.push(f.lambda / lambda - 1.0);
+        }
+        let (a, l) = (
+            crate::numbers::median(&ra).unwrap(),
+            crate::numbers::median(&rl).unwrap(),
+        );
+        eprintln!("alpha {a:+.3} lambda {l:+.3}");
+        assert!(a.abs() < 0.08, "alpha {a}");
+        assert!(l.abs() < 0.2, "lambda {l}");
     }
 }
