@@ -112,7 +112,10 @@ impl GenerateParams {
     fn check(&self) -> Result<()> {
         let bad = |what: &str, fix: &str| Err(Error::Invalid(format!("generate: {what} ({fix})")));
         if self.n_worms == 0 {
-            return bad("--worms must be at least 1", "ask for one or more worms");
+            return bad(
+                "--worms (n_worms) must be at least 1",
+                "ask for one or more worms",
+            );
         }
         if !(self.worm_radius.is_finite() && self.worm_radius > 0.0) {
             return bad(
@@ -133,7 +136,7 @@ impl GenerateParams {
         if !(self.volume_fraction.is_finite() && self.volume_fraction > 0.0) {
             return bad(
                 &format!("density {} is not positive", self.volume_fraction),
-                "pass --density as a volume fraction, e.g. 0.1",
+                "give the density as a volume fraction (--density, or volume_fraction), e.g. 0.1",
             );
         }
         if self.volume_fraction >= 0.9 {
@@ -142,7 +145,7 @@ impl GenerateParams {
                     "density {} is at or above the close packing of parallel tubes (pi/(2 sqrt 3) = 0.907)",
                     self.volume_fraction
                 ),
-                "random worms jam far below that; use --density 0.3 or less",
+                "random worms jam far below that; use a density (--density, or volume_fraction) of 0.3 or less",
             );
         }
         if self.persistence_length.is_nan() || self.persistence_length <= 0.0 {
@@ -151,7 +154,7 @@ impl GenerateParams {
                     "persistence length {} is not positive",
                     self.persistence_length
                 ),
-                "pass --persistence P > 0 (inf for straight rods)",
+                "give a persistence length P > 0 (--persistence, or persistence_length), inf for straight rods",
             );
         }
         if !(0.0..1.0).contains(&self.tolerance) {
@@ -166,7 +169,7 @@ impl GenerateParams {
                     "box side {:.4} leaves no room for a segment",
                     self.box_side()
                 ),
-                "lower --density or add worms",
+                "lower the density (--density, or volume_fraction) or add worms",
             );
         }
         Ok(())

@@ -1164,20 +1164,15 @@ fn gait_options(
             })?)
         }
     };
-    if let Some(l) = ell {
-        if !(l.is_finite() && l > 0.0) {
-            return Err(invalid(format!(
-                "ell {l}: give the tangle spacing in mm (> 0)"
-            )));
-        }
-    }
-    Ok(FitOptions {
+    let opts = FitOptions {
         methods,
         cutoff,
         ell,
         min_frames: min_frames.max(4),
         ..Default::default()
-    })
+    };
+    opts.validate().map_err(to_py)?;
+    Ok(opts)
 }
 
 fn read_options(pixel_size: Option<f64>, frame_interval: Option<f64>) -> PyResult<ReadOptions> {

@@ -61,12 +61,11 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         })?),
         None => None,
     };
-    if let Some(l) = a.ell {
-        anyhow::ensure!(
-            l.is_finite() && l > 0.0,
-            "--ell {l}: give the tangle spacing in mm (> 0)"
-        );
+    FitOptions {
+        ell: a.ell,
+        ..Default::default()
     }
+    .validate()?;
     let read = tracks::ReadOptions {
         pixel_size: a.pixel_size,
         frame_interval: a.frame_interval,

@@ -118,6 +118,21 @@ impl Default for FitOptions {
     }
 }
 
+impl FitOptions {
+    /// Refuse a spacing l that would make every loop number R = v / (alpha l) infinite,
+    /// negative or NaN, before any track is fitted.
+    pub fn validate(&self) -> crate::error::Result<()> {
+        if let Some(l) = self.ell {
+            if !(l.is_finite() && l > 0.0) {
+                return Err(crate::error::Error::Invalid(format!(
+                    "--ell (ell) {l}: give the tangle spacing in mm (> 0)"
+                )));
+            }
+        }
+        Ok(())
+    }
+}
+
 /// The cut-off the fit uses for frame interval `dt`.
 pub fn default_cutoff(dt: f64) -> f64 {
     if dt < 0.01 {

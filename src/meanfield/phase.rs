@@ -140,7 +140,7 @@ pub fn compute(
     use rayon::prelude::*;
     if samples < 2 {
         return Err(Error::Invalid(
-            "--samples must be at least 2 to give a standard error".into(),
+            "--samples (samples= in Python) must be at least 2 to give a standard error".into(),
         ));
     }
     let gamma = gamma_axis.values();

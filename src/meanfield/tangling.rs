@@ -74,36 +74,51 @@ impl Settings {
         let pos = |v: f64| v.is_finite() && v > 0.0;
         check(
             pos(self.gamma),
-            &format!("--gamma must be a positive number, got {}", self.gamma),
+            &format!(
+                "--gamma (gamma= in Python) must be a positive number, got {}",
+                self.gamma
+            ),
         )?;
         check(
             pos(self.loop_number),
             &format!(
-                "--loop-number must be a positive number, got {}",
+                "--loop-number (loop_number= in Python) must be a positive number, got {}",
                 self.loop_number
             ),
         )?;
         check(
             self.noise.is_finite() && self.noise >= 0.0,
-            &format!("--noise must be zero or positive, got {}", self.noise),
+            &format!(
+                "--noise (noise= in Python) must be zero or positive, got {}",
+                self.noise
+            ),
         )?;
         check(
             pos(self.contact),
-            &format!("--contact must be positive, got {}", self.contact),
+            &format!(
+                "--contact (contact= in Python) must be positive, got {}",
+                self.contact
+            ),
         )?;
         check(
             pos(self.length),
-            &format!("--length must be positive, got {}", self.length),
+            &format!(
+                "--length (length= in Python) must be positive, got {}",
+                self.length
+            ),
         )?;
         check(
             pos(self.step) && self.step <= 1.0,
-            &format!("--step must be in (0, 1] turns, got {}", self.step),
+            &format!(
+                "--step (step= in Python) must be in (0, 1] turns, got {}",
+                self.step
+            ),
         )?;
         let steps = self.duration() / self.step;
         check(
             steps < 2e7,
             &format!(
-                "a trajectory would need {steps:.3e} steps (L/l / R / step): raise --step or --loop-number"
+                "a trajectory would need {steps:.3e} steps (L/l / R / step): raise the step or the loop number"
             ),
         )?;
         Ok(())

@@ -38,7 +38,7 @@ impl Observer for Snapshots {
         restore(
             run,
             &["snapshot_start.png".to_string()],
-            "resume into the directory of the interrupted run, or pass --no-images",
+            "resume into the directory of the interrupted run, or pass --no-images (images = false in a plan)",
         )?;
         if let Some((_, ck)) = run.resume {
             if let Some(v) = ck.observers.get(SNAPSHOT_STATE) {
@@ -195,7 +195,7 @@ impl Observer for Gif {
             }
             let names: Vec<String> = (0..run.rows.len()).map(gif_cache_name).collect();
             let fix =
-                "resume with --no-images (the interrupted run drew no GIF frames to continue from)";
+                "resume with --no-images (images = false in a plan): the interrupted run drew no GIF frames to continue from";
             let src = run.copy_from().unwrap_or(run.out);
             for n in &names {
                 let p = src.join(n);

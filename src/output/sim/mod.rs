@@ -67,7 +67,7 @@ pub fn writers(opts: &RunOptions) -> Result<Vec<Box<dyn Observer>>> {
         }
         #[cfg(not(feature = "plot"))]
         return Err(crate::error::Error::Invalid(
-            "images were asked for, but this tanglekit was built without the `plot` feature; pass --no-images (images = false in a plan), or build with the default features".into(),
+            "images were asked for, but this tanglekit was built without the `plot` feature; pass --no-images (images = false in a plan, images=False in Python), or build with the default features".into(),
         ));
     }
     if opts.progress {
@@ -167,7 +167,7 @@ impl Observer for FrameFiles {
         restore(
             run,
             &names,
-            "resume into the directory that holds the earlier frames, or pass --no-frame-files",
+            "resume into the directory that holds the earlier frames, or pass --no-frame-files (frame_files = false in a plan)",
         )
     }
     fn frame(&mut self, f: &FrameView) -> Result<Flow> {
