@@ -1481,19 +1481,12 @@ fn simulate(
             .apply_value(&v)
             .map_err(|e| invalid(format!("params: {e}")))?;
     }
-    if let Some(v) = steps {
-        p.steps = v;
-    }
-    if let Some(v) = frames {
-        p.frames = v;
-    }
-    if let Some(v) = seed {
-        p.seed = v;
-    }
-    if let Some(v) = dt {
-        p.dt = v;
-    }
-    p.check().map_err(to_py)?;
+    let overrides = scene::Overrides {
+        steps,
+        frames,
+        seed,
+        dt,
+    };
     let seed_opts = scene::SeedOptions {
         rescale,
         ..Default::default()
@@ -1523,8 +1516,12 @@ fn simulate(
         error: None,
     };
     let result = py.detach(|| -> tanglekit::Result<_> {
-        let (sys, p, rep) = scene::from_tangle(&t, &p, &seed_opts)?;
-        let units = scene::output_units(&t, &rep, &p);
+        let scene::Prepared {
+            system: sys,
+            params: p,
+            report: rep,
+            units,
+        } = scene::prepare(&t, &p, &overrides, &seed_opts)?;
         let mut obs: [&mut dyn tanglekit::sim::observe::Observer; 1] = [&mut collect];
         let summary = if out.is_some() {
             tanglekit::output::sim::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut obs)?

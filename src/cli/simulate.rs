@@ -180,18 +180,6 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         if let Some(f) = &a.params {
             p = p.apply_file(f)?;
         }
-        if let Some(v) = a.steps {
-            p.steps = v;
-        }
-        if let Some(v) = a.frames {
-            p.frames = v;
-        }
-        if let Some(v) = a.seed {
-            p.seed = v;
-        }
-        if let Some(v) = a.dt {
-            p.dt = v;
-        }
         if let Some(h) = a.head {
             p.head = match h {
                 HeadArg::First => HeadEnd::First,
@@ -218,12 +206,22 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
         if a.no_wall {
             p.wall = WallMode::None;
         }
-        p.check()?;
+        let overrides = scene::Overrides {
+            steps: a.steps,
+            frames: a.frames,
+            seed: a.seed,
+            dt: a.dt,
+        };
         let seed_opts = scene::SeedOptions {
             rescale: !a.no_rescale,
             ..Default::default()
         };
-        let (sys, p, rep) = scene::from_tangle(&tangle, &p, &seed_opts)?;
+        let scene::Prepared {
+            system: sys,
+            params: p,
+            report: rep,
+            units,
+        } = scene::prepare(&tangle, &p, &overrides, &seed_opts)?;
         eprintln!(
             "simulate: {} worms, {} vertices (resampled from {}), scale {:.4}, wall {} {}, initial overlap {:.3} -> {:.3}",
             sys.rods.len(),
@@ -235,7 +233,6 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
             rep.max_overlap_before,
             rep.max_overlap_after
         );
-        let units = scene::output_units(&tangle, &rep, &p);
         tanglekit::output::sim::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut extra)?
     };
     println!(

@@ -107,11 +107,17 @@ fn run_member(
             rescale: plan.base.rescale,
             ..Default::default()
         };
-        let (sys, p, rep) = scene::from_tangle(&tangle, &p, &seed_opts)?;
-        let units = scene::output_units(&tangle, &rep, &p);
+        let s = scene::prepare(&tangle, &p, &Default::default(), &seed_opts)?;
         (
             MemberOutcome::Ran,
-            crate::output::sim::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut observers),
+            crate::output::sim::run_to_dir(
+                s.system,
+                &s.params,
+                Some(&s.report),
+                &s.units,
+                &opts,
+                &mut observers,
+            ),
         )
     };
     // A diverged run is a result (its summary says so), not a failure of the ensemble.

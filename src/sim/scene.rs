@@ -190,7 +190,7 @@ pub fn from_tangle(
             Some(h) => h,
             None => {
                 return Err(Error::Invalid(format!(
-                    "the tangle (units {}) has no worm radius: pass --worm-radius H so it can be rescaled to the simulation's h (or --no-rescale)",
+                    "the tangle (units {}) has no worm radius: give it (--worm-radius H, or worm_radius= when reading it in Python) so it can be rescaled to the simulation's h, or keep its coordinates (--no-rescale, or rescale=False)",
                     tangle.units()
                 )))
             }
@@ -200,7 +200,7 @@ pub fn from_tangle(
         // Keeping the coordinates but swapping the radius would silently turn touching
         // worms into overlapping (or separated) ones and "relax" the difference away.
         return Err(Error::Invalid(format!(
-            "--no-rescale keeps the tangle's coordinates, but its worm radius h = {src_h} ({}) differs from the simulation's h = {} (preset '{}'): drop --no-rescale to rescale the tangle to h = {}, set h = {src_h} in a --params file to simulate at the tangle's radius, or pass --worm-radius if the file's radius is wrong",
+            "--no-rescale (rescale=False in Python) keeps the tangle's coordinates, but its worm radius h = {src_h} ({}) differs from the simulation's h = {} (preset '{}'): drop it to rescale the tangle to h = {}, set h = {src_h} in the parameters (a --params file, or params= in Python) to simulate at the tangle's radius, or give the right worm radius (--worm-radius, or worm_radius=) if the file's is wrong",
             tangle.units(), params.h, params.preset, params.h
         )));
     }
@@ -321,6 +321,70 @@ pub fn from_tangle(
     Ok((sys, p, report))
 }
 
+/// What a caller sets over a preset's run length, sampling, seed and time step (the
+/// CLI's `--steps`, `--frames`, `--seed`, `--dt`; Python's `steps=`, `frames=`,
+/// `seed=`, `dt=`), applied after any parameter file, so that the flag wins over the
+/// file as a user expects.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct Overrides {
+    pub steps: Option<u64>,
+    pub frames: Option<u64>,
+    pub seed: Option<u64>,
+    pub dt: Option<f64>,
+}
+
+impl Overrides {
+    /// Set the given fields of `p`, leaving the others as the preset or file has them.
+    pub fn apply(&self, p: &mut Params) {
+        if let Some(v) = self.steps {
+            p.steps = v;
+        }
+        if let Some(v) = self.frames {
+            p.frames = v;
+        }
+        if let Some(v) = self.seed {
+            p.seed = v;
+        }
+        if let Some(v) = self.dt {
+            p.dt = v;
+        }
+    }
+}
+
+/// A scene ready to run: what [`prepare`] returns.
+#[derive(Debug, Clone)]
+pub struct Prepared {
+    pub system: RodSystem,
+    /// The parameters with the overrides and the container radius filled in.
+    pub params: Params,
+    pub report: SeedReport,
+    /// Units of the run's coordinates ([`output_units`]).
+    pub units: String,
+}
+
+/// A tangle and its parameters made into a scene: the overrides applied, the
+/// parameters checked, the rods built ([`from_tangle`]) and the output units chosen.
+/// The CLI's `simulate`, Python's `simulate` and the ensemble's members all start
+/// here, so that the same inputs give the same run whichever door they came in by.
+pub fn prepare(
+    tangle: &Tangle,
+    params: &Params,
+    overrides: &Overrides,
+    opts: &SeedOptions,
+) -> Result<Prepared> {
+    let mut p = params.clone();
+    overrides.apply(&mut p);
+    p.check()?;
+    let (system, params, report) = from_tangle(tangle, &p, opts)?;
+    let units = output_units(tangle, &report, &params);
+    Ok(Prepared {
+        system,
+        params,
+        report,
+        units,
+    })
+}
+
 /// The current state as a tangle (simulation units, the run's h).
 pub fn to_tangle(sys: &RodSystem, p: &Params, units: &str) -> Result<Tangle> {
     let worms = sys
@@ -423,5 +487,42 @@ mod tests {
         for (e, l) in sys.rest_len.iter().enumerate() {
             assert!((l - 0.6).abs() < 0.03, "edge {e} length {l}");
         }
+    }
+
+    #[test]
+    fn prepare_applies_the_overrides_over_the_parameters() {
+        let worm = |id, y: f64| {
+            Worm::new(
+                id,
+                (0..21).map(|i| P3::new(i as f64 * 0.5, y, 1.0)).collect(),
+            )
+        };
+        // Radius 0.5 against the preset's 0.3: rescaled by 0.6, so in simulation units.
+        let t = Tangle::new(vec![worm(0, 0.0), worm(1, 30.0)], Some(0.5), "mm").unwrap();
+        let p = Params::tangling();
+        let o = Overrides {
+            steps: Some(7),
+            frames: Some(3),
+            seed: Some(11),
+            dt: Some(2e-5),
+        };
+        let s = prepare(&t, &p, &o, &SeedOptions::default()).unwrap();
+        assert_eq!((s.params.steps, s.params.frames, s.params.seed), (7, 3, 11));
+        assert_eq!(s.params.dt, 2e-5);
+        assert_eq!(s.units, "sim");
+        assert!((s.report.scale - 0.6).abs() < 1e-12, "{}", s.report.scale);
+        assert_eq!(s.system.rods.len(), 2);
+        // No override: the preset's values, as from_tangle alone gives them.
+        let s = prepare(&t, &p, &Overrides::default(), &SeedOptions::default()).unwrap();
+        assert_eq!((s.params.steps, s.params.dt), (p.steps, p.dt));
+        // A bad override is refused by name before anything is built.
+        let bad = Overrides {
+            dt: Some(-1.0),
+            ..Default::default()
+        };
+        let e = prepare(&t, &p, &bad, &SeedOptions::default())
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("dt = -1"), "{e}");
     }
 }
