@@ -1,4 +1,5 @@
 //! End-to-end checks of `tanglekit analyze` on the authors' tangle.
+#![cfg(feature = "cli")] // runs the binary; nothing here without it
 mod common;
 
 use serde_json::Value;

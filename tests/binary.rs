@@ -6,6 +6,8 @@
 //! RMS distances), and a true worm is *recovered* when its partner lies within 0.2 h
 //! RMS in both directions (reconstruction to truth and truth to reconstruction) and
 //! within 5 % of its length.
+// Helpers and imports shared with the tests that run the binary (feature `cli`).
+#![cfg_attr(not(feature = "cli"), allow(unused))]
 
 mod common;
 
@@ -223,6 +225,7 @@ fn reference_cluster_from_a_binary_mask() {
     );
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn simulated_tangle_from_a_binary_mask() {
     needs_reference!("simulated_tangle_from_a_binary_mask");
@@ -272,6 +275,7 @@ fn simulated_tangle_from_a_binary_mask() {
     );
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn commands_binary_voxelize_and_reconstruct() {
     let dir = common::scratch("binary-cli");

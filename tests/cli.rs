@@ -1,5 +1,6 @@
 //! The binary: bad input gives a nonzero exit, a message naming the file, and no
 //! output file; generate and convert round-trip.
+#![cfg(feature = "cli")] // runs the binary; nothing here without it
 mod common;
 
 use std::path::Path;

@@ -1,6 +1,7 @@
 //! Bad input through the command line, as a user meets it: every case must exit with
 //! status 1 (never a panic's 101), name the file at fault in one message without parser
 //! internals, and leave no output directory that looks complete.
+#![cfg(feature = "cli")] // runs the binary; nothing here without it
 mod common;
 
 use std::path::{Path, PathBuf};

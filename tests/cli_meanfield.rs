@@ -1,4 +1,5 @@
 //! The tangling-index and phase-diagram commands end to end.
+#![cfg(feature = "cli")] // runs the binary; nothing here without it
 
 mod common;
 

@@ -1,5 +1,7 @@
 //! Ensembles: plan order and IDs, sharding and parallelism that leave the merged
 //! files unchanged, skip and resume of members, SLURM's array variables, bad plans.
+// Helpers and imports shared with the tests that run the binary (feature `cli`).
+#![cfg_attr(not(feature = "cli"), allow(unused))]
 
 mod common;
 use common::scratch;
@@ -58,6 +60,7 @@ fn the_product_runs_in_key_order_with_readable_ids_and_each_members_parameters()
     assert_eq!(plan.base.checkpoint_every, 100);
 }
 
+#[cfg(feature = "plot")] // compares or writes the figures
 #[test]
 fn merged_files_do_not_depend_on_sharding_or_jobs_and_hold_each_members_numbers() {
     let plan = Plan::read(&tiny_plan()).unwrap();
@@ -140,6 +143,7 @@ fn merged_files_do_not_depend_on_sharding_or_jobs_and_hold_each_members_numbers(
     assert_same_merge(&whole, &sharded, "rerun");
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn a_member_killed_mid_run_is_resumed_from_its_checkpoint_to_the_same_results() {
     let plan = Plan::read(&tiny_plan()).unwrap();
@@ -244,6 +248,7 @@ fn shards_come_from_the_flag_or_slurms_array_variables() {
     );
 }
 
+#[cfg(feature = "plot")] // compares or writes the figures
 #[test]
 fn bad_plans_name_the_file_the_place_and_the_fix() {
     let dir = scratch("ens-bad");
@@ -304,6 +309,7 @@ fn bad_plans_name_the_file_the_place_and_the_fix() {
     );
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn the_cli_runs_and_merges_a_plan() {
     let out = scratch("ens-cli");
@@ -425,6 +431,7 @@ fn members_report_the_gait_measured_on_their_head_tracks() {
     assert_eq!(head.lines().next(), Some("step,time,worm,x,y"));
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn members_are_placed_by_gamma_and_r_from_their_fit_and_the_spacing_of_their_frames() {
     // alpha = 2000 puts the SI's spacing window, 50/alpha to 100/alpha, at steps 250 to

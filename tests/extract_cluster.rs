@@ -1,4 +1,6 @@
 //! `extract-cluster`: the largest connected component of the contact graph.
+// Helpers and imports shared with the tests that run the binary (feature `cli`).
+#![cfg_attr(not(feature = "cli"), allow(unused))]
 
 mod common;
 use common::scratch;
@@ -39,6 +41,7 @@ fn the_largest_cluster_is_the_chain_of_touching_worms() {
     assert_eq!(c.worms().len(), 1);
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn the_cli_writes_a_cluster_that_simulate_starts_from() {
     let dir = scratch("extract-cluster");

@@ -1,4 +1,5 @@
 //! `fit-gait --tangle` must use the tangle's two-ended spacing l for R = v / (alpha l).
+#![cfg(feature = "cli")] // runs the binary; nothing here without it
 mod common;
 
 use std::process::Command;

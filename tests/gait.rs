@@ -1,5 +1,7 @@
 //! Gait fitting on tracks drawn from the model with known parameters, the cut-off
 //! robustness of the paper's recipe, and the fit-gait / synth-tracks commands.
+// Helpers and imports shared with the tests that run the binary (feature `cli`).
+#![cfg_attr(not(feature = "cli"), allow(unused))]
 
 mod common;
 
@@ -221,6 +223,7 @@ fn cutoff_robustness_of_the_paper_recipe() {
     }
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn fit_gait_command_writes_the_report() {
     let dir = common::scratch("fit-gait");
@@ -374,6 +377,7 @@ fn fit_gait_command_writes_the_report() {
     assert!(v["tracks"][0].get("paper").is_none());
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn fit_gait_fails_cleanly_on_unusable_files() {
     let dir = common::scratch("fit-gait-bad");
@@ -439,6 +443,7 @@ fn fits_do_not_depend_on_the_thread_count() {
     assert_eq!(run(1), run(2));
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn a_stationary_track_is_reported_not_fitted_and_others_survive() {
     let dir = common::scratch("fit-gait-still");
@@ -929,6 +934,7 @@ fn pooling_meets_the_floor_in_every_row() {
     }
 }
 
+#[cfg(feature = "cli")]
 /// `fit-gait --group-by COLUMN`: one pooled fit a group beside the per-track fits, in
 /// gait.json (`groups`), gait.csv (`pooled` rows and a `group` column) and the
 /// phase-diagram overlay; a track in two groups and an unknown column are errors that
@@ -1016,6 +1022,7 @@ fn fit_gait_pools_tracks_by_column() {
     assert!(e.contains("line 3") && e.contains("track 0"), "{e}");
 }
 
+#[cfg(feature = "cli")]
 /// Several files: one group each with `--group-by file`, tracks tagged with their file.
 #[test]
 fn fit_gait_pools_tracks_by_file() {

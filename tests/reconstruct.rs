@@ -1,5 +1,7 @@
 //! Round trips tangle -> voxels -> centrelines, on the authors' tangled cluster and on
 //! generated tangles with the hard cases, and the two commands end to end.
+// Helpers and imports shared with the tests that run the binary (feature `cli`).
+#![cfg_attr(not(feature = "cli"), allow(unused))]
 
 mod common;
 
@@ -495,6 +497,7 @@ fn ends_at_an_angle_or_far_apart_are_not_joined() {
     assert!((len / (41.0 * H) - 1.0).abs() < 0.02, "joined length {len}");
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn commands_voxelize_and_reconstruct_end_to_end() {
     let dir = common::scratch("cli");
@@ -592,6 +595,7 @@ fn commands_voxelize_and_reconstruct_end_to_end() {
     assert!(!dir.join("x").join("tangle.json").exists());
 }
 
+#[cfg(feature = "cli")]
 /// The new options through the commands: `voxelize --split-labels --axes` writes
 /// worms split into two labels (one with a 2 h gap) on an oblique grid, `reconstruct` warns and reports without
 /// `--join-gaps` and joins with it; malformed option values are refused by name.

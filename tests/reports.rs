@@ -2,10 +2,13 @@
 //! the file each stage really writes read by its typed reader and equal to the report
 //! built in memory from the same input, and readers that refuse another schema, another
 //! version or an older file by name.
+// Helpers and imports shared with the tests that run the binary (feature `cli`).
+#![cfg_attr(not(feature = "cli"), allow(unused))]
 
 mod common;
 use common::scratch;
 use std::path::{Path, PathBuf};
+#[cfg(feature = "cli")]
 use std::process::Command;
 use tanglekit::io::report::{read_report, write_report, Report};
 
@@ -15,6 +18,7 @@ fn fixture(name: &str) -> PathBuf {
         .join(name)
 }
 
+#[cfg(feature = "cli")]
 fn tanglekit(args: &[&str]) {
     let out = Command::new(env!("CARGO_BIN_EXE_tanglekit"))
         .args(args)
@@ -27,6 +31,7 @@ fn tanglekit(args: &[&str]) {
     );
 }
 
+#[cfg(feature = "cli")]
 fn tanglekit_fails(args: &[&str]) -> String {
     let out = Command::new(env!("CARGO_BIN_EXE_tanglekit"))
         .args(args)
@@ -115,6 +120,7 @@ fn analysis_json_round_trips_and_is_what_the_analysis_says() {
     }
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn reconstruct_json_round_trips_and_is_the_librarys_diagnostics() {
     let dir = scratch("reports-reconstruct");
@@ -137,6 +143,7 @@ fn reconstruct_json_round_trips_and_is_the_librarys_diagnostics() {
     round_trip(&file, &dir, "reconstruct.json");
 }
 
+#[cfg(feature = "cli")]
 /// TrackMate CSV of `count` synthetic tracks, and the CLI's fit of them with l.
 fn fitted_tracks(dir: &Path, count: &str) -> (PathBuf, PathBuf) {
     let tracks = dir.join("tracks.csv");
@@ -177,6 +184,7 @@ fn fitted_tracks(dir: &Path, count: &str) -> (PathBuf, PathBuf) {
     (tracks, out.join("gait.json"))
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn gait_json_round_trips_and_is_the_librarys_report() {
     use tanglekit::gait::{self, report::GaitReport, tracks, FitOptions};
@@ -264,6 +272,7 @@ fn phase_json_round_trips_with_a_lattice_and_with_a_cross_section() {
     assert_eq!(v["settings"]["spacing_from"], "mean nearest neighbour");
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn summary_and_run_gait_json_are_what_the_run_returned() {
     use tanglekit::ensemble::heads::{read_run_gait, HeadTracks};
@@ -361,6 +370,7 @@ fn ensemble_json_and_plan_json_round_trip_and_merge_reads_members_by_schema() {
     );
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn readers_name_the_file_what_they_found_and_what_they_read() {
     let dir = scratch("reports-versions");

@@ -1,4 +1,6 @@
 //! End-to-end runs of the simulator: outputs, determinism, checkpoints, bad input.
+// Helpers and imports shared with the tests that run the binary (feature `cli`).
+#![cfg_attr(not(feature = "cli"), allow(unused))]
 
 mod common;
 use common::{reference, scratch};
@@ -47,6 +49,7 @@ fn eight_worms_from(
     scene::from_tangle(&t, &p, &Default::default()).unwrap()
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn run_writes_every_output_and_a_consistent_summary() {
     needs_reference!("run_writes_every_output_and_a_consistent_summary");
@@ -214,6 +217,7 @@ fn different_seeds_give_different_runs_and_the_same_seed_the_same() {
     assert!(go(1) != go(2));
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn cli_rejects_bad_parameters_with_a_named_error() {
     let out = scratch("sim-cli-bad");
@@ -247,6 +251,7 @@ fn cli_rejects_bad_parameters_with_a_named_error() {
     assert!(err.contains("stability limit"), "{err}");
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn cli_runs_a_short_simulation() {
     let out = scratch("sim-cli");
@@ -308,6 +313,7 @@ fn shipped_presets_run_stably_on_their_scenes() {
     }
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn cli_resume_extends_a_checkpointed_run() {
     let out = scratch("sim-cli-resume");
@@ -486,6 +492,7 @@ fn assert_same_outputs(want: &std::path::Path, got: &std::path::Path, what: &str
     }
 }
 
+#[cfg(feature = "cli")]
 /// `tanglekit simulate` with `args`, which must succeed.
 fn simulate(args: &[impl AsRef<std::ffi::OsStr>]) {
     let o = std::process::Command::new(env!("CARGO_BIN_EXE_tanglekit"))
@@ -496,6 +503,7 @@ fn simulate(args: &[impl AsRef<std::ffi::OsStr>]) {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
 }
 
+#[cfg(feature = "cli")]
 /// Start `tanglekit simulate` with `args`, wait until it has finished step `at`
 /// (its frame and checkpoint written), and SIGKILL it there.
 fn simulate_killed_after(args: &[impl AsRef<std::ffi::OsStr>], at: u64) {
@@ -527,6 +535,7 @@ fn simulate_killed_after(args: &[impl AsRef<std::ffi::OsStr>], at: u64) {
     assert!(!status.success());
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn runs_killed_anywhere_resume_to_the_outputs_of_an_uninterrupted_run() {
     let dir = scratch("sim-kill");
@@ -594,6 +603,7 @@ fn runs_killed_anywhere_resume_to_the_outputs_of_an_uninterrupted_run() {
     }
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn extending_a_finished_run_gives_the_longer_run() {
     let dir = scratch("sim-extend");
@@ -646,6 +656,7 @@ fn extending_a_finished_run_gives_the_longer_run() {
     assert_same_outputs(&long, &short, "run extended in place");
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn cli_refuses_bad_resumes_and_zero_steps_naming_the_fix() {
     let dir = scratch("sim-resume-errors");
@@ -759,6 +770,7 @@ fn a_library_observer_sees_every_frame_step_and_the_end() {
     assert!(!out.join("frames").exists() && !out.join("checkpoint").exists());
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn a_diverging_run_killed_before_its_blow_up_resumes_to_the_same_divergence() {
     // The bending-stiff scene of the blow-up test above, through the CLI, at a dt
@@ -859,6 +871,7 @@ impl run::Observer for StopAt {
     }
 }
 
+#[cfg(feature = "plot")] // compares or writes the figures
 #[test]
 fn an_observer_that_stops_at_frame_k_leaves_exactly_k_frames() {
     // 100 steps, frames every 10 steps; stopping at the 4th frame ends at step 30.
@@ -920,6 +933,7 @@ fn an_observer_that_stops_at_frame_k_leaves_exactly_k_frames() {
     );
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn do_nothing_observers_leave_the_outputs_byte_identical() {
     struct Noop;

@@ -2,6 +2,8 @@
 //! filtered, branching and gapped tracks; the "Export tracks to XML" layout; CSV in
 //! other locales; inferred frame intervals; and damaged files (every truncation, bit
 //! flips, absurd counts), which must give errors and never a panic.
+// Helpers and imports shared with the tests that run the binary (feature `cli`).
+#![cfg_attr(not(feature = "cli"), allow(unused))]
 
 use rand::{Rng, SeedableRng};
 use std::path::Path;
@@ -822,6 +824,7 @@ fn the_longest_run_warning_uses_the_duration_in_gait_json() {
     );
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn fit_gait_reads_a_session_file_and_refuses_a_truncated_one() {
     let dir = std::env::temp_dir().join(format!("tk-trackmate-cli-{}", std::process::id()));

@@ -1,11 +1,14 @@
 //! Units and worm radius travel with the data through every format, no conversion
 //! invents a unit, and a radius that cannot belong to the points is said.
+// Helpers and imports shared with the tests that run the binary (feature `cli`).
+#![cfg_attr(not(feature = "cli"), allow(unused))]
 mod common;
 
 use std::process::Command;
 use tanglekit::io::{load_tangle, save_tangle, LoadOptions};
 use tanglekit::{Tangle, Units, Worm, P3};
 
+#[cfg(feature = "cli")]
 fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_tanglekit"))
 }
@@ -78,6 +81,7 @@ fn a_plain_csv_has_no_unit_and_fit_gait_refuses_to_guess() {
     assert!((l - 0.7e-3).abs() < 1e-9, "{l}");
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn converting_simulation_units_to_csv_keeps_them() {
     // The case: convert 8_worms.mat w.csv, then info w.csv said mm.
@@ -128,6 +132,7 @@ fn a_radius_in_other_units_than_the_points_is_a_warning() {
     );
 }
 
+#[cfg(feature = "cli")]
 #[test]
 fn no_rescale_with_a_different_radius_is_an_error() {
     let d = common::scratch("units-norescale");
