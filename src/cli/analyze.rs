@@ -6,7 +6,7 @@ use tanglekit::analysis::{self, AnalyzeOptions, RadiusRange};
 use tanglekit::geometry::correlation::CorrelationOptions;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     #[command(flatten)]
     pub input: TangleInput,
     /// Output directory (created if needed)

@@ -4,7 +4,7 @@ use super::TangleInput;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     #[command(flatten)]
     pub input: TangleInput,
     /// Output tangle: .json, .csv, .vtk, .vtp or .mat (W0, equal point counts), by extension

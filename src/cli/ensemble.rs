@@ -4,13 +4,13 @@ use std::path::PathBuf;
 use tanglekit::ensemble::{self, EnsembleOptions, MemberOutcome, Plan, Shard};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     #[command(subcommand)]
     pub command: Command,
 }
 
 #[derive(Debug, clap::Subcommand)]
-pub enum Command {
+pub(crate) enum Command {
     /// Run the members of a plan (or this shard's), skipping finished ones and resuming
     /// unfinished ones; merges when the last member is done
     Run(RunArgs),
@@ -20,7 +20,7 @@ pub enum Command {
 }
 
 #[derive(Debug, clap::Args)]
-pub struct RunArgs {
+pub(crate) struct RunArgs {
     /// Plan file (TOML: [base] and [vary] or [[member]] tables)
     pub plan: PathBuf,
     /// Ensemble directory (members/ID/ per member)
@@ -39,7 +39,7 @@ pub struct RunArgs {
 }
 
 #[derive(Debug, clap::Args)]
-pub struct MergeArgs {
+pub(crate) struct MergeArgs {
     /// Ensemble directory written by `ensemble run`
     pub dir: PathBuf,
 }

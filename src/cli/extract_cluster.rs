@@ -5,7 +5,7 @@ use super::TangleInput;
 use std::path::PathBuf;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     #[command(flatten)]
     pub input: TangleInput,
     /// Output tangle (.json, .csv, .mat or .vtk)

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use tanglekit::gait::{self, tracks, FitOptions, Methods};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Tracks: TrackMate spots CSV (1 or 4 header rows), plain track,t,x,y CSV, TrackMate session XML (File > Save) or "Export tracks to XML" file; several files are fitted together (same frame interval)
     #[arg(required = true, num_args = 1..)]
     pub files: Vec<PathBuf>,

@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use tanglekit::generate::{random_tangle, GenerateParams};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Number of worms N
     #[arg(long, default_value_t = 20)]
     pub worms: usize,

@@ -3,7 +3,7 @@
 use super::TangleInput;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     #[command(flatten)]
     pub input: TangleInput,
 }

@@ -19,7 +19,7 @@ use std::path::PathBuf;
 
 /// Options every command that reads a tangle accepts.
 #[derive(Debug, Clone, clap::Args)]
-pub struct TangleInput {
+pub(crate) struct TangleInput {
     /// Tangle file: .json (tanglekit), .csv (worm,x,y,z), .mat (the authors' W0 / W) or .vtk (legacy polydata)
     pub file: PathBuf,
     /// Worm radius h in the file's units (overrides the file; needed when the file has none: .mat, .csv without '# worm_radius')
@@ -31,7 +31,7 @@ pub struct TangleInput {
 }
 
 impl TangleInput {
-    pub fn load(&self) -> anyhow::Result<tanglekit::Tangle> {
+    pub(crate) fn load(&self) -> anyhow::Result<tanglekit::Tangle> {
         let opts = tanglekit::io::LoadOptions {
             worm_radius: self.worm_radius,
             frame: self.frame,

@@ -8,7 +8,7 @@ use tanglekit::meanfield::phase::{
 use tanglekit::output::phase::TrajectoryFigure;
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Chirality numbers START:STOP:COUNT (geometric unless --linear)
     #[arg(long, default_value = "0.05:5:41")]
     pub gamma: String,

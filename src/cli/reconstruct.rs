@@ -5,7 +5,7 @@ use tanglekit::analysis::{self, AnalyzeOptions};
 use tanglekit::reconstruct::{self, CentrelineOptions, ReconstructOptions};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Label volume (.nii, .nii.gz, or a .hdr/.img pair; one integer label per worm, 0 =
     /// background)
     pub volume: PathBuf,

@@ -5,7 +5,7 @@ use tanglekit::sim::params::{ContactLaw, FrictionPairs, HeadEnd, Params, WallMod
 use tanglekit::sim::{run, scene};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Start from this tangle (.json, .csv, .mat, .vtk)
     #[arg(long, required_unless_present = "resume")]
     pub from_tangle: Option<PathBuf>,
@@ -107,21 +107,21 @@ fn scene_options(a: &Args) -> Vec<&'static str> {
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum HeadArg {
+pub(crate) enum HeadArg {
     First,
     Last,
     Random,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum ContactLawArg {
+pub(crate) enum ContactLawArg {
     Supplement,
     Authors,
     AuthorsFast,
 }
 
 #[derive(Debug, Clone, Copy, clap::ValueEnum)]
-pub enum FrictionPairsArg {
+pub(crate) enum FrictionPairsArg {
     Vertices,
     Links,
 }

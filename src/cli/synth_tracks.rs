@@ -4,7 +4,7 @@ use std::path::PathBuf;
 use tanglekit::gait::synth::{self, SynthParams};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Turning rate alpha (rad/s)
     #[arg(long)]
     pub alpha: f64,

@@ -24,7 +24,7 @@ fn parse_fraction(s: &str) -> Result<f64, String> {
 
 /// Model options shared by `tangling-index` and `phase-diagram`.
 #[derive(Debug, Clone, clap::Args)]
-pub struct ModelArgs {
+pub(crate) struct ModelArgs {
     /// Rotational noise D_R / alpha
     #[arg(long, default_value_t = 0.4)]
     pub noise: f64,
@@ -59,13 +59,13 @@ pub struct ModelArgs {
 }
 
 /// The obstacle set and where it came from.
-pub struct ObstacleSet {
+pub(crate) struct ObstacleSet {
     pub obstacles: Obstacles,
     pub describe: ObstacleSource,
 }
 
 impl ModelArgs {
-    pub fn settings(&self, gamma: f64, loop_number: f64) -> Settings {
+    pub(crate) fn settings(&self, gamma: f64, loop_number: f64) -> Settings {
         Settings {
             gamma,
             loop_number,
@@ -76,7 +76,7 @@ impl ModelArgs {
         }
     }
 
-    pub fn obstacle_set(&self) -> anyhow::Result<ObstacleSet> {
+    pub(crate) fn obstacle_set(&self) -> anyhow::Result<ObstacleSet> {
         let Some(file) = &self.obstacles else {
             if self.plane.is_some() {
                 anyhow::bail!("--plane needs --obstacles TANGLE (a tangle file to cut)");
@@ -115,7 +115,7 @@ impl ModelArgs {
 }
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     /// Chirality number gamma = alpha / (2 pi lambda)
     #[arg(long, allow_negative_numbers = true)]
     pub gamma: f64,

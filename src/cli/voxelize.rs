@@ -7,7 +7,7 @@ use tanglekit::reconstruct::voxelize::Cut;
 use tanglekit::reconstruct::{voxelize, VoxelizeOptions};
 
 #[derive(Debug, clap::Args)]
-pub struct Args {
+pub(crate) struct Args {
     #[command(flatten)]
     pub input: TangleInput,
     /// Voxel size: one value, or x,y,z (e.g. 0.1,0.1,0.3), in the tangle's units
