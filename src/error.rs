@@ -39,7 +39,7 @@ impl Error {
         }
     }
 
-    pub fn bad_input(
+    pub(crate) fn bad_input(
         path: impl AsRef<Path>,
         place: impl Into<String>,
         problem: impl Into<String>,
@@ -56,7 +56,7 @@ impl Error {
     /// The same error with another `fix`, for a caller that knows better what to do
     /// than the reader it called (an ensemble member's file is fixed by rerunning the
     /// member, not the command that wrote it). Errors without a fix pass unchanged.
-    pub fn with_fix(self, fix: impl Into<String>) -> Self {
+    pub(crate) fn with_fix(self, fix: impl Into<String>) -> Self {
         match self {
             Error::BadInput {
                 path,

@@ -287,7 +287,7 @@ impl Tangle {
     }
 
     /// [`Tangle::new`] with `provenance` attached.
-    pub fn with_provenance(
+    pub(crate) fn with_provenance(
         mut self,
         provenance: serde_json::Map<String, serde_json::Value>,
     ) -> Self {
@@ -393,7 +393,7 @@ impl Tangle {
     /// made in, when its source says: the authors' `diskR`. It lives in provenance so
     /// that every format can carry it, and is read here so that no stage has to know
     /// which reader put it there.
-    pub fn container_radius(&self) -> Option<f64> {
+    pub(crate) fn container_radius(&self) -> Option<f64> {
         self.provenance
             .get("diskR")
             .and_then(|v| v.as_f64())

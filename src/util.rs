@@ -27,7 +27,7 @@ pub struct Progress {
 
 impl Progress {
     /// A bar that draws nothing (for callers that asked for no progress).
-    pub fn hidden() -> Self {
+    pub(crate) fn hidden() -> Self {
         Progress {
             #[cfg(feature = "progress")]
             bar: indicatif::ProgressBar::hidden(),
@@ -35,7 +35,7 @@ impl Progress {
     }
 
     /// Count `n` more items done.
-    pub fn inc(&self, n: u64) {
+    pub(crate) fn inc(&self, n: u64) {
         #[cfg(feature = "progress")]
         self.bar.inc(n);
         #[cfg(not(feature = "progress"))]
@@ -43,14 +43,14 @@ impl Progress {
     }
 
     /// Remove the bar from the terminal.
-    pub fn finish_and_clear(&self) {
+    pub(crate) fn finish_and_clear(&self) {
         #[cfg(feature = "progress")]
         self.bar.finish_and_clear();
     }
 }
 
 /// A progress bar of `len` items on stderr, labelled `message`.
-pub fn progress(len: u64, message: &str) -> Progress {
+pub(crate) fn progress(len: u64, message: &str) -> Progress {
     #[cfg(feature = "progress")]
     {
         let pb = indicatif::ProgressBar::with_draw_target(

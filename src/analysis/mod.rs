@@ -71,7 +71,7 @@ impl RadiusRange {
         Ok(())
     }
 
-    pub fn radii(&self) -> Vec<f64> {
+    pub(crate) fn radii(&self) -> Vec<f64> {
         topology::radius_range(self.start, self.stop, self.count)
     }
 }
@@ -149,7 +149,7 @@ impl Analysis {
 
     /// `tangle` with the points the fields were computed on (the resampled ones when
     /// resampling was asked), so that figures and VTK pair each value with its point.
-    pub fn fields_tangle(&self, tangle: &Tangle) -> Result<Tangle> {
+    pub(crate) fn fields_tangle(&self, tangle: &Tangle) -> Result<Tangle> {
         let worms = tangle
             .worms()
             .iter()

@@ -31,13 +31,13 @@ pub const MAX_SAMPLES: usize = 4000;
 
 /// Heading change per sample the recorder aims at (rad): the estimators need several
 /// samples per turn.
-pub const RAD_PER_SAMPLE: f64 = 0.05;
+pub(crate) const RAD_PER_SAMPLE: f64 = 0.05;
 
 /// Steps between samples at step `dt` turning at `alpha`: about [`RAD_PER_SAMPLE`] of
 /// driven turning a sample (at least one step), whatever the run's length; a run
 /// longer than [`MAX_SAMPLES`] samples is tracked over its first `MAX_SAMPLES` (see
 /// the module docs).
-pub fn sample_every(alpha: f64, dt: f64) -> u64 {
+pub(crate) fn sample_every(alpha: f64, dt: f64) -> u64 {
     let by_turn = (RAD_PER_SAMPLE / (alpha.abs() * dt)).floor();
     if by_turn.is_finite() && by_turn >= 1.0 {
         by_turn as u64

@@ -60,4 +60,4 @@ pub use run::{run, EnsembleOptions, MemberOutcome, RunReport};
 pub const ENSEMBLE_FORMAT: &str = "tanglekit-ensemble-1";
 
 /// T_c above which a member counts as tangled (the mean-field boundary T = 2).
-pub const TANGLED_TC: f64 = 2.0;
+pub(crate) const TANGLED_TC: f64 = 2.0;

@@ -472,7 +472,7 @@ impl Shard {
         Ok(Some(Shard { k: id - min, n }))
     }
 
-    pub fn contains(&self, index: usize) -> bool {
+    pub(crate) fn contains(&self, index: usize) -> bool {
         index % self.n == self.k
     }
 }

@@ -32,7 +32,7 @@ pub struct SpacingRow {
 /// Mean distance from each worm's head (vertex `heads[w]` of worm w, the first or the
 /// last) to the nearest other worm: the SI's l with the ends the simulator drives.
 /// `None` when no head end is usable (every one cut, which simulations do not have).
-pub fn head_spacing(ts: &TangleSpacing, sys: &RodSystem) -> Option<f64> {
+pub(crate) fn head_spacing(ts: &TangleSpacing, sys: &RodSystem) -> Option<f64> {
     let d: Vec<f64> = ts
         .ends
         .iter()
@@ -49,7 +49,7 @@ pub fn head_spacing(ts: &TangleSpacing, sys: &RodSystem) -> Option<f64> {
 }
 
 /// The window of the SI, [50/alpha, 100/alpha], in the run's time units.
-pub fn window(alpha: f64) -> (f64, f64) {
+pub(crate) fn window(alpha: f64) -> (f64, f64) {
     (50.0 / alpha.abs(), 100.0 / alpha.abs())
 }
 
@@ -129,7 +129,7 @@ impl Observer for SpacingTrack {
 }
 
 /// Read a member's `spacing.csv`.
-pub fn read_spacing(path: &std::path::Path) -> Result<Vec<SpacingRow>> {
+pub(crate) fn read_spacing(path: &std::path::Path) -> Result<Vec<SpacingRow>> {
     let fix = "rerun the member (remove its directory)";
     let mut r = csv::Reader::from_path(path)
         .map_err(|e| Error::bad_input(path, "file", e.to_string(), fix))?;

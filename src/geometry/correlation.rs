@@ -76,7 +76,7 @@ use serde::{Deserialize, Serialize};
 
 /// Threshold for [`decorrelation_distance`] when the caller has no better choice:
 /// below 0.1 a Pearson coefficient is conventionally "negligible".
-pub const DEFAULT_DECORRELATION_THRESHOLD: f64 = 0.1;
+pub(crate) const DEFAULT_DECORRELATION_THRESHOLD: f64 = 0.1;
 
 /// Binning and pair selection for [`spatial_correlations`].
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -159,7 +159,7 @@ pub enum Series {
 }
 
 impl CorrelationBin {
-    pub fn series(&self, s: Series) -> Option<f64> {
+    pub(crate) fn series(&self, s: Series) -> Option<f64> {
         match s {
             Series::All => self.correlation,
             Series::Intra => self.intra_correlation,
@@ -570,7 +570,7 @@ impl DecorrelationFit {
 
 impl CorrelationBin {
     /// Pairs behind the chosen series' coefficient.
-    pub fn pairs_of(&self, s: Series) -> u64 {
+    pub(crate) fn pairs_of(&self, s: Series) -> u64 {
         match s {
             Series::All => self.pairs,
             Series::Intra => self.intra_pairs,

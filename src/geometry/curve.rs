@@ -55,7 +55,7 @@ use crate::P3;
 
 /// Below this sine of the turning angle a vertex counts as straight: its binormal is
 /// undefined and the torsion on the adjacent edges is 0.
-pub const STRAIGHT_SIN: f64 = 1e-9;
+pub(crate) const STRAIGHT_SIN: f64 = 1e-9;
 
 /// Triple products of unit tangents below this (64 machine epsilons) are rounding
 /// noise and count as 0. A real chirality reaches it only at about 1e5 points per
@@ -77,7 +77,7 @@ pub struct CurveGeometry {
 }
 
 /// Arc length `s_k` at every point of the polyline, `s_0 = 0`, `s_{n-1}` = length.
-pub fn cumulative_arc_length(points: &[P3]) -> Vec<f64> {
+pub(crate) fn cumulative_arc_length(points: &[P3]) -> Vec<f64> {
     let mut s = Vec::with_capacity(points.len());
     let mut acc = 0.0;
     if !points.is_empty() {
@@ -138,7 +138,7 @@ fn points_at(points: &[P3], s: &[f64], targets: &[f64]) -> Vec<P3> {
 /// `n` points equally spaced in arc length along the polyline, first and last point
 /// kept exactly. Points lie on the input polyline, so corners between samples are cut;
 /// resample from a finely sampled curve, not a coarse one, when this matters.
-pub fn resample_count(points: &[P3], n: usize) -> Result<Vec<P3>> {
+pub(crate) fn resample_count(points: &[P3], n: usize) -> Result<Vec<P3>> {
     check_curve(points, 2)?;
     if n < 2 {
         return Err(Error::Invalid(format!(

@@ -20,7 +20,7 @@ use crate::tangle::P3;
 /// Squared distance from point `x` to segment `p0 -> p1` (a point when the segment has
 /// zero length).
 #[inline]
-pub fn point_segment_distance_sq(x: &P3, p0: &P3, p1: &P3) -> f64 {
+pub(crate) fn point_segment_distance_sq(x: &P3, p0: &P3, p1: &P3) -> f64 {
     let a = p1 - p0;
     let aa = a.norm_squared();
     let s = if aa > 0.0 {
@@ -33,7 +33,7 @@ pub fn point_segment_distance_sq(x: &P3, p0: &P3, p1: &P3) -> f64 {
 
 /// Distance from point `x` to segment `p0 -> p1` (a point when the segment has zero length).
 #[inline]
-pub fn point_segment_distance(x: &P3, p0: &P3, p1: &P3) -> f64 {
+pub(crate) fn point_segment_distance(x: &P3, p0: &P3, p1: &P3) -> f64 {
     point_segment_distance_sq(x, p0, p1).sqrt()
 }
 
@@ -42,7 +42,7 @@ pub fn point_segment_distance(x: &P3, p0: &P3, p1: &P3) -> f64 {
 ///
 /// Parallel, collinear, intersecting and zero-length segments are handled; when the closest
 /// pair is not unique one of them is returned.
-pub fn segment_segment_closest_sq(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> (f64, f64, f64) {
+pub(crate) fn segment_segment_closest_sq(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> (f64, f64, f64) {
     let a = p1 - p0;
     let b = q1 - q0;
     let c = p0 - q0;
@@ -94,7 +94,7 @@ pub fn segment_segment_closest(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> (f64, f64,
 
 /// Exact squared minimum distance between segment `p0 -> p1` and segment `q0 -> q1`.
 #[inline]
-pub fn segment_segment_distance_sq(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> f64 {
+pub(crate) fn segment_segment_distance_sq(p0: &P3, p1: &P3, q0: &P3, q1: &P3) -> f64 {
     segment_segment_closest_sq(p0, p1, q0, q1).2
 }
 

@@ -78,7 +78,7 @@ impl CellGrid {
     /// # Panics
     /// If `cell` is not a positive finite number or there are more than `u32::MAX`
     /// points; callers validate both.
-    pub fn new(points: &[P3], cell: f64) -> Self {
+    pub(crate) fn new(points: &[P3], cell: f64) -> Self {
         assert!(cell.is_finite() && cell > 0.0, "cell size must be positive");
         assert!(points.len() < u32::MAX as usize, "too many points");
         let inv = 1.0 / cell;
@@ -146,29 +146,29 @@ impl CellGrid {
     }
 
     /// Number of occupied cells.
-    pub fn n_cells(&self) -> usize {
+    pub(crate) fn n_cells(&self) -> usize {
         self.cell_keys.len()
     }
 
     /// Integer key `(kx, ky, kz)` of occupied cell `c` (`floor(coordinate / cell)`).
-    pub fn cell_key(&self, c: usize) -> (i64, i64, i64) {
+    pub(crate) fn cell_key(&self, c: usize) -> (i64, i64, i64) {
         self.cell_keys[c]
     }
 
     /// The occupied cell with key `k`, if any.
-    pub fn find_cell(&self, k: (i64, i64, i64)) -> Option<usize> {
+    pub(crate) fn find_cell(&self, k: (i64, i64, i64)) -> Option<usize> {
         let &(c0, c1) = self.columns.get(&(k.0, k.1))?;
         let zs = &self.cell_z[c0 as usize..c1 as usize];
         zs.binary_search(&k.2).ok().map(|i| c0 as usize + i)
     }
 
     /// Positions of cell `c`'s points in [`Self::sorted_indices`].
-    pub fn cell_positions(&self, c: usize) -> std::ops::Range<usize> {
+    pub(crate) fn cell_positions(&self, c: usize) -> std::ops::Range<usize> {
         self.cell_start[c] as usize..self.cell_start[c + 1] as usize
     }
 
     /// Original indices of the points in cell order (ascending within a cell).
-    pub fn sorted_indices(&self) -> &[u32] {
+    pub(crate) fn sorted_indices(&self) -> &[u32] {
         &self.order
     }
 
@@ -192,7 +192,7 @@ impl CellGrid {
 
     /// Call `visit(index, squared_distance)` for every point with
     /// `|p - q|^2 <= r^2` (the squared distance as computed, `(p - q).norm_squared()`).
-    pub fn for_each_within(&self, q: &P3, r: f64, mut visit: impl FnMut(usize, f64)) {
+    pub(crate) fn for_each_within(&self, q: &P3, r: f64, mut visit: impl FnMut(usize, f64)) {
         if self.points.is_empty() || r.is_nan() || r < 0.0 {
             return;
         }
@@ -242,7 +242,11 @@ impl CellGrid {
     /// Searches shells of cells of growing Chebyshev radius around `q`'s cell and stops
     /// once no unvisited cell can hold a nearer point; falls back to a scan of all
     /// points when a shell would cost more than that.
-    pub fn nearest_where(&self, q: &P3, accept: impl Fn(usize) -> bool) -> Option<(usize, f64)> {
+    pub(crate) fn nearest_where(
+        &self,
+        q: &P3,
+        accept: impl Fn(usize) -> bool,
+    ) -> Option<(usize, f64)> {
         if self.points.is_empty() {
             return None;
         }

@@ -20,7 +20,7 @@ const DENSE: usize = 32;
 
 /// A C2 interpolating cubic in chord-length parameter `u` through the points.
 #[derive(Debug, Clone)]
-pub struct CubicSpline3 {
+pub(crate) struct CubicSpline3 {
     u: Vec<f64>,
     p: Vec<P3>,
     /// Second derivatives d^2 p / du^2 at the knots.
@@ -49,7 +49,7 @@ fn thomas(a: &[f64], b: &[f64], c: &[f64], d: &mut [P3]) {
 
 impl CubicSpline3 {
     /// Spline through `points` (at least 2, finite, no repeated consecutive points).
-    pub fn new(points: &[P3]) -> Result<Self> {
+    pub(crate) fn new(points: &[P3]) -> Result<Self> {
         let n = points.len();
         if n < 2 {
             return Err(Error::Invalid(format!(
@@ -113,7 +113,7 @@ impl CubicSpline3 {
     }
 
     /// Total chord-length parameter range `[0, u_max]`.
-    pub fn u_max(&self) -> f64 {
+    pub(crate) fn u_max(&self) -> f64 {
         *self.u.last().expect("at least two knots")
     }
 
@@ -128,7 +128,7 @@ impl CubicSpline3 {
     }
 
     /// Position at chord-length parameter `t`, clamped to the knot range.
-    pub fn eval(&self, t: f64) -> P3 {
+    pub(crate) fn eval(&self, t: f64) -> P3 {
         let t = t.clamp(0.0, self.u_max());
         let i = match self.u.binary_search_by(|x| x.total_cmp(&t)) {
             Ok(i) => i.min(self.u.len() - 2),
@@ -138,7 +138,7 @@ impl CubicSpline3 {
     }
 
     /// `n >= 2` points equally spaced in arc length along the spline, ends exact.
-    pub fn resample_count(&self, n: usize) -> Result<Vec<P3>> {
+    pub(crate) fn resample_count(&self, n: usize) -> Result<Vec<P3>> {
         if n < 2 {
             return Err(Error::Invalid(format!(
                 "resampling needs at least 2 output points, got {n}"
@@ -183,7 +183,7 @@ impl CubicSpline3 {
     }
 
     /// Arc length of the spline (dense-sampled, see module docs).
-    pub fn length(&self) -> f64 {
+    pub(crate) fn length(&self) -> f64 {
         let mut s = 0.0;
         let mut prev = self.p[0];
         for i in 0..self.u.len() - 1 {

@@ -202,13 +202,13 @@ fn csv_err(path: &Path, e: &::csv::Error) -> Error {
     Error::bad_input(path, place, format!("not readable as CSV: {e}"), FIX)
 }
 
-pub fn read_tangle(path: &Path) -> Result<Tangle> {
+pub(crate) fn read_tangle(path: &Path) -> Result<Tangle> {
     let text = crate::io::read_text(path, "save the CSV as UTF-8")?;
     parse_tangle(&text, path)
 }
 
 /// The CSV text of a tangle (see the module docs for the `worm` values).
-pub fn to_csv_string(tangle: &Tangle) -> String {
+pub(crate) fn to_csv_string(tangle: &Tangle) -> String {
     let labels: Option<Vec<i64>> = tangle.worms().iter().map(|w| w.label).collect();
     let use_labels = labels.as_ref().is_some_and(|l| {
         let mut s = l.clone();

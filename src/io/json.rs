@@ -17,8 +17,8 @@ use crate::tangle::{Tangle, Worm, P3};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
 
-pub const FORMAT_NAME: &str = "tanglekit-tangle";
-pub const FORMAT_VERSION: u32 = 1;
+pub(crate) const FORMAT_NAME: &str = "tanglekit-tangle";
+pub(crate) const FORMAT_VERSION: u32 = 1;
 
 #[derive(Serialize, Deserialize)]
 struct WormDoc {

@@ -16,7 +16,7 @@ use crate::tangle::{Tangle, Worm, P3};
 use std::path::Path;
 
 /// Read `W0` (or frame `frame` of `W`) from a MAT-file.
-pub fn read_tangle(path: &Path, frame: Option<usize>) -> Result<Tangle> {
+pub(crate) fn read_tangle(path: &Path, frame: Option<usize>) -> Result<Tangle> {
     let bytes = crate::io::read_bytes(path)?;
     match mat5::family(&bytes) {
         mat5::Family::Level5 => {}
@@ -239,7 +239,7 @@ fn pad8(out: &mut Vec<u8>) {
 
 /// The bytes of a level-5 MAT-file (uncompressed, little-endian) holding real double
 /// arrays: what MATLAB's `load` and the authors' scripts read.
-pub fn mat_bytes(arrays: &[MatArray]) -> Result<Vec<u8>> {
+pub(crate) fn mat_bytes(arrays: &[MatArray]) -> Result<Vec<u8>> {
     use mat5::{MI_DOUBLE, MI_INT32, MI_INT8, MI_MATRIX, MI_UINT32};
     const MX_DOUBLE_CLASS: u32 = 6;
     let mut out = Vec::new();

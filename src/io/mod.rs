@@ -38,7 +38,7 @@ pub enum Format {
 }
 
 impl Format {
-    pub fn from_path(path: &Path) -> Result<Format> {
+    pub(crate) fn from_path(path: &Path) -> Result<Format> {
         let ext = path
             .extension()
             .and_then(|e| e.to_str())
@@ -68,7 +68,7 @@ impl Format {
 
 /// Whether `path` names a NIfTI volume (`.nii`, `.nii.gz`, `.hdr`, `.img`), which the
 /// tangle readers are often handed by mistake.
-pub fn is_volume(path: &Path) -> bool {
+pub(crate) fn is_volume(path: &Path) -> bool {
     let name = path
         .file_name()
         .and_then(|n| n.to_str())
@@ -155,7 +155,7 @@ where
 }
 
 /// Write bytes atomically (see [`write_atomic`]).
-pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
+pub(crate) fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<()> {
     write_atomic(path, |w| w.write_all(bytes))
 }
 
@@ -179,7 +179,7 @@ pub fn write_json<T: serde::Serialize>(path: &Path, value: &T) -> Result<()> {
 /// `numpy.loadtxt(f, delimiter=",")` or MATLAB `readmatrix` read as they are. Every CSV
 /// result of the crate goes through here, so all of them share one quoting and one
 /// number format (`{}` of f64: shortest text that reads back to the same value).
-pub fn write_csv(
+pub(crate) fn write_csv(
     path: &Path,
     header: &[&str],
     rows: impl IntoIterator<Item = Vec<String>>,
@@ -234,13 +234,13 @@ pub fn ensure_dir(dir: &Path) -> Result<()> {
 }
 
 /// Read a whole file, naming it in the error.
-pub fn read_bytes(path: &Path) -> Result<Vec<u8>> {
+pub(crate) fn read_bytes(path: &Path) -> Result<Vec<u8>> {
     std::fs::read(path).map_err(|e| Error::io(path, e))
 }
 
 /// Read a whole text file; bytes that are not UTF-8 are refused naming the first bad
 /// byte, with the reader's own `fix`.
-pub fn read_text(path: &Path, fix: &str) -> Result<String> {
+pub(crate) fn read_text(path: &Path, fix: &str) -> Result<String> {
     String::from_utf8(read_bytes(path)?).map_err(|e| {
         Error::bad_input(
             path,

@@ -79,7 +79,7 @@ struct Header {
 }
 
 /// Parse the bytes of `path` (named in errors) as report `R`; see [`read_report`].
-pub fn from_slice<R: Report>(path: &Path, bytes: &[u8]) -> Result<R> {
+pub(crate) fn from_slice<R: Report>(path: &Path, bytes: &[u8]) -> Result<R> {
     let name = path
         .file_name()
         .map(|n| n.to_string_lossy().into_owned())

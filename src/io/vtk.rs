@@ -28,7 +28,7 @@ use std::fmt::Write as _;
 use std::path::Path;
 
 /// Per-point scalar arrays, one `Vec` per worm in tangle order.
-pub type PointData<'a> = [(&'a str, &'a [Vec<f64>])];
+pub(crate) type PointData<'a> = [(&'a str, &'a [Vec<f64>])];
 
 /// Names the writer uses itself; caller arrays may not reuse them.
 const RESERVED: [&str; 2] = ["worm_id", "worm_label"];
@@ -399,7 +399,7 @@ impl VtkPolyData {
             .find(|(n, _)| n == name)
             .map(|(_, v)| v.as_slice())
     }
-    pub fn cell_array(&self, name: &str) -> Option<&[f64]> {
+    pub(crate) fn cell_array(&self, name: &str) -> Option<&[f64]> {
         self.cell_arrays
             .iter()
             .find(|(n, _)| n == name)

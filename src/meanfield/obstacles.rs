@@ -55,7 +55,7 @@ impl std::str::FromStr for Lattice {
 }
 
 impl Lattice {
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             Lattice::Square => "square",
             Lattice::Triangular => "triangular",
@@ -167,7 +167,7 @@ pub struct PointSet {
 
 impl PointSet {
     /// Index `points` (at least one, all finite) in buckets of side `cell`.
-    pub fn new(points: Vec<[f64; 2]>, cell: f64) -> Result<PointSet> {
+    pub(crate) fn new(points: Vec<[f64; 2]>, cell: f64) -> Result<PointSet> {
         if points.is_empty() {
             return Err(Error::Invalid(
                 "an obstacle set needs at least one point".into(),
@@ -234,7 +234,7 @@ impl PointSet {
     }
 
     /// [xmin, xmax, ymin, ymax] of the points.
-    pub fn bbox(&self) -> [f64; 4] {
+    pub(crate) fn bbox(&self) -> [f64; 4] {
         self.bbox
     }
 
@@ -281,7 +281,7 @@ impl PointSet {
     }
 
     /// Mean nearest-neighbour distance (needs at least two points).
-    pub fn mean_nearest_distance(&self) -> Option<f64> {
+    pub(crate) fn mean_nearest_distance(&self) -> Option<f64> {
         if self.points.len() < 2 {
             return None;
         }
@@ -307,7 +307,7 @@ impl Obstacles {
     /// Call `f(key, position)` for every obstacle in the closed box
     /// [xmin, xmax] x [ymin, ymax]; `key` identifies the obstacle uniquely.
     #[inline]
-    pub fn for_each_in_box<F: FnMut(u64, [f64; 2])>(&self, b: [f64; 4], mut f: F) {
+    pub(crate) fn for_each_in_box<F: FnMut(u64, [f64; 2])>(&self, b: [f64; 4], mut f: F) {
         match self {
             Obstacles::Lattice(lat) => lattice_in_box(*lat, b, f),
             Obstacles::Scaled(lat, a) => {
@@ -325,7 +325,7 @@ impl Obstacles {
     /// A random start: uniform in a unit cell of a lattice (the square, or the
     /// rhombus spanned by the two lattice vectors), uniform in the bounding box of a
     /// point set.
-    pub fn sample_start<R: Rng + ?Sized>(&self, rng: &mut R) -> [f64; 2] {
+    pub(crate) fn sample_start<R: Rng + ?Sized>(&self, rng: &mut R) -> [f64; 2] {
         match self {
             Obstacles::Lattice(Lattice::Square) => [rng.gen::<f64>(), rng.gen::<f64>()],
             Obstacles::Lattice(Lattice::Triangular) => {
@@ -354,7 +354,7 @@ impl Obstacles {
 }
 
 /// Uniform random heading in [0, 2 pi).
-pub fn sample_heading<R: Rng + ?Sized>(rng: &mut R) -> f64 {
+pub(crate) fn sample_heading<R: Rng + ?Sized>(rng: &mut R) -> f64 {
     rng.gen::<f64>() * 2.0 * PI
 }
 

@@ -65,7 +65,7 @@ impl Axis {
         })
     }
 
-    pub fn values(&self) -> Vec<f64> {
+    pub(crate) fn values(&self) -> Vec<f64> {
         if self.count == 1 {
             return vec![self.start];
         }
@@ -233,7 +233,7 @@ impl PhaseDiagram {
     }
 
     /// `gamma,loop_number,tangling_index,stderr`, one row a cell, R slowest.
-    pub fn write_csv(&self, path: &Path) -> Result<()> {
+    pub(crate) fn write_csv(&self, path: &Path) -> Result<()> {
         if let Some(c) = self
             .cells
             .iter()

@@ -45,7 +45,7 @@ pub struct Gait {
 /// Heading dynamics with exact switching times: the part of the SDE that does not
 /// depend on the loop number.
 #[derive(Debug, Clone)]
-pub struct Heading {
+pub(crate) struct Heading {
     /// Current dimensionless time.
     pub t: f64,
     /// Current heading theta (radians, not wrapped).
@@ -60,7 +60,12 @@ pub struct Heading {
 impl Heading {
     /// Start at time 0 with heading `theta0`, a fair-coin turning direction and the
     /// first switch an exponential waiting time away.
-    pub fn new<R: Rng + ?Sized>(gamma: f64, noise: f64, theta0: f64, rng: &mut R) -> Heading {
+    pub(crate) fn new<R: Rng + ?Sized>(
+        gamma: f64,
+        noise: f64,
+        theta0: f64,
+        rng: &mut R,
+    ) -> Heading {
         let mean_wait = 2.0 * PI * gamma;
         let sign = if rng.gen::<bool>() { 1.0 } else { -1.0 };
         let w: f64 = Exp1.sample(rng);
@@ -78,7 +83,12 @@ impl Heading {
     /// time step taken and the heading at its start; `self.theta` is the heading at
     /// its end, sampled exactly.
     #[inline]
-    pub fn advance<R: Rng + ?Sized>(&mut self, h: f64, t_stop: f64, rng: &mut R) -> (f64, f64) {
+    pub(crate) fn advance<R: Rng + ?Sized>(
+        &mut self,
+        h: f64,
+        t_stop: f64,
+        rng: &mut R,
+    ) -> (f64, f64) {
         let t_end = (self.t + h).min(t_stop).min(self.next_switch);
         let dt = t_end - self.t;
         let theta0 = self.theta;
@@ -124,7 +134,7 @@ fn small_rotation(u: f64) -> (f64, f64, f64) {
 ///
 /// Every step ends exactly at a chirality switch when one falls inside it, so the
 /// number of points is about `duration / step` plus the number of switches.
-pub fn simulate_path<R: Rng + ?Sized>(
+pub(crate) fn simulate_path<R: Rng + ?Sized>(
     gait: &Gait,
     x0: [f64; 2],
     theta0: f64,
@@ -281,7 +291,7 @@ pub fn rotation_index_sq_windows(
 }
 
 /// Sample mean and its standard error (sample standard deviation / sqrt(n)).
-pub fn mean_stderr(v: &[f64]) -> (f64, f64) {
+pub(crate) fn mean_stderr(v: &[f64]) -> (f64, f64) {
     let n = v.len() as f64;
     if v.is_empty() {
         return (0.0, 0.0);

@@ -49,7 +49,7 @@ impl Settings {
         }
     }
 
-    pub fn gait(&self) -> Gait {
+    pub(crate) fn gait(&self) -> Gait {
         Gait {
             gamma: self.gamma,
             loop_number: self.loop_number,
@@ -58,7 +58,7 @@ impl Settings {
     }
 
     /// Run time in turns: one worm length at speed R, (L / l) / R.
-    pub fn duration(&self) -> f64 {
+    pub(crate) fn duration(&self) -> f64 {
         self.length / self.loop_number
     }
 
@@ -204,7 +204,7 @@ pub fn path_contacts(path: &[[f64; 2]], obs: &Obstacles, contact: f64) -> Vec<Co
 }
 
 /// The score of one random trajectory: the number of obstacles with cW_p > 1.
-pub fn trajectory_score<R: Rng + ?Sized>(
+pub(crate) fn trajectory_score<R: Rng + ?Sized>(
     s: &Settings,
     obs: &Obstacles,
     rng: &mut R,

@@ -21,7 +21,7 @@
 use std::f64::consts::PI;
 
 /// [xmin, xmax, ymin, ymax] of `points`; infinite (empty) for no points.
-pub fn bounds(points: &[[f64; 2]]) -> [f64; 4] {
+pub(crate) fn bounds(points: &[[f64; 2]]) -> [f64; 4] {
     let mut b = [
         f64::INFINITY,
         f64::NEG_INFINITY,
@@ -39,7 +39,7 @@ pub fn bounds(points: &[[f64; 2]]) -> [f64; 4] {
 
 /// Exact Euclidean distance from point `p` to the segment `a`-`b`.
 #[inline]
-pub fn segment_point_distance(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
+pub(crate) fn segment_point_distance(a: [f64; 2], b: [f64; 2], p: [f64; 2]) -> f64 {
     let (dx, dy) = (b[0] - a[0], b[1] - a[1]);
     let (px, py) = (p[0] - a[0], p[1] - a[1]);
     let len2 = dx * dx + dy * dy;
@@ -111,14 +111,14 @@ pub struct ChunkedPath {
 
 impl ChunkedPath {
     /// Index `path` in chunks of about sqrt(n) segments (at least 8).
-    pub fn new(path: &[[f64; 2]]) -> ChunkedPath {
+    pub(crate) fn new(path: &[[f64; 2]]) -> ChunkedPath {
         let mut c = ChunkedPath::default();
         c.rebuild(path);
         c
     }
 
     /// Re-index a new path, reusing the allocation.
-    pub fn rebuild(&mut self, path: &[[f64; 2]]) {
+    pub(crate) fn rebuild(&mut self, path: &[[f64; 2]]) {
         self.boxes.clear();
         let n = path.len();
         if n < 2 {

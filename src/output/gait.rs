@@ -61,7 +61,7 @@ pub fn write_figures(
 
 #[cfg(feature = "plot")]
 /// [`write_figures`] with the pooled fits of `groups` on `scatter.png`.
-pub fn write_figures_grouped(
+pub(crate) fn write_figures_grouped(
     dir: &Path,
     set: &TrackSet,
     fits: &[TrackFit],
@@ -92,7 +92,7 @@ pub fn write_csv(path: &Path, fits: &[TrackFit]) -> Result<()> {
 /// track's group) and one row per group with method `pooled`, an empty `track_id`, the
 /// group's spots and fitted time (s) as `n_spots` and `duration`, and its verdict's
 /// reason in `warnings`. Without groups the file is as [`write_csv`] writes it.
-pub fn write_csv_grouped(
+pub(crate) fn write_csv_grouped(
     path: &Path,
     fits: &[TrackFit],
     groups: &[GroupFit],

@@ -26,7 +26,7 @@ fn check_finite(path: &Path, what: &str, v: f64) -> Result<()> {
 
 /// One row per stored pair: `i,j,linking,min_distance,in_contact,contact_link` at radius `r`
 /// (`in_contact` is 1 when min_distance < 2r).
-pub fn write_pairs_csv(path: &Path, table: &PairTable, r: f64) -> Result<()> {
+pub(crate) fn write_pairs_csv(path: &Path, table: &PairTable, r: f64) -> Result<()> {
     for rec in &table.records {
         check_finite(path, &format!("pair ({}, {})", rec.i, rec.j), rec.linking)?;
         check_finite(
@@ -59,7 +59,7 @@ pub fn write_pairs_csv(path: &Path, table: &PairTable, r: f64) -> Result<()> {
 }
 
 /// A dense matrix as CSV, one row per line, no header.
-pub fn write_matrix_csv(path: &Path, m: &Array2<f64>) -> Result<()> {
+pub(crate) fn write_matrix_csv(path: &Path, m: &Array2<f64>) -> Result<()> {
     if let Some(((i, j), v)) = m.indexed_iter().find(|(_, v)| !v.is_finite()) {
         check_finite(path, &format!("entry ({i}, {j})"), *v)?;
     }
@@ -74,7 +74,11 @@ pub fn write_matrix_csv(path: &Path, m: &Array2<f64>) -> Result<()> {
 
 /// The radius sweep as `contact_radius,total_contact_link_per_worm,mean_degree`; given the
 /// worm radius h, a `contact_radius_over_h` column follows `contact_radius`.
-pub fn write_sweep_csv(path: &Path, sweep: &[SweepPoint], worm_radius: Option<f64>) -> Result<()> {
+pub(crate) fn write_sweep_csv(
+    path: &Path,
+    sweep: &[SweepPoint],
+    worm_radius: Option<f64>,
+) -> Result<()> {
     let mut header = vec!["contact_radius"];
     if worm_radius.is_some() {
         header.push("contact_radius_over_h");

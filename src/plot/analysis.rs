@@ -18,7 +18,7 @@ fn rows(m: &ndarray::Array2<f64>) -> Vec<Vec<f64>> {
 }
 
 /// Draw every figure of `a` into `dir`; returns the files written.
-pub fn write_figures(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<PathBuf>> {
+pub(crate) fn write_figures(a: &Analysis, tangle: &Tangle, dir: &Path) -> Result<Vec<PathBuf>> {
     let mut written = Vec::new();
     let mut out = |name: &str| {
         let p = dir.join(name);

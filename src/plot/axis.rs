@@ -27,7 +27,7 @@ pub fn tick_label(v: f64) -> String {
 }
 
 /// The 1-2-5 step giving at most `max` ticks over `span` (at least 1 when `integer`).
-pub fn nice_step(span: f64, max: usize, integer: bool) -> f64 {
+pub(crate) fn nice_step(span: f64, max: usize, integer: bool) -> f64 {
     let max = max.max(1) as f64;
     let raw = (span.abs() / max).max(f64::MIN_POSITIVE);
     let e = raw.log10().floor();
@@ -73,7 +73,7 @@ pub struct LinAxis {
 }
 
 impl LinAxis {
-    pub fn new(lo: f64, hi: f64) -> Self {
+    pub(crate) fn new(lo: f64, hi: f64) -> Self {
         LinAxis {
             lo,
             hi,
@@ -129,7 +129,7 @@ impl ValueFormatter<f64> for LinAxis {
 /// A logarithmic axis whose ticks fall on 1-2-5 multiples of powers of ten (1-3, or
 /// decades only, when those are too many).
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct LogAxis {
+pub(crate) struct LogAxis {
     pub lo: f64,
     pub hi: f64,
 }

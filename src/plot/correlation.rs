@@ -23,7 +23,7 @@ const SERIES: [(Series, &str); 3] = [
 
 /// What the decorrelation distance of a figure stands for.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Reading {
+pub(crate) enum Reading {
     /// The strain: d* = 2 h_eff.
     EffectiveRadius,
     /// Another field: d* from the fit, and the first crossing the report gives (the
@@ -33,7 +33,7 @@ pub enum Reading {
 
 /// Draw `bins` of a field's correlation (distances in units of length, shown over
 /// `h`), with `fit` to the all-pairs series (module docs).
-pub fn correlation_figure(
+pub(crate) fn correlation_figure(
     path: &Path,
     title: &str,
     bins: &[CorrelationBin],
@@ -262,7 +262,7 @@ pub fn correlation_figure(
 }
 
 /// Split `s` into lines of at most `width` characters at spaces.
-pub fn wrap(s: &str, width: usize) -> Vec<String> {
+pub(crate) fn wrap(s: &str, width: usize) -> Vec<String> {
     let mut out = Vec::new();
     let mut line = String::new();
     for word in s.split_whitespace() {

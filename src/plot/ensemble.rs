@@ -16,7 +16,7 @@ use std::path::Path;
 /// tangling threshold T_c = 2 dashed. Drawn smoothed, as Fig. 3F and 4E
 /// ([`crate::ensemble::merge::smooth_contact_link`]), over the raw T_c(t) in a
 /// lighter shade of the same colour.
-pub fn contact_link_by_group(path: &Path, rep: &EnsembleReport) -> Result<()> {
+pub(crate) fn contact_link_by_group(path: &Path, rep: &EnsembleReport) -> Result<()> {
     let mut groups: Vec<String> = Vec::new();
     for m in &rep.members {
         let g = m.group_label();
@@ -108,7 +108,11 @@ pub fn contact_link_by_group(path: &Path, rep: &EnsembleReport) -> Result<()> {
 /// with as many simulations as the plan has. The title counts the members that could
 /// not be placed (no fitted gait or no frame in the spacing window) and those outside
 /// the diagram's ranges.
-pub fn members_on_phase_diagram(path: &Path, d: &PhaseDiagram, rep: &EnsembleReport) -> Result<()> {
+pub(crate) fn members_on_phase_diagram(
+    path: &Path,
+    d: &PhaseDiagram,
+    rep: &EnsembleReport,
+) -> Result<()> {
     let ge = d.gamma_axis.edges();
     let re = d.loop_axis.edges();
     let inside =

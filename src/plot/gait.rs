@@ -17,7 +17,7 @@ const RIGHT: RGBColor = RGBColor(31, 119, 180);
 
 /// Fig. 3A,B-style panels: each track's positions coloured by turning direction; the
 /// title names the estimate whose gamma it quotes.
-pub fn tracks(path: &Path, panels: &[TrackPanel], fitted: usize) -> Result<()> {
+pub(crate) fn tracks(path: &Path, panels: &[TrackPanel], fitted: usize) -> Result<()> {
     render_png(path, (1200, 840), |root| {
         let (title, body) = root.split_vertically(64);
         title
@@ -96,7 +96,7 @@ pub fn tracks(path: &Path, panels: &[TrackPanel], fitted: usize) -> Result<()> {
 /// Heading (unwrapped, smoothed, from 0) against the dimensionless time alpha t
 /// (Fig. 3A,B right), one colour per track: a run turning left rises with slope +1,
 /// one turning right falls with slope -1.
-pub fn theta(path: &Path, series: &[ThetaSeries]) -> Result<()> {
+pub(crate) fn theta(path: &Path, series: &[ThetaSeries]) -> Result<()> {
     let (x0, x1) = padded_range(series.iter().flat_map(|s| s.points.iter().map(|p| p.0)));
     let (y0, y1) = padded_range(series.iter().flat_map(|s| s.points.iter().map(|p| p.1)));
     render_png(path, (1000, 720), |root| {
@@ -155,7 +155,7 @@ pub fn theta(path: &Path, series: &[ThetaSeries]) -> Result<()> {
 
 /// The robustness figure: the paper recipe's median gamma and R (or v / alpha)
 /// against cut-off, the likelihood median as a reference line, the 3x range shaded.
-pub fn cutoff(path: &Path, fig: &CutoffFigure) -> Result<()> {
+pub(crate) fn cutoff(path: &Path, fig: &CutoffFigure) -> Result<()> {
     render_png(path, (1200, 600), |root| {
         let (charts, foot) = root.split_vertically(550);
         let lines = super::correlation::wrap(&fig.note, 150);
@@ -259,7 +259,7 @@ pub fn cutoff(path: &Path, fig: &CutoffFigure) -> Result<()> {
 /// cloud into a corner; points outside are drawn hollow on the edge, and the legend
 /// says so. Likelihood points carry their 95 % intervals (the recipe has none); each
 /// method's median is the large outlined marker.
-pub fn scatter(path: &Path, d: &ScatterData) -> Result<()> {
+pub(crate) fn scatter(path: &Path, d: &ScatterData) -> Result<()> {
     let range = |v: Vec<f64>| -> (f64, f64) {
         let (Some(lo), Some(hi)) = (
             crate::gait::quantile(&v, 0.02),

@@ -16,10 +16,10 @@ use plotters::prelude::*;
 use std::path::Path;
 
 /// Edge width classes: (lowest cLk of the class, width in pixels).
-pub const EDGE_CLASSES: [(f64, f64); 4] = [(0.5, 1.0), (1.0, 2.5), (1.5, 4.5), (2.5, 7.0)];
+pub(crate) const EDGE_CLASSES: [(f64, f64); 4] = [(0.5, 1.0), (1.0, 2.5), (1.5, 4.5), (2.5, 7.0)];
 
 /// Pixel width of an edge of contact link `c`.
-pub fn edge_width(c: f64) -> f64 {
+pub(crate) fn edge_width(c: f64) -> f64 {
     EDGE_CLASSES
         .iter()
         .rev()
@@ -44,7 +44,7 @@ pub struct CircleLayout {
 impl CircleLayout {
     /// Lay out `n` worms with tangle-graph component `component[i]` and top-view
     /// centroid `centroids[i]` (see the module docs).
-    pub fn new(
+    pub(crate) fn new(
         component: &[usize],
         centroids: &[(f64, f64)],
         edges: &[(usize, usize, f64)],
@@ -147,7 +147,7 @@ fn point_segment_distance(p: (f64, f64), a: (f64, f64), b: (f64, f64)) -> f64 {
 }
 
 /// Everything the tangle-graph figure needs.
-pub struct GraphData<'a> {
+pub(crate) struct GraphData<'a> {
     /// Node labels (worm ids).
     pub labels: Vec<String>,
     /// Top-view centroid of each worm.
@@ -160,7 +160,7 @@ pub struct GraphData<'a> {
 }
 
 /// Draw the tangle graph (module docs).
-pub fn tangle_graph(path: &Path, g: &GraphData<'_>) -> Result<()> {
+pub(crate) fn tangle_graph(path: &Path, g: &GraphData<'_>) -> Result<()> {
     let n = g.labels.len();
     let size = (1150u32, 860u32);
     let centre = (430.0, 470.0);

@@ -15,7 +15,7 @@ const NO_CONTACT: RGBColor = RGBColor(238, 238, 238);
 const SELF: RGBColor = RGBColor(255, 255, 255);
 
 /// "r = 0.375 sim (1.25 h)".
-pub fn radius_text(r: f64, h: f64, units: &str) -> String {
+pub(crate) fn radius_text(r: f64, h: f64, units: &str) -> String {
     format!(
         "r = {} {units} ({:.2} h)",
         super::axis::tick_label(r),

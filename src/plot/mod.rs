@@ -37,12 +37,12 @@ use std::path::Path;
 use std::sync::Once;
 
 /// Font family name every figure uses.
-pub const FONT: &str = "sans-serif";
+pub(crate) const FONT: &str = "sans-serif";
 static FONT_BYTES: &[u8] = include_bytes!("../../assets/fonts/DejaVuSans.ttf");
 static REGISTER: Once = Once::new();
 
 /// Make the bundled font available to plotters (idempotent, thread-safe).
-pub fn ensure_font() {
+pub(crate) fn ensure_font() {
     REGISTER.call_once(|| {
         // The bytes are a valid TTF shipped with the crate; failure would be a build bug.
         let _ = plotters::style::register_font(FONT, FontStyle::Normal, FONT_BYTES);
@@ -55,7 +55,7 @@ pub const SIZE: (u32, u32) = (900, 700);
 
 /// Series colours: a qualitative palette (Tableau 10) that cycles after 10; for more
 /// categories than that use [`distinct_color`].
-pub fn worm_color(i: usize) -> RGBColor {
+pub(crate) fn worm_color(i: usize) -> RGBColor {
     const PALETTE: [RGBColor; 10] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),
@@ -74,7 +74,7 @@ pub fn worm_color(i: usize) -> RGBColor {
 /// Colour `i` of `n` categories, none repeated: Tableau 10 up to 10, Tableau 20 up to
 /// 20, beyond that hues spaced by the golden angle at three alternating lightnesses
 /// (neighbouring indices differ in hue and lightness).
-pub fn distinct_color(i: usize, n: usize) -> RGBColor {
+pub(crate) fn distinct_color(i: usize, n: usize) -> RGBColor {
     const TAB20: [RGBColor; 20] = [
         RGBColor(31, 119, 180),
         RGBColor(255, 127, 14),
@@ -106,7 +106,7 @@ pub fn distinct_color(i: usize, n: usize) -> RGBColor {
 }
 
 /// An RGB colour from hue (degrees), saturation and lightness in [0, 1].
-pub fn hsl(h: f64, s: f64, l: f64) -> RGBColor {
+pub(crate) fn hsl(h: f64, s: f64, l: f64) -> RGBColor {
     let c = (1.0 - (2.0 * l - 1.0).abs()) * s;
     let hp = (h.rem_euclid(360.0)) / 60.0;
     let x = c * (1.0 - (hp % 2.0 - 1.0).abs());
@@ -124,7 +124,7 @@ pub fn hsl(h: f64, s: f64, l: f64) -> RGBColor {
 }
 
 /// `c` mixed with white: `amount` 0 keeps it, 1 gives white.
-pub fn lighten(c: RGBColor, amount: f64) -> RGBColor {
+pub(crate) fn lighten(c: RGBColor, amount: f64) -> RGBColor {
     let f = |v: u8| (v as f64 + (255.0 - v as f64) * amount).round() as u8;
     RGBColor(f(c.0), f(c.1), f(c.2))
 }
@@ -136,7 +136,7 @@ pub fn darken(c: RGBColor, amount: f64) -> RGBColor {
 }
 
 /// Map t in [0, 1] to a perceptually ordered colour (viridis), clamping outside.
-pub fn sequential(t: f64) -> RGBColor {
+pub(crate) fn sequential(t: f64) -> RGBColor {
     use plotters::style::colors::colormaps::{ColorMap, ViridisRGB};
     let t = if t.is_finite() {
         t.clamp(0.0, 1.0)
@@ -147,7 +147,7 @@ pub fn sequential(t: f64) -> RGBColor {
 }
 
 /// Map t in [-1, 1] to a diverging blue-white-red colour (for signed fields).
-pub fn diverging(t: f64) -> RGBColor {
+pub(crate) fn diverging(t: f64) -> RGBColor {
     let t = if t.is_finite() {
         t.clamp(-1.0, 1.0)
     } else {
@@ -171,7 +171,7 @@ pub fn diverging(t: f64) -> RGBColor {
 }
 
 /// Draw a figure of `size` pixels with `draw` and save it as a PNG at `path`.
-pub fn render_png<F>(path: &Path, size: (u32, u32), draw: F) -> Result<()>
+pub(crate) fn render_png<F>(path: &Path, size: (u32, u32), draw: F) -> Result<()>
 where
     F: FnOnce(&DrawingArea<BitMapBackend<'_>, plotters::coord::Shift>) -> Result<()>,
 {
@@ -194,7 +194,7 @@ where
 }
 
 /// Convert any plotters drawing error into ours.
-pub fn plot_err<E: std::fmt::Debug>(e: E) -> Error {
+pub(crate) fn plot_err<E: std::fmt::Debug>(e: E) -> Error {
     Error::Invalid(format!("plotting failed: {e:?}"))
 }
 
@@ -208,7 +208,7 @@ pub struct ThickPath {
 }
 
 impl ThickPath {
-    pub fn new(points: Vec<(f64, f64)>, width: f64, color: impl Into<RGBAColor>) -> Self {
+    pub(crate) fn new(points: Vec<(f64, f64)>, width: f64, color: impl Into<RGBAColor>) -> Self {
         ThickPath {
             points,
             width,
@@ -238,7 +238,7 @@ impl<DB: DrawingBackend> plotters::element::Drawable<DB> for ThickPath {
 }
 
 /// Draw `pts` (backend pixels) as a polyline `width` pixels wide (see [`ThickPath`]).
-pub fn thick_polyline<DB: DrawingBackend>(
+pub(crate) fn thick_polyline<DB: DrawingBackend>(
     backend: &mut DB,
     pts: &[(i32, i32)],
     width: f64,
@@ -280,7 +280,7 @@ pub fn thick_polyline<DB: DrawingBackend>(
 
 /// How [`line_chart`] draws a series.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Marks {
+pub(crate) enum Marks {
     /// A line with small dots at the data points.
     LineAndDots,
     /// A line only.
@@ -290,7 +290,7 @@ pub enum Marks {
 /// A line chart of several labelled series (x, y) with axis labels: the workhorse
 /// for curves against radius, distance, time or cut-off. Axes are linear with plain
 /// tick labels; every line has the same width.
-pub fn line_chart(
+pub(crate) fn line_chart(
     path: &Path,
     title: &str,
     x_label: &str,
@@ -310,7 +310,7 @@ pub fn line_chart(
 
 /// [`line_chart`] with a choice of marks and horizontal reference lines
 /// `(y, label)` drawn dashed.
-pub fn line_chart_with(
+pub(crate) fn line_chart_with(
     path: &Path,
     title: &str,
     x_label: &str,
@@ -396,13 +396,13 @@ pub fn line_chart_with(
 }
 
 /// A legend swatch: a 2 px line 20 px long starting at the legend point.
-pub fn legend_line(at: (i32, i32), c: RGBColor) -> PathElement<(i32, i32)> {
+pub(crate) fn legend_line(at: (i32, i32), c: RGBColor) -> PathElement<(i32, i32)> {
     PathElement::new(vec![at, (at.0 + 20, at.1)], c.stroke_width(2))
 }
 
 /// A histogram of `values` with bins of `bin_width` starting at zero (Fig. 2E), counts
 /// on an integer axis.
-pub fn histogram(
+pub(crate) fn histogram(
     path: &Path,
     title: &str,
     x_label: &str,
@@ -461,7 +461,7 @@ pub fn histogram(
 
 /// Draw `text` in a white box with a thin border at pixel `(x, y)` (top left) of
 /// `area`: notes inside a figure (what is hollow, what was left out).
-pub fn note_box<DB: DrawingBackend>(
+pub(crate) fn note_box<DB: DrawingBackend>(
     area: &DrawingArea<DB, plotters::coord::Shift>,
     lines: &[String],
     at: (i32, i32),
@@ -504,7 +504,7 @@ pub fn note_box<DB: DrawingBackend>(
 }
 
 /// Range of finite values with 5 % padding; a sensible unit range when degenerate.
-pub fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
+pub(crate) fn padded_range(values: impl Iterator<Item = f64>) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
     for v in values.filter(|v| v.is_finite()) {
         lo = lo.min(v);
@@ -556,7 +556,7 @@ mod tests {
 
 /// Axis label with two significant digits and no trailing zeros, for log axes whose
 /// ticks span decades (0.02, 0.5, 3, 40, 1.5e3).
-pub fn short_number(v: f64) -> String {
+pub(crate) fn short_number(v: f64) -> String {
     if v == 0.0 || !v.is_finite() {
         return format!("{v}");
     }

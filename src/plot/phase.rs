@@ -20,7 +20,7 @@ use std::path::Path;
 
 /// Colour of T on the diverging map: blue below T*, white at T*, red above, saturating
 /// at T* -+ 2.
-pub fn t_color(t: f64) -> RGBColor {
+pub(crate) fn t_color(t: f64) -> RGBColor {
     diverging((t - T_STAR) / 2.0)
 }
 
@@ -47,7 +47,7 @@ fn overlaps(a: &Rect, b: &Rect) -> bool {
 /// Top-left corners for labels of size `sizes[k]` beside markers at `at[k]` (pixels),
 /// avoiding each other, every marker (`marker` pixels around each point) and the
 /// outside of `bounds`; the second value says whether a leader line is needed.
-pub fn place_labels(
+pub(crate) fn place_labels(
     at: &[(i32, i32)],
     sizes: &[(i32, i32)],
     marker: i32,

@@ -25,7 +25,7 @@ pub const MIN_PANEL: f64 = 140.0;
 
 /// An orthographic view.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum View {
+pub(crate) enum View {
     /// x right, y up, looking down (nearer = larger z).
     Top,
     /// x right, z up, looking along +y (nearer = smaller y).
@@ -36,7 +36,7 @@ pub enum View {
 
 impl View {
     /// (horizontal axis, vertical axis) as coordinate indices.
-    pub fn axes(self) -> (usize, usize) {
+    pub(crate) fn axes(self) -> (usize, usize) {
         match self {
             View::Top => (0, 1),
             View::Side => (0, 2),
@@ -44,14 +44,14 @@ impl View {
         }
     }
     /// Larger is nearer the viewer.
-    pub fn depth(self, p: &P3) -> f64 {
+    pub(crate) fn depth(self, p: &P3) -> f64 {
         match self {
             View::Top => p.z,
             View::Side => -p.y,
             View::End => p.x,
         }
     }
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             View::Top => "top view (x-y)",
             View::Side => "side view (x-z)",
@@ -64,14 +64,14 @@ const AXIS_NAMES: [&str; 3] = ["x", "y", "z"];
 
 /// An axis-aligned box in data units.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Bounds {
+pub(crate) struct Bounds {
     pub lo: [f64; 3],
     pub hi: [f64; 3],
 }
 
 impl Bounds {
     /// The box of the finite points, `None` when there are none.
-    pub fn of_points<'a>(points: impl Iterator<Item = &'a P3>) -> Option<Bounds> {
+    pub(crate) fn of_points<'a>(points: impl Iterator<Item = &'a P3>) -> Option<Bounds> {
         let mut b = Bounds {
             lo: [f64::INFINITY; 3],
             hi: [f64::NEG_INFINITY; 3],
@@ -89,10 +89,10 @@ impl Bounds {
         }
         any.then_some(b)
     }
-    pub fn of_tangle(t: &Tangle) -> Option<Bounds> {
+    pub(crate) fn of_tangle(t: &Tangle) -> Option<Bounds> {
         Bounds::of_points(t.worms().iter().flat_map(|w| w.points.iter()))
     }
-    pub fn union(&self, o: &Bounds) -> Bounds {
+    pub(crate) fn union(&self, o: &Bounds) -> Bounds {
         let mut b = *self;
         for k in 0..3 {
             b.lo[k] = b.lo[k].min(o.lo[k]);
@@ -101,21 +101,21 @@ impl Bounds {
         b
     }
     /// Grown by `pad` on every side.
-    pub fn padded(&self, pad: f64) -> Bounds {
+    pub(crate) fn padded(&self, pad: f64) -> Bounds {
         Bounds {
             lo: self.lo.map(|v| v - pad),
             hi: self.hi.map(|v| v + pad),
         }
     }
     /// With the plane `z = floor` inside (and nothing below it shown).
-    pub fn with_floor(&self, floor: f64) -> Bounds {
+    pub(crate) fn with_floor(&self, floor: f64) -> Bounds {
         let mut b = *self;
         b.lo[2] = floor;
         b.hi[2] = b.hi[2].max(floor);
         b
     }
     /// With the container cylinder of radius `r` about the z axis inside, in x and y.
-    pub fn with_wall(&self, r: f64) -> Bounds {
+    pub(crate) fn with_wall(&self, r: f64) -> Bounds {
         let mut b = *self;
         for k in 0..2 {
             b.lo[k] = b.lo[k].min(-r);
@@ -124,7 +124,7 @@ impl Bounds {
         b
     }
     /// Largest distance of the box from the z axis in x or y.
-    pub fn reach_xy(&self) -> f64 {
+    pub(crate) fn reach_xy(&self) -> f64 {
         [self.lo[0], self.hi[0], self.lo[1], self.hi[1]]
             .iter()
             .fold(0.0, |m: f64, v| m.max(v.abs()))
@@ -136,7 +136,7 @@ impl Bounds {
 
 /// How values map to colours.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub enum Scale {
+pub(crate) enum Scale {
     /// Values in [lo, hi] onto viridis.
     Sequential { lo: f64, hi: f64 },
     /// Values in [-m, m] onto blue-white-red, zero white.
@@ -144,7 +144,7 @@ pub enum Scale {
 }
 
 impl Scale {
-    pub fn color(&self, v: f64) -> RGBColor {
+    pub(crate) fn color(&self, v: f64) -> RGBColor {
         match *self {
             Scale::Sequential { lo, hi } => {
                 sequential(if hi > lo { (v - lo) / (hi - lo) } else { 0.5 })
@@ -158,7 +158,7 @@ impl Scale {
     /// A scale covering the finite values, robust to a few outliers: the 2nd to 98th
     /// percentile (sequential) or the 98th percentile of |v| (diverging), so that one
     /// sharp kink in a reconstructed centreline does not wash out the whole picture.
-    pub fn robust(values: impl Iterator<Item = f64>, signed: bool) -> Scale {
+    pub(crate) fn robust(values: impl Iterator<Item = f64>, signed: bool) -> Scale {
         let mut v: Vec<f64> = values.filter(|x| x.is_finite()).collect();
         if v.is_empty() {
             return if signed {
@@ -187,7 +187,7 @@ impl Scale {
         }
     }
 
-    pub fn range(&self) -> (f64, f64) {
+    pub(crate) fn range(&self) -> (f64, f64) {
         match *self {
             Scale::Sequential { lo, hi } => (lo, hi),
             Scale::Diverging { max_abs } => (-max_abs, max_abs),
@@ -196,7 +196,7 @@ impl Scale {
 }
 
 /// A vertical colour bar with its label, drawn into `area`.
-pub fn color_bar<DB: DrawingBackend>(
+pub(crate) fn color_bar<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     scale: Scale,
     label: &str,
@@ -231,7 +231,7 @@ pub fn color_bar<DB: DrawingBackend>(
 }
 
 /// What colours the worms.
-pub enum Coloring<'a> {
+pub(crate) enum Coloring<'a> {
     /// One distinct colour per worm (no colour repeats below 21 worms).
     ByWorm,
     /// Every worm in one colour (centrelines over voxels).
@@ -247,7 +247,7 @@ pub enum Coloring<'a> {
 
 /// Voxels of a segmented volume, drawn under the centrelines as a depth-shaded
 /// projection (the nearest voxel colours each pixel).
-pub struct Voxels<'a> {
+pub(crate) struct Voxels<'a> {
     /// Per label: the worm index its colour follows, and its voxel centres.
     pub clouds: &'a [(usize, Vec<P3>)],
     /// Voxel edge lengths along x, y, z.
@@ -257,7 +257,7 @@ pub struct Voxels<'a> {
 }
 
 /// What is drawn.
-pub struct Scene<'a> {
+pub(crate) struct Scene<'a> {
     pub tangle: &'a Tangle,
     pub coloring: Coloring<'a>,
     /// The box shown (at least; panels are widened to [`MIN_PANEL`]).
@@ -276,7 +276,7 @@ pub struct Scene<'a> {
 impl<'a> Scene<'a> {
     /// A tangle on its own box (padded by its worm radius), coloured by worm, drawn
     /// as tubes of its radius.
-    pub fn new(tangle: &'a Tangle) -> Self {
+    pub(crate) fn new(tangle: &'a Tangle) -> Self {
         let h = tangle.worm_radius().filter(|h| *h > 0.0);
         let bounds = Bounds::of_tangle(tangle)
             .unwrap_or(Bounds {
@@ -306,7 +306,7 @@ const BAR: u32 = 150;
 
 /// One panel: its view, plot-area size in pixels, and data ranges.
 #[derive(Debug, Clone, Copy, PartialEq)]
-pub struct Panel {
+pub(crate) struct Panel {
     pub view: View,
     pub size: (u32, u32),
     pub a: (f64, f64),
@@ -317,7 +317,7 @@ pub struct Panel {
 
 /// Where the panels go and the figure's size.
 #[derive(Debug, Clone, PartialEq)]
-pub struct Layout {
+pub(crate) struct Layout {
     /// Pixels per data unit, the same in every panel and on both axes.
     pub scale: f64,
     pub panels: Vec<Panel>,
@@ -328,7 +328,7 @@ pub struct Layout {
 impl Layout {
     /// Lay out `views` of `bounds` within `budget` pixels (the panels' region, labels
     /// included): one row or one column, whichever gives the larger scale.
-    pub fn new(bounds: &Bounds, views: &[View], budget: (u32, u32)) -> Layout {
+    pub(crate) fn new(bounds: &Bounds, views: &[View], budget: (u32, u32)) -> Layout {
         let (bw, bh) = (budget.0 as f64, budget.1 as f64);
         let deco_w = (Y_LABELS + 2 * MARGIN) as f64;
         let deco_h = (X_LABELS + CAPTION + 2 * MARGIN) as f64;
@@ -425,7 +425,7 @@ struct Seg {
 
 /// Draw the panels of `layout` for `scene` into `area` (whose top-left is the
 /// layout's origin).
-pub fn draw_panels<DB: DrawingBackend>(
+pub(crate) fn draw_panels<DB: DrawingBackend>(
     area: &DrawingArea<DB, Shift>,
     scene: &Scene<'_>,
     layout: &Layout,
@@ -664,7 +664,7 @@ fn figure_size(layout: &Layout, bar: bool) -> (u32, u32) {
 /// Draw `scene` in `views` into a PNG at `path` with `title` on top; the figure is
 /// sized to the data within `budget` pixels for the panels. `notes` are lines of text
 /// under the title (what is drawn, what is outside the view).
-pub fn render(
+pub(crate) fn render(
     path: &Path,
     title: &str,
     scene: &Scene<'_>,
@@ -705,7 +705,7 @@ pub fn render(
 
 /// Top (x-y) and side (x-z) views of a tangle on its own box, coloured by worm or by
 /// a per-point field (the figures of `analyze`).
-pub fn tangle_views(
+pub(crate) fn tangle_views(
     path: &Path,
     title: &str,
     tangle: &Tangle,

@@ -31,7 +31,7 @@ pub struct Container {
 const WALL_IN_VIEW: f64 = 2.5;
 
 /// The range shared by every frame in `frames`, and whether the wall is inside it.
-pub fn common_bounds(frames: &[&Tangle], c: &Container) -> (Bounds, bool) {
+pub(crate) fn common_bounds(frames: &[&Tangle], c: &Container) -> (Bounds, bool) {
     let mut b: Option<Bounds> = None;
     for t in frames {
         if let Some(fb) = Bounds::of_tangle(t) {
@@ -95,7 +95,7 @@ fn notes(c: &Container, wall_shown: bool, n: usize) -> Vec<String> {
 }
 
 /// Draw `frames[k]` to `paths[k]`, all on the range [`common_bounds`] gives them.
-pub fn snapshots(paths: &[&Path], frames: &[Frame<'_>], c: &Container) -> Result<()> {
+pub(crate) fn snapshots(paths: &[&Path], frames: &[Frame<'_>], c: &Container) -> Result<()> {
     let all: Vec<&Tangle> = frames.iter().map(|f| f.tangle).collect();
     let (bounds, wall_shown) = common_bounds(&all, c);
     for (p, f) in paths.iter().zip(frames) {
@@ -114,7 +114,7 @@ pub fn snapshots(paths: &[&Path], frames: &[Frame<'_>], c: &Container) -> Result
 
 /// Name of the time unit of a run in `units` (lengths): the `paper` preset is in mm,
 /// g, s; the authors' sets are in their simulation units.
-pub fn time_unit(units: &str) -> &'static str {
+pub(crate) fn time_unit(units: &str) -> &'static str {
     match units {
         "mm" | "um" | "cm" | "m" => "s",
         _ => "simulation time units",
@@ -122,7 +122,7 @@ pub fn time_unit(units: &str) -> &'static str {
 }
 
 /// T_c over time (Fig. 3F / 4E), with T_c = 2 dashed.
-pub fn contact_link_over_time(
+pub(crate) fn contact_link_over_time(
     path: &Path,
     rows: &[(f64, f64)],
     contact_radius: f64,

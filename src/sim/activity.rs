@@ -68,7 +68,7 @@ impl Activity {
 
     /// Add this step's head forces and thermal noise to `f` / `tau`, and advance the
     /// heads' direction by one step. `step` is the index of the step being taken.
-    pub fn forces(
+    pub(crate) fn forces(
         &mut self,
         sys: &RodSystem,
         p: &Params,
@@ -126,7 +126,7 @@ impl Activity {
 }
 
 /// Choose head ends: `first`, `last` (the authors' convention) or a seeded coin per worm.
-pub fn assign_heads(sys: &mut RodSystem, head: HeadEnd, seed: u64) {
+pub(crate) fn assign_heads(sys: &mut RodSystem, head: HeadEnd, seed: u64) {
     for (r, rod) in sys.rods.iter_mut().enumerate() {
         rod.head = match head {
             HeadEnd::First => 0,

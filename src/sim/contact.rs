@@ -67,7 +67,7 @@ use super::rod::RodSystem;
 use crate::tangle::P3;
 
 /// Contact potential V(p) (zero for p <= 0).
-pub fn potential(k: f64, p0: f64, p: f64) -> f64 {
+pub(crate) fn potential(k: f64, p0: f64, p: f64) -> f64 {
     if p <= 0.0 {
         return 0.0;
     }
@@ -77,7 +77,7 @@ pub fn potential(k: f64, p0: f64, p: f64) -> f64 {
 }
 
 /// dV/dp.
-pub fn potential_d1(k: f64, p0: f64, p: f64) -> f64 {
+pub(crate) fn potential_d1(k: f64, p0: f64, p: f64) -> f64 {
     if p <= 0.0 {
         return 0.0;
     }
@@ -86,7 +86,7 @@ pub fn potential_d1(k: f64, p0: f64, p: f64) -> f64 {
 }
 
 /// d^2V/dp^2 (the stiffness the substep count is chosen from; K at p = 0+).
-pub fn potential_d2(k: f64, p0: f64, p: f64) -> f64 {
+pub(crate) fn potential_d2(k: f64, p0: f64, p: f64) -> f64 {
     let p = p.max(0.0);
     let p2 = p * p;
     k * (1.0 + p0 * (3.0 * p2 + 5.0 * p2 * p2 + 7.0 * p2 * p2 * p2))
@@ -96,7 +96,7 @@ pub fn potential_d2(k: f64, p0: f64, p: f64) -> f64 {
 /// confused with [`ContactLaw`](super::params::ContactLaw), the params-file choice of
 /// how the supplement's weight is read.
 #[derive(Debug, Clone, Copy)]
-pub struct PairLaw {
+pub(crate) struct PairLaw {
     pub k: f64,
     pub p0: f64,
     /// 2 h_eff: the centre distance at which contact starts.
@@ -155,7 +155,7 @@ impl RodTopology {
     /// First vertices `(a, c)` of links `i` and `j`, and the offset from the midpoint of
     /// link `j` to the midpoint of link `i`.
     #[inline]
-    pub fn link_pair(&self, sys: &RodSystem, i: u32, j: u32) -> (usize, usize, P3) {
+    pub(crate) fn link_pair(&self, sys: &RodSystem, i: u32, j: u32) -> (usize, usize, P3) {
         let (a, c) = (
             self.edge_v[i as usize] as usize,
             self.edge_v[j as usize] as usize,
@@ -169,7 +169,7 @@ impl RodTopology {
 }
 
 /// Link-link and vertex-vertex laws from the parameters.
-pub fn laws(p: &Params) -> (PairLaw, PairLaw) {
+pub(crate) fn laws(p: &Params) -> (PairLaw, PairLaw) {
     (
         PairLaw {
             k: p.k,
@@ -271,7 +271,7 @@ impl ContactList {
     /// cutoff + skin at the build and is in the list. (Runs that write checkpoints also
     /// rebuild at every checkpoint, so a resumed run rebuilds at exactly the same steps
     /// as the run it continues.)
-    pub fn needs_rebuild(&self, sys: &RodSystem, dt: f64) -> bool {
+    pub(crate) fn needs_rebuild(&self, sys: &RodSystem, dt: f64) -> bool {
         if self.x_build.len() != sys.n_vertices() {
             return true;
         }
@@ -284,7 +284,7 @@ impl ContactList {
     }
 
     /// Make the next check rebuild the list.
-    pub fn invalidate(&mut self) {
+    pub(crate) fn invalidate(&mut self) {
         self.x_build.clear();
     }
 
@@ -404,7 +404,7 @@ pub fn contact_forces(
 /// Gershgorin row sums of M^-1 K over pairs that are, or at their current approach
 /// speed will be, within the cutoff plus `margin`, with the stiffness evaluated at the
 /// overlap they would reach.
-pub fn contact_omega2(
+pub(crate) fn contact_omega2(
     sys: &RodSystem,
     topo: &RodTopology,
     list: &ContactList,

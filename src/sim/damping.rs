@@ -23,7 +23,7 @@ use rayon::prelude::*;
 
 /// Solve a symmetric tridiagonal system in place: `diag` (n), `off` (n - 1, coupling
 /// i and i + 1), right-hand side `rhs` (overwritten by the solution). `work` needs n.
-pub fn thomas<T>(diag: &[f64], off: &[f64], rhs: &mut [T], work: &mut [f64])
+pub(crate) fn thomas<T>(diag: &[f64], off: &[f64], rhs: &mut [T], work: &mut [f64])
 where
     T: Copy + std::ops::Mul<f64, Output = T> + std::ops::Sub<Output = T>,
 {

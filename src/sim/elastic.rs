@@ -25,14 +25,14 @@ use rayon::prelude::*;
 
 /// Material constants the force loop needs.
 #[derive(Debug, Clone, Copy)]
-pub struct Moduli {
+pub(crate) struct Moduli {
     pub ea: f64,
     pub ebi: f64,
     pub muj: f64,
 }
 
 impl Moduli {
-    pub fn from_params(p: &Params) -> Self {
+    pub(crate) fn from_params(p: &Params) -> Self {
         Moduli {
             ea: p.e * p.area(),
             ebi: p.e_b * p.inertia_i(),
@@ -50,7 +50,7 @@ pub struct ElasticEnergy {
 }
 
 impl ElasticEnergy {
-    pub fn total(&self) -> f64 {
+    pub(crate) fn total(&self) -> f64 {
         self.stretch + self.bend + self.twist
     }
 }
@@ -129,7 +129,12 @@ pub struct ElasticReport {
 }
 
 /// Elastic forces `f` (per vertex) and torques `tau` (per edge) of the whole system.
-pub fn elastic_forces(sys: &RodSystem, m: &Moduli, f: &mut [P3], tau: &mut [f64]) -> ElasticReport {
+pub(crate) fn elastic_forces(
+    sys: &RodSystem,
+    m: &Moduli,
+    f: &mut [P3],
+    tau: &mut [f64],
+) -> ElasticReport {
     let (mut fs, mut ts) = split_per_rod(&sys.rods, f, tau);
     let work = |((rod, fr), tr): ((&Rod, &mut &mut [P3]), &mut &mut [f64])| {
         rod_forces(sys, rod, m, fr, tr)
@@ -165,7 +170,7 @@ pub fn elastic_forces(sys: &RodSystem, m: &Moduli, f: &mut [P3], tau: &mut [f64]
 }
 
 /// Total elastic energy of the current state.
-pub fn elastic_energy(sys: &RodSystem, m: &Moduli) -> ElasticEnergy {
+pub(crate) fn elastic_energy(sys: &RodSystem, m: &Moduli) -> ElasticEnergy {
     let mut f = vec![P3::zeros(); sys.n_vertices()];
     let mut t = vec![0.0; sys.n_edges()];
     elastic_forces(sys, m, &mut f, &mut t).energy

@@ -139,7 +139,7 @@ pub fn energy_floor(sys: &RodSystem, p: &Params) -> f64 {
 }
 
 /// Largest elastic angular frequency bound for links of length `l`.
-pub fn elastic_omega(p: &Params, l: f64) -> f64 {
+pub(crate) fn elastic_omega(p: &Params, l: f64) -> f64 {
     let a = p.area();
     (4.0 * p.e / (p.rho * l * l)
         + 64.0 * p.e_b * p.inertia_i() / (p.rho * a * l.powi(4))
@@ -223,13 +223,13 @@ impl Stepper {
     }
 
     /// Continue the energy check from a checkpoint's reference.
-    pub fn set_energy_reference(&mut self, r: (u64, f64)) {
+    pub(crate) fn set_energy_reference(&mut self, r: (u64, f64)) {
         self.energy_ref = r;
     }
 
     /// Rebuild the contact list at the next step (done at checkpoints, so that a run
     /// resumed from one rebuilds at the same steps as the original).
-    pub fn rebuild_contacts_next(&mut self) {
+    pub(crate) fn rebuild_contacts_next(&mut self) {
         self.list.invalidate();
     }
 

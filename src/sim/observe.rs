@@ -47,7 +47,7 @@ pub struct RunStart<'a> {
 impl RunStart<'_> {
     /// Directory of the checkpoint resumed from when it is not the output directory:
     /// the earlier outputs must then be copied over.
-    pub fn copy_from(&self) -> Option<&Path> {
+    pub(crate) fn copy_from(&self) -> Option<&Path> {
         let (from, _) = self.resume?;
         if same_dir(from, self.out) {
             None
@@ -124,7 +124,7 @@ pub trait Observer {
 }
 
 /// Whether two paths name the same directory (an in-place resume).
-pub fn same_dir(a: &Path, b: &Path) -> bool {
+pub(crate) fn same_dir(a: &Path, b: &Path) -> bool {
     match (a.canonicalize(), b.canonicalize()) {
         (Ok(a), Ok(b)) => a == b,
         _ => a == b,
@@ -148,7 +148,7 @@ pub fn copy_output(from: &Path, out: &Path, name: &str, fix: &str) -> Result<()>
 }
 
 /// Fail when an in-place resume finds an earlier output gone.
-pub fn require_output(out: &Path, name: &str, fix: &str) -> Result<()> {
+pub(crate) fn require_output(out: &Path, name: &str, fix: &str) -> Result<()> {
     let p = out.join(name);
     if p.is_file() {
         Ok(())

@@ -296,7 +296,7 @@ impl Params {
     /// a check). The same scales turn the files' rho = 0.2 into 9.86e-3 g/mm^3 (the SI
     /// says 1e-3) and D_F = 0.1 into 2.85e-4 g^2 mm^2 s^-3 (the SI says 0.3). The SI's
     /// D_F would make the head force noise 1000x the simulations the paper shows.
-    pub fn paper() -> Self {
+    pub(crate) fn paper() -> Self {
         let h: f64 = 0.5;
         let gamma_d = 0.1;
         let length = 40.0;
@@ -502,11 +502,11 @@ impl Params {
         std::f64::consts::PI * self.h.powi(4) / 4.0
     }
     /// Twist moment J = I_3 = pi h^4 / 2.
-    pub fn inertia_j(&self) -> f64 {
+    pub(crate) fn inertia_j(&self) -> f64 {
         std::f64::consts::PI * self.h.powi(4) / 2.0
     }
     /// Shear modulus mu_b = E_b / (2 + 2 nu).
-    pub fn mu_b(&self) -> f64 {
+    pub(crate) fn mu_b(&self) -> f64 {
         self.e_b / (2.0 + 2.0 * self.nu)
     }
     /// Switching rate lambda = alpha / (2 pi gamma) (zero chirality never switches... it

@@ -28,17 +28,17 @@ pub struct Rod {
 }
 
 impl Rod {
-    pub fn vertices(&self) -> std::ops::Range<usize> {
+    pub(crate) fn vertices(&self) -> std::ops::Range<usize> {
         self.v0..self.v0 + self.n
     }
-    pub fn edges(&self) -> std::ops::Range<usize> {
+    pub(crate) fn edges(&self) -> std::ops::Range<usize> {
         self.e0..self.e0 + self.n - 1
     }
 }
 
 /// Cut a per-vertex and a per-edge array of the whole system into one slice per rod, so
 /// that the rods can be worked on in parallel.
-pub fn split_per_rod<'a, V, E>(
+pub(crate) fn split_per_rod<'a, V, E>(
     rods: &[Rod],
     mut verts: &'a mut [V],
     mut edges: &'a mut [E],
@@ -92,7 +92,7 @@ pub struct RodSystem {
 /// common normal (parallel transport). Antiparallel tangents have no unique transport;
 /// they cannot occur between consecutive steps of a stable run, so `u` is then just
 /// re-projected.
-pub fn parallel_transport(u: &P3, t1: &P3, t2: &P3) -> P3 {
+pub(crate) fn parallel_transport(u: &P3, t1: &P3, t2: &P3) -> P3 {
     let b = t1.cross(t2);
     let c = t1.dot(t2);
     if c <= -1.0 + 1e-12 {
@@ -116,7 +116,7 @@ fn transport_raw(u: &P3, t1: &P3, t2: &P3) -> P3 {
 
 /// Component of `u` perpendicular to unit `t`, normalised (any perpendicular if
 /// degenerate).
-pub fn orthonormalize(u: &P3, t: &P3) -> P3 {
+pub(crate) fn orthonormalize(u: &P3, t: &P3) -> P3 {
     let w = u - t * t.dot(u);
     let n = w.norm();
     if n > 1e-12 {
@@ -127,14 +127,14 @@ pub fn orthonormalize(u: &P3, t: &P3) -> P3 {
 }
 
 /// A unit vector perpendicular to unit `t`.
-pub fn any_perpendicular(t: &P3) -> P3 {
+pub(crate) fn any_perpendicular(t: &P3) -> P3 {
     let a = if t.x.abs() < 0.9 { P3::x() } else { P3::y() };
     let w = a - t * t.dot(&a);
     w / w.norm()
 }
 
 /// Signed angle from `a` to `b` about unit axis `t` (both perpendicular to `t`).
-pub fn signed_angle(a: &P3, b: &P3, t: &P3) -> f64 {
+pub(crate) fn signed_angle(a: &P3, b: &P3, t: &P3) -> f64 {
     a.cross(b).dot(t).atan2(a.dot(b))
 }
 
@@ -213,7 +213,7 @@ impl RodSystem {
     pub fn n_vertices(&self) -> usize {
         self.x.len()
     }
-    pub fn n_edges(&self) -> usize {
+    pub(crate) fn n_edges(&self) -> usize {
         self.rest_len.len()
     }
 
@@ -251,7 +251,7 @@ impl RodSystem {
     }
 
     /// Kinetic energy of translation and twist.
-    pub fn kinetic_energy(&self) -> f64 {
+    pub(crate) fn kinetic_energy(&self) -> f64 {
         let t: f64 = self
             .v
             .iter()
@@ -268,7 +268,7 @@ impl RodSystem {
     }
 
     /// Worm centrelines of the current state, in rod order.
-    pub fn polylines(&self) -> Vec<(usize, Vec<P3>)> {
+    pub(crate) fn polylines(&self) -> Vec<(usize, Vec<P3>)> {
         self.rods
             .iter()
             .map(|r| (r.worm_id, self.x[r.vertices()].to_vec()))

@@ -171,7 +171,7 @@ impl Checkpoint {
     }
 
     /// The frame schedule, computed from the parameters when the checkpoint has none.
-    pub fn schedule(&self) -> Vec<u64> {
+    pub(crate) fn schedule(&self) -> Vec<u64> {
         if self.schedule.is_empty() {
             frame_steps(self.params.steps, self.params.frames)
         } else {
@@ -218,7 +218,7 @@ impl Checkpoint {
         Ok(())
     }
 
-    pub fn system(&self) -> RodSystem {
+    pub(crate) fn system(&self) -> RodSystem {
         let worms: Vec<(usize, Vec<P3>)> = self
             .rods
             .iter()
@@ -246,7 +246,7 @@ impl Checkpoint {
 
 impl RodSystem {
     /// Voronoi lengths, masses and edge inertias from the rest lengths.
-    pub fn from_rest(sys: &RodSystem, p: &Params) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
+    pub(crate) fn from_rest(sys: &RodSystem, p: &Params) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
         let mut vor = vec![0.0; sys.n_vertices()];
         for rod in &sys.rods {
             for k in 0..rod.n - 1 {

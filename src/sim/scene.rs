@@ -67,7 +67,12 @@ impl Default for SeedOptions {
 }
 
 /// Largest overlap p over all link-link and vertex-vertex pairs.
-pub fn max_overlap(sys: &RodSystem, topo: &RodTopology, list: &ContactList, p: &Params) -> f64 {
+pub(crate) fn max_overlap(
+    sys: &RodSystem,
+    topo: &RodTopology,
+    list: &ContactList,
+    p: &Params,
+) -> f64 {
     let (ll, vv) = laws(p);
     let mut m: f64 = 0.0;
     for &(i, j) in &list.links {
@@ -82,7 +87,7 @@ pub fn max_overlap(sys: &RodSystem, topo: &RodTopology, list: &ContactList, p: &
 }
 
 /// Position-based removal of overlaps; returns (iterations, final max overlap).
-pub fn relax_overlaps(
+pub(crate) fn relax_overlaps(
     sys: &mut RodSystem,
     p: &Params,
     p_tol: f64,
@@ -335,7 +340,7 @@ pub struct Overrides {
 
 impl Overrides {
     /// Set the given fields of `p`, leaving the others as the preset or file has them.
-    pub fn apply(&self, p: &mut Params) {
+    pub(crate) fn apply(&self, p: &mut Params) {
         if let Some(v) = self.steps {
             p.steps = v;
         }

@@ -37,7 +37,7 @@ use crate::tangle::P3;
 use std::f64::consts::PI;
 
 /// Relative size of the triple product below which a segment pair counts as coplanar.
-pub const COPLANAR_TOL: f64 = 1e-12;
+pub(crate) const COPLANAR_TOL: f64 = 1e-12;
 
 /// Gauss-integral contribution of segment `p0 -> p1` against segment `q0 -> q1`.
 ///

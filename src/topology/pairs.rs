@@ -46,7 +46,7 @@ impl Default for PairTableOptions {
 
 impl PairTableOptions {
     /// All pairs for tangles of at most `dense_limit` worms, contact candidates above.
-    pub fn auto(n_worms: usize, dense_limit: usize) -> Self {
+    pub(crate) fn auto(n_worms: usize, dense_limit: usize) -> Self {
         PairTableOptions {
             all_pairs: n_worms <= dense_limit,
             progress: true,
@@ -91,7 +91,7 @@ impl PairTable {
     }
 
     /// Whether contact at radius `r` can be decided from this table.
-    pub fn covers(&self, r: f64) -> bool {
+    pub(crate) fn covers(&self, r: f64) -> bool {
         self.all_pairs || r <= self.max_contact_radius
     }
 }

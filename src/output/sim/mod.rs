@@ -53,7 +53,7 @@ impl RunOptions {
 
 /// The writers `opts` asks for, in the order their outputs are listed in
 /// `summary.json`.
-pub fn writers(opts: &RunOptions) -> Result<Vec<Box<dyn Observer>>> {
+pub(crate) fn writers(opts: &RunOptions) -> Result<Vec<Box<dyn Observer>>> {
     let mut w: Vec<Box<dyn Observer>> = vec![Box::new(ContactCsv)];
     if opts.frame_files {
         w.push(Box::<FrameFiles>::default());
@@ -129,7 +129,7 @@ impl Observer for ContactCsv {
 }
 
 /// Write `contact_link.csv` (shortest round-trip floats).
-pub fn write_contact_csv(path: &Path, rows: &[ContactRow]) -> Result<()> {
+pub(crate) fn write_contact_csv(path: &Path, rows: &[ContactRow]) -> Result<()> {
     crate::io::write_atomic(path, |w| {
         writeln!(w, "step,time,total_contact_link_per_worm,mean_degree")?;
         for r in rows {

@@ -26,7 +26,7 @@ pub struct GifWriter {
 }
 
 impl GifWriter {
-    pub fn create(path: &Path) -> Result<Self> {
+    pub(crate) fn create(path: &Path) -> Result<Self> {
         let name = path
             .file_name()
             .map(|n| n.to_string_lossy().into_owned())
@@ -46,18 +46,18 @@ impl GifWriter {
 
     /// The extent fixed by the first frame, kept in checkpoints so that a resumed run
     /// draws its frames on the same axes.
-    pub fn extent(&self) -> Option<f64> {
+    pub(crate) fn extent(&self) -> Option<f64> {
         self.extent
     }
 
     /// Use `ext` for every frame (a resumed run's extent, from its checkpoint).
-    pub fn set_extent(&mut self, ext: f64) {
+    pub(crate) fn set_extent(&mut self, ext: f64) {
         self.extent = Some(ext);
     }
 
     /// Append an already drawn frame (RGB, [`SIZE`]), such as one replayed from a
     /// checkpoint's frame cache: the GIF then comes out as if drawn in one go.
-    pub fn add_rgb(&mut self, rgb: &[u8]) -> Result<()> {
+    pub(crate) fn add_rgb(&mut self, rgb: &[u8]) -> Result<()> {
         if rgb.len() != (SIZE.0 * SIZE.1 * 3) as usize {
             return Err(Error::Invalid(format!(
                 "{}: gif frame of {} bytes, expected {}",
@@ -81,7 +81,7 @@ impl GifWriter {
     }
 
     /// Flush and move the GIF into place.
-    pub fn finish(mut self) -> Result<()> {
+    pub(crate) fn finish(mut self) -> Result<()> {
         if let Some(enc) = self.enc.take() {
             drop(enc);
         }
@@ -100,7 +100,7 @@ impl Drop for GifWriter {
 
 /// Half-width of the drawn square: the container, or the first frame's reach with room
 /// (fixed over a run so that the worms move on still axes).
-pub fn extent(sys: &RodSystem, p: &Params) -> f64 {
+pub(crate) fn extent(sys: &RodSystem, p: &Params) -> f64 {
     p.wall_radius.unwrap_or_else(|| {
         1.3 * sys
             .x
@@ -112,12 +112,12 @@ pub fn extent(sys: &RodSystem, p: &Params) -> f64 {
 }
 
 /// Head vertex (index within its worm) of every rod, in worm order.
-pub fn heads(sys: &RodSystem) -> Vec<usize> {
+pub(crate) fn heads(sys: &RodSystem) -> Vec<usize> {
     sys.rods.iter().map(|r| r.head).collect()
 }
 
 /// The floor, wall and worm radius of a run's scene.
-pub fn container(p: &Params) -> crate::plot::sim::Container {
+pub(crate) fn container(p: &Params) -> crate::plot::sim::Container {
     crate::plot::sim::Container {
         floor: p.floor,
         wall_radius: p.wall_radius,
