@@ -1164,20 +1164,15 @@ fn gait_options(
             })?)
         }
     };
-    if let Some(l) = ell {
-        if !(l.is_finite() && l > 0.0) {
-            return Err(invalid(format!(
-                "ell {l}: give the tangle spacing in mm (> 0)"
-            )));
-        }
-    }
-    Ok(FitOptions {
+    let opts = FitOptions {
         methods,
         cutoff,
         ell,
         min_frames: min_frames.max(4),
         ..Default::default()
-    })
+    };
+    opts.validate().map_err(to_py)?;
+    Ok(opts)
 }
 
 fn read_options(pixel_size: Option<f64>, frame_interval: Option<f64>) -> PyResult<ReadOptions> {
@@ -1486,19 +1481,12 @@ fn simulate(
             .apply_value(&v)
             .map_err(|e| invalid(format!("params: {e}")))?;
     }
-    if let Some(v) = steps {
-        p.steps = v;
-    }
-    if let Some(v) = frames {
-        p.frames = v;
-    }
-    if let Some(v) = seed {
-        p.seed = v;
-    }
-    if let Some(v) = dt {
-        p.dt = v;
-    }
-    p.check().map_err(to_py)?;
+    let overrides = scene::Overrides {
+        steps,
+        frames,
+        seed,
+        dt,
+    };
     let seed_opts = scene::SeedOptions {
         rescale,
         ..Default::default()
@@ -1528,8 +1516,12 @@ fn simulate(
         error: None,
     };
     let result = py.detach(|| -> tanglekit::Result<_> {
-        let (sys, p, rep) = scene::from_tangle(&t, &p, &seed_opts)?;
-        let units = scene::output_units(&t, &rep, &p);
+        let scene::Prepared {
+            system: sys,
+            params: p,
+            report: rep,
+            units,
+        } = scene::prepare(&t, &p, &overrides, &seed_opts)?;
         let mut obs: [&mut dyn tanglekit::sim::observe::Observer; 1] = [&mut collect];
         let summary = if out.is_some() {
             tanglekit::output::sim::run_to_dir(sys, &p, Some(&rep), &units, &opts, &mut obs)?

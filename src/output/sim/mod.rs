@@ -53,7 +53,7 @@ impl RunOptions {
 
 /// The writers `opts` asks for, in the order their outputs are listed in
 /// `summary.json`.
-pub fn writers(opts: &RunOptions) -> Result<Vec<Box<dyn Observer>>> {
+pub(crate) fn writers(opts: &RunOptions) -> Result<Vec<Box<dyn Observer>>> {
     let mut w: Vec<Box<dyn Observer>> = vec![Box::new(ContactCsv)];
     if opts.frame_files {
         w.push(Box::<FrameFiles>::default());
@@ -67,7 +67,7 @@ pub fn writers(opts: &RunOptions) -> Result<Vec<Box<dyn Observer>>> {
         }
         #[cfg(not(feature = "plot"))]
         return Err(crate::error::Error::Invalid(
-            "images were asked for, but this tanglekit was built without the `plot` feature; pass --no-images (images = false in a plan), or build with the default features".into(),
+            "images were asked for, but this tanglekit was built without the `plot` feature; pass --no-images (images = false in a plan, images=False in Python), or build with the default features".into(),
         ));
     }
     if opts.progress {
@@ -129,7 +129,7 @@ impl Observer for ContactCsv {
 }
 
 /// Write `contact_link.csv` (shortest round-trip floats).
-pub fn write_contact_csv(path: &Path, rows: &[ContactRow]) -> Result<()> {
+pub(crate) fn write_contact_csv(path: &Path, rows: &[ContactRow]) -> Result<()> {
     crate::io::write_atomic(path, |w| {
         writeln!(w, "step,time,total_contact_link_per_worm,mean_degree")?;
         for r in rows {
@@ -167,7 +167,7 @@ impl Observer for FrameFiles {
         restore(
             run,
             &names,
-            "resume into the directory that holds the earlier frames, or pass --no-frame-files",
+            "resume into the directory that holds the earlier frames, or pass --no-frame-files (frame_files = false in a plan)",
         )
     }
     fn frame(&mut self, f: &FrameView) -> Result<Flow> {
