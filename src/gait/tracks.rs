@@ -113,7 +113,7 @@ impl TrackSet {
 /// TrackMate session or track export, anything else as CSV (TrackMate spots or plain
 /// `track,t,x,y`, told apart by the header).
 pub fn read_tracks(path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
-    let bytes = crate::io::read_bytes(path)?;
+    let bytes = read_file(path)?;
     let is_xml = path
         .extension()
         .and_then(|e| e.to_str())
@@ -131,6 +131,37 @@ pub fn read_tracks(path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
     } else {
         parse_tracks_csv(&bytes, path, opts)
     }
+}
+
+/// The whole file, read in two halves at once when it is large: a session XML of a
+/// million spots is most of a gigabyte, and the kernel's copy into fresh memory
+/// (page faults included) took a quarter of the reading time on one core.
+fn read_file(path: &Path) -> Result<Vec<u8>> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileExt;
+        let io = |e| Error::io(path, e);
+        let file = std::fs::File::open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        if (32 << 20..1 << 40).contains(&len) {
+            let mut buf = vec![0u8; len as usize];
+            let half = len / 2;
+            let (a, b) = buf.split_at_mut(half as usize);
+            let (ra, rb) = std::thread::scope(|s| {
+                let h = s.spawn(|| file.read_exact_at(b, half));
+                (file.read_exact_at(a, 0), h.join())
+            });
+            // A file that changed length while read is read again the plain way.
+            let mut probe = [0u8; 1];
+            if ra.is_ok()
+                && matches!(rb, Ok(Ok(())))
+                && matches!(file.read_at(&mut probe, len), Ok(0))
+            {
+                return Ok(buf);
+            }
+        }
+    }
+    crate::io::read_bytes(path)
 }
 
 /// One spot as read, before the track is assembled.

@@ -54,6 +54,9 @@ struct Xml<'a> {
     /// Byte offsets of the `<` of every element still open, to name the element a
     /// truncated file ends inside.
     open: Vec<usize>,
+    /// Bytes consumed by [`Xml::run`] behind quick-xml's back, which its positions
+    /// do not count.
+    skipped: usize,
 }
 
 fn lossy(b: &[u8]) -> String {
@@ -70,11 +73,58 @@ impl<'a> Xml<'a> {
             path,
             lines: Lines { off: 0, line: 1 },
             open: Vec::new(),
+            skipped: 0,
         }
     }
 
     fn line(&mut self, off: usize) -> usize {
         self.lines.at(self.bytes, off)
+    }
+
+    /// Offset in `bytes` of the next byte quick-xml will read (of the `<` when it has
+    /// just passed one).
+    fn pos(&self) -> usize {
+        self.reader.buffer_position() as usize + self.skipped
+    }
+
+    /// Read a run of sibling elements `<name .../>` straight from the bytes, without
+    /// quick-xml: a session holds a million spots and as many edges, and finding the end
+    /// of each tag (quick-xml) and then its attributes (a second walk) went over every
+    /// byte twice. The run ends at the first element that is not one, or is not in the
+    /// plain form `<name key="value" .../>` (space-separated, no space around `=`), or
+    /// that `sink` declines; that element is left to quick-xml and the careful path,
+    /// which reads or refuses it with the usual message. Only called when quick-xml has
+    /// just returned an event, so that it expects text or markup next, as it does after
+    /// a self-closing element.
+    fn run(&mut self, name: &[u8], sink: &mut impl Plain) {
+        let rest: &'a [u8] = self.reader.get_ref();
+        let base = self.bytes.len() - rest.len();
+        let (mut i, mut done) = (0usize, 0usize);
+        loop {
+            while rest.get(i).is_some_and(|c| c.is_ascii_whitespace()) {
+                i += 1;
+            }
+            let Some(after) = rest[i..]
+                .strip_prefix(b"<")
+                .and_then(|t| t.strip_prefix(name))
+                .filter(|t| t.first().is_some_and(|c| c.is_ascii_whitespace()))
+            else {
+                break;
+            };
+            sink.reset();
+            let Some(len) = plain_empty_tag(after, sink) else {
+                break;
+            };
+            if !sink.commit(base + i) {
+                break;
+            }
+            i += 1 + name.len() + len;
+            done = i;
+        }
+        if done > 0 {
+            *self.reader.get_mut() = &rest[done..];
+            self.skipped += done;
+        }
     }
 
     /// An error at byte `off`; `what` names the element (and attribute).
@@ -102,7 +152,7 @@ impl<'a> Xml<'a> {
     /// The next event and the offset of its first byte. End of input inside an
     /// element is an error here, so callers never see a truncated file as complete.
     fn next(&mut self) -> Result<(Event<'a>, usize)> {
-        let off = self.reader.buffer_position() as usize;
+        let off = self.pos();
         match self.reader.read_event() {
             Ok(Event::Start(e)) => {
                 self.open.push(off);
@@ -128,7 +178,7 @@ impl<'a> Xml<'a> {
             },
             Ok(ev) => Ok((ev, off)),
             Err(e) => {
-                let at = (self.reader.error_position() as usize).max(off);
+                let at = (self.reader.error_position() as usize + self.skipped).max(off);
                 let what = match self.open.last().copied() {
                     Some(o) => format!("inside <{}>", self.name_at(o)),
                     None => "before the root element".to_string(),
@@ -148,7 +198,7 @@ impl<'a> Xml<'a> {
         let attrs = if start <= self.bytes.len() && raw.len() <= self.bytes.len() - start {
             (start, start + raw.len())
         } else {
-            let end = self.reader.buffer_position() as usize;
+            let end = self.pos();
             let a = (off + 1 + e.name().as_ref().len()).min(end);
             (a, end.saturating_sub(if is_start { 1 } else { 2 }).max(a))
         };
@@ -181,12 +231,55 @@ impl<'a> Xml<'a> {
     }
 }
 
+/// A plain decimal (`-12.345`, at most 15 digits) by Clinger's fast path: the digits
+/// as an integer below 2^53 and a power of ten below 1e23 are both exact in f64, so one
+/// division gives the correctly rounded value, the same as `str::parse`, at a fraction
+/// of its cost; anything else (exponents, long mantissas, spaces) goes to `str::parse`.
+fn fast_decimal(v: &[u8]) -> Option<f64> {
+    const POW10: [f64; 16] = [
+        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+    ];
+    let (neg, d) = match v.first()? {
+        b'-' => (true, &v[1..]),
+        _ => (false, v),
+    };
+    if d.is_empty() || d.len() > 16 {
+        return None;
+    }
+    let (mut m, mut digits, mut frac, mut dot) = (0u64, 0usize, 0usize, false);
+    for &c in d {
+        match c {
+            b'0'..=b'9' => {
+                m = m * 10 + u64::from(c - b'0');
+                digits += 1;
+                frac += usize::from(dot);
+            }
+            b'.' if !dot => dot = true,
+            _ => return None,
+        }
+    }
+    if digits == 0 || digits > 15 {
+        return None;
+    }
+    let x = m as f64 / POW10[frac];
+    Some(if neg { -x } else { x })
+}
+
 fn num(v: &[u8]) -> Option<f64> {
+    if let Some(x) = fast_decimal(v) {
+        return Some(x);
+    }
     let v: f64 = std::str::from_utf8(v).ok()?.trim().parse().ok()?;
     v.is_finite().then_some(v)
 }
 
 fn int(v: &[u8]) -> Option<i64> {
+    if let Some(d) = v.strip_prefix(b"-").or(Some(v)) {
+        if !d.is_empty() && d.len() <= 18 && d.iter().all(u8::is_ascii_digit) {
+            let n = d.iter().fold(0i64, |n, &c| n * 10 + i64::from(c - b'0'));
+            return Some(if d.len() < v.len() { -n } else { n });
+        }
+    }
     let s = std::str::from_utf8(v).ok()?.trim();
     s.parse::<i64>().ok().or_else(|| {
         let f: f64 = s.parse().ok()?;
@@ -478,8 +571,8 @@ struct SessionTrack {
     edges: std::ops::Range<usize>,
 }
 
-/// Where one `<Spot>` or `<Edge>` start tag lies, so that its attributes can be read
-/// on a second thread while the sequential pass checks the markup.
+/// Where one `<Spot>` or `<Edge>` start tag lies that [`Xml::run`] left to the careful
+/// path.
 struct Span {
     /// Offset of the `<`.
     off: usize,
@@ -638,109 +731,172 @@ fn read_edge(
     }
 }
 
-/// A failure found while reading a span: (offset, element/attribute, problem).
-type Fail = (usize, String, String);
-
-/// Spans on their way to the attribute-reading thread.
-enum Batch {
-    Spots(Vec<Span>),
-    Edges(Vec<Span>),
+/// What [`Xml::run`] hands the attributes of each plain element to.
+trait Plain {
+    /// A new element begins.
+    fn reset(&mut self);
+    /// One attribute, the value raw (not unescaped); false declines the element.
+    fn attr(&mut self, key: &[u8], value: &[u8]) -> bool;
+    /// The element ended well, its `<` at byte `off`; false declines it.
+    fn commit(&mut self, off: usize) -> bool;
 }
 
-/// Collects spans into batches for the second thread, so that reading the attributes
-/// (most of the work in a session file) overlaps the sequential markup pass.
-/// Small files keep their batches (`tx` None) and read them afterwards, since a
-/// thread costs more than it saves there.
-struct Pipe {
-    tx: Option<std::sync::mpsc::SyncSender<Batch>>,
-    held: Vec<Batch>,
-    spots: Vec<Span>,
-    edges: Vec<Span>,
-}
+/// Bytes that end an attribute name in the plain form: `=`, quotes, markup, spaces.
+const ENDS_NAME: [bool; 256] = {
+    let mut t = [false; 256];
+    let ends = b"=\"'<>/ \t\r\n\x0c";
+    let mut k = 0;
+    while k < ends.len() {
+        t[ends[k] as usize] = true;
+        k += 1;
+    }
+    t
+};
 
-impl Pipe {
-    const BATCH: usize = 4096;
-
-    fn send(&mut self, b: Batch) {
-        match &self.tx {
-            // A closed channel means the reader thread has stopped at a failure.
-            Some(tx) => {
-                let _ = tx.send(b);
-            }
-            None => self.held.push(b),
+/// The attributes of a self-closing tag in the plain form `key="value" ... />`, `s`
+/// starting after the element name: the length through `/>`, or None when the tag is
+/// not in that form, is cut short, or `sink` declines it.
+fn plain_empty_tag(s: &[u8], sink: &mut impl Plain) -> Option<usize> {
+    let n = s.len();
+    let mut i = 0;
+    loop {
+        let ws = i;
+        while i < n && s[i].is_ascii_whitespace() {
+            i += 1;
         }
-    }
-
-    fn spot(&mut self, sp: Span) {
-        self.spots.push(sp);
-        if self.spots.len() == Self::BATCH {
-            let b = std::mem::replace(&mut self.spots, Vec::with_capacity(Self::BATCH));
-            self.send(Batch::Spots(b));
-        }
-    }
-
-    fn edge(&mut self, sp: Span) {
-        self.edges.push(sp);
-        if self.edges.len() == Self::BATCH {
-            let b = std::mem::replace(&mut self.edges, Vec::with_capacity(Self::BATCH));
-            self.send(Batch::Edges(b));
-        }
-    }
-
-    /// Send the last batches and close the channel; the batches held, if any.
-    fn finish(mut self) -> Vec<Batch> {
-        let (s, e) = (
-            std::mem::take(&mut self.spots),
-            std::mem::take(&mut self.edges),
-        );
-        self.send(Batch::Spots(s));
-        self.send(Batch::Edges(e));
-        self.held
-    }
-}
-
-/// What the reader thread returns: spots and edges in file order, and the first
-/// failure in file order (of spots and of edges, the earlier), whatever the timing.
-struct Parsed {
-    spots: Vec<SessionSpot>,
-    edges: Vec<EdgeRec>,
-    fail: Option<Fail>,
-}
-
-fn read_batches(bytes: &[u8], rx: impl IntoIterator<Item = Batch>) -> Parsed {
-    let (mut spots, mut edges) = (Vec::new(), Vec::new());
-    let (mut spot_fail, mut edge_fail): (Option<Fail>, Option<Fail>) = (None, None);
-    for b in rx {
-        match b {
-            Batch::Spots(v) if spot_fail.is_none() => {
-                for sp in &v {
-                    match read_spot(bytes, sp) {
-                        Ok(s) => spots.push(s),
-                        Err(f) => {
-                            spot_fail = Some(f);
-                            break;
-                        }
-                    }
-                }
-            }
-            Batch::Edges(v) if edge_fail.is_none() => {
-                for sp in &v {
-                    match read_edge(bytes, sp) {
-                        Ok(e) => edges.extend(e),
-                        Err(f) => {
-                            edge_fail = Some(f);
-                            break;
-                        }
-                    }
-                }
-            }
+        match *s.get(i)? {
+            b'/' => return (s.get(i + 1) == Some(&b'>')).then_some(i + 2),
+            _ if i == ws => return None,
             _ => {}
         }
+        let k = i;
+        while i < n && !ENDS_NAME[usize::from(s[i])] {
+            i += 1;
+        }
+        if i == k || s.get(i) != Some(&b'=') {
+            return None;
+        }
+        let q = *s.get(i + 1)?;
+        if q != b'"' && q != b'\'' {
+            return None;
+        }
+        // Values are short (a number): a plain loop beats memchr's setup.
+        let v = i + 2;
+        let mut e = v;
+        while *s.get(e)? != q {
+            e += 1;
+        }
+        if !sink.attr(&s[k..i], &s[v..e]) {
+            return None;
+        }
+        i = e + 1;
     }
-    Parsed {
-        spots,
-        edges,
-        fail: spot_fail.into_iter().chain(edge_fail).min_by_key(|f| f.0),
+}
+
+/// Spots read by [`Xml::run`], the same as [`read_spot`] reads them; a spot it would
+/// refuse, or one with a feature written twice, is declined and left to it.
+struct SpotSink {
+    id: Option<i64>,
+    x: Option<f64>,
+    y: Option<f64>,
+    t: Option<f64>,
+    frame: Option<i64>,
+    seen: u8,
+    /// The frame of the enclosing `SpotsInFrame`.
+    context: Option<i64>,
+    out: Vec<SessionSpot>,
+}
+
+impl Plain for SpotSink {
+    fn reset(&mut self) {
+        (self.id, self.x, self.y, self.t, self.frame, self.seen) =
+            (None, None, None, None, None, 0);
+    }
+    fn attr(&mut self, key: &[u8], v: &[u8]) -> bool {
+        let bit = match key {
+            b"ID" => {
+                self.id = int(v);
+                1
+            }
+            b"POSITION_X" => {
+                self.x = num(v);
+                2
+            }
+            b"POSITION_Y" => {
+                self.y = num(v);
+                4
+            }
+            b"POSITION_T" => {
+                self.t = num(v);
+                8
+            }
+            b"FRAME" => {
+                self.frame = int(v);
+                16
+            }
+            _ => return true,
+        };
+        let fresh = self.seen & bit == 0;
+        self.seen |= bit;
+        fresh
+    }
+    fn commit(&mut self, off: usize) -> bool {
+        let Some(id) = self.id else {
+            return false;
+        };
+        let frame = self.frame.or(self.context);
+        let bad = self.x.is_none() || self.y.is_none() || (frame.is_none() && self.t.is_none());
+        self.out.push(SessionSpot {
+            id,
+            frame,
+            t: self.t,
+            x: self.x.unwrap_or(f64::NAN),
+            y: self.y.unwrap_or(f64::NAN),
+            off,
+            bad_line: usize::from(bad),
+        });
+        true
+    }
+}
+
+/// Edges read by [`Xml::run`], the same as [`read_edge`] reads them.
+struct EdgeSink {
+    s: Option<i64>,
+    g: Option<i64>,
+    seen: u8,
+    /// Index of the enclosing track.
+    track: Option<i64>,
+    out: Vec<EdgeRec>,
+}
+
+impl Plain for EdgeSink {
+    fn reset(&mut self) {
+        (self.s, self.g, self.seen) = (None, None, 0);
+    }
+    fn attr(&mut self, key: &[u8], v: &[u8]) -> bool {
+        let bit = match key {
+            b"SPOT_SOURCE_ID" => {
+                self.s = int(v);
+                1
+            }
+            b"SPOT_TARGET_ID" => {
+                self.g = int(v);
+                2
+            }
+            _ => return true,
+        };
+        let fresh = self.seen & bit == 0;
+        self.seen |= bit;
+        fresh
+    }
+    fn commit(&mut self, off: usize) -> bool {
+        match (self.s, self.g, self.track) {
+            (Some(s), Some(g), Some(t)) => {
+                self.out.push((t as usize, s, g, off));
+                true
+            }
+            _ => false,
+        }
     }
 }
 
@@ -772,165 +928,177 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
     let mut image_dt: Option<(Option<String>, usize)> = None;
     let mut frame_here: Option<i64> = None;
     let bytes = xml.bytes;
-    let threaded = bytes.len() >= 4 << 20;
-    let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(64);
-    let (pass, parsed) = std::thread::scope(|sc| {
-        let reader = threaded.then(|| sc.spawn(move || read_batches(bytes, rx)));
-        let mut pipe = Pipe {
-            tx: threaded.then_some(tx),
-            held: Vec::new(),
-            spots: Vec::with_capacity(Pipe::BATCH),
-            edges: Vec::with_capacity(Pipe::BATCH),
-        };
-        let pass = (|| -> Result<()> {
-            loop {
-                let (ev, off) = xml.next()?;
-                let is_start = matches!(ev, Event::Start(_));
-                match ev {
-                    Event::Start(ref e) | Event::Empty(ref e) => {
-                        let parent = *kinds.last().unwrap_or(&Kind::Other);
-                        let kind = match (parent, e.name().as_ref()) {
-                            (Kind::TrackMate, b"Model") => {
-                                let (mut su, mut tu) = (None, None);
-                                xml.attrs(e, off, |a| {
-                                    match a.key.as_ref() {
-                                        b"spatialunits" => su = Some(text(a)?),
-                                        b"timeunits" => tu = Some(text(a)?),
-                                        _ => {}
-                                    }
-                                    Ok(())
-                                })?;
-                                model = Some((su, tu, off));
-                                Kind::Model
+    let mut spot_sink = SpotSink {
+        id: None,
+        x: None,
+        y: None,
+        t: None,
+        frame: None,
+        seen: 0,
+        context: None,
+        out: Vec::new(),
+    };
+    let mut edge_sink = EdgeSink {
+        s: None,
+        g: None,
+        seen: 0,
+        track: None,
+        out: Vec::new(),
+    };
+    loop {
+        // Runs of plain spots and edges (nearly the whole file) bypass quick-xml.
+        match kinds.last() {
+            Some(&k @ (Kind::SpotsInFrame | Kind::AllSpots)) => {
+                spot_sink.context = (k == Kind::SpotsInFrame).then_some(frame_here).flatten();
+                xml.run(b"Spot", &mut spot_sink);
+            }
+            Some(Kind::Track) => {
+                edge_sink.track = tracks.len().checked_sub(1).map(|t| t as i64);
+                xml.run(b"Edge", &mut edge_sink);
+            }
+            _ => {}
+        }
+        let (ev, off) = xml.next()?;
+        let is_start = matches!(ev, Event::Start(_));
+        match ev {
+            Event::Start(ref e) | Event::Empty(ref e) => {
+                let parent = *kinds.last().unwrap_or(&Kind::Other);
+                let kind = match (parent, e.name().as_ref()) {
+                    (Kind::TrackMate, b"Model") => {
+                        let (mut su, mut tu) = (None, None);
+                        xml.attrs(e, off, |a| {
+                            match a.key.as_ref() {
+                                b"spatialunits" => su = Some(text(a)?),
+                                b"timeunits" => tu = Some(text(a)?),
+                                _ => {}
                             }
-                            (Kind::Model, b"AllSpots") => {
-                                seen_spots = true;
-                                Kind::AllSpots
+                            Ok(())
+                        })?;
+                        model = Some((su, tu, off));
+                        Kind::Model
+                    }
+                    (Kind::Model, b"AllSpots") => {
+                        seen_spots = true;
+                        Kind::AllSpots
+                    }
+                    (Kind::AllSpots, b"SpotsInFrame") => {
+                        let mut f = None;
+                        xml.attrs(e, off, |a| {
+                            if a.key.as_ref() == b"frame" {
+                                f = int(&a.value);
                             }
-                            (Kind::AllSpots, b"SpotsInFrame") => {
-                                let mut f = None;
-                                xml.attrs(e, off, |a| {
-                                    if a.key.as_ref() == b"frame" {
-                                        f = int(&a.value);
-                                    }
-                                    Ok(())
-                                })?;
-                                frame_here = f;
-                                Kind::SpotsInFrame
-                            }
-                            (Kind::SpotsInFrame | Kind::AllSpots, b"Spot") => {
-                                let frame = if parent == Kind::SpotsInFrame {
-                                    frame_here
-                                } else {
-                                    None
-                                };
-                                pipe.spot(xml.span(e, off, is_start, frame));
-                                Kind::Other
-                            }
-                            (Kind::Model, b"AllTracks") => {
-                                seen_tracks = true;
-                                Kind::AllTracks
-                            }
-                            (Kind::AllTracks, b"Track") => {
-                                let (mut id, mut name) = (None, String::new());
-                                xml.attrs(e, off, |a| {
-                                    match a.key.as_ref() {
-                                        b"TRACK_ID" => id = int(&a.value),
-                                        b"name" => name = text(a)?,
-                                        _ => {}
-                                    }
-                                    Ok(())
-                                })?;
-                                let Some(id) = id else {
-                                    return Err(xml.err(
-                                        off,
-                                        "<Track> attribute TRACK_ID",
-                                        "a track without a numeric TRACK_ID",
-                                        FIX_DAMAGED,
-                                    ));
-                                };
-                                tracks.push(SessionTrack {
-                                    id,
-                                    name,
-                                    off,
-                                    edges: 0..0,
-                                });
-                                Kind::Track
-                            }
-                            (Kind::Track, b"Edge") => {
-                                let track = tracks.len().checked_sub(1).map(|t| t as i64);
-                                pipe.edge(xml.span(e, off, is_start, track));
-                                Kind::Other
-                            }
-                            (Kind::Model, b"FilteredTracks") => {
-                                filtered.get_or_insert_with(Vec::new);
-                                Kind::FilteredTracks
-                            }
-                            (Kind::FilteredTracks, b"TrackID") => {
-                                let mut id = None;
-                                xml.attrs(e, off, |a| {
-                                    if a.key.as_ref() == b"TRACK_ID" {
-                                        id = int(&a.value);
-                                    }
-                                    Ok(())
-                                })?;
-                                let Some(id) = id else {
-                                    return Err(xml.err(
-                                        off,
-                                        "<TrackID> attribute TRACK_ID",
-                                        "a filtered-track entry without a numeric TRACK_ID",
-                                        FIX_DAMAGED,
-                                    ));
-                                };
-                                filtered.get_or_insert_with(Vec::new).push(id);
-                                Kind::Other
-                            }
-                            (Kind::TrackMate, b"Settings") => Kind::Settings,
-                            (Kind::Settings, b"ImageData") => {
-                                let mut ti = None;
-                                xml.attrs(e, off, |a| {
-                                    if a.key.as_ref() == b"timeinterval" {
-                                        ti = Some(text(a)?);
-                                    }
-                                    Ok(())
-                                })?;
-                                image_dt = Some((ti, off));
-                                Kind::Other
-                            }
-                            _ => Kind::Other,
+                            Ok(())
+                        })?;
+                        frame_here = f;
+                        Kind::SpotsInFrame
+                    }
+                    (Kind::SpotsInFrame | Kind::AllSpots, b"Spot") => {
+                        let frame = if parent == Kind::SpotsInFrame {
+                            frame_here
+                        } else {
+                            None
                         };
-                        if is_start {
-                            kinds.push(kind);
+                        match read_spot(bytes, &xml.span(e, off, is_start, frame)) {
+                            Ok(s) => spot_sink.out.push(s),
+                            Err((o, what, problem)) => {
+                                return Err(xml.err(o, what, problem, FIX_DAMAGED))
+                            }
                         }
+                        Kind::Other
                     }
-                    Event::End(_) => {
-                        kinds.pop();
-                        if kinds.is_empty() {
-                            break;
+                    (Kind::Model, b"AllTracks") => {
+                        seen_tracks = true;
+                        Kind::AllTracks
+                    }
+                    (Kind::AllTracks, b"Track") => {
+                        let (mut id, mut name) = (None, String::new());
+                        xml.attrs(e, off, |a| {
+                            match a.key.as_ref() {
+                                b"TRACK_ID" => id = int(&a.value),
+                                b"name" => name = text(a)?,
+                                _ => {}
+                            }
+                            Ok(())
+                        })?;
+                        let Some(id) = id else {
+                            return Err(xml.err(
+                                off,
+                                "<Track> attribute TRACK_ID",
+                                "a track without a numeric TRACK_ID",
+                                FIX_DAMAGED,
+                            ));
+                        };
+                        tracks.push(SessionTrack {
+                            id,
+                            name,
+                            off,
+                            edges: 0..0,
+                        });
+                        Kind::Track
+                    }
+                    (Kind::Track, b"Edge") => {
+                        let track = tracks.len().checked_sub(1).map(|t| t as i64);
+                        match read_edge(bytes, &xml.span(e, off, is_start, track)) {
+                            Ok(e) => edge_sink.out.extend(e),
+                            Err((o, what, problem)) => {
+                                return Err(xml.err(o, what, problem, FIX_DAMAGED))
+                            }
                         }
+                        Kind::Other
                     }
-                    Event::Eof => break,
-                    _ => {}
+                    (Kind::Model, b"FilteredTracks") => {
+                        filtered.get_or_insert_with(Vec::new);
+                        Kind::FilteredTracks
+                    }
+                    (Kind::FilteredTracks, b"TrackID") => {
+                        let mut id = None;
+                        xml.attrs(e, off, |a| {
+                            if a.key.as_ref() == b"TRACK_ID" {
+                                id = int(&a.value);
+                            }
+                            Ok(())
+                        })?;
+                        let Some(id) = id else {
+                            return Err(xml.err(
+                                off,
+                                "<TrackID> attribute TRACK_ID",
+                                "a filtered-track entry without a numeric TRACK_ID",
+                                FIX_DAMAGED,
+                            ));
+                        };
+                        filtered.get_or_insert_with(Vec::new).push(id);
+                        Kind::Other
+                    }
+                    (Kind::TrackMate, b"Settings") => Kind::Settings,
+                    (Kind::Settings, b"ImageData") => {
+                        let mut ti = None;
+                        xml.attrs(e, off, |a| {
+                            if a.key.as_ref() == b"timeinterval" {
+                                ti = Some(text(a)?);
+                            }
+                            Ok(())
+                        })?;
+                        image_dt = Some((ti, off));
+                        Kind::Other
+                    }
+                    _ => Kind::Other,
+                };
+                if is_start {
+                    kinds.push(kind);
                 }
             }
-            Ok(())
-        })();
-        let held = pipe.finish();
-        let parsed = match reader {
-            Some(r) => r.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
-            None => read_batches(bytes, held),
-        };
-        (pass, parsed)
-    });
-    pass?;
-    let Parsed {
-        mut spots,
-        edges,
-        fail,
-    } = parsed;
-    if let Some((off, what, problem)) = fail {
-        return Err(xml.err(off, what, problem, FIX_DAMAGED));
+            Event::End(_) => {
+                kinds.pop();
+                if kinds.is_empty() {
+                    break;
+                }
+            }
+            Event::Eof => break,
+            _ => {}
+        }
     }
+    let mut spots = spot_sink.out;
+    let edges = edge_sink.out;
     for s in spots.iter_mut().filter(|s| s.bad_line > 0) {
         s.bad_line = xml.line(s.off);
     }
@@ -1296,4 +1464,104 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
         ));
     }
     assemble(raw, path, frame_interval, warnings)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn fast_numbers_equal_the_standard_parse() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut checked = 0;
+        for _ in 0..200_000 {
+            let digits: usize = rng.gen_range(1..=17);
+            let m: u64 = rng.gen_range(0..10u64.pow(digits.min(17) as u32));
+            let s = format!("{m:0digits$}");
+            let dot = rng.gen_range(0..=digits);
+            let sign = if rng.gen_bool(0.5) { "-" } else { "" };
+            let v = format!("{sign}{}.{}", &s[..dot], &s[dot..]);
+            let want: Option<f64> = v.parse().ok();
+            assert_eq!(
+                num(v.as_bytes()).map(f64::to_bits),
+                want.map(f64::to_bits),
+                "{v}"
+            );
+            checked += usize::from(fast_decimal(v.as_bytes()).is_some());
+        }
+        // Most of them went by the fast path.
+        assert!(checked > 100_000, "{checked}");
+        for v in [
+            "", "-", ".", "1.2.3", "1e3", " 7", "+2", "inf", "NaN", "5.", ".5", "-0",
+        ] {
+            let want = v.trim().parse::<f64>().ok().filter(|x| x.is_finite());
+            assert_eq!(
+                num(v.as_bytes()).map(f64::to_bits),
+                want.map(f64::to_bits),
+                "{v:?}"
+            );
+        }
+        for v in [
+            "0",
+            "-12",
+            "123456789012345678",
+            "1234567890123456789",
+            "-",
+            "3.0",
+            " 4 ",
+            "x",
+        ] {
+            let s = v.trim();
+            let want = s.parse::<i64>().ok().or_else(|| {
+                let f: f64 = s.parse().ok()?;
+                (f.fract() == 0.0 && f.abs() < 9e15).then_some(f as i64)
+            });
+            assert_eq!(int(v.as_bytes()), want, "{v:?}");
+        }
+    }
+
+    /// The same spots in the plain form (read by `Xml::run`) and with the spacing only
+    /// quick-xml's path accepts read alike.
+    #[test]
+    fn plain_and_careful_paths_read_the_same() {
+        let spot = |id: usize, f: usize, eq: &str| {
+            format!(
+                "<Spot ID{eq}\"{id}\" name{eq}\"ID{id}\" POSITION_X{eq}\"{}.25\" POSITION_Y{eq}'{}' FRAME{eq}\"{f}\" POSITION_T{eq}\"{}.5\" />\n",
+                id * 3,
+                f,
+                f
+            )
+        };
+        let doc = |eq_spot: &dyn Fn(usize) -> &'static str, eq_edge: &str| {
+            let mut s =
+                String::from("<TrackMate><Model spatialunits=\"mm\" timeunits=\"sec\"><AllSpots>");
+            for f in 0..6 {
+                s.push_str(&format!("<SpotsInFrame frame=\"{f}\">\n"));
+                s.push_str(&spot(f, f, eq_spot(f)));
+                s.push_str("</SpotsInFrame>");
+            }
+            s.push_str("</AllSpots><AllTracks><Track name=\"T\" TRACK_ID=\"0\">");
+            for f in 1..6 {
+                s.push_str(&format!(
+                    "<Edge SPOT_SOURCE_ID{eq_edge}\"{}\" SPOT_TARGET_ID=\"{f}\"/> ",
+                    f - 1
+                ));
+            }
+            s.push_str("</Track></AllTracks></Model><Settings><ImageData timeinterval=\"1\"/></Settings></TrackMate>");
+            s
+        };
+        let p = Path::new("p.xml");
+        let o = ReadOptions::default();
+        let plain = parse_trackmate_xml(doc(&|_| "=", "="), p, &o).unwrap();
+        let mixed =
+            parse_trackmate_xml(doc(&|f| if f % 2 == 1 { " = " } else { "=" }, " ="), p, &o)
+                .unwrap();
+        assert_eq!(plain.tracks, mixed.tracks);
+        assert_eq!(
+            plain.tracks[0].segments[0].x,
+            vec![0.25, 3.25, 6.25, 9.25, 12.25, 15.25]
+        );
+        assert_eq!(plain.dt, 1.0);
+    }
 }
