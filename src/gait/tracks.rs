@@ -113,23 +113,28 @@ impl TrackSet {
 /// TrackMate session or track export, anything else as CSV (TrackMate spots or plain
 /// `track,t,x,y`, told apart by the header).
 pub fn read_tracks(path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
-    let bytes = read_file(path)?;
-    let is_xml = path
+    use std::io::BufRead;
+    let io = |e| Error::io(path, e);
+    let ext_xml = path
         .extension()
         .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("xml"))
-        || bytes
-            .strip_prefix(b"\xef\xbb\xbf".as_slice())
-            .unwrap_or(&bytes)
-            .iter()
-            .find(|c| !c.is_ascii_whitespace())
-            == Some(&b'<');
-    if is_xml {
-        let r = parse_trackmate_xml(&bytes, path, opts);
-        drop(bytes);
-        r
+        .is_some_and(|e| e.eq_ignore_ascii_case("xml"));
+    // XML is streamed through one buffer (a session runs to a gigabyte); CSV is read
+    // whole and parsed in parallel chunks.
+    let mut src =
+        std::io::BufReader::with_capacity(1 << 20, std::fs::File::open(path).map_err(io)?);
+    let head = src.fill_buf().map_err(io)?;
+    let starts_with_markup = head
+        .strip_prefix(b"\xef\xbb\xbf".as_slice())
+        .unwrap_or(head)
+        .iter()
+        .find(|c| !c.is_ascii_whitespace())
+        == Some(&b'<');
+    if ext_xml || starts_with_markup {
+        xml::read_trackmate_xml(src, path, opts)
     } else {
-        parse_tracks_csv(&bytes, path, opts)
+        drop(src);
+        parse_tracks_csv(&read_file(path)?, path, opts)
     }
 }
 

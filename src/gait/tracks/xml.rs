@@ -19,89 +19,108 @@ use crate::error::{Error, Result};
 use quick_xml::events::{attributes::Attribute, BytesStart, Event};
 use quick_xml::Reader;
 use std::collections::BTreeMap;
+use std::io::{BufRead, Read};
 use std::path::Path;
 
 const FIX_DAMAGED: &str =
     "the file is damaged or cut short: save it again from TrackMate (File > Save) or copy it again";
 
-/// Line numbers by an incremental count of newlines, so asking for the line of every
-/// element of a file costs one pass over it in total.
-struct Lines {
-    off: usize,
+/// The input with a running count of the newlines consumed, so that the line of
+/// every element costs one pass over the file in total and no byte need be kept once
+/// read.
+struct Counted<R> {
+    inner: R,
+    /// Line of the next byte to be consumed.
     line: usize,
 }
 
-impl Lines {
-    fn at(&mut self, bytes: &[u8], off: usize) -> usize {
-        let off = off.min(bytes.len());
-        let count = |b: &[u8]| memchr::memchr_iter(b'\n', b).count();
-        if off >= self.off {
-            self.line += count(&bytes[self.off..off]);
-        } else {
-            self.line -= count(&bytes[off..self.off]);
+impl<R: BufRead> Read for Counted<R> {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.fill_buf()?.read(out)?;
+        self.consume(n);
+        Ok(n)
+    }
+}
+
+impl<R: BufRead> BufRead for Counted<R> {
+    fn fill_buf(&mut self) -> std::io::Result<&[u8]> {
+        self.inner.fill_buf()
+    }
+    fn consume(&mut self, n: usize) {
+        if n > 0 {
+            // Filled already, so this does no I/O.
+            if let Ok(b) = self.inner.fill_buf() {
+                self.line += memchr::memchr_iter(b'\n', &b[..n.min(b.len())]).count();
+            }
         }
-        self.off = off;
-        self.line
+        self.inner.consume(n);
     }
 }
 
 /// The event stream with the bookkeeping the error messages need.
-struct Xml<'a> {
-    reader: Reader<&'a [u8]>,
-    bytes: &'a [u8],
-    path: &'a Path,
-    lines: Lines,
-    /// Byte offsets of the `<` of every element still open, to name the element a
-    /// truncated file ends inside.
-    open: Vec<usize>,
-    /// Bytes consumed by [`Xml::run`] behind quick-xml's back, which its positions
-    /// do not count.
-    skipped: usize,
+struct Xml<'p, R> {
+    reader: Reader<Counted<R>>,
+    path: &'p Path,
+    /// Name and line of every element still open, to name the element a truncated
+    /// file ends inside.
+    open: Vec<(String, usize)>,
 }
 
 fn lossy(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
 
-impl<'a> Xml<'a> {
-    fn new(bytes: &'a [u8], path: &'a Path) -> Self {
-        let mut reader = Reader::from_reader(bytes);
+fn newlines(b: &[u8]) -> usize {
+    memchr::memchr_iter(b'\n', b).count()
+}
+
+impl<'p, R: BufRead> Xml<'p, R> {
+    fn new(inner: R, path: &'p Path) -> Self {
+        let mut reader = Reader::from_reader(Counted { inner, line: 1 });
         reader.config_mut().check_end_names = true;
         Xml {
             reader,
-            bytes,
             path,
-            lines: Lines { off: 0, line: 1 },
             open: Vec::new(),
-            skipped: 0,
         }
     }
 
-    fn line(&mut self, off: usize) -> usize {
-        self.lines.at(self.bytes, off)
+    /// Line of the next byte quick-xml will read.
+    fn line_now(&self) -> usize {
+        self.reader.get_ref().line
     }
 
-    /// Offset in `bytes` of the next byte quick-xml will read (of the `<` when it has
-    /// just passed one).
-    fn pos(&self) -> usize {
-        self.reader.buffer_position() as usize + self.skipped
+    /// An error on line `line`; `what` names the element (and attribute).
+    fn err(
+        &self,
+        line: usize,
+        what: impl std::fmt::Display,
+        problem: impl Into<String>,
+        fix: impl Into<String>,
+    ) -> Error {
+        Error::bad_input(self.path, format!("line {line}, {what}"), problem, fix)
     }
 
-    /// Read a run of sibling elements `<name .../>` straight from the bytes, without
-    /// quick-xml: a session holds a million spots and as many edges, and finding the end
-    /// of each tag (quick-xml) and then its attributes (a second walk) went over every
-    /// byte twice. The run ends at the first element that is not one, or is not in the
-    /// plain form `<name key="value" .../>` (space-separated, no space around `=`), or
-    /// that `sink` declines; that element is left to quick-xml and the careful path,
-    /// which reads or refuses it with the usual message. Only called when quick-xml has
-    /// just returned an event, so that it expects text or markup next, as it does after
-    /// a self-closing element.
+    /// Read a run of sibling elements `<name .../>` straight from the input buffer,
+    /// without quick-xml: a session holds a million spots and as many edges, and
+    /// finding the end of each tag (quick-xml) and then its attributes (a second walk)
+    /// went over every byte twice. The run ends at the first element that is not one,
+    /// or is not in the plain form `<name key="value" .../>` (space-separated, no space
+    /// around `=`), or runs past the bytes buffered, or that `sink` declines; that
+    /// element is left to quick-xml and the careful path, which reads or refuses it
+    /// with the usual message. Only called when quick-xml has just returned an event,
+    /// so that it expects text or markup next, as it does after a self-closing element.
     fn run(&mut self, name: &[u8], sink: &mut impl Plain) {
-        let rest: &'a [u8] = self.reader.get_ref();
-        let base = self.bytes.len() - rest.len();
+        let src = self.reader.get_mut();
+        let mut line = src.line;
+        let Ok(rest) = src.fill_buf() else {
+            // quick-xml meets the error again and reports it.
+            return;
+        };
         let (mut i, mut done) = (0usize, 0usize);
         loop {
-            while rest.get(i).is_some_and(|c| c.is_ascii_whitespace()) {
+            while let Some(c) = rest.get(i).filter(|c| c.is_ascii_whitespace()) {
+                line += usize::from(*c == b'\n');
                 i += 1;
             }
             let Some(after) = rest[i..]
@@ -115,106 +134,64 @@ impl<'a> Xml<'a> {
             let Some(len) = plain_empty_tag(after, sink) else {
                 break;
             };
-            if !sink.commit(base + i) {
+            if !sink.commit(line) {
                 break;
             }
+            line += newlines(&after[..len]);
             i += 1 + name.len() + len;
             done = i;
         }
-        if done > 0 {
-            *self.reader.get_mut() = &rest[done..];
-            self.skipped += done;
-        }
+        src.consume(done);
     }
 
-    /// An error at byte `off`; `what` names the element (and attribute).
-    fn err(
-        &mut self,
-        off: usize,
-        what: impl std::fmt::Display,
-        problem: impl Into<String>,
-        fix: impl Into<String>,
-    ) -> Error {
-        let line = self.line(off);
-        Error::bad_input(self.path, format!("line {line}, {what}"), problem, fix)
-    }
-
-    /// Name of the element whose `<` is at `off`.
-    fn name_at(&self, off: usize) -> String {
-        let rest = &self.bytes[(off + 1).min(self.bytes.len())..];
-        let end = rest
-            .iter()
-            .position(|&c| c.is_ascii_whitespace() || c == b'>' || c == b'/')
-            .unwrap_or(rest.len());
-        lossy(&rest[..end.min(64)])
-    }
-
-    /// The next event and the offset of its first byte. End of input inside an
-    /// element is an error here, so callers never see a truncated file as complete.
-    fn next(&mut self) -> Result<(Event<'a>, usize)> {
-        let off = self.pos();
-        match self.reader.read_event() {
-            Ok(Event::Start(e)) => {
-                self.open.push(off);
-                Ok((Event::Start(e), off))
-            }
-            Ok(Event::End(e)) => {
-                self.open.pop();
-                Ok((Event::End(e), off))
-            }
-            Ok(Event::Eof) => match self.open.last().copied() {
-                Some(o) => {
-                    let name = self.name_at(o);
-                    let opened = self.line(o);
-                    let end = self.bytes.len();
-                    Err(self.err(
-                        end,
-                        "end of file",
-                        format!("the file ends inside <{name}> (opened on line {opened})"),
-                        FIX_DAMAGED,
-                    ))
+    /// The next event and the line of its first byte. End of input inside an element
+    /// is an error here, so callers never see a truncated file as complete.
+    fn next<'b>(&mut self, buf: &'b mut Vec<u8>) -> Result<(Event<'b>, usize)> {
+        buf.clear();
+        match self.reader.read_event_into(buf) {
+            Ok(ev) => {
+                // The event's bytes are consumed; its delimiters hold no newline.
+                let line = self.line_now() - newlines(&ev);
+                match &ev {
+                    Event::Start(e) => self.open.push((lossy(e.name().as_ref()), line)),
+                    Event::End(_) => {
+                        self.open.pop();
+                    }
+                    Event::Eof => {
+                        if let Some((name, opened)) = self.open.last() {
+                            return Err(self.err(
+                                line,
+                                "end of file",
+                                format!("the file ends inside <{name}> (opened on line {opened})"),
+                                FIX_DAMAGED,
+                            ));
+                        }
+                    }
+                    _ => {}
                 }
-                None => Ok((Event::Eof, off)),
-            },
-            Ok(ev) => Ok((ev, off)),
+                Ok((ev, line))
+            }
             Err(e) => {
-                let at = (self.reader.error_position() as usize + self.skipped).max(off);
-                let what = match self.open.last().copied() {
-                    Some(o) => format!("inside <{}>", self.name_at(o)),
+                let what = match self.open.last() {
+                    Some((name, _)) => format!("inside <{name}>"),
                     None => "before the root element".to_string(),
                 };
-                Err(self.err(at, what, format!("malformed XML ({e})"), FIX_DAMAGED))
+                Err(self.err(
+                    self.line_now(),
+                    what,
+                    format!("malformed XML ({e})"),
+                    FIX_DAMAGED,
+                ))
             }
         }
     }
 
-    /// The span of the attributes of `e`, the element just read, whose `<` is at `off`.
-    /// The slice reader lends the element's bytes from the input, so the attribute text
-    /// is found by its address, which cannot drift from the input as counted positions
-    /// could; the count from the reader's position is the fallback.
-    fn span(&self, e: &BytesStart, off: usize, is_start: bool, context: Option<i64>) -> Span {
-        let raw = e.attributes_raw();
-        let start = (raw.as_ptr() as usize).wrapping_sub(self.bytes.as_ptr() as usize);
-        let attrs = if start <= self.bytes.len() && raw.len() <= self.bytes.len() - start {
-            (start, start + raw.len())
-        } else {
-            let end = self.pos();
-            let a = (off + 1 + e.name().as_ref().len()).min(end);
-            (a, end.saturating_sub(if is_start { 1 } else { 2 }).max(a))
-        };
-        Span {
-            off,
-            attrs,
-            context,
-        }
-    }
-
-    /// Call `f` on every attribute of `e`; a malformed attribute is an error naming
-    /// the element.
+    /// Call `f` on every attribute of `e`, the element on line `line`; a malformed
+    /// attribute is an error naming the element.
     fn attrs(
-        &mut self,
+        &self,
         e: &BytesStart,
-        off: usize,
+        line: usize,
         mut f: impl FnMut(&Attribute) -> std::result::Result<(), String>,
     ) -> Result<()> {
         for a in e.attributes() {
@@ -224,7 +201,7 @@ impl<'a> Xml<'a> {
             };
             if let Err(problem) = res {
                 let name = lossy(e.name().as_ref());
-                return Err(self.err(off, format!("<{name}>"), problem, FIX_DAMAGED));
+                return Err(self.err(line, format!("<{name}>"), problem, FIX_DAMAGED));
             }
         }
         Ok(())
@@ -300,14 +277,27 @@ pub fn parse_trackmate_xml(
     path: &Path,
     opts: &ReadOptions,
 ) -> Result<TrackSet> {
-    // quick-xml skips a byte-order mark and counts positions after it.
-    let bytes = bytes.as_ref();
-    let bytes = bytes
-        .strip_prefix(b"\xef\xbb\xbf".as_slice())
-        .unwrap_or(bytes);
-    let mut xml = Xml::new(bytes, path);
+    read_trackmate_xml(bytes.as_ref(), path, opts)
+}
+
+/// [`parse_trackmate_xml`] on a stream: a file is read through one reused buffer, so a
+/// session of a gigabyte neither waits to be read whole nor is held in memory.
+pub(super) fn read_trackmate_xml<R: BufRead>(
+    mut src: R,
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<TrackSet> {
+    if src
+        .fill_buf()
+        .map_err(|e| Error::io(path, e))?
+        .starts_with(b"\xef\xbb\xbf")
+    {
+        src.consume(3);
+    }
+    let mut xml = Xml::new(src, path);
+    let mut buf = Vec::new();
     loop {
-        let (ev, off) = xml.next()?;
+        let (ev, off) = xml.next(&mut buf)?;
         match ev {
             Event::Start(e) => {
                 return match e.name().as_ref() {
@@ -422,8 +412,8 @@ fn xml_time_scale(
 /// The "Export tracks to XML" layout: `<Tracks spaceUnits frameInterval timeUnits>`
 /// holding `<particle>` elements of `<detection t= x= y= />`, `t` the frame number.
 /// Particles are numbered from 0 in file order.
-fn parse_simple(
-    xml: &mut Xml,
+fn parse_simple<R: BufRead>(
+    xml: &mut Xml<R>,
     root: &BytesStart,
     root_off: usize,
     opts: &ReadOptions,
@@ -440,7 +430,7 @@ fn parse_simple(
         Ok(())
     })?;
     let mut warnings = Vec::new();
-    let root_line = xml.line(root_off);
+    let root_line = root_off;
     let lscale = xml_length_scale(
         space.as_deref(),
         (root_line, "<Tracks> attribute spaceUnits"),
@@ -478,6 +468,7 @@ fn parse_simple(
             ));
             }
         };
+    let mut buf = Vec::new();
     let mut raw: BTreeMap<i64, RawTrack> = BTreeMap::new();
     let mut pid: i64 = -1;
     // Depth below the root, and the depth of the open <particle> if any: detections
@@ -485,7 +476,7 @@ fn parse_simple(
     let mut depth = 0usize;
     let mut particle_depth: Option<usize> = None;
     loop {
-        let (ev, off) = xml.next()?;
+        let (ev, off) = xml.next(&mut buf)?;
         let is_start = matches!(ev, Event::Start(_));
         match ev {
             Event::Start(ref e) | Event::Empty(ref e) => {
@@ -519,7 +510,7 @@ fn parse_simple(
                             _ => {
                                 entry.bad_rows += 1;
                                 if entry.bad_rows <= 3 {
-                                    let line = xml.line(off);
+                                    let line = off;
                                     entry.warnings.push(format!(
                                         "line {line}: <detection> without numeric t, x, y dropped"
                                     ));
@@ -557,7 +548,7 @@ struct SessionSpot {
     t: Option<f64>,
     x: f64,
     y: f64,
-    /// Offset of the element, for messages.
+    /// Line of the element, for messages.
     off: usize,
     /// Line of the element when a coordinate is missing (0 when the spot is usable).
     bad_line: usize,
@@ -571,15 +562,22 @@ struct SessionTrack {
     edges: std::ops::Range<usize>,
 }
 
-/// Where one `<Spot>` or `<Edge>` start tag lies that [`Xml::run`] left to the careful
-/// path.
-struct Span {
-    /// Offset of the `<`.
+/// A `<Spot>` or `<Edge>` start tag that [`Xml::run`] left to the careful path.
+struct Span<'b> {
+    /// Line of the `<`.
     off: usize,
-    /// The attribute text: `bytes[attrs.0..attrs.1]`.
-    attrs: (usize, usize),
+    /// The attribute text.
+    attrs: &'b [u8],
     /// For a spot, the frame of its `SpotsInFrame`; for an edge, the index of its track.
     context: Option<i64>,
+}
+
+fn span<'b>(e: &'b BytesStart, line: usize, context: Option<i64>) -> Span<'b> {
+    Span {
+        off: line,
+        attrs: e.attributes_raw(),
+        context,
+    }
 }
 
 /// Walk the attributes of one start tag (the text after the element name), calling
@@ -648,10 +646,10 @@ fn scan_attrs<'b>(
 }
 
 /// A `<Spot>` read from its span; `Err((offset, what, problem))` for one that cannot be.
-fn read_spot(bytes: &[u8], sp: &Span) -> std::result::Result<SessionSpot, (usize, String, String)> {
+fn read_spot(sp: &Span) -> std::result::Result<SessionSpot, (usize, String, String)> {
     let (mut id, mut x, mut y, mut t, mut frame) = (None, None, None, None, None);
     let mut found = 0;
-    scan_attrs(&bytes[sp.attrs.0..sp.attrs.1], |k, v| {
+    scan_attrs(sp.attrs, |k, v| {
         match k {
             b"ID" => id = int(v),
             b"POSITION_X" => x = num(v),
@@ -686,20 +684,16 @@ fn read_spot(bytes: &[u8], sp: &Span) -> std::result::Result<SessionSpot, (usize
         x: x.unwrap_or(f64::NAN),
         y: y.unwrap_or(f64::NAN),
         off: sp.off,
-        // Marked here, numbered later by the forward-only line counter.
-        bad_line: usize::from(bad),
+        bad_line: if bad { sp.off } else { 0 },
     })
 }
 
 /// An `<Edge>` read from its span: (track index, source ID, target ID, offset).
 type EdgeRec = (usize, i64, i64, usize);
 
-fn read_edge(
-    bytes: &[u8],
-    sp: &Span,
-) -> std::result::Result<Option<EdgeRec>, (usize, String, String)> {
+fn read_edge(sp: &Span) -> std::result::Result<Option<EdgeRec>, (usize, String, String)> {
     let (mut s, mut g) = (None, None);
-    scan_attrs(&bytes[sp.attrs.0..sp.attrs.1], |k, v| {
+    scan_attrs(sp.attrs, |k, v| {
         match k {
             b"SPOT_SOURCE_ID" => s = int(v),
             b"SPOT_TARGET_ID" => g = int(v),
@@ -853,7 +847,7 @@ impl Plain for SpotSink {
             x: self.x.unwrap_or(f64::NAN),
             y: self.y.unwrap_or(f64::NAN),
             off,
-            bad_line: usize::from(bad),
+            bad_line: if bad { off } else { 0 },
         });
         true
     }
@@ -917,8 +911,9 @@ enum Kind {
 /// The session file: spots from `Model/AllSpots`, tracks from the edges of
 /// `Model/AllTracks` restricted to `Model/FilteredTracks`, units from `Model`'s
 /// `spatialunits`/`timeunits`, the frame interval from `Settings/ImageData@timeinterval`.
-fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
+fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<TrackSet> {
     let path = xml.path;
+    let mut buf = Vec::new();
     let mut kinds = vec![Kind::TrackMate];
     let mut model: Option<(Option<String>, Option<String>, usize)> = None;
     let mut seen_spots = false;
@@ -927,7 +922,6 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
     let mut filtered: Option<Vec<i64>> = None;
     let mut image_dt: Option<(Option<String>, usize)> = None;
     let mut frame_here: Option<i64> = None;
-    let bytes = xml.bytes;
     let mut spot_sink = SpotSink {
         id: None,
         x: None,
@@ -958,7 +952,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
             }
             _ => {}
         }
-        let (ev, off) = xml.next()?;
+        let (ev, off) = xml.next(&mut buf)?;
         let is_start = matches!(ev, Event::Start(_));
         match ev {
             Event::Start(ref e) | Event::Empty(ref e) => {
@@ -998,7 +992,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
                         } else {
                             None
                         };
-                        match read_spot(bytes, &xml.span(e, off, is_start, frame)) {
+                        match read_spot(&span(e, off, frame)) {
                             Ok(s) => spot_sink.out.push(s),
                             Err((o, what, problem)) => {
                                 return Err(xml.err(o, what, problem, FIX_DAMAGED))
@@ -1038,7 +1032,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
                     }
                     (Kind::Track, b"Edge") => {
                         let track = tracks.len().checked_sub(1).map(|t| t as i64);
-                        match read_edge(bytes, &xml.span(e, off, is_start, track)) {
+                        match read_edge(&span(e, off, track)) {
                             Ok(e) => edge_sink.out.extend(e),
                             Err((o, what, problem)) => {
                                 return Err(xml.err(o, what, problem, FIX_DAMAGED))
@@ -1099,9 +1093,6 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
     }
     let mut spots = spot_sink.out;
     let edges = edge_sink.out;
-    for s in spots.iter_mut().filter(|s| s.bad_line > 0) {
-        s.bad_line = xml.line(s.off);
-    }
     for (k, e) in edges.iter().enumerate() {
         let r = &mut tracks[e.0].edges;
         if r.start == r.end {
@@ -1110,7 +1101,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
             r.end = k + 1;
         }
     }
-    let end = xml.bytes.len();
+    let end = xml.line_now();
     let Some((su, tu, model_off)) = model else {
         return Err(xml.err(
             end,
@@ -1138,7 +1129,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
 
     // Units and frame interval.
     let mut warnings = Vec::new();
-    let model_line = xml.line(model_off);
+    let model_line = model_off;
     let lscale = xml_length_scale(
         su.as_deref(),
         (model_line, "<Model> attribute spatialunits"),
@@ -1165,7 +1156,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
         (None, Some((Some(v), off)), Some(s)) => match num(v.as_bytes()) {
             Some(d) if d > 0.0 => Some(d * s),
             _ => {
-                let line = xml.line(*off);
+                let line = off;
                 warnings.push(format!(
                     "line {line}: <ImageData> attribute timeinterval '{v}' is not a positive number: frame interval inferred from POSITION_T and FRAME"
                 ));
@@ -1185,7 +1176,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
     spots.sort_unstable_by_key(|s| s.id);
     if let Some(w) = spots.windows(2).find(|w| w[0].id == w[1].id) {
         let (id, a, b) = (w[0].id, w[0].off.min(w[1].off), w[0].off.max(w[1].off));
-        let first = xml.line(a);
+        let first = a;
         return Err(xml.err(
             b,
             "<Spot> attribute ID",
@@ -1469,6 +1460,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::gait::synth;
     use rand::{Rng, SeedableRng};
 
     #[test]
@@ -1563,5 +1555,57 @@ mod tests {
             vec![0.25, 3.25, 6.25, 9.25, 12.25, 15.25]
         );
         assert_eq!(plain.dt, 1.0);
+    }
+
+    /// A stream read through buffers of any size (elements cut at every place) gives
+    /// the tracks, warnings and error lines of the whole file in one slice.
+    #[test]
+    fn buffer_boundaries_change_nothing() {
+        let p = synth::SynthParams {
+            alpha: 2.0,
+            lambda: 0.5,
+            speed: 3.0,
+            rot_noise: 0.1,
+            trans_noise: 0.0,
+            pos_noise: 0.001,
+            fps: 30.0,
+            duration: 1.0,
+        };
+        let mut xml = Vec::new();
+        synth::write_trackmate_session_xml(&mut xml, &synth::simulate_tracks(&p, 3, 2), p.fps)
+            .unwrap();
+        let text = String::from_utf8(xml).unwrap();
+        // One spot without X (a warning with its line), one with a spaced '='.
+        let good = text.replacen("POSITION_X=\"", "POSITION_W=\"", 1).replacen(
+            " FRAME=\"",
+            " FRAME = \"",
+            7,
+        );
+        let bad = good.replacen("SPOT_TARGET_ID=\"", "SPOT_TARGET_ID=\"x", 5);
+        let path = Path::new("b.xml");
+        let o = ReadOptions::default();
+        let whole = parse_trackmate_xml(&good, path, &o).unwrap();
+        let whole_err = parse_trackmate_xml(&bad, path, &o).unwrap_err().to_string();
+        assert!(
+            whole_err.contains("<Edge> attribute SPOT_TARGET_ID"),
+            "{whole_err}"
+        );
+        assert!(
+            whole
+                .tracks
+                .iter()
+                .any(|t| t.warnings.iter().any(|w| w.contains("<Spot ID="))),
+            "{:?}",
+            whole.tracks[0].warnings
+        );
+        for cap in [1, 7, 64, 333, 4096] {
+            let r = std::io::BufReader::with_capacity(cap, good.as_bytes());
+            let ts = read_trackmate_xml(r, path, &o).unwrap();
+            assert_eq!(ts.tracks, whole.tracks, "capacity {cap}");
+            assert_eq!(ts.warnings, whole.warnings, "capacity {cap}");
+            let r = std::io::BufReader::with_capacity(cap, bad.as_bytes());
+            let e = read_trackmate_xml(r, path, &o).unwrap_err().to_string();
+            assert_eq!(e, whole_err, "capacity {cap}");
+        }
     }
 }
