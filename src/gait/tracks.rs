@@ -119,22 +119,95 @@ pub fn read_tracks(path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
         .extension()
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("xml"));
-    // XML is streamed through one buffer (a session runs to a gigabyte); CSV is read
-    // whole and parsed in parallel chunks.
-    let mut src =
-        std::io::BufReader::with_capacity(1 << 20, std::fs::File::open(path).map_err(io)?);
-    let head = src.fill_buf().map_err(io)?;
-    let starts_with_markup = head
-        .strip_prefix(b"\xef\xbb\xbf".as_slice())
-        .unwrap_or(head)
-        .iter()
-        .find(|c| !c.is_ascii_whitespace())
-        == Some(&b'<');
-    if ext_xml || starts_with_markup {
-        xml::read_trackmate_xml(src, path, opts)
-    } else {
-        drop(src);
-        parse_tracks_csv(&read_file(path)?, path, opts)
+    // XML is streamed (a session runs to a gigabyte); CSV is read whole and parsed in
+    // parallel chunks.
+    let file = std::fs::File::open(path).map_err(io)?;
+    std::thread::scope(|s| {
+        let mut src = ReadAhead::start(s, file);
+        let head = src.fill_buf().map_err(io)?;
+        let starts_with_markup = head
+            .strip_prefix(b"\xef\xbb\xbf".as_slice())
+            .unwrap_or(head)
+            .iter()
+            .find(|c| !c.is_ascii_whitespace())
+            == Some(&b'<');
+        if ext_xml || starts_with_markup {
+            xml::read_trackmate_xml(src, path, opts)
+        } else {
+            drop(src);
+            parse_tracks_csv(&read_file(path)?, path, opts)
+        }
+    })
+}
+
+/// A file read ahead on a second thread in 1 MiB pieces, so that the kernel's copy of
+/// the next piece overlaps the parse of this one. Dropping it stops the thread.
+struct ReadAhead {
+    rx: std::sync::mpsc::Receiver<std::io::Result<Vec<u8>>>,
+    spare: std::sync::mpsc::Sender<Vec<u8>>,
+    cur: Vec<u8>,
+    pos: usize,
+    end: bool,
+}
+
+impl ReadAhead {
+    const PIECE: u64 = 1 << 20;
+
+    fn start<'s>(s: &'s std::thread::Scope<'s, '_>, mut file: std::fs::File) -> Self {
+        use std::io::Read;
+        let (tx, rx) = std::sync::mpsc::sync_channel(4);
+        let (spare, spares) = std::sync::mpsc::channel::<Vec<u8>>();
+        s.spawn(move || loop {
+            let mut b = spares
+                .try_recv()
+                .unwrap_or_else(|_| Vec::with_capacity(Self::PIECE as usize));
+            b.clear();
+            let r = (&mut file).take(Self::PIECE).read_to_end(&mut b);
+            let last = !matches!(r, Ok(n) if n > 0);
+            // A closed channel: the reader has stopped.
+            if tx.send(r.map(|_| b)).is_err() || last {
+                return;
+            }
+        });
+        ReadAhead {
+            rx,
+            spare,
+            cur: Vec::new(),
+            pos: 0,
+            end: false,
+        }
+    }
+}
+
+impl std::io::Read for ReadAhead {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        use std::io::BufRead;
+        let n = self.fill_buf()?.read(out)?;
+        self.consume(n);
+        Ok(n)
+    }
+}
+
+impl std::io::BufRead for ReadAhead {
+    fn fill_buf(&mut self) -> std::io::Result<&[u8]> {
+        while self.pos == self.cur.len() && !self.end {
+            match self.rx.recv() {
+                Ok(Ok(b)) if !b.is_empty() => {
+                    let old = std::mem::replace(&mut self.cur, b);
+                    let _ = self.spare.send(old);
+                    self.pos = 0;
+                }
+                Ok(Err(e)) => {
+                    self.end = true;
+                    return Err(e);
+                }
+                _ => self.end = true,
+            }
+        }
+        Ok(&self.cur[self.pos..])
+    }
+    fn consume(&mut self, n: usize) {
+        self.pos = (self.pos + n).min(self.cur.len());
     }
 }
 

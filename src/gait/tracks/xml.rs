@@ -6,9 +6,11 @@
 //! - the "Export tracks to XML" layout (`<Tracks>` / `<particle>` / `<detection>`).
 //!
 //! Session files of a million spots run to hundreds of megabytes, so nothing here may
-//! be quadratic: line numbers come from a counter that only moves forward with the
-//! parser, spot and edge attributes are read on a second thread while the markup pass
-//! goes on, and edges find their spots through a direct ID table (or binary search).
+//! be quadratic and little may be slow: the file streams through one buffer, line
+//! numbers come from a counter that only moves forward with the bytes consumed, runs of
+//! plain `<Spot .../>` and `<Edge .../>` elements are read straight from the buffer in
+//! one walk per tag (quick-xml reads the rest and anything irregular), and edges find
+//! their spots through a direct ID table (or binary search).
 //!
 //! The file must be well formed to the end. A session cut short loses tracks silently
 //! if the reader stops at the break, so truncation and malformed markup are errors
@@ -117,7 +119,7 @@ impl<'p, R: BufRead> Xml<'p, R> {
             // quick-xml meets the error again and reports it.
             return;
         };
-        let (mut i, mut done) = (0usize, 0usize);
+        let (mut i, mut done, mut line_done) = (0usize, 0usize, line);
         loop {
             while let Some(c) = rest.get(i).filter(|c| c.is_ascii_whitespace()) {
                 line += usize::from(*c == b'\n');
@@ -139,9 +141,11 @@ impl<'p, R: BufRead> Xml<'p, R> {
             }
             line += newlines(&after[..len]);
             i += 1 + name.len() + len;
-            done = i;
+            (done, line_done) = (i, line);
         }
-        src.consume(done);
+        // Counted here already: consume without counting again.
+        src.inner.consume(done);
+        src.line = line_done;
     }
 
     /// The next event and the line of its first byte. End of input inside an element
