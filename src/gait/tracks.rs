@@ -113,24 +113,133 @@ impl TrackSet {
 /// TrackMate session or track export, anything else as CSV (TrackMate spots or plain
 /// `track,t,x,y`, told apart by the header).
 pub fn read_tracks(path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
-    let bytes = crate::io::read_bytes(path)?;
-    let is_xml = path
+    use std::io::BufRead;
+    let io = |e| Error::io(path, e);
+    let ext_xml = path
         .extension()
         .and_then(|e| e.to_str())
-        .is_some_and(|e| e.eq_ignore_ascii_case("xml"))
-        || bytes
+        .is_some_and(|e| e.eq_ignore_ascii_case("xml"));
+    // XML is streamed (a session runs to a gigabyte); CSV is read whole and parsed in
+    // parallel chunks.
+    let file = std::fs::File::open(path).map_err(io)?;
+    std::thread::scope(|s| {
+        let mut src = ReadAhead::start(s, file);
+        let head = src.fill_buf().map_err(io)?;
+        let starts_with_markup = head
             .strip_prefix(b"\xef\xbb\xbf".as_slice())
-            .unwrap_or(&bytes)
+            .unwrap_or(head)
             .iter()
             .find(|c| !c.is_ascii_whitespace())
             == Some(&b'<');
-    if is_xml {
-        let r = parse_trackmate_xml(&bytes, path, opts);
-        drop(bytes);
-        r
-    } else {
-        parse_tracks_csv(&bytes, path, opts)
+        if ext_xml || starts_with_markup {
+            xml::read_trackmate_xml(src, path, opts)
+        } else {
+            drop(src);
+            parse_tracks_csv(&read_file(path)?, path, opts)
+        }
+    })
+}
+
+/// A file read ahead on a second thread in 1 MiB pieces, so that the kernel's copy of
+/// the next piece overlaps the parse of this one. Dropping it stops the thread.
+struct ReadAhead {
+    rx: std::sync::mpsc::Receiver<std::io::Result<Vec<u8>>>,
+    spare: std::sync::mpsc::Sender<Vec<u8>>,
+    cur: Vec<u8>,
+    pos: usize,
+    end: bool,
+}
+
+impl ReadAhead {
+    const PIECE: u64 = 1 << 20;
+
+    fn start<'s>(s: &'s std::thread::Scope<'s, '_>, mut file: std::fs::File) -> Self {
+        use std::io::Read;
+        let (tx, rx) = std::sync::mpsc::sync_channel(4);
+        let (spare, spares) = std::sync::mpsc::channel::<Vec<u8>>();
+        s.spawn(move || loop {
+            let mut b = spares
+                .try_recv()
+                .unwrap_or_else(|_| Vec::with_capacity(Self::PIECE as usize));
+            b.clear();
+            let r = (&mut file).take(Self::PIECE).read_to_end(&mut b);
+            let last = !matches!(r, Ok(n) if n > 0);
+            // A closed channel: the reader has stopped.
+            if tx.send(r.map(|_| b)).is_err() || last {
+                return;
+            }
+        });
+        ReadAhead {
+            rx,
+            spare,
+            cur: Vec::new(),
+            pos: 0,
+            end: false,
+        }
     }
+}
+
+impl std::io::Read for ReadAhead {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        use std::io::BufRead;
+        let n = self.fill_buf()?.read(out)?;
+        self.consume(n);
+        Ok(n)
+    }
+}
+
+impl std::io::BufRead for ReadAhead {
+    fn fill_buf(&mut self) -> std::io::Result<&[u8]> {
+        while self.pos == self.cur.len() && !self.end {
+            match self.rx.recv() {
+                Ok(Ok(b)) if !b.is_empty() => {
+                    let old = std::mem::replace(&mut self.cur, b);
+                    let _ = self.spare.send(old);
+                    self.pos = 0;
+                }
+                Ok(Err(e)) => {
+                    self.end = true;
+                    return Err(e);
+                }
+                _ => self.end = true,
+            }
+        }
+        Ok(&self.cur[self.pos..])
+    }
+    fn consume(&mut self, n: usize) {
+        self.pos = (self.pos + n).min(self.cur.len());
+    }
+}
+
+/// The whole file, read in two halves at once when it is large: a session XML of a
+/// million spots is most of a gigabyte, and the kernel's copy into fresh memory
+/// (page faults included) took a quarter of the reading time on one core.
+fn read_file(path: &Path) -> Result<Vec<u8>> {
+    #[cfg(unix)]
+    {
+        use std::os::unix::fs::FileExt;
+        let io = |e| Error::io(path, e);
+        let file = std::fs::File::open(path).map_err(io)?;
+        let len = file.metadata().map_err(io)?.len();
+        if (32 << 20..1 << 40).contains(&len) {
+            let mut buf = vec![0u8; len as usize];
+            let half = len / 2;
+            let (a, b) = buf.split_at_mut(half as usize);
+            let (ra, rb) = std::thread::scope(|s| {
+                let h = s.spawn(|| file.read_exact_at(b, half));
+                (file.read_exact_at(a, 0), h.join())
+            });
+            // A file that changed length while read is read again the plain way.
+            let mut probe = [0u8; 1];
+            if ra.is_ok()
+                && matches!(rb, Ok(Ok(())))
+                && matches!(file.read_at(&mut probe, len), Ok(0))
+            {
+                return Ok(buf);
+            }
+        }
+    }
+    crate::io::read_bytes(path)
 }
 
 /// One spot as read, before the track is assembled.

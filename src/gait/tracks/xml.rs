@@ -6,9 +6,11 @@
 //! - the "Export tracks to XML" layout (`<Tracks>` / `<particle>` / `<detection>`).
 //!
 //! Session files of a million spots run to hundreds of megabytes, so nothing here may
-//! be quadratic: line numbers come from a counter that only moves forward with the
-//! parser, spot and edge attributes are read on a second thread while the markup pass
-//! goes on, and edges find their spots through a direct ID table (or binary search).
+//! be quadratic and little may be slow: the file streams through one buffer, line
+//! numbers come from a counter that only moves forward with the bytes consumed, runs of
+//! plain `<Spot .../>` and `<Edge .../>` elements are read straight from the buffer in
+//! one walk per tag (quick-xml reads the rest and anything irregular), and edges find
+//! their spots through a direct ID table (or binary search).
 //!
 //! The file must be well formed to the end. A session cut short loses tracks silently
 //! if the reader stops at the break, so truncation and malformed markup are errors
@@ -19,152 +21,181 @@ use crate::error::{Error, Result};
 use quick_xml::events::{attributes::Attribute, BytesStart, Event};
 use quick_xml::Reader;
 use std::collections::BTreeMap;
+use std::io::{BufRead, Read};
 use std::path::Path;
 
 const FIX_DAMAGED: &str =
     "the file is damaged or cut short: save it again from TrackMate (File > Save) or copy it again";
 
-/// Line numbers by an incremental count of newlines, so asking for the line of every
-/// element of a file costs one pass over it in total.
-struct Lines {
-    off: usize,
+/// The input with a running count of the newlines consumed, so that the line of
+/// every element costs one pass over the file in total and no byte need be kept once
+/// read.
+struct Counted<R> {
+    inner: R,
+    /// Line of the next byte to be consumed.
     line: usize,
 }
 
-impl Lines {
-    fn at(&mut self, bytes: &[u8], off: usize) -> usize {
-        let off = off.min(bytes.len());
-        let count = |b: &[u8]| memchr::memchr_iter(b'\n', b).count();
-        if off >= self.off {
-            self.line += count(&bytes[self.off..off]);
-        } else {
-            self.line -= count(&bytes[off..self.off]);
+impl<R: BufRead> Read for Counted<R> {
+    fn read(&mut self, out: &mut [u8]) -> std::io::Result<usize> {
+        let n = self.fill_buf()?.read(out)?;
+        self.consume(n);
+        Ok(n)
+    }
+}
+
+impl<R: BufRead> BufRead for Counted<R> {
+    fn fill_buf(&mut self) -> std::io::Result<&[u8]> {
+        self.inner.fill_buf()
+    }
+    fn consume(&mut self, n: usize) {
+        if n > 0 {
+            // Filled already, so this does no I/O.
+            if let Ok(b) = self.inner.fill_buf() {
+                self.line += memchr::memchr_iter(b'\n', &b[..n.min(b.len())]).count();
+            }
         }
-        self.off = off;
-        self.line
+        self.inner.consume(n);
     }
 }
 
 /// The event stream with the bookkeeping the error messages need.
-struct Xml<'a> {
-    reader: Reader<&'a [u8]>,
-    bytes: &'a [u8],
-    path: &'a Path,
-    lines: Lines,
-    /// Byte offsets of the `<` of every element still open, to name the element a
-    /// truncated file ends inside.
-    open: Vec<usize>,
+struct Xml<'p, R> {
+    reader: Reader<Counted<R>>,
+    path: &'p Path,
+    /// Name and line of every element still open, to name the element a truncated
+    /// file ends inside.
+    open: Vec<(String, usize)>,
 }
 
 fn lossy(b: &[u8]) -> String {
     String::from_utf8_lossy(b).into_owned()
 }
 
-impl<'a> Xml<'a> {
-    fn new(bytes: &'a [u8], path: &'a Path) -> Self {
-        let mut reader = Reader::from_reader(bytes);
+fn newlines(b: &[u8]) -> usize {
+    memchr::memchr_iter(b'\n', b).count()
+}
+
+impl<'p, R: BufRead> Xml<'p, R> {
+    fn new(inner: R, path: &'p Path) -> Self {
+        let mut reader = Reader::from_reader(Counted { inner, line: 1 });
         reader.config_mut().check_end_names = true;
         Xml {
             reader,
-            bytes,
             path,
-            lines: Lines { off: 0, line: 1 },
             open: Vec::new(),
         }
     }
 
-    fn line(&mut self, off: usize) -> usize {
-        self.lines.at(self.bytes, off)
+    /// Line of the next byte quick-xml will read.
+    fn line_now(&self) -> usize {
+        self.reader.get_ref().line
     }
 
-    /// An error at byte `off`; `what` names the element (and attribute).
+    /// An error on line `line`; `what` names the element (and attribute).
     fn err(
-        &mut self,
-        off: usize,
+        &self,
+        line: usize,
         what: impl std::fmt::Display,
         problem: impl Into<String>,
         fix: impl Into<String>,
     ) -> Error {
-        let line = self.line(off);
         Error::bad_input(self.path, format!("line {line}, {what}"), problem, fix)
     }
 
-    /// Name of the element whose `<` is at `off`.
-    fn name_at(&self, off: usize) -> String {
-        let rest = &self.bytes[(off + 1).min(self.bytes.len())..];
-        let end = rest
-            .iter()
-            .position(|&c| c.is_ascii_whitespace() || c == b'>' || c == b'/')
-            .unwrap_or(rest.len());
-        lossy(&rest[..end.min(64)])
+    /// Read a run of sibling elements `<name .../>` straight from the input buffer,
+    /// without quick-xml: a session holds a million spots and as many edges, and
+    /// finding the end of each tag (quick-xml) and then its attributes (a second walk)
+    /// went over every byte twice. The run ends at the first element that is not one,
+    /// or is not in the plain form `<name key="value" .../>` (space-separated, no space
+    /// around `=`), or runs past the bytes buffered, or that `sink` declines; that
+    /// element is left to quick-xml and the careful path, which reads or refuses it
+    /// with the usual message. Only called when quick-xml has just returned an event,
+    /// so that it expects text or markup next, as it does after a self-closing element.
+    fn run(&mut self, name: &[u8], sink: &mut impl Plain) {
+        let src = self.reader.get_mut();
+        let mut line = src.line;
+        let Ok(rest) = src.fill_buf() else {
+            // quick-xml meets the error again and reports it.
+            return;
+        };
+        let (mut i, mut done, mut line_done) = (0usize, 0usize, line);
+        loop {
+            while let Some(c) = rest.get(i).filter(|c| c.is_ascii_whitespace()) {
+                line += usize::from(*c == b'\n');
+                i += 1;
+            }
+            let Some(after) = rest[i..]
+                .strip_prefix(b"<")
+                .and_then(|t| t.strip_prefix(name))
+                .filter(|t| t.first().is_some_and(|c| c.is_ascii_whitespace()))
+            else {
+                break;
+            };
+            sink.reset();
+            let Some(len) = plain_empty_tag(after, sink) else {
+                break;
+            };
+            if !sink.commit(line) {
+                break;
+            }
+            line += newlines(&after[..len]);
+            i += 1 + name.len() + len;
+            (done, line_done) = (i, line);
+        }
+        // Counted here already: consume without counting again.
+        src.inner.consume(done);
+        src.line = line_done;
     }
 
-    /// The next event and the offset of its first byte. End of input inside an
-    /// element is an error here, so callers never see a truncated file as complete.
-    fn next(&mut self) -> Result<(Event<'a>, usize)> {
-        let off = self.reader.buffer_position() as usize;
-        match self.reader.read_event() {
-            Ok(Event::Start(e)) => {
-                self.open.push(off);
-                Ok((Event::Start(e), off))
-            }
-            Ok(Event::End(e)) => {
-                self.open.pop();
-                Ok((Event::End(e), off))
-            }
-            Ok(Event::Eof) => match self.open.last().copied() {
-                Some(o) => {
-                    let name = self.name_at(o);
-                    let opened = self.line(o);
-                    let end = self.bytes.len();
-                    Err(self.err(
-                        end,
-                        "end of file",
-                        format!("the file ends inside <{name}> (opened on line {opened})"),
-                        FIX_DAMAGED,
-                    ))
+    /// The next event and the line of its first byte. End of input inside an element
+    /// is an error here, so callers never see a truncated file as complete.
+    fn next<'b>(&mut self, buf: &'b mut Vec<u8>) -> Result<(Event<'b>, usize)> {
+        buf.clear();
+        match self.reader.read_event_into(buf) {
+            Ok(ev) => {
+                // The event's bytes are consumed; its delimiters hold no newline.
+                let line = self.line_now() - newlines(&ev);
+                match &ev {
+                    Event::Start(e) => self.open.push((lossy(e.name().as_ref()), line)),
+                    Event::End(_) => {
+                        self.open.pop();
+                    }
+                    Event::Eof => {
+                        if let Some((name, opened)) = self.open.last() {
+                            return Err(self.err(
+                                line,
+                                "end of file",
+                                format!("the file ends inside <{name}> (opened on line {opened})"),
+                                FIX_DAMAGED,
+                            ));
+                        }
+                    }
+                    _ => {}
                 }
-                None => Ok((Event::Eof, off)),
-            },
-            Ok(ev) => Ok((ev, off)),
+                Ok((ev, line))
+            }
             Err(e) => {
-                let at = (self.reader.error_position() as usize).max(off);
-                let what = match self.open.last().copied() {
-                    Some(o) => format!("inside <{}>", self.name_at(o)),
+                let what = match self.open.last() {
+                    Some((name, _)) => format!("inside <{name}>"),
                     None => "before the root element".to_string(),
                 };
-                Err(self.err(at, what, format!("malformed XML ({e})"), FIX_DAMAGED))
+                Err(self.err(
+                    self.line_now(),
+                    what,
+                    format!("malformed XML ({e})"),
+                    FIX_DAMAGED,
+                ))
             }
         }
     }
 
-    /// The span of the attributes of `e`, the element just read, whose `<` is at `off`.
-    /// The slice reader lends the element's bytes from the input, so the attribute text
-    /// is found by its address, which cannot drift from the input as counted positions
-    /// could; the count from the reader's position is the fallback.
-    fn span(&self, e: &BytesStart, off: usize, is_start: bool, context: Option<i64>) -> Span {
-        let raw = e.attributes_raw();
-        let start = (raw.as_ptr() as usize).wrapping_sub(self.bytes.as_ptr() as usize);
-        let attrs = if start <= self.bytes.len() && raw.len() <= self.bytes.len() - start {
-            (start, start + raw.len())
-        } else {
-            let end = self.reader.buffer_position() as usize;
-            let a = (off + 1 + e.name().as_ref().len()).min(end);
-            (a, end.saturating_sub(if is_start { 1 } else { 2 }).max(a))
-        };
-        Span {
-            off,
-            attrs,
-            context,
-        }
-    }
-
-    /// Call `f` on every attribute of `e`; a malformed attribute is an error naming
-    /// the element.
+    /// Call `f` on every attribute of `e`, the element on line `line`; a malformed
+    /// attribute is an error naming the element.
     fn attrs(
-        &mut self,
+        &self,
         e: &BytesStart,
-        off: usize,
+        line: usize,
         mut f: impl FnMut(&Attribute) -> std::result::Result<(), String>,
     ) -> Result<()> {
         for a in e.attributes() {
@@ -174,19 +205,62 @@ impl<'a> Xml<'a> {
             };
             if let Err(problem) = res {
                 let name = lossy(e.name().as_ref());
-                return Err(self.err(off, format!("<{name}>"), problem, FIX_DAMAGED));
+                return Err(self.err(line, format!("<{name}>"), problem, FIX_DAMAGED));
             }
         }
         Ok(())
     }
 }
 
+/// A plain decimal (`-12.345`, at most 15 digits) by Clinger's fast path: the digits
+/// as an integer below 2^53 and a power of ten below 1e23 are both exact in f64, so one
+/// division gives the correctly rounded value, the same as `str::parse`, at a fraction
+/// of its cost; anything else (exponents, long mantissas, spaces) goes to `str::parse`.
+fn fast_decimal(v: &[u8]) -> Option<f64> {
+    const POW10: [f64; 16] = [
+        1e0, 1e1, 1e2, 1e3, 1e4, 1e5, 1e6, 1e7, 1e8, 1e9, 1e10, 1e11, 1e12, 1e13, 1e14, 1e15,
+    ];
+    let (neg, d) = match v.first()? {
+        b'-' => (true, &v[1..]),
+        _ => (false, v),
+    };
+    if d.is_empty() || d.len() > 16 {
+        return None;
+    }
+    let (mut m, mut digits, mut frac, mut dot) = (0u64, 0usize, 0usize, false);
+    for &c in d {
+        match c {
+            b'0'..=b'9' => {
+                m = m * 10 + u64::from(c - b'0');
+                digits += 1;
+                frac += usize::from(dot);
+            }
+            b'.' if !dot => dot = true,
+            _ => return None,
+        }
+    }
+    if digits == 0 || digits > 15 {
+        return None;
+    }
+    let x = m as f64 / POW10[frac];
+    Some(if neg { -x } else { x })
+}
+
 fn num(v: &[u8]) -> Option<f64> {
+    if let Some(x) = fast_decimal(v) {
+        return Some(x);
+    }
     let v: f64 = std::str::from_utf8(v).ok()?.trim().parse().ok()?;
     v.is_finite().then_some(v)
 }
 
 fn int(v: &[u8]) -> Option<i64> {
+    if let Some(d) = v.strip_prefix(b"-").or(Some(v)) {
+        if !d.is_empty() && d.len() <= 18 && d.iter().all(u8::is_ascii_digit) {
+            let n = d.iter().fold(0i64, |n, &c| n * 10 + i64::from(c - b'0'));
+            return Some(if d.len() < v.len() { -n } else { n });
+        }
+    }
     let s = std::str::from_utf8(v).ok()?.trim();
     s.parse::<i64>().ok().or_else(|| {
         let f: f64 = s.parse().ok()?;
@@ -207,14 +281,27 @@ pub fn parse_trackmate_xml(
     path: &Path,
     opts: &ReadOptions,
 ) -> Result<TrackSet> {
-    // quick-xml skips a byte-order mark and counts positions after it.
-    let bytes = bytes.as_ref();
-    let bytes = bytes
-        .strip_prefix(b"\xef\xbb\xbf".as_slice())
-        .unwrap_or(bytes);
-    let mut xml = Xml::new(bytes, path);
+    read_trackmate_xml(bytes.as_ref(), path, opts)
+}
+
+/// [`parse_trackmate_xml`] on a stream: a file is read through one reused buffer, so a
+/// session of a gigabyte neither waits to be read whole nor is held in memory.
+pub(super) fn read_trackmate_xml<R: BufRead>(
+    mut src: R,
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<TrackSet> {
+    if src
+        .fill_buf()
+        .map_err(|e| Error::io(path, e))?
+        .starts_with(b"\xef\xbb\xbf")
+    {
+        src.consume(3);
+    }
+    let mut xml = Xml::new(src, path);
+    let mut buf = Vec::new();
     loop {
-        let (ev, off) = xml.next()?;
+        let (ev, off) = xml.next(&mut buf)?;
         match ev {
             Event::Start(e) => {
                 return match e.name().as_ref() {
@@ -329,8 +416,8 @@ fn xml_time_scale(
 /// The "Export tracks to XML" layout: `<Tracks spaceUnits frameInterval timeUnits>`
 /// holding `<particle>` elements of `<detection t= x= y= />`, `t` the frame number.
 /// Particles are numbered from 0 in file order.
-fn parse_simple(
-    xml: &mut Xml,
+fn parse_simple<R: BufRead>(
+    xml: &mut Xml<R>,
     root: &BytesStart,
     root_off: usize,
     opts: &ReadOptions,
@@ -347,7 +434,7 @@ fn parse_simple(
         Ok(())
     })?;
     let mut warnings = Vec::new();
-    let root_line = xml.line(root_off);
+    let root_line = root_off;
     let lscale = xml_length_scale(
         space.as_deref(),
         (root_line, "<Tracks> attribute spaceUnits"),
@@ -385,6 +472,7 @@ fn parse_simple(
             ));
             }
         };
+    let mut buf = Vec::new();
     let mut raw: BTreeMap<i64, RawTrack> = BTreeMap::new();
     let mut pid: i64 = -1;
     // Depth below the root, and the depth of the open <particle> if any: detections
@@ -392,7 +480,7 @@ fn parse_simple(
     let mut depth = 0usize;
     let mut particle_depth: Option<usize> = None;
     loop {
-        let (ev, off) = xml.next()?;
+        let (ev, off) = xml.next(&mut buf)?;
         let is_start = matches!(ev, Event::Start(_));
         match ev {
             Event::Start(ref e) | Event::Empty(ref e) => {
@@ -426,7 +514,7 @@ fn parse_simple(
                             _ => {
                                 entry.bad_rows += 1;
                                 if entry.bad_rows <= 3 {
-                                    let line = xml.line(off);
+                                    let line = off;
                                     entry.warnings.push(format!(
                                         "line {line}: <detection> without numeric t, x, y dropped"
                                     ));
@@ -464,7 +552,7 @@ struct SessionSpot {
     t: Option<f64>,
     x: f64,
     y: f64,
-    /// Offset of the element, for messages.
+    /// Line of the element, for messages.
     off: usize,
     /// Line of the element when a coordinate is missing (0 when the spot is usable).
     bad_line: usize,
@@ -478,15 +566,22 @@ struct SessionTrack {
     edges: std::ops::Range<usize>,
 }
 
-/// Where one `<Spot>` or `<Edge>` start tag lies, so that its attributes can be read
-/// on a second thread while the sequential pass checks the markup.
-struct Span {
-    /// Offset of the `<`.
+/// A `<Spot>` or `<Edge>` start tag that [`Xml::run`] left to the careful path.
+struct Span<'b> {
+    /// Line of the `<`.
     off: usize,
-    /// The attribute text: `bytes[attrs.0..attrs.1]`.
-    attrs: (usize, usize),
+    /// The attribute text.
+    attrs: &'b [u8],
     /// For a spot, the frame of its `SpotsInFrame`; for an edge, the index of its track.
     context: Option<i64>,
+}
+
+fn span<'b>(e: &'b BytesStart, line: usize, context: Option<i64>) -> Span<'b> {
+    Span {
+        off: line,
+        attrs: e.attributes_raw(),
+        context,
+    }
 }
 
 /// Walk the attributes of one start tag (the text after the element name), calling
@@ -555,10 +650,10 @@ fn scan_attrs<'b>(
 }
 
 /// A `<Spot>` read from its span; `Err((offset, what, problem))` for one that cannot be.
-fn read_spot(bytes: &[u8], sp: &Span) -> std::result::Result<SessionSpot, (usize, String, String)> {
+fn read_spot(sp: &Span) -> std::result::Result<SessionSpot, (usize, String, String)> {
     let (mut id, mut x, mut y, mut t, mut frame) = (None, None, None, None, None);
     let mut found = 0;
-    scan_attrs(&bytes[sp.attrs.0..sp.attrs.1], |k, v| {
+    scan_attrs(sp.attrs, |k, v| {
         match k {
             b"ID" => id = int(v),
             b"POSITION_X" => x = num(v),
@@ -593,20 +688,16 @@ fn read_spot(bytes: &[u8], sp: &Span) -> std::result::Result<SessionSpot, (usize
         x: x.unwrap_or(f64::NAN),
         y: y.unwrap_or(f64::NAN),
         off: sp.off,
-        // Marked here, numbered later by the forward-only line counter.
-        bad_line: usize::from(bad),
+        bad_line: if bad { sp.off } else { 0 },
     })
 }
 
 /// An `<Edge>` read from its span: (track index, source ID, target ID, offset).
 type EdgeRec = (usize, i64, i64, usize);
 
-fn read_edge(
-    bytes: &[u8],
-    sp: &Span,
-) -> std::result::Result<Option<EdgeRec>, (usize, String, String)> {
+fn read_edge(sp: &Span) -> std::result::Result<Option<EdgeRec>, (usize, String, String)> {
     let (mut s, mut g) = (None, None);
-    scan_attrs(&bytes[sp.attrs.0..sp.attrs.1], |k, v| {
+    scan_attrs(sp.attrs, |k, v| {
         match k {
             b"SPOT_SOURCE_ID" => s = int(v),
             b"SPOT_TARGET_ID" => g = int(v),
@@ -638,109 +729,172 @@ fn read_edge(
     }
 }
 
-/// A failure found while reading a span: (offset, element/attribute, problem).
-type Fail = (usize, String, String);
-
-/// Spans on their way to the attribute-reading thread.
-enum Batch {
-    Spots(Vec<Span>),
-    Edges(Vec<Span>),
+/// What [`Xml::run`] hands the attributes of each plain element to.
+trait Plain {
+    /// A new element begins.
+    fn reset(&mut self);
+    /// One attribute, the value raw (not unescaped); false declines the element.
+    fn attr(&mut self, key: &[u8], value: &[u8]) -> bool;
+    /// The element ended well, its `<` at byte `off`; false declines it.
+    fn commit(&mut self, off: usize) -> bool;
 }
 
-/// Collects spans into batches for the second thread, so that reading the attributes
-/// (most of the work in a session file) overlaps the sequential markup pass.
-/// Small files keep their batches (`tx` None) and read them afterwards, since a
-/// thread costs more than it saves there.
-struct Pipe {
-    tx: Option<std::sync::mpsc::SyncSender<Batch>>,
-    held: Vec<Batch>,
-    spots: Vec<Span>,
-    edges: Vec<Span>,
-}
+/// Bytes that end an attribute name in the plain form: `=`, quotes, markup, spaces.
+const ENDS_NAME: [bool; 256] = {
+    let mut t = [false; 256];
+    let ends = b"=\"'<>/ \t\r\n\x0c";
+    let mut k = 0;
+    while k < ends.len() {
+        t[ends[k] as usize] = true;
+        k += 1;
+    }
+    t
+};
 
-impl Pipe {
-    const BATCH: usize = 4096;
-
-    fn send(&mut self, b: Batch) {
-        match &self.tx {
-            // A closed channel means the reader thread has stopped at a failure.
-            Some(tx) => {
-                let _ = tx.send(b);
-            }
-            None => self.held.push(b),
+/// The attributes of a self-closing tag in the plain form `key="value" ... />`, `s`
+/// starting after the element name: the length through `/>`, or None when the tag is
+/// not in that form, is cut short, or `sink` declines it.
+fn plain_empty_tag(s: &[u8], sink: &mut impl Plain) -> Option<usize> {
+    let n = s.len();
+    let mut i = 0;
+    loop {
+        let ws = i;
+        while i < n && s[i].is_ascii_whitespace() {
+            i += 1;
         }
-    }
-
-    fn spot(&mut self, sp: Span) {
-        self.spots.push(sp);
-        if self.spots.len() == Self::BATCH {
-            let b = std::mem::replace(&mut self.spots, Vec::with_capacity(Self::BATCH));
-            self.send(Batch::Spots(b));
-        }
-    }
-
-    fn edge(&mut self, sp: Span) {
-        self.edges.push(sp);
-        if self.edges.len() == Self::BATCH {
-            let b = std::mem::replace(&mut self.edges, Vec::with_capacity(Self::BATCH));
-            self.send(Batch::Edges(b));
-        }
-    }
-
-    /// Send the last batches and close the channel; the batches held, if any.
-    fn finish(mut self) -> Vec<Batch> {
-        let (s, e) = (
-            std::mem::take(&mut self.spots),
-            std::mem::take(&mut self.edges),
-        );
-        self.send(Batch::Spots(s));
-        self.send(Batch::Edges(e));
-        self.held
-    }
-}
-
-/// What the reader thread returns: spots and edges in file order, and the first
-/// failure in file order (of spots and of edges, the earlier), whatever the timing.
-struct Parsed {
-    spots: Vec<SessionSpot>,
-    edges: Vec<EdgeRec>,
-    fail: Option<Fail>,
-}
-
-fn read_batches(bytes: &[u8], rx: impl IntoIterator<Item = Batch>) -> Parsed {
-    let (mut spots, mut edges) = (Vec::new(), Vec::new());
-    let (mut spot_fail, mut edge_fail): (Option<Fail>, Option<Fail>) = (None, None);
-    for b in rx {
-        match b {
-            Batch::Spots(v) if spot_fail.is_none() => {
-                for sp in &v {
-                    match read_spot(bytes, sp) {
-                        Ok(s) => spots.push(s),
-                        Err(f) => {
-                            spot_fail = Some(f);
-                            break;
-                        }
-                    }
-                }
-            }
-            Batch::Edges(v) if edge_fail.is_none() => {
-                for sp in &v {
-                    match read_edge(bytes, sp) {
-                        Ok(e) => edges.extend(e),
-                        Err(f) => {
-                            edge_fail = Some(f);
-                            break;
-                        }
-                    }
-                }
-            }
+        match *s.get(i)? {
+            b'/' => return (s.get(i + 1) == Some(&b'>')).then_some(i + 2),
+            _ if i == ws => return None,
             _ => {}
         }
+        let k = i;
+        while i < n && !ENDS_NAME[usize::from(s[i])] {
+            i += 1;
+        }
+        if i == k || s.get(i) != Some(&b'=') {
+            return None;
+        }
+        let q = *s.get(i + 1)?;
+        if q != b'"' && q != b'\'' {
+            return None;
+        }
+        // Values are short (a number): a plain loop beats memchr's setup.
+        let v = i + 2;
+        let mut e = v;
+        while *s.get(e)? != q {
+            e += 1;
+        }
+        if !sink.attr(&s[k..i], &s[v..e]) {
+            return None;
+        }
+        i = e + 1;
     }
-    Parsed {
-        spots,
-        edges,
-        fail: spot_fail.into_iter().chain(edge_fail).min_by_key(|f| f.0),
+}
+
+/// Spots read by [`Xml::run`], the same as [`read_spot`] reads them; a spot it would
+/// refuse, or one with a feature written twice, is declined and left to it.
+struct SpotSink {
+    id: Option<i64>,
+    x: Option<f64>,
+    y: Option<f64>,
+    t: Option<f64>,
+    frame: Option<i64>,
+    seen: u8,
+    /// The frame of the enclosing `SpotsInFrame`.
+    context: Option<i64>,
+    out: Vec<SessionSpot>,
+}
+
+impl Plain for SpotSink {
+    fn reset(&mut self) {
+        (self.id, self.x, self.y, self.t, self.frame, self.seen) =
+            (None, None, None, None, None, 0);
+    }
+    fn attr(&mut self, key: &[u8], v: &[u8]) -> bool {
+        let bit = match key {
+            b"ID" => {
+                self.id = int(v);
+                1
+            }
+            b"POSITION_X" => {
+                self.x = num(v);
+                2
+            }
+            b"POSITION_Y" => {
+                self.y = num(v);
+                4
+            }
+            b"POSITION_T" => {
+                self.t = num(v);
+                8
+            }
+            b"FRAME" => {
+                self.frame = int(v);
+                16
+            }
+            _ => return true,
+        };
+        let fresh = self.seen & bit == 0;
+        self.seen |= bit;
+        fresh
+    }
+    fn commit(&mut self, off: usize) -> bool {
+        let Some(id) = self.id else {
+            return false;
+        };
+        let frame = self.frame.or(self.context);
+        let bad = self.x.is_none() || self.y.is_none() || (frame.is_none() && self.t.is_none());
+        self.out.push(SessionSpot {
+            id,
+            frame,
+            t: self.t,
+            x: self.x.unwrap_or(f64::NAN),
+            y: self.y.unwrap_or(f64::NAN),
+            off,
+            bad_line: if bad { off } else { 0 },
+        });
+        true
+    }
+}
+
+/// Edges read by [`Xml::run`], the same as [`read_edge`] reads them.
+struct EdgeSink {
+    s: Option<i64>,
+    g: Option<i64>,
+    seen: u8,
+    /// Index of the enclosing track.
+    track: Option<i64>,
+    out: Vec<EdgeRec>,
+}
+
+impl Plain for EdgeSink {
+    fn reset(&mut self) {
+        (self.s, self.g, self.seen) = (None, None, 0);
+    }
+    fn attr(&mut self, key: &[u8], v: &[u8]) -> bool {
+        let bit = match key {
+            b"SPOT_SOURCE_ID" => {
+                self.s = int(v);
+                1
+            }
+            b"SPOT_TARGET_ID" => {
+                self.g = int(v);
+                2
+            }
+            _ => return true,
+        };
+        let fresh = self.seen & bit == 0;
+        self.seen |= bit;
+        fresh
+    }
+    fn commit(&mut self, off: usize) -> bool {
+        match (self.s, self.g, self.track) {
+            (Some(s), Some(g), Some(t)) => {
+                self.out.push((t as usize, s, g, off));
+                true
+            }
+            _ => false,
+        }
     }
 }
 
@@ -761,8 +915,9 @@ enum Kind {
 /// The session file: spots from `Model/AllSpots`, tracks from the edges of
 /// `Model/AllTracks` restricted to `Model/FilteredTracks`, units from `Model`'s
 /// `spatialunits`/`timeunits`, the frame interval from `Settings/ImageData@timeinterval`.
-fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
+fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<TrackSet> {
     let path = xml.path;
+    let mut buf = Vec::new();
     let mut kinds = vec![Kind::TrackMate];
     let mut model: Option<(Option<String>, Option<String>, usize)> = None;
     let mut seen_spots = false;
@@ -771,169 +926,177 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
     let mut filtered: Option<Vec<i64>> = None;
     let mut image_dt: Option<(Option<String>, usize)> = None;
     let mut frame_here: Option<i64> = None;
-    let bytes = xml.bytes;
-    let threaded = bytes.len() >= 4 << 20;
-    let (tx, rx) = std::sync::mpsc::sync_channel::<Batch>(64);
-    let (pass, parsed) = std::thread::scope(|sc| {
-        let reader = threaded.then(|| sc.spawn(move || read_batches(bytes, rx)));
-        let mut pipe = Pipe {
-            tx: threaded.then_some(tx),
-            held: Vec::new(),
-            spots: Vec::with_capacity(Pipe::BATCH),
-            edges: Vec::with_capacity(Pipe::BATCH),
-        };
-        let pass = (|| -> Result<()> {
-            loop {
-                let (ev, off) = xml.next()?;
-                let is_start = matches!(ev, Event::Start(_));
-                match ev {
-                    Event::Start(ref e) | Event::Empty(ref e) => {
-                        let parent = *kinds.last().unwrap_or(&Kind::Other);
-                        let kind = match (parent, e.name().as_ref()) {
-                            (Kind::TrackMate, b"Model") => {
-                                let (mut su, mut tu) = (None, None);
-                                xml.attrs(e, off, |a| {
-                                    match a.key.as_ref() {
-                                        b"spatialunits" => su = Some(text(a)?),
-                                        b"timeunits" => tu = Some(text(a)?),
-                                        _ => {}
-                                    }
-                                    Ok(())
-                                })?;
-                                model = Some((su, tu, off));
-                                Kind::Model
+    let mut spot_sink = SpotSink {
+        id: None,
+        x: None,
+        y: None,
+        t: None,
+        frame: None,
+        seen: 0,
+        context: None,
+        out: Vec::new(),
+    };
+    let mut edge_sink = EdgeSink {
+        s: None,
+        g: None,
+        seen: 0,
+        track: None,
+        out: Vec::new(),
+    };
+    loop {
+        // Runs of plain spots and edges (nearly the whole file) bypass quick-xml.
+        match kinds.last() {
+            Some(&k @ (Kind::SpotsInFrame | Kind::AllSpots)) => {
+                spot_sink.context = (k == Kind::SpotsInFrame).then_some(frame_here).flatten();
+                xml.run(b"Spot", &mut spot_sink);
+            }
+            Some(Kind::Track) => {
+                edge_sink.track = tracks.len().checked_sub(1).map(|t| t as i64);
+                xml.run(b"Edge", &mut edge_sink);
+            }
+            _ => {}
+        }
+        let (ev, off) = xml.next(&mut buf)?;
+        let is_start = matches!(ev, Event::Start(_));
+        match ev {
+            Event::Start(ref e) | Event::Empty(ref e) => {
+                let parent = *kinds.last().unwrap_or(&Kind::Other);
+                let kind = match (parent, e.name().as_ref()) {
+                    (Kind::TrackMate, b"Model") => {
+                        let (mut su, mut tu) = (None, None);
+                        xml.attrs(e, off, |a| {
+                            match a.key.as_ref() {
+                                b"spatialunits" => su = Some(text(a)?),
+                                b"timeunits" => tu = Some(text(a)?),
+                                _ => {}
                             }
-                            (Kind::Model, b"AllSpots") => {
-                                seen_spots = true;
-                                Kind::AllSpots
+                            Ok(())
+                        })?;
+                        model = Some((su, tu, off));
+                        Kind::Model
+                    }
+                    (Kind::Model, b"AllSpots") => {
+                        seen_spots = true;
+                        Kind::AllSpots
+                    }
+                    (Kind::AllSpots, b"SpotsInFrame") => {
+                        let mut f = None;
+                        xml.attrs(e, off, |a| {
+                            if a.key.as_ref() == b"frame" {
+                                f = int(&a.value);
                             }
-                            (Kind::AllSpots, b"SpotsInFrame") => {
-                                let mut f = None;
-                                xml.attrs(e, off, |a| {
-                                    if a.key.as_ref() == b"frame" {
-                                        f = int(&a.value);
-                                    }
-                                    Ok(())
-                                })?;
-                                frame_here = f;
-                                Kind::SpotsInFrame
-                            }
-                            (Kind::SpotsInFrame | Kind::AllSpots, b"Spot") => {
-                                let frame = if parent == Kind::SpotsInFrame {
-                                    frame_here
-                                } else {
-                                    None
-                                };
-                                pipe.spot(xml.span(e, off, is_start, frame));
-                                Kind::Other
-                            }
-                            (Kind::Model, b"AllTracks") => {
-                                seen_tracks = true;
-                                Kind::AllTracks
-                            }
-                            (Kind::AllTracks, b"Track") => {
-                                let (mut id, mut name) = (None, String::new());
-                                xml.attrs(e, off, |a| {
-                                    match a.key.as_ref() {
-                                        b"TRACK_ID" => id = int(&a.value),
-                                        b"name" => name = text(a)?,
-                                        _ => {}
-                                    }
-                                    Ok(())
-                                })?;
-                                let Some(id) = id else {
-                                    return Err(xml.err(
-                                        off,
-                                        "<Track> attribute TRACK_ID",
-                                        "a track without a numeric TRACK_ID",
-                                        FIX_DAMAGED,
-                                    ));
-                                };
-                                tracks.push(SessionTrack {
-                                    id,
-                                    name,
-                                    off,
-                                    edges: 0..0,
-                                });
-                                Kind::Track
-                            }
-                            (Kind::Track, b"Edge") => {
-                                let track = tracks.len().checked_sub(1).map(|t| t as i64);
-                                pipe.edge(xml.span(e, off, is_start, track));
-                                Kind::Other
-                            }
-                            (Kind::Model, b"FilteredTracks") => {
-                                filtered.get_or_insert_with(Vec::new);
-                                Kind::FilteredTracks
-                            }
-                            (Kind::FilteredTracks, b"TrackID") => {
-                                let mut id = None;
-                                xml.attrs(e, off, |a| {
-                                    if a.key.as_ref() == b"TRACK_ID" {
-                                        id = int(&a.value);
-                                    }
-                                    Ok(())
-                                })?;
-                                let Some(id) = id else {
-                                    return Err(xml.err(
-                                        off,
-                                        "<TrackID> attribute TRACK_ID",
-                                        "a filtered-track entry without a numeric TRACK_ID",
-                                        FIX_DAMAGED,
-                                    ));
-                                };
-                                filtered.get_or_insert_with(Vec::new).push(id);
-                                Kind::Other
-                            }
-                            (Kind::TrackMate, b"Settings") => Kind::Settings,
-                            (Kind::Settings, b"ImageData") => {
-                                let mut ti = None;
-                                xml.attrs(e, off, |a| {
-                                    if a.key.as_ref() == b"timeinterval" {
-                                        ti = Some(text(a)?);
-                                    }
-                                    Ok(())
-                                })?;
-                                image_dt = Some((ti, off));
-                                Kind::Other
-                            }
-                            _ => Kind::Other,
+                            Ok(())
+                        })?;
+                        frame_here = f;
+                        Kind::SpotsInFrame
+                    }
+                    (Kind::SpotsInFrame | Kind::AllSpots, b"Spot") => {
+                        let frame = if parent == Kind::SpotsInFrame {
+                            frame_here
+                        } else {
+                            None
                         };
-                        if is_start {
-                            kinds.push(kind);
+                        match read_spot(&span(e, off, frame)) {
+                            Ok(s) => spot_sink.out.push(s),
+                            Err((o, what, problem)) => {
+                                return Err(xml.err(o, what, problem, FIX_DAMAGED))
+                            }
                         }
+                        Kind::Other
                     }
-                    Event::End(_) => {
-                        kinds.pop();
-                        if kinds.is_empty() {
-                            break;
+                    (Kind::Model, b"AllTracks") => {
+                        seen_tracks = true;
+                        Kind::AllTracks
+                    }
+                    (Kind::AllTracks, b"Track") => {
+                        let (mut id, mut name) = (None, String::new());
+                        xml.attrs(e, off, |a| {
+                            match a.key.as_ref() {
+                                b"TRACK_ID" => id = int(&a.value),
+                                b"name" => name = text(a)?,
+                                _ => {}
+                            }
+                            Ok(())
+                        })?;
+                        let Some(id) = id else {
+                            return Err(xml.err(
+                                off,
+                                "<Track> attribute TRACK_ID",
+                                "a track without a numeric TRACK_ID",
+                                FIX_DAMAGED,
+                            ));
+                        };
+                        tracks.push(SessionTrack {
+                            id,
+                            name,
+                            off,
+                            edges: 0..0,
+                        });
+                        Kind::Track
+                    }
+                    (Kind::Track, b"Edge") => {
+                        let track = tracks.len().checked_sub(1).map(|t| t as i64);
+                        match read_edge(&span(e, off, track)) {
+                            Ok(e) => edge_sink.out.extend(e),
+                            Err((o, what, problem)) => {
+                                return Err(xml.err(o, what, problem, FIX_DAMAGED))
+                            }
                         }
+                        Kind::Other
                     }
-                    Event::Eof => break,
-                    _ => {}
+                    (Kind::Model, b"FilteredTracks") => {
+                        filtered.get_or_insert_with(Vec::new);
+                        Kind::FilteredTracks
+                    }
+                    (Kind::FilteredTracks, b"TrackID") => {
+                        let mut id = None;
+                        xml.attrs(e, off, |a| {
+                            if a.key.as_ref() == b"TRACK_ID" {
+                                id = int(&a.value);
+                            }
+                            Ok(())
+                        })?;
+                        let Some(id) = id else {
+                            return Err(xml.err(
+                                off,
+                                "<TrackID> attribute TRACK_ID",
+                                "a filtered-track entry without a numeric TRACK_ID",
+                                FIX_DAMAGED,
+                            ));
+                        };
+                        filtered.get_or_insert_with(Vec::new).push(id);
+                        Kind::Other
+                    }
+                    (Kind::TrackMate, b"Settings") => Kind::Settings,
+                    (Kind::Settings, b"ImageData") => {
+                        let mut ti = None;
+                        xml.attrs(e, off, |a| {
+                            if a.key.as_ref() == b"timeinterval" {
+                                ti = Some(text(a)?);
+                            }
+                            Ok(())
+                        })?;
+                        image_dt = Some((ti, off));
+                        Kind::Other
+                    }
+                    _ => Kind::Other,
+                };
+                if is_start {
+                    kinds.push(kind);
                 }
             }
-            Ok(())
-        })();
-        let held = pipe.finish();
-        let parsed = match reader {
-            Some(r) => r.join().unwrap_or_else(|p| std::panic::resume_unwind(p)),
-            None => read_batches(bytes, held),
-        };
-        (pass, parsed)
-    });
-    pass?;
-    let Parsed {
-        mut spots,
-        edges,
-        fail,
-    } = parsed;
-    if let Some((off, what, problem)) = fail {
-        return Err(xml.err(off, what, problem, FIX_DAMAGED));
+            Event::End(_) => {
+                kinds.pop();
+                if kinds.is_empty() {
+                    break;
+                }
+            }
+            Event::Eof => break,
+            _ => {}
+        }
     }
-    for s in spots.iter_mut().filter(|s| s.bad_line > 0) {
-        s.bad_line = xml.line(s.off);
-    }
+    let mut spots = spot_sink.out;
+    let edges = edge_sink.out;
     for (k, e) in edges.iter().enumerate() {
         let r = &mut tracks[e.0].edges;
         if r.start == r.end {
@@ -942,7 +1105,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
             r.end = k + 1;
         }
     }
-    let end = xml.bytes.len();
+    let end = xml.line_now();
     let Some((su, tu, model_off)) = model else {
         return Err(xml.err(
             end,
@@ -970,7 +1133,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
 
     // Units and frame interval.
     let mut warnings = Vec::new();
-    let model_line = xml.line(model_off);
+    let model_line = model_off;
     let lscale = xml_length_scale(
         su.as_deref(),
         (model_line, "<Model> attribute spatialunits"),
@@ -997,7 +1160,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
         (None, Some((Some(v), off)), Some(s)) => match num(v.as_bytes()) {
             Some(d) if d > 0.0 => Some(d * s),
             _ => {
-                let line = xml.line(*off);
+                let line = off;
                 warnings.push(format!(
                     "line {line}: <ImageData> attribute timeinterval '{v}' is not a positive number: frame interval inferred from POSITION_T and FRAME"
                 ));
@@ -1017,7 +1180,7 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
     spots.sort_unstable_by_key(|s| s.id);
     if let Some(w) = spots.windows(2).find(|w| w[0].id == w[1].id) {
         let (id, a, b) = (w[0].id, w[0].off.min(w[1].off), w[0].off.max(w[1].off));
-        let first = xml.line(a);
+        let first = a;
         return Err(xml.err(
             b,
             "<Spot> attribute ID",
@@ -1296,4 +1459,157 @@ fn parse_session(xml: &mut Xml, opts: &ReadOptions) -> Result<TrackSet> {
         ));
     }
     assemble(raw, path, frame_interval, warnings)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gait::synth;
+    use rand::{Rng, SeedableRng};
+
+    #[test]
+    fn fast_numbers_equal_the_standard_parse() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let mut checked = 0;
+        for _ in 0..200_000 {
+            let digits: usize = rng.gen_range(1..=17);
+            let m: u64 = rng.gen_range(0..10u64.pow(digits.min(17) as u32));
+            let s = format!("{m:0digits$}");
+            let dot = rng.gen_range(0..=digits);
+            let sign = if rng.gen_bool(0.5) { "-" } else { "" };
+            let v = format!("{sign}{}.{}", &s[..dot], &s[dot..]);
+            let want: Option<f64> = v.parse().ok();
+            assert_eq!(
+                num(v.as_bytes()).map(f64::to_bits),
+                want.map(f64::to_bits),
+                "{v}"
+            );
+            checked += usize::from(fast_decimal(v.as_bytes()).is_some());
+        }
+        // Most of them went by the fast path.
+        assert!(checked > 100_000, "{checked}");
+        for v in [
+            "", "-", ".", "1.2.3", "1e3", " 7", "+2", "inf", "NaN", "5.", ".5", "-0",
+        ] {
+            let want = v.trim().parse::<f64>().ok().filter(|x| x.is_finite());
+            assert_eq!(
+                num(v.as_bytes()).map(f64::to_bits),
+                want.map(f64::to_bits),
+                "{v:?}"
+            );
+        }
+        for v in [
+            "0",
+            "-12",
+            "123456789012345678",
+            "1234567890123456789",
+            "-",
+            "3.0",
+            " 4 ",
+            "x",
+        ] {
+            let s = v.trim();
+            let want = s.parse::<i64>().ok().or_else(|| {
+                let f: f64 = s.parse().ok()?;
+                (f.fract() == 0.0 && f.abs() < 9e15).then_some(f as i64)
+            });
+            assert_eq!(int(v.as_bytes()), want, "{v:?}");
+        }
+    }
+
+    /// The same spots in the plain form (read by `Xml::run`) and with the spacing only
+    /// quick-xml's path accepts read alike.
+    #[test]
+    fn plain_and_careful_paths_read_the_same() {
+        let spot = |id: usize, f: usize, eq: &str| {
+            format!(
+                "<Spot ID{eq}\"{id}\" name{eq}\"ID{id}\" POSITION_X{eq}\"{}.25\" POSITION_Y{eq}'{}' FRAME{eq}\"{f}\" POSITION_T{eq}\"{}.5\" />\n",
+                id * 3,
+                f,
+                f
+            )
+        };
+        let doc = |eq_spot: &dyn Fn(usize) -> &'static str, eq_edge: &str| {
+            let mut s =
+                String::from("<TrackMate><Model spatialunits=\"mm\" timeunits=\"sec\"><AllSpots>");
+            for f in 0..6 {
+                s.push_str(&format!("<SpotsInFrame frame=\"{f}\">\n"));
+                s.push_str(&spot(f, f, eq_spot(f)));
+                s.push_str("</SpotsInFrame>");
+            }
+            s.push_str("</AllSpots><AllTracks><Track name=\"T\" TRACK_ID=\"0\">");
+            for f in 1..6 {
+                s.push_str(&format!(
+                    "<Edge SPOT_SOURCE_ID{eq_edge}\"{}\" SPOT_TARGET_ID=\"{f}\"/> ",
+                    f - 1
+                ));
+            }
+            s.push_str("</Track></AllTracks></Model><Settings><ImageData timeinterval=\"1\"/></Settings></TrackMate>");
+            s
+        };
+        let p = Path::new("p.xml");
+        let o = ReadOptions::default();
+        let plain = parse_trackmate_xml(doc(&|_| "=", "="), p, &o).unwrap();
+        let mixed =
+            parse_trackmate_xml(doc(&|f| if f % 2 == 1 { " = " } else { "=" }, " ="), p, &o)
+                .unwrap();
+        assert_eq!(plain.tracks, mixed.tracks);
+        assert_eq!(
+            plain.tracks[0].segments[0].x,
+            vec![0.25, 3.25, 6.25, 9.25, 12.25, 15.25]
+        );
+        assert_eq!(plain.dt, 1.0);
+    }
+
+    /// A stream read through buffers of any size (elements cut at every place) gives
+    /// the tracks, warnings and error lines of the whole file in one slice.
+    #[test]
+    fn buffer_boundaries_change_nothing() {
+        let p = synth::SynthParams {
+            alpha: 2.0,
+            lambda: 0.5,
+            speed: 3.0,
+            rot_noise: 0.1,
+            trans_noise: 0.0,
+            pos_noise: 0.001,
+            fps: 30.0,
+            duration: 1.0,
+        };
+        let mut xml = Vec::new();
+        synth::write_trackmate_session_xml(&mut xml, &synth::simulate_tracks(&p, 3, 2), p.fps)
+            .unwrap();
+        let text = String::from_utf8(xml).unwrap();
+        // One spot without X (a warning with its line), one with a spaced '='.
+        let good = text.replacen("POSITION_X=\"", "POSITION_W=\"", 1).replacen(
+            " FRAME=\"",
+            " FRAME = \"",
+            7,
+        );
+        let bad = good.replacen("SPOT_TARGET_ID=\"", "SPOT_TARGET_ID=\"x", 5);
+        let path = Path::new("b.xml");
+        let o = ReadOptions::default();
+        let whole = parse_trackmate_xml(&good, path, &o).unwrap();
+        let whole_err = parse_trackmate_xml(&bad, path, &o).unwrap_err().to_string();
+        assert!(
+            whole_err.contains("<Edge> attribute SPOT_TARGET_ID"),
+            "{whole_err}"
+        );
+        assert!(
+            whole
+                .tracks
+                .iter()
+                .any(|t| t.warnings.iter().any(|w| w.contains("<Spot ID="))),
+            "{:?}",
+            whole.tracks[0].warnings
+        );
+        for cap in [1, 7, 64, 333, 4096] {
+            let r = std::io::BufReader::with_capacity(cap, good.as_bytes());
+            let ts = read_trackmate_xml(r, path, &o).unwrap();
+            assert_eq!(ts.tracks, whole.tracks, "capacity {cap}");
+            assert_eq!(ts.warnings, whole.warnings, "capacity {cap}");
+            let r = std::io::BufReader::with_capacity(cap, bad.as_bytes());
+            let e = read_trackmate_xml(r, path, &o).unwrap_err().to_string();
+            assert_eq!(e, whole_err, "capacity {cap}");
+        }
+    }
 }
