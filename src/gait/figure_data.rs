@@ -5,7 +5,7 @@
 
 use super::likelihood::LikelihoodFit;
 use super::report::{cutoff_scan, max_rel_change, ROBUST_RANGE};
-use super::tracks::TrackSet;
+use super::tracks::{Track, TrackSet};
 use super::{median, paper, Estimate, FitOptions, TrackFit};
 
 /// Per segment: x, y, smoothed theta and whether the head turns left, frame by frame.
@@ -39,15 +39,16 @@ pub fn quoted(f: &TrackFit) -> Option<(&Estimate, Method)> {
 /// Per-frame turning direction of a track: the likelihood posterior when available
 /// (P(left) > 1/2), else the sign of the paper's smoothed theta'. Returns, per used
 /// segment, (x, y, theta, left?) at each frame with a theta.
+///
+/// `track` is the track `f` was fitted on, found by position rather than by id:
+/// ids repeat when several files are read into one set.
 pub fn directions(
-    set: &TrackSet,
+    track: &Track,
+    dt: f64,
     f: &TrackFit,
     opts: &FitOptions,
     cutoff: f64,
 ) -> Vec<SegmentDirections> {
-    let Some(track) = set.tracks.iter().find(|t| t.id == f.track_id) else {
-        return Vec::new();
-    };
     let segs: Vec<_> = track
         .segments
         .iter()
@@ -55,7 +56,7 @@ pub fn directions(
         .collect();
     let mut out = Vec::new();
     for (k, s) in segs.iter().enumerate() {
-        let Some(sm) = paper::smooth_segment(s, set.dt, cutoff, opts.filter) else {
+        let Some(sm) = paper::smooth_segment(s, dt, cutoff, opts.filter) else {
             continue;
         };
         // theta[i] belongs to frame i + 1.
@@ -86,15 +87,34 @@ pub fn directions(
     out
 }
 
-/// Tracks to show in the per-track figures: the longest fitted ones, at most `k`.
-pub fn shown(fits: &[TrackFit], k: usize) -> Vec<&TrackFit> {
-    let mut v: Vec<&TrackFit> = fits
-        .iter()
-        .filter(|f| f.paper.is_some() || f.likelihood.is_some())
+/// Tracks to show in the per-track figures: the indices (into the fits, which are in
+/// the track set's order) of the longest fitted ones, at most `k`.
+pub fn shown(fits: &[TrackFit], k: usize) -> Vec<usize> {
+    let mut v: Vec<usize> = (0..fits.len())
+        .filter(|&i| fits[i].paper.is_some() || fits[i].likelihood.is_some())
         .collect();
-    v.sort_by(|a, b| b.n_spots.cmp(&a.n_spots).then(a.track_id.cmp(&b.track_id)));
+    v.sort_by(|&a, &b| {
+        let (a, b) = (&fits[a], &fits[b]);
+        b.n_spots.cmp(&a.n_spots).then(a.track_id.cmp(&b.track_id))
+    });
     v.truncate(k);
     v
+}
+
+/// How a figure names track `i`: "track 7", or "a.csv track 7" when the set was read
+/// from several files (`files[i]` is then the track's file), since ids repeat across
+/// files.
+pub fn track_label(fits: &[TrackFit], files: &[Option<String>], i: usize) -> String {
+    match files.get(i).and_then(|f| f.as_deref()) {
+        Some(f) => {
+            let stem = std::path::Path::new(f)
+                .file_name()
+                .map(|n| n.to_string_lossy().into_owned())
+                .unwrap_or_else(|| f.to_string());
+            format!("{stem} track {}", fits[i].track_id)
+        }
+        None => format!("track {}", fits[i].track_id),
+    }
 }
 
 /// How many tracks the per-track figures show.
@@ -104,16 +124,20 @@ pub const SHOWN_TRACKS: usize = 6;
 #[derive(Debug, Clone)]
 pub struct TrackPanel {
     pub track_id: i64,
+    /// The panel's name for the track ([`track_label`]).
+    pub label: String,
     /// gamma and the estimate it comes from.
     pub gamma: Option<(f64, Method)>,
     pub segments: Vec<SegmentDirections>,
 }
 
 /// The panels of `tracks.png`: the [`SHOWN_TRACKS`] longest fitted tracks, and how
-/// many fitted tracks there are.
+/// many fitted tracks there are. `files` is the file of each track when several
+/// were read (empty otherwise).
 pub fn track_panels(
     set: &TrackSet,
     fits: &[TrackFit],
+    files: &[Option<String>],
     opts: &FitOptions,
 ) -> (Vec<TrackPanel>, usize) {
     let cutoff = opts.cutoff.unwrap_or_else(|| super::default_cutoff(set.dt));
@@ -123,10 +147,14 @@ pub fn track_panels(
         .count();
     let panels = shown(fits, SHOWN_TRACKS)
         .into_iter()
-        .map(|f| TrackPanel {
-            track_id: f.track_id,
-            gamma: quoted(f).and_then(|(e, m)| Some((e.gamma?, m))),
-            segments: directions(set, f, opts, cutoff),
+        .map(|i| {
+            let f = &fits[i];
+            TrackPanel {
+                track_id: f.track_id,
+                label: track_label(fits, files, i),
+                gamma: quoted(f).and_then(|(e, m)| Some((e.gamma?, m))),
+                segments: directions(&set.tracks[i], set.dt, f, opts, cutoff),
+            }
         })
         .collect();
     (panels, fitted)
@@ -137,6 +165,8 @@ pub fn track_panels(
 #[derive(Debug, Clone)]
 pub struct ThetaSeries {
     pub track_id: i64,
+    /// The legend's name for the track ([`track_label`]).
+    pub label: String,
     /// alpha used for the time axis and the estimate it comes from.
     pub alpha: (f64, Method),
     pub gamma: Option<f64>,
@@ -144,13 +174,20 @@ pub struct ThetaSeries {
     pub points: Vec<(f64, f64)>,
 }
 
-pub fn theta_series(set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Vec<ThetaSeries> {
+/// `files` as in [`track_panels`].
+pub fn theta_series(
+    set: &TrackSet,
+    fits: &[TrackFit],
+    files: &[Option<String>],
+    opts: &FitOptions,
+) -> Vec<ThetaSeries> {
     let cutoff = opts.cutoff.unwrap_or_else(|| super::default_cutoff(set.dt));
     let mut out = Vec::new();
-    for f in shown(fits, SHOWN_TRACKS) {
+    for i in shown(fits, SHOWN_TRACKS) {
+        let f = &fits[i];
         let Some((e, m)) = quoted(f) else { continue };
         let alpha = e.alpha;
-        let dirs = directions(set, f, opts, cutoff);
+        let dirs = directions(&set.tracks[i], set.dt, f, opts, cutoff);
         if let Some((_, _, th, _)) = dirs.into_iter().max_by_key(|d| d.2.len()) {
             let t0 = th[0];
             let points = th
@@ -160,6 +197,7 @@ pub fn theta_series(set: &TrackSet, fits: &[TrackFit], opts: &FitOptions) -> Vec
                 .collect();
             out.push(ThetaSeries {
                 track_id: f.track_id,
+                label: track_label(fits, files, i),
                 alpha: (alpha, m),
                 gamma: e.gamma,
                 points,
@@ -370,5 +408,77 @@ pub fn scatter_data(fits: &[TrackFit], opts: &FitOptions) -> ScatterData {
         } else {
             "loop size v / alpha (mm)"
         },
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::gait::synth::{simulate_track, SynthParams};
+    use crate::gait::tracks::{Segment, Track};
+    use crate::gait::Methods;
+
+    fn track(seed: u64, seconds: f64) -> Track {
+        let p = SynthParams {
+            alpha: 2.0,
+            lambda: 0.5,
+            speed: 1.0,
+            rot_noise: 0.0,
+            trans_noise: 0.0,
+            pos_noise: 0.0,
+            fps: 30.0,
+            duration: seconds,
+        };
+        let s = simulate_track(&p, seed, 0);
+        Track {
+            id: 1,
+            n_spots: s.x.len(),
+            duration: seconds,
+            segments: vec![Segment {
+                start_frame: 0,
+                x: s.x,
+                y: s.y,
+            }],
+            warnings: Vec::new(),
+            usable: true,
+        }
+    }
+
+    /// Two files whose tracks share id 1: each panel must draw the track it was fitted
+    /// on (looked up by id, both panels showed the first file's track) and say which
+    /// file it comes from.
+    #[test]
+    fn panels_follow_tracks_when_ids_repeat_across_files() {
+        let set = TrackSet {
+            source: "a.csv, b.csv".into(),
+            dt: 1.0 / 30.0,
+            dt_inferred: false,
+            tracks: vec![track(1, 20.0), track(2, 30.0)],
+            warnings: Vec::new(),
+        };
+        let opts = FitOptions {
+            methods: Methods {
+                paper: true,
+                likelihood: false,
+            },
+            ..Default::default()
+        };
+        let fits = crate::gait::fit_trackset(&set, &opts);
+        let files = [Some("dir/a.csv".to_string()), Some("dir/b.csv".to_string())];
+        let (panels, fitted) = track_panels(&set, &fits, &files, &opts);
+        assert_eq!(fitted, 2);
+        assert_eq!(panels.len(), 2);
+        // Longest first: the second file's track.
+        assert_eq!(panels[0].label, "b.csv track 1");
+        assert_eq!(panels[1].label, "a.csv track 1");
+        for (panel, t) in panels.iter().zip([&set.tracks[1], &set.tracks[0]]) {
+            let x = &panel.segments[0].0;
+            assert_eq!(x[..], t.segments[0].x[1..1 + x.len()]);
+        }
+        // One file: the label is the id alone, as before.
+        let (one, _) = track_panels(&set, &fits, &[], &opts);
+        assert_eq!(one[0].label, "track 1");
+        let theta = theta_series(&set, &fits, &files, &opts);
+        assert_eq!(theta[0].label, "b.csv track 1");
     }
 }

@@ -42,7 +42,7 @@ pub fn write_report_grouped(
         &grouping.track_groups,
     )?;
     #[cfg(feature = "plot")]
-    write_figures_grouped(dir, set, fits, &grouping.groups, opts)?;
+    write_figures_grouped(dir, set, fits, &grouping.groups, &grouping.track_files, opts)?;
     Ok(report)
 }
 
@@ -56,22 +56,27 @@ pub fn write_figures(
     fits: &[TrackFit],
     opts: &FitOptions,
 ) -> Result<()> {
-    write_figures_grouped(dir, set, fits, &[], opts)
+    write_figures_grouped(dir, set, fits, &[], &[], opts)
 }
 
 #[cfg(feature = "plot")]
-/// [`write_figures`] with the pooled fits of `groups` on `scatter.png`.
+/// [`write_figures`] with the pooled fits of `groups` on `scatter.png`, and tracks
+/// named by `files` (each track's file when several were read) in the track figures.
 pub(crate) fn write_figures_grouped(
     dir: &Path,
     set: &TrackSet,
     fits: &[TrackFit],
     groups: &[GroupFit],
+    files: &[Option<String>],
     opts: &FitOptions,
 ) -> Result<()> {
     use crate::gait::figure_data as fd;
-    let (panels, fitted) = fd::track_panels(set, fits, opts);
+    let (panels, fitted) = fd::track_panels(set, fits, files, opts);
     crate::plot::gait::tracks(&dir.join("tracks.png"), &panels, fitted)?;
-    crate::plot::gait::theta(&dir.join("theta.png"), &fd::theta_series(set, fits, opts))?;
+    crate::plot::gait::theta(
+        &dir.join("theta.png"),
+        &fd::theta_series(set, fits, files, opts),
+    )?;
     if opts.methods.paper && !opts.cutoff_scan.is_empty() {
         crate::plot::gait::cutoff(
             &dir.join("cutoff.png"),

@@ -47,8 +47,8 @@ pub(crate) fn tracks(path: &Path, panels: &[TrackPanel], fitted: usize) -> Resul
             let half = 0.5 * (x1 - x0).max(y1 - y0);
             let (cx, cy) = (0.5 * (x0 + x1), 0.5 * (y0 + y1));
             let cap = match f.gamma {
-                Some((g, m)) => format!("track {}: gamma = {g:.2} ({})", f.track_id, m.name()),
-                None => format!("track {}: no gamma", f.track_id),
+                Some((g, m)) => format!("{}: gamma = {g:.2} ({})", f.label, m.name()),
+                None => format!("{}: no gamma", f.label),
             };
             let mut chart = ChartBuilder::on(p)
                 .caption(cap, (FONT, 15))
@@ -134,8 +134,8 @@ pub(crate) fn theta(path: &Path, series: &[ThetaSeries]) -> Result<()> {
                 .draw_series([ThickPath::new(s.points.clone(), 2.0, c)])
                 .map_err(plot_err)?
                 .label(format!(
-                    "track {} (alpha = {:.3} rad/s, {}{g})",
-                    s.track_id,
+                    "{} (alpha = {:.3} rad/s, {}{g})",
+                    s.label,
                     s.alpha.0,
                     s.alpha.1.name()
                 ))
