@@ -1262,3 +1262,78 @@ fn worms_cut_by_the_volume_edge() {
     .unwrap();
     assert_eq!(back.worms(), rec.worms());
 }
+
+/// A gap inside one label that the fit bridges itself (its core pieces lie within
+/// `join_gap`) is reported in the label's `chained_gaps`; a second, intact worm
+/// keeps the volume a labelled one. A straight worm with a gap of h in its centreline
+/// (the round ends still meet: a pinch) comes back whole with one bridge, none of it
+/// outside the voxels, no turn (under 10 degrees) and no warning; intact, it has no
+/// bridge. A gap of 2.5 h parts the voxels; with `join_gap` raised to 6 h the fit
+/// bridges it, part of the bridge outside the voxels, and says so.
+#[test]
+fn gaps_bridged_inside_a_label_are_reported() {
+    use reconstruct::voxelize::Cut;
+    use tanglekit::tangle::{Worm, P3};
+    let line = |y: f64| -> Vec<P3> {
+        (0..=80)
+            .map(|i| P3::new(i as f64 * 0.5 * H, y, 0.1 * H))
+            .collect()
+    };
+    let t = Tangle::new(
+        vec![Worm::new(0, line(0.2 * H)), Worm::new(1, line(10.0 * H))],
+        Some(H),
+        "mm",
+    )
+    .unwrap();
+    let fit = |gap: f64, join_gap: f64| {
+        let v = reconstruct::voxelize(
+            &t,
+            &VoxelizeOptions {
+                voxel_size: [H / 3.0; 3],
+                cuts: vec![Cut {
+                    worm: 0,
+                    gap,
+                    new_label: false,
+                }],
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let vol = v.to_label_volume("gap.nii.gz");
+        let opts = ReconstructOptions {
+            centreline: CentrelineOptions {
+                join_gap,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        reconstruct::reconstruct_labels(&vol, &opts).unwrap()
+    };
+    let warned = |d: &reconstruct::Diagnostics| {
+        d.warnings
+            .iter()
+            .filter(|w| w.contains("break in the label's voxels"))
+            .count()
+    };
+    let (rec, d) = fit(0.0, 3.0);
+    assert_eq!(rec.n_worms(), 2);
+    assert!(d.labels.iter().all(|l| l.chained_gaps.is_empty()), "{d:?}");
+    let (rec, d) = fit(H, 3.0);
+    assert_eq!(rec.n_worms(), 2, "{:?}", d.warnings);
+    let g = &d.labels[0].chained_gaps;
+    assert_eq!((d.labels[0].label, g.len()), (1, 1), "{g:?}");
+    assert_eq!(g[0].outside_h, 0.0, "{g:?}");
+    assert!(g[0].gap_h > 1.0 && g[0].gap_h <= 3.0, "{g:?}");
+    assert!(g[0].angle_deg < 10.0, "{g:?}");
+    assert!(d.labels[1].chained_gaps.is_empty());
+    assert_eq!(warned(&d), 0, "{:?}", d.warnings);
+    let (rec, d) = fit(2.5 * H, 6.0);
+    assert_eq!(rec.n_worms(), 2, "{:?}", d.warnings);
+    let g = &d.labels[0].chained_gaps;
+    assert_eq!(g.len(), 1, "{g:?}");
+    // Between 0.5 h (round ends of radius h) and the 2.5 h cut; measured 1.3 h.
+    assert!(g[0].outside_h > 0.5 && g[0].outside_h < 2.5, "{g:?}");
+    assert!(g[0].gap_h > g[0].outside_h, "{g:?}");
+    assert!(g[0].angle_deg < 10.0, "{g:?}");
+    assert_eq!(warned(&d), 1, "{:?}", d.warnings);
+}

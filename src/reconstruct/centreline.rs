@@ -243,6 +243,17 @@ pub struct LabelDiagnostics {
     /// the label apart (a worm that leaves the volume and comes back); else `None`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub piece: Option<usize>,
+    /// Which of the worms its label (or binary component) was separated into this
+    /// is, in the separation's order; `None` when it was fitted whole. Without it two
+    /// worms split from one label would share label and piece, and a reader could not
+    /// tell which one `gap_joins` or `joined_from` means.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strand: Option<usize>,
+    /// Core pieces of this label that the fit chained into the worm (ends within
+    /// `join_gap` h), one entry per bridge: a gap in the segmentation is bridged
+    /// here silently unless it is listed, since it never reaches `gap_joins`.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub chained_gaps: Vec<super::join::ChainedGap>,
     /// Binary masks: the connected component of the mask this worm was separated
     /// from (index in the report's `components`); `None` for a labelled volume.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -829,6 +840,80 @@ fn principal_axis_coordinate(pts: &[P3]) -> Vec<f64> {
     x
 }
 
+/// What [`fit_label`] records when it chains a core piece whose end `b` lies `d`
+/// from the chain's end `a`: how much of the straight bridge runs outside the
+/// label's voxels (`set`), sampled every half of the finest spacing `a_min`.
+/// Coarse voxels break a clean core into beads whose bridges stay inside the label;
+/// a gap in the segmentation shows as bridge outside it. The turn is measured on the
+/// final centreline ([`turn_at`]): the pieces' own ends are a few cluster centres,
+/// whose direction says little (a straight worm cut by h/2 gave 63 degrees).
+fn chained_gap(
+    a: P3,
+    b: P3,
+    h0: f64,
+    grid: &Grid,
+    set: &HashSet<[u32; 3], VoxelHash>,
+    a_min: f64,
+) -> super::join::ChainedGap {
+    let d = (b - a).norm();
+    let n = ((d / (0.5 * a_min)).ceil() as usize).max(1);
+    let outside = match grid.affine.try_inverse() {
+        Some(inv) => (0..n)
+            .filter(|&k| {
+                let q = a + (b - a) * ((k as f64 + 0.5) / n as f64);
+                let v = inv * nalgebra::Vector4::new(q.x, q.y, q.z, 1.0);
+                let idx = [v.x, v.y, v.z].map(|c| c.round());
+                !(idx.iter().all(|&c| c >= 0.0 && c <= u32::MAX as f64)
+                    && set.contains(&idx.map(|c| c as u32)))
+            })
+            .count(),
+        None => 0,
+    };
+    let (gap_h, outside_h) = if h0 > 0.0 {
+        (d / h0, d * outside as f64 / n as f64 / h0)
+    } else {
+        (0.0, 0.0)
+    };
+    super::join::ChainedGap {
+        gap: d,
+        gap_h,
+        outside_h,
+        angle_deg: f64::NAN,
+    }
+}
+
+/// Turn of centreline `line` at its point nearest `m`: the angle between the chords
+/// `base` of arc length behind and ahead of it (0 = straight), degrees.
+fn turn_at(line: &[P3], m: P3, base: f64) -> f64 {
+    let Some(i) = (0..line.len()).min_by(|&a, &b| {
+        (line[a] - m)
+            .norm_squared()
+            .total_cmp(&(line[b] - m).norm_squared())
+    }) else {
+        return f64::NAN;
+    };
+    let walk = |step: isize| {
+        let (mut j, mut acc) = (i as isize, 0.0);
+        while acc < base {
+            let k = j + step;
+            if k < 0 || k as usize >= line.len() {
+                break;
+            }
+            acc += (line[k as usize] - line[j as usize]).norm();
+            j = k;
+        }
+        line[j as usize]
+    };
+    let (u, v) = (line[i] - walk(-1), walk(1) - line[i]);
+    if u.norm() == 0.0 || v.norm() == 0.0 {
+        return f64::NAN;
+    }
+    (u.dot(&v) / (u.norm() * v.norm()))
+        .clamp(-1.0, 1.0)
+        .acos()
+        .to_degrees()
+}
+
 /// Fit the centreline of one label.
 pub fn fit_label(
     label: i64,
@@ -861,6 +946,8 @@ pub fn fit_label(
         lanczos_steps: 0,
         cut_ends: Vec::new(),
         piece: None,
+        strand: None,
+        chained_gaps: Vec::new(),
         component: None,
         junctions: Vec::new(),
         confidence: None,
@@ -1063,6 +1150,7 @@ pub fn fit_label(
     }
     // Chain pieces by nearest ends.
     let mut chain = pieces.remove(0);
+    let mut bridges: Vec<P3> = Vec::new();
     diag.pieces_chained = 1;
     loop {
         let mut best: Option<(f64, usize, bool, bool)> = None;
@@ -1079,6 +1167,15 @@ pub fn fit_label(
         match best {
             Some((d, pi, rev_piece, at_end)) if d <= opts.join_gap * h0 => {
                 let mut p = pieces.remove(pi);
+                let ce = if at_end {
+                    chain[chain.len() - 1]
+                } else {
+                    chain[0]
+                };
+                let pe = if rev_piece { p[p.len() - 1] } else { p[0] };
+                diag.chained_gaps
+                    .push(chained_gap(ce, pe, h0, grid, &set, a_min));
+                bridges.push((ce + pe) * 0.5);
                 // p starts at the end nearest the chain when appended at the chain's end.
                 if at_end {
                     if rev_piece {
@@ -1240,6 +1337,17 @@ pub fn fit_label(
             "label {label}: diffusion eigen-gap ratio {:.2} (a tube gives ~4): closed loop or branch?",
             diag.eigen_gap_ratio
         ));
+    }
+    for (g, &m) in diag.chained_gaps.iter_mut().zip(&bridges) {
+        g.angle_deg = turn_at(&out, m, 1.5 * h0);
+        // A gap of 2 h or less in a worm's centreline leaves its voxels joined by
+        // the round ends (a pinch); past 2 h they part, and the bridge leaves them.
+        if g.outside_h * h0 > a_max {
+            diag.warnings.push(format!(
+                "label {label}: the fit chained two pieces of the worm across a break in the label's voxels ({:.2} h of the bridge outside them, the cores {:.2} h apart, the centreline turning {:.0} deg there): a gap over the 2 h that --join-gaps would bridge, or two worms end to end? See chained_gaps in labels",
+                g.outside_h, g.gap_h, g.angle_deg
+            ));
+        }
     }
     Ok(LabelFit {
         points: Some(out),

@@ -65,6 +65,26 @@ pub struct JoinedPiece {
     pub length: f64,
 }
 
+/// Two core pieces of one label that the fit chained into one worm (within its
+/// `join_gap`, [`super::CentrelineOptions`]): a segmentation gap inside a label is
+/// bridged there, not here, so it is reported in the label's `chained_gaps`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChainedGap {
+    /// Distance between the two pieces' ends, in world units and in h. The core
+    /// stops short of a tube's end face by about its depth (`core_fraction_used`
+    /// h), so this exceeds the gap in the voxels by about twice that.
+    pub gap: f64,
+    pub gap_h: f64,
+    /// Length of the straight bridge that lies outside the label's voxels, in h: 0
+    /// where coarse voxels only broke the core into beads, about the gap's width
+    /// where the segmentation has one. Over 2 h warns.
+    pub outside_h: f64,
+    /// How far the fitted centreline turns across the bridge: the angle between
+    /// its chords 1.5 h behind and ahead of the point nearest the bridge's middle
+    /// (0 = straight on), degrees.
+    pub angle_deg: f64,
+}
+
 fn polyline_length(p: &[P3]) -> f64 {
     p.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
 }
