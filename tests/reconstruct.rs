@@ -1337,3 +1337,85 @@ fn gaps_bridged_inside_a_label_are_reported() {
     assert!(g[0].angle_deg < 10.0, "{g:?}");
     assert_eq!(warned(&d), 1, "{:?}", d.warnings);
 }
+
+/// A worm whose label a gap of 2 h parts (its voxels in two pieces, one label) is
+/// split by the separation into two worms: each says which (`strand` 0 and 1), so
+/// `gap_joins` and the warning name two different worms. The label's component
+/// counts 2 worms without `--join-gaps` and 1 with it (the joined worm, listing
+/// both pieces with their component).
+#[test]
+fn two_worms_of_one_label_are_told_apart_and_counted_once_joined() {
+    use reconstruct::voxelize::Cut;
+    use tanglekit::tangle::{Worm, P3};
+    let line = |y: f64| -> Vec<P3> {
+        (0..=80)
+            .map(|i| P3::new(i as f64 * 0.5 * H, y, 0.1 * H))
+            .collect()
+    };
+    let t = Tangle::new(
+        vec![Worm::new(0, line(0.2 * H)), Worm::new(1, line(10.0 * H))],
+        Some(H),
+        "mm",
+    )
+    .unwrap();
+    let v = reconstruct::voxelize(
+        &t,
+        &VoxelizeOptions {
+            voxel_size: [H / 3.0; 3],
+            cuts: vec![Cut {
+                worm: 0,
+                gap: 2.0 * H,
+                new_label: false,
+            }],
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let vol = v.to_label_volume("parted.nii.gz");
+    let run = |join_gaps: bool| {
+        reconstruct::reconstruct_labels(
+            &vol,
+            &ReconstructOptions {
+                join_gaps,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    };
+    let (rec, d) = run(false);
+    assert_eq!(rec.n_worms(), 3, "{:?}", d.warnings);
+    let mut of_1: Vec<(Option<usize>, Option<usize>)> = d
+        .labels
+        .iter()
+        .filter(|l| l.label == 1)
+        .map(|l| (l.piece, l.strand))
+        .collect();
+    of_1.sort();
+    assert_eq!(of_1, vec![(None, Some(0)), (None, Some(1))]);
+    assert_eq!(d.gap_joins.len(), 1, "{:?}", d.gap_joins);
+    let g = &d.gap_joins[0];
+    let mut s = [g.a.strand, g.b.strand];
+    s.sort();
+    assert_eq!(s, [Some(0), Some(1)], "{g:?}");
+    assert!(
+        d.warnings
+            .iter()
+            .any(|w| w.contains("label 1 worm 0") && w.contains("label 1 worm 1")),
+        "{:?}",
+        d.warnings
+    );
+    assert_eq!(d.components.len(), 1, "{:?}", d.components);
+    assert_eq!((d.components[0].label, d.components[0].n_worms), (1, 2));
+    let (rec, d) = run(true);
+    assert_eq!(rec.n_worms(), 2, "{:?}", d.warnings);
+    assert_eq!((d.components[0].label, d.components[0].n_worms), (1, 1));
+    let joined = d.labels.iter().find(|l| l.label == 1).unwrap();
+    let from: Vec<(Option<usize>, Option<usize>)> = joined
+        .joined_from
+        .iter()
+        .map(|p| (p.strand, p.component))
+        .collect();
+    assert_eq!(from.len(), 2, "{from:?}");
+    assert!(from.iter().all(|p| p.1 == Some(0)), "{from:?}");
+    assert_ne!(from[0].0, from[1].0, "{from:?}");
+}

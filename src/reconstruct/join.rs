@@ -34,8 +34,29 @@ pub struct PieceEnd {
     pub label: i64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub piece: Option<usize>,
+    /// Which worm of its label's separation (`strand` in labels), when it split.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strand: Option<usize>,
     /// "start" or "end" of the piece's centreline as fitted.
     pub end: String,
+}
+
+impl PieceEnd {
+    /// How warnings name the piece, so that two worms of one label differ.
+    pub fn name(&self) -> String {
+        piece_name(self.label, self.piece, self.strand)
+    }
+}
+
+fn piece_name(label: i64, piece: Option<usize>, strand: Option<usize>) -> String {
+    let mut s = format!("label {label}");
+    if let Some(k) = piece {
+        s.push_str(&format!(" piece {k}"));
+    }
+    if let Some(k) = strand {
+        s.push_str(&format!(" worm {k}"));
+    }
+    s
 }
 
 /// Two ends that look like one worm broken by the segmentation.
@@ -59,6 +80,13 @@ pub struct JoinedPiece {
     pub label: i64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub piece: Option<usize>,
+    /// Which worm of its label's separation, when it split.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strand: Option<usize>,
+    /// The component it came from (binary masks, split labels), which the
+    /// components' `n_worms` count the joined worm in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub component: Option<usize>,
     /// Run backwards relative to its own fit.
     pub reversed: bool,
     pub n_voxels: usize,
@@ -232,11 +260,13 @@ pub(crate) fn join_gaps(
             a: PieceEnd {
                 label: diags[i].label,
                 piece: diags[i].piece,
+                strand: diags[i].strand,
                 end: end_name(ei),
             },
             b: PieceEnd {
                 label: diags[j].label,
                 piece: diags[j].piece,
+                strand: diags[j].strand,
                 end: end_name(ej),
             },
             gap: d,
@@ -303,6 +333,8 @@ pub(crate) fn join_gaps(
             pieces.push(JoinedPiece {
                 label: diags[k].label,
                 piece: diags[k].piece,
+                strand: diags[k].strand,
+                component: diags[k].component,
                 reversed: rev,
                 n_voxels: diags[k].n_voxels,
                 length: diags[k].length,
@@ -358,10 +390,7 @@ pub(crate) fn join_gaps(
         d.warnings = members.iter().flat_map(|m| m.warnings.clone()).collect();
         let names: Vec<String> = pieces
             .iter()
-            .map(|p| match p.piece {
-                Some(k) => format!("label {} piece {k}", p.label),
-                None => format!("label {}", p.label),
-            })
+            .map(|p| piece_name(p.label, p.piece, p.strand))
             .collect();
         d.warnings.push(format!(
             "{} joined across segmentation gaps (--join-gaps)",

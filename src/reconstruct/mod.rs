@@ -162,7 +162,9 @@ pub struct ComponentDiagnostics {
     /// The label it came from (for a binary mask, the component's number 1..n).
     pub label: i64,
     pub n_voxels: usize,
-    /// Worms fitted from it.
+    /// Worms in the result with voxels from it: after `--join-gaps`, a worm joined
+    /// from several of its pieces counts once, and one joined across components
+    /// counts once in each.
     pub n_worms: usize,
     /// Core traces found, and how many were dropped as debris (under 2 h).
     pub n_traces_dropped: usize,
@@ -197,6 +199,8 @@ struct FitJob<'a> {
     label: i64,
     voxels: Cow<'a, [[u32; 3]]>,
     piece: Option<usize>,
+    /// Which worm of its label's (component's) separation, when it split.
+    strand: Option<usize>,
     component: Option<usize>,
     junctions: Vec<usize>,
     turn_cos: f64,
@@ -208,6 +212,7 @@ impl<'a> FitJob<'a> {
             label,
             voxels,
             piece,
+            strand: None,
             component: None,
             junctions: Vec::new(),
             turn_cos: 1.0,
@@ -291,11 +296,12 @@ pub fn reconstruct_labels(
                 j
             }));
             if sep.strands.len() >= 2 {
-                for st in sep.strands {
+                for (k, st) in sep.strands.into_iter().enumerate() {
                     jobs.push(FitJob {
                         label: lab,
                         voxels: Cow::Owned(st.voxels),
                         piece: None,
+                        strand: Some(k),
                         component: Some(ci),
                         junctions: st.junctions.iter().map(|j| j + offset).collect(),
                         turn_cos: st.worst_turn_cos,
@@ -381,11 +387,12 @@ pub fn reconstruct_labels(
                     j.component = ci;
                     j
                 }));
-                for st in sep.strands {
+                for (k, st) in sep.strands.into_iter().enumerate() {
                     jobs.push(FitJob {
                         label: job.label,
                         voxels: Cow::Owned(st.voxels),
                         piece: None,
+                        strand: Some(k),
                         component: Some(ci),
                         junctions: st.junctions.iter().map(|j| j + offset).collect(),
                         turn_cos: st.worst_turn_cos,
@@ -427,18 +434,18 @@ pub fn reconstruct_labels(
             Some(points) => {
                 f.diag.cut_ends = cut_ends(vol, vox, &points, f.diag.radius_used);
                 f.diag.piece = *piece;
+                f.diag.strand = job.strand;
                 f.diag.component = job.component;
                 f.diag.junctions = job.junctions.clone();
                 let mut w = Worm::new(worms.len(), points);
                 w.label = Some(f.diag.label);
-                if let Some(c) = job.component {
+                if job.component.is_some() {
                     // The fit's own confidence (passes merged in the volume) stays in.
                     f.diag.confidence = Some(
                         f.diag.confidence.unwrap_or(1.0)
                             * (1.0 - f.diag.far_voxel_fraction)
                             * job.turn_cos.max(0.0),
                     );
-                    components[c].n_worms += 1;
                     if binary {
                         // Many worms share a component's label: the label names none.
                         w.label = None;
@@ -467,10 +474,24 @@ pub fn reconstruct_labels(
         sp[0].max(sp[1]).max(sp[2]),
         grid.voxel_volume(),
     );
+    // Counted after joining: a worm joined from pieces of several components
+    // counts once in each, so no component counts the pieces of one worm twice.
+    for d in &diags {
+        let mut from: Vec<usize> = if d.joined_from.is_empty() {
+            d.component.into_iter().collect()
+        } else {
+            d.joined_from.iter().filter_map(|p| p.component).collect()
+        };
+        from.sort_unstable();
+        from.dedup();
+        for c in from {
+            components[c].n_worms += 1;
+        }
+    }
     for g in gap_joins.iter().filter(|g| !g.joined) {
         warnings.push(format!(
-            "label {} ({}) and label {} ({}) look like one worm broken by the segmentation: ends {:.3} ({:.2} h) apart, facing, tangents {:.0} deg apart; pass --join-gaps to join them (gap_joins in reconstruct.json)",
-            g.a.label, g.a.end, g.b.label, g.b.end, g.gap, g.gap_h, g.angle_deg
+            "{} ({}) and {} ({}) look like one worm broken by the segmentation: ends {:.3} ({:.2} h) apart, facing, tangents {:.0} deg apart; pass --join-gaps to join them (gap_joins in reconstruct.json)",
+            g.a.name(), g.a.end, g.b.name(), g.b.end, g.gap, g.gap_h, g.angle_deg
         ));
     }
     if worms.is_empty() {
