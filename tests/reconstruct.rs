@@ -1262,3 +1262,160 @@ fn worms_cut_by_the_volume_edge() {
     .unwrap();
     assert_eq!(back.worms(), rec.worms());
 }
+
+/// A gap inside one label that the fit bridges itself (its core pieces lie within
+/// `join_gap`) is reported in the label's `chained_gaps`; a second, intact worm
+/// keeps the volume a labelled one. A straight worm with a gap of h in its centreline
+/// (the round ends still meet: a pinch) comes back whole with one bridge, none of it
+/// outside the voxels, no turn (under 10 degrees) and no warning; intact, it has no
+/// bridge. A gap of 2.5 h parts the voxels; with `join_gap` raised to 6 h the fit
+/// bridges it, part of the bridge outside the voxels, and says so.
+#[test]
+fn gaps_bridged_inside_a_label_are_reported() {
+    use reconstruct::voxelize::Cut;
+    use tanglekit::tangle::{Worm, P3};
+    let line = |y: f64| -> Vec<P3> {
+        (0..=80)
+            .map(|i| P3::new(i as f64 * 0.5 * H, y, 0.1 * H))
+            .collect()
+    };
+    let t = Tangle::new(
+        vec![Worm::new(0, line(0.2 * H)), Worm::new(1, line(10.0 * H))],
+        Some(H),
+        "mm",
+    )
+    .unwrap();
+    let fit = |gap: f64, join_gap: f64| {
+        let v = reconstruct::voxelize(
+            &t,
+            &VoxelizeOptions {
+                voxel_size: [H / 3.0; 3],
+                cuts: vec![Cut {
+                    worm: 0,
+                    gap,
+                    new_label: false,
+                }],
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let vol = v.to_label_volume("gap.nii.gz");
+        let opts = ReconstructOptions {
+            centreline: CentrelineOptions {
+                join_gap,
+                ..Default::default()
+            },
+            ..Default::default()
+        };
+        reconstruct::reconstruct_labels(&vol, &opts).unwrap()
+    };
+    let warned = |d: &reconstruct::Diagnostics| {
+        d.warnings
+            .iter()
+            .filter(|w| w.contains("break in the label's voxels"))
+            .count()
+    };
+    let (rec, d) = fit(0.0, 3.0);
+    assert_eq!(rec.n_worms(), 2);
+    assert!(d.labels.iter().all(|l| l.chained_gaps.is_empty()), "{d:?}");
+    let (rec, d) = fit(H, 3.0);
+    assert_eq!(rec.n_worms(), 2, "{:?}", d.warnings);
+    let g = &d.labels[0].chained_gaps;
+    assert_eq!((d.labels[0].label, g.len()), (1, 1), "{g:?}");
+    assert_eq!(g[0].outside_h, 0.0, "{g:?}");
+    assert!(g[0].gap_h > 1.0 && g[0].gap_h <= 3.0, "{g:?}");
+    assert!(g[0].angle_deg < 10.0, "{g:?}");
+    assert!(d.labels[1].chained_gaps.is_empty());
+    assert_eq!(warned(&d), 0, "{:?}", d.warnings);
+    let (rec, d) = fit(2.5 * H, 6.0);
+    assert_eq!(rec.n_worms(), 2, "{:?}", d.warnings);
+    let g = &d.labels[0].chained_gaps;
+    assert_eq!(g.len(), 1, "{g:?}");
+    // Between 0.5 h (round ends of radius h) and the 2.5 h cut; measured 1.3 h.
+    assert!(g[0].outside_h > 0.5 && g[0].outside_h < 2.5, "{g:?}");
+    assert!(g[0].gap_h > g[0].outside_h, "{g:?}");
+    assert!(g[0].angle_deg < 10.0, "{g:?}");
+    assert_eq!(warned(&d), 1, "{:?}", d.warnings);
+}
+
+/// A worm whose label a gap of 2 h parts (its voxels in two pieces, one label) is
+/// split by the separation into two worms: each says which (`strand` 0 and 1), so
+/// `gap_joins` and the warning name two different worms. The label's component
+/// counts 2 worms without `--join-gaps` and 1 with it (the joined worm, listing
+/// both pieces with their component).
+#[test]
+fn two_worms_of_one_label_are_told_apart_and_counted_once_joined() {
+    use reconstruct::voxelize::Cut;
+    use tanglekit::tangle::{Worm, P3};
+    let line = |y: f64| -> Vec<P3> {
+        (0..=80)
+            .map(|i| P3::new(i as f64 * 0.5 * H, y, 0.1 * H))
+            .collect()
+    };
+    let t = Tangle::new(
+        vec![Worm::new(0, line(0.2 * H)), Worm::new(1, line(10.0 * H))],
+        Some(H),
+        "mm",
+    )
+    .unwrap();
+    let v = reconstruct::voxelize(
+        &t,
+        &VoxelizeOptions {
+            voxel_size: [H / 3.0; 3],
+            cuts: vec![Cut {
+                worm: 0,
+                gap: 2.0 * H,
+                new_label: false,
+            }],
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let vol = v.to_label_volume("parted.nii.gz");
+    let run = |join_gaps: bool| {
+        reconstruct::reconstruct_labels(
+            &vol,
+            &ReconstructOptions {
+                join_gaps,
+                ..Default::default()
+            },
+        )
+        .unwrap()
+    };
+    let (rec, d) = run(false);
+    assert_eq!(rec.n_worms(), 3, "{:?}", d.warnings);
+    let mut of_1: Vec<(Option<usize>, Option<usize>)> = d
+        .labels
+        .iter()
+        .filter(|l| l.label == 1)
+        .map(|l| (l.piece, l.strand))
+        .collect();
+    of_1.sort();
+    assert_eq!(of_1, vec![(None, Some(0)), (None, Some(1))]);
+    assert_eq!(d.gap_joins.len(), 1, "{:?}", d.gap_joins);
+    let g = &d.gap_joins[0];
+    let mut s = [g.a.strand, g.b.strand];
+    s.sort();
+    assert_eq!(s, [Some(0), Some(1)], "{g:?}");
+    assert!(
+        d.warnings
+            .iter()
+            .any(|w| w.contains("label 1 worm 0") && w.contains("label 1 worm 1")),
+        "{:?}",
+        d.warnings
+    );
+    assert_eq!(d.components.len(), 1, "{:?}", d.components);
+    assert_eq!((d.components[0].label, d.components[0].n_worms), (1, 2));
+    let (rec, d) = run(true);
+    assert_eq!(rec.n_worms(), 2, "{:?}", d.warnings);
+    assert_eq!((d.components[0].label, d.components[0].n_worms), (1, 1));
+    let joined = d.labels.iter().find(|l| l.label == 1).unwrap();
+    let from: Vec<(Option<usize>, Option<usize>)> = joined
+        .joined_from
+        .iter()
+        .map(|p| (p.strand, p.component))
+        .collect();
+    assert_eq!(from.len(), 2, "{from:?}");
+    assert!(from.iter().all(|p| p.1 == Some(0)), "{from:?}");
+    assert_ne!(from[0].0, from[1].0, "{from:?}");
+}

@@ -34,8 +34,29 @@ pub struct PieceEnd {
     pub label: i64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub piece: Option<usize>,
+    /// Which worm of its label's separation (`strand` in labels), when it split.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strand: Option<usize>,
     /// "start" or "end" of the piece's centreline as fitted.
     pub end: String,
+}
+
+impl PieceEnd {
+    /// How warnings name the piece, so that two worms of one label differ.
+    pub fn name(&self) -> String {
+        piece_name(self.label, self.piece, self.strand)
+    }
+}
+
+fn piece_name(label: i64, piece: Option<usize>, strand: Option<usize>) -> String {
+    let mut s = format!("label {label}");
+    if let Some(k) = piece {
+        s.push_str(&format!(" piece {k}"));
+    }
+    if let Some(k) = strand {
+        s.push_str(&format!(" worm {k}"));
+    }
+    s
 }
 
 /// Two ends that look like one worm broken by the segmentation.
@@ -59,10 +80,37 @@ pub struct JoinedPiece {
     pub label: i64,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub piece: Option<usize>,
+    /// Which worm of its label's separation, when it split.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub strand: Option<usize>,
+    /// The component it came from (binary masks, split labels), which the
+    /// components' `n_worms` count the joined worm in.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub component: Option<usize>,
     /// Run backwards relative to its own fit.
     pub reversed: bool,
     pub n_voxels: usize,
     pub length: f64,
+}
+
+/// Two core pieces of one label that the fit chained into one worm (within its
+/// `join_gap`, [`super::CentrelineOptions`]): a segmentation gap inside a label is
+/// bridged there, not here, so it is reported in the label's `chained_gaps`.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ChainedGap {
+    /// Distance between the two pieces' ends, in world units and in h. The core
+    /// stops short of a tube's end face by about its depth (`core_fraction_used`
+    /// h), so this exceeds the gap in the voxels by about twice that.
+    pub gap: f64,
+    pub gap_h: f64,
+    /// Length of the straight bridge that lies outside the label's voxels, in h: 0
+    /// where coarse voxels only broke the core into beads, about the gap's width
+    /// where the segmentation has one. Over 2 h warns.
+    pub outside_h: f64,
+    /// How far the fitted centreline turns across the bridge: the angle between
+    /// its chords 1.5 h behind and ahead of the point nearest the bridge's middle
+    /// (0 = straight on), degrees.
+    pub angle_deg: f64,
 }
 
 fn polyline_length(p: &[P3]) -> f64 {
@@ -212,11 +260,13 @@ pub(crate) fn join_gaps(
             a: PieceEnd {
                 label: diags[i].label,
                 piece: diags[i].piece,
+                strand: diags[i].strand,
                 end: end_name(ei),
             },
             b: PieceEnd {
                 label: diags[j].label,
                 piece: diags[j].piece,
+                strand: diags[j].strand,
                 end: end_name(ej),
             },
             gap: d,
@@ -283,6 +333,8 @@ pub(crate) fn join_gaps(
             pieces.push(JoinedPiece {
                 label: diags[k].label,
                 piece: diags[k].piece,
+                strand: diags[k].strand,
+                component: diags[k].component,
                 reversed: rev,
                 n_voxels: diags[k].n_voxels,
                 length: diags[k].length,
@@ -338,10 +390,7 @@ pub(crate) fn join_gaps(
         d.warnings = members.iter().flat_map(|m| m.warnings.clone()).collect();
         let names: Vec<String> = pieces
             .iter()
-            .map(|p| match p.piece {
-                Some(k) => format!("label {} piece {k}", p.label),
-                None => format!("label {}", p.label),
-            })
+            .map(|p| piece_name(p.label, p.piece, p.strand))
             .collect();
         d.warnings.push(format!(
             "{} joined across segmentation gaps (--join-gaps)",
