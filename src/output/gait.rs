@@ -42,7 +42,14 @@ pub fn write_report_grouped(
         &grouping.track_groups,
     )?;
     #[cfg(feature = "plot")]
-    write_figures_grouped(dir, set, fits, &grouping.groups, &grouping.track_files, opts)?;
+    write_figures_grouped(
+        dir,
+        set,
+        fits,
+        &grouping.groups,
+        &grouping.track_files,
+        opts,
+    )?;
     Ok(report)
 }
 
