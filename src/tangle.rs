@@ -213,7 +213,7 @@ impl Worm {
 
     /// Sum of segment lengths.
     pub fn length(&self) -> f64 {
-        self.points.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+        crate::geometry::curve::polyline_length(&self.points)
     }
 
     /// The geometry checks of [`Tangle::new`] for one worm; `wi` is its index.

@@ -76,6 +76,13 @@ pub struct CurveGeometry {
     pub chirality: Vec<f64>,
 }
 
+/// Length of the polyline through `points` (0 for fewer than two). The one place the
+/// crate sums edge lengths, so that a worm's length, the resampling count and the
+/// reconstruction's diagnostics agree to the last bit.
+pub(crate) fn polyline_length(points: &[P3]) -> f64 {
+    points.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
+}
+
 /// Arc length `s_k` at every point of the polyline, `s_0 = 0`, `s_{n-1}` = length.
 pub(crate) fn cumulative_arc_length(points: &[P3]) -> Vec<f64> {
     let mut s = Vec::with_capacity(points.len());
@@ -106,7 +113,7 @@ fn check_curve(points: &[P3], min_points: usize) -> Result<()> {
             )));
         }
     }
-    let length: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    let length = polyline_length(points);
     for (i, w) in points.windows(2).enumerate() {
         if (w[1] - w[0]).norm() <= 1e-12 * length.max(f64::MIN_POSITIVE) {
             return Err(Error::Invalid(format!(
@@ -165,7 +172,7 @@ pub fn resample_uniform(points: &[P3], spacing: f64) -> Result<Vec<P3>> {
         )));
     }
     check_curve(points, 2)?;
-    let length: f64 = points.windows(2).map(|w| (w[1] - w[0]).norm()).sum();
+    let length = polyline_length(points);
     let segments = (length / spacing).round().max(2.0);
     if segments > 1e8 {
         return Err(Error::Invalid(format!(

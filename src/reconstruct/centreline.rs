@@ -94,6 +94,7 @@
 use super::diffmap::{diffusion_coordinate, knn_kernel};
 use super::nifti::{connected_components, VoxelHash};
 use crate::error::Result;
+use crate::geometry::curve::{cumulative_arc_length, polyline_length};
 use crate::tangle::P3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::{Matrix3, Matrix4};
@@ -361,13 +362,16 @@ pub fn distance_transform(voxels: &[[u32; 3]], grid: &Grid) -> DistanceTransform
     }
 }
 
-fn length(line: &[P3]) -> f64 {
-    line.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
-}
-
 /// Resample a polyline at uniform arc-length spacing close to `step` (ends kept).
+///
+/// Kept apart from [`crate::geometry::curve::resample_uniform`] on purpose: the
+/// principal curve's chains may hold coincident centroids and may be a single
+/// segment long, which this takes (returning the line, or one segment) where
+/// `resample_uniform` rejects them; and its targets `i * (L / n)` and in-segment
+/// fractions over the segment's own length differ from `resample_count`'s in the last
+/// bits, so swapping it would move every reconstructed point by rounding.
 pub fn resample(line: &[P3], step: f64) -> Vec<P3> {
-    let l = length(line);
+    let l = polyline_length(line);
     if line.len() < 2 || l <= 0.0 {
         return line.to_vec();
     }
@@ -402,10 +406,7 @@ struct Projector {
 
 impl Projector {
     fn new(line: &[P3], ds: f64) -> Projector {
-        let mut cum = vec![0.0];
-        for w in line.windows(2) {
-            cum.push(cum.last().expect("nonempty") + (w[1] - w[0]).norm());
-        }
+        let cum = cumulative_arc_length(line);
         let mut samples = Vec::new();
         let mut sample_seg = Vec::new();
         for (s, w) in line.windows(2).enumerate() {
@@ -1098,7 +1099,10 @@ pub fn fit_label(
         }
     }
     if !pieces.is_empty() {
-        let lens: Vec<String> = pieces.iter().map(|p| format!("{:.3}", length(p))).collect();
+        let lens: Vec<String> = pieces
+            .iter()
+            .map(|p| format!("{:.3}", polyline_length(p)))
+            .collect();
         diag.warnings.push(format!(
             "label {label}: {} core piece(s) of length {} could not be chained to the worm: two worms or a branch in one label? The longest chain is kept",
             pieces.len(),
@@ -1186,7 +1190,7 @@ pub fn fit_label(
     // Diagnostics on the final curve.
     let proj = Projector::new(&out, 0.25 * h0);
     let dists: Vec<f64> = pts.iter().map(|p| proj.project(p).1).collect();
-    let len = length(&out);
+    let len = polyline_length(&out);
     let vol = pts.len() as f64 * grid.voxel_volume();
     diag.length = len;
     diag.n_points = out.len();

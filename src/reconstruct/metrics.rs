@@ -1,5 +1,6 @@
 //! Exact point-to-polyline distances and the round-trip scores of a reconstruction.
 
+use crate::geometry::curve::polyline_length;
 use crate::geometry::distance::point_segment_distance;
 use crate::tangle::P3;
 use serde::Serialize;
@@ -17,6 +18,10 @@ pub fn point_polyline(p: &P3, line: &[P3]) -> f64 {
 }
 
 /// Points along `line` at arc-length spacing at most `step` (both ends included).
+///
+/// Not [`crate::geometry::curve::resample_uniform`] on purpose: every input vertex is
+/// kept, so a reconstruction's corners are scored where they are rather than cut by
+/// resampling, and spacing varies per segment instead of being uniform over the curve.
 pub fn densify(line: &[P3], step: f64) -> Vec<P3> {
     let mut out = Vec::new();
     for w in line.windows(2) {
@@ -29,10 +34,6 @@ pub fn densify(line: &[P3], step: f64) -> Vec<P3> {
         out.push(*l);
     }
     out
-}
-
-fn length(line: &[P3]) -> f64 {
-    line.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
 }
 
 /// How well a reconstructed centreline matches the true one, in the true curve's units.
@@ -58,12 +59,12 @@ pub fn compare_curves(rec: &[P3], truth: &[P3], step: f64, tol: f64) -> CurveMat
     let d_tr: Vec<f64> = ts.iter().map(|p| point_polyline(p, rec)).collect();
     let rms = |d: &[f64]| (d.iter().map(|x| x * x).sum::<f64>() / d.len().max(1) as f64).sqrt();
     let covered = d_tr.iter().filter(|&&d| d <= tol).count() as f64 / d_tr.len().max(1) as f64;
-    let lt = length(truth);
+    let lt = polyline_length(truth);
     CurveMatch {
         rms_rec_to_true: rms(&d_rt),
         rms_true_to_rec: rms(&d_tr),
         hausdorff: d_rt.iter().chain(d_tr.iter()).cloned().fold(0.0, f64::max),
-        length_error: (length(rec) - lt) / lt,
+        length_error: (polyline_length(rec) - lt) / lt,
         coverage: covered,
     }
 }
@@ -98,7 +99,7 @@ pub fn match_worms(rec: &[Vec<P3>], truth: &[Vec<P3>], h: f64) -> Vec<Option<Wor
     for (ti, t) in truth.iter().enumerate() {
         // A cheap look first: a handful of the true curve's points against the
         // reconstruction, so that far pairs are never scored densely.
-        let probe: Vec<P3> = densify(t, length(t).max(1e-12) / 8.0);
+        let probe: Vec<P3> = densify(t, polyline_length(t).max(1e-12) / 8.0);
         for (ri, r) in rec.iter().enumerate() {
             let near = probe
                 .iter()

@@ -51,6 +51,7 @@
 pub use super::centreline::distance_transform;
 use super::centreline::Grid;
 use super::nifti::VoxelHash;
+use crate::geometry::curve::polyline_length;
 use crate::tangle::P3;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::Matrix3;
@@ -393,10 +394,6 @@ fn trace_one_way(core: &Core, seed: P3, d0: P3, h: f64, earlier: &TraceIndex) ->
     Trace { pts, gaps }
 }
 
-fn length(line: &[P3]) -> f64 {
-    line.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
-}
-
 /// Outward unit tangent at one end of a trace, over about `base` of arc.
 fn end_tangent(t: &[P3], at_end: bool, base: f64) -> P3 {
     let n = t.len();
@@ -660,13 +657,13 @@ pub fn separate(
     // Debris out; crossings between the kept chains.
     let (kept, short): (Vec<_>, Vec<_>) = chains
         .into_iter()
-        .partition(|(l, _, _)| length(l) >= opts.min_length * h);
+        .partition(|(l, _, _)| polyline_length(l) >= opts.min_length * h);
     dropped += short.len();
     // A chain lying mostly (over half its length) within h of a longer one is a spur
     // traced along that worm's end from a leftover seed, not a worm: a real worm
     // crossing or touching another comes that close only over a few h.
     let mut kept = kept;
-    kept.sort_by(|a, b| length(&b.0).total_cmp(&length(&a.0)));
+    kept.sort_by(|a, b| polyline_length(&b.0).total_cmp(&polyline_length(&a.0)));
     let mut accepted: Vec<Chain> = Vec::new();
     for c in kept {
         let idx = TraceIndex::new(

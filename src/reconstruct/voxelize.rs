@@ -263,7 +263,7 @@ pub fn voxelize(tangle: &Tangle, opts: &VoxelizeOptions) -> Result<Voxelized> {
                 n_worms.saturating_sub(1)
             )));
         };
-        let len: f64 = w.points.windows(2).map(|p| (p[1] - p[0]).norm()).sum();
+        let len = w.length();
         if !(c.gap.is_finite() && c.gap >= 0.0 && c.gap < 0.5 * len) {
             return Err(Error::Invalid(format!(
                 "cut of worm {}: gap {} must be a length in [0, {:.4}) (half the worm)",
