@@ -1,4 +1,4 @@
-//! Small shared services: seeded random streams and progress bars.
+//! Small shared services: seeded random streams, progress bars and a union-find.
 
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -74,10 +74,83 @@ pub(crate) fn progress(len: u64, message: &str) -> Progress {
     }
 }
 
+/// Disjoint sets over `0..n` (union-find with path halving).
+///
+/// Written once for the contact graph's components and the trace chaining of
+/// `reconstruct::separate`, which each had their own. The lower index of two merged
+/// roots stays the root, so a set's root is its smallest member; callers may rely on
+/// that, though neither output depends on it.
+#[derive(Debug, Clone)]
+pub(crate) struct UnionFind {
+    parent: Vec<usize>,
+}
+
+impl UnionFind {
+    /// `n` singleton sets.
+    pub(crate) fn new(n: usize) -> Self {
+        UnionFind {
+            parent: (0..n).collect(),
+        }
+    }
+
+    /// The root of `x`'s set.
+    pub(crate) fn find(&mut self, mut x: usize) -> usize {
+        while self.parent[x] != x {
+            self.parent[x] = self.parent[self.parent[x]];
+            x = self.parent[x];
+        }
+        x
+    }
+
+    /// Merge the sets of `a` and `b`; false when they were one set already.
+    pub(crate) fn union(&mut self, a: usize, b: usize) -> bool {
+        let (ra, rb) = (self.find(a), self.find(b));
+        if ra == rb {
+            return false;
+        }
+        self.parent[ra.max(rb)] = ra.min(rb);
+        true
+    }
+
+    /// Component labels `0..count` numbered by each set's first member in `0..n`, the
+    /// size of each component, in label order.
+    pub(crate) fn labels(&mut self) -> (Vec<usize>, Vec<usize>) {
+        let n = self.parent.len();
+        let mut label = vec![usize::MAX; n];
+        let mut sizes = Vec::new();
+        let component = (0..n)
+            .map(|x| {
+                let root = self.find(x);
+                if label[root] == usize::MAX {
+                    label[root] = sizes.len();
+                    sizes.push(0);
+                }
+                sizes[label[root]] += 1;
+                label[root]
+            })
+            .collect();
+        (component, sizes)
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use rand::Rng;
+
+    #[test]
+    fn union_find_labels_by_first_member() {
+        let mut uf = UnionFind::new(7);
+        assert!(uf.union(5, 2));
+        assert!(uf.union(6, 0));
+        assert!(uf.union(2, 3));
+        assert!(!uf.union(3, 5));
+        assert_eq!(uf.find(5), 2);
+        assert_eq!(uf.find(6), 0);
+        let (labels, sizes) = uf.labels();
+        assert_eq!(labels, vec![0, 1, 2, 2, 3, 2, 0]);
+        assert_eq!(sizes, vec![2, 1, 3, 1]);
+    }
 
     #[test]
     fn streams_are_reproducible_and_distinct() {

@@ -964,6 +964,12 @@ impl std::hash::Hasher for VoxelHasher {
 pub type VoxelHash = std::hash::BuildHasherDefault<VoxelHasher>;
 
 /// 26-connected components of a voxel set, largest first (ties by first voxel).
+///
+/// A depth-first search rather than [`crate::util::UnionFind`] on purpose: each
+/// component's voxels come out in search order, and the centreline fit and the
+/// separation consume them in that order (floating-point sums, landmark and tie
+/// choices), so labelling by union-find and regrouping in index order would reorder
+/// the voxels and could move the reconstruction.
 pub fn connected_components(voxels: &[[u32; 3]]) -> Vec<Vec<[u32; 3]>> {
     use std::collections::HashMap;
     let index: HashMap<[u32; 3], usize, VoxelHash> =

@@ -53,6 +53,7 @@ use super::centreline::Grid;
 use super::nifti::VoxelHash;
 use crate::geometry::curve::polyline_length;
 use crate::tangle::P3;
+use crate::util::UnionFind;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
@@ -568,25 +569,16 @@ pub fn separate(
     }
     cands.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.3).cmp(&(y.1, y.3))));
     // Union-find over traces; an end joins at most once.
-    let mut parent: Vec<usize> = (0..traces.len()).collect();
-    fn root(p: &mut [usize], mut i: usize) -> usize {
-        while p[i] != i {
-            p[i] = p[p[i]];
-            i = p[i];
-        }
-        i
-    }
+    let mut sets = UnionFind::new(traces.len());
     let mut end_used = vec![[false; 2]; traces.len()];
     let mut links: Vec<(usize, bool, usize, bool, f64)> = Vec::new();
     for &(_, a, ea, b, eb, cos) in &cands {
         if end_used[a][ea as usize] || end_used[b][eb as usize] {
             continue;
         }
-        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
-        if ra == rb {
+        if !sets.union(a, b) {
             continue;
         }
-        parent[ra] = rb;
         end_used[a][ea as usize] = true;
         end_used[b][eb as usize] = true;
         links.push((a, ea, b, eb, cos));

@@ -134,34 +134,11 @@ pub fn contact_summary(table: &PairTable, r: f64) -> Result<ContactSummary> {
 
 /// Connected components by union-find over the edge list: (labels, count, largest size).
 pub(crate) fn components(n: usize, edges: &[(usize, usize, f64)]) -> (Vec<usize>, usize, usize) {
-    fn find(parent: &mut [usize], mut x: usize) -> usize {
-        while parent[x] != x {
-            parent[x] = parent[parent[x]];
-            x = parent[x];
-        }
-        x
-    }
-    let mut parent: Vec<usize> = (0..n).collect();
+    let mut uf = crate::util::UnionFind::new(n);
     for &(i, j, _) in edges {
-        let (a, b) = (find(&mut parent, i), find(&mut parent, j));
-        if a != b {
-            // Keep the lower index as root so labels follow the lowest worm index.
-            parent[a.max(b)] = a.min(b);
-        }
+        uf.union(i, j);
     }
-    let mut label = vec![usize::MAX; n];
-    let mut sizes = Vec::new();
-    let component: Vec<usize> = (0..n)
-        .map(|w| {
-            let root = find(&mut parent, w);
-            if label[root] == usize::MAX {
-                label[root] = sizes.len();
-                sizes.push(0);
-            }
-            sizes[label[root]] += 1;
-            label[root]
-        })
-        .collect();
+    let (component, sizes) = uf.labels();
     let largest = sizes.iter().copied().max().unwrap_or(0);
     (component, sizes.len(), largest)
 }
