@@ -51,7 +51,7 @@ impl Filter {
         }
     }
 
-    pub fn name(self) -> &'static str {
+    pub(crate) fn name(self) -> &'static str {
         match self {
             Filter::Fir => "fir",
             Filter::Butterworth => "butterworth",
@@ -59,7 +59,7 @@ impl Filter {
     }
 
     /// Low-pass `x` (sampled every `dt` s) with cut-off period `period` s.
-    pub fn apply(self, x: &[f64], dt: f64, period: f64) -> Vec<f64> {
+    pub(crate) fn apply(self, x: &[f64], dt: f64, period: f64) -> Vec<f64> {
         match self {
             Filter::Fir => fir_lowpass(x, dt, period),
             Filter::Butterworth => lowpass(x, dt, period),
@@ -70,17 +70,17 @@ impl Filter {
 /// True when the cut-off frequency 1 / `period` is at or above the Nyquist frequency
 /// 1 / (2 dt): no low-pass is possible at that frame rate, and both filters then pass the
 /// signal through (the FIR) or nearly so (the Butterworth).
-pub fn cutoff_above_nyquist(dt: f64, period: f64) -> bool {
+pub(crate) fn cutoff_above_nyquist(dt: f64, period: f64) -> bool {
     1.0 / period >= 0.5 / dt
 }
 
 /// MATLAB `lowpass` defaults: steepness, stopband attenuation (dB), passband ripple (dB).
-pub const STEEPNESS: f64 = 0.85;
-pub const STOPBAND_DB: f64 = 60.0;
-pub const PASSBAND_RIPPLE_DB: f64 = 0.1;
+pub(crate) const STEEPNESS: f64 = 0.85;
+pub(crate) const STOPBAND_DB: f64 = 60.0;
+pub(crate) const PASSBAND_RIPPLE_DB: f64 = 0.1;
 /// Longest kernel designed (taps - 1); reached only when the pass edge is within a
 /// fraction of a per cent of Nyquist, where the transition band vanishes.
-pub const MAX_ORDER: usize = 1 << 14;
+pub(crate) const MAX_ORDER: usize = 1 << 14;
 
 /// The Kaiser-window FIR of MATLAB's `lowpass(x, f_c, fs)` (defaults: steepness 0.85,
 /// 60 dB stopband attenuation), as `kaiserord` + `fir1` design it.
@@ -124,7 +124,7 @@ fn bessel_i0(x: f64) -> f64 {
 }
 
 /// Gain |H(f)| of symmetric taps at frequency `f` (cycles per sample).
-pub fn fir_gain(taps: &[f64], f: f64) -> f64 {
+pub(crate) fn fir_gain(taps: &[f64], f: f64) -> f64 {
     let c = (taps.len() - 1) as f64 / 2.0;
     taps.iter()
         .enumerate()
@@ -156,7 +156,7 @@ fn kaiser_taps(order: usize, cut: f64, beta: f64) -> Vec<f64> {
 impl FirDesign {
     /// The design for frame interval `dt` and cut-off period `period`; `None` when the
     /// cut-off is at or above Nyquist ([`cutoff_above_nyquist`]).
-    pub fn new(dt: f64, period: f64) -> Option<FirDesign> {
+    pub(crate) fn new(dt: f64, period: f64) -> Option<FirDesign> {
         if !(dt > 0.0 && period > 0.0) || cutoff_above_nyquist(dt, period) {
             return None;
         }
@@ -258,7 +258,7 @@ pub fn fir_lowpass(x: &[f64], dt: f64, period: f64) -> Vec<f64> {
 }
 
 /// Butterworth order whose squared magnitude is applied.
-pub const ORDER: i32 = 4;
+pub(crate) const ORDER: i32 = 4;
 
 /// Zero-phase low-pass of `x` sampled every `dt` seconds with cut-off period `period`
 /// seconds (cut-off frequency 1 / period).

@@ -442,7 +442,7 @@ fn grad_hess(
 
 /// Options of the state-space fit.
 #[derive(Debug, Clone, Copy)]
-pub struct KalmanOptions {
+pub(crate) struct KalmanOptions {
     /// Newton iterations at most.
     pub max_iter: usize,
 }
@@ -455,7 +455,7 @@ impl Default for KalmanOptions {
 
 /// Fit the switching model with localisation noise to `segments` (frame interval `dt`),
 /// starting from the chord-increment fit `start` (its speed, sigma and rates).
-pub fn fit_state_space(
+pub(crate) fn fit_state_space(
     segments: &[Segment],
     dt: f64,
     start: &LikelihoodFit,

@@ -373,7 +373,7 @@ pub enum LikelihoodFailure {
 
 impl LikelihoodFailure {
     /// `too_short` or `not_moving`, the verdict this failure gives a track.
-    pub fn status(&self) -> &'static str {
+    pub(crate) fn status(&self) -> &'static str {
         match self {
             LikelihoodFailure::NoDirectedMotion { .. } => "not_moving",
             _ => "too_short",
@@ -381,7 +381,7 @@ impl LikelihoodFailure {
     }
 
     /// The numbers behind the failure, by name.
-    pub fn numbers(&self) -> Vec<(&'static str, f64)> {
+    pub(crate) fn numbers(&self) -> Vec<(&'static str, f64)> {
         match *self {
             LikelihoodFailure::TooFewFrames { frames, runs } => {
                 vec![("frames", frames as f64), ("runs", runs as f64)]
@@ -997,7 +997,7 @@ pub(crate) fn norm_cdf(x: f64) -> f64 {
 
 /// Kolmogorov's asymptotic tail probability P(D > d) for `n` samples (with Stephens'
 /// small-sample correction).
-pub fn ks_p_value(d: f64, n: usize) -> f64 {
+pub(crate) fn ks_p_value(d: f64, n: usize) -> f64 {
     let sn = (n as f64).sqrt();
     let lam = (sn + 0.12 + 0.11 / sn) * d;
     if lam < 0.2 {

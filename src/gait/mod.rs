@@ -63,7 +63,7 @@ pub struct Methods {
 }
 
 impl Methods {
-    pub const BOTH: Methods = Methods {
+    pub(crate) const BOTH: Methods = Methods {
         paper: true,
         likelihood: true,
     };
@@ -134,7 +134,7 @@ impl FitOptions {
 }
 
 /// The cut-off the fit uses for frame interval `dt`.
-pub fn default_cutoff(dt: f64) -> f64 {
+pub(crate) fn default_cutoff(dt: f64) -> f64 {
     if dt < 0.01 {
         0.015
     } else {
@@ -175,7 +175,7 @@ pub struct Estimate {
 
 impl Estimate {
     /// All numbers finite and the rates positive (a stationary or straight track is not).
-    pub fn is_usable(&self) -> bool {
+    pub(crate) fn is_usable(&self) -> bool {
         self.alpha.is_finite()
             && self.alpha > 0.0
             && self.lambda.is_finite()
@@ -594,7 +594,7 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
 /// The verdict on a likelihood fit of `segs` (one track's, or a group's pooled), and
 /// the fit when it is reported. A rejected fit's numbers (alpha, lambda, the
 /// goodness of fit) are in the verdict's `numbers`.
-pub fn likelihood_verdict(
+pub(crate) fn likelihood_verdict(
     result: std::result::Result<likelihood::LikelihoodFit, likelihood::LikelihoodFailure>,
     segs: &[tracks::Segment],
     dt: f64,

@@ -48,7 +48,7 @@ pub struct SmoothedSegment {
 }
 
 /// Steps 1-3 of the recipe for one segment; `None` if it has fewer than 4 frames.
-pub fn smooth_segment(
+pub(crate) fn smooth_segment(
     seg: &Segment,
     dt: f64,
     cutoff: f64,
@@ -88,7 +88,7 @@ pub fn smooth_segment(
 }
 
 /// Wrap an angle into (-pi, pi].
-pub fn wrap(a: f64) -> f64 {
+pub(crate) fn wrap(a: f64) -> f64 {
     use std::f64::consts::{PI, TAU};
     let mut b = a % TAU;
     if b > PI {
@@ -109,7 +109,7 @@ pub fn fit_paper(segments: &[Segment], dt: f64, cutoff: f64, filter: Filter) -> 
 }
 
 /// Steps 4-5 on already smoothed segments.
-pub fn fit_smoothed(smoothed: &[SmoothedSegment], dt: f64) -> Option<PaperFit> {
+pub(crate) fn fit_smoothed(smoothed: &[SmoothedSegment], dt: f64) -> Option<PaperFit> {
     let (mut n_w, mut s2, mut s1, mut changes) = (0usize, 0.0, 0.0, 0usize);
     let (mut n_v, mut v2) = (0usize, 0.0);
     for s in smoothed {

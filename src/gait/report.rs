@@ -437,7 +437,7 @@ fn likelihood_report(
 
 impl TrackReport {
     /// The report of one fitted track; `cutoff` is the paper recipe's period.
-    pub fn new(f: &TrackFit, cutoff: f64) -> Self {
+    pub(crate) fn new(f: &TrackFit, cutoff: f64) -> Self {
         TrackReport {
             track_id: f.track_id,
             n_spots: f.n_spots,
@@ -589,7 +589,7 @@ pub struct MethodSummary {
 
 impl MethodSummary {
     /// Counts and statistics over the estimates of one method.
-    pub fn new(ests: &[&Estimate]) -> Self {
+    pub(crate) fn new(ests: &[&Estimate]) -> Self {
         let g: Vec<f64> = ests.iter().filter_map(|e| e.gamma).collect();
         let r: Vec<f64> = ests.iter().filter_map(|e| e.loop_number).collect();
         let of =

@@ -67,10 +67,10 @@ pub struct Segment {
 }
 
 impl Segment {
-    pub fn len(&self) -> usize {
+    pub(crate) fn len(&self) -> usize {
         self.x.len()
     }
-    pub fn is_empty(&self) -> bool {
+    pub(crate) fn is_empty(&self) -> bool {
         self.x.is_empty()
     }
 }

@@ -370,7 +370,7 @@ pub fn distance_transform(voxels: &[[u32; 3]], grid: &Grid) -> DistanceTransform
 /// `resample_uniform` rejects them; and its targets `i * (L / n)` and in-segment
 /// fractions over the segment's own length differ from `resample_count`'s in the last
 /// bits, so swapping it would move every reconstructed point by rounding.
-pub fn resample(line: &[P3], step: f64) -> Vec<P3> {
+pub(crate) fn resample(line: &[P3], step: f64) -> Vec<P3> {
     let l = polyline_length(line);
     if line.len() < 2 || l <= 0.0 {
         return line.to_vec();

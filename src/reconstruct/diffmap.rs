@@ -19,7 +19,7 @@ use std::num::NonZero;
 
 /// Symmetric sparse matrix in compressed rows.
 #[derive(Debug, Clone)]
-pub struct Csr {
+pub(crate) struct Csr {
     pub n: usize,
     pub start: Vec<usize>,
     pub col: Vec<usize>,
@@ -27,7 +27,7 @@ pub struct Csr {
 }
 
 impl Csr {
-    pub fn mul(&self, x: &[f64], y: &mut [f64]) {
+    pub(crate) fn mul(&self, x: &[f64], y: &mut [f64]) {
         for (i, yi) in y.iter_mut().enumerate().take(self.n) {
             let mut s = 0.0;
             for e in self.start[i]..self.start[i + 1] {
@@ -38,7 +38,7 @@ impl Csr {
     }
 
     /// Connected components (by edges with nonzero weight), as a component id per row.
-    pub fn components(&self) -> (usize, Vec<usize>) {
+    pub(crate) fn components(&self) -> (usize, Vec<usize>) {
         let mut comp = vec![usize::MAX; self.n];
         let mut nc = 0;
         let mut stack = Vec::new();
@@ -65,7 +65,7 @@ impl Csr {
 
 impl Csr {
     /// The graph restricted to `nodes` (re-indexed in the given order).
-    pub fn subgraph(&self, nodes: &[usize]) -> Csr {
+    pub(crate) fn subgraph(&self, nodes: &[usize]) -> Csr {
         let mut map = vec![usize::MAX; self.n];
         for (k, &i) in nodes.iter().enumerate() {
             map[i] = k;
@@ -100,7 +100,7 @@ impl Csr {
 /// diameter several times smaller, which is what makes the eigen-solve cheap.
 /// Returns (cluster of each point, weighted centroids, total weights, coarse kernel
 /// with Gaussian weights of width `sigma` on the cluster centroids).
-pub fn coarsen(
+pub(crate) fn coarsen(
     points: &[P3],
     weights: &[f64],
     graph: &Csr,
@@ -169,7 +169,7 @@ pub fn coarsen(
 }
 
 /// Gaussian kernel on the symmetrised k-NN graph, without self-loops.
-pub fn knn_kernel(points: &[P3], k: usize, sigma: f64, r_max: f64) -> Csr {
+pub(crate) fn knn_kernel(points: &[P3], k: usize, sigma: f64, r_max: f64) -> Csr {
     let n = points.len();
     let coords: Vec<[f64; 3]> = points.iter().map(|p| [p.x, p.y, p.z]).collect();
     let tree: ImmutableKdTree<f64, 3> = ImmutableKdTree::new_from_slice(&coords);
@@ -215,7 +215,7 @@ pub fn knn_kernel(points: &[P3], k: usize, sigma: f64, r_max: f64) -> Csr {
 
 /// The first non-trivial diffusion coordinate of a connected kernel graph.
 #[derive(Debug, Clone)]
-pub struct DiffusionCoordinate {
+pub(crate) struct DiffusionCoordinate {
     /// phi_1 at every point (right eigenvector of the Markov matrix), unit RMS.
     pub phi: Vec<f64>,
     /// Eigenvalues of the Markov matrix: lambda_1 (the coordinate) and lambda_2 (next).
@@ -227,7 +227,7 @@ pub struct DiffusionCoordinate {
 impl DiffusionCoordinate {
     /// (1 - lambda_2) / (1 - lambda_1): 4 for a 1D chain (rates grow as mode^2), about
     /// 1 when lambda_1 is degenerate (a closed loop, a symmetric branch, two pieces).
-    pub fn gap_ratio(&self) -> f64 {
+    pub(crate) fn gap_ratio(&self) -> f64 {
         let a = (1.0 - self.lambda1).max(1e-300);
         (1.0 - self.lambda2) / a
     }
@@ -246,7 +246,7 @@ fn axpy(y: &mut [f64], a: f64, x: &[f64]) {
 /// Diffusion coordinate of `kernel` (alpha = 1), Lanczos started from `start`
 /// (any vector with a component along the answer; a coordinate along the cloud's
 /// principal axis is a good one) for at most `max_steps` steps.
-pub fn diffusion_coordinate(
+pub(crate) fn diffusion_coordinate(
     kernel: &Csr,
     start: &[f64],
     max_steps: usize,

@@ -6,7 +6,7 @@ use crate::tangle::P3;
 use serde::Serialize;
 
 /// Exact distance from `p` to the polyline `line` (minimum over its segments).
-pub fn point_polyline(p: &P3, line: &[P3]) -> f64 {
+pub(crate) fn point_polyline(p: &P3, line: &[P3]) -> f64 {
     match line.len() {
         0 => f64::INFINITY,
         1 => (p - line[0]).norm(),
@@ -22,7 +22,7 @@ pub fn point_polyline(p: &P3, line: &[P3]) -> f64 {
 /// Not [`crate::geometry::curve::resample_uniform`] on purpose: every input vertex is
 /// kept, so a reconstruction's corners are scored where they are rather than cut by
 /// resampling, and spacing varies per segment instead of being uniform over the curve.
-pub fn densify(line: &[P3], step: f64) -> Vec<P3> {
+pub(crate) fn densify(line: &[P3], step: f64) -> Vec<P3> {
     let mut out = Vec::new();
     for w in line.windows(2) {
         let n = (((w[1] - w[0]).norm() / step).ceil() as usize).max(1);

@@ -68,7 +68,7 @@ pub struct LabelVolume {
 
 impl LabelVolume {
     /// World position of the centre of voxel (i, j, k).
-    pub fn world(&self, v: [u32; 3]) -> Vector3<f64> {
+    pub(crate) fn world(&self, v: [u32; 3]) -> Vector3<f64> {
         let a = &self.affine;
         let (i, j, k) = (v[0] as f64, v[1] as f64, v[2] as f64);
         Vector3::new(
@@ -79,7 +79,7 @@ impl LabelVolume {
     }
 
     /// World length of one step along each grid axis (the voxel spacing).
-    pub fn spacing(&self) -> [f64; 3] {
+    pub(crate) fn spacing(&self) -> [f64; 3] {
         let a = &self.affine;
         [0, 1, 2].map(|c| Vector3::new(a[(0, c)], a[(1, c)], a[(2, c)]).norm())
     }
@@ -500,7 +500,7 @@ fn affine_of(h: &Header) -> (Matrix4<f64>, String) {
 
 /// More distinct nonzero values than this and the volume is taken for an intensity
 /// image: a tangle has tens of worms, an image thousands of grey levels.
-pub const MAX_LABELS: usize = 1000;
+pub(crate) const MAX_LABELS: usize = 1000;
 
 /// Collects foreground voxels per label while the data is scanned, checking each value.
 struct LabelScan<'a> {
@@ -965,7 +965,7 @@ pub type VoxelHash = std::hash::BuildHasherDefault<VoxelHasher>;
 
 /// 26-connected components of a voxel set, largest first (ties by first voxel).
 ///
-/// A depth-first search rather than [`crate::util::UnionFind`] on purpose: each
+/// A depth-first search rather than the crate's union-find (`util::UnionFind`) on purpose: each
 /// component's voxels come out in search order, and the centreline fit and the
 /// separation consume them in that order (floating-point sums, landmark and tie
 /// choices), so labelling by union-find and regrouping in index order would reorder

@@ -133,7 +133,7 @@ pub struct Separation {
 /// (it erodes the core at tight bends and can fill the neck between touching
 /// tubes), so [`separate`] uses it only where it changes more than
 /// `ROUGH_SURFACE` of the surface voxels.
-pub fn majority_vote(voxels: &[[u32; 3]]) -> Vec<[u32; 3]> {
+pub(crate) fn majority_vote(voxels: &[[u32; 3]]) -> Vec<[u32; 3]> {
     let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
     let mut cand: HashSet<[u32; 3], VoxelHash> = HashSet::default();
     for v in voxels {
@@ -178,7 +178,7 @@ fn symmetric_difference(a: &[[u32; 3]], b: &[[u32; 3]]) -> usize {
 /// Background voxels whose six face neighbours are all in the set: pinholes, which a
 /// tube's own surface never makes. Left in, each is a zero of the distance
 /// transform inside the worm and breaks its core. Sorted.
-pub fn pinholes(voxels: &[[u32; 3]]) -> Vec<[u32; 3]> {
+pub(crate) fn pinholes(voxels: &[[u32; 3]]) -> Vec<[u32; 3]> {
     let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
     let mut out: Vec<[u32; 3]> = Vec::new();
     let mut seen: HashSet<[u32; 3], VoxelHash> = HashSet::default();
