@@ -51,7 +51,9 @@
 pub use super::centreline::distance_transform;
 use super::centreline::Grid;
 use super::nifti::VoxelHash;
+use crate::geometry::curve::polyline_length;
 use crate::tangle::P3;
+use crate::util::UnionFind;
 use kiddo::{ImmutableKdTree, SquaredEuclidean};
 use nalgebra::Matrix3;
 use serde::{Deserialize, Serialize};
@@ -131,7 +133,7 @@ pub struct Separation {
 /// (it erodes the core at tight bends and can fill the neck between touching
 /// tubes), so [`separate`] uses it only where it changes more than
 /// `ROUGH_SURFACE` of the surface voxels.
-pub fn majority_vote(voxels: &[[u32; 3]]) -> Vec<[u32; 3]> {
+pub(crate) fn majority_vote(voxels: &[[u32; 3]]) -> Vec<[u32; 3]> {
     let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
     let mut cand: HashSet<[u32; 3], VoxelHash> = HashSet::default();
     for v in voxels {
@@ -176,7 +178,7 @@ fn symmetric_difference(a: &[[u32; 3]], b: &[[u32; 3]]) -> usize {
 /// Background voxels whose six face neighbours are all in the set: pinholes, which a
 /// tube's own surface never makes. Left in, each is a zero of the distance
 /// transform inside the worm and breaks its core. Sorted.
-pub fn pinholes(voxels: &[[u32; 3]]) -> Vec<[u32; 3]> {
+pub(crate) fn pinholes(voxels: &[[u32; 3]]) -> Vec<[u32; 3]> {
     let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
     let mut out: Vec<[u32; 3]> = Vec::new();
     let mut seen: HashSet<[u32; 3], VoxelHash> = HashSet::default();
@@ -393,10 +395,6 @@ fn trace_one_way(core: &Core, seed: P3, d0: P3, h: f64, earlier: &TraceIndex) ->
     Trace { pts, gaps }
 }
 
-fn length(line: &[P3]) -> f64 {
-    line.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
-}
-
 /// Outward unit tangent at one end of a trace, over about `base` of arc.
 fn end_tangent(t: &[P3], at_end: bool, base: f64) -> P3 {
     let n = t.len();
@@ -571,25 +569,16 @@ pub fn separate(
     }
     cands.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.3).cmp(&(y.1, y.3))));
     // Union-find over traces; an end joins at most once.
-    let mut parent: Vec<usize> = (0..traces.len()).collect();
-    fn root(p: &mut [usize], mut i: usize) -> usize {
-        while p[i] != i {
-            p[i] = p[p[i]];
-            i = p[i];
-        }
-        i
-    }
+    let mut sets = UnionFind::new(traces.len());
     let mut end_used = vec![[false; 2]; traces.len()];
     let mut links: Vec<(usize, bool, usize, bool, f64)> = Vec::new();
     for &(_, a, ea, b, eb, cos) in &cands {
         if end_used[a][ea as usize] || end_used[b][eb as usize] {
             continue;
         }
-        let (ra, rb) = (root(&mut parent, a), root(&mut parent, b));
-        if ra == rb {
+        if !sets.union(a, b) {
             continue;
         }
-        parent[ra] = rb;
         end_used[a][ea as usize] = true;
         end_used[b][eb as usize] = true;
         links.push((a, ea, b, eb, cos));
@@ -660,13 +649,13 @@ pub fn separate(
     // Debris out; crossings between the kept chains.
     let (kept, short): (Vec<_>, Vec<_>) = chains
         .into_iter()
-        .partition(|(l, _, _)| length(l) >= opts.min_length * h);
+        .partition(|(l, _, _)| polyline_length(l) >= opts.min_length * h);
     dropped += short.len();
     // A chain lying mostly (over half its length) within h of a longer one is a spur
     // traced along that worm's end from a leftover seed, not a worm: a real worm
     // crossing or touching another comes that close only over a few h.
     let mut kept = kept;
-    kept.sort_by(|a, b| length(&b.0).total_cmp(&length(&a.0)));
+    kept.sort_by(|a, b| polyline_length(&b.0).total_cmp(&polyline_length(&a.0)));
     let mut accepted: Vec<Chain> = Vec::new();
     for c in kept {
         let idx = TraceIndex::new(
