@@ -113,10 +113,6 @@ pub struct ChainedGap {
     pub angle_deg: f64,
 }
 
-fn polyline_length(p: &[P3]) -> f64 {
-    p.windows(2).map(|w| (w[1] - w[0]).norm()).sum()
-}
-
 /// Outward unit tangent at one end, over the last `base` of arc length.
 fn outward_tangent(p: &[P3], at_end: bool, base: f64) -> Option<P3> {
     let n = p.len();
@@ -149,14 +145,6 @@ fn angle_deg(a: &P3, b: &P3) -> f64 {
 
 /// (score, worm a, end a is its end, worm b, end b is its end, gap, h, angle).
 type Candidate = (f64, usize, bool, usize, bool, f64, f64, f64);
-
-fn root(p: &mut [usize], mut i: usize) -> usize {
-    while p[i] != i {
-        p[i] = p[p[i]];
-        i = p[i];
-    }
-    i
-}
 
 /// Find the joinable ends among fitted worms (`worms[i]` fitted with `diags[i]`)
 /// and, when `join`, join them. `voxel` is the largest voxel spacing (the slack on
@@ -239,7 +227,8 @@ pub(crate) fn join_gaps(
             .then(a.4.cmp(&b.4))
     });
     let mut used = vec![[false; 2]; n];
-    let mut parent: Vec<usize> = (0..n).collect();
+    // Joined pieces so far, so that no join closes a loop.
+    let mut sets = crate::util::UnionFind::new(n);
     let mut partner: Vec<[Option<(usize, bool)>; 2]> = vec![[None; 2]; n];
     let mut report = Vec::new();
     let end_name = |e: bool| if e { "end" } else { "start" }.to_string();
@@ -247,13 +236,11 @@ pub(crate) fn join_gaps(
         if used[i][ei as usize] || used[j][ej as usize] {
             continue;
         }
-        let (ri, rj) = (root(&mut parent, i), root(&mut parent, j));
-        if ri == rj {
+        if !sets.union(i, j) {
             continue;
         }
         used[i][ei as usize] = true;
         used[j][ej as usize] = true;
-        parent[ri] = rj;
         partner[i][ei as usize] = Some((j, ej));
         partner[j][ej as usize] = Some((i, ei));
         report.push(GapJoin {
@@ -354,7 +341,7 @@ pub(crate) fn join_gaps(
         let mut d = diags[chain[0].0].clone();
         let members: Vec<&LabelDiagnostics> = chain.iter().map(|&(k, _)| &diags[k]).collect();
         let nv: usize = members.iter().map(|m| m.n_voxels).sum();
-        let len = polyline_length(&pts);
+        let len = crate::geometry::curve::polyline_length(&pts);
         let wsum = |f: &dyn Fn(&LabelDiagnostics) -> f64| {
             members
                 .iter()
