@@ -37,29 +37,17 @@ impl Csr {
         }
     }
 
-    /// Connected components (by edges with nonzero weight), as a component id per row.
+    /// Connected components (by the stored edges), as a component id per row,
+    /// numbered in the order of each component's first row.
     pub(crate) fn components(&self) -> (usize, Vec<usize>) {
-        let mut comp = vec![usize::MAX; self.n];
-        let mut nc = 0;
-        let mut stack = Vec::new();
-        for s in 0..self.n {
-            if comp[s] != usize::MAX {
-                continue;
+        let mut sets = crate::util::UnionFind::new(self.n);
+        for u in 0..self.n {
+            for &v in &self.col[self.start[u]..self.start[u + 1]] {
+                sets.union(u, v);
             }
-            comp[s] = nc;
-            stack.push(s);
-            while let Some(u) = stack.pop() {
-                for e in self.start[u]..self.start[u + 1] {
-                    let v = self.col[e];
-                    if comp[v] == usize::MAX {
-                        comp[v] = nc;
-                        stack.push(v);
-                    }
-                }
-            }
-            nc += 1;
         }
-        (nc, comp)
+        let (comp, sizes) = sets.labels();
+        (sizes.len(), comp)
     }
 }
 
