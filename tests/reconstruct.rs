@@ -1263,6 +1263,23 @@ fn worms_cut_by_the_volume_edge() {
     assert_eq!(back.worms(), rec.worms());
 }
 
+/// Two straight worms of 40 h along x, 9.8 h apart (the second keeps a volume a
+/// labelled one when the first is cut).
+fn two_straight_worms() -> Tangle {
+    use tanglekit::tangle::{Worm, P3};
+    let line = |y: f64| -> Vec<P3> {
+        (0..=80)
+            .map(|i| P3::new(i as f64 * 0.5 * H, y, 0.1 * H))
+            .collect()
+    };
+    Tangle::new(
+        vec![Worm::new(0, line(0.2 * H)), Worm::new(1, line(10.0 * H))],
+        Some(H),
+        "mm",
+    )
+    .unwrap()
+}
+
 /// A gap inside one label that the fit bridges itself (its core pieces lie within
 /// `join_gap`) is reported in the label's `chained_gaps`; a second, intact worm
 /// keeps the volume a labelled one. A straight worm with a gap of h in its centreline
@@ -1273,18 +1290,7 @@ fn worms_cut_by_the_volume_edge() {
 #[test]
 fn gaps_bridged_inside_a_label_are_reported() {
     use reconstruct::voxelize::Cut;
-    use tanglekit::tangle::{Worm, P3};
-    let line = |y: f64| -> Vec<P3> {
-        (0..=80)
-            .map(|i| P3::new(i as f64 * 0.5 * H, y, 0.1 * H))
-            .collect()
-    };
-    let t = Tangle::new(
-        vec![Worm::new(0, line(0.2 * H)), Worm::new(1, line(10.0 * H))],
-        Some(H),
-        "mm",
-    )
-    .unwrap();
+    let t = two_straight_worms();
     let fit = |gap: f64, join_gap: f64| {
         let v = reconstruct::voxelize(
             &t,
@@ -1346,18 +1352,7 @@ fn gaps_bridged_inside_a_label_are_reported() {
 #[test]
 fn two_worms_of_one_label_are_told_apart_and_counted_once_joined() {
     use reconstruct::voxelize::Cut;
-    use tanglekit::tangle::{Worm, P3};
-    let line = |y: f64| -> Vec<P3> {
-        (0..=80)
-            .map(|i| P3::new(i as f64 * 0.5 * H, y, 0.1 * H))
-            .collect()
-    };
-    let t = Tangle::new(
-        vec![Worm::new(0, line(0.2 * H)), Worm::new(1, line(10.0 * H))],
-        Some(H),
-        "mm",
-    )
-    .unwrap();
+    let t = two_straight_worms();
     let v = reconstruct::voxelize(
         &t,
         &VoxelizeOptions {
