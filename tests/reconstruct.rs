@@ -1414,3 +1414,225 @@ fn two_worms_of_one_label_are_told_apart_and_counted_once_joined() {
     assert!(from.iter().all(|p| p.1 == Some(0)), "{from:?}");
     assert_ne!(from[0].0, from[1].0, "{from:?}");
 }
+
+/// The cut worm (index 1) and one other worm of `t`, renumbered 0 and 1: labels are
+/// fitted one by one, so the rest of a tangle only costs time, and the second worm
+/// keeps the volume a labelled one.
+fn cut_worm_and_one_other(t: &Tangle, cut: usize, other: usize) -> Tangle {
+    use tanglekit::tangle::Worm;
+    Tangle::new(
+        vec![
+            Worm::new(0, t.worms()[other].points.clone()),
+            Worm::new(1, t.worms()[cut].points.clone()),
+        ],
+        t.worm_radius(),
+        t.units().clone(),
+    )
+    .unwrap()
+}
+
+/// Removes from label `label` of `vol` the voxels whose nearest point on `line`
+/// lies within `gap / 2` of its mid-length: a gap with blunt ends exactly `gap`
+/// long along the worm. `voxelize`'s own cuts (`Cut`) are blunt only on the cut
+/// segment, and the round end of the segment before it can reach into the gap by
+/// up to h, which on a worm sampled every h/2 closes gaps under about h entirely.
+fn cut_blunt_gap(vol: &mut reconstruct::LabelVolume, label: i64, line: &[tanglekit::P3], gap: f64) {
+    let mut dense = vec![line[0]];
+    let mut arc = vec![0.0];
+    for w in line.windows(2) {
+        let n = (((w[1] - w[0]).norm() / 0.01).ceil() as usize).max(1);
+        for k in 1..=n {
+            let p = w[0] + (w[1] - w[0]) * (k as f64 / n as f64);
+            arc.push(arc.last().unwrap() + (p - dense.last().unwrap()).norm());
+            dense.push(p);
+        }
+    }
+    let mid = 0.5 * arc.last().unwrap();
+    let a = vol.affine;
+    let vox = vol.labels.get_mut(&label).unwrap();
+    vox.retain(|v| {
+        let q = a * nalgebra::Vector4::new(v[0] as f64, v[1] as f64, v[2] as f64, 1.0);
+        let q = tanglekit::P3::new(q.x, q.y, q.z);
+        let i = (0..dense.len())
+            .min_by(|&x, &y| {
+                (dense[x] - q)
+                    .norm_squared()
+                    .total_cmp(&(dense[y] - q).norm_squared())
+            })
+            .unwrap();
+        (arc[i] - mid).abs() >= 0.5 * gap
+    });
+}
+
+/// Gaps of 0.5, 1, 1.5 and 2 h cut out of the middle of one worm inside its label
+/// (h/3 voxels), on the bundled example tangle's worm 1 (where `voxelize --gaps`
+/// with a gap of h kept one half and dropped the other: the fit could not chain the
+/// core pieces, and the separation, jumping the gap, found one worm, so the label
+/// was not split either) and on a generated tangle, each cut exactly blunt
+/// ([`cut_blunt_gap`]); on the example also by `voxelize`'s cut. Each must come back
+/// as one worm: chained by the fit (one worm; the gap in its `chained_gaps` when the
+/// label's voxels fall apart), or as two pieces of the label that `gap_joins`
+/// reports without `--join-gaps` (with a warning) and that it joins; with
+/// `--join-gaps`, within 0.1 h RMS and 3 % length of the truth, and no voxels of the
+/// label lost to a dropped piece (the worms fitted from it hold 98 % of them or more).
+#[test]
+fn gaps_up_to_2h_inside_a_label_come_back_as_one_worm() {
+    use reconstruct::voxelize::Cut;
+    let ex = load_tangle(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/example_tangle.json"),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    let gen = synth::random_tangle(5, 4, 40.0 * H, H).unwrap();
+    let cases = [
+        (
+            "example worm 1, voxelize cut",
+            cut_worm_and_one_other(&ex, 1, 0),
+            false,
+        ),
+        (
+            "example worm 1, blunt cut",
+            cut_worm_and_one_other(&ex, 1, 0),
+            true,
+        ),
+        (
+            "generated worm 0, blunt cut",
+            cut_worm_and_one_other(&gen, 0, 1),
+            true,
+        ),
+    ];
+    for (name, t, blunt) in &cases {
+        let h = t.worm_radius().unwrap();
+        for g in [0.5, 1.0, 1.5, 2.0] {
+            let what = format!("{name}, gap {g} h");
+            let cuts = if *blunt {
+                Vec::new()
+            } else {
+                vec![Cut {
+                    worm: 1,
+                    gap: g * h,
+                    new_label: false,
+                }]
+            };
+            let v = reconstruct::voxelize(
+                t,
+                &VoxelizeOptions {
+                    voxel_size: [h / 3.0; 3],
+                    cuts,
+                    ..Default::default()
+                },
+            )
+            .unwrap();
+            let mut vol = v.to_label_volume("gap.nii.gz");
+            if *blunt {
+                cut_blunt_gap(&mut vol, 2, &t.worms()[1].points, g * h);
+            }
+            let n_label = vol.labels[&2].len();
+            let parted = reconstruct::nifti::connected_components(&vol.labels[&2]).len() > 1;
+            let run = |join_gaps: bool| {
+                reconstruct::reconstruct_labels(
+                    &vol,
+                    &ReconstructOptions {
+                        join_gaps,
+                        ..Default::default()
+                    },
+                )
+                .unwrap()
+            };
+            let (_, d0) = run(false);
+            let of_2: Vec<_> = d0.labels.iter().filter(|l| l.label == 2).collect();
+            let kept: usize = of_2.iter().map(|l| l.n_voxels).sum();
+            assert!(
+                kept as f64 >= 0.98 * n_label as f64,
+                "{what}: {kept} of {n_label} voxels kept: {:?}",
+                d0.warnings
+            );
+            match of_2.len() {
+                1 => {
+                    assert!(
+                        !parted || !of_2[0].chained_gaps.is_empty(),
+                        "{what}: {:?}",
+                        of_2[0]
+                    );
+                    assert!(d0.gap_joins.is_empty(), "{what}: {:?}", d0.gap_joins);
+                }
+                2 => {
+                    assert_eq!(d0.gap_joins.len(), 1, "{what}: {:?}", d0.gap_joins);
+                    let j = &d0.gap_joins[0];
+                    assert_eq!((j.a.label, j.b.label, j.joined), (2, 2, false), "{what}");
+                    assert!(
+                        d0.warnings.iter().any(|w| w.contains("--join-gaps")),
+                        "{what}: {:?}",
+                        d0.warnings
+                    );
+                }
+                n => panic!("{what}: label 2 came back as {n} worms: {:?}", d0.warnings),
+            }
+            let (rec, d) = run(true);
+            assert_eq!(rec.n_worms(), 2, "{what}: {:?}", d.warnings);
+            let scores = reconstruct::score_round_trip(&rec, t, h);
+            assert_eq!(scores.len(), 2, "{what}");
+            let s1 = scores.iter().find(|s| s.worm == 1).unwrap();
+            eprintln!(
+                "{what}: {} worm(s) unjoined, worm 1 rms {:.3} / {:.3} h, length {:+.2} %",
+                of_2.len(),
+                s1.m.rms_rec_to_true,
+                s1.m.rms_true_to_rec,
+                100.0 * s1.m.length_error
+            );
+            check(&scores, 0.1, 0.03, 0.98, &what);
+        }
+    }
+}
+
+/// Gaps narrower than h/2 in a label (h/4 and h/2 at h/3 voxels, on the example
+/// tangle's worm 1) break the core and are bridged by the fit's own chaining: they
+/// come back as one worm with the gap in `chained_gaps` (the cores more than h
+/// apart), and without the old warning of a gap over 2 h.
+#[test]
+fn narrow_gaps_inside_a_label_are_reported() {
+    use reconstruct::voxelize::Cut;
+    let ex = load_tangle(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/example_tangle.json"),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    let t = cut_worm_and_one_other(&ex, 1, 0);
+    let h = t.worm_radius().unwrap();
+    let fit = |gap: f64| {
+        let v = reconstruct::voxelize(
+            &t,
+            &VoxelizeOptions {
+                voxel_size: [h / 3.0; 3],
+                cuts: vec![Cut {
+                    worm: 1,
+                    gap,
+                    new_label: false,
+                }],
+                ..Default::default()
+            },
+        )
+        .unwrap();
+        let vol = v.to_label_volume("narrow.nii.gz");
+        let n = vol.labels[&2].len();
+        let (_, d) = reconstruct::reconstruct_labels(&vol, &ReconstructOptions::default()).unwrap();
+        (d, n)
+    };
+    let (d, whole) = fit(0.0);
+    assert!(d.labels.iter().all(|l| l.chained_gaps.is_empty()), "{d:?}");
+    for g in [0.25, 0.5] {
+        let (d, n) = fit(g * h);
+        assert!(n < whole, "gap {g} h removes voxels");
+        let of_2: Vec<_> = d.labels.iter().filter(|l| l.label == 2).collect();
+        assert_eq!(of_2.len(), 1, "gap {g} h: {:?}", d.warnings);
+        let c = &of_2[0].chained_gaps;
+        assert_eq!(c.len(), 1, "gap {g} h: {c:?}");
+        assert!(c[0].gap_h > 1.0, "gap {g} h: {c:?}");
+        assert!(c[0].angle_deg < 15.0, "gap {g} h: {c:?}");
+        assert!(
+            d.warnings.iter().all(|w| !w.contains("over the 2 h")),
+            "{:?}",
+            d.warnings
+        );
+    }
+}

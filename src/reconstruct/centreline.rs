@@ -202,7 +202,8 @@ pub struct LabelDiagnostics {
     pub n_voxels: usize,
     /// Voxels removed as small 26-connected islands.
     pub island_voxels_removed: usize,
-    /// Background voxels enclosed on all six faces (pinholes), taken as the worm's.
+    /// Background voxels in cavities the label encloses (pinholes, and holes of
+    /// several voxels up to a ball of radius h), taken as the worm's.
     #[serde(default)]
     pub pinholes_filled: usize,
     pub n_core_voxels: usize,
@@ -308,6 +309,12 @@ impl Grid {
 pub struct LabelFit {
     pub points: Option<Vec<P3>>,
     pub diag: LabelDiagnostics,
+    /// When core pieces of 2 h or more were left unchained: the chain the fit kept,
+    /// then each such piece (core polylines, world units), so that the caller can
+    /// fit them as worms of their own instead of dropping them (a gap in the label
+    /// wider than the chaining reach, which `--join-gaps` may then bridge). Empty
+    /// otherwise.
+    pub unchained: Vec<Vec<P3>>,
 }
 
 /// Exact Euclidean distance transform of a voxel set, with the background it was
@@ -880,6 +887,7 @@ fn chained_gap(
         gap_h,
         outside_h,
         angle_deg: f64::NAN,
+        core_held: false,
     }
 }
 
@@ -957,7 +965,11 @@ pub fn fit_label(
     };
     let skip = |mut diag: LabelDiagnostics, why: String| {
         diag.warnings.push(why);
-        Ok(LabelFit { points: None, diag })
+        Ok(LabelFit {
+            points: None,
+            diag,
+            unchained: Vec::new(),
+        })
     };
     if voxels.len() < opts.min_voxels {
         return skip(
@@ -980,9 +992,10 @@ pub fn fit_label(
             diag.island_voxels_removed += c.len();
         }
     }
-    // Pinholes (background voxels enclosed on all six faces) are the worm's: a clean
-    // tube has none, and each would be a zero of the distance transform inside it.
-    let holes = super::separate::pinholes(&kept);
+    // Holes the label encloses (pinholes, and cavities up to a ball of radius h) are
+    // the worm's: a clean tube has none, and each would be a zero of the distance
+    // transform inside it.
+    let (holes, _) = super::separate::enclosed_holes(&kept, grid, opts.worm_radius);
     diag.pinholes_filled = holes.len();
     kept.extend(holes);
     let pts: Vec<P3> = kept
@@ -1195,16 +1208,30 @@ pub fn fit_label(
             _ => break,
         }
     }
+    let mut unchained: Vec<Vec<P3>> = Vec::new();
     if !pieces.is_empty() {
         let lens: Vec<String> = pieces
             .iter()
             .map(|p| format!("{:.3}", polyline_length(p)))
             .collect();
+        // The chain grows from the piece with the most landmarks, which need not be
+        // the longest: say which one was kept.
         diag.warnings.push(format!(
-            "label {label}: {} core piece(s) of length {} could not be chained to the worm: two worms or a branch in one label? The longest chain is kept",
+            "label {label}: {} core piece(s) of length {} could not be chained to the worm (ends over {} h apart): two worms, a branch or a gap in one label? The chain kept is {:.3} long",
             pieces.len(),
-            lens.join(", ")
+            lens.join(", "),
+            opts.join_gap,
+            polyline_length(&chain)
         ));
+        let long: Vec<Vec<P3>> = pieces
+            .iter()
+            .filter(|p| polyline_length(p) >= 2.0 * h0)
+            .cloned()
+            .collect();
+        if !long.is_empty() {
+            unchained.push(chain.clone());
+            unchained.extend(long);
+        }
     }
     // Principal-curve refinement with all voxels.
     // A bin of voxel centroids must hold at least one voxel layer whatever the
@@ -1344,17 +1371,45 @@ pub fn fit_label(
     }
     for (g, &m) in diag.chained_gaps.iter_mut().zip(&bridges) {
         g.angle_deg = turn_at(&out, m, 1.5 * h0);
-        // A gap of 2 h or less in a worm's centreline leaves its voxels joined by
-        // the round ends (a pinch); past 2 h they part, and the bridge leaves them.
+        // Coarse voxels break a clean core into beads whose bridges stay inside the
+        // label; a bridge that leaves the voxels for more than a voxel crosses a
+        // gap in the segmentation.
         if g.outside_h * h0 > a_max {
             diag.warnings.push(format!(
-                "label {label}: the fit chained two pieces of the worm across a break in the label's voxels ({:.2} h of the bridge outside them, the cores {:.2} h apart, the centreline turning {:.0} deg there): a gap over the 2 h that --join-gaps would bridge, or two worms end to end? See chained_gaps in labels",
+                "label {label}: the fit chained two pieces of the worm across a break in the label's voxels ({:.2} h of the bridge outside them, the cores {:.2} h apart, the centreline turning {:.0} deg there): a gap in the segmentation, or two worms end to end? See chained_gaps in labels",
                 g.outside_h, g.gap_h, g.angle_deg
             ));
         }
     }
+    // A gap narrower than the landmark graph's reach leaves the core in one piece
+    // and is bridged without a chaining step: it shows only as a stretch of the
+    // fitted centreline outside the voxels, which no clean tube has.
+    for (mid, run) in super::join::voxel_breaks(&out, grid, &set, a_min) {
+        let known = diag
+            .chained_gaps
+            .iter()
+            .zip(&bridges)
+            .any(|(g, b)| (b - mid).norm() <= 0.5 * g.gap + h0);
+        if known {
+            continue;
+        }
+        let angle = turn_at(&out, mid, 1.5 * h0);
+        diag.chained_gaps.push(super::join::ChainedGap {
+            gap: run,
+            gap_h: run / h0,
+            outside_h: run / h0,
+            angle_deg: angle,
+            core_held: true,
+        });
+        diag.warnings.push(format!(
+            "label {label}: the centreline runs {:.3} ({:.2} h) outside the label's voxels where the core held together (a gap in the segmentation narrower than the core's reach), bridged straight on (turning {angle:.0} deg): see chained_gaps in labels",
+            run,
+            run / h0
+        ));
+    }
     Ok(LabelFit {
         points: Some(out),
         diag,
+        unchained,
     })
 }

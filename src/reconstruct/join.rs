@@ -13,7 +13,12 @@
 //! - they are at most `max_gap` h plus one voxel apart (the fitted end sits within
 //!   about a voxel of the end face);
 //! - their tangents are continuous: each end's outward tangent (over the last
-//!   1.5 h) points within 45 degrees of the reverse of the other's;
+//!   1.5 h) points within 45 degrees of the reverse of the other's; within 90
+//!   degrees for two pieces of one label (split by the separation, or fitted apart
+//!   when the fit could not chain them), which the segmentation already calls one
+//!   worm. A gap on a bend needs that: the two tangents are 1.5 h each side of the
+//!   gap, and a generated worm turning at its usual rate (curvature 1/(4 h) RMS)
+//!   came back 63 degrees off across a gap of h;
 //! - they face each other: beyond h/2 apart, the step from one end to the other
 //!   lies within 45 degrees of both outward tangents. Nearer than h/2 the step's
 //!   direction is noise and only the tangents count.
@@ -94,8 +99,10 @@ pub struct JoinedPiece {
 }
 
 /// Two core pieces of one label that the fit chained into one worm (within its
-/// `join_gap`, [`super::CentrelineOptions`]): a segmentation gap inside a label is
-/// bridged there, not here, so it is reported in the label's `chained_gaps`.
+/// `join_gap`, [`super::CentrelineOptions`]), or a stretch of its centreline
+/// outside the voxels where the core held (`core_held`): a segmentation gap inside
+/// a label is bridged there, not here, so it is reported in the label's
+/// `chained_gaps`.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct ChainedGap {
     /// Distance between the two pieces' ends, in world units and in h. The core
@@ -105,12 +112,70 @@ pub struct ChainedGap {
     pub gap_h: f64,
     /// Length of the straight bridge that lies outside the label's voxels, in h: 0
     /// where coarse voxels only broke the core into beads, about the gap's width
-    /// where the segmentation has one. Over 2 h warns.
+    /// where the segmentation has one. Over one voxel warns.
     pub outside_h: f64,
     /// How far the fitted centreline turns across the bridge: the angle between
     /// its chords 1.5 h behind and ahead of the point nearest the bridge's middle
     /// (0 = straight on), degrees.
     pub angle_deg: f64,
+    /// The core did not break here: a gap narrower than the landmark graph's reach
+    /// (about h/2 and less), found as a stretch of the fitted centreline outside the
+    /// label's voxels. `gap` and `outside_h` are then that stretch's length.
+    #[serde(default, skip_serializing_if = "std::ops::Not::not")]
+    pub core_held: bool,
+}
+
+/// Stretches of centreline `line` whose points fall outside the voxel set `set`
+/// between two stretches inside it (sampled every quarter of the finest spacing
+/// `a_min`; a voxel holds a point when it is the nearest voxel centre): each
+/// stretch's middle and length, when at least `a_min` / 2 long. The ends are left
+/// out, since a fitted end may sit just past the last voxel centre. A tube's
+/// centreline lies a radius deep in its voxels, so a stretch outside is a gap in
+/// the segmentation, however the fit came to bridge it.
+pub(crate) fn voxel_breaks(
+    line: &[P3],
+    grid: &super::centreline::Grid,
+    set: &std::collections::HashSet<[u32; 3], super::nifti::VoxelHash>,
+    a_min: f64,
+) -> Vec<(P3, f64)> {
+    let Some(inv) = grid.affine.try_inverse() else {
+        return Vec::new();
+    };
+    let held = |q: &P3| {
+        let v = inv * nalgebra::Vector4::new(q.x, q.y, q.z, 1.0);
+        let idx = [v.x, v.y, v.z].map(|c| c.round());
+        idx.iter().all(|&c| c >= 0.0 && c <= u32::MAX as f64)
+            && set.contains(&idx.map(|c| c as u32))
+    };
+    let step = 0.25 * a_min;
+    let mut out = Vec::new();
+    // (arc length, point) where the current stretch outside began, once the line
+    // has been inside.
+    let mut been_inside = false;
+    let mut run: Option<(f64, P3)> = None;
+    let mut arc = 0.0;
+    for w in line.windows(2) {
+        let seg = w[1] - w[0];
+        let l = seg.norm();
+        let n = ((l / step).ceil() as usize).max(1);
+        for k in 0..n {
+            let t = k as f64 / n as f64;
+            let q = w[0] + seg * t;
+            let s = arc + l * t;
+            if held(&q) {
+                if let Some((s0, q0)) = run.take() {
+                    if s - s0 >= 0.5 * a_min {
+                        out.push(((q0 + q) * 0.5, s - s0));
+                    }
+                }
+                been_inside = true;
+            } else if been_inside && run.is_none() {
+                run = Some((s, q));
+            }
+        }
+        arc += l;
+    }
+    out
 }
 
 /// Outward unit tangent at one end, over the last `base` of arc length.
@@ -207,7 +272,9 @@ pub(crate) fn join_gaps(
                     if d.is_nan() || d > max_gap * h + voxel {
                         continue;
                     }
-                    if ti.dot(&-tj) < cos45 {
+                    let one_label =
+                        diags[i].label == diags[j].label && diags[i].piece == diags[j].piece;
+                    if ti.dot(&-tj) < if one_label { 0.0 } else { cos45 } {
                         continue;
                     }
                     if d > 0.5 * h && (ti.dot(&g) < cos45 * d || (-tj).dot(&g) < cos45 * d) {
@@ -397,4 +464,38 @@ pub(crate) fn join_gaps(
         w.id = k;
     }
     (out_w, out_d, report)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix4;
+
+    /// A straight line through a row of voxels with two missing: one break, two
+    /// voxels long, at its middle; the line's own overhang past both ends of the row
+    /// is no break, and an intact row has none.
+    #[test]
+    fn voxel_breaks_finds_a_gap_between_voxels_not_the_ends() {
+        let a = 0.1;
+        let grid = super::super::centreline::Grid {
+            affine: Matrix4::new(
+                a, 0.0, 0.0, 0.0, 0.0, a, 0.0, 0.0, 0.0, 0.0, a, 0.0, 0.0, 0.0, 0.0, 1.0,
+            ),
+        };
+        let row = |skip: &[u32]| {
+            (0..20u32)
+                .filter(|i| !skip.contains(i))
+                .map(|i| [i, 3, 3])
+                .collect::<std::collections::HashSet<_, super::super::nifti::VoxelHash>>()
+        };
+        let line: Vec<P3> = (0..27)
+            .map(|k| P3::new(-0.3 + 0.1 * k as f64, 0.3, 0.3))
+            .collect();
+        let b = voxel_breaks(&line, &grid, &row(&[8, 9]), a);
+        assert_eq!(b.len(), 1, "{b:?}");
+        // Points round to the missing voxels from 7.5 a to 9.5 a: 2 a.
+        assert!((b[0].1 - 2.0 * a).abs() < 0.3 * a, "{b:?}");
+        assert!((b[0].0.x - 0.85).abs() < 0.05, "{b:?}");
+        assert!(voxel_breaks(&line, &grid, &row(&[]), a).is_empty());
+    }
 }

@@ -174,6 +174,11 @@ pub struct ComponentDiagnostics {
     pub unassigned_voxels: usize,
     /// Worm radius the separation used (given, or from the distance transform).
     pub radius_used: f64,
+    /// Background voxels in cavities the component encloses (pinholes and holes of
+    /// several voxels, up to a ball of radius h), filled before tracing; 0 when a
+    /// noisy mask was traced on its majority-voted copy, which fills them itself.
+    #[serde(default)]
+    pub holes_filled: usize,
 }
 
 impl crate::io::report::Report for Diagnostics {
@@ -289,6 +294,7 @@ pub fn reconstruct_labels(
                 n_junctions: sep.junctions.len(),
                 unassigned_voxels: sep.unassigned_voxels,
                 radius_used: sep.radius_used,
+                holes_filled: sep.holes_filled,
             });
             junctions.extend(sep.junctions.into_iter().map(|mut j| {
                 j.id += offset;
@@ -381,6 +387,7 @@ pub fn reconstruct_labels(
                     n_junctions: sep.junctions.len(),
                     unassigned_voxels: sep.unassigned_voxels,
                     radius_used: sep.radius_used,
+                    holes_filled: sep.holes_filled,
                 });
                 junctions.extend(sep.junctions.into_iter().map(|mut j| {
                     j.id += offset;
@@ -415,6 +422,14 @@ pub fn reconstruct_labels(
                 fits[i] = Some(r);
             }
         }
+        split_unchained_pieces(
+            &grid,
+            opts,
+            &mut jobs,
+            &mut fits,
+            &mut components,
+            &mut warnings,
+        );
     }
     let fits: Vec<Result<centreline::LabelFit>> = fits
         .into_iter()
@@ -561,6 +576,106 @@ pub fn reconstruct_labels(
         gap_joins,
     };
     Ok((tangle, diagnostics))
+}
+
+/// A label whose core fell into pieces the fit could not chain (a gap in it wider
+/// than the chaining reach) and that the separation did not split either (its
+/// tracing may jump the same gap): its voxels go to the nearest of the pieces and
+/// each is fitted as a worm of its own, instead of one being kept and the rest
+/// dropped. Whether they are one worm broken by a gap is then [`join`]'s to say,
+/// the same as for a label the separation parts (`gap_joins`, `--join-gaps`).
+fn split_unchained_pieces<'a>(
+    grid: &centreline::Grid,
+    opts: &ReconstructOptions,
+    jobs: &mut Vec<FitJob<'a>>,
+    fits: &mut Vec<Option<Result<centreline::LabelFit>>>,
+    components: &mut Vec<ComponentDiagnostics>,
+    warnings: &mut Vec<String>,
+) {
+    // Per job split: the voxel sets, and the voxels near none of the pieces.
+    type Parts = (Vec<Vec<[u32; 3]>>, usize);
+    let mut parts: BTreeMap<usize, Parts> = (0..jobs.len())
+        .into_par_iter()
+        .filter_map(|i| {
+            let Some(Ok(f)) = &fits[i] else { return None };
+            if jobs[i].strand.is_some() || f.unchained.len() < 2 {
+                return None;
+            }
+            let h = f.diag.radius_used;
+            let (sets, unassigned) =
+                separate::assign_to_lines(&jobs[i].voxels, grid, &f.unchained, 0.25 * h, 2.0 * h);
+            let sets: Vec<Vec<[u32; 3]>> = sets
+                .into_iter()
+                .filter(|s| s.len() >= opts.centreline.min_voxels)
+                .collect();
+            (sets.len() >= 2).then_some((i, (sets, unassigned)))
+        })
+        .collect();
+    if parts.is_empty() {
+        return;
+    }
+    let old_jobs = std::mem::take(jobs);
+    let old_fits = std::mem::take(fits);
+    for (i, (job, fit)) in old_jobs.into_iter().zip(old_fits).enumerate() {
+        let Some((sets, unassigned)) = parts.remove(&i) else {
+            jobs.push(job);
+            fits.push(fit);
+            continue;
+        };
+        let Some(Ok(f)) = fit else {
+            unreachable!("only fitted labels are split")
+        };
+        let ci = components.len();
+        let lens: Vec<String> = f
+            .unchained
+            .iter()
+            .map(|p| format!("{:.3}", crate::geometry::curve::polyline_length(p)))
+            .collect();
+        warnings.push(format!(
+            "label {}: its core broke into pieces the fit could not chain (core lengths {}): fitted as {} worms (strand in labels, component {ci}) rather than keeping one; gap_joins says whether they are one worm broken by a gap",
+            job.label,
+            lens.join(", "),
+            sets.len()
+        ));
+        components.push(ComponentDiagnostics {
+            component: ci,
+            label: job.label,
+            n_voxels: job.voxels.len(),
+            n_worms: 0,
+            n_traces_dropped: 0,
+            n_core_voxels: f.diag.n_core_voxels,
+            n_junctions: 0,
+            unassigned_voxels: unassigned,
+            radius_used: f.diag.radius_used,
+            holes_filled: f.diag.pinholes_filled,
+        });
+        for (k, v) in sets.into_iter().enumerate() {
+            jobs.push(FitJob {
+                label: job.label,
+                voxels: Cow::Owned(v),
+                piece: job.piece,
+                strand: Some(k),
+                component: Some(ci),
+                junctions: Vec::new(),
+                turn_cos: 1.0,
+            });
+            fits.push(None);
+        }
+    }
+    let redo: Vec<(usize, Result<centreline::LabelFit>)> = (0..jobs.len())
+        .into_par_iter()
+        .filter(|&i| fits[i].is_none())
+        .map(|i| {
+            let j = &jobs[i];
+            (
+                i,
+                centreline::fit_label(j.label, &j.voxels, grid, &opts.centreline),
+            )
+        })
+        .collect();
+    for (i, r) in redo {
+        fits[i] = Some(r);
+    }
 }
 
 /// The fit jobs of one label: the whole label, or its pieces when the volume's edge

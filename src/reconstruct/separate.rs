@@ -124,6 +124,9 @@ pub struct Separation {
     /// Voxels farther than 2 h from every trace (debris, speckle): not assigned.
     pub unassigned_voxels: usize,
     pub n_traces_dropped: usize,
+    /// Background voxels in cavities the mask encloses, filled before tracing
+    /// ([`enclosed_holes`]; 0 when the mask was traced on its majority-voted copy).
+    pub holes_filled: usize,
 }
 
 /// The mask after a 3 x 3 x 3 majority vote (a voxel is foreground when at least 14
@@ -175,40 +178,135 @@ fn symmetric_difference(a: &[[u32; 3]], b: &[[u32; 3]]) -> usize {
     sa.difference(&sb).count() + sb.difference(&sa).count()
 }
 
-/// Background voxels whose six face neighbours are all in the set: pinholes, which a
-/// tube's own surface never makes. Left in, each is a zero of the distance
-/// transform inside the worm and breaks its core. Sorted.
-pub(crate) fn pinholes(voxels: &[[u32; 3]]) -> Vec<[u32; 3]> {
+/// Background voxels in the cavities the set encloses: 6-connected background
+/// pockets that cannot reach the outside of the set's bounding box, of at most the
+/// volume of a ball of radius h (world units; `worm_radius`, or when `None` the
+/// tube radius 3 V / A the set's volume and exposed voxel faces imply, which the
+/// staircase of a voxel surface makes about right for a tube and which holes only
+/// lower). A tube's own surface never encloses background, so every such pocket is
+/// a segmentation hole; left in, each is a zero of the distance transform inside the
+/// worm, which dents or breaks its core (a pinhole of one voxel as much as a
+/// cluster of several). The bound keeps anything a worm could really wrap round
+/// (a loop's hole is open to the outside anyway) from being filled. Returns the
+/// voxels (sorted) and the number of cavities.
+pub(crate) fn enclosed_holes(
+    voxels: &[[u32; 3]],
+    grid: &Grid,
+    worm_radius: Option<f64>,
+) -> (Vec<[u32; 3]>, usize) {
+    if voxels.is_empty() {
+        return (Vec::new(), 0);
+    }
     let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
-    let mut out: Vec<[u32; 3]> = Vec::new();
-    let mut seen: HashSet<[u32; 3], VoxelHash> = HashSet::default();
+    let sp = grid.spacing();
+    let face = [sp[1] * sp[2], sp[0] * sp[2], sp[0] * sp[1]];
+    let mut area = 0.0;
+    let mut lo = [i64::MAX; 3];
+    let mut hi = [i64::MIN; 3];
     for v in voxels {
+        for a in 0..3 {
+            lo[a] = lo[a].min(v[a] as i64 - 1);
+            hi[a] = hi[a].max(v[a] as i64 + 1);
+        }
         for k in 0..6 {
             let mut n = [v[0] as i64, v[1] as i64, v[2] as i64];
             n[k / 2] += if k % 2 == 0 { -1 } else { 1 };
-            if n.iter().any(|&c| c < 1 || c >= u32::MAX as i64) {
-                continue;
-            }
-            let c = [n[0] as u32, n[1] as u32, n[2] as u32];
-            if set.contains(&c) || !seen.insert(c) {
-                continue;
-            }
-            let enclosed = (0..6).all(|j| {
-                let mut m = c;
-                if j % 2 == 0 {
-                    m[j / 2] -= 1;
-                } else {
-                    m[j / 2] += 1;
-                }
-                set.contains(&m)
-            });
-            if enclosed {
-                out.push(c);
+            if n.iter().any(|&c| c < 0 || c > u32::MAX as i64)
+                || !set.contains(&[n[0] as u32, n[1] as u32, n[2] as u32])
+            {
+                area += face[k / 2];
             }
         }
     }
-    out.sort_unstable();
-    out
+    let volume = voxels.len() as f64 * grid.voxel_volume();
+    let h = worm_radius.unwrap_or(if area > 0.0 { 3.0 * volume / area } else { 0.0 });
+    let ball = 4.0 / 3.0 * std::f64::consts::PI * h.powi(3);
+    let max_voxels = (ball / grid.voxel_volume()).floor();
+    if max_voxels.is_nan() || max_voxels < 1.0 {
+        return (Vec::new(), 0);
+    }
+    let max_voxels = max_voxels as usize;
+    let inside = |n: &[i64; 3]| {
+        n.iter().all(|&c| (0..=u32::MAX as i64).contains(&c))
+            && set.contains(&[n[0] as u32, n[1] as u32, n[2] as u32])
+    };
+    // Background voxels already settled: reaching one that is outside (the box's
+    // margin, or a pocket too big) settles a flood as outside at once, so the work
+    // stays near the surface.
+    let mut outside: HashSet<[i64; 3], VoxelHash> = HashSet::default();
+    let mut filled: HashSet<[i64; 3], VoxelHash> = HashSet::default();
+    let mut holes: Vec<[u32; 3]> = Vec::new();
+    let mut n_cavities = 0;
+    for v in voxels {
+        for k in 0..6 {
+            let mut c = [v[0] as i64, v[1] as i64, v[2] as i64];
+            c[k / 2] += if k % 2 == 0 { -1 } else { 1 };
+            if inside(&c) || outside.contains(&c) || filled.contains(&c) {
+                continue;
+            }
+            let mut seen: Vec<[i64; 3]> = vec![c];
+            let mut member: HashSet<[i64; 3], VoxelHash> = HashSet::default();
+            member.insert(c);
+            let mut head = 0;
+            let mut escaped = false;
+            while head < seen.len() {
+                let q = seen[head];
+                head += 1;
+                if (0..3).any(|a| q[a] <= lo[a] || q[a] >= hi[a]) || seen.len() > max_voxels {
+                    escaped = true;
+                    break;
+                }
+                for j in 0..6 {
+                    let mut m = q;
+                    m[j / 2] += if j % 2 == 0 { -1 } else { 1 };
+                    if inside(&m) || member.contains(&m) {
+                        continue;
+                    }
+                    if outside.contains(&m) {
+                        escaped = true;
+                        break;
+                    }
+                    member.insert(m);
+                    seen.push(m);
+                }
+                if escaped {
+                    break;
+                }
+            }
+            if escaped {
+                outside.extend(seen);
+            } else {
+                n_cavities += 1;
+                holes.extend(seen.iter().map(|q| q.map(|x| x as u32)));
+                filled.extend(seen);
+            }
+        }
+    }
+    holes.sort_unstable();
+    (holes, n_cavities)
+}
+
+/// Each voxel to the nearest of `lines` (within `reach`), as [`separate`] hands a
+/// component's voxels to its traces: the voxel sets in the order of the lines, and
+/// how many voxels were farther than `reach` from every line.
+pub(crate) fn assign_to_lines(
+    voxels: &[[u32; 3]],
+    grid: &Grid,
+    lines: &[Vec<P3>],
+    step: f64,
+    reach: f64,
+) -> (Vec<Vec<[u32; 3]>>, usize) {
+    let index = TraceIndex::new(lines, step);
+    let mut out: Vec<Vec<[u32; 3]>> = vec![Vec::new(); lines.len()];
+    let mut unassigned = 0;
+    for v in voxels {
+        let p = grid.world(v[0] as f64, v[1] as f64, v[2] as f64);
+        match index.nearest(&p) {
+            Some((d, s)) if d <= reach => out[s].push(*v),
+            _ => unassigned += 1,
+        }
+    }
+    (out, unassigned)
 }
 
 /// Voxels with a background 6-neighbour.
@@ -439,12 +537,16 @@ pub fn separate(
     if std::env::var_os("TANGLEKIT_DEBUG_SEPARATE").is_some() {
         eprintln!("component {component}: majority vote changes {changed} voxels of a {surface}-voxel surface ({rough:.3})");
     }
-    let smooth = if rough > ROUGH_SURFACE {
-        voted
+    // Holes the mask encloses are the worms' (see [`enclosed_holes`]); the voted
+    // copy has them filled already, or nearly.
+    let (smooth, holes_filled) = if rough > ROUGH_SURFACE {
+        (voted, 0)
     } else {
         let mut v = voxels.to_vec();
-        v.extend(pinholes(voxels));
-        v
+        let (holes, _) = enclosed_holes(voxels, grid, opts.worm_radius);
+        let n = holes.len();
+        v.extend(holes);
+        (v, n)
     };
     let pts: Vec<P3> = voxels
         .iter()
@@ -472,6 +574,7 @@ pub fn separate(
         n_core_voxels: n_core,
         unassigned_voxels: voxels.len(),
         n_traces_dropped: 0,
+        holes_filled,
     };
     if core_pos.len() < 3 {
         return empty(core_pos.len());
@@ -776,5 +879,6 @@ pub fn separate(
         n_core_voxels: core.pos.len(),
         unassigned_voxels: unassigned,
         n_traces_dropped: dropped,
+        holes_filled,
     }
 }
