@@ -225,6 +225,38 @@ fn reference_cluster_from_a_binary_mask() {
     );
 }
 
+/// Holes in a binary mask (2 % of interior voxels cleared at random, so some
+/// holes are clusters of several voxels): the cavities the mask encloses are filled
+/// before tracing, so traces no longer break at them. Before, the 21-worm cluster
+/// at h/3 lost worms to holes of two or more voxels (55/68 over the benchmark's
+/// tangles); at least 90 % must come back, and the filled voxels are reported.
+#[test]
+fn holes_in_a_binary_mask_are_filled() {
+    needs_reference!("holes_in_a_binary_mask_are_filled");
+    let t = common::reference_tangle("21_worms_tangled_IC.mat", H);
+    let holes = VoxelizeOptions {
+        holes: 0.02,
+        seed: 7,
+        ..Default::default()
+    };
+    let o = binary_round_trip(&t, "ref21-holes", holes);
+    assert!(
+        o.recovered as f64 >= 0.9 * o.n_true as f64,
+        "holes: {} of {} recovered",
+        o.recovered,
+        o.n_true
+    );
+    let filled: usize = o.diag.components.iter().map(|c| c.holes_filled).sum();
+    // 2 % of the interior of 144 140 voxels is about 2 000.
+    assert!(filled > 1000, "{filled} hole voxels filled");
+    assert!(
+        (o.tc_rec - o.tc_true).abs() <= 0.1 * o.tc_true,
+        "{} {}",
+        o.tc_rec,
+        o.tc_true
+    );
+}
+
 #[cfg(feature = "cli")]
 #[test]
 fn simulated_tangle_from_a_binary_mask() {
