@@ -125,7 +125,7 @@ pub struct Separation {
     pub unassigned_voxels: usize,
     pub n_traces_dropped: usize,
     /// Background voxels in cavities the mask encloses, filled before tracing
-    /// ([`enclosed_holes`]; 0 when the mask was traced on its majority-voted copy).
+    /// (`enclosed_holes`; 0 when the mask was traced on its majority-voted copy).
     pub holes_filled: usize,
 }
 
