@@ -68,8 +68,25 @@ fn run(name: &str, t: &Tangle, vs: [f64; 3], noise: &VoxelizeOptions) {
         dump(&vol);
     }
     let t0 = Instant::now();
-    let (rec, diag) =
-        reconstruct::reconstruct_labels(&vol, &ReconstructOptions::default()).unwrap();
+    let mut ropts = ReconstructOptions::default();
+    // Debugging overrides of the fit's settings (not part of the benchmark).
+    let env = |k: &str| std::env::var(k).ok().and_then(|v| v.parse::<f64>().ok());
+    if let Some(r) = env("FIT_RADIUS") {
+        ropts.centreline.worm_radius = Some(r);
+    }
+    if let Some(w) = env("FIT_SHELL") {
+        ropts.centreline.shell_weight = w;
+    }
+    if let Some(c) = env("FIT_CORE") {
+        ropts.centreline.core_fraction = c;
+    }
+    if let Some(c) = env("FIT_ITER") {
+        ropts.centreline.iterations = c as usize;
+    }
+    if let Some(c) = env("FIT_SMOOTH") {
+        ropts.centreline.smooth = c;
+    }
+    let (rec, diag) = reconstruct::reconstruct_labels(&vol, &ropts).unwrap();
     let secs = t0.elapsed().as_secs_f64();
     let rl: Vec<Vec<P3>> = rec.worms().iter().map(|w| w.points.clone()).collect();
     let tl: Vec<Vec<P3>> = t.worms().iter().map(|w| w.points.clone()).collect();
@@ -122,6 +139,25 @@ fn run(name: &str, t: &Tangle, vs: [f64; 3], noise: &VoxelizeOptions) {
                 ),
                 None => println!("   worm {ti:2} unmatched"),
             }
+        }
+        for l in &diag.labels {
+            println!(
+                "   label {} vox {} islands {} holes {} core {} frac {:.2} h {:.4} h_vol {:.4} pieces {}/{} len {:.3} len_vol {:.3} rms_ratio {:.3} gap {:.2}",
+                l.label,
+                l.n_voxels,
+                l.island_voxels_removed,
+                l.pinholes_filled,
+                l.n_core_voxels,
+                l.core_fraction_used,
+                l.radius_used,
+                l.radius_from_volume,
+                l.pieces_chained,
+                l.core_pieces,
+                l.length,
+                l.length_from_volume,
+                l.rms_ratio,
+                l.eigen_gap_ratio
+            );
         }
         for w in &diag.warnings {
             println!("   warning: {w}");

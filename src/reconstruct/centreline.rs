@@ -1001,7 +1001,29 @@ pub fn fit_label(
     let a_max = sp.iter().cloned().fold(0.0, f64::max);
     let h0 = match opts.worm_radius {
         Some(h) => h,
-        None => (crate::numbers::quantile(&dt, 0.98).unwrap_or(0.0) - 0.5 * a_min).max(a_min),
+        None => {
+            // The deepest voxels' depth (98th percentile, less half a voxel) is the
+            // radius of a clean tube, but a rough surface only lowers it: each boundary
+            // voxel flipped out is a dent that brings the nearest background a voxel
+            // closer to the axis, while one flipped in pushes nothing out. At 10 %
+            // flipped every axis voxel has a dent within reach, h came out 15-25 %
+            // low, and the core, bins and smoothing scaled by it made a wiggling curve
+            // (voxels h/4: lengths +6-15 %, 0.2 h RMS; BENCHMARKS.md). The same
+            // estimate on a 3 x 3 x 3 majority vote of the voxels, which removes
+            // single-voxel flips, gives the clean value back; on a clean tube the
+            // vote only shaves the staircase, so the larger of the two is kept and a
+            // clean label's radius is unchanged.
+            let h_of = |d: &[f64]| {
+                (crate::numbers::quantile(d, 0.98).unwrap_or(0.0) - 0.5 * a_min).max(a_min)
+            };
+            let voted = super::separate::majority_vote(&kept);
+            let h_voted = if voted.is_empty() {
+                0.0
+            } else {
+                h_of(&distance_transform(&voted, grid).depth)
+            };
+            h_of(&dt).max(h_voted)
+        }
     };
     diag.radius_used = h0;
     // Core, landmarks.
