@@ -174,6 +174,40 @@ fn hairpin_coil_and_wound_pair_round_trip() {
     );
 }
 
+/// Issue 9 item 4: labels with rough surfaces (10 % of boundary voxels flipped) and
+/// speckle at 1e-4 of the background, at h/3 and h/4, on 8_worms.mat and the hard
+/// cases. Matching rule: worm k against label k + 1 ([`reconstruct::score_round_trip`]),
+/// both-way RMS within 0.15 h and length within 3 % (the issue's floor). Before the
+/// radius was also taken from a majority-voted copy of each label, h/4 was the worse
+/// resolution: the hard cases came back at 0.2 h and +6-15 % length.
+#[test]
+fn rough_and_speckled_labels_round_trip_at_h_over_3_and_h_over_4() {
+    needs_reference!("rough_and_speckled_labels_round_trip_at_h_over_3_and_h_over_4");
+    let cases = [
+        ("8_worms.mat", common::reference_tangle("8_worms.mat", H)),
+        ("hard cases", synth::hard_cases(H).unwrap()),
+    ];
+    for (name, t) in &cases {
+        for (vname, f) in [("h/3", 3.0), ("h/4", 4.0)] {
+            let vo = VoxelizeOptions {
+                voxel_size: [H / f; 3],
+                roughness: 0.1,
+                speckle: 1e-4,
+                seed: 7,
+                ..Default::default()
+            };
+            let (scores, _, _) = round_trip_with(t, &vo, &format!("rough-{f}"));
+            check(
+                &scores,
+                0.15,
+                0.03,
+                0.98,
+                &format!("{name}, rough, voxels {vname}"),
+            );
+        }
+    }
+}
+
 #[test]
 fn random_tangle_round_trip() {
     let t = synth::random_tangle(3, 5, 60.0 * H, H).unwrap();
