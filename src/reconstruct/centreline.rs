@@ -1022,6 +1022,7 @@ pub fn fit_label(
             } else {
                 h_of(&distance_transform(&voted, grid).depth)
             };
+
             h_of(&dt).max(h_voted)
         }
     };
@@ -1379,4 +1380,57 @@ pub fn fit_label(
         points: Some(out),
         diag,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::separate::majority_vote;
+    use std::collections::HashSet;
+
+    /// The box-sum vote against the count done voxel by voxel, on a random blob that
+    /// touches index 0 (where neighbours at -1 must not exist).
+    #[test]
+    fn majority_vote_is_the_27_voxel_count() {
+        let mut x: u64 = 12345;
+        let mut next = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 33) as u32
+        };
+        let mut vox: Vec<[u32; 3]> = Vec::new();
+        for i in 0..9u32 {
+            for j in 0..7u32 {
+                for k in 0..6u32 {
+                    if next() % 100 < 60 {
+                        vox.push([i, j, k]);
+                    }
+                }
+            }
+        }
+        let set: HashSet<[u32; 3]> = vox.iter().copied().collect();
+        let mut want: Vec<[u32; 3]> = Vec::new();
+        for i in 0..11u32 {
+            for j in 0..9u32 {
+                for k in 0..8u32 {
+                    let mut n = 0;
+                    for d in 0..27u32 {
+                        let o = [d % 3, (d / 3) % 3, d / 9];
+                        let c = [i, j, k];
+                        if (0..3).all(|a| c[a] + o[a] >= 1)
+                            && set.contains(&[0, 1, 2].map(|a| c[a] + o[a] - 1))
+                        {
+                            n += 1;
+                        }
+                    }
+                    if n >= 14 {
+                        want.push([i, j, k]);
+                    }
+                }
+            }
+        }
+        want.sort_unstable();
+        assert!(want.len() > 50 && want.len() < 400, "{}", want.len());
+        assert_eq!(majority_vote(&vox), want);
+    }
 }

@@ -133,31 +133,36 @@ pub struct Separation {
 /// (it erodes the core at tight bends and can fill the neck between touching
 /// tubes), so [`separate`] uses it only where it changes more than
 /// `ROUGH_SURFACE` of the surface voxels.
+///
+/// The 27-voxel count is a box sum, taken as three sums of 3 along one axis after the
+/// other over hash maps of the occupied voxels and their neighbours (about 12 map
+/// updates per voxel instead of 27 x 27 look-ups): the centreline fit calls this on
+/// every label (its radius estimate), where the direct count had cost a third of the
+/// fit. Counts are integers, so the order of the sums changes nothing.
 pub(crate) fn majority_vote(voxels: &[[u32; 3]]) -> Vec<[u32; 3]> {
-    let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
-    let mut cand: HashSet<[u32; 3], VoxelHash> = HashSet::default();
-    for v in voxels {
-        for d in 0..27u32 {
-            let o = [d % 3, (d / 3) % 3, d / 9];
-            if (0..3).all(|a| v[a] + o[a] >= 1) {
-                cand.insert([0, 1, 2].map(|a| v[a] + o[a] - 1));
-            }
-        }
-    }
-    let mut out: Vec<[u32; 3]> = cand
-        .into_iter()
-        .filter(|c| {
-            let mut n = 0;
-            for d in 0..27u32 {
-                let o = [d % 3, (d / 3) % 3, d / 9];
-                if (0..3).all(|a| c[a] + o[a] >= 1)
-                    && set.contains(&[0, 1, 2].map(|a| c[a] + o[a] - 1))
-                {
-                    n += 1;
+    type Counts = std::collections::HashMap<[u32; 3], u32, VoxelHash>;
+    // Neighbours at index -1 do not exist (a voxel there would have a negative index).
+    let spread = |src: &mut dyn Iterator<Item = ([u32; 3], u32)>, ax: usize, cap: usize| {
+        let mut out = Counts::with_capacity_and_hasher(cap, Default::default());
+        for (v, c) in src {
+            for d in 0..3u32 {
+                if v[ax] + d >= 1 {
+                    let mut n = v;
+                    n[ax] = v[ax] + d - 1;
+                    *out.entry(n).or_insert(0) += c;
                 }
             }
-            n >= 14
-        })
+        }
+        out
+    };
+    let n = voxels.len();
+    let cx = spread(&mut voxels.iter().map(|&v| (v, 1)), 0, 2 * n);
+    let cy = spread(&mut cx.into_iter(), 1, 3 * n);
+    let cz = spread(&mut cy.into_iter(), 2, 4 * n);
+    let mut out: Vec<[u32; 3]> = cz
+        .into_iter()
+        .filter(|&(_, c)| c >= 14)
+        .map(|(v, _)| v)
         .collect();
     out.sort_unstable();
     out
