@@ -1014,7 +1014,30 @@ pub fn fit_label(
     let a_max = sp.iter().cloned().fold(0.0, f64::max);
     let h0 = match opts.worm_radius {
         Some(h) => h,
-        None => (crate::numbers::quantile(&dt, 0.98).unwrap_or(0.0) - 0.5 * a_min).max(a_min),
+        None => {
+            // The deepest voxels' depth (98th percentile, less half a voxel) is the
+            // radius of a clean tube, but a rough surface only lowers it: each boundary
+            // voxel flipped out is a dent that brings the nearest background a voxel
+            // closer to the axis, while one flipped in pushes nothing out. At 10 %
+            // flipped every axis voxel has a dent within reach, h came out 15-25 %
+            // low, and the core, bins and smoothing scaled by it made a wiggling curve
+            // (voxels h/4: lengths +6-15 %, 0.2 h RMS; BENCHMARKS.md). The same
+            // estimate on a 3 x 3 x 3 majority vote of the voxels, which removes
+            // single-voxel flips, gives the clean value back; on a clean tube the
+            // vote only shaves the staircase, so the larger of the two is kept and a
+            // clean label's radius is unchanged.
+            let h_of = |d: &[f64]| {
+                (crate::numbers::quantile(d, 0.98).unwrap_or(0.0) - 0.5 * a_min).max(a_min)
+            };
+            let voted = super::separate::majority_vote(&kept);
+            let h_voted = if voted.is_empty() {
+                0.0
+            } else {
+                h_of(&distance_transform(&voted, grid).depth)
+            };
+
+            h_of(&dt).max(h_voted)
+        }
     };
     diag.radius_used = h0;
     // Core, landmarks.
@@ -1412,4 +1435,57 @@ pub fn fit_label(
         diag,
         unchained,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::super::separate::majority_vote;
+    use std::collections::HashSet;
+
+    /// The box-sum vote against the count done voxel by voxel, on a random blob that
+    /// touches index 0 (where neighbours at -1 must not exist).
+    #[test]
+    fn majority_vote_is_the_27_voxel_count() {
+        let mut x: u64 = 12345;
+        let mut next = || {
+            x = x
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            (x >> 33) as u32
+        };
+        let mut vox: Vec<[u32; 3]> = Vec::new();
+        for i in 0..9u32 {
+            for j in 0..7u32 {
+                for k in 0..6u32 {
+                    if next() % 100 < 60 {
+                        vox.push([i, j, k]);
+                    }
+                }
+            }
+        }
+        let set: HashSet<[u32; 3]> = vox.iter().copied().collect();
+        let mut want: Vec<[u32; 3]> = Vec::new();
+        for i in 0..11u32 {
+            for j in 0..9u32 {
+                for k in 0..8u32 {
+                    let mut n = 0;
+                    for d in 0..27u32 {
+                        let o = [d % 3, (d / 3) % 3, d / 9];
+                        let c = [i, j, k];
+                        if (0..3).all(|a| c[a] + o[a] >= 1)
+                            && set.contains(&[0, 1, 2].map(|a| c[a] + o[a] - 1))
+                        {
+                            n += 1;
+                        }
+                    }
+                    if n >= 14 {
+                        want.push([i, j, k]);
+                    }
+                }
+            }
+        }
+        want.sort_unstable();
+        assert!(want.len() > 50 && want.len() < 400, "{}", want.len());
+        assert_eq!(majority_vote(&vox), want);
+    }
 }
