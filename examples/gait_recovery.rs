@@ -1,21 +1,38 @@
 //! Recovery of alpha, lambda, v and gamma by both estimators on synthetic tracks in the
 //! paper's two regimes: median relative error (estimate / truth - 1) over COUNT tracks of
-//! LOOPS radians of turning each, as a markdown table.
+//! LOOPS radians of turning each, as a markdown table, with the likelihood model MODEL
+//! (`chords`, `state-space` or `auto`; the default is the library's).
 //!
-//! cargo run --release --example gait_recovery -- [COUNT=20] [LOOPS=400]
+//! cargo run --release --example gait_recovery -- [COUNT=20] [LOOPS=400] [MODEL]
+//!
+//! Tracks are fitted in parallel (rayon); every fit is deterministic, so the table does
+//! not depend on the thread count. The per-track time of the likelihood fit (wall time
+//! of each fit, summed, so it counts each fit once whatever the thread count) is
+//! printed at the end.
+use rayon::prelude::*;
 use std::io::Write;
-use tanglekit::gait::{self, synth::*, tracks::Segment};
+use tanglekit::gait::{self, likelihood, synth::*, tracks::Segment};
 
 fn main() {
     let args: Vec<String> = std::env::args().collect();
     let count: usize = args.get(1).and_then(|s| s.parse().ok()).unwrap_or(20);
     let loops: f64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(400.0);
+    let model = args
+        .get(3)
+        .map(|s| likelihood::LikelihoodModel::parse(s).expect("MODEL: chords, state-space or auto"))
+        .unwrap_or_default();
+    let opts = likelihood::LikelihoodOptions {
+        model,
+        ..Default::default()
+    };
     let mut out = std::io::stdout().lock();
-    let _ = writeln!(out, "{count} tracks of {loops} rad (alpha t) each; localisation noise as a fraction of a frame's step v dt; median error over tracks\n");
+    let _ = writeln!(out, "{count} tracks of {loops} rad (alpha t) each; localisation noise as a fraction of a frame's step v dt; median error over tracks; likelihood model {}\n", model.name());
     let _ = writeln!(out, "| regime | gamma | D_R/alpha | pos. noise | ML alpha | ML lambda | ML v | ML gamma | paper alpha | paper lambda | paper v | paper gamma |");
     let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     let t0 = std::time::Instant::now();
     let mut n_tracks = 0usize;
+    let mut fit_times: Vec<(&str, f64, usize)> = Vec::new();
+    let mut used: Vec<(&str, &'static str)> = Vec::new();
     for (name, fps, alpha, cutoff, speed) in [
         ("untangling 1067 fps, 15 ms", 1067.0, 30.0, 0.015, 100.0),
         ("tangling 30 fps, 1.5 s", 30.0, 0.8, 1.5, 3.0),
@@ -36,30 +53,39 @@ fn main() {
                     };
                     let trs = simulate_tracks(&p, count, 1);
                     let dt = 1.0 / fps;
+                    let rows: Vec<([f64; 8], f64, &'static str)> = trs
+                        .par_iter()
+                        .map(|tr| {
+                            let seg = [Segment {
+                                start_frame: 0,
+                                x: tr.x.clone(),
+                                y: tr.y.clone(),
+                            }];
+                            let t = std::time::Instant::now();
+                            let f = likelihood::fit_likelihood(&seg, dt, &opts).unwrap();
+                            let secs = t.elapsed().as_secs_f64();
+                            let q = gait::paper::fit_paper(&seg, dt, cutoff, Default::default())
+                                .unwrap();
+                            let vals = [
+                                f.alpha / alpha,
+                                f.lambda / lambda,
+                                f.speed / speed,
+                                f.gamma / gamma,
+                                q.alpha / alpha,
+                                q.lambda / lambda,
+                                q.speed / speed,
+                                tanglekit::numbers::chirality_number(q.alpha, q.lambda) / gamma,
+                            ];
+                            (vals.map(|v| v - 1.0), secs, f.model.name())
+                        })
+                        .collect();
                     let mut r: [Vec<f64>; 8] = Default::default();
-                    for tr in &trs {
-                        let seg = [Segment {
-                            start_frame: 0,
-                            x: tr.x.clone(),
-                            y: tr.y.clone(),
-                        }];
-                        let f = gait::likelihood::fit_likelihood(&seg, dt, &Default::default())
-                            .unwrap();
-                        let q =
-                            gait::paper::fit_paper(&seg, dt, cutoff, Default::default()).unwrap();
-                        let vals = [
-                            f.alpha / alpha,
-                            f.lambda / lambda,
-                            f.speed / speed,
-                            f.gamma / gamma,
-                            q.alpha / alpha,
-                            q.lambda / lambda,
-                            q.speed / speed,
-                            tanglekit::numbers::chirality_number(q.alpha, q.lambda) / gamma,
-                        ];
+                    for (vals, secs, m) in &rows {
                         for (k, v) in vals.iter().enumerate() {
-                            r[k].push(v - 1.0);
+                            r[k].push(*v);
                         }
+                        fit_times.push((name, *secs, trs[0].x.len()));
+                        used.push((name, m));
                         n_tracks += 1;
                     }
                     let m = |v: &Vec<f64>| format!("{:+.1} %", gait::median(v).unwrap() * 100.0);
@@ -71,7 +97,31 @@ fn main() {
     }
     let _ = writeln!(
         out,
-        "\n{n_tracks} tracks simulated and fitted by both methods in {:.1} s (1 thread)",
-        t0.elapsed().as_secs_f64()
+        "\n{n_tracks} tracks simulated and fitted by both methods in {:.1} s wall ({} rayon threads)",
+        t0.elapsed().as_secs_f64(),
+        rayon::current_num_threads()
     );
+    for regime in ["untangling 1067 fps, 15 ms", "tangling 30 fps, 1.5 s"] {
+        let mut t: Vec<f64> = fit_times
+            .iter()
+            .filter(|(n, ..)| *n == regime)
+            .map(|&(_, s, _)| s)
+            .collect();
+        let frames = fit_times
+            .iter()
+            .find(|(n, ..)| *n == regime)
+            .map_or(0, |&(.., f)| f);
+        let n_ss = used
+            .iter()
+            .filter(|(n, m)| *n == regime && *m == "state_space")
+            .count();
+        t.sort_by(f64::total_cmp);
+        let _ = writeln!(
+            out,
+            "{regime}: likelihood fit per track ({frames} frames) median {:.3} s, max {:.3} s; {n_ss} of {} fitted by the state-space model",
+            gait::median(&t).unwrap_or(f64::NAN),
+            t.last().copied().unwrap_or(f64::NAN),
+            t.len()
+        );
+    }
 }

@@ -35,8 +35,8 @@ pub(crate) struct Args {
     /// Shortest run of consecutive frames that is fitted
     #[arg(long, default_value_t = 20)]
     pub min_frames: usize,
-    /// Likelihood of `--method likelihood`: chords (two-state HMM on chord-heading increments; fast, for localisation noise below a tenth of a frame's step) or state-space (the model on the positions with localisation noise sigma fitted, per track or per --group-by group; slower, about a second per 3600 frames)
-    #[arg(long, default_value = "chords")]
+    /// Likelihood of `--method likelihood`: auto (state-space where the localisation noise estimated from the positions' second differences is at least 5 % of a frame's step, else chords; gait.json's likelihood.model says which), chords (two-state HMM on chord-heading increments; fast, for localisation noise below a tenth of a frame's step) or state-space (the model on the positions with localisation noise sigma fitted, per track or per --group-by group; slower, about a second per 3600 frames)
+    #[arg(long, default_value = "auto")]
     pub likelihood_model: String,
     /// Pooled fits: one joint likelihood fit over the tracks sharing a value of this CSV column (an experiment, a worm), or `file` for one group a file; reported beside the per-track fits
     #[arg(long)]
@@ -49,7 +49,7 @@ pub fn run(a: &Args) -> anyhow::Result<()> {
     let likelihood_model = gait::likelihood::LikelihoodModel::parse(&a.likelihood_model)
         .ok_or_else(|| {
             anyhow::anyhow!(
-                "--likelihood-model '{}': use chords or state-space",
+                "--likelihood-model '{}': use auto, chords or state-space",
                 a.likelihood_model
             )
         })?;

@@ -711,6 +711,68 @@ pub(crate) fn fit_state_space(
     })
 }
 
+/// Localisation noise below which [`LikelihoodModel::Auto`](super::likelihood::LikelihoodModel::Auto)
+/// keeps the chord-increment fit, as a fraction of a frame's step v dt. The chord HMM
+/// meets the recovery tables at 3 % of a step and the state-space fit fails there at
+/// 1067 frames/s without rotational noise (it stays at its start); at a tenth of a
+/// step the chord HMM is off by -11 % in alpha and +19 % in gamma for the unweaving
+/// gait while the state-space fit is within 1 % and 8 % (BENCHMARKS.md, "localisation
+/// noise"). 0.05 lies between the measured points, where
+/// [`localisation_noise_estimate`]'s own error (about 0.01 step over 3600 frames) does
+/// not blur the two.
+pub const AUTO_NOISE_STEP_FRACTION: f64 = 0.05;
+
+/// Localisation noise sigma (sd per coordinate, in the positions' unit) from the
+/// autocovariance of the second differences of positions, independent of any fit.
+///
+/// Why: the chord fit's sigma (the speed regression's intercept) is biased to 0 by the
+/// path's curvature below about a fifth of a frame's step, so it cannot choose the
+/// likelihood model. With u_i = x_{i+2} - 2 x_{i+1} + x_i (vectors) and c_k the mean of
+/// u_i . u_{i+k} over each segment, independent noise contributes 2 sigma^2 to c_2 and
+/// nothing to c_3, while the head model's motion contributes nearly the same to both
+/// (turning: (alpha dt)^2 A^2 cos(k alpha dt), fourth order in alpha dt apart;
+/// rotational noise: nothing beyond lag 1). So sigma^2 = (c_2 - c_3) / 2, clamped at 0.
+/// `None` with fewer than 16 usable lags.
+pub fn localisation_noise_estimate(segments: &[Segment]) -> Option<f64> {
+    let (mut c2, mut c3, mut n2, mut n3) = (0.0, 0.0, 0usize, 0usize);
+    for s in segments {
+        let n = s.len();
+        if n < 6 {
+            continue;
+        }
+        let u: Vec<[f64; 2]> = (0..n - 2)
+            .map(|i| {
+                [
+                    s.x[i + 2] - 2.0 * s.x[i + 1] + s.x[i],
+                    s.y[i + 2] - 2.0 * s.y[i + 1] + s.y[i],
+                ]
+            })
+            .filter(|v| v[0].is_finite() && v[1].is_finite())
+            .collect();
+        for (k, (c, m)) in [(2usize, (&mut c2, &mut n2)), (3, (&mut c3, &mut n3))] {
+            for i in 0..u.len().saturating_sub(k) {
+                *c += u[i][0] * u[i + k][0] + u[i][1] * u[i + k][1];
+                *m += 1;
+            }
+        }
+    }
+    if n3 < 16 {
+        return None;
+    }
+    let var = 0.5 * (c2 / n2 as f64 - c3 / n3 as f64);
+    Some(var.max(0.0).sqrt())
+}
+
+/// Whether `auto` fits `segments` by the state-space likelihood: the noise estimate
+/// ([`localisation_noise_estimate`]) at or above [`AUTO_NOISE_STEP_FRACTION`] of the
+/// frame step of the chord fit's speed.
+pub fn auto_prefers_state_space(segments: &[Segment], dt: f64, chords: &LikelihoodFit) -> bool {
+    let step = chords.speed * dt;
+    step > 0.0
+        && localisation_noise_estimate(segments)
+            .is_some_and(|s| s >= AUTO_NOISE_STEP_FRACTION * step)
+}
+
 /// Frames of score autocovariance kept by the robust covariance (Bartlett weights).
 const HAC_LAG: usize = 30;
 
@@ -901,6 +963,78 @@ mod tests {
                     pr.p[i][j]
                 );
             }
+        }
+    }
+}
+
+#[cfg(test)]
+mod noise_estimate {
+    use super::*;
+    use crate::gait::synth::{simulate_tracks, SynthParams};
+
+    fn estimate(alpha: f64, rot: f64, frac: f64, fps: f64, dur: f64) -> Vec<f64> {
+        let speed = 1.0;
+        let p = SynthParams {
+            alpha,
+            lambda: crate::numbers::switching_rate(alpha.max(1e-9), 0.5),
+            speed,
+            rot_noise: rot,
+            trans_noise: 0.0,
+            pos_noise: frac * speed / fps,
+            fps,
+            duration: dur,
+        };
+        simulate_tracks(&p, 4, 7)
+            .iter()
+            .map(|t| {
+                let seg = [Segment {
+                    start_frame: 0,
+                    x: t.x.clone(),
+                    y: t.y.clone(),
+                }];
+                localisation_noise_estimate(&seg).unwrap() / (speed / fps)
+            })
+            .collect()
+    }
+
+    /// Analytic case: a straight run at constant speed, where the second differences
+    /// are noise only (sigma^2 = (c_2 - c_3) / 2 exactly in expectation); and the
+    /// switching head model with rotational noise at the noise floor's point.
+    #[test]
+    fn noise_estimate_recovers_sigma() {
+        // Over 60 000 frames of pure noise the estimate's sd is about 2 % (the sd of
+        // c_2 - c_3 is 0.22 sigma^2 / sqrt(frames / 1000)).
+        let straight = estimate(1e-9, 0.0, 0.2, 30.0, 2000.0);
+        let floor = estimate(2.0, 0.2, 1.0 / 3.0, 30.0, 120.0);
+        let free: Vec<f64> = estimate(2.0, 0.4, 0.0, 30.0, 120.0)
+            .into_iter()
+            .chain(estimate(30.0, 12.0, 0.0, 1067.0, 3.0))
+            .collect();
+        let low = estimate(30.0, 12.0, 0.03, 1067.0, 3.0);
+        let tenth = estimate(2.0, 0.2, 0.1, 30.0, 120.0);
+        eprintln!("{straight:?} {floor:?} {free:?} {low:?} {tenth:?}");
+        for e in straight {
+            assert!((e / 0.2 - 1.0).abs() < 0.08, "straight run: {e} for 0.2");
+        }
+        for e in floor {
+            assert!((e * 3.0 - 1.0).abs() < 0.25, "floor point: {e} for 1/3");
+        }
+        // Noise-free tracks, both regimes' frame rates: well below the auto threshold.
+        for e in free {
+            assert!(e < 0.5 * AUTO_NOISE_STEP_FRACTION, "noise-free: {e}");
+        }
+        // 3 % of a step (the recovery tables' noise) stays below it, a tenth above.
+        for e in low {
+            assert!(
+                e < AUTO_NOISE_STEP_FRACTION && (e / 0.03 - 1.0).abs() < 0.4,
+                "{e}"
+            );
+        }
+        for e in tenth {
+            assert!(
+                e > AUTO_NOISE_STEP_FRACTION && (e / 0.1 - 1.0).abs() < 0.25,
+                "{e}"
+            );
         }
     }
 }

@@ -64,19 +64,27 @@ pub enum LikelihoodModel {
     /// The two-state HMM on chord-heading increments (this module): fast, exact for
     /// noise-free tracks, biased once the localisation noise is a sizeable part of a
     /// frame's step.
-    #[default]
     Chords,
     /// The state-space likelihood on the positions with localisation noise sigma
     /// fitted ([`super::kalman`]), started from the chord fit.
     StateSpace,
+    /// Per fit: `StateSpace` when the localisation noise estimated from the positions
+    /// ([`super::kalman::localisation_noise_estimate`]) is at least
+    /// [`super::kalman::AUTO_NOISE_STEP_FRACTION`] of a frame's step, else `Chords`
+    /// (each wins on its side of that line, BENCHMARKS.md; the state-space fit fails
+    /// on noise-free tracks at 1067 frames/s). If the state-space fit fails, the chord
+    /// fit is kept. The fit's `model` names the likelihood used.
+    #[default]
+    Auto,
 }
 
 impl LikelihoodModel {
-    /// Parse `chords` or `state-space` (also `kalman`).
+    /// Parse `chords`, `state-space` (also `kalman`) or `auto`.
     pub fn parse(s: &str) -> Option<LikelihoodModel> {
         match s.trim().to_ascii_lowercase().as_str() {
             "chords" | "hmm" => Some(LikelihoodModel::Chords),
             "state-space" | "state_space" | "kalman" => Some(LikelihoodModel::StateSpace),
+            "auto" => Some(LikelihoodModel::Auto),
             _ => None,
         }
     }
@@ -86,6 +94,7 @@ impl LikelihoodModel {
         match self {
             LikelihoodModel::Chords => "chords",
             LikelihoodModel::StateSpace => "state_space",
+            LikelihoodModel::Auto => "auto",
         }
     }
 }
@@ -757,6 +766,16 @@ pub fn fit_likelihood_checked(
         LikelihoodModel::Chords => Ok(chords),
         LikelihoodModel::StateSpace => {
             super::kalman::fit_state_space(segments, dt, &chords, &Default::default())
+        }
+        LikelihoodModel::Auto => {
+            if super::kalman::auto_prefers_state_space(segments, dt, &chords) {
+                Ok(
+                    super::kalman::fit_state_space(segments, dt, &chords, &Default::default())
+                        .unwrap_or(chords),
+                )
+            } else {
+                Ok(chords)
+            }
         }
     }
 }
