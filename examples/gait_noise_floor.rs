@@ -3,7 +3,10 @@
 //! sigma up to a third of a frame's step v dt, the SI's two gaits. Median relative
 //! error over COUNT tracks and the share of 95 % intervals covering the truth.
 //!
-//! cargo run --release --example gait_noise_floor -- [COUNT=12] [SEED=1] [MODEL=chords|state-space]
+//! cargo run --release --example gait_noise_floor -- [COUNT=12] [SEED=1] [MODEL=auto|chords|state-space]
+//!
+//! `state-space fits` counts the fits the state-space likelihood gave (all or none
+//! unless MODEL is auto); `no CI` the fits without an alpha, lambda or gamma interval.
 use rayon::prelude::*;
 use std::io::Write;
 use tanglekit::gait::{self, likelihood, synth::*, tracks::Segment};
@@ -14,7 +17,7 @@ fn main() {
     let seed: u64 = args.get(2).and_then(|s| s.parse().ok()).unwrap_or(1);
     let model = args
         .get(3)
-        .map(|s| likelihood::LikelihoodModel::parse(s).expect("MODEL: chords or state-space"))
+        .map(|s| likelihood::LikelihoodModel::parse(s).expect("MODEL: auto, chords or state-space"))
         .unwrap_or_default();
     let opts = likelihood::LikelihoodOptions {
         model,
@@ -25,8 +28,8 @@ fn main() {
     let mut out = std::io::stdout().lock();
     let _ = writeln!(out, "{count} tracks of 120 s at {fps} frames/s, v = {speed} mm/s, alpha = {alpha} rad/s, D_R/alpha = {dr}, seed {seed}\n");
     let _ = writeln!(out, "likelihood model: {}\n", model.name());
-    let _ = writeln!(out, "| gamma | sigma / (v dt) | alpha | gamma | v | sigma | alpha CI covers | lambda CI covers | gamma CI covers | v CI covers | no fit |");
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "| gamma | sigma / (v dt) | alpha | gamma | v | sigma | alpha CI covers | lambda CI covers | gamma CI covers | v CI covers | no fit | state-space fits | no CI |");
+    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for gamma in [0.68, 0.36] {
         for frac in [0.0, 0.1, 0.2, 1.0 / 3.0] {
             let lambda = tanglekit::numbers::switching_rate(alpha, gamma);
@@ -45,6 +48,7 @@ fn main() {
             let mut r: [Vec<f64>; 4] = Default::default();
             let mut cover = [0usize; 4];
             let mut failed = 0;
+            let (mut n_ss, mut no_ci) = (0usize, 0usize);
             let inside = |ci: Option<(f64, f64)>, t: f64| ci.is_some_and(|(a, b)| a <= t && t <= b);
             // Fitted in parallel; each fit is deterministic, so the table is too.
             let fits: Vec<_> = trs
@@ -73,6 +77,9 @@ fn main() {
                 cover[1] += inside(f.lambda_ci, lambda) as usize;
                 cover[2] += inside(f.gamma_ci, gamma) as usize;
                 cover[3] += inside(f.speed_ci, speed) as usize;
+                n_ss += (f.model == likelihood::LikelihoodModel::StateSpace) as usize;
+                no_ci += (f.alpha_ci.is_none() || f.lambda_ci.is_none() || f.gamma_ci.is_none())
+                    as usize;
             }
             let m = |v: &Vec<f64>| {
                 gait::median(v).map_or("-".to_string(), |x| format!("{:+.1} %", x * 100.0))
@@ -80,7 +87,7 @@ fn main() {
             let c = |k: usize| format!("{} / {count}", cover[k]);
             let _ = writeln!(
                 out,
-                "| {gamma} | {frac:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {failed} |",
+                "| {gamma} | {frac:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {failed} | {n_ss} | {no_ci} |",
                 m(&r[0]),
                 m(&r[1]),
                 m(&r[2]),

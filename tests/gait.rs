@@ -850,9 +850,13 @@ fn control_tracks_get_clear_verdicts_with_numbers() {
     );
     assert!(lo < reference.alpha && reference.alpha < hi);
     assert!((e.speed - 1.0).abs() < 0.02, "v {}", e.speed);
-    // Without the cut the still third is averaged into the speed.
-    let whole =
-        likelihood::fit_likelihood(&[segment(&stalled)], 1.0 / fps, &Default::default()).unwrap();
+    // Without the cut the still third is averaged into the chord fit's speed (`auto`
+    // would take the state-space fit here: the track's noise is 9 % of a step).
+    let chords = likelihood::LikelihoodOptions {
+        model: likelihood::LikelihoodModel::Chords,
+        ..Default::default()
+    };
+    let whole = likelihood::fit_likelihood(&[segment(&stalled)], 1.0 / fps, &chords).unwrap();
     eprintln!("uncut: alpha {}, v {}", whole.alpha, whole.speed);
     assert!(whole.speed < 0.9, "uncut v {}", whole.speed);
 }
@@ -874,7 +878,13 @@ fn slow_noisy_heads_are_fitted_at_longer_lags() {
         duration: 300.0,
     };
     let tr = synth::simulate_track(&p, 4, 0);
-    let f = likelihood::fit_likelihood_checked(&[segment(&tr)], 0.01, &Default::default()).unwrap();
+    // The chord fit's speed regression (`auto` would take the state-space fit at this
+    // noise, which has no lag scale).
+    let chords = likelihood::LikelihoodOptions {
+        model: likelihood::LikelihoodModel::Chords,
+        ..Default::default()
+    };
+    let f = likelihood::fit_likelihood_checked(&[segment(&tr)], 0.01, &chords).unwrap();
     assert!(f.speed_lag_frames > 1, "lag {}", f.speed_lag_frames);
     assert!((f.speed / 0.1 - 1.0).abs() < 0.05, "v {}", f.speed);
 }

@@ -114,9 +114,12 @@
 //! At 30 frames/s, D_R / alpha = 0.1, 12 tracks of 120 s and sigma from 0 to a third
 //! of a frame's step: alpha -0.4 to +4.8 %, gamma -6 to -12 %, v within 0.1 %, sigma
 //! -4 to -10 %; the 95 % intervals of alpha, lambda, gamma and v cover the truth in 82
-//! of 96 cases at sigma = step / 3 (85 %, the floor's lower edge). Without rotational
-//! noise (D_R = 0) the fit was worse than the chord HMM before the radial model error
-//! (lambda 5-8 times too low) and is not re-measured; the chord HMM stays the default.
+//! of 96 cases at sigma = step / 3 (85 %, the floor's lower edge). On the noise-free
+//! recovery tracks (100 rad, 1067 and 30 frames/s) it is worse than the chord HMM: it
+//! stays at its start without rotational noise and is off by up to +98 % in lambda
+//! with it. Hence the default `auto` ([`auto_prefers_state_space`]): this fit only
+//! where the positions' own noise estimate reaches [`AUTO_NOISE_STEP_FRACTION`] of a
+//! frame's step.
 
 // Small fixed-size matrix algebra reads best with explicit indices.
 #![allow(clippy::needless_range_loop)]
@@ -1110,8 +1113,11 @@ mod noise_free {
                 x: tr.x,
                 y: tr.y,
             }];
-            let start =
-                super::super::likelihood::fit_likelihood(&segs, dt, &Default::default()).unwrap();
+            let chords = super::super::likelihood::LikelihoodOptions {
+                model: super::super::likelihood::LikelihoodModel::Chords,
+                ..Default::default()
+            };
+            let start = super::super::likelihood::fit_likelihood(&segs, dt, &chords).unwrap();
             let f = fit_state_space(&segs, dt, &start, &Default::default()).unwrap();
             ra.push(f.alpha / alpha - 1.0);
             rl.push(f.lambda / lambda - 1.0);
