@@ -226,7 +226,21 @@ fn chord_fit(
     k: usize,
     shorten: &dyn Fn(f64) -> f64,
 ) -> Option<(f64, f64, f64)> {
-    const LAGS: usize = 4;
+    let (m2, cnt) = chord_sums(segments, range, k);
+    chord_solve(&m2, &cnt, k, shorten)
+}
+
+/// Lags of the speed regression, in units of k frames.
+const LAGS: usize = 4;
+
+/// Sums of squared chords over L = k..4k frames and their counts, over the part
+/// `range` (fractions of each segment's length) of `segments`. Sums, not means, so
+/// that pooled fits can add and remove tracks (the jackknife of [`fit_pooled`]).
+fn chord_sums(
+    segments: &[Segment],
+    range: std::ops::Range<f64>,
+    k: usize,
+) -> ([f64; LAGS], [usize; LAGS]) {
     let mut m2 = [0.0f64; LAGS];
     let mut cnt = [0usize; LAGS];
     for s in segments {
@@ -243,6 +257,16 @@ fn chord_fit(
             }
         }
     }
+    (m2, cnt)
+}
+
+/// The least-squares fit of [`chord_fit`] from [`chord_sums`].
+fn chord_solve(
+    m2: &[f64; LAGS],
+    cnt: &[usize; LAGS],
+    k: usize,
+    shorten: &dyn Fn(f64) -> f64,
+) -> Option<(f64, f64, f64)> {
     if cnt.contains(&0) {
         return None;
     }
@@ -291,14 +315,20 @@ fn fit_speed(
     k_first: usize,
 ) -> std::result::Result<(f64, Option<f64>, f64, usize), SpeedFailure> {
     let (dr, al) = turning.unwrap_or((0.0, 0.0));
-    let shorten = move |frames: f64| {
-        let t = frames * dt;
-        1.0 - dr * t / 3.0 - (al * t).powi(2) / 12.0
-    };
+    fit_speed_with(segments, dt, &shortening(dt, dr, al), k_first)
+}
+
+/// [`fit_speed`] with the chord shortening given (a function of the lag in frames).
+fn fit_speed_with(
+    segments: &[Segment],
+    dt: f64,
+    shorten: &dyn Fn(f64) -> f64,
+    k_first: usize,
+) -> std::result::Result<(f64, Option<f64>, f64, usize), SpeedFailure> {
     let frames: usize = segments.iter().map(|s| s.len()).sum();
     let mut k = k_first.max(1);
     let (a, c, k) = loop {
-        let Some((a, c, m4)) = chord_fit(segments, 0.0..1.0, k, &shorten) else {
+        let Some((a, c, m4)) = chord_fit(segments, 0.0..1.0, k, shorten) else {
             return Err(SpeedFailure::TooFewFrames);
         };
         let ballistic_share = (16.0 * a * shorten(4.0 * k as f64) / m4).max(-99.0);
@@ -319,7 +349,7 @@ fn fit_speed(
     let v = a.sqrt() / (k as f64 * dt);
     let parts: Vec<f64> = (0..8)
         .filter_map(|p| {
-            chord_fit(segments, p as f64 / 8.0..(p + 1) as f64 / 8.0, k, &shorten)
+            chord_fit(segments, p as f64 / 8.0..(p + 1) as f64 / 8.0, k, shorten)
                 .filter(|(a, ..)| *a > 0.0)
                 .map(|(a, ..)| a.sqrt() / (k as f64 * dt))
         })
@@ -330,6 +360,44 @@ fn fit_speed(
         (var / parts.len() as f64).sqrt()
     });
     Ok((v, se, (c.max(0.0) / 4.0).sqrt(), k))
+}
+
+/// The factor 1 - D_R T / 3 - (alpha T)^2 / 12 by which heading wander shortens the
+/// squared chord (v T)^2 over T = `frames` dt (see [`fit_speed`]).
+fn shortening(dt: f64, dr: f64, alpha: f64) -> impl Fn(f64) -> f64 {
+    move |frames: f64| {
+        let t = frames * dt;
+        1.0 - dr * t / 3.0 - (alpha * t).powi(2) / 12.0
+    }
+}
+
+/// The exact shortening for steady turning at alpha with rotational diffusion D_R:
+/// E|d_T|^2 = (v T)^2 f(w), f(w) = 2 Re (w - 1 + e^-w) / w^2, w = (D_R - i alpha) T,
+/// whose expansion 1 - D_R T / 3 + (D_R^2 - alpha^2) T^2 / 12 - ... is [`shortening`]
+/// to first order in D_R T. Pooled fits use it: the D_R^2 T^2 / 12 term [`shortening`]
+/// drops biases v by about 1e-4 at D_R / alpha = 0.4, one standard error of a pool of
+/// 20 tracks. Switching (a sign flip within T) changes f by alpha^2 lambda T^3 / 30,
+/// below 1e-4 over the lags used, and is left out.
+fn shortening_exact(dt: f64, dr: f64, alpha: f64) -> impl Fn(f64) -> f64 {
+    move |frames: f64| {
+        let t = frames * dt;
+        let (a, b) = (dr * t, alpha * t);
+        if a.hypot(b) < 1e-2 {
+            // Series 1 - w/3 + w^2/12 - w^3/60 + w^4/360 (the closed form cancels).
+            let (mut re, mut im) = (1.0, 0.0);
+            let mut acc = 1.0;
+            for d in [-3.0, 12.0, -60.0, 360.0] {
+                (re, im) = (re * a + im * b, im * a - re * b);
+                acc += re / d;
+            }
+            return acc;
+        }
+        let e = (-a).exp();
+        let (nr, ni) = (a - 1.0 + e * b.cos(), -b + e * b.sin());
+        let (w2r, w2i) = (a * a - b * b, -2.0 * a * b);
+        let den = (a * a + b * b).powi(2);
+        2.0 * (nr * w2r + ni * w2i) / den
+    }
 }
 
 /// Why the speed regression found no speed.
@@ -761,11 +829,151 @@ pub fn fit_likelihood_checked(
     }
 }
 
+/// The pooled fit of several tracks (each given as its segments): the chord HMM of
+/// [`fit_likelihood_checked`] over all their segments with shared parameters, then two
+/// things a single short track cannot afford but a pool needs, because its intervals
+/// are narrow enough for small biases to matter:
+///
+/// * sigma, D_R and v are made consistent with one another. The first speed regression
+///   ignores the heading's wander and so misreads the localisation intercept (sigma
+///   came out 0 at a noise of 3 % of a frame's step); D_R then keeps the localisation
+///   share of tau^2, over-corrects the chord shortening and biases v up by 3-6 of its
+///   standard errors. Here D_R = (tau^2 - 4 sigma^2 / (c v dt)^2) / (2 dt (M - c/3))
+///   and the regression with that D_R are iterated until sigma settles.
+/// * v's interval is a delete-one-track jackknife (Student t quantile with tracks - 1
+///   degrees of freedom) when at least 8 tracks contribute: tracks are the independent
+///   units of a pool, where the spread over eight parts of the pooled frames understated
+///   v's error by about half. Fewer tracks keep the eight parts, with the t quantile of
+///   7 degrees of freedom.
+///
+/// alpha, lambda and gamma and their intervals are those of the joint HMM (their
+/// intervals from its information cover the truth 93-94 % of the time over the pooled
+/// table, BENCHMARKS.md). With [`LikelihoodModel::StateSpace`] this is
+/// [`fit_likelihood_checked`] on all the segments.
+pub fn fit_pooled(
+    tracks: &[&[Segment]],
+    dt: f64,
+    opts: &LikelihoodOptions,
+) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
+    let segs: Vec<Segment> = tracks.iter().flat_map(|t| t.iter().cloned()).collect();
+    if opts.model != LikelihoodModel::Chords {
+        return fit_likelihood_checked(&segs, dt, opts);
+    }
+    let (mut fit, tau2, se_ln_tau2) = fit_chords_var(&segs, dt, opts)?;
+    let (c, m) = (fit.chord as f64, fit.spacing as f64);
+    let rot_of = |sigma: f64, speed: f64| {
+        let pos_var = 4.0 * sigma * sigma / (c * speed * dt).powi(2);
+        (tau2 - pos_var) / (2.0 * dt * (m - c / 3.0))
+    };
+    let (mut sigma, mut speed, mut k) = (fit.pos_noise, fit.speed, fit.speed_lag_frames);
+    let mut se_parts = fit.rel_se_speed.map(|r| r * speed);
+    let mut rot = rot_of(sigma, speed);
+    for _ in 0..8 {
+        let exact = shortening_exact(dt, rot.max(0.0), fit.alpha);
+        let Ok((v, se, s, kk)) = fit_speed_with(&segs, dt, &exact, k) else {
+            break;
+        };
+        let settled = (s - sigma).abs() <= 1e-4 * s.max(sigma) || s.max(sigma) == 0.0;
+        (sigma, speed, k, se_parts) = (s, v, kk, se);
+        rot = rot_of(sigma, speed);
+        if settled {
+            break;
+        }
+    }
+    let shorten = shortening_exact(dt, rot.max(0.0), fit.alpha);
+    // Delete-one-track jackknife from each track's chord sums.
+    let sums: Vec<_> = tracks
+        .iter()
+        .map(|t| chord_sums(t, 0.0..1.0, k))
+        .filter(|(_, cnt)| cnt.iter().any(|&n| n > 0))
+        .collect();
+    let mut total = ([0.0f64; LAGS], [0usize; LAGS]);
+    for (m2, cnt) in &sums {
+        for l in 0..LAGS {
+            total.0[l] += m2[l];
+            total.1[l] += cnt[l];
+        }
+    }
+    let loo: Vec<f64> = sums
+        .iter()
+        .filter_map(|(m2, cnt)| {
+            let m2: [f64; LAGS] = std::array::from_fn(|l| total.0[l] - m2[l]);
+            let cnt: [usize; LAGS] = std::array::from_fn(|l| total.1[l] - cnt[l]);
+            let (a, ..) = chord_solve(&m2, &cnt, k, &shorten)?;
+            (a > 0.0).then(|| a.sqrt() / (k as f64 * dt))
+        })
+        .collect();
+    let (se, dof) = if loo.len() >= 8 && loo.len() == sums.len() {
+        let n = loo.len() as f64;
+        let mean = loo.iter().sum::<f64>() / n;
+        let var = loo.iter().map(|x| (x - mean).powi(2)).sum::<f64>() * (n - 1.0) / n;
+        (Some(var.sqrt()), n - 1.0)
+    } else {
+        (se_parts, 7.0)
+    };
+    // The jackknife holds D_R and alpha (from the HMM) fixed, but v depends on them
+    // through the shortening: at D_R / alpha = 0.4 D_R's error moves v by as much as
+    // the chords' own scatter. Added by the delta method (derivatives by re-solving
+    // the pooled chord sums), taking the HMM's and the chords' errors as independent.
+    let v_at = |dr: f64, al: f64| {
+        chord_solve(
+            &total.0,
+            &total.1,
+            k,
+            &shortening_exact(dt, dr.max(0.0), al),
+        )
+        .filter(|(a, ..)| *a > 0.0)
+        .map(|(a, ..)| a.sqrt() / (k as f64 * dt))
+    };
+    let se_rot = se_ln_tau2.map(|s| s * tau2 / (2.0 * dt * (m - c / 3.0)));
+    let se_alpha = fit.rel_se_alpha.map(|r| r * fit.alpha);
+    let plug_in_var = (|| {
+        let (sd, sa) = (se_rot?, se_alpha?);
+        let dv_dd = (v_at(rot + sd, fit.alpha)? - v_at(rot - sd, fit.alpha)?) / 2.0;
+        let dv_da = (v_at(rot, fit.alpha + sa)? - v_at(rot, fit.alpha - sa)?) / 2.0;
+        Some(dv_dd * dv_dd + dv_da * dv_da)
+    })();
+    let se = se.map(|s| (s * s + plug_in_var.unwrap_or(0.0)).sqrt());
+    let t = t_quantile_975(dof);
+    fit.speed = speed;
+    fit.rel_se_speed = se.map(|s| s / speed);
+    fit.speed_ci = fit
+        .rel_se_speed
+        .map(|r| (speed * (-t * r).exp(), speed * (t * r).exp()));
+    fit.pos_noise = sigma;
+    fit.rot_noise = (rot > 0.0).then_some(rot);
+    fit.speed_lag_frames = k;
+    Ok(fit)
+}
+
+/// The 97.5 % quantile of Student's t with `nu` degrees of freedom (Cornish-Fisher
+/// expansion about the normal quantile; within 3e-3 of the exact value from 5 degrees
+/// of freedom up, 0.02 low at 3): the two-sided 95 % factor for a standard error
+/// estimated from few units (pooled fits use 7 or more degrees of freedom).
+pub(crate) fn t_quantile_975(nu: f64) -> f64 {
+    let z: f64 = 1.959964;
+    let (z3, z5, z7) = (z.powi(3), z.powi(5), z.powi(7));
+    z + (z3 + z) / (4.0 * nu)
+        + (5.0 * z5 + 16.0 * z3 + 3.0 * z) / (96.0 * nu * nu)
+        + (3.0 * z7 + 19.0 * z5 + 17.0 * z3 - 15.0 * z) / (384.0 * nu.powi(3))
+}
+
 fn fit_chords(
     segments: &[Segment],
     dt: f64,
     opts: &LikelihoodOptions,
 ) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
+    fit_chords_var(segments, dt, opts).map(|(f, ..)| f)
+}
+
+/// [`fit_chords`], the fitted increment noise variance tau^2 (rad^2), which
+/// [`fit_pooled`] splits again into rotational and localisation shares, and the
+/// standard error of ln tau^2 from the observed information.
+fn fit_chords_var(
+    segments: &[Segment],
+    dt: f64,
+    opts: &LikelihoodOptions,
+) -> std::result::Result<(LikelihoodFit, f64, Option<f64>), LikelihoodFailure> {
     let frames: usize = segments.iter().map(|s| s.len()).sum();
     let runs = segments.len();
     let (speed0, _, sigma, lag_scale) = match fit_speed(segments, dt, None, 1) {
@@ -945,7 +1153,8 @@ fn fit_chords(
     });
     let state = e_step(&chains, h, true).post;
     let goodness_of_fit = goodness_of_fit(&chains, h, ll, rel_floor);
-    Ok(LikelihoodFit {
+    let se_ln_var = cov.map(|c| c[(2, 2)].sqrt());
+    let fit = LikelihoodFit {
         alpha,
         alpha_ci,
         lambda,
@@ -970,7 +1179,8 @@ fn fit_chords(
         state_prob: state,
         speed_lag_frames: lag_scale,
         goodness_of_fit,
-    })
+    };
+    Ok((fit, h.var, se_ln_var))
 }
 
 /// Standard normal CDF, from erfc (Numerical Recipes' Chebyshev fit, relative error
@@ -1113,4 +1323,60 @@ fn grad_hess(
         }
     }
     (g, hess)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// The exact chord shortening against the double integral it stands for,
+    /// (2 / T^2) int_0^T (T - u) e^(-D_R u) cos(alpha u) du, by Simpson's rule, on both
+    /// sides of the switch between the series and the closed form.
+    #[test]
+    fn exact_shortening_is_the_chord_integral() {
+        for (dr, alpha, frames) in [
+            (12.0, 30.0, 4.0),
+            (12.0, 30.0, 1.0),
+            (0.32, 0.8, 4.0),
+            (3.0, 0.5, 0.1),
+            (50.0, 200.0, 8.0),
+        ] {
+            let dt = 1.0 / 1067.0;
+            let t = frames * dt;
+            let n = 2000;
+            let h = t / n as f64;
+            let g = |u: f64| (t - u) * (-dr * u).exp() * (alpha * u).cos();
+            let mut acc = g(0.0) + g(t);
+            for i in 1..n {
+                acc += g(i as f64 * h) * if i % 2 == 1 { 4.0 } else { 2.0 };
+            }
+            let want = 2.0 / (t * t) * acc * h / 3.0;
+            let got = shortening_exact(dt, dr, alpha)(frames);
+            assert!(
+                (got - want).abs() < 1e-12,
+                "{dr} {alpha} {frames}: {got} {want}"
+            );
+            // To first order in D_R T (and second in alpha T) it is the per-track one.
+            if alpha * t < 0.2 {
+                let first = shortening(dt, dr, alpha)(frames);
+                assert!((got - first).abs() < (dr * t).powi(2) / 10.0 + 1e-9);
+            }
+        }
+    }
+
+    /// Student's t 97.5 % quantiles from the tables.
+    #[test]
+    fn t_quantiles_match_the_tables() {
+        for (nu, want, tol) in [
+            (3.0, 3.182, 0.025),
+            (5.0, 2.571, 3e-3),
+            (7.0, 2.365, 1.5e-3),
+            (19.0, 2.093, 1e-3),
+            (100.0, 1.984, 1e-3),
+            (1e9, 1.960, 1e-3),
+        ] {
+            let got = t_quantile_975(nu);
+            assert!((got - want).abs() < tol, "nu {nu}: {got} against {want}");
+        }
+    }
 }

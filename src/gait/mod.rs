@@ -812,7 +812,12 @@ pub fn fit_group(
         );
         return out;
     }
-    let result = likelihood::fit_likelihood_checked(&segs, dt, &opts.likelihood);
+    let per_track: Vec<&[tracks::Segment]> = members
+        .iter()
+        .filter(|(i, _)| pool_exclusion(&fits[*i]).is_none())
+        .map(|(i, _)| fits[*i].likelihood_segments.as_slice())
+        .collect();
+    let result = likelihood::fit_pooled(&per_track, dt, &opts.likelihood);
     let (mut verdict, fit) = likelihood_verdict(result, &segs, dt, opts.ell);
     verdict
         .numbers
