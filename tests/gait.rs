@@ -931,17 +931,87 @@ fn pooling_short_tracks_recovers_gamma() {
     assert!(l.n_increments > 20 * likelihood::MIN_INCREMENTS);
 }
 
-/// The whole floor of issue 10 item 5: D_R / alpha 0.2 and 0.4, with and without 3 %
-/// localisation noise. Not met at seed 1: pooled gamma +12.3 %, +12.4 %, +14.0 % in
-/// three of the four rows (BENCHMARKS.md, "pooled fits").
+/// The whole floor of issue 10 item 5 as the issue states it, for one draw: pooled
+/// gamma within 10 % in each of the four rows (D_R / alpha 0.2 and 0.4, with and
+/// without 3 % localisation noise). Seed 1 gives +8.3, +12.3, +12.4, +14.0 %. This is
+/// the draw's luck, not a bias: over 20 draws the same pooled fit's gamma errors have
+/// means -2.0, +2.1, -2.9, -1.3 % and standard deviations 8-12 % (the intervals'
+/// half-widths agree, and cover the truth 18 times in 20), so one draw lands outside
+/// 10 % about a quarter of the time in each row, whatever the estimator, at 20
+/// tracks of 100 rad. `pooled_fit_is_unbiased_and_covers_over_draws` asserts what
+/// does hold (BENCHMARKS.md, "pooled fits").
 #[test]
-#[ignore = "issue 10 item 5 floor met in 1 of 4 rows at seed 1 (BENCHMARKS.md)"]
+#[ignore = "a per-draw floor: 8-12 % scatter between draws at this data size (BENCHMARKS.md)"]
 fn pooling_meets_the_floor_in_every_row() {
     for (dr, pn) in [(0.2, 0.0), (0.2, 0.03), (0.4, 0.0), (0.4, 0.03)] {
         let (_, g) = untangling_100_rad(dr, pn);
         let err = g.likelihood.as_ref().unwrap().1.gamma / 0.36 - 1.0;
         assert!(err.abs() < 0.10, "D_R/alpha {dr}, noise {pn}: pooled {err}");
     }
+}
+
+/// The floor's four rows (untangling, gamma 0.36, D_R / alpha 0.2 and 0.4, with and
+/// without 3 % localisation noise) over eight draws of 20 tracks of 100 rad, pooled by
+/// `likelihood::fit_pooled`: the mean of ln(gamma / truth) is within 10 % in every row
+/// (an estimator bias of 10 % would fail it; the draws' scatter of 8-12 % is divided by
+/// the square root of 8), and the 95 % intervals of gamma and v cover the truth in at
+/// least 85 % (but not all) of the 32 fits. Each draw recovers the localisation noise
+/// within 25 % (the chord regression alone gave sigma = 0) and D_R within 15 %.
+#[test]
+fn pooled_fit_is_unbiased_and_covers_over_draws() {
+    let (alpha, gamma, fps, speed) = (30.0, 0.36, 1067.0, 100.0);
+    let (mut covered_gamma, mut covered_v, mut fits) = (0, 0, 0);
+    for (dr, pn) in [(0.2, 0.0), (0.2, 0.03), (0.4, 0.0), (0.4, 0.03)] {
+        let p = synth::SynthParams {
+            alpha,
+            lambda: alpha / (TAU * gamma),
+            speed,
+            rot_noise: dr * alpha,
+            trans_noise: 0.0,
+            pos_noise: pn * speed / fps,
+            fps,
+            duration: 100.0 / alpha,
+        };
+        let mut mean_err = 0.0;
+        for seed in 1..=8 {
+            let per: Vec<Vec<Segment>> = synth::simulate_tracks(&p, 20, seed)
+                .into_iter()
+                .map(|t| {
+                    vec![Segment {
+                        start_frame: 0,
+                        x: t.x,
+                        y: t.y,
+                    }]
+                })
+                .collect();
+            let refs: Vec<&[Segment]> = per.iter().map(|v| v.as_slice()).collect();
+            let l = likelihood::fit_pooled(&refs, 1.0 / fps, &Default::default()).unwrap();
+            mean_err += (l.gamma / gamma).ln() / 8.0;
+            let (lo, hi) = l.gamma_ci.unwrap();
+            covered_gamma += usize::from(lo <= gamma && gamma <= hi);
+            let (lo, hi) = l.speed_ci.unwrap();
+            covered_v += usize::from(lo <= speed && speed <= hi);
+            fits += 1;
+            let d = l.rot_noise.unwrap() / (dr * alpha) - 1.0;
+            assert!(d.abs() < 0.15, "D_R {dr} seed {seed}: {d:+.3}");
+            if pn > 0.0 {
+                let s = l.pos_noise / (pn * speed / fps) - 1.0;
+                assert!(s.abs() < 0.25, "sigma, D_R {dr} seed {seed}: {s:+.3}");
+            }
+        }
+        eprintln!("D_R/alpha {dr}, noise {pn}: mean ln(gamma / truth) {mean_err:+.3}");
+        assert!(mean_err.abs() < 0.10, "D_R {dr} noise {pn}: {mean_err:+.3}");
+    }
+    eprintln!("covered: gamma {covered_gamma}, v {covered_v} of {fits}");
+    assert!(
+        covered_gamma * 100 >= 85 * fits,
+        "gamma {covered_gamma} of {fits}"
+    );
+    assert!(covered_v * 100 >= 85 * fits, "v {covered_v} of {fits}");
+    assert!(
+        covered_v < fits,
+        "v's interval covers every time: too wide?"
+    );
 }
 
 #[cfg(feature = "cli")]

@@ -842,9 +842,9 @@ pub fn fit_likelihood_checked(
 ///   and the regression with that D_R are iterated until sigma settles.
 /// * v's interval is a delete-one-track jackknife (Student t quantile with tracks - 1
 ///   degrees of freedom) when at least 8 tracks contribute: tracks are the independent
-///   units of a pool, where the spread over eight parts of the pooled frames understated
-///   v's error by about half. Fewer tracks keep the eight parts, with the t quantile of
-///   7 degrees of freedom.
+///   units of a pool, and the left-out track also leaves the D_R and alpha that
+///   correct the chords. Fewer tracks keep the spread over eight parts of the frames,
+///   with the t quantile of 7 degrees of freedom.
 ///
 /// alpha, lambda and gamma and their intervals are those of the joint HMM (their
 /// intervals from its information cover the truth 93-94 % of the time over the pooled
@@ -859,7 +859,7 @@ pub fn fit_pooled(
     if opts.model != LikelihoodModel::Chords {
         return fit_likelihood_checked(&segs, dt, opts);
     }
-    let (mut fit, tau2, se_ln_tau2) = fit_chords_var(&segs, dt, opts)?;
+    let (mut fit, tau2) = fit_chords_var(&segs, dt, opts)?;
     let (c, m) = (fit.chord as f64, fit.spacing as f64);
     let rot_of = |sigma: f64, speed: f64| {
         let pos_var = 4.0 * sigma * sigma / (c * speed * dt).powi(2);
@@ -880,30 +880,57 @@ pub fn fit_pooled(
             break;
         }
     }
-    let shorten = shortening_exact(dt, rot.max(0.0), fit.alpha);
-    // Delete-one-track jackknife from each track's chord sums.
-    let sums: Vec<_> = tracks
+    // Delete-one-track jackknife of the whole chain: each track's chord sums leave the
+    // regression, and its share of the HMM's stay-increment sums leaves tau^2 and
+    // alpha (posteriors held at the pooled fit: the one-step jackknife), so that the
+    // D_R and alpha the shortening uses vary with the left-out track as they do from
+    // draw to draw. Holding them fixed understated v's error at D_R / alpha = 0.4;
+    // adding their errors as independent overstated it (100 % coverage), since the
+    // heading wander that raises tau^2 in a draw also shortens its chords.
+    let pos_var = 4.0 * sigma * sigma / (c * speed * dt).powi(2);
+    let rot_of_var = |var: f64| (var - pos_var) / (2.0 * dt * (m - c / 3.0));
+    let delta = fit.spacing as f64 * dt;
+    let h = Hmm {
+        mu: fit.alpha * delta,
+        var: tau2,
+        q: 0.5 * (1.0 - (-2.0 * fit.lambda * delta).exp()),
+    };
+    let parts: Vec<_> = tracks
         .iter()
-        .map(|t| chord_sums(t, 0.0..1.0, k))
-        .filter(|(_, cnt)| cnt.iter().any(|&n| n > 0))
+        .map(|t| {
+            let e = e_step(&increments(t, fit.chord, fit.spacing), h, false);
+            (chord_sums(t, 0.0..1.0, k), [e.w_stay, e.su_stay, e.r2_stay])
+        })
+        .filter(|((_, cnt), _)| cnt.iter().any(|&n| n > 0))
         .collect();
-    let mut total = ([0.0f64; LAGS], [0usize; LAGS]);
-    for (m2, cnt) in &sums {
+    let mut total = ([0.0f64; LAGS], [0usize; LAGS], [0.0f64; 3]);
+    for ((m2, cnt), e) in &parts {
         for l in 0..LAGS {
             total.0[l] += m2[l];
             total.1[l] += cnt[l];
         }
+        for j in 0..3 {
+            total.2[j] += e[j];
+        }
     }
-    let loo: Vec<f64> = sums
+    let [w, su, r2] = total.2;
+    let loo: Vec<f64> = parts
         .iter()
-        .filter_map(|(m2, cnt)| {
+        .filter_map(|((m2, cnt), e)| {
             let m2: [f64; LAGS] = std::array::from_fn(|l| total.0[l] - m2[l]);
             let cnt: [usize; LAGS] = std::array::from_fn(|l| total.1[l] - cnt[l]);
+            let wl = w - e[0];
+            if wl <= 0.0 || w <= 0.0 {
+                return None;
+            }
+            let mu = h.mu + ((su - e[1]).abs() / wl - su.abs() / w);
+            let var = tau2 + ((r2 - e[2]) / wl - r2 / w);
+            let shorten = shortening_exact(dt, rot_of_var(var).max(0.0), mu / delta);
             let (a, ..) = chord_solve(&m2, &cnt, k, &shorten)?;
             (a > 0.0).then(|| a.sqrt() / (k as f64 * dt))
         })
         .collect();
-    let (se, dof) = if loo.len() >= 8 && loo.len() == sums.len() {
+    let (se, dof) = if loo.len() >= 8 && loo.len() == parts.len() {
         let n = loo.len() as f64;
         let mean = loo.iter().sum::<f64>() / n;
         let var = loo.iter().map(|x| (x - mean).powi(2)).sum::<f64>() * (n - 1.0) / n;
@@ -911,29 +938,6 @@ pub fn fit_pooled(
     } else {
         (se_parts, 7.0)
     };
-    // The jackknife holds D_R and alpha (from the HMM) fixed, but v depends on them
-    // through the shortening: at D_R / alpha = 0.4 D_R's error moves v by as much as
-    // the chords' own scatter. Added by the delta method (derivatives by re-solving
-    // the pooled chord sums), taking the HMM's and the chords' errors as independent.
-    let v_at = |dr: f64, al: f64| {
-        chord_solve(
-            &total.0,
-            &total.1,
-            k,
-            &shortening_exact(dt, dr.max(0.0), al),
-        )
-        .filter(|(a, ..)| *a > 0.0)
-        .map(|(a, ..)| a.sqrt() / (k as f64 * dt))
-    };
-    let se_rot = se_ln_tau2.map(|s| s * tau2 / (2.0 * dt * (m - c / 3.0)));
-    let se_alpha = fit.rel_se_alpha.map(|r| r * fit.alpha);
-    let plug_in_var = (|| {
-        let (sd, sa) = (se_rot?, se_alpha?);
-        let dv_dd = (v_at(rot + sd, fit.alpha)? - v_at(rot - sd, fit.alpha)?) / 2.0;
-        let dv_da = (v_at(rot, fit.alpha + sa)? - v_at(rot, fit.alpha - sa)?) / 2.0;
-        Some(dv_dd * dv_dd + dv_da * dv_da)
-    })();
-    let se = se.map(|s| (s * s + plug_in_var.unwrap_or(0.0)).sqrt());
     let t = t_quantile_975(dof);
     fit.speed = speed;
     fit.rel_se_speed = se.map(|s| s / speed);
@@ -963,17 +967,16 @@ fn fit_chords(
     dt: f64,
     opts: &LikelihoodOptions,
 ) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
-    fit_chords_var(segments, dt, opts).map(|(f, ..)| f)
+    fit_chords_var(segments, dt, opts).map(|(f, _)| f)
 }
 
-/// [`fit_chords`], the fitted increment noise variance tau^2 (rad^2), which
-/// [`fit_pooled`] splits again into rotational and localisation shares, and the
-/// standard error of ln tau^2 from the observed information.
+/// [`fit_chords`] and the fitted increment noise variance tau^2 (rad^2), which
+/// [`fit_pooled`] splits again into rotational and localisation shares.
 fn fit_chords_var(
     segments: &[Segment],
     dt: f64,
     opts: &LikelihoodOptions,
-) -> std::result::Result<(LikelihoodFit, f64, Option<f64>), LikelihoodFailure> {
+) -> std::result::Result<(LikelihoodFit, f64), LikelihoodFailure> {
     let frames: usize = segments.iter().map(|s| s.len()).sum();
     let runs = segments.len();
     let (speed0, _, sigma, lag_scale) = match fit_speed(segments, dt, None, 1) {
@@ -1153,7 +1156,6 @@ fn fit_chords_var(
     });
     let state = e_step(&chains, h, true).post;
     let goodness_of_fit = goodness_of_fit(&chains, h, ll, rel_floor);
-    let se_ln_var = cov.map(|c| c[(2, 2)].sqrt());
     let fit = LikelihoodFit {
         alpha,
         alpha_ci,
@@ -1180,7 +1182,7 @@ fn fit_chords_var(
         speed_lag_frames: lag_scale,
         goodness_of_fit,
     };
-    Ok((fit, h.var, se_ln_var))
+    Ok((fit, h.var))
 }
 
 /// Standard normal CDF, from erfc (Numerical Recipes' Chebyshev fit, relative error
