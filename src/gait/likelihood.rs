@@ -46,6 +46,9 @@
 //! c + b L + a L^2 (1 - ...) gives v = sqrt(a) / dt free of localisation noise (c =
 //! 4 sigma^2, which also yields sigma) and of translational diffusion (b). Its standard
 //! error comes from the spread of the same fit over eight consecutive parts of a track.
+//! Pooled fits ([`fit_pooled`]) go further, since their narrow intervals expose biases
+//! a single track hides: sigma, D_R and v are iterated to agree, the shortening is the
+//! exact one, and v's interval is a jackknife over the tracks.
 //!
 //! ## Accuracy (tests and BENCHMARKS.md)
 //! Over the paper's two regimes, D_R / alpha = 0 .. 0.4 and localisation noise of 3 %
@@ -375,8 +378,8 @@ fn shortening(dt: f64, dr: f64, alpha: f64) -> impl Fn(f64) -> f64 {
 /// E|d_T|^2 = (v T)^2 f(w), f(w) = 2 Re (w - 1 + e^-w) / w^2, w = (D_R - i alpha) T,
 /// whose expansion 1 - D_R T / 3 + (D_R^2 - alpha^2) T^2 / 12 - ... is [`shortening`]
 /// to first order in D_R T. Pooled fits use it: the D_R^2 T^2 / 12 term [`shortening`]
-/// drops biases v by about 1e-4 at D_R / alpha = 0.4, one standard error of a pool of
-/// 20 tracks. Switching (a sign flip within T) changes f by alpha^2 lambda T^3 / 30,
+/// drops biased v by 1e-4 to 3e-4 at D_R / alpha = 0.4, about a standard error of a
+/// pool of 20 tracks. Switching (a sign flip within T) changes f by alpha^2 lambda T^3 / 30,
 /// below 1e-4 over the lags used, and is left out.
 fn shortening_exact(dt: f64, dr: f64, alpha: f64) -> impl Fn(f64) -> f64 {
     move |frames: f64| {
@@ -837,9 +840,10 @@ pub fn fit_likelihood_checked(
 /// * sigma, D_R and v are made consistent with one another. The first speed regression
 ///   ignores the heading's wander and so misreads the localisation intercept (sigma
 ///   came out 0 at a noise of 3 % of a frame's step); D_R then keeps the localisation
-///   share of tau^2, over-corrects the chord shortening and biases v up by 3-6 of its
-///   standard errors. Here D_R = (tau^2 - 4 sigma^2 / (c v dt)^2) / (2 dt (M - c/3))
-///   and the regression with that D_R are iterated until sigma settles.
+///   share of tau^2, over-corrects the chord shortening and biases v up by 3e-4 to
+///   5e-4, several times a pool's standard error. Here
+///   D_R = (tau^2 - 4 sigma^2 / (c v dt)^2) / (2 dt (M - c/3)) and the regression
+///   with that D_R are iterated until sigma settles.
 /// * v's interval is a delete-one-track jackknife (Student t quantile with tracks - 1
 ///   degrees of freedom) when at least 8 tracks contribute: tracks are the independent
 ///   units of a pool, and the left-out track also leaves the D_R and alpha that
@@ -909,8 +913,8 @@ pub fn fit_pooled(
             total.0[l] += m2[l];
             total.1[l] += cnt[l];
         }
-        for j in 0..3 {
-            total.2[j] += e[j];
+        for (t, x) in total.2.iter_mut().zip(e) {
+            *t += x;
         }
     }
     let [w, su, r2] = total.2;
