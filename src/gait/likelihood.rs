@@ -871,16 +871,30 @@ pub fn fit_likelihood_checked(
 ///
 /// alpha, lambda and gamma and their intervals are those of the joint HMM (their
 /// intervals from its information cover the truth 93-94 % of the time over the pooled
-/// table, BENCHMARKS.md). With [`LikelihoodModel::StateSpace`] this is
-/// [`fit_likelihood_checked`] on all the segments.
+/// table, BENCHMARKS.md). With [`LikelihoodModel::StateSpace`], or `Auto` when its
+/// noise rule picks the state-space model for the pooled segments, this is the
+/// state-space fit on all the segments (`Auto` falls back to the pooled chord fit if
+/// that fails, as per track).
 pub fn fit_pooled(
     tracks: &[&[Segment]],
     dt: f64,
     opts: &LikelihoodOptions,
 ) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
     let segs: Vec<Segment> = tracks.iter().flat_map(|t| t.iter().cloned()).collect();
+    // `auto` decides on the pooled segments as a whole; when it keeps the chord model,
+    // the pool still gets the consistent sigma/D_R/v and the jackknife below, which a
+    // plain `fit_likelihood_checked` would skip.
     if opts.model != LikelihoodModel::Chords {
-        return fit_likelihood_checked(&segs, dt, opts);
+        let chords = fit_chords(&segs, dt, opts)?;
+        if opts.model == LikelihoodModel::StateSpace
+            || super::kalman::auto_prefers_state_space(&segs, dt, &chords)
+        {
+            match super::kalman::fit_state_space(&segs, dt, &chords, &Default::default()) {
+                Ok(fit) => return Ok(fit),
+                Err(e) if opts.model == LikelihoodModel::StateSpace => return Err(e),
+                Err(_) => {}
+            }
+        }
     }
     let (mut fit, tau2) = fit_chords_var(&segs, dt, opts)?;
     let (c, m) = (fit.chord as f64, fit.spacing as f64);
