@@ -913,3 +913,61 @@ fn a_session_saved_on_windows_reads_the_same() {
         track(&ts, 3).warnings
     );
 }
+
+/// A session file read from disk (through the read-ahead, in pieces smaller than the
+/// file, so a frame of spots straddles their ends) on one thread or two, and under a
+/// name that does not say XML, reads as the same bytes parsed in memory; cut short, it
+/// is refused with the same message.
+#[test]
+fn a_session_file_reads_alike_on_any_thread_count() {
+    let p = synth::SynthParams {
+        alpha: 2.0,
+        lambda: 0.5,
+        speed: 3.0,
+        rot_noise: 0.1,
+        trans_noise: 0.0,
+        pos_noise: 0.001,
+        fps: 30.0,
+        duration: 20.0,
+    };
+    let trs = synth::simulate_tracks(&p, 10, 6);
+    let mut xml = Vec::new();
+    synth::write_trackmate_session_xml(&mut xml, &trs, p.fps).unwrap();
+    assert!(xml.len() > 4 << 20, "{} bytes", xml.len());
+    let dir = std::env::temp_dir().join(format!("tk-trackmate-threads-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let (f, g, h) = (
+        dir.join("s.xml"),
+        dir.join("s.session"),
+        dir.join("cut.xml"),
+    );
+    std::fs::write(&f, &xml).unwrap();
+    std::fs::write(&g, &xml).unwrap();
+    let cut = xml.len() * 3 / 10;
+    std::fs::write(&h, &xml[..cut]).unwrap();
+    let o = ReadOptions::default();
+    let want = parse_trackmate_xml(&xml, &f, &o).unwrap();
+    assert_eq!(want.n_spots(), 10 * 601);
+    let want_err = parse_trackmate_xml(&xml[..cut], &h, &o)
+        .unwrap_err()
+        .to_string();
+    let line = 1 + xml[..cut].iter().filter(|&&c| c == b'\n').count();
+    assert!(want_err.contains(&format!("line {line},")), "{want_err}");
+    for threads in [1, 2] {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| {
+            for path in [&f, &g] {
+                let got = gait::tracks::read_tracks(path, &o).unwrap();
+                assert_eq!(got.tracks, want.tracks, "{threads} threads, {path:?}");
+                assert_eq!(got.warnings, want.warnings, "{threads} threads");
+                assert_eq!(got.dt, want.dt);
+            }
+            let e = gait::tracks::read_tracks(&h, &o).unwrap_err().to_string();
+            assert_eq!(e, want_err, "{threads} threads");
+        });
+    }
+    std::fs::remove_dir_all(&dir).ok();
+}
