@@ -118,7 +118,7 @@ impl<'p, R: BufRead> Xml<'p, R> {
     fn run<S: Plain + Send + Sync>(
         &mut self,
         split: &[u8],
-        stop: &[u8],
+        stop: Option<&[u8]>,
         sink: &mut S,
         scan: impl Fn(&[u8], &mut S, usize, usize) -> Scan + Sync,
     ) {
@@ -921,8 +921,10 @@ fn scan_frames(s: &[u8], sink: &mut SpotSink, mut line: usize, max: usize) -> Sc
 /// sequential scan. In turns: one unit (element, or frame of spots) is read
 /// sequentially from the whole buffer, which ends the scan when it fails (so that a
 /// call where nothing is plain costs one element) and decides what a chunk end cut;
-/// then a wave of bytes after it, up to the first `stop` mark (where the run must end:
-/// plain elements hold no end tag), is cut into chunks of about `chunk` bytes, each
+/// then a wave of bytes after it, up to the first `stop` mark if given (where the run
+/// must end: plain elements hold no end tag; without one, the frames of `AllSpots`,
+/// the last chunk runs on past the last split mark and no further split mark follows
+/// the body, so nothing after it is scanned in vain), is cut into chunks of about `chunk` bytes, each
 /// starting at a `split` mark (where a unit may begin), and the chunks are scanned at
 /// once, each with lines counted from 0. In file order, a chunk scanned whole ends
 /// exactly where the next begins, so the sequential scan would have read the same
@@ -935,14 +937,14 @@ fn scan_frames(s: &[u8], sink: &mut SpotSink, mut line: usize, max: usize) -> Sc
 fn par_run<S: Plain + Send + Sync>(
     s: &[u8],
     line0: usize,
-    (split, stop): (&[u8], &[u8]),
+    (split, stop): (&[u8], Option<&[u8]>),
     chunk: usize,
     sink: &mut S,
     scan: impl Fn(&[u8], &mut S, usize, usize) -> Scan + Sync,
 ) -> (usize, usize) {
     use rayon::prelude::*;
     let splitter = memchr::memmem::Finder::new(split);
-    let stopper = memchr::memmem::Finder::new(stop);
+    let stopper = stop.map(memchr::memmem::Finder::new);
     let chunk = chunk.max(1);
     let (mut pos, mut line) = (0usize, line0);
     let mut wave = chunk.saturating_mul(2);
@@ -957,7 +959,11 @@ fn par_run<S: Plain + Send + Sync>(
             Some(h) => splitter.find(&s[h..]).map_or(s.len(), |k| h + k),
             None => s.len(),
         };
-        let limit = pos + stopper.find(&s[pos..hi]).unwrap_or(hi - pos);
+        let limit = pos
+            + stopper
+                .as_ref()
+                .and_then(|f| f.find(&s[pos..hi]))
+                .unwrap_or(hi - pos);
         let mut bounds = vec![pos];
         let mut at = pos.saturating_add(chunk);
         while at < limit {
@@ -1190,17 +1196,17 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
         // Runs of plain spots and edges (nearly the whole file) bypass quick-xml.
         match kinds.last() {
             Some(Kind::AllSpots) => {
-                xml.run(b"<SpotsInFrame", b"</AllSpots", &mut spot_sink, scan_frames);
+                xml.run(b"<SpotsInFrame", None, &mut spot_sink, scan_frames);
             }
             Some(Kind::SpotsInFrame) => {
                 spot_sink.context = frame_here;
-                xml.run(b"<Spot", b"</", &mut spot_sink, |s, k, l, m| {
+                xml.run(b"<Spot", Some(b"</"), &mut spot_sink, |s, k, l, m| {
                     scan_plain(s, b"Spot", k, l, m)
                 });
             }
             Some(Kind::Track) => {
                 edge_sink.track = tracks.len().checked_sub(1).map(|t| t as i64);
-                xml.run(b"<Edge", b"</", &mut edge_sink, |s, k, l, m| {
+                xml.run(b"<Edge", Some(b"</"), &mut edge_sink, |s, k, l, m| {
                     scan_plain(s, b"Edge", k, l, m)
                 });
             }
@@ -1998,7 +2004,14 @@ mod tests {
         assert_eq!(one.out.len(), 200);
         for chunk in [1, 10, 100, 999, 1 << 20] {
             let mut sink = SpotSink::default();
-            let got = par_run(s.as_bytes(), 5, (b"<Spot", b"</"), chunk, &mut sink, scan);
+            let got = par_run(
+                s.as_bytes(),
+                5,
+                (b"<Spot", Some(b"</")),
+                chunk,
+                &mut sink,
+                scan,
+            );
             assert_eq!(got, (want.done, want.line_done), "chunk {chunk}");
             let lines = |k: &SpotSink| k.out.iter().map(|p| (p.id, p.off)).collect::<Vec<_>>();
             assert_eq!(lines(&sink), lines(&one), "chunk {chunk}");
