@@ -120,39 +120,28 @@ pub fn read_tracks(path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
         .and_then(|e| e.to_str())
         .is_some_and(|e| e.eq_ignore_ascii_case("xml"));
     // XML is streamed (a session runs to a gigabyte); CSV is read whole and parsed in
-    // parallel chunks. The kind is told from the first bytes before the read-ahead
-    // starts, so that a CSV is not read ahead in vain.
-    let mut file = std::fs::File::open(path).map_err(io)?;
-    let starts_with_markup = {
-        let mut head = std::io::BufReader::with_capacity(8 << 10, &mut file);
-        let mut bom = true;
-        loop {
-            let b = head.fill_buf().map_err(io)?;
-            if b.is_empty() {
-                break false;
-            }
-            let b = match b.strip_prefix(b"\xef\xbb\xbf".as_slice()) {
-                Some(rest) if bom => rest,
-                _ => b,
-            };
-            bom = false;
-            if let Some(c) = b.iter().find(|c| !c.is_ascii_whitespace()) {
-                break *c == b'<';
-            }
-            let n = head.buffer().len();
-            head.consume(n);
+    // parallel chunks.
+    let file = std::fs::File::open(path).map_err(io)?;
+    std::thread::scope(|s| {
+        let mut src = ReadAhead::start(s, file);
+        let head = src.fill_buf().map_err(io)?;
+        let starts_with_markup = head
+            .strip_prefix(b"\xef\xbb\xbf".as_slice())
+            .unwrap_or(head)
+            .iter()
+            .find(|c| !c.is_ascii_whitespace())
+            == Some(&b'<');
+        if ext_xml || starts_with_markup {
+            xml::read_trackmate_xml(src, path, opts)
+        } else {
+            drop(src);
+            parse_tracks_csv(&read_file(path)?, path, opts)
         }
-    };
-    if !(ext_xml || starts_with_markup) {
-        return parse_tracks_csv(&read_file(path)?, path, opts);
-    }
-    std::io::Seek::rewind(&mut file).map_err(io)?;
-    std::thread::scope(|s| xml::read_trackmate_xml(ReadAhead::start(s, file), path, opts))
+    })
 }
 
-/// A file read ahead on a second thread in 4 MiB pieces, so that the kernel's copy of
-/// the next piece overlaps the parse of this one; a piece is large enough to be cut
-/// into chunks for every core, and at most six are held. Dropping it stops the thread.
+/// A file read ahead on a second thread in 1 MiB pieces, so that the kernel's copy of
+/// the next piece overlaps the parse of this one. Dropping it stops the thread.
 struct ReadAhead {
     rx: std::sync::mpsc::Receiver<std::io::Result<Vec<u8>>>,
     spare: std::sync::mpsc::Sender<Vec<u8>>,
@@ -162,7 +151,7 @@ struct ReadAhead {
 }
 
 impl ReadAhead {
-    const PIECE: u64 = 4 << 20;
+    const PIECE: u64 = 1 << 20;
 
     fn start<'s>(s: &'s std::thread::Scope<'s, '_>, mut file: std::fs::File) -> Self {
         use std::io::Read;

@@ -66,8 +66,6 @@ struct Xml<'p, R> {
     /// Name and line of every element still open, to name the element a truncated
     /// file ends inside.
     open: Vec<(String, usize)>,
-    /// Bytes per chunk of the parallel scan (tests make it tiny).
-    chunk: usize,
 }
 
 fn lossy(b: &[u8]) -> String {
@@ -79,14 +77,13 @@ fn newlines(b: &[u8]) -> usize {
 }
 
 impl<'p, R: BufRead> Xml<'p, R> {
-    fn new(inner: R, path: &'p Path, chunk: usize) -> Self {
+    fn new(inner: R, path: &'p Path) -> Self {
         let mut reader = Reader::from_reader(Counted { inner, line: 1 });
         reader.config_mut().check_end_names = true;
         Xml {
             reader,
             path,
             open: Vec::new(),
-            chunk,
         }
     }
 
@@ -106,30 +103,46 @@ impl<'p, R: BufRead> Xml<'p, R> {
         Error::bad_input(self.path, format!("line {line}, {what}"), problem, fix)
     }
 
-    /// Read plain elements straight from the input buffer, without quick-xml: a
-    /// session holds a million spots and as many edges, and finding the end of each tag
-    /// (quick-xml) and then its attributes (a second walk) went over every byte twice.
-    /// `scan` says what it reads (see [`scan_plain`], [`scan_frames`]); the buffer is
-    /// cut into chunks at `split` and the chunks are scanned in parallel (see
-    /// [`par_run`]), so that the scan, nearly all of the work, uses every core. What
-    /// `scan` stops at is left to quick-xml and the careful path, which reads or
-    /// refuses it with the usual message. Only called when quick-xml has just returned
-    /// an event, so that it expects text or markup next.
-    fn run<S: Plain + Send + Sync>(
-        &mut self,
-        split: &[u8],
-        stop: Option<&[u8]>,
-        sink: &mut S,
-        scan: impl Fn(&[u8], &mut S, usize, usize) -> Scan + Sync,
-    ) {
-        let chunk = self.chunk;
+    /// Read a run of sibling elements `<name .../>` straight from the input buffer,
+    /// without quick-xml: a session holds a million spots and as many edges, and
+    /// finding the end of each tag (quick-xml) and then its attributes (a second walk)
+    /// went over every byte twice. The run ends at the first element that is not one,
+    /// or is not in the plain form `<name key="value" .../>` (space-separated, no space
+    /// around `=`), or runs past the bytes buffered, or that `sink` declines; that
+    /// element is left to quick-xml and the careful path, which reads or refuses it
+    /// with the usual message. Only called when quick-xml has just returned an event,
+    /// so that it expects text or markup next, as it does after a self-closing element.
+    fn run(&mut self, name: &[u8], sink: &mut impl Plain) {
         let src = self.reader.get_mut();
-        let line = src.line;
+        let mut line = src.line;
         let Ok(rest) = src.fill_buf() else {
             // quick-xml meets the error again and reports it.
             return;
         };
-        let (done, line_done) = par_run(rest, line, (split, stop), chunk, sink, scan);
+        let (mut i, mut done, mut line_done) = (0usize, 0usize, line);
+        loop {
+            while let Some(c) = rest.get(i).filter(|c| c.is_ascii_whitespace()) {
+                line += usize::from(*c == b'\n');
+                i += 1;
+            }
+            let Some(after) = rest[i..]
+                .strip_prefix(b"<")
+                .and_then(|t| t.strip_prefix(name))
+                .filter(|t| t.first().is_some_and(|c| c.is_ascii_whitespace()))
+            else {
+                break;
+            };
+            sink.reset();
+            let Some(len) = plain_empty_tag(after, sink) else {
+                break;
+            };
+            if !sink.commit(line) {
+                break;
+            }
+            line += newlines(&after[..len]);
+            i += 1 + name.len() + len;
+            (done, line_done) = (i, line);
+        }
         // Counted here already: consume without counting again.
         src.inner.consume(done);
         src.line = line_done;
@@ -274,24 +287,9 @@ pub fn parse_trackmate_xml(
 /// [`parse_trackmate_xml`] on a stream: a file is read through one reused buffer, so a
 /// session of a gigabyte neither waits to be read whole nor is held in memory.
 pub(super) fn read_trackmate_xml<R: BufRead>(
-    src: R,
-    path: &Path,
-    opts: &ReadOptions,
-) -> Result<TrackSet> {
-    read_chunked(src, path, opts, CHUNK)
-}
-
-/// Bytes per chunk of the parallel scan: enough that a chunk's set-up and merge cost
-/// nothing beside its scan, few enough that a 4 MiB buffer feeds every core.
-const CHUNK: usize = 128 << 10;
-
-/// [`read_trackmate_xml`] with the chunk size of the parallel scan given, so that tests
-/// can put chunk ends everywhere; the result does not depend on it.
-fn read_chunked<R: BufRead>(
     mut src: R,
     path: &Path,
     opts: &ReadOptions,
-    chunk: usize,
 ) -> Result<TrackSet> {
     if src
         .fill_buf()
@@ -300,7 +298,7 @@ fn read_chunked<R: BufRead>(
     {
         src.consume(3);
     }
-    let mut xml = Xml::new(src, path, chunk);
+    let mut xml = Xml::new(src, path);
     let mut buf = Vec::new();
     loop {
         let (ev, off) = xml.next(&mut buf)?;
@@ -556,8 +554,8 @@ struct SessionSpot {
     y: f64,
     /// Line of the element, for messages.
     off: usize,
-    /// A coordinate is missing: the spot is dropped with a warning.
-    bad: bool,
+    /// Line of the element when a coordinate is missing (0 when the spot is usable).
+    bad_line: usize,
 }
 
 struct SessionTrack {
@@ -690,7 +688,7 @@ fn read_spot(sp: &Span) -> std::result::Result<SessionSpot, (usize, String, Stri
         x: x.unwrap_or(f64::NAN),
         y: y.unwrap_or(f64::NAN),
         off: sp.off,
-        bad,
+        bad_line: if bad { sp.off } else { 0 },
     })
 }
 
@@ -737,12 +735,8 @@ trait Plain {
     fn reset(&mut self);
     /// One attribute, the value raw (not unescaped); false declines the element.
     fn attr(&mut self, key: &[u8], value: &[u8]) -> bool;
-    /// The element ended well, its `<` on line `line`; false declines it.
-    fn commit(&mut self, line: usize) -> bool;
-    /// An empty sink in the same context, for one chunk of a parallel scan.
-    fn fork(&self) -> Self;
-    /// Append what `part` read, its lines (counted from 0) shifted by `lines`.
-    fn absorb(&mut self, part: Self, lines: usize);
+    /// The element ended well, its `<` at byte `off`; false declines it.
+    fn commit(&mut self, off: usize) -> bool;
 }
 
 /// Bytes that end an attribute name in the plain form: `=`, quotes, markup, spaces.
@@ -757,11 +751,10 @@ const ENDS_NAME: [bool; 256] = {
     t
 };
 
-/// The attributes of a tag in the plain form `key="value" ... />` (or `... >`), `s`
-/// starting after the element name: the length through the `>` and whether the tag
-/// closes itself, or None when the tag is not in that form, is cut short, or `sink`
-/// declines it.
-fn plain_tag(s: &[u8], sink: &mut impl Plain) -> Option<(usize, bool)> {
+/// The attributes of a self-closing tag in the plain form `key="value" ... />`, `s`
+/// starting after the element name: the length through `/>`, or None when the tag is
+/// not in that form, is cut short, or `sink` declines it.
+fn plain_empty_tag(s: &[u8], sink: &mut impl Plain) -> Option<usize> {
     let n = s.len();
     let mut i = 0;
     loop {
@@ -770,8 +763,7 @@ fn plain_tag(s: &[u8], sink: &mut impl Plain) -> Option<(usize, bool)> {
             i += 1;
         }
         match *s.get(i)? {
-            b'/' => return (s.get(i + 1) == Some(&b'>')).then_some((i + 2, true)),
-            b'>' => return Some((i + 1, false)),
+            b'/' => return (s.get(i + 1) == Some(&b'>')).then_some(i + 2),
             _ if i == ws => return None,
             _ => {}
         }
@@ -799,238 +791,8 @@ fn plain_tag(s: &[u8], sink: &mut impl Plain) -> Option<(usize, bool)> {
     }
 }
 
-/// `s` from the start of `<name` followed by a space: the rest after the name.
-fn tag_after<'b>(s: &'b [u8], name: &[u8]) -> Option<&'b [u8]> {
-    s.strip_prefix(b"<")
-        .and_then(|t| t.strip_prefix(name))
-        .filter(|t| t.first().is_some_and(|c| c.is_ascii_whitespace()))
-}
-
-/// Where a scan of plain elements stopped.
-#[derive(Clone, Copy, Debug)]
-struct Scan {
-    /// Bytes through the last element (or unit) taken, 0 when none was.
-    done: usize,
-    /// Line at `done`.
-    line_done: usize,
-    /// The whole slice was taken, the blanks after the last element included.
-    whole: bool,
-    /// Line at the end of the slice (meaningful when `whole`).
-    line_end: usize,
-}
-
-fn skip_blank(s: &[u8], i: &mut usize, line: &mut usize) {
-    while let Some(c) = s.get(*i).filter(|c| c.is_ascii_whitespace()) {
-        *line += usize::from(*c == b'\n');
-        *i += 1;
-    }
-}
-
-/// A run of sibling elements `<name .../>` in the plain form (space-separated, no
-/// space around `=`) from the start of `s`, at most `max` of them; `line` is the line
-/// of `s[0]`. The run ends at the first element that is not one, or is not plain, or
-/// runs past `s`, or that `sink` declines.
-fn scan_plain(s: &[u8], name: &[u8], sink: &mut impl Plain, mut line: usize, max: usize) -> Scan {
-    let (mut i, mut done, mut line_done, mut n) = (0usize, 0usize, line, 0usize);
-    loop {
-        skip_blank(s, &mut i, &mut line);
-        if n == max {
-            break;
-        }
-        let Some(after) = tag_after(&s[i..], name) else {
-            break;
-        };
-        sink.reset();
-        let Some((len, true)) = plain_tag(after, sink) else {
-            break;
-        };
-        if !sink.commit(line) {
-            break;
-        }
-        line += newlines(&after[..len]);
-        i += 1 + name.len() + len;
-        n += 1;
-        (done, line_done) = (i, line);
-    }
-    Scan {
-        done,
-        line_done,
-        whole: i == s.len(),
-        line_end: line,
-    }
-}
-
-/// The body of `AllSpots`: whole `<SpotsInFrame frame=".."> <Spot .../>... </SpotsInFrame>`
-/// elements (units) and bare plain spots, at most `max` units. A frame is taken whole
-/// or not at all, so that quick-xml, which reads what this leaves, never meets the end
-/// of an element it did not see begin.
-fn scan_frames(s: &[u8], sink: &mut SpotSink, mut line: usize, max: usize) -> Scan {
-    const CLOSE: &[u8] = b"</SpotsInFrame>";
-    let (mut i, mut done, mut line_done, mut n) = (0usize, 0usize, line, 0usize);
-    loop {
-        skip_blank(s, &mut i, &mut line);
-        if n == max {
-            break;
-        }
-        if let Some(after) = tag_after(&s[i..], b"Spot") {
-            sink.context = None;
-            sink.reset();
-            let Some((len, true)) = plain_tag(after, sink) else {
-                break;
-            };
-            if !sink.commit(line) {
-                break;
-            }
-            line += newlines(&after[..len]);
-            i += 1 + 4 + len;
-        } else if let Some(after) = tag_after(&s[i..], b"SpotsInFrame") {
-            let mut f = FrameAttr::default();
-            let Some((len, empty)) = plain_tag(after, &mut f) else {
-                break;
-            };
-            let mut j = i + 1 + 12 + len;
-            let mut l = line + newlines(&after[..len]);
-            if !empty {
-                let mark = sink.out.len();
-                sink.context = f.frame;
-                let inner = scan_plain(&s[j..], b"Spot", sink, l, usize::MAX);
-                (j, l) = (j + inner.done, inner.line_done);
-                skip_blank(s, &mut j, &mut l);
-                if !s[j..].starts_with(CLOSE) {
-                    sink.out.truncate(mark);
-                    break;
-                }
-                j += CLOSE.len();
-            }
-            (i, line) = (j, l);
-        } else {
-            break;
-        }
-        n += 1;
-        (done, line_done) = (i, line);
-    }
-    Scan {
-        done,
-        line_done,
-        whole: i == s.len(),
-        line_end: line,
-    }
-}
-
-/// `scan` over `s` (line `line0` at `s[0]`) on all cores, with the result of one
-/// sequential scan. In turns: one unit (element, or frame of spots) is read
-/// sequentially from the whole buffer, which ends the scan when it fails (so that a
-/// call where nothing is plain costs one element) and decides what a chunk end cut;
-/// then a wave of bytes after it, up to the first `stop` mark if given (where the run
-/// must end: plain elements hold no end tag; without one, the frames of `AllSpots`,
-/// the last chunk runs on past the last split mark and no further split mark follows
-/// the body, so nothing after it is scanned in vain), is cut into chunks of about `chunk` bytes, each
-/// starting at a `split` mark (where a unit may begin), and the chunks are scanned at
-/// once, each with lines counted from 0. In file order, a chunk scanned whole ends
-/// exactly where the next begins, so the sequential scan would have read the same
-/// elements and come to the same place; its lines are shifted by the newlines before
-/// it (a prefix sum). The first chunk not taken whole ends the merge and what follows
-/// it is dropped. Waves double while every chunk is taken whole and start small again
-/// after a stop, so that the work dropped stays below the work kept. Neither the chunk
-/// size nor the thread count can change what is read. Returns the bytes taken (through
-/// the last unit) and the line there.
-fn par_run<S: Plain + Send + Sync>(
-    s: &[u8],
-    line0: usize,
-    (split, stop): (&[u8], Option<&[u8]>),
-    chunk: usize,
-    sink: &mut S,
-    scan: impl Fn(&[u8], &mut S, usize, usize) -> Scan + Sync,
-) -> (usize, usize) {
-    use rayon::prelude::*;
-    let splitter = memchr::memmem::Finder::new(split);
-    let stopper = stop.map(memchr::memmem::Finder::new);
-    let chunk = chunk.max(1);
-    let (mut pos, mut line) = (0usize, line0);
-    let mut wave = chunk.saturating_mul(2);
-    loop {
-        let r = scan(&s[pos..], sink, line, 1);
-        if r.done == 0 {
-            return (pos, line);
-        }
-        (pos, line) = (pos + r.done, r.line_done);
-        // The wave ends at a split mark, so that its last chunk ends cleanly.
-        let hi = match pos.checked_add(wave).filter(|&h| h < s.len()) {
-            Some(h) => splitter.find(&s[h..]).map_or(s.len(), |k| h + k),
-            None => s.len(),
-        };
-        let limit = pos
-            + stopper
-                .as_ref()
-                .and_then(|f| f.find(&s[pos..hi]))
-                .unwrap_or(hi - pos);
-        let mut bounds = vec![pos];
-        let mut at = pos.saturating_add(chunk);
-        while at < limit {
-            let Some(k) = splitter.find(&s[at..limit]) else {
-                break;
-            };
-            bounds.push(at + k);
-            at = (at + k).saturating_add(chunk);
-        }
-        bounds.push(limit);
-        let parts: Vec<(S, Scan)> = bounds
-            .par_windows(2)
-            .map(|w| {
-                let mut part = sink.fork();
-                let r = scan(&s[w[0]..w[1]], &mut part, 0, usize::MAX);
-                (part, r)
-            })
-            .collect();
-        let mut all_whole = true;
-        let mut blank_line = line;
-        for ((part, r), w) in parts.into_iter().zip(bounds.windows(2)) {
-            sink.absorb(part, blank_line);
-            if r.done > 0 {
-                (pos, line) = (w[0] + r.done, blank_line + r.line_done);
-            }
-            if !r.whole {
-                all_whole = false;
-                break;
-            }
-            blank_line += r.line_end;
-        }
-        wave = if all_whole {
-            wave.saturating_mul(2)
-        } else {
-            chunk.saturating_mul(2)
-        };
-    }
-}
-
-/// The `frame` attribute of a `SpotsInFrame` start tag; a second one declines the tag.
-#[derive(Default)]
-struct FrameAttr {
-    frame: Option<i64>,
-    seen: bool,
-}
-
-impl Plain for FrameAttr {
-    fn reset(&mut self) {}
-    fn attr(&mut self, key: &[u8], value: &[u8]) -> bool {
-        if key != b"frame" {
-            return true;
-        }
-        self.frame = int(value);
-        !std::mem::replace(&mut self.seen, true)
-    }
-    fn commit(&mut self, _: usize) -> bool {
-        true
-    }
-    fn fork(&self) -> Self {
-        Self::default()
-    }
-    fn absorb(&mut self, _: Self, _: usize) {}
-}
-
 /// Spots read by [`Xml::run`], the same as [`read_spot`] reads them; a spot it would
 /// refuse, or one with a feature written twice, is declined and left to it.
-#[derive(Default)]
 struct SpotSink {
     id: Option<i64>,
     x: Option<f64>,
@@ -1089,26 +851,13 @@ impl Plain for SpotSink {
             x: self.x.unwrap_or(f64::NAN),
             y: self.y.unwrap_or(f64::NAN),
             off,
-            bad,
+            bad_line: if bad { off } else { 0 },
         });
         true
-    }
-    fn fork(&self) -> Self {
-        SpotSink {
-            context: self.context,
-            ..SpotSink::default()
-        }
-    }
-    fn absorb(&mut self, part: Self, lines: usize) {
-        self.out.extend(part.out.into_iter().map(|mut s| {
-            s.off += lines;
-            s
-        }));
     }
 }
 
 /// Edges read by [`Xml::run`], the same as [`read_edge`] reads them.
-#[derive(Default)]
 struct EdgeSink {
     s: Option<i64>,
     g: Option<i64>,
@@ -1147,19 +896,6 @@ impl Plain for EdgeSink {
             _ => false,
         }
     }
-    fn fork(&self) -> Self {
-        EdgeSink {
-            track: self.track,
-            ..EdgeSink::default()
-        }
-    }
-    fn absorb(&mut self, part: Self, lines: usize) {
-        self.out.extend(
-            part.out
-                .into_iter()
-                .map(|(t, s, g, off)| (t, s, g, off + lines)),
-        );
-    }
 }
 
 /// Where the parser is in the session tree; only the elements read are told apart.
@@ -1190,25 +926,33 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
     let mut filtered: Option<Vec<i64>> = None;
     let mut image_dt: Option<(Option<String>, usize)> = None;
     let mut frame_here: Option<i64> = None;
-    let mut spot_sink = SpotSink::default();
-    let mut edge_sink = EdgeSink::default();
+    let mut spot_sink = SpotSink {
+        id: None,
+        x: None,
+        y: None,
+        t: None,
+        frame: None,
+        seen: 0,
+        context: None,
+        out: Vec::new(),
+    };
+    let mut edge_sink = EdgeSink {
+        s: None,
+        g: None,
+        seen: 0,
+        track: None,
+        out: Vec::new(),
+    };
     loop {
         // Runs of plain spots and edges (nearly the whole file) bypass quick-xml.
         match kinds.last() {
-            Some(Kind::AllSpots) => {
-                xml.run(b"<SpotsInFrame", None, &mut spot_sink, scan_frames);
-            }
-            Some(Kind::SpotsInFrame) => {
-                spot_sink.context = frame_here;
-                xml.run(b"<Spot", Some(b"</"), &mut spot_sink, |s, k, l, m| {
-                    scan_plain(s, b"Spot", k, l, m)
-                });
+            Some(&k @ (Kind::SpotsInFrame | Kind::AllSpots)) => {
+                spot_sink.context = (k == Kind::SpotsInFrame).then_some(frame_here).flatten();
+                xml.run(b"Spot", &mut spot_sink);
             }
             Some(Kind::Track) => {
                 edge_sink.track = tracks.len().checked_sub(1).map(|t| t as i64);
-                xml.run(b"<Edge", Some(b"</"), &mut edge_sink, |s, k, l, m| {
-                    scan_plain(s, b"Edge", k, l, m)
-                });
+                xml.run(b"Edge", &mut edge_sink);
             }
             _ => {}
         }
@@ -1677,12 +1421,12 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
             }
             for i in piece {
                 let s = &spots[i];
-                if s.bad {
+                if s.bad_line > 0 {
                     rt.bad_rows += 1;
                     if rt.bad_rows <= 3 {
                         rt.warnings.push(format!(
                             "line {}: <Spot ID=\"{}\"> without numeric POSITION_X, POSITION_Y and FRAME or POSITION_T, dropped",
-                            s.off, s.id
+                            s.bad_line, s.id
                         ));
                     }
                     continue;
@@ -1867,156 +1611,5 @@ mod tests {
             let e = read_trackmate_xml(r, path, &o).unwrap_err().to_string();
             assert_eq!(e, whole_err, "capacity {cap}");
         }
-    }
-
-    /// A session with what the parallel scan must leave to the careful path: a spot in
-    /// the spaced form, one without X, an empty frame, bare spots in `AllSpots`, and a
-    /// comment that holds the text of a split mark.
-    fn odd_session() -> String {
-        let p = synth::SynthParams {
-            alpha: 2.0,
-            lambda: 0.5,
-            speed: 3.0,
-            rot_noise: 0.1,
-            trans_noise: 0.0,
-            pos_noise: 0.001,
-            fps: 30.0,
-            duration: 1.0,
-        };
-        let mut xml = Vec::new();
-        synth::write_trackmate_session_xml(&mut xml, &synth::simulate_tracks(&p, 4, 5), p.fps)
-            .unwrap();
-        let text = String::from_utf8(xml).unwrap();
-        let f9 = text.find("<SpotsInFrame frame=\"9\">").unwrap();
-        let f20 = text.find("<SpotsInFrame frame=\"20\">").unwrap();
-        let mut t = format!(
-            "{}<!-- <SpotsInFrame frame=\"9\"> <Spot ID=\"0\" /> -->\n      <SpotsInFrame frame=\"77\"/>\n      {}",
-            &text[..f9],
-            &text[f9..]
-        );
-        // Frame 20's spots outside any SpotsInFrame (their FRAME attribute stays).
-        let f20 = f20 + t.len() - text.len();
-        let end20 = f20 + t[f20..].find("</SpotsInFrame>").unwrap();
-        let body = t[f20..end20].replacen("<SpotsInFrame frame=\"20\">", "", 1);
-        t.replace_range(f20..end20 + "</SpotsInFrame>".len(), &body);
-        t.replacen("POSITION_X=\"", "POSITION_W=\"", 3)
-            .replacen(" FRAME=\"", " FRAME = \"", 40)
-    }
-
-    /// Chunk ends anywhere (down to one element a chunk) and any thread count read the
-    /// same spots, tracks, warnings and error lines as one sequential scan.
-    #[test]
-    fn chunks_and_threads_change_nothing() {
-        let good = odd_session();
-        let path = Path::new("c.xml");
-        let o = ReadOptions::default();
-        let seq = |t: &str| read_chunked(t.as_bytes(), path, &o, usize::MAX);
-        let whole = seq(&good).unwrap();
-        assert_eq!(whole.n_spots(), 4 * 31 - 3);
-        assert!(
-            whole
-                .tracks
-                .iter()
-                .any(|t| t.warnings.iter().any(|w| w.contains("<Spot ID="))),
-            "{:?}",
-            whole.tracks
-        );
-        // A bad edge, a bad spot ID late in AllSpots, and a file cut inside a spot.
-        let bad_edge = good.replacen("SPOT_TARGET_ID=\"", "SPOT_TARGET_ID=\"x", 5);
-        let k = good.rfind("<Spot ID=\"").unwrap();
-        let bad_spot = format!("{}<Spot ID=\"q{}", &good[..k], &good[k + 10..]);
-        let cut = good[..good.find("<AllTracks").unwrap() - 300].to_string();
-        let errs: Vec<String> = [&bad_edge, &bad_spot, &cut]
-            .iter()
-            .map(|t| seq(t).unwrap_err().to_string())
-            .collect();
-        assert!(
-            errs[0].contains("<Edge> attribute SPOT_TARGET_ID"),
-            "{}",
-            errs[0]
-        );
-        assert!(errs[1].contains("<Spot> attribute ID"), "{}", errs[1]);
-        assert!(errs[2].contains("inside <SpotsInFrame>"), "{}", errs[2]);
-        // The lines named are those of the elements (the cut one: the last line).
-        let line_of = |t: &str, at: usize| 1 + t[..at].matches('\n').count();
-        assert!(
-            errs[1].contains(&format!("line {},", line_of(&bad_spot, k))),
-            "{}",
-            errs[1]
-        );
-        assert!(
-            errs[2].contains(&format!("line {},", line_of(&cut, cut.len()))),
-            "{}",
-            errs[2]
-        );
-        let pools: Vec<rayon::ThreadPool> = [1, 2]
-            .iter()
-            .map(|&n| {
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(n)
-                    .build()
-                    .unwrap()
-            })
-            .collect();
-        for chunk in [1, 40, 300, 1000, 5000, CHUNK] {
-            for (pool, threads) in pools.iter().zip([1, 2]) {
-                for cap in [None, Some(333), Some(4096)] {
-                    let read = |t: &str| {
-                        pool.install(|| match cap {
-                            None => read_chunked(t.as_bytes(), path, &o, chunk),
-                            Some(c) => read_chunked(
-                                std::io::BufReader::with_capacity(c, t.as_bytes()),
-                                path,
-                                &o,
-                                chunk,
-                            ),
-                        })
-                    };
-                    let at = format!("chunk {chunk}, {threads} threads, buffer {cap:?}");
-                    let ts = read(&good).unwrap();
-                    assert_eq!(ts.tracks, whole.tracks, "{at}");
-                    assert_eq!(ts.warnings, whole.warnings, "{at}");
-                    assert_eq!(ts.dt.to_bits(), whole.dt.to_bits(), "{at}");
-                    for (t, e) in [&bad_edge, &bad_spot, &cut].iter().zip(&errs) {
-                        assert_eq!(&read(t).unwrap_err().to_string(), e, "{at}");
-                    }
-                }
-            }
-        }
-    }
-
-    /// The parallel driver on a bare run of spots: every chunk size takes the same
-    /// elements with the same lines, and stops at the same place.
-    #[test]
-    fn par_run_equals_the_sequential_scan() {
-        let mut s = String::new();
-        for k in 0..200 {
-            let sep = if k % 7 == 0 { "\n\n" } else { " " };
-            s.push_str(&format!(
-                "<Spot ID=\"{k}\" POSITION_X=\"{k}.5\" POSITION_Y=\"1\" FRAME=\"{k}\"/>{sep}"
-            ));
-        }
-        s.push_str("<Spot ID = \"9999\"/></SpotsInFrame>");
-        let scan = |b: &[u8], k: &mut SpotSink, l: usize, m: usize| scan_plain(b, b"Spot", k, l, m);
-        let mut one = SpotSink::default();
-        let want = scan(s.as_bytes(), &mut one, 5, usize::MAX);
-        assert!(!want.whole);
-        assert_eq!(one.out.len(), 200);
-        for chunk in [1, 10, 100, 999, 1 << 20] {
-            let mut sink = SpotSink::default();
-            let got = par_run(
-                s.as_bytes(),
-                5,
-                (b"<Spot", Some(b"</")),
-                chunk,
-                &mut sink,
-                scan,
-            );
-            assert_eq!(got, (want.done, want.line_done), "chunk {chunk}");
-            let lines = |k: &SpotSink| k.out.iter().map(|p| (p.id, p.off)).collect::<Vec<_>>();
-            assert_eq!(lines(&sink), lines(&one), "chunk {chunk}");
-        }
-        // Line of the last spot: 5 + two newlines after every seventh spot before it.
-        assert_eq!(one.out[199].off, 5 + 2 * 29);
     }
 }
