@@ -608,6 +608,37 @@ fn every_truncation_of_a_csv_is_read_or_refused_without_panic() {
 }
 
 #[test]
+fn an_empty_time_unit_cell_warns_like_a_missing_one() {
+    let stated = parse_tracks_csv(
+        tm7_csv().as_bytes(),
+        Path::new("f.csv"),
+        &ReadOptions::default(),
+    )
+    .unwrap();
+    assert!(
+        !stated.warnings.iter().any(|w| w.contains("no time unit")),
+        "{:?}",
+        stated.warnings
+    );
+    let empty = tm7_csv().replace("(micron),(sec),", "(micron),( ),");
+    let ts = parse_tracks_csv(
+        empty.as_bytes(),
+        Path::new("f.csv"),
+        &ReadOptions::default(),
+    )
+    .unwrap();
+    assert!(
+        ts.warnings
+            .iter()
+            .any(|w| w.contains("no time unit in the file: times taken as seconds")),
+        "{:?}",
+        ts.warnings
+    );
+    // Taken as seconds, so the same times as the file stating (sec).
+    assert!((ts.dt - stated.dt).abs() < 1e-12 && (ts.dt - 0.25).abs() < 1e-12);
+}
+
+#[test]
 fn semicolon_and_tab_separated_files_are_read() {
     let comma = "track,t,x,y\n1,0.0,0.5,0\n1,0.1,1.5,0\n1,0.2,2.5,0\n";
     let want = parse_tracks_csv(

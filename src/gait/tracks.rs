@@ -523,14 +523,13 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
         }
     };
     // Time scale to s; None means the time column counts frames.
-    let tscale: Option<f64> = match &time_unit {
-        Some(u) => match time_scale(u, path, "units row")? {
-            Some(s) => s,
-            None => Some(1.0),
-        },
-        None => Some(1.0),
+    // An empty unit cell, "( )", says no more than a missing units row, so both warn.
+    let stated = match &time_unit {
+        Some(u) => time_scale(u, path, "units row")?,
+        None => None,
     };
-    if time_unit.is_none() && c_t.is_some() {
+    let tscale: Option<f64> = stated.unwrap_or(Some(1.0));
+    if stated.is_none() && c_t.is_some() {
         warnings.push("no time unit in the file: times taken as seconds".into());
     }
     let t_in_frames = tscale.is_none();
