@@ -259,6 +259,23 @@ fn main() {
                 vs,
                 &noise,
             ),
+            "example" => {
+                // The bundled example (h = 0.25) scaled so that its radius is H: the
+                // same tangle in the units every other case is scored in.
+                let ex = load_tangle(
+                    &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/example_tangle.json"),
+                    &LoadOptions::default(),
+                )
+                .expect("example tangle");
+                let s = H / ex.worm_radius().expect("example radius");
+                let worms = ex
+                    .worms()
+                    .iter()
+                    .map(|w| Worm::new(w.id, w.points.iter().map(|p| p * s).collect()))
+                    .collect();
+                let t = Tangle::new(worms, Some(H), "mm").unwrap();
+                run("example", &t, vs, &noise);
+            }
             "sim8" => {
                 for seed in [1, 2, 3] {
                     let p = PathBuf::from(format!("out/sim8_seed{seed}.json"));
