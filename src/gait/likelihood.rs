@@ -884,19 +884,19 @@ pub fn fit_pooled(
     // `auto` decides on the pooled segments as a whole; when it keeps the chord model,
     // the pool still gets the consistent sigma/D_R/v and the jackknife below, which a
     // plain `fit_likelihood_checked` would skip.
-    if opts.model != LikelihoodModel::Chords {
-        let chords = fit_chords(&segs, dt, opts)?;
-        if opts.model == LikelihoodModel::StateSpace
-            || super::kalman::auto_prefers_state_space(&segs, dt, &chords)
-        {
-            match super::kalman::fit_state_space(&segs, dt, &chords, &Default::default()) {
-                Ok(fit) => return Ok(fit),
-                Err(e) if opts.model == LikelihoodModel::StateSpace => return Err(e),
-                Err(_) => {}
-            }
+    // The chord HMM over the pool runs once: it is the start of a state-space fit, the
+    // input of the auto rule and the pooled chord fit itself.
+    let (mut fit, tau2) = fit_chords_var(&segs, dt, opts)?;
+    if opts.model == LikelihoodModel::StateSpace
+        || (opts.model == LikelihoodModel::Auto
+            && super::kalman::auto_prefers_state_space(&segs, dt, &fit))
+    {
+        match super::kalman::fit_state_space(&segs, dt, &fit, &Default::default()) {
+            Ok(ss) => return Ok(ss),
+            Err(e) if opts.model == LikelihoodModel::StateSpace => return Err(e),
+            Err(_) => {}
         }
     }
-    let (mut fit, tau2) = fit_chords_var(&segs, dt, opts)?;
     let (c, m) = (fit.chord as f64, fit.spacing as f64);
     let rot_of = |sigma: f64, speed: f64| {
         let pos_var = 4.0 * sigma * sigma / (c * speed * dt).powi(2);
