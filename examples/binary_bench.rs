@@ -10,8 +10,13 @@
 //! when matched within 0.2 h RMS both ways and 5 % length (issue 9's rule). T_c is
 //! the total contact link per worm at r = 1.25 h of truth and reconstruction (both at
 //! the true h). Cases: `parallel`, `cross`, `hard`, `random`, `dense`, `ref21`, `sim8`
-//! (tangles written by `tanglekit simulate` beforehand, see BENCHMARKS.md); default all
-//! but `sim8`.
+//! (tangles written by `tanglekit simulate` beforehand, see BENCHMARKS.md), `example`
+//! (the bundled tangle scaled to h = 0.3) and `example-cli` (the bundled tangle at its
+//! own h = 0.25, voxel 0.08333333, through a .nii.gz as the command line runs it);
+//! default all but `sim8` and the examples. `--via-file`: every mask is written with
+//! `tanglekit voxelize`'s writer and read back (float32 affine) instead of kept in
+//! memory. `--sweep`: each case at voxel sizes h/2.9 .. h/3.1 by five grid phases,
+//! through files, counting the runs below 85 %.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -39,22 +44,39 @@ fn line(a: P3, b: P3, n: usize) -> Vec<P3> {
         .collect()
 }
 
-fn tc(t: &Tangle) -> f64 {
+fn tc(t: &Tangle, h: f64) -> f64 {
     let table = topology::pair_table(
         t,
-        1.25 * H,
+        1.25 * h,
         PairTableOptions {
             all_pairs: true,
             progress: false,
         },
     )
     .unwrap();
-    topology::contact_summary(&table, 1.25 * H)
+    topology::contact_summary(&table, 1.25 * h)
         .unwrap()
         .total_contact_link_per_worm
 }
 
-fn run(name: &str, t: &Tangle, vs: [f64; 3], noise: &VoxelizeOptions) {
+/// How a case is run: voxel size as a fraction of h (or in world units), and whether
+/// the volume goes through a .nii.gz file as the command line's does.
+#[derive(Clone, Copy)]
+struct Setup {
+    /// Voxel size in world units when set, else `frac` x h.
+    voxel_world: Option<f64>,
+    frac: f64,
+    /// Written with the writer `tanglekit voxelize` uses and read back as
+    /// `tanglekit reconstruct` reads it (float32 affine, gzip), instead of in memory.
+    via_file: bool,
+    /// Print nothing, return the count (sweeps).
+    quiet: bool,
+}
+
+/// Recovered, true count; scored at the tangle's own h.
+fn run(name: &str, t: &Tangle, setup: Setup, noise: &VoxelizeOptions) -> (usize, usize) {
+    let h = t.worm_radius().expect("tangle with a worm radius");
+    let vs = [setup.voxel_world.unwrap_or(setup.frac * h); 3];
     let v = reconstruct::voxelize(
         t,
         &VoxelizeOptions {
@@ -63,7 +85,17 @@ fn run(name: &str, t: &Tangle, vs: [f64; 3], noise: &VoxelizeOptions) {
         },
     )
     .unwrap();
-    let vol = v.to_label_volume(name);
+    let vol = if setup.via_file {
+        let dir = std::env::temp_dir().join(format!("binary_bench_{}", std::process::id()));
+        std::fs::create_dir_all(&dir).unwrap();
+        let path = dir.join(format!("{name}.nii.gz"));
+        v.write(&path).unwrap();
+        let vol = reconstruct::read_labels(&path).unwrap();
+        std::fs::remove_file(&path).ok();
+        vol
+    } else {
+        v.to_label_volume(name)
+    };
     if std::env::var_os("DEBUG").is_some() {
         dump(&vol);
     }
@@ -90,7 +122,7 @@ fn run(name: &str, t: &Tangle, vs: [f64; 3], noise: &VoxelizeOptions) {
     let secs = t0.elapsed().as_secs_f64();
     let rl: Vec<Vec<P3>> = rec.worms().iter().map(|w| w.points.clone()).collect();
     let tl: Vec<Vec<P3>> = t.worms().iter().map(|w| w.points.clone()).collect();
-    let m = metrics::match_worms(&rl, &tl, H);
+    let m = metrics::match_worms(&rl, &tl, h);
     let ok = m
         .iter()
         .flatten()
@@ -110,9 +142,12 @@ fn run(name: &str, t: &Tangle, vs: [f64; 3], noise: &VoxelizeOptions) {
         .flatten()
         .map(|x| x.m.length_error.abs())
         .fold(0.0, f64::max);
+    if setup.quiet {
+        return (ok, t.n_worms());
+    }
     let mut r2 = rec.clone();
-    r2.set_worm_radius(Some(H)).unwrap();
-    let (tt, tr) = (tc(t), tc(&r2));
+    r2.set_worm_radius(Some(h)).unwrap();
+    let (tt, tr) = (tc(t, h), tc(&r2, h));
     println!(
         "{name:10} {:>4}x{:>4}x{:>4} comps {:>3} true {:>3} found {:>3} recovered {:>3} ({:5.1} %)  rms median {med:.3} worst {worst:.3} h  |dL| worst {:5.1} %  T_c {tt:.3} -> {tr:.3} ({})  {secs:.2} s",
         v.dims[0],
@@ -163,12 +198,88 @@ fn run(name: &str, t: &Tangle, vs: [f64; 3], noise: &VoxelizeOptions) {
             println!("   warning: {w}");
         }
     }
+    (ok, t.n_worms())
+}
+
+/// The bundled example at its own h (0.25).
+fn example_tangle() -> Tangle {
+    load_tangle(
+        &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/example_tangle.json"),
+        &LoadOptions::default(),
+    )
+    .expect("example tangle")
+}
+
+/// `t` turned by `deg` about the axis `ax` through its centroid: the voxel lattice
+/// then meets every worm at another phase. (Shifting a tangle does not: `voxelize`
+/// puts the grid's origin at the tangle's bounding box.)
+fn rotated(t: &Tangle, ax: P3, deg: f64) -> Tangle {
+    let r =
+        nalgebra::Rotation3::from_axis_angle(&nalgebra::Unit::new_normalize(ax), deg.to_radians());
+    let all: Vec<P3> = t.worms().iter().flat_map(|w| w.points.clone()).collect();
+    let c = all.iter().sum::<P3>() / all.len() as f64;
+    let worms = t
+        .worms()
+        .iter()
+        .map(|w| Worm::new(w.id, w.points.iter().map(|p| c + r * (p - c)).collect()))
+        .collect();
+    Tangle::new(worms, t.worm_radius(), "mm").unwrap()
+}
+
+/// Voxel sizes h/2.9 .. h/3.1 by grid phases (rotations of 0, 0.5, 1, 2 degrees about
+/// x, y and z), every mask through a .nii.gz: how often a tangle falls below 85 %.
+fn sweep(name: &str, t: &Tangle, noise: &VoxelizeOptions) {
+    let mut below = 0;
+    let mut runs = 0;
+    let mut worst = 1.0f64;
+    let mut total = (0, 0);
+    for div in [2.9, 2.95, 3.0, 3.05, 3.1] {
+        let mut row = format!("{name:10} h/{div:<4}");
+        for (ax, deg) in [
+            (P3::x(), 0.0),
+            (P3::x(), 0.5),
+            (P3::y(), 1.0),
+            (P3::z(), 2.0),
+            (P3::new(1.0, 1.0, 1.0), 1.0),
+        ] {
+            let tt = if deg == 0.0 {
+                t.clone()
+            } else {
+                rotated(t, ax, deg)
+            };
+            let setup = Setup {
+                voxel_world: None,
+                frac: 1.0 / div,
+                via_file: true,
+                quiet: true,
+            };
+            let (ok, n) = run(name, &tt, setup, noise);
+            let f = ok as f64 / n as f64;
+            runs += 1;
+            total.0 += ok;
+            total.1 += n;
+            worst = worst.min(f);
+            if f < 0.85 {
+                below += 1;
+            }
+            row += &format!("  {ok:>3}/{n}");
+        }
+        println!("{row}");
+    }
+    println!(
+        "{name:10} sweep: {below} of {runs} runs below 85 %, worst {:.0} %, {}/{} worms recovered",
+        100.0 * worst,
+        total.0,
+        total.1
+    );
 }
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let mut cases: Vec<String> = Vec::new();
     let mut f = 1.0 / 3.0;
+    let mut via_file = false;
+    let mut do_sweep = false;
     let mut noise = VoxelizeOptions {
         binary: true,
         ..Default::default()
@@ -185,6 +296,8 @@ fn main() {
                 noise.speckle = 1e-4;
             }
             "--labels" => noise.binary = false,
+            "--via-file" => via_file = true,
+            "--sweep" => do_sweep = true,
             "--roughness" | "--holes" | "--speckle" | "--blur" => {
                 let x: f64 = args[i + 1].parse().unwrap();
                 match args[i].as_str() {
@@ -204,7 +317,20 @@ fn main() {
             .map(String::from)
             .to_vec();
     }
-    let vs = [f * H; 3];
+    let setup = Setup {
+        voxel_world: None,
+        frac: f,
+        via_file,
+        quiet: false,
+    };
+    // Every case goes through `go`: one run, or the sweep.
+    let go = |name: &str, t: &Tangle| {
+        if do_sweep {
+            sweep(name, t, &noise);
+        } else {
+            run(name, t, setup, &noise);
+        }
+    };
     let refdir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/reference");
     for c in &cases {
         match c.as_str() {
@@ -216,7 +342,7 @@ fn main() {
                     60,
                 );
                 let t = Tangle::new(vec![Worm::new(0, a), Worm::new(1, b)], Some(H), "mm").unwrap();
-                run("parallel", &t, vs, &noise);
+                go("parallel", &t);
             }
             "cross" => {
                 let mut worms = Vec::new();
@@ -238,35 +364,42 @@ fn main() {
                     ));
                 }
                 let t = Tangle::new(worms, Some(H), "mm").unwrap();
-                run("cross", &t, vs, &noise);
+                go("cross", &t);
             }
-            "hard" => run("hard", &synth::hard_cases(H).unwrap(), vs, &noise),
+            "hard" => go("hard", &synth::hard_cases(H).unwrap()),
             "random" => {
                 for seed in [1u64, 2, 3] {
                     let t = synth::random_tangle(seed, 6, 40.0 * H, H).unwrap();
-                    run(&format!("random{seed}"), &t, vs, &noise);
+                    go(&format!("random{seed}"), &t);
                 }
             }
             "dense" => {
                 for seed in [11u64, 12, 13] {
                     let t = synth::random_tangle_in(seed, 10, 40.0 * H, H, Some(14.0 * H)).unwrap();
-                    run(&format!("dense{seed}"), &t, vs, &noise);
+                    go(&format!("dense{seed}"), &t);
                 }
             }
-            "ref21" => run(
-                "ref21",
-                &load(&refdir.join("21_worms_tangled_IC.mat")),
-                vs,
-                &noise,
-            ),
+            "ref21" => go("ref21", &load(&refdir.join("21_worms_tangled_IC.mat"))),
+            "example-cli" => {
+                // As a user runs it: `tanglekit voxelize fixtures/example_tangle.json
+                // --voxel-size 0.08333333 --binary` then `tanglekit reconstruct`, at the
+                // example's own h = 0.25 (BENCHMARKS.md).
+                let ex = example_tangle();
+                if do_sweep {
+                    sweep("example-cli", &ex, &noise);
+                } else {
+                    let s = Setup {
+                        voxel_world: Some(0.08333333),
+                        via_file: true,
+                        ..setup
+                    };
+                    run("example-cli", &ex, s, &noise);
+                }
+            }
             "example" => {
                 // The bundled example (h = 0.25) scaled so that its radius is H: the
                 // same tangle in the units every other case is scored in.
-                let ex = load_tangle(
-                    &PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("fixtures/example_tangle.json"),
-                    &LoadOptions::default(),
-                )
-                .expect("example tangle");
+                let ex = example_tangle();
                 let s = H / ex.worm_radius().expect("example radius");
                 let worms = ex
                     .worms()
@@ -274,13 +407,13 @@ fn main() {
                     .map(|w| Worm::new(w.id, w.points.iter().map(|p| p * s).collect()))
                     .collect();
                 let t = Tangle::new(worms, Some(H), "mm").unwrap();
-                run("example", &t, vs, &noise);
+                go("example", &t);
             }
             "sim8" => {
                 for seed in [1, 2, 3] {
                     let p = PathBuf::from(format!("out/sim8_seed{seed}.json"));
                     if p.exists() {
-                        run(&format!("sim8s{seed}"), &load(&p), vs, &noise);
+                        go(&format!("sim8s{seed}"), &load(&p));
                     } else {
                         println!("sim8: {} missing (see BENCHMARKS.md)", p.display());
                     }
@@ -290,7 +423,7 @@ fn main() {
                 for seed in [2, 3] {
                     let p = PathBuf::from(format!("out/sim8_final{seed}.json"));
                     if p.exists() {
-                        run(&format!("sim8f{seed}"), &load(&p), vs, &noise);
+                        go(&format!("sim8f{seed}"), &load(&p));
                     }
                 }
             }
