@@ -257,6 +257,53 @@ fn holes_in_a_binary_mask_are_filled() {
     );
 }
 
+/// The bundled example (16 worms of length 25, h = 0.25) as a user first tries it:
+/// `tanglekit voxelize fixtures/example_tangle.json --voxel-size 0.08333333 --binary`
+/// then `tanglekit reconstruct` (the same writer and reader, called here as the
+/// commands call them). One worm hooks at its tip beside another's tip, 2 h away:
+/// the trace jumped on across the bend onto that worm, and one strand ran through
+/// both (17 worms, 14 of 16 recovered). Matched by the rule above at the example's h.
+#[test]
+fn the_bundled_example_through_a_file_as_a_binary_mask() {
+    let h = 0.25;
+    let t = load_tangle(
+        &std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("fixtures/example_tangle.json"),
+        &LoadOptions::default(),
+    )
+    .unwrap();
+    assert_eq!(t.worm_radius(), Some(h));
+    let v = reconstruct::voxelize(
+        &t,
+        &VoxelizeOptions {
+            voxel_size: [0.08333333; 3],
+            binary: true,
+            ..Default::default()
+        },
+    )
+    .unwrap();
+    let path = common::scratch("example-binary").join("exb.nii.gz");
+    v.write(&path).unwrap();
+    let (rec, diag) =
+        reconstruct::reconstruct_volume(&path, &ReconstructOptions::default()).unwrap();
+    assert!(diag.binary_mask);
+    let rl: Vec<Vec<P3>> = rec.worms().iter().map(|w| w.points.clone()).collect();
+    let tl: Vec<Vec<P3>> = t.worms().iter().map(|w| w.points.clone()).collect();
+    let m = metrics::match_worms(&rl, &tl, h);
+    let recovered = m
+        .iter()
+        .flatten()
+        .filter(|x| x.recovered(0.2, 0.05))
+        .count();
+    assert_eq!(rec.n_worms(), 16, "{:?}", diag.warnings);
+    // 16 of 16 when measured (worst 0.163 h RMS, 2.5 % length); issue 9's floor is 85 %.
+    assert!(recovered >= 15, "{recovered} of 16 recovered");
+    // The failure's signature: no strand runs through two worms.
+    for w in rec.worms() {
+        let l: f64 = w.points.windows(2).map(|s| (s[1] - s[0]).norm()).sum();
+        assert!(l < 1.2 * 25.0, "a worm {l} long: the true ones are 25");
+    }
+}
+
 #[cfg(feature = "cli")]
 #[test]
 fn simulated_tangle_from_a_binary_mask() {

@@ -26,7 +26,13 @@
 //! a worm can bend (a step turning more than 70 degrees is refused). Where the core
 //! ahead is missing the trace looks further (h, 1.5 h, 2 h) and jumps a gap only onto
 //! core that runs the same way (local principal axis within 45 degrees), so a worm's
-//! tip never jumps onto the side of a worm it abuts. A trace stops where no core
+//! tip never jumps onto the side of a worm it abuts, and only where the core really
+//! ends: core beside the trace (over 0.5 h off its heading, within 1.5 h, not behind)
+//! is the worm bending on more sharply than a step may, and the trace stops there to
+//! be chained to the rest of the bend, instead of jumping straight on onto whatever
+//! core lies ahead. (A worm of the bundled example hooks at its tip beside another's
+//! tip, 2 h away; the jump went onto that worm and one trace ran through both: 17
+//! worms for 16, BENCHMARKS.md.) A trace stops where no core
 //! lies ahead, where it closes on itself, or where it runs onto an earlier trace for
 //! 2 h (it is then that worm's end, seen from a seed left over).
 //!
@@ -370,6 +376,26 @@ impl Core {
         (ax, ratio, ids.len())
     }
 
+    /// Whether core lies beside a trace at `p` heading `d` (not behind it, not in the
+    /// slab [`Core::advance`] looks along, within 1.5 h): at least 3 core voxels over
+    /// 0.5 h off the heading line and at most 0.2 h behind `p`. The trace's own core
+    /// is a thread about (1 - core_fraction) h thick around its axis and lies behind
+    /// it; another worm's core lies at least 1.5 h off (the core of worms closer than
+    /// that merges and is passed through, never jumped). So core there means the
+    /// worm itself bends on, too sharply for a step, and a jump straight ahead would
+    /// land on a neighbour (a worm hooking at its tip beside another's tip did).
+    fn turns_beside(&self, p: &P3, d: &P3, h: f64) -> bool {
+        self.gather(p, 1.5 * h)
+            .into_iter()
+            .filter(|&i| {
+                let q = self.pos[i] - p;
+                let along = q.dot(d);
+                along >= -0.2 * h && (q - d * along).norm() > 0.5 * h
+            })
+            .nth(2)
+            .is_some()
+    }
+
     /// The next point of a trace at `p` heading `d`, and how far it looked (/ h).
     fn advance(&self, p: &P3, d: &P3, h: f64) -> Option<(P3, f64)> {
         for look in [0.5, 1.0, 1.5, 2.0] {
@@ -478,6 +504,12 @@ fn trace_one_way(core: &Core, seed: P3, d0: P3, h: f64, earlier: &TraceIndex) ->
             near_from = None;
         }
         if look > 0.75 {
+            // A gap is only where the core ends: core beside the trace here is the
+            // worm turning more sharply than a step may, and the core straight
+            // ahead past it someone else's (see [`Core::turns_beside`]).
+            if core.turns_beside(&p, &d, h) {
+                break;
+            }
             gaps.push(pts.len());
         }
         pts.push(c);
