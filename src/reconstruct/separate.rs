@@ -43,11 +43,7 @@
 //! `join_gap` h and their tangents agree (each turning angle under 60 degrees,
 //! smallest total cost first, no cycles); ends within 1.5 h are the same tube (two
 //! worms' trace ends lie at least 2 (1 - core_fraction) h apart even tip to tip, and
-//! in practice more) and are chained unless the path would reverse (over 135 degrees);
-//! so are ends that overlap along one thread (each under 0.75 h off the other's
-//! tangent line, heading on within 37 degrees), as a trace stopped where it ran onto
-//! an earlier one can leave them, 1.8 h apart but end past end (two worms' tips side
-//! by side lie about 2 h off each other's line). Traces shorter than `min_length` h are
+//! in practice more) and are chained unless the path would reverse (over 135 degrees). Traces shorter than `min_length` h are
 //! debris (speckle, junction remnants) and are dropped.
 //!
 //! Every voxel of the component then goes to its nearest trace (within 2 h), which
@@ -697,15 +693,7 @@ pub fn separate(
                     // Ends within h of each other are the same tube (a trace stopped at
                     // a kink or where it met the earlier trace): only a reversal is
                     // refused. Farther apart, the gap must continue both ends.
-                    // Ends that overlap along one thread (each beside the other's
-                    // tangent line, under 0.75 h off it, heading on within 37
-                    // degrees) are the same tube too: a trace that stopped where it
-                    // ran onto an earlier one can end a little past that one's end.
-                    // Two worms' axes lie about 2 h apart, tip beside tip.
-                    let off = |t: &P3, w: &P3| (w - t * w.dot(t)).norm();
-                    let overlap =
-                        dist > 1.5 * h && turn >= 0.8 && off(&ta, &v).max(off(&tb, &v)) < 0.75 * h;
-                    let (ca, cb, min_turn) = if dist > 1.5 * h && !overlap {
+                    let (ca, cb, min_turn) = if dist > 1.5 * h {
                         (ta.dot(&(v / dist)), tb.dot(&(-v / dist)), 0.5)
                     } else {
                         (1.0, 1.0, -0.7)
