@@ -102,6 +102,11 @@ fn round_trip_axes(
         r.worst_cov = r.worst_cov.min(s.m.coverage);
         if verbose {
             let d = diag.labels.iter().find(|d| d.label == s.label).unwrap();
+            let (dir, off) = mean_offset(&rec, t, s.label);
+            println!(
+                "    direction ({:+.3}, {:+.3}, {:+.3}), mean offset rec - true ({:+.3}, {:+.3}, {:+.3}) h",
+                dir.x, dir.y, dir.z, off.x / H, off.y / H, off.z / H
+            );
             println!(
                 "  worm {:2}: rms {:.3} h (rec->true {:.3}, true->rec {:.3}), max {:.2} h, length error {:+.2} %, coverage {:.1} %, voxel rms/(h/sqrt2) {:.2}, gap ratio {:.2}, pieces {}/{}{}",
                 s.worm, rms, s.m.rms_rec_to_true, s.m.rms_true_to_rec, s.m.hausdorff, 100.0 * s.m.length_error, 100.0 * s.m.coverage,
@@ -111,6 +116,33 @@ fn round_trip_axes(
         }
     }
     r
+}
+
+/// The true worm's end-to-end direction and the mean of (fitted point - nearest true
+/// point) over the fitted points: a fit pinned to the wrong slice phase shows as a
+/// steady offset, noise as none.
+fn mean_offset(
+    rec: &Tangle,
+    truth: &Tangle,
+    label: i64,
+) -> (tanglekit::tangle::P3, tanglekit::tangle::P3) {
+    use tanglekit::tangle::P3;
+    let w = rec.worms().iter().find(|w| w.label == Some(label)).unwrap();
+    let t = &truth.worms()[(label - 1) as usize].points;
+    let dense: Vec<P3> = t
+        .windows(2)
+        .flat_map(|s| (0..50).map(move |i| s[0] + (s[1] - s[0]) * (i as f64 / 50.0)))
+        .collect();
+    let mut acc = P3::zeros();
+    for p in &w.points {
+        let q = dense
+            .iter()
+            .min_by(|a, b| (*a - p).norm().total_cmp(&(*b - p).norm()))
+            .unwrap();
+        acc += p - q;
+    }
+    let dir = (t[t.len() - 1] - t[0]).normalize();
+    (dir, acc / w.points.len() as f64)
 }
 
 /// Largest point distance between two polylines of the same length, either way round

@@ -1333,7 +1333,26 @@ pub fn fit_label(
         );
         line = resample(&next, bin);
     }
-    let out = resample(&line, opts.spacing * h0);
+    let mut out = resample(&line, opts.spacing * h0);
+    // Anisotropic grids: the crossings' circle leaves the centre off by up to a
+    // quarter slice along the coarse axis where the slice phase is steady (a worm
+    // along a grid axis); the voxels themselves pin it closer ([`super::subvoxel`]).
+    // Isotropic volumes do not take this path and keep their output bit for bit.
+    if anisotropic {
+        let shell_pts: Vec<P3> = shell_w.iter().map(|q| P3::new(q[0], q[1], q[2])).collect();
+        let len0 = polyline_length(&out);
+        let r = (pts.len() as f64 * grid.voxel_volume() / (std::f64::consts::PI * len0)).sqrt();
+        // Only where the label is one round tube about the curve: passes merged in
+        // the volume (the rms test below, before it is run on the final curve) are
+        // no tube, and moving the zigzag through them across itself lengthened the
+        // touching coil at coarse x from +26 % to +35 %.
+        let p0 = Projector::new(&out, 0.25 * h0);
+        let ms = pts.iter().map(|p| p0.project(p).1.powi(2)).sum::<f64>() / pts.len() as f64;
+        let tube = r.is_finite() && r > 0.0 && ms.sqrt() / (r / std::f64::consts::SQRT_2) <= 1.1;
+        if tube {
+            out = super::subvoxel::refine_across(&out, &pts, &shell_pts, r, opts.smooth * h0);
+        }
+    }
     // Diagnostics on the final curve.
     let proj = Projector::new(&out, 0.25 * h0);
     let dists: Vec<f64> = pts.iter().map(|p| proj.project(p).1).collect();

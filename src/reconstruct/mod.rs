@@ -51,6 +51,7 @@ pub mod join;
 pub mod metrics;
 pub mod nifti;
 pub mod separate;
+pub(crate) mod subvoxel;
 pub mod synth;
 pub mod voxelize;
 
