@@ -313,9 +313,11 @@ fn oblique_axes() -> nalgebra::Matrix3<f64> {
 /// cases asserted are those measured to pass (BENCHMARKS.md "Any coarse axis"):
 /// with the coarse step along x, 21_worms_tangled_IC (worm 4, 0.75 h) and the
 /// touching coil of synth::hard_cases (0.64 h) still fail, their passes merged in the
-/// volume (flagged: `passes_merged_across_the_coarse_axis_are_flagged`), and along y
-/// the straight grid-aligned worms of 8_worms.mat sit at 0.22 h, so those are not
-/// asserted here.
+/// volume (flagged: `passes_merged_across_the_coarse_axis_are_flagged`), so those are
+/// not asserted here. Along y the straight grid-aligned worms of 8_worms.mat came back
+/// at 0.22 h (the slice phase steady along each worm) until each point was moved to
+/// the mean tube offset its voxels allow (`reconstruct::subvoxel`): measured 0.183 h,
+/// and the hard cases 0.301 -> 0.132 h.
 /// Coarse z is `anisotropic_voxels_round_trip`.
 #[test]
 fn coarse_x_and_y_axes_and_an_oblique_grid_round_trip() {
@@ -328,11 +330,23 @@ fn coarse_x_and_y_axes_and_an_oblique_grid_round_trip() {
         [f64; 3],
         Option<nalgebra::Matrix3<f64>>,
     );
-    let cases: [Case; 6] = [
+    let cases: [Case; 8] = [
         (
             "8_worms, coarse x",
             common::reference_tangle("8_worms.mat", H),
             [g, f, f],
+            None,
+        ),
+        (
+            "8_worms, coarse y",
+            common::reference_tangle("8_worms.mat", H),
+            [f, g, f],
+            None,
+        ),
+        (
+            "hard cases, coarse y",
+            synth::hard_cases(H).unwrap(),
+            [f, g, f],
             None,
         ),
         ("random tangle, coarse x", random.clone(), [g, f, f], None),

@@ -1350,7 +1350,11 @@ pub fn fit_label(
         let ms = pts.iter().map(|p| p0.project(p).1.powi(2)).sum::<f64>() / pts.len() as f64;
         let tube = r.is_finite() && r > 0.0 && ms.sqrt() / (r / std::f64::consts::SQRT_2) <= 1.1;
         if tube {
-            out = super::subvoxel::refine_across(&out, &pts, &shell_pts, r, opts.smooth * h0);
+            // The coarse index axis (the first of the largest spacing) and the next.
+            let c = (0..3).fold(0, |b, a| if sp[a] > sp[b] { a } else { b });
+            let frame = [axis_dirs[c], axis_dirs[(c + 1) % 3]];
+            out =
+                super::subvoxel::refine_across(&out, &pts, &shell_pts, r, opts.smooth * h0, frame);
         }
     }
     // Diagnostics on the final curve.
