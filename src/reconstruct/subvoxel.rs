@@ -57,6 +57,10 @@ struct Seen {
     inside: bool,
 }
 
+/// A point's normal-plane basis and the voxels of its window in it (coordinates
+/// along the basis, inside or shell).
+type Window = (P3, P3, Vec<(f64, f64, bool)>);
+
 /// Nearest point of a polyline, by brute force over the segments near a k-d tree
 /// hit on dense samples (as the principal curve's projector does).
 struct Foot {
@@ -178,7 +182,7 @@ pub(crate) fn refine_across(
     frame: [P3; 2],
 ) -> Vec<P3> {
     let n = line.len();
-    if n < 3 || !(r > 0.0) {
+    if n < 3 || !(r.is_finite() && r > 0.0) {
         return line.to_vec();
     }
     let foot = Foot::new(line, 0.1 * r);
@@ -203,15 +207,16 @@ pub(crate) fn refine_across(
     seen.sort_by(|a, b| a.s.total_cmp(&b.s));
     let half = 0.5 * r;
     // Each point's window, in its own normal plane.
-    let mut windows: Vec<Option<(P3, P3, Vec<(f64, f64, bool)>)>> = Vec::with_capacity(n);
+    let mut windows: Vec<Option<Window>> = Vec::with_capacity(n);
     for i in 0..n {
         let (a, b) = (line[i.saturating_sub(1)], line[(i + 1).min(n - 1)]);
         let t = b - a;
-        if !(t.norm() > 0.0) {
+        let tn = t.norm();
+        if !(tn.is_finite() && tn > 0.0) {
             windows.push(None);
             continue;
         }
-        let t = t / t.norm();
+        let t = t / tn;
         let (e1, e2) = normal_basis(&t, &frame[0], &frame[1]);
         let si = foot.cum[i];
         let lo = seen.partition_point(|q| q.s < si - half);
