@@ -69,6 +69,12 @@
 //! zigzags. The end pieces' lengths count each voxel by the part of its extent along
 //! the end tangent that lies in the window (a coarse slice is otherwise all in or all
 //! out, and a worm running along the coarse axis gained or lost a slice at each end).
+//! Where the slice phase is steady (a worm along a grid axis) the circle through
+//! crossing midpoints is still off by up to a quarter slice along the coarse axis;
+//! the final curve is therefore moved across itself to the mean of the tube offsets
+//! its voxels allow ([`super::subvoxel`]; coarse y on the authors' straight worms
+//! 0.22 h -> 0.19 h), except on labels that are no
+//! tube about the curve (the merged passes below).
 //! Coarse spacings of 0.8-0.9 of the radius (where the diffusion-map ordering already
 //! fails) still fail, and so do self-contacts across the coarse axis whose gap is
 //! thinner than a slice (no background voxel separates the passes; BENCHMARKS.md,
