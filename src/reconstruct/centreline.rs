@@ -72,7 +72,7 @@
 //! Where the slice phase is steady (a worm along a grid axis) the circle through
 //! crossing midpoints is still off by up to a quarter slice along the coarse axis;
 //! the final curve is therefore moved across itself to the mean of the tube offsets
-//! its voxels allow ([`super::subvoxel`]; coarse y on the authors' straight worms
+//! its voxels allow (module `subvoxel`; coarse y on the authors' straight worms
 //! 0.22 h -> 0.19 h), except on labels that are no
 //! tube about the curve (the merged passes below).
 //! Coarse spacings of 0.8-0.9 of the radius (where the diffusion-map ordering already
