@@ -69,6 +69,12 @@
 //! zigzags. The end pieces' lengths count each voxel by the part of its extent along
 //! the end tangent that lies in the window (a coarse slice is otherwise all in or all
 //! out, and a worm running along the coarse axis gained or lost a slice at each end).
+//! Where the slice phase is steady (a worm along a grid axis) the circle through
+//! crossing midpoints is still off by up to a quarter slice along the coarse axis;
+//! the final curve is therefore moved across itself to the mean of the tube offsets
+//! its voxels allow (module `subvoxel`; coarse y on the authors' straight worms
+//! 0.22 h -> 0.19 h), except on labels that are no
+//! tube about the curve (the merged passes below).
 //! Coarse spacings of 0.8-0.9 of the radius (where the diffusion-map ordering already
 //! fails) still fail, and so do self-contacts across the coarse axis whose gap is
 //! thinner than a slice (no background voxel separates the passes; BENCHMARKS.md,
@@ -1333,7 +1339,30 @@ pub fn fit_label(
         );
         line = resample(&next, bin);
     }
-    let out = resample(&line, opts.spacing * h0);
+    let mut out = resample(&line, opts.spacing * h0);
+    // Anisotropic grids: the crossings' circle leaves the centre off by up to a
+    // quarter slice along the coarse axis where the slice phase is steady (a worm
+    // along a grid axis); the voxels themselves pin it closer ([`super::subvoxel`]).
+    // Isotropic volumes do not take this path and keep their output bit for bit.
+    if anisotropic {
+        let shell_pts: Vec<P3> = shell_w.iter().map(|q| P3::new(q[0], q[1], q[2])).collect();
+        let len0 = polyline_length(&out);
+        let r = (pts.len() as f64 * grid.voxel_volume() / (std::f64::consts::PI * len0)).sqrt();
+        // Only where the label is one round tube about the curve: passes merged in
+        // the volume (the rms test below, before it is run on the final curve) are
+        // no tube, and moving the zigzag through them across itself lengthened the
+        // touching coil at coarse x from +26 % to +35 %.
+        let p0 = Projector::new(&out, 0.25 * h0);
+        let ms = pts.iter().map(|p| p0.project(p).1.powi(2)).sum::<f64>() / pts.len() as f64;
+        let tube = r.is_finite() && r > 0.0 && ms.sqrt() / (r / std::f64::consts::SQRT_2) <= 1.1;
+        if tube {
+            // The coarse index axis (the first of the largest spacing) and the next.
+            let c = (0..3).fold(0, |b, a| if sp[a] > sp[b] { a } else { b });
+            let frame = [axis_dirs[c], axis_dirs[(c + 1) % 3]];
+            out =
+                super::subvoxel::refine_across(&out, &pts, &shell_pts, r, opts.smooth * h0, frame);
+        }
+    }
     // Diagnostics on the final curve.
     let proj = Projector::new(&out, 0.25 * h0);
     let dists: Vec<f64> = pts.iter().map(|p| proj.project(p).1).collect();
