@@ -945,18 +945,94 @@ fn pooling_short_tracks_recovers_gamma() {
 /// gamma within 10 % in each of the four rows (D_R / alpha 0.2 and 0.4, with and
 /// without 3 % localisation noise). Seed 1 gives +8.3, +12.3, +12.4, +14.0 %. This is
 /// the draw's luck, not a bias: over 20 draws the same pooled fit's gamma errors have
-/// means -2.0, +2.1, -2.9, -1.3 % and standard deviations 8-12 % (the intervals'
-/// half-widths agree, and cover the truth 18 times in 20), so one draw lands outside
-/// 10 % about a quarter of the time in each row, whatever the estimator, at 20
-/// tracks of 100 rad. `pooled_fit_is_unbiased_and_covers_over_draws` asserts what
-/// does hold (BENCHMARKS.md, "pooled fits").
+/// means -2.9 to +2.1 % and standard deviations 8-12 %, and the Cramer-Rao bound of
+/// the error-free heading at every frame is 6.5 % (D_R / alpha 0.2) and 8.8 % (0.4)
+/// (`the_per_draw_floor_is_beyond_the_information_bound`), above the 5.8 % an unbiased
+/// estimator needs to land within 10 % in 90 % of draws. Even the exact likelihood of
+/// the true heading misses 10 % in 5 and 8 draws of 20 (BENCHMARKS.md, "pooled fits").
 #[test]
-#[ignore = "a per-draw floor: 8-12 % scatter between draws at this data size (BENCHMARKS.md)"]
+#[ignore = "a per-draw floor beyond the Cramer-Rao bound at 20 x 100 rad (BENCHMARKS.md)"]
 fn pooling_meets_the_floor_in_every_row() {
     for (dr, pn) in [(0.2, 0.0), (0.2, 0.03), (0.4, 0.0), (0.4, 0.03)] {
         let (_, g) = untangling_100_rad(dr, pn);
         let err = g.likelihood.as_ref().unwrap().1.gamma / 0.36 - 1.0;
         assert!(err.abs() < 0.10, "D_R/alpha {dr}, noise {pn}: pooled {err}");
+    }
+}
+
+/// Why the per-draw floor of issue 10 item 5 is out of reach: the Fisher information
+/// about (ln alpha, ln lambda, ln D_R) in the heading itself, sampled at every frame
+/// without error (more than the positions hold), is the mean over draws of the
+/// heading HMM's observed information at the truth (at one switch a frame at most,
+/// the exact likelihood). Its inverse bounds sd(ln gamma) of any unbiased estimator
+/// from 20 tracks of 100 rad at 6.5 % (D_R / alpha 0.2) and 8.8 % (0.4) over 20
+/// draws; 90 % of draws within 10 % needs 5.8 % (ln 1.1 / 1.645). Independent checks:
+/// the bound on ln lambda lies above 1 / sqrt(switches), what an observer of every
+/// switch attains, and the same bound from every 8th frame is wider, not narrower.
+#[test]
+fn the_per_draw_floor_is_beyond_the_information_bound() {
+    let (alpha, gamma, fps) = (30.0, 0.36, 1067.0);
+    let lambda = alpha / (TAU * gamma);
+    let needed = 1.1f64.ln() / 1.645;
+    let mut last = 0.0;
+    for (dr, lo, hi) in [(0.2, 0.060, 0.072), (0.4, 0.080, 0.098)] {
+        let p = synth::SynthParams {
+            alpha,
+            lambda,
+            speed: 100.0,
+            rot_noise: dr * alpha,
+            trans_noise: 0.0,
+            pos_noise: 0.0,
+            fps,
+            duration: 100.0 / alpha,
+        };
+        let seeds = 4;
+        let mut bound = [0.0f64; 2];
+        let mut switches = 0usize;
+        for (slot, m) in [1usize, 8].into_iter().enumerate() {
+            let mut info = [[0.0f64; 3]; 3];
+            for seed in 1..=seeds {
+                let sim = synth::simulate_tracks(&p, 20, seed);
+                if m == 1 {
+                    switches += sim.iter().map(|t| t.n_switches).sum::<usize>();
+                }
+                let chains: Vec<Vec<f64>> = sim
+                    .iter()
+                    .map(|t| {
+                        let th: Vec<f64> = t.theta.iter().step_by(m).copied().collect();
+                        th.windows(2).map(|w| w[1] - w[0]).collect()
+                    })
+                    .collect();
+                let delta = m as f64 / fps;
+                let i = likelihood::heading_increment_information(
+                    &chains,
+                    delta,
+                    alpha,
+                    lambda,
+                    2.0 * p.rot_noise * delta,
+                );
+                for r in 0..3 {
+                    for c in 0..3 {
+                        info[r][c] += i[r][c] / seeds as f64;
+                    }
+                }
+            }
+            let cov = nalgebra::Matrix3::from_fn(|r, c| info[r][c])
+                .try_inverse()
+                .unwrap();
+            let sd_gamma = (cov[(0, 0)] + cov[(1, 1)] - 2.0 * cov[(0, 1)]).sqrt();
+            let oracle = 1.0 / (switches as f64 / seeds as f64).sqrt();
+            eprintln!(
+                "D_R/alpha {dr}, every {m} frames: sd ln gamma >= {sd_gamma:.4}, ln lambda >= {:.4} (oracle {oracle:.4})",
+                cov[(1, 1)].sqrt()
+            );
+            assert!(cov[(1, 1)].sqrt() > 1.5 * oracle, "{dr}: {cov}");
+            bound[slot] = sd_gamma;
+        }
+        assert!(bound[1] > bound[0], "{dr}: {bound:?}");
+        assert!(lo < bound[0] && bound[0] < hi, "{dr}: {bound:?}");
+        assert!(bound[0] > needed && bound[0] > last);
+        last = bound[0];
     }
 }
 

@@ -999,6 +999,120 @@ pub(crate) fn t_quantile_975(nu: f64) -> f64 {
         + (3.0 * z7 + 19.0 * z5 + 17.0 * z3 - 15.0 * z) / (384.0 * nu.powi(3))
 }
 
+/// The HMM of the parameters (mu, ln lambda, ln var) at spacing `delta` seconds.
+fn hmm_of(p: [f64; 3], delta: f64) -> Hmm {
+    Hmm {
+        mu: p[0],
+        var: p[2].exp(),
+        q: 0.5 * (1.0 - (-2.0 * p[1].exp() * delta).exp()),
+    }
+}
+
+/// Newton steps on the exact log-likelihood from the EM result `h` (log-likelihood
+/// `ll`), with backtracking that keeps mu positive and the variance on its floor;
+/// returns (mu, ln lambda, ln var) and the log-likelihood there.
+fn polish(chains: &[Vec<f64>], h: Hmm, ll: f64, delta: f64, rel_floor: f64) -> ([f64; 3], f64) {
+    let n: usize = chains.iter().map(|c| c.len()).sum();
+    let f = |p: [f64; 3]| loglik(chains, hmm_of(p, delta));
+    let lam0 = -(1.0 - 2.0 * h.q).ln() / (2.0 * delta);
+    let mut params = [h.mu, lam0.ln(), h.var.ln()];
+    let mut ll = ll;
+    for _ in 0..6 {
+        let ll_before = ll;
+        let (g, hs) = grad_hess(&f, params, ll);
+        let Some(step) = (-hs).lu().solve(&g) else {
+            break;
+        };
+        let mut t = 1.0;
+        let mut improved = false;
+        for _ in 0..6 {
+            let cand = [
+                params[0] + t * step[0],
+                params[1] + t * step[1],
+                params[2] + t * step[2],
+            ];
+            let floor_ok = cand[2].exp() >= rel_floor * cand[0] * cand[0];
+            if cand[0] > 0.0 && floor_ok {
+                let lc = f(cand);
+                if lc > ll {
+                    params = cand;
+                    ll = lc;
+                    improved = true;
+                    break;
+                }
+            }
+            t *= 0.5;
+        }
+        if !improved || ll - ll_before < 1e-8 * n as f64 {
+            break;
+        }
+    }
+    (params, ll)
+}
+
+/// The two-state switching model fitted to heading increments given directly (for
+/// instance the true heading of a simulation, or a heading read from body shape),
+/// spaced `delta` seconds apart, one chain per run: the HMM, EM and Newton steps of the
+/// chord fit without the chords. The information-bound measurements of the pooled fit
+/// (BENCHMARKS.md, issue 10 item 5) use it on the simulated heading at every frame,
+/// where the HMM is the exact likelihood up to a second switch inside a frame.
+/// `None` with fewer than 8 increments.
+pub fn fit_heading_increments(
+    chains: &[Vec<f64>],
+    delta: f64,
+    opts: &LikelihoodOptions,
+) -> Option<HeadingIncrementFit> {
+    let (h, ll, ..) = fit_chains(chains, 0.0, 2, opts)?;
+    let (p, ll) = polish(chains, h, ll, delta, 0.0);
+    Some(HeadingIncrementFit {
+        alpha: p[0] / delta,
+        lambda: p[1].exp(),
+        noise_var: p[2].exp(),
+        log_likelihood: ll,
+    })
+}
+
+/// [`fit_heading_increments`]' result: turning rate alpha (rad/s), switching rate
+/// lambda (1/s), the increment noise variance (rad^2; 2 D_R delta for a noise-free
+/// heading) and the maximised log-likelihood.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingIncrementFit {
+    pub alpha: f64,
+    pub lambda: f64,
+    pub noise_var: f64,
+    pub log_likelihood: f64,
+}
+
+/// Observed information (minus the Hessian of the exact HMM log-likelihood, by central
+/// differences) of heading increments spaced `delta` s apart at (alpha, lambda,
+/// noise_var), in the log parameters (ln alpha, ln lambda, ln noise_var). Its mean over
+/// draws at the true parameters is the Fisher information, whose inverse bounds the
+/// covariance of any unbiased estimator (Cramer-Rao); the variance bound of
+/// ln gamma = ln alpha - ln lambda is then C_00 + C_11 - 2 C_01. Log parameters make
+/// the bound directly comparable with the scatter of ln(estimate / truth).
+pub fn heading_increment_information(
+    chains: &[Vec<f64>],
+    delta: f64,
+    alpha: f64,
+    lambda: f64,
+    noise_var: f64,
+) -> [[f64; 3]; 3] {
+    let f = |p: [f64; 3]| loglik(chains, hmm_of(p, delta));
+    let mu = alpha * delta;
+    let p = [mu, lambda.ln(), noise_var.ln()];
+    let (g, h) = grad_hess(&f, p, f(p));
+    // d/d ln mu = mu d/d mu, so d^2/d(ln mu)^2 = mu^2 f'' + mu f'.
+    let scale = [mu, 1.0, 1.0];
+    let mut out = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            out[i][j] = -h[(i, j)] * scale[i] * scale[j];
+        }
+    }
+    out[0][0] -= mu * g[0];
+    out
+}
+
 fn fit_chords(
     segments: &[Segment],
     dt: f64,
@@ -1102,45 +1216,9 @@ fn fit_chords_var(
     };
     // Polish to the exact maximum (the EM update ignores the switching increments'
     // dependence on mu) by Newton steps in (mu, ln lambda, ln var).
-    let to_hmm = |p: [f64; 3]| Hmm {
-        mu: p[0],
-        var: p[2].exp(),
-        q: 0.5 * (1.0 - (-2.0 * p[1].exp() * delta).exp()),
-    };
+    let to_hmm = |p: [f64; 3]| hmm_of(p, delta);
     let f = |p: [f64; 3]| loglik(&chains, to_hmm(p));
-    let lam0 = -(1.0 - 2.0 * h.q).ln() / (2.0 * delta);
-    let mut params = [h.mu, lam0.ln(), h.var.ln()];
-    let mut ll = ll;
-    for _ in 0..6 {
-        let ll_before = ll;
-        let (g, hs) = grad_hess(&f, params, ll);
-        let Some(step) = (-hs).lu().solve(&g) else {
-            break;
-        };
-        let mut t = 1.0;
-        let mut improved = false;
-        for _ in 0..6 {
-            let cand = [
-                params[0] + t * step[0],
-                params[1] + t * step[1],
-                params[2] + t * step[2],
-            ];
-            let floor_ok = cand[2].exp() >= rel_floor * cand[0] * cand[0];
-            if cand[0] > 0.0 && floor_ok {
-                let lc = f(cand);
-                if lc > ll {
-                    params = cand;
-                    ll = lc;
-                    improved = true;
-                    break;
-                }
-            }
-            t *= 0.5;
-        }
-        if !improved || ll - ll_before < 1e-8 * n as f64 {
-            break;
-        }
-    }
+    let (params, ll) = polish(&chains, h, ll, delta, rel_floor);
     let h = to_hmm(params);
     let lambda = params[1].exp();
     let alpha = h.mu / delta;
@@ -1401,6 +1479,51 @@ mod tests {
                 assert!((got - first).abs() < (dr * t).powi(2) / 10.0 + 1e-9);
             }
         }
+    }
+
+    /// Without switching (lambda ~ 0) and with the sign plain from the data (a chain's
+    /// summed drift is 30 of its noise sd's), the HMM is a Gaussian of mean mu and variance v, whose
+    /// observed information in ln mu and ln v is exact: mu^2 n / v - mu sum(x - mu) / v
+    /// and sum (x - mu)^2 / (2 v), with cross term mu sum(x - mu) / v.
+    #[test]
+    fn increment_information_is_the_gaussian_one_without_switching() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mu, var, delta): (f64, f64, f64) = (0.3, 0.04, 0.01);
+        let chains: Vec<Vec<f64>> = (0..5)
+            .map(|_| {
+                (0..400)
+                    .map(|_| {
+                        let z: f64 = StandardNormal.sample(&mut rng);
+                        mu + var.sqrt() * z
+                    })
+                    .collect()
+            })
+            .collect();
+        let x: Vec<f64> = chains.iter().flatten().copied().collect();
+        let n = x.len() as f64;
+        let s1: f64 = x.iter().map(|x| x - mu).sum();
+        let s2: f64 = x.iter().map(|x| (x - mu).powi(2)).sum();
+        let want = [
+            mu * mu * n / var - mu * s1 / var,
+            s2 / (2.0 * var),
+            mu * s1 / var,
+        ];
+        let got = heading_increment_information(&chains, delta, mu / delta, 1e-9, var);
+        for (k, (g, w)) in [got[0][0], got[2][2], got[0][2]]
+            .iter()
+            .zip(want)
+            .enumerate()
+        {
+            assert!((g - w).abs() < 2e-3 * want[0], "entry {k}: {g} against {w}");
+        }
+        // The fit on the same increments finds the Gaussian's own estimates.
+        let f = fit_heading_increments(&chains, delta, &Default::default()).unwrap();
+        let mean = x.iter().sum::<f64>() / n;
+        let v = x.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        assert!((f.alpha * delta / mean - 1.0).abs() < 1e-3, "{f:?}");
+        assert!((f.noise_var / v - 1.0).abs() < 1e-2, "{f:?}");
     }
 
     /// Student's t 97.5 % quantiles from the tables.
