@@ -889,6 +889,46 @@ fn slow_noisy_heads_are_fitted_at_longer_lags() {
     assert!((f.speed / 0.1 - 1.0).abs() < 0.05, "v {}", f.speed);
 }
 
+/// Issue 10 item 5, per track: a chord fit reported as the result (`--likelihood-model
+/// chords`) gets the localisation noise from the speed regression that allows for the
+/// heading's wander. Its first pass, which does not, put sigma at 0 on every one of
+/// these tracks (3 % of a frame's step, untangling, D_R / alpha 0.2, 400 rad each),
+/// left D_R with the localisation share (+2 to +11 %) and v 4e-4 to 1.1e-3 high.
+#[test]
+fn per_track_chord_fit_finds_the_localisation_noise() {
+    let (alpha, gamma, fps, speed) = (30.0, 0.36, 1067.0, 100.0);
+    let (dr, pn) = (0.2 * alpha, 0.03 * speed / fps);
+    let p = synth::SynthParams {
+        alpha,
+        lambda: alpha / (TAU * gamma),
+        speed,
+        rot_noise: dr,
+        trans_noise: 0.0,
+        pos_noise: pn,
+        fps,
+        duration: 400.0 / alpha,
+    };
+    let chords = likelihood::LikelihoodOptions {
+        model: likelihood::LikelihoodModel::Chords,
+        ..Default::default()
+    };
+    let (mut s, mut d, mut v) = (Vec::new(), Vec::new(), Vec::new());
+    for t in synth::simulate_tracks(&p, 6, 1) {
+        let f = likelihood::fit_likelihood_checked(&[segment(&t)], 1.0 / fps, &chords).unwrap();
+        s.push(f.pos_noise / pn - 1.0);
+        d.push(f.rot_noise.unwrap() / dr - 1.0);
+        v.push(f.speed / speed - 1.0);
+    }
+    eprintln!("sigma {s:+.3?}\nD_R {d:+.3?}\nv {v:+.5?}");
+    for ((s, d), v) in s.iter().zip(&d).zip(&v) {
+        assert!(s.abs() < 0.3, "sigma {s:+.3}");
+        assert!(d.abs() < 0.1, "D_R {d:+.3}");
+        assert!(v.abs() < 4e-4, "v {v:+.2e}");
+    }
+    let med = gait::median(&s).unwrap();
+    assert!(med.abs() < 0.15, "median sigma {med:+.3}");
+}
+
 /// The untangling draw of BENCHMARKS.md's 100-rad table (1067 frames/s, alpha 30 /s,
 /// gamma 0.36, D_R / alpha 0.2, seed 1), fitted one by one and pooled.
 fn untangling_100_rad(dr: f64, pn: f64) -> (f64, gait::GroupFit) {

@@ -46,9 +46,10 @@
 //! c + b L + a L^2 (1 - ...) gives v = sqrt(a) / dt free of localisation noise (c =
 //! 4 sigma^2, which also yields sigma) and of translational diffusion (b). Its standard
 //! error comes from the spread of the same fit over eight consecutive parts of a track.
-//! Pooled fits ([`fit_pooled`]) go further, since their narrow intervals expose biases
-//! a single track hides: sigma, D_R and v are iterated to agree, the shortening is the
-//! exact one, and v's interval is a jackknife over the tracks.
+//! A chord fit reported as the result then has sigma, D_R and v iterated to agree, with
+//! the exact shortening (the first regression's sigma is 0 at a noise of 3 % of a
+//! step); pooled fits ([`fit_pooled`]), whose narrow intervals expose biases a single
+//! track hides, also take v's interval from a jackknife over the tracks.
 //!
 //! ## Accuracy (tests and BENCHMARKS.md)
 //! Over the paper's two regimes, D_R / alpha = 0 .. 0.4 and localisation noise of 3 %
@@ -832,20 +833,23 @@ pub fn fit_likelihood_checked(
     dt: f64,
     opts: &LikelihoodOptions,
 ) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
-    let chords = fit_chords(segments, dt, opts)?;
+    let (chords, tau2) = fit_chords_var(segments, dt, opts)?;
+    // The state-space fit starts from the chord fit as it comes; a chord fit reported
+    // as the result gets the consistent sigma, D_R and v.
+    let settled = |f: LikelihoodFit| settled_track_fit(segments, dt, f, tau2);
     match opts.model {
-        LikelihoodModel::Chords => Ok(chords),
+        LikelihoodModel::Chords => Ok(settled(chords)),
         LikelihoodModel::StateSpace => {
             super::kalman::fit_state_space(segments, dt, &chords, &Default::default())
         }
         LikelihoodModel::Auto => {
             if super::kalman::auto_prefers_state_space(segments, dt, &chords) {
-                Ok(
-                    super::kalman::fit_state_space(segments, dt, &chords, &Default::default())
-                        .unwrap_or(chords),
-                )
+                match super::kalman::fit_state_space(segments, dt, &chords, &Default::default()) {
+                    Ok(ss) => Ok(ss),
+                    Err(_) => Ok(settled(chords)),
+                }
             } else {
-                Ok(chords)
+                Ok(settled(chords))
             }
         }
     }
@@ -853,16 +857,12 @@ pub fn fit_likelihood_checked(
 
 /// The pooled fit of several tracks (each given as its segments): the chord HMM of
 /// [`fit_likelihood_checked`] over all their segments with shared parameters, then two
-/// things a single short track cannot afford but a pool needs, because its intervals
-/// are narrow enough for small biases to matter:
+/// things a pool needs because its intervals are narrow enough for small biases to
+/// matter:
 ///
-/// * sigma, D_R and v are made consistent with one another. The first speed regression
-///   ignores the heading's wander and so misreads the localisation intercept (sigma
-///   came out 0 at a noise of 3 % of a frame's step); D_R then keeps the localisation
-///   share of tau^2, over-corrects the chord shortening and biases v up by 3e-4 to
-///   5e-4, several times a pool's standard error. Here
-///   D_R = (tau^2 - 4 sigma^2 / (c v dt)^2) / (2 dt (M - c/3)) and the regression
-///   with that D_R are iterated until sigma settles.
+/// * sigma, D_R and v are made consistent with one another (`settle_noise`, as for a
+///   single track's chord fit): without it v was biased up by 3e-4 to 5e-4, several
+///   times a pool's standard error.
 /// * v's interval is a delete-one-track jackknife (Student t quantile with tracks - 1
 ///   degrees of freedom) when at least 8 tracks contribute: tracks are the independent
 ///   units of a pool, and the left-out track also leaves the D_R and alpha that
@@ -898,25 +898,7 @@ pub fn fit_pooled(
         }
     }
     let (c, m) = (fit.chord as f64, fit.spacing as f64);
-    let rot_of = |sigma: f64, speed: f64| {
-        let pos_var = 4.0 * sigma * sigma / (c * speed * dt).powi(2);
-        (tau2 - pos_var) / (2.0 * dt * (m - c / 3.0))
-    };
-    let (mut sigma, mut speed, mut k) = (fit.pos_noise, fit.speed, fit.speed_lag_frames);
-    let mut se_parts = fit.rel_se_speed.map(|r| r * speed);
-    let mut rot = rot_of(sigma, speed);
-    for _ in 0..8 {
-        let exact = shortening_exact(dt, rot.max(0.0), fit.alpha);
-        let Ok((v, se, s, kk)) = fit_speed_with(&segs, dt, &exact, k) else {
-            break;
-        };
-        let settled = (s - sigma).abs() <= 1e-4 * s.max(sigma) || s.max(sigma) == 0.0;
-        (sigma, speed, k, se_parts) = (s, v, kk, se);
-        rot = rot_of(sigma, speed);
-        if settled {
-            break;
-        }
-    }
+    let (sigma, speed, k, se_parts, rot) = settle_noise(&segs, dt, &fit, tau2);
     // Delete-one-track jackknife of the whole chain: each track's chord sums leave the
     // regression, and its share of the HMM's stay-increment sums leaves tau^2 and
     // alpha (posteriors held at the pooled fit: the one-step jackknife), so that the
@@ -985,6 +967,63 @@ pub fn fit_pooled(
     fit.rot_noise = (rot > 0.0).then_some(rot);
     fit.speed_lag_frames = k;
     Ok(fit)
+}
+
+/// sigma, D_R and v of a chord fit made consistent with one another: the first speed
+/// regression ignores the heading's wander and so misreads the localisation intercept
+/// (sigma 0 at a noise of 3 % of a frame's step), D_R then keeps the localisation
+/// share of tau^2 and over-corrects the chords' shortening, which biases v up. Here
+/// D_R = (tau^2 - 4 sigma^2 / (c v dt)^2) / (2 dt (M - c/3)) and the regression with
+/// the exact shortening at that D_R are iterated until sigma settles (at most eight
+/// rounds). Returns (sigma, v, lag scale, v's standard error from eight parts, D_R).
+fn settle_noise(
+    segs: &[Segment],
+    dt: f64,
+    fit: &LikelihoodFit,
+    tau2: f64,
+) -> (f64, f64, usize, Option<f64>, f64) {
+    let (c, m) = (fit.chord as f64, fit.spacing as f64);
+    let rot_of = |sigma: f64, speed: f64| {
+        let pos_var = 4.0 * sigma * sigma / (c * speed * dt).powi(2);
+        (tau2 - pos_var) / (2.0 * dt * (m - c / 3.0))
+    };
+    let (mut sigma, mut speed, mut k) = (fit.pos_noise, fit.speed, fit.speed_lag_frames);
+    let mut se_parts = fit.rel_se_speed.map(|r| r * speed);
+    let mut rot = rot_of(sigma, speed);
+    for _ in 0..8 {
+        let exact = shortening_exact(dt, rot.max(0.0), fit.alpha);
+        let Ok((v, se, s, kk)) = fit_speed_with(segs, dt, &exact, k) else {
+            break;
+        };
+        let settled = (s - sigma).abs() <= 1e-4 * s.max(sigma) || s.max(sigma) == 0.0;
+        (sigma, speed, k, se_parts) = (s, v, kk, se);
+        rot = rot_of(sigma, speed);
+        if settled {
+            break;
+        }
+    }
+    (sigma, speed, k, se_parts, rot)
+}
+
+/// A per-track chord fit with [`settle_noise`]'s sigma, D_R and v (the interval of v
+/// from the eight parts, as before).
+fn settled_track_fit(
+    segs: &[Segment],
+    dt: f64,
+    mut fit: LikelihoodFit,
+    tau2: f64,
+) -> LikelihoodFit {
+    let (sigma, speed, k, se, rot) = settle_noise(segs, dt, &fit, tau2);
+    let z = 1.959964;
+    fit.speed = speed;
+    fit.rel_se_speed = se.map(|s| s / speed);
+    fit.speed_ci = fit
+        .rel_se_speed
+        .map(|r| (speed * (-z * r).exp(), speed * (z * r).exp()));
+    fit.pos_noise = sigma;
+    fit.rot_noise = (rot > 0.0).then_some(rot);
+    fit.speed_lag_frames = k;
+    fit
 }
 
 /// The 97.5 % quantile of Student's t with `nu` degrees of freedom (Cornish-Fisher
@@ -1113,16 +1152,8 @@ pub fn heading_increment_information(
     out
 }
 
-fn fit_chords(
-    segments: &[Segment],
-    dt: f64,
-    opts: &LikelihoodOptions,
-) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
-    fit_chords_var(segments, dt, opts).map(|(f, _)| f)
-}
-
-/// [`fit_chords`] and the fitted increment noise variance tau^2 (rad^2), which
-/// [`fit_pooled`] splits again into rotational and localisation shares.
+/// The chord-increment HMM fit and the fitted increment noise variance tau^2 (rad^2),
+/// which [`settle_noise`] splits again into rotational and localisation shares.
 fn fit_chords_var(
     segments: &[Segment],
     dt: f64,
