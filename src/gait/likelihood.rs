@@ -46,9 +46,10 @@
 //! c + b L + a L^2 (1 - ...) gives v = sqrt(a) / dt free of localisation noise (c =
 //! 4 sigma^2, which also yields sigma) and of translational diffusion (b). Its standard
 //! error comes from the spread of the same fit over eight consecutive parts of a track.
-//! Pooled fits ([`fit_pooled`]) go further, since their narrow intervals expose biases
-//! a single track hides: sigma, D_R and v are iterated to agree, the shortening is the
-//! exact one, and v's interval is a jackknife over the tracks.
+//! A chord fit reported as the result then has sigma, D_R and v iterated to agree, with
+//! the exact shortening (the first regression's sigma is 0 at a noise of 3 % of a
+//! step); pooled fits ([`fit_pooled`]), whose narrow intervals expose biases a single
+//! track hides, also take v's interval from a jackknife over the tracks.
 //!
 //! ## Accuracy (tests and BENCHMARKS.md)
 //! Over the paper's two regimes, D_R / alpha = 0 .. 0.4 and localisation noise of 3 %
@@ -832,20 +833,23 @@ pub fn fit_likelihood_checked(
     dt: f64,
     opts: &LikelihoodOptions,
 ) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
-    let chords = fit_chords(segments, dt, opts)?;
+    let (chords, tau2) = fit_chords_var(segments, dt, opts)?;
+    // The state-space fit starts from the chord fit as it comes; a chord fit reported
+    // as the result gets the consistent sigma, D_R and v.
+    let settled = |f: LikelihoodFit| settled_track_fit(segments, dt, f, tau2);
     match opts.model {
-        LikelihoodModel::Chords => Ok(chords),
+        LikelihoodModel::Chords => Ok(settled(chords)),
         LikelihoodModel::StateSpace => {
             super::kalman::fit_state_space(segments, dt, &chords, &Default::default())
         }
         LikelihoodModel::Auto => {
             if super::kalman::auto_prefers_state_space(segments, dt, &chords) {
-                Ok(
-                    super::kalman::fit_state_space(segments, dt, &chords, &Default::default())
-                        .unwrap_or(chords),
-                )
+                match super::kalman::fit_state_space(segments, dt, &chords, &Default::default()) {
+                    Ok(ss) => Ok(ss),
+                    Err(_) => Ok(settled(chords)),
+                }
             } else {
-                Ok(chords)
+                Ok(settled(chords))
             }
         }
     }
@@ -853,16 +857,12 @@ pub fn fit_likelihood_checked(
 
 /// The pooled fit of several tracks (each given as its segments): the chord HMM of
 /// [`fit_likelihood_checked`] over all their segments with shared parameters, then two
-/// things a single short track cannot afford but a pool needs, because its intervals
-/// are narrow enough for small biases to matter:
+/// things a pool needs because its intervals are narrow enough for small biases to
+/// matter:
 ///
-/// * sigma, D_R and v are made consistent with one another. The first speed regression
-///   ignores the heading's wander and so misreads the localisation intercept (sigma
-///   came out 0 at a noise of 3 % of a frame's step); D_R then keeps the localisation
-///   share of tau^2, over-corrects the chord shortening and biases v up by 3e-4 to
-///   5e-4, several times a pool's standard error. Here
-///   D_R = (tau^2 - 4 sigma^2 / (c v dt)^2) / (2 dt (M - c/3)) and the regression
-///   with that D_R are iterated until sigma settles.
+/// * sigma, D_R and v are made consistent with one another (`settle_noise`, as for a
+///   single track's chord fit): without it v was biased up by 3e-4 to 5e-4, several
+///   times a pool's standard error.
 /// * v's interval is a delete-one-track jackknife (Student t quantile with tracks - 1
 ///   degrees of freedom) when at least 8 tracks contribute: tracks are the independent
 ///   units of a pool, and the left-out track also leaves the D_R and alpha that
@@ -898,25 +898,7 @@ pub fn fit_pooled(
         }
     }
     let (c, m) = (fit.chord as f64, fit.spacing as f64);
-    let rot_of = |sigma: f64, speed: f64| {
-        let pos_var = 4.0 * sigma * sigma / (c * speed * dt).powi(2);
-        (tau2 - pos_var) / (2.0 * dt * (m - c / 3.0))
-    };
-    let (mut sigma, mut speed, mut k) = (fit.pos_noise, fit.speed, fit.speed_lag_frames);
-    let mut se_parts = fit.rel_se_speed.map(|r| r * speed);
-    let mut rot = rot_of(sigma, speed);
-    for _ in 0..8 {
-        let exact = shortening_exact(dt, rot.max(0.0), fit.alpha);
-        let Ok((v, se, s, kk)) = fit_speed_with(&segs, dt, &exact, k) else {
-            break;
-        };
-        let settled = (s - sigma).abs() <= 1e-4 * s.max(sigma) || s.max(sigma) == 0.0;
-        (sigma, speed, k, se_parts) = (s, v, kk, se);
-        rot = rot_of(sigma, speed);
-        if settled {
-            break;
-        }
-    }
+    let (sigma, speed, k, se_parts, rot) = settle_noise(&segs, dt, &fit, tau2);
     // Delete-one-track jackknife of the whole chain: each track's chord sums leave the
     // regression, and its share of the HMM's stay-increment sums leaves tau^2 and
     // alpha (posteriors held at the pooled fit: the one-step jackknife), so that the
@@ -987,6 +969,63 @@ pub fn fit_pooled(
     Ok(fit)
 }
 
+/// sigma, D_R and v of a chord fit made consistent with one another: the first speed
+/// regression ignores the heading's wander and so misreads the localisation intercept
+/// (sigma 0 at a noise of 3 % of a frame's step), D_R then keeps the localisation
+/// share of tau^2 and over-corrects the chords' shortening, which biases v up. Here
+/// D_R = (tau^2 - 4 sigma^2 / (c v dt)^2) / (2 dt (M - c/3)) and the regression with
+/// the exact shortening at that D_R are iterated until sigma settles (at most eight
+/// rounds). Returns (sigma, v, lag scale, v's standard error from eight parts, D_R).
+fn settle_noise(
+    segs: &[Segment],
+    dt: f64,
+    fit: &LikelihoodFit,
+    tau2: f64,
+) -> (f64, f64, usize, Option<f64>, f64) {
+    let (c, m) = (fit.chord as f64, fit.spacing as f64);
+    let rot_of = |sigma: f64, speed: f64| {
+        let pos_var = 4.0 * sigma * sigma / (c * speed * dt).powi(2);
+        (tau2 - pos_var) / (2.0 * dt * (m - c / 3.0))
+    };
+    let (mut sigma, mut speed, mut k) = (fit.pos_noise, fit.speed, fit.speed_lag_frames);
+    let mut se_parts = fit.rel_se_speed.map(|r| r * speed);
+    let mut rot = rot_of(sigma, speed);
+    for _ in 0..8 {
+        let exact = shortening_exact(dt, rot.max(0.0), fit.alpha);
+        let Ok((v, se, s, kk)) = fit_speed_with(segs, dt, &exact, k) else {
+            break;
+        };
+        let settled = (s - sigma).abs() <= 1e-4 * s.max(sigma) || s.max(sigma) == 0.0;
+        (sigma, speed, k, se_parts) = (s, v, kk, se);
+        rot = rot_of(sigma, speed);
+        if settled {
+            break;
+        }
+    }
+    (sigma, speed, k, se_parts, rot)
+}
+
+/// A per-track chord fit with [`settle_noise`]'s sigma, D_R and v (the interval of v
+/// from the eight parts, as before).
+fn settled_track_fit(
+    segs: &[Segment],
+    dt: f64,
+    mut fit: LikelihoodFit,
+    tau2: f64,
+) -> LikelihoodFit {
+    let (sigma, speed, k, se, rot) = settle_noise(segs, dt, &fit, tau2);
+    let z = 1.959964;
+    fit.speed = speed;
+    fit.rel_se_speed = se.map(|s| s / speed);
+    fit.speed_ci = fit
+        .rel_se_speed
+        .map(|r| (speed * (-z * r).exp(), speed * (z * r).exp()));
+    fit.pos_noise = sigma;
+    fit.rot_noise = (rot > 0.0).then_some(rot);
+    fit.speed_lag_frames = k;
+    fit
+}
+
 /// The 97.5 % quantile of Student's t with `nu` degrees of freedom (Cornish-Fisher
 /// expansion about the normal quantile; within 4e-3 of the exact value from 5 degrees
 /// of freedom up, 0.02 low at 3): the two-sided 95 % factor for a standard error
@@ -999,16 +1038,122 @@ pub(crate) fn t_quantile_975(nu: f64) -> f64 {
         + (3.0 * z7 + 19.0 * z5 + 17.0 * z3 - 15.0 * z) / (384.0 * nu.powi(3))
 }
 
-fn fit_chords(
-    segments: &[Segment],
-    dt: f64,
-    opts: &LikelihoodOptions,
-) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
-    fit_chords_var(segments, dt, opts).map(|(f, _)| f)
+/// The HMM of the parameters (mu, ln lambda, ln var) at spacing `delta` seconds.
+fn hmm_of(p: [f64; 3], delta: f64) -> Hmm {
+    Hmm {
+        mu: p[0],
+        var: p[2].exp(),
+        q: 0.5 * (1.0 - (-2.0 * p[1].exp() * delta).exp()),
+    }
 }
 
-/// [`fit_chords`] and the fitted increment noise variance tau^2 (rad^2), which
-/// [`fit_pooled`] splits again into rotational and localisation shares.
+/// Newton steps on the exact log-likelihood from the EM result `h` (log-likelihood
+/// `ll`), with backtracking that keeps mu positive and the variance on its floor;
+/// returns (mu, ln lambda, ln var) and the log-likelihood there.
+fn polish(chains: &[Vec<f64>], h: Hmm, ll: f64, delta: f64, rel_floor: f64) -> ([f64; 3], f64) {
+    let n: usize = chains.iter().map(|c| c.len()).sum();
+    let f = |p: [f64; 3]| loglik(chains, hmm_of(p, delta));
+    let lam0 = -(1.0 - 2.0 * h.q).ln() / (2.0 * delta);
+    let mut params = [h.mu, lam0.ln(), h.var.ln()];
+    let mut ll = ll;
+    for _ in 0..6 {
+        let ll_before = ll;
+        let (g, hs) = grad_hess(&f, params, ll);
+        let Some(step) = (-hs).lu().solve(&g) else {
+            break;
+        };
+        let mut t = 1.0;
+        let mut improved = false;
+        for _ in 0..6 {
+            let cand = [
+                params[0] + t * step[0],
+                params[1] + t * step[1],
+                params[2] + t * step[2],
+            ];
+            let floor_ok = cand[2].exp() >= rel_floor * cand[0] * cand[0];
+            if cand[0] > 0.0 && floor_ok {
+                let lc = f(cand);
+                if lc > ll {
+                    params = cand;
+                    ll = lc;
+                    improved = true;
+                    break;
+                }
+            }
+            t *= 0.5;
+        }
+        if !improved || ll - ll_before < 1e-8 * n as f64 {
+            break;
+        }
+    }
+    (params, ll)
+}
+
+/// The two-state switching model fitted to heading increments given directly (for
+/// instance the true heading of a simulation, or a heading read from body shape),
+/// spaced `delta` seconds apart, one chain per run: the HMM, EM and Newton steps of the
+/// chord fit without the chords. The information-bound measurements of the pooled fit
+/// (BENCHMARKS.md, issue 10 item 5) use it on the simulated heading at every frame,
+/// where the HMM is the exact likelihood up to a second switch inside a frame.
+/// `None` with fewer than 8 increments.
+pub fn fit_heading_increments(
+    chains: &[Vec<f64>],
+    delta: f64,
+    opts: &LikelihoodOptions,
+) -> Option<HeadingIncrementFit> {
+    let (h, ll, ..) = fit_chains(chains, 0.0, 2, opts)?;
+    let (p, ll) = polish(chains, h, ll, delta, 0.0);
+    Some(HeadingIncrementFit {
+        alpha: p[0] / delta,
+        lambda: p[1].exp(),
+        noise_var: p[2].exp(),
+        log_likelihood: ll,
+    })
+}
+
+/// [`fit_heading_increments`]' result: turning rate alpha (rad/s), switching rate
+/// lambda (1/s), the increment noise variance (rad^2; 2 D_R delta for a noise-free
+/// heading) and the maximised log-likelihood.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct HeadingIncrementFit {
+    pub alpha: f64,
+    pub lambda: f64,
+    pub noise_var: f64,
+    pub log_likelihood: f64,
+}
+
+/// Observed information (minus the Hessian of the exact HMM log-likelihood, by central
+/// differences) of heading increments spaced `delta` s apart at (alpha, lambda,
+/// noise_var), in the log parameters (ln alpha, ln lambda, ln noise_var). Its mean over
+/// draws at the true parameters is the Fisher information, whose inverse bounds the
+/// covariance of any unbiased estimator (Cramer-Rao); the variance bound of
+/// ln gamma = ln alpha - ln lambda is then C_00 + C_11 - 2 C_01. Log parameters make
+/// the bound directly comparable with the scatter of ln(estimate / truth).
+pub fn heading_increment_information(
+    chains: &[Vec<f64>],
+    delta: f64,
+    alpha: f64,
+    lambda: f64,
+    noise_var: f64,
+) -> [[f64; 3]; 3] {
+    let f = |p: [f64; 3]| loglik(chains, hmm_of(p, delta));
+    let mu = alpha * delta;
+    let p = [mu, lambda.ln(), noise_var.ln()];
+    let (g, h) = grad_hess(&f, p, f(p));
+    // d/d ln mu = mu d/d mu, so d^2/d(ln mu)^2 = mu^2 f'' + mu f'.
+    let scale = [mu, 1.0, 1.0];
+    let mut out = [[0.0; 3]; 3];
+    for i in 0..3 {
+        for j in 0..3 {
+            out[i][j] = -h[(i, j)] * scale[i] * scale[j];
+        }
+    }
+    out[0][0] -= mu * g[0];
+    out
+}
+
+/// The chord-increment HMM fit and the fitted increment noise variance tau^2 (rad^2),
+/// which [`settle_noise`] splits again into rotational and localisation shares.
 fn fit_chords_var(
     segments: &[Segment],
     dt: f64,
@@ -1102,45 +1247,9 @@ fn fit_chords_var(
     };
     // Polish to the exact maximum (the EM update ignores the switching increments'
     // dependence on mu) by Newton steps in (mu, ln lambda, ln var).
-    let to_hmm = |p: [f64; 3]| Hmm {
-        mu: p[0],
-        var: p[2].exp(),
-        q: 0.5 * (1.0 - (-2.0 * p[1].exp() * delta).exp()),
-    };
+    let to_hmm = |p: [f64; 3]| hmm_of(p, delta);
     let f = |p: [f64; 3]| loglik(&chains, to_hmm(p));
-    let lam0 = -(1.0 - 2.0 * h.q).ln() / (2.0 * delta);
-    let mut params = [h.mu, lam0.ln(), h.var.ln()];
-    let mut ll = ll;
-    for _ in 0..6 {
-        let ll_before = ll;
-        let (g, hs) = grad_hess(&f, params, ll);
-        let Some(step) = (-hs).lu().solve(&g) else {
-            break;
-        };
-        let mut t = 1.0;
-        let mut improved = false;
-        for _ in 0..6 {
-            let cand = [
-                params[0] + t * step[0],
-                params[1] + t * step[1],
-                params[2] + t * step[2],
-            ];
-            let floor_ok = cand[2].exp() >= rel_floor * cand[0] * cand[0];
-            if cand[0] > 0.0 && floor_ok {
-                let lc = f(cand);
-                if lc > ll {
-                    params = cand;
-                    ll = lc;
-                    improved = true;
-                    break;
-                }
-            }
-            t *= 0.5;
-        }
-        if !improved || ll - ll_before < 1e-8 * n as f64 {
-            break;
-        }
-    }
+    let (params, ll) = polish(&chains, h, ll, delta, rel_floor);
     let h = to_hmm(params);
     let lambda = params[1].exp();
     let alpha = h.mu / delta;
@@ -1401,6 +1510,51 @@ mod tests {
                 assert!((got - first).abs() < (dr * t).powi(2) / 10.0 + 1e-9);
             }
         }
+    }
+
+    /// Without switching (lambda ~ 0) and with the sign plain from the data (a chain's
+    /// summed drift is 30 of its noise sd's), the HMM is a Gaussian of mean mu and variance v, whose
+    /// observed information in ln mu and ln v is exact: mu^2 n / v - mu sum(x - mu) / v
+    /// and sum (x - mu)^2 / (2 v), with cross term mu sum(x - mu) / v.
+    #[test]
+    fn increment_information_is_the_gaussian_one_without_switching() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(7);
+        let (mu, var, delta): (f64, f64, f64) = (0.3, 0.04, 0.01);
+        let chains: Vec<Vec<f64>> = (0..5)
+            .map(|_| {
+                (0..400)
+                    .map(|_| {
+                        let z: f64 = StandardNormal.sample(&mut rng);
+                        mu + var.sqrt() * z
+                    })
+                    .collect()
+            })
+            .collect();
+        let x: Vec<f64> = chains.iter().flatten().copied().collect();
+        let n = x.len() as f64;
+        let s1: f64 = x.iter().map(|x| x - mu).sum();
+        let s2: f64 = x.iter().map(|x| (x - mu).powi(2)).sum();
+        let want = [
+            mu * mu * n / var - mu * s1 / var,
+            s2 / (2.0 * var),
+            mu * s1 / var,
+        ];
+        let got = heading_increment_information(&chains, delta, mu / delta, 1e-9, var);
+        for (k, (g, w)) in [got[0][0], got[2][2], got[0][2]]
+            .iter()
+            .zip(want)
+            .enumerate()
+        {
+            assert!((g - w).abs() < 2e-3 * want[0], "entry {k}: {g} against {w}");
+        }
+        // The fit on the same increments finds the Gaussian's own estimates.
+        let f = fit_heading_increments(&chains, delta, &Default::default()).unwrap();
+        let mean = x.iter().sum::<f64>() / n;
+        let v = x.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / n;
+        assert!((f.alpha * delta / mean - 1.0).abs() < 1e-3, "{f:?}");
+        assert!((f.noise_var / v - 1.0).abs() < 1e-2, "{f:?}");
     }
 
     /// Student's t 97.5 % quantiles from the tables.
