@@ -6,7 +6,10 @@
 //! cargo run --release --example gait_noise_floor -- [COUNT=12] [SEED=1] [MODEL=auto|chords|state-space]
 //!
 //! `state-space fits` counts the fits the state-space likelihood gave (all or none
-//! unless MODEL is auto); `no CI` the fits without an alpha, lambda or gamma interval.
+//! unless MODEL is auto); `profile CI` the fits whose intervals are profile-likelihood
+//! ones (the observed information was not negative definite); `no CI` the fits
+//! without an alpha, lambda or gamma interval. Each fit with profile or no intervals
+//! is listed on stderr (gait, noise, track index, the fit's note).
 use rayon::prelude::*;
 use std::io::Write;
 use tanglekit::gait::{self, likelihood, synth::*, tracks::Segment};
@@ -28,8 +31,11 @@ fn main() {
     let mut out = std::io::stdout().lock();
     let _ = writeln!(out, "{count} tracks of 120 s at {fps} frames/s, v = {speed} mm/s, alpha = {alpha} rad/s, D_R/alpha = {dr}, seed {seed}\n");
     let _ = writeln!(out, "likelihood model: {}\n", model.name());
-    let _ = writeln!(out, "| gamma | sigma / (v dt) | alpha | gamma | v | sigma | alpha CI covers | lambda CI covers | gamma CI covers | v CI covers | no fit | state-space fits | no CI |");
-    let _ = writeln!(out, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let _ = writeln!(out, "| gamma | sigma / (v dt) | alpha | gamma | v | sigma | alpha CI covers | lambda CI covers | gamma CI covers | v CI covers | no fit | state-space fits | profile CI | no CI |");
+    let _ = writeln!(
+        out,
+        "|---|---|---|---|---|---|---|---|---|---|---|---|---|---|"
+    );
     for gamma in [0.68, 0.36] {
         for frac in [0.0, 0.1, 0.2, 1.0 / 3.0] {
             let lambda = tanglekit::numbers::switching_rate(alpha, gamma);
@@ -48,7 +54,7 @@ fn main() {
             let mut r: [Vec<f64>; 4] = Default::default();
             let mut cover = [0usize; 4];
             let mut failed = 0;
-            let (mut n_ss, mut no_ci) = (0usize, 0usize);
+            let (mut n_ss, mut n_prof, mut no_ci) = (0usize, 0usize, 0usize);
             let inside = |ci: Option<(f64, f64)>, t: f64| ci.is_some_and(|(a, b)| a <= t && t <= b);
             // Fitted in parallel; each fit is deterministic, so the table is too.
             let fits: Vec<_> = trs
@@ -62,7 +68,7 @@ fn main() {
                     likelihood::fit_likelihood(&seg, 1.0 / fps, &opts)
                 })
                 .collect();
-            for f in fits {
+            for (k, f) in fits.into_iter().enumerate() {
                 let Some(f) = f else {
                     failed += 1;
                     continue;
@@ -80,6 +86,17 @@ fn main() {
                 n_ss += (f.model == likelihood::LikelihoodModel::StateSpace) as usize;
                 no_ci += (f.alpha_ci.is_none() || f.lambda_ci.is_none() || f.gamma_ci.is_none())
                     as usize;
+                n_prof += (f.intervals.method == gait::kalman::IntervalMethod::Profile) as usize;
+                if f.intervals.method != gait::kalman::IntervalMethod::Information {
+                    eprintln!(
+                        "gamma {gamma} sigma {frac:.2} track {k}: {} ({}); alpha {:?} lambda {:?} gamma {:?}",
+                        f.intervals.method.name(),
+                        f.intervals.note.as_deref().unwrap_or(""),
+                        f.alpha_ci,
+                        f.lambda_ci,
+                        f.gamma_ci
+                    );
+                }
             }
             let m = |v: &Vec<f64>| {
                 gait::median(v).map_or("-".to_string(), |x| format!("{:+.1} %", x * 100.0))
@@ -87,7 +104,7 @@ fn main() {
             let c = |k: usize| format!("{} / {count}", cover[k]);
             let _ = writeln!(
                 out,
-                "| {gamma} | {frac:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {failed} | {n_ss} | {no_ci} |",
+                "| {gamma} | {frac:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {failed} | {n_ss} | {n_prof} | {no_ci} |",
                 m(&r[0]),
                 m(&r[1]),
                 m(&r[2]),

@@ -443,27 +443,371 @@ fn grad_hess(
     (g, hs)
 }
 
+/// Damped Newton maximisation of `f` from `p` (log-likelihood `ll` there) over the
+/// coordinates not `pinned`, with floors `lo`: a coordinate at its floor is held
+/// there unless the likelihood rises inward. Returns the maximum, its log-likelihood,
+/// the iterations and whether it converged. Shared by the fit and its profiles
+/// (which pin the profiled coordinate and start from a neighbouring profile point).
+fn maximise(
+    f: &dyn Fn(&Vec5) -> f64,
+    mut p: Vec5,
+    mut ll: f64,
+    lo: &Vec5,
+    pinned: &[bool; NP],
+    max_iter: usize,
+    h: f64,
+) -> (Vec5, f64, usize, bool) {
+    let clamp_lo = |mut p: Vec5| {
+        for i in 0..NP {
+            p[i] = p[i].max(lo[i]);
+        }
+        p
+    };
+    let mut iters = 0;
+    let mut converged = false;
+    let mut damping = 1e-3;
+    let mut fixed = [false; NP];
+    for it in 0..max_iter {
+        iters = it + 1;
+        for i in 0..NP {
+            fixed[i] = pinned[i] || p[i] <= lo[i] + 1e-9;
+        }
+        let (g, hs) = grad_hess(f, &p, ll, h, &fixed);
+        // Free a parameter at its floor when the likelihood rises inward.
+        for i in 0..NP {
+            if fixed[i] && !pinned[i] {
+                let mut a = p;
+                a[i] += h;
+                if f(&a) > ll {
+                    fixed[i] = false;
+                }
+            }
+        }
+        let (g, hs) = if fixed.iter().any(|&x| !x)
+            && fixed
+                .iter()
+                .zip(0..NP)
+                .any(|(&x, i)| !x && p[i] <= lo[i] + 1e-9)
+        {
+            grad_hess(f, &p, ll, h, &fixed)
+        } else {
+            (g, hs)
+        };
+        let neg = -hs;
+        let mut improved = false;
+        let mut decrement = f64::INFINITY;
+        for _ in 0..12 {
+            let mut m = neg;
+            let scale = (0..NP).map(|i| neg[(i, i)].abs()).fold(1e-12, f64::max);
+            for i in 0..NP {
+                m[(i, i)] += damping * scale;
+            }
+            let Some(ch) = m.cholesky() else {
+                damping = (damping * 10.0).max(1e-6);
+                continue;
+            };
+            let mut step = ch.solve(&g);
+            for i in 0..NP {
+                if fixed[i] {
+                    step[i] = 0.0;
+                }
+                step[i] = step[i].clamp(-1.0, 1.0);
+            }
+            decrement = 0.5 * g.dot(&step);
+            let cand = clamp_lo(p + step);
+            let lc = f(&cand);
+            if lc > ll {
+                p = cand;
+                let gain = lc - ll;
+                ll = lc;
+                improved = true;
+                damping = (damping * 0.3).max(1e-9);
+                if gain < 1e-6 {
+                    decrement = 0.0;
+                }
+                break;
+            }
+            damping = (damping * 10.0).max(1e-6);
+        }
+        if !improved || decrement < 1e-5 {
+            converged = decrement < 1e-3 || !improved && g.norm() < 1e-2;
+            break;
+        }
+    }
+    (p, ll, iters, converged)
+}
+
+/// How a fit's 95 % intervals were obtained, for the report (gait.json
+/// `interval_method`, `interval_note`): an absent interval always has a reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum IntervalMethod {
+    /// The observed information at the maximum (and, for the state-space fit, the
+    /// wider of it and the robust sandwich variance).
+    #[default]
+    Information,
+    /// Profile likelihood: the parameter's values where twice the log-likelihood
+    /// maximised over the others falls 3.84 (chi-squared, 1 df, 95 %) below the
+    /// maximum. Used where the information is not negative definite.
+    Profile,
+    /// No interval for alpha, lambda or gamma.
+    None,
+}
+
+impl IntervalMethod {
+    /// The name gait.json gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            IntervalMethod::Information => "information",
+            IntervalMethod::Profile => "profile",
+            IntervalMethod::None => "none",
+        }
+    }
+}
+
+/// The method of a fit's intervals and, whenever an interval is absent or not from
+/// the information, why.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Intervals {
+    pub method: IntervalMethod,
+    pub note: Option<String>,
+}
+
+impl Intervals {
+    /// Intervals from the observed information, or none (with the reason) when it was
+    /// not negative definite.
+    pub fn information(ok: bool) -> Intervals {
+        if ok {
+            Intervals::default()
+        } else {
+            Intervals {
+                method: IntervalMethod::None,
+                note: Some(
+                    "the observed information is not negative definite at the maximum; no profile-likelihood interval for this model"
+                        .into(),
+                ),
+            }
+        }
+    }
+}
+
+/// chi-squared quantile (1 degree of freedom, 95 %): the profile interval's drop in
+/// twice the log-likelihood.
+const PROFILE_CRIT: f64 = 3.841_458_820_694_124;
+
+/// How far from the estimate (on the log scale) a profile searches for its ends:
+/// beyond a factor e^6 (~400) an end is reported unbounded.
+const PROFILE_CAP: f64 = 6.0;
+
+/// A profile point this far (log-likelihood units) above the fit's maximum restarts
+/// the fit from it: the fit had stopped at a saddle or on a ridge, which is where the
+/// information is not negative definite (on the noise-floor tracks, by hundreds).
+const PROFILE_RESTART_GAIN: f64 = 0.05;
+
+/// Restarts of the fit from a higher profile point, at most.
+const MAX_RESTARTS: usize = 3;
+
+/// What a profile interval is for: a log parameter, or ln gamma = ln alpha - ln lambda
+/// - ln 2 pi (profiled in the coordinates (ln alpha - ln lambda, ln lambda, ...)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Target {
+    Coord(usize),
+    LogGamma,
+}
+
+impl Target {
+    fn to_p(self, q: &Vec5) -> Vec5 {
+        let mut p = *q;
+        if self == Target::LogGamma {
+            p[0] = q[0] + q[1];
+        }
+        p
+    }
+    fn from_p(self, p: &Vec5) -> Vec5 {
+        let mut q = *p;
+        if self == Target::LogGamma {
+            q[0] = p[0] - p[1];
+        }
+        q
+    }
+    /// The pinned coordinate of q.
+    fn index(self) -> usize {
+        match self {
+            Target::Coord(i) => i,
+            Target::LogGamma => 0,
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            Target::Coord(0) => "alpha",
+            Target::Coord(1) => "lambda",
+            Target::Coord(2) => "v",
+            Target::Coord(3) => "D_R",
+            Target::Coord(_) => "sigma",
+            Target::LogGamma => "gamma",
+        }
+    }
+}
+
+/// One end of a profile interval, as t - t_hat on the log scale.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum End {
+    At(f64),
+    /// 2 (l_max - l_profile) stayed below 3.84 out to [`PROFILE_CAP`].
+    Unbounded,
+}
+
+/// The profile log-likelihood at t (the target's log value) maximised over the other
+/// coordinates from `warm` (q coordinates); returns the maximiser and its value.
+fn profile_point(
+    f: &dyn Fn(&Vec5) -> f64,
+    lo: &Vec5,
+    target: Target,
+    t: f64,
+    warm: &Vec5,
+    h: f64,
+) -> (Vec5, f64) {
+    let g = |q: &Vec5| f(&target.to_p(q));
+    let k = target.index();
+    let mut q = *warm;
+    q[k] = t;
+    let mut pinned = [false; NP];
+    pinned[k] = true;
+    let l0 = g(&q);
+    let (q, l, _, _) = maximise(&g, q, l0, lo, &pinned, 20, h);
+    if std::env::var("PROFDBG").is_ok() {
+        eprintln!("profile {target:?} t {t:.4} l {l:.3} q {:?}", q.as_slice());
+    }
+    (q, l)
+}
+
+/// Both ends of the 95 % profile interval of `target` about the maximum `p_hat`
+/// (log-likelihood `l_hat`): outward steps from the estimate (the first
+/// `first_step` on the log scale, then 1.6 times longer each) until twice the drop
+/// reaches 3.84, then Illinois regula falsi on the signed root of the drop, which is
+/// linear in t where the profile is quadratic, to |drop - 3.84| < 0.01. Each point
+/// starts from its neighbour's maximiser. Also returns the highest profile value
+/// met (above `l_hat` means the fit had not reached the maximum). With `restart`,
+/// a profile point more than [`PROFILE_RESTART_GAIN`] above `l_hat` ends the search
+/// and is returned as `Err` (log parameters and log-likelihood), to restart the fit
+/// from.
+#[allow(clippy::too_many_arguments)]
+fn profile_interval(
+    f: &dyn Fn(&Vec5) -> f64,
+    lo: &Vec5,
+    p_hat: &Vec5,
+    l_hat: f64,
+    target: Target,
+    first_step: f64,
+    h: f64,
+    restart: bool,
+) -> Result<([End; 2], f64), (Vec5, f64)> {
+    let q_hat = target.from_p(p_hat);
+    let k = target.index();
+    let t_hat = q_hat[k];
+    let root = |l: f64| (2.0 * (l_hat - l)).max(0.0).sqrt();
+    let want = PROFILE_CRIT.sqrt();
+    let mut l_best = l_hat;
+    let mut ends = [End::Unbounded; 2];
+    for (side, end) in [-1.0f64, 1.0].into_iter().zip(ends.iter_mut()) {
+        let (mut t_in, mut q_in, mut r_in) = (t_hat, q_hat, 0.0);
+        let mut step = first_step.clamp(0.02, 1.5);
+        let mut bracket = None;
+        while (t_in - t_hat).abs() < PROFILE_CAP {
+            let t = t_hat + side * ((t_in - t_hat).abs() + step).min(PROFILE_CAP);
+            let (q, l) = profile_point(f, lo, target, t, &q_in, h);
+            if restart && l > l_hat + PROFILE_RESTART_GAIN {
+                return Err((target.to_p(&q), l));
+            }
+            l_best = l_best.max(l);
+            let r = root(l);
+            if !l.is_finite() || r >= want {
+                bracket = Some((t, q, if l.is_finite() { r } else { f64::INFINITY }));
+                break;
+            }
+            (t_in, q_in, r_in) = (t, q, r);
+            step *= 1.6;
+        }
+        let Some((mut t_out, mut q_out, mut r_out)) = bracket else {
+            continue;
+        };
+        let mut t_best = if (r_out - want).abs() < (r_in - want).abs() {
+            t_out
+        } else {
+            t_in
+        };
+        let (mut keep_in, mut keep_out) = (0, 0);
+        for _ in 0..14 {
+            if (t_out - t_in).abs() < 1e-5 {
+                break;
+            }
+            // Illinois: halve the weight of an end kept twice running.
+            let (wi, wo) = (
+                (r_in - want) * 0.5f64.powi(keep_in.max(1) - 1),
+                (r_out - want) * 0.5f64.powi(keep_out.max(1) - 1),
+            );
+            let frac = if r_out.is_finite() {
+                (wi / (wi - wo)).clamp(0.02, 0.98)
+            } else {
+                0.5
+            };
+            let t = t_in + frac * (t_out - t_in);
+            let warm = if frac < 0.5 { q_in } else { q_out };
+            let (q, l) = profile_point(f, lo, target, t, &warm, h);
+            if restart && l > l_hat + PROFILE_RESTART_GAIN {
+                return Err((target.to_p(&q), l));
+            }
+            l_best = l_best.max(l);
+            let r = if l.is_finite() {
+                root(l)
+            } else {
+                f64::INFINITY
+            };
+            t_best = t;
+            if (r * r - PROFILE_CRIT).abs() < 0.01 {
+                break;
+            }
+            if r < want {
+                (t_in, q_in, r_in) = (t, q, r);
+                keep_in = 0;
+                keep_out += 1;
+            } else {
+                (t_out, q_out, r_out) = (t, q, r);
+                keep_out = 0;
+                keep_in += 1;
+            }
+        }
+        *end = End::At(t_best - t_hat);
+    }
+    Ok((ends, l_best))
+}
+
 /// Options of the state-space fit.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct KalmanOptions {
+pub struct KalmanOptions {
     /// Newton iterations at most.
     pub max_iter: usize,
+    /// Profile-likelihood intervals for every parameter, not only where the observed
+    /// information fails (about 3 times the fit's cost; BENCHMARKS.md).
+    pub profile_all: bool,
 }
 
 impl Default for KalmanOptions {
     fn default() -> Self {
-        KalmanOptions { max_iter: 40 }
+        KalmanOptions {
+            max_iter: 40,
+            profile_all: false,
+        }
     }
 }
 
-/// Fit the switching model with localisation noise to `segments` (frame interval `dt`),
-/// starting from the chord-increment fit `start` (its speed, sigma and rates).
-pub(crate) fn fit_state_space(
-    segments: &[Segment],
+/// The data and floors of a state-space fit started from `start`: which frames of
+/// each segment the likelihood counts (fixed by the start, the same for all
+/// parameters) and the floors of the log parameters.
+fn prepare<'a>(
+    segments: &'a [Segment],
     dt: f64,
     start: &LikelihoodFit,
-    opts: &KalmanOptions,
-) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
+) -> std::result::Result<(Data<'a>, Vec5), LikelihoodFailure> {
     let frames: usize = segments.iter().map(|s| s.len()).sum();
     let step0 = (start.speed * dt).max(1e-300);
     let sigma0 = start.pos_noise.max(0.02 * step0);
@@ -481,7 +825,6 @@ pub(crate) fn fit_state_space(
             frames,
         });
     }
-    let data = Data { segs, dt, n_obs };
     let lo = Vec5::from([
         f64::NEG_INFINITY,
         f64::NEG_INFINITY,
@@ -489,12 +832,31 @@ pub(crate) fn fit_state_space(
         (1e-8 / dt).ln(),
         (1e-4 * step0).ln(),
     ]);
-    let f = |p: &Vec5| {
-        if (0..NP).any(|i| p[i] < lo[i] - 1e-12) || p.iter().any(|v| !v.is_finite()) {
-            return f64::NEG_INFINITY;
-        }
-        loglik(&data, &Params::from_log(p), None)
-    };
+    Ok((Data { segs, dt, n_obs }, lo))
+}
+
+/// The log-likelihood at the log parameters `p`, minus infinity below a floor.
+fn objective(d: &Data, lo: &Vec5, p: &Vec5) -> f64 {
+    if (0..NP).any(|i| p[i] < lo[i] - 1e-12) || p.iter().any(|v| !v.is_finite()) {
+        return f64::NEG_INFINITY;
+    }
+    loglik(d, &Params::from_log(p), None)
+}
+
+/// Fit the switching model with localisation noise to `segments` (frame interval `dt`),
+/// starting from the chord-increment fit `start` (its speed, sigma and rates; from
+/// [`super::likelihood::fit_likelihood`] with [`super::likelihood::LikelihoodModel::Chords`]).
+pub fn fit_state_space(
+    segments: &[Segment],
+    dt: f64,
+    start: &LikelihoodFit,
+    opts: &KalmanOptions,
+) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
+    let frames: usize = segments.iter().map(|s| s.len()).sum();
+    let (data, lo) = prepare(segments, dt, start)?;
+    let step0 = (start.speed * dt).max(1e-300);
+    let sigma0 = start.pos_noise.max(0.02 * step0);
+    let f = |p: &Vec5| objective(&data, &lo, p);
     let clamp_lo = |mut p: Vec5| {
         for i in 0..NP {
             p[i] = p[i].max(lo[i]);
@@ -550,120 +912,197 @@ pub(crate) fn fit_state_space(
         }
     }
     let h = 2e-3;
-    let mut ll = best;
-    let mut iters = 0;
-    let mut converged = false;
-    let mut damping = 1e-3;
-    let mut fixed = [false; NP];
-    for it in 0..opts.max_iter {
-        iters = it + 1;
+    let (mut p, mut ll, mut iters, mut converged) =
+        maximise(&f, p, best, &lo, &[false; NP], opts.max_iter, h);
+    let mut restarts = 0;
+    let mut restart_notes: Vec<String> = Vec::new();
+    let (
+        fixed,
+        par,
+        gamma,
+        [alpha_ci, lambda_ci, speed_ci, gamma_ci, rot_noise_ci, pos_noise_ci],
+        rel_se_alpha,
+        rel_se_speed,
+        intervals,
+    ) = loop {
+        let mut fixed = [false; NP];
         for i in 0..NP {
             fixed[i] = p[i] <= lo[i] + 1e-9;
         }
         let (g, hs) = grad_hess(&f, &p, ll, h, &fixed);
-        // Free a parameter at its floor when the likelihood rises inward.
-        for i in 0..NP {
-            if fixed[i] {
-                let mut a = p;
-                a[i] += h;
-                if f(&a) > ll {
-                    fixed[i] = false;
-                }
+        let cov_model = (-hs)
+            .try_inverse()
+            .filter(|c| (0..NP).all(|i| c[(i, i)] > 0.0 && c[(i, i)].is_finite()));
+        // The wider of the model-based and the robust covariance (module doc, "Intervals").
+        let cov = cov_model.map(|cm| {
+            let cr = cm * robust_meat(&data, &p, h, &fixed) * cm;
+            let mut c = cm;
+            let d = |m: &Mat5, i: usize, j: usize| m[(i, i)] + m[(j, j)] - 2.0 * m[(i, j)];
+            for i in 0..NP {
+                c[(i, i)] = cm[(i, i)].max(cr[(i, i)]);
             }
+            // Keep the widened log gamma variance: scale the alpha-lambda covariance.
+            let want = d(&cm, 0, 1).max(d(&cr, 0, 1));
+            c[(0, 1)] = 0.5 * (c[(0, 0)] + c[(1, 1)] - want);
+            c[(1, 0)] = c[(0, 1)];
+            c
+        });
+        if !converged {
+            converged = (-hs)
+                .cholesky()
+                .is_some_and(|ch| 0.5 * g.dot(&ch.solve(&g)) < 1e-3);
         }
-        let (g, hs) = if fixed.iter().any(|&x| !x)
-            && fixed
-                .iter()
-                .zip(0..NP)
-                .any(|(&x, i)| !x && p[i] <= lo[i] + 1e-9)
-        {
-            grad_hess(&f, &p, ll, h, &fixed)
-        } else {
-            (g, hs)
+        let par = Params::from_log(&p);
+        let gamma = crate::numbers::chirality_number(par.alpha, par.lambda);
+        let z = 1.959964;
+        let ci = |est: f64, var: f64| {
+            let s = var.sqrt();
+            (var > 0.0 && s.is_finite()).then(|| (est * (-z * s).exp(), est * (z * s).exp()))
         };
-        let neg = -hs;
-        let mut improved = false;
-        let mut decrement = f64::INFINITY;
-        for _ in 0..12 {
-            let mut m = neg;
-            let scale = (0..NP).map(|i| neg[(i, i)].abs()).fold(1e-12, f64::max);
-            for i in 0..NP {
-                m[(i, i)] += damping * scale;
+        let se = |i: usize| cov.as_ref().filter(|_| !fixed[i]).map(|c| c[(i, i)]);
+        let mut alpha_ci = se(0).and_then(|v| ci(par.alpha, v));
+        let mut lambda_ci = se(1).and_then(|v| ci(par.lambda, v));
+        let mut speed_ci = se(2).and_then(|v| ci(par.speed, v));
+        let mut rot_noise_ci = se(3).and_then(|v| ci(par.rot, v));
+        let mut pos_noise_ci = se(4).and_then(|v| ci(par.sigma, v));
+        let mut gamma_ci = cov
+            .as_ref()
+            .and_then(|c| ci(gamma, c[(0, 0)] + c[(1, 1)] - 2.0 * c[(0, 1)]));
+        let mut rel_se_alpha = se(0).map(f64::sqrt);
+        let mut rel_se_speed = se(2).map(f64::sqrt);
+        let mut notes = restart_notes.clone();
+        let mut method = IntervalMethod::Information;
+        let mut restart = None;
+        // Profile intervals where the information gave none (module doc, "Intervals").
+        let missing = [
+            alpha_ci.is_none(),
+            lambda_ci.is_none(),
+            speed_ci.is_none(),
+            gamma_ci.is_none(),
+            rot_noise_ci.is_none() && !fixed[3],
+            pos_noise_ci.is_none() && !fixed[4],
+        ];
+        if opts.profile_all || missing.iter().any(|&m| m) {
+            method = IntervalMethod::Profile;
+            notes.push(if opts.profile_all {
+                "profile-likelihood intervals (asked for)".to_string()
+            } else {
+                "profile-likelihood intervals: the observed information is not negative definite at the maximum".to_string()
+            });
+            let targets = [
+                (Target::Coord(0), par.alpha, &mut alpha_ci),
+                (Target::Coord(1), par.lambda, &mut lambda_ci),
+                (Target::Coord(2), par.speed, &mut speed_ci),
+                (Target::LogGamma, gamma, &mut gamma_ci),
+                (Target::Coord(3), par.rot, &mut rot_noise_ci),
+                (Target::Coord(4), par.sigma, &mut pos_noise_ci),
+            ];
+            let mut l_best = ll;
+            let mut log_width = [None; 6];
+            for (j, (target, est, out)) in targets.into_iter().enumerate() {
+                if !(opts.profile_all || missing[j]) || j >= 4 && fixed[j - 1] {
+                    continue;
+                }
+                // First step: the conditional sd where the curvature is negative.
+                let k = target.index();
+                let hq = if target == Target::LogGamma {
+                    hs[(0, 0)] + hs[(1, 1)] + 2.0 * hs[(0, 1)]
+                } else {
+                    hs[(k, k)]
+                };
+                let step = if hq < 0.0 { 1.96 / (-hq).sqrt() } else { 0.25 };
+                let (ends, lb) = match profile_interval(
+                    &f,
+                    &lo,
+                    &p,
+                    ll,
+                    target,
+                    step,
+                    h,
+                    restarts < MAX_RESTARTS,
+                ) {
+                    Ok(r) => r,
+                    Err(better) => {
+                        restart = Some(better);
+                        break;
+                    }
+                };
+                l_best = l_best.max(lb);
+                match ends {
+                    [End::At(a), End::At(b)] => {
+                        *out = Some((est * a.exp(), est * b.exp()));
+                        log_width[j] = Some(b - a);
+                    }
+                    _ => {
+                        *out = None;
+                        let which = match ends {
+                            [End::Unbounded, End::Unbounded] => "either end",
+                            [End::Unbounded, _] => "the lower end",
+                            _ => "the upper end",
+                        };
+                        notes.push(format!(
+                            "no {} interval: the profile likelihood does not fall by 1.92 at {which} within a factor {:.0} of the estimate",
+                            target.name(),
+                            PROFILE_CAP.exp()
+                        ));
+                    }
+                }
             }
-            let Some(ch) = m.cholesky() else {
-                damping = (damping * 10.0).max(1e-6);
+            // The loop number's interval propagates relative errors: the profile's
+            // half-width on the log scale over 1.96.
+            if let Some(w) = log_width[0] {
+                rel_se_alpha = Some(w / (2.0 * z));
+            }
+            if let Some(w) = log_width[2] {
+                rel_se_speed = Some(w / (2.0 * z));
+            }
+            if let Some((pb, lb)) = restart {
+                let (p1, l1, it1, c1) = maximise(&f, pb, lb, &lo, &[false; NP], opts.max_iter, h);
+                restarts += 1;
+                restart_notes.push(format!(
+                    "the fit stopped where the information is not negative definite; restarted from a profile point, the log-likelihood rose by {:.2}",
+                    l1 - ll
+                ));
+                (p, ll, iters, converged) = (p1, l1, iters + it1, c1);
                 continue;
-            };
-            let mut step = ch.solve(&g);
-            for i in 0..NP {
-                if fixed[i] {
-                    step[i] = 0.0;
-                }
-                step[i] = step[i].clamp(-1.0, 1.0);
             }
-            decrement = 0.5 * g.dot(&step);
-            let cand = clamp_lo(p + step);
-            let lc = f(&cand);
-            if lc > ll {
-                p = cand;
-                let gain = lc - ll;
-                ll = lc;
-                improved = true;
-                damping = (damping * 0.3).max(1e-9);
-                if gain < 1e-6 {
-                    decrement = 0.0;
-                }
-                break;
+            if l_best > ll + 0.05 {
+                notes.push(format!(
+                    "the profile met a log-likelihood {:.2} above the fit's: the fit may not be at the maximum",
+                    l_best - ll
+                ));
             }
-            damping = (damping * 10.0).max(1e-6);
+            if alpha_ci.is_none() || lambda_ci.is_none() || gamma_ci.is_none() {
+                method = IntervalMethod::None;
+            }
         }
-        if !improved || decrement < 1e-5 {
-            converged = decrement < 1e-3 || !improved && g.norm() < 1e-2;
-            break;
+        if fixed[3] {
+            notes.push("D_R at its floor (1e-8 rad^2 a frame): no D_R interval".into());
         }
-    }
-    for i in 0..NP {
-        fixed[i] = p[i] <= lo[i] + 1e-9;
-    }
-    let (g, hs) = grad_hess(&f, &p, ll, h, &fixed);
-    let cov_model = (-hs)
-        .try_inverse()
-        .filter(|c| (0..NP).all(|i| c[(i, i)] > 0.0 && c[(i, i)].is_finite()));
-    // The wider of the model-based and the robust covariance (module doc, "Intervals").
-    let cov = cov_model.map(|cm| {
-        let cr = cm * robust_meat(&data, &p, h, &fixed) * cm;
-        let mut c = cm;
-        let d = |m: &Mat5, i: usize, j: usize| m[(i, i)] + m[(j, j)] - 2.0 * m[(i, j)];
-        for i in 0..NP {
-            c[(i, i)] = cm[(i, i)].max(cr[(i, i)]);
+        if fixed[4] {
+            notes.push("sigma at its floor (1e-4 of a frame's step): no sigma interval".into());
         }
-        // Keep the widened log gamma variance: scale the alpha-lambda covariance.
-        let want = d(&cm, 0, 1).max(d(&cr, 0, 1));
-        c[(0, 1)] = 0.5 * (c[(0, 0)] + c[(1, 1)] - want);
-        c[(1, 0)] = c[(0, 1)];
-        c
-    });
-    if !converged {
-        converged = (-hs)
-            .cholesky()
-            .is_some_and(|ch| 0.5 * g.dot(&ch.solve(&g)) < 1e-3);
-    }
-    let par = Params::from_log(&p);
-    let gamma = crate::numbers::chirality_number(par.alpha, par.lambda);
-    let z = 1.959964;
-    let ci = |est: f64, var: f64| {
-        let s = var.sqrt();
-        (var > 0.0 && s.is_finite()).then(|| (est * (-z * s).exp(), est * (z * s).exp()))
+        let intervals = Intervals {
+            method,
+            note: (!notes.is_empty()).then(|| notes.join("; ")),
+        };
+        break (
+            fixed,
+            par,
+            gamma,
+            [
+                alpha_ci,
+                lambda_ci,
+                speed_ci,
+                gamma_ci,
+                rot_noise_ci,
+                pos_noise_ci,
+            ],
+            rel_se_alpha,
+            rel_se_speed,
+            intervals,
+        );
     };
-    let se = |i: usize| cov.as_ref().filter(|_| !fixed[i]).map(|c| c[(i, i)]);
-    let alpha_ci = se(0).and_then(|v| ci(par.alpha, v));
-    let lambda_ci = se(1).and_then(|v| ci(par.lambda, v));
-    let speed_ci = se(2).and_then(|v| ci(par.speed, v));
-    let rot_noise_ci = se(3).and_then(|v| ci(par.rot, v));
-    let pos_noise_ci = se(4).and_then(|v| ci(par.sigma, v));
-    let gamma_ci = cov
-        .as_ref()
-        .and_then(|c| ci(gamma, c[(0, 0)] + c[(1, 1)] - 2.0 * c[(0, 1)]));
     let mut trace = Trace::default();
     loglik(&data, &par, Some(&mut trace));
     // Evidence for turning: the best alpha -> 0 fit (others re-fitted by a short
@@ -695,8 +1134,8 @@ pub(crate) fn fit_state_space(
         speed_ci,
         gamma,
         gamma_ci,
-        rel_se_alpha: se(0).map(f64::sqrt),
-        rel_se_speed: se(2).map(f64::sqrt),
+        rel_se_alpha,
+        rel_se_speed,
         rot_noise: (!fixed[3]).then_some(par.rot),
         rot_noise_ci,
         pos_noise: par.sigma,
@@ -711,6 +1150,7 @@ pub(crate) fn fit_state_space(
         state_prob,
         speed_lag_frames: 1,
         goodness_of_fit,
+        intervals,
     })
 }
 

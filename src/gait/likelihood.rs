@@ -170,6 +170,8 @@ pub struct LikelihoodFit {
     /// moves less than the localisation noise in a few frames.
     pub speed_lag_frames: usize,
     pub goodness_of_fit: GoodnessOfFit,
+    /// How the intervals were obtained, and why any is absent.
+    pub intervals: super::kalman::Intervals,
 }
 
 /// How well the fitted switching model describes the increments it was fitted to.
@@ -1218,6 +1220,7 @@ fn fit_chords_var(
         state_prob: state,
         speed_lag_frames: lag_scale,
         goodness_of_fit,
+        intervals: super::kalman::Intervals::information(alpha_ci.is_some()),
     };
     Ok((fit, h.var))
 }

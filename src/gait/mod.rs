@@ -573,10 +573,13 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
                         l.iterations
                     ));
                 }
-                if l.alpha_ci.is_none() {
-                    warnings.push(
-                        "likelihood: information matrix not positive definite, no intervals".into(),
-                    );
+                // gait.csv carries no interval_method column: its warnings say it.
+                if l.intervals.method != kalman::IntervalMethod::Information {
+                    warnings.push(format!(
+                        "likelihood: intervals {}: {}",
+                        l.intervals.method.name(),
+                        l.intervals.note.as_deref().unwrap_or("no reason recorded")
+                    ));
                 }
                 out.likelihood = Some((
                     Estimate::new(l.alpha, l.lambda, l.speed, opts.ell),

@@ -342,6 +342,15 @@ pub struct LikelihoodTrackReport {
     pub rot_noise_ci: Option<[f64; 2]>,
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub pos_noise_ci: Option<[f64; 2]>,
+    /// How the intervals were obtained: `information` (observed information),
+    /// `profile` (profile likelihood, where the information was not negative
+    /// definite) or `none` (no alpha, lambda or gamma interval); absent in files
+    /// written before it existed.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interval_method: Option<String>,
+    /// Why an interval is absent or not from the information.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub interval_note: Option<String>,
     /// The likelihood maximised: `chords` (heading-increment HMM) or `state_space`
     /// (positions with localisation noise); absent in files written before it existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -404,6 +413,8 @@ fn likelihood_report(
         pos_noise: finite(Some(l.pos_noise)),
         rot_noise_ci: finite_ci(l.rot_noise_ci),
         pos_noise_ci: finite_ci(l.pos_noise_ci),
+        interval_method: Some(l.intervals.method.name().to_string()),
+        interval_note: l.intervals.note.clone(),
         model: Some(l.model.name().to_string()),
         chord_frames: l.chord,
         spacing_frames: l.spacing,
