@@ -674,9 +674,6 @@ fn profile_point(
     pinned[k] = true;
     let l0 = g(&q);
     let (q, l, _, _) = maximise(&g, q, l0, lo, &pinned, 20, h);
-    if std::env::var("PROFDBG").is_ok() {
-        eprintln!("profile {target:?} t {t:.4} l {l:.3} q {:?}", q.as_slice());
-    }
     (q, l)
 }
 
@@ -1569,5 +1566,141 @@ mod noise_free {
         eprintln!("alpha {a:+.3} lambda {l:+.3}");
         assert!(a.abs() < 0.08, "alpha {a}");
         assert!(l.abs() < 0.2, "lambda {l}");
+    }
+}
+
+#[cfg(test)]
+mod profile {
+    use super::*;
+    use crate::gait::likelihood::{fit_likelihood, LikelihoodModel, LikelihoodOptions};
+    use crate::gait::synth::{simulate_tracks, SynthParams};
+
+    /// Track `k` of the noise-floor example's draw (seed, gait gamma, noise in steps),
+    /// of `duration` s, with its chord fit.
+    fn floor_track(seed: u64, gamma: f64, frac: f64, k: usize, duration: f64) -> Vec<Segment> {
+        let p = SynthParams {
+            alpha: 2.0,
+            lambda: crate::numbers::switching_rate(2.0, gamma),
+            speed: 1.0,
+            rot_noise: 0.2,
+            trans_noise: 0.0,
+            pos_noise: frac / 30.0,
+            fps: 30.0,
+            duration,
+        };
+        let t = simulate_tracks(&p, k + 1, seed).swap_remove(k);
+        vec![Segment {
+            start_frame: 0,
+            x: t.x,
+            y: t.y,
+        }]
+    }
+
+    fn chords(segs: &[Segment]) -> LikelihoodFit {
+        let o = LikelihoodOptions {
+            model: LikelihoodModel::Chords,
+            ..Default::default()
+        };
+        fit_likelihood(segs, 1.0 / 30.0, &o).unwrap()
+    }
+
+    /// The noise-floor example's seed 1, gamma 0.68, sigma = step / 10, track 3: Newton
+    /// stopped where the information is not negative definite (D_R 0.41 for 0.2,
+    /// sigma 0.61 of the truth, no alpha, lambda or gamma interval, silently). The
+    /// D_R profile's first points lie 540 above that; restarted from one, the fit
+    /// has information intervals and the noise where it belongs.
+    #[test]
+    fn a_fit_stopped_off_the_maximum_is_restarted_from_its_profile() {
+        let segs = floor_track(1, 0.68, 0.1, 3, 120.0);
+        let f = fit_state_space(&segs, 1.0 / 30.0, &chords(&segs), &Default::default()).unwrap();
+        let note = f.intervals.note.clone().unwrap_or_default();
+        eprintln!("{f:?}");
+        assert!(note.contains("restarted"), "{note}");
+        assert_eq!(f.intervals.method, IntervalMethod::Information);
+        let sigma = 0.1 / 30.0;
+        assert!(
+            (f.pos_noise / sigma - 1.0).abs() < 0.1,
+            "sigma {}",
+            f.pos_noise
+        );
+        let rot = f.rot_noise.unwrap();
+        assert!((rot / 0.2 - 1.0).abs() < 0.2, "D_R {rot}");
+        for (ci, est) in [
+            (f.alpha_ci, f.alpha),
+            (f.lambda_ci, f.lambda),
+            (f.gamma_ci, f.gamma),
+        ] {
+            let (a, b) = ci.expect("an interval after the restart");
+            assert!(a < est && est < b);
+        }
+    }
+
+    /// Profile intervals on a well-behaved track (the floor point, sigma = step / 3,
+    /// 60 s): each end, re-evaluated by a fresh maximisation from the estimate (not
+    /// the search's warm starts), lies 3.84 below the maximum in twice the
+    /// log-likelihood; and the profile and information intervals agree to 20 % of
+    /// the information interval's width (the likelihood is nearly quadratic here).
+    #[test]
+    fn profile_intervals_meet_the_criterion_and_match_the_information() {
+        let dt = 1.0 / 30.0;
+        let segs = floor_track(1, 0.68, 1.0 / 3.0, 0, 60.0);
+        let start = chords(&segs);
+        let info = fit_state_space(&segs, dt, &start, &Default::default()).unwrap();
+        let opts = KalmanOptions {
+            profile_all: true,
+            ..Default::default()
+        };
+        let prof = fit_state_space(&segs, dt, &start, &opts).unwrap();
+        assert_eq!(prof.intervals.method, IntervalMethod::Profile);
+        assert_eq!(prof.alpha, info.alpha);
+        let (data, lo) = prepare(&segs, dt, &start).unwrap();
+        let f = |p: &Vec5| objective(&data, &lo, p);
+        let p_hat = Vec5::from([
+            prof.alpha.ln(),
+            prof.lambda.ln(),
+            prof.speed.ln(),
+            prof.rot_noise.unwrap().ln(),
+            prof.pos_noise.ln(),
+        ]);
+        let l_hat = f(&p_hat);
+        assert!((l_hat - prof.log_likelihood).abs() < 1e-6);
+        let cases = [
+            (Target::Coord(0), prof.alpha, prof.alpha_ci, info.alpha_ci),
+            (
+                Target::Coord(1),
+                prof.lambda,
+                prof.lambda_ci,
+                info.lambda_ci,
+            ),
+            (Target::Coord(2), prof.speed, prof.speed_ci, info.speed_ci),
+            (Target::LogGamma, prof.gamma, prof.gamma_ci, info.gamma_ci),
+        ];
+        for (target, est, pci, ici) in cases {
+            let (a, b) = pci.expect("profile interval");
+            let (ia, ib) = ici.expect("information interval");
+            eprintln!(
+                "{}: profile {a:.5}-{b:.5}, information {ia:.5}-{ib:.5}",
+                target.name()
+            );
+            assert!(a < est && est < b, "{}", target.name());
+            let w = ib - ia;
+            assert!(
+                (a - ia).abs() < 0.2 * w && (b - ib).abs() < 0.2 * w,
+                "{}",
+                target.name()
+            );
+            let q_hat = target.from_p(&p_hat);
+            let t_hat = q_hat[target.index()];
+            for end in [a, b] {
+                let t = t_hat + (end / est).ln();
+                let (_, l) = profile_point(&f, &lo, target, t, &q_hat, 2e-3);
+                let drop = 2.0 * (l_hat - l);
+                assert!(
+                    (drop - PROFILE_CRIT).abs() < 0.05,
+                    "{}: {drop}",
+                    target.name()
+                );
+            }
+        }
     }
 }
