@@ -106,9 +106,25 @@
 //! one, H^-1 J H^-1 with J the Newey-West long-run covariance of the per-frame scores
 //! (Bartlett weights over 30 frames, about a switching time at the floor's rates), so
 //! neither a misspecified likelihood nor a noisy J narrows an interval. On the floor
-//! tracks the two agree closely (one coverage count of 96 changed). When the
-//! information is not negative definite at the maximum no interval is given (a
-//! profile-likelihood interval there is not built).
+//! tracks the two agree closely (one coverage count of 96 changed).
+//!
+//! Where the information is not negative definite (or gives no positive variance for
+//! a parameter), each interval is a profile-likelihood one: the values of the
+//! parameter's log where twice the log-likelihood, maximised over the other
+//! parameters (the same Newton iteration, started from the neighbouring profile
+//! point), falls 3.84 below the maximum; found by outward steps, then regula falsi
+//! on the signed root of the drop, each end searched to a factor e^6 of the estimate
+//! and otherwise reported unbounded (no interval, and `intervals.note` says which
+//! end). gamma's profile holds ln alpha - ln lambda. On the noise-floor tracks the
+//! information failed only where Newton had stopped short of the maximum (a saddle
+//! or ridge: 10 of 216 fits at sigma >= 0.1 step, the fit reporting convergence):
+//! the first profile points then lie far above the fit (540 log-likelihood units on
+//! the test's track), so a profile point more than 0.05 above it restarts the fit
+//! from there (at most 3 times), and the intervals are then the information's
+//! again. Profile intervals for every parameter (`KalmanOptions::profile_all`) agree
+//! with the information's to a few per cent of their width on a floor track but cost
+//! about 17 times the fit (BENCHMARKS.md), so they are the fallback only.
+//! [`Intervals`] records which method gave them and why any is missing.
 //!
 //! ## Accuracy (BENCHMARKS.md, "localisation noise")
 //! At 30 frames/s, D_R / alpha = 0.1, 12 tracks of 120 s and sigma from 0 to a third
@@ -615,14 +631,14 @@ enum Target {
 }
 
 impl Target {
-    fn to_p(self, q: &Vec5) -> Vec5 {
+    fn p_of(self, q: &Vec5) -> Vec5 {
         let mut p = *q;
         if self == Target::LogGamma {
             p[0] = q[0] + q[1];
         }
         p
     }
-    fn from_p(self, p: &Vec5) -> Vec5 {
+    fn q_of(self, p: &Vec5) -> Vec5 {
         let mut q = *p;
         if self == Target::LogGamma {
             q[0] = p[0] - p[1];
@@ -666,7 +682,7 @@ fn profile_point(
     warm: &Vec5,
     h: f64,
 ) -> (Vec5, f64) {
-    let g = |q: &Vec5| f(&target.to_p(q));
+    let g = |q: &Vec5| f(&target.p_of(q));
     let k = target.index();
     let mut q = *warm;
     q[k] = t;
@@ -698,7 +714,7 @@ fn profile_interval(
     h: f64,
     restart: bool,
 ) -> Result<([End; 2], f64), (Vec5, f64)> {
-    let q_hat = target.from_p(p_hat);
+    let q_hat = target.q_of(p_hat);
     let k = target.index();
     let t_hat = q_hat[k];
     let root = |l: f64| (2.0 * (l_hat - l)).max(0.0).sqrt();
@@ -713,7 +729,7 @@ fn profile_interval(
             let t = t_hat + side * ((t_in - t_hat).abs() + step).min(PROFILE_CAP);
             let (q, l) = profile_point(f, lo, target, t, &q_in, h);
             if restart && l > l_hat + PROFILE_RESTART_GAIN {
-                return Err((target.to_p(&q), l));
+                return Err((target.p_of(&q), l));
             }
             l_best = l_best.max(l);
             let r = root(l);
@@ -751,7 +767,7 @@ fn profile_interval(
             let warm = if frac < 0.5 { q_in } else { q_out };
             let (q, l) = profile_point(f, lo, target, t, &warm, h);
             if restart && l > l_hat + PROFILE_RESTART_GAIN {
-                return Err((target.to_p(&q), l));
+                return Err((target.p_of(&q), l));
             }
             l_best = l_best.max(l);
             let r = if l.is_finite() {
@@ -1689,7 +1705,7 @@ mod profile {
                 "{}",
                 target.name()
             );
-            let q_hat = target.from_p(&p_hat);
+            let q_hat = target.q_of(&p_hat);
             let t_hat = q_hat[target.index()];
             for end in [a, b] {
                 let t = t_hat + (end / est).ln();
