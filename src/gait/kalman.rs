@@ -106,9 +106,25 @@
 //! one, H^-1 J H^-1 with J the Newey-West long-run covariance of the per-frame scores
 //! (Bartlett weights over 30 frames, about a switching time at the floor's rates), so
 //! neither a misspecified likelihood nor a noisy J narrows an interval. On the floor
-//! tracks the two agree closely (one coverage count of 96 changed). When the
-//! information is not negative definite at the maximum no interval is given (a
-//! profile-likelihood interval there is not built).
+//! tracks the two agree closely (one coverage count of 96 changed).
+//!
+//! Where the information is not negative definite (or gives no positive variance for
+//! a parameter), each interval is a profile-likelihood one: the values of the
+//! parameter's log where twice the log-likelihood, maximised over the other
+//! parameters (the same Newton iteration, started from the neighbouring profile
+//! point), falls 3.84 below the maximum; found by outward steps, then regula falsi
+//! on the signed root of the drop, each end searched to a factor e^6 of the estimate
+//! and otherwise reported unbounded (no interval, and `intervals.note` says which
+//! end). gamma's profile holds ln alpha - ln lambda. On the noise-floor tracks the
+//! information failed only where Newton had stopped short of the maximum (a saddle
+//! or ridge: 10 of 216 fits at sigma >= 0.1 step, the fit reporting convergence):
+//! the first profile points then lie far above the fit (540 log-likelihood units on
+//! the test's track), so a profile point more than 0.05 above it restarts the fit
+//! from there (at most 3 times), and the intervals are then the information's
+//! again. Profile intervals for every parameter (`KalmanOptions::profile_all`) agree
+//! with the information's to a few per cent of their width on a floor track but cost
+//! about 17 times the fit (BENCHMARKS.md), so they are the fallback only.
+//! [`Intervals`] records which method gave them and why any is missing.
 //!
 //! ## Accuracy (BENCHMARKS.md, "localisation noise")
 //! At 30 frames/s, D_R / alpha = 0.1, 12 tracks of 120 s and sigma from 0 to a third
@@ -443,27 +459,368 @@ fn grad_hess(
     (g, hs)
 }
 
+/// Damped Newton maximisation of `f` from `p` (log-likelihood `ll` there) over the
+/// coordinates not `pinned`, with floors `lo`: a coordinate at its floor is held
+/// there unless the likelihood rises inward. Returns the maximum, its log-likelihood,
+/// the iterations and whether it converged. Shared by the fit and its profiles
+/// (which pin the profiled coordinate and start from a neighbouring profile point).
+fn maximise(
+    f: &dyn Fn(&Vec5) -> f64,
+    mut p: Vec5,
+    mut ll: f64,
+    lo: &Vec5,
+    pinned: &[bool; NP],
+    max_iter: usize,
+    h: f64,
+) -> (Vec5, f64, usize, bool) {
+    let clamp_lo = |mut p: Vec5| {
+        for i in 0..NP {
+            p[i] = p[i].max(lo[i]);
+        }
+        p
+    };
+    let mut iters = 0;
+    let mut converged = false;
+    let mut damping = 1e-3;
+    let mut fixed = [false; NP];
+    for it in 0..max_iter {
+        iters = it + 1;
+        for i in 0..NP {
+            fixed[i] = pinned[i] || p[i] <= lo[i] + 1e-9;
+        }
+        let (g, hs) = grad_hess(f, &p, ll, h, &fixed);
+        // Free a parameter at its floor when the likelihood rises inward.
+        for i in 0..NP {
+            if fixed[i] && !pinned[i] {
+                let mut a = p;
+                a[i] += h;
+                if f(&a) > ll {
+                    fixed[i] = false;
+                }
+            }
+        }
+        let (g, hs) = if fixed.iter().any(|&x| !x)
+            && fixed
+                .iter()
+                .zip(0..NP)
+                .any(|(&x, i)| !x && p[i] <= lo[i] + 1e-9)
+        {
+            grad_hess(f, &p, ll, h, &fixed)
+        } else {
+            (g, hs)
+        };
+        let neg = -hs;
+        let mut improved = false;
+        let mut decrement = f64::INFINITY;
+        for _ in 0..12 {
+            let mut m = neg;
+            let scale = (0..NP).map(|i| neg[(i, i)].abs()).fold(1e-12, f64::max);
+            for i in 0..NP {
+                m[(i, i)] += damping * scale;
+            }
+            let Some(ch) = m.cholesky() else {
+                damping = (damping * 10.0).max(1e-6);
+                continue;
+            };
+            let mut step = ch.solve(&g);
+            for i in 0..NP {
+                if fixed[i] {
+                    step[i] = 0.0;
+                }
+                step[i] = step[i].clamp(-1.0, 1.0);
+            }
+            decrement = 0.5 * g.dot(&step);
+            let cand = clamp_lo(p + step);
+            let lc = f(&cand);
+            if lc > ll {
+                p = cand;
+                let gain = lc - ll;
+                ll = lc;
+                improved = true;
+                damping = (damping * 0.3).max(1e-9);
+                if gain < 1e-6 {
+                    decrement = 0.0;
+                }
+                break;
+            }
+            damping = (damping * 10.0).max(1e-6);
+        }
+        if !improved || decrement < 1e-5 {
+            converged = decrement < 1e-3 || !improved && g.norm() < 1e-2;
+            break;
+        }
+    }
+    (p, ll, iters, converged)
+}
+
+/// How a fit's 95 % intervals were obtained, for the report (gait.json
+/// `interval_method`, `interval_note`): an absent interval always has a reason.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum IntervalMethod {
+    /// The observed information at the maximum (and, for the state-space fit, the
+    /// wider of it and the robust sandwich variance).
+    #[default]
+    Information,
+    /// Profile likelihood: the parameter's values where twice the log-likelihood
+    /// maximised over the others falls 3.84 (chi-squared, 1 df, 95 %) below the
+    /// maximum. Used where the information is not negative definite.
+    Profile,
+    /// No interval for alpha, lambda or gamma.
+    None,
+}
+
+impl IntervalMethod {
+    /// The name gait.json gives it.
+    pub fn name(self) -> &'static str {
+        match self {
+            IntervalMethod::Information => "information",
+            IntervalMethod::Profile => "profile",
+            IntervalMethod::None => "none",
+        }
+    }
+}
+
+/// The method of a fit's intervals and, whenever an interval is absent or not from
+/// the information, why.
+#[derive(Debug, Clone, PartialEq, Default)]
+pub struct Intervals {
+    pub method: IntervalMethod,
+    pub note: Option<String>,
+}
+
+impl Intervals {
+    /// Intervals from the observed information, or none (with the reason) when it was
+    /// not negative definite.
+    pub fn information(ok: bool) -> Intervals {
+        if ok {
+            Intervals::default()
+        } else {
+            Intervals {
+                method: IntervalMethod::None,
+                note: Some(
+                    "the observed information is not negative definite at the maximum; no profile-likelihood interval for this model"
+                        .into(),
+                ),
+            }
+        }
+    }
+}
+
+/// chi-squared quantile (1 degree of freedom, 95 %): the profile interval's drop in
+/// twice the log-likelihood.
+const PROFILE_CRIT: f64 = 3.841_458_820_694_124;
+
+/// How far from the estimate (on the log scale) a profile searches for its ends:
+/// beyond a factor e^6 (~400) an end is reported unbounded.
+const PROFILE_CAP: f64 = 6.0;
+
+/// A profile point this far (log-likelihood units) above the fit's maximum restarts
+/// the fit from it: the fit had stopped at a saddle or on a ridge, which is where the
+/// information is not negative definite (on the noise-floor tracks, by hundreds).
+const PROFILE_RESTART_GAIN: f64 = 0.05;
+
+/// Restarts of the fit from a higher profile point, at most.
+const MAX_RESTARTS: usize = 3;
+
+/// What a profile interval is for: a log parameter, or ln gamma = ln alpha - ln lambda
+/// - ln 2 pi (profiled in the coordinates (ln alpha - ln lambda, ln lambda, ...)).
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum Target {
+    Coord(usize),
+    LogGamma,
+}
+
+impl Target {
+    fn p_of(self, q: &Vec5) -> Vec5 {
+        let mut p = *q;
+        if self == Target::LogGamma {
+            p[0] = q[0] + q[1];
+        }
+        p
+    }
+    fn q_of(self, p: &Vec5) -> Vec5 {
+        let mut q = *p;
+        if self == Target::LogGamma {
+            q[0] = p[0] - p[1];
+        }
+        q
+    }
+    /// The pinned coordinate of q.
+    fn index(self) -> usize {
+        match self {
+            Target::Coord(i) => i,
+            Target::LogGamma => 0,
+        }
+    }
+    fn name(self) -> &'static str {
+        match self {
+            Target::Coord(0) => "alpha",
+            Target::Coord(1) => "lambda",
+            Target::Coord(2) => "v",
+            Target::Coord(3) => "D_R",
+            Target::Coord(_) => "sigma",
+            Target::LogGamma => "gamma",
+        }
+    }
+}
+
+/// One end of a profile interval, as t - t_hat on the log scale.
+#[derive(Debug, Clone, Copy, PartialEq)]
+enum End {
+    At(f64),
+    /// 2 (l_max - l_profile) stayed below 3.84 out to [`PROFILE_CAP`].
+    Unbounded,
+}
+
+/// The profile log-likelihood at t (the target's log value) maximised over the other
+/// coordinates from `warm` (q coordinates); returns the maximiser and its value.
+fn profile_point(
+    f: &dyn Fn(&Vec5) -> f64,
+    lo: &Vec5,
+    target: Target,
+    t: f64,
+    warm: &Vec5,
+    h: f64,
+) -> (Vec5, f64) {
+    let g = |q: &Vec5| f(&target.p_of(q));
+    let k = target.index();
+    let mut q = *warm;
+    q[k] = t;
+    let mut pinned = [false; NP];
+    pinned[k] = true;
+    let l0 = g(&q);
+    let (q, l, _, _) = maximise(&g, q, l0, lo, &pinned, 20, h);
+    (q, l)
+}
+
+/// Both ends of the 95 % profile interval of `target` about the maximum `p_hat`
+/// (log-likelihood `l_hat`): outward steps from the estimate (the first
+/// `first_step` on the log scale, then 1.6 times longer each) until twice the drop
+/// reaches 3.84, then Illinois regula falsi on the signed root of the drop, which is
+/// linear in t where the profile is quadratic, to |drop - 3.84| < 0.01. Each point
+/// starts from its neighbour's maximiser. Also returns the highest profile value
+/// met (above `l_hat` means the fit had not reached the maximum). With `restart`,
+/// a profile point more than [`PROFILE_RESTART_GAIN`] above `l_hat` ends the search
+/// and is returned as `Err` (log parameters and log-likelihood), to restart the fit
+/// from.
+#[allow(clippy::too_many_arguments)]
+fn profile_interval(
+    f: &dyn Fn(&Vec5) -> f64,
+    lo: &Vec5,
+    p_hat: &Vec5,
+    l_hat: f64,
+    target: Target,
+    first_step: f64,
+    h: f64,
+    restart: bool,
+) -> Result<([End; 2], f64), (Vec5, f64)> {
+    let q_hat = target.q_of(p_hat);
+    let k = target.index();
+    let t_hat = q_hat[k];
+    let root = |l: f64| (2.0 * (l_hat - l)).max(0.0).sqrt();
+    let want = PROFILE_CRIT.sqrt();
+    let mut l_best = l_hat;
+    let mut ends = [End::Unbounded; 2];
+    for (side, end) in [-1.0f64, 1.0].into_iter().zip(ends.iter_mut()) {
+        let (mut t_in, mut q_in, mut r_in) = (t_hat, q_hat, 0.0);
+        let mut step = first_step.clamp(0.02, 1.5);
+        let mut bracket = None;
+        while (t_in - t_hat).abs() < PROFILE_CAP {
+            let t = t_hat + side * ((t_in - t_hat).abs() + step).min(PROFILE_CAP);
+            let (q, l) = profile_point(f, lo, target, t, &q_in, h);
+            if restart && l > l_hat + PROFILE_RESTART_GAIN {
+                return Err((target.p_of(&q), l));
+            }
+            l_best = l_best.max(l);
+            let r = root(l);
+            if !l.is_finite() || r >= want {
+                bracket = Some((t, q, if l.is_finite() { r } else { f64::INFINITY }));
+                break;
+            }
+            (t_in, q_in, r_in) = (t, q, r);
+            step *= 1.6;
+        }
+        let Some((mut t_out, mut q_out, mut r_out)) = bracket else {
+            continue;
+        };
+        let mut t_best = if (r_out - want).abs() < (r_in - want).abs() {
+            t_out
+        } else {
+            t_in
+        };
+        let (mut keep_in, mut keep_out) = (0, 0);
+        for _ in 0..14 {
+            if (t_out - t_in).abs() < 1e-5 {
+                break;
+            }
+            // Illinois: halve the weight of an end kept twice running.
+            let (wi, wo) = (
+                (r_in - want) * 0.5f64.powi(keep_in.max(1) - 1),
+                (r_out - want) * 0.5f64.powi(keep_out.max(1) - 1),
+            );
+            let frac = if r_out.is_finite() {
+                (wi / (wi - wo)).clamp(0.02, 0.98)
+            } else {
+                0.5
+            };
+            let t = t_in + frac * (t_out - t_in);
+            let warm = if frac < 0.5 { q_in } else { q_out };
+            let (q, l) = profile_point(f, lo, target, t, &warm, h);
+            if restart && l > l_hat + PROFILE_RESTART_GAIN {
+                return Err((target.p_of(&q), l));
+            }
+            l_best = l_best.max(l);
+            let r = if l.is_finite() {
+                root(l)
+            } else {
+                f64::INFINITY
+            };
+            t_best = t;
+            if (r * r - PROFILE_CRIT).abs() < 0.01 {
+                break;
+            }
+            if r < want {
+                (t_in, q_in, r_in) = (t, q, r);
+                keep_in = 0;
+                keep_out += 1;
+            } else {
+                (t_out, q_out, r_out) = (t, q, r);
+                keep_out = 0;
+                keep_in += 1;
+            }
+        }
+        *end = End::At(t_best - t_hat);
+    }
+    Ok((ends, l_best))
+}
+
 /// Options of the state-space fit.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct KalmanOptions {
+pub struct KalmanOptions {
     /// Newton iterations at most.
     pub max_iter: usize,
+    /// Profile-likelihood intervals for every parameter, not only where the observed
+    /// information fails (about 3 times the fit's cost; BENCHMARKS.md).
+    pub profile_all: bool,
 }
 
 impl Default for KalmanOptions {
     fn default() -> Self {
-        KalmanOptions { max_iter: 40 }
+        KalmanOptions {
+            max_iter: 40,
+            profile_all: false,
+        }
     }
 }
 
-/// Fit the switching model with localisation noise to `segments` (frame interval `dt`),
-/// starting from the chord-increment fit `start` (its speed, sigma and rates).
-pub(crate) fn fit_state_space(
-    segments: &[Segment],
+/// The data and floors of a state-space fit started from `start`: which frames of
+/// each segment the likelihood counts (fixed by the start, the same for all
+/// parameters) and the floors of the log parameters.
+fn prepare<'a>(
+    segments: &'a [Segment],
     dt: f64,
     start: &LikelihoodFit,
-    opts: &KalmanOptions,
-) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
+) -> std::result::Result<(Data<'a>, Vec5), LikelihoodFailure> {
     let frames: usize = segments.iter().map(|s| s.len()).sum();
     let step0 = (start.speed * dt).max(1e-300);
     let sigma0 = start.pos_noise.max(0.02 * step0);
@@ -481,7 +838,6 @@ pub(crate) fn fit_state_space(
             frames,
         });
     }
-    let data = Data { segs, dt, n_obs };
     let lo = Vec5::from([
         f64::NEG_INFINITY,
         f64::NEG_INFINITY,
@@ -489,12 +845,31 @@ pub(crate) fn fit_state_space(
         (1e-8 / dt).ln(),
         (1e-4 * step0).ln(),
     ]);
-    let f = |p: &Vec5| {
-        if (0..NP).any(|i| p[i] < lo[i] - 1e-12) || p.iter().any(|v| !v.is_finite()) {
-            return f64::NEG_INFINITY;
-        }
-        loglik(&data, &Params::from_log(p), None)
-    };
+    Ok((Data { segs, dt, n_obs }, lo))
+}
+
+/// The log-likelihood at the log parameters `p`, minus infinity below a floor.
+fn objective(d: &Data, lo: &Vec5, p: &Vec5) -> f64 {
+    if (0..NP).any(|i| p[i] < lo[i] - 1e-12) || p.iter().any(|v| !v.is_finite()) {
+        return f64::NEG_INFINITY;
+    }
+    loglik(d, &Params::from_log(p), None)
+}
+
+/// Fit the switching model with localisation noise to `segments` (frame interval `dt`),
+/// starting from the chord-increment fit `start` (its speed, sigma and rates; from
+/// [`super::likelihood::fit_likelihood`] with [`super::likelihood::LikelihoodModel::Chords`]).
+pub fn fit_state_space(
+    segments: &[Segment],
+    dt: f64,
+    start: &LikelihoodFit,
+    opts: &KalmanOptions,
+) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
+    let frames: usize = segments.iter().map(|s| s.len()).sum();
+    let (data, lo) = prepare(segments, dt, start)?;
+    let step0 = (start.speed * dt).max(1e-300);
+    let sigma0 = start.pos_noise.max(0.02 * step0);
+    let f = |p: &Vec5| objective(&data, &lo, p);
     let clamp_lo = |mut p: Vec5| {
         for i in 0..NP {
             p[i] = p[i].max(lo[i]);
@@ -550,120 +925,197 @@ pub(crate) fn fit_state_space(
         }
     }
     let h = 2e-3;
-    let mut ll = best;
-    let mut iters = 0;
-    let mut converged = false;
-    let mut damping = 1e-3;
-    let mut fixed = [false; NP];
-    for it in 0..opts.max_iter {
-        iters = it + 1;
+    let (mut p, mut ll, mut iters, mut converged) =
+        maximise(&f, p, best, &lo, &[false; NP], opts.max_iter, h);
+    let mut restarts = 0;
+    let mut restart_notes: Vec<String> = Vec::new();
+    let (
+        fixed,
+        par,
+        gamma,
+        [alpha_ci, lambda_ci, speed_ci, gamma_ci, rot_noise_ci, pos_noise_ci],
+        rel_se_alpha,
+        rel_se_speed,
+        intervals,
+    ) = loop {
+        let mut fixed = [false; NP];
         for i in 0..NP {
             fixed[i] = p[i] <= lo[i] + 1e-9;
         }
         let (g, hs) = grad_hess(&f, &p, ll, h, &fixed);
-        // Free a parameter at its floor when the likelihood rises inward.
-        for i in 0..NP {
-            if fixed[i] {
-                let mut a = p;
-                a[i] += h;
-                if f(&a) > ll {
-                    fixed[i] = false;
-                }
+        let cov_model = (-hs)
+            .try_inverse()
+            .filter(|c| (0..NP).all(|i| c[(i, i)] > 0.0 && c[(i, i)].is_finite()));
+        // The wider of the model-based and the robust covariance (module doc, "Intervals").
+        let cov = cov_model.map(|cm| {
+            let cr = cm * robust_meat(&data, &p, h, &fixed) * cm;
+            let mut c = cm;
+            let d = |m: &Mat5, i: usize, j: usize| m[(i, i)] + m[(j, j)] - 2.0 * m[(i, j)];
+            for i in 0..NP {
+                c[(i, i)] = cm[(i, i)].max(cr[(i, i)]);
             }
+            // Keep the widened log gamma variance: scale the alpha-lambda covariance.
+            let want = d(&cm, 0, 1).max(d(&cr, 0, 1));
+            c[(0, 1)] = 0.5 * (c[(0, 0)] + c[(1, 1)] - want);
+            c[(1, 0)] = c[(0, 1)];
+            c
+        });
+        if !converged {
+            converged = (-hs)
+                .cholesky()
+                .is_some_and(|ch| 0.5 * g.dot(&ch.solve(&g)) < 1e-3);
         }
-        let (g, hs) = if fixed.iter().any(|&x| !x)
-            && fixed
-                .iter()
-                .zip(0..NP)
-                .any(|(&x, i)| !x && p[i] <= lo[i] + 1e-9)
-        {
-            grad_hess(&f, &p, ll, h, &fixed)
-        } else {
-            (g, hs)
+        let par = Params::from_log(&p);
+        let gamma = crate::numbers::chirality_number(par.alpha, par.lambda);
+        let z = 1.959964;
+        let ci = |est: f64, var: f64| {
+            let s = var.sqrt();
+            (var > 0.0 && s.is_finite()).then(|| (est * (-z * s).exp(), est * (z * s).exp()))
         };
-        let neg = -hs;
-        let mut improved = false;
-        let mut decrement = f64::INFINITY;
-        for _ in 0..12 {
-            let mut m = neg;
-            let scale = (0..NP).map(|i| neg[(i, i)].abs()).fold(1e-12, f64::max);
-            for i in 0..NP {
-                m[(i, i)] += damping * scale;
+        let se = |i: usize| cov.as_ref().filter(|_| !fixed[i]).map(|c| c[(i, i)]);
+        let mut alpha_ci = se(0).and_then(|v| ci(par.alpha, v));
+        let mut lambda_ci = se(1).and_then(|v| ci(par.lambda, v));
+        let mut speed_ci = se(2).and_then(|v| ci(par.speed, v));
+        let mut rot_noise_ci = se(3).and_then(|v| ci(par.rot, v));
+        let mut pos_noise_ci = se(4).and_then(|v| ci(par.sigma, v));
+        let mut gamma_ci = cov
+            .as_ref()
+            .and_then(|c| ci(gamma, c[(0, 0)] + c[(1, 1)] - 2.0 * c[(0, 1)]));
+        let mut rel_se_alpha = se(0).map(f64::sqrt);
+        let mut rel_se_speed = se(2).map(f64::sqrt);
+        let mut notes = restart_notes.clone();
+        let mut method = IntervalMethod::Information;
+        let mut restart = None;
+        // Profile intervals where the information gave none (module doc, "Intervals").
+        let missing = [
+            alpha_ci.is_none(),
+            lambda_ci.is_none(),
+            speed_ci.is_none(),
+            gamma_ci.is_none(),
+            rot_noise_ci.is_none() && !fixed[3],
+            pos_noise_ci.is_none() && !fixed[4],
+        ];
+        if opts.profile_all || missing.iter().any(|&m| m) {
+            method = IntervalMethod::Profile;
+            notes.push(if opts.profile_all {
+                "profile-likelihood intervals (asked for)".to_string()
+            } else {
+                "profile-likelihood intervals: the observed information is not negative definite at the maximum".to_string()
+            });
+            let targets = [
+                (Target::Coord(0), par.alpha, &mut alpha_ci),
+                (Target::Coord(1), par.lambda, &mut lambda_ci),
+                (Target::Coord(2), par.speed, &mut speed_ci),
+                (Target::LogGamma, gamma, &mut gamma_ci),
+                (Target::Coord(3), par.rot, &mut rot_noise_ci),
+                (Target::Coord(4), par.sigma, &mut pos_noise_ci),
+            ];
+            let mut l_best = ll;
+            let mut log_width = [None; 6];
+            for (j, (target, est, out)) in targets.into_iter().enumerate() {
+                if !(opts.profile_all || missing[j]) || j >= 4 && fixed[j - 1] {
+                    continue;
+                }
+                // First step: the conditional sd where the curvature is negative.
+                let k = target.index();
+                let hq = if target == Target::LogGamma {
+                    hs[(0, 0)] + hs[(1, 1)] + 2.0 * hs[(0, 1)]
+                } else {
+                    hs[(k, k)]
+                };
+                let step = if hq < 0.0 { 1.96 / (-hq).sqrt() } else { 0.25 };
+                let (ends, lb) = match profile_interval(
+                    &f,
+                    &lo,
+                    &p,
+                    ll,
+                    target,
+                    step,
+                    h,
+                    restarts < MAX_RESTARTS,
+                ) {
+                    Ok(r) => r,
+                    Err(better) => {
+                        restart = Some(better);
+                        break;
+                    }
+                };
+                l_best = l_best.max(lb);
+                match ends {
+                    [End::At(a), End::At(b)] => {
+                        *out = Some((est * a.exp(), est * b.exp()));
+                        log_width[j] = Some(b - a);
+                    }
+                    _ => {
+                        *out = None;
+                        let which = match ends {
+                            [End::Unbounded, End::Unbounded] => "either end",
+                            [End::Unbounded, _] => "the lower end",
+                            _ => "the upper end",
+                        };
+                        notes.push(format!(
+                            "no {} interval: the profile likelihood does not fall by 1.92 at {which} within a factor {:.0} of the estimate",
+                            target.name(),
+                            PROFILE_CAP.exp()
+                        ));
+                    }
+                }
             }
-            let Some(ch) = m.cholesky() else {
-                damping = (damping * 10.0).max(1e-6);
+            // The loop number's interval propagates relative errors: the profile's
+            // half-width on the log scale over 1.96.
+            if let Some(w) = log_width[0] {
+                rel_se_alpha = Some(w / (2.0 * z));
+            }
+            if let Some(w) = log_width[2] {
+                rel_se_speed = Some(w / (2.0 * z));
+            }
+            if let Some((pb, lb)) = restart {
+                let (p1, l1, it1, c1) = maximise(&f, pb, lb, &lo, &[false; NP], opts.max_iter, h);
+                restarts += 1;
+                restart_notes.push(format!(
+                    "the fit stopped where the information is not negative definite; restarted from a profile point, the log-likelihood rose by {:.2}",
+                    l1 - ll
+                ));
+                (p, ll, iters, converged) = (p1, l1, iters + it1, c1);
                 continue;
-            };
-            let mut step = ch.solve(&g);
-            for i in 0..NP {
-                if fixed[i] {
-                    step[i] = 0.0;
-                }
-                step[i] = step[i].clamp(-1.0, 1.0);
             }
-            decrement = 0.5 * g.dot(&step);
-            let cand = clamp_lo(p + step);
-            let lc = f(&cand);
-            if lc > ll {
-                p = cand;
-                let gain = lc - ll;
-                ll = lc;
-                improved = true;
-                damping = (damping * 0.3).max(1e-9);
-                if gain < 1e-6 {
-                    decrement = 0.0;
-                }
-                break;
+            if l_best > ll + 0.05 {
+                notes.push(format!(
+                    "the profile met a log-likelihood {:.2} above the fit's: the fit may not be at the maximum",
+                    l_best - ll
+                ));
             }
-            damping = (damping * 10.0).max(1e-6);
+            if alpha_ci.is_none() || lambda_ci.is_none() || gamma_ci.is_none() {
+                method = IntervalMethod::None;
+            }
         }
-        if !improved || decrement < 1e-5 {
-            converged = decrement < 1e-3 || !improved && g.norm() < 1e-2;
-            break;
+        if fixed[3] {
+            notes.push("D_R at its floor (1e-8 rad^2 a frame): no D_R interval".into());
         }
-    }
-    for i in 0..NP {
-        fixed[i] = p[i] <= lo[i] + 1e-9;
-    }
-    let (g, hs) = grad_hess(&f, &p, ll, h, &fixed);
-    let cov_model = (-hs)
-        .try_inverse()
-        .filter(|c| (0..NP).all(|i| c[(i, i)] > 0.0 && c[(i, i)].is_finite()));
-    // The wider of the model-based and the robust covariance (module doc, "Intervals").
-    let cov = cov_model.map(|cm| {
-        let cr = cm * robust_meat(&data, &p, h, &fixed) * cm;
-        let mut c = cm;
-        let d = |m: &Mat5, i: usize, j: usize| m[(i, i)] + m[(j, j)] - 2.0 * m[(i, j)];
-        for i in 0..NP {
-            c[(i, i)] = cm[(i, i)].max(cr[(i, i)]);
+        if fixed[4] {
+            notes.push("sigma at its floor (1e-4 of a frame's step): no sigma interval".into());
         }
-        // Keep the widened log gamma variance: scale the alpha-lambda covariance.
-        let want = d(&cm, 0, 1).max(d(&cr, 0, 1));
-        c[(0, 1)] = 0.5 * (c[(0, 0)] + c[(1, 1)] - want);
-        c[(1, 0)] = c[(0, 1)];
-        c
-    });
-    if !converged {
-        converged = (-hs)
-            .cholesky()
-            .is_some_and(|ch| 0.5 * g.dot(&ch.solve(&g)) < 1e-3);
-    }
-    let par = Params::from_log(&p);
-    let gamma = crate::numbers::chirality_number(par.alpha, par.lambda);
-    let z = 1.959964;
-    let ci = |est: f64, var: f64| {
-        let s = var.sqrt();
-        (var > 0.0 && s.is_finite()).then(|| (est * (-z * s).exp(), est * (z * s).exp()))
+        let intervals = Intervals {
+            method,
+            note: (!notes.is_empty()).then(|| notes.join("; ")),
+        };
+        break (
+            fixed,
+            par,
+            gamma,
+            [
+                alpha_ci,
+                lambda_ci,
+                speed_ci,
+                gamma_ci,
+                rot_noise_ci,
+                pos_noise_ci,
+            ],
+            rel_se_alpha,
+            rel_se_speed,
+            intervals,
+        );
     };
-    let se = |i: usize| cov.as_ref().filter(|_| !fixed[i]).map(|c| c[(i, i)]);
-    let alpha_ci = se(0).and_then(|v| ci(par.alpha, v));
-    let lambda_ci = se(1).and_then(|v| ci(par.lambda, v));
-    let speed_ci = se(2).and_then(|v| ci(par.speed, v));
-    let rot_noise_ci = se(3).and_then(|v| ci(par.rot, v));
-    let pos_noise_ci = se(4).and_then(|v| ci(par.sigma, v));
-    let gamma_ci = cov
-        .as_ref()
-        .and_then(|c| ci(gamma, c[(0, 0)] + c[(1, 1)] - 2.0 * c[(0, 1)]));
     let mut trace = Trace::default();
     loglik(&data, &par, Some(&mut trace));
     // Evidence for turning: the best alpha -> 0 fit (others re-fitted by a short
@@ -695,8 +1147,8 @@ pub(crate) fn fit_state_space(
         speed_ci,
         gamma,
         gamma_ci,
-        rel_se_alpha: se(0).map(f64::sqrt),
-        rel_se_speed: se(2).map(f64::sqrt),
+        rel_se_alpha,
+        rel_se_speed,
         rot_noise: (!fixed[3]).then_some(par.rot),
         rot_noise_ci,
         pos_noise: par.sigma,
@@ -711,6 +1163,7 @@ pub(crate) fn fit_state_space(
         state_prob,
         speed_lag_frames: 1,
         goodness_of_fit,
+        intervals,
     })
 }
 
@@ -1129,5 +1582,141 @@ mod noise_free {
         eprintln!("alpha {a:+.3} lambda {l:+.3}");
         assert!(a.abs() < 0.08, "alpha {a}");
         assert!(l.abs() < 0.2, "lambda {l}");
+    }
+}
+
+#[cfg(test)]
+mod profile {
+    use super::*;
+    use crate::gait::likelihood::{fit_likelihood, LikelihoodModel, LikelihoodOptions};
+    use crate::gait::synth::{simulate_tracks, SynthParams};
+
+    /// Track `k` of the noise-floor example's draw (seed, gait gamma, noise in steps),
+    /// of `duration` s, with its chord fit.
+    fn floor_track(seed: u64, gamma: f64, frac: f64, k: usize, duration: f64) -> Vec<Segment> {
+        let p = SynthParams {
+            alpha: 2.0,
+            lambda: crate::numbers::switching_rate(2.0, gamma),
+            speed: 1.0,
+            rot_noise: 0.2,
+            trans_noise: 0.0,
+            pos_noise: frac / 30.0,
+            fps: 30.0,
+            duration,
+        };
+        let t = simulate_tracks(&p, k + 1, seed).swap_remove(k);
+        vec![Segment {
+            start_frame: 0,
+            x: t.x,
+            y: t.y,
+        }]
+    }
+
+    fn chords(segs: &[Segment]) -> LikelihoodFit {
+        let o = LikelihoodOptions {
+            model: LikelihoodModel::Chords,
+            ..Default::default()
+        };
+        fit_likelihood(segs, 1.0 / 30.0, &o).unwrap()
+    }
+
+    /// The noise-floor example's seed 1, gamma 0.68, sigma = step / 10, track 3: Newton
+    /// stopped where the information is not negative definite (D_R 0.41 for 0.2,
+    /// sigma 0.61 of the truth, no alpha, lambda or gamma interval, silently). The
+    /// D_R profile's first points lie 540 above that; restarted from one, the fit
+    /// has information intervals and the noise where it belongs.
+    #[test]
+    fn a_fit_stopped_off_the_maximum_is_restarted_from_its_profile() {
+        let segs = floor_track(1, 0.68, 0.1, 3, 120.0);
+        let f = fit_state_space(&segs, 1.0 / 30.0, &chords(&segs), &Default::default()).unwrap();
+        let note = f.intervals.note.clone().unwrap_or_default();
+        eprintln!("{f:?}");
+        assert!(note.contains("restarted"), "{note}");
+        assert_eq!(f.intervals.method, IntervalMethod::Information);
+        let sigma = 0.1 / 30.0;
+        assert!(
+            (f.pos_noise / sigma - 1.0).abs() < 0.1,
+            "sigma {}",
+            f.pos_noise
+        );
+        let rot = f.rot_noise.unwrap();
+        assert!((rot / 0.2 - 1.0).abs() < 0.2, "D_R {rot}");
+        for (ci, est) in [
+            (f.alpha_ci, f.alpha),
+            (f.lambda_ci, f.lambda),
+            (f.gamma_ci, f.gamma),
+        ] {
+            let (a, b) = ci.expect("an interval after the restart");
+            assert!(a < est && est < b);
+        }
+    }
+
+    /// Profile intervals on a well-behaved track (the floor point, sigma = step / 3,
+    /// 60 s): each end, re-evaluated by a fresh maximisation from the estimate (not
+    /// the search's warm starts), lies 3.84 below the maximum in twice the
+    /// log-likelihood; and the profile and information intervals agree to 20 % of
+    /// the information interval's width (the likelihood is nearly quadratic here).
+    #[test]
+    fn profile_intervals_meet_the_criterion_and_match_the_information() {
+        let dt = 1.0 / 30.0;
+        let segs = floor_track(1, 0.68, 1.0 / 3.0, 0, 60.0);
+        let start = chords(&segs);
+        let info = fit_state_space(&segs, dt, &start, &Default::default()).unwrap();
+        let opts = KalmanOptions {
+            profile_all: true,
+            ..Default::default()
+        };
+        let prof = fit_state_space(&segs, dt, &start, &opts).unwrap();
+        assert_eq!(prof.intervals.method, IntervalMethod::Profile);
+        assert_eq!(prof.alpha, info.alpha);
+        let (data, lo) = prepare(&segs, dt, &start).unwrap();
+        let f = |p: &Vec5| objective(&data, &lo, p);
+        let p_hat = Vec5::from([
+            prof.alpha.ln(),
+            prof.lambda.ln(),
+            prof.speed.ln(),
+            prof.rot_noise.unwrap().ln(),
+            prof.pos_noise.ln(),
+        ]);
+        let l_hat = f(&p_hat);
+        assert!((l_hat - prof.log_likelihood).abs() < 1e-6);
+        let cases = [
+            (Target::Coord(0), prof.alpha, prof.alpha_ci, info.alpha_ci),
+            (
+                Target::Coord(1),
+                prof.lambda,
+                prof.lambda_ci,
+                info.lambda_ci,
+            ),
+            (Target::Coord(2), prof.speed, prof.speed_ci, info.speed_ci),
+            (Target::LogGamma, prof.gamma, prof.gamma_ci, info.gamma_ci),
+        ];
+        for (target, est, pci, ici) in cases {
+            let (a, b) = pci.expect("profile interval");
+            let (ia, ib) = ici.expect("information interval");
+            eprintln!(
+                "{}: profile {a:.5}-{b:.5}, information {ia:.5}-{ib:.5}",
+                target.name()
+            );
+            assert!(a < est && est < b, "{}", target.name());
+            let w = ib - ia;
+            assert!(
+                (a - ia).abs() < 0.2 * w && (b - ib).abs() < 0.2 * w,
+                "{}",
+                target.name()
+            );
+            let q_hat = target.q_of(&p_hat);
+            let t_hat = q_hat[target.index()];
+            for end in [a, b] {
+                let t = t_hat + (end / est).ln();
+                let (_, l) = profile_point(&f, &lo, target, t, &q_hat, 2e-3);
+                let drop = 2.0 * (l_hat - l);
+                assert!(
+                    (drop - PROFILE_CRIT).abs() < 0.05,
+                    "{}: {drop}",
+                    target.name()
+                );
+            }
+        }
     }
 }
