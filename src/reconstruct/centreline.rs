@@ -421,15 +421,15 @@ pub(crate) fn resample(line: &[P3], step: f64) -> Vec<P3> {
 /// Projection of points onto a polyline through a k-d tree of dense samples:
 /// (arc length, distance). Arc length is extrapolated beyond the two ends along
 /// the end segments, so the cloud's tips are seen.
-struct Projector {
+pub(super) struct Projector {
     line: Vec<P3>,
-    cum: Vec<f64>,
+    pub(super) cum: Vec<f64>,
     tree: ImmutableKdTree<f64, 3>,
     sample_seg: Vec<usize>,
 }
 
 impl Projector {
-    fn new(line: &[P3], ds: f64) -> Projector {
+    pub(super) fn new(line: &[P3], ds: f64) -> Projector {
         let cum = cumulative_arc_length(line);
         let mut samples = Vec::new();
         let mut sample_seg = Vec::new();
@@ -464,6 +464,28 @@ impl Projector {
         } else {
             P3::new(1.0, 0.0, 0.0)
         }
+    }
+
+    /// (arc length, foot point) of the nearest point, clamped to the curve (unlike
+    /// [`Projector::project`], which extrapolates past the ends).
+    pub(super) fn foot(&self, p: &P3) -> (f64, P3) {
+        let nb = self.tree.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]);
+        let s0 = self.sample_seg[nb.item as usize];
+        let nseg = self.line.len() - 1;
+        let (lo, hi) = (s0.saturating_sub(2), (s0 + 2).min(nseg - 1));
+        let mut best = (f64::INFINITY, 0.0, self.line[s0]);
+        for s in lo..=hi {
+            let (a, b) = (self.line[s], self.line[s + 1]);
+            let ab = b - a;
+            let l2 = ab.norm_squared().max(1e-300);
+            let t = ((p - a).dot(&ab) / l2).clamp(0.0, 1.0);
+            let f = a + ab * t;
+            let d = (p - f).norm_squared();
+            if d < best.0 {
+                best = (d, self.cum[s] + t * l2.sqrt(), f);
+            }
+        }
+        (best.1, best.2)
     }
 
     fn project(&self, p: &P3) -> (f64, f64) {

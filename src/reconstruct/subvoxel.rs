@@ -33,8 +33,8 @@
 //! voxel index space mapped through the affine: any sform, sheared or rotated, is
 //! taken as it is.
 
+use super::centreline::Projector;
 use crate::tangle::P3;
-use kiddo::{ImmutableKdTree, SquaredEuclidean};
 
 /// Soft-minimum temperature, as a mean squared violation per voxel in units of R^2.
 /// A 2-D model (a disc of radius R on a grid R x R/3, uniform random phase) gives
@@ -60,57 +60,6 @@ struct Seen {
 /// A point's normal-plane basis and the voxels of its window in it (coordinates
 /// along the basis, inside or shell).
 type Window = (P3, P3, Vec<(f64, f64, bool)>);
-
-/// Nearest point of a polyline, by brute force over the segments near a k-d tree
-/// hit on dense samples (as the principal curve's projector does).
-struct Foot {
-    line: Vec<P3>,
-    cum: Vec<f64>,
-    tree: ImmutableKdTree<f64, 3>,
-    seg: Vec<usize>,
-}
-
-impl Foot {
-    fn new(line: &[P3], ds: f64) -> Foot {
-        let cum = crate::geometry::curve::cumulative_arc_length(line);
-        let (mut samples, mut seg) = (Vec::new(), Vec::new());
-        for (s, w) in line.windows(2).enumerate() {
-            let n = (((w[1] - w[0]).norm() / ds).ceil() as usize).max(1);
-            for i in 0..=n {
-                let p = w[0] + (w[1] - w[0]) * (i as f64 / n as f64);
-                samples.push([p.x, p.y, p.z]);
-                seg.push(s);
-            }
-        }
-        Foot {
-            line: line.to_vec(),
-            cum,
-            tree: ImmutableKdTree::new_from_slice(&samples),
-            seg,
-        }
-    }
-
-    /// (arc length, foot point) of the nearest point, clamped to the curve.
-    fn foot(&self, p: &P3) -> (f64, P3) {
-        let nb = self.tree.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]);
-        let s0 = self.seg[nb.item as usize];
-        let nseg = self.line.len() - 1;
-        let (lo, hi) = (s0.saturating_sub(2), (s0 + 2).min(nseg - 1));
-        let mut best = (f64::INFINITY, 0.0, self.line[s0]);
-        for s in lo..=hi {
-            let (a, b) = (self.line[s], self.line[s + 1]);
-            let ab = b - a;
-            let l2 = ab.norm_squared().max(1e-300);
-            let t = ((p - a).dot(&ab) / l2).clamp(0.0, 1.0);
-            let f = a + ab * t;
-            let d = (p - f).norm_squared();
-            if d < best.0 {
-                best = (d, self.cum[s] + t * l2.sqrt(), f);
-            }
-        }
-        (best.1, best.2)
-    }
-}
 
 /// Two unit vectors spanning the plane normal to the unit vector `t`, the first
 /// along `u` (made normal to `t`), or along `v` where `u` lies nearly along `t`.
@@ -185,7 +134,7 @@ pub(crate) fn refine_across(
     if n < 3 || !(r.is_finite() && r > 0.0) {
         return line.to_vec();
     }
-    let foot = Foot::new(line, 0.1 * r);
+    let foot = Projector::new(line, 0.1 * r);
     let total = *foot.cum.last().expect("nonempty");
     let reach = 1.6 * r;
     let mut seen: Vec<Seen> = Vec::new();
