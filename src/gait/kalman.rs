@@ -1628,9 +1628,13 @@ mod profile {
     #[test]
     fn a_fit_stopped_off_the_maximum_is_restarted_from_its_profile() {
         let segs = floor_track(1, 0.68, 0.1, 3, 120.0);
-        let f = fit_state_space(&segs, 1.0 / 30.0, &chords(&segs), &Default::default()).unwrap();
+        // Started as it was then, from a chord fit whose sigma is 0 (the chord fit
+        // now settles sigma, D_R and v first, which avoids this saddle on this track;
+        // the restart is what catches the ones it does not).
+        let mut start = chords(&segs);
+        start.pos_noise = 0.0;
+        let f = fit_state_space(&segs, 1.0 / 30.0, &start, &Default::default()).unwrap();
         let note = f.intervals.note.clone().unwrap_or_default();
-        eprintln!("{f:?}");
         assert!(note.contains("restarted"), "{note}");
         assert_eq!(f.intervals.method, IntervalMethod::Information);
         let sigma = 0.1 / 30.0;
