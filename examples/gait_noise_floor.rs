@@ -3,7 +3,9 @@
 //! sigma up to a third of a frame's step v dt, the SI's two gaits. Median relative
 //! error over COUNT tracks and the share of 95 % intervals covering the truth.
 //!
-//! cargo run --release --example gait_noise_floor -- [COUNT=12] [SEED=1] [MODEL=auto|chords|state-space]
+//! cargo run --release --example gait_noise_floor -- [COUNT=12] [SEED=1] [MODEL=auto|chords|state-space] [floor]
+//!
+//! `floor` runs only the floor point's rows (sigma a third of a step).
 //!
 //! `state-space fits` counts the fits the state-space likelihood gave (all or none
 //! unless MODEL is auto); `profile CI` the fits whose intervals are profile-likelihood
@@ -22,6 +24,7 @@ fn main() {
         .get(3)
         .map(|s| likelihood::LikelihoodModel::parse(s).expect("MODEL: auto, chords or state-space"))
         .unwrap_or_default();
+    let only_floor = args.get(4).is_some_and(|s| s == "floor");
     let opts = likelihood::LikelihoodOptions {
         model,
         ..Default::default()
@@ -38,6 +41,9 @@ fn main() {
     );
     for gamma in [0.68, 0.36] {
         for frac in [0.0, 0.1, 0.2, 1.0 / 3.0] {
+            if only_floor && frac < 0.3 {
+                continue;
+            }
             let lambda = tanglekit::numbers::switching_rate(alpha, gamma);
             let sigma = frac * speed / fps;
             let p = SynthParams {
