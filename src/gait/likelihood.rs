@@ -959,15 +959,7 @@ pub fn fit_pooled(
     } else {
         (se_parts, 7.0)
     };
-    let t = t_quantile_975(dof);
-    fit.speed = speed;
-    fit.rel_se_speed = se.map(|s| s / speed);
-    fit.speed_ci = fit
-        .rel_se_speed
-        .map(|r| (speed * (-t * r).exp(), speed * (t * r).exp()));
-    fit.pos_noise = sigma;
-    fit.rot_noise = (rot > 0.0).then_some(rot);
-    fit.speed_lag_frames = k;
+    apply_settled(&mut fit, (sigma, speed, k, se, rot), t_quantile_975(dof));
     Ok(fit)
 }
 
@@ -1015,17 +1007,27 @@ fn settled_track_fit(
     mut fit: LikelihoodFit,
     tau2: f64,
 ) -> LikelihoodFit {
-    let (sigma, speed, k, se, rot) = settle_noise(segs, dt, &fit, tau2);
-    let z = 1.959964;
+    let settled = settle_noise(segs, dt, &fit, tau2);
+    apply_settled(&mut fit, settled, 1.959964);
+    fit
+}
+
+/// Writes [`settle_noise`]'s (sigma, v, lag, se of v, D_R) into `fit`, v's interval
+/// at the quantile `q` on the log scale (a t quantile for the pooled jackknife, the
+/// normal one per track).
+fn apply_settled(
+    fit: &mut LikelihoodFit,
+    (sigma, speed, k, se, rot): (f64, f64, usize, Option<f64>, f64),
+    q: f64,
+) {
     fit.speed = speed;
     fit.rel_se_speed = se.map(|s| s / speed);
     fit.speed_ci = fit
         .rel_se_speed
-        .map(|r| (speed * (-z * r).exp(), speed * (z * r).exp()));
+        .map(|r| (speed * (-q * r).exp(), speed * (q * r).exp()));
     fit.pos_noise = sigma;
     fit.rot_noise = (rot > 0.0).then_some(rot);
     fit.speed_lag_frames = k;
-    fit
 }
 
 /// The 97.5 % quantile of Student's t with `nu` degrees of freedom (Cornish-Fisher
