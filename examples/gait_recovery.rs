@@ -3,7 +3,11 @@
 //! LOOPS radians of turning each, as a markdown table, with the likelihood model MODEL
 //! (`chords`, `state-space` or `auto`; the default is the library's).
 //!
-//! cargo run --release --example gait_recovery -- [COUNT=20] [LOOPS=400] [MODEL]
+//! cargo run --release --example gait_recovery -- [COUNT=20] [LOOPS=400] [MODEL] [REGIME]
+//!
+//! REGIME (`untangling` or `tangling`) runs only that regime's rows, so that a slow
+//! model's table can be measured in parts. Each row's fit times go to stderr as it
+//! finishes, so a run stopped early still says what its rows cost.
 //!
 //! Tracks are fitted in parallel (rayon); every fit is deterministic, so the table does
 //! not depend on the thread count. The per-track time of the likelihood fit (wall time
@@ -21,6 +25,7 @@ fn main() {
         .get(3)
         .map(|s| likelihood::LikelihoodModel::parse(s).expect("MODEL: chords, state-space or auto"))
         .unwrap_or_default();
+    let only_regime = args.get(4).cloned();
     let opts = likelihood::LikelihoodOptions {
         model,
         ..Default::default()
@@ -37,6 +42,9 @@ fn main() {
         ("untangling 1067 fps, 15 ms", 1067.0, 30.0, 0.015, 100.0),
         ("tangling 30 fps, 1.5 s", 30.0, 0.8, 1.5, 3.0),
     ] {
+        if only_regime.as_deref().is_some_and(|r| !name.starts_with(r)) {
+            continue;
+        }
         for gamma in [0.68, 0.36] {
             for dr in [0.0, 0.1, 0.2, 0.4] {
                 for pn in [0.0, 0.03] {
@@ -88,6 +96,10 @@ fn main() {
                         used.push((name, m));
                         n_tracks += 1;
                     }
+                    let (sum, max) = rows
+                        .iter()
+                        .fold((0.0f64, 0.0f64), |(s, m), r| (s + r.1, m.max(r.1)));
+                    eprintln!("{name} gamma {gamma} D_R/alpha {dr} noise {pn}: likelihood fits {sum:.1} s summed, max {max:.2} s");
                     let m = |v: &Vec<f64>| format!("{:+.1} %", gait::median(v).unwrap() * 100.0);
                     let _ = writeln!(out, "| {name} | {gamma} | {dr} | {pn} | {} | {} | {} | {} | {} | {} | {} | {} |",
                         m(&r[0]), m(&r[1]), m(&r[2]), m(&r[3]), m(&r[4]), m(&r[5]), m(&r[6]), m(&r[7]));
