@@ -6,9 +6,10 @@
 //! error over COUNT tracks, the number of 95 % intervals covering the truth, and how
 //! many of the tracks `auto` gives to the state-space likelihood.
 //!
-//! cargo run --release --example gait_auto_threshold -- [COUNT=12] [SEED=1] [DURATION=120] [FRACS=0.03,0.05,0.07,0.10]
+//! cargo run --release --example gait_auto_threshold -- [COUNT=12] [SEED=1] [DURATION=120] [FRACS=0.03,0.05,0.07,0.10] [DR=0.1]
 //!
-//! FRACS is a comma-separated list of sigma / (v dt). With a longer DURATION or more
+//! FRACS is a comma-separated list of sigma / (v dt), DR is D_R / alpha (0 checks
+//! the state-space fit without rotational noise). With a longer DURATION or more
 //! tracks the same example measures whether the state-space fit's low sigma is a
 //! finite-sample bias. Each row is printed as soon as it is done (a state-space fit
 //! whose intervals fall back to the profile likelihood can be slow); fits without
@@ -32,7 +33,8 @@ fn main() {
             .collect()
     });
     let t0 = std::time::Instant::now();
-    let (fps, alpha, speed, dr) = (30.0, 2.0, 1.0, 0.1);
+    let dr: f64 = args.get(5).and_then(|s| s.parse().ok()).unwrap_or(0.1);
+    let (fps, alpha, speed) = (30.0, 2.0, 1.0);
     let dt = 1.0 / fps;
     let mut out = std::io::stdout().lock();
     let _ = writeln!(out, "{count} tracks of {duration} s at {fps} frames/s, v = {speed} mm/s, alpha = {alpha} rad/s, D_R/alpha = {dr}, seed {seed}\n");
