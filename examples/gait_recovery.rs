@@ -119,6 +119,9 @@ fn main() {
             .filter(|(n, ..)| *n == regime)
             .map(|&(_, s, _)| s)
             .collect();
+        if t.is_empty() {
+            continue;
+        }
         let frames = fit_times
             .iter()
             .find(|(n, ..)| *n == regime)
@@ -131,8 +134,8 @@ fn main() {
         let _ = writeln!(
             out,
             "{regime}: likelihood fit per track ({frames} frames) median {:.3} s, max {:.3} s; {n_ss} of {} fitted by the state-space model",
-            gait::median(&t).unwrap_or(f64::NAN),
-            t.last().copied().unwrap_or(f64::NAN),
+            gait::median(&t).unwrap_or(0.0),
+            t.last().copied().unwrap_or(0.0),
             t.len()
         );
     }
