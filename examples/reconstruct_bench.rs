@@ -505,8 +505,119 @@ fn main() {
                 );
             }
         }
+        "merged" => {
+            // Passes merged across the coarse x axis: the forward model (a voxel is
+            // the worm's iff its centre lies within R of the curve) of the true
+            // centreline against today's fit, on the flagged labels, with ASCII y-z
+            // slices through the worst part. `merged [FILTER]` (tangle name).
+            use reconstruct::forward;
+            let only = std::env::args().nth(2);
+            let (f, g) = (H / 3.0, H);
+            for (name, t) in &cases {
+                if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
+                    continue;
+                }
+                let v = reconstruct::voxelize(
+                    t,
+                    &VoxelizeOptions {
+                        voxel_size: [g, f, f],
+                        ..Default::default()
+                    },
+                )
+                .unwrap();
+                let path = tmp.join("merged.nii.gz");
+                v.write(&path).unwrap();
+                let vol = reconstruct::read_labels(&path).unwrap();
+                let (rec, diag) =
+                    reconstruct::reconstruct_labels(&vol, &ReconstructOptions::default()).unwrap();
+                let grid = reconstruct::centreline::Grid { affine: vol.affine };
+                let scores = reconstruct::score_round_trip(&rec, t, H);
+                for d in &diag.labels {
+                    let s = scores.iter().find(|s| s.label == d.label).unwrap();
+                    let rms = s.m.rms_rec_to_true.max(s.m.rms_true_to_rec);
+                    if d.rms_ratio <= 1.1 && rms < 0.2 {
+                        continue;
+                    }
+                    let w = rec.worms().iter().find(|w| w.label == Some(d.label)).unwrap();
+                    let truth = &t.worms()[(d.label - 1) as usize].points;
+                    let cands = forward::candidates(&vol.labels[&d.label], &grid, 1.2 * H);
+                    println!(
+                        "{name} label {} (worm {}): rms {rms:.3} h, length {:+.2} %, rms ratio {:.3}, confidence {:?}, radius used {:.4} (true {H}), length {:.3} / from volume {:.3} / true {:.3}",
+                        d.label, s.worm, 100.0 * s.m.length_error, d.rms_ratio, d.confidence,
+                        d.radius_used, d.length, d.length_from_volume,
+                        t.worms()[(d.label - 1) as usize].length()
+                    );
+                    for (rname, r) in [("label's radius", d.radius_used), ("true radius", H)] {
+                        let mt = forward::misfit(truth, &cands, r);
+                        let mf = forward::misfit(&w.points, &cands, r);
+                        println!(
+                            "  forward model at the {rname} {r:.4}: truth missed {} extra {} = {:.4} of {} label voxels; fit missed {} extra {} = {:.4}",
+                            mt.missed, mt.extra, mt.fraction(), mt.n_inside, mf.missed, mf.extra, mf.fraction()
+                        );
+                    }
+                    // Slices (coarse index i) where the fit is farthest from the truth.
+                    let pt = forward::predicted(truth, &cands, d.radius_used);
+                    let pf = forward::predicted(&w.points, &cands, d.radius_used);
+                    let mut per_slice: std::collections::BTreeMap<i64, (usize, usize)> =
+                        Default::default();
+                    for k in 0..cands.pts.len() {
+                        let e = per_slice.entry(cands.index[k][0]).or_default();
+                        e.0 += (pt[k] != cands.inside[k]) as usize;
+                        e.1 += (pf[k] != cands.inside[k]) as usize;
+                    }
+                    let mut worst: Vec<(i64, (usize, usize))> =
+                        per_slice.iter().map(|(a, b)| (*a, *b)).collect();
+                    worst.sort_by(|a, b| b.1 .1.cmp(&a.1 .1).then(a.0.cmp(&b.0)));
+                    let mut show: Vec<i64> = worst.iter().take(3).map(|x| x.0).collect();
+                    show.sort_unstable();
+                    println!(
+                        "  slices (i: truth / fit mispredicted): {}",
+                        per_slice
+                            .iter()
+                            .filter(|x| x.1 .1 > 0 || x.1 .0 > 0)
+                            .map(|(i, (a, b))| format!("{i}:{a}/{b}"))
+                            .collect::<Vec<_>>()
+                            .join(" ")
+                    );
+                    for i in show {
+                        let ks: Vec<usize> =
+                            (0..cands.pts.len()).filter(|&k| cands.index[k][0] == i).collect();
+                        let (j0, j1) = ks.iter().fold((i64::MAX, i64::MIN), |m, &k| {
+                            (m.0.min(cands.index[k][1]), m.1.max(cands.index[k][1]))
+                        });
+                        let (k0, k1) = ks.iter().fold((i64::MAX, i64::MIN), |m, &k| {
+                            (m.0.min(cands.index[k][2]), m.1.max(cands.index[k][2]))
+                        });
+                        let at: std::collections::HashMap<(i64, i64), usize> = ks
+                            .iter()
+                            .map(|&k| ((cands.index[k][1], cands.index[k][2]), k))
+                            .collect();
+                        println!(
+                            "  slice i = {i} (x = {:.3}): left the truth's prediction, right the fit's; '#' label and predicted, 'o' label missed, '+' predicted not label, '.' neither",
+                            cands.pts[ks[0]].x
+                        );
+                        for kk in (k0..=k1).rev() {
+                            let row = |pred: &[bool]| -> String {
+                                (j0..=j1)
+                                    .map(|j| match at.get(&(j, kk)) {
+                                        Some(&k) => match (cands.inside[k], pred[k]) {
+                                            (true, true) => '#',
+                                            (true, false) => 'o',
+                                            (false, true) => '+',
+                                            (false, false) => '.',
+                                        },
+                                        None => ' ',
+                                    })
+                                    .collect()
+                            };
+                            println!("    {}   {}", row(&pt), row(&pf));
+                        }
+                    }
+                }
+            }
+        }
         other => panic!(
-            "unknown mode {other}: roundtrip | aniso | axes | perm | rot | speed | sweep | naive"
+            "unknown mode {other}: roundtrip | aniso | axes | perm | rot | speed | sweep | naive | merged"
         ),
     }
     let _ = std::fs::remove_dir_all(&tmp);

@@ -488,7 +488,7 @@ impl Projector {
         (best.1, best.2)
     }
 
-    fn project(&self, p: &P3) -> (f64, f64) {
+    pub(super) fn project(&self, p: &P3) -> (f64, f64) {
         let nb = self.tree.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]);
         let s0 = self.sample_seg[nb.item as usize];
         let nseg = self.line.len() - 1;

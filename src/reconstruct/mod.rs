@@ -47,6 +47,7 @@
 
 pub mod centreline;
 pub mod diffmap;
+pub mod forward;
 pub mod join;
 pub mod metrics;
 pub mod nifti;
