@@ -1383,6 +1383,18 @@ pub fn fit_label(
             let frame = [axis_dirs[c], axis_dirs[(c + 1) % 3]];
             out =
                 super::subvoxel::refine_across(&out, &pts, &shell_pts, r, opts.smooth * h0, frame);
+        } else if let Some(tf) = super::forward::refine_merged(&kept, grid, &out, h0) {
+            // Passes merged across the coarse axis: the slices still see them apart,
+            // and a path that predicts the voxels better than the zigzag (module
+            // `forward`) replaces it where the label is then one tube about it.
+            let cand = resample(&tf.curve, opts.spacing * h0);
+            let l1 = polyline_length(&cand);
+            let r1 = (pts.len() as f64 * grid.voxel_volume() / (std::f64::consts::PI * l1)).sqrt();
+            let p1 = Projector::new(&cand, 0.25 * h0);
+            let ms1 = pts.iter().map(|p| p1.project(p).1.powi(2)).sum::<f64>() / pts.len() as f64;
+            if r1.is_finite() && r1 > 0.0 && ms1.sqrt() / (r1 / std::f64::consts::SQRT_2) <= 1.1 {
+                out = cand;
+            }
         }
     }
     // Diagnostics on the final curve.

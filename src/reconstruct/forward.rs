@@ -126,3 +126,407 @@ pub fn misfit(curve: &[P3], c: &Candidates, r: f64) -> Misfit {
     }
     m
 }
+
+/// Nearest point of a polyline to many points: a k-d tree of samples, then the
+/// segments next to the nearest sample.
+struct Nearest {
+    tree: kiddo::ImmutableKdTree<f64, 3>,
+    seg: Vec<usize>,
+}
+
+impl Nearest {
+    fn new(line: &[P3], ds: f64) -> Nearest {
+        let mut samples = Vec::new();
+        let mut seg = Vec::new();
+        for (s, w) in line.windows(2).enumerate() {
+            let n = (((w[1] - w[0]).norm() / ds).ceil() as usize).max(1);
+            for i in 0..=n {
+                let p = w[0] + (w[1] - w[0]) * (i as f64 / n as f64);
+                samples.push([p.x, p.y, p.z]);
+                seg.push(s);
+            }
+        }
+        Nearest {
+            tree: kiddo::ImmutableKdTree::new_from_slice(&samples),
+            seg,
+        }
+    }
+
+    /// (segment, unclamped fraction along it, distance to the clamped foot).
+    fn query(&self, line: &[P3], p: &P3) -> (usize, f64, f64) {
+        let nb = self
+            .tree
+            .nearest_one::<kiddo::SquaredEuclidean>(&[p.x, p.y, p.z]);
+        let s0 = self.seg[nb.item as usize];
+        let nseg = line.len() - 1;
+        let (lo, hi) = (s0.saturating_sub(2), (s0 + 2).min(nseg - 1));
+        let mut best = (0, 0.0, f64::INFINITY);
+        for s in lo..=hi {
+            let (a, b) = (line[s], line[s + 1]);
+            let ab = b - a;
+            let l2 = ab.norm_squared().max(1e-300);
+            let raw = (p - a).dot(&ab) / l2;
+            let d = (p - (a + ab * raw.clamp(0.0, 1.0))).norm();
+            if d < best.2 {
+                best = (s, raw, d);
+            }
+        }
+        best
+    }
+}
+
+/// A curve and radius fitted to the forward model, with its misfit.
+#[derive(Debug, Clone)]
+pub struct TubeFit {
+    pub curve: Vec<P3>,
+    pub radius: f64,
+    pub misfit: Misfit,
+}
+
+/// Move `init` (and the radius, from `r0`) to where the tube about it predicts the
+/// label's voxels (`c`): every label voxel within R, every other voxel beyond R
+/// unless past a blunt end. The score is the squared violation (a soft hinge, so
+/// that a step can see how far a voxel is from being right); each point moves by
+/// the mean violation of the voxels whose foot lies next to it, which keeps steps a
+/// fraction of a voxel whatever the point's share of voxels. Two priors keep the
+/// polyline a worm: bending (a bi-Laplacian step) and the segment lengths pulled to
+/// the length a tube of radius R with this volume has, V / (pi R^2), which is what
+/// the merged solid still gives when the path through it is in doubt.
+/// `voxel_volume` is the volume of one voxel; `spacing` the point spacing.
+pub fn fit_tube(
+    init: &[P3],
+    c: &Candidates,
+    r0: f64,
+    voxel_volume: f64,
+    spacing: f64,
+    iterations: usize,
+) -> TubeFit {
+    let n_in = c.inside.iter().filter(|&&i| i).count();
+    let vol = n_in as f64 * voxel_volume;
+    let mut r = r0;
+    let l0 = polyline_length(init);
+    let n = ((l0 / spacing).round() as usize).max(4);
+    let mut x = super::centreline::resample(init, l0 / n as f64);
+    let np = x.len();
+    for _ in 0..iterations {
+        let near = Nearest::new(&x, 0.1 * r);
+        let mut num = vec![P3::zeros(); np];
+        let mut den = vec![0.0; np];
+        let (mut r_num, mut r_den) = (0.0, 0.0);
+        for (p, &inside) in c.pts.iter().zip(&c.inside) {
+            let (s, raw, d) = near.query(&x, p);
+            let past_end = (s == 0 && raw < 0.0) || (s + 2 == np && raw > 1.0);
+            let t = raw.clamp(0.0, 1.0);
+            let foot = x[s] + (x[s + 1] - x[s]) * t;
+            if d > 1.5 * r && !inside {
+                continue;
+            }
+            let dir = if d > 0.0 { (p - foot) / d } else { P3::zeros() };
+            let delta = if inside && d > r {
+                r_num += d - r;
+                dir * (d - r)
+            } else if !inside && d < r && !past_end {
+                r_num -= r - d;
+                -dir * (r - d)
+            } else {
+                P3::zeros()
+            };
+            r_den += 1.0;
+            num[s] += delta * (1.0 - t);
+            den[s] += 1.0 - t;
+            num[s + 1] += delta * t;
+            den[s + 1] += t;
+        }
+        for k in 0..np {
+            if den[k] > 0.0 {
+                x[k] += num[k] * (0.7 / den[k]);
+            }
+        }
+        if r_den > 0.0 {
+            r = (r + 0.5 * r_num / r_den).clamp(0.75 * r0, 1.4 * r0);
+        }
+        // Bending: a bi-Laplacian step (stable below 1/16), the ends free.
+        let mut b = vec![P3::zeros(); np];
+        for k in 2..np.saturating_sub(2) {
+            b[k] = x[k - 2] - x[k - 1] * 4.0 + x[k] * 6.0 - x[k + 1] * 4.0 + x[k + 2];
+        }
+        for k in 0..np {
+            x[k] -= b[k] * 0.03;
+        }
+        // Length: each segment pulled to the length a tube of radius r with this
+        // volume has, shared out evenly.
+        let ell = vol / (std::f64::consts::PI * r * r) / (np - 1) as f64;
+        for k in 0..np - 1 {
+            let u = x[k + 1] - x[k];
+            let l = u.norm();
+            if l > 0.0 {
+                let corr = u * (0.25 * (l - ell) / l);
+                x[k] += corr;
+                x[k + 1] -= corr;
+            }
+        }
+    }
+    let misfit = misfit(&x, c, r);
+    TubeFit {
+        curve: x,
+        radius: r,
+        misfit,
+    }
+}
+
+/// The grid's coarse index axis (the first of the largest spacing).
+pub(crate) fn coarse_axis(grid: &Grid) -> usize {
+    let sp = grid.spacing();
+    (0..3).fold(0, |b, a| if sp[a] > sp[b] { a } else { b })
+}
+
+/// Axis points lifted out of the slices of a coarse grid. Within one slice (a plane
+/// of fine voxels) a tube of radius `r` whose axis passes at height dz off the
+/// plane leaves a band of half-width sqrt(r^2 - dz^2) about the axis' shadow, so
+/// each ridge voxel of the slice's own distance transform (deepest among its
+/// in-slice neighbours, half-width w = depth less half a fine voxel) puts the axis
+/// at dz = +-sqrt(r^2 - w^2) above or below it. Both are returned, with the slice
+/// index; where passes merge in 3-D the slices still see them apart (they are
+/// stacked across the slices, not side by side in them), and the right sign of
+/// each pair lands on a curve that the neighbouring slices confirm while the wrong
+/// one lands on a mirror image that differs from slice to slice ([`supported`]).
+pub fn lift_ridges(voxels: &[[u32; 3]], grid: &Grid, r: f64) -> (Vec<(P3, i64)>, Vec<P3>) {
+    let sp = grid.spacing();
+    let c = coarse_axis(grid);
+    let (f1, f2) = ((c + 1) % 3, (c + 2) % 3);
+    let a_min = sp[f1].min(sp[f2]);
+    let set: HashSet<[u32; 3], VoxelHash> = voxels.iter().copied().collect();
+    let col = |k: usize| {
+        let a = &grid.affine;
+        P3::new(a[(0, k)], a[(1, k)], a[(2, k)])
+    };
+    let normal = col(f1).cross(&col(f2)).normalize();
+    // In-slice offsets by world distance, up to 1.5 r.
+    let reach = [f1, f2].map(|a| (1.5 * r / sp[a]).ceil() as i64);
+    let mut offs: Vec<(f64, i64, i64)> = Vec::new();
+    for a in -reach[0]..=reach[0] {
+        for b in -reach[1]..=reach[1] {
+            if (a, b) != (0, 0) {
+                offs.push(((col(f1) * a as f64 + col(f2) * b as f64).norm(), a, b));
+            }
+        }
+    }
+    offs.sort_by(|x, y| x.0.total_cmp(&y.0).then((x.1, x.2).cmp(&(y.1, y.2))));
+    let at = |v: &[u32; 3], a: i64, b: i64| -> Option<[u32; 3]> {
+        let mut n = [v[0] as i64, v[1] as i64, v[2] as i64];
+        n[f1] += a;
+        n[f2] += b;
+        n.iter()
+            .all(|&x| x >= 0 && x <= u32::MAX as i64)
+            .then(|| [n[0] as u32, n[1] as u32, n[2] as u32])
+    };
+    let depth_of = |v: &[u32; 3]| -> f64 {
+        for &(d, a, b) in &offs {
+            if !at(v, a, b).is_some_and(|n| set.contains(&n)) {
+                return d;
+            }
+        }
+        offs.last().map_or(0.0, |o| o.0)
+    };
+    let mut sorted = voxels.to_vec();
+    sorted.sort_unstable();
+    let depth: std::collections::HashMap<[u32; 3], f64> =
+        sorted.iter().map(|v| (*v, depth_of(v))).collect();
+    let (mut out, mut centres) = (Vec::new(), Vec::new());
+    for v in &sorted {
+        let d = depth[v];
+        let ridge = [
+            (-1, -1),
+            (-1, 0),
+            (-1, 1),
+            (0, -1),
+            (0, 1),
+            (1, -1),
+            (1, 0),
+            (1, 1),
+        ]
+        .iter()
+        .all(|&(a, b)| {
+            at(v, a, b)
+                .and_then(|n| depth.get(&n))
+                .map_or(true, |&e| e <= d)
+        });
+        if !ridge {
+            continue;
+        }
+        let w = (d - 0.5 * a_min).max(0.0);
+        let dz = (r * r - w * w).max(0.0).sqrt();
+        let p = grid.world(v[0] as f64, v[1] as f64, v[2] as f64);
+        out.push((p + normal * dz, v[c] as i64));
+        centres.push(p);
+        if dz > 0.0 {
+            out.push((p - normal * dz, v[c] as i64));
+            centres.push(p);
+        }
+    }
+    (out, centres)
+}
+
+/// The lifted points ([`lift_ridges`]) that a lifted point of another slice lies
+/// within `rho` of: the right sign of a pair is seen again by the next slice, the
+/// mirror image mostly not. Points lifted by less than `rho` (a pass crossing the
+/// slice steeply, whose ridge is as deep as the tube: both signs agree) are kept
+/// as they are, since a steep pass is seen by one slice only.
+pub fn supported(lifted: &[(P3, i64)], rho: f64, slice_points: &[P3]) -> Vec<P3> {
+    let pts: Vec<[f64; 3]> = lifted.iter().map(|(p, _)| [p.x, p.y, p.z]).collect();
+    if pts.is_empty() {
+        return Vec::new();
+    }
+    let tree: kiddo::ImmutableKdTree<f64, 3> = kiddo::ImmutableKdTree::new_from_slice(&pts);
+    lifted
+        .iter()
+        .zip(slice_points)
+        .filter(|((p, s), q)| {
+            (p - *q).norm() < rho
+                || tree
+                    .within_unsorted::<kiddo::SquaredEuclidean>(&[p.x, p.y, p.z], rho * rho)
+                    .iter()
+                    .any(|nb| lifted[nb.item as usize].1 != *s)
+        })
+        .map(|((p, _), _)| *p)
+        .collect()
+}
+
+/// A polyline through a cloud of axis points: each 26-connected-like piece of the
+/// k-NN graph (reach `reach`) ordered by its diffusion coordinate, the pieces
+/// chained by nearest ends within `join`, then a running mean over 7 points.
+/// `None` when no piece has 4 points.
+pub fn order_points(pts: &[P3], reach: f64, join: f64) -> Option<Vec<P3>> {
+    use super::diffmap::{diffusion_coordinate, knn_kernel};
+    if pts.len() < 4 {
+        return None;
+    }
+    let g = knn_kernel(pts, 8, 0.5 * reach, reach);
+    let (nc, comp) = g.components();
+    let mut members: Vec<Vec<usize>> = vec![Vec::new(); nc];
+    for (i, &c) in comp.iter().enumerate() {
+        members[c].push(i);
+    }
+    members.retain(|m| m.len() >= 4);
+    members.sort_by(|a, b| b.len().cmp(&a.len()).then(a[0].cmp(&b[0])));
+    let mut pieces: Vec<Vec<P3>> = Vec::new();
+    for m in &members {
+        let sub = g.subgraph(m);
+        let sp: Vec<P3> = m.iter().map(|&i| pts[i]).collect();
+        let c: P3 = sp.iter().sum::<P3>() / sp.len() as f64;
+        let mut cov = nalgebra::Matrix3::<f64>::zeros();
+        for p in &sp {
+            cov += (p - c) * (p - c).transpose();
+        }
+        let e = cov.symmetric_eigen();
+        let imax = (0..3)
+            .max_by(|&a, &b| e.eigenvalues[a].total_cmp(&e.eigenvalues[b]))
+            .expect("3");
+        let ax: P3 = e.eigenvectors.column(imax).into();
+        let start: Vec<f64> = sp.iter().map(|p| (p - c).dot(&ax)).collect();
+        let Ok(dc) = diffusion_coordinate(&sub, &start, 400) else {
+            continue;
+        };
+        let mut order: Vec<usize> = (0..sp.len()).collect();
+        order.sort_by(|&a, &b| dc.phi[a].total_cmp(&dc.phi[b]).then(a.cmp(&b)));
+        pieces.push(order.iter().map(|&o| sp[o]).collect());
+    }
+    if pieces.is_empty() {
+        return None;
+    }
+    let mut chain = pieces.remove(0);
+    loop {
+        let mut best: Option<(f64, usize, bool, bool)> = None;
+        for (pi, p) in pieces.iter().enumerate() {
+            for (rev, pe) in [(false, p[0]), (true, p[p.len() - 1])] {
+                for (at_end, ce) in [(false, chain[0]), (true, chain[chain.len() - 1])] {
+                    let d = (pe - ce).norm();
+                    if best.map_or(true, |b| d < b.0) {
+                        best = Some((d, pi, rev, at_end));
+                    }
+                }
+            }
+        }
+        match best {
+            Some((d, pi, rev, at_end)) if d <= join => {
+                let mut p = pieces.remove(pi);
+                if at_end {
+                    if rev {
+                        p.reverse();
+                    }
+                    chain.extend(p);
+                } else {
+                    if !rev {
+                        p.reverse();
+                    }
+                    p.extend(chain);
+                    chain = p;
+                }
+            }
+            _ => break,
+        }
+    }
+    let n = chain.len();
+    let sm: Vec<P3> = (0..n)
+        .map(|i| {
+            let (lo, hi) = (i.saturating_sub(3), (i + 3).min(n - 1));
+            chain[lo..=hi].iter().sum::<P3>() / (hi - lo + 1) as f64
+        })
+        .collect();
+    Some(sm)
+}
+
+/// Radii the slices are lifted at, as factors of the label's radius estimate (the
+/// distance-transform estimate runs low on coarse grids: 0.25 for a tube of 0.3
+/// at h x h/3 x h/3), and iterations of each forward fit.
+const LIFT_RADII: [f64; 3] = [1.05, 1.15, 1.25];
+const FIT_ITERATIONS: usize = 100;
+
+/// A better path through a label whose passes merged across the coarse axis, or
+/// `None`. Candidates: `current` (today's fit) and the curves through the axis
+/// points lifted out of the slices at each radius of [`LIFT_RADII`] x `h0`
+/// ([`lift_ridges`], [`supported`], [`order_points`]), each moved by [`fit_tube`];
+/// the one whose tube mispredicts the fewest voxels is returned if that is fewer
+/// than `current` mispredicts at any of those radii. The caller decides whether the
+/// label is then a tube (its rms ratio).
+pub fn refine_merged(voxels: &[[u32; 3]], grid: &Grid, current: &[P3], h0: f64) -> Option<TubeFit> {
+    if current.len() < 2 || !(h0.is_finite() && h0 > 0.0) {
+        return None;
+    }
+    let r_hi = LIFT_RADII[LIFT_RADII.len() - 1] * h0;
+    let c = candidates(voxels, grid, 1.5 * r_hi);
+    let vv = grid.voxel_volume();
+    let today = LIFT_RADII
+        .iter()
+        .map(|f| misfit(current, &c, f * h0).fraction())
+        .fold(f64::INFINITY, f64::min);
+    let mut best: Option<TubeFit> = None;
+    let mut consider = |tf: TubeFit| {
+        if tf.curve.iter().all(|p| p.iter().all(|v| v.is_finite()))
+            && best
+                .as_ref()
+                .map_or(true, |b| tf.misfit.fraction() < b.misfit.fraction())
+        {
+            best = Some(tf);
+        }
+    };
+    consider(fit_tube(
+        current,
+        &c,
+        LIFT_RADII[1] * h0,
+        vv,
+        0.5 * h0,
+        FIT_ITERATIONS,
+    ));
+    for f in LIFT_RADII {
+        let r = f * h0;
+        let (lifted, centres) = lift_ridges(voxels, grid, r);
+        let sup = supported(&lifted, 0.55 * r, &centres);
+        if let Some(o) = order_points(&sup, 1.5 * h0, 3.0 * h0) {
+            if o.len() >= 4 {
+                consider(fit_tube(&o, &c, r, vv, 0.5 * h0, FIT_ITERATIONS));
+            }
+        }
+    }
+    best.filter(|b| b.misfit.fraction() < today)
+}
