@@ -311,10 +311,9 @@ fn oblique_axes() -> nalgebra::Matrix3<f64> {
 /// (rotated and sheared) grid, on one reference tangle and one generated tangle per
 /// case; the floor is issue 9's, 0.2 h RMS and 5 % length (coverage >= 99 %). The
 /// cases asserted are those measured to pass (BENCHMARKS.md "Any coarse axis"):
-/// with the coarse step along x, 21_worms_tangled_IC (worm 4, 0.75 h) and the
-/// touching coil of synth::hard_cases (0.64 h) still fail, their passes merged in the
-/// volume (flagged: `passes_merged_across_the_coarse_axis_are_flagged`), so those are
-/// not asserted here. Along y the straight grid-aligned worms of 8_worms.mat came back
+/// with the coarse step along x, 21_worms_tangled_IC and synth::hard_cases, whose
+/// passes merge in the volume, are asserted (0.2 h, 5 %, every worm) by
+/// `passes_merged_across_the_coarse_axis_are_refitted` and not repeated here. Along y the straight grid-aligned worms of 8_worms.mat came back
 /// at 0.22 h (the slice phase steady along each worm) until each point was moved to
 /// the mean tube offset its voxels allow (`reconstruct::subvoxel`): measured 0.183 h,
 /// and the hard cases 0.301 -> 0.132 h.
@@ -528,18 +527,18 @@ fn a_rotated_affine_turns_the_centrelines_with_it() {
 }
 
 /// Where a worm touches itself across the coarse axis with less than a slice of
-/// background between the passes, the voxels of the two passes merge and no fit can
-/// tell them apart: the touching coil of synth::hard_cases (turns 2.2 h apart along
-/// x) and worm 4 of 21_worms_tangled_IC (touching itself at about 2.2 h across x),
-/// at h x h/3 x h/3. The fit must say so rather than hand back an inflated length
-/// silently: that worm gets the "merged" warning and a confidence under 1/2, and its
-/// volume gives its length within 10 % once the radius is known (measured: the
-/// voxel-distance ratio is 1.20 and 1.40 there, at most 1.06 on every resolved worm
-/// of the BENCHMARKS tables); every other worm is resolved (0.2 h, 5 %) and flagged
-/// by neither.
+/// background between the passes, the voxels of the two passes merge in 3-D: the
+/// touching coil of synth::hard_cases (turns 2.2 h apart along x) and worm 4 of
+/// 21_worms_tangled_IC (touching itself at about 2.2 h across x), at h x h/3 x h/3.
+/// The slices still see the passes apart, and the forward-model refit
+/// (`reconstruct::forward`) finds the path (measured: worm 4 0.751 h, +58 % before,
+/// 0.109 h, -1.2 % after; the coil 0.641 h, +26 % -> 0.151 h, -0.8 %), so every worm
+/// of both tangles must now be resolved (0.2 h, 5 %) and carry no "merged" warning
+/// and no confidence; the merged worm's volume still gives its length within 10 %
+/// once the radius is known (the check the flag relied on).
 #[test]
-fn passes_merged_across_the_coarse_axis_are_flagged() {
-    needs_reference!("passes_merged_across_the_coarse_axis_are_flagged");
+fn passes_merged_across_the_coarse_axis_are_refitted() {
+    needs_reference!("passes_merged_across_the_coarse_axis_are_refitted");
     for (name, t, merged_worm) in [
         ("hard cases", synth::hard_cases(H).unwrap(), 1),
         (
@@ -549,6 +548,7 @@ fn passes_merged_across_the_coarse_axis_are_flagged() {
         ),
     ] {
         let (scores, diag, _) = round_trip(&t, [H, H / 3.0, H / 3.0], &format!("merged-{name}"));
+        assert_eq!(scores.len(), t.n_worms(), "{name}");
         for s in &scores {
             let d = diag.labels.iter().find(|d| d.label == s.label).unwrap();
             let merged = d
@@ -558,9 +558,12 @@ fn passes_merged_across_the_coarse_axis_are_flagged() {
             let rms = s.m.rms_rec_to_true.max(s.m.rms_true_to_rec);
             let truth = t.worms()[s.worm].length();
             if s.worm == merged_worm {
-                assert!(rms > 0.3, "{name}: expected unresolvable here: {rms}");
-                assert!(merged, "{name}: {:?}", d.warnings);
-                assert!(d.confidence.is_some_and(|c| c < 0.5), "{:?}", d.confidence);
+                println!(
+                    "{name}, merged worm {}: rms {rms:.3} h, length {:+.2} %, rms ratio {:.3}",
+                    s.worm,
+                    100.0 * s.m.length_error,
+                    d.rms_ratio
+                );
                 // With the true radius (a user's --worm-radius) the volume gives the length.
                 let l_vol = d.length_from_volume * (d.radius_used / H).powi(2);
                 assert!(
@@ -569,19 +572,20 @@ fn passes_merged_across_the_coarse_axis_are_flagged() {
                     d.radius_used,
                     d.length_from_volume
                 );
-            } else {
-                assert!(
-                    rms < 0.2 && s.m.length_error.abs() < 0.05,
-                    "{name}, worm {}: {rms}",
-                    s.worm
-                );
-                assert!(
-                    !merged && d.confidence.is_none(),
-                    "{name}, worm {}: {:?}",
-                    s.worm,
-                    d.warnings
-                );
             }
+            assert!(
+                rms < 0.2 && s.m.length_error.abs() < 0.05,
+                "{name}, worm {}: {rms} h, length {}",
+                s.worm,
+                s.m.length_error
+            );
+            assert!(
+                !merged && d.confidence.is_none() && d.rms_ratio <= 1.1,
+                "{name}, worm {}: ratio {}, {:?}",
+                s.worm,
+                d.rms_ratio,
+                d.warnings
+            );
         }
     }
 }

@@ -530,3 +530,103 @@ pub fn refine_merged(voxels: &[[u32; 3]], grid: &Grid, current: &[P3], h0: f64) 
     }
     best.filter(|b| b.misfit.fraction() < today)
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use nalgebra::Matrix4;
+
+    /// A hairpin lying across the coarse axis: two straight passes along y, 2.2 h
+    /// apart along x (the coarse axis, slices h thick), joined by a half turn.
+    /// Voxelized here by brute force against the analytic curve (centre within h of
+    /// one of the passes or the turn), so the forward model is checked against an
+    /// independent rule: the true curve must predict every voxel, the zigzag that
+    /// crosses between the passes and the straight midline must not, and the refit
+    /// started from the zigzag must come back to the passes.
+    #[test]
+    fn the_true_pair_of_passes_predicts_the_voxels_and_the_zigzag_does_not() {
+        let h = 0.3;
+        let (cx, f) = (h, h / 3.0);
+        let (sep, len) = (2.2 * h, 12.0 * h);
+        let rt = 0.5 * sep;
+        // Distance to the hairpin: passes x = 0 and x = sep for y in [0, len], a
+        // semicircle of radius sep / 2 about (sep / 2, len) beyond y = len.
+        let dist = |p: &P3| -> f64 {
+            let q = P3::new(p.x - rt, p.y - len, p.z);
+            if q.y > 0.0 {
+                let rho = (q.x * q.x + q.y * q.y).sqrt();
+                ((rho - rt).powi(2) + q.z * q.z).sqrt()
+            } else if p.y >= 0.0 {
+                let a = (p.x * p.x + p.z * p.z).sqrt();
+                let b = ((p.x - sep).powi(2) + p.z * p.z).sqrt();
+                a.min(b)
+            } else {
+                f64::INFINITY
+            }
+        };
+        let mut affine = Matrix4::identity();
+        affine[(0, 0)] = cx;
+        affine[(1, 1)] = f;
+        affine[(2, 2)] = f;
+        // Origin off the lattice of the curve: the slices cut the passes at phase 0.3.
+        affine[(0, 3)] = -3.0 * cx + 0.3 * cx;
+        affine[(1, 3)] = -3.0 * f + 0.013;
+        affine[(2, 3)] = -6.0 * f + 0.007;
+        let grid = Grid { affine };
+        let mut voxels = Vec::new();
+        for i in 0..9u32 {
+            for j in 0..(len / f) as u32 + 20 {
+                for k in 0..13u32 {
+                    if dist(&grid.world(i as f64, j as f64, k as f64)) <= h {
+                        voxels.push([i, j, k]);
+                    }
+                }
+            }
+        }
+        let c = candidates(&voxels, &grid, 1.5 * h);
+        let mut truth: Vec<P3> = (0..=48)
+            .map(|s| P3::new(0.0, len * s as f64 / 48.0, 0.0))
+            .collect();
+        for s in 1..24 {
+            let a = std::f64::consts::PI * s as f64 / 24.0;
+            truth.push(P3::new(rt - rt * a.cos(), len + rt * a.sin(), 0.0));
+        }
+        truth.extend((0..=48).map(|s| P3::new(sep, len * (48 - s) as f64 / 48.0, 0.0)));
+        // A zigzag through the merged solid: across from pass to pass every 2 h.
+        let zigzag: Vec<P3> = (0..=12)
+            .map(|s| {
+                P3::new(
+                    if s % 2 == 0 { 0.0 } else { sep },
+                    len * s as f64 / 12.0,
+                    0.0,
+                )
+            })
+            .collect();
+        let midline = vec![P3::new(rt, 0.0, 0.0), P3::new(rt, len + rt, 0.0)];
+        let mt = misfit(&truth, &c, h);
+        let mz = misfit(&zigzag, &c, h);
+        let mm = misfit(&midline, &c, h);
+        // The polyline of the half turn is 0.4 % inside the circle: a few voxels.
+        assert!(mt.fraction() < 0.01, "truth {mt:?}");
+        assert!(mz.fraction() > 0.3, "zigzag {mz:?}");
+        assert!(mm.fraction() > 0.3, "midline {mm:?}");
+        // The refit from the zigzag, with the radius estimate 17 % low as the
+        // distance transform gives it on this grid (0.25 for 0.3).
+        let tf = refine_merged(&voxels, &grid, &zigzag, 0.25).expect("a better path");
+        let m = super::super::metrics::compare_curves(&tf.curve, &truth, 0.05 * h, h);
+        let rms = m.rms_rec_to_true.max(m.rms_true_to_rec) / h;
+        println!(
+            "truth {:.4}, zigzag {:.4}, midline {:.4}; refit {:.4} at R {:.4}: rms {rms:.3} h, length {:+.2} %",
+            mt.fraction(),
+            mz.fraction(),
+            mm.fraction(),
+            tf.misfit.fraction(),
+            tf.radius,
+            100.0 * m.length_error
+        );
+        assert!(
+            rms < 0.2 && m.length_error.abs() < 0.05,
+            "rms {rms} h, {m:?}"
+        );
+    }
+}
