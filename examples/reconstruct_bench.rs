@@ -164,11 +164,6 @@ fn same_curve(a: &[tanglekit::tangle::P3], b: &[tanglekit::tangle::P3]) -> f64 {
     fwd.min(rev)
 }
 
-fn grid_voxel_volume(a: &nalgebra::Matrix4<f64>) -> f64 {
-    let m: nalgebra::Matrix3<f64> = a.fixed_view::<3, 3>(0, 0).into();
-    m.determinant().abs()
-}
-
 fn main() {
     let mode = std::env::args()
         .nth(1)
@@ -513,8 +508,10 @@ fn main() {
         "merged" => {
             // Passes merged across the coarse x axis: the forward model (a voxel is
             // the worm's iff its centre lies within R of the curve) of the true
-            // centreline against today's fit, on the flagged labels, with ASCII y-z
-            // slices through the worst part. `merged [FILTER]` (tangle name).
+            // centreline against the fit, on labels flagged (rms ratio > 1.1) or
+            // over 0.1 h from the truth, with ASCII y-z slices through the part
+            // worst predicted. `merged [FILTER]` (tangle name). Before the refit
+            // (commit 4d09b3d) this showed the zigzag; now it shows the refit.
             use reconstruct::forward;
             let only = std::env::args().nth(2);
             let (f, g) = (H / 3.0, H);
@@ -540,7 +537,7 @@ fn main() {
                 for d in &diag.labels {
                     let s = scores.iter().find(|s| s.label == d.label).unwrap();
                     let rms = s.m.rms_rec_to_true.max(s.m.rms_true_to_rec);
-                    if d.rms_ratio <= 1.1 && rms < 0.2 {
+                    if d.rms_ratio <= 1.1 && rms < 0.1 {
                         continue;
                     }
                     let w = rec.worms().iter().find(|w| w.label == Some(d.label)).unwrap();
@@ -559,68 +556,6 @@ fn main() {
                             "  forward model at the {rname} {r:.4}: truth missed {} extra {} = {:.4} of {} label voxels; fit missed {} extra {} = {:.4}",
                             mt.missed, mt.extra, mt.fraction(), mt.n_inside, mf.missed, mf.extra, mf.fraction()
                         );
-                    }
-                    let vv = grid_voxel_volume(&vol.affine);
-                    for r in [0.28, 0.3] {
-                        let (lifted, lc) = forward::lift_ridges(&vol.labels[&d.label], &grid, r);
-                        let dense: Vec<tanglekit::tangle::P3> = truth
-                            .windows(2)
-                            .flat_map(|s| (0..20).map(move |i| s[0] + (s[1] - s[0]) * (i as f64 / 20.0)))
-                            .collect();
-                        let near = |p: &tanglekit::tangle::P3| dense.iter().map(|q| (q - p).norm()).fold(f64::INFINITY, f64::min);
-                        let all_near = lifted.iter().filter(|(p, _)| near(p) < 0.3 * H).count();
-                        for rho in [0.3 * H, 0.5 * H] {
-                            let sup = forward::supported(&lifted, rho, &lc);
-                            let ok = sup.iter().filter(|p| near(p) < 0.3 * H).count();
-                            println!("  lifted at R {r}: {} points, {} within 0.3 h of the truth; supported (rho {:.2} h) {}, of which {} within 0.3 h", lifted.len(), all_near, rho / H, sup.len(), ok);
-                            if let Some(o) = forward::order_points(&sup, 1.5 * H, 3.0 * H) {
-                                let m = reconstruct::metrics::compare_curves(&o, truth, 0.05 * H, H);
-                                println!("    ordered: {} points, rms {:.3} / {:.3} h, length {:+.2} %, coverage {:.3}", o.len(), m.rms_rec_to_true / H, m.rms_true_to_rec / H, 100.0 * m.length_error, m.coverage);
-                                for iters in [100, 400] {
-                                    let tf = forward::fit_tube(&o, &cands, r, vv, 0.5 * d.radius_used, iters);
-                                    let m = reconstruct::metrics::compare_curves(&tf.curve, truth, 0.05 * H, H);
-                                    println!("    refined from it, {iters}: R {:.4}, misfit {:.4}, rms {:.3} / {:.3} h, length {:+.2} %", tf.radius, tf.misfit.fraction(), m.rms_rec_to_true / H, m.rms_true_to_rec / H, 100.0 * m.length_error);
-                                }
-                            }
-                        }
-                    }
-                    {
-                        // In-slice depth: distance to the nearest non-label voxel of
-                        // the same coarse slice.
-                        let mut depth: Vec<f64> = Vec::new();
-                        for k in 0..cands.pts.len() {
-                            if !cands.inside[k] {
-                                continue;
-                            }
-                            let mut best = f64::INFINITY;
-                            for q in 0..cands.pts.len() {
-                                if !cands.inside[q] && cands.index[q][0] == cands.index[k][0] {
-                                    best = best.min((cands.pts[q] - cands.pts[k]).norm());
-                                }
-                            }
-                            depth.push(best);
-                        }
-                        depth.sort_by(|a, b| a.total_cmp(b));
-                        let q = |f: f64| depth[((depth.len() - 1) as f64 * f) as usize];
-                        println!("  in-slice depth quantiles 0.5 {:.3} 0.9 {:.3} 0.95 {:.3} 0.98 {:.3} max {:.3}", q(0.5), q(0.9), q(0.95), q(0.98), q(1.0));
-                        let scan: Vec<String> = [0.24, 0.26, 0.28, 0.30, 0.32, 0.34]
-                            .iter()
-                            .map(|&r| format!("{r}: truth {:.3} fit {:.3}", forward::misfit(truth, &cands, r).fraction(), forward::misfit(&w.points, &cands, r).fraction()))
-                            .collect();
-                        println!("  misfit against R: {}", scan.join(", "));
-                    }
-                    for (iname, init) in [("today's fit", &w.points), ("the truth", truth)] {
-                        for iters in [50, 200, 800] {
-                            let t0 = Instant::now();
-                            let tf = forward::fit_tube(init, &cands, d.radius_used.max(d.radius_from_volume), vv, 0.5 * d.radius_used, iters);
-                            let m = reconstruct::metrics::compare_curves(&tf.curve, truth, 0.05 * H, H);
-                            println!(
-                                "  fit_tube from {iname}, {iters} iterations: R {:.4}, misfit {:.4} (missed {} extra {}), rms {:.3} h, length {:+.2} %, {:.2} s",
-                                tf.radius, tf.misfit.fraction(), tf.misfit.missed, tf.misfit.extra,
-                                (m.rms_rec_to_true.max(m.rms_true_to_rec)) / H, 100.0 * m.length_error,
-                                t0.elapsed().as_secs_f64()
-                            );
-                        }
                     }
                     // Slices (coarse index i) where the fit is farthest from the truth.
                     let pt = forward::predicted(truth, &cands, d.radius_used);

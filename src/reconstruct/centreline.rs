@@ -75,12 +75,16 @@
 //! its voxels allow (module `subvoxel`; coarse y on the authors' straight worms
 //! 0.22 h -> 0.19 h), except on labels that are no
 //! tube about the curve (the merged passes below).
-//! Coarse spacings of 0.8-0.9 of the radius (where the diffusion-map ordering already
-//! fails) still fail, and so do self-contacts across the coarse axis whose gap is
-//! thinner than a slice (no background voxel separates the passes; BENCHMARKS.md,
-//! "Any coarse axis"). Those are flagged rather than passed off: their voxels lie
-//! farther from the zigzag the fit makes than a tube's lie from its axis, and the
-//! label gets a warning, a confidence below 1 and the length its volume implies.
+//! Self-contacts across the coarse axis whose gap is thinner than a slice (no
+//! background voxel separates the passes in 3-D; BENCHMARKS.md, "Any coarse axis")
+//! make the fit zigzag through the merged solid; its voxels then lie farther from
+//! the curve than a tube's lie from its axis (rms ratio over 1.1), and such a label
+//! is refitted by the forward model (module `forward`: axis points lifted out of
+//! the slices, which still see the passes apart), kept where the refit predicts the
+//! voxels better and the label is then a tube about it. Where it is not, and at
+//! coarse spacings of 0.8-0.9 of the radius (where the diffusion-map ordering
+//! already fails), the label is flagged rather than passed off: a warning, a
+//! confidence below 1 and the length its volume implies.
 //!
 //! **No preferred axis.** Nothing in the fit is laid along the world axes or taken
 //! in the index order of the voxels where the order decides anything: landmark cells

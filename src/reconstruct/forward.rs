@@ -1,15 +1,29 @@
-//! The voxelizer's rule run forwards: which voxels a tube about a curve occupies.
+//! The voxelizer's rule run forwards: which voxels a tube about a curve occupies,
+//! and a path through a label found by it.
 //!
 //! # Why
 //!
-//! Where two passes of a worm touch across a coarse axis the label's voxels merge
-//! into one solid and the centreline fit ([`super::centreline`]) can only say so
-//! (BENCHMARKS.md, "Passes merged in the volume"). Whether the voxels still hold the
-//! path is a question about the forward model: a voxel is the worm's iff its centre
-//! lies within R of the centreline (and not beyond a blunt end). A candidate curve
-//! that predicts the label's voxels, inside and out, better than another is the
-//! better explanation of the data, whatever its shape; this module counts those
-//! mispredictions so the two can be compared.
+//! Where two passes of a worm touch across a coarse axis (0.2 h of background between
+//! them, slices h thick) the label's voxels merge into one solid in 3-D, the core of
+//! [`super::centreline`] does not separate them, and its fit zigzags through the
+//! solid (BENCHMARKS.md, "Passes merged in the volume"). The slices still see the
+//! passes apart: they are stacked across the slices, not side by side in them. The
+//! forward model says which path the voxels support: a voxel is the worm's iff its
+//! centre lies within R of the centreline (and not beyond a blunt end), and a curve
+//! that mispredicts fewer of the label's voxels, inside and out, explains them
+//! better whatever its shape. Measured at h x h/3 x h/3 with R = h: the true
+//! centreline of worm 4 of 21_worms_tangled_IC mispredicts 0 of its 2278 voxels,
+//! the zigzag 0.57 of them; the touching coil 0.04 against 0.39.
+//!
+//! # What
+//!
+//! [`refine_merged`] lifts axis points out of each slice (the ridge of the slice's
+//! own distance transform; its depth gives the axis' height off the slice up to a
+//! sign, [`lift_ridges`]), keeps those the next slice confirms ([`supported`]),
+//! orders them into a curve ([`order_points`]) and moves that curve, and the
+//! radius, to predict the voxels ([`fit_tube`]); the curve that mispredicts fewest
+//! wins if it beats the zigzag. Only labels the fit flags as merged (rms ratio over
+//! 1.1 on an anisotropic grid) come here, so every other label is untouched.
 
 use super::centreline::{Grid, Projector};
 use super::nifti::VoxelHash;
@@ -484,7 +498,7 @@ const FIT_ITERATIONS: usize = 100;
 
 /// A better path through a label whose passes merged across the coarse axis, or
 /// `None`. Candidates: `current` (today's fit) and the curves through the axis
-/// points lifted out of the slices at each radius of [`LIFT_RADII`] x `h0`
+/// points lifted out of the slices at each radius of `LIFT_RADII` x `h0`
 /// ([`lift_ridges`], [`supported`], [`order_points`]), each moved by [`fit_tube`];
 /// the one whose tube mispredicts the fewest voxels is returned if that is fewer
 /// than `current` mispredicts at any of those radii. The caller decides whether the
