@@ -75,12 +75,16 @@
 //! its voxels allow (module `subvoxel`; coarse y on the authors' straight worms
 //! 0.22 h -> 0.19 h), except on labels that are no
 //! tube about the curve (the merged passes below).
-//! Coarse spacings of 0.8-0.9 of the radius (where the diffusion-map ordering already
-//! fails) still fail, and so do self-contacts across the coarse axis whose gap is
-//! thinner than a slice (no background voxel separates the passes; BENCHMARKS.md,
-//! "Any coarse axis"). Those are flagged rather than passed off: their voxels lie
-//! farther from the zigzag the fit makes than a tube's lie from its axis, and the
-//! label gets a warning, a confidence below 1 and the length its volume implies.
+//! Self-contacts across the coarse axis whose gap is thinner than a slice (no
+//! background voxel separates the passes in 3-D; BENCHMARKS.md, "Any coarse axis")
+//! make the fit zigzag through the merged solid; its voxels then lie farther from
+//! the curve than a tube's lie from its axis (rms ratio over 1.1), and such a label
+//! is refitted by the forward model (module `forward`: axis points lifted out of
+//! the slices, which still see the passes apart), kept where the refit predicts the
+//! voxels better and the label is then a tube about it. Where it is not, and at
+//! coarse spacings of 0.8-0.9 of the radius (where the diffusion-map ordering
+//! already fails), the label is flagged rather than passed off: a warning, a
+//! confidence below 1 and the length its volume implies.
 //!
 //! **No preferred axis.** Nothing in the fit is laid along the world axes or taken
 //! in the index order of the voxels where the order decides anything: landmark cells
@@ -488,7 +492,7 @@ impl Projector {
         (best.1, best.2)
     }
 
-    fn project(&self, p: &P3) -> (f64, f64) {
+    pub(super) fn project(&self, p: &P3) -> (f64, f64) {
         let nb = self.tree.nearest_one::<SquaredEuclidean>(&[p.x, p.y, p.z]);
         let s0 = self.sample_seg[nb.item as usize];
         let nseg = self.line.len() - 1;
@@ -1383,6 +1387,18 @@ pub fn fit_label(
             let frame = [axis_dirs[c], axis_dirs[(c + 1) % 3]];
             out =
                 super::subvoxel::refine_across(&out, &pts, &shell_pts, r, opts.smooth * h0, frame);
+        } else if let Some(tf) = super::forward::refine_merged(&kept, grid, &out, h0) {
+            // Passes merged across the coarse axis: the slices still see them apart,
+            // and a path that predicts the voxels better than the zigzag (module
+            // `forward`) replaces it where the label is then one tube about it.
+            let cand = resample(&tf.curve, opts.spacing * h0);
+            let l1 = polyline_length(&cand);
+            let r1 = (pts.len() as f64 * grid.voxel_volume() / (std::f64::consts::PI * l1)).sqrt();
+            let p1 = Projector::new(&cand, 0.25 * h0);
+            let ms1 = pts.iter().map(|p| p1.project(p).1.powi(2)).sum::<f64>() / pts.len() as f64;
+            if r1.is_finite() && r1 > 0.0 && ms1.sqrt() / (r1 / std::f64::consts::SQRT_2) <= 1.1 {
+                out = cand;
+            }
         }
     }
     // Diagnostics on the final curve.
