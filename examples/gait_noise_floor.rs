@@ -11,7 +11,9 @@
 //! unless MODEL is auto); `profile CI` the fits whose intervals are profile-likelihood
 //! ones (the observed information was not negative definite); `no CI` the fits
 //! without an alpha, lambda or gamma interval. Each fit with profile or no intervals
-//! is listed on stderr (gait, noise, track index, the fit's note).
+//! is listed on stderr (gait, noise, track index, the fit's note, the likelihood
+//! evaluations its profile searches took); the track index k is that of
+//! `simulate_tracks(&p, COUNT, SEED)`, so a test can rebuild the track.
 use rayon::prelude::*;
 use std::io::Write;
 use tanglekit::gait::{self, likelihood, synth::*, tracks::Segment};
@@ -95,9 +97,10 @@ fn main() {
                 n_prof += (f.intervals.method == gait::kalman::IntervalMethod::Profile) as usize;
                 if f.intervals.method != gait::kalman::IntervalMethod::Information {
                     eprintln!(
-                        "gamma {gamma} sigma {frac:.2} track {k}: {} ({}); alpha {:?} lambda {:?} gamma {:?}",
+                        "gamma {gamma} sigma {frac:.2} track {k}: {} ({}; {} profile evaluations); alpha {:?} lambda {:?} gamma {:?}",
                         f.intervals.method.name(),
                         f.intervals.note.as_deref().unwrap_or(""),
+                        f.intervals.profile_evaluations,
                         f.alpha_ci,
                         f.lambda_ci,
                         f.gamma_ci

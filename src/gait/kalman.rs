@@ -124,7 +124,14 @@
 //! again. Profile intervals for every parameter (`KalmanOptions::profile_all`) agree
 //! with the information's to a few per cent of their width on a floor track but cost
 //! about 17 times the fit (BENCHMARKS.md), so they are the fallback only.
-//! [`Intervals`] records which method gave them and why any is missing.
+//! The searches have budgets in likelihood evaluations, not time, so results stay
+//! deterministic ([`PROFILE_END_BUDGET`] an end, [`PROFILE_FIT_BUDGET`] over all of a
+//! fit's profiles and restarts; [`KalmanOptions`]): a parameter the track hardly
+//! informs (alpha near 0 on a fit stuck in the no-turning basin) has a flat profile,
+//! cheap points but many of them, and an end past its budget is reported missing
+//! with a note saying which budget ran out.
+//! [`Intervals`] records which method gave them, why any is missing, and the
+//! evaluations the profiles took.
 //!
 //! ## Accuracy (BENCHMARKS.md, "localisation noise")
 //! At 30 frames/s, D_R / alpha = 0.1, 12 tracks of 120 s and sigma from 0 to a third
@@ -586,6 +593,12 @@ impl IntervalMethod {
 pub struct Intervals {
     pub method: IntervalMethod,
     pub note: Option<String>,
+    /// Likelihood evaluations spent by profile-likelihood searches (restarts' ones
+    /// included, the restarted fits' own Newton iterations not); 0 where the
+    /// information gave every interval. At most the fit's profile budget
+    /// ([`KalmanOptions::profile_fit_budget`]) plus one profile point
+    /// ([`PROFILE_POINT_MAX_EVALS`]).
+    pub profile_evaluations: usize,
 }
 
 impl Intervals {
@@ -601,6 +614,7 @@ impl Intervals {
                     "the observed information is not negative definite at the maximum; no profile-likelihood interval for this model"
                         .into(),
                 ),
+                profile_evaluations: 0,
             }
         }
     }
@@ -621,6 +635,28 @@ const PROFILE_RESTART_GAIN: f64 = 0.05;
 
 /// Restarts of the fit from a higher profile point, at most.
 const MAX_RESTARTS: usize = 3;
+
+/// Newton iterations of one profile point, at most.
+const PROFILE_POINT_ITER: usize = 20;
+
+/// Likelihood evaluations one profile point can take, at most: per Newton iteration
+/// a central-difference gradient and Hessian (2 n on the diagonal, 2 a pair: n^2 + n
+/// for n = 5 parameters; twice when a parameter leaves its floor), n floor probes and
+/// 12 damped trial steps, plus the starting value. Budgets are checked before each
+/// point, so this is how far a search can overrun one.
+pub const PROFILE_POINT_MAX_EVALS: usize = 1 + PROFILE_POINT_ITER * (2 * (NP * NP + NP) + NP + 12);
+
+/// Likelihood evaluations one end of one profile interval may spend before it is
+/// given up (no interval, and the note says so): a count, not a time, so the outcome
+/// does not depend on the machine's load or the thread count. On the floor tracks of
+/// the `profile` tests an end that converges took 213-826 (gamma's the most), so
+/// this leaves a margin of over 3.
+pub const PROFILE_END_BUDGET: usize = 3_000;
+
+/// Likelihood evaluations all of one fit's profile searches (every target, end and
+/// restart) may spend together: profile intervals for all six targets
+/// (`KalmanOptions::profile_all`) took 5597 on a 60 s floor track.
+pub const PROFILE_FIT_BUDGET: usize = 20_000;
 
 /// What a profile interval is for: a log parameter, or ln gamma = ln alpha - ln lambda
 /// - ln 2 pi (profiled in the coordinates (ln alpha - ln lambda, ln lambda, ...)).
@@ -664,12 +700,27 @@ impl Target {
     }
 }
 
+/// Likelihood evaluations the profile searches may spend: per end and for the whole
+/// fit ([`KalmanOptions`]).
+#[derive(Debug, Clone, Copy)]
+struct Budget {
+    end: usize,
+    fit: usize,
+}
+
 /// One end of a profile interval, as t - t_hat on the log scale.
 #[derive(Debug, Clone, Copy, PartialEq)]
 enum End {
     At(f64),
     /// 2 (l_max - l_profile) stayed below 3.84 out to [`PROFILE_CAP`].
     Unbounded,
+    /// The search spent its budget first: which budget, its size, and how far out
+    /// (|t - t_hat|) it had got.
+    OutOfBudget {
+        fit_wide: bool,
+        budget: usize,
+        reached: f64,
+    },
 }
 
 /// The profile log-likelihood at t (the target's log value) maximised over the other
@@ -689,7 +740,7 @@ fn profile_point(
     let mut pinned = [false; NP];
     pinned[k] = true;
     let l0 = g(&q);
-    let (q, l, _, _) = maximise(&g, q, l0, lo, &pinned, 20, h);
+    let (q, l, _, _) = maximise(&g, q, l0, lo, &pinned, PROFILE_POINT_ITER, h);
     (q, l)
 }
 
@@ -703,6 +754,11 @@ fn profile_point(
 /// a profile point more than [`PROFILE_RESTART_GAIN`] above `l_hat` ends the search
 /// and is returned as `Err` (log parameters and log-likelihood), to restart the fit
 /// from.
+///
+/// Budgets: `spent` counts the fit's profile evaluations (this search adds its
+/// own); before each profile point, an end that has spent `budget.end`, or a fit
+/// whose `spent` has reached `budget.fit`, stops as [`End::OutOfBudget`]. A flat profile (a parameter the track does not inform) is
+/// the case that needs it: each of its points is cheap but the search is long.
 #[allow(clippy::too_many_arguments)]
 fn profile_interval(
     f: &dyn Fn(&Vec5) -> f64,
@@ -713,7 +769,14 @@ fn profile_interval(
     first_step: f64,
     h: f64,
     restart: bool,
+    spent: &std::cell::Cell<usize>,
+    budget: Budget,
 ) -> Result<([End; 2], f64), (Vec5, f64)> {
+    let f = |p: &Vec5| {
+        spent.set(spent.get() + 1);
+        f(p)
+    };
+    let f = &f;
     let q_hat = target.q_of(p_hat);
     let k = target.index();
     let t_hat = q_hat[k];
@@ -722,11 +785,41 @@ fn profile_interval(
     let mut l_best = l_hat;
     let mut ends = [End::Unbounded; 2];
     for (side, end) in [-1.0f64, 1.0].into_iter().zip(ends.iter_mut()) {
+        let end_start = spent.get();
+        // Before each point: the end's or the fit's budget spent, or neither.
+        let out_of_budget = |reached: f64| {
+            if spent.get() >= budget.fit {
+                Some(End::OutOfBudget {
+                    fit_wide: true,
+                    budget: budget.fit,
+                    reached,
+                })
+            } else if spent.get() - end_start >= budget.end {
+                Some(End::OutOfBudget {
+                    fit_wide: false,
+                    budget: budget.end,
+                    reached,
+                })
+            } else {
+                None
+            }
+        };
         let (mut t_in, mut q_in, mut r_in) = (t_hat, q_hat, 0.0);
+        // The distance out is kept as its own number: recomputed as |t - t_hat| it
+        // can round to just below PROFILE_CAP at the cap, and the search then
+        // re-evaluated the same point for ever (seed 1's floor track 6, alpha's
+        // lower end).
+        let mut d_in = 0.0;
         let mut step = first_step.clamp(0.02, 1.5);
         let mut bracket = None;
-        while (t_in - t_hat).abs() < PROFILE_CAP {
-            let t = t_hat + side * ((t_in - t_hat).abs() + step).min(PROFILE_CAP);
+        let mut stopped = None;
+        while d_in < PROFILE_CAP {
+            let d = (d_in + step).min(PROFILE_CAP);
+            if let Some(e) = out_of_budget(d_in) {
+                stopped = Some(e);
+                break;
+            }
+            let t = t_hat + side * d;
             let (q, l) = profile_point(f, lo, target, t, &q_in, h);
             if restart && l > l_hat + PROFILE_RESTART_GAIN {
                 return Err((target.p_of(&q), l));
@@ -737,8 +830,12 @@ fn profile_interval(
                 bracket = Some((t, q, if l.is_finite() { r } else { f64::INFINITY }));
                 break;
             }
-            (t_in, q_in, r_in) = (t, q, r);
+            (t_in, q_in, r_in, d_in) = (t, q, r, d);
             step *= 1.6;
+        }
+        if let Some(e) = stopped {
+            *end = e;
+            continue;
         }
         let Some((mut t_out, mut q_out, mut r_out)) = bracket else {
             continue;
@@ -764,6 +861,10 @@ fn profile_interval(
                 0.5
             };
             let t = t_in + frac * (t_out - t_in);
+            if let Some(e) = out_of_budget((t_in - t_hat).abs()) {
+                stopped = Some(e);
+                break;
+            }
             let warm = if frac < 0.5 { q_in } else { q_out };
             let (q, l) = profile_point(f, lo, target, t, &warm, h);
             if restart && l > l_hat + PROFILE_RESTART_GAIN {
@@ -789,7 +890,7 @@ fn profile_interval(
                 keep_in += 1;
             }
         }
-        *end = End::At(t_best - t_hat);
+        *end = stopped.unwrap_or(End::At(t_best - t_hat));
     }
     Ok((ends, l_best))
 }
@@ -802,6 +903,12 @@ pub struct KalmanOptions {
     /// Profile-likelihood intervals for every parameter, not only where the observed
     /// information fails (about 3 times the fit's cost; BENCHMARKS.md).
     pub profile_all: bool,
+    /// Likelihood evaluations one end of a profile interval may take before it is
+    /// reported missing ([`PROFILE_END_BUDGET`] by default).
+    pub profile_end_budget: usize,
+    /// Likelihood evaluations all of a fit's profile searches may take together
+    /// ([`PROFILE_FIT_BUDGET`] by default).
+    pub profile_fit_budget: usize,
 }
 
 impl Default for KalmanOptions {
@@ -809,6 +916,8 @@ impl Default for KalmanOptions {
         KalmanOptions {
             max_iter: 40,
             profile_all: false,
+            profile_end_budget: PROFILE_END_BUDGET,
+            profile_fit_budget: PROFILE_FIT_BUDGET,
         }
     }
 }
@@ -929,6 +1038,8 @@ pub fn fit_state_space(
         maximise(&f, p, best, &lo, &[false; NP], opts.max_iter, h);
     let mut restarts = 0;
     let mut restart_notes: Vec<String> = Vec::new();
+    // Every profile search's evaluations, over restarts too (the fit-wide budget).
+    let spent = std::cell::Cell::new(0usize);
     let (
         fixed,
         par,
@@ -1012,6 +1123,8 @@ pub fn fit_state_space(
             ];
             let mut l_best = ll;
             let mut log_width = [None; 6];
+            // Targets (or ends) left without an interval by the fit-wide budget.
+            let mut fit_budget_out: Vec<String> = Vec::new();
             for (j, (target, est, out)) in targets.into_iter().enumerate() {
                 if !(opts.profile_all || missing[j]) || j >= 4 && fixed[j - 1] {
                     continue;
@@ -1033,6 +1146,11 @@ pub fn fit_state_space(
                     step,
                     h,
                     restarts < MAX_RESTARTS,
+                    &spent,
+                    Budget {
+                        end: opts.profile_end_budget,
+                        fit: opts.profile_fit_budget,
+                    },
                 ) {
                     Ok(r) => r,
                     Err(better) => {
@@ -1048,18 +1166,58 @@ pub fn fit_state_space(
                     }
                     _ => {
                         *out = None;
-                        let which = match ends {
-                            [End::Unbounded, End::Unbounded] => "either end",
-                            [End::Unbounded, _] => "the lower end",
-                            _ => "the upper end",
-                        };
-                        notes.push(format!(
-                            "no {} interval: the profile likelihood does not fall by 1.92 at {which} within a factor {:.0} of the estimate",
-                            target.name(),
-                            PROFILE_CAP.exp()
-                        ));
+                        let unbounded: Vec<&str> = ["the lower end", "the upper end"]
+                            .into_iter()
+                            .zip(ends)
+                            .filter(|(_, e)| *e == End::Unbounded)
+                            .map(|(w, _)| w)
+                            .collect();
+                        if !unbounded.is_empty() {
+                            let which = if unbounded.len() == 2 {
+                                "either end"
+                            } else {
+                                unbounded[0]
+                            };
+                            notes.push(format!(
+                                "no {} interval: the profile likelihood does not fall by 1.92 at {which} within a factor {:.0} of the estimate",
+                                target.name(),
+                                PROFILE_CAP.exp()
+                            ));
+                        }
+                        let mut fit_wide_ends = Vec::new();
+                        for (which, e) in ["lower", "upper"].into_iter().zip(ends) {
+                            match e {
+                                End::OutOfBudget {
+                                    fit_wide: false,
+                                    budget,
+                                    reached,
+                                } => notes.push(format!(
+                                    "no {} interval: the profile search for its {which} end ran out of its budget of {budget} likelihood evaluations an end, a factor {:.3} from the estimate",
+                                    target.name(),
+                                    reached.exp()
+                                )),
+                                End::OutOfBudget { fit_wide: true, .. } => {
+                                    fit_wide_ends.push(which)
+                                }
+                                _ => {}
+                            }
+                        }
+                        match fit_wide_ends[..] {
+                            [] => {}
+                            [which] => {
+                                fit_budget_out.push(format!("{}'s {which} end", target.name()))
+                            }
+                            _ => fit_budget_out.push(target.name().to_string()),
+                        }
                     }
                 }
+            }
+            if !fit_budget_out.is_empty() {
+                notes.push(format!(
+                    "no interval for {}: the profile searches ran out of the fit's budget of {} likelihood evaluations",
+                    fit_budget_out.join(", "),
+                    opts.profile_fit_budget
+                ));
             }
             // The loop number's interval propagates relative errors: the profile's
             // half-width on the log scale over 1.96.
@@ -1098,6 +1256,7 @@ pub fn fit_state_space(
         let intervals = Intervals {
             method,
             note: (!notes.is_empty()).then(|| notes.join("; ")),
+            profile_evaluations: spent.get(),
         };
         break (
             fixed,
@@ -1671,6 +1830,10 @@ mod profile {
             ..Default::default()
         };
         let prof = fit_state_space(&segs, dt, &start, &opts).unwrap();
+        eprintln!(
+            "profile intervals for every parameter: {} evaluations",
+            prof.intervals.profile_evaluations
+        );
         assert_eq!(prof.intervals.method, IntervalMethod::Profile);
         assert_eq!(prof.alpha, info.alpha);
         let (data, lo) = prepare(&segs, dt, &start).unwrap();
@@ -1722,5 +1885,227 @@ mod profile {
                 );
             }
         }
+    }
+
+    /// The example's raw state-space start on a track: the chord fit as `auto` hands
+    /// it over (not settled).
+    fn raw_start(segs: &[Segment]) -> LikelihoodFit {
+        let o = LikelihoodOptions::default();
+        crate::gait::likelihood::fit_chords_var(segs, 1.0 / 30.0, &o)
+            .unwrap()
+            .0
+    }
+
+    /// Analytic case: a log-likelihood that does not depend on the profiled
+    /// coordinate (a quadratic in the others) has a flat profile, so both ends are
+    /// unbounded, and the search must stop at the cap. At this estimate, t_hat - 6 -
+    /// t_hat rounds to just below 6, which made the outward search re-evaluate the
+    /// same point for ever (the track of the last test).
+    #[test]
+    fn a_flat_profile_ends_unbounded_at_the_cap() {
+        let t_hat = -5.854_830_608_781_683_5;
+        assert!(((t_hat - PROFILE_CAP) - t_hat).abs() < PROFILE_CAP);
+        let centre = Vec5::from([t_hat, 0.3, -0.2, 1.0, -4.0]);
+        let f = |p: &Vec5| -(1..NP).map(|i| (p[i] - centre[i]).powi(2)).sum::<f64>();
+        let lo = Vec5::from_element(f64::NEG_INFINITY);
+        let spent = std::cell::Cell::new(0);
+        let budget = Budget {
+            end: PROFILE_END_BUDGET,
+            fit: PROFILE_FIT_BUDGET,
+        };
+        let (ends, l_best) = profile_interval(
+            &f,
+            &lo,
+            &centre,
+            0.0,
+            Target::Coord(0),
+            0.02,
+            2e-3,
+            true,
+            &spent,
+            budget,
+        )
+        .unwrap();
+        assert_eq!(ends, [End::Unbounded, End::Unbounded]);
+        assert!(l_best.abs() < 1e-9);
+        // 12 outward points an end (0.02 growing by 1.6 reaches 6 at the 12th).
+        assert!(
+            spent.get() <= 2 * 12 * PROFILE_POINT_MAX_EVALS,
+            "{}",
+            spent.get()
+        );
+        assert!(spent.get() >= 2 * 12, "{}", spent.get());
+    }
+
+    /// Analytic case: for a Gaussian log-likelihood (correlated, so the other
+    /// coordinates move along the profile) the profile interval is the estimate
+    /// +- 1.96 sd of the marginal; and a budget smaller than the search stops it
+    /// with the evaluations spent bounded by the budget plus one point.
+    #[test]
+    fn a_quadratic_profile_ends_at_the_marginal_sd_and_budgets_stop_it() {
+        let centre = Vec5::from([0.5, -1.0, 0.0, 2.0, -3.0]);
+        // Precision matrix: diagonal 4, 1, 1, 1, 1 with a 0.5 coupling of 0 and 1.
+        let mut prec = Mat5::identity();
+        prec[(0, 0)] = 4.0;
+        prec[(0, 1)] = 0.5;
+        prec[(1, 0)] = 0.5;
+        let f = |p: &Vec5| {
+            let d = p - centre;
+            -0.5 * d.dot(&(prec * d))
+        };
+        let sd0 = prec.try_inverse().unwrap()[(0, 0)].sqrt();
+        let lo = Vec5::from_element(f64::NEG_INFINITY);
+        let run = |end: usize, fit: usize| {
+            let spent = std::cell::Cell::new(0);
+            let r = profile_interval(
+                &f,
+                &lo,
+                &centre,
+                0.0,
+                Target::Coord(0),
+                0.1,
+                2e-3,
+                true,
+                &spent,
+                Budget { end, fit },
+            )
+            .unwrap();
+            (r.0, spent.get())
+        };
+        let (ends, spent) = run(PROFILE_END_BUDGET, PROFILE_FIT_BUDGET);
+        let want = 1.959_964 * sd0;
+        match ends {
+            [End::At(a), End::At(b)] => {
+                assert!((a + want).abs() < 2e-3 * want, "{a} against -{want}");
+                assert!((b - want).abs() < 2e-3 * want, "{b} against {want}");
+            }
+            e => panic!("{e:?}"),
+        }
+        assert!(spent < PROFILE_END_BUDGET, "{spent}");
+        // An end budget of one evaluation: each end stops after its first point.
+        let (ends, spent1) = run(1, PROFILE_FIT_BUDGET);
+        for e in ends {
+            assert!(
+                matches!(
+                    e,
+                    End::OutOfBudget {
+                        fit_wide: false,
+                        budget: 1,
+                        ..
+                    }
+                ),
+                "{e:?}"
+            );
+        }
+        assert!(spent1 <= 2 * PROFILE_POINT_MAX_EVALS, "{spent1}");
+        // A fit budget of one evaluation: the second end never starts.
+        let (ends, spent2) = run(PROFILE_END_BUDGET, 1);
+        assert!(
+            matches!(ends[1], End::OutOfBudget { fit_wide: true, reached, .. } if reached == 0.0),
+            "{ends:?}"
+        );
+        assert!(spent2 <= 1 + PROFILE_POINT_MAX_EVALS, "{spent2}");
+    }
+
+    /// Seed 1's floor track 6 (gamma 0.68, sigma = step / 3, 120 s: index 6 of
+    /// `simulate_tracks(.., 12, 1)` as the noise-floor example draws it): from its raw
+    /// chord start (alpha 6e-4) Newton stops where the information is not negative
+    /// definite, near alpha 0.003; alpha's lower profile end is flat to the cap and
+    /// the search then ran for ever (`gait_noise_floor 12 1 auto floor` did not finish
+    /// in 25 min). Now the lower end is unbounded, the upper end meets a higher point
+    /// and the fit restarts from it; and with a budget too small for that it stops
+    /// with no interval and says so.
+    #[test]
+    fn a_flat_profile_end_on_a_floor_track_stops_within_its_budget() {
+        let dt = 1.0 / 30.0;
+        let p = SynthParams {
+            alpha: 2.0,
+            lambda: crate::numbers::switching_rate(2.0, 0.68),
+            speed: 1.0,
+            rot_noise: 0.2,
+            trans_noise: 0.0,
+            pos_noise: 1.0 / 3.0 / 30.0,
+            fps: 30.0,
+            duration: 120.0,
+        };
+        let t = simulate_tracks(&p, 12, 1).swap_remove(6);
+        let segs = vec![Segment {
+            start_frame: 0,
+            x: t.x,
+            y: t.y,
+        }];
+        let start = raw_start(&segs);
+        assert!(start.alpha < 0.01, "chord start alpha {}", start.alpha);
+        let f = fit_state_space(&segs, dt, &start, &Default::default()).unwrap();
+        let note = f.intervals.note.clone().unwrap_or_default();
+        eprintln!("{note}; {} evaluations", f.intervals.profile_evaluations);
+        assert!(note.contains("restarted"), "{note}");
+        assert_eq!(f.intervals.method, IntervalMethod::Information, "{note}");
+        assert!(f.intervals.profile_evaluations > 0);
+        assert!(
+            f.intervals.profile_evaluations <= PROFILE_END_BUDGET,
+            "{}",
+            f.intervals.profile_evaluations
+        );
+        assert!((f.alpha / 2.0 - 1.0).abs() < 0.1, "alpha {}", f.alpha);
+        // The restarted maximum's alpha profile: both ends 3.84 below it, each
+        // re-evaluated by a fresh maximisation from the estimate.
+        let (data, lo) = prepare(&segs, dt, &start).unwrap();
+        let obj = |q: &Vec5| objective(&data, &lo, q);
+        let p_hat = Vec5::from([
+            f.alpha.ln(),
+            f.lambda.ln(),
+            f.speed.ln(),
+            f.rot_noise.unwrap().ln(),
+            f.pos_noise.ln(),
+        ]);
+        let l_hat = obj(&p_hat);
+        let spent = std::cell::Cell::new(0);
+        let budget = Budget {
+            end: PROFILE_END_BUDGET,
+            fit: PROFILE_FIT_BUDGET,
+        };
+        let se = f.rel_se_alpha.unwrap();
+        let (ends, _) = profile_interval(
+            &obj,
+            &lo,
+            &p_hat,
+            l_hat,
+            Target::Coord(0),
+            1.96 * se,
+            2e-3,
+            false,
+            &spent,
+            budget,
+        )
+        .unwrap();
+        eprintln!("alpha profile {ends:?}: {} evaluations", spent.get());
+        assert!(spent.get() <= 2 * PROFILE_END_BUDGET, "{}", spent.get());
+        for e in ends {
+            let End::At(d) = e else {
+                panic!("{e:?}");
+            };
+            let (_, l) = profile_point(&obj, &lo, Target::Coord(0), p_hat[0] + d, &p_hat, 2e-3);
+            let drop = 2.0 * (l_hat - l);
+            assert!((drop - PROFILE_CRIT).abs() < 0.05, "{drop}");
+        }
+        // A budget of 50 evaluations an end, 120 for the fit: no restart, no alpha,
+        // lambda or gamma interval, and the note says which budget ran out.
+        let opts = KalmanOptions {
+            profile_end_budget: 50,
+            profile_fit_budget: 120,
+            ..Default::default()
+        };
+        let g = fit_state_space(&segs, dt, &start, &opts).unwrap();
+        let note = g.intervals.note.clone().unwrap_or_default();
+        eprintln!("{note}; {} evaluations", g.intervals.profile_evaluations);
+        assert_eq!(g.intervals.method, IntervalMethod::None, "{note}");
+        assert!(note.contains("ran out of its budget"), "{note}");
+        assert!(g.alpha_ci.is_none() && g.lambda_ci.is_none() && g.gamma_ci.is_none());
+        assert!(
+            g.intervals.profile_evaluations <= 120 + PROFILE_POINT_MAX_EVALS,
+            "{}",
+            g.intervals.profile_evaluations
+        );
     }
 }

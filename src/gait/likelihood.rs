@@ -1158,7 +1158,7 @@ pub fn heading_increment_information(
 
 /// The chord-increment HMM fit and the fitted increment noise variance tau^2 (rad^2),
 /// which [`settle_noise`] splits again into rotational and localisation shares.
-fn fit_chords_var(
+pub(crate) fn fit_chords_var(
     segments: &[Segment],
     dt: f64,
     opts: &LikelihoodOptions,
