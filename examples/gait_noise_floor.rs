@@ -10,8 +10,9 @@
 //! `state-space fits` counts the fits the state-space likelihood gave (all or none
 //! unless MODEL is auto); `profile CI` the fits whose intervals are profile-likelihood
 //! ones (the observed information was not negative definite); `no CI` the fits
-//! without an alpha, lambda or gamma interval. Each fit with profile or no intervals
-//! is listed on stderr (gait, noise, track index, the fit's note, the likelihood
+//! without an alpha, lambda or gamma interval. Each fit with profile or no intervals,
+//! or with a note (a restart from a profile point, a parameter at its floor), is
+//! listed on stderr (gait, noise, track index, the fit's note, the likelihood
 //! evaluations its profile searches took); the track index k is that of
 //! `simulate_tracks(&p, COUNT, SEED)`, so a test can rebuild the track.
 use rayon::prelude::*;
@@ -95,7 +96,9 @@ fn main() {
                 no_ci += (f.alpha_ci.is_none() || f.lambda_ci.is_none() || f.gamma_ci.is_none())
                     as usize;
                 n_prof += (f.intervals.method == gait::kalman::IntervalMethod::Profile) as usize;
-                if f.intervals.method != gait::kalman::IntervalMethod::Information {
+                if f.intervals.method != gait::kalman::IntervalMethod::Information
+                    || f.intervals.note.is_some()
+                {
                     eprintln!(
                         "gamma {gamma} sigma {frac:.2} track {k}: {} ({}; {} profile evaluations); alpha {:?} lambda {:?} gamma {:?}",
                         f.intervals.method.name(),
