@@ -136,8 +136,9 @@
 //! ## Accuracy (BENCHMARKS.md, "localisation noise")
 //! At 30 frames/s, D_R / alpha = 0.1, 12 tracks of 120 s and sigma from 0 to a third
 //! of a frame's step: alpha -0.4 to +4.8 %, gamma -6 to -12 %, v within 0.1 %, sigma
-//! -4 to -10 %; the 95 % intervals of alpha, lambda, gamma and v cover the truth in 82
-//! of 96 cases at sigma = step / 3 (85 %, the floor's lower edge). On the noise-free
+//! -4 to -10 %; the 95 % intervals of alpha, lambda, gamma and v cover the truth in 86
+//! of 96 cases at sigma = step / 3 (seed 1; 257 of 288, 89 %, over seeds 1-3; 82 and
+//! 250 before the restart from a profile point). On the noise-free
 //! recovery tracks (100 rad, 1067 and 30 frames/s) it is worse than the chord HMM: it
 //! stays at its start without rotational noise and is off by up to +98 % in lambda
 //! with it. Hence the default `auto` ([`auto_prefers_state_space`]): this fit only
