@@ -121,6 +121,7 @@ pub fn read_tracks(path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
         .is_some_and(|e| e.eq_ignore_ascii_case("xml"));
     // XML is streamed (a session runs to a gigabyte); CSV is read whole and parsed in
     // parallel chunks.
+    stage("read_tracks start");
     let file = std::fs::File::open(path).map_err(io)?;
     std::thread::scope(|s| {
         let mut src = ReadAhead::start(s, file);
@@ -135,7 +136,13 @@ pub fn read_tracks(path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
             xml::read_trackmate_xml(src, path, opts)
         } else {
             drop(src);
-            parse_tracks_csv(&read_file(path)?, path, opts)
+            let b = read_file(path)?;
+            stage("csv read_file");
+            let r = parse_tracks_csv(&b, path, opts);
+            stage("csv after parse");
+            drop(b);
+            stage("csv drop bytes");
+            r
         }
     })
 }
@@ -574,6 +581,7 @@ pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result
         }
         bounds.push(e);
     }
+    stage("csv header");
     let chunks: Vec<(usize, usize)> = bounds.windows(2).map(|w| (w[0], w[1])).collect();
     let mut first_lines = Vec::with_capacity(chunks.len());
     let mut l = line0;
@@ -738,6 +746,7 @@ fn assemble(
             "export spots of tracked objects (TRACK_ID filled) or give track,t,x,y rows",
         ));
     }
+    stage("before assemble");
     for rt in raw.values_mut() {
         rt.spots.sort_by(|a, b| {
             let ka = (a.frame, a.t.unwrap_or(0.0));
@@ -749,6 +758,7 @@ fn assemble(
     // it for all: each track votes with its median step (per frame between
     // consecutive spots when frames are known, else its median positive time step,
     // which gaps and a minority of stray rows do not move), and the median vote wins.
+    stage("assemble: sort spots");
     let dt = match frame_interval {
         Some(d) => d,
         None => {
@@ -814,6 +824,7 @@ fn assemble(
             "give the frame interval (--frame-interval SECONDS, or frame_interval= in Python)",
         ));
     }
+    stage("assemble: dt");
     let mut tracks = Vec::with_capacity(raw.len());
     for (id, rt) in raw {
         let mut w = rt.warnings;
@@ -936,6 +947,7 @@ fn assemble(
             usable,
         });
     }
+    stage("assemble: segments (incl. raw drop)");
     Ok(TrackSet {
         source: path.to_path_buf(),
         dt,
@@ -943,6 +955,23 @@ fn assemble(
         tracks,
         warnings,
     })
+}
+
+/// With `TANGLEKIT_READ_STAGES` set, the time since the previous stage of this
+/// thread's read, on stderr: where a read of a large file spends its time (issue 10
+/// item 2, BENCHMARKS.md) is found by running it, not by reading the profile.
+pub(crate) fn stage(name: &str) {
+    thread_local!(static LAST: std::cell::Cell<Option<std::time::Instant>> = const { std::cell::Cell::new(None) });
+    if std::env::var_os("TANGLEKIT_READ_STAGES").is_none() {
+        return;
+    }
+    let now = std::time::Instant::now();
+    LAST.with(|last| {
+        if let Some(before) = last.get() {
+            eprintln!("stage {name}: {:.4} s", (now - before).as_secs_f64());
+        }
+        last.set(Some(now));
+    });
 }
 
 fn unreachable_frame() -> i64 {

@@ -16,7 +16,7 @@
 //! if the reader stops at the break, so truncation and malformed markup are errors
 //! naming the line and the element, never a partial read.
 
-use super::{assemble, length_scale, time_scale, RawSpot, RawTrack, ReadOptions, TrackSet};
+use super::{assemble, length_scale, stage, time_scale, RawSpot, RawTrack, ReadOptions, TrackSet};
 use crate::error::{Error, Result};
 use quick_xml::events::{attributes::Attribute, BytesStart, Event};
 use quick_xml::Reader;
@@ -66,6 +66,9 @@ struct Xml<'p, R> {
     /// Name and line of every element still open, to name the element a truncated
     /// file ends inside.
     open: Vec<(String, usize)>,
+    /// Whether plain runs may go through a learnt [`Shape`] (tests turn it off to
+    /// check that it changes nothing).
+    shapes: bool,
 }
 
 fn lossy(b: &[u8]) -> String {
@@ -84,6 +87,7 @@ impl<'p, R: BufRead> Xml<'p, R> {
             reader,
             path,
             open: Vec::new(),
+            shapes: true,
         }
     }
 
@@ -112,7 +116,8 @@ impl<'p, R: BufRead> Xml<'p, R> {
     /// element is left to quick-xml and the careful path, which reads or refuses it
     /// with the usual message. Only called when quick-xml has just returned an event,
     /// so that it expects text or markup next, as it does after a self-closing element.
-    fn run(&mut self, name: &[u8], sink: &mut impl Plain) {
+    fn run(&mut self, name: &[u8], sink: &mut impl Plain, shape: &mut Shape) {
+        let learn = self.shapes;
         let src = self.reader.get_mut();
         let mut line = src.line;
         let Ok(rest) = src.fill_buf() else {
@@ -133,8 +138,18 @@ impl<'p, R: BufRead> Xml<'p, R> {
                 break;
             };
             sink.reset();
-            let Some(len) = plain_empty_tag(after, sink) else {
-                break;
+            let len = match shaped_tag(after, shape, sink) {
+                Some(len) => len,
+                None => {
+                    sink.reset();
+                    let Some(len) = plain_empty_tag(after, sink) else {
+                        break;
+                    };
+                    if learn {
+                        shape.learn(&after[..len], sink);
+                    }
+                    len
+                }
             };
             if !sink.commit(line) {
                 break;
@@ -287,9 +302,19 @@ pub fn parse_trackmate_xml(
 /// [`parse_trackmate_xml`] on a stream: a file is read through one reused buffer, so a
 /// session of a gigabyte neither waits to be read whole nor is held in memory.
 pub(super) fn read_trackmate_xml<R: BufRead>(
+    src: R,
+    path: &Path,
+    opts: &ReadOptions,
+) -> Result<TrackSet> {
+    read_xml(src, path, opts, true)
+}
+
+/// [`read_trackmate_xml`], with learnt shapes or without.
+fn read_xml<R: BufRead>(
     mut src: R,
     path: &Path,
     opts: &ReadOptions,
+    shapes: bool,
 ) -> Result<TrackSet> {
     if src
         .fill_buf()
@@ -298,7 +323,9 @@ pub(super) fn read_trackmate_xml<R: BufRead>(
     {
         src.consume(3);
     }
+    stage("xml start");
     let mut xml = Xml::new(src, path);
+    xml.shapes = shapes;
     let mut buf = Vec::new();
     loop {
         let (ev, off) = xml.next(&mut buf)?;
@@ -737,6 +764,154 @@ trait Plain {
     fn attr(&mut self, key: &[u8], value: &[u8]) -> bool;
     /// The element ended well, its `<` at byte `off`; false declines it.
     fn commit(&mut self, off: usize) -> bool;
+    /// Whether [`Plain::attr`] does anything with `key`: for any other key it must
+    /// return true and change nothing, so that [`shaped_tag`] may skip the call.
+    fn wants(&self, key: &[u8]) -> bool;
+}
+
+/// The layout of the last plain tag read: everything but the attribute values, so
+/// that the next tag, which TrackMate writes with the same attributes in the same
+/// order and spacing, is checked by comparing those bytes eight at a time and
+/// finding only the end of each value. Walking the ~27 names of a spot byte by byte
+/// mispredicted a branch at every name and value end, and that was most of the scan.
+#[derive(Default)]
+struct Shape {
+    /// The bytes between values: for each attribute the text from after the previous
+    /// value's closing quote through its own opening quote, then the tail through `/>`.
+    fixed: Vec<u8>,
+    parts: Vec<ShapePart>,
+    /// Where the tail starts in `fixed`.
+    tail: usize,
+    /// False until a tag has been learnt.
+    known: bool,
+}
+
+struct ShapePart {
+    /// This attribute's text in `fixed` (space, name, `=`, opening quote).
+    chunk: std::ops::Range<usize>,
+    /// Its name in `fixed`.
+    key: std::ops::Range<usize>,
+    quote: u8,
+    /// Whether the sink reads it ([`Plain::wants`]).
+    wanted: bool,
+}
+
+impl Shape {
+    /// Learn the layout of `t`, a tag that [`plain_empty_tag`] has just read whole (so
+    /// in the plain form, through its `/>`).
+    fn learn(&mut self, t: &[u8], sink: &impl Plain) {
+        self.fixed.clear();
+        self.parts.clear();
+        self.known = false;
+        let (mut i, mut from) = (0usize, 0usize);
+        loop {
+            while t.get(i).is_some_and(u8::is_ascii_whitespace) {
+                i += 1;
+            }
+            match t.get(i) {
+                Some(b'/') => break,
+                Some(_) => {}
+                // Not a whole plain tag: leave the shape unknown.
+                None => return,
+            }
+            let k = i;
+            while t.get(i).is_some_and(|&c| !ENDS_NAME[usize::from(c)]) {
+                i += 1;
+            }
+            let Some(&q) = t.get(i + 1) else { return };
+            let base = self.fixed.len();
+            self.fixed.extend_from_slice(&t[from..i + 2]);
+            self.parts.push(ShapePart {
+                chunk: base..self.fixed.len(),
+                key: base + (k - from)..base + (i - from),
+                quote: q,
+                wanted: sink.wants(&t[k..i]),
+            });
+            let Some(len) = t[i + 2..].iter().position(|&c| c == q) else {
+                return;
+            };
+            i += 2 + len + 1;
+            from = i;
+        }
+        self.tail = self.fixed.len();
+        self.fixed.extend_from_slice(&t[from..]);
+        self.known = true;
+    }
+}
+
+/// Eight bytes of `s` from `i`, the first in the lowest byte, if there are eight.
+#[inline(always)]
+fn word(s: &[u8], i: usize) -> Option<u64> {
+    let w: [u8; 8] = s.get(i..i.checked_add(8)?)?.try_into().ok()?;
+    Some(u64::from_le_bytes(w))
+}
+
+/// Whether `s[i..]` starts with `c`, compared a word at a time (overlapping words
+/// at the end) rather than through a call to `memcmp` for each 10-20 byte chunk.
+#[inline(always)]
+fn same_at(s: &[u8], i: usize, c: &[u8]) -> bool {
+    let n = c.len();
+    let Some(w) = i.checked_add(n).and_then(|e| s.get(i..e)) else {
+        return false;
+    };
+    if n < 8 {
+        return w == c;
+    }
+    let at = |b: &[u8], k: usize| word(b, k).unwrap_or(0);
+    let (mut d, mut k) = (0u64, 0usize);
+    while k + 8 < n {
+        d |= at(w, k) ^ at(c, k);
+        k += 8;
+    }
+    d |= at(w, n - 8) ^ at(c, n - 8);
+    d == 0
+}
+
+/// The first `q` in `s` from `i`, eight bytes at a time (a value, a number of 5 to 12
+/// bytes, is too short for memchr's set-up to pay): the classic zero-byte test on the
+/// word xor `q` in every byte, whose lowest flagged byte is always a true match.
+#[inline(always)]
+fn find_byte(s: &[u8], mut i: usize, q: u8) -> Option<usize> {
+    const ONES: u64 = 0x0101_0101_0101_0101;
+    const HIGH: u64 = 0x8080_8080_8080_8080;
+    let qq = ONES * u64::from(q);
+    while let Some(w) = word(s, i) {
+        let x = w ^ qq;
+        let hit = x.wrapping_sub(ONES) & !x & HIGH;
+        if hit != 0 {
+            return Some(i + (hit.trailing_zeros() / 8) as usize);
+        }
+        i += 8;
+    }
+    s.get(i..)?.iter().position(|&c| c == q).map(|k| i + k)
+}
+
+/// The tag `s` (after the element name) read through `shape`, the layout of the
+/// last one: the same length and the same calls to `sink` as [`plain_empty_tag`]
+/// would make (a tag whose bytes between the values are those of a tag in the plain
+/// form is itself in that form, with the same names), or None when the layout
+/// differs, the tag runs past `s`, or `sink` declines; the caller then goes the
+/// plain way, which reads or declines the tag itself.
+#[inline]
+fn shaped_tag(s: &[u8], shape: &Shape, sink: &mut impl Plain) -> Option<usize> {
+    if !shape.known {
+        return None;
+    }
+    let mut i = 0;
+    for p in &shape.parts {
+        let c = &shape.fixed[p.chunk.clone()];
+        if !same_at(s, i, c) {
+            return None;
+        }
+        i += c.len();
+        let e = find_byte(s, i, p.quote)?;
+        if p.wanted && !sink.attr(&shape.fixed[p.key.clone()], &s[i..e]) {
+            return None;
+        }
+        i = e + 1;
+    }
+    let tail = &shape.fixed[shape.tail..];
+    same_at(s, i, tail).then_some(i + tail.len())
 }
 
 /// Bytes that end an attribute name in the plain form: `=`, quotes, markup, spaces.
@@ -838,6 +1013,12 @@ impl Plain for SpotSink {
         self.seen |= bit;
         fresh
     }
+    fn wants(&self, key: &[u8]) -> bool {
+        matches!(
+            key,
+            b"ID" | b"POSITION_X" | b"POSITION_Y" | b"POSITION_T" | b"FRAME"
+        )
+    }
     fn commit(&mut self, off: usize) -> bool {
         let Some(id) = self.id else {
             return false;
@@ -886,6 +1067,9 @@ impl Plain for EdgeSink {
         let fresh = self.seen & bit == 0;
         self.seen |= bit;
         fresh
+    }
+    fn wants(&self, key: &[u8]) -> bool {
+        matches!(key, b"SPOT_SOURCE_ID" | b"SPOT_TARGET_ID")
     }
     fn commit(&mut self, off: usize) -> bool {
         match (self.s, self.g, self.track) {
@@ -943,16 +1127,17 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
         track: None,
         out: Vec::new(),
     };
+    let (mut spot_shape, mut edge_shape) = (Shape::default(), Shape::default());
     loop {
         // Runs of plain spots and edges (nearly the whole file) bypass quick-xml.
         match kinds.last() {
             Some(&k @ (Kind::SpotsInFrame | Kind::AllSpots)) => {
                 spot_sink.context = (k == Kind::SpotsInFrame).then_some(frame_here).flatten();
-                xml.run(b"Spot", &mut spot_sink);
+                xml.run(b"Spot", &mut spot_sink, &mut spot_shape);
             }
             Some(Kind::Track) => {
                 edge_sink.track = tracks.len().checked_sub(1).map(|t| t as i64);
-                xml.run(b"Edge", &mut edge_sink);
+                xml.run(b"Edge", &mut edge_sink, &mut edge_shape);
             }
             _ => {}
         }
@@ -1005,6 +1190,7 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
                         Kind::Other
                     }
                     (Kind::Model, b"AllTracks") => {
+                        stage("scan spots");
                         seen_tracks = true;
                         Kind::AllTracks
                     }
@@ -1095,6 +1281,7 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
             _ => {}
         }
     }
+    stage("scan edges + rest");
     let mut spots = spot_sink.out;
     let edges = edge_sink.out;
     for (k, e) in edges.iter().enumerate() {
@@ -1176,6 +1363,7 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
         }
     };
 
+    stage("edge ranges, units");
     // Spots by ID.
     spots.sort_unstable_by_key(|s| s.id);
     if let Some(w) = spots.windows(2).find(|w| w[0].id == w[1].id) {
@@ -1212,6 +1400,7 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
         None => spots.binary_search_by_key(&id, |s| s.id).ok(),
     };
 
+    stage("sort spots by id, table");
     // Tracks kept: those FilteredTracks lists, or all.
     tracks.sort_by_key(|t| t.id);
     if let Some(w) = tracks.windows(2).find(|w| w[0].id == w[1].id) {
@@ -1265,72 +1454,230 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
         ));
     }
 
-    // Successor/predecessor counts over the kept tracks; each spot on one track only.
+    stage("tracks filtered");
+    // Edges to spot indices, the earlier spot first, one track a task (results in
+    // track order, so the thread count changes nothing): a link to a spot not in
+    // <AllSpots> or to itself ends that track's list and is reported below, after the
+    // spots its earlier edges share with other tracks, as a serial walk would.
+    use rayon::prelude::*;
     const NONE: u32 = u32::MAX;
     let n = spots.len();
-    let mut outdeg = vec![0u32; n];
-    let mut indeg = vec![0u32; n];
-    let mut owner = vec![NONE; n];
     let key = |i: usize| {
         let s = &spots[i];
         (s.frame.map(|f| f as f64).or(s.t).unwrap_or(0.0), s.id)
     };
-    let mut resolved: Vec<Vec<(u32, u32)>> = Vec::with_capacity(tracks.len());
-    for (ti, tr) in tracks.iter().enumerate() {
-        let mut es = Vec::with_capacity(tr.edges.len());
-        for &(_, s, g, off) in &edges[tr.edges.clone()] {
-            let (Some(mut a), Some(mut b)) = (find(s), find(g)) else {
-                let (which, id) = if find(s).is_none() {
-                    ("SPOT_SOURCE_ID", s)
-                } else {
-                    ("SPOT_TARGET_ID", g)
-                };
-                return Err(xml.err(
-                    off,
-                    format!("<Edge> attribute {which}"),
-                    format!(
+    type Broken = Option<(usize, String, String)>;
+    let resolved: Vec<(Vec<(u32, u32)>, Broken)> = tracks
+        .par_iter()
+        .map(|tr| {
+            let mut es = Vec::with_capacity(tr.edges.len());
+            for &(_, s, g, off) in &edges[tr.edges.clone()] {
+                let (Some(mut a), Some(mut b)) = (find(s), find(g)) else {
+                    let (which, id) = if find(s).is_none() {
+                        ("SPOT_SOURCE_ID", s)
+                    } else {
+                        ("SPOT_TARGET_ID", g)
+                    };
+                    let problem = format!(
                         "track {} links spot ID {id}, which <AllSpots> does not hold",
                         tr.id
-                    ),
-                    FIX_DAMAGED,
-                ));
-            };
-            if a == b {
-                return Err(xml.err(
-                    off,
-                    "<Edge>",
-                    format!("track {} links spot ID {s} to itself", tr.id),
-                    FIX_DAMAGED,
-                ));
+                    );
+                    return (
+                        es,
+                        Some((off, format!("<Edge> attribute {which}"), problem)),
+                    );
+                };
+                if a == b {
+                    let problem = format!("track {} links spot ID {s} to itself", tr.id);
+                    return (es, Some((off, "<Edge>".to_string(), problem)));
+                }
+                if key(a) > key(b) {
+                    std::mem::swap(&mut a, &mut b);
+                }
+                es.push((a as u32, b as u32));
             }
-            if key(a) > key(b) {
-                std::mem::swap(&mut a, &mut b);
-            }
+            (es, None)
+        })
+        .collect();
+    stage("resolve edges (par)");
+
+    // Successor/predecessor counts over the kept tracks; each spot on one track only
+    // (in file order, so that the first conflict is the one named). A track's spots
+    // are listed as first met, with their place in that list.
+    #[derive(Clone, Copy)]
+    struct Node {
+        owner: u32,
+        outdeg: u32,
+        indeg: u32,
+        local: u32,
+    }
+    let mut node = vec![
+        Node {
+            owner: NONE,
+            outdeg: 0,
+            indeg: 0,
+            local: 0,
+        };
+        n
+    ];
+    let mut members: Vec<Vec<u32>> = Vec::with_capacity(tracks.len());
+    for (ti, (tr, (es, broken))) in tracks.iter().zip(&resolved).enumerate() {
+        let mut m = Vec::with_capacity(es.len() + 1);
+        for (k, &(a, b)) in es.iter().enumerate() {
             for i in [a, b] {
-                if owner[i] == NONE {
-                    owner[i] = ti as u32;
-                } else if owner[i] != ti as u32 {
-                    let other = tracks[owner[i] as usize].id;
+                let nd = &mut node[i as usize];
+                if nd.owner == NONE {
+                    nd.owner = ti as u32;
+                    nd.local = m.len() as u32;
+                    m.push(i);
+                } else if nd.owner != ti as u32 {
+                    let other = tracks[nd.owner as usize].id;
                     return Err(xml.err(
-                        off,
+                        edges[tr.edges.start + k].3,
                         "<Edge>",
-                        format!("spot ID {} is on tracks {other} and {}", spots[i].id, tr.id),
+                        format!(
+                            "spot ID {} is on tracks {other} and {}",
+                            spots[i as usize].id, tr.id
+                        ),
                         FIX_DAMAGED,
                     ));
                 }
             }
-            outdeg[a] += 1;
-            indeg[b] += 1;
-            es.push((a as u32, b as u32));
+            node[a as usize].outdeg += 1;
+            node[b as usize].indeg += 1;
         }
-        resolved.push(es);
+        if let Some((off, what, problem)) = broken {
+            return Err(xml.err(*off, what, problem.clone(), FIX_DAMAGED));
+        }
+        members.push(m);
     }
 
+    stage("owners, degrees (serial)");
     // Cut at branch points: keep an edge only where its source has one successor and
     // its target one predecessor; what remains are paths, walked from their heads.
-    let mut next = vec![NONE; n];
-    let mut has_prev = vec![false; n];
-    let mut visited = vec![false; n];
+    // One track a task again, on its own spots only (indexed by their place in its
+    // list); the pieces are numbered afterwards in track order.
+    struct Cut {
+        pieces: Vec<RawTrack>,
+        branch_points: usize,
+        n_members: usize,
+    }
+    let cuts: Vec<Cut> = tracks
+        .par_iter()
+        .zip(resolved.par_iter())
+        .zip(members.par_iter())
+        .map(|((tr, (es, _)), m)| {
+            let ml = m.len();
+            let mut next = vec![NONE; ml];
+            let mut has_prev = vec![false; ml];
+            let mut visited = vec![false; ml];
+            for &(a, b) in es {
+                let (na, nb) = (node[a as usize], node[b as usize]);
+                if na.outdeg == 1 && nb.indeg == 1 {
+                    next[na.local as usize] = nb.local;
+                    has_prev[nb.local as usize] = true;
+                }
+            }
+            let branch_points = m
+                .iter()
+                .filter(|&&i| node[i as usize].outdeg > 1 || node[i as usize].indeg > 1)
+                .count();
+            // Heads first (earliest first); then anything left, which only a cycle of
+            // same-frame spots could leave. Spots differ in (time, ID), so the order
+            // sorted to does not depend on the order listed.
+            let by_key = |x: &u32, y: &u32| {
+                key(m[*x as usize] as usize)
+                    .partial_cmp(&key(m[*y as usize] as usize))
+                    .unwrap_or(std::cmp::Ordering::Equal)
+            };
+            let mut starts: Vec<u32> = (0..ml as u32).filter(|&l| !has_prev[l as usize]).collect();
+            if starts.len() > 1 {
+                starts.sort_by(by_key);
+            }
+            let mut pieces: Vec<Vec<u32>> = Vec::new();
+            let mut walked = 0usize;
+            let mut walk = |h: u32, pieces: &mut Vec<Vec<u32>>, walked: &mut usize| {
+                if visited[h as usize] {
+                    return;
+                }
+                let mut piece = Vec::new();
+                let mut i = h;
+                loop {
+                    visited[i as usize] = true;
+                    piece.push(i);
+                    let nx = next[i as usize];
+                    if nx == NONE || visited[nx as usize] {
+                        break;
+                    }
+                    i = nx;
+                }
+                *walked += piece.len();
+                pieces.push(piece);
+            };
+            for &h in &starts {
+                walk(h, &mut pieces, &mut walked);
+            }
+            if walked < ml {
+                let mut rest: Vec<u32> = (0..ml as u32).collect();
+                rest.sort_by(by_key);
+                for h in rest {
+                    walk(h, &mut pieces, &mut walked);
+                }
+            }
+            let k = pieces.len();
+            let pieces = pieces
+                .into_iter()
+                .enumerate()
+                .map(|(j, piece)| {
+                    let mut rt = RawTrack::default();
+                    if k > 1 {
+                        let name = if tr.name.is_empty() {
+                            String::new()
+                        } else {
+                            format!(" ('{}')", tr.name)
+                        };
+                        rt.warnings.push(format!(
+                            "piece {} of {k} of TrackMate track {}{name}, cut at its {branch_points} branch points (splits or merges)",
+                            j + 1,
+                            tr.id
+                        ));
+                    }
+                    rt.spots.reserve(piece.len());
+                    for l in piece {
+                        let s = &spots[m[l as usize] as usize];
+                        if s.bad_line > 0 {
+                            rt.bad_rows += 1;
+                            if rt.bad_rows <= 3 {
+                                rt.warnings.push(format!(
+                                    "line {}: <Spot ID=\"{}\"> without numeric POSITION_X, POSITION_Y and FRAME or POSITION_T, dropped",
+                                    s.bad_line, s.id
+                                ));
+                            }
+                            continue;
+                        }
+                        // Times counted in frames stand in for a missing FRAME.
+                        let (frame, t) = match tscale {
+                            Some(sc) => (s.frame, s.t.map(|t| t * sc)),
+                            None => (s.frame.or(s.t.map(|t| t.round() as i64)), None),
+                        };
+                        rt.spots.push(RawSpot {
+                            frame,
+                            t,
+                            x: s.x * lscale,
+                            y: s.y * lscale,
+                        });
+                    }
+                    rt
+                })
+                .collect();
+            Cut {
+                pieces,
+                branch_points,
+                n_members: ml,
+            }
+        })
+        .collect();
+    stage("cuts (par)");
     let mut next_id = tracks
         .iter()
         .map(|t| t.id)
@@ -1341,64 +1688,15 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
     let (mut n_branching, mut n_pieces, mut n_branch_points) = (0usize, 0usize, 0usize);
     let mut raw: BTreeMap<i64, RawTrack> = BTreeMap::new();
     let mut on_tracks = 0usize;
-    for (tr, es) in tracks.iter().zip(&resolved) {
-        let mut members: Vec<usize> = es
-            .iter()
-            .flat_map(|&(a, b)| [a as usize, b as usize])
-            .collect();
-        members.sort_unstable();
-        members.dedup();
-        on_tracks += members.len();
-        for &(a, b) in es {
-            let (a, b) = (a as usize, b as usize);
-            if outdeg[a] == 1 && indeg[b] == 1 {
-                next[a] = b as u32;
-                has_prev[b] = true;
-            }
-        }
-        let branch_points = members
-            .iter()
-            .filter(|&&i| outdeg[i] > 1 || indeg[i] > 1)
-            .count();
-        // Heads first (earliest first); then anything left, which only a cycle of
-        // same-frame spots could leave.
-        let mut starts: Vec<usize> = members.iter().copied().filter(|&i| !has_prev[i]).collect();
-        starts.sort_by(|&i, &j| {
-            key(i)
-                .partial_cmp(&key(j))
-                .unwrap_or(std::cmp::Ordering::Equal)
-        });
-        let mut rest: Vec<usize> = members.clone();
-        rest.sort_by(|&i, &j| {
-            key(i)
-                .partial_cmp(&key(j))
-                .unwrap_or(std::cmp::Ordering::Equal)
-        });
-        let mut pieces: Vec<Vec<usize>> = Vec::new();
-        for &h in starts.iter().chain(rest.iter()) {
-            if visited[h] {
-                continue;
-            }
-            let mut piece = Vec::new();
-            let mut i = h;
-            loop {
-                visited[i] = true;
-                piece.push(i);
-                let nx = next[i];
-                if nx == NONE || visited[nx as usize] {
-                    break;
-                }
-                i = nx as usize;
-            }
-            pieces.push(piece);
-        }
-        let k = pieces.len();
+    for (tr, cut) in tracks.iter().zip(cuts) {
+        on_tracks += cut.n_members;
+        let k = cut.pieces.len();
         if k > 1 {
             n_branching += 1;
             n_pieces += k;
-            n_branch_points += branch_points;
+            n_branch_points += cut.branch_points;
         }
-        for (j, piece) in pieces.into_iter().enumerate() {
+        for (j, rt) in cut.pieces.into_iter().enumerate() {
             let id = if j == 0 {
                 tr.id
             } else {
@@ -1406,46 +1704,10 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
                 next_id = next_id.saturating_add(1);
                 id
             };
-            let mut rt = RawTrack::default();
-            if k > 1 {
-                let name = if tr.name.is_empty() {
-                    String::new()
-                } else {
-                    format!(" ('{}')", tr.name)
-                };
-                rt.warnings.push(format!(
-                    "piece {} of {k} of TrackMate track {}{name}, cut at its {branch_points} branch points (splits or merges)",
-                    j + 1,
-                    tr.id
-                ));
-            }
-            for i in piece {
-                let s = &spots[i];
-                if s.bad_line > 0 {
-                    rt.bad_rows += 1;
-                    if rt.bad_rows <= 3 {
-                        rt.warnings.push(format!(
-                            "line {}: <Spot ID=\"{}\"> without numeric POSITION_X, POSITION_Y and FRAME or POSITION_T, dropped",
-                            s.bad_line, s.id
-                        ));
-                    }
-                    continue;
-                }
-                // Times counted in frames stand in for a missing FRAME.
-                let (frame, t) = match tscale {
-                    Some(sc) => (s.frame, s.t.map(|t| t * sc)),
-                    None => (s.frame.or(s.t.map(|t| t.round() as i64)), None),
-                };
-                rt.spots.push(RawSpot {
-                    frame,
-                    t,
-                    x: s.x * lscale,
-                    y: s.y * lscale,
-                });
-            }
             raw.insert(id, rt);
         }
     }
+    stage("pieces numbered");
     if n_branching > 0 {
         warnings.push(format!(
             "{n_branching} branching tracks (splits or merges at {n_branch_points} spots) cut into {n_pieces} linear pieces; pieces after the first of each are numbered from {first_extra} and their warnings name the TrackMate track"
@@ -1610,6 +1872,254 @@ mod tests {
             let r = std::io::BufReader::with_capacity(cap, bad.as_bytes());
             let e = read_trackmate_xml(r, path, &o).unwrap_err().to_string();
             assert_eq!(e, whole_err, "capacity {cap}");
+        }
+    }
+
+    fn spot_sink() -> SpotSink {
+        SpotSink {
+            id: None,
+            x: None,
+            y: None,
+            t: None,
+            frame: None,
+            seen: 0,
+            context: None,
+            out: Vec::new(),
+        }
+    }
+
+    /// What a sink holds after one tag, to compare the two ways of reading it.
+    fn state(s: &SpotSink) -> (Option<i64>, [Option<u64>; 3], Option<i64>, u8) {
+        let b = |v: Option<f64>| v.map(f64::to_bits);
+        (s.id, [b(s.x), b(s.y), b(s.t)], s.frame, s.seen)
+    }
+
+    /// A tag read through the layout learnt from another gives what the plain path
+    /// gives (length, values, declines), on tags changed at random from the learnt
+    /// one: values of other lengths or holding the other quote, `>`, `&amp;` or a
+    /// newline, spacing and newlines between attributes, single quotes, another
+    /// order, a missing or repeated attribute, a cut; and the layout is used when
+    /// only values changed.
+    #[test]
+    fn shaped_tags_read_as_the_plain_path() {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(17);
+        let attrs = |rng: &mut rand_chacha::ChaCha8Rng| -> Vec<(String, String)> {
+            let mut v: Vec<(String, String)> = vec![
+                ("ID".into(), rng.gen_range(0..100_000).to_string()),
+                ("name".into(), format!("ID{}", rng.gen_range(0..99))),
+                ("QUALITY".into(), "38.215".into()),
+                ("POSITION_T".into(), format!("{:.9}", rng.gen::<f64>())),
+                ("FRAME".into(), rng.gen_range(0..5000).to_string()),
+                ("SNR_CH1".into(), "2.874".into()),
+                (
+                    "POSITION_X".into(),
+                    format!("{:.9}", rng.gen_range(-1.0..1.0)),
+                ),
+                (
+                    "POSITION_Y".into(),
+                    format!("{:.1}", rng.gen_range(-1e3..1e3)),
+                ),
+                ("POSITION_Z".into(), "0.0".into()),
+            ];
+            for (_, val) in v.iter_mut() {
+                match rng.gen_range(0..30) {
+                    0 => val.push('\''),
+                    1 => val.push('>'),
+                    2 => *val = format!("&amp;{val}"),
+                    3 => val.push('\n'),
+                    4 => val.clear(),
+                    5 => *val = "1e3".into(),
+                    _ => {}
+                }
+            }
+            v
+        };
+        let render = |v: &[(String, String)], rng: &mut rand_chacha::ChaCha8Rng, odd: bool| {
+            let mut t = String::new();
+            for (k, val) in v {
+                let sep = if odd && rng.gen_bool(0.1) {
+                    "\n   "
+                } else {
+                    " "
+                };
+                let q = if odd && rng.gen_bool(0.05) { '\'' } else { '"' };
+                let val = if q == '"' {
+                    val.replace('"', "")
+                } else {
+                    val.replace('\'', "")
+                };
+                t.push_str(&format!("{sep}{k}={q}{val}{q}"));
+            }
+            t.push_str(if odd && rng.gen_bool(0.2) {
+                "/>"
+            } else {
+                " />"
+            });
+            t
+        };
+        let (mut via_shape, mut tags) = (0usize, 0usize);
+        for _ in 0..3000 {
+            let odd = rng.gen_bool(0.2);
+            let first = render(&attrs(&mut rng), &mut rng, odd);
+            let mut sink = spot_sink();
+            let Some(len) = plain_empty_tag(first.as_bytes(), &mut sink) else {
+                continue;
+            };
+            let mut shape = Shape::default();
+            shape.learn(&first.as_bytes()[..len], &sink);
+            assert!(shape.known, "{first}");
+            for _ in 0..10 {
+                let mut v = attrs(&mut rng);
+                match rng.gen_range(0..12) {
+                    0 => {
+                        let j = rng.gen_range(1..v.len());
+                        v.swap(0, j);
+                    }
+                    1 => {
+                        v.remove(rng.gen_range(0..v.len()));
+                    }
+                    2 => {
+                        let k = rng.gen_range(0..v.len());
+                        v.insert(rng.gen_range(0..v.len()), v[k].clone());
+                    }
+                    _ => {}
+                }
+                let odd = rng.gen_bool(0.3);
+                let mut t = render(&v, &mut rng, odd);
+                if rng.gen_bool(0.1) {
+                    t.truncate(rng.gen_range(0..t.len()));
+                }
+                let (mut a, mut b) = (spot_sink(), spot_sink());
+                let want = plain_empty_tag(t.as_bytes(), &mut a);
+                let got = shaped_tag(t.as_bytes(), &shape, &mut b);
+                tags += 1;
+                if got.is_some() {
+                    via_shape += 1;
+                    assert_eq!(got, want, "{first}\n{t}");
+                    assert_eq!(state(&a), state(&b), "{first}\n{t}");
+                }
+            }
+        }
+        // Most tags of the learnt layout went through it.
+        assert!(via_shape > tags / 5, "{via_shape} of {tags}");
+    }
+
+    /// A session with what the plain scan must leave to quick-xml or read as it
+    /// would (spots spaced oddly, without X, with entities, single quotes, another
+    /// attribute order, a newline inside a tag; a branching track) reads the same
+    /// with and without learnt shapes, through buffers of several sizes and on 1 and
+    /// 2 threads; so do damaged copies of it, to the line of their errors.
+    #[test]
+    fn shapes_and_threads_change_nothing() {
+        let p = synth::SynthParams {
+            alpha: 2.0,
+            lambda: 0.5,
+            speed: 3.0,
+            rot_noise: 0.1,
+            trans_noise: 0.0,
+            pos_noise: 0.001,
+            fps: 30.0,
+            duration: 1.0,
+        };
+        let mut xml = Vec::new();
+        synth::write_trackmate_session_xml(&mut xml, &synth::simulate_tracks(&p, 4, 5), p.fps)
+            .unwrap();
+        let text = String::from_utf8(xml).unwrap();
+        // Track 0 (spots 0, 4, 8, ...) gains a second successor for spot 0: a split.
+        let k = text.find("<Edge ").unwrap();
+        let good = format!(
+            "{}<Edge SPOT_SOURCE_ID=\"0\" SPOT_TARGET_ID=\"8\" />\n        {}",
+            &text[..k],
+            &text[k..]
+        )
+        .replacen("POSITION_X=\"", "POSITION_W=\"", 3)
+        .replacen(" FRAME=\"", " FRAME = \"", 20)
+        .replacen("name=\"ID5\"", "name='a &amp; &quot;b&quot;'", 1)
+        .replacen("name=\"ID9\"", "name=\"x\"\n        ", 1)
+        .replacen("name=\"ID11\"", "name=\"x\"\t", 1)
+        .replacen(
+            "<Spot ID=\"17\" name=\"ID17\"",
+            "<Spot name=\"ID17\" POSITION_Y=\"0.5\" ID='17'",
+            1,
+        );
+        let bad_edge = good.replacen("SPOT_TARGET_ID=\"", "SPOT_TARGET_ID=\"x", 9);
+        let k = good.rfind("<Spot ID=\"").unwrap();
+        let bad_spot = format!("{}<Spot ID=\"q{}", &good[..k], &good[k + 10..]);
+        let k2 = good.find("<Spot ID=\"40\"").unwrap();
+        let no_id = format!("{}<Spot I=\"40\"{}", &good[..k2], &good[k2 + 13..]);
+        let cut = good[..good.find("<AllTracks").unwrap() - 300].to_string();
+        let twice = good.replacen("SPOT_SOURCE_ID=\"1\"", "SPOT_SOURCE_ID=\"0\"", 1);
+        let path = Path::new("s.xml");
+        let o = ReadOptions::default();
+        let pools: Vec<rayon::ThreadPool> = [1, 2]
+            .iter()
+            .map(|&n| {
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(n)
+                    .build()
+                    .unwrap()
+            })
+            .collect();
+        let read = |t: &str, shapes: bool, cap: Option<usize>, pool: &rayon::ThreadPool| {
+            pool.install(|| match cap {
+                None => read_xml(t.as_bytes(), path, &o, shapes),
+                Some(c) => read_xml(
+                    std::io::BufReader::with_capacity(c, t.as_bytes()),
+                    path,
+                    &o,
+                    shapes,
+                ),
+            })
+        };
+        let base = read(&good, false, None, &pools[0]).unwrap();
+        assert!(
+            base.warnings.iter().any(|w| w.contains("branching")),
+            "{:?}",
+            base.warnings
+        );
+        assert!(
+            base.tracks
+                .iter()
+                .any(|t| t.warnings.iter().any(|w| w.contains("<Spot ID="))),
+            "{:?}",
+            base.tracks
+        );
+        let errs: Vec<String> = [&bad_edge, &bad_spot, &no_id, &cut, &twice]
+            .iter()
+            .map(|t| read(t, false, None, &pools[0]).unwrap_err().to_string())
+            .collect();
+        assert!(
+            errs[0].contains("<Edge> attribute SPOT_TARGET_ID"),
+            "{}",
+            errs[0]
+        );
+        assert!(errs[1].contains("<Spot> attribute ID"), "{}", errs[1]);
+        assert!(errs[2].contains("<Spot> attribute ID"), "{}", errs[2]);
+        assert!(
+            errs[3].contains("malformed XML") || errs[3].contains("ends inside"),
+            "{}",
+            errs[3]
+        );
+        for shapes in [false, true] {
+            for (pool, threads) in pools.iter().zip([1, 2]) {
+                for cap in [None, Some(333), Some(4096)] {
+                    let at = format!("shapes {shapes}, {threads} threads, buffer {cap:?}");
+                    let ts = read(&good, shapes, cap, pool).unwrap();
+                    assert_eq!(ts.tracks, base.tracks, "{at}");
+                    assert_eq!(ts.warnings, base.warnings, "{at}");
+                    assert_eq!(ts.dt.to_bits(), base.dt.to_bits(), "{at}");
+                    for (t, e) in [&bad_edge, &bad_spot, &no_id, &cut, &twice]
+                        .iter()
+                        .zip(&errs)
+                    {
+                        assert_eq!(
+                            &read(t, shapes, cap, pool).unwrap_err().to_string(),
+                            e,
+                            "{at}"
+                        );
+                    }
+                }
+            }
         }
     }
 }
