@@ -1462,12 +1462,17 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
     use rayon::prelude::*;
     const NONE: u32 = u32::MAX;
     let n = spots.len();
-    let key = |i: usize| {
-        let s = &spots[i];
-        (s.frame.map(|f| f as f64).or(s.t).unwrap_or(0.0), s.id)
-    };
+    // A spot's place in time (then its ID, whose order is the index's: the spots are
+    // sorted by ID), kept apart from the spots: a track's spots lie a track count
+    // apart in ID, so every look-up is a cache miss, and a miss in 8 bytes a spot
+    // costs less than in the 72 of a whole spot.
+    let when: Vec<f64> = spots
+        .iter()
+        .map(|s| s.frame.map(|f| f as f64).or(s.t).unwrap_or(0.0))
+        .collect();
+    let key = |i: usize| (when[i], i);
     type Broken = Option<(usize, String, String)>;
-    let resolved: Vec<(Vec<(u32, u32)>, Broken)> = tracks
+    let mut resolved: Vec<(Vec<(u32, u32)>, Broken)> = tracks
         .par_iter()
         .map(|tr| {
             let mut es = Vec::with_capacity(tr.edges.len());
@@ -1501,30 +1506,28 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
         .collect();
     stage("resolve edges (par)");
 
-    // Successor/predecessor counts over the kept tracks; each spot on one track only
-    // (in file order, so that the first conflict is the one named). A track's spots
-    // are listed as first met, with their place in that list.
+    // Each spot on one track only, checked in file order so that the first conflict
+    // is the one named. A track's spots are listed as first met, and its edges
+    // rewritten to places in that list: every edge at a spot is then in the spot's
+    // track, whose own edges give its successor and predecessor counts.
     #[derive(Clone, Copy)]
     struct Node {
         owner: u32,
-        outdeg: u32,
-        indeg: u32,
         local: u32,
     }
     let mut node = vec![
         Node {
             owner: NONE,
-            outdeg: 0,
-            indeg: 0,
             local: 0,
         };
         n
     ];
     let mut members: Vec<Vec<u32>> = Vec::with_capacity(tracks.len());
-    for (ti, (tr, (es, broken))) in tracks.iter().zip(&resolved).enumerate() {
+    for (ti, (tr, (es, broken))) in tracks.iter().zip(resolved.iter_mut()).enumerate() {
         let mut m = Vec::with_capacity(es.len() + 1);
-        for (k, &(a, b)) in es.iter().enumerate() {
-            for i in [a, b] {
+        for (k, e) in es.iter_mut().enumerate() {
+            let mut local = [0u32; 2];
+            for (l, i) in local.iter_mut().zip([e.0, e.1]) {
                 let nd = &mut node[i as usize];
                 if nd.owner == NONE {
                     nd.owner = ti as u32;
@@ -1542,15 +1545,16 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
                         FIX_DAMAGED,
                     ));
                 }
+                *l = nd.local;
             }
-            node[a as usize].outdeg += 1;
-            node[b as usize].indeg += 1;
+            *e = (local[0], local[1]);
         }
         if let Some((off, what, problem)) = broken {
             return Err(xml.err(*off, what, problem.clone(), FIX_DAMAGED));
         }
         members.push(m);
     }
+    drop(node);
 
     stage("owners, degrees (serial)");
     // Cut at branch points: keep an edge only where its source has one successor and
@@ -1568,20 +1572,21 @@ fn parse_session<R: BufRead>(xml: &mut Xml<R>, opts: &ReadOptions) -> Result<Tra
         .zip(members.par_iter())
         .map(|((tr, (es, _)), m)| {
             let ml = m.len();
+            let (mut outdeg, mut indeg) = (vec![0u32; ml], vec![0u32; ml]);
+            for &(a, b) in es {
+                outdeg[a as usize] += 1;
+                indeg[b as usize] += 1;
+            }
             let mut next = vec![NONE; ml];
             let mut has_prev = vec![false; ml];
             let mut visited = vec![false; ml];
             for &(a, b) in es {
-                let (na, nb) = (node[a as usize], node[b as usize]);
-                if na.outdeg == 1 && nb.indeg == 1 {
-                    next[na.local as usize] = nb.local;
-                    has_prev[nb.local as usize] = true;
+                if outdeg[a as usize] == 1 && indeg[b as usize] == 1 {
+                    next[a as usize] = b;
+                    has_prev[b as usize] = true;
                 }
             }
-            let branch_points = m
-                .iter()
-                .filter(|&&i| node[i as usize].outdeg > 1 || node[i as usize].indeg > 1)
-                .count();
+            let branch_points = (0..ml).filter(|&l| outdeg[l] > 1 || indeg[l] > 1).count();
             // Heads first (earliest first); then anything left, which only a cycle of
             // same-frame spots could leave. Spots differ in (time, ID), so the order
             // sorted to does not depend on the order listed.
