@@ -11,7 +11,9 @@
 //! nice cargo run --release --example gait_read_speed -- [tracks] [frames] [runs] [seed] [keep-dir]
 //!
 //! With `keep-dir` the two files are written there (or reused when present), e.g. for
-//! `perf record` on a second process, and not removed.
+//! `perf record` on a second process, and not removed. With `runs` 0 the session XML
+//! is only read once through `read_tracks`, for the peak memory of that read alone
+//! (`/usr/bin/time -v`).
 use std::path::PathBuf;
 use std::time::Instant;
 use tanglekit::gait::{synth, tracks};
@@ -37,7 +39,7 @@ fn main() {
     let arg = |i: usize, d: f64| a.get(i).and_then(|s| s.parse().ok()).unwrap_or(d);
     let count = arg(1, 200.0) as usize;
     let frames = arg(2, 5000.0);
-    let runs = arg(3, 5.0).max(1.0) as usize;
+    let runs = arg(3, 5.0).max(0.0) as usize;
     let seed = arg(4, 1.0) as u64;
     let keep = a.get(5).map(PathBuf::from);
     let fps = 1067.0;
@@ -62,6 +64,16 @@ fn main() {
         tanglekit::io::write_atomic(&csv, |w| synth::write_trackmate_csv(w, &trs, fps)).unwrap();
         tanglekit::io::write_atomic(&xml, |w| synth::write_trackmate_session_xml(w, &trs, fps))
             .unwrap();
+    }
+    if runs == 0 {
+        let t = Instant::now();
+        let set = tracks::read_tracks(&xml, &Default::default()).unwrap();
+        println!(
+            "session XML read once: {} spots, {:.3} s",
+            set.n_spots(),
+            t.elapsed().as_secs_f64()
+        );
+        return;
     }
     println!(
         "{count} tracks x {} frames, seed {seed}, rayon threads {}, median of {runs} runs after a warm-up",
