@@ -138,8 +138,10 @@ impl<'p, R: BufRead> Xml<'p, R> {
                 break;
             };
             sink.reset();
-            let len = match shaped_tag(after, shape, sink) {
-                Some(len) => len,
+            let (len, nl) = match shaped_tag(after, shape, sink) {
+                // Newlines only between the values, as counted when learnt.
+                Some((len, false)) => (len, shape.newlines),
+                Some((len, true)) => (len, newlines(&after[..len])),
                 None => {
                     sink.reset();
                     let Some(len) = plain_empty_tag(after, sink) else {
@@ -148,13 +150,13 @@ impl<'p, R: BufRead> Xml<'p, R> {
                     if learn {
                         shape.learn(&after[..len], sink);
                     }
-                    len
+                    (len, newlines(&after[..len]))
                 }
             };
             if !sink.commit(line) {
                 break;
             }
-            line += newlines(&after[..len]);
+            line += nl;
             i += 1 + name.len() + len;
             (done, line_done) = (i, line);
         }
@@ -784,6 +786,8 @@ struct Shape {
     tail: usize,
     /// False until a tag has been learnt.
     known: bool,
+    /// Newlines in `fixed`.
+    newlines: usize,
 }
 
 struct ShapePart {
@@ -835,6 +839,7 @@ impl Shape {
         }
         self.tail = self.fixed.len();
         self.fixed.extend_from_slice(&t[from..]);
+        self.newlines = newlines(&self.fixed);
         self.known = true;
     }
 }
@@ -870,20 +875,27 @@ fn same_at(s: &[u8], i: usize, c: &[u8]) -> bool {
 /// The first `q` in `s` from `i`, eight bytes at a time (a value, a number of 5 to 12
 /// bytes, is too short for memchr's set-up to pay): the classic zero-byte test on the
 /// word xor `q` in every byte, whose lowest flagged byte is always a true match.
+/// `nl` is left nonzero if a newline may be among the bytes passed over (the same
+/// test, exact as to whether a word holds one; bytes past `q` in its word count too),
+/// so that a tag's lines need not be counted in a second pass when it holds none.
 #[inline(always)]
-fn find_byte(s: &[u8], mut i: usize, q: u8) -> Option<usize> {
+fn find_byte(s: &[u8], mut i: usize, q: u8, nl: &mut u64) -> Option<usize> {
     const ONES: u64 = 0x0101_0101_0101_0101;
     const HIGH: u64 = 0x8080_8080_8080_8080;
     let qq = ONES * u64::from(q);
     while let Some(w) = word(s, i) {
         let x = w ^ qq;
         let hit = x.wrapping_sub(ONES) & !x & HIGH;
+        let y = w ^ (ONES * u64::from(b'\n'));
+        *nl |= y.wrapping_sub(ONES) & !y & HIGH;
         if hit != 0 {
             return Some(i + (hit.trailing_zeros() / 8) as usize);
         }
         i += 8;
     }
-    s.get(i..)?.iter().position(|&c| c == q).map(|k| i + k)
+    let k = s.get(i..)?.iter().position(|&c| c == q)?;
+    *nl |= u64::from(s[i..i + k].contains(&b'\n'));
+    Some(i + k)
 }
 
 /// The tag `s` (after the element name) read through `shape`, the layout of the
@@ -891,27 +903,28 @@ fn find_byte(s: &[u8], mut i: usize, q: u8) -> Option<usize> {
 /// would make (a tag whose bytes between the values are those of a tag in the plain
 /// form is itself in that form, with the same names), or None when the layout
 /// differs, the tag runs past `s`, or `sink` declines; the caller then goes the
-/// plain way, which reads or declines the tag itself.
+/// plain way, which reads or declines the tag itself. With the length comes whether
+/// a value may hold a newline (else the tag's newlines are those of the layout).
 #[inline]
-fn shaped_tag(s: &[u8], shape: &Shape, sink: &mut impl Plain) -> Option<usize> {
+fn shaped_tag(s: &[u8], shape: &Shape, sink: &mut impl Plain) -> Option<(usize, bool)> {
     if !shape.known {
         return None;
     }
-    let mut i = 0;
+    let (mut i, mut nl) = (0, 0u64);
     for p in &shape.parts {
         let c = &shape.fixed[p.chunk.clone()];
         if !same_at(s, i, c) {
             return None;
         }
         i += c.len();
-        let e = find_byte(s, i, p.quote)?;
+        let e = find_byte(s, i, p.quote, &mut nl)?;
         if p.wanted && !sink.attr(&shape.fixed[p.key.clone()], &s[i..e]) {
             return None;
         }
         i = e + 1;
     }
     let tail = &shape.fixed[shape.tail..];
-    same_at(s, i, tail).then_some(i + tail.len())
+    same_at(s, i, tail).then_some((i + tail.len(), nl != 0))
 }
 
 /// Bytes that end an attribute name in the plain form: `=`, quotes, markup, spaces.
@@ -1998,9 +2011,12 @@ mod tests {
                 let want = plain_empty_tag(t.as_bytes(), &mut a);
                 let got = shaped_tag(t.as_bytes(), &shape, &mut b);
                 tags += 1;
-                if got.is_some() {
+                if let Some((len, nl)) = got {
                     via_shape += 1;
-                    assert_eq!(got, want, "{first}\n{t}");
+                    assert_eq!(Some(len), want, "{first}\n{t}");
+                    if !nl {
+                        assert_eq!(newlines(&t.as_bytes()[..len]), shape.newlines, "{t}");
+                    }
                     assert_eq!(state(&a), state(&b), "{first}\n{t}");
                 }
             }
