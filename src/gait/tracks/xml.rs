@@ -8,9 +8,10 @@
 //! Session files of a million spots run to hundreds of megabytes, so nothing here may
 //! be quadratic and little may be slow: the file streams through one buffer, line
 //! numbers come from a counter that only moves forward with the bytes consumed, runs of
-//! plain `<Spot .../>` and `<Edge .../>` elements are read straight from the buffer in
-//! one walk per tag (quick-xml reads the rest and anything irregular), and edges find
-//! their spots through a direct ID table (or binary search).
+//! plain `<Spot .../>` and `<Edge .../>` elements are read straight from the buffer,
+//! checked against the layout of the tag before (quick-xml reads the rest and anything
+//! irregular), edges find their spots through a direct ID table (or binary search),
+//! and tracks are assembled one a rayon task.
 //!
 //! The file must be well formed to the end. A session cut short loses tracks silently
 //! if the reader stops at the break, so truncation and malformed markup are errors
