@@ -1164,6 +1164,7 @@ pub fn fit_state_space(
         speed_lag_frames: 1,
         goodness_of_fit,
         intervals,
+        model_note: None,
     })
 }
 

@@ -173,6 +173,9 @@ pub struct LikelihoodFit {
     pub goodness_of_fit: GoodnessOfFit,
     /// How the intervals were obtained, and why any is absent.
     pub intervals: super::kalman::Intervals,
+    /// Why `model` is not the one the options asked for, or a caution about the
+    /// model's result (the state-space fit without resolved rotational diffusion).
+    pub model_note: Option<String>,
 }
 
 /// How well the fitted switching model describes the increments it was fitted to.
@@ -843,11 +846,17 @@ pub fn fit_likelihood_checked(
         LikelihoodModel::Chords => Ok(settled(chords)),
         LikelihoodModel::StateSpace => {
             super::kalman::fit_state_space(segments, dt, &chords, &Default::default())
+                .map(caution_without_rotational_noise)
         }
         LikelihoodModel::Auto => {
             if super::kalman::auto_prefers_state_space(segments, dt, &chords) {
                 match super::kalman::fit_state_space(segments, dt, &chords, &Default::default()) {
-                    Ok(ss) => Ok(ss),
+                    Ok(ss) if ss.rot_noise.is_some() => Ok(ss),
+                    Ok(_) => {
+                        let mut f = settled(chords);
+                        f.model_note = Some(AUTO_KEPT_CHORDS.into());
+                        Ok(f)
+                    }
                     Err(_) => Ok(settled(chords)),
                 }
             } else {
@@ -855,6 +864,28 @@ pub fn fit_likelihood_checked(
             }
         }
     }
+}
+
+/// Why `auto` reports the chord fit although its noise rule chose the state-space
+/// likelihood: that fit put D_R at its floor, where it is known to fail.
+///
+/// Measured (BENCHMARKS.md, "Without rotational noise the state-space fit ... fails"):
+/// on tracks without rotational noise at 3-10 % of a frame's step of localisation
+/// noise the state-space fit gave gamma 3 to 5 times too high (lambda far too low)
+/// with alpha and v right, and its intervals missed; the chord HMM stayed within 10 %
+/// in gamma but for the unweaving gait at 10 % (+20 %). The cause is the filter's
+/// collapse of the two sign hypotheses into one Gaussian each frame, whose bias a
+/// near-deterministic heading cannot absorb: with the other parameters at the truth the
+/// filter's likelihood itself peaks at a quarter of the true lambda when D_R = 0 and at
+/// the truth when D_R / alpha = 0.1. Not fixed in the filter yet.
+const AUTO_KEPT_CHORDS: &str = "auto: the state-space fit resolved no rotational diffusion (D_R at its floor), where its switching rate is biased low (gamma 3-5 times too high on tracks without rotational noise); the chord-increment fit is reported";
+
+/// A state-space fit with D_R at its floor carries the caution of [`AUTO_KEPT_CHORDS`].
+fn caution_without_rotational_noise(mut f: LikelihoodFit) -> LikelihoodFit {
+    if f.model == LikelihoodModel::StateSpace && f.rot_noise.is_none() {
+        f.model_note = Some("state-space fit with D_R at its floor (no rotational diffusion resolved): its switching rate, and so gamma, is unreliable there (gamma 3-5 times too high on tracks without rotational noise); compare --likelihood-model chords".into());
+    }
+    f
 }
 
 /// The pooled fit of several tracks (each given as its segments): the chord HMM of
@@ -894,7 +925,11 @@ pub fn fit_pooled(
             && super::kalman::auto_prefers_state_space(&segs, dt, &fit))
     {
         match super::kalman::fit_state_space(&segs, dt, &fit, &Default::default()) {
-            Ok(ss) => return Ok(ss),
+            Ok(ss) if opts.model == LikelihoodModel::StateSpace => {
+                return Ok(caution_without_rotational_noise(ss))
+            }
+            Ok(ss) if ss.rot_noise.is_some() => return Ok(ss),
+            Ok(_) => fit.model_note = Some(AUTO_KEPT_CHORDS.into()),
             Err(e) if opts.model == LikelihoodModel::StateSpace => return Err(e),
             Err(_) => {}
         }
@@ -1332,6 +1367,7 @@ fn fit_chords_var(
         speed_lag_frames: lag_scale,
         goodness_of_fit,
         intervals: super::kalman::Intervals::information(alpha_ci.is_some()),
+        model_note: None,
     };
     Ok((fit, h.var))
 }

@@ -573,6 +573,9 @@ pub fn fit_track(track: &Track, dt: f64, opts: &FitOptions) -> TrackFit {
                         l.iterations
                     ));
                 }
+                if let Some(n) = &l.model_note {
+                    warnings.push(format!("likelihood: {n}"));
+                }
                 // gait.csv carries no interval_method column: its warnings say it.
                 if l.intervals.method != kalman::IntervalMethod::Information {
                     warnings.push(format!(

@@ -351,6 +351,10 @@ pub struct LikelihoodTrackReport {
     /// Why an interval is absent or not from the information.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub interval_note: Option<String>,
+    /// Why `model` is not the one asked for (`auto` keeping the chord fit), or a
+    /// caution about the state-space fit's result.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub model_note: Option<String>,
     /// The likelihood maximised: `chords` (heading-increment HMM) or `state_space`
     /// (positions with localisation noise); absent in files written before it existed.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -415,6 +419,7 @@ fn likelihood_report(
         pos_noise_ci: finite_ci(l.pos_noise_ci),
         interval_method: Some(l.intervals.method.name().to_string()),
         interval_note: l.intervals.note.clone(),
+        model_note: l.model_note.clone(),
         model: Some(l.model.name().to_string()),
         chord_frames: l.chord,
         spacing_frames: l.spacing,

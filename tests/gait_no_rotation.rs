@@ -1,0 +1,74 @@
+//! Tracks without rotational noise under localisation noise: the state-space
+//! likelihood resolves no D_R there and its switching rate is biased low (BENCHMARKS.md,
+//! "Without rotational noise the state-space fit ... fails"), so `auto` keeps the chord
+//! fit and says why, and an explicit state-space fit carries a caution.
+use tanglekit::gait::likelihood::{fit_likelihood_checked, LikelihoodModel, LikelihoodOptions};
+use tanglekit::gait::synth::{simulate_tracks, SynthParams};
+use tanglekit::gait::tracks::Segment;
+
+fn tracks(rot_noise: f64, frac: f64, count: usize) -> Vec<[Segment; 1]> {
+    let (alpha, speed, fps) = (2.0, 1.0, 30.0);
+    let p = SynthParams {
+        alpha,
+        lambda: tanglekit::numbers::switching_rate(alpha, 0.68),
+        speed,
+        rot_noise,
+        trans_noise: 0.0,
+        pos_noise: frac * speed / fps,
+        fps,
+        duration: 120.0,
+    };
+    simulate_tracks(&p, count, 1)
+        .into_iter()
+        .map(|t| {
+            [Segment {
+                start_frame: 0,
+                x: t.x,
+                y: t.y,
+            }]
+        })
+        .collect()
+}
+
+fn opts(model: LikelihoodModel) -> LikelihoodOptions {
+    LikelihoodOptions {
+        model,
+        ..Default::default()
+    }
+}
+
+#[test]
+fn auto_keeps_the_chord_fit_where_no_rotational_diffusion_is_resolved() {
+    let dt = 1.0 / 30.0;
+    // sigma a tenth of a step: auto's noise rule picks the state-space likelihood.
+    let trs = tracks(0.0, 0.1, 3);
+    let mut gammas = Vec::new();
+    for seg in &trs {
+        let ss = fit_likelihood_checked(&seg[..], dt, &opts(LikelihoodModel::StateSpace)).unwrap();
+        assert_eq!(ss.model, LikelihoodModel::StateSpace);
+        assert!(ss.rot_noise.is_none(), "D_R {:?}", ss.rot_noise);
+        let note = ss.model_note.as_deref().unwrap_or("");
+        assert!(note.contains("D_R at its floor"), "{note}");
+        let auto = fit_likelihood_checked(&seg[..], dt, &opts(LikelihoodModel::Auto)).unwrap();
+        assert_eq!(auto.model, LikelihoodModel::Chords);
+        let note = auto.model_note.as_deref().unwrap_or("");
+        assert!(note.starts_with("auto:"), "{note}");
+        gammas.push(auto.gamma / 0.68 - 1.0);
+    }
+    // The chord fit is within 10 % here (median of 12 tracks: +1.1 %, BENCHMARKS.md).
+    assert!(
+        gammas.iter().all(|g| g.abs() < 0.25),
+        "gamma errors {gammas:?}"
+    );
+}
+
+#[test]
+fn a_state_space_fit_with_rotational_noise_carries_no_caution() {
+    let dt = 1.0 / 30.0;
+    for seg in &tracks(0.2, 0.1, 2) {
+        let auto = fit_likelihood_checked(&seg[..], dt, &opts(LikelihoodModel::Auto)).unwrap();
+        assert_eq!(auto.model, LikelihoodModel::StateSpace);
+        assert!(auto.rot_noise.is_some());
+        assert_eq!(auto.model_note, None);
+    }
+}
