@@ -1324,6 +1324,7 @@ pub fn fit_state_space(
         speed_lag_frames: 1,
         goodness_of_fit,
         intervals,
+        model_note: None,
     })
 }
 
