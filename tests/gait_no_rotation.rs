@@ -62,6 +62,20 @@ fn auto_keeps_the_chord_fit_where_no_rotational_diffusion_is_resolved() {
     );
 }
 
+/// At a third of a step the chord fit's alpha collapses (-84 % here), so `auto` reports
+/// the state-space fit (alpha right) with its caution.
+#[test]
+fn at_heavy_noise_auto_reports_the_state_space_fit_with_its_caution() {
+    let dt = 1.0 / 30.0;
+    for seg in &tracks(0.0, 1.0 / 3.0, 2) {
+        let auto = fit_likelihood_checked(&seg[..], dt, &opts(LikelihoodModel::Auto)).unwrap();
+        assert_eq!(auto.model, LikelihoodModel::StateSpace);
+        assert!((auto.alpha / 2.0 - 1.0).abs() < 0.1, "alpha {}", auto.alpha);
+        let note = auto.model_note.as_deref().unwrap_or("");
+        assert!(note.contains("D_R at its floor"), "{note}");
+    }
+}
+
 #[test]
 fn a_state_space_fit_with_rotational_noise_carries_no_caution() {
     let dt = 1.0 / 30.0;

@@ -1331,12 +1331,16 @@ pub fn fit_state_space(
 /// Localisation noise below which [`LikelihoodModel::Auto`](super::likelihood::LikelihoodModel::Auto)
 /// keeps the chord-increment fit, as a fraction of a frame's step v dt. The chord HMM
 /// meets the recovery tables at 3 % of a step and the state-space fit fails there at
-/// 1067 frames/s without rotational noise (it stays at its start); at a tenth of a
-/// step the chord HMM is off by -11 % in alpha and +19 % in gamma for the unweaving
-/// gait while the state-space fit is within 1 % and 8 % (BENCHMARKS.md, "localisation
-/// noise"). 0.05 lies between the measured points, where
-/// [`localisation_noise_estimate`]'s own error (about 0.01 step over 3600 frames) does
-/// not blur the two.
+/// 1067 frames/s without rotational noise (it collapses to a low lambda there); at a
+/// tenth of a step the chord HMM is off by -11 % in alpha and +19 % in gamma for the
+/// unweaving gait while the state-space fit is within 1 % and 8 % (BENCHMARKS.md,
+/// "localisation noise"). Measured between, at 3, 5, 7 and 10 % over three seeds
+/// ("The auto rule's threshold"): the chord HMM is as good or better for the weaving
+/// gait throughout, the state-space fit better for the unweaving gait from 5-7 %; no
+/// level wins on both, so 0.05 stays, where [`localisation_noise_estimate`]'s own
+/// error (about 0.01 step over 3600 frames) does not blur the two. Where the
+/// state-space fit resolves no D_R, `auto` may still keep the chord fit
+/// (`likelihood::fit_likelihood_checked`).
 pub const AUTO_NOISE_STEP_FRACTION: f64 = 0.05;
 
 /// Localisation noise sigma (sd per coordinate, in the positions' unit) from the

@@ -852,6 +852,9 @@ pub fn fit_likelihood_checked(
             if super::kalman::auto_prefers_state_space(segments, dt, &chords) {
                 match super::kalman::fit_state_space(segments, dt, &chords, &Default::default()) {
                     Ok(ss) if ss.rot_noise.is_some() => Ok(ss),
+                    Ok(ss) if !chords_hold_without_rotation(segments, dt, &chords) => {
+                        Ok(caution_without_rotational_noise(ss))
+                    }
                     Ok(_) => {
                         let mut f = settled(chords);
                         f.model_note = Some(AUTO_KEPT_CHORDS.into());
@@ -879,6 +882,22 @@ pub fn fit_likelihood_checked(
 /// filter's likelihood itself peaks at a quarter of the true lambda when D_R = 0 and at
 /// the truth when D_R / alpha = 0.1. Not fixed in the filter yet.
 const AUTO_KEPT_CHORDS: &str = "auto: the state-space fit resolved no rotational diffusion (D_R at its floor), where its switching rate is biased low (gamma 3-5 times too high on tracks without rotational noise); the chord-increment fit is reported";
+
+/// Localisation noise (as a share of a frame's step) up to which the chord fit is kept
+/// where the state-space fit resolves no D_R. Measured without rotational noise
+/// (BENCHMARKS.md): at a tenth of a step the chord fit's gamma is +1 / +20 % (the two
+/// gaits), at a third its alpha is -84 / -90 %, so beyond this the state-space fit
+/// (alpha and v right, gamma too high) is reported with its caution instead.
+const CHORDS_WITHOUT_ROTATION_NOISE_LIMIT: f64 = 0.15;
+
+/// Whether the chord fit is the better report for a track whose state-space fit put
+/// D_R at its floor: the positions' noise estimate below
+/// [`CHORDS_WITHOUT_ROTATION_NOISE_LIMIT`] of the chord fit's frame step.
+fn chords_hold_without_rotation(segments: &[Segment], dt: f64, chords: &LikelihoodFit) -> bool {
+    let step = chords.speed * dt;
+    super::kalman::localisation_noise_estimate(segments)
+        .is_some_and(|s| step > 0.0 && s < CHORDS_WITHOUT_ROTATION_NOISE_LIMIT * step)
+}
 
 /// A state-space fit with D_R at its floor carries the caution of [`AUTO_KEPT_CHORDS`].
 fn caution_without_rotational_noise(mut f: LikelihoodFit) -> LikelihoodFit {
@@ -929,6 +948,9 @@ pub fn fit_pooled(
                 return Ok(caution_without_rotational_noise(ss))
             }
             Ok(ss) if ss.rot_noise.is_some() => return Ok(ss),
+            Ok(ss) if !chords_hold_without_rotation(&segs, dt, &fit) => {
+                return Ok(caution_without_rotational_noise(ss))
+            }
             Ok(_) => fit.model_note = Some(AUTO_KEPT_CHORDS.into()),
             Err(e) if opts.model == LikelihoodModel::StateSpace => return Err(e),
             Err(_) => {}
