@@ -7,7 +7,9 @@
 //! tangle against the coarse spacing, 0.6 h to h along z, and with the coarse axis x),
 //! `axes` (coarse step along x, y, z and an oblique grid), `perm` (coarse x against the
 //! tangle turned so that x becomes z, coarse z: per-worm distance between the fits) and
-//! `rot` (the bundled example under an affine turned by pi/2 and by 40 degrees).
+//! `rot` (the bundled example under an affine turned by pi/2 and by 40 degrees),
+//! `merged` (the forward model on labels whose passes merged at coarse x) and
+//! `heldout` (shapes the merged-pass refit's settings were not chosen on, at coarse x).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -162,6 +164,175 @@ fn same_curve(a: &[tanglekit::tangle::P3], b: &[tanglekit::tangle::P3]) -> f64 {
         .map(|(p, q)| (p - q).norm())
         .fold(0.0, f64::max);
     fwd.min(rev)
+}
+
+/// Held-out shapes for the merged-pass refit (issue 9 item 3): none of them was used
+/// to choose its settings. One worm per tangle, radius h, point spacing about h / 4.
+mod heldout {
+    use super::H;
+    use nalgebra::{Rotation3, Unit, Vector3};
+    use std::f64::consts::PI;
+    use tanglekit::tangle::{Worm, P3};
+    use tanglekit::Tangle;
+
+    /// Like the touching coil of `synth::hard_cases`: a 10 h tail along +x, three
+    /// helical turns about x (radius `rc`, pitch `pitch`, both in h), a 10 h tail;
+    /// then turned by `tilt` degrees about `about` (the coil axis off x).
+    pub fn coil(rc: f64, pitch: f64, tilt: f64, about: [f64; 3]) -> Vec<P3> {
+        let (rc, pitch) = (rc * H, pitch * H);
+        let mut p = Vec::new();
+        for i in 0..=40 {
+            p.push(P3::new(-10.0 * H + 10.0 * H * i as f64 / 40.0, 0.0, -rc));
+        }
+        let m = 240;
+        for i in 1..=m {
+            let a = 2.0 * PI * 3.0 * i as f64 / m as f64;
+            p.push(P3::new(pitch * a / (2.0 * PI), rc * a.sin(), -rc * a.cos()));
+        }
+        let end = *p.last().unwrap();
+        for i in 1..=40 {
+            p.push(end + P3::new(10.0 * H * i as f64 / 40.0, 0.0, 0.0));
+        }
+        let rot = Rotation3::from_axis_angle(
+            &Unit::new_normalize(Vector3::new(about[0], about[1], about[2])),
+            tilt.to_radians(),
+        );
+        p.iter().map(|q| rot * q).collect()
+    }
+
+    /// Two passes `d` h apart across x, running along `dir` (normal to x), 20 h long,
+    /// joined by a semicircular U-turn in the plane of x and `dir`.
+    pub fn hairpin(d: f64, dir: [f64; 3]) -> Vec<P3> {
+        let u = P3::new(dir[0], dir[1], dir[2]).normalize();
+        let x = P3::new(1.0, 0.0, 0.0);
+        let ds = 0.25 * H;
+        let (l, r) = (20.0 * H, 0.5 * d * H);
+        let mut p = Vec::new();
+        let n = (l / ds) as usize;
+        for i in 0..=n {
+            p.push(u * (i as f64 * ds));
+        }
+        let nu = ((PI * r / ds).ceil() as usize).max(8);
+        for i in 1..nu {
+            let a = PI * i as f64 / nu as f64;
+            p.push(u * (l + r * a.sin()) + x * (r - r * a.cos()));
+        }
+        for i in 0..=n {
+            p.push(u * (l - i as f64 * ds) + x * (2.0 * r));
+        }
+        p
+    }
+
+    /// A loose crossing touching itself: pass A along y at x = 0, pass B `d` h
+    /// away across x at `angle` degrees to A (turned about x), the two closest
+    /// (d h) at their middles, 24 h long each, joined at one end by a cubic
+    /// Hermite turn.
+    pub fn crossing(d: f64, angle: f64) -> Vec<P3> {
+        let ds = 0.25 * H;
+        let half = 12.0 * H;
+        let a = angle.to_radians();
+        let ua = P3::new(0.0, 1.0, 0.0);
+        let ub = P3::new(0.0, a.cos(), a.sin());
+        let ob = P3::new(d * H, 0.0, 0.0);
+        let n = (2.0 * half / ds) as usize;
+        let mut p: Vec<P3> = (0..=n).map(|i| ua * (-half + i as f64 * ds)).collect();
+        // Turn from A's end (heading +ua) to B's far end (heading -ub).
+        let (p0, p1) = (ua * half, ob + ub * half);
+        let (m0, m1) = (ua * (8.0 * H), -ub * (8.0 * H));
+        let nt = 60;
+        for i in 1..nt {
+            let t = i as f64 / nt as f64;
+            let (t2, t3) = (t * t, t * t * t);
+            p.push(
+                p0 * (2.0 * t3 - 3.0 * t2 + 1.0)
+                    + m0 * (t3 - 2.0 * t2 + t)
+                    + p1 * (-2.0 * t3 + 3.0 * t2)
+                    + m1 * (t3 - t2),
+            );
+        }
+        p.extend((0..=n).map(|i| ob + ub * (half - i as f64 * ds)));
+        p
+    }
+
+    /// Closest approach (h) between points of the worm more than 8 h apart along it.
+    pub fn closest(p: &[P3]) -> f64 {
+        let mut arc = vec![0.0];
+        for w in p.windows(2) {
+            arc.push(arc.last().unwrap() + (w[1] - w[0]).norm());
+        }
+        let mut best = f64::INFINITY;
+        for i in 0..p.len() {
+            for j in i + 1..p.len() {
+                if arc[j] - arc[i] > 8.0 * H {
+                    best = best.min((p[i] - p[j]).norm());
+                }
+            }
+        }
+        best / H
+    }
+
+    pub fn cases() -> Vec<(String, Tangle)> {
+        let x = [1.0, 0.0, 0.0];
+        let mut v: Vec<(String, Vec<P3>)> = Vec::new();
+        for pitch in [2.05, 2.3, 2.5] {
+            v.push((
+                format!("coil r 1.6 h, pitch {pitch} h"),
+                coil(1.6, pitch, 0.0, x),
+            ));
+        }
+        for rc in [1.3, 2.0] {
+            v.push((format!("coil r {rc} h, pitch 2.2 h"), coil(rc, 2.2, 0.0, x)));
+        }
+        v.push((
+            "coil r 1.6 h, pitch 2.2 h, axis 20 deg off x (about z)".into(),
+            coil(1.6, 2.2, 20.0, [0.0, 0.0, 1.0]),
+        ));
+        v.push((
+            "coil r 1.6 h, pitch 2.2 h, axis 30 deg off x (about y+z)".into(),
+            coil(1.6, 2.2, 30.0, [0.0, 1.0, 1.0]),
+        ));
+        for d in [2.1, 2.25, 2.4] {
+            v.push((
+                format!("hairpin {d} h across x, passes along y"),
+                hairpin(d, [0.0, 1.0, 0.0]),
+            ));
+        }
+        v.push((
+            "hairpin 2.2 h across x, passes along (0, 1, 1)".into(),
+            hairpin(2.2, [0.0, 1.0, 1.0]),
+        ));
+        for ang in [10.0, 20.0] {
+            v.push((
+                format!("crossing 2.1 h across x at {ang} deg"),
+                crossing(2.1, ang),
+            ));
+        }
+        // A volume with one nonzero value is read as a binary mask, so each case
+        // gets a companion: a straight worm 6 h below the shape, along x over its
+        // extent (label 2; the case is label 1).
+        v.into_iter()
+            .map(|(n, p)| {
+                let lo = p.iter().fold(P3::repeat(f64::INFINITY), |a, q| a.inf(q));
+                let hi = p
+                    .iter()
+                    .fold(P3::repeat(f64::NEG_INFINITY), |a, q| a.sup(q));
+                let m = ((hi.x - lo.x) / (0.25 * H)).ceil().max(40.0) as usize;
+                let comp: Vec<P3> = (0..=m)
+                    .map(|i| {
+                        let x = lo.x + (hi.x - lo.x).max(10.0 * H) * i as f64 / m as f64;
+                        P3::new(x, 0.5 * (lo.y + hi.y), lo.z - 6.0 * H)
+                    })
+                    .collect();
+                let worms = vec![Worm::new(0, p), Worm::new(1, comp)];
+                let mut t = Tangle::new(worms, Some(H), "mm").unwrap();
+                t.provenance.insert(
+                    "generator".into(),
+                    format!("reconstruct_bench heldout: {n}").into(),
+                );
+                (n, t)
+            })
+            .collect()
+    }
 }
 
 fn main() {
@@ -618,8 +789,81 @@ fn main() {
                 }
             }
         }
+        "heldout" => {
+            // Held-out shapes for the merged-pass refit, voxelized at coarse x (h x h/3
+            // x h/3) as in `axes` and read back from a .nii.gz. `heldout [FILTER]`.
+            let only = std::env::args().nth(2);
+            println!("| case | closest approach (h) | pieces back | worst RMS (h) | length error | rms ratio | confidence | warnings | companion RMS (h) |");
+            println!("|---|---|---|---|---|---|---|---|---|");
+            for (name, t) in heldout::cases() {
+                if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
+                    continue;
+                }
+                let v = reconstruct::voxelize(
+                    &t,
+                    &VoxelizeOptions {
+                        voxel_size: [H, H / 3.0, H / 3.0],
+                        ..Default::default()
+                    },
+                )
+                .unwrap();
+                let path = tmp.join("heldout.nii.gz");
+                v.write(&path).unwrap();
+                let (rec, diag) = reconstruct::reconstruct_volume(
+                    &path,
+                    &ReconstructOptions {
+                        centreline: c.clone(),
+                        progress: false,
+                        ..Default::default()
+                    },
+                )
+                .unwrap();
+                let scores = reconstruct::score_round_trip(&rec, &t, H);
+                // Worst over the reconstructions of the case worm (label 1); more than
+                // one means it came back in pieces.
+                let (mut rms, mut len) = (f64::NAN, f64::NAN);
+                for s in scores.iter().filter(|s| s.label == 1) {
+                    let r = s.m.rms_rec_to_true.max(s.m.rms_true_to_rec);
+                    if rms.is_nan() || r > rms {
+                        rms = r;
+                    }
+                    if len.is_nan() || s.m.length_error.abs() > len.abs() {
+                        len = s.m.length_error;
+                    }
+                }
+                let comp = scores
+                    .iter()
+                    .filter(|s| s.label == 2)
+                    .map(|s| s.m.rms_rec_to_true.max(s.m.rms_true_to_rec))
+                    .fold(f64::NAN, f64::max);
+                let mine: Vec<_> = diag.labels.iter().filter(|d| d.label == 1).collect();
+                let ratio = mine
+                    .iter()
+                    .map(|d| format!("{:.3}", d.rms_ratio))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                let conf = mine
+                    .iter()
+                    .map(|d| d.confidence.map_or("-".into(), |c| format!("{c:.2}")))
+                    .collect::<Vec<_>>()
+                    .join(", ");
+                let warns = mine
+                    .iter()
+                    .flat_map(|d| d.warnings.iter())
+                    .map(|w| w.chars().take(70).collect::<String>())
+                    .collect::<Vec<_>>()
+                    .join(" / ");
+                println!(
+                    "| {name} | {:.2} | {} | {rms:.3} | {:+.2} % | {ratio} | {conf} | {} | {comp:.3} |",
+                    heldout::closest(&t.worms()[0].points),
+                    mine.len(),
+                    100.0 * len,
+                    if warns.is_empty() { "none" } else { &warns }
+                );
+            }
+        }
         other => panic!(
-            "unknown mode {other}: roundtrip | aniso | axes | perm | rot | speed | sweep | naive | merged"
+            "unknown mode {other}: roundtrip | aniso | axes | perm | rot | speed | sweep | naive | merged | heldout"
         ),
     }
     let _ = std::fs::remove_dir_all(&tmp);
