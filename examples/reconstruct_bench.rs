@@ -271,7 +271,9 @@ mod heldout {
         best / H
     }
 
-    pub fn cases() -> Vec<(String, Tangle)> {
+    /// `shift` (h): the companion starts that much lower in x, which moves the grid
+    /// origin (it follows the lower bound) and so the slice phase against the shape.
+    pub fn cases(shift: f64) -> Vec<(String, Tangle)> {
         let x = [1.0, 0.0, 0.0];
         let mut v: Vec<(String, Vec<P3>)> = Vec::new();
         for pitch in [2.05, 2.3, 2.5] {
@@ -316,10 +318,11 @@ mod heldout {
                 let hi = p
                     .iter()
                     .fold(P3::repeat(f64::NEG_INFINITY), |a, q| a.sup(q));
-                let m = ((hi.x - lo.x) / (0.25 * H)).ceil().max(40.0) as usize;
+                let (x0, span) = (lo.x - shift * H, (hi.x - lo.x + shift * H).max(10.0 * H));
+                let m = (span / (0.25 * H)).ceil() as usize;
                 let comp: Vec<P3> = (0..=m)
                     .map(|i| {
-                        let x = lo.x + (hi.x - lo.x).max(10.0 * H) * i as f64 / m as f64;
+                        let x = x0 + span * i as f64 / m as f64;
                         P3::new(x, 0.5 * (lo.y + hi.y), lo.z - 6.0 * H)
                     })
                     .collect();
@@ -791,11 +794,13 @@ fn main() {
         }
         "heldout" => {
             // Held-out shapes for the merged-pass refit, voxelized at coarse x (h x h/3
-            // x h/3) as in `axes` and read back from a .nii.gz. `heldout [FILTER]`.
-            let only = std::env::args().nth(2);
+            // x h/3) as in `axes` and read back from a .nii.gz. `heldout [FILTER
+            // [SHIFT]]`: SHIFT (h, default 0) moves the slice phase; "" = every case.
+            let only = std::env::args().nth(2).filter(|o| !o.is_empty());
+            let shift: f64 = std::env::args().nth(3).map_or(0.0, |a| a.parse().unwrap());
             println!("| case | closest approach (h) | pieces back | worst RMS (h) | length error | rms ratio | confidence | warnings | companion RMS (h) |");
             println!("|---|---|---|---|---|---|---|---|---|");
-            for (name, t) in heldout::cases() {
+            for (name, t) in heldout::cases(shift) {
                 if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
                     continue;
                 }
@@ -844,7 +849,13 @@ fn main() {
                     .join(", ");
                 let conf = mine
                     .iter()
-                    .map(|d| d.confidence.map_or("-".into(), |c| format!("{c:.2}")))
+                    .map(|d| {
+                        let c = d.confidence.map_or("-".into(), |c| format!("{c:.2}"));
+                        match (d.strand, d.piece) {
+                            (None, None) => c,
+                            (s, p) => format!("{c} (strand {s:?}, piece {p:?})"),
+                        }
+                    })
                     .collect::<Vec<_>>()
                     .join(", ");
                 let warns = mine
