@@ -1688,3 +1688,79 @@ fn narrow_gaps_inside_a_label_are_reported() {
         );
     }
 }
+
+/// A held-out shape for the merged-pass refit (BENCHMARKS.md, "Held-out shapes"): a
+/// coil like the hard case's but of pitch 2.3 h (its settings were chosen on pitch
+/// 2.2 h and worm 4 only), with a straight companion 6 h below so the volume is
+/// labelled, at coarse x and two slice phases (the companion starting 0 and 0.5 h
+/// lower moves the grid origin). Measured: flagged before the refit at both
+/// phases (ratio 1.21 / 1.18), refitted to 0.114 h, -0.48 % / -1.89 %, unflagged.
+/// Other held-out coils (radius 1.3 or 2.0 h, pitch 2.05 h) are not asserted: there
+/// the refit is accepted wrong in some phases (see BENCHMARKS.md).
+#[test]
+fn a_held_out_coil_of_pitch_2_3_h_is_refitted_at_coarse_x() {
+    use std::f64::consts::PI;
+    use tanglekit::tangle::{Worm, P3};
+    let (rc, pitch) = (1.6 * H, 2.3 * H);
+    let mut p = Vec::new();
+    for i in 0..=40 {
+        p.push(P3::new(-10.0 * H + 10.0 * H * i as f64 / 40.0, 0.0, -rc));
+    }
+    for i in 1..=240 {
+        let a = 2.0 * PI * 3.0 * i as f64 / 240.0;
+        p.push(P3::new(pitch * a / (2.0 * PI), rc * a.sin(), -rc * a.cos()));
+    }
+    let end = *p.last().unwrap();
+    for i in 1..=40 {
+        p.push(end + P3::new(10.0 * H * i as f64 / 40.0, 0.0, 0.0));
+    }
+    let lo = p.iter().fold(P3::repeat(f64::INFINITY), |a, q| a.inf(q));
+    let hi = p
+        .iter()
+        .fold(P3::repeat(f64::NEG_INFINITY), |a, q| a.sup(q));
+    for shift in [0.0, 0.5] {
+        let (x0, span) = (lo.x - shift * H, hi.x - lo.x + shift * H);
+        let m = (span / (0.25 * H)).ceil() as usize;
+        let comp: Vec<P3> = (0..=m)
+            .map(|i| {
+                P3::new(
+                    x0 + span * i as f64 / m as f64,
+                    0.5 * (lo.y + hi.y),
+                    lo.z - 6.0 * H,
+                )
+            })
+            .collect();
+        let t = Tangle::new(
+            vec![Worm::new(0, p.clone()), Worm::new(1, comp)],
+            Some(H),
+            "mm",
+        )
+        .unwrap();
+        let (scores, diag, _) =
+            round_trip(&t, [H, H / 3.0, H / 3.0], &format!("heldout-coil-{shift}"));
+        assert_eq!(scores.len(), 2, "shift {shift}");
+        for s in &scores {
+            let d = diag.labels.iter().find(|d| d.label == s.label).unwrap();
+            let rms = s.m.rms_rec_to_true.max(s.m.rms_true_to_rec);
+            println!(
+                "shift {shift}, worm {}: rms {rms:.3} h, length {:+.2} %, ratio {:.3}",
+                s.worm,
+                100.0 * s.m.length_error,
+                d.rms_ratio
+            );
+            assert!(
+                rms < 0.2 && s.m.length_error.abs() < 0.05,
+                "shift {shift}, worm {}: {rms} h, length {}",
+                s.worm,
+                s.m.length_error
+            );
+            assert!(
+                d.confidence.is_none() && d.rms_ratio <= 1.1,
+                "shift {shift}, worm {}: ratio {}, {:?}",
+                s.worm,
+                d.rms_ratio,
+                d.warnings
+            );
+        }
+    }
+}
