@@ -858,9 +858,13 @@ fn main() {
                     })
                     .collect::<Vec<_>>()
                     .join(", ");
-                let warns = mine
+                // The volume's own warnings about label 1 (a label split into strands
+                // is reported there), then the label's.
+                let warns = diag
+                    .warnings
                     .iter()
-                    .flat_map(|d| d.warnings.iter())
+                    .filter(|w| w.starts_with("label 1 "))
+                    .chain(mine.iter().flat_map(|d| d.warnings.iter()))
                     .map(|w| w.chars().take(70).collect::<String>())
                     .collect::<Vec<_>>()
                     .join(" / ");
