@@ -533,8 +533,9 @@ fn a_rotated_affine_turns_the_centrelines_with_it() {
 /// The slices still see the passes apart, and the forward-model refit
 /// (`reconstruct::forward`) finds the path (measured: worm 4 0.751 h, +58 % before,
 /// 0.109 h, -1.2 % after; the coil 0.641 h, +26 % -> 0.151 h, -0.8 %), so every worm
-/// of both tangles must now be resolved (0.2 h, 5 %) and carry no "merged" warning
-/// and no confidence; the merged worm's volume still gives its length within 10 %
+/// of both tangles must now be resolved (0.2 h, 5 %); the refitted worm keeps a
+/// warning and confidence 0.5 (the refit is wrong on some held-out shapes), every
+/// other worm carries none; the merged worm's volume still gives its length within 10 %
 /// once the radius is known (the check the flag relied on).
 #[test]
 fn passes_merged_across_the_coarse_axis_are_refitted() {
@@ -579,13 +580,26 @@ fn passes_merged_across_the_coarse_axis_are_refitted() {
                 s.worm,
                 s.m.length_error
             );
-            assert!(
-                !merged && d.confidence.is_none() && d.rms_ratio <= 1.1,
-                "{name}, worm {}: ratio {}, {:?}",
-                s.worm,
-                d.rms_ratio,
-                d.warnings
-            );
+            // The refitted worm is right here but stays flagged (the refit is wrong on
+            // some held-out shapes at the same fit quality); every other worm is clean.
+            let refit_flagged = d.warnings.iter().any(|w| w.contains("was refitted"));
+            if s.worm == merged_worm {
+                assert!(
+                    refit_flagged && d.confidence == Some(0.5) && d.rms_ratio <= 1.1,
+                    "{name}, worm {}: ratio {}, {:?}",
+                    s.worm,
+                    d.rms_ratio,
+                    d.warnings
+                );
+            } else {
+                assert!(
+                    !merged && !refit_flagged && d.confidence.is_none() && d.rms_ratio <= 1.1,
+                    "{name}, worm {}: ratio {}, {:?}",
+                    s.worm,
+                    d.rms_ratio,
+                    d.warnings
+                );
+            }
         }
     }
 }
@@ -1694,7 +1708,8 @@ fn narrow_gaps_inside_a_label_are_reported() {
 /// 2.2 h and worm 4 only), with a straight companion 6 h below so the volume is
 /// labelled, at coarse x and two slice phases (the companion starting 0 and 0.5 h
 /// lower moves the grid origin). Measured: flagged before the refit at both
-/// phases (ratio 1.21 / 1.18), refitted to 0.114 h, -0.48 % / -1.89 %, unflagged.
+/// phases (ratio 1.21 / 1.18), refitted to 0.114 h, -0.48 % / -1.89 %; a refit keeps
+/// confidence 0.5 and its warning.
 /// Other held-out coils (radius 1.3 or 2.0 h, pitch 2.05 h) are not asserted: there
 /// the refit is accepted wrong in some phases (see BENCHMARKS.md).
 #[test]
@@ -1754,8 +1769,11 @@ fn a_held_out_coil_of_pitch_2_3_h_is_refitted_at_coarse_x() {
                 s.worm,
                 s.m.length_error
             );
+            // The coil (worm 0) is refitted and so keeps confidence 0.5; the straight
+            // companion is clean.
+            let want = if s.worm == 0 { Some(0.5) } else { None };
             assert!(
-                d.confidence.is_none() && d.rms_ratio <= 1.1,
+                d.confidence == want && d.rms_ratio <= 1.1,
                 "shift {shift}, worm {}: ratio {}, {:?}",
                 s.worm,
                 d.rms_ratio,

@@ -955,6 +955,12 @@ fn turn_at(line: &[P3], m: P3, base: f64) -> f64 {
         .to_degrees()
 }
 
+/// Confidence of a label whose merged passes were refitted by the forward model: the
+/// refit beats the zigzag on the reference labels but is wrong on about half of the
+/// held-out shapes it accepts (BENCHMARKS.md), so it is reported as a guess, not a
+/// resolved worm.
+const REFIT_CONFIDENCE: f64 = 0.5;
+
 /// Fit the centreline of one label.
 pub fn fit_label(
     label: i64,
@@ -1366,6 +1372,7 @@ pub fn fit_label(
         line = resample(&next, bin);
     }
     let mut out = resample(&line, opts.spacing * h0);
+    let mut refitted = false;
     // Anisotropic grids: the crossings' circle leaves the centre off by up to a
     // quarter slice along the coarse axis where the slice phase is steady (a worm
     // along a grid axis); the voxels themselves pin it closer ([`super::subvoxel`]).
@@ -1398,10 +1405,20 @@ pub fn fit_label(
             let ms1 = pts.iter().map(|p| p1.project(p).1.powi(2)).sum::<f64>() / pts.len() as f64;
             if r1.is_finite() && r1 > 0.0 && ms1.sqrt() / (r1 / std::f64::consts::SQRT_2) <= 1.1 {
                 out = cand;
+                refitted = true;
             }
         }
     }
     // Diagnostics on the final curve.
+    // A refitted label stays uncertain: on held-out shapes (BENCHMARKS.md, "Held-out
+    // shapes") 8 of the 14 accepted refits were wrong at ratios (1.06-1.10) that the
+    // right ones (1.01-1.02) do not clearly separate, so the refit is no proof.
+    if refitted {
+        diag.confidence = Some(REFIT_CONFIDENCE);
+        diag.warnings.push(format!(
+            "label {label}: passes of the worm merged in the volume across the coarse axis; its path was refitted to the voxels the slices still see apart (module `forward`), which is right on some shapes and wrong on others at the same fit quality, so the path and length are uncertain here (confidence {REFIT_CONFIDENCE:.2})"
+        ));
+    }
     let proj = Projector::new(&out, 0.25 * h0);
     let dists: Vec<f64> = pts.iter().map(|p| proj.project(p).1).collect();
     let len = polyline_length(&out);
