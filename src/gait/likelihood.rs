@@ -850,12 +850,10 @@ pub fn fit_likelihood_checked(
         }
         LikelihoodModel::Auto => {
             if super::kalman::auto_prefers_state_space(segments, dt, &chords) {
-                match super::kalman::fit_state_space(segments, dt, &chords, &Default::default()) {
-                    Ok(ss) if ss.rot_noise.is_some() => Ok(ss),
-                    Ok(ss) if !chords_hold_without_rotation(segments, dt, &chords) => {
-                        Ok(caution_without_rotational_noise(ss))
-                    }
-                    Ok(_) => {
+                let ss = super::kalman::fit_state_space(segments, dt, &chords, &Default::default());
+                match ss.map(|ss| auto_keeps_state_space(ss, segments, dt, &chords)) {
+                    Ok(Some(ss)) => Ok(ss),
+                    Ok(None) => {
                         let mut f = settled(chords);
                         f.model_note = Some(AUTO_KEPT_CHORDS.into());
                         Ok(f)
@@ -879,8 +877,9 @@ pub fn fit_likelihood_checked(
 /// in gamma but for the unweaving gait at 10 % (+20 %). The cause is the filter's
 /// collapse of the two sign hypotheses into one Gaussian each frame, whose bias a
 /// near-deterministic heading cannot absorb: with the other parameters at the truth the
-/// filter's likelihood itself peaks at a quarter of the true lambda when D_R = 0 and at
-/// the truth when D_R / alpha = 0.1. Not fixed in the filter yet.
+/// filter's likelihood itself peaks at an eighth to a quarter of the true lambda when
+/// D_R = 0 (two tracks) and at the truth when D_R / alpha = 0.1. Not fixed in the
+/// filter yet; this guard stands in for that fix.
 const AUTO_KEPT_CHORDS: &str = "auto: the state-space fit resolved no rotational diffusion (D_R at its floor), where its switching rate is biased low (gamma 3-5 times too high on tracks without rotational noise); the chord-increment fit is reported";
 
 /// Localisation noise (as a share of a frame's step) up to which the chord fit is kept
@@ -890,13 +889,24 @@ const AUTO_KEPT_CHORDS: &str = "auto: the state-space fit resolved no rotational
 /// (alpha and v right, gamma too high) is reported with its caution instead.
 const CHORDS_WITHOUT_ROTATION_NOISE_LIMIT: f64 = 0.15;
 
-/// Whether the chord fit is the better report for a track whose state-space fit put
-/// D_R at its floor: the positions' noise estimate below
-/// [`CHORDS_WITHOUT_ROTATION_NOISE_LIMIT`] of the chord fit's frame step.
-fn chords_hold_without_rotation(segments: &[Segment], dt: f64, chords: &LikelihoodFit) -> bool {
+/// What `auto` reports once its noise rule chose the state-space fit `ss` (per track
+/// and pooled alike): `ss` itself where it resolved D_R; where D_R sits at its floor,
+/// `None` (the chord fit, with [`AUTO_KEPT_CHORDS`]) while the positions' noise
+/// estimate is below [`CHORDS_WITHOUT_ROTATION_NOISE_LIMIT`] of the chord fit's frame
+/// step, else `ss` with its caution.
+fn auto_keeps_state_space(
+    ss: LikelihoodFit,
+    segments: &[Segment],
+    dt: f64,
+    chords: &LikelihoodFit,
+) -> Option<LikelihoodFit> {
+    if ss.rot_noise.is_some() {
+        return Some(ss);
+    }
     let step = chords.speed * dt;
-    super::kalman::localisation_noise_estimate(segments)
-        .is_some_and(|s| step > 0.0 && s < CHORDS_WITHOUT_ROTATION_NOISE_LIMIT * step)
+    let chords_hold = super::kalman::localisation_noise_estimate(segments)
+        .is_some_and(|s| step > 0.0 && s < CHORDS_WITHOUT_ROTATION_NOISE_LIMIT * step);
+    (!chords_hold).then(|| caution_without_rotational_noise(ss))
 }
 
 /// A state-space fit with D_R at its floor carries the caution of [`AUTO_KEPT_CHORDS`].
@@ -947,11 +957,10 @@ pub fn fit_pooled(
             Ok(ss) if opts.model == LikelihoodModel::StateSpace => {
                 return Ok(caution_without_rotational_noise(ss))
             }
-            Ok(ss) if ss.rot_noise.is_some() => return Ok(ss),
-            Ok(ss) if !chords_hold_without_rotation(&segs, dt, &fit) => {
-                return Ok(caution_without_rotational_noise(ss))
-            }
-            Ok(_) => fit.model_note = Some(AUTO_KEPT_CHORDS.into()),
+            Ok(ss) => match auto_keeps_state_space(ss, &segs, dt, &fit) {
+                Some(ss) => return Ok(ss),
+                None => fit.model_note = Some(AUTO_KEPT_CHORDS.into()),
+            },
             Err(e) if opts.model == LikelihoodModel::StateSpace => return Err(e),
             Err(_) => {}
         }

@@ -962,7 +962,8 @@ fn assemble(
 /// item 2, BENCHMARKS.md) is found by running it, not by reading the profile.
 pub(crate) fn stage(name: &str) {
     thread_local!(static LAST: std::cell::Cell<Option<std::time::Instant>> = const { std::cell::Cell::new(None) });
-    if std::env::var_os("TANGLEKIT_READ_STAGES").is_none() {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    if !*ON.get_or_init(|| std::env::var_os("TANGLEKIT_READ_STAGES").is_some()) {
         return;
     }
     let now = std::time::Instant::now();
