@@ -1379,18 +1379,27 @@ pub fn fit_label(
     // Isotropic volumes do not take this path and keep their output bit for bit.
     if anisotropic {
         let shell_pts: Vec<P3> = shell_w.iter().map(|q| P3::new(q[0], q[1], q[2])).collect();
-        let len0 = polyline_length(&out);
-        let r = (pts.len() as f64 * grid.voxel_volume() / (std::f64::consts::PI * len0)).sqrt();
+        // The label's radius from its volume and the curve's length, and whether its
+        // voxels lie about the curve as a round tube's do (the rms ratio of the
+        // diagnostics below at most 1.1).
+        let tube_about = |curve: &[P3]| {
+            let len = polyline_length(curve);
+            let r = (pts.len() as f64 * grid.voxel_volume() / (std::f64::consts::PI * len)).sqrt();
+            let proj = Projector::new(curve, 0.25 * h0);
+            let ms = pts.iter().map(|p| proj.project(p).1.powi(2)).sum::<f64>() / pts.len() as f64;
+            (
+                r,
+                r.is_finite() && r > 0.0 && ms.sqrt() / (r / std::f64::consts::SQRT_2) <= 1.1,
+            )
+        };
+        let (r, tube) = tube_about(&out);
         // Only where the label is one round tube about the curve: passes merged in
         // the volume (the rms test below, before it is run on the final curve) are
         // no tube, and moving the zigzag through them across itself lengthened the
         // touching coil at coarse x from +26 % to +35 %.
-        let p0 = Projector::new(&out, 0.25 * h0);
-        let ms = pts.iter().map(|p| p0.project(p).1.powi(2)).sum::<f64>() / pts.len() as f64;
-        let tube = r.is_finite() && r > 0.0 && ms.sqrt() / (r / std::f64::consts::SQRT_2) <= 1.1;
         if tube {
-            // The coarse index axis (the first of the largest spacing) and the next.
-            let c = (0..3).fold(0, |b, a| if sp[a] > sp[b] { a } else { b });
+            // The coarse index axis and the next.
+            let c = super::forward::coarse_axis(grid);
             let frame = [axis_dirs[c], axis_dirs[(c + 1) % 3]];
             out =
                 super::subvoxel::refine_across(&out, &pts, &shell_pts, r, opts.smooth * h0, frame);
@@ -1399,11 +1408,7 @@ pub fn fit_label(
             // and a path that predicts the voxels better than the zigzag (module
             // `forward`) replaces it where the label is then one tube about it.
             let cand = resample(&tf.curve, opts.spacing * h0);
-            let l1 = polyline_length(&cand);
-            let r1 = (pts.len() as f64 * grid.voxel_volume() / (std::f64::consts::PI * l1)).sqrt();
-            let p1 = Projector::new(&cand, 0.25 * h0);
-            let ms1 = pts.iter().map(|p| p1.project(p).1.powi(2)).sum::<f64>() / pts.len() as f64;
-            if r1.is_finite() && r1 > 0.0 && ms1.sqrt() / (r1 / std::f64::consts::SQRT_2) <= 1.1 {
+            if tube_about(&cand).1 {
                 out = cand;
                 refitted = true;
             }
