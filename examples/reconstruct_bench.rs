@@ -9,7 +9,9 @@
 //! tangle turned so that x becomes z, coarse z: per-worm distance between the fits) and
 //! `rot` (the bundled example under an affine turned by pi/2 and by 40 degrees),
 //! `merged` (the forward model on labels whose passes merged at coarse x) and
-//! `heldout` (shapes the merged-pass refit's settings were not chosen on, at coarse x).
+//! `heldout` (shapes the merged-pass refit's settings were not chosen on, at coarse x)
+//! and `heldout2` (a second such set, made before the refit's acceptance rule was
+//! chosen and kept out of choosing it).
 
 use std::path::{Path, PathBuf};
 use std::time::Instant;
@@ -271,6 +273,60 @@ mod heldout {
         best / H
     }
 
+    /// A second held-out set (`heldout2`), made before the refit's acceptance rule
+    /// was chosen and not used to choose it: other coil radii, pitches and tilts,
+    /// hairpins along other directions, crossings at other gaps and angles (run at
+    /// other slice phases: 0.1, 0.4, 0.6, 0.9 h).
+    pub fn cases2(shift: f64) -> Vec<(String, Tangle)> {
+        let x = [1.0, 0.0, 0.0];
+        let mut v: Vec<(String, Vec<P3>)> = Vec::new();
+        for (rc, pitch) in [
+            (1.45, 2.15),
+            (1.8, 2.4),
+            (1.6, 2.6),
+            (2.2, 2.25),
+            (1.7, 2.1),
+        ] {
+            v.push((
+                format!("coil r {rc} h, pitch {pitch} h"),
+                coil(rc, pitch, 0.0, x),
+            ));
+        }
+        v.push((
+            "coil r 1.6 h, pitch 2.3 h, axis 15 deg off x (about y)".into(),
+            coil(1.6, 2.3, 15.0, [0.0, 1.0, 0.0]),
+        ));
+        v.push((
+            "coil r 1.5 h, pitch 2.2 h, axis 40 deg off x (about z)".into(),
+            coil(1.5, 2.2, 40.0, [0.0, 0.0, 1.0]),
+        ));
+        v.push((
+            "coil r 1.8 h, pitch 2.25 h, axis 25 deg off x (about (0, 1, -1))".into(),
+            coil(1.8, 2.25, 25.0, [0.0, 1.0, -1.0]),
+        ));
+        v.push((
+            "hairpin 2.05 h across x, passes along y".into(),
+            hairpin(2.05, [0.0, 1.0, 0.0]),
+        ));
+        v.push((
+            "hairpin 2.15 h across x, passes along (0, 1, 0.5)".into(),
+            hairpin(2.15, [0.0, 1.0, 0.5]),
+        ));
+        v.push((
+            "hairpin 2.3 h across x, passes along z".into(),
+            hairpin(2.3, [0.0, 0.0, 1.0]),
+        ));
+        v.push((
+            "crossing 2.2 h across x at 15 deg".into(),
+            crossing(2.2, 15.0),
+        ));
+        v.push((
+            "crossing 2.0 h across x at 30 deg".into(),
+            crossing(2.0, 30.0),
+        ));
+        with_companion(v, shift)
+    }
+
     /// `shift` (h): the companion starts that much lower in x, which moves the grid
     /// origin (it follows the lower bound) and so the slice phase against the shape.
     pub fn cases(shift: f64) -> Vec<(String, Tangle)> {
@@ -309,9 +365,13 @@ mod heldout {
                 crossing(2.1, ang),
             ));
         }
-        // A volume with one nonzero value is read as a binary mask, so each case
-        // gets a companion: a straight worm 6 h below the shape, along x over its
-        // extent (label 2; the case is label 1).
+        with_companion(v, shift)
+    }
+
+    /// A volume with one nonzero value is read as a binary mask, so each case
+    /// gets a companion: a straight worm 6 h below the shape, along x over its
+    /// extent (label 2; the case is label 1).
+    fn with_companion(v: Vec<(String, Vec<P3>)>, shift: f64) -> Vec<(String, Tangle)> {
         v.into_iter()
             .map(|(n, p)| {
                 let lo = p.iter().fold(P3::repeat(f64::INFINITY), |a, q| a.inf(q));
@@ -792,7 +852,7 @@ fn main() {
                 }
             }
         }
-        "heldout" => {
+        "heldout" | "heldout2" => {
             // Held-out shapes for the merged-pass refit, voxelized at coarse x (h x h/3
             // x h/3) as in `axes` and read back from a .nii.gz. `heldout [FILTER
             // [SHIFT]]`: SHIFT (h, default 0) moves the slice phase; "" = every case.
@@ -800,7 +860,12 @@ fn main() {
             let shift: f64 = std::env::args().nth(3).map_or(0.0, |a| a.parse().unwrap());
             println!("| case | closest approach (h) | pieces back | worst RMS (h) | length error | rms ratio | confidence | warnings | companion RMS (h) |");
             println!("|---|---|---|---|---|---|---|---|---|");
-            for (name, t) in heldout::cases(shift) {
+            let cases = if mode == "heldout" {
+                heldout::cases(shift)
+            } else {
+                heldout::cases2(shift)
+            };
+            for (name, t) in cases {
                 if only.as_ref().is_some_and(|o| !name.contains(o.as_str())) {
                     continue;
                 }
@@ -868,8 +933,43 @@ fn main() {
                     .map(|w| w.chars().take(70).collect::<String>())
                     .collect::<Vec<_>>()
                     .join(" / ");
+                let fwd = mine
+                    .iter()
+                    .map(|d| match &d.forward {
+                        None => "-".to_string(),
+                        Some(f) => {
+                            let mut s = format!(
+                                "misfit {:.3} at R {:.3} h, window {:.3}, clean tube 0.2 R off {:.3}",
+                                f.misfit,
+                                f.radius / H,
+                                f.worst_window,
+                                f.floor_misfit
+                            );
+                            if let Some(r) = &f.refit {
+                                s += &format!(
+                                    "; refit {} (zigzag {:.3}; tries {})",
+                                    if r.accepted { "accepted" } else { "rejected" },
+                                    r.zigzag_misfit,
+                                    r.candidates
+                                        .iter()
+                                        .map(|c| format!(
+                                            "{}: {:.3} R {:.2} d {:.2}",
+                                            c.lift.map_or("zz".into(), |l| format!("{l:.2}")),
+                                            c.misfit,
+                                            c.radius / H,
+                                            c.distance_to_chosen
+                                        ))
+                                        .collect::<Vec<_>>()
+                                        .join(", ")
+                                );
+                            }
+                            s
+                        }
+                    })
+                    .collect::<Vec<_>>()
+                    .join(" // ");
                 println!(
-                    "| {name} | {:.2} | {} | {rms:.3} | {:+.2} % | {ratio} | {conf} | {} | {comp:.3} |",
+                    "| {name} | {:.2} | {} | {rms:.3} | {:+.2} % | {ratio} | {conf} | {} | {comp:.3} | {fwd} |",
                     heldout::closest(&t.worms()[0].points),
                     mine.len(),
                     100.0 * len,
@@ -878,7 +978,7 @@ fn main() {
             }
         }
         other => panic!(
-            "unknown mode {other}: roundtrip | aniso | axes | perm | rot | speed | sweep | naive | merged | heldout"
+            "unknown mode {other}: roundtrip | aniso | axes | perm | rot | speed | sweep | naive | merged | heldout | heldout2"
         ),
     }
     let _ = std::fs::remove_dir_all(&tmp);

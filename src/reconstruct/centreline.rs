@@ -286,6 +286,10 @@ pub struct LabelDiagnostics {
     /// made of, in order along it; empty for a worm fitted in one piece.
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
     pub joined_from: Vec<super::join::JoinedPiece>,
+    /// Anisotropic grids: the forward model's check of the final curve, and the
+    /// merged-pass refit where it ran (module `forward`); `None` on isotropic grids.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub forward: Option<super::forward::ForwardCheck>,
     pub warnings: Vec<String>,
 }
 
@@ -999,6 +1003,7 @@ pub fn fit_label(
         junctions: Vec::new(),
         confidence: None,
         joined_from: Vec::new(),
+        forward: None,
         warnings: Vec::new(),
     };
     let skip = |mut diag: LabelDiagnostics, why: String| {
@@ -1373,6 +1378,7 @@ pub fn fit_label(
     }
     let mut out = resample(&line, opts.spacing * h0);
     let mut refitted = false;
+    let mut refit_record: Option<super::forward::RefitRecord> = None;
     // Anisotropic grids: the crossings' circle leaves the centre off by up to a
     // quarter slice along the coarse axis where the slice phase is steady (a worm
     // along a grid axis); the voxels themselves pin it closer ([`super::subvoxel`]).
@@ -1403,25 +1409,99 @@ pub fn fit_label(
             let frame = [axis_dirs[c], axis_dirs[(c + 1) % 3]];
             out =
                 super::subvoxel::refine_across(&out, &pts, &shell_pts, r, opts.smooth * h0, frame);
-        } else if let Some(tf) = super::forward::refine_merged(&kept, grid, &out, h0) {
+        } else if let Some(rf) = super::forward::refine_merged(&kept, grid, &out, h0) {
             // Passes merged across the coarse axis: the slices still see them apart,
             // and a path that predicts the voxels better than the zigzag (module
             // `forward`) replaces it where the label is then one tube about it.
-            let cand = resample(&tf.curve, opts.spacing * h0);
-            if tube_about(&cand).1 {
-                out = cand;
-                refitted = true;
+            let best = rf.best().map(|b| b.fit.curve.clone());
+            let chosen = rf
+                .best()
+                .and_then(|b| rf.candidates.iter().position(|c| std::ptr::eq(c, b)));
+            let tries = rf
+                .candidates
+                .iter()
+                .map(|c| super::forward::RefitTry {
+                    lift: c.lift,
+                    radius: c.fit.radius,
+                    misfit: c.fit.misfit.fraction(),
+                    distance_to_chosen: best.as_ref().map_or(f64::NAN, |b| {
+                        let m = super::metrics::compare_curves(&c.fit.curve, b, 0.25 * h0, h0);
+                        m.rms_rec_to_true.max(m.rms_true_to_rec) / h0
+                    }),
+                })
+                .collect();
+            let mut rec = super::forward::RefitRecord {
+                accepted: false,
+                reason: "no candidate mispredicts fewer voxels than the fit before it".into(),
+                zigzag_misfit: rf.current,
+                chosen,
+                candidates: tries,
+            };
+            if let Some(b) = best {
+                let cand = resample(&b, opts.spacing * h0);
+                if tube_about(&cand).1 {
+                    out = cand;
+                    refitted = true;
+                    rec.accepted = true;
+                    rec.reason = "accepted".into();
+                } else {
+                    rec.reason =
+                        "the label is no tube about the refitted curve (rms ratio over 1.1)".into();
+                }
             }
+            refit_record = Some(rec);
         }
     }
     // Diagnostics on the final curve.
-    // A refitted label stays uncertain: on held-out shapes (BENCHMARKS.md, "Held-out
-    // shapes") 8 of the 14 accepted refits were wrong at ratios (1.06-1.10) that the
-    // right ones (1.01-1.02) do not clearly separate, so the refit is no proof.
+    if anisotropic {
+        let c = super::forward::candidates(&kept, grid, 1.5 * 1.4 * h0);
+        let (r, m) = super::forward::best_radius(&out, &c, h0);
+        let wins = super::forward::misfit_windows(&out, &c, r, 4.0 * r, 20);
+        let worst = wins.into_iter().fold(0.0, f64::max);
+        diag.forward = Some(super::forward::ForwardCheck {
+            misfit: m.fraction(),
+            radius: r,
+            worst_window: worst,
+            floor_misfit: super::forward::clean_tube_misfit_along(grid, &out, r, 0.2 * r),
+            refit: refit_record.take(),
+        });
+    }
+    // Whether the voxels show the path wrong somewhere: a window of about 4 R along
+    // the worm where the tube about the curve mispredicts more voxels than a clean
+    // tube with its axis off by the floor's 0.2 R does on this grid
+    // ([`super::forward::clean_tube_misfit_along`]). The threshold is the voxel
+    // geometry's, not a shape's; a path through merged passes can still be wrong
+    // at fewer mispredictions than that (the forward model cannot see a wiggle
+    // inside the merged solid), so this catches a part, not all.
+    let excess = diag
+        .forward
+        .as_ref()
+        .map(|f| (f.worst_window, f.floor_misfit))
+        .filter(|(w, fl)| fl.is_finite() && w > fl);
+    // A refitted label stays uncertain unless that check clears it: on held-out
+    // shapes (BENCHMARKS.md, "Held-out shapes") 8 of the 14 accepted refits were
+    // wrong at rms ratios (1.06-1.10) that the right ones (1.01-1.02) do not
+    // clearly separate, and every one of the 8 had a window over the clean tube's.
     if refitted {
-        diag.confidence = Some(REFIT_CONFIDENCE);
+        if let Some((w, fl)) = excess {
+            diag.confidence = Some(REFIT_CONFIDENCE);
+            diag.warnings.push(format!(
+                "label {label}: passes of the worm merged in the volume across the coarse axis; its path was refitted to the voxels the slices still see apart (module `forward`), but over a stretch of about 4 R its tube mispredicts {:.0} % of the voxels, more than the {:.0} % a clean tube with its axis 0.2 R off does on this grid, so the path and length are uncertain here (confidence {REFIT_CONFIDENCE:.2})",
+                100.0 * w,
+                100.0 * fl
+            ));
+        }
+    } else if let Some((w, fl)) = excess {
+        // Not flagged by the rms ratio below (a path can take a wrong turn inside a
+        // tube-shaped label, e.g. a coil tilted against the coarse axis), but the
+        // voxels say the path is off by more than the floor somewhere: confidence 1
+        // at the clean tube's misfit, 0 at twice it.
+        let conf = ((2.0 * fl - w) / fl).clamp(0.0, 1.0);
+        diag.confidence = Some(diag.confidence.map_or(conf, |c: f64| c.min(conf)));
         diag.warnings.push(format!(
-            "label {label}: passes of the worm merged in the volume across the coarse axis; its path was refitted to the voxels the slices still see apart (module `forward`), which is right on some shapes and wrong on others at the same fit quality, so the path and length are uncertain here (confidence {REFIT_CONFIDENCE:.2})"
+            "label {label}: over a stretch of about 4 R its tube mispredicts {:.0} % of the voxels, more than the {:.0} % a clean tube with its axis 0.2 R off does on this grid: the path may be wrong there (passes closer than a slice across the coarse axis?), so it is uncertain (confidence {conf:.2})",
+            100.0 * w,
+            100.0 * fl
         ));
     }
     let proj = Projector::new(&out, 0.25 * h0);
@@ -1455,7 +1535,8 @@ pub fn fit_label(
     // a warning with both lengths, and a confidence falling from 1 at a ratio of
     // 1.1 to 0 at 1.3.
     if diag.rms_ratio > 1.1 {
-        diag.confidence = Some(((1.3 - diag.rms_ratio) / 0.2).clamp(0.0, 1.0));
+        let conf = ((1.3 - diag.rms_ratio) / 0.2).clamp(0.0, 1.0);
+        diag.confidence = Some(diag.confidence.map_or(conf, |c: f64| c.min(conf)));
         diag.warnings.push(format!(
             "label {label}: the voxels lie {:.2} x as far from the centreline as in a tube (about 1 when clean), and its length {len:.3} is {:+.0} % of the {:.3} its volume implies at radius {h0:.3}: passes of the worm that touch may have merged in the volume (a contact thinner than a slice along a coarse axis cannot be seen), so the path and length are uncertain here (confidence {:.2})",
             diag.rms_ratio,

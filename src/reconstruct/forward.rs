@@ -29,6 +29,7 @@ use super::centreline::{Grid, Projector};
 use super::nifti::VoxelHash;
 use crate::geometry::curve::polyline_length;
 use crate::tangle::P3;
+use serde::{Deserialize, Serialize};
 use std::collections::HashSet;
 
 /// The voxels a forward model is scored on: the label's own (inside) and the
@@ -496,14 +497,87 @@ pub fn order_points(pts: &[P3], reach: f64, join: f64) -> Option<Vec<P3>> {
 const LIFT_RADII: [f64; 3] = [1.05, 1.15, 1.25];
 const FIT_ITERATIONS: usize = 100;
 
-/// A better path through a label whose passes merged across the coarse axis, or
-/// `None`. Candidates: `current` (today's fit) and the curves through the axis
+/// The forward model's check of a label's final curve on an anisotropic grid, as
+/// reconstruct.json reports it (`forward` per worm): how many voxels the tube about
+/// the curve mispredicts, against how many a clean tube with its axis off by the
+/// floor's 0.2 R mispredicts on the same grid, and what the merged-pass refit did.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ForwardCheck {
+    /// Mispredicted voxels / label voxels, tube about the final curve at `radius`.
+    pub misfit: f64,
+    /// The radius (world units) that mispredicts fewest ([`best_radius`]).
+    pub radius: f64,
+    /// The worst window of about 4 R along the curve ([`misfit_windows`]).
+    pub worst_window: f64,
+    /// [`clean_tube_misfit_along`] at 0.2 R: what an error of the floor's size costs.
+    pub floor_misfit: f64,
+    /// The merged-pass refit, where it ran.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub refit: Option<RefitRecord>,
+}
+
+/// What [`refine_merged`] tried on a label and what was kept.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RefitRecord {
+    /// Whether the refitted curve replaced the fit (else the fit and its flag stay).
+    pub accepted: bool,
+    /// Why it was or was not.
+    pub reason: String,
+    /// The fewest voxels the fit before the refit (the zigzag) mispredicts.
+    pub zigzag_misfit: f64,
+    /// The candidate that mispredicts fewest (index into `candidates`), if any.
+    pub chosen: Option<usize>,
+    pub candidates: Vec<RefitTry>,
+}
+
+/// One start of the refit: lift radius (factor of the label's radius estimate;
+/// `None` = from the zigzag), the fitted radius, its misfit, and its RMS distance
+/// (both ways, worst, in units of the radius estimate) to the chosen candidate.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RefitTry {
+    pub lift: Option<f64>,
+    pub radius: f64,
+    pub misfit: f64,
+    pub distance_to_chosen: f64,
+}
+
+/// One start of the refit and where the forward fit took it.
+#[derive(Debug, Clone)]
+pub struct RefitCandidate {
+    /// The lift radius as a factor of the label's radius estimate; `None` for the
+    /// start from today's fit (the zigzag).
+    pub lift: Option<f64>,
+    pub fit: TubeFit,
+}
+
+/// Every candidate path [`refine_merged`] tried, and the zigzag's own score.
+#[derive(Debug, Clone)]
+pub struct Refit {
+    pub candidates: Vec<RefitCandidate>,
+    /// The fewest voxels (fraction) today's fit mispredicts at any lift radius.
+    pub current: f64,
+}
+
+impl Refit {
+    /// The candidate that mispredicts the fewest voxels, if it beats the zigzag.
+    pub fn best(&self) -> Option<&RefitCandidate> {
+        self.candidates
+            .iter()
+            .filter(|c| c.fit.misfit.fraction() < self.current)
+            .fold(None, |b: Option<&RefitCandidate>, c| match b {
+                Some(b) if b.fit.misfit.fraction() <= c.fit.misfit.fraction() => Some(b),
+                _ => Some(c),
+            })
+    }
+}
+
+/// The curves through a label whose passes merged across the coarse axis that the
+/// forward model finds: `current` (today's fit) and the curves through the axis
 /// points lifted out of the slices at each radius of `LIFT_RADII` x `h0`
-/// ([`lift_ridges`], [`supported`], [`order_points`]), each moved by [`fit_tube`];
-/// the one whose tube mispredicts the fewest voxels is returned if that is fewer
-/// than `current` mispredicts at any of those radii. The caller decides whether the
-/// label is then a tube (its rms ratio).
-pub fn refine_merged(voxels: &[[u32; 3]], grid: &Grid, current: &[P3], h0: f64) -> Option<TubeFit> {
+/// ([`lift_ridges`], [`supported`], [`order_points`]), each moved by [`fit_tube`].
+/// `None` for a degenerate start. The caller decides which, if any, to keep
+/// ([`Refit::best`] and its own checks).
+pub fn refine_merged(voxels: &[[u32; 3]], grid: &Grid, current: &[P3], h0: f64) -> Option<Refit> {
     if current.len() < 2 || !(h0.is_finite() && h0 > 0.0) {
         return None;
     }
@@ -514,35 +588,191 @@ pub fn refine_merged(voxels: &[[u32; 3]], grid: &Grid, current: &[P3], h0: f64) 
         .iter()
         .map(|f| misfit(current, &c, f * h0).fraction())
         .fold(f64::INFINITY, f64::min);
-    let mut best: Option<TubeFit> = None;
-    let mut consider = |tf: TubeFit| {
-        if tf.curve.iter().all(|p| p.iter().all(|v| v.is_finite()))
-            && best
-                .as_ref()
-                .map_or(true, |b| tf.misfit.fraction() < b.misfit.fraction())
-        {
-            best = Some(tf);
+    let mut out = Vec::new();
+    let mut consider = |lift: Option<f64>, tf: TubeFit| {
+        if tf.curve.iter().all(|p| p.iter().all(|v| v.is_finite())) {
+            out.push(RefitCandidate { lift, fit: tf });
         }
     };
-    consider(fit_tube(
-        current,
-        &c,
-        LIFT_RADII[1] * h0,
-        vv,
-        0.5 * h0,
-        FIT_ITERATIONS,
-    ));
+    consider(
+        None,
+        fit_tube(
+            current,
+            &c,
+            LIFT_RADII[1] * h0,
+            vv,
+            0.5 * h0,
+            FIT_ITERATIONS,
+        ),
+    );
     for f in LIFT_RADII {
         let r = f * h0;
         let (lifted, centres) = lift_ridges(voxels, grid, r);
         let sup = supported(&lifted, 0.55 * r, &centres);
         if let Some(o) = order_points(&sup, 1.5 * h0, 3.0 * h0) {
             if o.len() >= 4 {
-                consider(fit_tube(&o, &c, r, vv, 0.5 * h0, FIT_ITERATIONS));
+                consider(Some(f), fit_tube(&o, &c, r, vv, 0.5 * h0, FIT_ITERATIONS));
             }
         }
     }
-    best.filter(|b| b.misfit.fraction() < today)
+    Some(Refit {
+        candidates: out,
+        current: today,
+    })
+}
+
+/// The radius among 0.8-1.4 x `h0` (steps of 0.05 h0) at which the tube about
+/// `curve` mispredicts the fewest of the label's voxels, and that misfit: the
+/// distance-transform estimate runs low on coarse grids, and a misfit at the wrong
+/// radius says more about the radius than about the path.
+pub fn best_radius(curve: &[P3], c: &Candidates, h0: f64) -> (f64, Misfit) {
+    (0..=12)
+        .map(|k| {
+            let r = (0.8 + 0.05 * k as f64) * h0;
+            (r, misfit(curve, c, r))
+        })
+        .fold(None, |b: Option<(f64, Misfit)>, x| match b {
+            Some(b) if b.1.fraction() <= x.1.fraction() => Some(b),
+            _ => Some(x),
+        })
+        .expect("13 radii")
+}
+
+/// Mispredicted fraction in windows of `window` (world units) along `curve`, each
+/// candidate voxel counted at its foot on the curve: a curve wrong over one turn of
+/// a coil and right elsewhere is diluted in the whole label's fraction, not in its
+/// windows. Windows with fewer than `min_inside` label voxels are left out.
+pub fn misfit_windows(
+    curve: &[P3],
+    c: &Candidates,
+    r: f64,
+    window: f64,
+    min_inside: usize,
+) -> Vec<f64> {
+    if curve.len() < 2 || polyline_length(curve) <= 0.0 {
+        return Vec::new();
+    }
+    let proj = Projector::new(curve, 0.05 * r);
+    let total = *proj.cum.last().expect("nonempty");
+    let nw = ((total / window).round() as usize).max(1);
+    let (mut bad, mut ins) = (vec![0usize; nw], vec![0usize; nw]);
+    for (p, &inside) in c.pts.iter().zip(&c.inside) {
+        let (s, d) = proj.project(p);
+        let pred = d <= r && (0.0..=total).contains(&s);
+        if !inside && d > 1.5 * r {
+            continue;
+        }
+        let w = ((s / total * nw as f64).floor().max(0.0) as usize).min(nw - 1);
+        ins[w] += inside as usize;
+        bad[w] += (pred != inside) as usize;
+    }
+    bad.iter()
+        .zip(&ins)
+        .filter(|(_, &i)| i >= min_inside)
+        .map(|(&b, &i)| b as f64 / i as f64)
+        .collect()
+}
+
+/// What a clean tube mispredicts on this grid when its axis is `delta` off: a
+/// straight tube of radius `r` at `angle` (radians) to the coarse index axis,
+/// voxelized on the grid's own voxel frame by the forward rule, scored against its
+/// axis moved by `delta` across itself; the mean over 8 directions of the move and
+/// 16 lattice phases, over the middle half of a tube 8 r long (no ends). This is
+/// the voxel geometry's own scale for "how many voxels does an error of `delta`
+/// cost", with no worm shape in it: with `delta` the floor's 0.2 h, a path that
+/// mispredicts more than this is not shown by the voxels to be within the floor.
+pub fn clean_tube_misfit(grid: &Grid, angle: f64, r: f64, delta: f64) -> f64 {
+    let lin: nalgebra::Matrix3<f64> = grid.affine.fixed_view::<3, 3>(0, 0).into();
+    let Some(inv) = lin.try_inverse() else {
+        return f64::NAN;
+    };
+    let ca = coarse_axis(grid);
+    let col = |k: usize| P3::new(lin[(0, k)], lin[(1, k)], lin[(2, k)]);
+    let e0 = col(ca).normalize();
+    let f = col((ca + 1) % 3);
+    let e1 = (f - e0 * f.dot(&e0)).normalize();
+    let e2 = e0.cross(&e1);
+    let t = e0 * angle.cos() + e1 * angle.sin();
+    let n1 = (e1 * angle.cos() - e0 * angle.sin()).normalize();
+    let n2 = t.cross(&n1);
+    let half = 4.0 * r;
+    // Index ranges covering the box |x . t| <= half, |x . n| <= r + delta.
+    let ext = r + delta + 1e-9;
+    let mut lo = [f64::INFINITY; 3];
+    let mut hi = [f64::NEG_INFINITY; 3];
+    for sa in [-1.0, 1.0] {
+        for sb in [-1.0, 1.0] {
+            for sc in [-1.0, 1.0] {
+                let p = t * (sa * half) + n1 * (sb * ext) + n2 * (sc * ext);
+                let q = inv * p;
+                for k in 0..3 {
+                    lo[k] = lo[k].min(q[k]);
+                    hi[k] = hi[k].max(q[k]);
+                }
+            }
+        }
+    }
+    let _ = e2;
+    let (mut bad, mut inside) = (0usize, 0usize);
+    for ph in 0..16 {
+        let o = P3::new(
+            (ph % 4) as f64 * 0.25 + 0.13,
+            (ph / 4) as f64 * 0.25 + 0.07,
+            ((ph * 3) % 4) as f64 * 0.25 + 0.19,
+        );
+        for dk in 0..8 {
+            let a = std::f64::consts::PI * dk as f64 / 4.0;
+            let m = (n1 * a.cos() + n2 * a.sin()) * delta;
+            for i in (lo[0].floor() as i64 - 1)..=(hi[0].ceil() as i64 + 1) {
+                for j in (lo[1].floor() as i64 - 1)..=(hi[1].ceil() as i64 + 1) {
+                    for k in (lo[2].floor() as i64 - 1)..=(hi[2].ceil() as i64 + 1) {
+                        let p = lin * (P3::new(i as f64, j as f64, k as f64) + o);
+                        let s = p.dot(&t);
+                        if s.abs() > 0.5 * half {
+                            continue;
+                        }
+                        let d_true = (p - t * s).norm();
+                        let q = p - m;
+                        let d_moved = (q - t * q.dot(&t)).norm();
+                        let is_in = d_true <= r;
+                        inside += is_in as usize;
+                        bad += (is_in != (d_moved <= r)) as usize;
+                    }
+                }
+            }
+        }
+    }
+    bad as f64 / inside.max(1) as f64
+}
+
+/// Length-weighted mean of [`clean_tube_misfit`] over the directions of `curve`'s
+/// segments against the coarse axis (tabulated every 15 degrees, interpolated).
+pub fn clean_tube_misfit_along(grid: &Grid, curve: &[P3], r: f64, delta: f64) -> f64 {
+    let ca = coarse_axis(grid);
+    let a = &grid.affine;
+    let e0 = P3::new(a[(0, ca)], a[(1, ca)], a[(2, ca)]).normalize();
+    let table: Vec<f64> = (0..=6)
+        .map(|k| clean_tube_misfit(grid, (15.0 * k as f64).to_radians(), r, delta))
+        .collect();
+    let (mut num, mut den) = (0.0, 0.0);
+    for w in curve.windows(2) {
+        let d = w[1] - w[0];
+        let l = d.norm();
+        if l <= 0.0 {
+            continue;
+        }
+        let deg = (d.dot(&e0).abs() / l).clamp(0.0, 1.0).acos().to_degrees();
+        let x = (deg / 15.0).min(6.0);
+        let k = (x.floor() as usize).min(5);
+        let fr = x - k as f64;
+        num += l * (table[k] * (1.0 - fr) + table[k + 1] * fr);
+        den += l;
+    }
+    if den > 0.0 {
+        num / den
+    } else {
+        f64::NAN
+    }
 }
 
 #[cfg(test)]
@@ -626,7 +856,9 @@ mod tests {
         assert!(mm.fraction() > 0.3, "midline {mm:?}");
         // The refit from the zigzag, with the radius estimate 17 % low as the
         // distance transform gives it on this grid (0.25 for 0.3).
-        let tf = refine_merged(&voxels, &grid, &zigzag, 0.25).expect("a better path");
+        let tf = refine_merged(&voxels, &grid, &zigzag, 0.25)
+            .and_then(|r| r.best().map(|b| b.fit.clone()))
+            .expect("a better path");
         let m = super::super::metrics::compare_curves(&tf.curve, &truth, 0.05 * h, h);
         let rms = m.rms_rec_to_true.max(m.rms_true_to_rec) / h;
         println!(
