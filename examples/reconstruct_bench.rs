@@ -957,7 +957,7 @@ fn main() {
                                             c.lift.map_or("zz".into(), |l| format!("{l:.2}")),
                                             c.misfit,
                                             c.radius / H,
-                                            c.distance_to_chosen
+                                            c.distance_to_chosen.unwrap_or(f64::NAN)
                                         ))
                                         .collect::<Vec<_>>()
                                         .join(", ")

@@ -533,9 +533,11 @@ fn a_rotated_affine_turns_the_centrelines_with_it() {
 /// The slices still see the passes apart, and the forward-model refit
 /// (`reconstruct::forward`) finds the path (measured: worm 4 0.751 h, +58 % before,
 /// 0.109 h, -1.2 % after; the coil 0.641 h, +26 % -> 0.151 h, -0.8 %), so every worm
-/// of both tangles must now be resolved (0.2 h, 5 %); the refitted worm keeps a
-/// warning and confidence 0.5 (the refit is wrong on some held-out shapes), every
-/// other worm carries none; the merged worm's volume still gives its length within 10 %
+/// of both tangles must now be resolved (0.2 h, 5 %); reconstruct.json records the
+/// refit (`forward.refit`: accepted, the winning start, the misfits); the refitted
+/// worm keeps a warning and confidence 0.5 where its forward check fails (a 4 R
+/// window mispredicting more than a clean tube 0.2 R off), every other worm
+/// carries none; the merged worm's volume still gives its length within 10 %
 /// once the radius is known (the check the flag relied on).
 #[test]
 fn passes_merged_across_the_coarse_axis_are_refitted() {
@@ -580,18 +582,42 @@ fn passes_merged_across_the_coarse_axis_are_refitted() {
                 s.worm,
                 s.m.length_error
             );
-            // The refitted worm is right here but stays flagged (the refit is wrong on
-            // some held-out shapes at the same fit quality); every other worm is clean.
+            // The refit is in reconstruct.json (the worm's `forward.refit`): accepted,
+            // with the start that won. The refitted worm is right here but stays
+            // flagged where a window of it mispredicts more voxels than a clean tube
+            // 0.2 R off does (measured 0.278 against 0.256 on worm 4, 0.257 against
+            // 0.256 on the coil: both flagged); every other worm is clean and was not
+            // refitted.
             let refit_flagged = d.warnings.iter().any(|w| w.contains("was refitted"));
+            let json = serde_json::to_value(d).unwrap();
+            let f = d.forward.as_ref().expect("anisotropic grid: forward check");
             if s.worm == merged_worm {
+                let r = &json["forward"]["refit"];
+                assert_eq!(r["accepted"], serde_json::Value::Bool(true), "{name}: {r}");
+                let chosen = r["chosen"].as_u64().expect("a chosen start") as usize;
                 assert!(
-                    refit_flagged && d.confidence == Some(0.5) && d.rms_ratio <= 1.1,
+                    r["candidates"][chosen]["misfit"].as_f64().unwrap()
+                        < r["zigzag_misfit"].as_f64().unwrap(),
+                    "{name}: {r}"
+                );
+                println!(
+                    "{name}: refit from {}, misfit {:.3}, worst window {:.3} against the clean tube's {:.3}",
+                    r["candidates"][chosen]["lift"], f.misfit, f.worst_window, f.floor_misfit
+                );
+                // Both sit at the threshold (the coil 0.257 against 0.256), so the
+                // test asserts the rule, not the branch.
+                let flag = f.worst_window > f.floor_misfit;
+                assert!(
+                    refit_flagged == flag
+                        && d.confidence == flag.then_some(0.5)
+                        && d.rms_ratio <= 1.1,
                     "{name}, worm {}: ratio {}, {:?}",
                     s.worm,
                     d.rms_ratio,
                     d.warnings
                 );
             } else {
+                assert!(json["forward"].get("refit").is_none(), "{name}: {json}");
                 assert!(
                     !merged && !refit_flagged && d.confidence.is_none() && d.rms_ratio <= 1.1,
                     "{name}, worm {}: ratio {}, {:?}",
@@ -1703,20 +1729,15 @@ fn narrow_gaps_inside_a_label_are_reported() {
     }
 }
 
-/// A held-out shape for the merged-pass refit (BENCHMARKS.md, "Held-out shapes"): a
-/// coil like the hard case's but of pitch 2.3 h (its settings were chosen on pitch
-/// 2.2 h and worm 4 only), with a straight companion 6 h below so the volume is
-/// labelled, at coarse x and two slice phases (the companion starting 0 and 0.5 h
-/// lower moves the grid origin). Measured: flagged before the refit at both
-/// phases (ratio 1.21 / 1.18), refitted to 0.114 h, -0.48 % / -1.89 %; a refit keeps
-/// confidence 0.5 and its warning.
-/// Other held-out coils (radius 1.3 or 2.0 h, pitch 2.05 h) are not asserted: there
-/// the refit is accepted wrong in some phases (see BENCHMARKS.md).
-#[test]
-fn a_held_out_coil_of_pitch_2_3_h_is_refitted_at_coarse_x() {
+/// A coil like the touching coil of synth::hard_cases (10 h tails along x, three
+/// turns of radius `rc` h and pitch `pitch` h about x), turned by `tilt` degrees about
+/// `about`, with a straight companion 6 h below along x so the volume is labelled;
+/// the companion starts `shift` h lower, which moves the grid origin and so the
+/// slice phase (as `reconstruct_bench heldout` builds its cases).
+fn held_out_coil(rc: f64, pitch: f64, tilt: f64, about: [f64; 3], shift: f64) -> Tangle {
     use std::f64::consts::PI;
     use tanglekit::tangle::{Worm, P3};
-    let (rc, pitch) = (1.6 * H, 2.3 * H);
+    let (rc, pitch) = (rc * H, pitch * H);
     let mut p = Vec::new();
     for i in 0..=40 {
         p.push(P3::new(-10.0 * H + 10.0 * H * i as f64 / 40.0, 0.0, -rc));
@@ -1729,28 +1750,43 @@ fn a_held_out_coil_of_pitch_2_3_h_is_refitted_at_coarse_x() {
     for i in 1..=40 {
         p.push(end + P3::new(10.0 * H * i as f64 / 40.0, 0.0, 0.0));
     }
+    let rot = nalgebra::Rotation3::from_axis_angle(
+        &nalgebra::Unit::new_normalize(nalgebra::Vector3::new(about[0], about[1], about[2])),
+        tilt.to_radians(),
+    );
+    let p: Vec<P3> = p.iter().map(|q| rot * q).collect();
     let lo = p.iter().fold(P3::repeat(f64::INFINITY), |a, q| a.inf(q));
     let hi = p
         .iter()
         .fold(P3::repeat(f64::NEG_INFINITY), |a, q| a.sup(q));
+    let (x0, span) = (lo.x - shift * H, (hi.x - lo.x + shift * H).max(10.0 * H));
+    let m = (span / (0.25 * H)).ceil() as usize;
+    let comp: Vec<P3> = (0..=m)
+        .map(|i| {
+            P3::new(
+                x0 + span * i as f64 / m as f64,
+                0.5 * (lo.y + hi.y),
+                lo.z - 6.0 * H,
+            )
+        })
+        .collect();
+    Tangle::new(vec![Worm::new(0, p), Worm::new(1, comp)], Some(H), "mm").unwrap()
+}
+
+/// A held-out shape for the merged-pass refit (BENCHMARKS.md, "Held-out shapes"): a
+/// coil like the hard case's but of pitch 2.3 h (its settings were chosen on pitch
+/// 2.2 h and worm 4 only) at coarse x and two slice phases. Measured: flagged
+/// before the refit at both phases (ratio 1.21 / 1.18), refitted to 0.114 h,
+/// -0.48 % / -1.89 %. The forward check clears the refit at phase 0 (worst 4 R
+/// window 0.233 against the clean tube's 0.255: full confidence) and not at 0.5 h
+/// (0.262 against 0.256: confidence 0.5 and the warning), so both branches of the
+/// accepted refit are exercised here.
+/// Other held-out coils (radius 1.3 or 2.0 h, pitch 2.05 h) are not asserted: there
+/// the refit is accepted wrong in some phases (see BENCHMARKS.md), and flagged.
+#[test]
+fn a_held_out_coil_of_pitch_2_3_h_is_refitted_at_coarse_x() {
     for shift in [0.0, 0.5] {
-        let (x0, span) = (lo.x - shift * H, hi.x - lo.x + shift * H);
-        let m = (span / (0.25 * H)).ceil() as usize;
-        let comp: Vec<P3> = (0..=m)
-            .map(|i| {
-                P3::new(
-                    x0 + span * i as f64 / m as f64,
-                    0.5 * (lo.y + hi.y),
-                    lo.z - 6.0 * H,
-                )
-            })
-            .collect();
-        let t = Tangle::new(
-            vec![Worm::new(0, p.clone()), Worm::new(1, comp)],
-            Some(H),
-            "mm",
-        )
-        .unwrap();
+        let t = held_out_coil(1.6, 2.3, 0.0, [1.0, 0.0, 0.0], shift);
         let (scores, diag, _) =
             round_trip(&t, [H, H / 3.0, H / 3.0], &format!("heldout-coil-{shift}"));
         assert_eq!(scores.len(), 2, "shift {shift}");
@@ -1769,9 +1805,14 @@ fn a_held_out_coil_of_pitch_2_3_h_is_refitted_at_coarse_x() {
                 s.worm,
                 s.m.length_error
             );
-            // The coil (worm 0) is refitted and so keeps confidence 0.5; the straight
-            // companion is clean.
-            let want = if s.worm == 0 { Some(0.5) } else { None };
+            // The coil (worm 0) is refitted; it keeps confidence 0.5 where a window
+            // mispredicts more than the clean tube (phase 0.5 h), else it is clean
+            // like the straight companion.
+            let f = d.forward.as_ref().expect("forward check");
+            let refit = f.refit.as_ref();
+            assert_eq!(refit.map(|r| r.accepted), (s.worm == 0).then_some(true));
+            let want = (s.worm == 0 && shift > 0.0).then_some(0.5);
+            assert_eq!(f.worst_window > f.floor_misfit, want.is_some(), "{f:?}");
             assert!(
                 d.confidence == want && d.rms_ratio <= 1.1,
                 "shift {shift}, worm {}: ratio {}, {:?}",
@@ -1779,6 +1820,70 @@ fn a_held_out_coil_of_pitch_2_3_h_is_refitted_at_coarse_x() {
                 d.rms_ratio,
                 d.warnings
             );
+        }
+    }
+}
+
+/// Where the refit is rejected the flag stays, and reconstruct.json says so; and a
+/// worm whose path goes wrong inside a tube-shaped label (no rms-ratio flag) is
+/// flagged by the forward check. Held-out coils at coarse x (BENCHMARKS.md,
+/// "Held-out shapes"): pitch 2.05 h at phase 0 (measured 0.565 h, +31 %; every
+/// refit start leaves the label no tube, rms ratio 1.145) and the coil tilted 20
+/// degrees about z at phase 0 (0.294 h, +17 %, rms ratio 1.054, silent before the
+/// check; its worst 4 R window mispredicts 0.383 of the voxels against the clean
+/// tube's 0.249). Both are wrong, so the test asserts the flags, not accuracy.
+#[test]
+fn a_rejected_refit_keeps_its_flag_and_a_wrong_tilted_coil_is_flagged() {
+    for (name, t, refit_ran) in [
+        (
+            "pitch 2.05",
+            held_out_coil(1.6, 2.05, 0.0, [1.0, 0.0, 0.0], 0.0),
+            true,
+        ),
+        (
+            "tilted 20",
+            held_out_coil(1.6, 2.2, 20.0, [0.0, 0.0, 1.0], 0.0),
+            false,
+        ),
+    ] {
+        let (scores, diag, _) = round_trip(&t, [H, H / 3.0, H / 3.0], &format!("flag-{name}"));
+        let s = scores.iter().find(|s| s.worm == 0).expect("the coil");
+        let d = diag.labels.iter().find(|d| d.label == s.label).unwrap();
+        let rms = s.m.rms_rec_to_true.max(s.m.rms_true_to_rec);
+        let f = d.forward.as_ref().expect("forward check");
+        println!(
+            "{name}: {rms:.3} h, {:+.2} %, ratio {:.3}, confidence {:?}, window {:.3} / {:.3}",
+            100.0 * s.m.length_error,
+            d.rms_ratio,
+            d.confidence,
+            f.worst_window,
+            f.floor_misfit
+        );
+        // Wrong (the reason for the flag), and flagged.
+        assert!(rms > 0.2 || s.m.length_error.abs() > 0.05, "{name}: {rms}");
+        assert!(
+            d.confidence.is_some_and(|c| c < 1.0),
+            "{name}: {:?}",
+            d.warnings
+        );
+        assert!(f.worst_window > f.floor_misfit, "{name}: {f:?}");
+        let json = serde_json::to_value(d).unwrap();
+        if refit_ran {
+            let r = &json["forward"]["refit"];
+            assert_eq!(r["accepted"], serde_json::Value::Bool(false), "{r}");
+            assert!(r["reason"].as_str().unwrap().contains("no tube"), "{r}");
+            assert!(d.rms_ratio > 1.1, "{name}: {}", d.rms_ratio);
+            assert!(d
+                .warnings
+                .iter()
+                .any(|w| w.contains("merged in the volume")));
+        } else {
+            assert!(json["forward"].get("refit").is_none(), "{json}");
+            assert!(d.rms_ratio <= 1.1, "{name}: {}", d.rms_ratio);
+            assert!(d
+                .warnings
+                .iter()
+                .any(|w| w.contains("clean tube with its axis 0.2 R off")));
         }
     }
 }

@@ -1424,7 +1424,7 @@ pub fn fit_label(
                     lift: c.lift,
                     radius: c.fit.radius,
                     misfit: c.fit.misfit.fraction(),
-                    distance_to_chosen: best.as_ref().map_or(f64::NAN, |b| {
+                    distance_to_chosen: best.as_ref().map(|b| {
                         let m = super::metrics::compare_curves(&c.fit.curve, b, 0.25 * h0, h0);
                         m.rms_rec_to_true.max(m.rms_true_to_rec) / h0
                     }),
@@ -1458,13 +1458,16 @@ pub fn fit_label(
         let (r, m) = super::forward::best_radius(&out, &c, h0);
         let wins = super::forward::misfit_windows(&out, &c, r, 4.0 * r, 20);
         let worst = wins.into_iter().fold(0.0, f64::max);
-        diag.forward = Some(super::forward::ForwardCheck {
-            misfit: m.fraction(),
-            radius: r,
-            worst_window: worst,
-            floor_misfit: super::forward::clean_tube_misfit_along(grid, &out, r, 0.2 * r),
-            refit: refit_record.take(),
-        });
+        let floor_misfit = super::forward::clean_tube_misfit_along(grid, &out, r, 0.2 * r);
+        diag.forward = floor_misfit
+            .is_finite()
+            .then(|| super::forward::ForwardCheck {
+                misfit: m.fraction(),
+                radius: r,
+                worst_window: worst,
+                floor_misfit,
+                refit: refit_record.take(),
+            });
     }
     // Whether the voxels show the path wrong somewhere: a window of about 4 R along
     // the worm where the tube about the curve mispredicts more voxels than a clean

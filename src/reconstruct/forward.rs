@@ -532,13 +532,17 @@ pub struct RefitRecord {
 
 /// One start of the refit: lift radius (factor of the label's radius estimate;
 /// `None` = from the zigzag), the fitted radius, its misfit, and its RMS distance
-/// (both ways, worst, in units of the radius estimate) to the chosen candidate.
+/// (both ways, worst, in units of the radius estimate) to the chosen candidate
+/// (`None` when none was chosen). Starts that end far apart at similar misfits
+/// mean the voxels do not decide the path; measured, that happens on right
+/// refits too (0.4-0.6 apart on the held-out pitch-2.3 coil), so it is reported,
+/// not used.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RefitTry {
     pub lift: Option<f64>,
     pub radius: f64,
     pub misfit: f64,
-    pub distance_to_chosen: f64,
+    pub distance_to_chosen: Option<f64>,
 }
 
 /// One start of the refit and where the forward fit took it.
@@ -874,5 +878,39 @@ mod tests {
             rms < 0.2 && m.length_error.abs() < 0.05,
             "rms {rms} h, {m:?}"
         );
+    }
+
+    /// The clean-tube scale against the analytic case: on a grid fine across the
+    /// tube (R / 10) with the tube along the coarse axis, the voxels sample the
+    /// cross-section, and a disc of radius R moved by d leaves the symmetric
+    /// difference 2 (pi R^2 - lens), lens = 2 R^2 acos(d / 2R) - (d / 2) sqrt(4 R^2 -
+    /// d^2): 0.2542 of the disc at d = 0.2 R, 0.0637 at 0.05 R. Unmoved it is 0.
+    #[test]
+    fn a_clean_tube_moved_by_d_mispredicts_the_discs_symmetric_difference() {
+        let r = 0.3;
+        let mut affine = Matrix4::identity();
+        affine[(0, 0)] = r / 10.0;
+        affine[(1, 1)] = r / 10.0;
+        affine[(2, 2)] = r;
+        let grid = Grid { affine };
+        let exact = |d: f64| {
+            let lens =
+                2.0 * r * r * (d / (2.0 * r)).acos() - 0.5 * d * (4.0 * r * r - d * d).sqrt();
+            2.0 * (std::f64::consts::PI * r * r - lens) / (std::f64::consts::PI * r * r)
+        };
+        for f in [0.05, 0.2] {
+            let m = clean_tube_misfit(&grid, 0.0, r, f * r);
+            println!("d {f} R: {m:.4} against {:.4}", exact(f * r));
+            assert!(
+                (m / exact(f * r) - 1.0).abs() < 0.05,
+                "{f}: {m} against {}",
+                exact(f * r)
+            );
+        }
+        assert_eq!(clean_tube_misfit(&grid, 0.0, r, 0.0), 0.0);
+        // The same tube across the coarse axis sees the cross-section through
+        // slices R apart: a different number, still near the disc's.
+        let across = clean_tube_misfit(&grid, std::f64::consts::FRAC_PI_2, r, 0.2 * r);
+        assert!((across / exact(0.2 * r) - 1.0).abs() < 0.3, "{across}");
     }
 }
