@@ -84,7 +84,13 @@
 //! voxels better and the label is then a tube about it. Where it is not, and at
 //! coarse spacings of 0.8-0.9 of the radius (where the diffusion-map ordering
 //! already fails), the label is flagged rather than passed off: a warning, a
-//! confidence below 1 and the length its volume implies.
+//! confidence below 1 and the length its volume implies. On every anisotropic grid
+//! the final curve then gets the forward check (module `forward`): a window of
+//! about 4 R that mispredicts more voxels than a clean tube with its axis 0.2 R off
+//! flags the label (a kept refit stays at confidence 0.5, any other label falls
+//! from 1 at that misfit to 0 at twice it); a refit that passes keeps full
+//! confidence. reconstruct.json carries the check and the refit per worm
+//! (`forward`).
 //!
 //! **No preferred axis.** Nothing in the fit is laid along the world axes or taken
 //! in the index order of the voxels where the order decides anything: landmark cells
@@ -279,7 +285,10 @@ pub struct LabelDiagnostics {
     /// the sharpest turn it took at a gap or join (1 for a worm that needed neither).
     /// Any worm whose voxels lie over 1.1 x as far from the centreline as a tube's
     /// (passes merged in the volume, [`fit_label`]) also gets a factor falling from 1
-    /// there to 0 at 1.3; a labelled worm without that has `None`.
+    /// there to 0 at 1.3, and on anisotropic grids one whose forward check fails
+    /// (`forward`) a factor from 1 at the clean tube's misfit to 0 at twice it, or
+    /// 0.5 for a kept refit (the smallest applies); a labelled worm without any of
+    /// these has `None`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub confidence: Option<f64>,
     /// A worm joined across segmentation gaps (`--join-gaps`): the pieces it was
@@ -959,10 +968,10 @@ fn turn_at(line: &[P3], m: P3, base: f64) -> f64 {
         .to_degrees()
 }
 
-/// Confidence of a label whose merged passes were refitted by the forward model: the
-/// refit beats the zigzag on the reference labels but is wrong on about half of the
-/// held-out shapes it accepts (BENCHMARKS.md), so it is reported as a guess, not a
-/// resolved worm.
+/// Confidence of a label whose merged passes were refitted by the forward model and
+/// whose forward check fails: the refit beats the zigzag on the reference labels
+/// but was wrong on about half of the held-out shapes it accepts (BENCHMARKS.md), so
+/// without the check's support it is reported as a guess, not a resolved worm.
 const REFIT_CONFIDENCE: f64 = 0.5;
 
 /// Fit the centreline of one label.

@@ -23,7 +23,26 @@
 //! orders them into a curve ([`order_points`]) and moves that curve, and the
 //! radius, to predict the voxels ([`fit_tube`]); the curve that mispredicts fewest
 //! wins if it beats the zigzag. Only labels the fit flags as merged (rms ratio over
-//! 1.1 on an anisotropic grid) come here, so every other label is untouched.
+//! 1.1 on an anisotropic grid) come here, so every other label's curve is untouched.
+//!
+//! # Is the path right? The forward check
+//!
+//! A refit that beats the zigzag is not thereby right: on held-out coils 8 of 14
+//! accepted refits were 0.16-0.39 h off at rms ratios the right ones nearly share
+//! (BENCHMARKS.md, "Held-out shapes"). Every anisotropic label's final curve is
+//! therefore checked against the voxels window by window ([`misfit_windows`], about
+//! 4 R each, at the radius that fits best, [`best_radius`]): a window that
+//! mispredicts more voxels than a clean straight tube of that radius, at that
+//! orientation to the coarse axis and on the same voxel frame, mispredicts with
+//! its axis moved by the floor's 0.2 R ([`clean_tube_misfit`], simulated, 16 lattice
+//! phases x 8 directions; 0.25 of the label's voxels on the grids measured, the
+//! discs' symmetric difference) says the path is off by more than the floor there.
+//! The threshold is the voxel geometry's, chosen before the held-out runs were
+//! scored. It cannot see a wrong path the forward model explains as well as the
+//! right one (a wiggle inside a merged solid), and it flags some right worms whose
+//! error is near the floor; the numbers are in BENCHMARKS.md. Agreement among the
+//! lift radii was measured and does not separate: right refits' starts also end
+//! 0.4-0.6 R apart, so it is reported ([`RefitTry::distance_to_chosen`]), not used.
 
 use super::centreline::{Grid, Projector};
 use super::nifti::VoxelHash;
