@@ -552,6 +552,8 @@ fn passes_merged_across_the_coarse_axis_are_refitted() {
     ] {
         let (scores, diag, _) = round_trip(&t, [H, H / 3.0, H / 3.0], &format!("merged-{name}"));
         assert_eq!(scores.len(), t.n_worms(), "{name}");
+        // Through the writer reconstruct.json goes through (it refuses NaN and null).
+        let written = written_labels(&diag, &format!("merged-json-{name}"));
         for s in &scores {
             let d = diag.labels.iter().find(|d| d.label == s.label).unwrap();
             let merged = d
@@ -589,7 +591,7 @@ fn passes_merged_across_the_coarse_axis_are_refitted() {
             // 0.256 on the coil: both flagged); every other worm is clean and was not
             // refitted.
             let refit_flagged = d.warnings.iter().any(|w| w.contains("was refitted"));
-            let json = serde_json::to_value(d).unwrap();
+            let json = written[&d.label].clone();
             let f = d.forward.as_ref().expect("anisotropic grid: forward check");
             if s.worm == merged_worm {
                 let r = &json["forward"]["refit"];
@@ -1729,6 +1731,23 @@ fn narrow_gaps_inside_a_label_are_reported() {
     }
 }
 
+/// `diag` written as reconstruct.json is (the report writer, which refuses
+/// non-finite numbers and nulls) and read back as JSON: each label's entry by label.
+fn written_labels(
+    diag: &reconstruct::Diagnostics,
+    name: &str,
+) -> std::collections::BTreeMap<i64, serde_json::Value> {
+    let path = common::scratch(name).join("reconstruct.json");
+    tanglekit::io::report::write_report(&path, diag).unwrap();
+    let v: serde_json::Value = serde_json::from_slice(&std::fs::read(&path).unwrap()).unwrap();
+    v["labels"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|l| (l["label"].as_i64().unwrap(), l.clone()))
+        .collect()
+}
+
 /// A coil like the touching coil of synth::hard_cases (10 h tails along x, three
 /// turns of radius `rc` h and pitch `pitch` h about x), turned by `tilt` degrees about
 /// `about`, with a straight companion 6 h below along x so the volume is labelled;
@@ -1867,7 +1886,7 @@ fn a_rejected_refit_keeps_its_flag_and_a_wrong_tilted_coil_is_flagged() {
             d.warnings
         );
         assert!(f.worst_window > f.floor_misfit, "{name}: {f:?}");
-        let json = serde_json::to_value(d).unwrap();
+        let json = written_labels(&diag, &format!("flag-json-{name}"))[&d.label].clone();
         if refit_ran {
             let r = &json["forward"]["refit"];
             assert_eq!(r["accepted"], serde_json::Value::Bool(false), "{r}");

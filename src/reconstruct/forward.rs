@@ -545,12 +545,13 @@ pub struct RefitRecord {
     /// The fewest voxels the fit before the refit (the zigzag) mispredicts.
     pub zigzag_misfit: f64,
     /// The candidate that mispredicts fewest (index into `candidates`), if any.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub chosen: Option<usize>,
     pub candidates: Vec<RefitTry>,
 }
 
 /// One start of the refit: lift radius (factor of the label's radius estimate;
-/// `None` = from the zigzag), the fitted radius, its misfit, and its RMS distance
+/// absent = from the zigzag; reconstruct.json holds no nulls), the fitted radius, its misfit, and its RMS distance
 /// (both ways, worst, in units of the radius estimate) to the chosen candidate
 /// (`None` when none was chosen). Starts that end far apart at similar misfits
 /// mean the voxels do not decide the path; measured, that happens on right
@@ -558,9 +559,11 @@ pub struct RefitRecord {
 /// not used.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct RefitTry {
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub lift: Option<f64>,
     pub radius: f64,
     pub misfit: f64,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
     pub distance_to_chosen: Option<f64>,
 }
 
