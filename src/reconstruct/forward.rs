@@ -652,16 +652,46 @@ pub fn refine_merged(voxels: &[[u32; 3]], grid: &Grid, current: &[P3], h0: f64) 
 /// distance-transform estimate runs low on coarse grids, and a misfit at the wrong
 /// radius says more about the radius than about the path.
 pub fn best_radius(curve: &[P3], c: &Candidates, h0: f64) -> (f64, Misfit) {
+    // One projection serves every radius (the sampling is fine enough for the
+    // smallest).
+    let feet = project_all(curve, c, 0.04 * h0);
     (0..=12)
         .map(|k| {
             let r = (0.8 + 0.05 * k as f64) * h0;
-            (r, misfit(curve, c, r))
+            let mut m = Misfit {
+                missed: 0,
+                extra: 0,
+                n_inside: 0,
+            };
+            if let Some((feet, total)) = &feet {
+                for (&(s, d), &i) in feet.iter().zip(&c.inside) {
+                    let p = d <= r && (0.0..=*total).contains(&s);
+                    m.n_inside += i as usize;
+                    m.missed += (i && !p) as usize;
+                    m.extra += (!i && p) as usize;
+                }
+            } else {
+                m.n_inside = c.inside.iter().filter(|&&i| i).count();
+                m.missed = m.n_inside;
+            }
+            (r, m)
         })
         .fold(None, |b: Option<(f64, Misfit)>, x| match b {
             Some(b) if b.1.fraction() <= x.1.fraction() => Some(b),
             _ => Some(x),
         })
         .expect("13 radii")
+}
+
+/// (arc length, distance) of every candidate on `curve`, and the curve's length;
+/// `None` for a degenerate curve.
+fn project_all(curve: &[P3], c: &Candidates, ds: f64) -> Option<(Vec<(f64, f64)>, f64)> {
+    if curve.len() < 2 || polyline_length(curve) <= 0.0 {
+        return None;
+    }
+    let proj = Projector::new(curve, ds);
+    let total = *proj.cum.last().expect("nonempty");
+    Some((c.pts.iter().map(|p| proj.project(p)).collect(), total))
 }
 
 /// Mispredicted fraction in windows of `window` (world units) along `curve`, each
@@ -675,15 +705,12 @@ pub fn misfit_windows(
     window: f64,
     min_inside: usize,
 ) -> Vec<f64> {
-    if curve.len() < 2 || polyline_length(curve) <= 0.0 {
+    let Some((feet, total)) = project_all(curve, c, 0.05 * r) else {
         return Vec::new();
-    }
-    let proj = Projector::new(curve, 0.05 * r);
-    let total = *proj.cum.last().expect("nonempty");
+    };
     let nw = ((total / window).round() as usize).max(1);
     let (mut bad, mut ins) = (vec![0usize; nw], vec![0usize; nw]);
-    for (p, &inside) in c.pts.iter().zip(&c.inside) {
-        let (s, d) = proj.project(p);
+    for (&(s, d), &inside) in feet.iter().zip(&c.inside) {
         let pred = d <= r && (0.0..=total).contains(&s);
         if !inside && d > 1.5 * r {
             continue;
