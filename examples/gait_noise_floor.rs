@@ -11,7 +11,8 @@
 //! unless MODEL is auto); `profile CI` the fits whose intervals are profile-likelihood
 //! ones (the observed information was not negative definite); `no CI` the fits
 //! without an alpha, lambda or gamma interval. Each fit with profile or no intervals,
-//! or with a note (a restart from a profile point, a parameter at its floor), is
+//! or with a note (a restart from a profile point or out of the no-turning basin, a
+//! parameter at its floor), is
 //! listed on stderr (gait, noise, track index, the fit's note, the likelihood
 //! evaluations its profile searches took); the track index k is that of
 //! `simulate_tracks(&p, COUNT, SEED)`, so a test can rebuild the track.
@@ -98,12 +99,14 @@ fn main() {
                 n_prof += (f.intervals.method == gait::kalman::IntervalMethod::Profile) as usize;
                 if f.intervals.method != gait::kalman::IntervalMethod::Information
                     || f.intervals.note.is_some()
+                    || f.model_note.is_some()
                 {
                     eprintln!(
-                        "gamma {gamma} sigma {frac:.2} track {k}: {} ({}; {} profile evaluations); alpha {:?} lambda {:?} gamma {:?}",
+                        "gamma {gamma} sigma {frac:.2} track {k}: {} ({}; {} profile evaluations; model note: {}); alpha {:?} lambda {:?} gamma {:?}",
                         f.intervals.method.name(),
                         f.intervals.note.as_deref().unwrap_or(""),
                         f.intervals.profile_evaluations,
+                        f.model_note.as_deref().unwrap_or("none"),
                         f.alpha_ci,
                         f.lambda_ci,
                         f.gamma_ci

@@ -96,7 +96,13 @@
 //! Newton starts from the best of the chord fit (with alpha scaled by 0.7-5 and lambda
 //! by 0.5-2) and a coarse grid (alpha dt 0.01-0.16 rad, gamma 1/4-1, D_R / alpha
 //! 0.05-0.8): under heavy noise the chord fit's alpha can be near zero and Newton
-//! then stays in the no-turning basin.
+//! then stays in the no-turning basin. It still did from starts whose speed fits only
+//! with the turning taken up by rotational diffusion (those beat every grid point, which
+//! keeps the start's v): 3 of 72 noisy fits of seed 1, alpha 2e-5 to 3e-3 for a true 2,
+//! two of them with intervals. So a fit turning less than a loop (or under 0.01 rad a
+//! frame) is run again from the grid's best point, and the higher maximum is kept if
+//! its turning sign persists (at most a quarter of frames flipping: faster flipping is
+//! rotational diffusion in another form); `model_note` says which happened.
 //!
 //! ## Intervals
 //! The filter's likelihood is an approximation (Gaussian collapse, the radial model
@@ -910,6 +916,10 @@ pub struct KalmanOptions {
     /// Likelihood evaluations all of a fit's profile searches may take together
     /// ([`PROFILE_FIT_BUDGET`] by default).
     pub profile_fit_budget: usize,
+    /// Restart a fit that turns less than a loop from the coarse grid's best turning
+    /// start (`leave_no_turning_basin`; on by default). Off only to exercise what
+    /// the profile fallback does with such a fit.
+    pub no_turning_restart: bool,
 }
 
 impl Default for KalmanOptions {
@@ -919,6 +929,7 @@ impl Default for KalmanOptions {
             profile_all: false,
             profile_end_budget: PROFILE_END_BUDGET,
             profile_fit_budget: PROFILE_FIT_BUDGET,
+            no_turning_restart: true,
         }
     }
 }
@@ -997,26 +1008,13 @@ pub fn fit_state_space(
         sigma0.ln(),
     ]));
     let mut best = f(&p);
-    // A coarse grid first, alpha dt from 0.01 to 0.16 rad, gamma 1/4 to 1 and D_R /
-    // alpha 0.05 to 0.8: under
-    // heavy noise the chord fit can put alpha near zero, and multiples of that start
-    // stay in the no-turning basin (one floor track in twelve did).
+    // A coarse grid first: under heavy noise the chord fit can put alpha near zero,
+    // and multiples of that start stay in the no-turning basin (one floor track in
+    // twelve did).
     let grid_base = p;
-    for ad in [0.01, 0.02, 0.04, 0.08, 0.16] {
-        for g in [0.25, 0.5, 1.0] {
-            for dr in [0.05, 0.2, 0.8] {
-                let a = ad / dt;
-                let mut c = grid_base;
-                c[0] = a.ln();
-                c[1] = (a / (std::f64::consts::TAU * g)).ln();
-                c[3] = (dr * a).ln().max(lo[3]);
-                let v = f(&c);
-                if v > best {
-                    best = v;
-                    p = c;
-                }
-            }
-        }
+    let (grid_best, grid_ll) = coarse_grid(&f, &grid_base, &lo, dt);
+    if grid_ll > best {
+        (best, p) = (grid_ll, grid_best);
     }
     // Scan alpha (the chord fit's is low under heavy noise), then lambda.
     for (i, factors) in [
@@ -1039,6 +1037,20 @@ pub fn fit_state_space(
         maximise(&f, p, best, &lo, &[false; NP], opts.max_iter, h);
     let mut restarts = 0;
     let mut restart_notes: Vec<String> = Vec::new();
+    let basin_note = opts
+        .no_turning_restart
+        .then(|| {
+            leave_no_turning_basin(
+                &f,
+                (&mut p, &mut ll, &mut iters, &mut converged),
+                (grid_best, grid_ll),
+                &lo,
+                dt,
+                data.n_obs,
+                opts.max_iter,
+            )
+        })
+        .flatten();
     // Every profile search's evaluations, over restarts too (the fit-wide budget).
     let spent = std::cell::Cell::new(0usize);
     let (
@@ -1324,8 +1336,99 @@ pub fn fit_state_space(
         speed_lag_frames: 1,
         goodness_of_fit,
         intervals,
-        model_note: None,
+        model_note: basin_note,
     })
+}
+
+/// Turning a frame (rad) of the coarse start grid's lowest alpha.
+const GRID_MIN_TURN: f64 = 0.01;
+
+/// The largest chance a frame that the turning sign flips for which turning counts as
+/// resolved (a mean run of 4 frames). Where the sign flips on nearly half the frames,
+/// the +-alpha dt heading increments are white, the same as rotational diffusion with
+/// D_R = alpha^2 dt / 2, and which of the two the filter prefers is not the data's
+/// choice: on a track with no turning (D_R 0.2 rad^2/s, sigma a fifth of a step) the
+/// turning restart found alpha 2.9 rad/s with the sign flipping on 41 % of frames, 15
+/// log-likelihood units above the no-turning fit; the three floor fits it rescued
+/// (seed 1) flip on 2-4 % of frames.
+const MAX_RESOLVED_FLIP: f64 = 0.25;
+
+/// The best start on a coarse grid around `base` (its v and sigma kept): alpha dt
+/// from [`GRID_MIN_TURN`] to 0.16 rad, gamma 1/4 to 1 and D_R / alpha 0.05 to 0.8,
+/// every point with turning. Returns the point and its log-likelihood.
+fn coarse_grid(f: &dyn Fn(&Vec5) -> f64, base: &Vec5, lo: &Vec5, dt: f64) -> (Vec5, f64) {
+    let mut best = (*base, f64::NEG_INFINITY);
+    for k in [1.0, 2.0, 4.0, 8.0, 16.0] {
+        let a = k * GRID_MIN_TURN / dt;
+        for g in [0.25, 0.5, 1.0] {
+            for dr in [0.05, 0.2, 0.8] {
+                let mut c = *base;
+                c[0] = a.ln();
+                c[1] = (a / (std::f64::consts::TAU * g)).ln();
+                c[3] = (dr * a).ln().max(lo[3]);
+                let v = f(&c);
+                if v > best.1 {
+                    best = (c, v);
+                }
+            }
+        }
+    }
+    best
+}
+
+/// Issue 10 item 4: never a silent alpha near 0. A fit that turns the head less than
+/// one loop over its `n_obs` frames, or less a frame than the grid's lowest start,
+/// may sit in the no-turning basin, where the heading's turning is taken up by
+/// rotational diffusion: a chord start with a wrong speed can score higher there
+/// than every turning point of the grid (whose v and sigma are the start's), so
+/// Newton never sees the turning maximum. On such a fit Newton is run again from
+/// the grid's best point; when that maximum lies higher (by more than
+/// [`PROFILE_RESTART_GAIN`]) with a turning sign that persists (at most
+/// [`MAX_RESOLVED_FLIP`] flips a frame), it replaces the fit (in place) and the
+/// returned note says so; when it does not, the no-turning fit stands (a track that
+/// does not turn) and the note says the turning start was tried and where it ended,
+/// so the low alpha is a finding, not an accident of the start (the track's verdict
+/// is then `model_rejected`'s no turning).
+fn leave_no_turning_basin(
+    f: &dyn Fn(&Vec5) -> f64,
+    (p, ll, iters, converged): (&mut Vec5, &mut f64, &mut usize, &mut bool),
+    (grid, grid_ll): (Vec5, f64),
+    lo: &Vec5,
+    dt: f64,
+    n_obs: usize,
+    max_iter: usize,
+) -> Option<String> {
+    let turn = p[0].exp() * dt;
+    if turn * n_obs as f64 >= std::f64::consts::TAU && turn >= GRID_MIN_TURN {
+        return None;
+    }
+    let (p1, l1, it1, c1) = maximise(f, grid, grid_ll, lo, &[false; NP], max_iter, 2e-3);
+    let (alpha0, alpha1) = (p[0].exp(), p1[0].exp());
+    *iters += it1;
+    let flip = 0.5 * (1.0 - (-2.0 * p1[1].exp() * dt).exp());
+    if l1 > *ll + PROFILE_RESTART_GAIN && flip > MAX_RESOLVED_FLIP {
+        return Some(format!(
+            "alpha {alpha0:.3e} rad/s turns the head {:.3} rad over the fitted frames; a fit restarted from the coarse grid's best turning start reached alpha {alpha1:.4} rad/s at a log-likelihood {:.2} higher, but with the turning sign flipping on {:.0} % of frames, which is rotational diffusion by another name: the no-turning fit stands",
+            alpha0 * dt * n_obs as f64,
+            l1 - *ll,
+            100.0 * flip
+        ));
+    }
+    if l1 > *ll + PROFILE_RESTART_GAIN {
+        let note = format!(
+            "the fit stopped in the no-turning basin (alpha {alpha0:.3e} rad/s, D_R {:.3} rad^2/s); restarted from the coarse grid's best turning start, it reached alpha {alpha1:.4} rad/s with a log-likelihood {:.2} higher",
+            p[3].exp(),
+            l1 - *ll
+        );
+        (*p, *ll, *converged) = (p1, l1, c1);
+        Some(note)
+    } else {
+        Some(format!(
+            "alpha {alpha0:.3e} rad/s turns the head {:.3} rad over the fitted frames; a fit restarted from the coarse grid's best turning start reached alpha {alpha1:.4} rad/s at a log-likelihood {:.2} lower: the no-turning fit stands",
+            alpha0 * dt * n_obs as f64,
+            *ll - l1
+        ))
+    }
 }
 
 /// Localisation noise below which [`LikelihoodModel::Auto`](super::likelihood::LikelihoodModel::Auto)
@@ -2042,7 +2145,13 @@ mod profile {
         }];
         let start = raw_start(&segs);
         assert!(start.alpha < 0.01, "chord start alpha {}", start.alpha);
-        let f = fit_state_space(&segs, dt, &start, &Default::default()).unwrap();
+        // Without the restart out of the no-turning basin (which now catches this
+        // fit first: `leave_no_turning_basin`), the profile fallback's path.
+        let no_basin = KalmanOptions {
+            no_turning_restart: false,
+            ..Default::default()
+        };
+        let f = fit_state_space(&segs, dt, &start, &no_basin).unwrap();
         let note = f.intervals.note.clone().unwrap_or_default();
         eprintln!("{note}; {} evaluations", f.intervals.profile_evaluations);
         assert!(note.contains("restarted"), "{note}");
@@ -2100,7 +2209,7 @@ mod profile {
         let opts = KalmanOptions {
             profile_end_budget: 50,
             profile_fit_budget: 120,
-            ..Default::default()
+            ..no_basin
         };
         let g = fit_state_space(&segs, dt, &start, &opts).unwrap();
         let note = g.intervals.note.clone().unwrap_or_default();

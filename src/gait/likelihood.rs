@@ -912,7 +912,12 @@ fn auto_keeps_state_space(
 /// A state-space fit with D_R at its floor carries the caution of [`AUTO_KEPT_CHORDS`].
 fn caution_without_rotational_noise(mut f: LikelihoodFit) -> LikelihoodFit {
     if f.model == LikelihoodModel::StateSpace && f.rot_noise.is_none() {
-        f.model_note = Some("state-space fit with D_R at its floor (no rotational diffusion resolved): its switching rate, and so gamma, is unreliable there (gamma 3-5 times too high on tracks without rotational noise); compare --likelihood-model chords".into());
+        let caution = "state-space fit with D_R at its floor (no rotational diffusion resolved): its switching rate, and so gamma, is unreliable there (gamma 3-5 times too high on tracks without rotational noise); compare --likelihood-model chords";
+        // Keep the fit's own note (a restart out of the no-turning basin).
+        f.model_note = Some(match f.model_note.take() {
+            Some(n) => format!("{n}; {caution}"),
+            None => caution.into(),
+        });
     }
     f
 }
