@@ -98,11 +98,13 @@
 //! 0.05-0.8): under heavy noise the chord fit's alpha can be near zero and Newton
 //! then stays in the no-turning basin. It still did from starts whose speed fits only
 //! with the turning taken up by rotational diffusion (those beat every grid point, which
-//! keeps the start's v): 3 of 72 noisy fits of seed 1, alpha 2e-5 to 3e-3 for a true 2,
-//! two of them with intervals. So a fit turning less than a loop (or under 0.01 rad a
-//! frame) is run again from the grid's best point, and the higher maximum is kept if
-//! its turning sign persists (at most a quarter of frames flipping: faster flipping is
-//! rotational diffusion in another form); `model_note` says which happened.
+//! keeps the start's v): 9 of 216 noisy floor fits over seeds 1-3, alpha 2e-5 to 3e-3
+//! for a true 2, most of them with information intervals and no word (BENCHMARKS.md,
+//! "The state-space fit's no-turning basin"). So a fit turning less than a loop (or
+//! under 0.01 rad a frame) is run again from the grid's best point, and the higher
+//! maximum is kept if its turning sign persists (at most a quarter of frames flipping:
+//! faster flipping is rotational diffusion in another form); `model_note` says which
+//! happened.
 //!
 //! ## Intervals
 //! The filter's likelihood is an approximation (Gaussian collapse, the radial model
