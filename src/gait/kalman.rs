@@ -293,6 +293,40 @@ fn mix(a: &Gauss, b: &Gauss, wa: f64) -> Gauss {
     out
 }
 
+/// ln det of a 3 x 3 covariance (floored, so a degenerate one gives a large negative
+/// number rather than NaN).
+fn logdet3(p: &[[f64; 3]; 3]) -> f64 {
+    let d = p[0][0] * (p[1][1] * p[2][2] - p[1][2] * p[2][1])
+        - p[0][1] * (p[1][0] * p[2][2] - p[1][2] * p[2][0])
+        + p[0][2] * (p[1][0] * p[2][1] - p[1][1] * p[2][0]);
+    d.max(1e-300).ln()
+}
+
+/// The IMM's one-Gaussian reduction of a two-component mixture (weights `wa`, 1 -
+/// `wa`), choosing softly between merging the two and pruning one (module doc,
+/// "Filter: merging or pruning"). Merging costs at most Runnalls' bound
+/// B = (ln det P_merged - wa ln det P_a - wb ln det P_b) / 2 in discrimination,
+/// pruning a component of weight w costs -ln(1 - w); each component's weight is
+/// scaled by 1 / (1 + B / prune cost), so a component is kept in the merge when it is
+/// cheap to merge (close to the other, or heavy) and dropped when the merge would
+/// cost more than dropping it. Smooth in the parameters (no hard threshold), and the
+/// moment-matched merge where the two are close.
+fn reduce(a: &Gauss, b: &Gauss, wa: f64) -> Gauss {
+    let wb = 1.0 - wa;
+    if wa <= 0.0 || wb <= 0.0 {
+        return mix(a, b, wa);
+    }
+    let merged = mix(a, b, wa);
+    let cost = 0.5 * (logdet3(&merged.p) - wa * logdet3(&a.p) - wb * logdet3(&b.p));
+    if cost.is_nan() || cost <= 0.0 {
+        return merged;
+    }
+    // -ln(1 - w), accurate for the tiny weights of a double switch.
+    let keep = |w: f64| 1.0 / (1.0 + cost / -(-w).ln_1p());
+    let (xa, xb) = (wa * keep(wa), wb * keep(wb));
+    mix(a, b, xa / (xa + xb))
+}
+
 /// Where the likelihood of a segment starts: the first frame at least `min_dist` from
 /// the first position (its chord gives the starting heading), or `None` if the segment
 /// has fewer than 8 frames after it.
@@ -309,6 +343,8 @@ struct Data<'a> {
     segs: Vec<(&'a Segment, usize)>,
     dt: f64,
     n_obs: usize,
+    /// [`KalmanOptions::prune_hypotheses`].
+    prune: bool,
 }
 
 /// The IMM log-likelihood of all segments at `par`.
@@ -329,6 +365,10 @@ fn loglik(d: &Data, par: &Params, mut trace: Option<&mut Trace>) -> f64 {
         * (1.0 - dr_dt / 6.0);
     let len_var = 2.0 * (a_len * dr_dt / 6.0).powi(2);
     let half_turn = 0.5 * ad;
+    // A switch at a uniform place u in the frame, moved to its end, leaves the frame's
+    // end heading off by 2 alpha u: a spread of (alpha dt)^2 / 3 about its middle.
+    let switch_var = if d.prune { ad * ad / 3.0 } else { 0.0 };
+    let reduce = if d.prune { reduce } else { mix };
     let q = 0.5 * (1.0 - (-2.0 * par.lambda * dt).exp());
     let r = par.sigma * par.sigma;
     let lon_extra = (RADIAL_MODEL_SD * par.speed * dt).powi(2);
@@ -355,12 +395,23 @@ fn loglik(d: &Data, par: &Params, mut trace: Option<&mut Trace>) -> f64 {
         for i in k0 + 1..s.len() {
             // Mixing: target j gets from i with prob pi_ij mu_i.
             let c = [(1.0 - q) * mu[0] + q * mu[1], q * mu[0] + (1.0 - q) * mu[1]];
-            let m0 = mix(
+            // The branch that switches sign in this frame carries the spread of the
+            // switch's unknown place in the frame (module doc).
+            let switched = |g: &Gauss| {
+                let mut out = *g;
+                out.p[2][2] += switch_var;
+                out
+            };
+            let m0 = reduce(
                 &g[0],
-                &g[1],
+                &switched(&g[1]),
                 ((1.0 - q) * mu[0] / c[0].max(1e-300)).clamp(0.0, 1.0),
             );
-            let m1 = mix(&g[0], &g[1], (q * mu[0] / c[1].max(1e-300)).clamp(0.0, 1.0));
+            let m1 = reduce(
+                &switched(&g[0]),
+                &g[1],
+                (q * mu[0] / c[1].max(1e-300)).clamp(0.0, 1.0),
+            );
             let pr = [
                 predict(&m0, 1.0, a_len, half_turn, dr_dt, len_var),
                 predict(&m1, -1.0, a_len, half_turn, dr_dt, len_var),
@@ -910,6 +961,14 @@ pub struct KalmanOptions {
     /// Likelihood evaluations all of a fit's profile searches may take together
     /// ([`PROFILE_FIT_BUDGET`] by default).
     pub profile_fit_budget: usize,
+    /// Reduce the sign hypotheses by merging or pruning ([`reduce`]; module doc,
+    /// "Filter: merging or pruning") and give a switching branch the spread of the
+    /// switch's place in the frame, instead of always merging. Off by default: it is
+    /// the more accurate likelihood (it follows a run-length filter that keeps the
+    /// hypotheses apart) and right without rotational noise, but with rotational noise
+    /// it lowers gamma by 5-7 points at sigma = step / 3 and the noise floor then
+    /// fails (BENCHMARKS.md).
+    pub prune_hypotheses: bool,
 }
 
 impl Default for KalmanOptions {
@@ -919,6 +978,7 @@ impl Default for KalmanOptions {
             profile_all: false,
             profile_end_budget: PROFILE_END_BUDGET,
             profile_fit_budget: PROFILE_FIT_BUDGET,
+            prune_hypotheses: false,
         }
     }
 }
@@ -955,7 +1015,15 @@ fn prepare<'a>(
         (1e-8 / dt).ln(),
         (1e-4 * step0).ln(),
     ]);
-    Ok((Data { segs, dt, n_obs }, lo))
+    Ok((
+        Data {
+            segs,
+            dt,
+            n_obs,
+            prune: false,
+        },
+        lo,
+    ))
 }
 
 /// The log-likelihood at the log parameters `p`, minus infinity below a floor.
@@ -976,7 +1044,8 @@ pub fn fit_state_space(
     opts: &KalmanOptions,
 ) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
     let frames: usize = segments.iter().map(|s| s.len()).sum();
-    let (data, lo) = prepare(segments, dt, start)?;
+    let (mut data, lo) = prepare(segments, dt, start)?;
+    data.prune = opts.prune_hypotheses;
     let step0 = (start.speed * dt).max(1e-300);
     let sigma0 = start.pos_noise.max(0.02 * step0);
     let f = |p: &Vec5| objective(&data, &lo, p);
@@ -2113,5 +2182,250 @@ mod profile {
             "{}",
             g.intervals.profile_evaluations
         );
+    }
+}
+
+/// The filter's reduction of the sign hypotheses against a run-length (fixed-lag)
+/// filter that keeps each sign's hypotheses apart by the frames since their last
+/// switch, up to `K`, merging (by moments) only those older than that: the exact
+/// forward algorithm of the sign chain as K grows, at K + 1 times the cost.
+#[cfg(test)]
+mod reduction {
+    use super::*;
+    use crate::gait::synth::{simulate_tracks, SynthParams};
+
+    fn merge_n(parts: &[(f64, Gauss)]) -> (f64, Gauss) {
+        let w: f64 = parts.iter().map(|p| p.0).sum();
+        if w <= 0.0 {
+            return (0.0, parts[0].1);
+        }
+        let mut out = Gauss {
+            m: [0.0; 3],
+            p: [[0.0; 3]; 3],
+        };
+        for (pw, g) in parts {
+            for i in 0..3 {
+                out.m[i] += pw / w * g.m[i];
+            }
+        }
+        for (pw, g) in parts {
+            let d: Vec<f64> = (0..3).map(|i| g.m[i] - out.m[i]).collect();
+            for i in 0..3 {
+                for j in 0..3 {
+                    out.p[i][j] += pw / w * (g.p[i][j] + d[i] * d[j]);
+                }
+            }
+        }
+        (w, out)
+    }
+
+    /// The run-length filter's log-likelihood; the model as in [`loglik`] (start,
+    /// chord, radial model error and switch spread the same).
+    fn run_length_loglik(d: &Data, par: &Params, k: usize) -> f64 {
+        let dt = d.dt;
+        let ad = par.alpha * dt;
+        let dr_dt = par.rot * dt;
+        let a_len = par.speed * dt * (0.5 * ad).sin() / (0.5 * ad) * (1.0 - dr_dt / 6.0);
+        let len_var = 2.0 * (a_len * dr_dt / 6.0).powi(2);
+        let half_turn = 0.5 * ad;
+        let switch_var = if d.prune { ad * ad / 3.0 } else { 0.0 };
+        let q = 0.5 * (1.0 - (-2.0 * par.lambda * dt).exp());
+        let r = par.sigma * par.sigma;
+        let lon_extra = (RADIAL_MODEL_SD * par.speed * dt).powi(2);
+        let na = k + 1;
+        let sg = [1.0, -1.0];
+        let mut total = 0.0;
+        for &(s, k0) in &d.segs {
+            let th0 = (s.y[k0] - s.y[0]).atan2(s.x[k0] - s.x[0]);
+            let chord = (s.y[k0] - s.y[0]).hypot(s.x[k0] - s.x[0]).max(1e-300);
+            let turned = ad * k0 as f64;
+            let pth =
+                2.0 * r / (chord * chord) + turned * turned / 3.0 + 2.0 * par.rot * dt * k0 as f64;
+            let g0 = Gauss {
+                m: [s.x[k0], s.y[k0], th0],
+                p: [[r, 0.0, 0.0], [0.0, r, 0.0], [0.0, 0.0, pth.max(1e-6)]],
+            };
+            // Both signs start as old hypotheses (age k), as the filter's two Gaussians.
+            let mut g = vec![g0; 2 * na];
+            let mut w = vec![0.0; 2 * na];
+            w[k] = 0.5;
+            w[na + k] = 0.5;
+            for i in k0 + 1..s.len() {
+                let z = [s.x[i], s.y[i]];
+                let mut ng = g.clone();
+                let mut nw = vec![0.0; 2 * na];
+                for sp in 0..2 {
+                    let other = 1 - sp;
+                    let mut parts: Vec<(f64, Gauss)> = (0..na)
+                        .map(|a| {
+                            let mut c = g[other * na + a];
+                            c.p[2][2] += switch_var;
+                            (q * w[other * na + a], c)
+                        })
+                        .collect();
+                    if k == 0 {
+                        parts.push(((1.0 - q) * w[sp * na], g[sp * na]));
+                    }
+                    (nw[sp * na], ng[sp * na]) = merge_n(&parts);
+                    for ap in 1..na {
+                        let mut parts =
+                            vec![((1.0 - q) * w[sp * na + ap - 1], g[sp * na + ap - 1])];
+                        if ap == k {
+                            parts.push(((1.0 - q) * w[sp * na + k], g[sp * na + k]));
+                        }
+                        (nw[sp * na + ap], ng[sp * na + ap]) = merge_n(&parts);
+                    }
+                }
+                let mut ls = vec![0.0; 2 * na];
+                for sp in 0..2 {
+                    for a in 0..na {
+                        let j = sp * na + a;
+                        let pr = predict(&ng[j], sg[sp], a_len, half_turn, dr_dt, len_var);
+                        let (sn, cs) = (pr.m[2] - sg[sp] * half_turn).sin_cos();
+                        let rr = [
+                            r + lon_extra * cs * cs,
+                            lon_extra * cs * sn,
+                            r + lon_extra * sn * sn,
+                        ];
+                        (ng[j], ls[j]) = update(&pr, z, rr);
+                    }
+                }
+                let lm = ls.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+                let mut tot = 0.0;
+                for j in 0..2 * na {
+                    nw[j] *= (ls[j] - lm).exp();
+                    tot += nw[j];
+                }
+                total += lm + tot.ln();
+                for v in nw.iter_mut() {
+                    *v /= tot;
+                }
+                (g, w) = (ng, nw);
+            }
+        }
+        total
+    }
+
+    /// The log-likelihood at lambda x 1/4, 1/2, 1, 2 (the rest at the truth) by the
+    /// filter and by the run-length filter with K = 16, on one 120 s track.
+    fn scans(rot: f64, frac: f64) -> ([f64; 4], [f64; 4]) {
+        let (alpha, speed, fps) = (2.0, 1.0, 30.0);
+        let dt = 1.0 / fps;
+        let lambda = crate::numbers::switching_rate(alpha, 0.68);
+        let p = SynthParams {
+            alpha,
+            lambda,
+            speed,
+            rot_noise: rot,
+            trans_noise: 0.0,
+            pos_noise: frac * speed * dt,
+            fps,
+            duration: 120.0,
+        };
+        let t = simulate_tracks(&p, 1, 1).remove(0);
+        let seg = [Segment {
+            start_frame: 0,
+            x: t.x,
+            y: t.y,
+        }];
+        let min_dist = (5.0 * frac * speed * dt).max(speed * dt);
+        let segs: Vec<(&Segment, usize)> = seg
+            .iter()
+            .filter_map(|s| start_frame(s, min_dist).map(|k| (s, k)))
+            .collect();
+        let d = Data {
+            segs,
+            dt,
+            n_obs: 0,
+            prune: true,
+        };
+        let mut imm = [0.0; 4];
+        let mut rl = [0.0; 4];
+        for (j, f) in [0.25, 0.5, 1.0, 2.0].into_iter().enumerate() {
+            let par = Params {
+                alpha,
+                lambda: lambda * f,
+                speed,
+                rot: rot.max(1e-8 / dt),
+                sigma: frac * speed * dt,
+            };
+            imm[j] = loglik(&d, &par, None);
+            rl[j] = run_length_loglik(&d, &par, 16);
+        }
+        (imm, rl)
+    }
+
+    fn argmax(v: &[f64; 4]) -> usize {
+        (0..4).max_by(|&a, &b| v[a].total_cmp(&v[b])).unwrap()
+    }
+
+    /// At K = 0 the run-length filter is the IMM with plain merges: its bookkeeping
+    /// checked against the filter's.
+    #[test]
+    fn the_run_length_filter_at_lag_zero_is_the_plain_imm() {
+        let (alpha, fps) = (2.0, 30.0);
+        let p = SynthParams {
+            alpha,
+            lambda: 0.5,
+            speed: 1.0,
+            rot_noise: 0.2,
+            trans_noise: 0.0,
+            pos_noise: 0.1 / fps,
+            fps,
+            duration: 20.0,
+        };
+        let t = simulate_tracks(&p, 1, 2).remove(0);
+        let seg = [Segment {
+            start_frame: 0,
+            x: t.x,
+            y: t.y,
+        }];
+        let segs: Vec<(&Segment, usize)> = seg
+            .iter()
+            .filter_map(|s| start_frame(s, 1.0 / fps).map(|k| (s, k)))
+            .collect();
+        let d = Data {
+            segs,
+            dt: 1.0 / fps,
+            n_obs: 0,
+            prune: false,
+        };
+        let par = Params {
+            alpha,
+            lambda: 0.5,
+            speed: 1.0,
+            rot: 0.2,
+            sigma: 0.1 / fps,
+        };
+        let imm = loglik(&d, &par, None);
+        let l0 = run_length_loglik(&d, &par, 0);
+        assert!(
+            imm.is_finite() && (imm - l0).abs() < 1e-6 * imm.abs(),
+            "imm {imm} lag 0 {l0}"
+        );
+    }
+
+    /// Without rotational noise the plain IMM's likelihood peaked at an eighth of the
+    /// true lambda (BENCHMARKS.md); the filter now peaks where the run-length filter
+    /// does (at the truth) and is within a few log-units of it a frame's worth.
+    #[test]
+    fn the_reduction_follows_the_run_length_filter() {
+        for (rot, frac) in [(0.0, 0.05), (0.0, 1.0 / 3.0), (0.2, 1.0 / 3.0)] {
+            let (imm, rl) = scans(rot, frac);
+            assert_eq!(argmax(&rl), 2, "reference {rl:?} (D_R {rot}, sigma {frac})");
+            assert_eq!(
+                argmax(&imm),
+                2,
+                "filter {imm:?} against {rl:?} (D_R {rot}, sigma {frac})"
+            );
+            // About 3600 frames: the reference is higher (less collapsed), by at most
+            // 0.02 a frame (measured: 16 to 55).
+            for j in 0..4 {
+                assert!(
+                    rl[j] - imm[j] > -5.0 && rl[j] - imm[j] < 72.0,
+                    "filter {imm:?} against {rl:?} (D_R {rot}, sigma {frac})"
+                );
+            }
+        }
     }
 }
