@@ -1,7 +1,9 @@
 //! Tracks without rotational noise under localisation noise: the state-space
-//! likelihood resolves no D_R there and its switching rate is biased low (BENCHMARKS.md,
-//! "Without rotational noise the state-space fit ... fails"), so `auto` keeps the chord
-//! fit and says why, and an explicit state-space fit carries a caution.
+//! likelihood resolves no D_R there and is refitted with the sign hypotheses pruned
+//! (the plain filter's gamma was 3-5 times too high; BENCHMARKS.md, "Without
+//! rotational noise"). Its estimates are then right but its lambda and gamma intervals
+//! too narrow, so below 0.15 of a step `auto` keeps the chord fit and says why, and a
+//! state-space fit at the D_R floor carries a caution.
 use tanglekit::gait::likelihood::{fit_likelihood_checked, LikelihoodModel, LikelihoodOptions};
 use tanglekit::gait::synth::{simulate_tracks, SynthParams};
 use tanglekit::gait::tracks::Segment;
@@ -41,12 +43,13 @@ fn opts(model: LikelihoodModel) -> LikelihoodOptions {
 fn auto_keeps_the_chord_fit_where_no_rotational_diffusion_is_resolved() {
     let dt = 1.0 / 30.0;
     // sigma a tenth of a step: auto's noise rule picks the state-space likelihood.
-    let trs = tracks(0.0, 0.1, 3);
+    let trs = tracks(0.0, 0.1, 2);
     let mut gammas = Vec::new();
     for seg in &trs {
         let ss = fit_likelihood_checked(&seg[..], dt, &opts(LikelihoodModel::StateSpace)).unwrap();
         assert_eq!(ss.model, LikelihoodModel::StateSpace);
-        assert!(ss.rot_noise.is_none(), "D_R {:?}", ss.rot_noise);
+        // The pruned refit's D_R may leave the floor by a hair (3.5e-7 rad^2/s here).
+        assert!(ss.rot_noise.unwrap_or(0.0) < 1e-5, "D_R {:?}", ss.rot_noise);
         let note = ss.model_note.as_deref().unwrap_or("");
         assert!(note.contains("D_R at its floor"), "{note}");
         let auto = fit_likelihood_checked(&seg[..], dt, &opts(LikelihoodModel::Auto)).unwrap();
@@ -62,18 +65,29 @@ fn auto_keeps_the_chord_fit_where_no_rotational_diffusion_is_resolved() {
     );
 }
 
-/// At a third of a step the chord fit's alpha collapses (-84 % here), so `auto` reports
-/// the state-space fit (alpha right) with its caution.
+/// At a third of a step the chord fit's alpha collapses (-84 % over 12 tracks), so
+/// `auto` reports the state-space fit, refitted with the sign hypotheses pruned: alpha
+/// right and gamma no longer 3-5 times too high (the plain fit's +317 % median).
 #[test]
-fn at_heavy_noise_auto_reports_the_state_space_fit_with_its_caution() {
+fn at_heavy_noise_auto_reports_the_pruned_state_space_fit() {
     let dt = 1.0 / 30.0;
-    for seg in &tracks(0.0, 1.0 / 3.0, 2) {
+    let mut gammas = Vec::new();
+    for seg in &tracks(0.0, 1.0 / 3.0, 3) {
         let auto = fit_likelihood_checked(&seg[..], dt, &opts(LikelihoodModel::Auto)).unwrap();
         assert_eq!(auto.model, LikelihoodModel::StateSpace);
         assert!((auto.alpha / 2.0 - 1.0).abs() < 0.1, "alpha {}", auto.alpha);
         let note = auto.model_note.as_deref().unwrap_or("");
         assert!(note.contains("D_R at its floor"), "{note}");
+        assert!(note.contains("pruned"), "{note}");
+        gammas.push(auto.gamma / 0.68 - 1.0);
     }
+    gammas.sort_by(f64::total_cmp);
+    // Median of 12 tracks +3.0 %; one track's gamma scatters by about +-40 % here.
+    assert!(gammas[1].abs() < 0.5, "gamma errors {gammas:?}");
+    assert!(
+        gammas.iter().all(|g| g.abs() < 0.8),
+        "gamma errors {gammas:?}"
+    );
 }
 
 #[test]

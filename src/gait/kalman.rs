@@ -1412,6 +1412,39 @@ pub fn fit_state_space(
 /// (`likelihood::fit_likelihood_checked`).
 pub const AUTO_NOISE_STEP_FRACTION: f64 = 0.05;
 
+/// The state-space fit as `auto` and `--likelihood-model state-space` report it: the
+/// plain fit ([`fit_state_space`]) where it resolves rotational diffusion, else the fit
+/// again with the sign hypotheses pruned ([`KalmanOptions::prune_hypotheses`]).
+/// With D_R at its floor the heading is near-deterministic and the plain merge's
+/// collapse error is what biased lambda low there (gamma 3-5 times too high); with the
+/// pruning the same tracks (D_R = 0, sigma 3-33 % of a step) give gamma within a few
+/// per cent (BENCHMARKS.md). Where D_R is resolved the plain fit stays, since the noise
+/// floor's gamma is measured on it (the pruned fit is 5-7 points lower there).
+pub fn fit_state_space_refit_at_floor(
+    segments: &[Segment],
+    dt: f64,
+    start: &LikelihoodFit,
+) -> std::result::Result<LikelihoodFit, LikelihoodFailure> {
+    let plain = fit_state_space(segments, dt, start, &KalmanOptions::default())?;
+    if plain.rot_noise.is_some() {
+        return Ok(plain);
+    }
+    let opts = KalmanOptions {
+        prune_hypotheses: true,
+        ..Default::default()
+    };
+    Ok(match fit_state_space(segments, dt, start, &opts) {
+        Ok(mut f) => {
+            f.model_note = Some(REFIT_AT_FLOOR_NOTE.into());
+            f
+        }
+        Err(_) => plain,
+    })
+}
+
+/// The `model_note` of a fit from [`fit_state_space_refit_at_floor`]'s pruned refit.
+pub const REFIT_AT_FLOOR_NOTE: &str = "state-space fit with D_R at its floor (no rotational diffusion resolved), refitted with the sign hypotheses pruned: its lambda and gamma intervals are too narrow there (on tracks without rotational noise at a third of a step they covered the truth in 7 of 12; estimates within a few per cent over 12 tracks); compare --likelihood-model chords";
+
 /// Localisation noise sigma (sd per coordinate, in the positions' unit) from the
 /// autocovariance of the second differences of positions, independent of any fit.
 ///

@@ -845,12 +845,12 @@ pub fn fit_likelihood_checked(
     match opts.model {
         LikelihoodModel::Chords => Ok(settled(chords)),
         LikelihoodModel::StateSpace => {
-            super::kalman::fit_state_space(segments, dt, &chords, &Default::default())
+            super::kalman::fit_state_space_refit_at_floor(segments, dt, &chords)
                 .map(caution_without_rotational_noise)
         }
         LikelihoodModel::Auto => {
             if super::kalman::auto_prefers_state_space(segments, dt, &chords) {
-                let ss = super::kalman::fit_state_space(segments, dt, &chords, &Default::default());
+                let ss = super::kalman::fit_state_space_refit_at_floor(segments, dt, &chords);
                 match ss.map(|ss| auto_keeps_state_space(ss, segments, dt, &chords)) {
                     Ok(Some(ss)) => Ok(ss),
                     Ok(None) => {
@@ -868,25 +868,23 @@ pub fn fit_likelihood_checked(
 }
 
 /// Why `auto` reports the chord fit although its noise rule chose the state-space
-/// likelihood: that fit put D_R at its floor, where it is known to fail.
+/// likelihood: that fit put D_R at its floor.
 ///
-/// Measured (BENCHMARKS.md, "Without rotational noise the state-space fit ... fails"):
-/// on tracks without rotational noise at 3-10 % of a frame's step of localisation
-/// noise the state-space fit gave gamma 3 to 5 times too high (lambda far too low)
-/// with alpha and v right, and its intervals missed; the chord HMM stayed within 10 %
-/// in gamma but for the unweaving gait at 10 % (+20 %). The cause is the filter's
-/// collapse of the two sign hypotheses into one Gaussian each frame, whose bias a
-/// near-deterministic heading cannot absorb: with the other parameters at the truth the
-/// filter's likelihood itself peaks at an eighth to a quarter of the true lambda when
-/// D_R = 0 (two tracks) and at the truth when D_R / alpha = 0.1. Not fixed in the
-/// filter yet; this guard stands in for that fix.
-const AUTO_KEPT_CHORDS: &str = "auto: the state-space fit resolved no rotational diffusion (D_R at its floor), where its switching rate is biased low (gamma 3-5 times too high on tracks without rotational noise); the chord-increment fit is reported";
+/// Measured (BENCHMARKS.md, "Without rotational noise"): the plain filter's collapse of
+/// the sign hypotheses biased lambda low there (gamma 3-5 times too high); the fit is
+/// now redone with the hypotheses pruned ([`super::kalman::fit_state_space_refit_at_floor`]),
+/// which gives gamma within -4 to +13 % on 12 tracks at 3-33 % of a step, but its
+/// lambda and gamma intervals cover the truth in only 2-7 of 12 below a tenth of a
+/// step, where the chord fit's cover in 12 of 12 with gamma within 10 %. So below
+/// [`CHORDS_WITHOUT_ROTATION_NOISE_LIMIT`] the chord fit is still reported.
+const AUTO_KEPT_CHORDS: &str = "auto: the state-space fit resolved no rotational diffusion (D_R at its floor), where its lambda and gamma intervals are too narrow (on tracks without rotational noise they covered the truth in 2-7 of 12 below a tenth of a step); the chord-increment fit is reported";
 
 /// Localisation noise (as a share of a frame's step) up to which the chord fit is kept
 /// where the state-space fit resolves no D_R. Measured without rotational noise
 /// (BENCHMARKS.md): at a tenth of a step the chord fit's gamma is +1 / +20 % (the two
 /// gaits), at a third its alpha is -84 / -90 %, so beyond this the state-space fit
-/// (alpha and v right, gamma too high) is reported with its caution instead.
+/// (refitted with the hypotheses pruned: alpha, v and, over 12 tracks, gamma right,
+/// intervals too narrow) is reported with its caution instead.
 const CHORDS_WITHOUT_ROTATION_NOISE_LIMIT: f64 = 0.15;
 
 /// What `auto` reports once its noise rule chose the state-space fit `ss` (per track
@@ -900,7 +898,8 @@ fn auto_keeps_state_space(
     dt: f64,
     chords: &LikelihoodFit,
 ) -> Option<LikelihoodFit> {
-    if ss.rot_noise.is_some() {
+    // A refit with the hypotheses pruned (its note says so) was at the floor too.
+    if ss.rot_noise.is_some() && ss.model_note.is_none() {
         return Some(ss);
     }
     let step = chords.speed * dt;
@@ -911,7 +910,7 @@ fn auto_keeps_state_space(
 
 /// A state-space fit with D_R at its floor carries the caution of [`AUTO_KEPT_CHORDS`].
 fn caution_without_rotational_noise(mut f: LikelihoodFit) -> LikelihoodFit {
-    if f.model == LikelihoodModel::StateSpace && f.rot_noise.is_none() {
+    if f.model == LikelihoodModel::StateSpace && f.rot_noise.is_none() && f.model_note.is_none() {
         f.model_note = Some("state-space fit with D_R at its floor (no rotational diffusion resolved): its switching rate, and so gamma, is unreliable there (gamma 3-5 times too high on tracks without rotational noise); compare --likelihood-model chords".into());
     }
     f
@@ -953,7 +952,7 @@ pub fn fit_pooled(
         || (opts.model == LikelihoodModel::Auto
             && super::kalman::auto_prefers_state_space(&segs, dt, &fit))
     {
-        match super::kalman::fit_state_space(&segs, dt, &fit, &Default::default()) {
+        match super::kalman::fit_state_space_refit_at_floor(&segs, dt, &fit) {
             Ok(ss) if opts.model == LikelihoodModel::StateSpace => {
                 return Ok(caution_without_rotational_noise(ss))
             }
