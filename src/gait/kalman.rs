@@ -48,6 +48,38 @@
 //! non-smooth in the parameters; the IMM likelihood is deterministic and smooth,
 //! which Newton's method and the observed information need.
 //!
+//! ## Filter: merging or pruning (tracks without rotational noise)
+//! Each frame the IMM merges into the dominant sign's Gaussian the branch that
+//! switched away and back (weight about q^2, heading several alpha dt off): moment
+//! matching shifts its heading toward the other sign by weight x distance, always the
+//! same way within a run. With rotational diffusion the heading's own spread absorbs
+//! that; with D_R at its floor it does not, and the plain filter's likelihood peaked at
+//! an eighth of the true lambda (gamma 3-5 times too high; BENCHMARKS.md). A run-length
+//! (fixed-lag) filter that keeps hypotheses apart by the frames since their last
+//! switch, up to K, and merges only older ones (the test module `reduction`; K + 1
+//! times the cost) peaks at the truth at K = 16 (at K = 4 still at half of it at
+//! sigma = step / 3), so the collapse is the defect, and merging late enough is too
+//! dear. [`KalmanOptions::prune_hypotheses`] instead reduces each two-component
+//! mixture by choosing softly between merging and pruning (`reduce`: Runnalls' bound
+//! on the merge's discrimination against the pruning's -ln(1 - w)), and gives the
+//! branch that switches in a frame the spread of the switch's place in it ((alpha
+//! dt)^2 / 3 on the heading; without it the pruned filter loses track at switches when
+//! sigma is small: its likelihood fell 150-500 below the plain one at sigma = step /
+//! 20, erratically in lambda).
+//! Its lambda scan peaks where the run-length filter's does, 16-55 log-units below it
+//! on 120 s tracks (the test). Tried and dropped: GPB2 (merging after the update) alone
+//! peaked at 2 and 1/4 of lambda; the switch's mean heading offset besides its spread
+//! raised the likelihood at a third of a step and lowered it at a twentieth.
+//!
+//! It is not the default: with D_R / alpha = 0.1 the pruned fit, like the run-length
+//! filter at K = 16 (6 tracks each, per track within 3 points of each other), gives
+//! gamma 5-7 points lower than the plain IMM at sigma = step / 3, and the noise floor
+//! then fails (seeds 1-3: gamma down to -16 and -23 %, coverage 245 of 288): the plain
+//! filter's collapse error was offsetting a lambda bias of the model that remains
+//! unexplained. So [`fit_state_space_refit_at_floor`] fits the plain filter and refits
+//! with pruning only where D_R comes out at its floor, which is where the plain
+//! filter is known to fail.
+//!
 //! ## The noise-free limit: a radial model error
 //! The fit used to fail on exactly recorded positions (sigma = 0: alpha +62 %, gamma
 //! -80 %, lambda 10-30 times too high, at D_R / alpha = 0.1, 30 frames/s), and it did
@@ -961,7 +993,7 @@ pub struct KalmanOptions {
     /// Likelihood evaluations all of a fit's profile searches may take together
     /// ([`PROFILE_FIT_BUDGET`] by default).
     pub profile_fit_budget: usize,
-    /// Reduce the sign hypotheses by merging or pruning ([`reduce`]; module doc,
+    /// Reduce the sign hypotheses by merging or pruning (`reduce`; module doc,
     /// "Filter: merging or pruning") and give a switching branch the spread of the
     /// switch's place in the frame, instead of always merging. Off by default: it is
     /// the more accurate likelihood (it follows a run-length filter that keeps the
