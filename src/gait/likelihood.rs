@@ -899,7 +899,9 @@ fn auto_keeps_state_space(
     chords: &LikelihoodFit,
 ) -> Option<LikelihoodFit> {
     // A refit with the hypotheses pruned (its note says so) was at the floor too.
-    if ss.rot_noise.is_some() && ss.model_note.is_none() {
+    if ss.rot_noise.is_some()
+        && ss.model_note.as_deref() != Some(super::kalman::REFIT_AT_FLOOR_NOTE)
+    {
         return Some(ss);
     }
     let step = chords.speed * dt;
@@ -910,7 +912,10 @@ fn auto_keeps_state_space(
 
 /// A state-space fit with D_R at its floor carries the caution of [`AUTO_KEPT_CHORDS`].
 fn caution_without_rotational_noise(mut f: LikelihoodFit) -> LikelihoodFit {
-    if f.model == LikelihoodModel::StateSpace && f.rot_noise.is_none() && f.model_note.is_none() {
+    if f.model == LikelihoodModel::StateSpace
+        && f.rot_noise.is_none()
+        && f.model_note.as_deref() != Some(super::kalman::REFIT_AT_FLOOR_NOTE)
+    {
         f.model_note = Some("state-space fit with D_R at its floor (no rotational diffusion resolved): its switching rate, and so gamma, is unreliable there (gamma 3-5 times too high on tracks without rotational noise); compare --likelihood-model chords".into());
     }
     f
