@@ -387,44 +387,90 @@ struct Data<'a> {
     prune: bool,
 }
 
-/// The IMM log-likelihood of all segments at `par`.
-fn loglik(d: &Data, par: &Params, mut trace: Option<&mut Trace>) -> f64 {
-    let dt = d.dt;
-    let ad = par.alpha * dt;
-    let dr_dt = par.rot * dt;
-    // The chord is shortened by the heading's wander about its mean within the frame
-    // (E int (B - mean B)^2 = D_R dt / 3 over the frame, so cos averages to
-    // 1 - D_R dt / 6), and its length fluctuates by about as much again.
-    let a_len = par.speed
-        * dt
-        * if ad.abs() > 1e-12 {
-            (0.5 * ad).sin() / (0.5 * ad)
-        } else {
-            1.0
+/// One frame of the model at given parameters, shared by the filter and the test-only
+/// run-length filter so both see exactly the same chord, start and noise.
+struct FrameModel {
+    ad: f64,
+    dr_dt: f64,
+    a_len: f64,
+    len_var: f64,
+    half_turn: f64,
+    switch_var: f64,
+    q: f64,
+    r: f64,
+    lon_extra: f64,
+}
+
+impl FrameModel {
+    fn new(d: &Data, par: &Params) -> FrameModel {
+        let dt = d.dt;
+        let ad = par.alpha * dt;
+        let dr_dt = par.rot * dt;
+        // The chord is shortened by the heading's wander about its mean within the frame
+        // (E int (B - mean B)^2 = D_R dt / 3 over the frame, so cos averages to
+        // 1 - D_R dt / 6), and its length fluctuates by about as much again.
+        let a_len = par.speed
+            * dt
+            * if ad.abs() > 1e-12 {
+                (0.5 * ad).sin() / (0.5 * ad)
+            } else {
+                1.0
+            }
+            * (1.0 - dr_dt / 6.0);
+        FrameModel {
+            ad,
+            dr_dt,
+            a_len,
+            len_var: 2.0 * (a_len * dr_dt / 6.0).powi(2),
+            half_turn: 0.5 * ad,
+            // A switch at a uniform place u in the frame, moved to its end, leaves the
+            // frame's end heading off by 2 alpha u: a spread of (alpha dt)^2 / 3 about
+            // its middle.
+            switch_var: if d.prune { ad * ad / 3.0 } else { 0.0 },
+            q: 0.5 * (1.0 - (-2.0 * par.lambda * dt).exp()),
+            r: par.sigma * par.sigma,
+            lon_extra: (RADIAL_MODEL_SD * par.speed * dt).powi(2),
         }
-        * (1.0 - dr_dt / 6.0);
-    let len_var = 2.0 * (a_len * dr_dt / 6.0).powi(2);
-    let half_turn = 0.5 * ad;
-    // A switch at a uniform place u in the frame, moved to its end, leaves the frame's
-    // end heading off by 2 alpha u: a spread of (alpha dt)^2 / 3 about its middle.
-    let switch_var = if d.prune { ad * ad / 3.0 } else { 0.0 };
-    let reduce = if d.prune { reduce } else { mix };
-    let q = 0.5 * (1.0 - (-2.0 * par.lambda * dt).exp());
-    let r = par.sigma * par.sigma;
-    let lon_extra = (RADIAL_MODEL_SD * par.speed * dt).powi(2);
-    let mut total = 0.0;
-    for &(s, k0) in &d.segs {
+    }
+
+    /// The state at frame `k0` of segment `s`: its observed position, and the heading
+    /// of the chord from the first position, with the sd of the chord's two ends'
+    /// localisation plus the turning and diffusion within it.
+    fn start(&self, s: &Segment, k0: usize) -> Gauss {
         let th0 = (s.y[k0] - s.y[0]).atan2(s.x[k0] - s.x[0]);
         let chord = (s.y[k0] - s.y[0]).hypot(s.x[k0] - s.x[0]).max(1e-300);
-        // Heading sd of the chord: localisation of two ends plus the turning within it.
-        let turned = ad * k0 as f64;
-        let pth =
-            2.0 * r / (chord * chord) + turned * turned / 3.0 + 2.0 * par.rot * dt * k0 as f64;
-        // Start at frame k0 with the observed position; heading from the chord.
-        let g0 = Gauss {
+        let turned = self.ad * k0 as f64;
+        let r = self.r;
+        let pth = 2.0 * r / (chord * chord) + turned * turned / 3.0 + 2.0 * self.dr_dt * k0 as f64;
+        Gauss {
             m: [s.x[k0], s.y[k0], th0],
             p: [[r, 0.0, 0.0], [0.0, r, 0.0], [0.0, 0.0, pth.max(1e-6)]],
-        };
+        }
+    }
+
+    /// [`predict`] under sign `s` with this frame's chord.
+    fn predict(&self, g: &Gauss, s: f64) -> Gauss {
+        predict(g, s, self.a_len, self.half_turn, self.dr_dt, self.len_var)
+    }
+
+    /// The observation covariance of a position predicted under sign `s`: the
+    /// localisation noise plus the radial model error along that sign's predicted chord
+    /// direction.
+    fn obs_cov(&self, pr: &Gauss, s: f64) -> [f64; 3] {
+        let (sn, cs) = (pr.m[2] - s * self.half_turn).sin_cos();
+        let (r, l) = (self.r, self.lon_extra);
+        [r + l * cs * cs, l * cs * sn, r + l * sn * sn]
+    }
+}
+
+/// The IMM log-likelihood of all segments at `par`.
+fn loglik(d: &Data, par: &Params, mut trace: Option<&mut Trace>) -> f64 {
+    let fm = FrameModel::new(d, par);
+    let (q, r, switch_var) = (fm.q, fm.r, fm.switch_var);
+    let reduce = if d.prune { reduce } else { mix };
+    let mut total = 0.0;
+    for &(s, k0) in &d.segs {
+        let g0 = fm.start(s, k0);
         let mut g = [g0, g0];
         let mut mu = [0.5, 0.5];
         let mut probs = Vec::new();
@@ -452,25 +498,13 @@ fn loglik(d: &Data, par: &Params, mut trace: Option<&mut Trace>) -> f64 {
                 &g[1],
                 (q * mu[0] / c[1].max(1e-300)).clamp(0.0, 1.0),
             );
-            let pr = [
-                predict(&m0, 1.0, a_len, half_turn, dr_dt, len_var),
-                predict(&m1, -1.0, a_len, half_turn, dr_dt, len_var),
-            ];
+            let pr = [fm.predict(&m0, 1.0), fm.predict(&m1, -1.0)];
             let z = [s.x[i], s.y[i]];
             if let Some(t) = trace.as_deref_mut() {
                 t.pit.push(cross_pit(&pr, c, z, r));
             }
-            // The radial model error lies along each sign's predicted chord direction.
-            let rr = |g: &Gauss, s: f64| {
-                let (sn, cs) = (g.m[2] - s * half_turn).sin_cos();
-                [
-                    r + lon_extra * cs * cs,
-                    lon_extra * cs * sn,
-                    r + lon_extra * sn * sn,
-                ]
-            };
-            let (u0, l0) = update(&pr[0], z, rr(&pr[0], 1.0));
-            let (u1, l1) = update(&pr[1], z, rr(&pr[1], -1.0));
+            let (u0, l0) = update(&pr[0], z, fm.obs_cov(&pr[0], 1.0));
+            let (u1, l1) = update(&pr[1], z, fm.obs_cov(&pr[1], -1.0));
             let lm = l0.max(l1);
             let w0 = c[0] * (l0 - lm).exp();
             let w1 = c[1] * (l1 - lm).exp();
@@ -2410,29 +2444,13 @@ mod reduction {
     /// The run-length filter's log-likelihood; the model as in [`loglik`] (start,
     /// chord, radial model error and switch spread the same).
     fn run_length_loglik(d: &Data, par: &Params, k: usize) -> f64 {
-        let dt = d.dt;
-        let ad = par.alpha * dt;
-        let dr_dt = par.rot * dt;
-        let a_len = par.speed * dt * (0.5 * ad).sin() / (0.5 * ad) * (1.0 - dr_dt / 6.0);
-        let len_var = 2.0 * (a_len * dr_dt / 6.0).powi(2);
-        let half_turn = 0.5 * ad;
-        let switch_var = if d.prune { ad * ad / 3.0 } else { 0.0 };
-        let q = 0.5 * (1.0 - (-2.0 * par.lambda * dt).exp());
-        let r = par.sigma * par.sigma;
-        let lon_extra = (RADIAL_MODEL_SD * par.speed * dt).powi(2);
+        let fm = FrameModel::new(d, par);
+        let (q, switch_var) = (fm.q, fm.switch_var);
         let na = k + 1;
         let sg = [1.0, -1.0];
         let mut total = 0.0;
         for &(s, k0) in &d.segs {
-            let th0 = (s.y[k0] - s.y[0]).atan2(s.x[k0] - s.x[0]);
-            let chord = (s.y[k0] - s.y[0]).hypot(s.x[k0] - s.x[0]).max(1e-300);
-            let turned = ad * k0 as f64;
-            let pth =
-                2.0 * r / (chord * chord) + turned * turned / 3.0 + 2.0 * par.rot * dt * k0 as f64;
-            let g0 = Gauss {
-                m: [s.x[k0], s.y[k0], th0],
-                p: [[r, 0.0, 0.0], [0.0, r, 0.0], [0.0, 0.0, pth.max(1e-6)]],
-            };
+            let g0 = fm.start(s, k0);
             // Both signs start as old hypotheses (age k), as the filter's two Gaussians.
             let mut g = vec![g0; 2 * na];
             let mut w = vec![0.0; 2 * na];
@@ -2468,14 +2486,8 @@ mod reduction {
                 for sp in 0..2 {
                     for a in 0..na {
                         let j = sp * na + a;
-                        let pr = predict(&ng[j], sg[sp], a_len, half_turn, dr_dt, len_var);
-                        let (sn, cs) = (pr.m[2] - sg[sp] * half_turn).sin_cos();
-                        let rr = [
-                            r + lon_extra * cs * cs,
-                            lon_extra * cs * sn,
-                            r + lon_extra * sn * sn,
-                        ];
-                        (ng[j], ls[j]) = update(&pr, z, rr);
+                        let pr = fm.predict(&ng[j], sg[sp]);
+                        (ng[j], ls[j]) = update(&pr, z, fm.obs_cov(&pr, sg[sp]));
                     }
                 }
                 let lm = ls.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
