@@ -100,3 +100,44 @@ fn a_state_space_fit_with_rotational_noise_carries_no_caution() {
         assert_eq!(auto.model_note, None);
     }
 }
+
+/// `synth-tracks --alpha 2 --lambda 0.468 --speed 1 --pos-noise 0.0111 --fps 30
+/// --duration 120 --count 3 --seed 5`, track 0: the pruned refit stops off its maximum
+/// and its gamma profile came out as narrow as alpha's (log-width 0.0007, lambda's
+/// 0.70), an interval that missed the truth by 50 %. gamma's interval must be at
+/// least as wide as the gap between lambda's and alpha's allows, or be left out with
+/// a note.
+#[test]
+fn gamma_interval_is_no_narrower_than_alpha_and_lambda_allow() {
+    let dt = 1.0 / 30.0;
+    let p = SynthParams {
+        alpha: 2.0,
+        lambda: 0.468,
+        speed: 1.0,
+        rot_noise: 0.0,
+        trans_noise: 0.0,
+        pos_noise: 0.0111,
+        fps: 30.0,
+        duration: 120.0,
+    };
+    let t = simulate_tracks(&p, 1, 5).remove(0);
+    let seg = [Segment {
+        start_frame: 0,
+        x: t.x,
+        y: t.y,
+    }];
+    let f = fit_likelihood_checked(&seg, dt, &opts(LikelihoodModel::StateSpace)).unwrap();
+    let w = |c: Option<(f64, f64)>| c.map(|c| (c.1 / c.0).ln());
+    let (wa, wl) = (w(f.alpha_ci).unwrap(), w(f.lambda_ci).unwrap());
+    assert!(
+        wl > 100.0 * wa,
+        "alpha {wa}, lambda {wl}: not the case described"
+    );
+    match w(f.gamma_ci) {
+        Some(wg) => assert!(wg > 0.5 * (wl - wa), "gamma {wg}, lambda {wl}, alpha {wa}"),
+        None => {
+            let note = f.intervals.note.as_deref().unwrap_or("");
+            assert!(note.contains("no gamma interval"), "{note}");
+        }
+    }
+}

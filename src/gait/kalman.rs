@@ -826,6 +826,26 @@ impl Target {
     }
 }
 
+/// Whether gamma's interval is narrower than alpha's and lambda's allow. ln gamma = ln
+/// alpha - ln lambda - ln 2 pi, and the sd of a difference is at least the difference
+/// of the sds (Cauchy-Schwarz), so gamma's log-width cannot be much below the gap
+/// between lambda's and alpha's. A profile narrower than that did not maximise over
+/// the other parameters: seen on a fit stopped off its maximum with D_R at its floor
+/// (gamma's profile as narrow as alpha's, 0.0007 on the log scale, with lambda's
+/// 0.70; `tests/gait_no_rotation.rs`). Half the gap is the limit, so that a profile's
+/// asymmetry alone cannot trip it.
+fn gamma_interval_contradicts(
+    alpha: Option<(f64, f64)>,
+    lambda: Option<(f64, f64)>,
+    gamma: Option<(f64, f64)>,
+) -> bool {
+    let w = |c: (f64, f64)| (c.1 / c.0).ln();
+    match (alpha, lambda, gamma) {
+        (Some(a), Some(l), Some(g)) => w(g) < 0.5 * (w(l) - w(a)).abs(),
+        _ => false,
+    }
+}
+
 /// Likelihood evaluations the profile searches may spend: per end and for the whole
 /// fit ([`KalmanOptions`]).
 #[derive(Debug, Clone, Copy)]
@@ -1392,6 +1412,10 @@ pub fn fit_state_space(
                     "the profile met a log-likelihood {:.2} above the fit's: the fit may not be at the maximum",
                     l_best - ll
                 ));
+            }
+            if gamma_interval_contradicts(alpha_ci, lambda_ci, gamma_ci) {
+                gamma_ci = None;
+                notes.push("no gamma interval: its profile came out narrower than alpha's and lambda's intervals allow (ln gamma = ln alpha - ln lambda), so the profile's maximisation over the other parameters failed".into());
             }
             if alpha_ci.is_none() || lambda_ci.is_none() || gamma_ci.is_none() {
                 method = IntervalMethod::None;
