@@ -4,7 +4,9 @@
 //! rotational noise"). Its estimates are then right but its lambda and gamma intervals
 //! too narrow, so below 0.15 of a step `auto` keeps the chord fit and says why, and a
 //! state-space fit at the D_R floor carries a caution.
-use tanglekit::gait::likelihood::{fit_likelihood_checked, LikelihoodModel, LikelihoodOptions};
+use tanglekit::gait::likelihood::{
+    fit_likelihood_checked, fit_pooled, LikelihoodModel, LikelihoodOptions,
+};
 use tanglekit::gait::synth::{simulate_tracks, SynthParams};
 use tanglekit::gait::tracks::Segment;
 
@@ -140,4 +142,44 @@ fn gamma_interval_is_no_narrower_than_alpha_and_lambda_allow() {
             assert!(note.contains("no gamma interval"), "{note}");
         }
     }
+}
+
+/// The pooled fit takes the same decision as the per-track one where the pooled
+/// state-space fit resolves no D_R (`likelihood::fit_pooled`'s own branch of the auto
+/// rule): below 0.15 of a step `auto` keeps the pooled chord fit and says why; an
+/// explicit state-space pool is the refit with the sign hypotheses pruned, alpha right.
+#[test]
+fn a_pool_without_rotational_noise_takes_the_per_track_decision() {
+    let dt = 1.0 / 30.0;
+    let p = SynthParams {
+        alpha: 2.0,
+        lambda: tanglekit::numbers::switching_rate(2.0, 0.68),
+        speed: 1.0,
+        rot_noise: 0.0,
+        trans_noise: 0.0,
+        pos_noise: 0.1 / 30.0,
+        fps: 30.0,
+        duration: 60.0,
+    };
+    let segs: Vec<[Segment; 1]> = simulate_tracks(&p, 2, 2)
+        .into_iter()
+        .map(|t| {
+            [Segment {
+                start_frame: 0,
+                x: t.x,
+                y: t.y,
+            }]
+        })
+        .collect();
+    let refs: Vec<&[Segment]> = segs.iter().map(|s| &s[..]).collect();
+    let auto = fit_pooled(&refs, dt, &opts(LikelihoodModel::Auto)).unwrap();
+    assert_eq!(auto.model, LikelihoodModel::Chords);
+    let note = auto.model_note.as_deref().unwrap_or("");
+    assert!(note.starts_with("auto:"), "{note}");
+    let ss = fit_pooled(&refs, dt, &opts(LikelihoodModel::StateSpace)).unwrap();
+    assert_eq!(ss.model, LikelihoodModel::StateSpace);
+    let note = ss.model_note.as_deref().unwrap_or("");
+    assert!(note.contains("pruned"), "{note}");
+    assert!((ss.alpha / 2.0 - 1.0).abs() < 0.05, "alpha {}", ss.alpha);
+    assert!((ss.speed - 1.0).abs() < 0.01, "v {}", ss.speed);
 }
