@@ -22,7 +22,12 @@ fn tracks(rot_noise: f64, frac: f64, count: usize) -> Vec<[Segment; 1]> {
         fps,
         duration: 120.0,
     };
-    simulate_tracks(&p, count, 1)
+    draw(&p, count, 1)
+}
+
+/// `count` tracks of `p` from `seed`, each as one segment.
+fn draw(p: &SynthParams, count: usize, seed: u64) -> Vec<[Segment; 1]> {
+    simulate_tracks(p, count, seed)
         .into_iter()
         .map(|t| {
             [Segment {
@@ -122,12 +127,7 @@ fn gamma_interval_is_no_narrower_than_alpha_and_lambda_allow() {
         fps: 30.0,
         duration: 120.0,
     };
-    let t = simulate_tracks(&p, 1, 5).remove(0);
-    let seg = [Segment {
-        start_frame: 0,
-        x: t.x,
-        y: t.y,
-    }];
+    let seg = draw(&p, 1, 5).remove(0);
     let f = fit_likelihood_checked(&seg, dt, &opts(LikelihoodModel::StateSpace)).unwrap();
     let w = |c: Option<(f64, f64)>| c.map(|c| (c.1 / c.0).ln());
     let (wa, wl) = (w(f.alpha_ci).unwrap(), w(f.lambda_ci).unwrap());
@@ -161,16 +161,7 @@ fn a_pool_without_rotational_noise_takes_the_per_track_decision() {
         fps: 30.0,
         duration: 60.0,
     };
-    let segs: Vec<[Segment; 1]> = simulate_tracks(&p, 2, 2)
-        .into_iter()
-        .map(|t| {
-            [Segment {
-                start_frame: 0,
-                x: t.x,
-                y: t.y,
-            }]
-        })
-        .collect();
+    let segs = draw(&p, 2, 2);
     let refs: Vec<&[Segment]> = segs.iter().map(|s| &s[..]).collect();
     let auto = fit_pooled(&refs, dt, &opts(LikelihoodModel::Auto)).unwrap();
     assert_eq!(auto.model, LikelihoodModel::Chords);
