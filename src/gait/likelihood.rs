@@ -850,8 +850,7 @@ pub fn fit_likelihood_checked(
         }
         LikelihoodModel::Auto => {
             if super::kalman::auto_prefers_state_space(segments, dt, &chords) {
-                let ss = super::kalman::fit_state_space_refit_at_floor(segments, dt, &chords);
-                match ss.map(|ss| auto_keeps_state_space(ss, segments, dt, &chords)) {
+                match auto_state_space(segments, dt, &chords) {
                     Ok(Some(ss)) => Ok(ss),
                     Ok(None) => {
                         let mut f = settled(chords);
@@ -887,25 +886,36 @@ const AUTO_KEPT_CHORDS: &str = "auto: the state-space fit resolved no rotational
 /// intervals too narrow) is reported with its caution instead.
 const CHORDS_WITHOUT_ROTATION_NOISE_LIMIT: f64 = 0.15;
 
-/// What `auto` reports once its noise rule chose the state-space fit `ss` (per track
-/// and pooled alike): `ss` itself where it resolved D_R; where D_R sits at its floor,
-/// `None` (the chord fit, with [`AUTO_KEPT_CHORDS`]) while the positions' noise
-/// estimate is below [`CHORDS_WITHOUT_ROTATION_NOISE_LIMIT`] of the chord fit's frame
-/// step, else `ss` with its caution.
-fn auto_keeps_state_space(
-    ss: LikelihoodFit,
+/// What `auto` reports once its noise rule chose the state-space likelihood (per track
+/// and pooled alike): the plain state-space fit where it resolves D_R; where D_R sits
+/// at its floor, `None` (the chord fit, with [`AUTO_KEPT_CHORDS`]) while the positions'
+/// noise estimate is below [`CHORDS_WITHOUT_ROTATION_NOISE_LIMIT`] of the chord fit's
+/// frame step, else the pruned refit of
+/// [`super::kalman::fit_state_space_refit_at_floor`] with its caution.
+///
+/// The noise is checked before any fit because the refit (seconds a track, a pooled
+/// fit's several) would be thrown away below the limit: there only the plain fit runs,
+/// to learn whether D_R is resolved. An error is the plain fit's (the caller then falls
+/// back to the chord fit).
+fn auto_state_space(
     segments: &[Segment],
     dt: f64,
     chords: &LikelihoodFit,
-) -> Option<LikelihoodFit> {
-    // A refit with the hypotheses pruned (its note says so) was at the floor too.
-    if ss.rot_noise.is_some() && !super::kalman::is_refit_at_floor(&ss) {
-        return Some(ss);
-    }
+) -> std::result::Result<Option<LikelihoodFit>, LikelihoodFailure> {
     let step = chords.speed * dt;
     let chords_hold = super::kalman::localisation_noise_estimate(segments)
         .is_some_and(|s| step > 0.0 && s < CHORDS_WITHOUT_ROTATION_NOISE_LIMIT * step);
-    (!chords_hold).then(|| caution_without_rotational_noise(ss))
+    if chords_hold {
+        let plain = super::kalman::fit_state_space(
+            segments,
+            dt,
+            chords,
+            &super::kalman::KalmanOptions::default(),
+        )?;
+        return Ok(plain.rot_noise.is_some().then_some(plain));
+    }
+    super::kalman::fit_state_space_refit_at_floor(segments, dt, chords)
+        .map(|ss| Some(caution_without_rotational_noise(ss)))
 }
 
 /// A state-space fit with D_R at its floor carries the caution of [`AUTO_KEPT_CHORDS`].
@@ -956,19 +966,16 @@ pub fn fit_pooled(
     // The chord HMM over the pool runs once: it is the start of a state-space fit, the
     // input of the auto rule and the pooled chord fit itself.
     let (mut fit, tau2) = fit_chords_var(&segs, dt, opts)?;
-    if opts.model == LikelihoodModel::StateSpace
-        || (opts.model == LikelihoodModel::Auto
-            && super::kalman::auto_prefers_state_space(&segs, dt, &fit))
+    if opts.model == LikelihoodModel::StateSpace {
+        return super::kalman::fit_state_space_refit_at_floor(&segs, dt, &fit)
+            .map(caution_without_rotational_noise);
+    }
+    if opts.model == LikelihoodModel::Auto
+        && super::kalman::auto_prefers_state_space(&segs, dt, &fit)
     {
-        match super::kalman::fit_state_space_refit_at_floor(&segs, dt, &fit) {
-            Ok(ss) if opts.model == LikelihoodModel::StateSpace => {
-                return Ok(caution_without_rotational_noise(ss))
-            }
-            Ok(ss) => match auto_keeps_state_space(ss, &segs, dt, &fit) {
-                Some(ss) => return Ok(ss),
-                None => fit.model_note = Some(AUTO_KEPT_CHORDS.into()),
-            },
-            Err(e) if opts.model == LikelihoodModel::StateSpace => return Err(e),
+        match auto_state_space(&segs, dt, &fit) {
+            Ok(Some(ss)) => return Ok(ss),
+            Ok(None) => fit.model_note = Some(AUTO_KEPT_CHORDS.into()),
             Err(_) => {}
         }
     }
