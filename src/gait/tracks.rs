@@ -377,6 +377,56 @@ fn delimiter_name(d: u8) -> &'static str {
     }
 }
 
+/// The reader past the header, the header's names and the separator ([`open_csv`]).
+type OpenedCsv<'a> = (csv::Reader<&'a [u8]>, Vec<String>, u8);
+
+/// A spots CSV opened at its first line: the reader (past the header), the header's
+/// names (trimmed, byte-order mark removed, case kept) and the separator sniffed from
+/// it. The spots parser and the `--group-by` column reader open a file alike, so a
+/// file one of them reads the other reads the same way.
+fn open_csv<'a>(bytes: &'a [u8], path: &Path) -> Result<OpenedCsv<'a>> {
+    let delim = sniff_delimiter(bytes);
+    let mut rdr = csv::ReaderBuilder::new()
+        .has_headers(false)
+        .flexible(true)
+        .delimiter(delim)
+        .from_reader(bytes);
+    let mut rec = csv::ByteRecord::new();
+    if !rdr
+        .read_byte_record(&mut rec)
+        .map_err(|e| csv_error(path, delim, 1, e))?
+    {
+        return Err(Error::bad_input(
+            path,
+            "line 1",
+            "the file is empty",
+            "export the spots table again",
+        ));
+    }
+    let header = rec
+        .iter()
+        .map(|f| {
+            String::from_utf8_lossy(f)
+                .trim()
+                .trim_start_matches('\u{feff}')
+                .to_string()
+        })
+        .collect();
+    Ok((rdr, header, delim))
+}
+
+/// A CSV reader's error at its line in the file, for a reader started at
+/// `first_line` (1 for the whole file, later for a chunk).
+fn csv_error(path: &Path, delim: u8, first_line: usize, e: csv::Error) -> Error {
+    let line = first_line + e.position().map(|p| p.line() as usize).unwrap_or(1) - 1;
+    Error::bad_input(
+        path,
+        format!("line {line}"),
+        format!("unreadable CSV ({}-separated): {e}", delimiter_name(delim)),
+        "check the file is a comma-, semicolon- or tab-separated export",
+    )
+}
+
 /// The column names (lower case) a spots CSV is read by, in the order track, x, y,
 /// time, frame: TrackMate's (recognised by `TRACK_ID`) and the plain layout's.
 const TRACKMATE_COLUMNS: [&[&str]; 5] = [
@@ -407,41 +457,12 @@ pub fn is_read_column(name: &str) -> bool {
 /// Parse a CSV of spots. TrackMate exports are recognised by a `TRACK_ID` column;
 /// otherwise the columns `track`, `t`, `x`, `y` (optionally `frame`) are required.
 pub fn parse_tracks_csv(bytes: &[u8], path: &Path, opts: &ReadOptions) -> Result<TrackSet> {
-    let delim = sniff_delimiter(bytes);
+    let (mut rdr, header, delim) = open_csv(bytes, path)?;
+    let header: Vec<String> = header.iter().map(|h| h.to_ascii_lowercase()).collect();
+    let mut rec = csv::ByteRecord::new();
+    let read_err = |e: csv::Error| csv_error(path, delim, 1, e);
     let decimal_comma = delim != b',';
     let num = |f: &[u8]| parse_field(f, decimal_comma);
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .delimiter(delim)
-        .from_reader(bytes);
-    let mut rec = csv::ByteRecord::new();
-    let read_err = |e: csv::Error| {
-        let line = e.position().map(|p| p.line()).unwrap_or(0);
-        Error::bad_input(
-            path,
-            format!("line {line}"),
-            format!("unreadable CSV ({}-separated): {e}", delimiter_name(delim)),
-            "check the file is a comma-, semicolon- or tab-separated export",
-        )
-    };
-    if !rdr.read_byte_record(&mut rec).map_err(read_err)? {
-        return Err(Error::bad_input(
-            path,
-            "line 1",
-            "the file is empty",
-            "export the spots table again",
-        ));
-    }
-    let header: Vec<String> = rec
-        .iter()
-        .map(|f| {
-            String::from_utf8_lossy(f)
-                .trim()
-                .trim_start_matches('\u{feff}')
-                .to_ascii_lowercase()
-        })
-        .collect();
     let col = |names: &[&str]| {
         names
             .iter()
@@ -669,18 +690,7 @@ fn parse_chunk(bytes: &[u8], first_line: usize, c: &Cols, path: &Path) -> Result
         match rdr.read_byte_record(&mut rec) {
             Ok(true) => {}
             Ok(false) => break,
-            Err(e) => {
-                let l = first_line + e.position().map(|p| p.line() as usize).unwrap_or(1) - 1;
-                return Err(Error::bad_input(
-                    path,
-                    format!("line {l}"),
-                    format!(
-                        "unreadable CSV ({}-separated): {e}",
-                        delimiter_name(c.delimiter)
-                    ),
-                    "check the file is a comma-, semicolon- or tab-separated export",
-                ));
-            }
+            Err(e) => return Err(csv_error(path, c.delimiter, first_line, e)),
         }
         let this_line = line;
         line += 1;
@@ -1001,39 +1011,9 @@ pub fn read_group_column(path: &Path, column: &str) -> Result<BTreeMap<i64, Stri
             "give several XML files with --group-by file (one group a file), or export the spots as CSV with the column",
         ));
     }
-    let delim = sniff_delimiter(&bytes);
-    let mut rdr = csv::ReaderBuilder::new()
-        .has_headers(false)
-        .flexible(true)
-        .delimiter(delim)
-        .from_reader(bytes.as_slice());
+    let (mut rdr, header, delim) = open_csv(&bytes, path)?;
     let mut rec = csv::ByteRecord::new();
-    let unreadable = |e: csv::Error| {
-        let line = e.position().map(|p| p.line()).unwrap_or(0);
-        Error::bad_input(
-            path,
-            format!("line {line}"),
-            format!("unreadable CSV: {e}"),
-            "check the file is a comma-, semicolon- or tab-separated export",
-        )
-    };
-    if !rdr.read_byte_record(&mut rec).map_err(unreadable)? {
-        return Err(Error::bad_input(
-            path,
-            "line 1",
-            "the file is empty",
-            "export the spots table again",
-        ));
-    }
-    let header: Vec<String> = rec
-        .iter()
-        .map(|f| {
-            String::from_utf8_lossy(f)
-                .trim()
-                .trim_start_matches('\u{feff}')
-                .to_string()
-        })
-        .collect();
+    let unreadable = |e: csv::Error| csv_error(path, delim, 1, e);
     let find = |n: &str| header.iter().position(|h| h.eq_ignore_ascii_case(n));
     let c_group = find(column).ok_or_else(|| {
         Error::bad_input(
