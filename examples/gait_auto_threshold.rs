@@ -125,6 +125,19 @@ fn main() {
                         );
                     }
                 }
+                // v's bias is a few 1e-4 (BENCHMARKS.md), below the table's rounding.
+                if !r[2].is_empty() {
+                    let n = r[2].len() as f64;
+                    let mean = r[2].iter().sum::<f64>() / n;
+                    let var =
+                        r[2].iter().map(|e| (e - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+                    eprintln!(
+                        "{} gamma {gamma} sigma {frac:.2}: v error mean {mean:+.2e} (se {:.1e}), sd {:.1e}",
+                        model.name(),
+                        (var / n).sqrt(),
+                        var.sqrt()
+                    );
+                }
                 let m = |v: &Vec<f64>| {
                     gait::median(v).map_or("-".to_string(), |x| format!("{:+.1} %", x * 100.0))
                 };
