@@ -113,6 +113,25 @@
 //! tracks; +8 % on the filter's own model at sigma = step / 3 without the floor, not
 //! re-measured with it) is not explained.
 //!
+//! An exact alternative, measured but not the default
+//! ([`KalmanOptions::exact_frame_update`], 2026-12-17): given the chord direction phi
+//! a frame is linear-Gaussian (the position before it and the heading after it are
+//! jointly Gaussian with phi, the chord A u(phi) is fixed, the observation adds the
+//! localisation noise and the chord length's spread along u(phi)), so p(z) and the
+//! posterior are a one-dimensional integral over phi of Kalman updates;
+//! `chord_update` does it by 7-point Gauss-Hermite about the mode of phi's posterior
+//! (a fixed `MODE_ITER` Gauss-Newton steps, so the likelihood stays smooth) and
+//! moment-matches the nodes' posteriors; it matches importance sampling of one frame
+//! (test `chord_update_matches_importance_sampling`). At sigma = step / 3 with pruning
+//! it confirms the radial model error as the cause of the floor point's biases: sigma
+//! -0.2 to -0.8 % (was -10 to -11 %), gamma -12.7 to +0.9 % (the pruned filter was
+//! -23 to -5 %), coverage 263 of 288 over seeds 1-3 (245 pruned, 257 plain before),
+//! v at 480 s +5e-4 (was -8.4e-4; its intervals cover 9-10 of 12, were 4-7). But on
+//! noise-free tracks of the own model (the test below) it fits fast switching: alpha
+//! +114 %, lambda x 106 (not diagnosed: a quadrature centred or scaled wrongly when
+//! phi's posterior is ~1e-3 rad wide is the first suspect), and it costs about 5.6
+//! times the Gaussian update. BENCHMARKS.md has the tables.
+//!
 //! ## Fit
 //! (ln alpha, ln lambda, ln v, ln D_R, ln sigma) maximise the filter's log-likelihood,
 //! summed over a track's segments (pooled fits sum over tracks), by damped Newton
@@ -313,6 +332,167 @@ fn update(g: &Gauss, z: [f64; 2], r: [f64; 3]) -> (Gauss, f64) {
     (out, ll)
 }
 
+/// Gauss-Hermite abscissae (non-negative half) and weights of the 7-point rule for the
+/// weight exp(-t^2), for `chord_update`'s integral over the chord direction.
+const GH_T: [f64; 4] = [
+    0.0,
+    0.816_287_882_858_964_7,
+    1.673_551_628_767_471_4,
+    2.651_961_356_835_233_5,
+];
+const GH_W: [f64; 4] = [
+    0.810_264_617_556_807_3,
+    0.425_607_252_610_127_8,
+    0.054_515_582_819_127_03,
+    0.000_971_781_245_099_519_2,
+];
+
+/// Gauss-Newton iterations for the mode of the chord direction's posterior (fixed, so
+/// that the likelihood stays smooth in the parameters; each contracts the error by
+/// about |1 - |z - x| / A|, so six leave under 1e-3 of its width at a third of a
+/// step and machine precision without noise).
+const MODE_ITER: usize = 6;
+
+/// One frame's prediction and update together under sign `s`, for the state `g` before
+/// the frame (module doc, "The noise-free limit", and
+/// [`KalmanOptions::exact_frame_update`]): given the chord direction phi
+/// the frame is linear-Gaussian, so the predictive density of the position `z` and the
+/// posterior are a one-dimensional integral over phi, done by 7-point Gauss-Hermite
+/// about the mode of phi's posterior. Returns the posterior Gaussian (moment-matched
+/// over the nodes) and ln p(z).
+#[allow(clippy::too_many_arguments)]
+fn chord_update(
+    g: &Gauss,
+    s: f64,
+    z: [f64; 2],
+    a: f64,
+    half_turn: f64,
+    dr_dt: f64,
+    len_var: f64,
+    r: f64,
+) -> (Gauss, f64) {
+    let p = &g.p;
+    let mphi = g.m[2] + s * half_turn;
+    let pphi = (p[2][2] + 2.0 * dr_dt / 3.0).max(1e-300);
+    // (x, y, theta') given phi: mean m0 + k (phi - mphi), covariance cc.
+    let c = [p[0][2], p[1][2], p[2][2] + dr_dt];
+    let k = [c[0] / pphi, c[1] / pphi, c[2] / pphi];
+    let m0 = [g.m[0], g.m[1], g.m[2] + 2.0 * s * half_turn];
+    let mut cc = [[0.0; 3]; 3];
+    for i in 0..2 {
+        for j in 0..2 {
+            cc[i][j] = p[i][j] - c[i] * c[j] / pphi;
+        }
+        // p_i2 - p_i2 (p22 + D_R dt) / pphi, without the cancellation.
+        cc[i][2] = -p[i][2] * dr_dt / (3.0 * pphi);
+        cc[2][i] = cc[i][2];
+    }
+    // p22 + 2 D_R dt - (p22 + D_R dt)^2 / pphi, likewise.
+    cc[2][2] = (2.0 * p[2][2] * dr_dt + dr_dt * dr_dt) / (3.0 * pphi);
+    // The position's covariance given phi, plus localisation noise and the chord
+    // length's spread along phi.
+    let s_of = |sn: f64, cs: f64| {
+        [
+            cc[0][0] + r + len_var * cs * cs,
+            cc[0][1] + len_var * cs * sn,
+            cc[1][1] + r + len_var * sn * sn,
+        ]
+    };
+    let inv2 = |sm: [f64; 3]| {
+        let det = (sm[0] * sm[2] - sm[1] * sm[1]).max(1e-300);
+        ([sm[2] / det, -sm[1] / det, sm[0] / det], det)
+    };
+    // Mode of phi's posterior by Gauss-Newton, the covariance held at the mean chord.
+    let (sn0, cs0) = mphi.sin_cos();
+    let (si, _) = inv2(s_of(sn0, cs0));
+    let quad = |u: [f64; 2], v: [f64; 2]| {
+        u[0] * (si[0] * v[0] + si[1] * v[1]) + u[1] * (si[1] * v[0] + si[2] * v[1])
+    };
+    let gn = |d: f64| {
+        let (sn, cs) = (mphi + d).sin_cos();
+        let e = [
+            z[0] - m0[0] - k[0] * d - a * cs,
+            z[1] - m0[1] - k[1] * d - a * sn,
+        ];
+        // de/dd = -j
+        let j = [k[0] - a * sn, k[1] + a * cs];
+        (d / pphi - quad(j, e), 1.0 / pphi + quad(j, j))
+    };
+    let mut d = 0.0;
+    for _ in 0..MODE_ITER {
+        let (grad, h) = gn(d);
+        d = (d - grad / h).clamp(-std::f64::consts::PI, std::f64::consts::PI);
+    }
+    let width = std::f64::consts::SQRT_2 / gn(d).1.sqrt();
+    let ln_tau = std::f64::consts::TAU.ln();
+    let mut lw = [0.0; 7];
+    let mut mean = [[0.0; 3]; 7];
+    let mut cov = [[[0.0; 3]; 3]; 7];
+    for n in 0..7 {
+        let (t, w) = match n {
+            0..=2 => (-GH_T[3 - n], GH_W[3 - n]),
+            _ => (GH_T[n - 3], GH_W[n - 3]),
+        };
+        let dn = d + width * t;
+        let (sn, cs) = (mphi + dn).sin_cos();
+        let mc = [m0[0] + k[0] * dn, m0[1] + k[1] * dn, m0[2] + k[2] * dn];
+        let (i, det) = inv2(s_of(sn, cs));
+        let nu = [z[0] - mc[0] - a * cs, z[1] - mc[1] - a * sn];
+        let maha = nu[0] * (i[0] * nu[0] + i[1] * nu[1]) + nu[1] * (i[1] * nu[0] + i[2] * nu[1]);
+        let prior = -0.5 * dn * dn / pphi - 0.5 * (ln_tau + pphi.ln());
+        lw[n] = w.ln() + t * t + prior - ln_tau - 0.5 * det.ln() - 0.5 * maha;
+        // Kalman update of (x', y', theta') given phi (the chord added to the position,
+        // its length's spread to the position's covariance).
+        let mut pc = cc;
+        pc[0][0] += len_var * cs * cs;
+        pc[0][1] += len_var * cs * sn;
+        pc[1][0] = pc[0][1];
+        pc[1][1] += len_var * sn * sn;
+        let mp = [mc[0] + a * cs, mc[1] + a * sn, mc[2]];
+        for row in 0..3 {
+            let k0 = pc[row][0] * i[0] + pc[row][1] * i[1];
+            let k1 = pc[row][0] * i[1] + pc[row][1] * i[2];
+            mean[n][row] = mp[row] + k0 * nu[0] + k1 * nu[1];
+            for col in 0..3 {
+                cov[n][row][col] = pc[row][col] - (k0 * pc[0][col] + k1 * pc[1][col]);
+            }
+        }
+    }
+    let lmax = lw.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    let wsum: f64 = lw.iter().map(|l| (l - lmax).exp()).sum();
+    let ll = width.ln() + lmax + wsum.ln();
+    let mut out = Gauss {
+        m: [0.0; 3],
+        p: [[0.0; 3]; 3],
+    };
+    let om = lw.map(|l| (l - lmax).exp() / wsum);
+    for n in 0..7 {
+        for row in 0..3 {
+            out.m[row] += om[n] * mean[n][row];
+        }
+    }
+    for n in 0..7 {
+        let dm = [
+            mean[n][0] - out.m[0],
+            mean[n][1] - out.m[1],
+            mean[n][2] - out.m[2],
+        ];
+        for row in 0..3 {
+            for col in 0..3 {
+                out.p[row][col] += om[n] * (cov[n][row][col] + dm[row] * dm[col]);
+            }
+        }
+    }
+    for row in 0..3 {
+        for col in 0..row {
+            let v = 0.5 * (out.p[row][col] + out.p[col][row]);
+            out.p[row][col] = v;
+            out.p[col][row] = v;
+        }
+    }
+    (out, ll)
+}
+
 /// Moment-matched mixture of two Gaussians with weights w (summing to 1).
 fn mix(a: &Gauss, b: &Gauss, wa: f64) -> Gauss {
     let wb = 1.0 - wa;
@@ -385,6 +565,8 @@ struct Data<'a> {
     n_obs: usize,
     /// [`KalmanOptions::prune_hypotheses`].
     prune: bool,
+    /// [`KalmanOptions::exact_frame_update`].
+    exact: bool,
 }
 
 /// One frame of the model at given parameters, shared by the filter and the test-only
@@ -399,6 +581,7 @@ struct FrameModel {
     q: f64,
     r: f64,
     lon_extra: f64,
+    exact: bool,
 }
 
 impl FrameModel {
@@ -430,6 +613,7 @@ impl FrameModel {
             q: 0.5 * (1.0 - (-2.0 * par.lambda * dt).exp()),
             r: par.sigma * par.sigma,
             lon_extra: (RADIAL_MODEL_SD * par.speed * dt).powi(2),
+            exact: d.exact,
         }
     }
 
@@ -451,6 +635,27 @@ impl FrameModel {
     /// [`predict`] under sign `s` with this frame's chord.
     fn predict(&self, g: &Gauss, s: f64) -> Gauss {
         predict(g, s, self.a_len, self.half_turn, self.dr_dt, self.len_var)
+    }
+
+    /// The frame's prediction and update under sign `s` by the position `z`: the
+    /// Gaussian one with the radial model error, or `chord_update`
+    /// ([`KalmanOptions::exact_frame_update`]).
+    fn step(&self, g: &Gauss, s: f64, z: [f64; 2]) -> (Gauss, f64) {
+        if self.exact {
+            chord_update(
+                g,
+                s,
+                z,
+                self.a_len,
+                self.half_turn,
+                self.dr_dt,
+                self.len_var,
+                self.r,
+            )
+        } else {
+            let pr = self.predict(g, s);
+            update(&pr, z, self.obs_cov(&pr, s))
+        }
     }
 
     /// The observation covariance of a position predicted under sign `s`: the
@@ -498,13 +703,13 @@ fn loglik(d: &Data, par: &Params, mut trace: Option<&mut Trace>) -> f64 {
                 &g[1],
                 (q * mu[0] / c[1].max(1e-300)).clamp(0.0, 1.0),
             );
-            let pr = [fm.predict(&m0, 1.0), fm.predict(&m1, -1.0)];
             let z = [s.x[i], s.y[i]];
             if let Some(t) = trace.as_deref_mut() {
+                let pr = [fm.predict(&m0, 1.0), fm.predict(&m1, -1.0)];
                 t.pit.push(cross_pit(&pr, c, z, r));
             }
-            let (u0, l0) = update(&pr[0], z, fm.obs_cov(&pr[0], 1.0));
-            let (u1, l1) = update(&pr[1], z, fm.obs_cov(&pr[1], -1.0));
+            let (u0, l0) = fm.step(&m0, 1.0, z);
+            let (u1, l1) = fm.step(&m1, -1.0, z);
             let lm = l0.max(l1);
             let w0 = c[0] * (l0 - lm).exp();
             let w1 = c[1] * (l1 - lm).exp();
@@ -1067,6 +1272,15 @@ pub struct KalmanOptions {
     /// it lowers gamma by 5-7 points at sigma = step / 3 and the noise floor then
     /// fails (BENCHMARKS.md).
     pub prune_hypotheses: bool,
+    /// Predict and update each frame exactly in the chord direction (`chord_update`:
+    /// given the chord direction the frame is linear-Gaussian, integrated over it by
+    /// Gauss-Hermite) instead of the Gaussian update with the radial model error.
+    /// Off by default and not wired into fit-gait: at sigma = step / 3 it removes
+    /// sigma's -10 % bias and, with pruning, meets the noise floor on seeds 1-3 (263 of
+    /// 288), but on noise-free tracks of this module's own model it fits fast
+    /// switching (alpha +114 %, lambda x 106; BENCHMARKS.md), and it costs about 5.6
+    /// times the Gaussian update.
+    pub exact_frame_update: bool,
 }
 
 impl Default for KalmanOptions {
@@ -1078,6 +1292,7 @@ impl Default for KalmanOptions {
             profile_fit_budget: PROFILE_FIT_BUDGET,
             no_turning_restart: true,
             prune_hypotheses: false,
+            exact_frame_update: false,
         }
     }
 }
@@ -1120,6 +1335,7 @@ fn prepare<'a>(
             dt,
             n_obs,
             prune: false,
+            exact: false,
         },
         lo,
     ))
@@ -1145,6 +1361,7 @@ pub fn fit_state_space(
     let frames: usize = segments.iter().map(|s| s.len()).sum();
     let (mut data, lo) = prepare(segments, dt, start)?;
     data.prune = opts.prune_hypotheses;
+    data.exact = opts.exact_frame_update;
     let step0 = (start.speed * dt).max(1e-300);
     let sigma0 = start.pos_noise.max(0.02 * step0);
     let f = |p: &Vec5| objective(&data, &lo, p);
@@ -1895,6 +2112,90 @@ mod tests {
             }
         }
     }
+    /// The frame's update against importance sampling of the same frame (the prior
+    /// state, the chord's direction and length drawn as in the module doc, weighted by
+    /// the localisation noise's density at the observed position): ln p(z) and the
+    /// posterior mean and covariance, at a third and a tenth of a step of noise and with
+    /// the position off the predicted chord by a third of a radian.
+    #[test]
+    fn chord_update_matches_importance_sampling() {
+        use rand::SeedableRng;
+        use rand_distr::{Distribution, StandardNormal};
+        let g = Gauss {
+            m: [0.3, -0.2, 0.7],
+            p: [
+                [0.002, 0.0005, 0.004],
+                [0.0005, 0.003, -0.003],
+                [0.004, -0.003, 0.12],
+            ],
+        };
+        let (a, ht, drdt, len_var) = (0.5, 0.04, 0.01, 1e-4);
+        let l = nalgebra::Matrix3::from_fn(|i, j| g.p[i][j])
+            .cholesky()
+            .unwrap()
+            .l();
+        for (frac, off) in [(1.0 / 3.0, 0.0), (0.1, 0.35), (0.1, -0.2)] {
+            let r: f64 = (frac * a) * (frac * a);
+            let phi_z = g.m[2] + ht + off;
+            let z = [g.m[0] + a * phi_z.cos() + 0.01, g.m[1] + a * phi_z.sin()];
+            let (post, ll) = chord_update(&g, 1.0, z, a, ht, drdt, len_var, r);
+            let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(5);
+            let n = 400_000;
+            let (mut sw, mut sw2) = (0.0, 0.0);
+            let mut sum = [0.0; 3];
+            let mut sq = [[0.0; 3]; 3];
+            for _ in 0..n {
+                let e = nalgebra::Vector3::from_fn(|_, _| StandardNormal.sample(&mut rng));
+                let x = nalgebra::Vector3::from(g.m) + l * e;
+                let e1: f64 = StandardNormal.sample(&mut rng);
+                let e2: f64 = StandardNormal.sample(&mut rng);
+                let e3: f64 = StandardNormal.sample(&mut rng);
+                let w1 = (2.0 * drdt / 3.0).sqrt() * e1;
+                let phi = x[2] + ht + w1;
+                let len = a + len_var.sqrt() * e3;
+                let out = [
+                    x[0] + len * phi.cos(),
+                    x[1] + len * phi.sin(),
+                    x[2] + 2.0 * ht + 1.5 * w1 + (0.5 * drdt).sqrt() * e2,
+                ];
+                let d2 = (z[0] - out[0]).powi(2) + (z[1] - out[1]).powi(2);
+                let w = (-0.5 * d2 / r).exp() / (std::f64::consts::TAU * r);
+                sw += w;
+                sw2 += w * w;
+                for i in 0..3 {
+                    sum[i] += w * out[i];
+                    for j in 0..3 {
+                        sq[i][j] += w * out[i] * out[j];
+                    }
+                }
+            }
+            let ess = sw * sw / sw2;
+            let ll_mc = (sw / n as f64).ln();
+            assert!(ess > 2000.0, "effective samples {ess}");
+            assert!(
+                (ll - ll_mc).abs() < 4.0 / ess.sqrt(),
+                "ln p(z) {ll} vs {ll_mc} (sigma {frac}, off {off})"
+            );
+            for i in 0..3 {
+                let mi = sum[i] / sw;
+                let sd = post.p[i][i].sqrt();
+                assert!(
+                    (mi - post.m[i]).abs() < 0.05 * sd,
+                    "mean {i}: {mi} vs {} (sd {sd}, sigma {frac}, off {off})",
+                    post.m[i]
+                );
+                for j in 0..3 {
+                    let cij = sq[i][j] / sw - mi * sum[j] / sw;
+                    let scale = (post.p[i][i] * post.p[j][j]).sqrt();
+                    assert!(
+                        (cij - post.p[i][j]).abs() < 0.05 * scale,
+                        "cov {i}{j}: {cij} vs {} (sigma {frac}, off {off})",
+                        post.p[i][j]
+                    );
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -2510,8 +2811,7 @@ mod reduction {
                 for sp in 0..2 {
                     for a in 0..na {
                         let j = sp * na + a;
-                        let pr = fm.predict(&ng[j], sg[sp]);
-                        (ng[j], ls[j]) = update(&pr, z, fm.obs_cov(&pr, sg[sp]));
+                        (ng[j], ls[j]) = fm.step(&ng[j], sg[sp], z);
                     }
                 }
                 let lm = ls.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
@@ -2562,6 +2862,7 @@ mod reduction {
             dt,
             n_obs: 0,
             prune: true,
+            exact: false,
         };
         let mut imm = [0.0; 4];
         let mut rl = [0.0; 4];
@@ -2613,6 +2914,7 @@ mod reduction {
             dt: 1.0 / fps,
             n_obs: 0,
             prune: false,
+            exact: false,
         };
         let par = Params {
             alpha,
