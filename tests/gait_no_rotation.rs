@@ -1,9 +1,12 @@
 //! Tracks without rotational noise under localisation noise: the state-space
 //! likelihood resolves no D_R there and is refitted with the sign hypotheses pruned
 //! (the plain filter's gamma was 3-5 times too high; BENCHMARKS.md, "Without
-//! rotational noise"). Its estimates are then right but its lambda and gamma intervals
-//! too narrow, so below 0.15 of a step `auto` keeps the chord fit and says why, and a
-//! state-space fit at the D_R floor carries a caution.
+//! rotational noise"). Its alpha and v are then right, but its lambda is off-centre and
+//! scatters twice as far as its variance says, so it reports no lambda or gamma
+//! interval (BENCHMARKS.md, "No lambda or gamma interval at the D_R floor"); below 0.15
+//! of a step `auto` keeps the chord fit and says why, and a state-space fit at the D_R
+//! floor carries a caution.
+use tanglekit::gait::kalman::IntervalMethod;
 use tanglekit::gait::likelihood::{
     fit_likelihood_checked, fit_pooled, LikelihoodModel, LikelihoodOptions,
 };
@@ -86,6 +89,15 @@ fn at_heavy_noise_auto_reports_the_pruned_state_space_fit() {
         let note = auto.model_note.as_deref().unwrap_or("");
         assert!(note.contains("D_R at its floor"), "{note}");
         assert!(note.contains("pruned"), "{note}");
+        // No lambda or gamma interval, and the interval note says why; alpha's and
+        // v's stay (they covered 34 and 35 of 36 at gamma 0.68).
+        assert_eq!((auto.lambda_ci, auto.gamma_ci), (None, None));
+        assert_eq!(auto.intervals.method, IntervalMethod::None);
+        let why = auto.intervals.note.as_deref().unwrap_or("");
+        assert!(why.contains("no lambda or gamma interval"), "{why}");
+        let (lo, hi) = auto.alpha_ci.expect("alpha interval");
+        assert!(lo < auto.alpha && auto.alpha < hi && hi / lo < 1.01);
+        assert!(auto.speed_ci.is_some());
         gammas.push(auto.gamma / 0.68 - 1.0);
     }
     gammas.sort_by(f64::total_cmp);
@@ -111,11 +123,11 @@ fn a_state_space_fit_with_rotational_noise_carries_no_caution() {
 /// `synth-tracks --alpha 2 --lambda 0.468 --speed 1 --pos-noise 0.0111 --fps 30
 /// --duration 120 --count 3 --seed 5`, track 0: the pruned refit stops off its maximum
 /// and its gamma profile came out as narrow as alpha's (log-width 0.0007, lambda's
-/// 0.70), an interval that missed the truth by 50 %. gamma's interval must be at
-/// least as wide as the gap between lambda's and alpha's allows, or be left out with
-/// a note.
+/// 0.70), an interval that missed the truth by 50 %. The refit now gives no lambda or
+/// gamma interval at all (its lambda intervals covered 21 of 36 such tracks), so
+/// neither can contradict alpha's; alpha's own interval stays and is the narrow one.
 #[test]
-fn gamma_interval_is_no_narrower_than_alpha_and_lambda_allow() {
+fn the_refit_at_the_floor_gives_no_lambda_or_gamma_interval() {
     let dt = 1.0 / 30.0;
     let p = SynthParams {
         alpha: 2.0,
@@ -129,19 +141,12 @@ fn gamma_interval_is_no_narrower_than_alpha_and_lambda_allow() {
     };
     let seg = draw(&p, 1, 5).remove(0);
     let f = fit_likelihood_checked(&seg, dt, &opts(LikelihoodModel::StateSpace)).unwrap();
-    let w = |c: Option<(f64, f64)>| c.map(|c| (c.1 / c.0).ln());
-    let (wa, wl) = (w(f.alpha_ci).unwrap(), w(f.lambda_ci).unwrap());
-    assert!(
-        wl > 100.0 * wa,
-        "alpha {wa}, lambda {wl}: not the case described"
-    );
-    match w(f.gamma_ci) {
-        Some(wg) => assert!(wg > 0.5 * (wl - wa), "gamma {wg}, lambda {wl}, alpha {wa}"),
-        None => {
-            let note = f.intervals.note.as_deref().unwrap_or("");
-            assert!(note.contains("no gamma interval"), "{note}");
-        }
-    }
+    assert!(f.model_note.as_deref().unwrap_or("").contains("pruned"));
+    assert_eq!((f.lambda_ci, f.gamma_ci), (None, None));
+    let note = f.intervals.note.as_deref().unwrap_or("");
+    assert!(note.contains("no lambda or gamma interval"), "{note}");
+    let (lo, hi) = f.alpha_ci.expect("alpha interval");
+    assert!((hi / lo).ln() < 0.01, "alpha [{lo}, {hi}]");
 }
 
 /// The pooled fit takes the same decision as the per-track one where the pooled

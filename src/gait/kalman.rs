@@ -173,6 +173,18 @@
 //! [`Intervals`] records which method gave them, why any is missing, and the
 //! evaluations the profiles took.
 //!
+//! The refit with the sign hypotheses pruned, where D_R sits at its floor
+//! ([`fit_state_space_refit_at_floor`]), reports no lambda or gamma interval: there
+//! the likelihood's own lambda is off-centre and scatters twice as far as either
+//! variance says, which neither a longer score window (HAC_LAG up to 960 frames)
+//! nor the profile likelihood (over D_R >= its floor or with D_R held) corrected
+//! (that function's doc; BENCHMARKS.md). With D_R held at the floor the information
+//! of the others is the right one in principle: at a boundary, the estimate's
+//! conditional law where D_R lands on it is that of the fit with D_R fixed (the
+//! projection of the unconstrained normal limit); measured, freeing D_R in the
+//! profile moved twice the drop at the true lambda by more than 0.8 on 2 of 71 tracks
+//! and its coverage by one (19 against 18 of 35 at gamma 0.68, 29 of 36 at 0.36).
+//!
 //! ## Accuracy (BENCHMARKS.md, "localisation noise")
 //! At 30 frames/s, D_R / alpha = 0.1, 12 tracks of 120 s and sigma from 0 to a third
 //! of a frame's step: alpha -0.4 to +4.8 %, gamma -6 to -12 %, v within 0.1 %, sigma
@@ -1615,6 +1627,19 @@ pub const AUTO_NOISE_STEP_FRACTION: f64 = 0.05;
 /// pruning the same tracks (D_R = 0, sigma 3-33 % of a step) give gamma within a few
 /// per cent (BENCHMARKS.md). Where D_R is resolved the plain fit stays, since the noise
 /// floor's gamma is measured on it (the pruned fit is 5-7 points lower there).
+///
+/// The refit gives no lambda or gamma interval ([`REFIT_AT_FLOOR_INTERVAL_NOTE`]):
+/// measured over 3 seeds x 12 tracks a gait at a third of a step (BENCHMARKS.md, "No
+/// lambda or gamma interval at the D_R floor"), its ln lambda errors sat off-centre
+/// (-0.21 at gamma 0.68, 1.4 of its se) and scattered twice as far as the wider of the
+/// information and sandwich variances says (sd 0.32 against an rms se of 0.155), so
+/// the intervals covered 21 of 36 (gamma 0.36: 27 of 36). Neither a wider score
+/// window nor the profile likelihood repairs that: the sandwich's rms se moved by at
+/// most 0.006 with Bartlett windows of 30 to 960 frames (coverage 19-23 of 35), and
+/// twice the profile drop at the true lambda exceeded 3.84 on 16 of 35 tracks (7 of
+/// 36 at gamma 0.36), with D_R free above its floor or held at it alike. So the error
+/// is the pruned likelihood's own (its approximation, the radial model error), not
+/// an interval's arithmetic; alpha's and v's intervals are kept.
 pub fn fit_state_space_refit_at_floor(
     segments: &[Segment],
     dt: f64,
@@ -1635,6 +1660,13 @@ pub fn fit_state_space_refit_at_floor(
                 Some(n) => format!("{n}; {REFIT_AT_FLOOR_NOTE}"),
                 None => REFIT_AT_FLOOR_NOTE.into(),
             });
+            f.lambda_ci = None;
+            f.gamma_ci = None;
+            f.intervals.method = IntervalMethod::None;
+            f.intervals.note = Some(match f.intervals.note.take() {
+                Some(n) => format!("{REFIT_AT_FLOOR_INTERVAL_NOTE}; {n}"),
+                None => REFIT_AT_FLOOR_INTERVAL_NOTE.into(),
+            });
             f
         }
         Err(_) => plain,
@@ -1650,7 +1682,11 @@ pub fn is_refit_at_floor(f: &LikelihoodFit) -> bool {
 }
 
 /// The `model_note` of a fit from [`fit_state_space_refit_at_floor`]'s pruned refit.
-pub const REFIT_AT_FLOOR_NOTE: &str = "state-space fit with D_R at its floor (no rotational diffusion resolved), refitted with the sign hypotheses pruned: its lambda and gamma intervals are too narrow there (on tracks without rotational noise at a third of a step they covered the truth in 7 of 12; estimates within a few per cent over 12 tracks); compare --likelihood-model chords";
+pub const REFIT_AT_FLOOR_NOTE: &str = "state-space fit with D_R at its floor (no rotational diffusion resolved), refitted with the sign hypotheses pruned: no lambda or gamma interval, and lambda may be low (on tracks without rotational noise at a third of a step, gamma 0.68: median gamma +22 % over 36 tracks, per-track scatter about +-30 %; gamma 0.36: +2 %); compare --likelihood-model chords";
+
+/// `intervals.note` of [`fit_state_space_refit_at_floor`]'s pruned refit: why it has
+/// no lambda or gamma interval (measured; that function's doc).
+pub const REFIT_AT_FLOOR_INTERVAL_NOTE: &str = "no lambda or gamma interval with D_R at its floor: the pruned likelihood's lambda is biased there and scatters about twice as far as its information or sandwich variance says (intervals covered the truth in 21 of 36 tracks without rotational noise at a third of a step)";
 
 /// Localisation noise sigma (sd per coordinate, in the positions' unit) from the
 /// autocovariance of the second differences of positions, independent of any fit.
