@@ -155,7 +155,10 @@
 //! point), falls 3.84 below the maximum; found by outward steps, then regula falsi
 //! on the signed root of the drop, each end searched to a factor e^6 of the estimate
 //! and otherwise reported unbounded (no interval, and `intervals.note` says which
-//! end). gamma's profile holds ln alpha - ln lambda. On the noise-floor tracks the
+//! end). gamma's profile holds ln alpha - ln lambda; each of its points starts from
+//! the better of its neighbour's maximiser and that point with alpha held (lambda
+//! moved by the step), since a track can pin alpha hundreds of times more tightly
+//! than lambda and Newton stalled on that ridge (`profile_point`). On the noise-floor tracks the
 //! information failed only where Newton had stopped short of the maximum (a saddle
 //! or ridge: 10 of 216 fits at sigma >= 0.1 step, the fit reporting convergence):
 //! the first profile points then lie far above the fit (540 log-likelihood units on
@@ -897,7 +900,21 @@ fn profile_point(
     q[k] = t;
     let mut pinned = [false; NP];
     pinned[k] = true;
-    let l0 = g(&q);
+    let mut l0 = g(&q);
+    if target == Target::LogGamma {
+        // Moving t with ln lambda held moves alpha, which a track pins far more
+        // tightly (0.02 % on the D_R floor tracks, against lambda's 13 %); from there
+        // Newton stalled on the ridge (twice the drop at the true gamma 370-28 000
+        // after one iteration, where lambda's own profile gave 0-20). Holding alpha
+        // (moving ln lambda by the step instead) starts on the ridge.
+        let mut qa = *warm;
+        qa[k] = t;
+        qa[1] = warm[0] + warm[1] - t;
+        let la = g(&qa);
+        if la > l0 || !l0.is_finite() && la.is_finite() {
+            (q, l0) = (qa, la);
+        }
+    }
     let (q, l, _, _) = maximise(&g, q, l0, lo, &pinned, PROFILE_POINT_ITER, h);
     (q, l)
 }
@@ -2162,6 +2179,71 @@ mod profile {
         ] {
             let (a, b) = ci.expect("an interval after the restart");
             assert!(a < est && est < b);
+        }
+    }
+
+    /// gamma's profile point is a maximum over the other parameters: on a track without
+    /// rotational noise (alpha pinned to 0.02 %), its log-likelihood is at least that
+    /// of the point with alpha and everything else held at the fit and lambda moved to
+    /// give the pinned gamma (a feasible point, so a lower bound). From the plain warm
+    /// start (ln lambda held, alpha moved) Newton stalled thousands below it.
+    #[test]
+    fn gamma_profile_points_lie_above_the_alpha_held_point() {
+        let dt = 1.0 / 30.0;
+        let p = SynthParams {
+            alpha: 2.0,
+            lambda: crate::numbers::switching_rate(2.0, 0.68),
+            speed: 1.0,
+            rot_noise: 0.0,
+            trans_noise: 0.0,
+            pos_noise: 1.0 / 90.0,
+            fps: 30.0,
+            duration: 60.0,
+        };
+        let t = simulate_tracks(&p, 1, 2).swap_remove(0);
+        let segs = vec![Segment {
+            start_frame: 0,
+            x: t.x,
+            y: t.y,
+        }];
+        let start = chords(&segs);
+        let opts = KalmanOptions {
+            prune_hypotheses: true,
+            ..Default::default()
+        };
+        let fit = fit_state_space(&segs, dt, &start, &opts).unwrap();
+        let (mut data, lo) = prepare(&segs, dt, &start).unwrap();
+        data.prune = true;
+        let f = |p: &Vec5| objective(&data, &lo, p);
+        let p_hat = Vec5::from([
+            fit.alpha.ln(),
+            fit.lambda.ln(),
+            fit.speed.ln(),
+            fit.rot_noise.unwrap_or(lo[3].exp()).ln().max(lo[3]),
+            fit.pos_noise.ln(),
+        ]);
+        let l_hat = f(&p_hat);
+        let q_hat = Target::LogGamma.q_of(&p_hat);
+        for d in [-0.3, 0.3] {
+            let t = q_hat[0] + d;
+            let (_, l) = profile_point(&f, &lo, Target::LogGamma, t, &q_hat, 2e-3);
+            let mut held = p_hat;
+            held[1] = p_hat[0] - t;
+            let l_held = f(&held);
+            // What the profile point was before it tried the alpha-held start.
+            let g = |q: &Vec5| f(&Target::LogGamma.p_of(q));
+            let mut q0 = q_hat;
+            q0[0] = t;
+            let mut pinned = [false; NP];
+            pinned[0] = true;
+            let (_, l_plain, _, _) =
+                maximise(&g, q0, g(&q0), &lo, &pinned, PROFILE_POINT_ITER, 2e-3);
+            eprintln!("shift {d}: max {l_hat:.2}, alpha held {l_held:.2}, profile {l:.2}, from the ln-lambda-held start {l_plain:.2}");
+            assert!(l_held < l_hat, "{l_held} {l_hat}");
+            assert!(
+                l >= l_held - 1e-6,
+                "shift {d}: profile {l}, alpha held {l_held}, max {l_hat}"
+            );
         }
     }
 
