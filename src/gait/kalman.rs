@@ -1652,7 +1652,7 @@ pub const AUTO_NOISE_STEP_FRACTION: f64 = 0.05;
 /// information and sandwich variances says (sd 0.32 against an rms se of 0.155), so
 /// the intervals covered 21 of 36 (gamma 0.36: 27 of 36). Neither a wider score
 /// window nor the profile likelihood repairs that: the sandwich's rms se moved by at
-/// most 0.006 with Bartlett windows of 30 to 960 frames (coverage 19-23 of 35), and
+/// most 0.009 with Bartlett windows of 30 to 960 frames (coverage 19-23 of 35), and
 /// twice the profile drop at the true lambda exceeded 3.84 on 16 of 35 tracks (7 of
 /// 36 at gamma 0.36), with D_R free above its floor or held at it alike. So the error
 /// is the pruned likelihood's own (its approximation, the radial model error), not
