@@ -174,7 +174,10 @@
 //! point), falls 3.84 below the maximum; found by outward steps, then regula falsi
 //! on the signed root of the drop, each end searched to a factor e^6 of the estimate
 //! and otherwise reported unbounded (no interval, and `intervals.note` says which
-//! end). gamma's profile holds ln alpha - ln lambda. On the noise-floor tracks the
+//! end). gamma's profile holds ln alpha - ln lambda; each of its points starts from
+//! the better of its neighbour's maximiser and that point with alpha held (lambda
+//! moved by the step), since a track can pin alpha hundreds of times more tightly
+//! than lambda and Newton stalled on that ridge (`profile_point`). On the noise-floor tracks the
 //! information failed only where Newton had stopped short of the maximum (a saddle
 //! or ridge: 10 of 216 fits at sigma >= 0.1 step, the fit reporting convergence):
 //! the first profile points then lie far above the fit (540 log-likelihood units on
@@ -191,6 +194,18 @@
 //! with a note saying which budget ran out.
 //! [`Intervals`] records which method gave them, why any is missing, and the
 //! evaluations the profiles took.
+//!
+//! The refit with the sign hypotheses pruned, where D_R sits at its floor
+//! ([`fit_state_space_refit_at_floor`]), reports no lambda or gamma interval: there
+//! the likelihood's own lambda is off-centre and scatters twice as far as either
+//! variance says, which neither a longer score window (HAC_LAG up to 960 frames)
+//! nor the profile likelihood (over D_R >= its floor or with D_R held) corrected
+//! (that function's doc; BENCHMARKS.md). With D_R held at the floor the information
+//! of the others is the right one in principle: at a boundary, the estimate's
+//! conditional law where D_R lands on it is that of the fit with D_R fixed (the
+//! projection of the unconstrained normal limit); measured, freeing D_R in the
+//! profile moved twice the drop at the true lambda by more than 0.8 on 2 of 71 tracks
+//! and its coverage by one (19 against 18 of 35 at gamma 0.68, 29 of 36 at 0.36).
 //!
 //! ## Accuracy (BENCHMARKS.md, "localisation noise")
 //! At 30 frames/s, D_R / alpha = 0.1, 12 tracks of 120 s and sigma from 0 to a third
@@ -1090,7 +1105,21 @@ fn profile_point(
     q[k] = t;
     let mut pinned = [false; NP];
     pinned[k] = true;
-    let l0 = g(&q);
+    let mut l0 = g(&q);
+    if target == Target::LogGamma {
+        // Moving t with ln lambda held moves alpha, which a track pins far more
+        // tightly (0.02 % on the D_R floor tracks, against lambda's 13 %); from there
+        // Newton stalled on the ridge (twice the drop at the true gamma 370-28 000
+        // after one iteration, where lambda's own profile gave 0-20). Holding alpha
+        // (moving ln lambda by the step instead) starts on the ridge.
+        let mut qa = *warm;
+        qa[k] = t;
+        qa[1] = warm[0] + warm[1] - t;
+        let la = g(&qa);
+        if la > l0 || !l0.is_finite() && la.is_finite() {
+            (q, l0) = (qa, la);
+        }
+    }
     let (q, l, _, _) = maximise(&g, q, l0, lo, &pinned, PROFILE_POINT_ITER, h);
     (q, l)
 }
@@ -1832,6 +1861,19 @@ pub const AUTO_NOISE_STEP_FRACTION: f64 = 0.05;
 /// pruning the same tracks (D_R = 0, sigma 3-33 % of a step) give gamma within a few
 /// per cent (BENCHMARKS.md). Where D_R is resolved the plain fit stays, since the noise
 /// floor's gamma is measured on it (the pruned fit is 5-7 points lower there).
+///
+/// The refit gives no lambda or gamma interval ([`REFIT_AT_FLOOR_INTERVAL_NOTE`]):
+/// measured over 3 seeds x 12 tracks a gait at a third of a step (BENCHMARKS.md, "No
+/// lambda or gamma interval at the D_R floor"), its ln lambda errors sat off-centre
+/// (-0.21 at gamma 0.68, 1.4 of its se) and scattered twice as far as the wider of the
+/// information and sandwich variances says (sd 0.32 against an rms se of 0.155), so
+/// the intervals covered 21 of 36 (gamma 0.36: 27 of 36). Neither a wider score
+/// window nor the profile likelihood repairs that: the sandwich's rms se moved by at
+/// most 0.009 with Bartlett windows of 30 to 960 frames (coverage 19-23 of 35), and
+/// twice the profile drop at the true lambda exceeded 3.84 on 16 of 35 tracks (7 of
+/// 36 at gamma 0.36), with D_R free above its floor or held at it alike. So the error
+/// is the pruned likelihood's own (its approximation, the radial model error), not
+/// an interval's arithmetic; alpha's and v's intervals are kept.
 pub fn fit_state_space_refit_at_floor(
     segments: &[Segment],
     dt: f64,
@@ -1852,6 +1894,13 @@ pub fn fit_state_space_refit_at_floor(
                 Some(n) => format!("{n}; {REFIT_AT_FLOOR_NOTE}"),
                 None => REFIT_AT_FLOOR_NOTE.into(),
             });
+            f.lambda_ci = None;
+            f.gamma_ci = None;
+            f.intervals.method = IntervalMethod::None;
+            f.intervals.note = Some(match f.intervals.note.take() {
+                Some(n) => format!("{REFIT_AT_FLOOR_INTERVAL_NOTE}; {n}"),
+                None => REFIT_AT_FLOOR_INTERVAL_NOTE.into(),
+            });
             f
         }
         Err(_) => plain,
@@ -1867,7 +1916,11 @@ pub fn is_refit_at_floor(f: &LikelihoodFit) -> bool {
 }
 
 /// The `model_note` of a fit from [`fit_state_space_refit_at_floor`]'s pruned refit.
-pub const REFIT_AT_FLOOR_NOTE: &str = "state-space fit with D_R at its floor (no rotational diffusion resolved), refitted with the sign hypotheses pruned: its lambda and gamma intervals are too narrow there (on tracks without rotational noise at a third of a step they covered the truth in 7 of 12; estimates within a few per cent over 12 tracks); compare --likelihood-model chords";
+pub const REFIT_AT_FLOOR_NOTE: &str = "state-space fit with D_R at its floor (no rotational diffusion resolved), refitted with the sign hypotheses pruned: no lambda or gamma interval, and lambda may be low (on tracks without rotational noise at a third of a step, gamma 0.68: median gamma +22 % over 36 tracks, per-track scatter about +-30 %; gamma 0.36: +2 %); compare --likelihood-model chords";
+
+/// `intervals.note` of [`fit_state_space_refit_at_floor`]'s pruned refit: why it has
+/// no lambda or gamma interval (measured; that function's doc).
+pub const REFIT_AT_FLOOR_INTERVAL_NOTE: &str = "no lambda or gamma interval with D_R at its floor: the pruned likelihood's lambda is biased there and scatters about twice as far as its information or sandwich variance says (intervals covered the truth in 21 of 36 tracks without rotational noise at a third of a step)";
 
 /// Localisation noise sigma (sd per coordinate, in the positions' unit) from the
 /// autocovariance of the second differences of positions, independent of any fit.
@@ -2427,6 +2480,71 @@ mod profile {
         ] {
             let (a, b) = ci.expect("an interval after the restart");
             assert!(a < est && est < b);
+        }
+    }
+
+    /// gamma's profile point is a maximum over the other parameters: on a track without
+    /// rotational noise (alpha pinned to 0.02 %), its log-likelihood is at least that
+    /// of the point with alpha and everything else held at the fit and lambda moved to
+    /// give the pinned gamma (a feasible point, so a lower bound). From the plain warm
+    /// start (ln lambda held, alpha moved) Newton stalled thousands below it.
+    #[test]
+    fn gamma_profile_points_lie_above_the_alpha_held_point() {
+        let dt = 1.0 / 30.0;
+        let p = SynthParams {
+            alpha: 2.0,
+            lambda: crate::numbers::switching_rate(2.0, 0.68),
+            speed: 1.0,
+            rot_noise: 0.0,
+            trans_noise: 0.0,
+            pos_noise: 1.0 / 90.0,
+            fps: 30.0,
+            duration: 60.0,
+        };
+        let t = simulate_tracks(&p, 1, 2).swap_remove(0);
+        let segs = vec![Segment {
+            start_frame: 0,
+            x: t.x,
+            y: t.y,
+        }];
+        let start = chords(&segs);
+        let opts = KalmanOptions {
+            prune_hypotheses: true,
+            ..Default::default()
+        };
+        let fit = fit_state_space(&segs, dt, &start, &opts).unwrap();
+        let (mut data, lo) = prepare(&segs, dt, &start).unwrap();
+        data.prune = true;
+        let f = |p: &Vec5| objective(&data, &lo, p);
+        let p_hat = Vec5::from([
+            fit.alpha.ln(),
+            fit.lambda.ln(),
+            fit.speed.ln(),
+            fit.rot_noise.unwrap_or(lo[3].exp()).ln().max(lo[3]),
+            fit.pos_noise.ln(),
+        ]);
+        let l_hat = f(&p_hat);
+        let q_hat = Target::LogGamma.q_of(&p_hat);
+        for d in [-0.3, 0.3] {
+            let t = q_hat[0] + d;
+            let (_, l) = profile_point(&f, &lo, Target::LogGamma, t, &q_hat, 2e-3);
+            let mut held = p_hat;
+            held[1] = p_hat[0] - t;
+            let l_held = f(&held);
+            // What the profile point was before it tried the alpha-held start.
+            let g = |q: &Vec5| f(&Target::LogGamma.p_of(q));
+            let mut q0 = q_hat;
+            q0[0] = t;
+            let mut pinned = [false; NP];
+            pinned[0] = true;
+            let (_, l_plain, _, _) =
+                maximise(&g, q0, g(&q0), &lo, &pinned, PROFILE_POINT_ITER, 2e-3);
+            eprintln!("shift {d}: max {l_hat:.2}, alpha held {l_held:.2}, profile {l:.2}, from the ln-lambda-held start {l_plain:.2}");
+            assert!(l_held < l_hat, "{l_held} {l_hat}");
+            assert!(
+                l >= l_held - 1e-6,
+                "shift {d}: profile {l}, alpha held {l_held}, max {l_hat}"
+            );
         }
     }
 
