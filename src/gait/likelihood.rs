@@ -872,18 +872,19 @@ pub fn fit_likelihood_checked(
 /// Measured (BENCHMARKS.md, "Without rotational noise"): the plain filter's collapse of
 /// the sign hypotheses biased lambda low there (gamma 3-5 times too high); the fit is
 /// now redone with the hypotheses pruned ([`super::kalman::fit_state_space_refit_at_floor`]),
-/// which gives gamma within -4 to +13 % on 12 tracks at 3-33 % of a step, but its
-/// lambda and gamma intervals cover the truth in only 2-7 of 12 below a tenth of a
-/// step, where the chord fit's cover in 12 of 12 with gamma within 10 %. So below
-/// [`CHORDS_WITHOUT_ROTATION_NOISE_LIMIT`] the chord fit is still reported.
-const AUTO_KEPT_CHORDS: &str = "auto: the state-space fit resolved no rotational diffusion (D_R at its floor), where its lambda and gamma intervals are too narrow (on tracks without rotational noise they covered the truth in 2-7 of 12 below a tenth of a step); the chord-increment fit is reported";
+/// but that refit's lambda is itself biased and scatters twice as far as its variance
+/// says, so it reports no lambda or gamma interval (over 36 tracks a gait its intervals
+/// had covered 16-31 of 36 at 5-10 % of a step; gamma +14 / +26 % at gamma 0.68), where
+/// the chord fit's cover in 12 of 12 with gamma within 10 % (+19.6 % for gamma 0.36 at a
+/// tenth). So below [`CHORDS_WITHOUT_ROTATION_NOISE_LIMIT`] the chord fit is reported.
+const AUTO_KEPT_CHORDS: &str = "auto: the state-space fit resolved no rotational diffusion (D_R at its floor), where its refit has no lambda or gamma interval and its lambda may be biased; the chord-increment fit is reported";
 
 /// Localisation noise (as a share of a frame's step) up to which the chord fit is kept
 /// where the state-space fit resolves no D_R. Measured without rotational noise
 /// (BENCHMARKS.md): at a tenth of a step the chord fit's gamma is +1 / +20 % (the two
 /// gaits), at a third its alpha is -84 / -90 %, so beyond this the state-space fit
-/// (refitted with the hypotheses pruned: alpha, v and, over 12 tracks, gamma right,
-/// intervals too narrow) is reported with its caution instead.
+/// (refitted with the hypotheses pruned: alpha and v right, gamma +22 / +2 % over 36
+/// tracks, no lambda or gamma interval) is reported with its caution instead.
 const CHORDS_WITHOUT_ROTATION_NOISE_LIMIT: f64 = 0.15;
 
 /// What `auto` reports once its noise rule chose the state-space likelihood (per track
