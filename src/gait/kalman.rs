@@ -128,9 +128,10 @@
 //! -23 to -5 %), coverage 263 of 288 over seeds 1-3 (245 pruned, 257 plain before),
 //! v at 480 s +5e-4 (was -8.4e-4; its intervals cover 9-10 of 12, were 4-7). But on
 //! noise-free tracks of the own model (the test below) it fits fast switching: alpha
-//! +114 %, lambda x 106 (not diagnosed: a quadrature centred or scaled wrongly when
-//! phi's posterior is ~1e-3 rad wide is the first suspect), and it costs about 5.6
-//! times the Gaussian update. BENCHMARKS.md has the tables.
+//! +114 %, lambda x 106 (not diagnosed; not the quadrature: `chord_update` matches a
+//! brute-force integral over phi at sigma 1e-4 step, test
+//! `chord_update_matches_the_integral_at_small_noise`, and the fit still fails), and it
+//! costs about 5.6 times the Gaussian update. BENCHMARKS.md has the tables.
 //!
 //! ## Fit
 //! (ln alpha, ln lambda, ln v, ln D_R, ln sigma) maximise the filter's log-likelihood,
@@ -417,14 +418,17 @@ fn chord_update(
         let det = (sm[0] * sm[2] - sm[1] * sm[1]).max(1e-300);
         ([sm[2] / det, -sm[1] / det, sm[0] / det], det)
     };
-    // Mode of phi's posterior by Gauss-Newton, the covariance held at the mean chord.
-    let (sn0, cs0) = mphi.sin_cos();
-    let (si, _) = inv2(s_of(sn0, cs0));
-    let quad = |u: [f64; 2], v: [f64; 2]| {
-        u[0] * (si[0] * v[0] + si[1] * v[1]) + u[1] * (si[1] * v[0] + si[2] * v[1])
-    };
+    // Mode of phi's posterior by Gauss-Newton, the covariance taken at each iterate's
+    // chord direction (held at the mean chord instead, a position off the mean chord
+    // and off the chord's length by more than its spread put the mode many posterior
+    // widths off when the localisation noise is small: test
+    // `chord_update_matches_the_integral_at_small_noise`).
     let gn = |d: f64| {
         let (sn, cs) = (mphi + d).sin_cos();
+        let (si, _) = inv2(s_of(sn, cs));
+        let quad = |u: [f64; 2], v: [f64; 2]| {
+            u[0] * (si[0] * v[0] + si[1] * v[1]) + u[1] * (si[1] * v[0] + si[2] * v[1])
+        };
         let e = [
             z[0] - m0[0] - k[0] * d - a * cs,
             z[1] - m0[1] - k[1] * d - a * sn,
@@ -2249,6 +2253,186 @@ mod tests {
             }
         }
     }
+
+    /// One frame given the chord direction phi (independent of `chord_update`'s code):
+    /// ln of the prior density of phi times the observation's density, and the
+    /// posterior mean and covariance of (x', y', theta') given phi.
+    #[allow(clippy::too_many_arguments)]
+    fn given_phi(
+        g: &Gauss,
+        s: f64,
+        z: [f64; 2],
+        a: f64,
+        ht: f64,
+        drdt: f64,
+        len_var: f64,
+        r: f64,
+        phi: f64,
+    ) -> (f64, [f64; 3], nalgebra::Matrix3<f64>) {
+        use nalgebra::{Matrix2, Matrix3, Vector3};
+        let mphi = g.m[2] + s * ht;
+        // Joint of (x, y, theta, w1, w2); phi = theta + s ht + w1,
+        // theta' = theta + 2 s ht + 1.5 w1 + w2.
+        let mut jm = nalgebra::SMatrix::<f64, 5, 5>::zeros();
+        for i in 0..3 {
+            for j in 0..3 {
+                jm[(i, j)] = g.p[i][j];
+            }
+        }
+        jm[(3, 3)] = 2.0 * drdt / 3.0;
+        jm[(4, 4)] = 0.5 * drdt;
+        // Linear map to (x, y, theta', phi).
+        let mut t = nalgebra::SMatrix::<f64, 4, 5>::zeros();
+        t[(0, 0)] = 1.0;
+        t[(1, 1)] = 1.0;
+        t[(2, 2)] = 1.0;
+        t[(2, 3)] = 1.5;
+        t[(2, 4)] = 1.0;
+        t[(3, 2)] = 1.0;
+        t[(3, 3)] = 1.0;
+        let c4 = t * jm * t.transpose();
+        let m4 = [g.m[0], g.m[1], g.m[2] + 2.0 * s * ht, mphi];
+        let pphi = c4[(3, 3)];
+        let d = phi - mphi;
+        let mut mean = Vector3::zeros();
+        let mut cov = Matrix3::zeros();
+        for i in 0..3 {
+            mean[i] = m4[i] + c4[(i, 3)] / pphi * d;
+            for j in 0..3 {
+                cov[(i, j)] = c4[(i, j)] - c4[(i, 3)] * c4[(j, 3)] / pphi;
+            }
+        }
+        let u = [phi.cos(), phi.sin()];
+        mean[0] += a * u[0];
+        mean[1] += a * u[1];
+        for i in 0..2 {
+            for j in 0..2 {
+                cov[(i, j)] += len_var * u[i] * u[j];
+            }
+        }
+        let sm = Matrix2::new(cov[(0, 0)] + r, cov[(0, 1)], cov[(1, 0)], cov[(1, 1)] + r);
+        let si = sm.try_inverse().unwrap();
+        let nu = nalgebra::Vector2::new(z[0] - mean[0], z[1] - mean[1]);
+        let tau = std::f64::consts::TAU;
+        let lw = -0.5 * d * d / pphi
+            - 0.5 * (tau * pphi).ln()
+            - tau.ln()
+            - 0.5 * sm.determinant().ln()
+            - 0.5 * (nu.transpose() * si * nu)[0];
+        let pc = cov.fixed_view::<3, 2>(0, 0).into_owned();
+        let kg = pc * si;
+        let pm = mean + kg * nu;
+        let pcov = cov - kg * pc.transpose();
+        (lw, [pm[0], pm[1], pm[2]], pcov)
+    }
+
+    /// ln p(z), posterior mean and covariance by the trapezoid rule on a grid over phi,
+    /// zoomed onto the integrand's support (log-integrand within 60 of its maximum).
+    #[allow(clippy::too_many_arguments)]
+    fn brute_force(
+        g: &Gauss,
+        s: f64,
+        z: [f64; 2],
+        a: f64,
+        ht: f64,
+        drdt: f64,
+        len_var: f64,
+        r: f64,
+    ) -> (f64, [f64; 3], nalgebra::Matrix3<f64>) {
+        let f = |phi: f64| given_phi(g, s, z, a, ht, drdt, len_var, r, phi);
+        let mphi = g.m[2] + s * ht;
+        let (mut lo, mut hi) = (mphi - std::f64::consts::PI, mphi + std::f64::consts::PI);
+        let n = 20_001;
+        for _ in 0..8 {
+            let h = (hi - lo) / (n - 1) as f64;
+            let lws: Vec<f64> = (0..n).map(|i| f(lo + h * i as f64).0).collect();
+            let lmax = lws.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let first = lws.iter().position(|&l| l > lmax - 60.0).unwrap();
+            let last = lws.iter().rposition(|&l| l > lmax - 60.0).unwrap();
+            let (nlo, nhi) = (lo + h * (first as f64 - 1.0), lo + h * (last as f64 + 1.0));
+            lo = nlo.max(lo);
+            hi = nhi.min(hi);
+        }
+        let h = (hi - lo) / (n - 1) as f64;
+        let pts: Vec<_> = (0..n).map(|i| f(lo + h * i as f64)).collect();
+        let lmax = pts.iter().map(|p| p.0).fold(f64::NEG_INFINITY, f64::max);
+        let w: Vec<f64> = pts.iter().map(|p| (p.0 - lmax).exp()).collect();
+        let sw: f64 = w.iter().sum();
+        let mut m = [0.0; 3];
+        for (wi, p) in w.iter().zip(&pts) {
+            for k in 0..3 {
+                m[k] += wi * p.1[k] / sw;
+            }
+        }
+        let mut c = nalgebra::Matrix3::zeros();
+        for (wi, p) in w.iter().zip(&pts) {
+            let dm = nalgebra::Vector3::new(p.1[0] - m[0], p.1[1] - m[1], p.1[2] - m[2]);
+            c += (p.2 + dm * dm.transpose()) * (wi / sw);
+        }
+        (lmax + (sw * h).ln(), m, c)
+    }
+
+    /// `chord_update` against the brute-force integral over phi at the noise-free
+    /// filter's scales (step 1, alpha dt 1/15, D_R dt 1/150, the chord length's spread
+    /// of the module's `FrameModel`, about 1.1e-3 step), sigma 1e-4, 1e-2 and 1/3 of a
+    /// step, the position on and off the predicted chord and off the chord's length.
+    /// With the Gauss-Newton covariance held at the mean chord's direction, ln p(z) was
+    /// 6.04 nats low at sigma 1e-4, off -0.1 rad, length +1 % (-19.934 vs -13.896; the
+    /// heading's mean off by 3.1e-3 rad) and 5.4e-4 low at off 0.1, length +0.3 %.
+    #[test]
+    fn chord_update_matches_the_integral_at_small_noise() {
+        let (a, ht, drdt) = (1.0, 1.0 / 30.0, 1.0 / 150.0);
+        let len_var = 2.0 * (a * drdt / 6.0f64).powi(2);
+        for frac in [1e-4, 1e-2, 1.0 / 3.0] {
+            let r: f64 = (frac * a) * (frac * a);
+            let g = Gauss {
+                m: [0.3, -0.2, 0.7],
+                p: [
+                    [r, 0.0, 0.1 * r.sqrt() * 0.05],
+                    [0.0, r, -0.05 * r.sqrt() * 0.05],
+                    [0.1 * r.sqrt() * 0.05, -0.05 * r.sqrt() * 0.05, 0.0025],
+                ],
+            };
+            for (off, dl) in [
+                (0.0, 0.0),
+                (0.05, 0.0),
+                (-0.1, 0.0),
+                (0.2, 0.0),
+                (0.05, 1e-3),
+                (0.1, 3e-3),
+                (-0.1, 1e-2),
+                (0.0, 1e-2),
+            ] {
+                let phi_z = g.m[2] + ht + off;
+                let z = [
+                    g.m[0] + a * (1.0 + dl) * phi_z.cos() + 0.5 * frac * a,
+                    g.m[1] + a * (1.0 + dl) * phi_z.sin(),
+                ];
+                let (post, ll) = chord_update(&g, 1.0, z, a, ht, drdt, len_var, r);
+                let (ll_b, m_b, c_b) = brute_force(&g, 1.0, z, a, ht, drdt, len_var, r);
+                let what = format!("sigma {frac:e} step, off {off} rad, length +{dl}");
+                assert!((ll - ll_b).abs() < 1e-5, "ln p(z) {ll} vs {ll_b} ({what})");
+                for i in 0..3 {
+                    let sd = c_b[(i, i)].sqrt();
+                    assert!(
+                        (post.m[i] - m_b[i]).abs() < 1e-3 * sd,
+                        "mean {i}: {} vs {} (sd {sd}, {what})",
+                        post.m[i],
+                        m_b[i]
+                    );
+                    for j in 0..3 {
+                        let scale = (c_b[(i, i)] * c_b[(j, j)]).sqrt();
+                        assert!(
+                            (post.p[i][j] - c_b[(i, j)]).abs() < 1e-3 * scale,
+                            "cov {i}{j}: {} vs {} ({what})",
+                            post.p[i][j],
+                            c_b[(i, j)]
+                        );
+                    }
+                }
+            }
+        }
+    }
 }
 
 #[cfg(test)]
@@ -2410,6 +2594,60 @@ mod noise_free {
         eprintln!("alpha {a:+.3} lambda {l:+.3}");
         assert!(a.abs() < 0.08, "alpha {a}");
         assert!(l.abs() < 0.2, "lambda {l}");
+    }
+
+    /// The same with [`KalmanOptions::exact_frame_update`] and pruning on, on 3 tracks
+    /// of 40 s (a check, not a bound: ignored, run with `--ignored`; it prints the
+    /// median errors, BENCHMARKS.md has the numbers measured).
+    #[test]
+    #[ignore]
+    fn noise_free_tracks_with_the_exact_frame_update() {
+        let (alpha, gamma, fps) = (2.0, 0.68, 30.0);
+        let lambda = crate::numbers::switching_rate(alpha, gamma);
+        let p = SynthParams {
+            alpha,
+            lambda,
+            speed: 1.0,
+            rot_noise: 0.1 * alpha,
+            trans_noise: 0.0,
+            pos_noise: 0.0,
+            fps,
+            duration: 40.0,
+        };
+        let dt = 1.0 / fps;
+        let opts = KalmanOptions {
+            exact_frame_update: true,
+            prune_hypotheses: true,
+            ..Default::default()
+        };
+        let (mut ra, mut rl) = (vec![], vec![]);
+        for k in 0..3 {
+            let tr = own_model_track(&p, k);
+            let segs = [Segment {
+                start_frame: 0,
+                x: tr.x,
+                y: tr.y,
+            }];
+            let chords = super::super::likelihood::LikelihoodOptions {
+                model: super::super::likelihood::LikelihoodModel::Chords,
+                ..Default::default()
+            };
+            let start = super::super::likelihood::fit_likelihood(&segs, dt, &chords).unwrap();
+            let f = fit_state_space(&segs, dt, &start, &opts).unwrap();
+            eprintln!(
+                "track {k}: alpha {:+.3} lambda {:+.3} sigma {:.2e}",
+                f.alpha / alpha - 1.0,
+                f.lambda / lambda - 1.0,
+                f.pos_noise
+            );
+            ra.push(f.alpha / alpha - 1.0);
+            rl.push(f.lambda / lambda - 1.0);
+        }
+        let (a, l) = (
+            crate::numbers::median(&ra).unwrap(),
+            crate::numbers::median(&rl).unwrap(),
+        );
+        eprintln!("median alpha {a:+.3} lambda {l:+.3}");
     }
 }
 
