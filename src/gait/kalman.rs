@@ -2551,12 +2551,11 @@ mod noise_free {
         tr
     }
 
-    /// Exactly recorded positions from the filter's own model (module doc, "The
-    /// noise-free limit"): without the radial model error the median alpha was +60 %
-    /// and lambda about 15 times the truth on these tracks; with it, measured +2.1 %
-    /// and -3.8 % (8 tracks of 120 s, D_R / alpha = 0.1, gamma 0.68, 30 frames/s).
-    #[test]
-    fn noise_free_positions_of_the_filters_own_model_are_fitted() {
+    /// Median relative errors of alpha and lambda of the state-space fit (options
+    /// `opts`, started from the chord fit) on `count` noise-free tracks of `duration`
+    /// s from the filter's own model (gamma 0.68, D_R / alpha = 0.1, 30 frames/s);
+    /// each track's errors and sigma are printed.
+    fn own_model_median_errors(duration: f64, count: u64, opts: &KalmanOptions) -> (f64, f64) {
         let (alpha, gamma, fps) = (2.0, 0.68, 30.0);
         let lambda = crate::numbers::switching_rate(alpha, gamma);
         let p = SynthParams {
@@ -2567,73 +2566,23 @@ mod noise_free {
             trans_noise: 0.0,
             pos_noise: 0.0,
             fps,
-            duration: 120.0,
+            duration,
         };
         let dt = 1.0 / fps;
-        let (mut ra, mut rl) = (vec![], vec![]);
-        for k in 0..8 {
-            let tr = own_model_track(&p, k);
-            let segs = [Segment {
-                start_frame: 0,
-                x: tr.x,
-                y: tr.y,
-            }];
-            let chords = super::super::likelihood::LikelihoodOptions {
-                model: super::super::likelihood::LikelihoodModel::Chords,
-                ..Default::default()
-            };
-            let start = super::super::likelihood::fit_likelihood(&segs, dt, &chords).unwrap();
-            let f = fit_state_space(&segs, dt, &start, &Default::default()).unwrap();
-            ra.push(f.alpha / alpha - 1.0);
-            rl.push(f.lambda / lambda - 1.0);
-        }
-        let (a, l) = (
-            crate::numbers::median(&ra).unwrap(),
-            crate::numbers::median(&rl).unwrap(),
-        );
-        eprintln!("alpha {a:+.3} lambda {l:+.3}");
-        assert!(a.abs() < 0.08, "alpha {a}");
-        assert!(l.abs() < 0.2, "lambda {l}");
-    }
-
-    /// The same with [`KalmanOptions::exact_frame_update`] and pruning on, on 3 tracks
-    /// of 40 s (a check, not a bound: ignored, run with `--ignored`; it prints the
-    /// median errors, BENCHMARKS.md has the numbers measured).
-    #[test]
-    #[ignore]
-    fn noise_free_tracks_with_the_exact_frame_update() {
-        let (alpha, gamma, fps) = (2.0, 0.68, 30.0);
-        let lambda = crate::numbers::switching_rate(alpha, gamma);
-        let p = SynthParams {
-            alpha,
-            lambda,
-            speed: 1.0,
-            rot_noise: 0.1 * alpha,
-            trans_noise: 0.0,
-            pos_noise: 0.0,
-            fps,
-            duration: 40.0,
-        };
-        let dt = 1.0 / fps;
-        let opts = KalmanOptions {
-            exact_frame_update: true,
-            prune_hypotheses: true,
+        let chords = super::super::likelihood::LikelihoodOptions {
+            model: super::super::likelihood::LikelihoodModel::Chords,
             ..Default::default()
         };
         let (mut ra, mut rl) = (vec![], vec![]);
-        for k in 0..3 {
+        for k in 0..count {
             let tr = own_model_track(&p, k);
             let segs = [Segment {
                 start_frame: 0,
                 x: tr.x,
                 y: tr.y,
             }];
-            let chords = super::super::likelihood::LikelihoodOptions {
-                model: super::super::likelihood::LikelihoodModel::Chords,
-                ..Default::default()
-            };
             let start = super::super::likelihood::fit_likelihood(&segs, dt, &chords).unwrap();
-            let f = fit_state_space(&segs, dt, &start, &opts).unwrap();
+            let f = fit_state_space(&segs, dt, &start, opts).unwrap();
             eprintln!(
                 "track {k}: alpha {:+.3} lambda {:+.3} sigma {:.2e}",
                 f.alpha / alpha - 1.0,
@@ -2648,6 +2597,32 @@ mod noise_free {
             crate::numbers::median(&rl).unwrap(),
         );
         eprintln!("median alpha {a:+.3} lambda {l:+.3}");
+        (a, l)
+    }
+
+    /// Exactly recorded positions from the filter's own model (module doc, "The
+    /// noise-free limit"): without the radial model error the median alpha was +60 %
+    /// and lambda about 15 times the truth on these tracks; with it, measured +2.1 %
+    /// and -3.8 % (8 tracks of 120 s, D_R / alpha = 0.1, gamma 0.68, 30 frames/s).
+    #[test]
+    fn noise_free_positions_of_the_filters_own_model_are_fitted() {
+        let (a, l) = own_model_median_errors(120.0, 8, &Default::default());
+        assert!(a.abs() < 0.08, "alpha {a}");
+        assert!(l.abs() < 0.2, "lambda {l}");
+    }
+
+    /// The same with [`KalmanOptions::exact_frame_update`] and pruning on, on 3 tracks
+    /// of 40 s (a check, not a bound: ignored, run with `--ignored`; it prints the
+    /// median errors, BENCHMARKS.md has the numbers measured).
+    #[test]
+    #[ignore]
+    fn noise_free_tracks_with_the_exact_frame_update() {
+        let opts = KalmanOptions {
+            exact_frame_update: true,
+            prune_hypotheses: true,
+            ..Default::default()
+        };
+        own_model_median_errors(40.0, 3, &opts);
     }
 }
 
