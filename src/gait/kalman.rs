@@ -1056,7 +1056,8 @@ impl Target {
 /// between lambda's and alpha's. A profile narrower than that did not maximise over
 /// the other parameters: seen on a fit stopped off its maximum with D_R at its floor
 /// (gamma's profile as narrow as alpha's, 0.0007 on the log scale, with lambda's
-/// 0.70; `tests/gait_no_rotation.rs`). Half the gap is the limit, so that a profile's
+/// 0.70; since then that refit reports no gamma interval at all, so the guard's check is
+/// the unit test `tests::gamma_interval_guard_uses_the_gap_of_alpha_and_lambda`). Half the gap is the limit, so that a profile's
 /// asymmetry alone cannot trip it.
 fn gamma_interval_contradicts(
     alpha: Option<(f64, f64)>,
@@ -2112,6 +2113,20 @@ fn gof(pit: &[f64], log_lr: f64) -> GoodnessOfFit {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    /// gamma's log-width against half the gap between lambda's and alpha's: the case
+    /// that was seen (gamma as narrow as alpha, 0.0007 against lambda's 0.70) trips it,
+    /// an interval as wide as the gap does not, and a missing interval never does.
+    #[test]
+    fn gamma_interval_guard_uses_the_gap_of_alpha_and_lambda() {
+        let ci = |w: f64| Some(((-w / 2.0).exp(), (w / 2.0).exp()));
+        let (a, l) = (ci(0.0007), ci(0.70));
+        assert!(gamma_interval_contradicts(a, l, ci(0.0007)));
+        assert!(gamma_interval_contradicts(a, l, ci(0.30)));
+        assert!(!gamma_interval_contradicts(a, l, ci(0.40)));
+        assert!(!gamma_interval_contradicts(a, l, ci(0.70)));
+        assert!(!gamma_interval_contradicts(a, None, ci(0.0007)));
+    }
 
     /// The moment-matched prediction against brute-force sampling of the same step.
     #[test]
